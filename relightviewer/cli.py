@@ -1,0 +1,99 @@
+"""Command line front door: ``relightviewer [SUBCOMMAND] ...``.
+
+Each subcommand lives in ``relightviewer/commands/<name>.py`` and provides ``HELP`` (one
+line), ``DESCRIPTION`` (the ``--help`` text), ``add_arguments(parser)`` and ``run(args) -> int``.
+A subcommand is listed only when its module exists, so ``--help`` never advertises work that
+has not landed.  Command modules import their heavy packages (GL, ImGui, scipy) inside
+``run`` so that ``--help`` and the offline commands start fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import importlib.util
+import sys
+
+from relightviewer import __version__
+from relightviewer.errors import RelightError
+
+__all__ = ["main", "build_parser", "available_commands"]
+
+#: Subcommands in the order ``--help`` lists them.
+COMMAND_ORDER = ("view", "render", "hdr", "probe", "reflectance", "assets")
+
+EPILOG = """\
+examples:
+  relightviewer                       open the viewer on the embedded default scene
+  relightviewer hdr merge *.png --times list.txt -o radiance.hdr
+  relightviewer probe convert probe.hdr --to cross-v -o probe_cross.exr
+  relightviewer SUBCOMMAND --help     everything a subcommand can do
+"""
+
+
+def available_commands() -> list[str]:
+    """Names of the subcommands whose modules are present."""
+    return [
+        name
+        for name in COMMAND_ORDER
+        if importlib.util.find_spec(f"relightviewer.commands.{name}") is not None
+    ]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="relightviewer",
+        description=(
+            "Relight a 3D model of a building with real, captured light: merge bracketed photos "
+            "into HDR radiance maps, build and convert light probes, compute diffuse probes and "
+            "reflectance maps, and view the relit model."
+        ),
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"relightviewer {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="SUBCOMMAND")
+    for name in available_commands():
+        module = importlib.import_module(f"relightviewer.commands.{name}")
+        p = sub.add_parser(
+            name,
+            help=module.HELP,
+            description=getattr(module, "DESCRIPTION", module.HELP),
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
+        module.add_arguments(p)
+        p.set_defaults(_run=module.run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; returns the process exit status (2 for user errors)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser()
+    commands = available_commands()
+    if not argv or (argv[0].startswith("-") and argv[0] not in ("-h", "--help", "--version")):
+        if "view" in commands:
+            argv = ["view", *argv]
+        else:
+            print(
+                "relightviewer: the viewer is not built yet; available now: "
+                + (", ".join(commands) or "nothing")
+                + ".  See `relightviewer --help`."
+            )
+            return 0
+    args = parser.parse_args(argv)
+    if not getattr(args, "command", None):
+        parser.print_help()
+        return 0
+    try:
+        return int(args._run(args) or 0)
+    except RelightError as exc:
+        print(f"relightviewer {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"relightviewer {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""One module per subcommand; see :mod:`relightviewer.cli` for the protocol."""

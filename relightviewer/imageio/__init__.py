@@ -1,0 +1,113 @@
+"""Image input and output for every format the project reads and writes.
+
+Public API:
+
+- :func:`read_image` (path) → ``(H, W, 3) float32``, linear for HDR formats, LDR codes scaled
+  to [0, 1];
+- :func:`read_image_info` → the same plus a metadata dict (EXR envmap, RGBE header, EXIF);
+- :func:`write_image` (path, array) choosing the format by the suffix, atomically;
+- :func:`read_ldr` → :class:`LdrImage` with the integer codes and EXIF exposure data.
+
+Formats are detected by their magic bytes, not only the suffix.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from relightviewer.errors import FormatError, InputError
+from relightviewer.imageio.atomic import atomic_write_bytes, atomic_write_with, check_outputs
+from relightviewer.imageio.exr import HALF_MAX, read_exr, write_exr
+from relightviewer.imageio.ldr import LDR_SUFFIXES, LdrImage, read_ldr, write_ldr
+from relightviewer.imageio.rgbe import read_rgbe, write_rgbe
+
+__all__ = [
+    "read_image",
+    "read_image_info",
+    "write_image",
+    "read_ldr",
+    "write_ldr",
+    "LdrImage",
+    "read_rgbe",
+    "write_rgbe",
+    "read_exr",
+    "write_exr",
+    "check_outputs",
+    "atomic_write_bytes",
+    "atomic_write_with",
+    "HDR_SUFFIXES",
+    "LDR_SUFFIXES",
+    "HALF_MAX",
+    "sniff_format",
+]
+
+HDR_SUFFIXES = (".hdr", ".pic", ".rgbe", ".exr")
+
+
+def sniff_format(path) -> str:
+    """``"rgbe"``, ``"exr"`` or ``"ldr"`` from the file's first bytes."""
+    path = Path(path)
+    if not path.exists():
+        raise InputError(f"{path}: no such file")
+    if path.is_dir():
+        raise InputError(f"{path}: is a folder, not an image file")
+    try:
+        with open(path, "rb") as f:
+            head = f.read(512)
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read ({exc.strerror})") from exc
+    if head[:4] == b"\x76\x2f\x31\x01":
+        return "exr"
+    if head.startswith(b"#?") or (b"\n#?RADIANCE" in head or b"\n#?RGBE" in head):
+        return "rgbe"
+    if not head:
+        raise FormatError(f"{path}: empty file")
+    return "ldr"
+
+
+def read_image_info(path) -> tuple[np.ndarray, dict]:
+    """Read any supported image; returns ``((H, W, 3) float32, info)``.
+
+    ``info["format"]`` is ``"rgbe"``, ``"exr"`` or ``"ldr"``; the rest depends on the format
+    (``envmap`` for EXR, ``exposure``/``orientation`` for RGBE, ``ldr`` (:class:`LdrImage`) for
+    LDR files).
+    """
+    fmt = sniff_format(path)
+    if fmt == "rgbe":
+        image, info = read_rgbe(path)
+    elif fmt == "exr":
+        image, info = read_exr(path)
+    else:
+        ldr = read_ldr(path)
+        image, info = ldr.image, {"ldr": ldr, "bit_depth": ldr.bit_depth}
+    info["format"] = fmt
+    if not np.all(np.isfinite(image)):
+        raise FormatError(f"{path}: contains NaN or infinite pixels")
+    return image, info
+
+
+def read_image(path) -> np.ndarray:
+    """Read any supported image as ``(H, W, 3) float32``."""
+    return read_image_info(path)[0]
+
+
+def write_image(path, image: np.ndarray, **options) -> None:
+    """Write ``image`` with the format chosen by ``path``'s suffix.
+
+    ``.hdr``/``.pic`` → RLE Radiance RGBE; ``.exr`` → OpenEXR (``half=``, ``envmap=`` options);
+    ``.png``/``.jpg``/``.tif``... → LDR (``bit_depth=`` option; float data clipped to [0, 1]).
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix in (".hdr", ".pic", ".rgbe"):
+        write_rgbe(path, np.asarray(image, dtype=np.float32)[..., :3], **options)
+    elif suffix == ".exr":
+        write_exr(path, image, **options)
+    elif suffix in LDR_SUFFIXES:
+        write_ldr(path, image, **options)
+    else:
+        raise InputError(
+            f"{path}: unknown output format {suffix or '(no suffix)'}; use .hdr, .exr, .png, .jpg or .tif"
+        )

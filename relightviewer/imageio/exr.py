@@ -1,0 +1,117 @@
+"""OpenEXR reading and writing through the ``OpenEXR`` package (3.x API).
+
+Channels are read separately and promoted to float32 (half and uint channels alike); RGB, RGBA
+and luminance-only (``Y``) files are accepted.  The ``envmap`` attribute (lat-long or cube) is
+reported so that probe code can detect the layout.  Writing is float32 by default, half on
+request (with a warning when values exceed the float16 maximum of 65504).
+"""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from relightviewer.errors import FormatError, InputError
+
+__all__ = ["read_exr", "write_exr", "HALF_MAX"]
+
+HALF_MAX = 65504.0
+
+
+def _find_channels(names: list[str]) -> tuple[list[str], str | None]:
+    """Pick the R, G, B (and A) channel names, allowing a layer prefix such as ``diffuse.R``."""
+    by_suffix: dict[str, str] = {}
+    for n in sorted(names, key=lambda s: s.count(".")):  # prefer un-layered names
+        suffix = n.rsplit(".", 1)[-1].upper()
+        by_suffix.setdefault(suffix, n)
+    if all(k in by_suffix for k in ("R", "G", "B")):
+        return [by_suffix["R"], by_suffix["G"], by_suffix["B"]], by_suffix.get("A")
+    if "Y" in by_suffix:
+        return [by_suffix["Y"]] * 3, by_suffix.get("A")
+    raise FormatError(f"no R, G, B or Y channels (found {', '.join(sorted(names))})")
+
+
+def read_exr(path, with_alpha: bool = False) -> tuple[np.ndarray, dict]:
+    """Read an OpenEXR file.
+
+    Returns ``(image, info)`` with ``image`` ``(H, W, 3) float32`` (``(H, W, 4)`` with
+    ``with_alpha`` when the file has alpha; otherwise alpha 1) and ``info`` holding ``envmap``
+    (``"latlong"``, ``"cube"`` or ``None``), ``channels`` (name → dtype) and ``has_alpha``.
+    """
+    import OpenEXR
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: no such file")
+    try:
+        f = OpenEXR.File(str(path), separate_channels=True)
+        header = f.header()
+        channels = f.channels()
+    except Exception as exc:  # OpenEXR raises plain RuntimeError/Exception for corrupt files
+        raise FormatError(f"{path}: not a readable OpenEXR file ({exc})") from exc
+    try:
+        rgb_names, alpha_name = _find_channels(list(channels))
+    except FormatError as exc:
+        raise FormatError(f"{path}: {exc}") from None
+    planes = [np.asarray(channels[n].pixels, dtype=np.float32) for n in rgb_names]
+    if any(p.shape != planes[0].shape for p in planes):
+        raise FormatError(f"{path}: channels have different sizes (subsampled channels are not supported)")
+    image = np.stack(planes, axis=-1)
+    if with_alpha:
+        alpha = (
+            np.asarray(channels[alpha_name].pixels, dtype=np.float32)
+            if alpha_name
+            else np.ones(image.shape[:2], np.float32)
+        )
+        image = np.concatenate([image, alpha[..., None]], axis=-1)
+    env = header.get("envmap")
+    envmap = None
+    if env is not None:
+        envmap = "cube" if env == OpenEXR.Envmap.ENVMAP_CUBE else "latlong"
+    info = {
+        "envmap": envmap,
+        "channels": {n: str(np.asarray(c.pixels).dtype) for n, c in channels.items()},
+        "has_alpha": alpha_name is not None,
+    }
+    return np.ascontiguousarray(image), info
+
+
+def write_exr(path, image: np.ndarray, half: bool = False, envmap: str | None = None) -> None:
+    """Write ``(H, W, 3|4)`` float data as a ZIP-compressed scanline OpenEXR file, atomically.
+
+    ``half=True`` stores float16 (warns when values exceed 65504, which become inf);
+    ``envmap`` may be ``"latlong"`` or ``"cube"`` to tag an environment map.
+    """
+    import OpenEXR
+
+    from relightviewer.imageio.atomic import atomic_write_with
+
+    image = np.asarray(image)
+    if image.ndim == 2:
+        image = image[..., None].repeat(3, axis=-1)
+    if image.ndim != 3 or image.shape[2] not in (3, 4):
+        raise InputError(f"EXR needs an (H, W, 3) or (H, W, 4) image, got shape {image.shape}")
+    dtype = np.float16 if half else np.float32
+    if half:
+        peak = float(np.nanmax(np.abs(image))) if image.size else 0.0
+        if peak > HALF_MAX:
+            warnings.warn(
+                f"{path}: values up to {peak:g} exceed the float16 maximum {HALF_MAX:g} and become inf; "
+                "write float32 instead",
+                stacklevel=2,
+            )
+    names = "RGBA"[: image.shape[2]]
+    with np.errstate(over="ignore"):
+        channels = {n: np.ascontiguousarray(image[..., i].astype(dtype)) for i, n in enumerate(names)}
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    if envmap is not None:
+        if envmap not in ("latlong", "cube"):
+            raise InputError(f"envmap must be 'latlong' or 'cube', not {envmap!r}")
+        header["envmap"] = OpenEXR.Envmap.ENVMAP_CUBE if envmap == "cube" else OpenEXR.Envmap.ENVMAP_LATLONG
+
+    def _write(tmp: str) -> None:
+        OpenEXR.File(header, channels).write(tmp)
+
+    atomic_write_with(path, _write)

@@ -1,0 +1,181 @@
+"""8- and 16-bit LDR images (PNG, TIFF, JPEG, ...) through Pillow, with EXIF exposure data.
+
+Pixel codes are scaled to [0, 1] float32 *without* linearisation: the camera response is
+unknown until :mod:`relightviewer.hdr` recovers it, which is why :func:`read_ldr` also returns
+the raw integer codes.  Pillow truncates 16-bit colour PNG/TIFF to 8 bit, so those (and only
+those) are decoded with OpenCV, imported lazily.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from fractions import Fraction
+from pathlib import Path
+
+import numpy as np
+
+from relightviewer.errors import FormatError, InputError
+
+__all__ = ["LdrImage", "read_ldr", "write_ldr", "LDR_SUFFIXES"]
+
+LDR_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".webp", ".ppm", ".pgm")
+
+_EXIF_IFD = 0x8769
+_TAG_EXPOSURE_TIME = 33434
+_TAG_F_NUMBER = 33437
+_TAG_ISO = 34855
+_TAG_SHUTTER_SPEED = 37377
+
+
+@dataclass
+class LdrImage:
+    """An LDR image as the HDR merge needs it.
+
+    image : (H, W, 3) float32, codes / (2**bit_depth - 1), not linearised
+    codes : (H, W, 3) uint8 or uint16, the integer codes as stored
+    bit_depth : 8 or 16
+    exposure_time : seconds from EXIF (ExposureTime, else 2**-ShutterSpeedValue), or None
+    f_number, iso : from EXIF when present
+    """
+
+    image: np.ndarray
+    codes: np.ndarray
+    bit_depth: int
+    exposure_time: float | None = None
+    f_number: float | None = None
+    iso: float | None = None
+    extra: dict = field(default_factory=dict)
+
+
+def _rational(value) -> float | None:
+    try:
+        if isinstance(value, tuple) and len(value) == 2:
+            return float(Fraction(int(value[0]), int(value[1])))
+        v = float(value)
+    except (TypeError, ValueError, ZeroDivisionError):
+        return None
+    return v if np.isfinite(v) else None
+
+
+def _exif(im) -> dict:
+    out: dict = {}
+    try:
+        exif = im.getexif()
+        ifd = dict(exif.get_ifd(_EXIF_IFD))
+    except Exception:  # malformed EXIF must not stop the pixels from loading
+        return out
+    tags = {**dict(exif), **ifd}
+    t = _rational(tags.get(_TAG_EXPOSURE_TIME))
+    if t is None or t <= 0:
+        s = _rational(tags.get(_TAG_SHUTTER_SPEED))
+        t = 2.0 ** (-s) if s is not None else None
+    out["exposure_time"] = t if t is not None and t > 0 else None
+    out["f_number"] = _rational(tags.get(_TAG_F_NUMBER))
+    iso = tags.get(_TAG_ISO)
+    if isinstance(iso, tuple):
+        iso = iso[0] if iso else None
+    out["iso"] = _rational(iso)
+    return out
+
+
+def _bit_depth_16(path: Path, im) -> bool:
+    if im.format == "PNG":
+        with open(path, "rb") as f:
+            head = f.read(25)
+        return len(head) == 25 and head[24] == 16
+    if im.format == "TIFF":
+        bps = im.tag_v2.get(258)
+        if isinstance(bps, tuple):
+            bps = bps[0]
+        return bps == 16
+    return False
+
+
+def read_ldr(path) -> LdrImage:
+    """Read an 8- or 16-bit image file; see :class:`LdrImage`."""
+    from PIL import Image, UnidentifiedImageError
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: no such file")
+    try:
+        im = Image.open(path)
+        im.load()
+    except UnidentifiedImageError as exc:
+        raise FormatError(f"{path}: not an image file Pillow can read") from exc
+    except (OSError, SyntaxError, ValueError) as exc:
+        raise FormatError(f"{path}: corrupt or truncated image ({exc})") from exc
+    meta = _exif(im)
+    sixteen = _bit_depth_16(path, im)
+    if sixteen and im.mode in ("RGB", "RGBA", "RGBX"):
+        import cv2
+
+        arr = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+        if arr is None or arr.dtype != np.uint16:
+            raise FormatError(f"{path}: cannot decode this 16-bit colour image")
+        codes = arr[..., 2::-1] if arr.ndim == 3 else np.repeat(arr[..., None], 3, axis=-1)
+        depth = 16
+    elif im.mode in ("I;16", "I;16B", "I;16L", "I;16N") or (sixteen and im.mode == "I"):
+        g = np.asarray(im).astype(np.uint16)
+        codes = np.repeat(g[..., None], 3, axis=-1)
+        depth = 16
+    elif im.mode in ("F", "I"):
+        raise FormatError(f"{path}: {im.mode}-mode (32-bit) images are not LDR; save them as EXR")
+    else:
+        if im.mode != "RGB":
+            im = im.convert("RGB")
+        codes = np.asarray(im, dtype=np.uint8)
+        depth = 8
+    codes = np.ascontiguousarray(codes)
+    scale = np.float32(1.0 / (2**depth - 1))
+    return LdrImage(
+        image=codes.astype(np.float32) * scale,
+        codes=codes,
+        bit_depth=depth,
+        exposure_time=meta.get("exposure_time"),
+        f_number=meta.get("f_number"),
+        iso=meta.get("iso"),
+    )
+
+
+def write_ldr(path, image: np.ndarray, bit_depth: int = 8) -> None:
+    """Write an LDR file atomically.
+
+    ``image`` is either integer codes (uint8 / uint16) or float data in [0, 1] (clipped and
+    rounded to ``bit_depth`` bits; no tone mapping — tone-map HDR data first).
+    """
+    from PIL import Image
+
+    from relightviewer.imageio.atomic import atomic_write_with
+
+    image = np.asarray(image)
+    if image.ndim == 2:
+        image = image[..., None]
+    if image.ndim != 3 or image.shape[2] not in (1, 3, 4):
+        raise InputError(f"an LDR image must be (H, W), (H, W, 3) or (H, W, 4), got {image.shape}")
+    if image.dtype.kind == "f":
+        if not np.all(np.isfinite(image)):
+            raise InputError(f"{path}: cannot write NaN or infinite values to an LDR file")
+        top = 2**bit_depth - 1
+        codes = np.round(np.clip(image, 0.0, 1.0) * top).astype(np.uint16 if bit_depth == 16 else np.uint8)
+    else:
+        codes = image
+    suffix = Path(path).suffix.lower()
+    if codes.dtype == np.uint16 and codes.shape[2] > 1:
+        import cv2
+
+        bgr = codes[..., 2::-1] if codes.shape[2] == 3 else codes[..., [2, 1, 0, 3]]
+
+        def _write16(tmp: str) -> None:
+            if not cv2.imwrite(tmp, np.ascontiguousarray(bgr)):
+                raise InputError(f"{path}: 16-bit colour output needs .png or .tif")
+
+        atomic_write_with(path, _write16)
+        return
+    if codes.shape[2] == 1:
+        pil = Image.fromarray(codes[..., 0])
+    else:
+        pil = Image.fromarray(np.ascontiguousarray(codes.astype(np.uint8)))
+    if suffix in (".jpg", ".jpeg") and pil.mode == "RGBA":
+        pil = pil.convert("RGB")
+    atomic_write_with(path, lambda tmp: pil.save(tmp))

@@ -1,0 +1,321 @@
+"""Radiance RGBE (``.hdr`` / ``.pic``) reading and writing.
+
+Format (Ward, "Real Pixels", Graphics Gems II, 1991; Radiance ``color.c``): a text header
+(``#?RADIANCE`` magic, ``KEY=value`` lines, comments), a blank line, a resolution line such as
+``-Y 512 +X 1024``, then scanlines of 4-byte RGBE pixels, either flat or new-style run-length
+encoded (each scanline starts ``2 2 hi lo`` and stores the four byte planes one after the other
+as packets: a count byte > 128 repeats the next byte ``count - 128`` times, otherwise ``count``
+literal bytes follow).
+
+Decoding uses Radiance's convention ``value = (mantissa + 0.5) * 2**(exponent - 136)`` and
+``exponent == 0`` for black.  The packet structure is parsed with a small loop over packet
+headers only (a few per hundred pixels); the bytes themselves are gathered with one numpy
+fancy-index, so a 1024x512 RLE file decodes in a few tens of milliseconds.
+
+Every malformed input raises :class:`~relightviewer.errors.FormatError` naming the file and the
+problem, before allocating more memory than the file's size justifies.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+
+from relightviewer.errors import FormatError, InputError
+
+__all__ = ["read_rgbe", "write_rgbe", "decode_rgbe_bytes", "encode_rgbe_bytes", "float_to_rgbe", "rgbe_to_float"]
+
+_RES_RE = re.compile(rb"^([-+])([XY]) +(\d+) +([-+])([XY]) +(\d+)\s*$")
+_MAX_HEADER = 64 * 1024
+_MAX_DIM = 1 << 20
+
+
+# 2**(e - 136) for every exponent byte; exponent 0 means black.
+_EXP_LUT = np.where(np.arange(256) == 0, 0.0, np.ldexp(1.0, np.arange(256) - 136)).astype(np.float32)
+
+
+def rgbe_to_float(rgbe: np.ndarray) -> np.ndarray:
+    """``(..., 4) uint8`` RGBE → ``(..., 3) float32``: ``mantissa * 2**(exponent - 136)``.
+
+    This is the convention of Ward's and Walter's ``rgbe.c`` (used by OpenCV, stb_image and
+    FreeImage); Radiance's own ``colr_color`` adds 0.5 to the mantissa.  The writer rounds to
+    the nearest mantissa, so a round trip is within half a mantissa step (≤ 0.4 % of the
+    pixel's largest channel).
+    """
+    rgbe = np.asarray(rgbe, dtype=np.uint8)
+    scale = _EXP_LUT[rgbe[..., 3]]
+    out = rgbe[..., :3].astype(np.float32)
+    out *= scale[..., None]
+    return out
+
+
+def float_to_rgbe(rgb: np.ndarray) -> np.ndarray:
+    """``(..., 3)`` linear float → ``(..., 4) uint8`` RGBE (Radiance ``setcolr``).
+
+    Negative values are clamped to 0 (RGBE cannot hold them); values ≥ 2**127 saturate.
+    Non-finite values are refused.
+    """
+    rgb = np.asarray(rgb, dtype=np.float32)
+    if not np.all(np.isfinite(rgb)):
+        raise InputError("cannot write NaN or infinite values to an RGBE file")
+    rgb = np.maximum(rgb, 0.0)
+    vmax = rgb.max(axis=-1)
+    mant, exp = np.frexp(vmax)  # vmax = mant * 2**exp, mant in [0.5, 1)
+    exp = np.minimum(exp, 127)
+    valid = vmax > 1e-38
+    scale = np.where(valid, np.ldexp(np.float32(256.0), -exp), 0.0).astype(np.float32)
+    m = np.clip(np.floor(rgb * scale[..., None] + 0.5), 0, 255).astype(np.uint8)
+    out = np.empty(rgb.shape[:-1] + (4,), dtype=np.uint8)
+    out[..., :3] = np.where(valid[..., None], m, 0)
+    out[..., 3] = np.where(valid, exp + 128, 0).astype(np.uint8)
+    return out
+
+
+def _parse_header(data: bytes, name: str) -> tuple[dict, int, tuple]:
+    """Return (info, offset of pixel data, resolution tuple)."""
+    info: dict = {"exposure": 1.0, "format": None, "lines": []}
+    pos = 0
+    saw_magic = False
+    n = len(data)
+    while True:
+        if pos >= n or pos > _MAX_HEADER:
+            raise FormatError(f"{name}: no resolution line (e.g. '-Y 512 +X 1024') found in the header")
+        end = data.find(b"\n", pos, pos + _MAX_HEADER)
+        if end < 0:
+            raise FormatError(f"{name}: header is not terminated (truncated file or not a Radiance file)")
+        line = data[pos:end].rstrip(b"\r")
+        pos = end + 1
+        if line.startswith(b"#?"):
+            saw_magic = True
+            continue
+        nlines_seen = len(info["lines"])
+        if not saw_magic and nlines_seen >= 8:
+            raise FormatError(f"{name}: not a Radiance HDR file (no '#?RADIANCE' magic line)")
+        if not line.strip():
+            break  # blank line ends the header; the resolution line follows
+        info["lines"].append(line.decode("latin-1"))
+        key, sep, value = line.partition(b"=")
+        if not sep:
+            if not saw_magic and _RES_RE.match(line):
+                raise FormatError(f"{name}: header has no blank line before the resolution line")
+            continue  # comments and unknown lines are tolerated
+        key = key.strip().upper()
+        if key == b"FORMAT":
+            info["format"] = value.strip().decode("latin-1")
+        elif key == b"EXPOSURE":
+            try:
+                exposure = float(value.strip())
+            except ValueError as exc:
+                raise FormatError(f"{name}: bad EXPOSURE value {value.strip()!r}") from exc
+            if not (np.isfinite(exposure) and exposure > 0):
+                raise FormatError(f"{name}: EXPOSURE must be a positive number, got {exposure}")
+            info["exposure"] *= exposure
+    if not saw_magic:
+        raise FormatError(f"{name}: not a Radiance HDR file (no '#?RADIANCE' or '#?RGBE' magic line)")
+    fmt = info["format"]
+    if fmt is not None and fmt != "32-bit_rle_rgbe":
+        raise FormatError(f"{name}: pixel format {fmt!r} is not supported (only 32-bit_rle_rgbe)")
+    end = data.find(b"\n", pos, pos + 256)
+    if end < 0:
+        raise FormatError(f"{name}: missing or truncated resolution line")
+    m = _RES_RE.match(data[pos:end].rstrip(b"\r"))
+    if not m:
+        raise FormatError(
+            f"{name}: bad resolution line {data[pos:end][:40]!r} (expected e.g. '-Y 512 +X 1024')"
+        )
+    s1, a1, n1, s2, a2, n2 = m.groups()
+    if a1 == a2:
+        raise FormatError(f"{name}: resolution line names the {a1.decode()} axis twice")
+    n1, n2 = int(n1), int(n2)
+    if not (0 < n1 <= _MAX_DIM and 0 < n2 <= _MAX_DIM):
+        raise FormatError(f"{name}: implausible image size {n1}x{n2} in the resolution line")
+    return info, end + 1, (s1.decode(), a1.decode(), n1, s2.decode(), a2.decode(), n2)
+
+
+def _decode_rle(buf: np.ndarray, raw: bytes, pos: int, nlines: int, width: int, name: str) -> np.ndarray:
+    """Decode new-style RLE scanlines into ``(nlines, width, 4) uint8``.
+
+    A Python loop visits only packet headers (a few per hundred pixels) and records their
+    positions; all validation of counts happens per byte plane.  The source index of every
+    decoded byte is then built with two in-place cumulative sums (no per-byte Python work).
+    """
+    total = len(raw)
+    heads: list[int] = []
+    put = heads.append
+    try:
+        for y in range(nlines):
+            if raw[pos] != 2 or raw[pos + 1] != 2 or (raw[pos + 2] << 8 | raw[pos + 3]) != width:
+                raise FormatError(f"{name}: scanline {y} has a bad run-length header (corrupt or mixed encoding)")
+            pos += 4
+            for c in range(4):
+                remaining = width
+                while remaining > 0:
+                    b = raw[pos]
+                    put(pos)
+                    if b > 128:
+                        remaining -= b - 128
+                        pos += 2
+                    elif b:
+                        remaining -= b
+                        pos += b + 1
+                    else:
+                        raise FormatError(f"{name}: zero-length run in scanline {y} (corrupt data)")
+                if remaining:
+                    raise FormatError(f"{name}: run overflows scanline {y} (channel {c})")
+                if pos > total:
+                    raise FormatError(f"{name}: truncated pixel data in scanline {y}")
+    except IndexError:
+        raise FormatError(f"{name}: truncated pixel data (scanline {y} of {nlines})") from None
+    st = np.asarray(heads, dtype=np.int64)
+    hb = buf[st].astype(np.int32)
+    lit = (hb <= 128).astype(np.int32)
+    cnt = np.where(lit == 1, hb, hb - 128)
+    n = nlines * width * 4
+    first = np.cumsum(cnt) - cnt
+    # Within a packet the source index advances by 1 (literal) or 0 (repeat); at a packet start
+    # it jumps to the packet's first data byte.  Both are expressed as a difference array.
+    diff = np.zeros(n, dtype=np.int32)
+    diff[first] = np.diff(lit, prepend=0)
+    np.cumsum(diff, out=diff)
+    last_src = st + 1 + lit * (cnt - 1)
+    diff[first[0]] = st[0] + 1
+    diff[first[1:]] = (st[1:] + 1) - last_src[:-1]
+    np.cumsum(diff, out=diff)
+    planes = buf[diff].reshape(nlines, 4, width)
+    return planes.transpose(0, 2, 1)
+
+
+def decode_rgbe_bytes(data: bytes, name: str = "<bytes>", apply_exposure: bool = True) -> tuple[np.ndarray, dict]:
+    """Decode the bytes of a Radiance file.
+
+    Returns ``(image, info)``: ``image`` is ``(H, W, 3) float32`` in standard orientation (row 0 at
+    the top, column 0 at the left), divided by the product of the header's ``EXPOSURE=`` values
+    when ``apply_exposure`` (so the result is the radiance before those exposures were applied);
+    ``info`` has ``exposure``, ``format``, ``orientation`` and the raw header ``lines``.
+    """
+    info, pos, res = _parse_header(data, name)
+    s1, a1, n1, s2, a2, n2 = res
+    info["orientation"] = f"{s1}{a1} {n1} {s2}{a2} {n2}"
+    total = len(data)
+    buf = np.frombuffer(data, dtype=np.uint8)
+    width = n2
+    is_rle = (
+        8 <= width <= 0x7FFF
+        and pos + 4 <= total
+        and data[pos] == 2
+        and data[pos + 1] == 2
+        and not (data[pos + 2] & 0x80)
+    )
+    if is_rle:
+        # Cheapest possible RLE scanline: 4 header bytes and 4 planes of ceil(W/127) repeat packets.
+        min_bytes = n1 * (4 + 4 * 2 * -(-width // 127))
+        if total - pos < min_bytes:
+            raise FormatError(
+                f"{name}: file too small for a {n2}x{n1} image ({total} bytes; truncated or bad size line)"
+            )
+        pix = _decode_rle(buf, data, pos, n1, width, name)
+    else:
+        need = n1 * n2 * 4
+        if total - pos < need:
+            raise FormatError(
+                f"{name}: truncated pixel data ({total - pos} of {need} bytes for {n2}x{n1} flat scanlines)"
+            )
+        pix = buf[pos : pos + need].reshape(n1, n2, 4)
+        if np.any((pix[:, :, 0] == 1) & (pix[:, :, 1] == 1) & (pix[:, :, 2] == 1)):
+            raise FormatError(f"{name}: old-style (pre-1991) run-length encoding is not supported")
+    img = rgbe_to_float(pix)
+    # File order is (slow axis, fast axis); bring it to (Y down, X right).
+    if a1 == "X":
+        img = img.transpose(1, 0, 2)
+    sy = s1 if a1 == "Y" else s2
+    sx = s2 if a2 == "X" else s1
+    if sy == "+":
+        img = img[::-1]
+    if sx == "-":
+        img = img[:, ::-1]
+    img = np.ascontiguousarray(img)
+    if apply_exposure and info["exposure"] != 1.0:
+        img /= np.float32(info["exposure"])
+    return img, info
+
+
+def read_rgbe(path, apply_exposure: bool = True) -> tuple[np.ndarray, dict]:
+    """Read a Radiance ``.hdr`` file; see :func:`decode_rgbe_bytes` for the result."""
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError as exc:
+        raise InputError(f"{path}: no such file") from exc
+    except IsADirectoryError as exc:
+        raise InputError(f"{path}: is a folder, not an image file") from exc
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read ({exc.strerror})") from exc
+    return decode_rgbe_bytes(data, str(path), apply_exposure=apply_exposure)
+
+
+def _rle_plane(values: np.ndarray, out: bytearray) -> None:
+    """Append the packets of one byte plane (1-D uint8) to ``out``: repeats for runs ≥ 4."""
+    n = values.size
+    change = np.flatnonzero(np.diff(values)) + 1
+    run_starts = np.concatenate(([0], change))
+    run_lens = np.diff(np.concatenate((run_starts, [n])))
+    lit_start = 0
+    tobytes = values.tobytes()
+    for start, length in zip(run_starts[run_lens >= 4].tolist(), run_lens[run_lens >= 4].tolist()):
+        _literals(tobytes, lit_start, start, out)
+        v = tobytes[start]
+        while length > 0:
+            k = min(length, 127)
+            out.append(128 + k)
+            out.append(v)
+            length -= k
+            start += k
+        lit_start = start
+    _literals(tobytes, lit_start, n, out)
+
+
+def _literals(data: bytes, start: int, stop: int, out: bytearray) -> None:
+    while start < stop:
+        k = min(stop - start, 128)
+        out.append(k)
+        out += data[start : start + k]
+        start += k
+
+
+def encode_rgbe_bytes(image: np.ndarray, exposure: float | None = None, rle: bool = True) -> bytes:
+    """Encode ``(H, W, 3)`` linear float radiance as Radiance file bytes (``-Y H +X W``)."""
+    image = np.asarray(image)
+    if image.ndim != 3 or image.shape[2] != 3:
+        raise InputError(f"RGBE needs an (H, W, 3) image, got shape {image.shape}")
+    h, w = image.shape[:2]
+    header = b"#?RADIANCE\n# written by relightviewer\nFORMAT=32-bit_rle_rgbe\n"
+    if exposure is not None:
+        header += f"EXPOSURE={exposure:g}\n".encode()
+    header += f"\n-Y {h} +X {w}\n".encode()
+    pix = float_to_rgbe(image)
+    out = bytearray(header)
+    if not rle or not (8 <= w <= 0x7FFF):
+        out += pix.tobytes()
+        return bytes(out)
+    line_head = bytes((2, 2, w >> 8, w & 0xFF))
+    planes = np.ascontiguousarray(pix.transpose(0, 2, 1))  # (H, 4, W)
+    for y in range(h):
+        out += line_head
+        for c in range(4):
+            _rle_plane(planes[y, c], out)
+    return bytes(out)
+
+
+def write_rgbe(path, image: np.ndarray, exposure: float | None = None) -> None:
+    """Write ``image`` as an RLE Radiance file at ``path`` (atomically: temp file + rename)."""
+    from relightviewer.imageio.atomic import atomic_write_bytes
+
+    atomic_write_bytes(Path(path), encode_rgbe_bytes(image, exposure=exposure))
+
+
+def _is_rgbe(path: os.PathLike) -> bool:  # used by format sniffing
+    with open(path, "rb") as f:
+        return f.read(2) == b"#?"
