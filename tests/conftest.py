@@ -1,0 +1,26 @@
+"""Shared fixtures: the real captures in ../shared/data (skipped when absent)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+SHARED_DATA = (ROOT / ".." / "shared" / "data").resolve()
+
+
+@pytest.fixture(scope="session")
+def shared_data() -> Path:
+    """Folder of real test captures; the test is skipped when it is not there (a fresh clone)."""
+    if not SHARED_DATA.is_dir():
+        pytest.skip(f"real test data not found at {SHARED_DATA} (only present beside the project checkout)")
+    return SHARED_DATA
+
+
+@pytest.fixture(scope="session")
+def probe_files(shared_data) -> list[Path]:
+    files = sorted((shared_data / "probes").glob("*.hdr"))
+    if not files:
+        pytest.skip("no probes in shared data")
+    return files
