@@ -66,7 +66,7 @@ def float_to_rgbe(rgb: np.ndarray) -> np.ndarray:
     mant, exp = np.frexp(vmax)  # vmax = mant * 2**exp, mant in [0.5, 1)
     exp = np.minimum(exp, 127)
     valid = vmax > 1e-38
-    scale = np.where(valid, np.ldexp(np.float32(256.0), -exp), 0.0).astype(np.float32)
+    scale = np.where(valid, np.ldexp(256.0, -np.where(valid, exp, 0)), 0.0)
     m = np.clip(np.floor(rgb * scale[..., None] + 0.5), 0, 255).astype(np.uint8)
     out = np.empty(rgb.shape[:-1] + (4,), dtype=np.uint8)
     out[..., :3] = np.where(valid[..., None], m, 0)
