@@ -1,0 +1,129 @@
+"""What the renderer is asked to show: one plain, GL-free settings object.
+
+The GUI edits a :class:`RenderSettings`; :meth:`relightviewer.render.renderer.SceneRenderer.render`
+reads it every frame.  Changing exposure, gamma, tone mapper, shading, wall mode or yaw is a
+uniform update on the GPU (no re-upload, no recompilation), so the next frame shows it.
+
+This module imports neither moderngl nor numpy, so app-state tests run without a GL context.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, replace
+
+__all__ = [
+    "RenderSettings",
+    "TONEMAPS",
+    "SHADINGS",
+    "WALL_MODES",
+    "MATERIAL_OVERRIDES",
+    "LDR_LEVELS",
+]
+
+#: Tone mappers, in the order a menu lists them.  ``"gamma"`` is the thesis's equation
+#: ``LDR = clamp(N·(H·2^exposure)^(1/gamma), 0, N)``; the others map ``x = H·2^exposure`` through
+#: a curve into [0, 1] first and then apply the same ``^(1/gamma)`` and ``N`` scaling.
+TONEMAPS = ("gamma", "reinhard", "aces", "agx")
+
+#: ``"physical"``: energy-conserving (albedo·E/π, Fresnel-weighted reflection taken out of the
+#: diffuse part).  ``"thesis"``: the thesis's plain additive mix, kept for comparison.
+SHADINGS = ("physical", "thesis")
+
+#: Wall-texture switch: radiance map, reflectance map, hand-made texture, or the three side by
+#: side in thirds along U (radiance | reflectance | texture).
+WALL_MODES = ("radiance", "reflectance", "texture", "compare")
+
+#: ``None`` keeps each part's own material; a name forces every part to that material type.
+MATERIAL_OVERRIDES = (None, "diffuse", "mirror", "glass", "glossy")
+
+#: Number of LDR levels N of the thesis's tone-mapping equation (8-bit output).
+LDR_LEVELS = 255
+
+
+@dataclass
+class RenderSettings:
+    """Per-frame render settings.
+
+    Attributes
+    ----------
+    exposure : float
+        Exposure in stops (``H·2^exposure``); any finite value, e.g. −20 … +20.
+    gamma : float
+        Display gamma, > 0 (``^(1/gamma)``).
+    tonemap : str
+        One of :data:`TONEMAPS`.
+    shading : str
+        One of :data:`SHADINGS`.
+    wall_mode : str
+        One of :data:`WALL_MODES`; applies to parts that use a texture set.
+    env_yaw : float
+        Rotation of the environment about +Y, degrees (positive turns the world's +X toward −Z,
+        i.e. counter-clockwise seen from above).
+    probe : str or None
+        Name of the probe to light with (a scene probe or one given to ``set_probe``); ``None``
+        keeps the current one.
+    show_background : bool
+        Draw the environment behind the model (else ``background_color``).
+    background_color : tuple of 3 floats
+        Linear HDR colour used when the background is hidden.
+    material_override : str or None
+        One of :data:`MATERIAL_OVERRIDES`.
+    thesis_reflection : float
+        Weight of the reflection term in ``thesis`` shading for shiny materials (the thesis added
+        ``base·diffuse + k·reflection`` with a fixed ``k``).
+    show_model : bool
+        Draw the model (False shows the probe alone).
+    """
+
+    exposure: float = 0.0
+    gamma: float = 2.2
+    tonemap: str = "gamma"
+    shading: str = "physical"
+    wall_mode: str = "texture"
+    env_yaw: float = 0.0
+    probe: str | None = None
+    show_background: bool = True
+    background_color: tuple[float, float, float] = field(default=(0.0, 0.0, 0.0))
+    material_override: str | None = None
+    thesis_reflection: float = 0.5
+    show_model: bool = True
+
+    def validate(self) -> RenderSettings:
+        """Raise ``ValueError`` naming the bad field; returns ``self`` for chaining."""
+        if not _finite(self.exposure):
+            raise ValueError(f"exposure must be a finite number of stops, got {self.exposure!r}")
+        if not _finite(self.gamma) or self.gamma <= 0:
+            raise ValueError(f"gamma must be > 0, got {self.gamma!r}")
+        for name, allowed in (
+            ("tonemap", TONEMAPS),
+            ("shading", SHADINGS),
+            ("wall_mode", WALL_MODES),
+            ("material_override", MATERIAL_OVERRIDES),
+        ):
+            value = getattr(self, name)
+            if value not in allowed:
+                choices = ", ".join(str(a) for a in allowed)
+                raise ValueError(f"{name} must be one of {choices}; got {value!r}")
+        if not _finite(self.env_yaw):
+            raise ValueError(f"env_yaw must be a finite angle in degrees, got {self.env_yaw!r}")
+        if len(self.background_color) != 3 or not all(_finite(c) for c in self.background_color):
+            raise ValueError(f"background_color must be 3 finite numbers, got {self.background_color!r}")
+        if not _finite(self.thesis_reflection) or self.thesis_reflection < 0:
+            raise ValueError(f"thesis_reflection must be >= 0, got {self.thesis_reflection!r}")
+        return self
+
+    def copy(self, **changes) -> RenderSettings:
+        """A copy with some fields changed (validated)."""
+        return replace(self, **changes).validate()
+
+    def to_dict(self) -> dict:
+        """Plain-dict form (for saving GUI state)."""
+        return asdict(self)
+
+
+def _finite(x) -> bool:
+    try:
+        x = float(x)
+    except (TypeError, ValueError):
+        return False
+    return x == x and x not in (float("inf"), float("-inf"))
