@@ -133,3 +133,244 @@ def direction_to_cube(d: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray,
     sc = np.einsum("...k,...k->...", d, basis[..., 1, :]) / ma
     tc = np.einsum("...k,...k->...", d, basis[..., 2, :]) / ma
     return face, (sc + 1.0) * 0.5 * size, (tc + 1.0) * 0.5 * size
+
+
+# ---------------------------------------------------------------------------------------------
+# Angular map and mirror ball (square images, a disk inscribed in the square).
+#
+# Normalised coordinates of pixel centres: ``a = 2 (x + 0.5)/N − 1`` (right), ``b = 1 − 2 (y + 0.5)/N``
+# (up), ``r = √(a² + b²) ≤ 1``.
+# ---------------------------------------------------------------------------------------------
+
+#: Layouts stored as one square image with the sphere mapped onto the inscribed disk.
+DISK_LAYOUTS = ("angular", "mirrorball")
+
+
+def disk_coordinates(size: int) -> tuple[np.ndarray, np.ndarray]:
+    """Normalised coordinates ``(a, b)`` of the pixel centres of an ``N × N`` disk image.
+
+    Returns two ``(N, N) float64`` arrays; ``a`` grows to the right, ``b`` upwards.
+    """
+    c = 2.0 * (np.arange(size) + 0.5) / size - 1.0
+    return np.broadcast_to(c[None, :], (size, size)).copy(), np.broadcast_to(-c[:, None], (size, size)).copy()
+
+
+def _disk_ab_to_direction(layout: str, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    r2 = a * a + b * b
+    r = np.sqrt(r2)
+    d = np.empty(np.shape(a) + (3,))
+    if layout == "angular":
+        alpha = np.pi * np.minimum(r, 1.0)
+        # sin(π r)/r → π at the centre.
+        s = np.where(r > 1e-12, np.sin(alpha) / np.maximum(r, 1e-300), np.pi)
+        d[..., 0] = a * s
+        d[..., 1] = b * s
+        d[..., 2] = -np.cos(alpha)
+    elif layout == "mirrorball":
+        nz = np.sqrt(np.maximum(1.0 - r2, 0.0))
+        # reflect((0, 0, −1), n) with n = (a, b, nz).
+        d[..., 0] = 2.0 * nz * a
+        d[..., 1] = 2.0 * nz * b
+        d[..., 2] = 2.0 * nz * nz - 1.0
+        # outside the disk the formula is meaningless; keep the rim direction −Z.
+        d[r2 > 1.0] = (0.0, 0.0, -1.0)
+    else:
+        raise ValueError(f"unknown disk layout {layout!r}; use one of {DISK_LAYOUTS}")
+    return d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-300)
+
+
+def disk_directions(layout: str, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """Directions of the pixel centres of an angular map or mirror ball image.
+
+    Parameters
+    ----------
+    layout : {"angular", "mirrorball"}
+    size : int
+        Image side ``N``.
+
+    Returns
+    -------
+    directions : (N, N, 3) float64
+        Unit directions (``−Z`` is written outside the disk).
+    inside : (N, N) bool
+        Pixel centre inside the disk (``r ≤ 1``).
+    """
+    a, b = disk_coordinates(size)
+    return _disk_ab_to_direction(layout, a, b), (a * a + b * b) <= 1.0
+
+
+def disk_jacobian(layout: str, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Solid angle per unit area of the normalised ``(a, b)`` plane, ``dΩ / (da db)``; 0 outside.
+
+    Angular map: ``π sin(π r) / r`` (α = π r); mirror ball: the constant 4 (α = 2 arcsin r, so
+    ``sin α dα = 4 r dr``).  Both integrate to 4π over the unit disk.
+    """
+    r2 = a * a + b * b
+    r = np.sqrt(r2)
+    inside = r2 <= 1.0
+    if layout == "angular":
+        j = np.where(r > 1e-12, np.pi * np.sin(np.pi * np.minimum(r, 1.0)) / np.maximum(r, 1e-300), np.pi * np.pi)
+    elif layout == "mirrorball":
+        j = np.full(np.shape(r), 4.0)
+    else:
+        raise ValueError(f"unknown disk layout {layout!r}; use one of {DISK_LAYOUTS}")
+    return np.where(inside, j, 0.0)
+
+
+def disk_solid_angles(layout: str, size: int, subsamples: int = 8) -> np.ndarray:
+    """Solid angle of every pixel of an angular map / mirror ball, ``(N, N) float64``.
+
+    Integrates :func:`disk_jacobian` over each pixel with ``subsamples × subsamples`` Gauss–Legendre
+    points (pixels cut by the rim get their partial share); the angular map's Jacobian vanishes
+    at the rim, so the total is 4π to ~1e-7.  The mirror ball's Jacobian is constant, so its
+    solid angles are 4 × the exact area of pixel ∩ disk (closed form) and sum to 4π exactly.
+    """
+    if layout == "mirrorball":
+        return 4.0 * _pixel_disk_areas(size)
+    g, w = np.polynomial.legendre.leggauss(subsamples)
+    h = 2.0 / size
+    c = -1.0 + h * (np.arange(size) + 0.5)
+    off = 0.5 * h * g
+    a = (c[:, None] + off[None, :]).reshape(-1)  # (N*s,)
+    ww = 0.5 * w
+    total = np.zeros((size, size))
+    # loop over subsample rows to keep memory at O(N² s)
+    for i in range(subsamples):
+        b_vals = -(c + off[i])  # one b per pixel row
+        j = disk_jacobian(layout, a[None, :], b_vals[:, None])  # (N, N*s)
+        total += ww[i] * (j.reshape(size, size, subsamples) * ww[None, None, :]).sum(axis=-1)
+    return total * h * h
+
+
+def _quadrant_disk_area(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Signed area of ``{0 ≤ u ≤ x, 0 ≤ v ≤ y, u² + v² ≤ 1}`` (odd in x and in y)."""
+    sx, sy = np.sign(x), np.sign(y)
+    x, y = np.minimum(np.abs(x), 1.0), np.minimum(np.abs(y), 1.0)
+    ustar = np.sqrt(np.maximum(1.0 - y * y, 0.0))
+    m = np.minimum(x, ustar)
+
+    def g(u):
+        return 0.5 * (u * np.sqrt(np.maximum(1.0 - u * u, 0.0)) + np.arcsin(u))
+
+    return sx * sy * (y * m + g(x) - g(m))
+
+
+def _pixel_disk_areas(size: int) -> np.ndarray:
+    """Exact area of every pixel ∩ unit disk in normalised units, ``(N, N) float64``."""
+    e = 2.0 * np.arange(size + 1) / size - 1.0
+    f = _quadrant_disk_area(e[None, :], e[:, None])
+    return np.abs(f[1:, 1:] - f[:-1, 1:] - f[1:, :-1] + f[:-1, :-1])
+
+
+def direction_to_disk(layout: str, d: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """Continuous pixel coordinates ``(x, y)`` of directions ``(..., 3)`` in a disk image.
+
+    Pixel centres are at integer + 0.5.  Angular: ``r = arccos(−d_z)/π``; mirror ball:
+    ``r = sin(arccos(d_z)/2) = √((1 − d_z)/2)``; the azimuth is that of ``(d_x, d_y)``.
+    """
+    d = np.asarray(d, dtype=np.float64)
+    n = np.maximum(np.linalg.norm(d, axis=-1), 1e-300)
+    dx, dy, dz = d[..., 0] / n, d[..., 1] / n, d[..., 2] / n
+    if layout == "angular":
+        r = np.arccos(np.clip(-dz, -1.0, 1.0)) / np.pi
+    elif layout == "mirrorball":
+        r = np.sqrt(np.clip((1.0 - dz) * 0.5, 0.0, 1.0))
+    else:
+        raise ValueError(f"unknown disk layout {layout!r}; use one of {DISK_LAYOUTS}")
+    rho = np.hypot(dx, dy)
+    safe = rho > 1e-15
+    ca = np.where(safe, dx / np.where(safe, rho, 1.0), 0.0)
+    sa = np.where(safe, dy / np.where(safe, rho, 1.0), 0.0)
+    a, b = r * ca, r * sa
+    return (a + 1.0) * 0.5 * size, (1.0 - b) * 0.5 * size
+
+
+# ---------------------------------------------------------------------------------------------
+# File layouts of cube maps: crosses, the OpenEXR strip and six separate faces.
+#
+# Each tile of a file layout shows one cube face as seen from inside the cube: tile pixel
+# (i, j) looks along ``F + sx R + sy U`` with ``sx = 2 (j + 0.5)/N − 1`` and
+# ``sy = 1 − 2 (i + 0.5)/N`` (F forward = the face's axis, R right, U up).
+# ---------------------------------------------------------------------------------------------
+
+_AX = {
+    "+X": (1, 0, 0), "-X": (-1, 0, 0), "+Y": (0, 1, 0), "-Y": (0, -1, 0), "+Z": (0, 0, 1), "-Z": (0, 0, -1),
+}  # fmt: skip
+
+#: Tile placements ``(tile_row, tile_col, forward, right, up)`` of every cube file layout, and
+#: the layout's size in tiles ``(rows, cols)``.
+#:
+#: - ``cross-h``: horizontal cross, 4 × 3 tiles: −X, −Z, +X, +Z in the middle row (−Z, the default
+#:   view, in the second column), +Y above and −Y below −Z.
+#: - ``cross-v``: vertical cross (HDR Shop), 3 × 4 tiles: +Y, −Z, −Y, +Z down the middle column,
+#:   −X and +X beside −Z; the +Z tile at the bottom is upside down, continuing from −Y.
+#: - ``strip``: OpenEXR's cube envmap (``Imf::CubeMap``), faces stacked vertically in OpenEXR's
+#:   order +X, −X, +Y, −Y, +Z, −Z of *its* frame, whose lat-long centre is +Z; its frame is ours
+#:   turned 180° about +Y (``(x, y, z)_exr = (−x, y, −z)``), so its first tile looks along our −X.
+#:   OpenEXR places pixel centres on the face edges (a ``(N − 1)`` scale); here they are at
+#:   texel centres like every other cube layout (a half-texel difference, 0.1° at N = 256).
+CUBE_FILE_LAYOUTS = {
+    "cross-h": (
+        (3, 4),
+        (
+            (1, 0, "-X", "-Z", "+Y"),
+            (1, 1, "-Z", "+X", "+Y"),
+            (1, 2, "+X", "+Z", "+Y"),
+            (1, 3, "+Z", "-X", "+Y"),
+            (0, 1, "+Y", "+X", "+Z"),
+            (2, 1, "-Y", "+X", "-Z"),
+        ),
+    ),
+    "cross-v": (
+        (4, 3),
+        (
+            (0, 1, "+Y", "+X", "+Z"),
+            (1, 0, "-X", "-Z", "+Y"),
+            (1, 1, "-Z", "+X", "+Y"),
+            (1, 2, "+X", "+Z", "+Y"),
+            (2, 1, "-Y", "+X", "-Z"),
+            (3, 1, "+Z", "+X", "-Y"),
+        ),
+    ),
+    "strip": (
+        (6, 1),
+        (
+            (0, 0, "-X", "-Z", "+Y"),
+            (1, 0, "+X", "+Z", "+Y"),
+            (2, 0, "+Y", "-X", "-Z"),
+            (3, 0, "-Y", "-X", "+Z"),
+            (4, 0, "-Z", "+X", "+Y"),
+            (5, 0, "+Z", "-X", "+Y"),
+        ),
+    ),
+}
+
+#: File-name suffixes of the six separate face files, in GL face order.
+FACE_FILE_SUFFIXES = ("px", "nx", "py", "ny", "pz", "nz")
+
+
+def tile_index_maps(forward: str, right: str, up: str, size: int) -> tuple[int, np.ndarray, np.ndarray]:
+    """Which GL cube texel each pixel of a tile shows.
+
+    Returns ``(face, rows, cols)`` with ``rows, cols : (N, N) int`` so that
+    ``tile = cube[face][rows, cols]`` exactly (cube faces and tiles share texel centres, so the
+    rearrangement is a lossless permutation).
+    """
+    face = CUBE_FACES.index(forward)
+    f = np.array(_AX[forward], dtype=np.float64)
+    if not np.allclose(_FACE_BASIS[face, 0], f):
+        raise AssertionError("face table mismatch")
+    r_ax, u_ax = np.array(_AX[right], float), np.array(_AX[up], float)
+    s_ax, t_ax = _FACE_BASIS[face, 1], _FACE_BASIS[face, 2]
+    # (sc, tc) = M (sx, sy); M is a signed permutation.
+    m = np.array([[r_ax @ s_ax, u_ax @ s_ax], [r_ax @ t_ax, u_ax @ t_ax]])
+    i, j = np.mgrid[0:size, 0:size]
+    sx_idx = j
+    sy_idx = size - 1 - i
+
+    def pick(row):
+        k = int(np.flatnonzero(row)[0])
+        idx = sx_idx if k == 0 else sy_idx
+        return idx if row[k] > 0 else size - 1 - idx
+
+    return face, pick(m[1]), pick(m[0])

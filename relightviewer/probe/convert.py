@@ -1,0 +1,558 @@
+"""Convert light probes between layouts, at any size, with an optional rotation.
+
+Layouts (conventions of shared/DESIGN.md and :mod:`relightviewer.probe.layouts`):
+
+===============  ===================  ===============================================
+name             array                 size means
+===============  ===================  ===============================================
+``latlong``      ``(H, 2H, 3)``        H (the height)
+``angular``      ``(N, N, 3)``         N (Debevec's angular map, −Z at the centre)
+``mirrorball``   ``(N, N, 3)``         N (orthographic ball seen from +Z)
+``cube``         ``(6, N, N, 3)``      N; GL face order, uploads to ``texture_cube`` unchanged
+``faces``        ``(6, N, N, 3)``      the same array, stored as six files by :mod:`.io`
+``cross-h``      ``(3N, 4N, 3)``       N (face size)
+``cross-v``      ``(4N, 3N, 3)``       N (HDR Shop vertical cross)
+``strip``        ``(6N, N, 3)``        N (OpenEXR cube envmap)
+===============  ===================  ===============================================
+
+Cube-family conversions (cube ↔ faces ↔ crosses ↔ strip at the same face size, no rotation)
+are lossless permutations of texels.  Everything else is resampled by gathering: every output
+pixel is the solid-angle-weighted mean of ``s × s`` stratified sub-samples over its footprint,
+each a bilinear look-up into the source.  Bilinear look-ups wrap across lat-long seams and the
+poles and across cube face edges (faces are padded with their neighbours' texels), so there are
+no seams.  When the source is much finer than the output it is first reduced by exact 2 × 2
+area filters (solid-angle weighted box, which conserves Σ L Ω exactly) until it is less than twice
+as fine, then the sub-samples cover the rest: power (Σ radiance × solid angle) is preserved
+to well under 0.5 % even for a probe with a sun 10⁵ × brighter than the sky
+(benchmarks/probe.md).  Upsampling is plain bilinear.
+
+References
+----------
+P. Debevec, "Rendering synthetic objects into real scenes", SIGGRAPH 1998 (angular map).
+OpenEXR, ``ImfEnvmap.h`` (lat-long and cube envmap conventions).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from relightviewer.errors import InputError, ShapeMismatchError
+from relightviewer.probe import layouts as L
+from relightviewer.probe.rotation import rotation_matrix
+from relightviewer.progress import ProgressFn, report
+
+__all__ = [
+    "LAYOUTS",
+    "CUBE_FAMILY",
+    "convert_probe",
+    "to_latlong",
+    "to_cube",
+    "cube_from_layout",
+    "cube_to_layout",
+    "layout_size",
+    "layout_shape",
+    "solid_angles",
+    "probe_power",
+    "sample_probe",
+    "rotate_probe",
+]
+
+#: Every layout name :func:`convert_probe` accepts.
+LAYOUTS = ("latlong", "angular", "mirrorball", "cube", "faces", "cross-h", "cross-v", "strip")
+#: Layouts that hold the six faces of a cube map.
+CUBE_FAMILY = ("cube", "faces", "cross-h", "cross-v", "strip")
+
+_EPS = 1e-9
+
+
+def _check_layout(layout: str) -> str:
+    if layout not in LAYOUTS:
+        raise InputError(f"unknown probe layout {layout!r}; use one of {', '.join(LAYOUTS)}")
+    return layout
+
+
+def _check_image(image, layout: str) -> np.ndarray:
+    a = np.asarray(image)
+    if a.dtype.kind not in "fiu":
+        raise InputError(f"probe image has dtype {a.dtype}; expected float or integer pixels")
+    if a.ndim == (4 if layout in ("cube", "faces") else 3) and a.shape[-1] == 4:
+        a = a[..., :3]
+    a = a.astype(np.float32, copy=False)
+    if not np.all(np.isfinite(a)):
+        raise InputError("probe image contains NaN or infinite pixels")
+    return a
+
+
+def layout_shape(layout: str, size: int) -> tuple[int, ...]:
+    """Array shape of a probe of ``layout`` with ``size`` (see the module table)."""
+    _check_layout(layout)
+    n = int(size)
+    if n < 1:
+        raise InputError(f"probe size must be a positive integer, not {size}")
+    if layout == "latlong":
+        return (n, 2 * n, 3)
+    if layout in L.DISK_LAYOUTS:
+        return (n, n, 3)
+    if layout in ("cube", "faces"):
+        return (6, n, n, 3)
+    (rows, cols), _ = L.CUBE_FILE_LAYOUTS[layout]
+    return (rows * n, cols * n, 3)
+
+
+def layout_size(image, layout: str) -> int:
+    """The ``size`` of a probe array (lat-long height, face size, disk side); checks the shape."""
+    _check_layout(layout)
+    shape = np.shape(image)
+    if layout in ("cube", "faces"):
+        if len(shape) != 4 or shape[0] != 6 or shape[1] != shape[2] or shape[3] not in (3, 4):
+            raise ShapeMismatchError(f"a {layout} probe must be (6, N, N, 3), not {shape}")
+        return int(shape[1])
+    if len(shape) != 3 or shape[2] not in (3, 4):
+        raise ShapeMismatchError(f"a {layout} probe must be (H, W, 3), not {shape}")
+    h, w = shape[:2]
+    if layout == "latlong":
+        if w != 2 * h:
+            raise ShapeMismatchError(f"a lat-long probe must be twice as wide as high, not {w}×{h}")
+        return int(h)
+    if layout in L.DISK_LAYOUTS:
+        if w != h:
+            raise ShapeMismatchError(f"an {layout} probe must be square, not {w}×{h}")
+        return int(h)
+    (rows, cols), _ = L.CUBE_FILE_LAYOUTS[layout]
+    if h % rows or w % cols or h // rows != w // cols:
+        raise ShapeMismatchError(
+            f"a {layout} probe must be {cols}N wide and {rows}N high (square faces), not {w}×{h}"
+        )
+    return int(h // rows)
+
+
+# ----------------------------------------------------------------------------------------------
+# Lossless cube-family rearrangements
+# ----------------------------------------------------------------------------------------------
+
+
+def cube_from_layout(image, layout: str) -> np.ndarray:
+    """The ``(6, N, N, 3)`` GL cube of a cube-family probe (exact texel permutation)."""
+    a = _check_image(image, layout)
+    n = layout_size(a, layout)
+    if layout in ("cube", "faces"):
+        return a
+    if layout not in L.CUBE_FILE_LAYOUTS:
+        raise InputError(f"{layout} is not a cube layout; use convert_probe to resample it")
+    _, tiles = L.CUBE_FILE_LAYOUTS[layout]
+    cube = np.zeros((6, n, n, 3), dtype=np.float32)
+    for tr, tc, f, r, u in tiles:
+        face, rows, cols = L.tile_index_maps(f, r, u, n)
+        cube[face][rows, cols] = a[tr * n : (tr + 1) * n, tc * n : (tc + 1) * n]
+    return cube
+
+
+def cube_to_layout(cube, layout: str) -> np.ndarray:
+    """Lay a ``(6, N, N, 3)`` GL cube out as ``layout`` (unused cross tiles are 0)."""
+    c = _check_image(cube, "cube")
+    n = layout_size(c, "cube")
+    if layout in ("cube", "faces"):
+        return c
+    if layout not in L.CUBE_FILE_LAYOUTS:
+        raise InputError(f"{layout} is not a cube layout; use convert_probe to resample it")
+    (rows_t, cols_t), tiles = L.CUBE_FILE_LAYOUTS[layout]
+    out = np.zeros((rows_t * n, cols_t * n, 3), dtype=np.float32)
+    for tr, tc, f, r, u in tiles:
+        face, rows, cols = L.tile_index_maps(f, r, u, n)
+        out[tr * n : (tr + 1) * n, tc * n : (tc + 1) * n] = c[face][rows, cols]
+    return out
+
+
+# ----------------------------------------------------------------------------------------------
+# Solid angles and power
+# ----------------------------------------------------------------------------------------------
+
+
+def solid_angles(layout: str, size: int) -> np.ndarray:
+    """Solid angle (sr) of every pixel of a ``layout`` probe of ``size``; sums to 4π.
+
+    Shape ``layout_shape(layout, size)[:-1]``; pixels outside the disk or in the empty tiles of a
+    cross have 0.
+    """
+    _check_layout(layout)
+    if layout == "latlong":
+        return L.latlong_solid_angles(size)
+    if layout in L.DISK_LAYOUTS:
+        return L.disk_solid_angles(layout, size)
+    cube = L.cube_solid_angles(size)
+    if layout in ("cube", "faces"):
+        return cube
+    return cube_to_layout(np.repeat(cube[..., None], 3, axis=-1), layout)[..., 0].astype(np.float64)
+
+
+def probe_power(image, layout: str) -> np.ndarray:
+    """Total power ``Σ L Ω`` per channel, ``(3,) float64`` (W/m²·(radiance unit) × sr)."""
+    a = _check_image(image, layout)
+    n = layout_size(a, layout)
+    if layout in L.CUBE_FILE_LAYOUTS:
+        a = cube_from_layout(a, layout)
+        layout = "cube"
+    w = solid_angles(layout, n)
+    return (a.astype(np.float64) * w[..., None]).reshape(-1, 3).sum(axis=0)
+
+
+# ----------------------------------------------------------------------------------------------
+# Sources: bilinear look-up by direction, exact 2x area reduction
+# ----------------------------------------------------------------------------------------------
+
+
+def _gather_bilinear(flat: np.ndarray, width: int, x: np.ndarray, y: np.ndarray, base=None, mask=None):
+    """Bilinear look-up in a padded image flattened to ``(rows*width, 3)``.
+
+    ``x, y`` are continuous coordinates in padded pixel units whose integer part addresses the
+    top-left tap.  ``base`` is an optional per-point row offset (cube faces).
+    """
+    x0 = np.floor(x)
+    y0 = np.floor(y)
+    fx = (x - x0).astype(np.float32)[..., None]
+    fy = (y - y0).astype(np.float32)[..., None]
+    i = y0.astype(np.int64) * width + x0.astype(np.int64)
+    if base is not None:
+        i += base
+    v00, v01, v10, v11 = flat[i], flat[i + 1], flat[i + width], flat[i + width + 1]
+    if mask is None:
+        top = v00 + (v01 - v00) * fx
+        bot = v10 + (v11 - v10) * fx
+        return top + (bot - top) * fy
+    m = mask
+    w00 = (1 - fx) * (1 - fy) * m[i][..., None]
+    w01 = fx * (1 - fy) * m[i + 1][..., None]
+    w10 = (1 - fx) * fy * m[i + width][..., None]
+    w11 = fx * fy * m[i + width + 1][..., None]
+    ws = w00 + w01 + w10 + w11
+    out = v00 * w00 + v01 * w01 + v10 * w10 + v11 * w11
+    return np.where(ws > 0, out / np.maximum(ws, 1e-30), 0.0).astype(np.float32)
+
+
+class _LatLongSource:
+    layout = "latlong"
+
+    def __init__(self, image: np.ndarray):
+        self.image = image
+        self.h, self.w = image.shape[:2]
+        h, w = self.h, self.w
+        pad = np.empty((h + 2, w + 2, 3), dtype=np.float32)
+        pad[1:-1, 1:-1] = image
+        # across a pole the neighbour of (x, row 0) is (x + W/2, row 0)
+        pad[0, 1:-1] = np.roll(image[0], -(w // 2), axis=0)
+        pad[-1, 1:-1] = np.roll(image[-1], -(w // 2), axis=0)
+        pad[:, 0] = pad[:, -2]
+        pad[:, -1] = pad[:, 1]
+        self.flat = pad.reshape(-1, 3)
+
+    @property
+    def pixel_angle(self) -> float:
+        return math.sqrt(4 * math.pi / (self.h * self.w))
+
+    def can_halve(self) -> bool:
+        return self.h % 2 == 0 and self.w % 2 == 0 and self.h >= 2
+
+    def halve(self) -> _LatLongSource:
+        om = L.latlong_solid_angles(self.h, self.w)[:, :1].astype(np.float64)  # (H, 1)
+        p = (self.image.astype(np.float64) * om[..., None]).reshape(self.h // 2, 2, self.w // 2, 2, 3).sum((1, 3))
+        o = om.reshape(self.h // 2, 2).sum(1)[:, None, None] * 2
+        return _LatLongSource((p / o).astype(np.float32))
+
+    def sample(self, d: np.ndarray) -> np.ndarray:
+        x, y = L.direction_to_latlong(d, self.h, self.w)
+        x = np.mod(x, self.w) + 0.5  # padded: +1 - 0.5
+        y = np.clip(y, 0.0, self.h) + 0.5
+        x = np.minimum(x, self.w + 0.5 - _EPS)
+        y = np.minimum(y, self.h + 0.5 - _EPS)
+        return _gather_bilinear(self.flat, self.w + 2, x, y)
+
+
+class _CubeSource:
+    layout = "cube"
+
+    def __init__(self, cube: np.ndarray):
+        self.cube = cube
+        n = self.n = cube.shape[1]
+        pad = np.zeros((6, n + 2, n + 2, 3), dtype=np.float32)
+        pad[:, 1:-1, 1:-1] = cube
+        # border texels: the nearest texel of the neighbouring face along the same direction
+        k = np.arange(-1, n + 1)
+        c = 2.0 * (k + 0.5) / n - 1.0
+        border = np.zeros((n + 2, n + 2), dtype=bool)
+        border[0, :] = border[-1, :] = border[:, 0] = border[:, -1] = True
+        rr, cc = np.nonzero(border)
+        basis = L.cube_face_basis()
+        for f in range(6):
+            d = basis[f, 0] + c[cc][:, None] * basis[f, 1] + c[rr][:, None] * basis[f, 2]
+            ff, col, row = L.direction_to_cube(d, n)
+            col = np.clip(np.floor(col).astype(int), 0, n - 1)
+            row = np.clip(np.floor(row).astype(int), 0, n - 1)
+            pad[f, rr, cc] = cube[ff, row, col]
+        self.flat = pad.reshape(-1, 3)
+
+    @property
+    def pixel_angle(self) -> float:
+        return math.sqrt(4 * math.pi / (6 * self.n * self.n))
+
+    def can_halve(self) -> bool:
+        return self.n % 2 == 0 and self.n >= 2
+
+    def halve(self) -> _CubeSource:
+        n = self.n
+        om = L.cube_solid_angles(n)[0].astype(np.float64)
+        p = (self.cube.astype(np.float64) * om[None, ..., None]).reshape(6, n // 2, 2, n // 2, 2, 3).sum((2, 4))
+        o = om.reshape(n // 2, 2, n // 2, 2).sum((1, 3))
+        return _CubeSource((p / o[None, ..., None]).astype(np.float32))
+
+    def sample(self, d: np.ndarray) -> np.ndarray:
+        n = self.n
+        face, col, row = L.direction_to_cube(d, n)
+        x = np.clip(col, 0.0, n - _EPS) + 0.5
+        y = np.clip(row, 0.0, n - _EPS) + 0.5
+        return _gather_bilinear(self.flat, n + 2, x, y, base=face.astype(np.int64) * (n + 2) * (n + 2))
+
+
+class _DiskSource:
+    def __init__(self, image: np.ndarray, layout: str, omega: np.ndarray | None = None):
+        self.layout = layout
+        self.image = image
+        n = self.n = image.shape[0]
+        self.omega = L.disk_solid_angles(layout, n) if omega is None else omega
+        pad = np.zeros((n + 2, n + 2, 3), dtype=np.float32)
+        pad[1:-1, 1:-1] = image
+        m = np.zeros((n + 2, n + 2), dtype=np.float32)
+        m[1:-1, 1:-1] = self.omega > 0
+        self.flat = pad.reshape(-1, 3)
+        self.mask = m.reshape(-1)
+
+    @property
+    def pixel_angle(self) -> float:
+        return math.sqrt(4 * math.pi / max(np.count_nonzero(self.omega), 1))
+
+    def can_halve(self) -> bool:
+        return self.n % 2 == 0 and self.n >= 2
+
+    def halve(self) -> _DiskSource:
+        n = self.n
+        om = self.omega
+        p = (self.image.astype(np.float64) * om[..., None]).reshape(n // 2, 2, n // 2, 2, 3).sum((1, 3))
+        o = om.reshape(n // 2, 2, n // 2, 2).sum((1, 3))
+        img = np.where(o[..., None] > 0, p / np.maximum(o, 1e-300)[..., None], 0.0).astype(np.float32)
+        return _DiskSource(img, self.layout, o)
+
+    def sample(self, d: np.ndarray) -> np.ndarray:
+        n = self.n
+        x, y = L.direction_to_disk(self.layout, d, n)
+        x = np.clip(x, 0.0, n - _EPS) + 0.5
+        y = np.clip(y, 0.0, n - _EPS) + 0.5
+        return _gather_bilinear(self.flat, n + 2, x, y, mask=self.mask)
+
+
+def _make_source(image: np.ndarray, layout: str):
+    if layout == "latlong":
+        return _LatLongSource(image)
+    if layout in L.DISK_LAYOUTS:
+        return _DiskSource(image, layout)
+    return _CubeSource(cube_from_layout(image, layout))
+
+
+# ----------------------------------------------------------------------------------------------
+# Destinations: sub-sample directions and their solid-angle densities
+# ----------------------------------------------------------------------------------------------
+
+
+def _dst_samples(layout: str, n: int, ox: float, oy: float) -> tuple[np.ndarray, np.ndarray]:
+    """Directions ``(..., 3)`` and solid-angle densities ``(...)`` at offset ``(ox, oy)`` (pixels,
+    relative to the pixel centres) of every pixel of a ``layout`` probe (``cube`` for the family)."""
+    if layout == "latlong":
+        h, w = n, 2 * n
+        theta = np.pi * (np.arange(h) + 0.5 + oy) / h
+        phi = 2.0 * np.pi * ((np.arange(w) + 0.5 + ox) / w - 0.5)
+        st, ct = np.sin(theta)[:, None], np.cos(theta)[:, None]
+        d = np.empty((h, w, 3))
+        d[..., 0] = st * np.sin(phi)[None, :]
+        d[..., 1] = ct
+        d[..., 2] = -st * np.cos(phi)[None, :]
+        return d, np.broadcast_to(np.abs(st), (h, w))
+    if layout in L.DISK_LAYOUTS:
+        c = 2.0 * (np.arange(n) + 0.5) / n - 1.0
+        a = np.broadcast_to((c + 2.0 * ox / n)[None, :], (n, n))
+        b = np.broadcast_to(-(c + 2.0 * oy / n)[:, None], (n, n))
+        return L._disk_ab_to_direction(layout, a, b), L.disk_jacobian(layout, a, b)
+    c = 2.0 * (np.arange(n) + 0.5) / n - 1.0
+    sc = (c + 2.0 * ox / n)[None, None, :, None]
+    tc = (c + 2.0 * oy / n)[None, :, None, None]
+    basis = L.cube_face_basis()
+    d = basis[:, None, None, 0] + sc * basis[:, None, None, 1] + tc * basis[:, None, None, 2]
+    r2 = 1.0 + sc[..., 0] ** 2 + tc[..., 0] ** 2
+    return d, np.broadcast_to(r2**-1.5, (6, n, n))
+
+
+def _default_size(layout: str, src_layout: str, src_size: int) -> int:
+    """Output size with about the same number of pixels over the sphere as the input."""
+    if src_layout == "latlong":
+        pixels = 2 * src_size**2
+    elif src_layout in L.DISK_LAYOUTS:
+        pixels = math.pi / 4 * src_size**2
+    else:
+        pixels = 6 * src_size**2
+    if layout == "latlong":
+        return max(1, round(math.sqrt(pixels / 2)))
+    if layout in L.DISK_LAYOUTS:
+        return max(1, round(math.sqrt(pixels * 4 / math.pi)))
+    return max(1, round(math.sqrt(pixels / 6)))
+
+
+def sample_probe(image, layout: str, directions, *, rotation=None) -> np.ndarray:
+    """Bilinear radiance of a probe along ``directions (..., 3)``; returns ``(..., 3) float32``.
+
+    Wraps across lat-long seams, poles and cube face edges.  With ``rotation`` (yaw, pitch, roll)
+    the probe is rotated first (see :mod:`relightviewer.probe.rotation`).
+    """
+    _check_layout(layout)
+    a = _check_image(image, layout)
+    layout_size(a, layout)
+    d = np.asarray(directions, dtype=np.float64)
+    if d.shape[-1:] != (3,):
+        raise ShapeMismatchError(f"directions must have shape (..., 3), not {d.shape}")
+    if rotation is not None:
+        d = d @ rotation_matrix(*rotation)
+    src = _make_source(a, layout)
+    flat = d.reshape(-1, 3)
+    return src.sample(flat).reshape(d.shape[:-1] + (3,)).astype(np.float32)
+
+
+def convert_probe(
+    image,
+    src: str,
+    dst: str,
+    size: int | None = None,
+    rotation: tuple[float, float, float] | None = None,
+    progress: ProgressFn | None = None,
+    *,
+    supersample: int | None = None,
+    chunk: int = 1 << 20,
+) -> np.ndarray:
+    """Convert a light probe from layout ``src`` to layout ``dst``.
+
+    Parameters
+    ----------
+    image : array
+        The probe in layout ``src`` (see the module table); float32 or integer pixels, 3 or 4
+        channels (alpha is dropped).
+    src, dst : str
+        Layout names from :data:`LAYOUTS`.
+    size : int, optional
+        Output size: lat-long height, cube face side, disk side.  Default: about as many pixels
+        over the sphere as the input has.
+    rotation : (yaw, pitch, roll), optional
+        Degrees; rotates the probe (:mod:`relightviewer.probe.rotation`).
+    progress : callable, optional
+        ``progress(fraction, message)``.
+    supersample : int, optional
+        Sub-samples per output pixel side; default from the source/output resolution ratio
+        (1 when upsampling, up to 4 after the exact 2× area reductions).
+    chunk : int
+        Output pixels per vectorised batch (memory knob).
+
+    Returns
+    -------
+    (…) float32
+        The probe in layout ``dst``: ``(H, 2H, 3)``, ``(N, N, 3)``, ``(6, N, N, 3)`` or the
+        cross / strip image.  Pixels outside the disk of angular / mirror-ball outputs and the
+        empty tiles of crosses are 0.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> ll = np.ones((32, 64, 3), np.float32)
+    >>> convert_probe(ll, "latlong", "cube", size=16).shape
+    (6, 16, 16, 3)
+    """
+    _check_layout(src)
+    _check_layout(dst)
+    a = _check_image(image, src)
+    n_src = layout_size(a, src)
+    n = _default_size(dst, src, n_src) if size is None else int(size)
+    if n < 1:
+        raise InputError(f"output size must be a positive integer, not {size}")
+    rot = None
+    if rotation is not None:
+        rot = rotation_matrix(*rotation)
+        if np.allclose(rot, np.eye(3), atol=1e-15):
+            rot = None
+
+    # lossless cube-family rearrangement
+    if src in CUBE_FAMILY and dst in CUBE_FAMILY and n == n_src and rot is None:
+        report(progress, 1.0, "rearranged cube faces")
+        return cube_to_layout(cube_from_layout(a, src), dst)
+    if src == dst and n == n_src and rot is None:
+        report(progress, 1.0, "nothing to do")
+        return a.copy()
+
+    inner = "cube" if dst in CUBE_FAMILY else dst
+    report(progress, 0.0, f"preparing {src} source")
+    source = _make_source(a, src)
+    if inner == "latlong":
+        dst_angle = math.sqrt(4 * math.pi / (2 * n * n))
+    elif inner in L.DISK_LAYOUTS:
+        dst_angle = 4.0 / n
+    else:
+        dst_angle = math.sqrt(4 * math.pi / (6 * n * n))
+    while source.pixel_angle * 2.0 <= dst_angle and source.can_halve():
+        source = source.halve()
+    ratio = dst_angle / source.pixel_angle
+    if supersample is None:
+        s = 1 if ratio <= 1.0 + 1e-6 else min(int(math.ceil(2.0 * ratio)), 8)
+    else:
+        s = int(supersample)
+        if s < 1:
+            raise InputError(f"supersample must be ≥ 1, not {supersample}")
+
+    offsets = (np.arange(s) + 0.5) / s - 0.5
+    acc = None
+    wsum = None
+    total = s * s
+    done = 0
+    for oy in offsets:
+        for ox in offsets:
+            d, w = _dst_samples(inner, n, ox, oy)
+            shape = d.shape[:-1]
+            d = d.reshape(-1, 3)
+            w = np.ascontiguousarray(w, dtype=np.float64).reshape(-1)
+            if rot is not None:
+                d = d @ rot  # Rᵀ d for row vectors
+            vals = np.empty((d.shape[0], 3), dtype=np.float32)
+            for k in range(0, d.shape[0], chunk):
+                vals[k : k + chunk] = source.sample(d[k : k + chunk])
+            if acc is None:
+                acc = np.zeros((d.shape[0], 3), dtype=np.float64)
+                wsum = np.zeros(d.shape[0], dtype=np.float64)
+            acc += vals * w[:, None]
+            wsum += w
+            done += 1
+            report(progress, done / total, f"{src} → {dst} {done}/{total}")
+    out = np.where(wsum[:, None] > 0, acc / np.maximum(wsum, 1e-300)[:, None], 0.0)
+    out = out.reshape(shape + (3,)).astype(np.float32)
+    if inner in L.DISK_LAYOUTS:
+        out[~(L.disk_solid_angles(inner, n) > 0)] = 0.0
+    if dst in L.CUBE_FILE_LAYOUTS:
+        out = cube_to_layout(out, dst)
+    return out
+
+
+def rotate_probe(image, layout: str, rotation, progress: ProgressFn | None = None) -> np.ndarray:
+    """Rotate a probe in place of its layout (same layout and size)."""
+    return convert_probe(image, layout, layout, size=layout_size(image, layout), rotation=rotation, progress=progress)
+
+
+def to_latlong(image, layout: str, height: int | None = None, **kwargs) -> np.ndarray:
+    """Convert any layout to a ``(H, 2H, 3)`` lat-long (see :func:`convert_probe`)."""
+    return convert_probe(image, layout, "latlong", size=height, **kwargs)
+
+
+def to_cube(image, layout: str, size: int | None = None, **kwargs) -> np.ndarray:
+    """Convert any layout to a ``(6, N, N, 3)`` GL cube (see :func:`convert_probe`)."""
+    return convert_probe(image, layout, "cube", size=size, **kwargs)

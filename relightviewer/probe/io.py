@@ -1,0 +1,208 @@
+"""Read and write light probes in any file layout, detecting the layout when not given.
+
+Detection (:func:`detect_layout`), in order:
+
+1. six separate face files (``faces``): a folder holding ``px nx py ny pz nz`` images, a path
+   with a ``{face}`` placeholder, a sequence of six paths, or a path whose stem ends in
+   ``_px`` / ``-px`` / ``px`` ... with its five siblings present;
+2. the OpenEXR ``envmap`` attribute: ``latlong`` → ``latlong``, ``cube`` → ``strip`` (OpenEXR
+   stores cube maps as a vertical strip of six faces);
+3. the aspect ratio: 2:1 → ``latlong``, 1:6 → ``strip``, 4:3 → ``cross-h``, 3:4 → ``cross-v``;
+   a square image is an ``angular`` map or a ``mirrorball``, which the pixels cannot tell apart:
+   the file name decides (``ball``, ``mirror``, ``chrome``, ``sphere`` → mirror ball; ``angular``,
+   ``angmap``, ``probe`` → angular), otherwise an :class:`~relightviewer.errors.InputError` asks
+   for the layout.
+
+Face files hold the GL faces exactly as they upload to ``texture_cube`` (row 0 of the image is
+t = 0), named ``<stem>_px<suffix>`` ... ``<stem>_nz<suffix>``.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from relightviewer.errors import FormatError, InputError, ShapeMismatchError
+from relightviewer.imageio import read_image_info, write_image
+from relightviewer.probe.convert import LAYOUTS, layout_size
+from relightviewer.probe.layouts import FACE_FILE_SUFFIXES
+
+__all__ = ["read_probe", "write_probe", "detect_layout", "face_paths", "FILE_LAYOUTS"]
+
+#: Layouts that :func:`write_probe` can store (``cube`` is written as six face files).
+FILE_LAYOUTS = LAYOUTS
+
+_BALL_WORDS = ("ball", "mirror", "chrome", "sphere")
+_ANGULAR_WORDS = ("angular", "angmap", "probe", "lightprobe")
+_FACE_RE = re.compile(r"^(?P<stem>.*?)(?P<sep>[_\-.]?)(?P<face>px|nx|py|ny|pz|nz)$", re.IGNORECASE)
+
+
+def face_paths(path) -> list[Path]:
+    """The six face file paths of ``path`` in GL order (+X, −X, +Y, −Y, +Z, −Z).
+
+    ``path`` may contain ``{face}`` (replaced by ``px`` ... ``nz``), name one face file
+    (``sky_px.hdr``) or a plain stem (``sky.hdr`` → ``sky_px.hdr`` ...).
+    """
+    p = str(path)
+    if "{face}" in p:
+        return [Path(p.replace("{face}", s)) for s in FACE_FILE_SUFFIXES]
+    path = Path(p)
+    m = _FACE_RE.match(path.stem)
+    if m:
+        stem, sep = m.group("stem"), m.group("sep")
+        upper = m.group("face").isupper()
+        return [path.with_name(f"{stem}{sep}{s.upper() if upper else s}{path.suffix}") for s in FACE_FILE_SUFFIXES]
+    return [path.with_name(f"{path.stem}_{s}{path.suffix}") for s in FACE_FILE_SUFFIXES]
+
+
+def _folder_faces(folder: Path) -> list[Path] | None:
+    found = []
+    for s in FACE_FILE_SUFFIXES:
+        hits = sorted(q for q in folder.iterdir() if q.is_file() and _FACE_RE.match(q.stem) and
+                      _FACE_RE.match(q.stem).group("face").lower() == s)  # fmt: skip
+        if len(hits) != 1:
+            return None
+        found.append(hits[0])
+    return found
+
+
+def _faces_source(path) -> list[Path] | None:
+    """The six face files ``path`` denotes, or None when it denotes one image file."""
+    if isinstance(path, Sequence) and not isinstance(path, str | bytes):
+        paths = [Path(p) for p in path]
+        if len(paths) != 6:
+            raise InputError(f"a cube map from separate faces needs six files (+X −X +Y −Y +Z −Z), got {len(paths)}")
+        return paths
+    p = Path(path)
+    if p.is_dir():
+        faces = _folder_faces(p)
+        if faces is None:
+            raise InputError(
+                f"{p}: a folder of cube faces must hold exactly one file each named *px, *nx, *py, *ny, *pz, *nz"
+            )
+        return faces
+    if "{face}" in str(p):
+        return face_paths(p)
+    if p.is_file():
+        if _FACE_RE.match(p.stem) and all(q.is_file() for q in face_paths(p)):
+            return face_paths(p)
+        return None
+    candidates = face_paths(p)
+    if all(q.is_file() for q in candidates):
+        return candidates
+    return None
+
+
+def detect_layout(shape: tuple[int, ...], info: dict | None = None, path=None) -> str:
+    """Layout name of an image of ``shape`` (H, W, ...) with reader ``info`` (see module doc)."""
+    info = info or {}
+    h, w = int(shape[0]), int(shape[1])
+    where = f"{path}: " if path is not None else ""
+    env = info.get("envmap")
+    if env == "latlong":
+        if w != 2 * h:
+            raise FormatError(f"{where}tagged as a lat-long envmap but is {w}×{h}, not 2:1")
+        return "latlong"
+    if env == "cube":
+        if h != 6 * w:
+            raise FormatError(f"{where}tagged as a cube envmap but is {w}×{h}, not a 1:6 vertical strip")
+        return "strip"
+    if w == 2 * h:
+        return "latlong"
+    if h == 6 * w:
+        return "strip"
+    if 3 * w == 4 * h:
+        return "cross-h"
+    if 4 * w == 3 * h:
+        return "cross-v"
+    if w == h:
+        name = Path(str(path)).stem.lower() if path is not None else ""
+        if any(k in name for k in _BALL_WORDS):
+            return "mirrorball"
+        if any(k in name for k in _ANGULAR_WORDS):
+            return "angular"
+        raise InputError(
+            f"{where}a square {w}×{h} image is either an angular map or a mirror ball; "
+            "say which (--from angular or --from mirrorball)"
+        )
+    raise InputError(
+        f"{where}cannot tell the probe layout of a {w}×{h} image (lat-long is 2:1, strip 1:6, "
+        "cross-h 4:3, cross-v 3:4, angular/mirrorball 1:1); give it (--from LAYOUT)"
+    )
+
+
+def read_probe(path, layout: str | None = None) -> tuple[np.ndarray, str]:
+    """Read a light probe; returns ``(image, layout)``.
+
+    Parameters
+    ----------
+    path : path, str with ``{face}``, folder or sequence of six paths
+        The probe file (any format :func:`relightviewer.imageio.read_image` reads) or its six
+        faces.
+    layout : str, optional
+        One of :data:`relightviewer.probe.convert.LAYOUTS`; detected when None.
+
+    Returns
+    -------
+    image : (H, W, 3) or (6, N, N, 3) float32
+        The probe in its own layout (faces: the GL cube).
+    layout : str
+        The given or detected layout name.
+    """
+    if layout is not None and layout not in LAYOUTS:
+        raise InputError(f"unknown probe layout {layout!r}; use one of {', '.join(LAYOUTS)}")
+    faces = None
+    if layout in (None, "faces", "cube"):
+        faces = _faces_source(path)
+    if faces is None and layout in ("faces", "cube"):
+        raise InputError(f"{path}: six face files *_px ... *_nz not found")
+    if faces is not None:
+        imgs = []
+        for q in faces:
+            img, _ = read_image_info(q)
+            imgs.append(img)
+        n = imgs[0].shape[0]
+        for q, img in zip(faces, imgs):
+            if img.shape[:2] != (n, n):
+                raise ShapeMismatchError(
+                    f"{q}: cube faces must all be square and of one size; this one is {img.shape[1]}×{img.shape[0]}, "
+                    f"{faces[0].name} is {imgs[0].shape[1]}×{n}"
+                )
+        return np.stack(imgs).astype(np.float32), "faces"
+    image, info = read_image_info(path)
+    if layout is None:
+        layout = detect_layout(image.shape, info, path)
+    try:
+        layout_size(image, layout)
+    except ShapeMismatchError as exc:
+        raise ShapeMismatchError(f"{path}: {exc}") from None
+    return image, layout
+
+
+def write_probe(path, image, layout: str, **options) -> list[Path]:
+    """Write a probe in ``layout``; returns the paths written.
+
+    ``faces`` and ``cube`` arrays ``(6, N, N, 3)`` are written as six face files (see
+    :func:`face_paths`); an ``.exr`` lat-long or strip is tagged with the OpenEXR ``envmap``
+    attribute.  ``options`` go to :func:`relightviewer.imageio.write_image`.
+    """
+    if layout not in LAYOUTS:
+        raise InputError(f"unknown probe layout {layout!r}; use one of {', '.join(LAYOUTS)}")
+    try:
+        layout_size(image, layout)
+    except ShapeMismatchError as exc:
+        raise ShapeMismatchError(f"{path}: {exc}") from None
+    image = np.asarray(image, dtype=np.float32)
+    if layout in ("faces", "cube"):
+        paths = face_paths(path)
+        for q, face in zip(paths, image):
+            write_image(q, face, **options)
+        return paths
+    path = Path(path)
+    if path.suffix.lower() == ".exr" and layout in ("latlong", "strip") and "envmap" not in options:
+        options = dict(options, envmap="latlong" if layout == "latlong" else "cube")
+    write_image(path, image, **options)
+    return [path]
