@@ -1,0 +1,262 @@
+"""ImGui panels of the viewer: functions of :class:`relightviewer.gui.state.AppState`.
+
+Each function draws with ImGui and turns what the user did into calls of the state's methods;
+there is no logic here beyond layout.  :func:`draw_ui` draws everything for one frame.  Item
+rectangles of the main controls are recorded in ``state.ui_rects`` (label → ``(x0, y0, x1,
+y1)`` in window pixels) so the viewer's test-script hook can click and drag them like a user.
+"""
+
+from __future__ import annotations
+
+from imgui_bundle import imgui
+
+from relightviewer.errors import RelightError
+from relightviewer.gui import tools
+from relightviewer.gui.state import EXPOSURE_RANGE, GAMMA_RANGE, TEXTURE_SLOTS, AppState
+from relightviewer.render.settings import MATERIAL_OVERRIDES, SHADINGS, TONEMAPS, WALL_MODES
+
+__all__ = ["draw_ui", "draw_menu_bar", "draw_panel", "draw_dialog", "draw_jobs", "PANEL_WIDTH"]
+
+PANEL_WIDTH = 330
+_ERROR = imgui.ImVec4(1.0, 0.45, 0.4, 1.0)
+_INFO = imgui.ImVec4(0.7, 0.9, 0.7, 1.0)
+_DIM = imgui.ImVec4(0.65, 0.65, 0.65, 1.0)
+
+_WALL_LABELS = {"radiance": "radiance map", "reflectance": "reflectance map", "texture": "hand-made texture",
+                "compare": "compare (thirds)"}  # fmt: skip
+_TONEMAP_LABELS = {"gamma": "thesis: clamp(N(H 2^e)^(1/g))", "reinhard": "Reinhard", "aces": "ACES (fitted)",
+                   "agx": "AgX-like"}  # fmt: skip
+
+
+def _record(state: AppState, key: str) -> None:
+    lo, hi = imgui.get_item_rect_min(), imgui.get_item_rect_max()
+    state.ui_rects[key] = (lo.x, lo.y, hi.x, hi.y)
+
+
+def _guard(state: AppState, fn, *args) -> None:
+    """Run a state method; a user error becomes a panel message (the scene stays as it was)."""
+    try:
+        fn(*args)
+    except RelightError as exc:
+        state.error(str(exc))
+
+
+def draw_ui(state: AppState) -> None:
+    """The whole UI for one frame (call between ``imgui.new_frame()`` and ``imgui.render()``)."""
+    if not hasattr(state, "ui_rects"):
+        state.ui_rects = {}
+    draw_menu_bar(state)
+    draw_panel(state)
+    draw_dialog(state)
+
+
+def draw_menu_bar(state: AppState) -> None:
+    if not imgui.begin_main_menu_bar():
+        return
+    if imgui.begin_menu("File"):
+        for kind, label in (("open_probe", "Open probe..."), ("open_model", "Open model..."),
+                            ("open_texture", "Open texture...")):  # fmt: skip
+            if imgui.menu_item(label, "", False)[0]:
+                state.open_dialog(kind)
+        imgui.separator()
+        if imgui.menu_item("Screenshot", "F12", False)[0]:
+            _guard(state, state.request_screenshot)
+        if imgui.menu_item("Screenshot as...", "", False)[0]:
+            state.open_dialog("screenshot")
+        imgui.separator()
+        if imgui.menu_item("Quit", "Esc", False)[0]:
+            state.request_quit()
+        imgui.end_menu()
+    if imgui.begin_menu("Tools"):
+        availability = state.tool_availability()
+        for tool in tools.TOOLS:
+            ok, reason = availability[tool.key]
+            if imgui.menu_item(tool.label + "...", "", False, ok)[0]:
+                state.open_dialog("tool:" + tool.key)
+            if reason:
+                imgui.set_item_tooltip(reason)
+            elif tool.description:
+                imgui.set_item_tooltip(tool.description)
+        imgui.end_menu()
+    state.ui_rects["menu_bar_height"] = (0.0, 0.0, 0.0, imgui.get_frame_height())
+    imgui.end_main_menu_bar()
+
+
+def _combo(label: str, current, values, labels=None):
+    names = [str(labels.get(v, v) if labels else v) for v in values]
+    index = list(values).index(current) if current in values else 0
+    changed, index = imgui.combo(label, index, names)
+    return changed, values[index]
+
+
+def draw_panel(state: AppState) -> None:
+    s = state.settings
+    viewport = imgui.get_main_viewport()
+    top = viewport.work_pos.y
+    imgui.set_next_window_pos(imgui.ImVec2(viewport.work_pos.x + 8, top + 8), imgui.Cond_.first_use_ever)
+    imgui.set_next_window_size(imgui.ImVec2(PANEL_WIDTH, 0), imgui.Cond_.first_use_ever)
+    imgui.begin("Relight", None, imgui.WindowFlags_.always_auto_resize)
+    imgui.push_item_width(170)
+
+    imgui.separator_text("Tone mapping")
+    changed, value = imgui.slider_float("exposure (stops)", s.exposure, *EXPOSURE_RANGE, "%+.2f")
+    _record(state, "exposure")
+    if changed:
+        _guard(state, state.set_exposure, value)
+    changed, value = imgui.slider_float("gamma", s.gamma, *GAMMA_RANGE, "%.2f",
+                                        imgui.SliderFlags_.logarithmic)  # fmt: skip
+    _record(state, "gamma")
+    if changed:
+        _guard(state, state.set_gamma, value)
+    changed, value = _combo("tone mapper", s.tonemap, TONEMAPS, _TONEMAP_LABELS)
+    if changed:
+        _guard(state, state.set_tonemap, value)
+
+    imgui.separator_text("Light")
+    if state.probes:
+        changed, value = _combo("probe", s.probe, state.probes)
+        _record(state, "probe")
+        if changed:
+            _guard(state, state.select_probe, value)
+    else:
+        imgui.text_colored(_DIM, "no probe loaded (File > Open probe)")
+    changed, value = imgui.slider_float("env. rotation", s.env_yaw, -180.0, 180.0, "%.0f deg")
+    _record(state, "env_rotation")
+    if changed:
+        _guard(state, state.set_env_rotation, value)
+    changed, value = imgui.checkbox("show environment", s.show_background)
+    if changed:
+        _guard(state, state.set_show_background, value)
+
+    imgui.separator_text("Surfaces")
+    changed, value = _combo("wall", s.wall_mode, WALL_MODES, _WALL_LABELS)
+    _record(state, "wall")
+    if changed:
+        _guard(state, state.set_wall_mode, value)
+    changed, value = _combo("material", s.material_override, MATERIAL_OVERRIDES, {None: "per part (scene)"})
+    if changed:
+        _guard(state, state.set_material, value)
+    changed, value = _combo("shading", s.shading, SHADINGS,
+                            {"physical": "energy-conserving", "thesis": "thesis (additive)"})  # fmt: skip
+    if changed:
+        _guard(state, state.set_shading, value)
+
+    imgui.separator_text("Camera")
+    if imgui.button("reset camera"):
+        state.reset_camera()
+    _record(state, "reset_camera")
+    imgui.same_line()
+    imgui.text_colored(_DIM, f"az {state.camera.azimuth:.0f}  el {state.camera.elevation:.0f}  "
+                             f"d {state.camera.distance:.1f}")  # fmt: skip
+    imgui.text_colored(_DIM, "drag: orbit  right/middle: pan  wheel: zoom")
+
+    imgui.separator_text("Under the cursor (linear HDR)")
+    if state.readout is not None and state.cursor is not None:
+        r, g, b = state.readout
+        lum = 0.2126 * r + 0.7152 * g + 0.0722 * b
+        imgui.text(f"({state.cursor[0]:.0f}, {state.cursor[1]:.0f})  RGB {r:.4g} {g:.4g} {b:.4g}")
+        imgui.text(f"luminance {lum:.4g}")
+    else:
+        imgui.text_colored(_DIM, "(cursor not over the view)")
+
+    imgui.separator_text("Screenshot")
+    changed, text = imgui.input_text("file", state.screenshot_path)
+    if changed:
+        state.screenshot_path = text
+    changed, value = imgui.checkbox("also EXR of the linear HDR frame", state.screenshot_exr)
+    if changed:
+        state.screenshot_exr = value
+    if imgui.button("save screenshot"):
+        _guard(state, state.request_screenshot)
+    _record(state, "screenshot")
+
+    draw_jobs(state)
+    _draw_messages(state)
+    imgui.pop_item_width()
+    imgui.end()
+
+
+def draw_jobs(state: AppState) -> None:
+    jobs = state.jobs
+    if not jobs:
+        return
+    imgui.separator_text("Jobs")
+    for i, job in enumerate(jobs):
+        fraction, message = job.snapshot()
+        imgui.text(job.name)
+        imgui.progress_bar(fraction, imgui.ImVec2(220, 0), f"{100 * fraction:.0f}% {message[:28]}")
+        imgui.same_line()
+        imgui.begin_disabled(job.cancel_requested)
+        if imgui.button(f"cancel##job{i}"):
+            job.cancel()
+        imgui.end_disabled()
+
+
+def _draw_messages(state: AppState) -> None:
+    if not state.messages:
+        return
+    imgui.separator_text("Messages")
+    imgui.push_text_wrap_pos(imgui.get_cursor_pos_x() + PANEL_WIDTH - 20)
+    for m in list(state.messages)[-5:]:
+        imgui.text_colored(_ERROR if m.level == "error" else _INFO, m.text)
+    imgui.pop_text_wrap_pos()
+    if imgui.small_button("clear messages"):
+        state.messages.clear()
+
+
+def draw_dialog(state: AppState) -> None:
+    """The open File/Tools dialog, as a modal popup with text path inputs."""
+    dialog = state.dialog
+    if dialog is None:
+        return
+    popup_id = f"{dialog.title}###dialog"
+    if not imgui.is_popup_open(popup_id):
+        imgui.open_popup(popup_id)
+    viewport = imgui.get_main_viewport()
+    imgui.set_next_window_pos(viewport.get_center(), imgui.Cond_.appearing, imgui.ImVec2(0.5, 0.5))
+    opened, keep = imgui.begin_popup_modal(popup_id, True, imgui.WindowFlags_.always_auto_resize)
+    if not opened:
+        if keep is False:
+            state.close_dialog()
+        return
+    if keep is False:
+        state.close_dialog()
+        imgui.close_current_popup()
+        imgui.end_popup()
+        return
+    f = dialog.fields
+    imgui.push_item_width(420)
+    if dialog.kind in ("open_probe", "open_model", "open_texture"):
+        what = {"open_probe": "probe (.hdr/.exr, any layout)", "open_model": "model (OBJ/glTF/PLY or scene folder)",
+                "open_texture": "image (PNG/JPEG sRGB, or linear .hdr/.exr)"}[dialog.kind]  # fmt: skip
+        imgui.text(f"Path of the {what}:")
+        _, f["path"] = imgui.input_text("##path", f["path"])
+        if dialog.kind == "open_texture":
+            _, f["slot"] = _combo("replaces", f.get("slot", "texture"), TEXTURE_SLOTS)
+    elif dialog.kind == "screenshot":
+        _, f["path"] = imgui.input_text("PNG file", f["path"])
+        _, f["exr"] = imgui.checkbox("also an EXR of the linear HDR frame", bool(f["exr"]))
+    elif dialog.kind.startswith("tool:"):
+        tool = tools.get_tool(dialog.kind.split(":", 1)[1])
+        if tool.description:
+            imgui.text_wrapped(tool.description)
+        for fld in tool.fields:
+            if fld.kind == "choice":
+                _, f[fld.name] = _combo(fld.label, f[fld.name], fld.choices)
+            else:
+                _, f[fld.name] = imgui.input_text(fld.label, str(f[fld.name]))
+            if fld.help:
+                imgui.set_item_tooltip(fld.help)
+    imgui.pop_item_width()
+    if dialog.error:
+        imgui.push_text_wrap_pos(imgui.get_cursor_pos_x() + 520)
+        imgui.text_colored(_ERROR, dialog.error)
+        imgui.pop_text_wrap_pos()
+    ok_label = "Run" if dialog.kind.startswith("tool:") else ("Save" if dialog.kind == "screenshot" else "Open")
+    if imgui.button(ok_label) and state.submit_dialog():
+        imgui.close_current_popup()
+    imgui.same_line()
+    if imgui.button("Cancel"):
+        state.close_dialog()
+        imgui.close_current_popup()
+    imgui.end_popup()

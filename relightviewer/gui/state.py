@@ -1,0 +1,580 @@
+"""The viewer's application state: every panel value and the logic behind it, GL-free.
+
+One plain object, :class:`AppState`, holds what the panel shows (render settings, camera,
+probe list, screenshot options, the open dialog, messages, jobs) and implements what the
+controls do.  The ImGui panel functions (:mod:`relightviewer.gui.panels`) only read it and
+call its methods; the window (:mod:`relightviewer.gui.app`) feeds it input and draws what it
+says.  Everything here runs without a window or a GL context, so the logic is unit-tested.
+
+The scene itself lives behind a :class:`SceneBackend`: the window's backend wraps the GL
+renderer; tests use a recording fake.  File loading and the offline tools run as background
+jobs (:mod:`relightviewer.gui.jobs`): the CPU part (reading, resampling, the diffuse probe, the
+offline module) runs in the worker, and only the upload is done on the main thread when
+:meth:`AppState.poll` sees the job finish.  A job that fails — or an upload that raises —
+puts its message in the panel and leaves the scene as it was.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+from relightviewer.errors import InputError, OutputError, RelightError
+from relightviewer.gui.jobs import Job, JobRunner
+from relightviewer.render.camera import OrbitCamera
+from relightviewer.render.settings import (
+    MATERIAL_OVERRIDES,
+    SHADINGS,
+    TONEMAPS,
+    WALL_MODES,
+    RenderSettings,
+)
+
+__all__ = [
+    "AppState",
+    "SceneBackend",
+    "Message",
+    "Dialog",
+    "ScreenshotRequest",
+    "EXPOSURE_RANGE",
+    "GAMMA_RANGE",
+    "TEXTURE_SLOTS",
+    "DRAG_ACTIONS",
+]
+
+#: Slider ranges (stops, gamma).  The thesis's tone mapper takes any exposure; ±20 stops covers
+#: a sun 10^5 brighter than the sky and the darkest interior.
+EXPOSURE_RANGE = (-20.0, 20.0)
+GAMMA_RANGE = (0.1, 10.0)
+
+#: Slots of the wall texture set that *File ▸ Open texture* can replace.
+TEXTURE_SLOTS = ("texture", "radiance", "reflectance")
+
+#: Mouse button → camera action (left-drag orbit, right- or middle-drag pan).
+DRAG_ACTIONS = {"left": "orbit", "right": "pan", "middle": "pan"}
+
+
+class SceneBackend(Protocol):
+    """What the application needs from the scene (implemented over the GL renderer by the app).
+
+    Methods named ``prepare_*`` are pure CPU work and run in a worker thread; the others run on
+    the main thread and must leave the scene unchanged when they raise.
+    """
+
+    def probe_names(self) -> list[str]: ...
+
+    def prepare_probe(self, path: Path, progress) -> Any: ...
+
+    def prepare_probe_array(self, name: str, image, progress) -> Any: ...
+
+    def add_probe(self, prepared: Any) -> str: ...
+
+    def prepare_model(self, path: Path, progress) -> Any: ...
+
+    def set_model(self, prepared: Any) -> None: ...
+
+    def prepare_texture(self, path: Path, progress) -> Any: ...
+
+    def prepare_texture_array(self, image, progress) -> Any: ...
+
+    def set_wall_texture(self, slot: str, prepared: Any) -> None: ...
+
+
+@dataclass
+class Message:
+    """A line in the panel's message area (``level`` is ``info`` or ``error``)."""
+
+    level: str
+    text: str
+    time: float = field(default_factory=time.time)
+
+
+@dataclass
+class Dialog:
+    """An open modal dialog: a file to open, a tool's inputs, or the screenshot options.
+
+    ``kind`` is ``"open_probe"``, ``"open_model"``, ``"open_texture"``, ``"screenshot"`` or
+    ``"tool:<key>"``; ``fields`` maps field names to the (text) values being edited.
+    """
+
+    kind: str
+    title: str
+    fields: dict[str, Any]
+    error: str | None = None
+
+
+@dataclass
+class ScreenshotRequest:
+    """A screenshot the window takes after the next frame: a PNG, and an EXR if ``exr`` is set."""
+
+    png: Path
+    exr: Path | None = None
+
+
+def _clamp(value: float, lo: float, hi: float) -> float:
+    value = float(value)
+    if not math.isfinite(value):
+        raise InputError(f"not a finite number: {value!r}")
+    return min(max(value, lo), hi)
+
+
+class AppState:
+    """All state of the viewer's panel, with the logic of every control.
+
+    Parameters
+    ----------
+    backend : SceneBackend
+        The scene the controls act on.
+    settings : RenderSettings, optional
+        Initial render settings (``--exposure``, ``--gamma`` from the command line).
+    camera : OrbitCamera, optional
+        Initial camera (framed on the model by the caller).
+    runner : JobRunner, optional
+        Where background jobs run (tests may pass their own).
+    inputs : list of path, optional
+        Files given on the command line; screenshots never overwrite them.
+    """
+
+    MAX_MESSAGES = 8
+
+    def __init__(self, backend: SceneBackend, settings: RenderSettings | None = None,
+                 camera: OrbitCamera | None = None, runner: JobRunner | None = None,
+                 inputs=()):  # fmt: skip
+        self.backend = backend
+        self.settings = (settings or RenderSettings()).validate()
+        self.camera = camera or OrbitCamera()
+        self.runner = runner or JobRunner()
+        self.inputs: list[Path] = [Path(p) for p in inputs]
+        self.probes: list[str] = list(backend.probe_names())
+        if self.settings.probe is None and self.probes:
+            self.settings.probe = self.probes[0]
+        self.messages: deque[Message] = deque(maxlen=self.MAX_MESSAGES)
+        self.dialog: Dialog | None = None
+        self.screenshot_path = "screenshot.png"
+        self.screenshot_exr = False
+        self.pending_screenshot: ScreenshotRequest | None = None
+        self.quit_requested = False
+        #: view size in pixels and the HDR readout under the cursor
+        self.view_size: tuple[int, int] = (1280, 720)
+        self.cursor: tuple[float, float] | None = None
+        self.readout: tuple[float, float, float] | None = None
+        #: counts settings/camera changes: the window redraws only when it moved (tests read it)
+        self.revision = 0
+        self._drag_button: str | None = None
+        #: screen rectangles of the main controls, written by the panels (script hook, tests)
+        self.ui_rects: dict[str, tuple[float, float, float, float]] = {}
+        self._tool_availability: tuple[float, dict] | None = None
+
+    # -- messages ----------------------------------------------------------------------------
+    def info(self, text: str) -> None:
+        self.messages.append(Message("info", text))
+
+    def error(self, text: str) -> None:
+        self.messages.append(Message("error", text))
+
+    @property
+    def last_error(self) -> str | None:
+        for m in reversed(self.messages):
+            if m.level == "error":
+                return m.text
+        return None
+
+    def _changed(self) -> None:
+        self.revision += 1
+
+    # -- tone mapping and look ---------------------------------------------------------------
+    def set_exposure(self, stops: float) -> None:
+        """Exposure in stops, clamped to :data:`EXPOSURE_RANGE` (a uniform update, no CPU work)."""
+        value = _clamp(stops, *EXPOSURE_RANGE)
+        if value != self.settings.exposure:
+            self.settings.exposure = value
+            self._changed()
+
+    def set_gamma(self, gamma: float) -> None:
+        """Display gamma, clamped to :data:`GAMMA_RANGE`."""
+        value = _clamp(gamma, *GAMMA_RANGE)
+        if value != self.settings.gamma:
+            self.settings.gamma = value
+            self._changed()
+
+    def _set_choice(self, name: str, value, allowed) -> None:
+        if value not in allowed:
+            raise InputError(f"{name} must be one of {', '.join(map(str, allowed))}; got {value!r}")
+        if getattr(self.settings, name) != value:
+            setattr(self.settings, name, value)
+            self._changed()
+
+    def set_tonemap(self, name: str) -> None:
+        self._set_choice("tonemap", name, TONEMAPS)
+
+    def set_shading(self, name: str) -> None:
+        self._set_choice("shading", name, SHADINGS)
+
+    def set_wall_mode(self, mode: str) -> None:
+        """Wall texture: ``radiance``, ``reflectance``, ``texture`` or ``compare`` (thirds)."""
+        self._set_choice("wall_mode", mode, WALL_MODES)
+
+    def set_material(self, material: str | None) -> None:
+        """Force every part to one material type, or ``None`` for each part's own material."""
+        self._set_choice("material_override", material, MATERIAL_OVERRIDES)
+
+    def set_env_rotation(self, degrees: float) -> None:
+        """Environment yaw in degrees, wrapped to [−180, 180)."""
+        value = float(degrees)
+        if not math.isfinite(value):
+            raise InputError(f"environment rotation must be a finite angle, got {degrees!r}")
+        value = (value + 180.0) % 360.0 - 180.0
+        if value != self.settings.env_yaw:
+            self.settings.env_yaw = value
+            self._changed()
+
+    def set_show_background(self, show: bool) -> None:
+        if bool(show) != self.settings.show_background:
+            self.settings.show_background = bool(show)
+            self._changed()
+
+    def select_probe(self, name: str) -> None:
+        """Light with (and show) the probe ``name`` — one of :attr:`probes`."""
+        if name not in self.probes:
+            raise InputError(f"no probe named {name!r}; loaded: {', '.join(self.probes) or 'none'}")
+        if self.settings.probe != name:
+            self.settings.probe = name
+            self._changed()
+
+    # -- camera --------------------------------------------------------------------------------
+    def mouse_press(self, button: str) -> None:
+        """A button went down over the 3D view (not over the panel): start a drag."""
+        if button in DRAG_ACTIONS:
+            self._drag_button = button
+
+    def mouse_release(self, button: str) -> None:
+        if button == self._drag_button:
+            self._drag_button = None
+
+    @property
+    def dragging(self) -> str | None:
+        """The button of the drag in progress over the view, or None."""
+        return self._drag_button
+
+    def mouse_drag(self, dx: float, dy: float) -> None:
+        """Move by ``(dx, dy)`` pixels with the drag button down: left orbits, right/middle pans."""
+        if self._drag_button is None or (dx == 0 and dy == 0):
+            return
+        if DRAG_ACTIONS[self._drag_button] == "orbit":
+            self.camera.orbit(dx, dy)
+        else:
+            self.camera.pan(dx, dy, viewport_height=self.view_size[1])
+        self._changed()
+
+    def scroll(self, steps: float) -> None:
+        """Mouse wheel over the view: positive steps zoom in."""
+        if steps:
+            self.camera.zoom(steps)
+            self._changed()
+
+    def reset_camera(self) -> None:
+        self.camera.reset()
+        self._changed()
+
+    def set_view_size(self, width: int, height: int) -> None:
+        size = (max(int(width), 1), max(int(height), 1))
+        if size != self.view_size:
+            self.view_size = size
+            self._changed()
+
+    def set_readout(self, cursor: tuple[float, float] | None, value) -> None:
+        """The HDR value under the cursor (linear, before tone mapping); None when off the view."""
+        self.cursor = cursor
+        self.readout = None if value is None else tuple(float(v) for v in value)
+
+    # -- screenshots ---------------------------------------------------------------------------
+    def request_screenshot(self, path: str | Path | None = None, exr: bool | None = None) -> ScreenshotRequest:
+        """Ask the window for a PNG of the shown (tone-mapped) view, and the linear HDR frame
+        as an EXR beside it (same name, ``.exr``) when ``exr`` is set.
+
+        Raises :class:`InputError` for a path that is not a ``.png`` and :class:`OutputError` for
+        one that would overwrite an input or whose folder does not exist.
+        """
+        png = Path(self.screenshot_path if path is None else path).expanduser()
+        want_exr = self.screenshot_exr if exr is None else bool(exr)
+        if png.suffix.lower() != ".png":
+            raise InputError(f"{png}: a screenshot is written as PNG; give a file name ending in .png")
+        if not png.parent.exists():
+            raise OutputError(f"{png}: the folder {png.parent} does not exist")
+        request = ScreenshotRequest(png, png.with_suffix(".exr") if want_exr else None)
+        outputs = [request.png] + ([request.exr] if request.exr else [])
+        from relightviewer.imageio import check_outputs
+
+        check_outputs(outputs, self.inputs)
+        self.pending_screenshot = request
+        return request
+
+    def take_pending_screenshot(self) -> ScreenshotRequest | None:
+        """The window calls this after drawing a frame; returns the request once."""
+        request, self.pending_screenshot = self.pending_screenshot, None
+        return request
+
+    def save_screenshot(self, request: ScreenshotRequest, ldr, hdr=None) -> Job:
+        """Write the frame the window read back, in a background job (EXR of a 1080p frame
+        takes a moment).  ``ldr`` is ``(H, W, 3) uint8`` as shown, ``hdr`` ``(H, W, 3) float32``."""
+        import numpy as np
+
+        from relightviewer.imageio import write_image
+
+        ldr = np.ascontiguousarray(ldr)
+        if request.exr is not None and hdr is None:
+            raise InputError("an EXR screenshot needs the HDR frame")
+
+        def work(progress):
+            progress(0.0, f"writing {request.png.name}")
+            write_image(request.png, ldr)
+            if request.exr is not None:
+                progress(0.5, f"writing {request.exr.name}")
+                write_image(request.exr, np.asarray(hdr, dtype=np.float32))
+            progress(1.0, "written")
+            return request
+
+        def done(job: Job) -> None:
+            if job.state == "done":
+                names = str(request.png) + (f" and {request.exr}" if request.exr else "")
+                self.info(f"screenshot written: {names}")
+            else:
+                self.error(job.error or "screenshot failed")
+
+        return self.runner.submit(f"Screenshot {request.png.name}", work, on_done=done)
+
+    # -- opening files -------------------------------------------------------------------------
+    @staticmethod
+    def _existing_file(path: str | Path, what: str) -> Path:
+        text = str(path).strip()
+        if not text:
+            raise InputError(f"give the path of the {what} to open")
+        p = Path(text).expanduser()
+        if not p.exists():
+            raise InputError(f"{p}: no such file")
+        if p.is_dir():
+            raise InputError(f"{p}: is a folder, not a {what} file")
+        return p
+
+    def open_probe(self, path: str | Path) -> Job:
+        """Load a probe file (any layout) in the background; when done it is added to the probe
+        switch and selected."""
+        p = self._existing_file(path, "probe")
+        self.inputs.append(p)
+        return self.runner.submit(
+            f"Open probe {p.name}", lambda progress: self.backend.prepare_probe(p, progress),
+            on_done=self._apply_probe,
+        )  # fmt: skip
+
+    def _apply_probe(self, job: Job) -> None:
+        if not self._job_ok(job):
+            return
+        try:
+            name = self.backend.add_probe(job.result)
+        except RelightError as exc:
+            self.error(str(exc))
+            return
+        if name not in self.probes:
+            self.probes.append(name)
+        self.settings.probe = name
+        self._changed()
+        self.info(f"probe {name!r} loaded ({job.elapsed:.1f} s)")
+
+    def open_model(self, path: str | Path) -> Job:
+        """Load a model (OBJ, glTF/GLB, PLY, or a scene folder/scene.json) in the background."""
+        p = Path(str(path).strip()).expanduser()
+        if not str(path).strip():
+            raise InputError("give the path of the model to open")
+        if not p.exists():
+            raise InputError(f"{p}: no such file")
+        self.inputs.append(p)
+        return self.runner.submit(
+            f"Open model {p.name}", lambda progress: self.backend.prepare_model(p, progress),
+            on_done=self._apply_model,
+        )  # fmt: skip
+
+    def _apply_model(self, job: Job) -> None:
+        if not self._job_ok(job):
+            return
+        try:
+            self.backend.set_model(job.result)
+        except RelightError as exc:
+            self.error(str(exc))
+            return
+        probes = list(self.backend.probe_names())
+        for name in probes:
+            if name not in self.probes:
+                self.probes.append(name)
+        self._changed()
+        self.info(f"model loaded ({job.elapsed:.1f} s)")
+
+    def open_texture(self, path: str | Path, slot: str = "texture") -> Job:
+        """Replace one slot of the wall texture set (``texture``, ``radiance``, ``reflectance``)
+        with an image file, in the background; the wall switch moves to that slot."""
+        if slot not in TEXTURE_SLOTS:
+            raise InputError(f"texture slot must be one of {', '.join(TEXTURE_SLOTS)}; got {slot!r}")
+        p = self._existing_file(path, "texture")
+        self.inputs.append(p)
+        return self.runner.submit(
+            f"Open texture {p.name}", lambda progress: self.backend.prepare_texture(p, progress),
+            on_done=lambda job: self._apply_texture(job, slot),
+        )  # fmt: skip
+
+    def _apply_texture(self, job: Job, slot: str) -> None:
+        if not self._job_ok(job):
+            return
+        try:
+            self.backend.set_wall_texture(slot, job.result)
+        except RelightError as exc:
+            self.error(str(exc))
+            return
+        self.settings.wall_mode = slot
+        self._changed()
+        self.info(f"wall {slot} replaced ({job.elapsed:.1f} s)")
+
+    def _job_ok(self, job: Job) -> bool:
+        if job.state == "done":
+            return True
+        if job.state == "cancelled":
+            self.info(job.error or f"{job.name}: cancelled")
+        else:
+            self.error(job.error or f"{job.name}: failed")
+            if job.traceback:  # a bug: keep the traceback visible on the console
+                import sys
+
+                print(job.traceback, file=sys.stderr)
+        return False
+
+    # -- offline tools -------------------------------------------------------------------------
+    def run_tool(self, key: str, values: dict) -> Job:
+        """Run an offline tool (:mod:`relightviewer.gui.tools`) in the background and load its
+        result into the scene: a probe joins the probe switch, a wall map replaces its slot."""
+        from relightviewer.gui import tools
+
+        tool = tools.get_tool(key)
+        params = tool.parse(values)  # raises InputError naming the bad field
+
+        def work(progress):
+            result = tool.run(params, progress)
+            prepared = None
+            if result.kind == "probe":
+                prepared = self.backend.prepare_probe_array(result.name, result.image, progress)
+            elif result.kind.startswith("wall:"):
+                prepared = self.backend.prepare_texture_array(result.image, progress)
+            return result, prepared
+
+        return self.runner.submit(tool.label, work, on_done=self._apply_tool)
+
+    def _apply_tool(self, job: Job) -> None:
+        if not self._job_ok(job):
+            return
+        result, prepared = job.result
+        try:
+            if result.kind == "probe":
+                name = self.backend.add_probe(prepared)
+                if name not in self.probes:
+                    self.probes.append(name)
+                self.settings.probe = name
+            elif result.kind.startswith("wall:"):
+                slot = result.kind.split(":", 1)[1]
+                self.backend.set_wall_texture(slot, prepared)
+                self.settings.wall_mode = slot
+        except RelightError as exc:
+            self.error(str(exc))
+            return
+        self._changed()
+        saved = f", saved to {result.saved}" if result.saved else ""
+        self.info(f"{job.name}: done in {job.elapsed:.1f} s{saved}")
+
+    def tool_availability(self) -> dict[str, tuple[bool, str]]:
+        """``{tool key: (available, reason)}``, re-checked at most every 5 s (the Tools menu)."""
+        from relightviewer.gui import tools
+
+        now = time.monotonic()
+        if self._tool_availability is None or now - self._tool_availability[0] > 5.0:
+            self._tool_availability = (now, tools.available_tools())
+        return self._tool_availability[1]
+
+    # -- dialogs ---------------------------------------------------------------------------------
+    def open_dialog(self, kind: str) -> Dialog:
+        """Open the dialog for a File or Tools menu entry (its fields start from defaults)."""
+        if kind == "open_probe":
+            self.dialog = Dialog(kind, "Open probe", {"path": ""})
+        elif kind == "open_model":
+            self.dialog = Dialog(kind, "Open model", {"path": ""})
+        elif kind == "open_texture":
+            self.dialog = Dialog(kind, "Open wall texture", {"path": "", "slot": "texture"})
+        elif kind == "screenshot":
+            self.dialog = Dialog(kind, "Screenshot", {"path": self.screenshot_path, "exr": self.screenshot_exr})
+        elif kind.startswith("tool:"):
+            from relightviewer.gui import tools
+
+            tool = tools.get_tool(kind.split(":", 1)[1])
+            self.dialog = Dialog(kind, tool.label, tool.defaults())
+        else:
+            raise InputError(f"unknown dialog {kind!r}")
+        return self.dialog
+
+    def submit_dialog(self) -> bool:
+        """Act on the open dialog; on a user error the message stays in the dialog (and it stays
+        open).  Returns True when the dialog closed."""
+        dialog = self.dialog
+        if dialog is None:
+            return False
+        f = dialog.fields
+        try:
+            if dialog.kind == "open_probe":
+                self.open_probe(f["path"])
+            elif dialog.kind == "open_model":
+                self.open_model(f["path"])
+            elif dialog.kind == "open_texture":
+                self.open_texture(f["path"], f.get("slot", "texture"))
+            elif dialog.kind == "screenshot":
+                self.request_screenshot(f["path"], bool(f["exr"]))
+                self.screenshot_path, self.screenshot_exr = str(f["path"]), bool(f["exr"])
+            elif dialog.kind.startswith("tool:"):
+                self.run_tool(dialog.kind.split(":", 1)[1], f)
+        except RelightError as exc:
+            dialog.error = str(exc)
+            return False
+        self.dialog = None
+        return True
+
+    def close_dialog(self) -> None:
+        self.dialog = None
+
+    # -- per frame -----------------------------------------------------------------------------
+    def poll(self) -> list[Job]:
+        """Apply finished jobs (main thread, once a frame)."""
+        return self.runner.poll()
+
+    @property
+    def jobs(self) -> list[Job]:
+        return self.runner.active
+
+    def request_quit(self) -> None:
+        self.runner.cancel_all()
+        self.quit_requested = True
+
+    def snapshot(self) -> dict:
+        """The state as plain data (the test-script hook writes it to a JSON report)."""
+        return {
+            "settings": self.settings.to_dict(),
+            "camera": {
+                "azimuth": self.camera.azimuth,
+                "elevation": self.camera.elevation,
+                "distance": self.camera.distance,
+                "target": [float(t) for t in self.camera.target],
+            },
+            "probes": list(self.probes),
+            "messages": [(m.level, m.text) for m in self.messages],
+            "readout": self.readout,
+            "cursor": self.cursor,
+            "view_size": list(self.view_size),
+            "jobs": [j.name for j in self.jobs],
+            "revision": self.revision,
+        }

@@ -1,0 +1,386 @@
+"""The Tools menu: the offline modules behind a form, run as background jobs.
+
+Each :class:`Tool` names the offline function it calls (imported only when it runs, so a
+module that is not installed/built yet makes its menu entry disabled with the reason instead
+of breaking the viewer), the fields of its dialog, and what its result becomes in the scene:
+a probe (added to the probe switch) or one slot of the wall texture set.
+
+No GL or ImGui here; tools are tested without a window.
+"""
+
+from __future__ import annotations
+
+import glob
+import importlib
+import importlib.util
+import inspect
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from relightviewer.errors import InputError
+
+__all__ = ["Field", "Tool", "ToolResult", "TOOLS", "get_tool", "available_tools", "expand_paths"]
+
+
+@dataclass
+class Field:
+    """One input of a tool's dialog.
+
+    ``kind``: ``path`` (an existing file), ``paths`` (files: a glob pattern or names separated by
+    ``;`` or spaces), ``output`` (a file to write, may be empty = do not save), ``choice``
+    (one of ``choices``), ``float``, ``text`` (free text, may be empty).
+    """
+
+    name: str
+    label: str
+    kind: str
+    default: Any = ""
+    choices: tuple[str, ...] = ()
+    help: str = ""
+    required: bool = True
+
+
+@dataclass
+class ToolResult:
+    """What a tool produced: ``kind`` is ``probe`` or ``wall:<slot>``; ``image`` is
+    ``(H, W, 3) float32``; ``saved`` the file written, if any."""
+
+    kind: str
+    name: str
+    image: np.ndarray
+    saved: Path | None = None
+
+
+@dataclass
+class Tool:
+    """A Tools-menu entry.
+
+    ``module``/``function`` name the offline front door; ``call(fn, params, progress)`` adapts
+    the dialog's parsed values to it and returns a :class:`ToolResult`.
+    """
+
+    key: str
+    label: str
+    module: str
+    function: str
+    fields: list[Field]
+    call: Callable[[Callable, dict, Callable], ToolResult]
+    description: str = ""
+    alternatives: list[tuple[str, str]] = field(default_factory=list)
+
+    def resolve(self) -> Callable:
+        """The offline function; raises :class:`InputError` saying what is missing."""
+        for module, function in [(self.module, self.function), *self.alternatives]:
+            try:
+                spec = importlib.util.find_spec(module)
+            except ModuleNotFoundError:
+                spec = None
+            if spec is None:
+                continue
+            fn = getattr(importlib.import_module(module), function, None)
+            if fn is not None:
+                return fn
+        raise InputError(
+            f"{self.label}: not available in this build ({self.module}.{self.function} is missing)"
+        )
+
+    def availability(self) -> tuple[bool, str]:
+        """``(available, reason)`` for the menu (reason empty when available)."""
+        try:
+            self.resolve()
+        except InputError as exc:
+            return False, str(exc)
+        except ImportError as exc:  # the module exists but fails to import (a missing dependency)
+            return False, f"{self.label}: {self.module} cannot be imported ({exc})"
+        return True, ""
+
+    def defaults(self) -> dict:
+        return {f.name: f.default for f in self.fields}
+
+    def parse(self, values: dict) -> dict:
+        """Check and convert the dialog's values; raises :class:`InputError` naming the field."""
+        out: dict[str, Any] = {}
+        for f in self.fields:
+            raw = values.get(f.name, f.default)
+            text = str(raw).strip() if not isinstance(raw, bool) else raw
+            if f.kind == "path":
+                if not text:
+                    if f.required:
+                        raise InputError(f"{self.label}: {f.label} is required")
+                    out[f.name] = None
+                    continue
+                p = Path(text).expanduser()
+                if not p.is_file():
+                    raise InputError(f"{self.label}: {f.label}: {p}: no such file")
+                out[f.name] = p
+            elif f.kind == "paths":
+                files = expand_paths(text)
+                if not files and f.required:
+                    raise InputError(f"{self.label}: {f.label}: no files match {text!r}")
+                out[f.name] = files
+            elif f.kind == "output":
+                out[f.name] = Path(text).expanduser() if text else None
+                if out[f.name] is not None and not out[f.name].parent.exists():
+                    raise InputError(f"{self.label}: {f.label}: folder {out[f.name].parent} does not exist")
+            elif f.kind == "choice":
+                if text not in f.choices:
+                    raise InputError(f"{self.label}: {f.label} must be one of {', '.join(f.choices)}")
+                out[f.name] = text
+            elif f.kind == "float":
+                try:
+                    out[f.name] = float(text)
+                except ValueError:
+                    raise InputError(f"{self.label}: {f.label} must be a number, got {text!r}") from None
+                if not np.isfinite(out[f.name]):
+                    raise InputError(f"{self.label}: {f.label} must be finite")
+            else:
+                out[f.name] = text
+        return out
+
+    def run(self, params: dict, progress) -> ToolResult:
+        """Run in a worker thread: resolve the function, call it, save the result if asked."""
+        fn = self.resolve()
+        result = self.call(fn, params, progress)
+        image = np.asarray(result.image, dtype=np.float32)
+        if image.ndim != 3 or image.shape[-1] != 3:
+            raise InputError(f"{self.label}: produced an array of shape {image.shape}, not (H, W, 3)")
+        if not np.isfinite(image).all():
+            raise InputError(f"{self.label}: the result has non-finite values")
+        result.image = image
+        out = params.get("output")
+        if out is not None:
+            from relightviewer.imageio import check_outputs, write_image
+
+            inputs = [v for v in params.values() if isinstance(v, Path)]
+            inputs += [p for v in params.values() if isinstance(v, list) for p in v if isinstance(p, Path)]
+            check_outputs([out], inputs)
+            write_image(out, image)
+            result.saved = out
+        return result
+
+
+def expand_paths(text: str) -> list[Path]:
+    """Files from a glob pattern or a list separated by ``;`` (or whitespace), sorted per pattern."""
+    text = text.strip()
+    if not text:
+        return []
+    parts = [p for p in (text.split(";") if ";" in text else text.split()) if p.strip()]
+    files: list[Path] = []
+    for part in parts:
+        part = str(Path(part.strip()).expanduser())
+        if any(c in part for c in "*?["):
+            files.extend(Path(p) for p in sorted(glob.glob(part)))
+        else:
+            p = Path(part)
+            if not p.is_file():
+                raise InputError(f"{p}: no such file")
+            files.append(p)
+    return files
+
+
+def _accepts(fn: Callable, name: str) -> bool:
+    try:
+        params = inspect.signature(fn).parameters
+    except (TypeError, ValueError):
+        return False
+    return name in params or any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
+
+
+def _with_progress(fn: Callable, progress, *args, **kwargs):
+    """Call ``fn`` passing ``progress=`` when it takes one (every long offline function should)."""
+    if _accepts(fn, "progress"):
+        kwargs["progress"] = progress
+    return fn(*args, **kwargs)
+
+
+def _image_of(result) -> np.ndarray:
+    """The (H, W, 3) image in an offline function's return value (an array, or an object or
+    tuple holding one)."""
+    if isinstance(result, np.ndarray):
+        return result
+    for attr in ("radiance", "image", "reflectance", "irradiance", "probe"):
+        value = getattr(result, attr, None)
+        if isinstance(value, np.ndarray):
+            return value
+    if isinstance(result, tuple | list):
+        for item in result:
+            if isinstance(item, np.ndarray) and item.ndim == 3:
+                return item
+    raise InputError(f"unexpected result type {type(result).__name__} (no image in it)")
+
+
+LOAD_AS = ("probe", "wall:radiance", "wall:reflectance", "wall:texture")
+
+
+# -- the tools -------------------------------------------------------------------------------
+
+
+def _call_merge(fn, p, progress) -> ToolResult:
+    from relightviewer.imageio import read_ldr
+
+    images = p["images"]
+    if len(images) < 2:
+        raise InputError("Merge exposures: give at least two bracketed photos")
+    times_text = p["times"]
+    if times_text:
+        times_path = Path(times_text).expanduser()
+        if times_path.is_file():
+            times = _times_from_list(times_path, images)
+        else:
+            try:
+                times = [float(eval_fraction(t)) for t in times_text.replace(",", " ").split()]
+            except ValueError:
+                raise InputError(f"Merge exposures: times {times_text!r}: not a file or a list of seconds") from None
+    else:
+        ldrs = [read_ldr(f) for f in images]
+        times = [ldr.exposure_time for ldr in ldrs]
+        missing = [f.name for f, t in zip(images, times) if not t]
+        if missing:
+            raise InputError(
+                f"Merge exposures: no EXIF exposure time in {', '.join(missing)}; give the times"
+            )
+    if len(times) != len(images):
+        raise InputError(f"Merge exposures: {len(images)} photos but {len(times)} exposure times")
+    result = _with_progress(fn, progress, [str(f) for f in images], times)
+    name = images[0].stem + " (merged)"
+    return ToolResult(p["load_as"], name, _image_of(result))
+
+
+def eval_fraction(text: str) -> float:
+    """``"1/250"`` → 0.004; ``"2"`` → 2.0."""
+    if "/" in text:
+        num, den = text.split("/", 1)
+        return float(num) / float(den)
+    return float(text)
+
+
+def _times_from_list(path: Path, images: list[Path]) -> list[float]:
+    """Exposure times from a list file of ``filename seconds [...]`` lines (the HDR command's
+    ``--times`` format), in the order of ``images``."""
+    table: dict[str, float] = {}
+    for line in path.read_text(encoding="utf-8", errors="replace").splitlines():
+        line = line.split("#", 1)[0].strip()
+        if not line:
+            continue
+        parts = line.replace(",", " ").split()
+        if len(parts) >= 2:
+            try:
+                table[Path(parts[0]).name] = eval_fraction(parts[1])
+            except ValueError:
+                continue
+    missing = [f.name for f in images if f.name not in table]
+    if missing:
+        raise InputError(f"{path}: no exposure time for {', '.join(missing)}")
+    return [table[f.name] for f in images]
+
+
+def _call_stitch(fn, p, progress) -> ToolResult:
+    from relightviewer.imageio import read_image
+
+    image = read_image(p["image"])
+    kwargs = {}
+    if p.get("fov"):
+        kwargs["fov"] = p["fov"]
+    result = _with_progress(fn, progress, image, **kwargs)
+    return ToolResult("probe", p["image"].stem + " (stitched)", _image_of(result))
+
+
+def _call_convert(fn, p, progress) -> ToolResult:
+    from relightviewer.imageio import read_image
+
+    image = read_image(p["probe"])
+    result = _with_progress(fn, progress, image, p["from_layout"], "latlong")
+    return ToolResult("probe", p["probe"].stem, _image_of(result))
+
+
+def _call_diffuse(fn, p, progress) -> ToolResult:
+    from relightviewer.imageio import read_image
+
+    image = read_image(p["probe"])
+    result = _with_progress(fn, progress, image)
+    irradiance = _image_of(result)
+    # Show the diffuse probe as radiance E/π: a diffuse white surface facing a direction has
+    # exactly that radiance, so the map reads in the same units as the probe it came from.
+    return ToolResult("probe", p["probe"].stem + " (diffuse)", irradiance / np.pi)
+
+
+def _call_reflectance(fn, p, progress) -> ToolResult:
+    from relightviewer.imageio import read_image
+
+    images = p["images"]
+    if len(images) < 2:
+        raise InputError("Compute reflectance map: give at least two photos of the wall under different light")
+    stack = np.stack([read_image(f) for f in images])
+    result = _with_progress(fn, progress, stack)
+    return ToolResult("wall:reflectance", "reflectance", _image_of(result))
+
+
+_OUT = Field("output", "save as (optional)", "output", "", required=False,
+             help="also write the result to this file (.hdr or .exr); empty: only load it")  # fmt: skip
+
+TOOLS: list[Tool] = [
+    Tool(
+        "merge", "Merge exposures", "relightviewer.hdr", "merge_exposures",
+        [
+            Field("images", "photos", "paths", "", help="bracketed LDR photos: a glob (stack/*.png) or a;b;c"),
+            Field("times", "exposure times", "text", "", required=False,
+                  help="a list file (name seconds per line), or seconds like 1/250 1/60 1/15; empty: EXIF"),
+            Field("load_as", "load result as", "choice", "probe", choices=LOAD_AS),
+            _OUT,
+        ],
+        _call_merge,
+        "Debevec & Malik 1997: recover the response curve and merge the stack into a radiance map.",
+    ),
+    Tool(
+        "stitch", "Stitch fisheye", "relightviewer.probe.fisheye", "stitch_dual_fisheye",
+        [
+            Field("image", "dual-fisheye image", "path", "", help="both 180°+ circles side by side"),
+            Field("fov", "lens field of view (degrees)", "float", "194"),
+            _OUT,
+        ],
+        _call_stitch,
+        "Stitch two back-to-back fisheye halves into a 360° lat-long probe.",
+        alternatives=[("relightviewer.probe.fisheye", "stitch_fisheyes"), ("relightviewer.probe", "stitch_fisheye")],
+    ),
+    Tool(
+        "convert", "Convert probe", "relightviewer.probe.convert", "convert_probe",
+        [
+            Field("probe", "probe file", "path", ""),
+            Field("from_layout", "its layout", "choice", "latlong",
+                  choices=("latlong", "angular", "mirrorball", "cross-h", "cross-v", "strip")),
+            _OUT,
+        ],
+        _call_convert,
+        "Resample a probe of any layout to lat-long and load it.",
+    ),
+    Tool(
+        "diffuse", "Compute diffuse probe", "relightviewer.diffuse", "diffuse_probe",
+        [Field("probe", "probe file", "path", ""), _OUT],
+        _call_diffuse,
+        "The irradiance map of a probe (Ramamoorthi & Hanrahan 2001), shown as radiance E/π.",
+        alternatives=[("relightviewer.diffuse", "irradiance_map"), ("relightviewer.diffuse.sh", "irradiance_map")],
+    ),
+    Tool(
+        "reflectance", "Compute reflectance map", "relightviewer.intrinsic", "reflectance_map",
+        [Field("images", "photos of the wall", "paths", "", help="the same view under changing light"), _OUT],
+        _call_reflectance,
+        "Weiss 2001: the reflectance map from photos through a day; replaces the wall's reflectance.",
+        alternatives=[("relightviewer.intrinsic.weiss2001", "weiss2001"), ("relightviewer.intrinsic", "weiss2001")],
+    ),
+]
+
+
+def get_tool(key: str) -> Tool:
+    for tool in TOOLS:
+        if tool.key == key:
+            return tool
+    raise InputError(f"unknown tool {key!r}; tools: {', '.join(t.key for t in TOOLS)}")
+
+
+def available_tools() -> dict[str, tuple[bool, str]]:
+    """``{key: (available, reason)}`` for the Tools menu."""
+    return {tool.key: tool.availability() for tool in TOOLS}
