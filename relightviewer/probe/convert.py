@@ -122,9 +122,7 @@ def layout_size(image, layout: str) -> int:
         return int(h)
     (rows, cols), _ = L.CUBE_FILE_LAYOUTS[layout]
     if h % rows or w % cols or h // rows != w // cols:
-        raise ShapeMismatchError(
-            f"a {layout} probe must be {cols}N wide and {rows}N high (square faces), not {w}×{h}"
-        )
+        raise ShapeMismatchError(f"a {layout} probe must be {cols}N wide and {rows}N high (square faces), not {w}×{h}")
     return int(h // rows)
 
 
@@ -363,31 +361,118 @@ def _make_source(image: np.ndarray, layout: str):
 # ----------------------------------------------------------------------------------------------
 
 
+def _points(layout: str, n: int, x, y, face=None) -> tuple[np.ndarray, np.ndarray]:
+    """Directions ``(..., 3)`` (not normalised) and solid-angle densities ``(...)`` of continuous
+    pixel coordinates ``x, y`` (pixel centres at integer + 0.5) of a ``layout`` probe of size ``n``
+    (``cube`` for the whole family; ``face`` then gives the face of every point)."""
+    x = np.asarray(x, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    if layout == "latlong":
+        theta = np.pi * y / n
+        phi = 2.0 * np.pi * (x / (2 * n) - 0.5)
+        st = np.sin(theta)
+        d = np.stack(np.broadcast_arrays(st * np.sin(phi), np.cos(theta), -st * np.cos(phi)), axis=-1)
+        return d, np.abs(np.broadcast_to(st, d.shape[:-1]))
+    if layout in L.DISK_LAYOUTS:
+        a, b = np.broadcast_arrays(2.0 * x / n - 1.0, 1.0 - 2.0 * y / n)
+        return L._disk_ab_to_direction(layout, a, b), L.disk_jacobian(layout, a, b)
+    sc, tc = np.broadcast_arrays(2.0 * x / n - 1.0, 2.0 * y / n - 1.0)
+    basis = L.cube_face_basis()[face]
+    d = basis[..., 0, :] + sc[..., None] * basis[..., 1, :] + tc[..., None] * basis[..., 2, :]
+    return d, (1.0 + sc * sc + tc * tc) ** -1.5
+
+
 def _dst_samples(layout: str, n: int, ox: float, oy: float) -> tuple[np.ndarray, np.ndarray]:
     """Directions ``(..., 3)`` and solid-angle densities ``(...)`` at offset ``(ox, oy)`` (pixels,
     relative to the pixel centres) of every pixel of a ``layout`` probe (``cube`` for the family)."""
     if layout == "latlong":
-        h, w = n, 2 * n
-        theta = np.pi * (np.arange(h) + 0.5 + oy) / h
-        phi = 2.0 * np.pi * ((np.arange(w) + 0.5 + ox) / w - 0.5)
-        st, ct = np.sin(theta)[:, None], np.cos(theta)[:, None]
-        d = np.empty((h, w, 3))
-        d[..., 0] = st * np.sin(phi)[None, :]
-        d[..., 1] = ct
-        d[..., 2] = -st * np.cos(phi)[None, :]
-        return d, np.broadcast_to(np.abs(st), (h, w))
+        x = (np.arange(2 * n) + 0.5 + ox)[None, :]
+        y = (np.arange(n) + 0.5 + oy)[:, None]
+        return _points(layout, n, x, y)
     if layout in L.DISK_LAYOUTS:
-        c = 2.0 * (np.arange(n) + 0.5) / n - 1.0
-        a = np.broadcast_to((c + 2.0 * ox / n)[None, :], (n, n))
-        b = np.broadcast_to(-(c + 2.0 * oy / n)[:, None], (n, n))
-        return L._disk_ab_to_direction(layout, a, b), L.disk_jacobian(layout, a, b)
-    c = 2.0 * (np.arange(n) + 0.5) / n - 1.0
-    sc = (c + 2.0 * ox / n)[None, None, :, None]
-    tc = (c + 2.0 * oy / n)[None, :, None, None]
-    basis = L.cube_face_basis()
-    d = basis[:, None, None, 0] + sc * basis[:, None, None, 1] + tc * basis[:, None, None, 2]
-    r2 = 1.0 + sc[..., 0] ** 2 + tc[..., 0] ** 2
-    return d, np.broadcast_to(r2**-1.5, (6, n, n))
+        x = (np.arange(n) + 0.5 + ox)[None, :]
+        y = (np.arange(n) + 0.5 + oy)[:, None]
+        return _points(layout, n, x, y)
+    x = (np.arange(n) + 0.5 + ox)[None, None, :]
+    y = (np.arange(n) + 0.5 + oy)[None, :, None]
+    face = np.broadcast_to(np.arange(6)[:, None, None], (6, n, n))
+    x, y = np.broadcast_to(x, (6, n, n)), np.broadcast_to(y, (6, n, n))
+    return _points("cube", n, x, y, face=face)
+
+
+def _split_peaks(image: np.ndarray, omega: np.ndarray, peak_ratio: float):
+    """Split ``image`` into ``base + peaks`` at ``peak_ratio`` × the mean radiance.
+
+    Returns ``(base, index, excess)``: the clipped image, flat indices of the peak pixels and
+    their excess radiance ``(K, 3)``.  At most ``1/peak_ratio`` of the sphere can exceed the
+    threshold (Markov), so the peaks are few.
+    """
+    lum = image.mean(axis=-1, dtype=np.float64)
+    total = float((lum * omega).sum())
+    if not np.isfinite(peak_ratio) or total <= 0.0:
+        return image, np.zeros(0, dtype=np.int64), np.zeros((0, 3), np.float32)
+    level = peak_ratio * total / (4.0 * np.pi)
+    flat = image.reshape(-1, 3)
+    idx = np.flatnonzero((flat.max(axis=-1) > level) & (omega.reshape(-1) > 0))
+    if idx.size == 0:
+        return image, idx, np.zeros((0, 3), np.float32)
+    excess = np.maximum(flat[idx] - np.float32(level), 0.0)
+    base = flat.copy()
+    base[idx] -= excess
+    return base.reshape(image.shape), idx, excess
+
+
+def _splat_peaks(idx, excess, src_layout, n_src, dst_layout, n_dst, rot, k: int) -> np.ndarray:
+    """Conservative splatting of peak pixels into the output: every peak pixel is cut into
+    ``k × k`` sub-pixels, each carrying its exact share of ``excess × Ω`` to the output pixel that
+    contains its direction, divided by that pixel's solid angle.  Σ L Ω is conserved exactly."""
+    shape = layout_shape(dst_layout, n_dst)[:-1]
+    out = np.zeros((int(np.prod(shape)), 3), dtype=np.float64)
+    if idx.size == 0:
+        return out.reshape(shape + (3,))
+    src_omega = solid_angles(src_layout, n_src).reshape(-1)[idx]
+    off = (np.arange(k) + 0.5) / k
+    ox = np.tile(off, k)
+    oy = np.repeat(off, k)
+    if src_layout == "cube":
+        face, rem = np.divmod(idx, n_src * n_src)
+        row, col = np.divmod(rem, n_src)
+    else:
+        width = 2 * n_src if src_layout == "latlong" else n_src
+        row, col = np.divmod(idx, width)
+        face = None
+    x = col[:, None] + ox[None, :]
+    y = row[:, None] + oy[None, :]
+    d, jac = _points(src_layout, n_src, x, y, None if face is None else np.broadcast_to(face[:, None], x.shape))
+    share = jac / np.maximum(jac.sum(axis=1, keepdims=True), 1e-300)
+    power = (excess.astype(np.float64) * src_omega[:, None])[:, None, :] * share[..., None]  # (K, k², 3)
+    d = d.reshape(-1, 3)
+    if rot is not None:
+        d = d @ rot.T  # the feature at d moves to R d
+    if dst_layout == "latlong":
+        xd, yd = L.direction_to_latlong(d, n_dst)
+        flat = np.clip(np.floor(yd), 0, n_dst - 1).astype(np.int64) * (2 * n_dst) + np.mod(
+            np.floor(xd).astype(np.int64), 2 * n_dst
+        )
+    elif dst_layout in L.DISK_LAYOUTS:
+        xd, yd = L.direction_to_disk(dst_layout, d, n_dst)
+        flat = np.clip(np.floor(yd), 0, n_dst - 1).astype(np.int64) * n_dst + np.clip(
+            np.floor(xd), 0, n_dst - 1
+        ).astype(np.int64)
+    else:
+        fd, xd, yd = L.direction_to_cube(d, n_dst)
+        flat = (
+            fd.astype(np.int64) * n_dst * n_dst
+            + np.clip(np.floor(yd), 0, n_dst - 1).astype(np.int64) * n_dst
+            + np.clip(np.floor(xd), 0, n_dst - 1).astype(np.int64)
+        )
+    dst_omega = solid_angles(dst_layout, n_dst).reshape(-1)
+    p = power.reshape(-1, 3)
+    for c in range(3):
+        out[:, c] = np.bincount(flat, weights=p[:, c], minlength=out.shape[0])
+    # a sub-pixel can only land in a pixel that overlaps the disk, so its solid angle is > 0
+    out /= np.maximum(dst_omega, 1e-300)[:, None]
+    return out.reshape(shape + (3,))
 
 
 def _default_size(layout: str, src_layout: str, src_size: int) -> int:
@@ -433,6 +518,7 @@ def convert_probe(
     progress: ProgressFn | None = None,
     *,
     supersample: int | None = None,
+    peak_ratio: float = 16.0,
     chunk: int = 1 << 20,
 ) -> np.ndarray:
     """Convert a light probe from layout ``src`` to layout ``dst``.
@@ -454,6 +540,11 @@ def convert_probe(
     supersample : int, optional
         Sub-samples per output pixel side; default from the source/output resolution ratio
         (1 when upsampling, up to 4 after the exact 2× area reductions).
+    peak_ratio : float
+        Pixels brighter than ``peak_ratio`` × the probe's mean radiance (a sun, a lamp) keep the
+        excess out of the filtered gather: it is splatted conservatively (each source sub-pixel's
+        power into the output pixel that contains it), which conserves their power exactly.
+        ``inf`` disables the split.
     chunk : int
         Output pixels per vectorised batch (memory knob).
 
@@ -494,7 +585,11 @@ def convert_probe(
 
     inner = "cube" if dst in CUBE_FAMILY else dst
     report(progress, 0.0, f"preparing {src} source")
-    source = _make_source(a, src)
+    inner_src = "cube" if src in CUBE_FAMILY else src
+    a_in = cube_from_layout(a, src) if src in CUBE_FAMILY else a
+    base, peak_idx, peak_excess = _split_peaks(a_in, solid_angles(inner_src, n_src), peak_ratio)
+    source = _make_source(base, inner_src)
+    src_angle = source.pixel_angle
     if inner == "latlong":
         dst_angle = math.sqrt(4 * math.pi / (2 * n * n))
     elif inner in L.DISK_LAYOUTS:
@@ -534,8 +629,11 @@ def convert_probe(
             wsum += w
             done += 1
             report(progress, done / total, f"{src} → {dst} {done}/{total}")
-    out = np.where(wsum[:, None] > 0, acc / np.maximum(wsum, 1e-300)[:, None], 0.0)
-    out = out.reshape(shape + (3,)).astype(np.float32)
+    out = np.where(wsum[:, None] > 0, acc / np.maximum(wsum, 1e-300)[:, None], 0.0).reshape(shape + (3,))
+    if peak_idx.size:
+        k = min(max(2, int(math.ceil(2.0 * src_angle / dst_angle))), 16)
+        out += _splat_peaks(peak_idx, peak_excess, inner_src, n_src, inner, n, rot, k)
+    out = out.astype(np.float32)
     if inner in L.DISK_LAYOUTS:
         out[~(L.disk_solid_angles(inner, n) > 0)] = 0.0
     if dst in L.CUBE_FILE_LAYOUTS:
