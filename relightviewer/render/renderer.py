@@ -1,0 +1,581 @@
+"""The scene renderer (moderngl): environment background, shaded model, GPU tone mapping.
+
+A frame is two passes:
+
+1. **HDR pass** into a float32 ``RGBA32F`` render target (never float16: a sun is brighter than
+   65504): the model (one shader variant per material type, ``shaders/model.glsl``), then the
+   environment cube map as background at the far plane (``shaders/background.glsl``, depth test
+   ``<=`` so covered pixels are skipped).
+2. **Tone-mapping pass** (``shaders/tonemap.glsl``) from the HDR texture into the caller's
+   framebuffer and viewport (the GUI draws ImGui over it) or an internal 8-bit target.
+
+Exposure, gamma and tone mapper are uniforms of pass 2 only; when nothing else changed since the
+last frame, :meth:`SceneRenderer.render` skips pass 1, so an exposure change costs one
+full-screen pass and no uploads.
+
+Example
+-------
+>>> import moderngl                                                 # doctest: +SKIP
+>>> from relightviewer.render import OrbitCamera, RenderSettings
+>>> from relightviewer.render.renderer import SceneRenderer
+>>> from relightviewer.scene import default_scene
+>>> ctx = moderngl.create_context(standalone=True, backend="egl")  # doctest: +SKIP
+>>> r = SceneRenderer(ctx); r.set_scene(default_scene())            # doctest: +SKIP
+>>> cam = OrbitCamera(); cam.frame(*r.scene.bounds(focus_only=True)) # doctest: +SKIP
+>>> r.render(cam, RenderSettings(exposure=-1), 640, 360)           # doctest: +SKIP
+>>> hdr, ldr = r.read_hdr(), r.read_ldr()                           # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import moderngl
+import numpy as np
+
+from relightviewer.errors import InputError, RelightError
+from relightviewer.render.camera import OrbitCamera
+from relightviewer.render.lighting import irradiance_sh9, probe_to_cube, sh9_project, yaw_matrix
+from relightviewer.render.settings import LDR_LEVELS, RenderSettings
+from relightviewer.render.shaders import program_sources
+from relightviewer.render.tonemap import TONEMAP_IDS
+from relightviewer.scene.model import MATERIAL_TYPES, Part, ProbeSource, Scene, default_material
+
+__all__ = ["SceneRenderer", "ShaderCompileError", "GpuProbe"]
+
+_UNIT_ENV, _UNIT_TEX0, _UNIT_TEX1, _UNIT_TEX2, _UNIT_HDR = 0, 1, 2, 3, 4
+
+
+class ShaderCompileError(RelightError):
+    """A GLSL program failed to compile or link (names the file and the driver's log)."""
+
+
+@dataclass
+class GpuProbe:
+    """A probe on the GPU: the float32 environment cube and the SH irradiance coefficients."""
+
+    name: str
+    cube: moderngl.TextureCube
+    sh: np.ndarray  # (9, 3) float32, coefficients of E
+    size: int
+    max_lod: float
+
+    def release(self) -> None:
+        self.cube.release()
+
+
+@dataclass
+class _GpuTexture:
+    texture: moderngl.Texture
+    scale: float = 1.0
+
+
+@dataclass
+class _GpuPart:
+    part: Part
+    vbo: moderngl.Buffer
+    ibo: moderngl.Buffer
+    vaos: dict = field(default_factory=dict)
+
+    def release(self) -> None:
+        for vao in self.vaos.values():
+            vao.release()
+        self.vbo.release()
+        self.ibo.release()
+
+
+def _set(prog: moderngl.Program, name: str, value) -> None:
+    member = prog.get(name, None)
+    if member is not None:
+        member.value = value
+
+
+def _write(prog: moderngl.Program, name: str, data: bytes) -> None:
+    member = prog.get(name, None)
+    if member is not None:
+        member.write(data)
+
+
+class SceneRenderer:
+    """Draws a :class:`~relightviewer.scene.model.Scene` lit by a probe into float32 + 8-bit targets.
+
+    Parameters
+    ----------
+    ctx : moderngl.Context
+        A GL 3.3+ core context (a window's, or ``moderngl.create_context(standalone=True, backend="egl")``).
+    cube_size : int, optional
+        Face size for probes converted from other layouts (default: lat-long width / 4).
+    """
+
+    def __init__(self, ctx: moderngl.Context, *, cube_size: int | None = None) -> None:
+        self.ctx = ctx
+        self.cube_size = cube_size
+        self.scene: Scene | None = None
+        self._programs: dict[tuple, moderngl.Program] = {}
+        self._parts: list[_GpuPart] = []
+        self._textures: dict[int, _GpuTexture] = {}
+        self._texture_refs: list[np.ndarray] = []  # keep arrays alive while their id() keys are used
+        self._probes: dict[str, GpuProbe] = {}
+        self.probe_name: str | None = None
+        self._size: tuple[int, int] | None = None
+        self._hdr_tex = self._depth = self._hdr_fbo = self._ldr_tex = self._ldr_fbo = None
+        self._hdr_key = None
+        self._ldr_key = None
+        self._last_settings = RenderSettings()
+        self._bg = self._program("background.glsl")
+        self._tm = self._program("tonemap.glsl")
+        self._bg_vao = ctx.vertex_array(self._bg, [])
+        self._tm_vao = ctx.vertex_array(self._tm, [])
+        self._white = ctx.texture((1, 1), 3, np.ones(3, np.float32).tobytes(), dtype="f4")
+        self._scratch: moderngl.Texture | None = None
+        self._scene_version = 0
+        # a neutral constant probe so a frame can be drawn before any probe is given
+        self.set_probe("neutral", np.full((6, 4, 4, 3), 0.5, np.float32))
+
+    # -- programs ----------------------------------------------------------------------------
+    def _program(self, name: str, defines: dict | None = None) -> moderngl.Program:
+        key = (name, tuple(sorted((defines or {}).items())))
+        prog = self._programs.get(key)
+        if prog is None:
+            vs, fs, files = program_sources(name, defines)
+            try:
+                prog = self.ctx.program(vertex_shader=vs, fragment_shader=fs)
+            except moderngl.Error as exc:
+                listing = ", ".join(f"{i}={f.name}" for i, f in enumerate(files))
+                raise ShaderCompileError(f"shaders/{name} {defines or ''}: {exc} (source numbers: {listing})") from exc
+            self._programs[key] = prog
+        return prog
+
+    def model_program(self, material_type: str) -> moderngl.Program:
+        """The compiled ``model.glsl`` variant for a material type (compiled on first use)."""
+        if material_type not in MATERIAL_TYPES:
+            raise ValueError(f"unknown material type {material_type!r}")
+        return self._program("model.glsl", {f"MATERIAL_{material_type.upper()}": None})
+
+    @property
+    def compiled_variants(self) -> set[str]:
+        """Material types whose model variant has been compiled."""
+        return {dict(k[1]) and next(iter(dict(k[1]))).split("_", 1)[1].lower() for k in self._programs if k[1]}
+
+    # -- scene -------------------------------------------------------------------------------
+    def set_scene(self, scene: Scene) -> None:
+        """Upload a scene's meshes and textures (replacing the previous scene) and compile the
+        shader variants of the material types it uses.  When the scene has probes, its default
+        probe becomes current (loaded on first use)."""
+        self._release_scene()
+        self.scene = scene
+        for part in scene.parts:
+            data = np.concatenate([part.positions, part.normals, part.uvs], axis=1).astype(np.float32)
+            vbo = self.ctx.buffer(np.ascontiguousarray(data).tobytes())
+            ibo = self.ctx.buffer(np.ascontiguousarray(part.indices, dtype=np.uint32).tobytes())
+            self._parts.append(_GpuPart(part, vbo, ibo))
+        for kind in sorted(scene.material_types()):
+            self.model_program(kind)
+        if scene.probes:
+            name = scene.default_probe or scene.probes[0].name
+            self.use_probe(name)
+        self._scene_version += 1
+
+    def _release_scene(self) -> None:
+        for gp in self._parts:
+            gp.release()
+        self._parts = []
+        for t in self._textures.values():
+            t.texture.release()
+        self._textures = {}
+        self._texture_refs = []
+        if self.scene is not None:
+            for p in self.scene.probes:
+                gp = self._probes.pop(p.name, None)
+                if gp is not None:
+                    gp.release()
+                    if self.probe_name == p.name:
+                        self.probe_name = None
+            if self.probe_name is None:
+                self.probe_name = "neutral" if "neutral" in self._probes else next(iter(self._probes), None)
+        self.scene = None
+
+    def _texture(self, image: np.ndarray | None, kind: str = "texture") -> _GpuTexture:
+        if image is None:
+            return _GpuTexture(self._white, 1.0)
+        key = id(image)
+        tex = self._textures.get(key)
+        if tex is None:
+            img = np.ascontiguousarray(np.flipud(np.asarray(image, dtype=np.float32)))  # v = 0 at the bottom
+            if not np.isfinite(img).all():
+                img = np.nan_to_num(img, nan=0.0, posinf=0.0, neginf=0.0)
+            h, w = img.shape[:2]
+            t = self.ctx.texture((w, h), 3, img.tobytes(), dtype="f4")
+            t.repeat_x = t.repeat_y = True
+            t.build_mipmaps()
+            t.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+            t.anisotropy = 8.0
+            scale = 1.0
+            if kind == "radiance":
+                # a radiance map is shown as a base texture: normalise its bright end to 1
+                peak = float(np.percentile(img.max(axis=2), 99.0))
+                scale = 1.0 / peak if peak > 0 else 1.0
+            tex = _GpuTexture(t, scale)
+            self._textures[key] = tex
+            self._texture_refs.append(image)
+        return tex
+
+    # -- probes ------------------------------------------------------------------------------
+    def set_probe(
+        self,
+        name: str,
+        probe=None,
+        *,
+        layout: str | None = None,
+        irradiance_sh: np.ndarray | None = None,
+        diffuse: np.ndarray | None = None,
+        glossy_levels: list[np.ndarray] | None = None,
+        select: bool = True,
+    ) -> GpuProbe:
+        """Upload a probe under ``name`` (replacing one of that name) and make it current.
+
+        Parameters
+        ----------
+        name : str
+        probe : ndarray, path-like, ProbeSource or None
+            ``(H, 2H, 3)`` lat-long, ``(6, N, N, 3)`` cube, an image in ``layout``, a file any
+            layout of which the probe module reads, or ``None`` to select an already uploaded probe
+            (or a probe of the current scene) by name.
+        layout : str, optional
+            Source layout when it cannot be told from the shape.
+        irradiance_sh : (9, 3) array, optional
+            SH coefficients of the irradiance E (basis of :func:`relightviewer.render.lighting.sh9_basis`);
+            computed from the probe on the fly when neither this nor ``diffuse`` is given.
+        diffuse : (6, N, N, 3) or lat-long array, optional
+            A precomputed diffuse (irradiance) probe; projected to SH for per-pixel evaluation.
+        glossy_levels : list of (6, n, n, 3) arrays, optional
+            Prefiltered glossy cubes, each half the size of the previous, the first the size of
+            the environment cube; used as its mip levels (else plain GL mipmaps are built).
+        """
+        if probe is None:
+            return self.use_probe(name)
+        if isinstance(probe, ProbeSource):
+            image, layout = probe.load()
+        elif isinstance(probe, (str, Path)):
+            from relightviewer.imageio import read_image
+
+            image = read_image(probe)
+        else:
+            image = np.asarray(probe)
+        cube = probe_to_cube(image, layout, self.cube_size if image.ndim == 3 else None)
+        if not np.isfinite(cube).all():
+            raise InputError(f"probe {name!r}: non-finite radiance values")
+        if irradiance_sh is not None:
+            sh = np.asarray(irradiance_sh, dtype=np.float32).reshape(9, 3)
+        elif diffuse is not None:
+            sh = sh9_project(probe_to_cube(np.asarray(diffuse)))
+        else:
+            sh = irradiance_sh9(cube)
+        n = cube.shape[1]
+        tex = self.ctx.texture_cube((n, n), 3, np.ascontiguousarray(cube, dtype=np.float32).tobytes(), dtype="f4")
+        levels = int(math.log2(n)) if n & (n - 1) == 0 else int(math.floor(math.log2(n)))
+        if glossy_levels:
+            tex.build_mipmaps()
+            for level, g in enumerate(glossy_levels[1:], start=1):
+                g = np.ascontiguousarray(g, dtype=np.float32)
+                if g.shape != (6, max(n >> level, 1), max(n >> level, 1), 3):
+                    raise InputError(f"probe {name!r}: glossy level {level} has shape {g.shape}, expected "
+                                     f"(6, {max(n >> level, 1)}, {max(n >> level, 1)}, 3)")
+                for face in range(6):
+                    tex.write(face, g[face].tobytes(), level=level)
+            levels = len(glossy_levels) - 1
+        else:
+            tex.build_mipmaps()
+        tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+        old = self._probes.pop(name, None)
+        if old is not None:
+            old.release()
+        gp = GpuProbe(name, tex, sh, n, float(levels))
+        self._probes[name] = gp
+        if select:
+            self.probe_name = name
+        self._hdr_key = None
+        return gp
+
+    def use_probe(self, name: str) -> GpuProbe:
+        """Make an uploaded probe (or one of the scene's, loading it now) current."""
+        gp = self._probes.get(name)
+        if gp is None:
+            if self.scene is None or name not in self.scene.probe_names():
+                raise InputError(f"no probe named {name!r}; known: {', '.join(self.probe_names()) or 'none'}")
+            gp = self.set_probe(name, self.scene.probe(name))
+        self.probe_name = name
+        self._hdr_key = None
+        return gp
+
+    def probe_names(self) -> list[str]:
+        """Uploaded probes plus the current scene's (not yet loaded) ones."""
+        names = [n for n in self._probes if n != "neutral"]
+        if self.scene is not None:
+            names += [n for n in self.scene.probe_names() if n not in names]
+        return names
+
+    @property
+    def probe(self) -> GpuProbe:
+        return self._probes[self.probe_name]
+
+    # -- targets -----------------------------------------------------------------------------
+    def _ensure_targets(self, width: int, height: int) -> None:
+        if width < 1 or height < 1:
+            raise ValueError(f"render size must be positive, got {width}x{height}")
+        if self._size == (width, height):
+            return
+        for obj in (self._hdr_fbo, self._hdr_tex, self._depth, self._ldr_fbo, self._ldr_tex):
+            if obj is not None:
+                obj.release()
+        self._hdr_tex = self.ctx.texture((width, height), 4, dtype="f4")
+        self._hdr_tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        self._depth = self.ctx.depth_renderbuffer((width, height))
+        self._hdr_fbo = self.ctx.framebuffer([self._hdr_tex], self._depth)
+        self._ldr_tex = self.ctx.texture((width, height), 4)
+        self._ldr_fbo = self.ctx.framebuffer([self._ldr_tex])
+        self._size = (width, height)
+        self._hdr_key = self._ldr_key = None
+
+    @property
+    def size(self) -> tuple[int, int] | None:
+        """``(width, height)`` of the current render targets."""
+        return self._size
+
+    @property
+    def hdr_texture(self) -> moderngl.Texture | None:
+        """The float32 HDR colour texture of the last frame (RGBA32F, linear)."""
+        return self._hdr_tex
+
+    @property
+    def ldr_texture(self) -> moderngl.Texture | None:
+        """The internal 8-bit tone-mapped texture (filled by :meth:`render` without ``fbo`` or by :meth:`read_ldr`)."""
+        return self._ldr_tex
+
+    # -- drawing -----------------------------------------------------------------------------
+    def _frame_key(self, camera: OrbitCamera, s: RenderSettings, width: int, height: int) -> tuple:
+        return (
+            width, height, self._scene_version, self.probe_name,
+            camera.azimuth, camera.elevation, camera.distance, tuple(camera.target), camera.fov_y,
+            s.shading, s.wall_mode, s.env_yaw, s.show_background, tuple(s.background_color),
+            s.material_override, s.thesis_reflection, s.show_model,
+        )
+
+    def render_hdr(self, camera: OrbitCamera, settings: RenderSettings, width: int, height: int) -> moderngl.Texture:
+        """Pass 1 only: draw the linear HDR frame into the float32 target; returns its texture.
+
+        Skipped (the previous frame kept) when nothing but tone-mapping settings changed.
+        """
+        settings.validate()
+        if settings.probe is not None and settings.probe != self.probe_name:
+            self.use_probe(settings.probe)
+        self._ensure_targets(width, height)
+        key = self._frame_key(camera, settings, width, height)
+        if key == self._hdr_key:
+            return self._hdr_tex
+        ctx = self.ctx
+        self._hdr_fbo.use()
+        ctx.viewport = (0, 0, width, height)
+        ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
+        ctx.enable(moderngl.DEPTH_TEST)
+        self._hdr_fbo.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
+        env_rot = yaw_matrix(settings.env_yaw)
+        probe = self.probe
+        probe.cube.use(_UNIT_ENV)
+        aspect = width / height
+        if settings.show_model and self._parts:
+            self._draw_parts(camera, settings, env_rot, probe, aspect)
+        # background at the far plane, only where nothing was drawn
+        ctx.depth_func = "<="
+        right, up, forward = camera.basis()
+        t = math.tan(math.radians(camera.fov_y) / 2.0)
+        bg = self._bg
+        _set(bg, "u_env", _UNIT_ENV)
+        _write(bg, "u_env_rot", np.ascontiguousarray(env_rot.T).tobytes())
+        _set(bg, "u_cam_right", tuple(right * t * aspect))
+        _set(bg, "u_cam_up", tuple(up * t))
+        _set(bg, "u_cam_forward", tuple(forward))
+        _set(bg, "u_show_background", bool(settings.show_background))
+        _set(bg, "u_background_color", tuple(float(c) for c in settings.background_color))
+        self._bg_vao.render(moderngl.TRIANGLES, vertices=3)
+        ctx.depth_func = "<"
+        ctx.disable(moderngl.DEPTH_TEST)
+        self._hdr_key = key
+        self._ldr_key = None
+        return self._hdr_tex
+
+    def _draw_parts(self, camera, settings, env_rot, probe: GpuProbe, aspect: float) -> None:
+        vp = camera.gl_bytes(camera.view_projection(aspect))
+        eye = tuple(float(v) for v in camera.eye())
+        rot = np.ascontiguousarray(env_rot.T).tobytes()
+        sh = [tuple(float(v) for v in row) for row in probe.sh]
+        for gp in self._parts:
+            part = gp.part
+            material = part.material
+            if settings.material_override is not None and settings.material_override != material.type:
+                material = default_material(settings.material_override)
+            prog = self.model_program(material.type)
+            vao = gp.vaos.get(material.type)
+            if vao is None:
+                vao = self.ctx.vertex_array(
+                    prog,
+                    [(gp.vbo, "3f 3f 2f", "in_position", "in_normal", "in_uv")],
+                    index_buffer=gp.ibo,
+                    index_element_size=4,
+                )
+                gp.vaos[material.type] = vao
+            _write(prog, "u_view_proj", vp)
+            _write(prog, "u_env_rot", rot)
+            _set(prog, "u_eye", eye)
+            _set(prog, "u_sh_irradiance", sh)
+            _set(prog, "u_shading", 0 if settings.shading == "physical" else 1)
+            _set(prog, "u_thesis_k", float(settings.thesis_reflection))
+            _set(prog, "u_albedo", material.albedo)
+            _set(prog, "u_f0", material.f0)
+            _set(prog, "u_ior", float(material.ior))
+            _set(prog, "u_tint", material.tint)
+            _set(prog, "u_roughness", float(material.roughness))
+            _set(prog, "u_env_max_lod", probe.max_lod)
+            _set(prog, "u_env", _UNIT_ENV)
+            texs = self._part_textures(part, settings.wall_mode)
+            for unit, tex, uname in zip((_UNIT_TEX0, _UNIT_TEX1, _UNIT_TEX2), texs, ("u_tex0", "u_tex1", "u_tex2"),
+                                        strict=True):
+                tex.texture.use(unit)
+                _set(prog, uname, unit)
+            _set(prog, "u_tex_scale", [(t.scale,) * 3 for t in texs])
+            _set(prog, "u_compare", settings.wall_mode == "compare" and part.texture_set is not None)
+            vao.render(moderngl.TRIANGLES)
+
+    def _part_textures(self, part: Part, wall_mode: str) -> tuple[_GpuTexture, _GpuTexture, _GpuTexture]:
+        ts = self.scene.texture_sets.get(part.texture_set) if (self.scene and part.texture_set) else None
+        if ts is None:
+            t = self._texture(part.texture)
+            return t, t, t
+        def pick(mode):
+            image = ts.get(mode)
+            kind = "radiance" if image is not None and image is ts.radiance else "texture"
+            return self._texture(image, kind)
+        if wall_mode == "compare":
+            return pick("radiance"), pick("reflectance"), pick("texture")
+        t = pick(wall_mode)
+        return t, t, t
+
+    def _tonemap_pass(self, source: moderngl.Texture, settings: RenderSettings, fbo, viewport) -> None:
+        ctx = self.ctx
+        fbo.use()
+        ctx.viewport = viewport
+        ctx.disable(moderngl.DEPTH_TEST | moderngl.BLEND | moderngl.CULL_FACE)
+        source.use(_UNIT_HDR)
+        tm = self._tm
+        _set(tm, "u_hdr", _UNIT_HDR)
+        _set(tm, "u_offset", (int(viewport[0]), int(viewport[1])))
+        _set(tm, "u_exposure", float(settings.exposure))
+        _set(tm, "u_gamma", float(settings.gamma))
+        _set(tm, "u_tonemap", TONEMAP_IDS[settings.tonemap])
+        _set(tm, "u_levels", float(LDR_LEVELS))
+        self._tm_vao.render(moderngl.TRIANGLES, vertices=3)
+
+    def render(
+        self,
+        camera: OrbitCamera,
+        settings: RenderSettings,
+        width: int,
+        height: int,
+        fbo: moderngl.Framebuffer | None = None,
+        viewport: tuple[int, int, int, int] | None = None,
+    ) -> moderngl.Framebuffer:
+        """Draw a frame: HDR pass (skipped if only tone mapping changed), then tone mapping into
+        ``fbo`` at ``viewport`` (``(x, y, width, height)``, default ``(0, 0, width, height)``) or,
+        without ``fbo``, into the internal 8-bit target.  Returns the framebuffer written.
+
+        Leaves depth test, blending and culling disabled.
+        """
+        self.render_hdr(camera, settings, width, height)
+        self._last_settings = settings.copy()
+        if fbo is None:
+            self._tonemap_pass(self._hdr_tex, settings, self._ldr_fbo, (0, 0, width, height))
+            self._ldr_key = self._tonemap_key(settings)
+            return self._ldr_fbo
+        vp = viewport if viewport is not None else (0, 0, width, height)
+        if (vp[2], vp[3]) != (width, height):
+            raise ValueError(f"viewport {vp} must have the render size {width}x{height}")
+        self._tonemap_pass(self._hdr_tex, settings, fbo, vp)
+        return fbo
+
+    @staticmethod
+    def _tonemap_key(s: RenderSettings) -> tuple:
+        return (s.exposure, s.gamma, s.tonemap)
+
+    # -- readback ----------------------------------------------------------------------------
+    def read_hdr(self) -> np.ndarray:
+        """The last frame's linear HDR values before tone mapping, ``(H, W, 3) float32``, row 0 = top."""
+        if self._hdr_fbo is None:
+            raise RuntimeError("nothing rendered yet")
+        w, h = self._size
+        data = self._hdr_fbo.read(components=3, dtype="f4", attachment=0)
+        return np.flipud(np.frombuffer(data, np.float32).reshape(h, w, 3)).copy()
+
+    def read_ldr(self, settings: RenderSettings | None = None) -> np.ndarray:
+        """The last frame tone-mapped, ``(H, W, 3) uint8``, row 0 = top (re-tone-maps with
+        ``settings`` or the last frame's settings when the internal target is stale)."""
+        if self._hdr_fbo is None:
+            raise RuntimeError("nothing rendered yet")
+        settings = settings or self._last_settings
+        w, h = self._size
+        if self._ldr_key != self._tonemap_key(settings):
+            self._tonemap_pass(self._hdr_tex, settings, self._ldr_fbo, (0, 0, w, h))
+            self._ldr_key = self._tonemap_key(settings)
+        data = self._ldr_fbo.read(components=3, attachment=0)
+        return np.flipud(np.frombuffer(data, np.uint8).reshape(h, w, 3)).copy()
+
+    def hdr_at(self, x: float, y: float) -> np.ndarray | None:
+        """Linear HDR value ``(3,) float32`` of the last frame at pixel ``(x, y)`` (top-left
+        origin), or ``None`` outside the frame — the cursor readout."""
+        if self._hdr_fbo is None:
+            return None
+        w, h = self._size
+        ix, iy = int(math.floor(x)), int(math.floor(y))
+        if not (0 <= ix < w and 0 <= iy < h):
+            return None
+        data = self._hdr_fbo.read(viewport=(ix, h - 1 - iy, 1, 1), components=3, dtype="f4", attachment=0)
+        return np.frombuffer(data, np.float32).copy()
+
+    def tonemap_image(self, hdr: np.ndarray, settings: RenderSettings) -> np.ndarray:
+        """Tone-map an ``(H, W, 3)`` HDR array on the GPU with the shader the frames use →
+        ``(H, W, 3) uint8`` (row 0 = top)."""
+        hdr = np.ascontiguousarray(np.flipud(np.asarray(hdr, dtype=np.float32)))
+        h, w = hdr.shape[:2]
+        settings.validate()
+        src = self.ctx.texture((w, h), 3, hdr.tobytes(), dtype="f4")
+        src.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        dst = self.ctx.texture((w, h), 4)
+        fbo = self.ctx.framebuffer([dst])
+        try:
+            self._tonemap_pass(src, settings, fbo, (0, 0, w, h))
+            data = fbo.read(components=3, attachment=0)
+        finally:
+            fbo.release()
+            dst.release()
+            src.release()
+        return np.flipud(np.frombuffer(data, np.uint8).reshape(h, w, 3)).copy()
+
+    # -- lifetime ----------------------------------------------------------------------------
+    def release(self) -> None:
+        """Free every GL object this renderer made (the context itself stays)."""
+        self._release_scene()
+        for gp in self._probes.values():
+            gp.release()
+        self._probes = {}
+        for obj in (self._hdr_fbo, self._hdr_tex, self._depth, self._ldr_fbo, self._ldr_tex):
+            if obj is not None:
+                obj.release()
+        self._hdr_fbo = self._hdr_tex = self._depth = self._ldr_fbo = self._ldr_tex = None
+        self._size = None
+        self._bg_vao.release()
+        self._tm_vao.release()
+        for prog in self._programs.values():
+            prog.release()
+        self._programs = {}
+        self._white.release()

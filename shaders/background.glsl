@@ -1,0 +1,37 @@
+// The environment probe drawn as the visible background (a full-screen triangle at the far
+// plane, drawn after the model with depth test LEQUAL so hidden pixels are skipped).
+#version 330 core
+#include "include/common.glsl"
+
+#if defined VERTEX_SHADER
+
+out vec2 v_ndc;
+
+void main() {
+    vec2 p = vec2(float((gl_VertexID << 1) & 2), float(gl_VertexID & 2)) * 2.0 - 1.0;
+    v_ndc = p;
+    gl_Position = vec4(p, 1.0, 1.0);
+}
+
+#elif defined FRAGMENT_SHADER
+
+uniform samplerCube u_env;
+uniform vec3 u_cam_right;    // world-space camera basis scaled by tan(fov/2) (and aspect)
+uniform vec3 u_cam_up;
+uniform vec3 u_cam_forward;
+uniform bool u_show_background;
+uniform vec3 u_background_color;
+
+in vec2 v_ndc;
+out vec4 f_color;
+
+void main() {
+    if (!u_show_background) {
+        f_color = vec4(u_background_color, 1.0);
+        return;
+    }
+    vec3 d = normalize(u_cam_forward + v_ndc.x * u_cam_right + v_ndc.y * u_cam_up);
+    f_color = vec4(textureLod(u_env, env_dir(d), 0.0).rgb, 1.0);
+}
+
+#endif

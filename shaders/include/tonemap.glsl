@@ -1,0 +1,49 @@
+// Tone mapping (applied per pixel on the GPU; exposure and gamma are uniforms).
+// The thesis's equation: LDR = clamp(N * (H * 2^exposure)^(1/gamma), 0, N), N = 255.
+// The optional operators map x = H * 2^exposure into [0, 1] first, then the same power and N.
+// relightviewer.render.tonemap.tonemap_reference is the numpy twin of this file.
+
+#define TONEMAP_GAMMA 0
+#define TONEMAP_REINHARD 1
+#define TONEMAP_ACES 2
+#define TONEMAP_AGX 3
+
+// Reinhard et al. 2002, per channel: x / (1 + x).
+vec3 tm_reinhard(vec3 x) {
+    return x / (1.0 + x);
+}
+
+// ACES filmic curve, Narkowicz 2015 fit ("ACES Filmic Tone Mapping Curve").
+vec3 tm_aces(vec3 x) {
+    return clamp((x * (2.51 * x + 0.03)) / (x * (2.43 * x + 0.59) + 0.14), 0.0, 1.0);
+}
+
+// AgX-like (Troy Sobotka's AgX; the minimal fit by B. Wrensch, 2023): inset matrix, log2
+// encoding over [-12.47, 4.03] stops, a sixth-order sigmoid fit, outset, display decoding
+// (^2.2) so the result is linear in [0, 1] like the other operators.
+vec3 tm_agx(vec3 x) {
+    const mat3 inset = mat3(0.842479062253094, 0.0423282422610123, 0.0423756549057051,
+                            0.0784335999999992, 0.878468636469772, 0.0784336,
+                            0.0792237451477643, 0.0791661274605434, 0.879142973793104);
+    const mat3 outset = mat3(1.19687900512017, -0.0528968517574562, -0.0529716355144438,
+                             -0.0980208811401368, 1.15190312990417, -0.0980434501171241,
+                             -0.0990297440797205, -0.0989611768448433, 1.15107367264116);
+    const float min_ev = -12.47393;
+    const float max_ev = 4.026069;
+    vec3 v = inset * max(x, vec3(1e-10));
+    v = clamp((log2(v) - min_ev) / (max_ev - min_ev), 0.0, 1.0);
+    vec3 v2 = v * v;
+    vec3 v4 = v2 * v2;
+    v = 15.5 * v4 * v2 - 40.14 * v4 * v + 31.96 * v4 - 6.868 * v2 * v + 0.4298 * v2 + 0.1191 * v - 0.00232;
+    v = outset * v;
+    return pow(clamp(v, 0.0, 1.0), vec3(2.2));
+}
+
+// Returns LDR levels in [0, N] (not yet divided by N).
+vec3 tonemap(vec3 hdr, float exposure_stops, float gamma, int op, float levels) {
+    vec3 x = max(hdr, vec3(0.0)) * exp2(exposure_stops);
+    if (op == TONEMAP_REINHARD) x = tm_reinhard(x);
+    else if (op == TONEMAP_ACES) x = tm_aces(x);
+    else if (op == TONEMAP_AGX) x = tm_agx(x);
+    return clamp(levels * pow(x, vec3(1.0 / gamma)), 0.0, levels);
+}

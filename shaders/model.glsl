@@ -1,0 +1,127 @@
+// The model: per-vertex normals, diffuse lighting from SH irradiance looked up by the normal,
+// the view vector reflected about the normal looked up in the environment for shiny surfaces,
+// the base texture modulating the result (the thesis's structure), made energy-conserving.
+//
+// One variant per material type, selected by a #define the renderer adds:
+//   MATERIAL_DIFFUSE, MATERIAL_MIRROR, MATERIAL_GLASS, MATERIAL_GLOSSY.
+// Shading (uniform u_shading):
+//   0 physical: diffuse = albedo * E / pi; reflection weighted by Fresnel F and taken out of
+//               the diffuse part: F * L(r) + (1 - F) * albedo * E / pi.  In a constant
+//               environment L = c this is <= c (white furnace).
+//   1 thesis:   the plain additive mix  base * E / pi + k * L(r), k = u_thesis_k (no Fresnel,
+//               nothing taken out of the diffuse part; brighter than the environment).
+#version 330 core
+#include "include/common.glsl"
+
+#if defined VERTEX_SHADER
+
+uniform mat4 u_view_proj;
+
+in vec3 in_position;
+in vec3 in_normal;
+in vec2 in_uv;
+
+out vec3 v_world;
+out vec3 v_normal;
+out vec2 v_uv;
+
+void main() {
+    v_world = in_position;
+    v_normal = in_normal;
+    v_uv = in_uv;
+    gl_Position = u_view_proj * vec4(in_position, 1.0);
+}
+
+#elif defined FRAGMENT_SHADER
+
+#include "include/sh.glsl"
+#include "include/brdf.glsl"
+
+uniform vec3 u_eye;
+uniform int u_shading;
+uniform float u_thesis_k;
+
+uniform sampler2D u_tex0;      // base texture (or the wall map of the current mode)
+uniform sampler2D u_tex1;      // compare mode: reflectance
+uniform sampler2D u_tex2;      // compare mode: hand-made texture
+uniform vec3 u_tex_scale[3];   // per-texture multiplier (radiance maps are normalised)
+uniform bool u_compare;        // thirds along U: tex0 | tex1 | tex2
+
+uniform vec3 u_albedo;
+#if defined MATERIAL_MIRROR || defined MATERIAL_GLOSSY
+uniform vec3 u_f0;
+#endif
+#if defined MATERIAL_GLASS
+uniform float u_ior;
+uniform vec3 u_tint;
+#endif
+#if defined MATERIAL_MIRROR || defined MATERIAL_GLASS || defined MATERIAL_GLOSSY
+uniform samplerCube u_env;
+#endif
+#if defined MATERIAL_GLOSSY
+uniform float u_roughness;
+uniform float u_env_max_lod;
+#endif
+
+in vec3 v_world;
+in vec3 v_normal;
+in vec2 v_uv;
+
+out vec4 f_color;
+
+vec3 base_color() {
+    vec3 t;
+    if (u_compare) {
+        float third = clamp(floor(fract(v_uv.x) * 3.0), 0.0, 2.0);
+        if (third < 0.5) t = texture(u_tex0, v_uv).rgb * u_tex_scale[0];
+        else if (third < 1.5) t = texture(u_tex1, v_uv).rgb * u_tex_scale[1];
+        else t = texture(u_tex2, v_uv).rgb * u_tex_scale[2];
+    } else {
+        t = texture(u_tex0, v_uv).rgb * u_tex_scale[0];
+    }
+    return u_albedo * max(t, vec3(0.0));
+}
+
+void main() {
+    vec3 n = normalize(v_normal);
+    vec3 v = normalize(u_eye - v_world);       // towards the eye
+    if (dot(n, v) < 0.0) n = -n;               // two-sided surfaces
+    float cos_v = clamp(dot(n, v), 0.0, 1.0);
+    vec3 base = base_color();
+    vec3 diffuse_light = sh_irradiance(env_dir(n)) / PI;   // E / pi
+    vec3 color;
+
+#if defined MATERIAL_DIFFUSE
+    if (u_shading == 0) color = min(base, vec3(1.0)) * diffuse_light;
+    else color = base * diffuse_light;
+#else
+    vec3 r = reflect(-v, n);
+  #if defined MATERIAL_GLOSSY
+    vec3 refl = textureLod(u_env, env_dir(r), u_roughness * u_env_max_lod).rgb;
+  #else
+    vec3 refl = textureLod(u_env, env_dir(r), 0.0).rgb;
+  #endif
+  #if defined MATERIAL_MIRROR
+    vec3 F = fresnel_schlick(u_f0, cos_v);
+    vec3 under = min(base, vec3(1.0));
+  #elif defined MATERIAL_GLOSSY
+    vec3 F = fresnel_schlick_roughness(u_f0, cos_v, u_roughness);
+    vec3 under = min(base, vec3(1.0));
+  #else  // MATERIAL_GLASS: the transmitted rest shows the tinted, dark interior
+    vec3 F = vec3(fresnel_dielectric(cos_v, u_ior));
+    vec3 under = min(base * u_tint, vec3(1.0));
+  #endif
+    if (u_shading == 0) {
+        color = F * refl + (1.0 - F) * under * diffuse_light;
+    } else {
+  #if defined MATERIAL_GLASS
+        color = base * u_tint * diffuse_light + u_thesis_k * refl;
+  #else
+        color = base * diffuse_light + u_thesis_k * refl;
+  #endif
+    }
+#endif
+    f_color = vec4(color, 1.0);
+}
+
+#endif

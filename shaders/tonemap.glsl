@@ -1,0 +1,29 @@
+// Full-screen tone-mapping pass: float32 HDR texture -> 8-bit display levels.
+#version 330 core
+#include "include/tonemap.glsl"
+
+#if defined VERTEX_SHADER
+
+void main() {
+    vec2 p = vec2(float((gl_VertexID << 1) & 2), float(gl_VertexID & 2)) * 2.0 - 1.0;
+    gl_Position = vec4(p, 0.0, 1.0);
+}
+
+#elif defined FRAGMENT_SHADER
+
+uniform sampler2D u_hdr;
+uniform ivec2 u_offset;      // viewport origin in the target framebuffer
+uniform float u_exposure;    // stops
+uniform float u_gamma;
+uniform int u_tonemap;       // TONEMAP_*
+uniform float u_levels;      // N = 255
+
+out vec4 f_color;
+
+void main() {
+    ivec2 p = ivec2(gl_FragCoord.xy) - u_offset;
+    vec3 hdr = texelFetch(u_hdr, p, 0).rgb;
+    f_color = vec4(tonemap(hdr, u_exposure, u_gamma, u_tonemap, u_levels) / u_levels, 1.0);
+}
+
+#endif
