@@ -1,0 +1,187 @@
+"""Debevec & Malik 1997: response recovery by sparse least squares, and the weighted log merge.
+
+For samples ``i`` seen in exposures ``j`` with codes ``Z_ij`` the unknowns are the log response
+``g(z)`` (one per code) and the log irradiances ``x_i = ln E_i``; the objective is
+
+    Σ_ij [w(Z_ij) (g(Z_ij) − x_i − ln Δt_j)]²  +  λ'² Σ_z [w(z) g''(z)]²,   g(z_mid) = 0,
+
+with the hat weighting ``w``.  The paper solves it with a dense SVD of a
+``(N·P + n) × (n + N)`` matrix, which limits it to ~50 samples.  Here the normal equations are
+built as sparse matrices and the ``N`` irradiance unknowns are eliminated exactly (their block of
+the normal matrix is diagonal), leaving an ``n × n`` symmetric positive definite Schur complement
+(``n`` = 256 codes).  The cost is ``O(N·P + n³)``: 10⁵ samples cost milliseconds.
+``solver="spsolve"`` (SuperLU on the full sparse normal equations) and ``solver="lsqr"``
+(iterative, on the sparse design matrix itself) solve the same problem and serve as references.
+
+``λ' = λ · sqrt(mean data weight per code)``, so the smoothness ``λ`` has the same effect for 50
+or 50,000 samples.
+
+References
+----------
+.. [1] P. E. Debevec and J. Malik, "Recovering High Dynamic Range Radiance Maps from
+   Photographs", Proc. SIGGRAPH 1997, pp. 369–378 (eqs. 3–6 and the gsolve listing).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from relightviewer.errors import InputError
+from relightviewer.hdr.weights import get_weights
+
+__all__ = ["solve_response_debevec", "debevec_merge_luts", "SOLVERS", "DEFAULT_SMOOTHNESS"]
+
+SOLVERS = ("schur", "spsolve", "lsqr")
+
+#: Default smoothness λ (scale-free, see module docstring); chosen on the synthetic benchmarks.
+DEFAULT_SMOOTHNESS = 4.0
+
+
+def _second_difference(n: int) -> sp.csr_matrix:
+    rows = np.repeat(np.arange(n - 2), 3)
+    cols = (np.arange(n - 2)[:, None] + np.arange(3)[None, :]).ravel()
+    vals = np.tile([1.0, -2.0, 1.0], n - 2)
+    return sp.csr_matrix((vals, (rows, cols)), shape=(n - 2, n))
+
+
+def solve_response_debevec(
+    samples: np.ndarray,
+    log_times: np.ndarray,
+    n_codes: int = 256,
+    smoothness: float = DEFAULT_SMOOTHNESS,
+    weights="hat",
+    solver: str = "schur",
+    anchor: int | None = None,
+) -> tuple[np.ndarray, dict]:
+    """Solve for the log response of each channel.
+
+    Parameters
+    ----------
+    samples : (N, P, 3) integer codes in ``[0, n_codes)``
+        The codes of N sampled pixels in P exposures.
+    log_times : (P,) float64
+        ``ln Δt_j``.
+    n_codes : int
+        Size of the code range (256, or the bin count for 16-bit input).
+    smoothness : float
+        λ ≥ 0, scale-free (see the module docstring).
+    weights : str or (n_codes,) array
+        Hat by default.
+    solver : {"schur", "spsolve", "lsqr"}
+    anchor : int
+        Code with ``g = 0`` (default ``n_codes // 2``), the neutral colour balance.
+
+    Returns
+    -------
+    g : (n_codes, 3) float64
+    info : dict with ``samples_used`` (3,), ``residual_rms`` (3,) (weighted data residual, ln units)
+    """
+    samples = np.asarray(samples)
+    if samples.ndim != 3 or samples.shape[2] != 3:
+        raise InputError(f"samples must be (N, P, 3), got {samples.shape}")
+    if solver not in SOLVERS:
+        raise InputError(f"unknown solver {solver!r}; choose one of {', '.join(SOLVERS)}")
+    if not np.isfinite(smoothness) or smoothness < 0:
+        raise InputError(f"smoothness must be a non-negative number, got {smoothness}")
+    n = int(n_codes)
+    lt = np.asarray(log_times, dtype=np.float64).reshape(-1)
+    if lt.size != samples.shape[1]:
+        raise InputError(f"{lt.size} exposure times for {samples.shape[1]} exposures")
+    if samples.size and (samples.min() < 0 or samples.max() >= n):
+        raise InputError(f"sample codes must lie in [0, {n}), got {samples.min()}..{samples.max()}")
+    w = get_weights(weights, n)
+    anchor = n // 2 if anchor is None else int(anchor)
+    L = _second_difference(n)
+    g = np.empty((n, 3))
+    used, resid = [], []
+    for c in range(3):
+        Z = samples[:, :, c].astype(np.intp)
+        W = w[Z]
+        keep = W.sum(axis=1) > 0
+        Z, W = Z[keep], W[keep]
+        N, P = Z.shape
+        if N == 0:
+            raise InputError(f"no sample is unclipped in any exposure in channel {'RGB'[c]}")
+        W2 = W * W
+        lam = float(smoothness) * np.sqrt(W2.sum() / n)
+        ws = lam * w[1:-1]
+        smooth = (L.T @ sp.diags(ws * ws) @ L).toarray()
+        if solver == "schur":
+            g[:, c] = _solve_schur(Z, W2, lt, n, smooth, anchor)
+        else:
+            g[:, c] = _solve_full(Z, W, lt, n, L, ws, anchor, solver)
+        # weighted data residual with the optimal x for this g
+        x = ((W2 * (g[Z, c] - lt[None, :])).sum(axis=1)) / W2.sum(axis=1)
+        r = W * (g[Z, c] - x[:, None] - lt[None, :])
+        used.append(int(N))
+        resid.append(float(np.sqrt(np.sum(r * r) / max(np.sum(W2), 1e-300))))
+    return g, {"samples_used": used, "residual_rms": resid, "smoothness": float(smoothness), "solver": solver}
+
+
+def _solve_schur(Z, W2, lt, n, smooth, anchor) -> np.ndarray:
+    N, P = Z.shape
+    zf = Z.ravel()
+    w2f = W2.ravel()
+    cvec = W2.sum(axis=1)
+    diag = np.bincount(zf, w2f, minlength=n)
+    b_g = np.bincount(zf, (W2 * lt[None, :]).ravel(), minlength=n)
+    b_x = -(W2 * lt[None, :]).sum(axis=1)
+    rows = np.repeat(np.arange(N), P)
+    Gx = sp.csr_matrix((-w2f, (zf, rows)), shape=(n, N))  # duplicates are summed
+    GxD = Gx @ sp.diags(1.0 / cvec)
+    S = smooth + np.diag(diag) - (GxD @ Gx.T).toarray()
+    S[anchor, anchor] += 1.0
+    rhs = b_g - GxD @ b_x
+    try:
+        return scipy.linalg.cho_solve(scipy.linalg.cho_factor(S), rhs)
+    except (np.linalg.LinAlgError, scipy.linalg.LinAlgError):
+        return np.linalg.lstsq(S, rhs, rcond=None)[0]
+
+
+def _design_matrix(Z, W, lt, n, L, ws, anchor):
+    """The paper's sparse system ``A [g; x] = b`` (data rows, smoothness rows, anchor row)."""
+    N, P = Z.shape
+    wf = W.ravel()
+    r = np.arange(N * P)
+    i = np.repeat(np.arange(N), P)
+    data = sp.csr_matrix(
+        (np.r_[wf, -wf], (np.r_[r, r], np.r_[Z.ravel(), n + i])), shape=(N * P, n + N)
+    )
+    smooth = sp.hstack([sp.diags(ws) @ L, sp.csr_matrix((n - 2, N))])
+    anchor_row = sp.csr_matrix(([1.0], ([0], [anchor])), shape=(1, n + N))
+    A = sp.vstack([data, smooth, anchor_row]).tocsr()
+    b = np.r_[wf * np.tile(lt, N), np.zeros(n - 2), 0.0]
+    return A, b
+
+
+def _solve_full(Z, W, lt, n, L, ws, anchor, solver) -> np.ndarray:
+    A, b = _design_matrix(Z, W, lt, n, L, ws, anchor)
+    if solver == "lsqr":
+        sol = spla.lsqr(A, b, atol=1e-12, btol=1e-12, iter_lim=20 * A.shape[1])[0]
+    else:
+        M = (A.T @ A).tocsc()
+        sol = spla.spsolve(M, A.T @ b)
+    return sol[:n]
+
+
+def debevec_merge_luts(g_lut: np.ndarray, times: np.ndarray, weights: np.ndarray):
+    """Lookup tables of the merge ``ln E = Σ w (g − ln Δt) / Σ w``.
+
+    Parameters
+    ----------
+    g_lut : (N, 3) float64, ``g`` at every input code
+    times : (P,) seconds
+    weights : (N,) float64
+
+    Returns
+    -------
+    num : (P, N, 3) float64, ``w(z) (g(z) − ln Δt_j)``
+    den : (N, 3) float64, ``w(z)`` (the same for every exposure)
+    """
+    lt = np.log(np.asarray(times, dtype=np.float64))
+    w = weights[:, None] * np.ones((1, 3))
+    num = w[None] * (g_lut[None] - lt[:, None, None])
+    return num, w

@@ -1,0 +1,121 @@
+"""The vectorised, chunked lookup-table merge shared by every HDR method.
+
+Both Debevec & Malik's log-domain merge ``ln E = Σ_j w(Z_j)(g(Z_j) − ln Δt_j) / Σ_j w(Z_j)`` and
+Robertson et al.'s linear merge ``E = Σ_j w(Z_j) Δt_j I(Z_j) / Σ_j w(Z_j) Δt_j²`` are ratios of two
+sums of per-exposure functions of the code.  Each function is tabulated once per exposure (a
+``(codes, 3)`` table), the table pair is packed as one complex64 table (numerator real,
+denominator imaginary, one table per channel) so one ``np.take`` per exposure and channel gathers
+both straight from the uint8/uint16 codes, and the image is processed in
+row chunks so the working memory stays at a few copies of one chunk.
+
+Pixels whose weight is zero in every exposure (a channel clipped white in the shortest exposure,
+or clipped black in the longest) take the value of the shortest (white) or longest (black)
+exposure: a bound, finite, never NaN, 0 or inf.  They are counted per pixel (any channel).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from relightviewer.progress import ProgressFn, report
+
+__all__ = ["lut_merge", "MergeCounts", "DEFAULT_CHUNK_PIXELS"]
+
+#: Pixels per row chunk (working set of a chunk stays in the CPU caches).
+DEFAULT_CHUNK_PIXELS = 1 << 14
+
+
+@dataclass
+class MergeCounts:
+    """Pixels (any channel) with zero weight in every exposure."""
+
+    saturated: int = 0
+    black: int = 0
+    pixels: int = 0
+
+
+def lut_merge(
+    codes,
+    num_luts: np.ndarray,
+    den_luts: np.ndarray,
+    fallback_short: np.ndarray,
+    fallback_long: np.ndarray,
+    times: np.ndarray,
+    log_domain: bool,
+    top_code: int,
+    chunk_pixels: int = DEFAULT_CHUNK_PIXELS,
+    progress: ProgressFn | None = None,
+) -> tuple[np.ndarray, MergeCounts]:
+    """Merge a stack with per-exposure tables.
+
+    Parameters
+    ----------
+    codes : list of P (H, W, 3) uint8/uint16 arrays (the table index)
+    num_luts : (P, N, 3) numerator tables
+    den_luts : (P, N, 3) or (N, 3) denominator tables (weights ≥ 0)
+    fallback_short, fallback_long : (N, 3) tables of the result (log or linear, like the ratio) for
+        pixels clipped white (read in the shortest exposure) or black (read in the longest)
+    times : (P,) seconds, to find the shortest and longest exposure
+    log_domain : bool
+        True: the ratio is ``ln E`` and the result is ``exp`` of it.
+    top_code : int
+        The white-clip code (255 or 65535).
+    chunk_pixels : int
+        Pixels per row chunk.
+
+    Returns
+    -------
+    radiance : (H, W, 3) float32
+    counts : MergeCounts
+    """
+    P = len(codes)
+    H, W = codes[0].shape[:2]
+    den_luts = np.broadcast_to(den_luts, num_luts.shape)
+    # (P, 3, n) complex64: one gather per exposure and channel fetches numerator and denominator
+    tables = np.ascontiguousarray((num_luts + 1j * den_luts).astype(np.complex64).transpose(0, 2, 1))
+    fb_s = np.ascontiguousarray(np.asarray(fallback_short, dtype=np.float32).T)
+    fb_l = np.ascontiguousarray(np.asarray(fallback_long, dtype=np.float32).T)
+    t = np.asarray(times)
+    short, long_ = int(np.argmin(t)), int(np.argmax(t))
+    rows = max(1, int(chunk_pixels) // max(W, 1))
+    out = np.empty((H, W, 3), dtype=np.float32)
+    counts = MergeCounts(pixels=H * W)
+    acc = np.empty((3, rows, W), dtype=np.complex64)
+    for r0 in range(0, H, rows):
+        r1 = min(H, r0 + rows)
+        a = acc[:, : r1 - r0]
+        for j in range(P):
+            c = codes[j][r0:r1]
+            for ch in range(3):
+                if j == 0:
+                    np.take(tables[0, ch], c[..., ch], out=a[ch])
+                else:
+                    a[ch] += np.take(tables[j, ch], c[..., ch])
+        res = out[r0:r1]
+        any_sat = None
+        for ch in range(3):
+            num, den = a[ch].real, a[ch].imag
+            ok = den > 0
+            np.divide(num, den, out=res[..., ch], where=ok)
+            if not ok.all():
+                bad = ~ok
+                cs = codes[short][r0:r1, :, ch]
+                sat = bad & (cs >= top_code)
+                blk = bad & ~sat
+                rc = res[..., ch]
+                rc[sat] = fb_s[ch][cs[sat]]
+                rc[blk] = fb_l[ch][codes[long_][r0:r1, :, ch][blk]]
+                if any_sat is None:
+                    any_sat = np.zeros(sat.shape, dtype=bool)
+                    any_blk = np.zeros(sat.shape, dtype=bool)
+                any_sat |= sat
+                any_blk |= blk
+        if any_sat is not None:
+            counts.saturated += int(np.count_nonzero(any_sat))
+            counts.black += int(np.count_nonzero(any_blk & ~any_sat))
+        if log_domain:
+            np.exp(res, out=res)
+        report(progress, r1 / H, "merging")
+    return out, counts
