@@ -37,7 +37,14 @@ import numpy as np
 
 from relightviewer.errors import InputError, RelightError
 from relightviewer.render.camera import OrbitCamera
-from relightviewer.render.lighting import irradiance_sh9, probe_to_cube, sh9_project, yaw_matrix
+from relightviewer.render.lighting import (
+    SH_WINDOW,
+    diffuse_map_sh,
+    guess_layout,
+    probe_irradiance_sh,
+    probe_to_cube,
+    yaw_matrix,
+)
 from relightviewer.render.settings import LDR_LEVELS, RenderSettings
 from relightviewer.render.shaders import program_sources
 from relightviewer.render.tonemap import TONEMAP_IDS
@@ -107,11 +114,15 @@ class SceneRenderer:
         A GL 3.3+ core context (a window's, or ``moderngl.create_context(standalone=True, backend="egl")``).
     cube_size : int, optional
         Face size for probes converted from other layouts (default: lat-long width / 4).
+    sh_window : str or None
+        SH window for the on-the-fly diffuse lighting (see
+        :func:`relightviewer.diffuse.sh.sh_irradiance_coeffs`); ``None`` is the plain series.
     """
 
-    def __init__(self, ctx: moderngl.Context, *, cube_size: int | None = None) -> None:
+    def __init__(self, ctx: moderngl.Context, *, cube_size: int | None = None, sh_window=SH_WINDOW) -> None:
         self.ctx = ctx
         self.cube_size = cube_size
+        self.sh_window = sh_window
         self.scene: Scene | None = None
         self._programs: dict[tuple, moderngl.Program] = {}
         self._parts: list[_GpuPart] = []
@@ -259,20 +270,21 @@ class SceneRenderer:
         if isinstance(probe, ProbeSource):
             image, layout = probe.load()
         elif isinstance(probe, (str, Path)):
-            from relightviewer.imageio import read_image
+            from relightviewer.probe.io import read_probe
 
-            image = read_image(probe)
+            image, layout = read_probe(probe, layout)
         else:
             image = np.asarray(probe)
-        cube = probe_to_cube(image, layout, self.cube_size if image.ndim == 3 else None)
-        if not np.isfinite(cube).all():
+        if not np.isfinite(image).all():
             raise InputError(f"probe {name!r}: non-finite radiance values")
+        layout = guess_layout(image, layout)
+        cube = probe_to_cube(image, layout, None if layout == "cube" else self.cube_size)
         if irradiance_sh is not None:
             sh = np.asarray(irradiance_sh, dtype=np.float32).reshape(9, 3)
         elif diffuse is not None:
-            sh = sh9_project(probe_to_cube(np.asarray(diffuse)))
+            sh = diffuse_map_sh(np.asarray(diffuse))
         else:
-            sh = irradiance_sh9(cube)
+            sh = probe_irradiance_sh(image, layout, self.sh_window)
         n = cube.shape[1]
         tex = self.ctx.texture_cube((n, n), 3, np.ascontiguousarray(cube, dtype=np.float32).tobytes(), dtype="f4")
         levels = int(math.log2(n)) if n & (n - 1) == 0 else int(math.floor(math.log2(n)))

@@ -1,0 +1,160 @@
+"""``relightviewer render``: offscreen (EGL) render of a scene to PNG and, optionally, EXR."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+HELP = "render the relit model offscreen to a PNG (and the linear HDR frame to EXR)"
+DESCRIPTION = """\
+Render the scene offscreen through EGL with the viewer's shaders: the probe as background, the
+model lit by the probe's diffuse (SH irradiance) and reflected light, then tone mapped on the GPU
+with the thesis's equation  LDR = clamp(255 * (H * 2^exposure)^(1/gamma), 0, 255)  (or another
+tone mapper).  --hdr-out writes the linear frame before tone mapping (float32 EXR or .hdr).
+
+Without --model the default scene is used (assets/default_scene/, or a procedural building while
+`relightviewer assets build` has not run); --scene loads another scene.json folder.  A probe in
+any layout (lat-long, cube strip/cross, angular map, mirror ball) replaces the scene's probes;
+its diffuse lighting is computed on the fly unless --diffuse gives a precomputed one.
+
+examples:
+  relightviewer render -o shot.png
+  relightviewer render -o shot.png --hdr-out shot.exr --probe sky.hdr --exposure -2 --gamma 2.2
+  relightviewer render -o house.png --model house.obj --texture house.png --camera 45,20,30
+  relightviewer render -o walls.png --wall compare --shading thesis --tonemap aces --size 1920x1080
+"""
+
+MODEL_HELP_MATERIALS = ("diffuse", "mirror", "glass", "glossy")
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"size must be WIDTHxHEIGHT, e.g. 1280x720, got {text!r}") from exc
+    if not (1 <= w <= 16384 and 1 <= h <= 16384):
+        raise argparse.ArgumentTypeError(f"size must be between 1x1 and 16384x16384, got {text!r}")
+    return w, h
+
+
+def _camera(text: str) -> tuple[float, float, float | None]:
+    parts = text.split(",")
+    try:
+        values = [float(v) for v in parts]
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(
+            f"camera must be AZIMUTH,ELEVATION[,DISTANCE] in degrees/metres, got {text!r}"
+        ) from exc
+    if len(values) not in (2, 3):
+        raise argparse.ArgumentTypeError(f"camera must be AZIMUTH,ELEVATION[,DISTANCE], got {text!r}")
+    if len(values) == 3 and values[2] <= 0:
+        raise argparse.ArgumentTypeError(f"camera distance must be > 0, got {values[2]}")
+    return values[0], values[1], values[2] if len(values) == 3 else None
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from relightviewer.render.settings import SHADINGS, TONEMAPS, WALL_MODES
+
+    parser.add_argument("-o", "--output", required=True, type=Path, help="tone-mapped image (.png, .jpg, .tif)")
+    parser.add_argument("--hdr-out", type=Path, help="linear HDR frame before tone mapping (.exr or .hdr)")
+    parser.add_argument("--probe", type=Path, help="light probe file (any layout); default: the scene's")
+    parser.add_argument("--probe-layout", help="layout of --probe when it cannot be detected (e.g. angular)")
+    parser.add_argument("--probe-name", help="which of the scene's probes to use (e.g. noon)")
+    parser.add_argument("--diffuse", type=Path, help="precomputed diffuse (irradiance) probe for --probe")
+    parser.add_argument("--scene", type=Path, help="scene folder or scene.json (default: the default scene)")
+    parser.add_argument("--model", type=Path, help="a model file instead of the scene (OBJ, glTF/GLB, PLY ...)")
+    parser.add_argument("--texture", type=Path, help="base texture for every part of --model")
+    parser.add_argument("--material", choices=MODEL_HELP_MATERIALS,
+                        help="force one material type on every part (default: each part's own)")
+    parser.add_argument("--up", choices=("y", "z"), default="y", help="up axis of --model (default y)")
+    parser.add_argument("--size", type=_size, default=(1280, 720), metavar="WxH", help="image size (default 1280x720)")
+    parser.add_argument("--exposure", type=float, default=0.0, help="exposure in stops (default 0)")
+    parser.add_argument("--gamma", type=float, default=2.2, help="display gamma > 0 (default 2.2)")
+    parser.add_argument("--tonemap", choices=TONEMAPS, default="gamma",
+                        help="tone mapper; gamma = the thesis's clamp(255*(H*2^E)^(1/g)) (default)")
+    parser.add_argument("--camera", type=_camera, metavar="AZ,EL[,DIST]",
+                        help="orbit camera: azimuth and elevation in degrees, distance in metres "
+                        "(default 30,15 and a distance that frames the model)")
+    parser.add_argument("--wall", choices=WALL_MODES, default="texture",
+                        help="wall base texture: radiance map, reflectance map, hand-made texture, or thirds")
+    parser.add_argument("--shading", choices=SHADINGS, default="physical",
+                        help="physical (energy-conserving) or thesis (the thesis's additive mix)")
+    parser.add_argument("--yaw", type=float, default=0.0, help="environment rotation about +Y, degrees")
+    parser.add_argument("--no-background", action="store_true", help="black background instead of the probe")
+    parser.add_argument("-q", "--quiet", action="store_true", help="no progress output")
+
+
+def run(args) -> int:
+    from relightviewer.errors import InputError
+    from relightviewer.imageio import check_outputs, write_image
+    from relightviewer.imageio.ldr import LDR_SUFFIXES
+    from relightviewer.progress import ConsoleProgress
+    from relightviewer.render.headless import frame_camera, render_offscreen
+    from relightviewer.render.settings import RenderSettings
+    from relightviewer.scene import default_scene, load_model, load_scene
+
+    if args.output.suffix.lower() not in LDR_SUFFIXES:
+        raise InputError(f"{args.output}: the tone-mapped output must be .png, .jpg or .tif (use --hdr-out for EXR)")
+    if args.hdr_out is not None and args.hdr_out.suffix.lower() not in (".exr", ".hdr", ".pic"):
+        raise InputError(f"{args.hdr_out}: --hdr-out must be .exr or .hdr")
+    if args.model is not None and args.scene is not None:
+        raise InputError("give either --model or --scene, not both")
+    if args.texture is not None and args.model is None:
+        raise InputError(f"{args.texture}: --texture applies to --model")
+    if args.diffuse is not None and args.probe is None:
+        raise InputError(f"{args.diffuse}: --diffuse needs --probe")
+    inputs = [args.probe, args.diffuse, args.scene, args.model, args.texture]
+    outputs = [args.output, args.hdr_out]
+    check_outputs(outputs, inputs)
+    if args.hdr_out is not None and args.hdr_out.resolve() == args.output.resolve():
+        raise InputError(f"{args.output}: -o and --hdr-out name the same file")
+    try:
+        settings = RenderSettings(
+            exposure=args.exposure, gamma=args.gamma, tonemap=args.tonemap, shading=args.shading,
+            wall_mode=args.wall, env_yaw=args.yaw, show_background=not args.no_background,
+            material_override=args.material if args.model is None else None,
+        ).validate()
+    except ValueError as exc:
+        raise InputError(str(exc)) from exc
+
+    progress = ConsoleProgress("render", enabled=not args.quiet)
+    progress(0.0, "loading the scene")
+    if args.model is not None:
+        scene = load_model(args.model, texture=args.texture, material=args.material, up=args.up)
+    elif args.scene is not None:
+        scene = load_scene(args.scene)
+    else:
+        scene = default_scene()
+    if args.probe_name is not None:
+        if args.probe is not None:
+            raise InputError("give either --probe or --probe-name, not both")
+        if args.probe_name not in scene.probe_names():
+            known = ", ".join(scene.probe_names()) or "none"
+            raise InputError(f"the scene has no probe named {args.probe_name!r} (it has: {known})")
+        settings = settings.copy(probe=args.probe_name)
+    if args.probe is None and not scene.probes:
+        raise InputError(f"{args.model or args.scene}: the scene has no probe; give one with --probe")
+
+    probe_options = {}
+    if args.probe_layout:
+        probe_options["layout"] = args.probe_layout
+    if args.diffuse is not None:
+        from relightviewer.probe.io import read_probe
+
+        probe_options["diffuse"] = read_probe(args.diffuse)[0]
+    az, el, dist = args.camera if args.camera else (30.0, 15.0, None)
+    camera = frame_camera(scene, az, el, dist)
+    width, height = args.size
+
+    def sub(fraction, message):
+        progress(0.1 + 0.85 * fraction, message)
+
+    ldr, hdr = render_offscreen(
+        scene, settings, width, height, camera=camera, probe=args.probe,
+        probe_name=args.probe.stem if args.probe else "probe", progress=sub, **probe_options,
+    )
+    write_image(args.output, ldr)
+    if args.hdr_out is not None:
+        write_image(args.hdr_out, hdr)
+    progress(1.0, f"wrote {args.output}" + (f" and {args.hdr_out}" if args.hdr_out else ""))
+    return 0

@@ -1,0 +1,92 @@
+"""Headless (offscreen) rendering through EGL — for ``relightviewer render``, tests and benchmarks.
+
+``moderngl.create_context(standalone=True, backend="egl")`` works on these machines with Mesa
+llvmpipe and on GPU machines with the vendor's EGL.  Never create a GLX/window context in the
+same process afterwards (shared/DESIGN.md).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from relightviewer.errors import RelightError
+from relightviewer.progress import ProgressFn, report
+from relightviewer.render.camera import OrbitCamera
+from relightviewer.render.settings import RenderSettings
+
+__all__ = ["HeadlessGLError", "create_headless_context", "render_offscreen", "frame_camera"]
+
+
+class HeadlessGLError(RelightError):
+    """No offscreen OpenGL 3.3 context could be created (missing EGL/Mesa libraries)."""
+
+
+def create_headless_context():
+    """An EGL standalone moderngl context (GL ≥ 3.3 core) or :class:`HeadlessGLError`."""
+    import moderngl
+
+    try:
+        return moderngl.create_context(standalone=True, backend="egl", require=330)
+    except Exception as exc:  # moderngl/glcontext raise plain Exceptions for missing libraries
+        raise HeadlessGLError(
+            f"cannot create an offscreen OpenGL context through EGL ({exc}); on Debian/Ubuntu install "
+            "libegl1 libegl-mesa0 libgl1 libgl1-mesa-dri"
+        ) from exc
+
+
+def frame_camera(scene, azimuth: float = 30.0, elevation: float = 15.0, distance: float | None = None) -> OrbitCamera:
+    """An orbit camera aimed at the scene's focus parts; ``distance`` overrides the framing."""
+    cam = OrbitCamera(azimuth=azimuth, elevation=elevation)
+    lo, hi = scene.bounds(focus_only=True)
+    cam.frame(lo, hi)
+    if distance is not None:
+        if not distance > 0:
+            raise ValueError(f"camera distance must be > 0, got {distance}")
+        cam.distance = float(distance)
+        cam.min_distance = min(cam.min_distance, cam.distance)
+        cam.max_distance = max(cam.max_distance, cam.distance)
+        cam.set_home()
+    return cam
+
+
+def render_offscreen(
+    scene,
+    settings: RenderSettings,
+    width: int,
+    height: int,
+    camera: OrbitCamera | None = None,
+    probe=None,
+    probe_name: str = "probe",
+    progress: ProgressFn | None = None,
+    **probe_options,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Render one frame offscreen: ``(ldr (H, W, 3) uint8, hdr (H, W, 3) float32)``.
+
+    ``probe`` (array, path or ProbeSource) replaces the scene's probes; ``probe_options`` go to
+    :meth:`~relightviewer.render.renderer.SceneRenderer.set_probe`.
+    """
+    from relightviewer.render.renderer import SceneRenderer
+
+    report(progress, 0.0, "creating the EGL context")
+    ctx = create_headless_context()
+    try:
+        renderer = SceneRenderer(ctx)
+        try:
+            report(progress, 0.1, "uploading the scene")
+            renderer.set_scene(scene)
+            if probe is not None:
+                report(progress, 0.3, "converting the probe")
+                renderer.set_probe(probe_name, probe, **probe_options)
+                if settings.probe is not None and settings.probe != probe_name:
+                    settings = settings.copy(probe=probe_name)
+            camera = camera or frame_camera(scene)
+            report(progress, 0.7, f"rendering {width}x{height}")
+            renderer.render(camera, settings, width, height)
+            hdr = renderer.read_hdr()
+            ldr = renderer.read_ldr()
+        finally:
+            renderer.release()
+    finally:
+        ctx.release()
+    report(progress, 1.0, "done")
+    return ldr, hdr
