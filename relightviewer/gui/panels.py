@@ -24,13 +24,15 @@ _DIM = imgui.ImVec4(0.65, 0.65, 0.65, 1.0)
 
 _WALL_LABELS = {"radiance": "radiance map", "reflectance": "reflectance map", "texture": "hand-made texture",
                 "compare": "compare (thirds)"}  # fmt: skip
-_TONEMAP_LABELS = {"gamma": "thesis: clamp(N(H 2^e)^(1/g))", "reinhard": "Reinhard", "aces": "ACES (fitted)",
+_TONEMAP_LABELS = {"gamma": "thesis (exposure, gamma)", "reinhard": "Reinhard", "aces": "ACES (fitted)",
                    "agx": "AgX-like"}  # fmt: skip
 
 
-def _record(state: AppState, key: str) -> None:
+def _record(state: AppState, key: str, framed: bool = True) -> None:
+    """Store the last item's rectangle; ``framed``: only its frame (sliders, combos), not the label."""
     lo, hi = imgui.get_item_rect_min(), imgui.get_item_rect_max()
-    state.ui_rects[key] = (lo.x, lo.y, hi.x, hi.y)
+    x1 = min(hi.x, lo.x + imgui.calc_item_width()) if framed else hi.x
+    state.ui_rects[key] = (lo.x, lo.y, x1, hi.y)
 
 
 def _guard(state: AppState, fn, *args) -> None:
@@ -92,8 +94,8 @@ def _combo(label: str, current, values, labels=None):
 def draw_panel(state: AppState) -> None:
     s = state.settings
     viewport = imgui.get_main_viewport()
-    top = viewport.work_pos.y
-    imgui.set_next_window_pos(imgui.ImVec2(viewport.work_pos.x + 8, top + 8), imgui.Cond_.first_use_ever)
+    top = viewport.pos.y + imgui.get_frame_height()  # below the main menu bar
+    imgui.set_next_window_pos(imgui.ImVec2(viewport.pos.x + 8, top + 8), imgui.Cond_.first_use_ever)
     imgui.set_next_window_size(imgui.ImVec2(PANEL_WIDTH, 0), imgui.Cond_.first_use_ever)
     imgui.begin("Relight", None, imgui.WindowFlags_.always_auto_resize)
     imgui.push_item_width(170)
@@ -144,7 +146,7 @@ def draw_panel(state: AppState) -> None:
     imgui.separator_text("Camera")
     if imgui.button("reset camera"):
         state.reset_camera()
-    _record(state, "reset_camera")
+    _record(state, "reset_camera", framed=False)
     imgui.same_line()
     imgui.text_colored(_DIM, f"az {state.camera.azimuth:.0f}  el {state.camera.elevation:.0f}  "
                              f"d {state.camera.distance:.1f}")  # fmt: skip
@@ -168,7 +170,7 @@ def draw_panel(state: AppState) -> None:
         state.screenshot_exr = value
     if imgui.button("save screenshot"):
         _guard(state, state.request_screenshot)
-    _record(state, "screenshot")
+    _record(state, "screenshot", framed=False)
 
     draw_jobs(state)
     _draw_messages(state)

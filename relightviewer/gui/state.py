@@ -405,10 +405,13 @@ class AppState:
         except RelightError as exc:
             self.error(str(exc))
             return
-        probes = list(self.backend.probe_names())
-        for name in probes:
-            if name not in self.probes:
-                self.probes.append(name)
+        self.probes = list(self.backend.probe_names())
+        if self.settings.probe not in self.probes:
+            current = getattr(self.backend, "current_probe", lambda: None)()
+            self.settings.probe = current if current in self.probes else (self.probes[0] if self.probes else None)
+        bounds = getattr(self.backend, "bounds", None)
+        if bounds is not None:  # frame the new model; the reset button returns here
+            self.camera.frame(*bounds())
         self._changed()
         self.info(f"model loaded ({job.elapsed:.1f} s)")
 

@@ -1,0 +1,90 @@
+"""``relightviewer view``: open the relighting viewer window (the default command)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+__all__ = ["HELP", "DESCRIPTION", "add_arguments", "run", "parse_size"]
+
+HELP = "open the viewer window: the model relit by a light probe, with an ImGui panel"
+DESCRIPTION = """\
+Open the relighting viewer: the model (the embedded default scene unless --model is given)
+lit by a light probe, drawn with GLSL, tone-mapped on the GPU with the thesis's equation
+LDR = clamp(N*(H*2^exposure)^(1/gamma), 0, N).
+
+In the window:
+  left-drag            orbit the camera          right- or middle-drag   pan
+  mouse wheel          zoom                      R                       reset the camera
+  F12                  screenshot (PNG; EXR of the linear HDR frame if ticked in the panel)
+  Ctrl+Q               quit
+The panel has exposure and gamma sliders, the probe switch, the wall-texture switch
+(radiance | reflectance | texture | compare), material, environment rotation, tone mapper and
+the HDR value under the cursor.  File opens probes, models and textures; Tools runs the
+offline modules (merge exposures, stitch fisheye, convert probe, diffuse probe, reflectance
+map) in the background with a progress bar and a cancel button.
+
+Needs a display.  Without one, render offscreen instead:
+  relightviewer render -o shot.png
+or run the viewer under a virtual display:
+  xvfb-run -a relightviewer view
+
+examples:
+  relightviewer
+  relightviewer view --probe sky.hdr --exposure -2
+  relightviewer view --model house.obj --texture bricks.png --probe forest.exr --gamma 2.2
+"""
+
+WINDOWS = ("pyglet", "glfw", "headless")
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """``"1280x720"`` → ``(1280, 720)``."""
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"size must look like 1280x720, got {text!r}") from None
+    if w < 64 or h < 64 or w > 16384 or h > 16384:
+        raise argparse.ArgumentTypeError(f"size {w}x{h} out of range (64 … 16384 per side)")
+    return w, h
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--probe", type=Path, metavar="F", help="light probe to open (any layout: .hdr/.exr)")
+    parser.add_argument("--model", type=Path, metavar="F",
+                        help="model to show (OBJ, glTF/GLB, PLY) or a scene folder / scene.json")
+    parser.add_argument("--texture", type=Path, metavar="F",
+                        help="hand-made wall texture (PNG/JPEG, sRGB) replacing the scene's")
+    parser.add_argument("--exposure", type=float, default=0.0, metavar="E", help="exposure in stops (default 0)")
+    parser.add_argument("--gamma", type=float, default=2.2, metavar="G", help="display gamma > 0 (default 2.2)")
+    parser.add_argument("--window", choices=WINDOWS, default="pyglet",
+                        help="window library (default pyglet); headless renders on EGL without showing anything")
+    parser.add_argument("--size", type=parse_size, default=(1280, 720), metavar="WxH",
+                        help="window size (default 1280x720)")
+    # Test hook: play a JSON script of input events and exit (see relightviewer.gui.app.ScriptDriver).
+    parser.add_argument("--script", type=Path, help=argparse.SUPPRESS)
+    parser.add_argument("--no-vsync", dest="vsync", action="store_false", help=argparse.SUPPRESS)
+
+
+def run(args) -> int:
+    from relightviewer.errors import InputError
+
+    if not args.gamma > 0:
+        raise InputError(f"--gamma must be > 0, got {args.gamma}")
+    if args.exposure != args.exposure or abs(args.exposure) == float("inf"):
+        raise InputError(f"--exposure must be a finite number of stops, got {args.exposure}")
+    for name in ("probe", "model", "texture", "script"):
+        path = getattr(args, name)
+        if path is not None and not path.exists():
+            raise InputError(f"{path}: no such file (--{name})")
+    # Check for a display before importing the GL/ImGui stack (fast, one clear line).
+    from relightviewer.gui.display import check_display
+
+    check_display(args.window)
+    from relightviewer.gui.app import ViewerOptions, run_viewer
+
+    options = ViewerOptions(
+        probe=args.probe, model=args.model, texture=args.texture, exposure=args.exposure, gamma=args.gamma,
+        window=args.window, size=args.size, script=args.script, vsync=args.vsync,
+    )  # fmt: skip
+    return run_viewer(options)

@@ -1,0 +1,445 @@
+"""The viewer window: a moderngl-window ``WindowConfig`` with the 3D view and the ImGui panel.
+
+Frame loop (:meth:`ViewerApp.on_render`): apply finished background jobs, build the UI, draw
+the scene with the GL renderer (settings changes are uniform updates; nothing is re-uploaded
+or recomputed per frame), read the HDR value under the cursor (one pixel, only when the cursor
+or the view changed), draw the UI on top.  Screenshots are read back from the renderer's
+own targets, so the PNG shows the tone-mapped view without the panel and the EXR holds the
+linear HDR frame.
+
+Input mapping: left-drag orbits, right- or middle-drag pans, the wheel zooms (all only when
+the pointer is not over the panel), R resets the camera, F12 takes a screenshot, Ctrl+Q quits.
+
+A hidden test hook, ``relightviewer view --script FILE``, plays a JSON list of steps
+(:class:`ScriptDriver`) through the same event handlers a real window calls, so the window
+test under Xvfb exercises the real input path.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import moderngl_window as mglw
+import numpy as np
+from imgui_bundle import imgui
+from moderngl_window.timers.clock import Timer
+
+from relightviewer.errors import InputError, RelightError
+from relightviewer.gui import panels
+from relightviewer.gui.backend import RendererBackend
+from relightviewer.gui.display import check_display
+from relightviewer.gui.imgui_renderer import ImGuiRenderer
+from relightviewer.gui.state import AppState
+from relightviewer.render.settings import RenderSettings
+
+__all__ = ["ViewerOptions", "ViewerApp", "ScriptDriver", "run_viewer", "check_display", "WINDOW_CLASSES"]
+
+WINDOW_CLASSES = ("pyglet", "glfw", "headless")
+
+
+@dataclass
+class ViewerOptions:
+    """What ``relightviewer view`` was asked to show."""
+
+    probe: Path | None = None
+    model: Path | None = None
+    texture: Path | None = None
+    exposure: float = 0.0
+    gamma: float = 2.2
+    window: str = "pyglet"
+    size: tuple[int, int] = (1280, 720)
+    script: Path | None = None
+    vsync: bool = True
+    extra_inputs: list[Path] = field(default_factory=list)
+
+
+class ViewerApp(mglw.WindowConfig):
+    """The viewer's window configuration (created by :func:`run_viewer`)."""
+
+    gl_version = (3, 3)
+    title = "relightviewer"
+    window_size = (1280, 720)
+    aspect_ratio = None
+    resizable = True
+    vsync = True
+    samples = 0
+    clear_color = None
+
+    def __init__(self, options: ViewerOptions | None = None, **kwargs):
+        super().__init__(**kwargs)
+        self.options = options or ViewerOptions()
+        opts = self.options
+
+        imgui.create_context()
+        imgui.get_io().set_ini_filename(None)  # do not write imgui.ini into the user's folder
+        imgui.style_colors_dark()
+        self.imgui = ImGuiRenderer(self.ctx)
+        self.backend = RendererBackend(self.ctx)
+        inputs = [p for p in (opts.probe, opts.model, opts.texture) if p is not None]
+        settings = RenderSettings(exposure=opts.exposure, gamma=opts.gamma).validate()
+        self.state = AppState(self.backend, settings=settings, camera=self.backend.framed_camera(),
+                              inputs=inputs + list(opts.extra_inputs))  # fmt: skip
+        self.state.set_view_size(*self.wnd.buffer_size)
+        # Files from the command line load like File > Open: in the background, errors in the panel.
+        for action, path in (("open_model", opts.model), ("open_probe", opts.probe),
+                             ("open_texture", opts.texture)):  # fmt: skip
+            if path is not None:
+                try:
+                    getattr(self.state, action)(path)
+                except RelightError as exc:
+                    self.state.error(str(exc))
+        self._closed = False
+        self.grab_window_to: Path | None = None
+        self.frames = 0
+        self.frame_times: list[float] = []
+        self._readout_key = None
+        self._mouse_pos: tuple[float, float] | None = None
+        self._key_map = self._make_key_map()
+        self.script = ScriptDriver.load(opts.script, self) if opts.script else None
+
+    # -- frame ---------------------------------------------------------------------------------
+    def on_render(self, time_s: float, frame_time: float) -> None:
+        t0 = time.perf_counter()
+        state = self.state
+        state.poll()
+        if self.script is not None:
+            self.script.step()
+        io = imgui.get_io()
+        io.delta_time = max(frame_time, 1e-4)
+        width, height = self.wnd.size
+        buf_w, buf_h = self.wnd.buffer_size
+        io.display_size = imgui.ImVec2(width, height)
+        io.display_framebuffer_scale = imgui.ImVec2(buf_w / max(width, 1), buf_h / max(height, 1))
+        state.set_view_size(buf_w, buf_h)
+
+        imgui.new_frame()
+        panels.draw_ui(state)
+        imgui.render()
+
+        self.wnd.use()
+        self.backend.render(state.camera, state.settings, buf_w, buf_h, self.wnd.fbo)
+        self._update_readout()
+        request = state.take_pending_screenshot()
+        if request is not None:
+            try:
+                ldr = self.backend.read_ldr()
+                hdr = self.backend.read_hdr() if request.exr is not None else None
+                state.save_screenshot(request, ldr, hdr)
+            except RelightError as exc:
+                state.error(str(exc))
+        self.wnd.use()
+        self.imgui.render(imgui.get_draw_data())
+        if self.grab_window_to is not None:  # test hook: the whole window, panel included
+            self._grab_window(self.grab_window_to)
+            self.grab_window_to = None
+        self.frames += 1
+        self.frame_times.append(time.perf_counter() - t0)
+        del self.frame_times[:-120]
+        if state.quit_requested:
+            self.wnd.close()
+
+    def _grab_window(self, path: Path) -> None:
+        from relightviewer.imageio import write_image
+
+        w, h = self.wnd.buffer_size
+        data = self.wnd.fbo.read(viewport=(0, 0, w, h), components=3)
+        write_image(path, np.flipud(np.frombuffer(data, np.uint8).reshape(h, w, 3)))
+
+    def _update_readout(self) -> None:
+        pos = self._mouse_pos
+        io = imgui.get_io()
+        if pos is None or io.want_capture_mouse:
+            self.state.set_readout(None, None)
+            self._readout_key = None
+            return
+        key = (pos, self.state.revision, self.backend.revision)
+        if key == self._readout_key:
+            return
+        self._readout_key = key
+        scale = self.wnd.buffer_size[0] / max(self.wnd.size[0], 1)
+        x, y = pos[0] * scale, pos[1] * scale
+        value = self.backend.hdr_at(x, y)
+        self.state.set_readout((x, y), value)
+
+    def on_resize(self, width: int, height: int) -> None:
+        self.state.set_view_size(*self.wnd.buffer_size)
+
+    def on_close(self) -> None:
+        """Cancel running jobs and free the UI's GPU objects (safe to call twice)."""
+        if self._closed:
+            return
+        self._closed = True
+        self.state.runner.cancel_all()
+        self.state.runner.wait_all(2.0)
+        self.imgui.shutdown()
+
+    # -- input ---------------------------------------------------------------------------------
+    def _button(self, button: int) -> tuple[int, str] | None:
+        mouse = self.wnd.mouse
+        if button == mouse.left:
+            return 0, "left"
+        if button == mouse.right:
+            return 1, "right"
+        if button == mouse.middle:
+            return 2, "middle"
+        return None
+
+    def on_mouse_position_event(self, x: int, y: int, dx: int, dy: int) -> None:
+        imgui.get_io().add_mouse_pos_event(float(x), float(y))
+        self._mouse_pos = (float(x), float(y))
+
+    def on_mouse_press_event(self, x: int, y: int, button: int) -> None:
+        io = imgui.get_io()
+        io.add_mouse_pos_event(float(x), float(y))
+        self._mouse_pos = (float(x), float(y))
+        mapped = self._button(button)
+        if mapped is None:
+            return
+        io.add_mouse_button_event(mapped[0], True)
+        if not io.want_capture_mouse:
+            self.state.mouse_press(mapped[1])
+
+    def on_mouse_release_event(self, x: int, y: int, button: int) -> None:
+        io = imgui.get_io()
+        io.add_mouse_pos_event(float(x), float(y))
+        mapped = self._button(button)
+        if mapped is None:
+            return
+        io.add_mouse_button_event(mapped[0], False)
+        self.state.mouse_release(mapped[1])
+
+    def on_mouse_drag_event(self, x: int, y: int, dx: int, dy: int) -> None:
+        imgui.get_io().add_mouse_pos_event(float(x), float(y))
+        self._mouse_pos = (float(x), float(y))
+        self.state.mouse_drag(dx, dy)
+
+    def on_mouse_scroll_event(self, x_offset: float, y_offset: float) -> None:
+        io = imgui.get_io()
+        io.add_mouse_wheel_event(float(x_offset), float(y_offset))
+        if not io.want_capture_mouse:
+            self.state.scroll(y_offset)
+
+    def on_unicode_char_entered(self, char: str) -> None:
+        imgui.get_io().add_input_character(ord(char))
+
+    def _make_key_map(self) -> dict:
+        keys = self.wnd.keys
+        pairs = {
+            "TAB": imgui.Key.tab, "LEFT": imgui.Key.left_arrow, "RIGHT": imgui.Key.right_arrow,
+            "UP": imgui.Key.up_arrow, "DOWN": imgui.Key.down_arrow, "PAGE_UP": imgui.Key.page_up,
+            "PAGE_DOWN": imgui.Key.page_down, "HOME": imgui.Key.home, "END": imgui.Key.end,
+            "DELETE": imgui.Key.delete, "SPACE": imgui.Key.space, "BACKSPACE": imgui.Key.backspace,
+            "ENTER": imgui.Key.enter, "ESCAPE": imgui.Key.escape, "A": imgui.Key.a, "C": imgui.Key.c,
+            "V": imgui.Key.v, "X": imgui.Key.x, "Y": imgui.Key.y, "Z": imgui.Key.z,
+        }  # fmt: skip
+        return {getattr(keys, name): key for name, key in pairs.items() if hasattr(keys, name)}
+
+    def on_key_event(self, key, action, modifiers) -> None:
+        io = imgui.get_io()
+        keys = self.wnd.keys
+        down = action == keys.ACTION_PRESS
+        io.add_key_event(imgui.Key.mod_ctrl, bool(modifiers.ctrl))
+        io.add_key_event(imgui.Key.mod_shift, bool(modifiers.shift))
+        io.add_key_event(imgui.Key.mod_alt, bool(modifiers.alt))
+        if key in self._key_map:
+            io.add_key_event(self._key_map[key], down)
+        if not down or io.want_capture_keyboard:
+            return
+        if key == keys.R and not modifiers.ctrl:
+            self.state.reset_camera()
+        elif key == keys.F12:
+            try:
+                self.state.request_screenshot()
+            except RelightError as exc:
+                self.state.error(str(exc))
+        elif key == keys.Q and modifiers.ctrl:
+            self.state.request_quit()
+        elif key == keys.ESCAPE and self.state.dialog is not None:
+            self.state.close_dialog()
+
+
+class ScriptDriver:
+    """Plays a test script through the window's own event handlers, one step at a time.
+
+    The script is JSON: ``{"timeout": seconds, "steps": [...]}`` (or just the list).  Steps:
+
+    - ``{"wait": N}``: N frames; ``{"wait_jobs": seconds}``: until background jobs finished;
+    - ``{"move": [x, y]}``: pointer to window pixel (x, y), top-left origin;
+    - ``{"drag": {"button": "left", "from": [x, y], "to": [x, y], "steps": 8}}``: press, move in
+      steps (one event per frame), release — the camera sees it as a user's drag;
+    - ``{"click_item": {"item": "exposure", "fx": 0.75}}``: click a panel control at a fraction of
+      its width (the panels record control rectangles in ``state.ui_rects``);
+    - ``{"scroll": {"at": [x, y], "steps": 2}}``; ``{"key": "R"}``;
+    - ``{"call": ["set_exposure", 2.0]}``: call an :class:`AppState` method directly;
+    - ``{"screenshot": {"png": path, "exr": bool}}``: like the screenshot button;
+    - ``{"grab_window": path}``: PNG of the whole window (3D view and panel) after this frame;
+    - ``{"report": path}``: write ``state.snapshot()`` plus frame statistics as JSON;
+    - ``{"quit": true}``.  The window quits after the last step or at the timeout.
+    """
+
+    def __init__(self, steps: list, app: ViewerApp, timeout: float = 60.0):
+        self.app = app
+        self.pending: list = []  # expanded per-frame actions
+        self.steps = list(steps)
+        self.deadline = time.monotonic() + float(timeout)
+        self._wait_frames = 0
+        self._wait_jobs_until: float | None = None
+
+    @classmethod
+    def load(cls, path: Path, app: ViewerApp) -> ScriptDriver:
+        try:
+            data = json.loads(Path(path).read_text(encoding="utf-8"))
+        except OSError as exc:
+            raise InputError(f"{path}: cannot read the script ({exc.strerror})") from exc
+        except json.JSONDecodeError as exc:
+            raise InputError(f"{path}: not valid JSON ({exc})") from exc
+        if isinstance(data, list):
+            data = {"steps": data}
+        return cls(data.get("steps", []), app, data.get("timeout", 60.0))
+
+    def step(self) -> None:
+        """Called once per frame, before the UI is built."""
+        app = self.app
+        if time.monotonic() > self.deadline:
+            print("relightviewer view: script timed out", file=sys.stderr)
+            app.state.request_quit()
+            return
+        if self._wait_frames > 0:
+            self._wait_frames -= 1
+            return
+        if self._wait_jobs_until is not None:
+            if app.state.jobs and time.monotonic() < self._wait_jobs_until:
+                return
+            self._wait_jobs_until = None
+            app.state.poll()
+        if self.pending:
+            self.pending.pop(0)()
+            return
+        if not self.steps:
+            app.state.request_quit()
+            return
+        self._expand(self.steps.pop(0))
+
+    def _button_code(self, name: str) -> int:
+        return {"left": self.app.wnd.mouse.left, "right": self.app.wnd.mouse.right,
+                "middle": self.app.wnd.mouse.middle}[name]  # fmt: skip
+
+    def _drag(self, button: str, start, end, steps: int) -> None:
+        app, code = self.app, self._button_code(button)
+        (x0, y0), (x1, y1) = start, end
+        self.pending.append(lambda: app.on_mouse_position_event(x0, y0, 0, 0))
+        self.pending.append(lambda: app.on_mouse_press_event(x0, y0, code))
+        last = [x0, y0]
+        for i in range(1, steps + 1):
+            x = round(x0 + (x1 - x0) * i / steps)
+            y = round(y0 + (y1 - y0) * i / steps)
+
+            def move(x=x, y=y):
+                app.on_mouse_drag_event(x, y, x - last[0], y - last[1])
+                last[:] = [x, y]
+
+            self.pending.append(move)
+        self.pending.append(lambda: app.on_mouse_release_event(x1, y1, code))
+
+    def _expand(self, step: dict) -> None:
+        app, state = self.app, self.app.state
+        if "wait" in step:
+            self._wait_frames = int(step["wait"])
+        elif "wait_jobs" in step:
+            self._wait_jobs_until = time.monotonic() + float(step["wait_jobs"])
+        elif "move" in step:
+            x, y = step["move"]
+            app.on_mouse_position_event(x, y, 0, 0)
+        elif "drag" in step:
+            d = step["drag"]
+            self._drag(d.get("button", "left"), d["from"], d["to"], int(d.get("steps", 8)))
+        elif "click_item" in step:
+            c = step["click_item"]
+            rect = state.ui_rects.get(c["item"])
+            if rect is None:
+                raise RuntimeError(f"script: no control {c['item']!r} on screen; known: {sorted(state.ui_rects)}")
+            x = rect[0] + float(c.get("fx", 0.5)) * (rect[2] - rect[0])
+            y = (rect[1] + rect[3]) / 2
+            code = self._button_code("left")
+            self.pending += [
+                lambda: app.on_mouse_position_event(x, y, 0, 0),
+                lambda: app.on_mouse_press_event(x, y, code),
+                lambda: app.on_mouse_release_event(x, y, code),
+            ]
+        elif "scroll" in step:
+            s = step["scroll"]
+            x, y = s.get("at", (state.view_size[0] / 2, state.view_size[1] / 2))
+            app.on_mouse_position_event(x, y, 0, 0)
+            self.pending.append(lambda: app.on_mouse_scroll_event(0.0, float(s.get("steps", 1))))
+        elif "key" in step:
+            keys = app.wnd.keys
+            key = getattr(keys, str(step["key"]).upper())
+            mods = type("Mods", (), {"ctrl": False, "shift": False, "alt": False})()
+            app.on_key_event(key, keys.ACTION_PRESS, mods)
+            self.pending.append(lambda: app.on_key_event(key, keys.ACTION_RELEASE, mods))
+        elif "call" in step:
+            name, *args = step["call"]
+            getattr(state, name)(*args)
+        elif "screenshot" in step:
+            s = step["screenshot"]
+            state.request_screenshot(s["png"], bool(s.get("exr", False)))
+        elif "grab_window" in step:
+            app.grab_window_to = Path(step["grab_window"])
+        elif "report" in step:
+            report = state.snapshot()
+            report["frames"] = app.frames
+            report["frame_ms_median"] = 1000 * float(np.median(app.frame_times)) if app.frame_times else None
+            report["imgui"] = dict(app.imgui.stats)
+            Path(step["report"]).write_text(json.dumps(report, indent=1, default=str), encoding="utf-8")
+        elif step.get("quit"):
+            state.request_quit()
+        else:
+            raise RuntimeError(f"script: unknown step {step!r}")
+
+
+def run_viewer(options: ViewerOptions) -> int:
+    """Open the window and run until it is closed; returns the exit status."""
+    if options.window not in WINDOW_CLASSES:
+        raise InputError(f"--window must be one of {', '.join(WINDOW_CLASSES)}; got {options.window!r}")
+    check_display(options.window)
+    window_cls = mglw.get_local_window_cls(options.window)
+    kwargs = dict(
+        title=ViewerApp.title, size=tuple(options.size), fullscreen=False, resizable=ViewerApp.resizable,
+        visible=True, gl_version=ViewerApp.gl_version, aspect_ratio=None, vsync=options.vsync,
+        samples=ViewerApp.samples, cursor=True,
+    )  # fmt: skip
+    if options.window == "headless":
+        kwargs["backend"] = "egl"
+    try:
+        window = window_cls(**kwargs)
+    except Exception as exc:  # pyglet/glfw raise their own types for "no display", "no GL 3.3"
+        display = os.environ.get("DISPLAY", "")
+        raise InputError(
+            f"cannot open a {options.window} window (display {display!r}): {type(exc).__name__}: {exc}; "
+            "`relightviewer render -o shot.png` renders offscreen"
+        ) from exc
+    mglw.activate_context(window=window)
+    timer = Timer()
+    app = ViewerApp(options=options, ctx=window.ctx, wnd=window, timer=timer)
+    window.config = app
+    window.swap_buffers()
+    window.set_default_viewport()
+    timer.start()
+    try:
+        while not window.is_closing:
+            now, delta = timer.next_frame()
+            window.use()
+            window.render(now, delta)
+            if not window.is_closing:
+                window.swap_buffers()
+    finally:
+        timer.stop()
+        app.on_close()
+        window.destroy()
+    return 0
+

@@ -1,0 +1,206 @@
+"""The viewer's scene backend: :class:`relightviewer.gui.state.SceneBackend` over the GL renderer.
+
+The ``prepare_*`` methods are the CPU halves of loading (reading files, resampling a probe to
+a cube map, its SH irradiance — the diffuse issue's fast method —, decoding textures, trimesh)
+and run in background jobs; the other methods upload on the main thread.  A failed prepare
+never touches the renderer, so the scene stays as it was.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from relightviewer.errors import InputError
+from relightviewer.render.camera import OrbitCamera
+from relightviewer.render.renderer import SceneRenderer
+from relightviewer.scene import Scene, default_scene, load_model, load_scene, load_texture
+
+__all__ = ["RendererBackend", "PreparedProbe", "prepare_probe_image"]
+
+
+@dataclass
+class PreparedProbe:
+    """A probe ready for upload: its cube map and the SH coefficients of its irradiance."""
+
+    name: str
+    cube: np.ndarray  # (6, N, N, 3) float32
+    irradiance_sh: np.ndarray  # (9, 3) float32
+
+
+def _scaled(progress, lo: float, hi: float):
+    """A progress callback mapping [0, 1] into [lo, hi] of ``progress``."""
+    if progress is None:
+        return None
+    return lambda fraction, message="": progress(lo + (hi - lo) * float(fraction), message)
+
+
+def prepare_probe_image(name: str, image: np.ndarray, layout: str | None, cube_size: int | None,
+                        progress=None) -> PreparedProbe:  # fmt: skip
+    """CPU part of loading a probe of any layout: cube map + SH irradiance (worker thread).
+
+    Parameters
+    ----------
+    image : (H, W, 3) or (6, N, N, 3) float32
+        Radiance in ``layout`` (detected from the shape when None).
+    cube_size : int or None
+        Face size of the cube (None: the renderer's default for the layout).
+    """
+    from relightviewer.render.lighting import guess_layout, probe_irradiance_sh, probe_to_cube
+
+    image = np.asarray(image, dtype=np.float32)
+    if not np.isfinite(image).all():
+        raise InputError(f"probe {name!r}: has non-finite radiance values (NaN or inf)")
+    layout = guess_layout(image, layout)
+    if progress is not None:
+        progress(0.1, f"{layout} -> cube map")
+    cube = probe_to_cube(image, layout, None if layout == "cube" else cube_size)
+    if progress is not None:
+        progress(0.7, "diffuse irradiance (SH)")
+    sh = probe_irradiance_sh(image, layout)
+    if progress is not None:
+        progress(1.0, "ready to upload")
+    return PreparedProbe(name, cube, np.asarray(sh, dtype=np.float32).reshape(9, 3))
+
+
+class RendererBackend:
+    """The scene of the window: a :class:`SceneRenderer` plus the scene it draws.
+
+    Parameters
+    ----------
+    ctx : moderngl.Context
+        The window's context.
+    scene : Scene, optional
+        The initial scene (default: :func:`relightviewer.scene.default_scene`).
+    """
+
+    def __init__(self, ctx, scene: Scene | None = None):
+        self.renderer = SceneRenderer(ctx)
+        self.renderer.set_scene(scene if scene is not None else default_scene())
+        #: bumped on every upload: the window re-reads the HDR value under the cursor
+        self.revision = 0
+
+    # -- queries -------------------------------------------------------------------------------
+    @property
+    def scene(self) -> Scene:
+        return self.renderer.scene
+
+    def probe_names(self) -> list[str]:
+        return list(self.renderer.probe_names())
+
+    def current_probe(self) -> str | None:
+        return self.renderer.probe_name
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.scene.bounds(focus_only=True)
+
+    def framed_camera(self) -> OrbitCamera:
+        """A camera framing the model (the home pose the reset button returns to)."""
+        camera = OrbitCamera()
+        camera.frame(*self.bounds())
+        return camera
+
+    # -- probes --------------------------------------------------------------------------------
+    def prepare_probe(self, path: Path, progress) -> PreparedProbe:
+        from relightviewer.probe.io import read_probe
+
+        progress(0.0, f"reading {Path(path).name}")
+        image, layout = read_probe(path)
+        return prepare_probe_image(Path(path).stem, image, layout, self.renderer.cube_size, _scaled(progress, 0.2, 1))
+
+    def prepare_probe_array(self, name: str, image, progress) -> PreparedProbe:
+        return prepare_probe_image(name, image, None, self.renderer.cube_size, progress)
+
+    def add_probe(self, prepared: PreparedProbe) -> str:
+        self.renderer.set_probe(prepared.name, prepared.cube, layout="cube", irradiance_sh=prepared.irradiance_sh)
+        self.revision += 1
+        return prepared.name
+
+    # -- models --------------------------------------------------------------------------------
+    def prepare_model(self, path: Path, progress):
+        """Read a model (OBJ/glTF/GLB/PLY) or a scene (folder or scene.json).  A model brings no
+        probes, so the current scene's probes are prepared again to carry over."""
+        path = Path(path)
+        progress(0.0, f"reading {path.name}")
+        if path.is_dir() or path.suffix.lower() == ".json":
+            scene = load_scene(path)
+        else:
+            scene = load_model(path)
+        carried: list[PreparedProbe] = []
+        old = self.renderer.scene
+        if not scene.probes and old is not None and old.probes:
+            # Keep the old scene's probes lit: they are released with the old scene, so
+            # prepare them here (CPU) and upload them as the viewer's own probes.
+            for i, source in enumerate(old.probes):
+                image, layout = source.load()
+                carried.append(prepare_probe_image(source.name, image, layout, self.renderer.cube_size,
+                                                   _scaled(progress, 0.3 + 0.7 * i / len(old.probes),
+                                                           0.3 + 0.7 * (i + 1) / len(old.probes))))  # fmt: skip
+        progress(1.0, "ready to upload")
+        return scene, carried, self.renderer.probe_name
+
+    def set_model(self, prepared) -> None:
+        scene, carried, current = prepared
+        self.renderer.set_scene(scene)
+        for probe in carried:
+            self.renderer.set_probe(probe.name, probe.cube, layout="cube", irradiance_sh=probe.irradiance_sh,
+                                    select=False)  # fmt: skip
+        if not scene.probes and current in self.renderer.probe_names():
+            self.renderer.use_probe(current)
+        self.revision += 1
+
+    # -- wall textures -------------------------------------------------------------------------
+    def prepare_texture(self, path: Path, progress):
+        progress(0.0, f"reading {Path(path).name}")
+        image = load_texture(path)
+        return self.prepare_texture_array(image, progress)
+
+    def prepare_texture_array(self, image, progress):
+        image = np.ascontiguousarray(image, dtype=np.float32)
+        if image.ndim != 3 or image.shape[2] != 3:
+            raise InputError(f"a texture must be an (H, W, 3) image, got shape {image.shape}")
+        if not np.isfinite(image).all():
+            raise InputError("the texture has non-finite values (NaN or inf)")
+        return image
+
+    def set_wall_texture(self, slot: str, image: np.ndarray) -> None:
+        """Put ``image`` into the ``slot`` of every texture set of the scene (the wall switch);
+        a model without texture sets gets it as every part's base texture (``texture`` slot)."""
+        scene = self.scene
+        if scene.texture_sets:
+            for ts in scene.texture_sets.values():
+                setattr(ts, slot, image)
+        elif slot == "texture":
+            for part in scene.parts:
+                part.texture = image
+        else:
+            raise InputError(f"this model has no wall texture set, so it has no {slot} map to replace")
+        self._invalidate()
+        self.revision += 1
+
+    def _invalidate(self) -> None:
+        # The renderer uploads a texture the first time it sees the array (keyed by identity)
+        # but caches the HDR frame by camera/settings; a new array must force a redraw.
+        invalidate = getattr(self.renderer, "invalidate", None)
+        if invalidate is not None:
+            invalidate()
+        else:
+            self.renderer._hdr_key = None  # see docs/gui_requests.md, request 6
+
+    # -- frames --------------------------------------------------------------------------------
+    def render(self, camera, settings, width: int, height: int, fbo) -> None:
+        self.renderer.render(camera, settings, width, height, fbo=fbo)
+
+    def read_ldr(self) -> np.ndarray:
+        return self.renderer.read_ldr()
+
+    def read_hdr(self) -> np.ndarray:
+        return self.renderer.read_hdr()
+
+    def hdr_at(self, x: float, y: float):
+        return self.renderer.hdr_at(x, y)
+
+    def release(self) -> None:
+        self.renderer.release()
