@@ -375,7 +375,13 @@ def _points(layout: str, n: int, x, y, face=None) -> tuple[np.ndarray, np.ndarra
         return d, np.abs(np.broadcast_to(st, d.shape[:-1]))
     if layout in L.DISK_LAYOUTS:
         a, b = np.broadcast_arrays(2.0 * x / n - 1.0, 1.0 - 2.0 * y / n)
-        return L._disk_ab_to_direction(layout, a, b), L.disk_jacobian(layout, a, b)
+        # points outside the disk are pulled onto the rim with a negligible weight, so that a
+        # pixel the rim cuts always gets a value even when none of its sub-samples falls inside
+        r = np.hypot(a, b)
+        pull = np.where(r > 1.0 - 1e-9, (1.0 - 1e-9) / np.maximum(r, 1e-300), 1.0)
+        a, b = a * pull, b * pull
+        jac = np.where(r > 1.0 - 1e-9, 1e-12, L.disk_jacobian(layout, a, b) + 1e-12)
+        return L._disk_ab_to_direction(layout, a, b), jac
     sc, tc = np.broadcast_arrays(2.0 * x / n - 1.0, 2.0 * y / n - 1.0)
     basis = L.cube_face_basis()[face]
     d = basis[..., 0, :] + sc[..., None] * basis[..., 1, :] + tc[..., None] * basis[..., 2, :]
@@ -476,18 +482,13 @@ def _splat_peaks(idx, excess, src_layout, n_src, dst_layout, n_dst, rot, k: int)
 
 
 def _default_size(layout: str, src_layout: str, src_size: int) -> int:
-    """Output size with about the same number of pixels over the sphere as the input."""
-    if src_layout == "latlong":
-        pixels = 2 * src_size**2
-    elif src_layout in L.DISK_LAYOUTS:
-        pixels = math.pi / 4 * src_size**2
-    else:
-        pixels = 6 * src_size**2
-    if layout == "latlong":
-        return max(1, round(math.sqrt(pixels / 2)))
-    if layout in L.DISK_LAYOUTS:
-        return max(1, round(math.sqrt(pixels * 4 / math.pi)))
-    return max(1, round(math.sqrt(pixels / 6)))
+    """Output size with the input's resolution on the horizon (pixels per 90°: lat-long H/2,
+    cube face N, disk N/4), so powers of two stay powers of two."""
+
+    def per_quarter(lay):
+        return 0.5 if lay == "latlong" else 0.25 if lay in L.DISK_LAYOUTS else 1.0
+
+    return max(1, round(src_size * per_quarter(src_layout) / per_quarter(layout)))
 
 
 def sample_probe(image, layout: str, directions, *, rotation=None) -> np.ndarray:
@@ -531,8 +532,8 @@ def convert_probe(
     src, dst : str
         Layout names from :data:`LAYOUTS`.
     size : int, optional
-        Output size: lat-long height, cube face side, disk side.  Default: about as many pixels
-        over the sphere as the input has.
+        Output size: lat-long height, cube face side, disk side.  Default: the input's
+        resolution on the horizon (lat-long H ↔ cube face H/2 ↔ disk 2H).
     rotation : (yaw, pitch, roll), optional
         Degrees; rotates the probe (:mod:`relightviewer.probe.rotation`).
     progress : callable, optional
@@ -628,7 +629,7 @@ def convert_probe(
             acc += vals * w[:, None]
             wsum += w
             done += 1
-            report(progress, done / total, f"{src} → {dst} {done}/{total}")
+            report(progress, done / total, f"resampling {src} → {dst}")
     out = np.where(wsum[:, None] > 0, acc / np.maximum(wsum, 1e-300)[:, None], 0.0).reshape(shape + (3,))
     if peak_idx.size:
         k = min(max(2, int(math.ceil(2.0 * src_angle / dst_angle))), 16)

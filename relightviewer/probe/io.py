@@ -30,7 +30,7 @@ from relightviewer.imageio import read_image_info, write_image
 from relightviewer.probe.convert import LAYOUTS, layout_size
 from relightviewer.probe.layouts import FACE_FILE_SUFFIXES
 
-__all__ = ["read_probe", "write_probe", "detect_layout", "face_paths", "FILE_LAYOUTS"]
+__all__ = ["read_probe", "write_probe", "detect_layout", "face_paths", "probe_input_paths", "FILE_LAYOUTS"]
 
 #: Layouts that :func:`write_probe` can store (``cube`` is written as six face files).
 FILE_LAYOUTS = LAYOUTS
@@ -206,3 +206,9 @@ def write_probe(path, image, layout: str, **options) -> list[Path]:
         options = dict(options, envmap="latlong" if layout == "latlong" else "cube")
     write_image(path, image, **options)
     return [path]
+
+
+def probe_input_paths(path) -> list[Path]:
+    """Every file :func:`read_probe` would read for ``path`` (for ``check_outputs``)."""
+    faces = _faces_source(path)
+    return list(faces) if faces is not None else [Path(path)]

@@ -30,9 +30,9 @@ def rotation_matrix(yaw: float = 0.0, pitch: float = 0.0, roll: float = 0.0) -> 
 def rotation_angles(matrix: np.ndarray) -> tuple[float, float, float]:
     """Inverse of :func:`rotation_matrix`: ``(yaw, pitch, roll)`` in degrees (pitch in [−90, 90])."""
     m = np.asarray(matrix, dtype=np.float64)
-    pitch = np.degrees(np.arcsin(np.clip(m[2, 1], -1.0, 1.0)))
-    yaw = np.degrees(np.arctan2(-m[2, 0], m[2, 2]))
-    roll = np.degrees(np.arctan2(-m[0, 1], m[1, 1]))
+    pitch = np.degrees(np.arcsin(np.clip(-m[1, 2], -1.0, 1.0)))
+    yaw = np.degrees(np.arctan2(m[0, 2], m[2, 2]))
+    roll = np.degrees(np.arctan2(m[1, 0], m[1, 1]))
     return float(yaw), float(pitch), float(roll)
 
 

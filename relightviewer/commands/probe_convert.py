@@ -1,0 +1,83 @@
+"""``relightviewer probe convert``: change a light probe's layout, size and orientation."""
+
+from __future__ import annotations
+
+import argparse
+
+HELP = "convert a light probe between layouts (lat-long, angular, mirror ball, crosses, strip, faces)"
+DESCRIPTION = """\
+Convert a light probe to another layout, size or orientation.
+
+Layouts: latlong (equirectangular 2:1), angular (Debevec light probe, square), mirrorball
+(orthographic chrome ball, square), cross-h (4:3), cross-v (HDR Shop, 3:4), strip (OpenEXR cube
+envmap, 1:6), faces (six files NAME_px NAME_nx NAME_py NAME_ny NAME_pz NAME_nz, each a GL face
+that uploads to a cube texture unchanged).
+
+The input layout is detected from the OpenEXR envmap attribute and the aspect ratio; a square
+image is taken as a mirror ball when its name contains ball/mirror/chrome/sphere and as an
+angular map when it contains angular/angmap/probe, otherwise give --from.  Downsampling is
+area-correct and conserves the probe's power (Σ radiance × solid angle); cube faces wrap at
+their edges.  The format follows the output suffix (.hdr, .exr, .png, ...); .exr lat-longs and
+strips are tagged with the envmap attribute.
+
+--rotate YAW,PITCH,ROLL (degrees) turns the probe: yaw about +Y (up), pitch about +X, roll
+about +Z; yaw 90 moves what was straight ahead (the lat-long centre, -Z) to -X.
+
+examples:
+  relightviewer probe convert park.hdr --to cross-v -o park_cross.exr
+  relightviewer probe convert park.hdr --to faces --size 512 -o sky.hdr     (sky_px.hdr ... sky_nz.hdr)
+  relightviewer probe convert KernerEnvCube.exr --to latlong --size 512 -o kerner_ll.exr
+  relightviewer probe convert ball.hdr --from mirrorball --to latlong -o ll.hdr
+  relightviewer probe convert park.hdr --to latlong --rotate 90,0,0 -o park_turned.hdr
+  relightviewer probe convert 'sky_{face}.hdr' --to latlong -o sky_ll.hdr
+"""
+
+TO_CHOICES = ("latlong", "angular", "mirrorball", "cross-h", "cross-v", "strip", "faces")
+FROM_CHOICES = ("latlong", "angular", "mirrorball", "cross-h", "cross-v", "strip", "faces")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "input",
+        metavar="IN",
+        help="probe file, six-face folder, or face pattern with {face} (px nx py ny pz nz)",
+    )
+    parser.add_argument(
+        "-o", "--output", required=True, metavar="OUT", help="output file (faces: NAME.ext -> NAME_px.ext ...)"
+    )
+    parser.add_argument("--to", required=True, choices=TO_CHOICES, help="output layout")
+    parser.add_argument("--from", dest="src", choices=FROM_CHOICES, help="input layout (default: detected)")
+    parser.add_argument(
+        "--size",
+        type=int,
+        metavar="N",
+        help="output size: lat-long height, cube face side or disk side (default: about the input's resolution)",
+    )
+    parser.add_argument("--rotate", metavar="YAW,PITCH,ROLL", help="rotate the probe by these angles in degrees")
+    parser.add_argument("--half", action="store_true", help="write .exr as float16 (clamps above 65504)")
+    parser.add_argument("-q", "--quiet", action="store_true", help="no progress output")
+
+
+def run(args) -> int:
+    from relightviewer.errors import InputError
+    from relightviewer.imageio import check_outputs
+    from relightviewer.probe.convert import convert_probe
+    from relightviewer.probe.io import face_paths, probe_input_paths, read_probe, write_probe
+    from relightviewer.probe.rotation import parse_rotation
+    from relightviewer.progress import ConsoleProgress
+
+    if args.size is not None and args.size < 1:
+        raise InputError(f"--size {args.size}: must be a positive number of pixels")
+    rotation = parse_rotation(args.rotate) if args.rotate else None
+    image, src = read_probe(args.input, args.src)
+    outputs = face_paths(args.output) if args.to == "faces" else [args.output]
+    inputs = probe_input_paths(args.input)
+    check_outputs(outputs, inputs)
+    progress = ConsoleProgress("probe convert", enabled=not args.quiet)
+    out = convert_probe(image, src, args.to, size=args.size, rotation=rotation, progress=progress)
+    options = {"half": True} if args.half and str(args.output).lower().endswith(".exr") else {}
+    written = write_probe(args.output, out, args.to, **options)
+    if not args.quiet:
+        shape = "×".join(str(s) for s in out.shape[:-1][::-1])
+        print(f"{args.input} ({src}) -> {', '.join(str(p) for p in written)} ({args.to}, {shape})")
+    return 0
