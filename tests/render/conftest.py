@@ -1,0 +1,44 @@
+"""Fixtures for the renderer tests: one EGL context per session (skips cleanly without EGL)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from relightviewer.probe.layouts import latlong_directions
+
+
+@pytest.fixture(scope="session")
+def gl_ctx():
+    try:
+        from relightviewer.render.headless import create_headless_context
+
+        ctx = create_headless_context()
+    except Exception as exc:  # any failure to get EGL means: skip, not fail
+        pytest.skip(f"no EGL OpenGL context: {exc}")
+    yield ctx
+    ctx.release()
+
+
+@pytest.fixture
+def renderer(gl_ctx):
+    from relightviewer.render.renderer import SceneRenderer
+
+    r = SceneRenderer(gl_ctx, sh_window=None)
+    yield r
+    r.release()
+
+
+def smooth_radiance(d: np.ndarray) -> np.ndarray:
+    """A smooth, strictly positive, coloured radiance function of direction (degree ≤ 2)."""
+    x, y, z = d[..., 0], d[..., 1], d[..., 2]
+    r = 1.0 + 0.6 * x + 0.3 * y + 0.4 * z * z
+    g = 1.2 - 0.5 * z + 0.2 * x * y
+    b = 0.8 + 0.5 * y + 0.3 * x * z
+    return np.stack([r, g, b], axis=-1)
+
+
+@pytest.fixture(scope="session")
+def smooth_probe() -> np.ndarray:
+    """``(128, 256, 3) float32`` lat-long of :func:`smooth_radiance`."""
+    return smooth_radiance(latlong_directions(128)).astype(np.float32)
