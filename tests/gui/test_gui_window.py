@@ -1,0 +1,191 @@
+"""The real viewer window under Xvfb, in a subprocess, driven by the ``--script`` test hook.
+
+One run of the window plays a script through the window's own event handlers: it draws the
+default scene, a left-drag orbits the camera, a click on the exposure slider changes the image,
+screenshots (PNG + EXR) are written, a probe opened from a file is loaded by a background job
+and a broken one leaves the scene as it was.  The checks read the files and JSON reports back.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from relightviewer.imageio import read_image, write_image
+
+pytestmark = pytest.mark.window
+
+SIZE = (960, 540)
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    if shutil.which("xvfb-run") is None:
+        pytest.skip("xvfb-run is not installed (apt-get install xvfb); the window test needs a virtual display")
+    d = tmp_path_factory.mktemp("window")
+    # a small synthetic probe: warm sky above, dark ground below (64 x 32 lat-long)
+    probe = np.zeros((32, 64, 3), np.float32)
+    probe[:16] = (2.0, 1.5, 1.0)
+    probe[16:] = (0.1, 0.1, 0.1)
+    write_image(d / "dusk.hdr", probe)
+    (d / "broken.hdr").write_bytes(b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 4 +X 4\n\x01")
+    f = str(d)
+    steps = [
+        {"wait": 3},
+        {"move": [480, 300]},
+        {"wait": 2},
+        {"grab_window": f"{f}/window.png"},
+        {"screenshot": {"png": f"{f}/a.png", "exr": True}},
+        {"wait": 1},
+        {"wait_jobs": 20},
+        {"report": f"{f}/r0.json"},
+        {"drag": {"button": "left", "from": [600, 300], "to": [700, 330], "steps": 6}},
+        {"wait": 1},
+        {"screenshot": {"png": f"{f}/b.png"}},
+        {"wait": 1},
+        {"wait_jobs": 20},
+        {"report": f"{f}/r1.json"},
+        {"click_item": {"item": "exposure", "fx": 0.42}},
+        {"wait": 1},
+        {"screenshot": {"png": f"{f}/c.png"}},
+        {"wait": 1},
+        {"wait_jobs": 20},
+        {"report": f"{f}/r2.json"},
+        {"scroll": {"at": [600, 300], "steps": 3}},
+        {"drag": {"button": "right", "from": [600, 300], "to": [640, 280], "steps": 4}},
+        {"wait": 1},
+        {"report": f"{f}/r3.json"},
+        {"key": "R"},
+        {"wait": 1},
+        {"report": f"{f}/r4.json"},
+        {"call": ["open_probe", f"{f}/dusk.hdr"]},
+        {"wait": 1},
+        {"wait_jobs": 30},
+        {"wait": 2},
+        {"screenshot": {"png": f"{f}/d.png"}},
+        {"wait": 1},
+        {"wait_jobs": 20},
+        {"call": ["open_probe", f"{f}/broken.hdr"]},
+        {"wait": 1},
+        {"wait_jobs": 30},
+        {"wait": 2},
+        {"report": f"{f}/r5.json"},
+    ]
+    script = d / "script.json"
+    script.write_text(json.dumps({"timeout": 90, "steps": steps}))
+    env = dict(os.environ)
+    env.pop("MODERNGL_WINDOW", None)
+    cmd = [
+        "xvfb-run", "-a", "-s", "-screen 0 1280x800x24",
+        sys.executable, "-m", "relightviewer", "view", "--size", f"{SIZE[0]}x{SIZE[1]}",
+        "--script", str(script), "--no-vsync",
+    ]  # fmt: skip
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=180, env=env, cwd=d)
+    assert proc.returncode == 0, f"viewer failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}"
+    reports = [json.loads((d / f"r{i}.json").read_text()) for i in range(6)]
+    return d, reports, proc
+
+
+def _img(path):
+    return (read_image(path) * 255).round()
+
+
+def test_default_scene_drawn_and_screenshot_not_blank(run):
+    d, reports, _ = run
+    a = _img(d / "a.png")
+    assert a.shape == (SIZE[1], SIZE[0], 3)
+    assert a.std() > 10  # not a flat colour
+    assert len(np.unique(a.reshape(-1, 3), axis=0)) > 200
+    assert "screenshot written" in reports[0]["messages"][0][1]
+
+
+def test_png_is_the_tonemapped_exr(run):
+    """The PNG is what the view shows: the EXR's linear frame through the thesis's equation."""
+    from relightviewer.render.tonemap import tonemap_reference
+
+    d, reports, _ = run
+    hdr = read_image(d / "a.exr")
+    assert hdr.shape == (SIZE[1], SIZE[0], 3) and np.isfinite(hdr).all() and hdr.max() > 0
+    s = reports[0]["settings"]
+    expected = tonemap_reference(hdr, s["exposure"], s["gamma"], s["tonemap"]).astype(float)
+    diff = np.abs(_img(d / "a.png") - expected)
+    assert np.mean(diff <= 1) > 0.99
+
+
+def test_readout_is_the_hdr_value_under_the_cursor(run):
+    d, reports, _ = run
+    hdr = read_image(d / "a.exr")
+    x, y = reports[0]["cursor"]
+    np.testing.assert_allclose(reports[0]["readout"], hdr[int(y), int(x)], rtol=1e-5, atol=1e-7)
+
+
+def test_panel_drawn_in_the_window(run):
+    d, _, _ = run
+    window = _img(d / "window.png")
+    view = _img(d / "a.png")
+    panel = np.abs(window[40:300, 10:300] - view[40:300, 10:300]).sum(axis=2) > 30
+    assert panel.mean() > 0.5  # the panel covers the top-left of the view
+    outside = np.abs(window[300:, 500:] - view[300:, 500:]).sum(axis=2) > 30
+    assert outside.mean() < 0.01  # and the rest of the window is the 3D view
+
+
+def test_drag_orbits_the_camera(run):
+    d, reports, _ = run
+    c0, c1 = reports[0]["camera"], reports[1]["camera"]
+    assert c1["azimuth"] < c0["azimuth"] - 10  # dragging right turns the view
+    assert c1["elevation"] > c0["elevation"]
+    assert c1["distance"] == pytest.approx(c0["distance"])
+    assert np.abs(_img(d / "b.png") - _img(d / "a.png")).mean() > 2
+
+
+def test_slider_click_changes_exposure_and_image(run):
+    d, reports, _ = run
+    e = reports[2]["settings"]["exposure"]
+    assert -8 < e < -1  # 42 % along the -20 … +20 stops slider
+    assert reports[2]["camera"] == reports[1]["camera"]
+    b, c = _img(d / "b.png"), _img(d / "c.png")
+    assert c.mean() < b.mean() - 20  # darker ...
+    assert c.std() > 3  # ... but not black
+
+
+def test_wheel_zooms_right_drag_pans_and_r_resets(run):
+    _, reports, _ = run
+    c2, c3, c4 = (reports[i]["camera"] for i in (2, 3, 4))
+    assert c3["distance"] < c2["distance"]
+    assert c3["azimuth"] == pytest.approx(c2["azimuth"])
+    assert c3["target"] != c2["target"]
+    c0 = reports[0]["camera"]
+    assert c4["azimuth"] == pytest.approx(c0["azimuth"]) and c4["distance"] == pytest.approx(c0["distance"])
+
+
+def test_probe_opened_in_background_and_broken_one_leaves_scene(run):
+    d, reports, _ = run
+    r5 = reports[5]
+    assert "dusk" in r5["probes"]
+    assert r5["settings"]["probe"] == "dusk"
+    errors = [text for level, text in r5["messages"] if level == "error"]
+    assert errors and "broken.hdr" in errors[-1]
+    infos = [text for level, text in r5["messages"] if level == "info"]
+    assert any("probe 'dusk' loaded" in t for t in infos)
+    # the new probe relights the scene
+    assert np.abs(_img(d / "d.png") - _img(d / "a.png")).mean() > 2
+
+
+def test_no_display_prints_one_line_and_exits_2():
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    proc = subprocess.run([sys.executable, "-m", "relightviewer", "view"], capture_output=True, text=True,
+                          timeout=60, env=env)  # fmt: skip
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert "no display" in lines[0] and "relightviewer render -o shot.png" in lines[0] and "xvfb-run" in lines[0]
+    assert "Traceback" not in proc.stderr and proc.stdout == ""
+    # no arguments at all maps to `view`: the same line
+    bare = subprocess.run([sys.executable, "-m", "relightviewer"], capture_output=True, text=True, timeout=60, env=env)
+    assert bare.returncode == 2 and bare.stderr == proc.stderr
