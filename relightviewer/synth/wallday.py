@@ -1,0 +1,216 @@
+"""Render a facade with real relief under a sky model: the "wall photos through a day".
+
+The facade is a height field over the wall plane (metres along the outward normal): 0 on the
+wall, ``−reveal_depth`` on the glass and door panels at the back of the openings, and
+``+sill_projection`` on the sills.  It is seen orthographically from the front (the view a
+rectified photograph gives), so every visible surface faces the outward normal ``n`` and the
+image of a Lambertian facade of albedo ρ is
+
+    L(p) = ρ(p) / π · [ E_sun V_sun(p) max(0, n·l) + Σ_k V_k(p) ∫_cell_k L_sky(ω) max(0, n·ω) dω ]
+
+with ``V`` the visibility of a direction from ``p`` over the height field (a ray march: sun
+shadows of sills, reveals and window heads, and the sky/ground occlusion inside the recesses).
+The sky integral uses a coarse lat-long partition of the sphere (``sky_rows`` rows; each cell's
+unoccluded contribution is integrated with ``cell_samples``² sub-samples, visibility is taken
+at the cell centre); the sun is a directional light of irradiance ``L_sun Ω_sun`` whose
+shadow is anti-aliased by marching on a ``sun_supersample``-times finer height field.
+Interreflections between the wall and its relief are neglected (a few per cent in the
+recesses).  Everything is deterministic.
+
+The result is in the radiance unit of :mod:`relightviewer.synth.sky` (10⁴ cd/m²).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from relightviewer.errors import InputError
+from relightviewer.progress import ProgressFn, report
+from relightviewer.synth.building import BuildingSpec, Facade
+from relightviewer.synth.sky import SkyModel
+from relightviewer.synth.textures import facade_pixel_grid, wall_albedo
+
+__all__ = [
+    "relief_heightfield",
+    "march_visibility",
+    "sky_cells",
+    "WallRenderer",
+]
+
+
+def relief_heightfield(facade: Facade, spec: BuildingSpec, pixel_size: float) -> np.ndarray:
+    """Height of the facade relief ``(H, W) float64`` in metres along the outward normal.
+
+    Pixel centres as in :func:`relightviewer.synth.textures.facade_pixel_grid` (row 0 = top).
+    """
+    lay = facade.layout
+    s, t = facade_pixel_grid(lay, pixel_size)
+    h = np.zeros(s.shape)
+    for o in lay.openings:
+        h[(s >= o.s0) & (s < o.s1) & (t >= o.t0) & (t < o.t1)] = -spec.reveal_depth
+    for s0, s1, t0, t1 in lay.sills(spec):
+        h[(s >= s0) & (s < s1) & (t >= t0) & (t < t1)] = spec.sill_projection
+    return h
+
+
+def march_visibility(
+    height: np.ndarray, pixel_size: float, direction: np.ndarray, max_distance: float = 2.0
+) -> np.ndarray:
+    """Visibility ``(H, W) bool`` of a facade-local direction over a height field.
+
+    Parameters
+    ----------
+    height : (H, W) float64
+        Height field in metres (row 0 at the top, columns left to right).
+    pixel_size : float
+        Metres per pixel.
+    direction : (3,) array_like
+        ``(s, t, n)`` components (right, up, out).  ``n <= 0`` (behind the wall plane) is
+        invisible everywhere.
+    max_distance : float
+        Longest horizontal travel (metres) of the march; beyond it nothing is higher than the
+        relief's range allows to matter.
+
+    Notes
+    -----
+    A ray from a pixel at height ``h₀`` is blocked when the height field at ``k`` pixel steps
+    along the projected direction exceeds ``h₀ + k·Δ`` (``Δ`` the ray's rise per step).
+    Samples are nearest-pixel; outside the image nothing blocks (the wall ends at the
+    parapet, the corners and the ground).
+    """
+    d = np.asarray(direction, dtype=np.float64)
+    d = d / np.linalg.norm(d)
+    rows, cols = height.shape
+    if d[2] <= 0.0:
+        return np.zeros(height.shape, dtype=bool)
+    lateral = float(np.hypot(d[0], d[1]))
+    if lateral < 1e-9:
+        return np.ones(height.shape, dtype=bool)
+    rise = pixel_size * d[2] / lateral  # metres of rise per pixel of travel
+    span = float(height.max() - height.min())
+    steps = int(min(np.ceil(span / rise) if span > 0 else 0, np.ceil(max_distance / pixel_size)))
+    visible = np.ones(height.shape, dtype=bool)
+    if steps == 0:
+        return visible
+    pad = steps + 1
+    padded = np.full((rows + 2 * pad, cols + 2 * pad), -np.inf)
+    padded[pad:-pad, pad:-pad] = height
+    du, dv = d[0] / lateral, -d[1] / lateral  # columns right, rows down
+    for k in range(1, steps + 1):
+        dr = int(round(k * dv))
+        dc = int(round(k * du))
+        sample = padded[pad + dr : pad + dr + rows, pad + dc : pad + dc + cols]
+        visible &= sample <= height + k * rise + 1e-9
+    return visible
+
+
+def sky_cells(
+    model: SkyModel, normal: np.ndarray, rows: int = 16, samples: int = 6
+) -> tuple[np.ndarray, np.ndarray]:
+    """Partition the sphere into a ``rows × 2·rows`` lat-long grid; per cell, its centre direction
+    ``(K, 3)`` and its unoccluded irradiance contribution ``(K, 3)``
+    ``∫_cell L(ω) max(0, n·ω) dω`` (sky and ground, no sun), for the cells that face ``normal``.
+    """
+    cols = 2 * rows
+    n = np.asarray(normal, dtype=np.float64)
+    sub = (np.arange(samples) + 0.5) / samples
+    v = (np.arange(rows)[:, None] + sub[None, :]).reshape(-1) / rows  # (rows·samples,)
+    u = (np.arange(cols)[:, None] + sub[None, :]).reshape(-1) / cols
+    theta = np.pi * v[:, None]
+    phi = 2.0 * np.pi * (u[None, :] - 0.5)
+    dirs = np.stack(np.broadcast_arrays(np.sin(theta) * np.sin(phi), np.cos(theta), -np.sin(theta) * np.cos(phi)),
+                    axis=-1)
+    domega = (np.pi / (rows * samples)) * (2.0 * np.pi / (cols * samples)) * np.sin(theta)
+    weight = np.maximum(dirs @ n, 0.0) * domega  # (R·s, C·s)
+    contrib = model.radiance(dirs) * weight[..., None]
+    contrib = contrib.reshape(rows, samples, cols, samples, 3).sum(axis=(1, 3))
+    tc = np.pi * (np.arange(rows) + 0.5) / rows
+    pc = 2.0 * np.pi * ((np.arange(cols) + 0.5) / cols - 0.5)
+    centres = np.stack(
+        np.broadcast_arrays(np.sin(tc)[:, None] * np.sin(pc)[None, :], np.cos(tc)[:, None],
+                            -np.sin(tc)[:, None] * np.cos(pc)[None, :]), axis=-1)
+    facing = weight.reshape(rows, samples, cols, samples).sum(axis=(1, 3)) > 0
+    return centres[facing], contrib[facing]
+
+
+@dataclass
+class WallRenderer:
+    """Renders one facade (relief, true albedo) under any :class:`SkyModel`.
+
+    The sky visibility of every pixel for every sky cell is computed once (it depends on the
+    geometry only); each :meth:`render` then costs one matrix product plus one sun march.
+
+    Parameters
+    ----------
+    facade : Facade
+        Which wall (its layout and orientation).
+    spec : BuildingSpec
+    pixel_size : float
+        Metres per pixel of the rendered images (and of the albedo map).
+    albedo : (H, W, 3) float32, optional
+        Defaults to :func:`relightviewer.synth.textures.wall_albedo` of the layout.
+    sky_rows, cell_samples, sun_supersample, max_distance
+        Accuracy knobs, see the module docstring.
+    """
+
+    facade: Facade
+    spec: BuildingSpec = field(default_factory=BuildingSpec)
+    pixel_size: float = 0.05
+    albedo: np.ndarray | None = None
+    sky_rows: int = 16
+    cell_samples: int = 6
+    sun_supersample: int = 2
+    max_distance: float = 2.0
+    progress: ProgressFn | None = None
+
+    def __post_init__(self) -> None:
+        if self.pixel_size <= 0:
+            raise InputError(f"pixel size must be positive, got {self.pixel_size}")
+        self.height = relief_heightfield(self.facade, self.spec, self.pixel_size)
+        if self.albedo is None:
+            self.albedo = wall_albedo(self.facade.layout, self.spec, self.pixel_size)
+        if self.albedo.shape[:2] != self.height.shape:
+            raise InputError(f"albedo shape {self.albedo.shape[:2]} does not match the facade {self.height.shape}")
+        self.fine_height = relief_heightfield(self.facade, self.spec, self.pixel_size / self.sun_supersample)
+        self._visibility: np.ndarray | None = None
+        self._cell_dirs: np.ndarray | None = None
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.height.shape
+
+    def _sky_visibility(self, dirs: np.ndarray) -> np.ndarray:
+        """``(K, H·W) bool`` visibility of each sky-cell centre (world directions)."""
+        local = self.facade.to_local(dirs)
+        vis = np.empty((len(local), self.height.size), dtype=bool)
+        for k, d in enumerate(local):
+            vis[k] = march_visibility(self.height, self.pixel_size, d, self.max_distance).reshape(-1)
+            report(self.progress, (k + 1) / len(local), f"{self.facade.name} wall: sky visibility")
+        return vis
+
+    def irradiance(self, model: SkyModel) -> np.ndarray:
+        """Irradiance ``(H, W, 3) float64`` on the facade (radiance unit × sr)."""
+        dirs, contrib = sky_cells(model, self.facade.normal, self.sky_rows, self.cell_samples)
+        if self._visibility is None or self._cell_dirs is None or not np.array_equal(dirs, self._cell_dirs):
+            self._cell_dirs = dirs
+            self._visibility = self._sky_visibility(dirs)
+        e = np.zeros((self.height.size, 3))
+        for k0 in range(0, len(dirs), 32):
+            e += self._visibility[k0 : k0 + 32].T.astype(np.float64) @ contrib[k0 : k0 + 32]
+        e = e.reshape(self.height.shape + (3,))
+        if model.sun_direction is not None and model.sun_radiance is not None:
+            local = self.facade.to_local(model.sun_direction)
+            cos = float(local[2])
+            if cos > 0:
+                vis = march_visibility(self.fine_height, self.pixel_size / self.sun_supersample, local,
+                                       self.max_distance)
+                f = self.sun_supersample
+                vis = vis.reshape(self.height.shape[0], f, self.height.shape[1], f).mean(axis=(1, 3))
+                e += vis[..., None] * (model.sun_irradiance_normal() * cos)
+        return e
+
+    def render(self, model: SkyModel) -> np.ndarray:
+        """Radiance image ``(H, W, 3) float32`` of the Lambertian facade under ``model``."""
+        return (self.albedo.astype(np.float64) * self.irradiance(model) / np.pi).astype(np.float32)
