@@ -41,7 +41,7 @@ from relightviewer.hdr.robertson2003 import robertson_merge_luts, solve_response
 from relightviewer.hdr.sampling import gather_samples, select_samples
 from relightviewer.hdr.stack import ExposureStack, as_stack
 from relightviewer.hdr.times import HdrWarning, read_exposure_list, times_for_files
-from relightviewer.hdr.weights import get_weights
+from relightviewer.hdr.weights import get_weights, noise_weights
 from relightviewer.progress import ProgressFn, report
 
 __all__ = [
@@ -61,6 +61,7 @@ __all__ = [
     "times_for_files",
     "HdrWarning",
     "grey_patch_gains",
+    "merge_weights",
     "align_stack",
 ]
 
@@ -138,18 +139,26 @@ def recover_response(
         if mask is not None:
             mask = np.asarray(mask)[box[0] : box[1], box[2] : box[3]]
     return _recover(stack, method, n_samples, smoothness, weights, mask, exclude_color, n_bins, solver,
-                    grey_patch, progress)
+                    grey_patch, progress)[0]
+
+
+def _samples(stack, n, n_samples, mask, exclude_color):
+    ys, xs = select_samples(stack.codes, n_samples, mask=mask, exclude_color=exclude_color,
+                            bit_depth=stack.bit_depth)
+    samples = gather_samples(stack.codes, ys, xs)
+    if stack.bit_depth == 16 and n != 65536:
+        samples = bin_codes(samples, 16, n)
+    return samples
 
 
 def _recover(stack, method, n_samples, smoothness, weights, mask, exclude_color, n_bins, solver, grey_patch,
-             progress) -> ResponseCurve:
-    codes, n = _fit_codes(stack, n_bins)
+             progress):
+    """(curve, samples (N, P, 3) fit codes)."""
+    _, n = _fit_codes(stack, n_bins)
     report(progress, 0.0, "sampling pixels")
-    ys, xs = select_samples(codes, n_samples, mask=mask, exclude_color=exclude_color, bit_depth=stack.bit_depth)
-    samples = gather_samples(codes, ys, xs)
-    if stack.bit_depth == 16 and n != 65536:
-        samples = bin_codes(samples, 16, n)
-    wname = weights if weights is not None else METHODS[method]
+    samples = _samples(stack, n, n_samples, mask, exclude_color)
+    ys = samples[:, 0, 0]
+    wname = weights if weights is not None and not _is_noise(weights) else METHODS[method]
     report(progress, 0.3, f"solving ({method}, {ys.size} samples)")
     if method == "debevec1997":
         g, info = solve_response_debevec(samples, np.log(stack.times), n, smoothness, wname, solver)
@@ -158,14 +167,53 @@ def _recover(stack, method, n_samples, smoothness, weights, mask, exclude_color,
     info.update(method=method, n_samples=int(ys.size), weights=wname if isinstance(wname, str) else "custom")
     curve = ResponseCurve(bin_centres(n, stack.bit_depth), g, stack.bit_depth, method, info)
     if grey_patch is not None:
-        gains = grey_patch_gains(stack, curve, grey_patch, method=method)
+        gains = grey_patch_gains(stack, curve, grey_patch, method=method, samples=samples)
         curve = curve.balanced(gains)
     curve.info["monotonicity"] = str(curve.monotonicity())
     report(progress, 1.0, "response recovered")
-    return curve
+    return curve, samples
 
 
-def grey_patch_gains(stack: ExposureStack, curve: ResponseCurve, box, method: str = "debevec1997") -> np.ndarray:
+def _is_noise(weights) -> bool:
+    return isinstance(weights, str) and weights == "noise"
+
+
+def merge_weights(stack: ExposureStack, curve: ResponseCurve, method: str = "debevec1997", weights=None,
+                  samples=None, n_samples: int = 4096) -> np.ndarray:
+    """The merge weights at every input code, ``(2**bit_depth, 3) float64``.
+
+    Default for ``debevec1997``: ``"noise"``, inverse-variance weights estimated from the stack
+    (:func:`relightviewer.hdr.weights.noise_weights`); for ``robertson2003``: ``"gaussian"``.
+    Any name of :data:`relightviewer.hdr.weights.WEIGHT_NAMES` or an array also works.
+    """
+    N = 2**stack.bit_depth
+    if weights is None:
+        weights = "noise" if method == "debevec1997" else METHODS[method]
+    if _is_noise(weights):
+        if method != "debevec1997":
+            raise InputError("noise weights are estimated for the log-domain merge; use method debevec1997")
+        n = curve.n_codes
+        if samples is None:
+            samples = _samples(stack, n, n_samples, None, None)
+        if samples.max() >= n:
+            raise InputError(f"the response curve has {n} codes but the stack shows codes up to {samples.max()}")
+        w = noise_weights(samples, curve.g, np.log(stack.times))
+        if n != N:
+            x = bin_centres(N, stack.bit_depth)
+            w = np.stack([np.interp(x, curve.z, w[:, c]) for c in range(3)], axis=1)
+            w[0] = w[-1] = 0.0
+        return w
+    if not isinstance(weights, str) and np.ndim(weights) == 2:
+        w = np.asarray(weights, dtype=np.float64)
+        if w.shape != (N, 3):
+            raise InputError(f"per-channel merge weights must have shape ({N}, 3), got {w.shape}")
+        return w
+    w = get_weights(weights, N)
+    return np.repeat(w[:, None], 3, axis=1)
+
+
+def grey_patch_gains(stack: ExposureStack, curve: ResponseCurve, box, method: str = "debevec1997",
+                     weights=None, samples=None) -> np.ndarray:
     """Per-channel gains that make the mean radiance inside ``box = (x0, y0, x1, y1)`` grey.
 
     Green keeps its level.  Returns ``(3,) float64``.
@@ -179,8 +227,8 @@ def grey_patch_gains(stack: ExposureStack, curve: ResponseCurve, box, method: st
     y0, y1 = max(0, min(y0, y1)), min(h, max(y0, y1))
     if x1 <= x0 or y1 <= y0:
         raise InputError(f"the grey patch {tuple(box)} lies outside the {w}x{h} image or is empty")
-    sub = stack.crop(y0, y1, x0, x1)
-    rad, _ = _merge(sub, curve, method, None, DEFAULT_CHUNK_PIXELS, None)
+    w = merge_weights(stack, curve, method, weights, samples)
+    rad, _ = _merge(stack.crop(y0, y1, x0, x1), curve, method, w, DEFAULT_CHUNK_PIXELS, None)
     mean = rad.reshape(-1, 3).astype(np.float64).mean(axis=0)
     if not np.all(mean > 0):
         raise InputError(f"the grey patch {tuple(box)} has no usable radiance in some channel")
@@ -226,7 +274,7 @@ def _merge(stack, curve, method, weights, chunk_pixels, progress):
         raise ShapeMismatchError(f"the response curve is for {curve.bit_depth}-bit images, these are {bits}-bit")
     N = 2**bits
     g = curve.lut(N)
-    w = get_weights(weights if weights is not None else METHODS[method], N)
+    w = weights
     t = stack.times
     s, l_ = int(np.argmin(t)), int(np.argmax(t))
     if method == "debevec1997":
@@ -273,18 +321,21 @@ def merge_exposures(
         stack, shifts, box = align_stack(stack, progress=None)
         if mask is not None:
             mask = np.asarray(mask)[box[0] : box[1], box[2] : box[3]]
+    n_samples = response_options.pop("n_samples", 4096)
+    samples = None
     if response is None:
         sub = None if progress is None else (lambda f, m: progress(0.3 * f, m))
-        response = _recover(stack, method, response_options.pop("n_samples", 4096),
-                            response_options.pop("smoothness", DEFAULT_SMOOTHNESS), weights, mask,
-                            exclude_color, response_options.pop("n_bins", 256),
-                            response_options.pop("solver", "schur"), None, sub)
+        response, samples = _recover(stack, method, n_samples,
+                                     response_options.pop("smoothness", DEFAULT_SMOOTHNESS), weights, mask,
+                                     exclude_color, response_options.pop("n_bins", 256),
+                                     response_options.pop("solver", "schur"), None, sub)
     if response_options:
         raise InputError(f"unknown option(s) {', '.join(sorted(response_options))}")
+    w = merge_weights(stack, response, method, weights, samples, n_samples)
     if grey_patch is not None:
-        response = response.balanced(grey_patch_gains(stack, response, grey_patch, method))
+        response = response.balanced(grey_patch_gains(stack, response, grey_patch, method, w))
     sub = None if progress is None else (lambda f, m: progress(0.3 + 0.7 * f, m))
-    rad, counts = _merge(stack, response, method, weights, chunk_pixels, sub)
+    rad, counts = _merge(stack, response, method, w, chunk_pixels, sub)
     return MergeResult(rad, response, counts.saturated, counts.black, shifts, box,
                        {"times": stack.times.tolist(), "names": stack.names, "method": method})
 

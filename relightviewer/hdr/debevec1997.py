@@ -37,7 +37,7 @@ __all__ = ["solve_response_debevec", "debevec_merge_luts", "SOLVERS", "DEFAULT_S
 SOLVERS = ("schur", "spsolve", "lsqr")
 
 #: Default smoothness λ (scale-free, see module docstring); chosen on the synthetic benchmarks.
-DEFAULT_SMOOTHNESS = 4.0
+DEFAULT_SMOOTHNESS = 10.0
 
 
 def _second_difference(n: int) -> sp.csr_matrix:
@@ -174,7 +174,7 @@ def debevec_merge_luts(g_lut: np.ndarray, times: np.ndarray, weights: np.ndarray
     ----------
     g_lut : (N, 3) float64, ``g`` at every input code
     times : (P,) seconds
-    weights : (N,) float64
+    weights : (N,) or (N, 3) float64
 
     Returns
     -------
@@ -182,6 +182,6 @@ def debevec_merge_luts(g_lut: np.ndarray, times: np.ndarray, weights: np.ndarray
     den : (N, 3) float64, ``w(z)`` (the same for every exposure)
     """
     lt = np.log(np.asarray(times, dtype=np.float64))
-    w = weights[:, None] * np.ones((1, 3))
+    w = weights.reshape(weights.shape[0], -1) * np.ones((1, 3))
     num = w[None] * (g_lut[None] - lt[:, None, None])
     return num, w

@@ -97,7 +97,7 @@ def robertson_merge_luts(g_lut: np.ndarray, times: np.ndarray, weights: np.ndarr
     """Tables of ``E = Σ w Δt I / Σ w Δt²``: ``num (P, N, 3)``, ``den (P, N, 3)`` (float64)."""
     t = np.asarray(times, dtype=np.float64)
     I = np.exp(g_lut)
-    w = weights[None, :, None] * np.ones((1, 1, 3))
+    w = (weights.reshape(weights.shape[0], -1) * np.ones((1, 3)))[None]
     num = w * t[:, None, None] * I[None]
     den = w * (t * t)[:, None, None]
     return num, den

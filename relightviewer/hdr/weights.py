@@ -10,7 +10,11 @@ References
 ----------
 .. [1] P. E. Debevec and J. Malik, "Recovering High Dynamic Range Radiance Maps from
    Photographs", SIGGRAPH 1997, eq. (4): the hat function.
-.. [2] M. A. Robertson, S. Borman and R. L. Stevenson, "Estimation-theoretic approach to dynamic
+.. [2] M. Granados, B. Ajdin, M. Wand, C. Theobalt, H.-P. Seidel and H. P. A. Lensch, "Optimal
+   HDR reconstruction with linear digital cameras", CVPR 2010; K. Kirk and J. F. Andersen, "Noise
+   characterization of weighting schemes for combining multiple exposures", BMVC 2006: weights
+   inversely proportional to the variance of each exposure's estimate.
+.. [3] M. A. Robertson, S. Borman and R. L. Stevenson, "Estimation-theoretic approach to dynamic
    range enhancement using multiple exposures", J. Electronic Imaging 12(2), 2003: a Gaussian-like
    certainty function.
 """
@@ -21,7 +25,7 @@ import numpy as np
 
 from relightviewer.errors import InputError
 
-__all__ = ["hat_weights", "gaussian_weights", "uniform_weights", "get_weights", "WEIGHT_NAMES"]
+__all__ = ["hat_weights", "gaussian_weights", "uniform_weights", "noise_weights", "get_weights", "WEIGHT_NAMES"]
 
 
 def hat_weights(n_codes: int = 256) -> np.ndarray:
@@ -92,3 +96,68 @@ def get_weights(weights, n_codes: int) -> np.ndarray:
 def _check(n_codes: int) -> None:
     if int(n_codes) < 3:
         raise InputError(f"need at least 3 codes for a weighting function, got {n_codes}")
+
+
+def noise_weights(
+    samples: np.ndarray,
+    g: np.ndarray,
+    log_times: np.ndarray,
+    iterations: int = 2,
+    window: int = 9,
+    min_count: int = 5,
+) -> np.ndarray:
+    """Inverse-variance weights for the log-domain merge, estimated from the stack itself.
+
+    Each exposure's estimate ``g(Z_ij) − ln Δt_j`` of a sampled pixel's ``ln E_i`` has an error
+    whose variance depends on the code: quantisation (``g'(z)² / 12``), sensor noise, and the bias
+    of clipping near the ends.  Starting from the hat weights, the merged ``ln E_i`` of the samples
+    is formed, the squared residuals of every exposure are averaged per code (over a ``window``
+    of neighbouring codes), and the weights become ``1 / variance``; repeated ``iterations``
+    times.  The end codes keep weight 0.
+
+    Parameters
+    ----------
+    samples : (N, P, 3) integer codes in ``[0, n)``
+    g : (n, 3) log response
+    log_times : (P,) ``ln Δt``
+    iterations, window, min_count : estimation controls; codes whose window holds fewer than
+        ``min_count`` residuals take the variance interpolated from their neighbours.
+
+    Returns
+    -------
+    w : (n, 3) float64, max 1 per channel (the hat weights for a channel without enough data)
+    """
+    samples = np.asarray(samples)
+    g = np.asarray(g, dtype=np.float64)
+    n = g.shape[0]
+    lt = np.asarray(log_times, dtype=np.float64).reshape(-1)
+    base = hat_weights(n)
+    kernel = np.ones(int(window))
+    out = np.empty((n, 3))
+    z = np.arange(n)
+    for c in range(3):
+        Z = samples[:, :, c].astype(np.intp)
+        wc = base
+        for _ in range(int(iterations)):
+            W = wc[Z]
+            keep = np.count_nonzero(W > 0, axis=1) >= 2  # a residual needs another estimate
+            Zk, Wk = Z[keep], W[keep]
+            if Zk.shape[0] == 0:
+                wc = base
+                break
+            est = g[Zk, c] - lt[None, :]
+            x = (Wk * est).sum(axis=1) / Wk.sum(axis=1)
+            r2 = (est - x[:, None]) ** 2
+            cnt = np.convolve(np.bincount(Zk.ravel(), minlength=n).astype(np.float64), kernel, "same")
+            ssq = np.convolve(np.bincount(Zk.ravel(), r2.ravel(), minlength=n), kernel, "same")
+            seen = cnt >= min_count
+            seen[0] = seen[-1] = False
+            if np.count_nonzero(seen) < 2:
+                wc = base
+                break
+            var = np.interp(z, z[seen], ssq[seen] / cnt[seen])
+            new = 1.0 / np.maximum(var, 1e-12)
+            new[0] = new[-1] = 0.0
+            wc = new / new.max()
+        out[:, c] = wc
+    return out
