@@ -1,0 +1,81 @@
+"""GPU tone mapping matches the numpy reference; exposure changes are tone-map-only frames."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from relightviewer.render import TONEMAPS, OrbitCamera, RenderSettings
+from relightviewer.render.tonemap import tonemap_levels, tonemap_reference
+
+pytestmark = pytest.mark.gl
+
+
+def _ramp() -> np.ndarray:
+    """HDR values from 1e-9 to 1e9 (and 0) in every channel, shuffled across channels."""
+    v = np.concatenate([[0.0], np.logspace(-9, 9, 511)]).astype(np.float32)
+    rng = np.random.default_rng(0)
+    img = np.stack([v, rng.permutation(v), rng.permutation(v)], axis=-1)
+    return img.reshape(16, 32, 3)
+
+
+@pytest.mark.parametrize("exposure", [-20.0, 0.0, 20.0])
+@pytest.mark.parametrize("gamma", [0.1, 1.0, 2.2, 10.0])
+@pytest.mark.parametrize("op", TONEMAPS)
+def test_tonemap_matches_numpy_reference(renderer, exposure, gamma, op):
+    hdr = _ramp()
+    got = renderer.tonemap_image(hdr, RenderSettings(exposure=exposure, gamma=gamma, tonemap=op))
+    levels = tonemap_levels(hdr, exposure, gamma, op)
+    ref = tonemap_reference(hdr, exposure, gamma, op)
+    diff = np.abs(got.astype(int) - ref.astype(int))
+    # one code of slack where float32 GPU arithmetic and float64 land on either side of a .5
+    near_half = np.abs(levels - np.floor(levels) - 0.5) < 0.05
+    assert diff.max() <= 1
+    assert np.all(diff[~near_half] == 0) or op == "agx"
+    if op == "agx":  # the AgX polynomial in float32: allow 1 code anywhere, but rarely
+        assert (diff > 0).mean() < 0.05
+    # the extremes really are exercised: something saturates, something is black
+    # (AgX mixes channels, so a zero channel next to bright ones is not black)
+    if exposure >= 0:
+        assert got.max() == 255
+    if op != "agx":
+        assert got.min() == 0
+
+
+def test_thesis_equation_by_hand(renderer):
+    hdr = np.array([[[0.5, 1.0, 4.0]]], np.float32)
+    got = renderer.tonemap_image(hdr, RenderSettings(exposure=-2.0, gamma=2.0))
+    expected = np.rint(np.clip(255 * (np.array([0.5, 1.0, 4.0]) * 0.25) ** 0.5, 0, 255))
+    np.testing.assert_array_equal(got[0, 0], expected)
+
+
+def test_frame_ldr_is_the_tone_mapped_hdr(renderer, smooth_probe):
+    renderer.set_probe("smooth", smooth_probe)
+    cam = OrbitCamera(azimuth=40.0, elevation=5.0, distance=3.0, target=(0, 0, 0))
+    for exposure, gamma, op in [(0.0, 2.2, "gamma"), (1.5, 1.8, "aces"), (-3.0, 2.2, "reinhard")]:
+        s = RenderSettings(exposure=exposure, gamma=gamma, tonemap=op, show_model=False)
+        renderer.render(cam, s, 48, 32)
+        hdr, ldr = renderer.read_hdr(), renderer.read_ldr()
+        assert np.abs(ldr.astype(int) - tonemap_reference(hdr, exposure, gamma, op).astype(int)).max() <= 1
+
+
+def test_exposure_change_reuses_the_hdr_frame(renderer, smooth_probe, monkeypatch):
+    """Only the tone-mapping pass runs when exposure/gamma/tone mapper change."""
+    renderer.set_probe("smooth", smooth_probe)
+    cam = OrbitCamera(azimuth=10.0, elevation=0.0, distance=3.0, target=(0, 0, 0))
+    s = RenderSettings(exposure=0.0)
+    renderer.render(cam, s, 32, 32)
+    first = renderer.read_ldr()
+    calls = []
+    original = renderer._bg_vao.render
+    monkeypatch.setattr(renderer, "_bg_vao", type("Spy", (), {
+        "render": lambda self, *a, **k: (calls.append(1), original(*a, **k)),
+        "release": lambda self: None,
+    })())
+    renderer.render(cam, s.copy(exposure=2.0, gamma=1.5), 32, 32)
+    assert calls == []
+    brighter = renderer.read_ldr()
+    assert brighter.astype(int).sum() > first.astype(int).sum()
+    renderer.render(cam, s.copy(env_yaw=30.0), 32, 32)  # a real change redraws
+    assert calls == [1]
+    monkeypatch.undo()
