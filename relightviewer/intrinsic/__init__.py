@@ -63,8 +63,8 @@ def estimate_reflectance(
     images : (N, H, W, C) array or sequence of (H, W, C) / (H, W) arrays
         Linear intensities (HDR radiance maps, or LDR codes — linearise them with
         :mod:`relightviewer.intrinsic.linearize` for a linear texture).
-    mask : (H, W) or (N, H, W) bool, optional
-        True where pixels may be used.
+    mask : (H, W), (N, H, W) or (N, H, W, C) bool, optional
+        True where pixels (samples) may be used.
     method : {"weiss2001", "median", "max"}
     normalize : {"percentile", "white", "input", "none"}
         See :data:`relightviewer.intrinsic.weiss2001.NORMALIZATIONS`; default: the inputs'

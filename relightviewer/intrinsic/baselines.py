@@ -59,7 +59,7 @@ def baseline_reflectance(
     ims = as_image_list(images)
     n = len(ims)
     h, w, c = ims[0].shape
-    m = as_mask(mask, n, h, w)
+    m = as_mask(mask, n, h, w, c)
     out = np.empty((h, w, c), np.float32)
     coverage = np.empty((h, w, c), np.uint16)
     rows = max(1, (8 << 20) // max(1, 4 * n * w))
@@ -71,7 +71,7 @@ def baseline_reflectance(
             if saturation is not None:
                 valid &= stack < saturation
             if m is not None:
-                valid &= m[r0:r1] if m.ndim == 2 else m[:, r0:r1]
+                valid &= m[r0:r1] if m.ndim == 2 else (m[:, r0:r1] if m.ndim == 3 else m[:, r0:r1, :, ch])
             plain = np.median(stack, axis=0) if method == "median" else stack.max(axis=0)
             vals = np.where(valid, stack, np.nan)
             if method == "median":

@@ -200,8 +200,7 @@ def rectify(
     wq = h_inv[2, 0] * dst[:, 0] + h_inv[2, 1] * dst[:, 1] + h_inv[2, 2]
     if not (np.all(wq > 0) or np.all(wq < 0)):
         raise InputError(
-            f"the corners {pts.tolist()} do not form a convex quadrilateral in the order "
-            f"{', '.join(CORNER_ORDER)}"
+            f"the corners {pts.tolist()} do not form a convex quadrilateral in the order {', '.join(CORNER_ORDER)}"
         )
     src = img.astype(np.float32, copy=False)
     out = np.empty((th, tw, img.shape[2]), np.float32)

@@ -81,7 +81,7 @@ NORMALIZATIONS = ("percentile", "white", "input", "none")
 LUMINANCE_WEIGHTS = (0.2126, 0.7152, 0.0722)
 
 #: Weight of a difference equation that no image constrains (target 0: a smooth fill).
-FILL_WEIGHT = 1e-2
+FILL_WEIGHT = 1e-3
 
 
 def as_image_list(images) -> list[np.ndarray]:
@@ -129,18 +129,23 @@ def as_image_list(images) -> list[np.ndarray]:
     return out
 
 
-def as_mask(mask, n: int, h: int, w: int) -> np.ndarray | None:
-    """Validate a user mask: ``(H, W)`` or ``(N, H, W)`` bool, True where a pixel may be used."""
+def as_mask(mask, n: int, h: int, w: int, c: int | None = None) -> np.ndarray | None:
+    """Validate a user mask; True where a sample may be used.
+
+    Accepted shapes: ``(H, W)`` (all images), ``(N, H, W)`` (per image), ``(N, H, W, C)`` (per
+    sample, e.g. clipped channels), or ``(H, W, K)`` (a mask *image*: its first channel).
+    """
     if mask is None:
         return None
     m = np.asarray(mask)
-    if m.ndim == 3 and m.shape[-1] in (1, 3, 4) and m.shape[:2] == (h, w):
-        m = m[..., 0]
-    if m.shape not in ((h, w), (n, h, w)):
-        raise ShapeMismatchError(
-            f"the mask has shape {m.shape}; it must be ({h}, {w}) (one for all images) or ({n}, {h}, {w})"
-        )
-    return m.astype(bool, copy=False)
+    if m.shape in ((h, w), (n, h, w)) or (c is not None and m.shape == (n, h, w, c)):
+        return m.astype(bool, copy=False)
+    if m.ndim == 3 and m.shape[:2] == (h, w) and m.shape[2] in (1, 3, 4):
+        return m[..., 0].astype(bool, copy=False)
+    raise ShapeMismatchError(
+        f"the mask has shape {m.shape}; it must be ({h}, {w}) (one for all images), ({n}, {h}, {w}) "
+        f"(one per image) or ({n}, {h}, {w}, {c}) (one per sample)"
+    )
 
 
 def masked_median(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -214,8 +219,8 @@ def median_log_gradients(
     ----------
     images : see :func:`as_image_list`
         Linear intensities (radiance, or linearised LDR).  Not modified, not copied whole.
-    mask : (H, W) or (N, H, W) bool, optional
-        True where a pixel may be used.
+    mask : (H, W), (N, H, W) or (N, H, W, C) bool, optional
+        True where a pixel (sample) may be used.
     dark : float
         Samples ``<= dark`` are invalid (zeros: the log of 0).
     saturation : float, optional
@@ -234,7 +239,7 @@ def median_log_gradients(
     ims = as_image_list(images)
     n = len(ims)
     h, w, c = ims[0].shape
-    m = as_mask(mask, n, h, w)
+    m = as_mask(mask, n, h, w, c)
     if saturation is not None and not saturation > dark:
         raise InputError(f"saturation ({saturation}) must be greater than dark ({dark})")
     gx = np.zeros((h, max(w - 1, 0), c), np.float32)
@@ -262,7 +267,7 @@ def median_log_gradients(
         if saturation is not None:
             valid &= stack < saturation
         if m is not None:
-            valid &= m[r0:r_end] if m.ndim == 2 else m[:, r0:r_end]
+            valid &= m[r0:r_end] if m.ndim == 2 else (m[:, r0:r_end] if m.ndim == 3 else m[:, r0:r_end, :, ch])
         np.log(stack, out=stack, where=valid)
         stack[~valid] = np.nan
         cnt = np.count_nonzero(valid[:, :own], axis=0)
@@ -286,7 +291,7 @@ def median_log_gradients(
     if nworkers <= 1 or len(tasks) == 1:
         for k in range(len(tasks)):
             work(k)
-            report(progress, lo + (hi - lo) * (k + 1) / len(tasks), "median log-derivatives")
+            report(progress, min(hi, lo + (hi - lo) * (k + 1) / len(tasks)), "median log-derivatives")
     else:
         with ThreadPoolExecutor(max_workers=nworkers) as pool:
             pending = {pool.submit(work, k) for k in range(len(tasks))}
@@ -297,7 +302,7 @@ def median_log_gradients(
                     for f in done:
                         f.result()
                     done_count += len(done)
-                    report(progress, lo + (hi - lo) * done_count / len(tasks), "median log-derivatives")
+                    report(progress, min(hi, lo + (hi - lo) * done_count / len(tasks)), "median log-derivatives")
             except BaseException:
                 for f in pending:
                     f.cancel()
@@ -446,8 +451,9 @@ def weiss_reflectance(
         Linear intensities of one fixed view under changing light: HDR radiance maps, or LDR
         codes after linearisation (see :mod:`relightviewer.intrinsic.linearize`).  Any real
         dtype; float32 inputs are read in place, never copied whole.
-    mask : (H, W) or (N, H, W) bool, optional
-        True where a pixel may be used (per image with the 3-D form, e.g. to cut out a passer-by).
+    mask : (H, W), (N, H, W) or (N, H, W, C) bool, optional
+        True where a pixel may be used (per image with the 3-D form, e.g. to cut out a passer-by;
+        per sample with the 4-D form, e.g. the clipped channels of LDR codes).
     normalize : {"percentile", "white", "input", "none"}
         The rule fixing each channel's free constant; see :data:`NORMALIZATIONS`.
     albedo : float

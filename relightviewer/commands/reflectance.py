@@ -1,0 +1,244 @@
+"""``relightviewer reflectance IMAGES... -o reflectance.exr``: Weiss (2001) reflectance maps."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+HELP = "reflectance map (and illumination images) from photos of a wall through a day (Weiss 2001)"
+
+DESCRIPTION = """\
+Estimate the reflectance R of a fixed view from N >= 2 photos under changing light (sun
+through a day, moving shadows), after Weiss (2001): per colour channel, the per-pixel median
+over the photos of the horizontal and vertical derivatives of log I, integrated back by a DCT
+Poisson solver.  Shadows that move are voted out by the median; so are passers-by and windows
+opened in a minority of the photos.  Optionally writes the illumination images L_t = I_t / R
+and maps a wall quadrilateral to a fronto-parallel texture.
+
+Inputs: HDR radiance maps (.hdr/.exr, e.g. from `relightviewer hdr merge`) give an HDR
+reflectance texture (shadowed and sunlit parts both keep detail).  LDR photos (PNG/JPEG/TIFF)
+are used as codes/255 unless --linearize says otherwise (srgb for camera JPEGs, gamma:G, or a
+response curve CSV from `relightviewer hdr response`); their black (code < --min-code) and
+clipped (code > --max-code) samples are excluded per channel, as are zeros in HDR inputs and
+values >= --max-value.
+
+Normalisation (R is known only up to one constant per channel):
+  percentile  (default) illumination grey on average (R keeps the photos' colour), then the
+              --percentile-th percentile of R's luminance = --albedo
+  white       each channel's --percentile-th percentile = --albedo (neutral highlights)
+  input       R in the units of the inputs (illumination images have geometric mean 1)
+  none        log R has zero mean per channel
+
+Rectification: --rectify X1,Y1,X2,Y2,X3,Y3,X4,Y4 gives the wall's corners in the photo in the
+order top-left, top-right, bottom-right, bottom-left (pixel coordinates, origin at the top-left
+corner of the image, x right, y down).  They map to the corners of a --size WxH texture
+(default: the quadrilateral's mean edge lengths), area-filtered where the wall is minified.
+
+examples:
+  relightviewer reflectance day/*.exr -o wall_reflectance.exr
+  relightviewer reflectance day/*.jpg --linearize srgb -o refl.exr --illumination-dir illum/
+  relightviewer reflectance day/ --rectify 102,80,1830,40,1870,1290,60,1240 --size 2048x1536 \\
+      --mask tree_mask.png --invert-mask -o wall.exr
+  relightviewer reflectance shots/*.png --linearize curve.csv --normalize white --albedo 0.9 -o r.exr
+"""
+
+__all__ = ["HELP", "DESCRIPTION", "add_arguments", "run", "collect_inputs"]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("images", nargs="+", metavar="IMAGE", help="photos (or folders of photos) of one fixed view")
+    parser.add_argument("-o", "--output", required=True, help="reflectance file (.exr, .hdr; .png/.tif clip to [0, 1])")
+    parser.add_argument(
+        "--illumination-dir",
+        metavar="DIR",
+        help="also write L_t = I_t / R for every input as DIR/<name>_illum.exr (.hdr when -o is .hdr)",
+    )
+    parser.add_argument("--rectify", metavar="X1,Y1,...,X4,Y4", help="wall corners TL,TR,BR,BL in the photo")
+    parser.add_argument("--size", metavar="WxH", help="texture size for --rectify (default from the corners)")
+    parser.add_argument("--samples", type=int, metavar="N", help="rectify: N x N samples per texel (default: adaptive)")
+    parser.add_argument("--mask", metavar="FILE", help="image of the pixels to use (white = use, black = ignore)")
+    parser.add_argument("--invert-mask", action="store_true", help="the mask marks the pixels to IGNORE")
+    parser.add_argument(
+        "--linearize",
+        default="none",
+        metavar="SPEC",
+        help="LDR inputs: none (default), srgb, gamma:G, or a response curve CSV (z,g_r,g_g,g_b)",
+    )
+    parser.add_argument(
+        "--normalize", default="percentile", choices=("percentile", "white", "input", "none"), help="scale rule"
+    )
+    parser.add_argument("--albedo", type=float, default=0.8, help="reflectance at the --percentile (default 0.8)")
+    parser.add_argument("--percentile", type=float, default=99.0, help="percentile for the scale rule (default 99)")
+    parser.add_argument(
+        "--method",
+        default="weiss2001",
+        choices=("weiss2001", "median", "max"),
+        help="estimator (baselines for comparison)",
+    )
+    parser.add_argument("--min-code", type=int, default=1, help="LDR: codes below this are excluded (default 1)")
+    parser.add_argument(
+        "--max-code", type=int, help="LDR: codes above this are excluded (default: the top code minus 1)"
+    )
+    parser.add_argument("--max-value", type=float, help="HDR: values at or above this are excluded (default: none)")
+    parser.add_argument("--half", action="store_true", help="EXR outputs as float16 (default float32)")
+    parser.add_argument("--workers", type=int, help="threads (default: all CPUs)")
+    parser.add_argument("-q", "--quiet", action="store_true", help="no progress output")
+
+
+_IMAGE_SUFFIXES = (".hdr", ".pic", ".rgbe", ".exr", ".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".webp")
+
+
+def collect_inputs(items) -> list[Path]:
+    """Expand folders (their image files, sorted by name) and keep files in the given order."""
+    from relightviewer.errors import InputError
+
+    out: list[Path] = []
+    for item in items:
+        p = Path(item)
+        if p.is_dir():
+            found = sorted(q for q in p.iterdir() if q.is_file() and q.suffix.lower() in _IMAGE_SUFFIXES)
+            if not found:
+                raise InputError(f"{p}: the folder holds no image files ({', '.join(_IMAGE_SUFFIXES)})")
+            out.extend(found)
+        elif p.exists():
+            out.append(p)
+        else:
+            raise InputError(f"{p}: no such file or folder")
+    return out
+
+
+def _span(progress, lo: float, hi: float):
+    return lambda f, msg="": progress(lo + (hi - lo) * f, msg)
+
+
+def run(args) -> int:
+    import numpy as np
+
+    from relightviewer.errors import InputError, ShapeMismatchError
+    from relightviewer.imageio import check_outputs, read_image, read_image_info, write_image
+    from relightviewer.intrinsic import estimate_reflectance
+    from relightviewer.intrinsic.linearize import parse_linearize
+    from relightviewer.intrinsic.rectify import default_size, parse_corners, parse_size, rectify
+    from relightviewer.progress import ConsoleProgress
+
+    start = time.perf_counter()
+    paths = collect_inputs(args.images)
+    if len(paths) < 2:
+        raise InputError(f"need at least 2 photos of the same view, got {len(paths)}")
+    out_path = Path(args.output)
+    if args.size and not args.rectify:
+        raise InputError("--size is the texture size of --rectify; give --rectify X1,Y1,...,X4,Y4 too")
+    corners = parse_corners(args.rectify) if args.rectify else None
+    size = parse_size(args.size) if args.size else (default_size(corners) if corners is not None else None)
+    lin = parse_linearize(args.linearize)
+    illum_dir = Path(args.illumination_dir) if args.illumination_dir else None
+    illum_suffix = ".hdr" if out_path.suffix.lower() in (".hdr", ".pic") else ".exr"
+    illum_paths: list[Path] = []
+    if illum_dir is not None:
+        stems = [p.stem for p in paths]
+        unique = len(set(stems)) == len(stems)
+        illum_paths = [
+            illum_dir / (f"{s}_illum{illum_suffix}" if unique else f"{i:03d}_{s}_illum{illum_suffix}")
+            for i, s in enumerate(stems)
+        ]
+    mask_path = Path(args.mask) if args.mask else None
+    check_outputs([out_path, *illum_paths], [*paths, mask_path])
+    if not out_path.parent.is_dir() and str(out_path.parent):
+        raise InputError(f"{out_path}: the folder {out_path.parent} does not exist")
+
+    progress = ConsoleProgress("reflectance", enabled=not args.quiet)
+    images: list = []
+    sample_mask = None
+    kind = None
+    shape = None
+    for i, p in enumerate(paths):
+        progress(0.3 * i / len(paths), f"reading {p.name}")
+        img, info = read_image_info(p)
+        fmt = "ldr" if info["format"] == "ldr" else "hdr"
+        if kind is None:
+            kind, shape = fmt, img.shape
+        elif fmt != kind:
+            raise InputError(
+                f"{p}: is {'LDR' if fmt == 'ldr' else 'HDR'} but {paths[0]} is not; do not mix LDR and HDR"
+            )
+        elif img.shape != shape:
+            raise ShapeMismatchError(
+                f"{p}: is {img.shape[1]}x{img.shape[0]}, {paths[0]} is {shape[1]}x{shape[0]}: all photos must match"
+            )
+        if fmt == "ldr":
+            ldr = info["ldr"]
+            top = 2**ldr.bit_depth - 1
+            max_code = top - 1 if args.max_code is None else args.max_code
+            if not 0 <= args.min_code <= max_code <= top:
+                raise InputError(
+                    f"--min-code {args.min_code} / --max-code {max_code} must satisfy 0 <= min <= max <= {top}"
+                )
+            ok = (ldr.codes >= args.min_code) & (ldr.codes <= max_code)
+            if not ok.all():
+                if sample_mask is None:
+                    sample_mask = np.ones((len(paths), *shape), bool)
+                sample_mask[i] = ok
+            img = lin(img, ldr.codes, ldr.bit_depth)
+        elif lin.kind != "none":
+            raise InputError(f"{p}: --linearize applies to LDR photos only; HDR inputs are linear already")
+        images.append(img)
+    saturation = None
+    if kind == "hdr" and args.max_value is not None:
+        saturation = float(args.max_value)
+    mask = None
+    if mask_path is not None:
+        mimg = read_image(mask_path)
+        if mimg.shape[:2] != shape[:2]:
+            raise ShapeMismatchError(
+                f"{mask_path}: the mask is {mimg.shape[1]}x{mimg.shape[0]}, the photos are {shape[1]}x{shape[0]}"
+            )
+        mask = mimg.mean(axis=2) > 0.5
+        if args.invert_mask:
+            mask = ~mask
+        if not mask.any():
+            raise InputError(f"{mask_path}: the mask excludes every pixel (white = use; see --invert-mask)")
+    if sample_mask is not None and mask is not None:
+        sample_mask &= mask[None, :, :, None]
+        mask = sample_mask
+    elif sample_mask is not None:
+        mask = sample_mask
+    result = estimate_reflectance(
+        images,
+        mask,
+        method=args.method,
+        normalize=args.normalize,
+        albedo=args.albedo,
+        percentile=args.percentile,
+        saturation=saturation,
+        workers=args.workers,
+        progress=_span(progress, 0.3, 0.8),
+    )
+    refl = result.reflectance
+    if corners is not None:
+        refl = rectify(refl, corners, size, samples=args.samples, progress=_span(progress, 0.8, 0.85))
+    options = {"half": True} if args.half and out_path.suffix.lower() == ".exr" else {}
+    progress(0.85, f"writing {out_path.name}")
+    write_image(out_path, refl, **options)
+    if illum_dir is not None:
+        illum_dir.mkdir(parents=True, exist_ok=True)
+        iopt = {"half": True} if args.half and illum_suffix == ".exr" else {}
+        for t, ip in enumerate(illum_paths):
+            progress(0.85 + 0.15 * t / len(illum_paths), f"writing {ip.name}")
+            ill = result.illumination(t)
+            if corners is not None:
+                ill = rectify(ill, corners, size, samples=args.samples)
+            write_image(ip, ill, **iopt)
+    progress(1.0, "done")
+    if not args.quiet:
+        uncovered = int(np.count_nonzero(result.coverage == 0))
+        h, w = refl.shape[:2]
+        print(
+            f"{out_path}: {w}x{h} reflectance from {len(paths)} {'HDR' if kind == 'hdr' else 'LDR'} images "
+            f"({args.method}, normalise {args.normalize}"
+            + (f", albedo {args.albedo} at p{args.percentile:g}" if args.normalize in ("percentile", "white") else "")
+            + f"); {uncovered} pixel(s) without a usable sample were filled; "
+            + (f"{len(illum_paths)} illumination images in {illum_dir}; " if illum_dir else "")
+            + f"{time.perf_counter() - start:.2f} s"
+        )
+    return 0
