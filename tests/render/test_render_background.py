@@ -51,7 +51,7 @@ def test_probe_direction_convention(renderer):
     cam = OrbitCamera(azimuth=-90.0, elevation=0.0, distance=1.0, target=(0, 0, 0), fov_y=10.0)  # eye on −X
     renderer.render(cam, RenderSettings(show_model=False), 8, 8)
     assert np.argmax(renderer.read_hdr()[4, 4]) == 1
-    # turning the environment by +90° brings what was at −Z to +X... seen from the eye on −X
+    # turning the environment by −90° brings what was at −Z to +X, which the eye on −X looks at
     renderer.render(cam, RenderSettings(show_model=False, env_yaw=-90.0), 8, 8)
     assert np.argmax(renderer.read_hdr()[4, 4]) == 0
 
@@ -69,5 +69,6 @@ def test_hdr_at_is_the_readback(renderer, smooth_probe):
 def test_hidden_background_uses_the_colour(renderer, smooth_probe):
     renderer.set_probe("smooth", smooth_probe)
     cam = OrbitCamera()
-    renderer.render(cam, RenderSettings(show_model=False, show_background=False, background_color=(0.1, 2.0, 7e4)), 8, 8)
+    settings = RenderSettings(show_model=False, show_background=False, background_color=(0.1, 2.0, 7e4))
+    renderer.render(cam, settings, 8, 8)
     np.testing.assert_allclose(renderer.read_hdr(), np.broadcast_to([0.1, 2.0, 7e4], (8, 8, 3)), rtol=1e-6)

@@ -1,0 +1,129 @@
+"""Materials, shader variants, the wall-texture switch and the probe switch."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import smooth_radiance
+
+from relightviewer.render import OrbitCamera, RenderSettings
+from relightviewer.scene import Material, ProbeSource, Scene, TextureSet
+from relightviewer.scene.procedural import procedural_scene, quad
+
+pytestmark = pytest.mark.gl
+
+FRONT = OrbitCamera(azimuth=0.0, elevation=0.0, distance=3.0, target=(0.0, 0.0, 0.0), fov_y=30.0)
+
+
+def _front_quad(material: Material, **kw):
+    return quad("q", (-1.0, -1.0, 0.0), (2.0, 0.0, 0.0), (0.0, 2.0, 0.0), material, **kw)
+
+
+def test_only_present_variants_are_compiled(renderer):
+    renderer.set_scene(Scene("d", [_front_quad(Material("d", "diffuse"))]))
+    assert renderer.compiled_variants == {"diffuse"}
+    renderer.set_scene(procedural_scene())
+    assert renderer.compiled_variants == {"diffuse", "glass"}
+    renderer.render(FRONT, RenderSettings(material_override="glossy"), 16, 16)  # on demand
+    assert "glossy" in renderer.compiled_variants
+
+
+def test_perfect_mirror_reflects_the_environment(renderer, smooth_probe):
+    """f0 = 1: the pixel is L(reflect(view, n)); at the centre of a quad facing the camera, +Z."""
+    renderer.set_scene(Scene("m", [_front_quad(Material("m", "mirror", albedo=(0, 0, 0), f0=(1.0, 1.0, 1.0)))]))
+    renderer.set_probe("smooth", smooth_probe)
+    renderer.render(FRONT, RenderSettings(), 33, 33)
+    hdr = renderer.read_hdr()
+    eye = FRONT.eye()
+    # per pixel: the point on the plane z = 0 and its reflected view direction
+    d = FRONT.pixel_directions(33, 33)
+    t = -eye[2] / d[..., 2]
+    p = eye + t[..., None] * d
+    inside = (np.abs(p[..., 0]) < 0.95) & (np.abs(p[..., 1]) < 0.95)
+    r = d * np.array([1.0, 1.0, -1.0])
+    np.testing.assert_allclose(hdr[inside], smooth_radiance(r[inside]), rtol=1e-2)
+
+
+def test_glass_fresnel_grows_toward_grazing(renderer):
+    """In an environment bright above the horizon and black below, a glass floor seen at grazing
+    angle reflects more of the sky than seen from above (Fresnel)."""
+    sky = np.zeros((32, 64, 3), np.float32)
+    sky[:16] = 1.0
+    floor = quad("floor", (-50, 0, 50), (100, 0, 0), (0, 0, -100), Material("g", "glass", tint=(0, 0, 0)))
+    renderer.set_scene(Scene("glass", [floor]))
+    renderer.set_probe("sky", sky)
+    top = OrbitCamera(azimuth=0.0, elevation=89.0, distance=5.0, target=(0, 0, 0), fov_y=10.0)
+    grazing = OrbitCamera(azimuth=0.0, elevation=5.0, distance=5.0, target=(0, 0, 0), fov_y=2.0)
+    renderer.render(top, RenderSettings(), 8, 8)
+    f_top = renderer.read_hdr()[4, 4, 0]
+    renderer.render(grazing, RenderSettings(), 8, 8)
+    f_grazing = renderer.read_hdr()[4, 4, 0]
+    assert f_top == pytest.approx(0.04, abs=0.005)  # ((1.5 - 1)/(1.5 + 1))^2
+    assert f_grazing > 0.4
+
+
+def _wall_scene():
+    ts = TextureSet(
+        radiance=np.full((4, 4, 3), (500.0, 0.0, 0.0), np.float32),
+        reflectance=np.full((4, 4, 3), (0.0, 0.5, 0.0), np.float32),
+        texture=np.full((4, 4, 3), (0.0, 0.0, 0.25), np.float32),
+    )
+    wall = _front_quad(Material("w", "diffuse"), texture_set="wall")
+    return Scene("wall", [wall], texture_sets={"wall": ts})
+
+
+@pytest.mark.parametrize("mode, channel", [("radiance", 0), ("reflectance", 1), ("texture", 2)])
+def test_wall_switch(renderer, mode, channel):
+    renderer.set_scene(_wall_scene())
+    renderer.set_probe("white", np.ones((8, 16, 3), np.float32))
+    renderer.render(FRONT, RenderSettings(wall_mode=mode), 32, 32)
+    c = renderer.read_hdr()[16, 16]
+    assert np.argmax(c) == channel and c[channel] > 0
+    assert np.count_nonzero(c > 1e-6) == 1
+
+
+def test_wall_compare_mode_shows_thirds_along_u(renderer):
+    renderer.set_scene(_wall_scene())
+    renderer.set_probe("white", np.ones((8, 16, 3), np.float32))
+    cam = OrbitCamera(azimuth=0.0, elevation=0.0, distance=2.0, target=(0, 0, 0), fov_y=40.0)
+    renderer.render(cam, RenderSettings(wall_mode="compare"), 90, 30)
+    row = renderer.read_hdr()[15]
+    # the quad spans x in [-1, 1]; find the columns by projecting
+    xs = np.array([-2 / 3, 0.0, 2 / 3])
+    cols = [int(round(45 + 45 * x / (2.0 * np.tan(np.radians(20.0)) * 3.0))) for x in xs]
+    assert [int(np.argmax(row[c])) for c in cols] == [0, 1, 2]
+    # the radiance map is normalised to its bright end: 500 -> 1, lit by E/pi = 1
+    assert row[cols[0], 0] == pytest.approx(1.0, rel=1e-3)
+
+
+def test_probe_switch_by_settings(renderer):
+    scene = Scene(
+        "two probes",
+        [_front_quad(Material("d", "diffuse"))],
+        probes=[ProbeSource("dim", image=np.full((8, 16, 3), 0.5, np.float32)),
+                ProbeSource("bright", image=np.full((8, 16, 3), 4.0, np.float32))],
+        default_probe="dim",
+    )
+    renderer.set_scene(scene)
+    assert renderer.probe_name == "dim"
+    renderer.render(FRONT, RenderSettings(), 8, 8)
+    assert renderer.read_hdr()[4, 4, 0] == pytest.approx(0.5, rel=1e-4)
+    renderer.render(FRONT, RenderSettings(probe="bright"), 8, 8)
+    assert renderer.read_hdr()[4, 4, 0] == pytest.approx(4.0, rel=1e-4)
+    assert set(renderer.probe_names()) >= {"dim", "bright"}
+    from relightviewer.errors import InputError
+
+    with pytest.raises(InputError, match="no probe named 'nope'"):
+        renderer.render(FRONT, RenderSettings(probe="nope"), 8, 8)
+
+
+def test_default_scene_renders(renderer):
+    scene = procedural_scene()
+    renderer.set_scene(scene)
+    cam = OrbitCamera()
+    cam.frame(*scene.bounds(focus_only=True))
+    for mode in ("radiance", "reflectance", "texture", "compare"):
+        renderer.render(cam, RenderSettings(wall_mode=mode, exposure=-1.0), 64, 36)
+        ldr = renderer.read_ldr()
+        assert ldr.std() > 5  # not blank
+        assert np.isfinite(renderer.read_hdr()).all()
