@@ -38,7 +38,7 @@ def _scaled(progress, lo: float, hi: float):
 
 
 def prepare_probe_image(name: str, image: np.ndarray, layout: str | None, cube_size: int | None,
-                        progress=None) -> PreparedProbe:  # fmt: skip
+                        progress=None, diffuse: np.ndarray | None = None) -> PreparedProbe:  # fmt: skip
     """CPU part of loading a probe of any layout: cube map + SH irradiance (worker thread).
 
     Parameters
@@ -47,8 +47,12 @@ def prepare_probe_image(name: str, image: np.ndarray, layout: str | None, cube_s
         Radiance in ``layout`` (detected from the shape when None).
     cube_size : int or None
         Face size of the cube (None: the renderer's default for the layout).
+    diffuse : (h, 2h, 3) or (6, n, n, 3) float32, optional
+        A precomputed irradiance map E of this probe (the diffuse tool's result); its SH
+        projection lights the scene.  Default: the SH irradiance of ``image`` (the renderer's
+        fast method, Ramamoorthi & Hanrahan 2001).
     """
-    from relightviewer.render.lighting import guess_layout, probe_irradiance_sh, probe_to_cube
+    from relightviewer.render.lighting import diffuse_map_sh, guess_layout, probe_irradiance_sh, probe_to_cube
 
     image = np.asarray(image, dtype=np.float32)
     if not np.isfinite(image).all():
@@ -59,7 +63,7 @@ def prepare_probe_image(name: str, image: np.ndarray, layout: str | None, cube_s
     cube = probe_to_cube(image, layout, None if layout == "cube" else cube_size)
     if progress is not None:
         progress(0.7, "diffuse irradiance (SH)")
-    sh = probe_irradiance_sh(image, layout)
+    sh = probe_irradiance_sh(image, layout) if diffuse is None else diffuse_map_sh(np.asarray(diffuse, np.float32))
     if progress is not None:
         progress(1.0, "ready to upload")
     return PreparedProbe(name, cube, np.asarray(sh, dtype=np.float32).reshape(9, 3))
@@ -110,8 +114,10 @@ class RendererBackend:
         image, layout = read_probe(path)
         return prepare_probe_image(Path(path).stem, image, layout, self.renderer.cube_size, _scaled(progress, 0.2, 1))
 
-    def prepare_probe_array(self, name: str, image, progress) -> PreparedProbe:
-        return prepare_probe_image(name, image, None, self.renderer.cube_size, progress)
+    def prepare_probe_array(self, name: str, image, progress, diffuse=None) -> PreparedProbe:
+        """A probe from an array (a tool's result); ``diffuse``: its precomputed irradiance map,
+        which then lights the scene instead of the renderer's own SH fit."""
+        return prepare_probe_image(name, image, None, self.renderer.cube_size, progress, diffuse=diffuse)
 
     def add_probe(self, prepared: PreparedProbe) -> str:
         self.renderer.set_probe(prepared.name, prepared.cube, layout="cube", irradiance_sh=prepared.irradiance_sh)

@@ -69,7 +69,7 @@ class SceneBackend(Protocol):
 
     def prepare_probe(self, path: Path, progress) -> Any: ...
 
-    def prepare_probe_array(self, name: str, image, progress) -> Any: ...
+    def prepare_probe_array(self, name: str, image, progress, diffuse=None) -> Any: ...
 
     def add_probe(self, prepared: Any) -> str: ...
 
@@ -465,7 +465,8 @@ class AppState:
             result = tool.run(params, progress)
             prepared = None
             if result.kind == "probe":
-                prepared = self.backend.prepare_probe_array(result.name, result.image, progress)
+                prepared = self.backend.prepare_probe_array(result.name, result.image, progress,
+                                                            diffuse=result.diffuse)  # fmt: skip
             elif result.kind.startswith("wall:"):
                 prepared = self.backend.prepare_texture_array(result.image, progress)
             return result, prepared

@@ -53,6 +53,10 @@ class ToolResult:
     name: str
     image: np.ndarray
     saved: Path | None = None
+    #: a diffuse (irradiance) probe the scene should light with, for ``probe`` results
+    diffuse: np.ndarray | None = None
+    #: what to write to the output file when it is not ``image``
+    save: np.ndarray | None = None
 
 
 @dataclass
@@ -155,10 +159,11 @@ class Tool:
         if out is not None:
             from relightviewer.imageio import check_outputs, write_image
 
-            inputs = [v for v in params.values() if isinstance(v, Path)]
-            inputs += [p for v in params.values() if isinstance(v, list) for p in v if isinstance(p, Path)]
+            given = [params[f.name] for f in self.fields if f.kind in ("path", "paths")]
+            inputs = [v for v in given if isinstance(v, Path)]
+            inputs += [p for v in given if isinstance(v, list) for p in v]
             check_outputs([out], inputs)
-            write_image(out, image)
+            write_image(out, np.asarray(result.save if result.save is not None else image, dtype=np.float32))
             result.saved = out
         return result
 
@@ -220,92 +225,69 @@ LOAD_AS = ("probe", "wall:radiance", "wall:reflectance", "wall:texture")
 
 
 def _call_merge(fn, p, progress) -> ToolResult:
-    from relightviewer.imageio import read_ldr
+    from relightviewer.hdr.times import parse_time, times_for_files
 
     images = p["images"]
     if len(images) < 2:
         raise InputError("Merge exposures: give at least two bracketed photos")
-    times_text = p["times"]
-    if times_text:
-        times_path = Path(times_text).expanduser()
-        if times_path.is_file():
-            times = _times_from_list(times_path, images)
+    times = None  # None: the merge reads EXIF exposure times
+    if p["times"]:
+        list_file = Path(p["times"]).expanduser()
+        if list_file.is_file():
+            times = times_for_files(images, list_file)
         else:
             try:
-                times = [float(eval_fraction(t)) for t in times_text.replace(",", " ").split()]
-            except ValueError:
-                raise InputError(f"Merge exposures: times {times_text!r}: not a file or a list of seconds") from None
-    else:
-        ldrs = [read_ldr(f) for f in images]
-        times = [ldr.exposure_time for ldr in ldrs]
-        missing = [f.name for f, t in zip(images, times) if not t]
-        if missing:
-            raise InputError(
-                f"Merge exposures: no EXIF exposure time in {', '.join(missing)}; give the times"
-            )
-    if len(times) != len(images):
-        raise InputError(f"Merge exposures: {len(images)} photos but {len(times)} exposure times")
-    result = _with_progress(fn, progress, [str(f) for f in images], times)
-    name = images[0].stem + " (merged)"
-    return ToolResult(p["load_as"], name, _image_of(result))
+                times = [parse_time(t) for t in p["times"].replace(",", " ").split()]
+            except (ValueError, InputError):
+                raise InputError(
+                    f"Merge exposures: exposure times {p['times']!r}: not a list file or seconds like 1/250 1/60"
+                ) from None
+            if len(times) != len(images):
+                raise InputError(f"Merge exposures: {len(images)} photos but {len(times)} exposure times")
+    result = _with_progress(fn, progress, [str(f) for f in images], times, method=p["method"])
+    return ToolResult(p["load_as"], images[0].stem + " (merged)", _image_of(result))
 
 
-def eval_fraction(text: str) -> float:
-    """``"1/250"`` → 0.004; ``"2"`` → 2.0."""
-    if "/" in text:
-        num, den = text.split("/", 1)
-        return float(num) / float(den)
-    return float(text)
+def _read_probe(path: Path, layout: str):
+    from relightviewer.probe.io import read_probe
+
+    return read_probe(path, None if layout == "auto" else layout)
 
 
-def _times_from_list(path: Path, images: list[Path]) -> list[float]:
-    """Exposure times from a list file of ``filename seconds [...]`` lines (the HDR command's
-    ``--times`` format), in the order of ``images``."""
-    table: dict[str, float] = {}
-    for line in path.read_text(encoding="utf-8", errors="replace").splitlines():
-        line = line.split("#", 1)[0].strip()
-        if not line:
-            continue
-        parts = line.replace(",", " ").split()
-        if len(parts) >= 2:
-            try:
-                table[Path(parts[0]).name] = eval_fraction(parts[1])
-            except ValueError:
-                continue
-    missing = [f.name for f in images if f.name not in table]
-    if missing:
-        raise InputError(f"{path}: no exposure time for {', '.join(missing)}")
-    return [table[f.name] for f in images]
+def _latlong(image, layout: str, progress=None) -> np.ndarray:
+    if layout == "latlong":
+        return np.asarray(image, dtype=np.float32)
+    from relightviewer.probe.convert import convert_probe
+
+    return convert_probe(image, layout, "latlong", progress=progress)
 
 
 def _call_stitch(fn, p, progress) -> ToolResult:
     from relightviewer.imageio import read_image
 
     image = read_image(p["image"])
-    kwargs = {}
-    if p.get("fov"):
-        kwargs["fov"] = p["fov"]
-    result = _with_progress(fn, progress, image, **kwargs)
+    result = _with_progress(fn, progress, image, fov=p["fov"])
     return ToolResult("probe", p["image"].stem + " (stitched)", _image_of(result))
 
 
 def _call_convert(fn, p, progress) -> ToolResult:
-    from relightviewer.imageio import read_image
-
-    image = read_image(p["probe"])
-    result = _with_progress(fn, progress, image, p["from_layout"], "latlong")
+    image, layout = _read_probe(p["probe"], p["layout"])
+    result = _with_progress(fn, progress, image, layout, "latlong")
     return ToolResult("probe", p["probe"].stem, _image_of(result))
 
 
 def _call_diffuse(fn, p, progress) -> ToolResult:
-    from relightviewer.imageio import read_image
-
-    image = read_image(p["probe"])
-    result = _with_progress(fn, progress, image)
-    irradiance = _image_of(result)
-    # Show the diffuse probe as radiance E/π: a diffuse white surface facing a direction has
-    # exactly that radiance, so the map reads in the same units as the probe it came from.
-    return ToolResult("probe", p["probe"].stem + " (diffuse)", irradiance / np.pi)
+    image, layout = _read_probe(p["probe"], "auto")
+    latlong = _latlong(image, layout)
+    result = _with_progress(fn, progress, latlong, p["method"], layout="latlong", size=64)
+    irradiance = np.asarray(getattr(result, "map", result), dtype=np.float32)
+    if p["load_as"] == "lighting":
+        # the probe lights the scene through this diffuse probe (not the renderer's own SH fit)
+        return ToolResult("probe", p["probe"].stem + f" (diffuse: {p['method']})", latlong, diffuse=irradiance,
+                          save=irradiance)  # fmt: skip
+    # Show the diffuse probe itself as radiance E/π: a white diffuse surface facing a direction
+    # has exactly that radiance, so the map reads in the probe's own units.
+    return ToolResult("probe", p["probe"].stem + " (E/pi)", irradiance / np.float32(np.pi), save=irradiance)
 
 
 def _call_reflectance(fn, p, progress) -> ToolResult:
@@ -314,13 +296,20 @@ def _call_reflectance(fn, p, progress) -> ToolResult:
     images = p["images"]
     if len(images) < 2:
         raise InputError("Compute reflectance map: give at least two photos of the wall under different light")
-    stack = np.stack([read_image(f) for f in images])
-    result = _with_progress(fn, progress, stack)
+    from relightviewer.intrinsic.linearize import parse_linearize
+
+    linearize = parse_linearize(p["linearize"])
+    stack = [linearize(read_image(f)) for f in images]
+    shapes = {im.shape for im in stack}
+    if len(shapes) != 1:
+        raise InputError(f"Compute reflectance map: the photos differ in size ({', '.join(map(str, shapes))})")
+    result = _with_progress(fn, progress, stack, method="weiss2001")
     return ToolResult("wall:reflectance", "reflectance", _image_of(result))
 
 
 _OUT = Field("output", "save as (optional)", "output", "", required=False,
              help="also write the result to this file (.hdr or .exr); empty: only load it")  # fmt: skip
+_LAYOUTS = ("auto", "latlong", "angular", "mirrorball", "cross-h", "cross-v", "strip", "cube")
 
 TOOLS: list[Tool] = [
     Tool(
@@ -329,11 +318,12 @@ TOOLS: list[Tool] = [
             Field("images", "photos", "paths", "", help="bracketed LDR photos: a glob (stack/*.png) or a;b;c"),
             Field("times", "exposure times", "text", "", required=False,
                   help="a list file (name seconds per line), or seconds like 1/250 1/60 1/15; empty: EXIF"),
+            Field("method", "method", "choice", "debevec1997", choices=("debevec1997", "robertson2003")),
             Field("load_as", "load result as", "choice", "probe", choices=LOAD_AS),
             _OUT,
         ],
         _call_merge,
-        "Debevec & Malik 1997: recover the response curve and merge the stack into a radiance map.",
+        "Debevec & Malik 1997: recover the camera response and merge the stack into a radiance map.",
     ),
     Tool(
         "stitch", "Stitch fisheye", "relightviewer.probe.fisheye", "stitch_dual_fisheye",
@@ -344,32 +334,42 @@ TOOLS: list[Tool] = [
         ],
         _call_stitch,
         "Stitch two back-to-back fisheye halves into a 360° lat-long probe.",
-        alternatives=[("relightviewer.probe.fisheye", "stitch_fisheyes"), ("relightviewer.probe", "stitch_fisheye")],
+        alternatives=[("relightviewer.probe.fisheye", "stitch_fisheyes"), ("relightviewer.probe.fisheye", "stitch"),
+                      ("relightviewer.probe", "stitch_fisheye")],  # fmt: skip
     ),
     Tool(
         "convert", "Convert probe", "relightviewer.probe.convert", "convert_probe",
         [
             Field("probe", "probe file", "path", ""),
-            Field("from_layout", "its layout", "choice", "latlong",
-                  choices=("latlong", "angular", "mirrorball", "cross-h", "cross-v", "strip")),
+            Field("layout", "its layout", "choice", "auto", choices=_LAYOUTS),
             _OUT,
         ],
         _call_convert,
-        "Resample a probe of any layout to lat-long and load it.",
+        "Resample a probe of any layout (angular, mirror ball, crosses, strip) to lat-long and load it.",
     ),
     Tool(
-        "diffuse", "Compute diffuse probe", "relightviewer.diffuse", "diffuse_probe",
-        [Field("probe", "probe file", "path", ""), _OUT],
+        "diffuse", "Compute diffuse probe", "relightviewer.diffuse", "compute_irradiance",
+        [
+            Field("probe", "probe file", "path", ""),
+            Field("method", "method", "choice", "sh", choices=("sh", "exact", "auto")),
+            Field("load_as", "use it", "choice", "lighting", choices=("lighting", "show E/pi"),
+                  help="lighting: the probe lights the model through this diffuse probe; "
+                       "show E/pi: look at the diffuse probe as an environment"),
+            _OUT,
+        ],
         _call_diffuse,
-        "The irradiance map of a probe (Ramamoorthi & Hanrahan 2001), shown as radiance E/π.",
-        alternatives=[("relightviewer.diffuse", "irradiance_map"), ("relightviewer.diffuse.sh", "irradiance_map")],
+        "Irradiance map of a probe: spherical harmonics (Ramamoorthi & Hanrahan 2001) or exact summation.",
     ),
     Tool(
-        "reflectance", "Compute reflectance map", "relightviewer.intrinsic", "reflectance_map",
-        [Field("images", "photos of the wall", "paths", "", help="the same view under changing light"), _OUT],
+        "reflectance", "Compute reflectance map", "relightviewer.intrinsic", "estimate_reflectance",
+        [
+            Field("images", "photos of the wall", "paths", "", help="the same view under changing light"),
+            Field("linearize", "photo encoding", "choice", "srgb", choices=("srgb", "none"),
+                  help="srgb: 8-bit photos decoded to linear; none: already linear (HDR maps)"),
+            _OUT,
+        ],
         _call_reflectance,
         "Weiss 2001: the reflectance map from photos through a day; replaces the wall's reflectance.",
-        alternatives=[("relightviewer.intrinsic.weiss2001", "weiss2001"), ("relightviewer.intrinsic", "weiss2001")],
     ),
 ]
 

@@ -1,0 +1,223 @@
+"""The Tools menu without a window: each tool calls its offline module on a small input with a
+known answer, results flow into the scene through the app state, errors and cancel leave it."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import pytest
+
+from relightviewer.errors import InputError, OutputError
+from relightviewer.gui import tools
+from relightviewer.gui.state import AppState
+from relightviewer.imageio import read_image, write_image
+
+
+def _progress_log():
+    log = []
+    return log, lambda fraction, message="": log.append((fraction, message))
+
+
+def _available(key):
+    ok, reason = tools.get_tool(key).availability()
+    if not ok:
+        pytest.skip(reason)
+
+
+def test_every_tool_listed_with_availability():
+    table = tools.available_tools()
+    assert set(table) == {"merge", "stitch", "convert", "diffuse", "reflectance"}
+    for key, (ok, reason) in table.items():
+        assert ok == (reason == ""), key
+        if not ok:
+            assert tools.get_tool(key).function in reason or "cannot be imported" in reason
+
+
+def test_missing_module_disables_tool_with_reason():
+    tool = tools.Tool("x", "Frobnicate", "relightviewer.no_such_module", "frob", [], lambda *a: None)
+    ok, reason = tool.availability()
+    assert not ok and "relightviewer.no_such_module.frob" in reason
+    with pytest.raises(InputError, match="not available"):
+        tool.run({}, lambda *a: None)
+
+
+def test_parse_names_the_bad_field(tmp_path):
+    tool = tools.get_tool("convert")
+    with pytest.raises(InputError, match="probe file is required"):
+        tool.parse({"probe": "", "layout": "auto", "output": ""})
+    with pytest.raises(InputError, match="no such file"):
+        tool.parse({"probe": str(tmp_path / "nope.hdr"), "layout": "auto", "output": ""})
+    (tmp_path / "p.hdr").write_bytes(b"x")
+    with pytest.raises(InputError, match="its layout must be one of"):
+        tool.parse({"probe": str(tmp_path / "p.hdr"), "layout": "hexagon", "output": ""})
+    with pytest.raises(InputError, match="folder .* does not exist"):
+        tool.parse({"probe": str(tmp_path / "p.hdr"), "layout": "auto", "output": str(tmp_path / "no" / "o.exr")})
+    with pytest.raises(InputError, match="must be a number"):
+        tools.get_tool("stitch").parse({"image": str(tmp_path / "p.hdr"), "fov": "wide", "output": ""})
+
+
+def test_expand_paths(tmp_path):
+    for name in ("b.png", "a.png", "c.txt"):
+        (tmp_path / name).write_bytes(b"x")
+    assert [p.name for p in tools.expand_paths(str(tmp_path / "*.png"))] == ["a.png", "b.png"]
+    assert [p.name for p in tools.expand_paths(f"{tmp_path / 'b.png'};{tmp_path / 'c.txt'}")] == ["b.png", "c.txt"]
+    with pytest.raises(InputError, match="no such file"):
+        tools.expand_paths(str(tmp_path / "zzz.png"))
+    assert tools.expand_paths("  ") == []
+
+
+def test_merge_exposures_recovers_relative_radiance(tmp_path):
+    _available("merge")
+    from relightviewer.hdr.synthetic import make_stack, write_stack
+
+    rng = np.random.default_rng(1)
+    radiance = np.exp(rng.uniform(-3, 2, size=(24, 32, 3)))
+    stack = make_stack(radiance, [1 / 64, 1 / 16, 1 / 4, 1, 4], shot_noise=0, read_noise=0)
+    files = write_stack(tmp_path, stack)
+    tool = tools.get_tool("merge")
+    params = tool.parse({"images": str(tmp_path / "*.png"), "times": str(tmp_path / "image_list.txt"),
+                         "method": "debevec1997", "load_as": "wall:radiance",
+                         "output": str(tmp_path / "merged.exr")})  # fmt: skip
+    assert len(params["images"]) == len(files)
+    log, progress = _progress_log()
+    result = tool.run(params, progress)
+    assert result.kind == "wall:radiance" and result.image.shape == (24, 32, 3)
+    # relative radiance: the merged map is the true one up to one scale per channel
+    ratio = np.log(result.image / radiance)
+    assert ratio.reshape(-1, 3).std(axis=0).max() < 0.15
+    np.testing.assert_allclose(read_image(tmp_path / "merged.exr"), result.image, rtol=1e-3)
+    assert result.saved == tmp_path / "merged.exr"
+    # the output may not overwrite an input
+    params["output"] = files[0]
+    with pytest.raises(OutputError):
+        tool.run(params, progress)
+
+
+def test_convert_angular_probe_to_latlong(tmp_path):
+    _available("convert")
+    from relightviewer.probe.convert import convert_probe
+
+    latlong = np.ones((32, 64, 3), np.float32)
+    latlong[:16] *= 3.0  # bright sky, dark ground
+    angular = convert_probe(latlong, "latlong", "angular", 64)
+    write_image(tmp_path / "probe_angular.exr", angular)
+    tool = tools.get_tool("convert")
+    result = tool.run(tool.parse({"probe": str(tmp_path / "probe_angular.exr"), "layout": "angular",
+                                  "output": ""}), lambda *a: None)  # fmt: skip
+    assert result.kind == "probe" and result.name == "probe_angular"
+    img = result.image
+    assert img.shape[1] == 2 * img.shape[0]
+    h = img.shape[0]
+    assert np.median(img[: h // 4]) == pytest.approx(3.0, rel=0.05)
+    assert np.median(img[-h // 4 :]) == pytest.approx(1.0, rel=0.05)
+
+
+@pytest.mark.parametrize("load_as", ["lighting", "show E/pi"])
+def test_diffuse_probe_white_furnace(tmp_path, load_as):
+    """Radiance c everywhere has irradiance E = πc in every direction."""
+    _available("diffuse")
+    c = 2.5
+    write_image(tmp_path / "const.exr", np.full((32, 64, 3), c, np.float32))
+    tool = tools.get_tool("diffuse")
+    result = tool.run(tool.parse({"probe": str(tmp_path / "const.exr"), "method": "sh", "load_as": load_as,
+                                  "output": str(tmp_path / "E.exr")}), lambda *a: None)  # fmt: skip
+    np.testing.assert_allclose(read_image(tmp_path / "E.exr"), np.pi * c, rtol=1e-3)
+    if load_as == "lighting":
+        np.testing.assert_allclose(result.image, c)
+        np.testing.assert_allclose(result.diffuse, np.pi * c, rtol=1e-3)
+    else:
+        np.testing.assert_allclose(result.image, c, rtol=1e-3)  # E/π reads as radiance
+        assert result.diffuse is None
+
+
+def test_reflectance_map_up_to_one_scale(tmp_path):
+    _available("reflectance")
+    rng = np.random.default_rng(3)
+    h, w = 24, 32
+    reflectance = rng.uniform(0.2, 0.9, size=(h, w, 3)).astype(np.float32)
+    files = []
+    for t in range(7):
+        # sun and sky: a different brightness per photo and a shadow edge that moves across the
+        # wall (illumination derivatives are sparse, Weiss's assumption)
+        light = np.full((h, w, 3), 1.0 + 0.5 * t)
+        light[:, : 4 * t + 2] *= 0.3
+        light[3 * t : 3 * t + 5, :] *= 0.5
+        path = tmp_path / f"wall_{t}.exr"
+        write_image(path, (reflectance * light).astype(np.float32))
+        files.append(path)
+    tool = tools.get_tool("reflectance")
+    result = tool.run(tool.parse({"images": str(tmp_path / "wall_*.exr"), "linearize": "none", "output": ""}),
+                      lambda *a: None)  # fmt: skip
+    assert result.kind == "wall:reflectance"
+    log_ratio = np.log(result.image / reflectance)
+    assert log_ratio.reshape(-1, 3).std(axis=0).max() < 0.1
+
+
+class RecordingBackend:
+    def __init__(self):
+        self.probes, self.walls, self.prepared = ["noon"], {}, []
+        self.gate = None
+
+    def probe_names(self):
+        return list(self.probes)
+
+    def prepare_probe_array(self, name, image, progress, diffuse=None):
+        if self.gate is not None:
+            while not self.gate.wait(0.01):
+                progress(0.9, "waiting")
+        self.prepared.append((name, image.shape, None if diffuse is None else float(diffuse.mean())))
+        return name
+
+    def add_probe(self, prepared):
+        self.probes.append(prepared)
+        return prepared
+
+    def prepare_texture_array(self, image, progress):
+        return image
+
+    def set_wall_texture(self, slot, image):
+        self.walls[slot] = image
+
+
+def test_tool_result_loaded_into_scene(tmp_path):
+    _available("diffuse")
+    write_image(tmp_path / "const.exr", np.full((16, 32, 3), 1.0, np.float32))
+    state = AppState(RecordingBackend())
+    state.open_dialog("tool:diffuse")
+    state.dialog.fields["probe"] = str(tmp_path / "const.exr")
+    assert state.submit_dialog()
+    assert state.runner.wait_all(30)
+    state.poll()
+    assert state.last_error is None, state.last_error
+    name = state.settings.probe
+    assert name.startswith("const (diffuse") and name in state.probes
+    assert state.backend.prepared[-1][2] == pytest.approx(np.pi, rel=1e-3)
+
+
+def test_tool_error_stays_in_dialog_or_panel_and_scene_unchanged(tmp_path):
+    state = AppState(RecordingBackend())
+    state.open_dialog("tool:convert")
+    assert not state.submit_dialog()  # no probe given: the dialog shows why and stays open
+    assert "required" in state.dialog.error
+    # a file that exists but is not an image: the job fails, the panel shows it
+    (tmp_path / "junk.hdr").write_bytes(b"#?RADIANCE\n\x00garbage")
+    state.dialog.fields["probe"] = str(tmp_path / "junk.hdr")
+    assert state.submit_dialog()
+    assert state.runner.wait_all(30)
+    state.poll()
+    assert "junk.hdr" in state.last_error
+    assert state.probes == ["noon"] and state.settings.probe == "noon"
+
+
+def test_tool_cancel(tmp_path):
+    _available("convert")
+    write_image(tmp_path / "sky.exr", np.ones((16, 32, 3), np.float32))
+    backend = RecordingBackend()
+    backend.gate = threading.Event()
+    state = AppState(backend)
+    job = state.run_tool("convert", {"probe": str(tmp_path / "sky.exr"), "layout": "auto", "output": ""})
+    job.cancel()
+    assert state.runner.wait_all(30)
+    state.poll()
+    assert job.state == "cancelled" and state.probes == ["noon"] and state.last_error is None
