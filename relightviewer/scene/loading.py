@@ -134,8 +134,8 @@ def _read_trimesh(path: Path):
         raise InputError(f"{path}: is a folder, not a model file")
     try:
         return trimesh.load(path, process=False, maintain_order=True)
-    except (ValueError, KeyError, IndexError, TypeError, OSError, json.JSONDecodeError) as exc:
-        raise FormatError(f"{path}: cannot read the model ({exc})") from exc
+    except Exception as exc:  # trimesh's loaders raise anything from ValueError to struct.error
+        raise FormatError(f"{path}: cannot read the model ({type(exc).__name__}: {exc})") from exc
 
 
 def place_parts(parts: list[Part], size: float | None = DEFAULT_MODEL_SIZE, up: str = "y") -> float:
