@@ -109,6 +109,7 @@ def recover_response(
     solver: str = "schur",
     grey_patch=None,
     align: bool = False,
+    monotone: bool = True,
     progress: ProgressFn | None = None,
 ) -> ResponseCurve:
     """Recover the camera's log response ``g(z)`` per channel.
@@ -127,6 +128,8 @@ def recover_response(
     grey_patch : ``(x0, y0, x1, y1)`` pixel box of a grey object; the channels are scaled so it
         comes out neutral.  Default: neutral balance ``g(z_mid) = 0`` in every channel.
     align : Ward-align the exposures first
+    monotone : Debevec only: if the curve is not monotone, double λ (up to 5 times) until it is;
+        ``info["smoothness"]`` holds the λ used and ``info["smoothness_raised"]`` the doublings
 
     Returns
     -------
@@ -139,7 +142,7 @@ def recover_response(
         if mask is not None:
             mask = np.asarray(mask)[box[0] : box[1], box[2] : box[3]]
     return _recover(stack, method, n_samples, smoothness, weights, mask, exclude_color, n_bins, solver,
-                    grey_patch, progress)[0]
+                    grey_patch, progress, monotone)[0]
 
 
 def _samples(stack, n, n_samples, mask, exclude_color):
@@ -152,7 +155,7 @@ def _samples(stack, n, n_samples, mask, exclude_color):
 
 
 def _recover(stack, method, n_samples, smoothness, weights, mask, exclude_color, n_bins, solver, grey_patch,
-             progress):
+             progress, monotone=True):
     """(curve, samples (N, P, 3) fit codes)."""
     _, n = _fit_codes(stack, n_bins)
     report(progress, 0.0, "sampling pixels")
@@ -161,7 +164,15 @@ def _recover(stack, method, n_samples, smoothness, weights, mask, exclude_color,
     wname = weights if weights is not None and not _is_noise(weights) else METHODS[method]
     report(progress, 0.3, f"solving ({method}, {ys.size} samples)")
     if method == "debevec1997":
-        g, info = solve_response_debevec(samples, np.log(stack.times), n, smoothness, wname, solver)
+        lam = float(smoothness)
+        g, info = solve_response_debevec(samples, np.log(stack.times), n, lam, wname, solver)
+        raised = 0
+        # noise at the ends of the code range can bend g; raise λ (doubling, ≤ 5 times) until monotone
+        while monotone and lam > 0 and raised < 5 and not ResponseCurve(np.arange(n), g).monotonicity().is_monotone:
+            lam *= 2.0
+            raised += 1
+            g, info = solve_response_debevec(samples, np.log(stack.times), n, lam, wname, solver)
+        info["smoothness_raised"] = raised
     else:
         g, info = solve_response_robertson(samples, stack.times, n, wname)
     info.update(method=method, n_samples=int(ys.size), weights=wname if isinstance(wname, str) else "custom")
@@ -328,7 +339,8 @@ def merge_exposures(
         response, samples = _recover(stack, method, n_samples,
                                      response_options.pop("smoothness", DEFAULT_SMOOTHNESS), weights, mask,
                                      exclude_color, response_options.pop("n_bins", 256),
-                                     response_options.pop("solver", "schur"), None, sub)
+                                     response_options.pop("solver", "schur"), None, sub,
+                                     response_options.pop("monotone", True))
     if response_options:
         raise InputError(f"unknown option(s) {', '.join(sorted(response_options))}")
     w = merge_weights(stack, response, method, weights, samples, n_samples)

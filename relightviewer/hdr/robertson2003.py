@@ -30,7 +30,7 @@ def solve_response_robertson(
     times: np.ndarray,
     n_codes: int = 256,
     weights="gaussian",
-    max_iterations: int = 60,
+    max_iterations: int = 400,
     tolerance: float = 1e-5,
     anchor: int | None = None,
 ) -> tuple[np.ndarray, dict]:
