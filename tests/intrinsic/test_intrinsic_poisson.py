@@ -72,7 +72,9 @@ def test_divergence_is_the_adjoint_of_the_differences():
     gy = rng.standard_normal((10, 13))
     lhs = np.sum(np.diff(r, axis=1) * gx) + np.sum(np.diff(r, axis=0) * gy)
     assert np.isclose(lhs, np.sum(r * divergence(gx, gy)))
-    np.testing.assert_allclose(apply_laplacian(solve_neumann_poisson(divergence(gx, gy))), divergence(gx, gy), atol=1e-9)
+    np.testing.assert_allclose(
+        apply_laplacian(solve_neumann_poisson(divergence(gx, gy))), divergence(gx, gy), atol=1e-9
+    )
 
 
 def test_bad_shapes_raise():
