@@ -1,0 +1,209 @@
+"""Diffuse (irradiance) and glossy light probes, with the speed/accuracy knob exposed.
+
+One front door, :func:`irradiance_map` (or :func:`compute_irradiance` for the details), picks
+the method by name:
+
+``"sh"``
+    Spherical harmonics (Ramamoorthi & Hanrahan 2001, :mod:`.sh`): project, convolve with the
+    clamped cosine, evaluate.  Milliseconds; accurate to ~1 % on soft skies, but a sun rings
+    (tens of percent, negative lobes — windowed with ``window=`` and always clamped at 0).
+``"exact"``
+    Direct summation over the probe's pixels (:mod:`.exact`), optionally on an
+    area-downsampled source (``source_height``): the reference every other method is measured
+    against.
+``"auto"``
+    Measures the candidates on a coarse version of this probe and takes the cheapest one whose
+    error is below ``tolerance`` (:mod:`.auto`).
+
+Irradiance is ``E(n) = ∫ L(ω) max(0, n·ω) dω`` (radiance 1 everywhere gives ``E = π``); a
+Lambertian surface of albedo ``ρ`` reflects ``ρ E / π``.  Output maps are float32, never
+negative, lat-long ``(size, 2·size, 3)`` or cube ``(6, size, size, 3)`` (OpenGL face order).
+Other layouts are conversions at the file boundary (``relightviewer probe diffuse --to``).
+
+Also here: :func:`detect_sun` / :func:`split_sun` (:mod:`.sun`) and glossy prefiltered levels
+(:mod:`.glossy`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from relightviewer.diffuse.auto import DEFAULT_TOLERANCE, AutoChoice, choose_method
+from relightviewer.diffuse.exact import exact_irradiance_map, latlong_patches, output_directions
+from relightviewer.diffuse.sh import (
+    GLSL_SH9_IRRADIANCE,
+    read_sh_json,
+    sh_evaluate,
+    sh_irradiance_coeffs,
+    sh_irradiance_map,
+    sh_project,
+    write_sh_json,
+)
+from relightviewer.diffuse.sun import SunInfo, detect_sun, split_sun, sun_irradiance
+from relightviewer.errors import InputError
+from relightviewer.progress import ProgressFn, report
+
+__all__ = [
+    "METHODS",
+    "IrradianceResult",
+    "compute_irradiance",
+    "irradiance_map",
+    "sh_project",
+    "sh_irradiance_coeffs",
+    "sh_evaluate",
+    "sh_irradiance_map",
+    "write_sh_json",
+    "read_sh_json",
+    "GLSL_SH9_IRRADIANCE",
+    "exact_irradiance_map",
+    "choose_method",
+    "AutoChoice",
+    "SunInfo",
+    "detect_sun",
+    "split_sun",
+    "sun_irradiance",
+]
+
+#: Method names of the front door.
+METHODS = ("sh", "exact", "auto")
+
+
+@dataclass
+class IrradianceResult:
+    """An irradiance map and how it was made.
+
+    Attributes
+    ----------
+    map : float32 array
+        ``(size, 2·size, 3)`` lat-long or ``(6, size, size, 3)`` cube; ``≥ 0``.
+    method : str
+        ``"sh"`` or ``"exact"`` (what actually ran, also for ``auto``).
+    order, window : SH order and window (SH only).
+    source_height : int or None
+        Rows of the exact method's source (``None``: full resolution).
+    radiance_coeffs : (K, 3) float64 or None
+        The SH projection (SH only) — pass to :func:`write_sh_json`.
+    choice : AutoChoice or None
+        What ``auto`` measured.
+    seconds : float
+        Wall time.
+    """
+
+    map: np.ndarray
+    method: str
+    order: int | None = None
+    window: str | None = None
+    source_height: int | None = None
+    radiance_coeffs: np.ndarray | None = None
+    choice: AutoChoice | None = None
+    seconds: float = 0.0
+    notes: list[str] = field(default_factory=list)
+
+    def describe(self) -> str:
+        """One line: method, parameters, time."""
+        if self.method == "sh":
+            what = f"SH order {self.order}, window {self.window or 'none'}"
+        else:
+            what = "exact" + (f", source {2 * self.source_height}x{self.source_height}" if self.source_height else
+                              ", full-resolution source")
+        text = f"{what}: {self.seconds * 1e3:.1f} ms"
+        if self.choice is not None:
+            text = self.choice.describe() + "; " + text
+        return text
+
+
+def _check_probe(probe) -> np.ndarray:
+    arr = np.asarray(probe)
+    if arr.ndim != 3 or arr.shape[2] != 3:
+        raise InputError(f"a lat-long probe must be an (H, W, 3) array, got shape {arr.shape}")
+    if arr.shape[0] < 1 or arr.shape[1] < 1:
+        raise InputError(f"empty probe of shape {arr.shape}")
+    if not np.issubdtype(arr.dtype, np.floating):
+        raise InputError(f"a probe must hold float radiance, not {arr.dtype}")
+    if arr.dtype == np.float16:
+        arr = arr.astype(np.float32)
+    if not np.all(np.isfinite(arr)):
+        raise InputError("the probe contains NaN or infinite pixels; repair or re-read it")
+    return arr
+
+
+def compute_irradiance(
+    probe_latlong: np.ndarray,
+    method: str = "sh",
+    *,
+    layout: str = "latlong",
+    size: int = 64,
+    order: int = 2,
+    window: str | None = None,
+    source_height: int | None = None,
+    tolerance: float = DEFAULT_TOLERANCE,
+    progress: ProgressFn | None = None,
+) -> IrradianceResult:
+    """Irradiance map of a lat-long probe by the named method, with what was done.
+
+    Parameters
+    ----------
+    probe_latlong : (H, W, 3) float array
+        Radiance, lat-long layout (DESIGN.md); float32 keeps suns above 65,504 intact.
+    method : {"sh", "exact", "auto"}
+    layout : {"latlong", "cube"}
+    size : int
+        Output lat-long height (width ``2·size``) or cube face edge.
+    order : int
+        SH order (``"sh"`` only; default 2 = nine coefficients).
+    window : {None, "none", "hann", "lanczos", "dering"}
+        SH deringing window (``"sh"`` only); maps are clamped at 0 in every case.
+    source_height : int, optional
+        Rows of the area-downsampled source (``"exact"`` only; ``None`` = full resolution).
+    tolerance : float
+        ``"auto"`` only: largest ``max |E − E_exact| / mean E`` accepted.
+    progress : callable, optional
+        ``progress(fraction, message)``.
+    """
+    arr = _check_probe(probe_latlong)
+    if method not in METHODS:
+        raise InputError(f"unknown irradiance method {method!r}; choose one of {', '.join(METHODS)}")
+    dirs = output_directions(layout, size)
+    n_out = int(np.prod(dirs.shape[:-1]))
+    t0 = time.perf_counter()
+    if method == "auto":
+        report(progress, 0.0, "measuring candidates")
+        choice = choose_method(arr, tolerance, n_out=n_out)
+        if choice.method == "sh":
+            coeffs = choice.sh_coeffs[: (choice.order + 1) ** 2]
+            out = sh_irradiance_map(sh_irradiance_coeffs(coeffs), layout, size)
+            result = IrradianceResult(out, "sh", order=choice.order, window="none", radiance_coeffs=coeffs,
+                                      choice=choice)
+        else:
+            patches = choice.patches or latlong_patches(arr, choice.source_height)
+            out = exact_irradiance_map(None, layout, size, patches=patches, progress=progress)
+            result = IrradianceResult(out, "exact", source_height=choice.source_height, choice=choice)
+    elif method == "sh":
+        coeffs = sh_project(arr, order)
+        out = sh_irradiance_map(sh_irradiance_coeffs(coeffs, window), layout, size)
+        result = IrradianceResult(out, "sh", order=order, window=window or "none", radiance_coeffs=coeffs)
+    else:
+        out = exact_irradiance_map(arr, layout, size, source_height, progress=progress)
+        result = IrradianceResult(out, "exact", source_height=source_height if source_height and
+                                  source_height < arr.shape[0] else None)
+    result.seconds = time.perf_counter() - t0
+    report(progress, 1.0, "done")
+    return result
+
+
+def irradiance_map(probe_latlong: np.ndarray, method: str = "sh", **options) -> np.ndarray:
+    """Irradiance map (float32, ≥ 0) of a lat-long probe; options of :func:`compute_irradiance`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> e = irradiance_map(np.ones((32, 64, 3), np.float32), "sh", size=8)
+    >>> bool(np.allclose(e, np.pi, rtol=1e-5))
+    True
+    >>> irradiance_map(np.ones((32, 64, 3), np.float32), "exact", layout="cube", size=4).shape
+    (6, 4, 4, 3)
+    """
+    return compute_irradiance(probe_latlong, method, **options).map

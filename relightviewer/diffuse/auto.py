@@ -1,0 +1,194 @@
+"""``method="auto"``: the cheapest irradiance method that is accurate enough *for this probe*.
+
+Irradiance is smooth, so the error of every candidate can be measured cheaply on a coarse
+version of the probe before the real map is made:
+
+1. the probe is area-downsampled to a reference grid of at most ``reference_height`` rows
+   (:func:`~relightviewer.diffuse.exact.latlong_patches`, exact moments) and its exact irradiance
+   is summed at ``test_size × 2·test_size`` test directions;
+2. candidates — SH orders 1, 2 and 4 of the full probe (one order-4 projection serves all) and
+   the exact method on sources of 8, 16 and 32 rows (coarsened from the reference) — are
+   evaluated at the same directions;
+3. each candidate's error is ``max |E − E_ref| / mean(E_ref)`` over directions and channels
+   (times :data:`EXACT_ERROR_MARGIN` for exact candidates, whose reference is not much finer);
+4. the cheapest candidate (by an operation-count cost model for the requested output) whose
+   error is below ``tolerance`` wins.  When none is, the exact method on a finer source is
+   chosen by extrapolating the error of the finest measured source (error ∝ rows^−1.5, a
+   conservative fit to the measured sun probes), up to the full resolution.
+
+SH fails on probes with a sun (ringing of the truncated series, tens of percent): ``auto``
+then picks the exact method on a small source, which keeps the sun's direction exactly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from relightviewer.diffuse.exact import (
+    Patches,
+    coarsen_patches,
+    exact_irradiance,
+    latlong_patches,
+    source_factor,
+)
+from relightviewer.diffuse.sh import sh_evaluate, sh_irradiance_coeffs, sh_project
+from relightviewer.errors import InputError
+from relightviewer.probe.layouts import latlong_directions
+
+__all__ = ["AutoChoice", "Candidate", "choose_method", "DEFAULT_TOLERANCE", "EXACT_ERROR_MARGIN", "estimate_cost"]
+
+#: Default tolerance: max error 1 % of the mean irradiance.
+DEFAULT_TOLERANCE = 0.01
+
+_SH_ORDERS = (1, 2, 4)
+_EXACT_HEIGHTS = (8, 16, 32)
+# Cost model (seconds per operation on the project's reference machine; only ratios matter).
+_NS_SH_PIXEL_TERM = 1.5e-9  # per probe pixel per azimuthal term (2·order + 1)
+_NS_SH_EVAL = 4e-9  # per output direction per coefficient
+_NS_PATCH_PIXEL = 1.5e-8  # per probe pixel, building patches
+_NS_EXACT_PAIR = 3e-9  # per (output direction, source patch) pair
+#: Margin on the measured error of exact candidates: their reference is itself a 64-row source
+#: and the 512 test directions can miss the worst output pixel (on the shared probes the true
+#: max error over a 128×64 map was up to 1.5× the measured one).
+EXACT_ERROR_MARGIN = 1.5
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One measured (or extrapolated) option."""
+
+    method: str  # "sh" or "exact"
+    order: int | None
+    source_height: int | None
+    error: float  # max |E − E_ref| / mean(E_ref) on the test directions
+    cost_s: float  # estimated seconds for the requested output
+    measured: bool = True
+
+    @property
+    def label(self) -> str:
+        if self.method == "sh":
+            return f"sh order {self.order}"
+        return f"exact, source {2 * self.source_height}x{self.source_height}" if self.source_height else "exact"
+
+
+@dataclass
+class AutoChoice:
+    """What ``auto`` chose, and why."""
+
+    method: str
+    order: int | None
+    source_height: int | None
+    error: float
+    tolerance: float
+    candidates: list[Candidate] = field(default_factory=list)
+    sh_coeffs: np.ndarray | None = None  # order-4 radiance coefficients (reused when SH wins)
+    patches: Patches | None = None  # the chosen exact source, when already built
+
+    def describe(self) -> str:
+        """One line for the CLI / GUI: the choice, its estimated error and the rejected options."""
+        chosen = Candidate(self.method, self.order, self.source_height, self.error, 0.0).label
+        rejected = ", ".join(f"{c.label} {100 * c.error:.2g} %" for c in self.candidates if c.error > self.tolerance)
+        text = (
+            f"auto chose {chosen}: estimated max error {100 * self.error:.2g} % of the mean irradiance "
+            f"(tolerance {100 * self.tolerance:.2g} %)"
+        )
+        return text + (f"; too inaccurate here: {rejected}" if rejected else "")
+
+
+def estimate_cost(method: str, probe_shape: tuple[int, int], n_out: int, order: int | None = None,
+                  source_height: int | None = None) -> float:
+    """Estimated seconds of one method for ``n_out`` output directions (cost model above)."""
+    height, width = probe_shape
+    if method == "sh":
+        return _NS_SH_PIXEL_TERM * height * width * (2 * order + 1) + _NS_SH_EVAL * n_out * (order + 1) ** 2
+    f = source_factor(height, width, source_height)
+    n_src = (height // f) * (width // f)
+    return _NS_PATCH_PIXEL * height * width + _NS_EXACT_PAIR * n_out * n_src
+
+
+def _error(e: np.ndarray, ref: np.ndarray) -> float:
+    mean = ref.mean(axis=0)
+    live = mean > 0
+    if not np.any(live):
+        return float(np.inf) if e.size and np.abs(e).max() > 0 else 0.0
+    return float((np.abs(e - ref)[:, live] / mean[live]).max())
+
+
+def choose_method(
+    latlong: np.ndarray,
+    tolerance: float = DEFAULT_TOLERANCE,
+    *,
+    n_out: int = 64 * 128,
+    reference_height: int = 64,
+    test_size: int = 16,
+) -> AutoChoice:
+    """Measure the candidates on a coarse version of ``latlong`` and pick the cheapest good one.
+
+    Parameters
+    ----------
+    latlong : (H, W, 3) array_like
+        Radiance.
+    tolerance : float
+        Largest acceptable ``max |E − E_exact| / mean(E_exact)`` (default 0.01 = 1 %).
+    n_out : int
+        Number of output directions the caller will evaluate (drives the cost model).
+    reference_height : int
+        Rows of the coarse reference on which errors are measured.
+    test_size : int
+        Test directions: a ``test_size × 2·test_size`` lat-long grid.
+
+    Returns
+    -------
+    AutoChoice
+    """
+    if not (np.isfinite(tolerance) and tolerance > 0):
+        raise InputError(f"auto tolerance must be a positive number, not {tolerance!r}")
+    arr = np.asarray(latlong)
+    height, width = arr.shape[:2]
+    ref = latlong_patches(arr, reference_height)
+    dirs = latlong_directions(test_size).reshape(-1, 3)
+    e_ref = exact_irradiance(None, dirs, patches=ref)
+    candidates: list[Candidate] = []
+    lc = sh_project(arr, max(_SH_ORDERS))
+    for order in _SH_ORDERS:
+        k = (order + 1) ** 2
+        e = np.maximum(sh_evaluate(sh_irradiance_coeffs(lc[:k]), dirs), 0.0)
+        candidates.append(Candidate("sh", order, None, _error(e, e_ref), estimate_cost("sh", (height, width), n_out,
+                                                                                          order=order)))
+    coarse: dict[int, Patches] = {}
+    for h in _EXACT_HEIGHTS:
+        f = source_factor(ref.height, ref.width, h)
+        if f <= 1 or ref.height // f >= height:
+            continue
+        p = coarsen_patches(ref, f)
+        coarse[p.height] = p
+        e = exact_irradiance(None, dirs, patches=p)
+        candidates.append(
+            Candidate("exact", None, p.height, EXACT_ERROR_MARGIN * _error(e, e_ref),
+                      estimate_cost("exact", (height, width), n_out, source_height=p.height))
+        )
+    passing = sorted((c for c in candidates if c.error <= tolerance), key=lambda c: c.cost_s)
+    if passing:
+        best = passing[0]
+    else:
+        exact_measured = [c for c in candidates if c.method == "exact"]
+        best = None
+        if exact_measured:
+            finest = max(exact_measured, key=lambda c: c.source_height)
+            h = finest.source_height * 2
+            while h < height:
+                est = finest.error * (finest.source_height / h) ** 1.5
+                if est <= tolerance:
+                    best = Candidate("exact", None, h, est, estimate_cost("exact", (height, width), n_out,
+                                                                          source_height=h), measured=False)
+                    break
+                h *= 2
+        if best is None:
+            best = Candidate("exact", None, None, 0.0, estimate_cost("exact", (height, width), n_out), measured=False)
+        candidates.append(best)
+    patches = coarse.get(best.source_height) if best.method == "exact" else None
+    if patches is None and best.method == "exact" and best.source_height == ref.height:
+        patches = ref
+    return AutoChoice(best.method, best.order, best.source_height, best.error, tolerance, candidates, lc, patches)

@@ -1,0 +1,458 @@
+"""Brute-force irradiance: direct summation over the probe's pixels, the reference method.
+
+``E(n) = ∫ L(ω) max(0, n·ω) dω`` is summed over the pixels of a lat-long probe, each pixel
+treated as a patch of constant radiance (the same reading of the image that
+:func:`relightviewer.diffuse.sh.sh_project` integrates):
+
+- the part of a patch in front of ``n`` contributes ``n · ∫ L ω dω`` — the first moment of the
+  patch, computed in closed form per pixel, so a patch wholly above the horizon of ``n`` is
+  summed *exactly*, whatever its size;
+- a patch that straddles the horizon of ``n`` gets the clamp smoothed over its angular spread
+  ``ρ`` (``max(0, t) + max(0, ρ − |t|)² / 4ρ``, the average of ``max(0, t + u)`` for ``u``
+  uniform in ``[−ρ, ρ]``, with ``ρ² = 3 (1 − |∫ Y ω dω| / ∫ Y dω)`` matched to the luminance
+  ``Y``'s second moment), which removes most of the discretisation error there.
+
+The source may first be *area-downsampled* by an integer factor (``source_height``): each
+coarse patch keeps the summed first moment of its fine pixels and its radiance-weighted spread,
+so a sun inside a coarse patch still lights from the sun's own direction, and smooth probes
+stay accurate at 64×32 or less.  Summation is float64 and chunked (bounded memory); the
+result maps are float32.
+
+References
+----------
+P. Debevec, "Rendering Synthetic Objects into Real Scenes", SIGGRAPH 1998 (diffuse convolution
+of light probes).  R. Ramamoorthi and P. Hanrahan, SIGGRAPH 2001, §2 (the irradiance integral).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from relightviewer.errors import InputError
+from relightviewer.probe.layouts import cube_directions, latlong_directions
+from relightviewer.progress import ProgressFn, report
+
+__all__ = [
+    "LUMINANCE",
+    "Patches",
+    "latlong_pixel_moments",
+    "latlong_patches",
+    "source_factor",
+    "box_downsample_latlong",
+    "coarsen_patches",
+    "kernel_sum",
+    "clamped_cosine_kernel",
+    "exact_irradiance",
+    "exact_irradiance_map",
+    "exact_irradiance_latlong",
+    "output_directions",
+    "MIN_SOURCE_HEIGHT",
+]
+
+#: Rec. 709 luminance weights (linear RGB).
+LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
+
+#: Probes smaller than this are refined by pixel replication (the same constant patches, finer
+#: quadrature) before summation.
+MIN_SOURCE_HEIGHT = 32
+
+
+@dataclass(frozen=True)
+class Patches:
+    """A probe as ``N`` constant-radiance patches (the exact method's source).
+
+    Attributes
+    ----------
+    directions : (N, 3) float64
+        Unit luminance-weighted mean direction of each patch (the geometric one where dark).
+    moment : (N, 3, 3) float64
+        ``∫ L_c ω dω`` per patch: ``moment[j, c]`` is channel ``c``'s first-moment vector.
+    power : (N, 3) float64
+        ``∫ L_c dω`` per patch (radiance × sr).
+    spread : (N,) float64
+        Angular half-width ``ρ`` of the patch's luminance (radians, small-angle).
+    height, width : int
+        Lat-long size of the patch grid.
+    """
+
+    directions: np.ndarray
+    moment: np.ndarray
+    power: np.ndarray
+    spread: np.ndarray
+    height: int
+    width: int
+
+    @property
+    def irradiance_weights(self) -> np.ndarray:
+        """``(N, 3)``: ``d_j · moment[j, c]``, the weight of ``max(0, n·d_j)`` for irradiance."""
+        return np.einsum("nk,nck->nc", self.directions, self.moment)
+
+
+def _check_latlong(latlong, name: str = "probe") -> np.ndarray:
+    arr = np.asarray(latlong)
+    if arr.ndim != 3 or arr.shape[2] != 3:
+        raise InputError(f"{name}: a lat-long probe must be an (H, W, 3) array, got shape {arr.shape}")
+    if arr.shape[0] < 1 or arr.shape[1] < 1:
+        raise InputError(f"{name}: empty probe of shape {arr.shape}")
+    return arr
+
+
+def latlong_pixel_moments(height: int, width: int) -> tuple[np.ndarray, ...]:
+    """Closed-form per-row and per-column integrals of the lat-long pixel patches.
+
+    Returns ``(s2, cs, band, sphi, cphi, dphi)``: per row ``∫ sin²θ dθ``, ``∫ sinθ cosθ dθ``,
+    ``cos θ0 − cos θ1`` (each ``(H,)``); per column ``∫ sin φ dφ``, ``∫ cos φ dφ`` (``(W,)``)
+    and the column width ``Δφ``.  A pixel's first moment ``∫ ω dω`` is
+    ``(s2·sphi, cs·Δφ, −s2·cphi)`` and its solid angle ``band·Δφ``.
+    """
+    t = np.pi * np.arange(height + 1) / height
+    t0, t1 = t[:-1], t[1:]
+    s2 = 0.5 * (t1 - t0) - 0.25 * (np.sin(2 * t1) - np.sin(2 * t0))
+    cs = 0.5 * (np.sin(t1) ** 2 - np.sin(t0) ** 2)
+    band = np.cos(t0) - np.cos(t1)
+    p = 2.0 * np.pi * (np.arange(width + 1) / width - 0.5)
+    p0, p1 = p[:-1], p[1:]
+    sphi = np.cos(p0) - np.cos(p1)
+    cphi = np.sin(p1) - np.sin(p0)
+    return s2, cs, band, sphi, cphi, 2.0 * np.pi / width
+
+
+def source_factor(height: int, width: int, source_height: int | None) -> int:
+    """Integer box factor ``f`` (dividing both sides) giving the smallest source height ≥ ``source_height``."""
+    if source_height is None or source_height >= height:
+        return 1
+    if source_height < 1:
+        raise InputError(f"source height must be >= 1, not {source_height}")
+    g = math.gcd(height, width)
+    best = 1
+    for f in range(1, g + 1):
+        if g % f == 0 and height // f >= source_height:
+            best = f
+    return best
+
+
+def latlong_patches(latlong: np.ndarray, source_height: int | None = None, *, min_height: int = MIN_SOURCE_HEIGHT,
+                    rows_per_chunk: int = 128) -> Patches:
+    """Area-downsample a lat-long probe into :class:`Patches` (exact box sums of moments).
+
+    Parameters
+    ----------
+    latlong : (H, W, 3) array_like
+        Radiance.
+    source_height : int, optional
+        Wanted patch-grid height; the box factor is the largest integer dividing ``H`` and
+        ``W`` that keeps at least this height (``None``: every pixel is a patch).
+    min_height : int
+        Probes lower than this are first refined by pixel replication (same function, finer
+        patches), so a 2×1 probe is summed as accurately as a 64×32 one.
+    """
+    arr = _check_latlong(latlong)
+    if arr.shape[0] < min_height:
+        rep = -(-min_height // arr.shape[0])
+        arr = np.repeat(np.repeat(arr, rep, axis=0), rep, axis=1)
+    height, width = arr.shape[:2]
+    f = source_factor(height, width, source_height)
+    hc, wc = height // f, width // f
+    s2, cs, band, sphi, cphi, dphi = latlong_pixel_moments(height, width)
+    # Column integrals over each f-wide block: Σ_g L · {1, sinφ, cosφ}-integrals, (H, wc, 3, 3).
+    col_w = np.stack([np.full(width, dphi), sphi, cphi], axis=-1).reshape(wc, f, 3)
+    row_w = np.stack([band, s2, cs], axis=-1).reshape(hc, f, 3)
+    moment = np.empty((hc, wc, 3, 3))
+    power = np.empty((hc, wc, 3))
+    step = max(1, rows_per_chunk // f) * f
+    for y0 in range(0, height, step):
+        y1 = min(height, y0 + step)
+        block = np.asarray(arr[y0:y1], dtype=np.float64).reshape(y1 - y0, wc, f, 3)
+        cols = np.einsum("hbgc,bgk->hbck", block, col_w, optimize=True)  # (h, wc, 3ch, [Σ, Σsin, Σcos])
+        a0, a1 = y0 // f, y1 // f
+        cols = cols.reshape(a1 - a0, f, wc, 3, 3)
+        rw = row_w[a0:a1]  # (a, f, 3): band, s2, cs
+        # power = Σ band·Δφ·L ; m_x = Σ s2·∫sinφ L ; m_y = Σ cs·Δφ·L ; m_z = −Σ s2·∫cosφ L
+        power[a0:a1] = np.einsum("afbc,af->abc", cols[..., 0], rw[..., 0])
+        moment[a0:a1, :, :, 0] = np.einsum("afbc,af->abc", cols[..., 1], rw[..., 1])
+        moment[a0:a1, :, :, 1] = np.einsum("afbc,af->abc", cols[..., 0], rw[..., 2])
+        moment[a0:a1, :, :, 2] = -np.einsum("afbc,af->abc", cols[..., 2], rw[..., 1])
+    return _finish_patches(moment, power, band.reshape(hc, f).sum(axis=1) * 2.0 * np.pi)
+
+
+def _finish_patches(moment: np.ndarray, power: np.ndarray, row_solid_angle: np.ndarray) -> Patches:
+    """Directions and spreads from grid-shaped sums ``moment (hc, wc, 3, 3)``, ``power (hc, wc, 3)``."""
+    hc, wc = power.shape[:2]
+    moment = moment.reshape(-1, 3, 3)
+    power = power.reshape(-1, 3)
+    lum_m = np.einsum("c,nck->nk", LUMINANCE, moment)
+    lum_p = power @ LUMINANCE
+    norm = np.linalg.norm(lum_m, axis=-1)
+    geo = latlong_directions(hc, wc).reshape(-1, 3)
+    ok = (norm > 0) & (lum_p > 0) & np.isfinite(norm)
+    directions = np.where(ok[:, None], lum_m / np.where(ok, norm, 1.0)[:, None], geo)
+    # Spread: 1 − |mean ω| ≈ σ²/2 (σ² the 2-D angular variance); 1-D variance σ²/2 = ρ²/3.
+    ratio = np.where(ok, norm / np.where(ok, lum_p, 1.0), 1.0)
+    spread = np.sqrt(3.0 * np.clip(1.0 - ratio, 0.0, 1.0))
+    if not np.all(ok):
+        # Dark patches: the geometric spread of the pixel block (half its side).
+        spread = np.where(ok, spread, 0.5 * np.sqrt(np.repeat(row_solid_angle / wc, wc)))
+    return Patches(directions, moment, power, spread, hc, wc)
+
+
+def coarsen_patches(patches: Patches, factor: int) -> Patches:
+    """Sum ``factor × factor`` blocks of a patch grid (exact: moments and powers add)."""
+    hc, wc = patches.height, patches.width
+    if factor < 1 or hc % factor or wc % factor:
+        raise InputError(f"box factor {factor} must divide the patch grid {wc}x{hc}")
+    if factor == 1:
+        return patches
+    a, b = hc // factor, wc // factor
+    moment = patches.moment.reshape(a, factor, b, factor, 3, 3).sum(axis=(1, 3))
+    power = patches.power.reshape(a, factor, b, factor, 3).sum(axis=(1, 3))
+    band = np.cos(np.pi * np.arange(a) / a) - np.cos(np.pi * np.arange(1, a + 1) / a)
+    return _finish_patches(moment, power, band * 2.0 * np.pi)
+
+
+def box_downsample_latlong(latlong: np.ndarray, factor: int) -> np.ndarray:
+    """Solid-angle-weighted box downsample of a lat-long map by an integer ``factor``: float32.
+
+    Each output pixel is the mean radiance over its ``factor × factor`` block weighted by the
+    fine pixels' exact solid angles, so ``Σ L Δω`` (the power) is preserved exactly.
+    """
+    arr = _check_latlong(latlong)
+    height, width = arr.shape[:2]
+    if factor < 1 or height % factor or width % factor:
+        raise InputError(f"box factor {factor} must divide the probe size {width}x{height}")
+    if factor == 1:
+        return np.asarray(arr, dtype=np.float32).copy()
+    _, _, band, _, _, _ = latlong_pixel_moments(height, width)
+    hc, wc = height // factor, width // factor
+    w = band.reshape(hc, factor)
+    sums = np.einsum("afbgc,af->abc", np.asarray(arr, dtype=np.float64).reshape(hc, factor, wc, factor, 3), w)
+    return (sums / (w.sum(axis=1)[:, None, None] * factor)).astype(np.float32)
+
+
+def clamped_cosine_kernel(t: np.ndarray, spread: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """``Σ_j [max(0, t) + max(0, ρ_j − |t|)² / (4ρ_j)] · weights[j]``: ``(m, C)``; overwrites ``t``.
+
+    ``t`` is ``(m, n)`` (``n·d_j``), ``spread`` ``(n,)`` and ``weights`` ``(n, C)``.  The second
+    term is the clamp averaged over ``u ∈ [−ρ, ρ]``; it is non-zero only within ``ρ`` of the horizon.
+    """
+    q = np.abs(t)
+    np.subtract(spread, q, out=q)
+    np.maximum(q, 0.0, out=q)
+    np.square(q, out=q)
+    np.maximum(t, 0.0, out=t)
+    return t @ weights + q @ (weights / (4.0 * np.maximum(spread, 1e-300))[:, None])
+
+
+def kernel_sum(
+    directions: np.ndarray,
+    patch_dirs: np.ndarray,
+    weights: np.ndarray,
+    kernel,
+    *,
+    block: int = 1 << 16,
+    progress: ProgressFn | None = None,
+    message: str = "summing",
+) -> np.ndarray:
+    """``out[i] = Σ_j kernel(n_i · d_j, j) · weights[j]``, chunked so memory stays bounded.
+
+    Parameters
+    ----------
+    directions : (M, 3) float64
+        Output directions.
+    patch_dirs : (N, 3) float64
+        Source patch directions.
+    weights : (N, C) float64
+        Per-patch weights.
+    kernel : callable
+        ``kernel(t, j0, j1, w) -> (m, C)``: the weighted sum over patches ``j0:j1`` given
+        ``t = n·d (m, j1 − j0)`` (may be overwritten) and ``w = weights[j0:j1]``.
+    block : int
+        Entries of the ``(m, n)`` cosine matrix computed at once (float64).
+    """
+    m_total, n_total = directions.shape[0], patch_dirs.shape[0]
+    out = np.zeros((m_total, weights.shape[1]))
+    nb = min(n_total, max(256, block // 64))
+    mb = max(1, min(m_total, block // nb))
+    n_steps = -(-m_total // mb) * -(-n_total // nb)
+    step = 0
+    for i0 in range(0, m_total, mb):
+        i1 = min(m_total, i0 + mb)
+        d = directions[i0:i1]
+        for j0 in range(0, n_total, nb):
+            j1 = min(n_total, j0 + nb)
+            t = d @ patch_dirs[j0:j1].T
+            out[i0:i1] += kernel(t, j0, j1, weights[j0:j1])
+            step += 1
+        if progress is not None:
+            report(progress, step / n_steps, message)
+    return out
+
+
+def output_directions(layout: str, size: int) -> np.ndarray:
+    """Directions of an output map: ``(size, 2·size, 3)`` lat-long or ``(6, size, size, 3)`` cube."""
+    if isinstance(size, bool) or not isinstance(size, (int, np.integer)) or size < 1:
+        raise InputError(f"output size must be a positive integer, not {size!r}")
+    if layout == "latlong":
+        return latlong_directions(int(size))
+    if layout == "cube":
+        return cube_directions(int(size))
+    raise InputError(f"irradiance maps are computed as 'latlong' or 'cube', not {layout!r}")
+
+
+def exact_irradiance(
+    latlong: np.ndarray,
+    directions: np.ndarray,
+    source_height: int | None = None,
+    *,
+    patches: Patches | None = None,
+    progress: ProgressFn | None = None,
+) -> np.ndarray:
+    """Irradiance ``E(n)`` at unit ``directions (..., 3)`` by direct summation: ``(..., 3)`` float64.
+
+    Parameters
+    ----------
+    latlong : (H, W, 3) array_like
+        Radiance (ignored when ``patches`` is given).
+    directions : (..., 3) array_like
+        Unit normals, world axes.
+    source_height : int, optional
+        Area-downsample the source to about this height first (``None``: full resolution,
+        the reference).  Cost is ``M · N`` for ``M`` directions and ``N`` source patches.
+    patches : Patches, optional
+        A pre-built source (reuse across calls).
+    progress : callable, optional
+        ``progress(fraction, message)``.
+    """
+    if patches is None:
+        patches = latlong_patches(latlong, source_height)
+    d = np.asarray(directions, dtype=np.float64)
+    flat = d.reshape(-1, 3)
+    spread = patches.spread
+
+    def kernel(t, j0, j1, w):
+        return clamped_cosine_kernel(t, spread[j0:j1], w)
+
+    out = kernel_sum(flat, patches.directions, patches.irradiance_weights, kernel, progress=progress,
+                     message=f"exact irradiance from {patches.width}x{patches.height}")
+    return np.maximum(out, 0.0).reshape(d.shape[:-1] + (3,))
+
+
+def exact_irradiance_map(
+    latlong: np.ndarray,
+    layout: str = "latlong",
+    size: int = 64,
+    source_height: int | None = None,
+    *,
+    patches: Patches | None = None,
+    progress: ProgressFn | None = None,
+) -> np.ndarray:
+    """Irradiance map by direct summation: ``(size, 2·size, 3)`` or ``(6, size, size, 3)`` float32.
+
+    A full-resolution source into a lat-long map goes through the equivalent azimuthal
+    convolution (:func:`exact_irradiance_latlong`, ~20× faster, same sum up to rounding);
+    downsampled sources and cube maps are summed directly (:func:`exact_irradiance`).
+    """
+    dirs = output_directions(layout, size)
+    if patches is None:
+        patches = latlong_patches(latlong, source_height)
+    full = patches.height == max(np.asarray(latlong).shape[0], MIN_SOURCE_HEIGHT) if latlong is not None else False
+    wo = 2 * int(size)
+    if layout == "latlong" and full and max(patches.width, wo) % min(patches.width, wo) == 0:
+        return exact_irradiance_latlong(None, size, patches=patches, progress=progress)
+    return exact_irradiance(None, dirs, patches=patches, progress=progress).astype(np.float32)
+
+
+def _row_patch_geometry(height: int, width: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per row of a lat-long grid: ``(cos α, sin α, |m|)`` of a pixel's first moment and its spread ρ.
+
+    A pixel centred at azimuth ``φ`` has first moment ``∫ ω dω = |m| (sin α sin φ, cos α, −sin α cos φ)``
+    (the same for every column, rotated); ``ρ = √(3 (1 − |m| / Ω))``.
+    """
+    s2, cs, band, _, _, dphi = latlong_pixel_moments(height, width)
+    horiz = s2 * 2.0 * np.sin(0.5 * dphi)
+    vert = cs * dphi
+    norm = np.hypot(horiz, vert)
+    solid = band * dphi
+    spread = np.sqrt(3.0 * np.clip(1.0 - norm / solid, 0.0, 1.0))
+    return np.stack([vert / norm, horiz / norm, norm], axis=-1), spread, solid
+
+
+def exact_irradiance_latlong(
+    latlong: np.ndarray,
+    size: int = 64,
+    source_height: int | None = None,
+    *,
+    patches: Patches | None = None,
+    progress: ProgressFn | None = None,
+) -> np.ndarray:
+    """Exact irradiance into a lat-long map by azimuthal convolution (FFT): ``(size, 2·size, 3)`` float32.
+
+    The sum of :func:`exact_irradiance`, organised as a circular convolution in azimuth for
+    every pair of output and source rows: ``H_out · h_src · W log W`` operations instead of
+    ``H_out W_out · h_src w_src`` (a full 1024×512 probe into 128×64 in well under a second).
+    Each source patch's first moment ``V`` is written in the patch's geometric frame
+    ``(e_r, e_θ, e_φ)``; the patch contributes
+    ``v_r·c(n·e_r) + c'(n·e_r)·(v_θ n·e_θ + v_φ n·e_φ)`` with ``c`` the smoothed clamp — the
+    first-order expansion of ``|V|·c(n·V/|V|)`` — so a sun inside a coarse patch still lights
+    from its own direction.  Output and source widths must divide one another (otherwise use
+    :func:`exact_irradiance_map`, which falls back to direct summation).
+    """
+    if patches is None:
+        patches = latlong_patches(latlong, source_height)
+    hs, ws = patches.height, patches.width
+    ho, wo = int(size), 2 * int(size)
+    grid = max(ws, wo)
+    if grid % ws or grid % wo:
+        raise InputError(f"lat-long widths {ws} (source) and {wo} (output) must divide one another for the FFT path")
+    geo, spread, _ = _row_patch_geometry(hs, ws)
+    ca, sa = geo[:, 0], geo[:, 1]
+    phi = 2.0 * np.pi * ((np.arange(ws) + 0.5) / ws - 0.5)
+    sp, cp = np.sin(phi)[None, :, None], np.cos(phi)[None, :, None]
+    mom = patches.moment.reshape(hs, ws, 3, 3)  # [..., channel, xyz]
+    mx, my, mz = mom[..., 0], mom[..., 1], mom[..., 2]
+    a_, c_ = sa[:, None, None], ca[:, None, None]
+    v_r = mx * a_ * sp + my * c_ - mz * a_ * cp
+    v_t = mx * c_ * sp - my * a_ - mz * c_ * cp
+    v_p = mx * cp + mz * sp
+    sig = np.stack([v_r, v_t, v_p], axis=2)  # (hs, ws, 3 terms, 3 channels)
+    if ws >= wo:
+        r = ws // wo
+        offset = np.arange(grid) + 0.5 * (r - 1)  # Δφ index for conv[r·i]
+    else:
+        r = wo // ws
+        offset = np.arange(grid) - 0.5 * (r - 1)
+        stuffed = np.zeros((hs, grid) + sig.shape[2:])
+        stuffed[:, ::r] = sig
+        sig = stuffed
+    delta = 2.0 * np.pi * offset / grid
+    cos_d, sin_d = np.cos(delta), np.sin(delta)
+    sig_hat = np.fft.rfft(sig, axis=1)  # (hs, nk, 3, 3)
+    theta_o = np.pi * (np.arange(ho) + 0.5) / ho
+    st_o, ct_o = np.sin(theta_o)[:, None, None], np.cos(theta_o)[:, None, None]
+    nk = grid // 2 + 1
+    e_hat = np.zeros((ho, nk, 3), dtype=np.complex128)
+    chunk = max(1, (1 << 20) // (ho * grid))
+    for s0 in range(0, hs, chunk):
+        s1 = min(hs, s0 + chunk)
+        a = sa[None, s0:s1, None]
+        c = ca[None, s0:s1, None]
+        rho = spread[None, s0:s1, None]
+        t = (st_o * a) * cos_d + ct_o * c  # n·e_r, (ho, s, grid)
+        step = np.clip((t + rho) / (2.0 * np.maximum(rho, 1e-300)), 0.0, 1.0)  # c'(t)
+        k_t = step * ((st_o * c) * cos_d - ct_o * a)  # c'·n·e_θ
+        k_p = step * (st_o * sin_d)  # c'·n·e_φ
+        q = np.abs(t)
+        np.subtract(rho, q, out=q)
+        np.maximum(q, 0.0, out=q)
+        np.square(q, out=q)
+        q /= 4.0 * np.maximum(rho, 1e-300)
+        np.maximum(t, 0.0, out=t)
+        t += q  # c(t)
+        for kern, term in ((t, 0), (k_t, 1), (k_p, 2)):
+            e_hat += np.einsum("osk,skc->okc", np.fft.rfft(kern, axis=-1), sig_hat[s0:s1, :, term])
+        report(progress, s1 / hs, f"exact irradiance from {ws}x{hs}")
+    conv = np.fft.irfft(e_hat, n=grid, axis=1)
+    out = conv[:, :: grid // wo] if ws >= wo else conv
+    return np.maximum(out, 0.0).astype(np.float32)
