@@ -43,6 +43,8 @@ def _shift(a: np.ndarray, dy: int, dx: int) -> np.ndarray:
     """``out[y, x] = a[y - dy, x - dx]`` with False outside."""
     out = np.zeros_like(a)
     h, w = a.shape
+    if abs(dy) >= h or abs(dx) >= w:
+        return out
     ys, yd = (slice(0, h - dy), slice(dy, h)) if dy >= 0 else (slice(-dy, h), slice(0, h + dy))
     xs, xd = (slice(0, w - dx), slice(dx, w)) if dx >= 0 else (slice(-dx, w), slice(0, w + dx))
     out[yd, xd] = a[ys, xs]
@@ -85,7 +87,9 @@ def mtb_shifts(
     reference = P // 2 if reference is None else int(reference)
     if not 0 <= reference < P:
         raise InputError(f"reference exposure {reference} out of range 0..{P - 1}")
-    levels = max(0, int(np.ceil(np.log2(max(max_shift, 1)))))
+    h, w = codes[0].shape[:2]
+    # coarsest level at least 16 pixels on its short side
+    levels = max(0, min(int(np.ceil(np.log2(max(max_shift, 1)))), int(np.floor(np.log2(max(min(h, w), 1) / 16)))))
     ref_pyr = _pyramid(_grey(codes[reference]), levels)
     ref_bits = [median_threshold_bitmap(g, exclusion) for g in ref_pyr]
     shifts = np.zeros((P, 2), dtype=np.int64)
