@@ -206,16 +206,26 @@ def _draw_messages(state: AppState) -> None:
         state.messages.clear()
 
 
+_POPUP_ID = "Dialog###relightviewer-dialog"
+
+
 def draw_dialog(state: AppState) -> None:
     """The open File/Tools dialog, as a modal popup with text path inputs."""
     dialog = state.dialog
     if dialog is None:
+        # Closed by the state (a key, a script, a submit): close the ImGui modal too, or it would
+        # keep blocking input to the other windows.
+        if imgui.is_popup_open(_POPUP_ID):
+            opened, _ = imgui.begin_popup_modal(_POPUP_ID, None, imgui.WindowFlags_.always_auto_resize)
+            if opened:
+                imgui.close_current_popup()
+                imgui.end_popup()
         return
-    popup_id = f"{dialog.title}###dialog"
+    popup_id = f"{dialog.title}###relightviewer-dialog"  # same ID as _POPUP_ID, shown title varies
     if not imgui.is_popup_open(popup_id):
         imgui.open_popup(popup_id)
     viewport = imgui.get_main_viewport()
-    imgui.set_next_window_pos(viewport.get_center(), imgui.Cond_.appearing, imgui.ImVec2(0.5, 0.5))
+    imgui.set_next_window_pos(viewport.get_center(), imgui.Cond_.always, imgui.ImVec2(0.5, 0.5))
     opened, keep = imgui.begin_popup_modal(popup_id, True, imgui.WindowFlags_.always_auto_resize)
     if not opened:
         if keep is False:
@@ -241,7 +251,10 @@ def draw_dialog(state: AppState) -> None:
     elif dialog.kind.startswith("tool:"):
         tool = tools.get_tool(dialog.kind.split(":", 1)[1])
         if tool.description:
-            imgui.text_wrapped(tool.description)
+            # a fixed wrap width: wrapping at the window's width would feed back into auto-resize
+            imgui.push_text_wrap_pos(imgui.get_cursor_pos_x() + 560)
+            imgui.text(tool.description)
+            imgui.pop_text_wrap_pos()
         for fld in tool.fields:
             if fld.kind == "choice":
                 _, f[fld.name] = _combo(fld.label, f[fld.name], fld.choices)
