@@ -1,0 +1,110 @@
+"""``relightviewer hdr response|merge`` through relightviewer.cli.main: outputs and one-line errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hdr_helpers import scene
+
+from relightviewer.cli import main
+from relightviewer.hdr import load_response_csv
+from relightviewer.hdr.synthetic import make_stack, write_stack
+from relightviewer.imageio import read_image, write_image
+
+
+@pytest.fixture()
+def bracket(tmp_path):
+    st = make_stack(scene(32, 48), [1 / 500, 1 / 125, 1 / 30, 1 / 8, 1 / 2], "gamma", seed=1)
+    paths = write_stack(tmp_path, st)
+    return tmp_path, [str(p) for p in paths], str(tmp_path / "image_list.txt")
+
+
+def _one_line_error(capsys, text):
+    err = capsys.readouterr().err.strip().splitlines()
+    errors = [e for e in err if "error:" in e]
+    assert len(errors) == 1 and errors[0].startswith("relightviewer hdr: error:"), err
+    assert text in errors[0], errors[0]
+
+
+def test_response_and_merge(bracket, capsys):
+    folder, paths, times = bracket
+    csv, png = folder / "curve.csv", folder / "curve.png"
+    assert main(["hdr", "response", *paths, "--times", times, "-o", str(csv), "--plot", str(png), "-q"]) == 0
+    out = capsys.readouterr().out
+    assert "monotone" in out and csv.is_file() and png.is_file()
+    assert load_response_csv(csv).monotonicity().is_monotone
+    hdr = folder / "out.hdr"
+    assert main(["hdr", "merge", *paths, "--times", times, "-o", str(hdr), "-q", "--save-response",
+                 str(folder / "c2.csv")]) == 0
+    assert "saturated" in capsys.readouterr().out
+    rad = read_image(hdr)
+    assert rad.shape == (32, 48, 3) and np.all(np.isfinite(rad)) and np.all(rad > 0)
+    exr = folder / "out.exr"
+    assert main(["hdr", "merge", *paths, "--times", times, "--response", str(csv), "-o", str(exr), "-q",
+                 "--align", "--exclude-color", "0,0,255", "--grey-patch", "0,0,8,8"]) == 0
+    assert np.all(np.isfinite(read_image(exr)))
+    assert main(["hdr", "merge", *paths, "--times", times, "--method", "robertson2003", "-o",
+                 str(folder / "rob.hdr"), "-q"]) == 0
+
+
+def test_progress_is_printed(bracket, capsys):
+    folder, paths, times = bracket
+    assert main(["hdr", "merge", *paths, "--times", times, "-o", str(folder / "p.hdr")]) == 0
+    err = capsys.readouterr().err
+    assert "hdr merge:" in err and "100.0%" in err
+
+
+def test_no_verb_prints_help(capsys):
+    assert main(["hdr"]) == 0
+    assert "response" in capsys.readouterr().out
+
+
+def test_wrong_order_warns_but_works(bracket, capsys):
+    folder, paths, _ = bracket
+    lst = folder / "reversed.txt"
+    lst.write_text("\n".join(f"exposure_{k:02d}.png {t}" for k, t in enumerate([0.5, 1 / 8, 1 / 30, 1 / 125, 1 / 500])))
+    assert main(["hdr", "merge", *paths, "--times", str(lst), "-o", str(folder / "w.hdr"), "-q"]) == 0
+    assert "warning:" in capsys.readouterr().err
+
+
+def _bad_cases(folder, paths, times):
+    small = folder / "small.png"
+    write_image(small, np.zeros((8, 8, 3), np.uint8))
+    corrupt = folder / "corrupt.png"
+    corrupt.write_bytes(b"\x89PNG\r\n\x1a\n not really")
+    unlisted = folder / "unlisted.txt"
+    unlisted.write_text("exposure_00.png 1/500\n")
+    mask = folder / "mask.png"
+    write_image(mask, np.zeros((5, 5, 3), np.uint8))
+    badcsv = folder / "bad.csv"
+    badcsv.write_text("z,g\n1,2\n")
+    t_csv = folder / "times.csv"
+    t_csv.write_text(open(times).read())
+    with_small = folder / "with_small.txt"
+    with_small.write_text(open(times).read() + "small.png 1\n")
+    o = str(folder / "o.hdr")
+    return [
+        (["merge", paths[0], "--times", times, "-o", o], "at least two exposures"),
+        (["merge", paths[0], str(small), "--times", str(with_small), "-o", o], "size 8x8 differs"),
+        (["merge", *paths, "--times", str(folder / "nope.txt"), "-o", o], "no such exposure list file"),
+        (["merge", *paths, "--times", str(unlisted), "-o", o], "not listed"),
+        (["merge", *paths, "-o", o], "no exposure time in EXIF"),
+        (["merge", *paths, "--times", times, "--exclude-color", "1,2", "-o", o], "--exclude-color needs 3"),
+        (["merge", *paths, "--times", times, "--grey-patch", "a,b,c,d", "-o", o], "--grey-patch needs 4"),
+        (["merge", *paths, "--times", times, "-o", str(folder / "o.png")], "write the radiance map as .hdr or .exr"),
+        (["merge", *paths, str(corrupt), "--times", times, "-o", o], "corrupt.png"),
+        (["merge", *paths, "--times", times, "--mask", str(mask), "-o", o], "mask is 5x5"),
+        (["merge", *paths, "--times", times, "--response", str(badcsv), "-o", o], "expected the header"),
+        (["merge", *paths, "--times", times, "--grey-patch", "500,500,600,600", "-o", o], "grey patch"),
+        (["response", *paths, "--times", str(t_csv), "-o", str(t_csv)], "refusing to overwrite"),
+        (["response", *paths, "--times", times, "-o", str(folder / "c.txt")], "written as .csv"),
+        (["response", *paths, "--times", times, "--samples", "3", "-o", str(folder / "c.csv")], "--samples"),
+    ]
+
+
+def test_bad_input_exits_2_with_one_line(bracket, capsys):
+    folder, paths, times = bracket
+    for args, text in _bad_cases(folder, paths, times):
+        capsys.readouterr()
+        assert main(["hdr", *args, "-q"]) == 2, args
+        _one_line_error(capsys, text)
