@@ -191,6 +191,7 @@ def draw_jobs(state: AppState) -> None:
         imgui.begin_disabled(job.cancel_requested)
         if imgui.button(f"cancel##job{i}"):
             job.cancel()
+        _record(state, f"cancel_job{i}", framed=False)
         imgui.end_disabled()
 
 

@@ -69,6 +69,14 @@ SCRIPT = textwrap.dedent(
     img = frame(); img = frame()
     out["panel_lit"] = float((img[30:400, 8:300].max(axis=2) > 20).mean())
     out["rects"] = sorted(state.ui_rects)
+    out["progress_drawn"] = "cancel_job0" in state.ui_rects
+    x0, y0, x1, y1 = state.ui_rects["cancel_job0"]
+    click((x0 + x1) / 2, (y0 + y1) / 2)
+    out["cancel_clicked"] = job.cancel_requested
+    job.wait(5)
+    out["job_state"] = job.state
+    state.poll()
+    frame()
     centre = img[H // 2 - 40 : H // 2 + 40, W // 2 - 100 : W // 2 + 100]
     out["centre_without_dialog"] = float((centre.max(axis=2) > 20).mean())
 
@@ -91,7 +99,6 @@ SCRIPT = textwrap.dedent(
     click(60, 8)
     click(90, 8 + 19)
     out["dialog_after_tools_click"] = state.dialog.kind if state.dialog else None
-    # type a path into the open dialog and press its button with a missing file: the error shows
     gate.set()
     state.runner.wait_all(5)
     renderer.shutdown()
@@ -127,3 +134,8 @@ def test_every_dialog_draws(result):
 def test_menu_bar_opens_dialogs(result):
     assert result["dialog_after_file_click"] == "open_probe"
     assert result["dialog_after_tools_click"] == "tool:merge"
+
+
+def test_cancel_button_cancels_job(result):
+    assert result["progress_drawn"]
+    assert result["cancel_clicked"] and result["job_state"] == "cancelled"

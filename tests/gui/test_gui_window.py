@@ -23,6 +23,17 @@ pytestmark = pytest.mark.window
 
 SIZE = (960, 540)
 
+# a 2 m box with normals and UVs (a user's model)
+BOX_OBJ = "\n".join(
+    [f"v {x} {y} {z}" for x in (-1, 1) for y in (0, 2) for z in (-1, 1)]
+    + ["vt 0 0", "vt 1 0", "vt 1 1", "vt 0 1"]
+    + ["vn -1 0 0", "vn 1 0 0", "vn 0 -1 0", "vn 0 1 0", "vn 0 0 -1", "vn 0 0 1"]
+    + [
+        "f 1/1/1 2/2/1 4/3/1 3/4/1", "f 5/1/2 7/2/2 8/3/2 6/4/2", "f 1/1/3 5/2/3 6/3/3 2/4/3",
+        "f 3/1/4 4/2/4 8/3/4 7/4/4", "f 1/1/5 3/2/5 7/3/5 5/4/5", "f 2/1/6 6/2/6 8/3/6 4/4/6",
+    ]
+) + "\n"
+
 
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
@@ -35,6 +46,9 @@ def run(tmp_path_factory):
     probe[16:] = (0.1, 0.1, 0.1)
     write_image(d / "dusk.hdr", probe)
     (d / "broken.hdr").write_bytes(b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 4 +X 4\n\x01")
+    checker = np.indices((64, 64)).sum(axis=0) // 8 % 2
+    write_image(d / "checker.png", (np.stack([checker] * 3, axis=-1) * 255).astype(np.uint8))
+    (d / "box.obj").write_text(BOX_OBJ)
     f = str(d)
     steps = [
         {"wait": 3},
@@ -76,6 +90,29 @@ def run(tmp_path_factory):
         {"wait_jobs": 30},
         {"wait": 2},
         {"report": f"{f}/r5.json"},
+        {"call": ["select_probe", "noon"]},
+        {"call": ["set_wall_mode", "texture"]},
+        {"wait": 2},
+        {"screenshot": {"png": f"{f}/e0.png"}},
+        {"call": ["open_texture", f"{f}/checker.png", "texture"]},
+        {"wait": 1},
+        {"wait_jobs": 30},
+        {"wait": 2},
+        {"screenshot": {"png": f"{f}/e1.png"}},
+        {"call": ["run_tool", "diffuse", {"probe": f"{f}/dusk.hdr", "method": "sh", "load_as": "lighting",
+                                          "output": ""}]},
+        {"wait": 1},
+        {"wait_jobs": 30},
+        {"wait": 2},
+        {"report": f"{f}/r6.json"},
+        {"call": ["open_model", f"{f}/box.obj"]},
+        {"wait": 1},
+        {"wait_jobs": 60},
+        {"wait": 2},
+        {"screenshot": {"png": f"{f}/g.png"}},
+        {"wait": 1},
+        {"wait_jobs": 20},
+        {"report": f"{f}/r7.json"},
     ]
     script = d / "script.json"
     script.write_text(json.dumps({"timeout": 90, "steps": steps}))
@@ -88,7 +125,7 @@ def run(tmp_path_factory):
     ]  # fmt: skip
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=180, env=env, cwd=d)
     assert proc.returncode == 0, f"viewer failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}"
-    reports = [json.loads((d / f"r{i}.json").read_text()) for i in range(6)]
+    reports = [json.loads((d / f"r{i}.json").read_text()) for i in range(8)]
     return d, reports, proc
 
 
@@ -189,3 +226,29 @@ def test_no_display_prints_one_line_and_exits_2():
     # no arguments at all maps to `view`: the same line
     bare = subprocess.run([sys.executable, "-m", "relightviewer"], capture_output=True, text=True, timeout=60, env=env)
     assert bare.returncode == 2 and bare.stderr == proc.stderr
+
+
+def test_texture_replaces_the_wall(run):
+    d, _, _ = run
+    e0, e1 = _img(d / "e0.png"), _img(d / "e1.png")
+    changed = np.abs(e1 - e0).max(axis=2) > 10
+    assert changed.mean() > 0.003  # the textured walls changed ...
+    assert changed[:20].mean() == 0  # ... not the sky
+
+
+def test_diffuse_tool_result_lights_the_scene(run):
+    _, reports, _ = run
+    r6 = reports[6]
+    assert r6["settings"]["probe"] == "dusk (diffuse: sh)" and "dusk (diffuse: sh)" in r6["probes"]
+    assert not [t for level, t in r6["messages"][-2:] if level == "error"]
+
+
+def test_model_opened_keeps_probes_and_reframes(run):
+    d, reports, _ = run
+    r6, r7 = reports[6], reports[7]
+    assert [t for level, t in r7["messages"] if "model loaded" in t]
+    assert set(r6["probes"]) <= set(r7["probes"])  # the default scene's probes carried over
+    assert r7["settings"]["probe"] == r6["settings"]["probe"]
+    assert r7["camera"]["distance"] < r6["camera"]["distance"]  # framed on the smaller model
+    g = _img(d / "g.png")
+    assert g.std() > 5
