@@ -101,9 +101,7 @@ def bench_speed(quick: bool) -> None:
         del seq
         print(f"### Speed and memory: {n} images of {w}x{h} RGB float32, 2 worker threads\n")
         print(f"(synthetic wall generated in {gen:.1f} s; inputs {n * h * w * 12 / 2**20:.0f} MB)\n")
-        print(
-            "| method | time (median of 3) | ratio to weiss2001 | peak RSS | RSS after loading inputs | traced numpy peak |"
-        )
+        print("| method | time (median of 3) | ratio to weiss2001 | peak RSS | RSS with inputs | traced numpy peak |")
         print("|---|---|---|---|---|---|")
         rows = [("weiss2001", "weiss", 3), ("weiss2001, 300x400 masked hole", "weiss-mask", 3)]
         rows += [("median baseline", "median", 3), ("max baseline", "max", 3), ("naive numpy peer", "naive", 1)]
@@ -186,9 +184,8 @@ def bench_poisson() -> None:
         y = spl.spsolve(lap.tocsc(), rhs)
         t_sp = time.perf_counter() - t0
         y -= y.mean()
-        print(
-            f"| {w}x{h} | {t_dct * 1e3:.1f} ms | {t_sp * 1e3:.0f} ms | {t_sp / t_dct:.0f}x | {np.abs(x.ravel() - y).max():.1e} |"
-        )
+        err = np.abs(x.ravel() - y).max()
+        print(f"| {w}x{h} | {t_dct * 1e3:.1f} ms | {t_sp * 1e3:.0f} ms | {t_sp / t_dct:.0f}x | {err:.1e} |")
     print()
 
 

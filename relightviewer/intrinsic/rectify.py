@@ -118,22 +118,19 @@ def footprint(h_inv: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 
 def _bilinear_accumulate(image, x, y, acc, weight):
-    """Add bilinear samples of ``image`` at (x, y) (continuous coords) into ``acc``; count into ``weight``."""
+    """Add bilinear samples of ``image`` at (x, y) (continuous coords) into ``acc``; count into ``weight``.
+
+    Samples inside the image rectangle ``[0, W] × [0, H]`` count; within half a pixel of the
+    border the edge pixels are extended (``mode="nearest"``).
+    """
+    from scipy.ndimage import map_coordinates
+
     h, w = image.shape[:2]
     inside = (x >= 0.0) & (x <= w) & (y >= 0.0) & (y <= h)
-    fx = np.clip(x - 0.5, 0.0, w - 1.0)
-    fy = np.clip(y - 0.5, 0.0, h - 1.0)
-    x0 = np.minimum(fx.astype(np.intp), max(w - 2, 0))
-    y0 = np.minimum(fy.astype(np.intp), max(h - 2, 0))
-    ax = (fx - x0)[..., None]
-    ay = (fy - y0)[..., None]
-    x1 = np.minimum(x0 + 1, w - 1)
-    y1 = np.minimum(y0 + 1, h - 1)
-    top = image[y0, x0] * (1.0 - ax) + image[y0, x1] * ax
-    bot = image[y1, x0] * (1.0 - ax) + image[y1, x1] * ax
-    val = top * (1.0 - ay) + bot * ay
-    m = inside[..., None]
-    acc += np.where(m, val, 0.0)
+    coords = np.stack([y - 0.5, x - 0.5])
+    for ch in range(image.shape[2]):
+        val = map_coordinates(image[..., ch], coords, order=1, mode="nearest", prefilter=False)
+        acc[..., ch] += np.where(inside, val, 0.0)
     weight += inside
 
 
