@@ -1,0 +1,197 @@
+"""HDR benchmark: relightviewer.hdr vs OpenCV (createCalibrateDebevec + createMergeDebevec).
+
+Accuracy: synthetic brackets made from real probes (../shared/data/probes) through known camera
+curves (gamma, S-curve, film-like; relightviewer.hdr.synthetic), 10 exposures one stop apart,
+shot noise 1 % at white + read noise 0.2 %, 8-bit quantisation.  Reported per stack:
+
+- median relative radiance error after one global scale per channel (log-median fit), for
+  relightviewer (default: Debevec solve + noise-estimated weights), relightviewer with Debevec's hat
+  weights, OpenCV, and the "floor": a merge with the *true* curve (with our weights and with the hat);
+- RMS error of the recovered ln-response (hat-weighted over codes, each channel's constant removed).
+
+Timing: response recovery + merge on the real taipei stack (768x510, 10 exposures) and on a
+synthetic 1024x1024 10-exposure stack, best of N runs, both libraries in the same process.
+OpenBLAS is pinned to one thread before numpy loads (on a shared 2-core machine a multi-threaded
+256x256 Cholesky is slower, not faster); OpenCV is timed single-threaded and with its default
+threads.
+
+Debevec's memorial stack is not available on this machine, so no comparison with his published
+radiance map is made.
+
+Usage:  python benchmarks/bench_hdr.py [--quick] [--repeats N]
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+import warnings  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from relightviewer.hdr import as_stack, merge_exposures, recover_response, times_for_files  # noqa: E402
+from relightviewer.hdr.synthetic import bracket_times, make_stack  # noqa: E402
+from relightviewer.hdr.weights import hat_weights  # noqa: E402
+from relightviewer.imageio import read_image  # noqa: E402
+
+__all__ = ["main"]
+
+DATA = (ROOT / ".." / "shared" / "data").resolve()
+PROBES = ("kiara_1_dawn", "forest_slope", "empty_warehouse_01", "venice_sunset")
+CURVES = ("gamma", "s-curve", "film")
+
+
+def median_rel_error(est: np.ndarray, truth: np.ndarray) -> float:
+    e = est.astype(np.float64)
+    s = np.exp(np.median(np.log(truth) - np.log(np.maximum(e, 1e-30)), axis=(0, 1)))
+    return float(np.median(np.abs(e * s - truth) / truth))
+
+
+def rms_ln_response(g: np.ndarray, g_true: np.ndarray) -> float:
+    w = hat_weights(g.shape[0])[:, None]
+    d = g - g_true
+    d = d - (w * d).sum(0) / w.sum()
+    return float(np.sqrt((w * d * d).sum() / (3 * w.sum())))
+
+
+def opencv_hdr(codes, times, threads: int | None = 1):
+    import cv2
+
+    if threads is not None:
+        cv2.setNumThreads(threads)
+    t = np.asarray(times, dtype=np.float32)
+    resp = cv2.createCalibrateDebevec().process(codes, t)
+    rad = cv2.createMergeDebevec().process(codes, t, resp)
+    return rad, resp  # OpenCV keeps the channel order it is given (RGB in, RGB out)
+
+
+def accuracy(probes, curves, shot: float = 0.01, read: float = 0.002) -> list[str]:
+    rows = [
+        "| probe | curve | ours | ours (hat w) | OpenCV | floor (true curve, our w) | floor (true curve, hat) "
+        "| ours / OpenCV | ours / floor | ours / floor-hat | RMS ln g ours | RMS ln g OpenCV |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    ratios_cv, ratios_floor, ratios_floor_hat = [], [], []
+    for name in probes:
+        path = DATA / "probes" / f"{name}_1k.hdr"
+        if not path.is_file():
+            continue
+        rad = read_image(path).astype(np.float64)
+        rad = np.maximum(rad, 1e-6 * rad.max())  # the metric divides by the truth
+        for curve in curves:
+            st = make_stack(rad, bracket_times(rad, 10, 1.0), curve, shot_noise=shot, read_noise=read, seed=1)
+            stack = as_stack(st.codes, st.times)
+            ours = merge_exposures(stack)
+            ours_hat = merge_exposures(stack, response=ours.response, weights="hat")
+            floor = merge_exposures(stack, response=st.true)
+            floor_hat = merge_exposures(stack, response=st.true, weights="hat")
+            cv_rad, cv_resp = opencv_hdr(st.codes, st.times)
+            e = [median_rel_error(r, st.radiance) for r in
+                 (ours.radiance, ours_hat.radiance, cv_rad, floor.radiance, floor_hat.radiance)]
+            g_cv = np.log(np.maximum(cv_resp[:, 0, :].astype(np.float64), 1e-30))
+            rc, rf, rfh = e[0] / e[2], e[0] / e[3], e[0] / e[4]
+            ratios_cv.append(rc)
+            ratios_floor.append(rf)
+            ratios_floor_hat.append(rfh)
+            rows.append(
+                f"| {name} | {curve} | {e[0]:.4f} | {e[1]:.4f} | {e[2]:.4f} | {e[3]:.4f} | {e[4]:.4f} | "
+                f"{rc:.2f} | {rf:.2f} | {rfh:.2f} | {rms_ln_response(ours.response.g, st.true.g):.4f} | "
+                f"{rms_ln_response(g_cv, st.true.g):.4f} |"
+            )
+    rows.append("")
+    rows.append(
+        f"Worst ratios over all stacks: ours/OpenCV {max(ratios_cv):.2f} (goal ≤ 0.6), ours/floor "
+        f"{max(ratios_floor):.2f} and ours/floor-hat {max(ratios_floor_hat):.2f} (goal ≤ 1.5).  Median of ours/OpenCV "
+        f"{np.median(ratios_cv):.2f}."
+    )
+    return rows
+
+
+def _best(fn, repeats: int) -> float:
+    best = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def timing(repeats: int, default_threads: int) -> list[str]:
+    stacks = []
+    taipei = DATA / "stacks" / "taipei"
+    if taipei.is_dir():
+        paths = sorted(taipei.glob("DSC_*.png"))
+        s = as_stack(paths, times_for_files(paths, taipei / "image_list.txt"))
+        stacks.append(("taipei 768x510 x10 (real)", s.codes, s.times))
+    probe = DATA / "probes" / "kiara_1_dawn_1k.hdr"
+    if probe.is_file():
+        rad = read_image(probe).astype(np.float64)
+        rad = np.concatenate([rad, rad[::-1]], axis=0)  # 1024 x 1024
+        st = make_stack(rad, bracket_times(rad, 10, 1.0), "s-curve", seed=2)
+        stacks.append(("synthetic 1024x1024 x10", st.codes, st.times))
+    rows = [
+        "| stack | ours: response only | ours: merge, given curve | ours total | OpenCV 1 thread "
+        "| OpenCV default threads | ratio (1 thread) | ratio (default threads) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    import cv2
+
+    for label, codes, times in stacks:
+        stack = as_stack(codes, times, check_order=False)
+        t_resp = _best(lambda stack=stack: recover_response(stack), repeats)
+        curve = recover_response(stack)
+        t_merge = _best(lambda stack=stack, curve=curve: merge_exposures(stack, response=curve), repeats)
+        t_total = _best(lambda stack=stack: merge_exposures(stack), repeats)
+        t_cv1 = _best(lambda codes=codes, times=times: opencv_hdr(codes, times, 1), repeats)
+        t_cvd = _best(lambda codes=codes, times=times: opencv_hdr(codes, times, default_threads), repeats)
+        cv2.setNumThreads(default_threads)
+        rows.append(
+            f"| {label} | {t_resp * 1e3:.0f} ms | {t_merge * 1e3:.0f} ms | {t_total * 1e3:.0f} ms | "
+            f"{t_cv1 * 1e3:.0f} ms | {t_cvd * 1e3:.0f} ms | {t_total / t_cv1:.2f} | {t_total / t_cvd:.2f} |"
+        )
+    rows.append("")
+    rows.append(
+        "ours total = `merge_exposures(stack)` (sampling, sparse Debevec solve, noise-weight estimate, merge) on "
+        "already decoded codes; OpenCV = `CalibrateDebevec().process` + `MergeDebevec().process`. "
+        f"Goal ratio ≤ 1.0. OpenCV default threads here: {default_threads}."
+    )
+    return rows
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="one probe, fewer repeats")
+    ap.add_argument("--repeats", type=int, default=5)
+    args = ap.parse_args(argv)
+    if not DATA.is_dir():
+        print(f"shared data not found at {DATA}; nothing to benchmark")
+        return 1
+    warnings.simplefilter("ignore")
+    import cv2
+
+    default_threads = cv2.getNumThreads()
+
+    print(f"# HDR benchmark ({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, OpenCV {cv2.__version__}, "
+          f"numpy {np.__version__})\n")
+    print("## Accuracy on synthetic stacks (10 exposures, 1 stop apart, 8 bit, 1 % shot + 0.2 % read noise)\n")
+    print("\n".join(accuracy(PROBES[:1] if args.quick else PROBES, CURVES)))
+    print("\n### Noisier camera (3 % shot + 1 % read noise)\n")
+    print("\n".join(accuracy(PROBES[:1], CURVES, shot=0.03, read=0.01)))
+    print("\n## Time of response recovery + merge\n")
+    print("\n".join(timing(2 if args.quick else args.repeats, default_threads)))
+    print("\nDebevec's memorial stack is not available here: no comparison with his published radiance map.")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
