@@ -23,15 +23,16 @@ uniform bool u_show_background;
 uniform vec3 u_background_color;
 
 in vec2 v_ndc;
-out vec4 f_color;
+
+#include "include/output.glsl"
 
 void main() {
     if (!u_show_background) {
-        f_color = vec4(u_background_color, 1.0);
+        emit(u_background_color);
         return;
     }
     vec3 d = normalize(u_cam_forward + v_ndc.x * u_cam_right + v_ndc.y * u_cam_up);
-    f_color = vec4(textureLod(u_env, env_dir(d), 0.0).rgb, 1.0);
+    emit(textureLod(u_env, env_dir(d), 0.0).rgb);
 }
 
 #endif

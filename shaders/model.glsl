@@ -67,7 +67,7 @@ in vec3 v_world;
 in vec3 v_normal;
 in vec2 v_uv;
 
-out vec4 f_color;
+#include "include/output.glsl"
 
 vec3 base_color() {
     vec3 t;
@@ -121,7 +121,7 @@ void main() {
   #endif
     }
 #endif
-    f_color = vec4(color, 1.0);
+    emit(color);
 }
 
 #endif

@@ -1,4 +1,6 @@
-// Full-screen tone-mapping pass: float32 HDR texture -> 8-bit display levels.
+// Full-screen tone-mapping pass: float32 HDR texture -> 8-bit display levels (used for
+// exposure-only changes and for tone mapping arrays; full frames tone-map in place, see
+// include/output.glsl).
 #version 330 core
 #include "include/tonemap.glsl"
 

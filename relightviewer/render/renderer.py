@@ -1,17 +1,15 @@
 """The scene renderer (moderngl): environment background, shaded model, GPU tone mapping.
 
-A frame is two passes:
+A frame is one pass with two colour attachments (``shaders/include/output.glsl``): a float32
+``RGBA32F`` HDR target (never float16: a sun is brighter than 65504) and an 8-bit target with
+the same pixel tone-mapped.  The model is drawn first (one shader variant per material type,
+``shaders/model.glsl``), then the environment cube map as background at the far plane
+(``shaders/background.glsl``, depth test ``<=`` so covered pixels are skipped).  The 8-bit frame
+is blitted into the caller's framebuffer (the GUI draws ImGui over it) or read back.
 
-1. **HDR pass** into a float32 ``RGBA32F`` render target (never float16: a sun is brighter than
-   65504): the model (one shader variant per material type, ``shaders/model.glsl``), then the
-   environment cube map as background at the far plane (``shaders/background.glsl``, depth test
-   ``<=`` so covered pixels are skipped).
-2. **Tone-mapping pass** (``shaders/tonemap.glsl``) from the HDR texture into the caller's
-   framebuffer and viewport (the GUI draws ImGui over it) or an internal 8-bit target.
-
-Exposure, gamma and tone mapper are uniforms of pass 2 only; when nothing else changed since the
-last frame, :meth:`SceneRenderer.render` skips pass 1, so an exposure change costs one
-full-screen pass and no uploads.
+Exposure, gamma and tone mapper are uniforms; when only they changed since the last frame,
+:meth:`SceneRenderer.render` skips the scene and runs one full-screen tone-mapping pass over the
+kept HDR target (``shaders/tonemap.glsl``): no uploads, a fraction of a millisecond of CPU.
 
 Example
 -------
@@ -123,6 +121,7 @@ class SceneRenderer:
         self.ctx = ctx
         self.cube_size = cube_size
         self.sh_window = sh_window
+        self.anisotropy = 1.0
         self.scene: Scene | None = None
         self._programs: dict[tuple, moderngl.Program] = {}
         self._parts: list[_GpuPart] = []
@@ -139,6 +138,8 @@ class SceneRenderer:
         self._tm = self._program("tonemap.glsl")
         self._bg_vao = ctx.vertex_array(self._bg, [])
         self._tm_vao = ctx.vertex_array(self._tm, [])
+        self._copy = self._program("copy.glsl")
+        self._copy_vao = ctx.vertex_array(self._copy, [])
         self._white = ctx.texture((1, 1), 3, np.ones(3, np.float32).tobytes(), dtype="f4")
         self._scratch: moderngl.Texture | None = None
         self._scene_version = 0
@@ -222,7 +223,7 @@ class SceneRenderer:
             t.repeat_x = t.repeat_y = True
             t.build_mipmaps()
             t.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
-            t.anisotropy = 8.0
+            t.anisotropy = self.anisotropy
             scale = 1.0
             if kind == "radiance":
                 # a radiance map is shown as a base texture: normalise its bright end to 1
@@ -344,9 +345,10 @@ class SceneRenderer:
                 obj.release()
         self._hdr_tex = self.ctx.texture((width, height), 4, dtype="f4")
         self._hdr_tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
-        self._depth = self.ctx.depth_renderbuffer((width, height))
-        self._hdr_fbo = self.ctx.framebuffer([self._hdr_tex], self._depth)
         self._ldr_tex = self.ctx.texture((width, height), 4)
+        self._ldr_tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        self._depth = self.ctx.depth_renderbuffer((width, height))
+        self._hdr_fbo = self.ctx.framebuffer([self._hdr_tex, self._ldr_tex], self._depth)
         self._ldr_fbo = self.ctx.framebuffer([self._ldr_tex])
         self._size = (width, height)
         self._hdr_key = self._ldr_key = None
@@ -376,7 +378,8 @@ class SceneRenderer:
         )
 
     def render_hdr(self, camera: OrbitCamera, settings: RenderSettings, width: int, height: int) -> moderngl.Texture:
-        """Pass 1 only: draw the linear HDR frame into the float32 target; returns its texture.
+        """Draw the scene into the float32 HDR target (and its tone-mapped 8-bit twin); returns
+        the HDR texture.
 
         Skipped (the previous frame kept) when nothing but tone-mapping settings changed.
         """
@@ -392,7 +395,11 @@ class SceneRenderer:
         ctx.viewport = (0, 0, width, height)
         ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
         ctx.enable(moderngl.DEPTH_TEST)
-        self._hdr_fbo.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
+        # depth only: the background pass writes every pixel the model leaves (clearing two
+        # 1080p colour targets costs more on llvmpipe than drawing the background)
+        self._hdr_fbo.color_mask = ((False,) * 4, (False,) * 4)
+        self._hdr_fbo.clear(depth=1.0)
+        self._hdr_fbo.color_mask = ((True,) * 4, (True,) * 4)
         env_rot = yaw_matrix(settings.env_yaw)
         probe = self.probe
         probe.cube.use(_UNIT_ENV)
@@ -411,11 +418,12 @@ class SceneRenderer:
         _set(bg, "u_cam_forward", tuple(forward))
         _set(bg, "u_show_background", bool(settings.show_background))
         _set(bg, "u_background_color", tuple(float(c) for c in settings.background_color))
+        self._set_tonemap(bg, settings)
         self._bg_vao.render(moderngl.TRIANGLES, vertices=3)
         ctx.depth_func = "<"
         ctx.disable(moderngl.DEPTH_TEST)
         self._hdr_key = key
-        self._ldr_key = None
+        self._ldr_key = self._tonemap_key(settings)
         return self._hdr_tex
 
     def _draw_parts(self, camera, settings, env_rot, probe: GpuProbe, aspect: float) -> None:
@@ -458,6 +466,7 @@ class SceneRenderer:
                 _set(prog, uname, unit)
             _set(prog, "u_tex_scale", [(t.scale,) * 3 for t in texs])
             _set(prog, "u_compare", settings.wall_mode == "compare" and part.texture_set is not None)
+            self._set_tonemap(prog, settings)
             vao.render(moderngl.TRIANGLES)
 
     def _part_textures(self, part: Part, wall_mode: str) -> tuple[_GpuTexture, _GpuTexture, _GpuTexture]:
@@ -474,6 +483,13 @@ class SceneRenderer:
         t = pick(wall_mode)
         return t, t, t
 
+    @staticmethod
+    def _set_tonemap(prog: moderngl.Program, settings: RenderSettings) -> None:
+        _set(prog, "u_exposure", float(settings.exposure))
+        _set(prog, "u_gamma", float(settings.gamma))
+        _set(prog, "u_tonemap", TONEMAP_IDS[settings.tonemap])
+        _set(prog, "u_levels", float(LDR_LEVELS))
+
     def _tonemap_pass(self, source: moderngl.Texture, settings: RenderSettings, fbo, viewport) -> None:
         ctx = self.ctx
         fbo.use()
@@ -483,10 +499,7 @@ class SceneRenderer:
         tm = self._tm
         _set(tm, "u_hdr", _UNIT_HDR)
         _set(tm, "u_offset", (int(viewport[0]), int(viewport[1])))
-        _set(tm, "u_exposure", float(settings.exposure))
-        _set(tm, "u_gamma", float(settings.gamma))
-        _set(tm, "u_tonemap", TONEMAP_IDS[settings.tonemap])
-        _set(tm, "u_levels", float(LDR_LEVELS))
+        self._set_tonemap(tm, settings)
         self._tm_vao.render(moderngl.TRIANGLES, vertices=3)
 
     def render(
@@ -498,22 +511,40 @@ class SceneRenderer:
         fbo: moderngl.Framebuffer | None = None,
         viewport: tuple[int, int, int, int] | None = None,
     ) -> moderngl.Framebuffer:
-        """Draw a frame: HDR pass (skipped if only tone mapping changed), then tone mapping into
-        ``fbo`` at ``viewport`` (``(x, y, width, height)``, default ``(0, 0, width, height)``) or,
-        without ``fbo``, into the internal 8-bit target.  Returns the framebuffer written.
+        """Draw a frame of ``width`` × ``height`` pixels.
+
+        The scene is redrawn only when something besides exposure/gamma/tone mapper changed;
+        otherwise the kept HDR frame is tone-mapped again.  With ``fbo`` the 8-bit frame is then
+        copied into it at ``viewport`` (``(x, y, width, height)`` in GL window coordinates,
+        origin bottom-left; default ``(0, 0, width, height)``, a plain blit) and ``fbo`` is left
+        bound with that viewport, ready for ImGui to draw over.  Returns the framebuffer holding
+        the frame (``fbo``, or the internal 8-bit one).
 
         Leaves depth test, blending and culling disabled.
         """
         self.render_hdr(camera, settings, width, height)
         self._last_settings = settings.copy()
-        if fbo is None:
+        key = self._tonemap_key(settings)
+        if self._ldr_key != key:
             self._tonemap_pass(self._hdr_tex, settings, self._ldr_fbo, (0, 0, width, height))
-            self._ldr_key = self._tonemap_key(settings)
+            self._ldr_key = key
+        if fbo is None:
             return self._ldr_fbo
-        vp = viewport if viewport is not None else (0, 0, width, height)
+        vp = tuple(int(v) for v in viewport) if viewport is not None else (0, 0, width, height)
         if (vp[2], vp[3]) != (width, height):
             raise ValueError(f"viewport {vp} must have the render size {width}x{height}")
-        self._tonemap_pass(self._hdr_tex, settings, fbo, vp)
+        if vp[:2] == (0, 0):
+            self.ctx.copy_framebuffer(fbo, self._ldr_fbo)
+            fbo.use()
+            self.ctx.viewport = vp
+        else:
+            fbo.use()
+            self.ctx.viewport = vp
+            self.ctx.disable(moderngl.DEPTH_TEST | moderngl.BLEND | moderngl.CULL_FACE)
+            self._ldr_tex.use(_UNIT_HDR)
+            _set(self._copy, "u_src", _UNIT_HDR)
+            _set(self._copy, "u_offset", vp[:2])
+            self._copy_vao.render(moderngl.TRIANGLES, vertices=3)
         return fbo
 
     @staticmethod
@@ -587,6 +618,7 @@ class SceneRenderer:
         self._size = None
         self._bg_vao.release()
         self._tm_vao.release()
+        self._copy_vao.release()
         for prog in self._programs.values():
             prog.release()
         self._programs = {}

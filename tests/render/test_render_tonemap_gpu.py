@@ -79,3 +79,33 @@ def test_exposure_change_reuses_the_hdr_frame(renderer, smooth_probe, monkeypatc
     renderer.render(cam, s.copy(env_yaw=30.0), 32, 32)  # a real change redraws
     assert calls == [1]
     monkeypatch.undo()
+
+
+@pytest.mark.parametrize("origin", [(0, 0), (13, 7)])
+def test_render_into_a_callers_framebuffer(renderer, gl_ctx, smooth_probe, origin):
+    """The GUI path: the frame lands in the caller's framebuffer at its viewport, unchanged."""
+    renderer.set_probe("smooth", smooth_probe)
+    cam = OrbitCamera(azimuth=33.0, elevation=12.0, distance=3.0, target=(0, 0, 0))
+    s = RenderSettings(exposure=0.5, show_model=False)
+    w, h = 40, 24
+    target = gl_ctx.texture((64, 40), 4)
+    fbo = gl_ctx.framebuffer([target])
+    try:
+        fbo.clear(0.0, 0.0, 0.0, 1.0)
+        out = renderer.render(cam, s, w, h, fbo=fbo, viewport=(*origin, w, h))
+        assert out is fbo
+        assert gl_ctx.viewport == (*origin, w, h)
+        full = np.flipud(np.frombuffer(fbo.read(components=3), np.uint8).reshape(40, 64, 3))
+        x0, y0 = origin
+        region = full[40 - y0 - h: 40 - y0, x0: x0 + w]
+        np.testing.assert_array_equal(region, renderer.read_ldr())
+        outside = np.ones((40, 64), bool)
+        outside[40 - y0 - h: 40 - y0, x0: x0 + w] = False
+        assert full[outside].max() == 0
+        # an exposure-only change reaches the caller's framebuffer too
+        renderer.render(cam, s.copy(exposure=3.0), w, h, fbo=fbo, viewport=(*origin, w, h))
+        brighter = np.flipud(np.frombuffer(fbo.read(components=3), np.uint8).reshape(40, 64, 3))
+        assert brighter[40 - y0 - h: 40 - y0, x0: x0 + w].astype(int).sum() > region.astype(int).sum()
+    finally:
+        fbo.release()
+        target.release()

@@ -1,0 +1,22 @@
+// Copy the 8-bit frame into a caller's framebuffer at a viewport offset (used when the GUI's
+// 3D view does not start at the framebuffer's origin; otherwise a blit is used).
+#version 330 core
+
+#if defined VERTEX_SHADER
+
+void main() {
+    vec2 p = vec2(float((gl_VertexID << 1) & 2), float(gl_VertexID & 2)) * 2.0 - 1.0;
+    gl_Position = vec4(p, 0.0, 1.0);
+}
+
+#elif defined FRAGMENT_SHADER
+
+uniform sampler2D u_src;
+uniform ivec2 u_offset;
+out vec4 f_color;
+
+void main() {
+    f_color = texelFetch(u_src, ivec2(gl_FragCoord.xy) - u_offset, 0);
+}
+
+#endif
