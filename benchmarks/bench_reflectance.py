@@ -120,6 +120,32 @@ def bench_speed(quick: bool) -> None:
         )
 
 
+def bench_median(quick: bool) -> None:
+    from relightviewer.intrinsic.weiss2001 import masked_median
+
+    n, h, w = (26, 384, 512) if quick else (26, 768, 1024)
+    rng = np.random.default_rng(0)
+    x = rng.standard_normal((n, h, w), dtype=np.float32)
+    x[rng.random(x.shape) < 0.05] = np.nan
+    print(f"### Masked median over t of a ({n}, {h}, {w}) float32 stack, 5 % invalid (NaN), one thread\n")
+    print("| implementation | time | ratio |")
+    print("|---|---|---|")
+    t0 = time.perf_counter()
+    ref = np.nanmedian(x, axis=0)
+    t_nan = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    med, count = masked_median(x.copy())
+    t_sort = time.perf_counter() - t0
+    assert np.allclose(med[count > 0], ref[count > 0])
+    t0 = time.perf_counter()
+    np.median(np.nan_to_num(x), axis=0)
+    t_plain = time.perf_counter() - t0
+    print(f"| masked_median (sort, NaNs last, middle valid entries) | {t_sort:.2f} s | 1.00 |")
+    print(f"| np.nanmedian | {t_nan:.2f} s | {t_nan / t_sort:.1f} |")
+    print(f"| np.median (no mask: wrong with invalid samples) | {t_plain:.2f} s | {t_plain / t_sort:.1f} |")
+    print()
+
+
 def bench_accuracy(quick: bool) -> None:
     from relightviewer.intrinsic import estimate_reflectance, lmse, synthetic_wall
 
@@ -274,6 +300,7 @@ def main() -> None:
         f"## Reflectance (Weiss 2001) — {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {os.cpu_count()} CPUs\n"
     )
     bench_speed(args.quick)
+    bench_median(args.quick)
     bench_accuracy(args.quick)
     bench_poisson()
     bench_everett()

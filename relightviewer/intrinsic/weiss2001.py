@@ -100,6 +100,11 @@ def as_image_list(images) -> list[np.ndarray]:
         Images of different sizes or channel counts.
     """
     if isinstance(images, np.ndarray):
+        if images.ndim == 3 and images.shape[-1] in (3, 4):
+            raise InputError(
+                f"an array of shape {images.shape} is ambiguous (one RGB image, or {images.shape[0]} grey images "
+                f"{images.shape[2]} pixels wide?); pass a list of images or an (N, H, W, C) array"
+            )
         if images.ndim == 3:
             images = images[..., None]
         if images.ndim != 4:
@@ -500,11 +505,12 @@ def weiss_reflectance(
     med = median_log_gradients(
         ims, mask, dark=dark, saturation=saturation, workers=workers, progress=progress, progress_span=(0.0, 0.8)
     )
-    if not np.any(med.count.min(axis=2) > 0):
-        raise InputError(
-            "no usable pixel: every pixel is zero/dark, saturated or masked out in every image "
-            f"(dark={dark}, saturation={saturation})"
-        )
+    for ch in range(c):
+        if not np.any(med.count[..., ch] > 0):
+            raise InputError(
+                f"no usable pixel{f' in channel {ch}' if c > 1 else ''}: every sample is zero/dark, saturated "
+                f"or masked out in every image (dark={dark}, saturation={saturation})"
+            )
     log_r = np.empty((h, w, c), np.float64)
     fft_workers = workers if workers is not None else -1
     for ch in range(c):

@@ -216,6 +216,12 @@ def test_errors():
         estimate_reflectance(np.zeros((3, 8, 8, 3), np.float32))
     with pytest.raises(InputError):
         estimate_reflectance(good, method="retinex")
+    with pytest.raises(InputError, match="ambiguous"):
+        estimate_reflectance(good[0])  # one RGB image, not a stack
+    red = good.copy()
+    red[..., 1] = 0.0
+    with pytest.raises(InputError, match="channel 1"):
+        estimate_reflectance(red)
 
 
 def test_progress_and_cancel(wall):
