@@ -1,0 +1,120 @@
+"""Viewer frame costs with the panel, offscreen on EGL (no window), at 1920×1080 by default.
+
+What a frame of the viewer costs in its states — idle (nothing changed), an exposure change
+(a uniform update: only the tone-mapping pass runs again), a camera change (the HDR pass runs
+again) — with the ImGui panel built and drawn by the project's renderer, plus the UI alone.
+The peer is the thesis's approach to an exposure change: tone-mapping the HDR frame again in
+software (numpy, the same equation, :func:`relightviewer.render.tonemap.tonemap_reference`).
+
+Run:  .venv/bin/python benchmarks/bench_gui.py [--size 1920x1080] [--frames 20]
+Prints markdown tables (copy into benchmarks/gui.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import statistics
+import time
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--size", default="1920x1080")
+    parser.add_argument("--frames", type=int, default=20)
+    args = parser.parse_args()
+    width, height = (int(v) for v in args.size.lower().split("x"))
+
+    import moderngl
+    from imgui_bundle import imgui
+
+    from relightviewer.gui import panels
+    from relightviewer.gui.backend import RendererBackend
+    from relightviewer.gui.imgui_renderer import ImGuiRenderer
+    from relightviewer.gui.state import AppState
+    from relightviewer.render.tonemap import tonemap_reference
+
+    ctx = moderngl.create_context(standalone=True, backend="egl")
+    target = ctx.simple_framebuffer((width, height))
+    t0 = time.perf_counter()
+    backend = RendererBackend(ctx)
+    load_s = time.perf_counter() - t0
+    state = AppState(backend, camera=backend.framed_camera())
+    state.set_view_size(width, height)
+    imgui.create_context()
+    imgui.get_io().set_ini_filename(None)
+    ui = ImGuiRenderer(ctx)
+    io = imgui.get_io()
+    io.display_size = imgui.ImVec2(width, height)
+    io.delta_time = 1 / 60
+    io.add_mouse_pos_event(width * 0.6, height * 0.5)
+
+    def frame(scene: bool = True, draw_ui: bool = True) -> None:
+        state.poll()
+        imgui.new_frame()
+        if draw_ui:
+            panels.draw_ui(state)
+        imgui.render()
+        target.use()
+        if scene:
+            backend.render(state.camera, state.settings, width, height, target)
+            backend.hdr_at(width * 0.6, height * 0.5)
+        ui.render(imgui.get_draw_data())
+        ctx.finish()
+
+    def timed(setup, n: int, **kw) -> tuple[float, float]:
+        """Median wall ms of a frame, and median CPU ms of ``setup`` (the state change)."""
+        walls, cpus = [], []
+        for i in range(n):
+            a = time.perf_counter()
+            setup(i)
+            b = time.perf_counter()
+            frame(**kw)
+            walls.append(time.perf_counter() - a)
+            cpus.append(b - a)
+        return 1000 * statistics.median(walls), 1000 * statistics.median(cpus)
+
+    for _ in range(5):  # warm up: shader variants, font atlas, first HDR pass
+        frame()
+    n = args.frames
+    rows = []
+    rows.append(("idle (nothing changed)", *timed(lambda i: None, n)))
+    rows.append(("exposure change (uniform)", *timed(lambda i: state.set_exposure(-2 + 0.1 * (i % 40)), n)))
+    rows.append(("gamma change (uniform)", *timed(lambda i: state.set_gamma(1.8 + 0.05 * (i % 20)), n)))
+
+    def orbit(i):
+        state.mouse_press("left")
+        state.mouse_drag(3, 0)
+        state.mouse_release("left")
+
+    rows.append(("camera orbit (HDR pass)", *timed(orbit, n)))
+    rows.append(("UI only (no scene)", *timed(lambda i: None, n, scene=False)))
+    rows.append(("scene only (no panel), exposure change",
+                 *timed(lambda i: state.set_exposure(-2 + 0.1 * (i % 40)), n, draw_ui=False)))  # fmt: skip
+
+    # the peer: re-tone-mapping the HDR frame in software for each exposure change
+    hdr = backend.read_hdr()
+    soft = []
+    for i in range(max(3, n // 4)):
+        a = time.perf_counter()
+        tonemap_reference(hdr, exposure=-2 + 0.1 * i, gamma=2.2)
+        soft.append(time.perf_counter() - a)
+    soft_ms = 1000 * statistics.median(soft)
+
+    renderer_name = ctx.info.get("GL_RENDERER", "?")
+    print(f"Viewer frame cost, {width}x{height}, {renderer_name}, {platform.processor() or platform.machine()}, "
+          f"median of {n} frames (default scene loaded in {load_s:.2f} s)\n")  # fmt: skip
+    print("| frame | wall ms / frame | CPU ms of the state change | software re-tone-map ms ÷ frame ms |")
+    print("|---|---:|---:|---:|")
+    for name, wall, cpu in rows:
+        print(f"| {name} | {wall:.2f} | {cpu:.4f} | {soft_ms / wall:.2f} |")
+    print(f"| peer: numpy re-tone-map of the HDR frame (thesis: software) | {soft_ms:.2f} | - | 1.00 |")
+    print()
+    print(f"ImGui renderer: {ui.stats['created']} texture(s) created, {ui.stats['updated']} updates, "
+          f"{ui.stats['draw_calls']} draw calls in total")  # fmt: skip
+    ui.shutdown()
+    backend.release()
+
+
+if __name__ == "__main__":
+    main()
