@@ -166,7 +166,7 @@ def latlong_patches(latlong: np.ndarray, source_height: int | None = None, *, mi
     for y0 in range(0, height, step):
         y1 = min(height, y0 + step)
         block = np.asarray(arr[y0:y1], dtype=np.float64).reshape(y1 - y0, wc, f, 3)
-        cols = np.einsum("hbgc,bgk->hbck", block, col_w, optimize=True)  # (h, wc, 3ch, [Σ, Σsin, Σcos])
+        cols = np.matmul(block.transpose(0, 1, 3, 2), col_w)  # (h, wc, 3ch, [Σ, Σsin, Σcos])
         a0, a1 = y0 // f, y1 // f
         cols = cols.reshape(a1 - a0, f, wc, 3, 3)
         rw = row_w[a0:a1]  # (a, f, 3): band, s2, cs
@@ -416,23 +416,27 @@ def exact_irradiance_latlong(
     v_r = mx * a_ * sp + my * c_ - mz * a_ * cp
     v_t = mx * c_ * sp - my * a_ - mz * c_ * cp
     v_p = mx * cp + mz * sp
-    sig = np.stack([v_r, v_t, v_p], axis=2)  # (hs, ws, 3 terms, 3 channels)
+    # Full-resolution (or uniform) patches have V ∥ e_r: the first-order kernels are skipped.
+    first_order = bool(max(np.abs(v_t).max(), np.abs(v_p).max()) > 1e-9 * np.abs(v_r).max(initial=0.0))
+    sigs = [v_r, v_t, v_p] if first_order else [v_r]  # each (hs, ws, 3 channels)
     if ws >= wo:
         r = ws // wo
         offset = np.arange(grid) + 0.5 * (r - 1)  # Δφ index for conv[r·i]
     else:
         r = wo // ws
         offset = np.arange(grid) - 0.5 * (r - 1)
-        stuffed = np.zeros((hs, grid) + sig.shape[2:])
-        stuffed[:, ::r] = sig
-        sig = stuffed
+        for i, v in enumerate(sigs):
+            stuffed = np.zeros((hs, grid, 3))
+            stuffed[:, ::r] = v
+            sigs[i] = stuffed
     delta = 2.0 * np.pi * offset / grid
     cos_d, sin_d = np.cos(delta), np.sin(delta)
-    sig_hat = np.fft.rfft(sig, axis=1)  # (hs, nk, 3, 3)
+    # (nk, hs, 3) per term: frequency-major for the batched matrix products below.
+    sig_hats = [np.ascontiguousarray(np.fft.rfft(v, axis=1).transpose(1, 0, 2)) for v in sigs]
     theta_o = np.pi * (np.arange(ho) + 0.5) / ho
     st_o, ct_o = np.sin(theta_o)[:, None, None], np.cos(theta_o)[:, None, None]
     nk = grid // 2 + 1
-    e_hat = np.zeros((ho, nk, 3), dtype=np.complex128)
+    e_hat = np.zeros((nk, ho, 3), dtype=np.complex128)
     chunk = max(1, (1 << 20) // (ho * grid))
     for s0 in range(0, hs, chunk):
         s1 = min(hs, s0 + chunk)
@@ -440,9 +444,12 @@ def exact_irradiance_latlong(
         c = ca[None, s0:s1, None]
         rho = spread[None, s0:s1, None]
         t = (st_o * a) * cos_d + ct_o * c  # n·e_r, (ho, s, grid)
-        step = np.clip((t + rho) / (2.0 * np.maximum(rho, 1e-300)), 0.0, 1.0)  # c'(t)
-        k_t = step * ((st_o * c) * cos_d - ct_o * a)  # c'·n·e_θ
-        k_p = step * (st_o * sin_d)  # c'·n·e_φ
+        if first_order:
+            step = np.clip((t + rho) / (2.0 * np.maximum(rho, 1e-300)), 0.0, 1.0)  # c'(t)
+            k_t = step * ((st_o * c) * cos_d - ct_o * a)  # c'·n·e_θ
+            k_p = step * (st_o * sin_d)  # c'·n·e_φ
+        else:
+            k_t = k_p = None
         q = np.abs(t)
         np.subtract(rho, q, out=q)
         np.maximum(q, 0.0, out=q)
@@ -450,9 +457,10 @@ def exact_irradiance_latlong(
         q /= 4.0 * np.maximum(rho, 1e-300)
         np.maximum(t, 0.0, out=t)
         t += q  # c(t)
-        for kern, term in ((t, 0), (k_t, 1), (k_p, 2)):
-            e_hat += np.einsum("osk,skc->okc", np.fft.rfft(kern, axis=-1), sig_hat[s0:s1, :, term])
+        for kern, sig_hat in zip((t, k_t, k_p), sig_hats):
+            k_hat = np.fft.rfft(kern, axis=-1).transpose(2, 0, 1)  # (nk, ho, s)
+            e_hat += np.matmul(k_hat, sig_hat[:, s0:s1])
         report(progress, s1 / hs, f"exact irradiance from {ws}x{hs}")
-    conv = np.fft.irfft(e_hat, n=grid, axis=1)
+    conv = np.fft.irfft(e_hat, n=grid, axis=0).transpose(1, 0, 2)  # (ho, grid, 3)
     out = conv[:, :: grid // wo] if ws >= wo else conv
     return np.maximum(out, 0.0).astype(np.float32)
