@@ -48,7 +48,16 @@ from relightviewer.synth.sky import (
 from relightviewer.synth.textures import ground_texture, handmade_wall_texture, roof_texture, srgb_encode
 from relightviewer.synth.wallday import WallRenderer
 
-__all__ = ["BuildConfig", "STEPS", "build_assets", "sky_model", "scene_document", "reflectance_errors"]
+__all__ = [
+    "BuildConfig",
+    "STEPS",
+    "build_assets",
+    "compare_assets",
+    "step_files",
+    "sky_model",
+    "scene_document",
+    "reflectance_errors",
+]
 
 #: Build steps in order; :func:`build_assets` can run a subset (``steps=``).
 STEPS = ("meshes", "textures", "probes", "walls", "scene")
@@ -337,3 +346,83 @@ def build_assets(
         atomic_write_bytes(out / "scene.json", text.encode("utf-8"))
     report(progress, 1.0, "done")
     return report_doc
+
+
+def _obj_numbers(path: Path) -> np.ndarray:
+    values = []
+    for line in path.read_text(encoding="ascii").splitlines():
+        if line[:2] in ("v ", "vt", "vn"):
+            values.extend(float(x) for x in line.split()[1:])
+    return np.asarray(values)
+
+
+def _close_json(a, b, rtol: float) -> bool:
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_close_json(a[k], b[k], rtol) for k in a)
+    if isinstance(a, list) and isinstance(b, list):
+        return len(a) == len(b) and all(_close_json(x, y, rtol) for x, y in zip(a, b))
+    if isinstance(a, int | float) and isinstance(b, int | float) and not isinstance(a, bool):
+        return bool(np.isclose(a, b, rtol=rtol, atol=1e-9))
+    return a == b
+
+
+def compare_assets(reference, candidate, names=None, *, rtol: float = 1e-3) -> list[str]:
+    """Differences between two built asset folders; an empty list means they agree.
+
+    Files are compared by content, with float tolerance: images by decoded pixels
+    (``|a − b| ≤ rtol·max|a| + one RGBE/8-bit step``), OBJ files by their numbers, JSON by value
+    (numbers to ``rtol``; ``build_report.json`` to 5 %: its errors are statistics over
+    thousands of pixels).  ``names`` restricts the comparison (default: every file of
+    ``reference`` except ``inputs/``).
+    """
+    from relightviewer.imageio import read_image
+
+    reference, candidate = Path(reference), Path(candidate)
+    if names is None:
+        names = sorted(p.name for p in reference.iterdir() if p.is_file())
+    problems = []
+    for name in names:
+        a, b = reference / name, candidate / name
+        if not a.exists() or not b.exists():
+            problems.append(f"{name}: missing in {reference if not a.exists() else candidate}")
+            continue
+        if a.read_bytes() == b.read_bytes():
+            continue
+        suffix = a.suffix.lower()
+        if suffix in (".hdr", ".exr", ".png"):
+            x, y = read_image(a).astype(np.float64), read_image(b).astype(np.float64)
+            if x.shape != y.shape:
+                problems.append(f"{name}: shape {x.shape} vs {y.shape}")
+                continue
+            step = 1.0 / 255.0 if suffix == ".png" else 2.0 ** -7  # an 8-bit code / an RGBE mantissa step
+            tol = rtol * np.abs(x) + step * np.maximum(np.abs(x).max(axis=-1, keepdims=True), 1.0 / 255.0)
+            bad = np.abs(x - y) > tol
+            if suffix == ".png":
+                bad = np.abs(x - y) > 1.5 / 255.0
+            if np.mean(bad) > 1e-3:
+                problems.append(f"{name}: {100 * np.mean(bad):.2f} % of the pixels differ")
+        elif suffix == ".obj":
+            x, y = _obj_numbers(a), _obj_numbers(b)
+            if x.shape != y.shape or not np.allclose(x, y, atol=1e-5):
+                problems.append(f"{name}: geometry differs")
+        elif suffix == ".json":
+            tol = 0.05 if name == "build_report.json" else rtol
+            if not _close_json(json.loads(a.read_text()), json.loads(b.read_text()), tol):
+                problems.append(f"{name}: content differs")
+        else:
+            problems.append(f"{name}: bytes differ")
+    return problems
+
+
+def step_files(config: BuildConfig | None = None, steps=STEPS) -> list[str]:
+    """Names of the files the given build steps write (without ``inputs/``)."""
+    config = config or BuildConfig()
+    names = {
+        "meshes": [f"{n}.obj" for n in ("walls", "windows", "end_walls", "end_windows", "roof", "ground")],
+        "textures": ["wall_texture.png", "end_wall_texture.png", "roof.png", "ground.png"],
+        "probes": [f"sky_{_hhmm(h)}.hdr" for h in config.probe_hours] + ["sky_overcast.hdr"],
+        "walls": [f"{t}_{k}" for t in ("wall", "end_wall") for k in ("radiance.hdr", "reflectance.exr")]
+        + ["build_report.json"],
+        "scene": ["scene.json"],
+    }
+    return [n for s in steps for n in names[s]]

@@ -193,10 +193,12 @@ class WallRenderer:
     def irradiance(self, model: SkyModel) -> np.ndarray:
         """Irradiance ``(H, W, 3) float64`` on the facade (radiance unit × sr)."""
         dirs, contrib = sky_cells(model, self.facade.normal, self.sky_rows, self.cell_samples)
-        if self._visibility is None or self._cell_dirs is None or not np.array_equal(dirs, self._cell_dirs):
+        e = np.zeros((self.height.size, 3))
+        if not np.any(contrib):
+            dirs, contrib = dirs[:0], contrib[:0]  # black sky: no visibility to compute
+        elif self._visibility is None or self._cell_dirs is None or not np.array_equal(dirs, self._cell_dirs):
             self._cell_dirs = dirs
             self._visibility = self._sky_visibility(dirs)
-        e = np.zeros((self.height.size, 3))
         for k0 in range(0, len(dirs), 32):
             e += self._visibility[k0 : k0 + 32].T.astype(np.float64) @ contrib[k0 : k0 + 32]
         e = e.reshape(self.height.shape + (3,))
