@@ -117,12 +117,15 @@ def accuracy(probes, curves, shot: float = 0.01, read: float = 0.002) -> list[st
     return rows
 
 
-def _best(fn, repeats: int) -> float:
-    best = np.inf
+def _interleaved(fns: dict, repeats: int) -> dict:
+    """Best time of each function over ``repeats`` rounds; one round runs every function once, so
+    all of them see the same (shared, noisy) machine load."""
+    best = {k: np.inf for k in fns}
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
+        for k, fn in fns.items():
+            t0 = time.perf_counter()
+            fn()
+            best[k] = min(best[k], time.perf_counter() - t0)
     return best
 
 
@@ -148,12 +151,16 @@ def timing(repeats: int, default_threads: int) -> list[str]:
 
     for label, codes, times in stacks:
         stack = as_stack(codes, times, check_order=False)
-        t_resp = _best(lambda stack=stack: recover_response(stack), repeats)
         curve = recover_response(stack)
-        t_merge = _best(lambda stack=stack, curve=curve: merge_exposures(stack, response=curve), repeats)
-        t_total = _best(lambda stack=stack: merge_exposures(stack), repeats)
-        t_cv1 = _best(lambda codes=codes, times=times: opencv_hdr(codes, times, 1), repeats)
-        t_cvd = _best(lambda codes=codes, times=times: opencv_hdr(codes, times, default_threads), repeats)
+        fns = {
+            "resp": lambda stack=stack: recover_response(stack),
+            "merge": lambda stack=stack, curve=curve: merge_exposures(stack, response=curve),
+            "total": lambda stack=stack: merge_exposures(stack),
+            "cv1": lambda codes=codes, times=times: opencv_hdr(codes, times, 1),
+            "cvd": lambda codes=codes, times=times: opencv_hdr(codes, times, default_threads),
+        }
+        best = _interleaved(fns, repeats)
+        t_resp, t_merge, t_total, t_cv1, t_cvd = (best[k] for k in ("resp", "merge", "total", "cv1", "cvd"))
         cv2.setNumThreads(default_threads)
         rows.append(
             f"| {label} | {t_resp * 1e3:.0f} ms | {t_merge * 1e3:.0f} ms | {t_total * 1e3:.0f} ms | "
@@ -171,7 +178,7 @@ def timing(repeats: int, default_threads: int) -> list[str]:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="one probe, fewer repeats")
-    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--repeats", type=int, default=7)
     args = ap.parse_args(argv)
     if not DATA.is_dir():
         print(f"shared data not found at {DATA}; nothing to benchmark")

@@ -122,19 +122,24 @@ def solve_response_debevec(
 
 
 def _solve_schur(Z, W2, lt, n, smooth, anchor) -> np.ndarray:
+    """Eliminate the per-sample unknowns: ``S = G_gg − G_gx D⁻¹ G_xg`` (``D`` diagonal), then Cholesky.
+
+    ``G_gx D⁻¹ G_xg = Σ_i b_i b_iᵀ / c_i`` with ``b_i`` the sample's P weights² at its codes; its
+    ``N·P²`` entries are accumulated with one ``bincount`` (cheaper than a sparse product).
+    """
     N, P = Z.shape
     zf = Z.ravel()
-    w2f = W2.ravel()
     cvec = W2.sum(axis=1)
-    diag = np.bincount(zf, w2f, minlength=n)
+    diag = np.bincount(zf, W2.ravel(), minlength=n)
     b_g = np.bincount(zf, (W2 * lt[None, :]).ravel(), minlength=n)
     b_x = -(W2 * lt[None, :]).sum(axis=1)
-    rows = np.repeat(np.arange(N), P)
-    Gx = sp.csr_matrix((-w2f, (zf, rows)), shape=(n, N))  # duplicates are summed
-    GxD = Gx @ sp.diags(1.0 / cvec)
-    S = smooth + np.diag(diag) - (GxD @ Gx.T).toarray()
+    scaled = W2 / np.sqrt(cvec)[:, None]  # b_i / sqrt(c_i)
+    pair_index = (Z[:, :, None] * n + Z[:, None, :]).ravel()
+    pair_weight = (scaled[:, :, None] * scaled[:, None, :]).ravel()
+    S = smooth + np.diag(diag) - np.bincount(pair_index, pair_weight, minlength=n * n).reshape(n, n)
+    # G_gx D⁻¹ b_x: sample i contributes −W2_ij · b_x,i / c_i at code Z_ij
+    rhs = b_g - np.bincount(zf, (-W2 * (b_x / cvec)[:, None]).ravel(), minlength=n)
     S[anchor, anchor] += 1.0
-    rhs = b_g - GxD @ b_x
     try:
         return scipy.linalg.cho_solve(scipy.linalg.cho_factor(S), rhs)
     except (np.linalg.LinAlgError, scipy.linalg.LinAlgError):
