@@ -61,6 +61,32 @@ uniform samplerCube u_env;
 #if defined MATERIAL_GLOSSY
 uniform float u_roughness;
 uniform float u_env_max_lod;
+// Prefiltered glossy levels when the probe has them (u_glossy_count > 0): level i is the
+// environment prefiltered for roughness i / (count - 1); otherwise the environment's mip chain.
+uniform int u_glossy_count;
+uniform samplerCube u_glossy0;
+uniform samplerCube u_glossy1;
+uniform samplerCube u_glossy2;
+uniform samplerCube u_glossy3;
+uniform samplerCube u_glossy4;
+uniform samplerCube u_glossy5;
+
+vec3 glossy_level(int i, vec3 d) {
+    if (i <= 0) return textureLod(u_glossy0, d, 0.0).rgb;
+    if (i == 1) return textureLod(u_glossy1, d, 0.0).rgb;
+    if (i == 2) return textureLod(u_glossy2, d, 0.0).rgb;
+    if (i == 3) return textureLod(u_glossy3, d, 0.0).rgb;
+    if (i == 4) return textureLod(u_glossy4, d, 0.0).rgb;
+    return textureLod(u_glossy5, d, 0.0).rgb;
+}
+
+vec3 glossy_lookup(vec3 d) {
+    if (u_glossy_count <= 0) return textureLod(u_env, d, u_roughness * u_env_max_lod).rgb;
+    float x = clamp(u_roughness, 0.0, 1.0) * float(u_glossy_count - 1);
+    int lo = int(floor(x));
+    int hi = min(lo + 1, u_glossy_count - 1);
+    return mix(glossy_level(lo, d), glossy_level(hi, d), x - float(lo));
+}
 #endif
 
 in vec3 v_world;
@@ -97,7 +123,7 @@ void main() {
 #else
     vec3 r = reflect(-v, n);
   #if defined MATERIAL_GLOSSY
-    vec3 refl = textureLod(u_env, env_dir(r), u_roughness * u_env_max_lod).rgb;
+    vec3 refl = glossy_lookup(env_dir(r));
   #else
     vec3 refl = textureLod(u_env, env_dir(r), 0.0).rgb;
   #endif

@@ -48,9 +48,13 @@ from relightviewer.render.shaders import program_sources
 from relightviewer.render.tonemap import TONEMAP_IDS
 from relightviewer.scene.model import MATERIAL_TYPES, Part, ProbeSource, Scene, default_material
 
-__all__ = ["SceneRenderer", "ShaderCompileError", "GpuProbe"]
+__all__ = ["SceneRenderer", "ShaderCompileError", "GpuProbe", "MAX_GLOSSY_LEVELS"]
 
 _UNIT_ENV, _UNIT_TEX0, _UNIT_TEX1, _UNIT_TEX2, _UNIT_HDR = 0, 1, 2, 3, 4
+_UNIT_GLOSSY = 5  # 5 … 10
+
+#: Prefiltered glossy levels a probe may carry (samplers u_glossy0 … u_glossy5 in model.glsl).
+MAX_GLOSSY_LEVELS = 6
 
 
 class ShaderCompileError(RelightError):
@@ -66,9 +70,12 @@ class GpuProbe:
     sh: np.ndarray  # (9, 3) float32, coefficients of E
     size: int
     max_lod: float
+    glossy: list = field(default_factory=list)  # prefiltered glossy cubes, roughness 0 … 1
 
     def release(self) -> None:
         self.cube.release()
+        for t in self.glossy:
+            t.release()
 
 
 @dataclass
@@ -262,9 +269,11 @@ class SceneRenderer:
             computed from the probe on the fly when neither this nor ``diffuse`` is given.
         diffuse : (6, N, N, 3) or lat-long array, optional
             A precomputed diffuse (irradiance) probe; projected to SH for per-pixel evaluation.
-        glossy_levels : list of (6, n, n, 3) arrays, optional
-            Prefiltered glossy cubes, each half the size of the previous, the first the size of
-            the environment cube; used as its mip levels (else plain GL mipmaps are built).
+        glossy_levels : list of probe arrays, optional
+            Up to :data:`MAX_GLOSSY_LEVELS` prefiltered glossy probes (cubes or lat-longs, any
+            sizes), level ``i`` prefiltered for roughness ``i / (len − 1)``; glossy materials
+            interpolate between them.  Without them glossy materials read the environment's
+            box-filtered mip chain at level ``roughness · log2(N)``.
         """
         if probe is None:
             return self.use_probe(name)
@@ -287,30 +296,38 @@ class SceneRenderer:
         else:
             sh = probe_irradiance_sh(image, layout, self.sh_window)
         n = cube.shape[1]
-        tex = self.ctx.texture_cube((n, n), 3, np.ascontiguousarray(cube, dtype=np.float32).tobytes(), dtype="f4")
-        levels = int(math.log2(n)) if n & (n - 1) == 0 else int(math.floor(math.log2(n)))
+        tex = self._cube_texture(cube)
+        levels = float(math.floor(math.log2(n)))
+        glossy = []
         if glossy_levels:
-            tex.build_mipmaps()
-            for level, g in enumerate(glossy_levels[1:], start=1):
-                g = np.ascontiguousarray(g, dtype=np.float32)
-                if g.shape != (6, max(n >> level, 1), max(n >> level, 1), 3):
-                    raise InputError(f"probe {name!r}: glossy level {level} has shape {g.shape}, expected "
-                                     f"(6, {max(n >> level, 1)}, {max(n >> level, 1)}, 3)")
-                for face in range(6):
-                    tex.write(face, g[face].tobytes(), level=level)
-            levels = len(glossy_levels) - 1
-        else:
-            tex.build_mipmaps()
-        tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+            if len(glossy_levels) > MAX_GLOSSY_LEVELS:
+                raise InputError(f"probe {name!r}: at most {MAX_GLOSSY_LEVELS} glossy levels, got {len(glossy_levels)}")
+            try:
+                glossy = [self._cube_texture(probe_to_cube(np.asarray(g))) for g in glossy_levels]
+            except (ValueError, RelightError) as exc:
+                for t in glossy:
+                    t.release()
+                tex.release()
+                raise InputError(f"probe {name!r}: bad glossy level ({exc})") from exc
         old = self._probes.pop(name, None)
         if old is not None:
             old.release()
-        gp = GpuProbe(name, tex, sh, n, float(levels))
+        gp = GpuProbe(name, tex, sh, n, levels, glossy)
         self._probes[name] = gp
         if select:
             self.probe_name = name
         self._hdr_key = None
         return gp
+
+    def _cube_texture(self, cube: np.ndarray) -> moderngl.TextureCube:
+        cube = np.ascontiguousarray(cube, dtype=np.float32)
+        if not np.isfinite(cube).all():
+            raise InputError("probe: non-finite radiance values")
+        n = cube.shape[1]
+        tex = self.ctx.texture_cube((n, n), 3, cube.tobytes(), dtype="f4")
+        tex.build_mipmaps()
+        tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+        return tex
 
     def use_probe(self, name: str) -> GpuProbe:
         """Make an uploaded probe (or one of the scene's, loading it now) current."""
@@ -459,6 +476,12 @@ class SceneRenderer:
             _set(prog, "u_roughness", float(material.roughness))
             _set(prog, "u_env_max_lod", probe.max_lod)
             _set(prog, "u_env", _UNIT_ENV)
+            if material.type == "glossy":
+                _set(prog, "u_glossy_count", len(probe.glossy))
+                for i in range(MAX_GLOSSY_LEVELS):
+                    tex = probe.glossy[min(i, len(probe.glossy) - 1)] if probe.glossy else probe.cube
+                    tex.use(_UNIT_GLOSSY + i)
+                    _set(prog, f"u_glossy{i}", _UNIT_GLOSSY + i)
             texs = self._part_textures(part, settings.wall_mode)
             for unit, tex, uname in zip((_UNIT_TEX0, _UNIT_TEX1, _UNIT_TEX2), texs, ("u_tex0", "u_tex1", "u_tex2"),
                                         strict=True):

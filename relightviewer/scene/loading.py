@@ -38,6 +38,10 @@ DEFAULT_MODEL_SIZE = 20.0
 
 _LINEAR_SUFFIXES = (".hdr", ".pic", ".rgbe", ".exr")
 
+#: Part names the camera does not frame unless the part says ``"focus": true`` (a large ground
+#: plane would otherwise push the camera far away).
+_GROUND_NAMES = ("ground", "terrain", "floor", "lawn")
+
 
 def srgb_to_linear(c: np.ndarray) -> np.ndarray:
     """IEC 61966-2-1 sRGB decoding of values in [0, 1]; float32 out."""
@@ -241,7 +245,9 @@ def _parse_material(where: str, name: str, spec: dict) -> Material:
 def load_scene(folder_or_json) -> Scene:
     """Read a scene folder (or its ``scene.json``), docs/scene_format.md version 1.
 
-    Meshes and textures are read now; probes lazily (:meth:`ProbeSource.load`).
+    Meshes and textures are read now; probes lazily (:meth:`ProbeSource.load`).  A part may carry
+    ``"focus": false`` to be left out of camera framing (the default for parts named ground,
+    terrain, floor or lawn).
     """
     path = Path(folder_or_json)
     json_path = path / "scene.json" if path.is_dir() else path
@@ -301,11 +307,15 @@ def load_scene(folder_or_json) -> Scene:
         if tset is not None and tset not in texture_sets:
             raise FormatError(f"{json_path}: part {pname!r} names texture set {tset!r}, which 'texture_sets' lacks")
         texture = load_texture(resolve(spec["texture"], f"part {pname!r} texture")) if "texture" in spec else None
+        focus = spec.get("focus", str(pname).lower() not in _GROUND_NAMES)
+        if not isinstance(focus, bool):
+            raise FormatError(f"{json_path}: part {pname!r} 'focus' must be true or false, got {focus!r}")
         for k, sub in enumerate(_trimesh_parts(mesh_path, _read_trimesh(mesh_path))):
             sub.name = pname if k == 0 else f"{pname}.{k}"
             sub.material = material
             sub.texture = texture if texture is not None else sub.texture
             sub.texture_set = tset
+            sub.focus = focus
             parts.append(sub)
 
     probes = []

@@ -127,3 +127,40 @@ def test_default_scene_renders(renderer):
         ldr = renderer.read_ldr()
         assert ldr.std() > 5  # not blank
         assert np.isfinite(renderer.read_hdr()).all()
+
+
+@pytest.mark.parametrize("roughness, expected", [(0.0, 1.0), (0.5, 3.0), (0.625, 3.5), (1.0, 5.0)])
+def test_glossy_uses_the_given_prefiltered_levels(renderer, roughness, expected):
+    """Glossy reflection interpolates the given glossy levels at roughness·(levels − 1)."""
+    n = 16
+    env = np.full((6, n, n, 3), 1.0, np.float32)
+    levels = [np.full((6, max(n >> k, 1), max(n >> k, 1), 3), float(k + 1), np.float32) for k in range(5)]
+    mat = Material("g", "glossy", albedo=(0.0, 0.0, 0.0), f0=(1.0, 1.0, 1.0), roughness=roughness)
+    renderer.set_scene(Scene("g", [_front_quad(mat)]))
+    renderer.set_probe("glossy", env, glossy_levels=levels)
+    assert len(renderer.probe.glossy) == 5
+    renderer.render(FRONT, RenderSettings(), 9, 9)
+    assert renderer.read_hdr()[4, 4, 0] == pytest.approx(expected, rel=1e-3)
+
+
+def test_glossy_without_levels_reads_the_mip_chain(renderer, smooth_probe):
+    """Without glossy levels, roughness 1 reads the environment's last mip level: the mean of
+    the cube face the reflected ray hits (+Z for a quad facing the camera)."""
+    from relightviewer.render.lighting import probe_to_cube
+
+    mat = Material("g", "glossy", albedo=(0.0, 0.0, 0.0), f0=(1.0, 1.0, 1.0), roughness=1.0)
+    renderer.set_scene(Scene("g", [_front_quad(mat)]))
+    renderer.set_probe("smooth", smooth_probe)
+    renderer.render(FRONT, RenderSettings(), 9, 9)
+    cube = probe_to_cube(smooth_probe)
+    np.testing.assert_allclose(renderer.read_hdr()[4, 4], cube[4].reshape(-1, 3).mean(axis=0), rtol=2e-3)
+
+
+def test_glossy_levels_are_checked(renderer):
+    from relightviewer.errors import InputError
+
+    env = np.ones((6, 8, 8, 3), np.float32)
+    with pytest.raises(InputError, match="glossy level"):
+        renderer.set_probe("bad", env, glossy_levels=[env, np.ones((5, 8, 8, 3), np.float32)])
+    with pytest.raises(InputError, match="at most 6"):
+        renderer.set_probe("bad", env, glossy_levels=[env] * 7)

@@ -242,3 +242,15 @@ def test_part_and_material_validation():
         Material("m", "glossy", roughness=2.0)
     with pytest.raises(ValueError, match="ior"):
         Material("m", "glass", ior=0.5)
+
+
+def test_ground_parts_are_not_framed(tmp_path):
+    doc = json.loads(json.dumps(GOOD))
+    doc["parts"].append({"name": "ground", "mesh": "walls.obj"})
+    doc["parts"].append({"name": "plinth", "mesh": "walls.obj", "focus": False})
+    scene = load_scene(_write_scene(tmp_path / "s", doc))
+    assert [p.focus for p in scene.parts] == [True, True, False, False]
+    doc["parts"][-1]["focus"] = "no"
+    (tmp_path / "s" / "scene.json").write_text(json.dumps(doc))
+    with pytest.raises(FormatError, match="focus"):
+        load_scene(tmp_path / "s")
