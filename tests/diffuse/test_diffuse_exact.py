@@ -144,7 +144,8 @@ def test_black_probe_gives_zero_everywhere():
 
 def test_two_by_one_probe_works_everywhere():
     probe = np.array([[[1.0, 2.0, 3.0], [4.0, 0.5, 0.0]]], np.float32)
-    maps = [irradiance_map(probe, m, layout=lay, size=4) for m in ("sh", "exact", "auto") for lay in ("latlong", "cube")]
+    maps = [irradiance_map(probe, m, layout=lay, size=4) for m in ("sh", "exact", "auto")
+            for lay in ("latlong", "cube")]
     for e in maps:
         assert np.all(np.isfinite(e)) and e.min() >= 0
     # total power: the mean of E over the sphere is π × mean radiance (area-weighted)
