@@ -200,10 +200,12 @@ def merge_weights(stack: ExposureStack, curve: ResponseCurve, method: str = "deb
     N = 2**stack.bit_depth
     if weights is None:
         weights = "noise" if method == "debevec1997" else METHODS[method]
+    n = curve.n_codes
+    if _is_noise(weights) and stack.bit_depth == 16 and (n & (n - 1) or n < 16):
+        weights = "hat"  # binned noise statistics need power-of-two bins (a hand-made curve may not have them)
     if _is_noise(weights):
         if method != "debevec1997":
             raise InputError("noise weights are estimated for the log-domain merge; use method debevec1997")
-        n = curve.n_codes
         if samples is None:
             samples = _samples(stack, n, n_samples, None, None)
         if samples.max() >= n:

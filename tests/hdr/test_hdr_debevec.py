@@ -248,3 +248,12 @@ def test_wrong_time_order_warns(radiance):
         as_stack(st.codes, st.times)
     with pytest.warns(HdrWarning, match="share the exposure time"):
         as_stack(st.codes, [0.1, 0.2, 0.2], check_order=False)
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (2, 1), (1, 5)])
+def test_tiny_images(shape):
+    rad = np.random.default_rng(0).random((*shape, 3)) + 0.1
+    st = make_stack(rad, [0.1, 0.5, 2.0], "gamma")
+    res = merge_exposures(st.codes, st.times)
+    assert res.radiance.shape == (*shape, 3)
+    assert np.all(np.isfinite(res.radiance)) and np.all(res.radiance > 0)
