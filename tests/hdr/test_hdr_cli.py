@@ -108,3 +108,26 @@ def test_bad_input_exits_2_with_one_line(bracket, capsys):
         capsys.readouterr()
         assert main(["hdr", *args, "-q"]) == 2, args
         _one_line_error(capsys, text)
+
+
+def test_times_from_exif(tmp_path, capsys):
+    from PIL import Image, TiffImagePlugin
+
+    st = make_stack(scene(32, 48), [1 / 500, 1 / 125, 1 / 30, 1 / 8], "gamma", seed=1)
+    paths = []
+    for k, (codes, t) in enumerate(zip(st.codes, st.times)):
+        exif = Image.Exif()
+        exif[33434] = TiffImagePlugin.IFDRational(1, round(1 / t))  # ExposureTime
+        p = tmp_path / f"e{k}.png"
+        Image.fromarray(codes).save(p, exif=exif.tobytes())
+        paths.append(str(p))
+    out = tmp_path / "exif.hdr"
+    assert main(["hdr", "merge", *paths, "-o", str(out), "-q"]) == 0
+    rad = read_image(out)
+    assert np.all(np.isfinite(rad)) and np.all(rad > 0)
+    # the same merge with the times given explicitly is identical
+    lst = tmp_path / "l.txt"
+    lst.write_text("".join(f"e{k}.png 1/{round(1 / t)}\n" for k, t in enumerate(st.times)))
+    out2 = tmp_path / "list.hdr"
+    assert main(["hdr", "merge", *paths, "--times", str(lst), "-o", str(out2), "-q"]) == 0
+    assert np.array_equal(read_image(out2), rad)
