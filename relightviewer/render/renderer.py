@@ -197,6 +197,44 @@ class SceneRenderer:
             self.use_probe(name)
         self._scene_version += 1
 
+    def invalidate(self, textures: bool = False) -> None:
+        """Force the next :meth:`render` to redraw the scene (after editing the scene in place).
+
+        ``textures=True`` also drops the uploaded base textures so they are uploaded again from
+        the scene's current arrays (needed after changing an array's contents in place; a new
+        array object is uploaded on first use anyway).
+        """
+        self._hdr_key = None
+        self._ldr_key = None
+        if textures:
+            for t in self._textures.values():
+                t.texture.release()
+            self._textures = {}
+            self._texture_refs = []
+
+    def set_wall_texture(self, slot: str, image: np.ndarray) -> None:
+        """Replace one map of every texture set of the scene (the wall switch's ``slot``:
+        ``"radiance"``, ``"reflectance"`` or ``"texture"``) by a linear ``(H, W, 3)`` image; a scene
+        without texture sets gets it as every part's base texture (``"texture"`` only)."""
+        if self.scene is None:
+            raise RuntimeError("no scene")
+        if slot not in ("radiance", "reflectance", "texture"):
+            raise ValueError(f"slot must be radiance, reflectance or texture, got {slot!r}")
+        image = np.ascontiguousarray(image, dtype=np.float32)
+        if image.ndim != 3 or image.shape[2] != 3:
+            raise InputError(f"a texture must be an (H, W, 3) image, got shape {image.shape}")
+        if not np.isfinite(image).all():
+            raise InputError("the texture has non-finite values (NaN or inf)")
+        if self.scene.texture_sets:
+            for ts in self.scene.texture_sets.values():
+                setattr(ts, slot, image)
+        elif slot == "texture":
+            for part in self.scene.parts:
+                part.texture = image
+        else:
+            raise InputError(f"this model has no wall texture set, so it has no {slot} map to replace")
+        self.invalidate(textures=True)
+
     def _release_scene(self) -> None:
         for gp in self._parts:
             gp.release()

@@ -164,3 +164,22 @@ def test_glossy_levels_are_checked(renderer):
         renderer.set_probe("bad", env, glossy_levels=[env, np.ones((5, 8, 8, 3), np.float32)])
     with pytest.raises(InputError, match="at most 6"):
         renderer.set_probe("bad", env, glossy_levels=[env] * 7)
+
+
+def test_set_wall_texture_and_invalidate(renderer):
+    renderer.set_scene(_wall_scene())
+    renderer.set_probe("white", np.ones((8, 16, 3), np.float32))
+    renderer.render(FRONT, RenderSettings(wall_mode="texture"), 16, 16)
+    assert renderer.read_hdr()[8, 8, 2] == pytest.approx(0.25, rel=1e-3)
+    renderer.set_wall_texture("texture", np.full((2, 2, 3), (0.5, 0.0, 0.0), np.float32))
+    renderer.render(FRONT, RenderSettings(wall_mode="texture"), 16, 16)
+    np.testing.assert_allclose(renderer.read_hdr()[8, 8], [0.5, 0.0, 0.0], atol=1e-4)
+    # in-place edits need invalidate(textures=True)
+    renderer.scene.texture_sets["wall"].texture[:] = (0.0, 0.125, 0.0)
+    renderer.invalidate(textures=True)
+    renderer.render(FRONT, RenderSettings(wall_mode="texture"), 16, 16)
+    np.testing.assert_allclose(renderer.read_hdr()[8, 8], [0.0, 0.125, 0.0], atol=1e-4)
+    from relightviewer.errors import InputError
+
+    with pytest.raises(InputError, match="non-finite"):
+        renderer.set_wall_texture("reflectance", np.full((2, 2, 3), np.nan, np.float32))
