@@ -22,6 +22,9 @@ examples:
   relightviewer render -o shot.png --hdr-out shot.exr --probe sky.hdr --exposure -2 --gamma 2.2
   relightviewer render -o house.png --model house.obj --texture house.png --camera 45,20,30
   relightviewer render -o walls.png --wall compare --shading thesis --tonemap aces --size 1920x1080
+  relightviewer render -o dusk.png --probe-name "late afternoon" --camera=-40,10 --exposure -1.5
+
+A negative azimuth needs the `=` form (--camera=-40,10) so it is not read as an option.
 """
 
 MODEL_HELP_MATERIALS = ("diffuse", "mirror", "glass", "glossy")
