@@ -40,6 +40,7 @@ from relightviewer.render.settings import RenderSettings
 __all__ = ["ViewerOptions", "ViewerApp", "ScriptDriver", "run_viewer", "check_display", "WINDOW_CLASSES"]
 
 WINDOW_CLASSES = ("pyglet", "glfw", "headless")
+_UNDEFINED = "undefined"  # moderngl-window's value for a key a window library does not have
 
 
 @dataclass
@@ -85,12 +86,14 @@ class ViewerApp(mglw.WindowConfig):
         self.state = AppState(self.backend, settings=settings, camera=self.backend.framed_camera(),
                               inputs=inputs + list(opts.extra_inputs))  # fmt: skip
         self.state.set_view_size(*self.wnd.buffer_size)
-        # Files from the command line load like File > Open: in the background, errors in the panel.
-        for action, path in (("open_model", opts.model), ("open_probe", opts.probe),
-                             ("open_texture", opts.texture)):  # fmt: skip
+        # Files from the command line load like File > Open: in the background, errors in the
+        # panel; applied in this order (the texture goes onto the new model, not the old scene).
+        previous = None
+        for action, path in (("open_model", opts.model), ("open_texture", opts.texture),
+                             ("open_probe", opts.probe)):  # fmt: skip
             if path is not None:
                 try:
-                    getattr(self.state, action)(path)
+                    previous = getattr(self.state, action)(path, after=previous)
                 except RelightError as exc:
                     self.state.error(str(exc))
         self._closed = False
@@ -122,7 +125,12 @@ class ViewerApp(mglw.WindowConfig):
         imgui.render()
 
         self.wnd.use()
-        self.backend.render(state.camera, state.settings, buf_w, buf_h, self.wnd.fbo)
+        try:
+            self.backend.render(state.camera, state.settings, buf_w, buf_h, self.wnd.fbo)
+        except RelightError as exc:  # e.g. a probe that vanished with its scene: show the current one
+            state.error(str(exc))
+            state.settings.probe = self.backend.current_probe()
+            self.backend.render(state.camera, state.settings, buf_w, buf_h, self.wnd.fbo)
         self._update_readout()
         request = state.take_pending_screenshot()
         if request is not None:
@@ -237,11 +245,15 @@ class ViewerApp(mglw.WindowConfig):
             "ENTER": imgui.Key.enter, "ESCAPE": imgui.Key.escape, "A": imgui.Key.a, "C": imgui.Key.c,
             "V": imgui.Key.v, "X": imgui.Key.x, "Y": imgui.Key.y, "Z": imgui.Key.z,
         }  # fmt: skip
-        return {getattr(keys, name): key for name, key in pairs.items() if hasattr(keys, name)}
+        # the headless window has no key codes (all "undefined"): map nothing there
+        return {getattr(keys, name): key for name, key in pairs.items()
+                if getattr(keys, name, _UNDEFINED) != _UNDEFINED}  # fmt: skip
 
     def on_key_event(self, key, action, modifiers) -> None:
         io = imgui.get_io()
         keys = self.wnd.keys
+        if key == _UNDEFINED:
+            return
         down = action == keys.ACTION_PRESS
         io.add_key_event(imgui.Key.mod_ctrl, bool(modifiers.ctrl))
         io.add_key_event(imgui.Key.mod_shift, bool(modifiers.shift))
@@ -378,7 +390,9 @@ class ScriptDriver:
             self.pending.append(lambda: app.on_mouse_scroll_event(0.0, float(s.get("steps", 1))))
         elif "key" in step:
             keys = app.wnd.keys
-            key = getattr(keys, str(step["key"]).upper())
+            key = getattr(keys, str(step["key"]).upper(), _UNDEFINED)
+            if key == _UNDEFINED:
+                raise RuntimeError(f"script: key {step['key']!r} has no code in a {app.options.window} window")
             mods = type("Mods", (), {"ctrl": False, "shift": False, "alt": False})()
             app.on_key_event(key, keys.ACTION_PRESS, mods)
             self.pending.append(lambda: app.on_key_event(key, keys.ACTION_RELEASE, mods))

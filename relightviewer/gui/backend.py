@@ -85,6 +85,10 @@ class RendererBackend:
         self.renderer.set_scene(scene if scene is not None else default_scene())
         #: bumped on every upload: the window re-reads the HDR value under the cursor
         self.revision = 0
+        #: probes known to be on the GPU (the scene's others load on first use)
+        self._uploaded: set[str] = {self.renderer.probe_name}
+        #: probes of a replaced scene kept selectable after opening a model: name -> ProbeSource
+        self._detached: dict = {}
 
     # -- queries -------------------------------------------------------------------------------
     @property
@@ -92,10 +96,15 @@ class RendererBackend:
         return self.renderer.scene
 
     def probe_names(self) -> list[str]:
-        return list(self.renderer.probe_names())
+        names = list(self.renderer.probe_names())
+        return names + [n for n in self._detached if n not in names]
 
     def current_probe(self) -> str | None:
         return self.renderer.probe_name
+
+    def probe_ready(self, name: str) -> bool:
+        """Whether selecting ``name`` needs no CPU work (else :meth:`prepare_scene_probe` first)."""
+        return name in self._uploaded
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         return self.scene.bounds(focus_only=True)
@@ -119,41 +128,61 @@ class RendererBackend:
         which then lights the scene instead of the renderer's own SH fit."""
         return prepare_probe_image(name, image, None, self.renderer.cube_size, progress, diffuse=diffuse)
 
-    def add_probe(self, prepared: PreparedProbe) -> str:
-        self.renderer.set_probe(prepared.name, prepared.cube, layout="cube", irradiance_sh=prepared.irradiance_sh)
+    def _source(self, name: str):
+        scene = self.renderer.scene
+        if scene is not None and name in scene.probe_names():
+            return scene.probe(name)
+        if name in self._detached:
+            return self._detached[name]
+        raise InputError(f"no probe named {name!r}; known: {', '.join(self.probe_names()) or 'none'}")
+
+    def prepare_scene_probe(self, name: str, progress) -> PreparedProbe:
+        """CPU part of selecting a scene probe that is not on the GPU yet (worker thread)."""
+        source = self._source(name)
+        progress(0.0, f"reading {source.file.name if source.file else name}")
+        image, layout = source.load()
+        return prepare_probe_image(name, image, layout, self.renderer.cube_size, _scaled(progress, 0.2, 1))
+
+    def add_probe(self, prepared: PreparedProbe, select: bool = True) -> str:
+        self.renderer.set_probe(prepared.name, prepared.cube, layout="cube", irradiance_sh=prepared.irradiance_sh,
+                                select=select)  # fmt: skip
+        self._uploaded.add(prepared.name)
         self.revision += 1
         return prepared.name
 
     # -- models --------------------------------------------------------------------------------
     def prepare_model(self, path: Path, progress):
-        """Read a model (OBJ/glTF/GLB/PLY) or a scene (folder or scene.json).  A model brings no
-        probes, so the current scene's probes are prepared again to carry over."""
+        """Read a model (OBJ/glTF/GLB/PLY) or a scene (folder or scene.json) (worker thread).
+
+        A model brings no probes; the renderer releases the old scene's probes with it, so the
+        current one is prepared here to stay lit, and the others stay selectable (prepared when
+        chosen)."""
         path = Path(path)
         progress(0.0, f"reading {path.name}")
-        if path.is_dir() or path.suffix.lower() == ".json":
-            scene = load_scene(path)
-        else:
-            scene = load_model(path)
-        carried: list[PreparedProbe] = []
+        scene = load_scene(path) if path.is_dir() or path.suffix.lower() == ".json" else load_model(path)
+        carried, detached = None, {}
         old = self.renderer.scene
-        if not scene.probes and old is not None and old.probes:
-            # Keep the old scene's probes lit: they are released with the old scene, so
-            # prepare them here (CPU) and upload them as the viewer's own probes.
-            for i, source in enumerate(old.probes):
-                image, layout = source.load()
-                carried.append(prepare_probe_image(source.name, image, layout, self.renderer.cube_size,
-                                                   _scaled(progress, 0.3 + 0.7 * i / len(old.probes),
-                                                           0.3 + 0.7 * (i + 1) / len(old.probes))))  # fmt: skip
+        current = self.renderer.probe_name
+        if not scene.probes and old is not None:
+            detached = {**self._detached, **{p.name: p for p in old.probes}}
+            if current in detached:
+                progress(0.5, f"keeping probe {current}")
+                image, layout = detached[current].load()
+                carried = prepare_probe_image(current, image, layout, self.renderer.cube_size,
+                                              _scaled(progress, 0.5, 1))  # fmt: skip
         progress(1.0, "ready to upload")
-        return scene, carried, self.renderer.probe_name
+        return scene, carried, detached, current
 
     def set_model(self, prepared) -> None:
-        scene, carried, current = prepared
-        self.renderer.set_scene(scene)
-        for probe in carried:
-            self.renderer.set_probe(probe.name, probe.cube, layout="cube", irradiance_sh=probe.irradiance_sh,
-                                    select=False)  # fmt: skip
-        if not scene.probes and current in self.renderer.probe_names():
+        scene, carried, detached, current = prepared
+        old = self.renderer.scene
+        released = set(old.probe_names()) if old is not None else set()
+        self.renderer.set_scene(scene)  # releases the old scene's probes
+        self._detached = detached
+        self._uploaded = (self._uploaded - released) | {self.renderer.probe_name}
+        if carried is not None:
+            self.add_probe(carried)
+        elif not scene.probes and current in self._uploaded:
             self.renderer.use_probe(current)
         self.revision += 1
 
@@ -198,6 +227,7 @@ class RendererBackend:
     # -- frames --------------------------------------------------------------------------------
     def render(self, camera, settings, width: int, height: int, fbo) -> None:
         self.renderer.render(camera, settings, width, height, fbo=fbo)
+        self._uploaded.add(self.renderer.probe_name)
 
     def read_ldr(self) -> np.ndarray:
         return self.renderer.read_ldr()

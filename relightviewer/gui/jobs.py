@@ -62,12 +62,17 @@ class Job:
         Full traceback for failures that are not :class:`RelightError` (programming errors).
     on_done : callable or None
         Called by :meth:`JobRunner.poll` on the main thread as ``on_done(job)``.
+    after : Job or None
+        A job whose result must be applied first: this job runs at once, but its ``on_done``
+        waits until ``after`` has been handed back (e.g. a texture for a model being loaded).
     """
 
-    def __init__(self, name: str, fn: Callable[[Callable[[float, str], None]], Any], on_done=None):
+    def __init__(self, name: str, fn: Callable[[Callable[[float, str], None]], Any], on_done=None,
+                 after: Job | None = None):  # fmt: skip
         self.name = name
         self.fn = fn
         self.on_done = on_done
+        self.after = after
         self.state = "running"
         self.fraction = 0.0
         self.message = "starting"
@@ -158,9 +163,10 @@ class JobRunner:
     def __init__(self):
         self._jobs: list[Job] = []
 
-    def submit(self, name: str, fn, on_done=None) -> Job:
-        """Start ``fn(progress)`` on a new worker thread; ``on_done(job)`` runs in :meth:`poll`."""
-        job = Job(name, fn, on_done=on_done)
+    def submit(self, name: str, fn, on_done=None, after: Job | None = None) -> Job:
+        """Start ``fn(progress)`` on a new worker thread; ``on_done(job)`` runs in :meth:`poll`
+        (after ``after``'s, when given)."""
+        job = Job(name, fn, on_done=on_done, after=after)
         self._jobs.append(job)
         return job.start()
 
@@ -170,14 +176,21 @@ class JobRunner:
         return [j for j in self._jobs if j.running]
 
     def poll(self) -> list[Job]:
-        """Remove finished jobs, call their ``on_done`` (main thread) and return them."""
-        finished = [j for j in self._jobs if not j.running]
-        if finished:
-            self._jobs = [j for j in self._jobs if j.running]
-        for job in finished:
-            if job.on_done is not None:
-                job.on_done(job)
-        return finished
+        """Remove finished jobs, call their ``on_done`` (main thread) in submission order — a
+        job submitted ``after`` another waits for it — and return them."""
+        handed: list[Job] = []
+        progressed = True
+        while progressed:
+            progressed = False
+            for job in list(self._jobs):
+                if job.running or (job.after is not None and job.after in self._jobs):
+                    continue
+                self._jobs.remove(job)
+                handed.append(job)
+                progressed = True
+                if job.on_done is not None:
+                    job.on_done(job)
+        return handed
 
     def cancel_all(self) -> None:
         for job in self._jobs:

@@ -151,7 +151,8 @@ class AppState:
         self.inputs: list[Path] = [Path(p) for p in inputs]
         self.probes: list[str] = list(backend.probe_names())
         if self.settings.probe is None and self.probes:
-            self.settings.probe = self.probes[0]
+            current = getattr(backend, "current_probe", lambda: None)()
+            self.settings.probe = current if current in self.probes else self.probes[0]
         self.messages: deque[Message] = deque(maxlen=self.MAX_MESSAGES)
         self.dialog: Dialog | None = None
         self.screenshot_path = "screenshot.png"
@@ -237,13 +238,23 @@ class AppState:
             self.settings.show_background = bool(show)
             self._changed()
 
-    def select_probe(self, name: str) -> None:
-        """Light with (and show) the probe ``name`` — one of :attr:`probes`."""
+    def select_probe(self, name: str) -> Job | None:
+        """Light with (and show) the probe ``name`` — one of :attr:`probes`.
+
+        A probe that is not on the GPU yet (a scene probe used for the first time) is prepared in
+        a background job and selected when it is ready; that job is returned."""
         if name not in self.probes:
             raise InputError(f"no probe named {name!r}; loaded: {', '.join(self.probes) or 'none'}")
+        ready = getattr(self.backend, "probe_ready", None)
+        if ready is not None and not ready(name):
+            return self.runner.submit(
+                f"Load probe {name}", lambda progress: self.backend.prepare_scene_probe(name, progress),
+                on_done=self._apply_probe,
+            )  # fmt: skip
         if self.settings.probe != name:
             self.settings.probe = name
             self._changed()
+        return None
 
     # -- camera --------------------------------------------------------------------------------
     def mouse_press(self, button: str) -> None:
@@ -360,14 +371,14 @@ class AppState:
             raise InputError(f"{p}: is a folder, not a {what} file")
         return p
 
-    def open_probe(self, path: str | Path) -> Job:
+    def open_probe(self, path: str | Path, after: Job | None = None) -> Job:
         """Load a probe file (any layout) in the background; when done it is added to the probe
-        switch and selected."""
+        switch and selected.  ``after``: apply only once that job has been applied."""
         p = self._existing_file(path, "probe")
         self.inputs.append(p)
         return self.runner.submit(
             f"Open probe {p.name}", lambda progress: self.backend.prepare_probe(p, progress),
-            on_done=self._apply_probe,
+            on_done=self._apply_probe, after=after,
         )  # fmt: skip
 
     def _apply_probe(self, job: Job) -> None:
@@ -384,7 +395,7 @@ class AppState:
         self._changed()
         self.info(f"probe {name!r} loaded ({job.elapsed:.1f} s)")
 
-    def open_model(self, path: str | Path) -> Job:
+    def open_model(self, path: str | Path, after: Job | None = None) -> Job:
         """Load a model (OBJ, glTF/GLB, PLY, or a scene folder/scene.json) in the background."""
         p = Path(str(path).strip()).expanduser()
         if not str(path).strip():
@@ -394,7 +405,7 @@ class AppState:
         self.inputs.append(p)
         return self.runner.submit(
             f"Open model {p.name}", lambda progress: self.backend.prepare_model(p, progress),
-            on_done=self._apply_model,
+            on_done=self._apply_model, after=after,
         )  # fmt: skip
 
     def _apply_model(self, job: Job) -> None:
@@ -415,7 +426,7 @@ class AppState:
         self._changed()
         self.info(f"model loaded ({job.elapsed:.1f} s)")
 
-    def open_texture(self, path: str | Path, slot: str = "texture") -> Job:
+    def open_texture(self, path: str | Path, slot: str = "texture", after: Job | None = None) -> Job:
         """Replace one slot of the wall texture set (``texture``, ``radiance``, ``reflectance``)
         with an image file, in the background; the wall switch moves to that slot."""
         if slot not in TEXTURE_SLOTS:
@@ -424,7 +435,7 @@ class AppState:
         self.inputs.append(p)
         return self.runner.submit(
             f"Open texture {p.name}", lambda progress: self.backend.prepare_texture(p, progress),
-            on_done=lambda job: self._apply_texture(job, slot),
+            on_done=lambda job: self._apply_texture(job, slot), after=after,
         )  # fmt: skip
 
     def _apply_texture(self, job: Job, slot: str) -> None:

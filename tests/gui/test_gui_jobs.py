@@ -108,3 +108,23 @@ def test_several_jobs_at_once(n):
     assert runner.wait_all(5)
     assert sorted(j.result for j in runner.poll()) == [0, 1, 4]
     assert all(j.elapsed >= 0 for j in jobs)
+
+
+def test_after_orders_results_not_work():
+    runner = JobRunner()
+    gate = threading.Event()
+    applied = []
+
+    def slow(progress):
+        gate.wait(5)
+        return "model"
+
+    first = runner.submit("model", slow, on_done=lambda j: applied.append(j.result))
+    second = runner.submit("texture", lambda progress: "texture", on_done=lambda j: applied.append(j.result),
+                           after=first)  # fmt: skip
+    assert second.wait(5)  # the second job's work is done at once ...
+    assert runner.poll() == [] and applied == []  # ... but its result waits for the first
+    gate.set()
+    assert runner.wait_all(5)
+    assert [j.name for j in runner.poll()] == ["model", "texture"]
+    assert applied == ["model", "texture"]

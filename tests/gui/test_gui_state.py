@@ -39,7 +39,7 @@ class FakeBackend:
             raise FormatError(f"{path}: not a probe")
         return ("probe", Path(path).stem)
 
-    def prepare_probe_array(self, name, image, progress):
+    def prepare_probe_array(self, name, image, progress, diffuse=None):
         return ("probe", name)
 
     def add_probe(self, prepared):
@@ -302,3 +302,36 @@ def test_readout_and_snapshot(state):
 def test_initial_settings_validated():
     with pytest.raises(ValueError):
         AppState(FakeBackend(), settings=RenderSettings(gamma=-1.0))
+
+
+class LazyBackend(FakeBackend):
+    """Scene probes that need preparing before they can be selected (like the GL backend's)."""
+
+    def __init__(self):
+        super().__init__()
+        self.ready = {"noon"}
+
+    def current_probe(self):
+        return "noon"
+
+    def probe_ready(self, name):
+        return name in self.ready
+
+    def prepare_scene_probe(self, name, progress):
+        self._wait(progress)
+        return ("probe", name)
+
+    def add_probe(self, prepared):
+        self.ready.add(prepared[1])
+        return super().add_probe(prepared)
+
+
+def test_selecting_an_unprepared_probe_loads_it_in_the_background():
+    state = AppState(LazyBackend())
+    state.backend.gate = threading.Event()
+    job = state.select_probe("overcast")
+    assert job is not None and state.settings.probe == "noon"  # still lit by the old one
+    state.backend.gate.set()
+    finish(state)
+    assert state.settings.probe == "overcast" and state.last_error is None
+    assert state.select_probe("noon") is None and state.settings.probe == "noon"  # ready: at once

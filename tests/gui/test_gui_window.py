@@ -113,6 +113,14 @@ def run(tmp_path_factory):
         {"wait": 1},
         {"wait_jobs": 20},
         {"report": f"{f}/r7.json"},
+        {"call": ["select_probe", "noon"]},
+        {"wait": 1},
+        {"wait_jobs": 60},
+        {"wait": 2},
+        {"screenshot": {"png": f"{f}/h.png"}},
+        {"wait": 1},
+        {"wait_jobs": 20},
+        {"report": f"{f}/r8.json"},
     ]
     script = d / "script.json"
     script.write_text(json.dumps({"timeout": 90, "steps": steps}))
@@ -125,7 +133,7 @@ def run(tmp_path_factory):
     ]  # fmt: skip
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=180, env=env, cwd=d)
     assert proc.returncode == 0, f"viewer failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}"
-    reports = [json.loads((d / f"r{i}.json").read_text()) for i in range(8)]
+    reports = [json.loads((d / f"r{i}.json").read_text()) for i in range(9)]
     return d, reports, proc
 
 
@@ -252,3 +260,13 @@ def test_model_opened_keeps_probes_and_reframes(run):
     assert r7["camera"]["distance"] < r6["camera"]["distance"]  # framed on the smaller model
     g = _img(d / "g.png")
     assert g.std() > 5
+
+
+def test_probe_of_the_replaced_scene_still_selectable(run):
+    d, reports, _ = run
+    if "noon" not in reports[6]["probes"]:
+        pytest.skip("the default scene has no probe named 'noon' (the script selects it)")
+    r8 = reports[8]
+    assert r8["settings"]["probe"] == "noon"
+    assert not [t for level, t in r8["messages"] if level == "error"]
+    assert np.abs(_img(d / "h.png") - _img(d / "g.png")).mean() > 1  # relit by another probe
