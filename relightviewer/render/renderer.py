@@ -176,7 +176,13 @@ class SceneRenderer:
     @property
     def compiled_variants(self) -> set[str]:
         """Material types whose model variant has been compiled."""
-        return {dict(k[1]) and next(iter(dict(k[1]))).split("_", 1)[1].lower() for k in self._programs if k[1]}
+        return {
+            name.split("_", 1)[1].lower()
+            for program, defines in self._programs
+            if program == "model.glsl"
+            for name, _ in defines
+            if name.startswith("MATERIAL_")
+        }
 
     # -- scene -------------------------------------------------------------------------------
     def set_scene(self, scene: Scene) -> None:
