@@ -148,7 +148,6 @@ class SceneRenderer:
         self._copy = self._program("copy.glsl")
         self._copy_vao = ctx.vertex_array(self._copy, [])
         self._white = ctx.texture((1, 1), 3, np.ones(3, np.float32).tobytes(), dtype="f4")
-        self._scratch: moderngl.Texture | None = None
         self._scene_version = 0
         # a neutral constant probe so a frame can be drawn before any probe is given
         self.set_probe("neutral", np.full((6, 4, 4, 3), 0.5, np.float32))
@@ -186,9 +185,11 @@ class SceneRenderer:
 
     # -- scene -------------------------------------------------------------------------------
     def set_scene(self, scene: Scene) -> None:
-        """Upload a scene's meshes and textures (replacing the previous scene) and compile the
-        shader variants of the material types it uses.  When the scene has probes, its default
-        probe becomes current (loaded on first use)."""
+        """Upload a scene's meshes (replacing the previous scene) and compile the shader variants
+        of the material types it uses; base textures are uploaded when a frame first needs them.
+        When the scene has probes, its default probe is loaded and becomes current (the others
+        load when selected); the previous scene's probes are released, probes given with
+        :meth:`set_probe` are kept."""
         self._release_scene()
         self.scene = scene
         for part in scene.parts:
