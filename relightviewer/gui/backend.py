@@ -38,7 +38,8 @@ def _scaled(progress, lo: float, hi: float):
 
 
 def prepare_probe_image(name: str, image: np.ndarray, layout: str | None, cube_size: int | None,
-                        progress=None, diffuse: np.ndarray | None = None) -> PreparedProbe:  # fmt: skip
+                        progress=None, diffuse: np.ndarray | None = None,
+                        sh_window: str | None = "dering") -> PreparedProbe:  # fmt: skip
     """CPU part of loading a probe of any layout: cube map + SH irradiance (worker thread).
 
     Parameters
@@ -51,6 +52,9 @@ def prepare_probe_image(name: str, image: np.ndarray, layout: str | None, cube_s
         A precomputed irradiance map E of this probe (the diffuse tool's result); its SH
         projection lights the scene.  Default: the SH irradiance of ``image`` (the renderer's
         fast method, Ramamoorthi & Hanrahan 2001).
+    sh_window : str or None
+        SH deringing window (the renderer's ``sh_window``), see
+        :func:`relightviewer.render.lighting.probe_irradiance_sh`.
     """
     from relightviewer.render.lighting import diffuse_map_sh, guess_layout, probe_irradiance_sh, probe_to_cube
 
@@ -63,7 +67,10 @@ def prepare_probe_image(name: str, image: np.ndarray, layout: str | None, cube_s
     cube = probe_to_cube(image, layout, None if layout == "cube" else cube_size)
     if progress is not None:
         progress(0.7, "diffuse irradiance (SH)")
-    sh = probe_irradiance_sh(image, layout) if diffuse is None else diffuse_map_sh(np.asarray(diffuse, np.float32))
+    if diffuse is None:
+        sh = probe_irradiance_sh(image, layout, sh_window)
+    else:
+        sh = diffuse_map_sh(np.asarray(diffuse, np.float32))
     if progress is not None:
         progress(1.0, "ready to upload")
     return PreparedProbe(name, cube, np.asarray(sh, dtype=np.float32).reshape(9, 3))
@@ -121,12 +128,16 @@ class RendererBackend:
 
         progress(0.0, f"reading {Path(path).name}")
         image, layout = read_probe(path)
-        return prepare_probe_image(Path(path).stem, image, layout, self.renderer.cube_size, _scaled(progress, 0.2, 1))
+        return self._prepare(Path(path).stem, image, layout, _scaled(progress, 0.2, 1))
 
     def prepare_probe_array(self, name: str, image, progress, diffuse=None) -> PreparedProbe:
         """A probe from an array (a tool's result); ``diffuse``: its precomputed irradiance map,
         which then lights the scene instead of the renderer's own SH fit."""
-        return prepare_probe_image(name, image, None, self.renderer.cube_size, progress, diffuse=diffuse)
+        return self._prepare(name, image, None, progress, diffuse=diffuse)
+
+    def _prepare(self, name, image, layout, progress, diffuse=None) -> PreparedProbe:
+        return prepare_probe_image(name, image, layout, self.renderer.cube_size, progress, diffuse=diffuse,
+                                   sh_window=getattr(self.renderer, "sh_window", "dering"))  # fmt: skip
 
     def _source(self, name: str):
         scene = self.renderer.scene
@@ -141,7 +152,7 @@ class RendererBackend:
         source = self._source(name)
         progress(0.0, f"reading {source.file.name if source.file else name}")
         image, layout = source.load()
-        return prepare_probe_image(name, image, layout, self.renderer.cube_size, _scaled(progress, 0.2, 1))
+        return self._prepare(name, image, layout, _scaled(progress, 0.2, 1))
 
     def add_probe(self, prepared: PreparedProbe, select: bool = True) -> str:
         self.renderer.set_probe(prepared.name, prepared.cube, layout="cube", irradiance_sh=prepared.irradiance_sh,
@@ -168,8 +179,7 @@ class RendererBackend:
             if current in detached:
                 progress(0.5, f"keeping probe {current}")
                 image, layout = detached[current].load()
-                carried = prepare_probe_image(current, image, layout, self.renderer.cube_size,
-                                              _scaled(progress, 0.5, 1))  # fmt: skip
+                carried = self._prepare(current, image, layout, _scaled(progress, 0.5, 1))
         progress(1.0, "ready to upload")
         return scene, carried, detached, current
 

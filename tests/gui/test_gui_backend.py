@@ -1,0 +1,121 @@
+"""The GL scene backend on EGL: the background (CPU) probe path lights exactly like the
+renderer's own, texture swaps redraw, a model keeps the probes, a failed upload changes nothing."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+pytestmark = pytest.mark.gl
+
+SCRIPT = textwrap.dedent(
+    r"""
+    import json, sys
+    from pathlib import Path
+    import moderngl
+    import numpy as np
+    from relightviewer.errors import RelightError
+    from relightviewer.gui.backend import PreparedProbe, RendererBackend
+    from relightviewer.imageio import write_image
+    from relightviewer.render.settings import RenderSettings
+
+    try:
+        ctx = moderngl.create_context(standalone=True, backend="egl")
+    except Exception as exc:
+        print(json.dumps({"skip": f"no EGL context: {exc}"}))
+        sys.exit(0)
+    tmp = Path(sys.argv[1])
+    rng = np.random.default_rng(0)
+    sky = (rng.uniform(0.2, 3.0, (32, 64, 3)) * np.linspace(2, 0.1, 32)[:, None, None]).astype(np.float32)
+    write_image(tmp / "sky.exr", sky)
+    out = {}
+    backend = RendererBackend(ctx)
+    r = backend.renderer
+    noop = lambda fraction, message="": None
+    prepared = backend.prepare_probe(tmp / "sky.exr", noop)
+    backend.add_probe(prepared)
+    mine = r.probe
+    r.set_probe("direct", tmp / "sky.exr")
+    direct = r.probe
+    out["sh_diff"] = float(np.abs(mine.sh - direct.sh).max())
+    out["sh_scale"] = float(np.abs(direct.sh).max())
+    out["cube_size"] = [mine.size, direct.size]
+
+    cam = backend.framed_camera()
+    s = RenderSettings(probe="sky")
+    fbo = ctx.simple_framebuffer((160, 90))
+    backend.render(cam, s, 160, 90, fbo)
+    before = backend.read_hdr()
+    # swap the hand-made wall texture for black: the frame must be redrawn
+    black = np.zeros((8, 8, 3), np.float32)
+    backend.set_wall_texture("texture", backend.prepare_texture_array(black, noop))
+    backend.render(cam, s.copy(wall_mode="texture"), 160, 90, fbo)
+    after = backend.read_hdr()
+    out["texture_changed_pixels"] = float((np.abs(after - before).max(axis=2) > 1e-4).mean())
+
+    # a broken probe upload raises and leaves the current probe
+    bad = PreparedProbe("bad", np.full((6, 4, 4, 3), np.nan, np.float32), np.zeros((9, 3), np.float32))
+    try:
+        backend.add_probe(bad)
+        out["bad_upload"] = "accepted"
+    except RelightError as exc:
+        out["bad_upload"] = str(exc)
+    out["after_bad"] = backend.current_probe()
+    out["names_before_model"] = backend.probe_names()
+
+    # a user model (no probes): the current probe stays, the old scene's probes stay selectable
+    obj = tmp / "tri.obj"
+    obj.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nvn 0 0 1\nf 1/1/1 2/2/1 3/3/1\n")
+    scene_probe = next(n for n in backend.probe_names() if n not in ("sky", "direct"))
+    backend.render(cam, s.copy(probe=scene_probe), 160, 90, fbo)
+    backend.set_model(backend.prepare_model(obj, noop))
+    out["current_after_model"] = backend.current_probe()
+    out["scene_probe"] = scene_probe
+    out["names_after_model"] = backend.probe_names()
+    others = [n for n in out["names_after_model"] if n not in ("sky", "direct", scene_probe)]
+    out["other_ready"] = [backend.probe_ready(n) for n in others]
+    if others:
+        backend.add_probe(backend.prepare_scene_probe(others[0], noop))
+        backend.render(backend.framed_camera(), s.copy(probe=others[0]), 160, 90, fbo)
+        out["selected_other"] = backend.current_probe() == others[0]
+    backend.release()
+    print(json.dumps(out))
+    """
+)
+
+
+@pytest.fixture(scope="module")
+def result(tmp_path_factory):
+    d = tmp_path_factory.mktemp("backend")
+    proc = subprocess.run([sys.executable, "-c", SCRIPT, str(d)], capture_output=True, text=True, timeout=180)
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(proc.stdout.strip().splitlines()[-1])
+    if "skip" in data:
+        pytest.skip(data["skip"])
+    return data
+
+
+def test_background_probe_path_matches_renderer(result):
+    assert result["cube_size"][0] == result["cube_size"][1]
+    assert result["sh_diff"] <= 1e-5 * result["sh_scale"]
+
+
+def test_texture_swap_redraws(result):
+    assert result["texture_changed_pixels"] > 0.01
+
+
+def test_bad_upload_leaves_current_probe(result):
+    assert "non-finite" in result["bad_upload"]
+    assert result["after_bad"] == "sky"  # the probe the last frame used
+
+
+def test_model_keeps_probes(result):
+    assert result["current_after_model"] == result["scene_probe"]
+    assert set(result["names_before_model"]) <= set(result["names_after_model"])
+    assert not any(result["other_ready"])  # prepared only when chosen
+    if "selected_other" in result:
+        assert result["selected_other"]
