@@ -72,3 +72,21 @@ def test_hidden_background_uses_the_colour(renderer, smooth_probe):
     settings = RenderSettings(show_model=False, show_background=False, background_color=(0.1, 2.0, 7e4))
     renderer.render(cam, settings, 8, 8)
     np.testing.assert_allclose(renderer.read_hdr(), np.broadcast_to([0.1, 2.0, 7e4], (8, 8, 3)), rtol=1e-6)
+
+
+def test_a_sun_brighter_than_float16_survives(renderer):
+    """A one-pixel sun of 10^6 (float16 tops out at 65504) comes back finite and above 65504."""
+    img = np.full((64, 128, 3), 0.5, np.float32)
+    img[20, 40] = 1.0e6
+    renderer.set_probe("sun", img)
+    u, v = (40 + 0.5) / 128, (20 + 0.5) / 64
+    theta, phi = np.pi * v, 2 * np.pi * (u - 0.5)
+    d = np.array([np.sin(theta) * np.sin(phi), np.cos(theta), -np.sin(theta) * np.cos(phi)])
+    offset = -d  # the eye sits opposite the view direction
+    cam = OrbitCamera(azimuth=np.degrees(np.arctan2(offset[0], offset[2])), elevation=np.degrees(np.arcsin(offset[1])),
+                      distance=1.0, target=(0, 0, 0), fov_y=8.0)
+    renderer.render(cam, RenderSettings(show_model=False), 32, 32)
+    hdr = renderer.read_hdr()
+    assert np.isfinite(hdr).all()
+    assert hdr.max() > 65504.0
+    assert hdr[12:20, 12:20].max() == hdr.max()  # in the middle of the view
