@@ -12,6 +12,7 @@ import pytest
 from conftest import smooth_radiance
 
 from relightviewer.diffuse.sh import sh_evaluate, sh_irradiance_coeffs, sh_project
+from relightviewer.imageio import read_image, write_image
 from relightviewer.probe.layouts import latlong_directions, latlong_solid_angles
 from relightviewer.render import OrbitCamera, RenderSettings
 from relightviewer.render.lighting import yaw_matrix
@@ -48,14 +49,16 @@ def _camera_facing(n: np.ndarray) -> OrbitCamera:
 
 @pytest.mark.parametrize("normal", [(0, 0, 1), (1, 0, 0), (0, 0.999, 0.04), (-1, 0.4, -0.7), (0.3, -0.8, 0.5)])
 @pytest.mark.parametrize("yaw", [0.0, 90.0, -37.0])
-def test_diffuse_quad_matches_irradiance(renderer, smooth_probe, normal, yaw):
+def test_diffuse_quad_matches_irradiance(renderer, smooth_probe, normal, yaw, tmp_path):
     n = np.asarray(normal, dtype=np.float64)
     n /= np.linalg.norm(n)
     renderer.set_scene(Scene("quad", [_facing_quad(n)]))
     renderer.set_probe("smooth", smooth_probe)
     cam = _camera_facing(n)
     renderer.render(cam, RenderSettings(env_yaw=yaw), 64, 64)
-    hdr = renderer.read_hdr()
+    write_image(tmp_path / "quad.exr", renderer.read_hdr())  # the EXR screenshot path, float32
+    hdr = read_image(tmp_path / "quad.exr")
+    np.testing.assert_array_equal(hdr, renderer.read_hdr())
     centre = hdr[24:40, 24:40].reshape(-1, 3)
     n_probe = yaw_matrix(yaw).astype(np.float64) @ n
     e_sh = sh_evaluate(sh_irradiance_coeffs(sh_project(smooth_probe)), n_probe)
