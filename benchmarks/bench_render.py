@@ -31,8 +31,6 @@ import platform
 import statistics
 import time
 
-import numpy as np
-
 from relightviewer.render import OrbitCamera, RenderSettings
 from relightviewer.render.headless import create_headless_context
 from relightviewer.render.renderer import SceneRenderer
@@ -130,6 +128,7 @@ def main() -> None:
         print(f"\nfull frame: {1e3 / full:.1f} fps at best; exposure change on the GPU is "
               f"{numpy_tm / exp_gpu:.1f}x faster than the numpy tone map and costs "
               f"{rows[3][1]:.2f} ms of CPU ({numpy_tm / max(rows[3][1], 1e-6):.0f}x less CPU than numpy)\n")
+    print(f"load average at the end: {os.getloadavg()[0]:.1f}")
     renderer.release()
     ctx.release()
 
