@@ -148,8 +148,9 @@ def choose_method(
     arr = np.asarray(latlong)
     height, width = arr.shape[:2]
     ref = latlong_patches(arr, reference_height)
-    dirs = latlong_directions(test_size).reshape(-1, 3)
-    e_ref = exact_irradiance(None, dirs, patches=ref)
+    grid = latlong_directions(test_size)  # a grid: exact_irradiance then skips far tile pairs
+    dirs = grid.reshape(-1, 3)
+    e_ref = exact_irradiance(None, grid, patches=ref).reshape(-1, 3)
     candidates: list[Candidate] = []
     lc = sh_project(arr, max(_SH_ORDERS))
     for order in _SH_ORDERS:
@@ -164,7 +165,7 @@ def choose_method(
             continue
         p = coarsen_patches(ref, f)
         coarse[p.height] = p
-        e = exact_irradiance(None, dirs, patches=p)
+        e = exact_irradiance(None, grid, patches=p).reshape(-1, 3)
         candidates.append(
             Candidate("exact", None, p.height, EXACT_ERROR_MARGIN * _error(e, e_ref),
                       estimate_cost("exact", (height, width), n_out, source_height=p.height))

@@ -328,15 +328,85 @@ def exact_irradiance(
     if patches is None:
         patches = latlong_patches(latlong, source_height)
     d = np.asarray(directions, dtype=np.float64)
+    message = f"exact irradiance from {patches.width}x{patches.height}"
+    if d.ndim >= 3 and min(d.shape[-3:-1]) >= 4 and patches.height >= 24 and patches.width >= 24:
+        out = _irradiance_tiled(d, patches, progress, message)
+        return np.maximum(out, 0.0)
     flat = d.reshape(-1, 3)
     spread = patches.spread
 
     def kernel(t, j0, j1, w):
         return clamped_cosine_kernel(t, spread[j0:j1], w)
 
-    out = kernel_sum(flat, patches.directions, patches.irradiance_weights, kernel, progress=progress,
-                     message=f"exact irradiance from {patches.width}x{patches.height}")
+    out = kernel_sum(flat, patches.directions, patches.irradiance_weights, kernel, progress=progress, message=message)
     return np.maximum(out, 0.0).reshape(d.shape[:-1] + (3,))
+
+
+def _tiles(shape2: tuple[int, int], tile: int) -> list[np.ndarray]:
+    """Flat indices of a ``(rows, cols)`` grid cut into ``tile × tile`` tiles (edge tiles smaller)."""
+    rows, cols = shape2
+    idx = np.arange(rows * cols).reshape(rows, cols)
+    return [idx[r : r + tile, c : c + tile].ravel() for r in range(0, rows, tile) for c in range(0, cols, tile)]
+
+
+def _cones(dirs: np.ndarray, groups: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Bounding cone (unit axis, half-angle) of each group of unit directions."""
+    axes = np.stack([dirs[g].sum(axis=0) for g in groups])
+    norm = np.linalg.norm(axes, axis=-1, keepdims=True)
+    axes = np.where(norm > 1e-12, axes / np.maximum(norm, 1e-300), np.array([0.0, 1.0, 0.0]))
+    half = np.array([np.arccos(np.clip(dirs[g] @ a, -1.0, 1.0)).max() for g, a in zip(groups, axes)])
+    return axes, half + 1e-9
+
+
+def _irradiance_tiled(directions: np.ndarray, patches: Patches, progress, message) -> np.ndarray:
+    """Direct summation with tile pairs classified by bounding cones.
+
+    For an output tile and a patch tile whose cones are wholly in front of each other's horizon
+    (every ``n·d ≥ ρ``) the kernel is exactly linear, so the pair's sum is one small product
+    with the tile's summed weights; wholly behind (every ``n·d ≤ −ρ``) it is exactly zero.  Only
+    pairs near the horizon go through the full kernel — the same numbers as the plain sum, at a
+    fraction of the cost.
+    """
+    grid_shape = directions.shape[:-1]
+    lead = int(np.prod(grid_shape[:-2])) if len(grid_shape) > 2 else 1
+    rows, cols = grid_shape[-2:]
+    flat = directions.reshape(lead, rows * cols, 3)
+    out_tile = 8 if min(rows, cols) >= 32 else 4
+    out_groups = [np.asarray(f * rows * cols + t) for f in range(lead) for t in _tiles((rows, cols), out_tile)]
+    dirs = flat.reshape(-1, 3)
+    p_groups = _tiles((patches.height, patches.width), 4)
+    o_axis, o_half = _cones(dirs, out_groups)
+    p_axis, p_half = _cones(patches.directions, p_groups)
+    rho_max = np.array([patches.spread[g].max() for g in p_groups])
+    gamma = np.arccos(np.clip(o_axis @ p_axis.T, -1.0, 1.0))  # (n_ot, n_pt)
+    slack = o_half[:, None] + p_half[None, :]
+    front = (gamma + slack <= np.pi) & (np.cos(np.minimum(gamma + slack, np.pi)) >= rho_max[None, :])
+    back = (gamma - slack >= 0) & (np.cos(np.maximum(gamma - slack, 0.0)) <= -rho_max[None, :])
+    weights = patches.irradiance_weights  # (N, 3)
+    # Linear part: Σ_j (n·d_j) a_j = n · Σ_j d_j ⊗ a_j over each patch tile.
+    lin_tile = np.stack([np.einsum("nk,nc->kc", patches.directions[g], weights[g]) for g in p_groups])
+    lin = (front.astype(np.float64) @ lin_tile.reshape(len(p_groups), 9)).reshape(-1, 3, 3)
+    # Patches in tile order, so that a tile is a contiguous run.
+    perm = np.concatenate(p_groups)
+    sizes = np.array([len(g) for g in p_groups])
+    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    p_dirs, p_spread, p_w = patches.directions[perm], patches.spread[perm], weights[perm]
+    uniform = bool(np.all(sizes == sizes[0]))
+    out = np.zeros((dirs.shape[0], 3))
+    for k, g in enumerate(out_groups):
+        n = dirs[g]
+        acc = n @ lin[k]
+        near = np.nonzero(~(front[k] | back[k]))[0]
+        if near.size:
+            if uniform:
+                j = (starts[near][:, None] + np.arange(sizes[0])[None, :]).ravel()
+            else:
+                j = np.concatenate([np.arange(starts[i], starts[i] + sizes[i]) for i in near])
+            acc += clamped_cosine_kernel(n @ p_dirs[j].T, p_spread[j], p_w[j])
+        out[g] = acc
+        if progress is not None and (k % 64 == 63 or k == len(out_groups) - 1):
+            report(progress, (k + 1) / len(out_groups), message)
+    return out.reshape(directions.shape)
 
 
 def exact_irradiance_map(

@@ -99,6 +99,18 @@ def test_fft_path_equals_direct_summation():
         assert np.abs(approx - full).max() < 0.03 * full.mean()
 
 
+@pytest.mark.parametrize("layout,size", [("latlong", 16), ("latlong", 40), ("cube", 12)])
+def test_tiled_summation_equals_the_plain_sum(layout, size):
+    # grids go through bounding-cone tile classification; flat direction lists do not
+    probe = _sky(64)
+    probe[10, 30] = 1e5
+    grid = output_directions(layout, size)
+    for source_height in (32, 64):
+        tiled = exact_irradiance(probe, grid, source_height)
+        plain = exact_irradiance(probe, grid.reshape(-1, 3), source_height).reshape(tiled.shape)
+        np.testing.assert_allclose(tiled, plain, rtol=1e-12, atol=1e-12 * plain.max())
+
+
 def test_box_downsample_and_coarsen_preserve_power():
     probe = _sky(64)
     sa = latlong_solid_angles(64)
