@@ -18,7 +18,7 @@ import argparse
 import platform
 import sys
 import time
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
@@ -60,10 +60,7 @@ def bench_probe(name, probe, out_size, repeat):
             low = sh_min_value(sh_irradiance_coeffs(sh_project(probe, order), window)).min()
             note = f"series min {low / ref.mean():+.3f}·mean" if low < 0 else ""
             rows.append((f"sh order {order}, window {window or 'none'}", t, *errors(res.map, ref), note))
-    h = probe.shape[0]
-    for src in sorted({max(8, h // 8), max(8, h // 4), 32, 64} - {h}):
-        if src >= h:
-            continue
+    for src in (32, 64):
         t, res = best_time(lambda s=src: compute_irradiance(probe, "exact", size=out_size, source_height=s), repeat)
         rows.append((f"exact, source {2 * src}x{src}", t, *errors(res.map, ref), "direct sum"))
     t, res = best_time(lambda: compute_irradiance(probe, "auto", size=out_size), repeat)
@@ -86,7 +83,7 @@ def main(argv=None):
         print(f"no probes found in {PROBES}")
         return 1
     sizes = [int(s) for s in args.sizes.split(",")]
-    print(f"# Diffuse probes: speed and accuracy\n\n{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC, "
+    print(f"# Diffuse probes: speed and accuracy\n\n{datetime.now(UTC):%Y-%m-%d %H:%M} UTC, "
           f"{platform.processor() or platform.machine()}, numpy {np.__version__}, "
           f"output {2 * args.out_size}x{args.out_size} lat-long, best of {args.repeat}.\n")
     summary = []
