@@ -40,7 +40,7 @@ import numpy as np
 
 from relightviewer.errors import InputError, ShapeMismatchError
 from relightviewer.probe import layouts as L
-from relightviewer.probe.rotation import rotation_matrix
+from relightviewer.probe.rotation import rotate_directions, rotation_matrix
 from relightviewer.progress import ProgressFn, report
 
 __all__ = [
@@ -454,7 +454,7 @@ def _splat_peaks(idx, excess, src_layout, n_src, dst_layout, n_dst, rot, k: int)
     power = (excess.astype(np.float64) * src_omega[:, None])[:, None, :] * share[..., None]  # (K, k², 3)
     d = d.reshape(-1, 3)
     if rot is not None:
-        d = d @ rot.T  # the feature at d moves to R d
+        d = rotate_directions(d, rot)  # the feature at d moves to R d
     if dst_layout == "latlong":
         xd, yd = L.direction_to_latlong(d, n_dst)
         flat = np.clip(np.floor(yd), 0, n_dst - 1).astype(np.int64) * (2 * n_dst) + np.mod(
@@ -504,7 +504,7 @@ def sample_probe(image, layout: str, directions, *, rotation=None) -> np.ndarray
     if d.shape[-1:] != (3,):
         raise ShapeMismatchError(f"directions must have shape (..., 3), not {d.shape}")
     if rotation is not None:
-        d = d @ rotation_matrix(*rotation)
+        d = rotate_directions(d, rotation_matrix(*rotation).T)
     src = _make_source(a, layout)
     flat = d.reshape(-1, 3)
     return src.sample(flat).reshape(d.shape[:-1] + (3,)).astype(np.float32)
@@ -619,7 +619,7 @@ def convert_probe(
             d = d.reshape(-1, 3)
             w = np.ascontiguousarray(w, dtype=np.float64).reshape(-1)
             if rot is not None:
-                d = d @ rot  # Rᵀ d for row vectors
+                d = rotate_directions(d, rot.T)
             vals = np.empty((d.shape[0], 3), dtype=np.float32)
             for k in range(0, d.shape[0], chunk):
                 vals[k : k + chunk] = source.sample(d[k : k + chunk])

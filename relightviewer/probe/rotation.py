@@ -14,7 +14,7 @@ import numpy as np
 
 from relightviewer.errors import InputError
 
-__all__ = ["rotation_matrix", "parse_rotation", "rotation_angles"]
+__all__ = ["rotation_matrix", "parse_rotation", "rotation_angles", "rotate_directions"]
 
 
 def rotation_matrix(yaw: float = 0.0, pitch: float = 0.0, roll: float = 0.0) -> np.ndarray:
@@ -49,3 +49,21 @@ def parse_rotation(text: str) -> tuple[float, float, float]:
         raise InputError(f"--rotate {text!r}: angles must be finite")
     values += [0.0] * (3 - len(values))
     return values[0], values[1], values[2]
+
+
+def rotate_directions(d: np.ndarray, matrix: np.ndarray) -> np.ndarray:
+    """``matrix @ d`` for every direction of ``d (..., 3)``, keeping ``d``'s float dtype.
+
+    Written out per component: a ``(N, 3) @ (3, 3)`` matmul goes through BLAS, which is slow
+    and erratic for this shape when its threads compete with other work.
+    """
+    d = np.asarray(d)
+    if d.dtype not in (np.float32, np.float64):
+        d = d.astype(np.float64)
+    m = np.asarray(matrix, dtype=np.float64)
+    t = d.dtype.type
+    out = np.empty(d.shape, dtype=d.dtype)
+    d0, d1, d2 = d[..., 0], d[..., 1], d[..., 2]
+    for i in range(3):
+        out[..., i] = t(m[i, 0]) * d0 + t(m[i, 1]) * d1 + t(m[i, 2]) * d2
+    return out
