@@ -96,25 +96,26 @@ def apply_laplacian(r: np.ndarray, weights_x: np.ndarray | None = None, weights_
     return divergence(dx, dy)
 
 
-_EIG_CACHE: dict[tuple[int, int], np.ndarray] = {}
+_EIG_CACHE: dict[tuple[int, int, str], np.ndarray] = {}
 
 
-def _eigenvalues(h: int, w: int) -> np.ndarray:
+def _eigenvalues(h: int, w: int, dtype=np.float64) -> np.ndarray:
     """Eigenvalues of the Neumann Laplacian in the DCT-II basis, with the constant mode set to 1."""
-    key = (h, w)
+    key = (h, w, np.dtype(dtype).str)
     lam = _EIG_CACHE.get(key)
     if lam is None:
         ly = 2.0 - 2.0 * np.cos(np.pi * np.arange(h) / h)
         lx = 2.0 - 2.0 * np.cos(np.pi * np.arange(w) / w)
         lam = ly[:, None] + lx[None, :]
         lam[0, 0] = 1.0  # the constant mode: zero-mean solution (handled by the caller)
+        lam = lam.astype(dtype)
         if len(_EIG_CACHE) > 8:
             _EIG_CACHE.clear()
         _EIG_CACHE[key] = lam
     return lam
 
 
-def solve_neumann_poisson(rhs: np.ndarray, workers: int | None = None) -> np.ndarray:
+def solve_neumann_poisson(rhs: np.ndarray, workers: int | None = None, dtype=np.float64) -> np.ndarray:
     """Zero-mean solution of ``L r = rhs`` for the 5-point Neumann Laplacian ``L``.
 
     ``rhs`` is projected onto zero mean first (the consistent part); the solve is exact up to
@@ -125,18 +126,21 @@ def solve_neumann_poisson(rhs: np.ndarray, workers: int | None = None) -> np.nda
     rhs : (H, W) array
     workers : int, optional
         Threads for ``scipy.fft`` (default: all cores).
+    dtype : numpy dtype
+        Precision of the transforms (float32 halves the time; used inside the preconditioner).
 
     Returns
     -------
     (H, W) float64, zero mean
     """
-    rhs = np.asarray(rhs, dtype=np.float64)
+    rhs = np.asarray(rhs, dtype=dtype)
     h, w = rhs.shape
     workers = -1 if workers is None else workers
     coeffs = scipy.fft.dctn(rhs, type=2, norm="ortho", workers=workers)
-    coeffs /= _eigenvalues(h, w)
+    coeffs /= _eigenvalues(h, w, coeffs.dtype)
     coeffs[0, 0] = 0.0
-    return scipy.fft.idctn(coeffs, type=2, norm="ortho", workers=workers, overwrite_x=True)
+    out = scipy.fft.idctn(coeffs, type=2, norm="ortho", workers=workers, overwrite_x=True)
+    return out.astype(np.float64, copy=False)
 
 
 def integrate_gradients(
@@ -145,7 +149,7 @@ def integrate_gradients(
     weights_x: np.ndarray | None = None,
     weights_y: np.ndarray | None = None,
     *,
-    tol: float = 1e-6,
+    tol: float = 1e-5,
     max_iter: int = 200,
     workers: int | None = None,
 ) -> np.ndarray:
@@ -160,7 +164,7 @@ def integrate_gradients(
     weights_x, weights_y : arrays of the same shapes, optional
         Non-negative weights of each difference equation.  Without them the problem is solved
         directly by the DCT; with them by conjugate gradients preconditioned with the DCT solver
-        (starting from the unweighted solution), to a relative residual of ``tol``.
+        (in float32; starting from the unweighted solution), to a relative residual of ``tol``.
     tol : float
         Relative residual ``‖b − A r‖ / ‖b‖`` at which the weighted solve stops.
     max_iter : int
@@ -198,7 +202,8 @@ def integrate_gradients(
         return np.zeros_like(b)
     r = b - apply_laplacian(x, wx, wy)
     r -= r.mean()
-    z = solve_neumann_poisson(r, workers=workers)
+    # Preconditioner in float32: half the transform time, and CG only needs an approximate inverse.
+    z = solve_neumann_poisson(r, workers=workers, dtype=np.float32)
     p = z.copy()
     rz = float(np.vdot(r, z))
     for _ in range(max_iter):
@@ -211,7 +216,7 @@ def integrate_gradients(
         alpha = rz / pap
         x += alpha * p
         r -= alpha * ap
-        z = solve_neumann_poisson(r, workers=workers)
+        z = solve_neumann_poisson(r, workers=workers, dtype=np.float32)
         rz_new = float(np.vdot(r, z))
         p *= rz_new / rz
         p += z

@@ -277,7 +277,7 @@ def median_log_gradients(
         stack[~valid] = np.nan
         cnt = np.count_nonzero(valid[:, :own], axis=0)
         count[r0:r1, :, ch] = cnt
-        partial_sums[k] = float(np.nansum(stack[:, :own], dtype=np.float64))
+        partial_sums[k] = float(np.sum(stack[:, :own], where=valid[:, :own], dtype=np.float64))
         if w > 1:
             d = stack[:, :own, 1:] - stack[:, :own, :-1]
             med, cx = masked_median(d)
