@@ -36,6 +36,7 @@ from relightviewer.gui.display import check_display
 from relightviewer.gui.imgui_renderer import ImGuiRenderer
 from relightviewer.gui.state import AppState
 from relightviewer.render.settings import RenderSettings
+from relightviewer.scene import MODEL_SUFFIXES
 
 __all__ = ["ViewerOptions", "ViewerApp", "ScriptDriver", "run_viewer", "check_display", "WINDOW_CLASSES"]
 
@@ -80,6 +81,7 @@ class ViewerApp(mglw.WindowConfig):
         imgui.get_io().set_ini_filename(None)  # do not write imgui.ini into the user's folder
         imgui.style_colors_dark()
         self.imgui = ImGuiRenderer(self.ctx)
+        self._connect_clipboard()
         self.backend = RendererBackend(self.ctx)
         inputs = [p for p in (opts.probe, opts.model, opts.texture) if p is not None]
         settings = RenderSettings(exposure=opts.exposure, gamma=opts.gamma).validate()
@@ -186,7 +188,63 @@ class ViewerApp(mglw.WindowConfig):
         self.state.runner.wait_all(2.0)
         self.imgui.shutdown()
 
+    def _connect_clipboard(self) -> None:
+        """Ctrl+C / Ctrl+V in text fields use the desktop clipboard (pyglet or glfw); without one
+        ImGui keeps its own in-app clipboard."""
+        native = getattr(self.wnd, "_window", None)
+        if native is None:
+            return
+        if self.options.window == "glfw":
+            import glfw
+
+            def get_text(_ctx) -> str:
+                try:
+                    return (glfw.get_clipboard_string(native) or b"").decode("utf-8", "replace")
+                except Exception:  # noqa: BLE001 - a clipboard failure must not reach ImGui's C++ caller
+                    return ""
+
+            def set_text(_ctx, text: str) -> None:
+                try:
+                    glfw.set_clipboard_string(native, text)
+                except Exception as exc:  # noqa: BLE001
+                    print(f"relightviewer view: clipboard: {exc}", file=sys.stderr)
+        elif hasattr(native, "get_clipboard_text"):
+
+            def get_text(_ctx) -> str:
+                try:
+                    return native.get_clipboard_text() or ""
+                except Exception:  # noqa: BLE001
+                    return ""
+
+            def set_text(_ctx, text: str) -> None:
+                try:
+                    native.set_clipboard_text(text)
+                except Exception as exc:  # noqa: BLE001
+                    print(f"relightviewer view: clipboard: {exc}", file=sys.stderr)
+        else:
+            return
+        platform_io = imgui.get_platform_io()
+        platform_io.platform_get_clipboard_text_fn = get_text
+        platform_io.platform_set_clipboard_text_fn = set_text
+
     # -- input ---------------------------------------------------------------------------------
+    def on_files_dropped_event(self, x: int, y: int, paths: list) -> None:
+        """Files dropped on the window open by kind: probes (.hdr/.exr), models, textures."""
+        for path in paths:
+            path = Path(path)
+            suffix = path.suffix.lower()
+            try:
+                if suffix in (".hdr", ".pic", ".rgbe", ".exr"):
+                    self.state.open_probe(path)
+                elif suffix in MODEL_SUFFIXES or suffix == ".json" or path.is_dir():
+                    self.state.open_model(path)
+                elif suffix in (".png", ".jpg", ".jpeg", ".tif", ".tiff"):
+                    self.state.open_texture(path)
+                else:
+                    self.state.error(f"{path}: dropped file of unknown kind (probe .hdr/.exr, model, or image)")
+            except RelightError as exc:
+                self.state.error(str(exc))
+
     def _button(self, button: int) -> tuple[int, str] | None:
         mouse = self.wnd.mouse
         if button == mouse.left:
@@ -286,7 +344,8 @@ class ScriptDriver:
       steps (one event per frame), release — the camera sees it as a user's drag;
     - ``{"click_item": {"item": "exposure", "fx": 0.75}}``: click a panel control at a fraction of
       its width (the panels record control rectangles in ``state.ui_rects``);
-    - ``{"scroll": {"at": [x, y], "steps": 2}}``; ``{"key": "R"}``;
+    - ``{"scroll": {"at": [x, y], "steps": 2}}``; ``{"key": "R"}``; ``{"drop": [paths]}`` (files
+      dropped on the window);
     - ``{"call": ["set_exposure", 2.0]}``: call an :class:`AppState` method directly;
     - ``{"screenshot": {"png": path, "exr": bool}}``: like the screenshot button;
     - ``{"grab_window": path}``: PNG of the whole window (3D view and panel) after this frame;
@@ -383,6 +442,8 @@ class ScriptDriver:
                 lambda: app.on_mouse_press_event(x, y, code),
                 lambda: app.on_mouse_release_event(x, y, code),
             ]
+        elif "drop" in step:
+            app.on_files_dropped_event(0, 0, [str(p) for p in step["drop"]])
         elif "scroll" in step:
             s = step["scroll"]
             x, y = s.get("at", (state.view_size[0] / 2, state.view_size[1] / 2))

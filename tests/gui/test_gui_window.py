@@ -94,7 +94,7 @@ def run(tmp_path_factory):
         {"call": ["set_wall_mode", "texture"]},
         {"wait": 2},
         {"screenshot": {"png": f"{f}/e0.png"}},
-        {"call": ["open_texture", f"{f}/checker.png", "texture"]},
+        {"drop": [f"{f}/checker.png"]},  # dropped on the window: a texture
         {"wait": 1},
         {"wait_jobs": 30},
         {"wait": 2},
