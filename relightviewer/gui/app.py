@@ -99,6 +99,8 @@ class ViewerApp(mglw.WindowConfig):
                 except RelightError as exc:
                     self.state.error(str(exc))
         self._closed = False
+        #: the process exit status run_viewer returns (1 when a test script timed out)
+        self.exit_status = 0
         self.grab_window_to: Path | None = None
         self.frames = 0
         self.frame_times: list[float] = []
@@ -127,6 +129,8 @@ class ViewerApp(mglw.WindowConfig):
         imgui.render()
 
         self.wnd.use()
+        if buf_w < 1 or buf_h < 1:  # minimised: nothing to draw into
+            return
         try:
             self.backend.render(state.camera, state.settings, buf_w, buf_h, self.wnd.fbo)
         except RelightError as exc:  # e.g. a probe that vanished with its scene: show the current one
@@ -187,6 +191,7 @@ class ViewerApp(mglw.WindowConfig):
         self.state.runner.cancel_all()
         self.state.runner.wait_all(2.0)
         self.imgui.shutdown()
+        self.backend.release()
 
     def _connect_clipboard(self) -> None:
         """Ctrl+C / Ctrl+V in text fields use the desktop clipboard (pyglet or glfw); without one
@@ -378,6 +383,7 @@ class ScriptDriver:
         app = self.app
         if time.monotonic() > self.deadline:
             print("relightviewer view: script timed out", file=sys.stderr)
+            app.exit_status = 1
             app.state.request_quit()
             return
         if self._wait_frames > 0:
@@ -516,5 +522,5 @@ def run_viewer(options: ViewerOptions) -> int:
         timer.stop()
         app.on_close()
         window.destroy()
-    return 0
+    return app.exit_status
 
