@@ -117,6 +117,51 @@ def accuracy(probes, curves, shot: float = 0.01, read: float = 0.002) -> list[st
     return rows
 
 
+def robertson_and_16bit(probe: str, curves) -> list[str]:
+    """Robertson 2003 (ours vs OpenCV's CalibrateRobertson + MergeRobertson) and 16-bit input (ours only:
+    OpenCV's calibration takes 8-bit images only)."""
+    import cv2
+
+    rad = read_image(DATA / "probes" / f"{probe}_1k.hdr").astype(np.float64)
+    rad = np.maximum(rad, 1e-6 * rad.max())
+    rows = [
+        "| probe | curve | method | ours | OpenCV | ours / OpenCV | floor (true curve) | ours time | OpenCV time |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for curve in curves:
+        st = make_stack(rad, bracket_times(rad, 10, 1.0), curve, seed=1)
+        stack = as_stack(st.codes, st.times)
+        t0 = time.perf_counter()
+        ours = merge_exposures(stack, method="robertson2003")
+        t1 = time.perf_counter()
+        tt = st.times.astype(np.float32)
+        cv2.setNumThreads(1)
+        resp = cv2.createCalibrateRobertson().process(st.codes, tt)
+        cv_rad = cv2.createMergeRobertson().process(st.codes, tt, resp)
+        t2 = time.perf_counter()
+        floor = merge_exposures(stack, method="robertson2003", response=st.true)
+        e, ec, ef = (median_rel_error(r, st.radiance) for r in (ours.radiance, cv_rad, floor.radiance))
+        rows.append(f"| {probe} | {curve} | robertson2003, 8 bit | {e:.4f} | {ec:.4f} | {e / ec:.2f} | {ef:.4f} | "
+                    f"{(t1 - t0) * 1e3:.0f} ms | {(t2 - t1) * 1e3:.0f} ms (1 thread) |")
+        t0 = time.perf_counter()
+        many = merge_exposures(stack, method="robertson2003", n_samples=65536)
+        t1 = time.perf_counter()
+        e = median_rel_error(many.radiance, st.radiance)
+        rows.append(f"| {probe} | {curve} | robertson2003, 8 bit, 65536 samples | {e:.4f} | {ec:.4f} | {e / ec:.2f} | "
+                    f"{ef:.4f} | {(t1 - t0) * 1e3:.0f} ms | |")
+    for curve in curves:
+        st = make_stack(rad, bracket_times(rad, 10, 1.0), curve, bit_depth=16, seed=1)
+        stack = as_stack(st.codes, st.times)
+        t0 = time.perf_counter()
+        ours = merge_exposures(stack, n_bins=1024, n_samples=8192)
+        t1 = time.perf_counter()
+        floor = merge_exposures(stack, response=st.true)
+        e, ef = (median_rel_error(r, st.radiance) for r in (ours.radiance, floor.radiance))
+        rows.append(f"| {probe} | {curve} | debevec1997, 16 bit, 1024 bins | {e:.4f} | n/a | n/a | {ef:.4f} | "
+                    f"{(t1 - t0) * 1e3:.0f} ms | n/a |")
+    return rows
+
+
 def _interleaved(fns: dict, repeats: int) -> dict:
     """Best time of each function over ``repeats`` rounds; one round runs every function once, so
     all of them see the same (shared, noisy) machine load."""
@@ -194,6 +239,8 @@ def main(argv=None) -> int:
     print("\n".join(accuracy(PROBES[:1] if args.quick else PROBES, CURVES)))
     print("\n### Noisier camera (3 % shot + 1 % read noise)\n")
     print("\n".join(accuracy(PROBES[:1], CURVES, shot=0.03, read=0.01)))
+    print("\n### Robertson 2003 and 16-bit input (same noise as the first table)\n")
+    print("\n".join(robertson_and_16bit(PROBES[0], CURVES)))
     print("\n## Time of response recovery + merge\n")
     print("\n".join(timing(2 if args.quick else args.repeats, default_threads)))
     print("\nDebevec's memorial stack is not available here: no comparison with his published radiance map.")

@@ -206,14 +206,17 @@ def merge_weights(stack: ExposureStack, curve: ResponseCurve, method: str = "deb
     if _is_noise(weights):
         if method != "debevec1997":
             raise InputError("noise weights are estimated for the log-domain merge; use method debevec1997")
-        if samples is None:
-            samples = _samples(stack, n, n_samples, None, None)
-        if samples.max() >= n:
+        # residual statistics need many samples per code: at most 1024 bins for 16-bit input
+        nw = n if stack.bit_depth == 8 else min(n, 1024)
+        if samples is None or (stack.bit_depth == 16 and nw != n):
+            samples = _samples(stack, nw, n_samples, None, None)
+        if samples.max() >= nw:
             raise InputError(f"the response curve has {n} codes but the stack shows codes up to {samples.max()}")
-        w = noise_weights(samples, curve.g, np.log(stack.times))
-        if n != N:
+        g_w = curve.g if nw == n else curve.lut(nw)
+        w = noise_weights(samples, g_w, np.log(stack.times))
+        if nw != N:
             x = bin_centres(N, stack.bit_depth)
-            w = np.stack([np.interp(x, curve.z, w[:, c]) for c in range(3)], axis=1)
+            w = np.stack([np.interp(x, bin_centres(nw, stack.bit_depth), w[:, c]) for c in range(3)], axis=1)
             w[0] = w[-1] = 0.0
         return w
     if not isinstance(weights, str) and np.ndim(weights) == 2:
