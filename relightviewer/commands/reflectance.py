@@ -43,7 +43,7 @@ examples:
   relightviewer reflectance shots/*.png --linearize curve.csv --normalize white --albedo 0.9 -o r.exr
 """
 
-__all__ = ["HELP", "DESCRIPTION", "add_arguments", "run", "collect_inputs"]
+__all__ = ["HELP", "DESCRIPTION", "add_arguments", "run"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -86,28 +86,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress output")
 
 
-_IMAGE_SUFFIXES = (".hdr", ".pic", ".rgbe", ".exr", ".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".webp")
-
-
-def collect_inputs(items) -> list[Path]:
-    """Expand folders (their image files, sorted by name) and keep files in the given order."""
-    from relightviewer.errors import InputError
-
-    out: list[Path] = []
-    for item in items:
-        p = Path(item)
-        if p.is_dir():
-            found = sorted(q for q in p.iterdir() if q.is_file() and q.suffix.lower() in _IMAGE_SUFFIXES)
-            if not found:
-                raise InputError(f"{p}: the folder holds no image files ({', '.join(_IMAGE_SUFFIXES)})")
-            out.extend(found)
-        elif p.exists():
-            out.append(p)
-        else:
-            raise InputError(f"{p}: no such file or folder")
-    return out
-
-
 def _span(progress, lo: float, hi: float):
     return lambda f, msg="": progress(lo + (hi - lo) * f, msg)
 
@@ -115,11 +93,12 @@ def _span(progress, lo: float, hi: float):
 def run(args) -> int:
     import numpy as np
 
-    from relightviewer.errors import InputError, ShapeMismatchError
-    from relightviewer.imageio import check_outputs, read_image, read_image_info, write_image
+    from relightviewer.errors import InputError, OutputError
+    from relightviewer.imageio import check_outputs, write_image
     from relightviewer.intrinsic import estimate_reflectance
     from relightviewer.intrinsic.linearize import parse_linearize
     from relightviewer.intrinsic.rectify import default_size, parse_corners, parse_size, rectify
+    from relightviewer.intrinsic.sequence import collect_inputs, load_sequence
     from relightviewer.progress import ConsoleProgress
 
     start = time.perf_counter()
@@ -148,61 +127,17 @@ def run(args) -> int:
         raise InputError(f"{out_path}: the folder {out_path.parent} does not exist")
 
     progress = ConsoleProgress("reflectance", enabled=not args.quiet)
-    images: list = []
-    sample_mask = None
-    kind = None
-    shape = None
-    for i, p in enumerate(paths):
-        progress(0.3 * i / len(paths), f"reading {p.name}")
-        img, info = read_image_info(p)
-        fmt = "ldr" if info["format"] == "ldr" else "hdr"
-        if kind is None:
-            kind, shape = fmt, img.shape
-        elif fmt != kind:
-            raise InputError(
-                f"{p}: is {'LDR' if fmt == 'ldr' else 'HDR'} but {paths[0]} is not; do not mix LDR and HDR"
-            )
-        elif img.shape != shape:
-            raise ShapeMismatchError(
-                f"{p}: is {img.shape[1]}x{img.shape[0]}, {paths[0]} is {shape[1]}x{shape[0]}: all photos must match"
-            )
-        if fmt == "ldr":
-            ldr = info["ldr"]
-            top = 2**ldr.bit_depth - 1
-            max_code = top - 1 if args.max_code is None else args.max_code
-            if not 0 <= args.min_code <= max_code <= top:
-                raise InputError(
-                    f"--min-code {args.min_code} / --max-code {max_code} must satisfy 0 <= min <= max <= {top}"
-                )
-            ok = (ldr.codes >= args.min_code) & (ldr.codes <= max_code)
-            if not ok.all():
-                if sample_mask is None:
-                    sample_mask = np.ones((len(paths), *shape), bool)
-                sample_mask[i] = ok
-            img = lin(img, ldr.codes, ldr.bit_depth)
-        elif lin.kind != "none":
-            raise InputError(f"{p}: --linearize applies to LDR photos only; HDR inputs are linear already")
-        images.append(img)
-    saturation = None
-    if kind == "hdr" and args.max_value is not None:
-        saturation = float(args.max_value)
-    mask = None
-    if mask_path is not None:
-        mimg = read_image(mask_path)
-        if mimg.shape[:2] != shape[:2]:
-            raise ShapeMismatchError(
-                f"{mask_path}: the mask is {mimg.shape[1]}x{mimg.shape[0]}, the photos are {shape[1]}x{shape[0]}"
-            )
-        mask = mimg.mean(axis=2) > 0.5
-        if args.invert_mask:
-            mask = ~mask
-        if not mask.any():
-            raise InputError(f"{mask_path}: the mask excludes every pixel (white = use; see --invert-mask)")
-    if sample_mask is not None and mask is not None:
-        sample_mask &= mask[None, :, :, None]
-        mask = sample_mask
-    elif sample_mask is not None:
-        mask = sample_mask
+    seq = load_sequence(
+        paths,
+        linearize=lin,
+        mask=mask_path,
+        invert_mask=args.invert_mask,
+        min_code=args.min_code,
+        max_code=args.max_code,
+        max_value=args.max_value,
+        progress=_span(progress, 0.0, 0.3),
+    )
+    kind, images, mask, saturation = seq.kind, seq.images, seq.mask, seq.saturation
     result = estimate_reflectance(
         images,
         mask,
@@ -221,7 +156,10 @@ def run(args) -> int:
     progress(0.85, f"writing {out_path.name}")
     write_image(out_path, refl, **options)
     if illum_dir is not None:
-        illum_dir.mkdir(parents=True, exist_ok=True)
+        try:
+            illum_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise OutputError(f"{illum_dir}: cannot create the illumination folder ({exc.strerror or exc})") from exc
         iopt = {"half": True} if args.half and illum_suffix == ".exr" else {}
         for t, ip in enumerate(illum_paths):
             progress(0.85 + 0.15 * t / len(illum_paths), f"writing {ip.name}")

@@ -10,7 +10,15 @@ Front door::
 Modules: :mod:`~relightviewer.intrinsic.weiss2001` (the estimator), :mod:`.poisson` (DCT
 least-squares integration), :mod:`.rectify` (four-point homography to a wall texture),
 :mod:`.lmse` (Grosse et al. 2009 error), :mod:`.synthetic` (a wall through a day, with ground
-truth), :mod:`.baselines` (per-pixel median / max), :mod:`.linearize` (LDR code linearisation).
+truth), :mod:`.baselines` (per-pixel median / max), :mod:`.linearize` (LDR code linearisation),
+:mod:`.sequence` (files → linear images + validity mask, as the CLI and the viewer load them).
+
+From files (what ``relightviewer reflectance`` does)::
+
+    from relightviewer.intrinsic import load_sequence, estimate_reflectance, rectify
+    seq = load_sequence(paths, linearize="srgb", mask="mask.png")
+    result = estimate_reflectance(seq.images, seq.mask, saturation=seq.saturation, progress=cb)
+    texture = rectify(result.reflectance, corners, (1024, 768))
 """
 
 from __future__ import annotations
@@ -19,6 +27,7 @@ from relightviewer.errors import InputError
 from relightviewer.intrinsic.baselines import BASELINES, baseline_reflectance
 from relightviewer.intrinsic.lmse import lmse
 from relightviewer.intrinsic.rectify import CORNER_ORDER, homography, rectify
+from relightviewer.intrinsic.sequence import ImageSequence, load_sequence
 from relightviewer.intrinsic.synthetic import WallSequence, synthetic_wall
 from relightviewer.intrinsic.weiss2001 import NORMALIZATIONS, ReflectanceResult, weiss_reflectance
 from relightviewer.progress import ProgressFn
@@ -29,6 +38,8 @@ __all__ = [
     "CORNER_ORDER",
     "ReflectanceResult",
     "WallSequence",
+    "ImageSequence",
+    "load_sequence",
     "estimate_reflectance",
     "weiss_reflectance",
     "baseline_reflectance",
