@@ -33,6 +33,7 @@ import numpy as np
 
 from relightviewer.diffuse.auto import DEFAULT_TOLERANCE, AutoChoice, choose_method
 from relightviewer.diffuse.exact import exact_irradiance_map, latlong_patches, output_directions
+from relightviewer.diffuse.glossy import GlossyLevel, prefilter_glossy
 from relightviewer.diffuse.sh import (
     GLSL_SH9_IRRADIANCE,
     read_sh_json,
@@ -65,6 +66,8 @@ __all__ = [
     "detect_sun",
     "split_sun",
     "sun_irradiance",
+    "prefilter_glossy",
+    "GlossyLevel",
 ]
 
 #: Method names of the front door.
