@@ -213,26 +213,8 @@ class RendererBackend:
     def set_wall_texture(self, slot: str, image: np.ndarray) -> None:
         """Put ``image`` into the ``slot`` of every texture set of the scene (the wall switch);
         a model without texture sets gets it as every part's base texture (``texture`` slot)."""
-        scene = self.scene
-        if scene.texture_sets:
-            for ts in scene.texture_sets.values():
-                setattr(ts, slot, image)
-        elif slot == "texture":
-            for part in scene.parts:
-                part.texture = image
-        else:
-            raise InputError(f"this model has no wall texture set, so it has no {slot} map to replace")
-        self._invalidate()
+        self.renderer.set_wall_texture(slot, image)  # redraws on the next frame
         self.revision += 1
-
-    def _invalidate(self) -> None:
-        # The renderer uploads a texture the first time it sees the array (keyed by identity)
-        # but caches the HDR frame by camera/settings; a new array must force a redraw.
-        invalidate = getattr(self.renderer, "invalidate", None)
-        if invalidate is not None:
-            invalidate()
-        else:
-            self.renderer._hdr_key = None  # see docs/gui_requests.md, request 6
 
     # -- frames --------------------------------------------------------------------------------
     def render(self, camera, settings, width: int, height: int, fbo) -> None:

@@ -266,7 +266,11 @@ def _call_stitch(fn, p, progress) -> ToolResult:
     from relightviewer.imageio import read_image
 
     image = read_image(p["image"])
-    result = _with_progress(fn, progress, image, fov=p["fov"])
+    if p["encoding"] == "srgb":  # an LDR frame: decode to linear for a preview probe
+        from relightviewer.intrinsic.linearize import srgb_to_linear
+
+        image = srgb_to_linear(image)
+    result = _with_progress(fn, progress, image, fov=p["fov"], model=p["lens"], refine=p["refine"] == "yes")
     return ToolResult("probe", p["image"].stem + " (stitched)", _image_of(result))
 
 
@@ -328,14 +332,18 @@ TOOLS: list[Tool] = [
     Tool(
         "stitch", "Stitch fisheye", "relightviewer.probe.fisheye", "stitch_dual_fisheye",
         [
-            Field("image", "dual-fisheye image", "path", "", help="both 180°+ circles side by side"),
+            Field("image", "dual-fisheye frame", "path", "",
+                  help="FRONT circle left, BACK circle right (as 360 cameras write them); HDR or LDR"),
             Field("fov", "lens field of view (degrees)", "float", "194"),
+            Field("lens", "lens model", "choice", "equidistant", choices=("equidistant", "equisolid")),
+            Field("encoding", "pixel encoding", "choice", "linear", choices=("linear", "srgb"),
+                  help="linear: an HDR frame (merge the exposures first); srgb: one LDR frame, a preview"),
+            Field("refine", "refine the lens rotation on the seam", "choice", "yes", choices=("yes", "no"),
+                  help="search the small rotation between the lenses that best matches the overlap (slower)"),
             _OUT,
         ],
         _call_stitch,
-        "Stitch two back-to-back fisheye halves into a 360° lat-long probe.",
-        alternatives=[("relightviewer.probe.fisheye", "stitch_fisheyes"), ("relightviewer.probe.fisheye", "stitch"),
-                      ("relightviewer.probe", "stitch_fisheye")],  # fmt: skip
+        "Stitch a dual-fisheye frame (two back-to-back 180°+ lenses) into a 360° lat-long probe.",
     ),
     Tool(
         "convert", "Convert probe", "relightviewer.probe.convert", "convert_probe",

@@ -221,3 +221,34 @@ def test_tool_cancel(tmp_path):
     assert state.runner.wait_all(30)
     state.poll()
     assert job.state == "cancelled" and state.probes == ["noon"] and state.last_error is None
+
+
+def test_stitch_dual_fisheye_round_trip(tmp_path):
+    """Photograph a known probe with two synthetic back-to-back fisheyes; stitching gives it back."""
+    _available("stitch")
+    from relightviewer.probe.fisheye import BACK_BASE, FisheyeLens, render_fisheye
+
+    h = 32
+    theta = (np.arange(h) + 0.5) / h * np.pi
+    phi = (np.arange(2 * h) + 0.5) / (2 * h) * 2 * np.pi
+    probe = (1.0 + 0.8 * np.cos(theta)[:, None, None] + 0.3 * np.sin(phi)[None, :, None]
+             * np.array([1.0, 0.5, 0.2])).astype(np.float32)  # fmt: skip
+    n, r = 64, 30.0
+    front = render_fisheye(probe, "latlong", FisheyeLens(n / 2 - 0.5, n / 2 - 0.5, r, 194.0), n)
+    back = render_fisheye(probe, "latlong", FisheyeLens(n / 2 - 0.5, n / 2 - 0.5, r, 194.0, rotation=BACK_BASE), n)
+    write_image(tmp_path / "dual.exr", np.concatenate([front, back], axis=1))
+    tool = tools.get_tool("stitch")
+    log, progress = _progress_log()
+    result = tool.run(tool.parse({"image": str(tmp_path / "dual.exr"), "fov": "194", "lens": "equidistant",
+                                  "encoding": "linear", "refine": "no", "output": ""}), progress)  # fmt: skip
+    assert result.kind == "probe"
+    out = result.image
+    assert out.shape[1] == 2 * out.shape[0]
+    # compare away from the poles and the rim seam, on the stitched map's own grid
+    from relightviewer.probe.convert import convert_probe
+
+    expected = convert_probe(probe, "latlong", "latlong", out.shape[0])
+    rows = slice(out.shape[0] // 6, -out.shape[0] // 6)
+    rel = np.abs(out[rows] - expected[rows]) / expected[rows]
+    assert np.median(rel) < 0.05
+    assert log and log[-1][0] >= 0.9  # progress reached the end
