@@ -116,13 +116,14 @@ def _write_png(path: Path, linear: np.ndarray) -> None:
     write_image(path, srgb_encode(linear).astype(np.float32))
 
 
-def reflectance_errors(true: np.ndarray, estimate: np.ndarray) -> dict:
+def reflectance_errors(true: np.ndarray, estimate: np.ndarray, regions: dict | None = None) -> dict:
     """End-to-end errors of a reflectance estimate against the true albedo.
 
     ``lmse``: Grosse et al. (2009) local scale-invariant error (20-px windows);
-    ``relative_rms`` / ``relative_median``: ``|α·est − true| / true`` after the one global scale
-    ``α`` (per channel, least squares in log space) that the estimate cannot know;
-    ``scale``: those α (how far the normalisation rule was from the truth).
+    ``relative_rms`` / ``relative_median`` / ``relative_p95``: ``|α·est − true| / true`` after
+    the one global scale ``α`` per channel (the median ratio) that the estimate cannot know;
+    ``scale``: those α (how far the normalisation rule was from the truth).  ``regions`` maps
+    names to ``(H, W) bool`` masks; each gets the relative errors over its pixels (same α).
     """
     from relightviewer.intrinsic import lmse
 
@@ -131,13 +132,20 @@ def reflectance_errors(true: np.ndarray, estimate: np.ndarray) -> dict:
     log_ratio = np.log(t) - np.log(np.maximum(e, 1e-12))
     alpha = np.exp(np.median(log_ratio.reshape(-1, t.shape[-1]), axis=0))
     rel = np.abs(alpha * e - t) / t
-    return {
-        "lmse": float(lmse(t, e)),
-        "relative_rms": float(np.sqrt(np.mean(rel**2))),
-        "relative_median": float(np.median(rel)),
-        "relative_p95": float(np.percentile(rel, 95)),
-        "scale": [float(a) for a in alpha],
-    }
+
+    def stats(r: np.ndarray) -> dict:
+        return {
+            "relative_rms": float(np.sqrt(np.mean(r**2))),
+            "relative_median": float(np.median(r)),
+            "relative_p95": float(np.percentile(r, 95)),
+        }
+
+    out = {"lmse": float(lmse(t, e)), **stats(rel), "scale": [float(a) for a in alpha]}
+    for name, mask in (regions or {}).items():
+        m = np.asarray(mask, bool)
+        if m.any():
+            out[name] = {"fraction": float(m.mean()), **stats(rel[m])}
+    return out
 
 
 def _round(obj, digits: int = 6):
@@ -204,7 +212,8 @@ def _wall_chain(config: BuildConfig, facade, out: Path, inputs: Path | None, pro
     result = estimate_reflectance(images, albedo=config.reflectance_albedo, keep_images=False)
     reflectance = result.reflectance.astype(np.float32)
     write_image(out / f"{name}_reflectance.exr", reflectance, half=True)
-    errors = {"reflectance": reflectance_errors(renderer.albedo, reflectance)}
+    regions = {"wall_plane": renderer.height == 0, "recesses": renderer.height < 0, "sills": renderer.height > 0}
+    errors = {"reflectance": reflectance_errors(renderer.albedo, reflectance, regions)}
     report(progress, 0.85, f"{facade.name} wall: bracket and merge")
 
     truth = renderer.render(sky_model(config, config.bracket_hour)).astype(np.float64)

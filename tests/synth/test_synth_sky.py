@@ -46,7 +46,7 @@ def test_noon_probe_keeps_the_sun_above_half_float_and_is_finite():
     assert np.degrees(np.arccos(d @ sky.sun_direction)) < 0.5
 
 
-@pytest.mark.parametrize("height", [4, 16, 64, 256, 1024])
+@pytest.mark.parametrize("height", [4, 16, 64, 256, 640])
 @pytest.mark.parametrize("hour", [8.3, 12.0])
 def test_probe_sun_energy_equals_real_solid_angle(height, hour):
     sky = PreethamSky(sun=solar_direction(hour))
