@@ -205,7 +205,7 @@ def _subpixel_edge(lum: np.ndarray, lines: np.ndarray, idx: np.ndarray, step: in
     return np.where(ok, edge, fallback).astype(np.float64)
 
 
-def detect_circle(image, threshold: float | None = None, name: str = "image") -> tuple[float, float, float]:
+def detect_circle(image, threshold: float | None = None, name: str = "image", with_quality: bool = False):
     """Centre and radius ``(cx, cy, r)`` of the bright image circle of a fisheye photo.
 
     The outermost pixels above ``threshold`` on every row and column are the rim; points on the
@@ -221,9 +221,13 @@ def detect_circle(image, threshold: float | None = None, name: str = "image") ->
     name : str
         For error messages.
 
+    with_quality : bool
+        Also return the fraction of rim points within max(2 px, 0.5 % of r) of the circle.
+
     Returns
     -------
-    (cx, cy, r) : floats, pixel-index coordinates and pixels.
+    (cx, cy, r) : floats, pixel-index coordinates and pixels (``(cx, cy, r, inliers)`` with
+        ``with_quality``).
     """
     a = np.asarray(image, dtype=np.float32)
     lum = a.mean(axis=-1) if a.ndim == 3 else a
@@ -276,6 +280,9 @@ def detect_circle(image, threshold: float | None = None, name: str = "image") ->
             break
         keep = new
         cx, cy, r = _fit_circle(x[keep], y[keep])
+    if with_quality:
+        res = np.abs(np.hypot(x - cx, y - cy) - r)
+        return cx, cy, r, float(np.mean(res < max(2.0, 0.005 * r)))
     return cx, cy, r
 
 
@@ -288,14 +295,13 @@ def split_dual(frame) -> tuple[np.ndarray, np.ndarray, int]:
     return a[:, :half], a[:, half : 2 * half], half
 
 
-def detect_dual_circles(frame, threshold: float | None = None, name: str = "frame", tolerance: float = 0.02):
+def detect_dual_circles(frame, threshold: float | None = None, name: str = "frame", min_inliers: float = 0.6):
     """Circles of the left and right halves of a dual-fisheye frame, in frame coordinates.
 
-    360 cameras centre each circle in its half with a radius of about half the height.  Each
-    half's circle is detected (:func:`detect_circle`); where the result is implausible (centre
-    more than ``tolerance`` × the half's size from the half's centre, or a radius off by more
-    than that fraction) — lens flare spilling outside the circle does this — the nominal circle
-    of the half is used instead.
+    Each half's circle is detected (:func:`detect_circle`).  Where the rim is not a clean
+    circle — fewer than ``min_inliers`` of the rim points on the fitted circle, or a circle not
+    centred inside its half, as when lens flare spills outside the circle — the nominal circle
+    of the half (centred, radius half the shorter side, the layout 360 cameras use) is taken.
 
     Returns
     -------
@@ -309,16 +315,11 @@ def detect_dual_circles(frame, threshold: float | None = None, name: str = "fram
         hh, ww = half.shape[:2]
         nominal = ((ww - 1) / 2.0, (hh - 1) / 2.0, min(hh, ww) / 2.0)
         try:
-            c = detect_circle(half, threshold, f"{name} ({nm})")
+            cx, cy, r, q = detect_circle(half, threshold, f"{name} ({nm})", with_quality=True)
+            ok = q >= min_inliers and 0 <= cx < ww and 0 <= cy < hh and 0.25 * min(hh, ww) < r < 0.6 * max(hh, ww)
         except InputError:
-            c = None
-        size = min(hh, ww)
-        ok = (
-            c is not None
-            and math.hypot(c[0] - nominal[0], c[1] - nominal[1]) <= tolerance * size
-            and abs(c[2] - nominal[2]) <= tolerance * size
-        )
-        c = c if ok else nominal
+            ok = False
+        c = (cx, cy, r) if ok else nominal
         circles.append((c[0] + dx, c[1], c[2]))
         sources.append("detected" if ok else "nominal")
     return (circles[0], circles[1]), (sources[0], sources[1])
@@ -548,7 +549,9 @@ def _refine_rotation(front_img, back_img, front, back, band, clip, progress, max
         if pts.shape[0] < 32:
             break
 
-        def cost(p, fi=fi, bi=bi, pts=pts, base=total.copy()):
+        base = total.copy()
+
+        def cost(p, fi=fi, bi=bi, pts=pts, base=base):
             q = base + p
             if np.abs(q[:3]).max() > max_angle or (fov and abs(q[3]) > 6.0):
                 return 1e3 + float(np.abs(q).max())
