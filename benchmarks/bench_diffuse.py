@@ -8,13 +8,16 @@ the same probe, in the same run.
 Output map: lat-long 128×64 (``--out-size 64``).  Errors are relative to the mean irradiance of
 the reference map, per channel, then the mean / max over pixels and channels.  Times are the
 best of ``--repeat`` runs (wall clock, the machine is shared), including every step a caller
-pays (projection, patch building, measurement for auto).  "vs exact" is the speed-up over the
-full-resolution exact sum (FFT path), the peer every method is measured against.
+pays (projection, patch building, measurement for auto); CPU time (process time, one BLAS
+thread) is also given because the project's 2-core box is shared and wall time there depends
+on the neighbours.  "vs exact" is the CPU speed-up over the full-resolution exact sum (FFT
+path), the peer every method is measured against.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import sys
 import time
@@ -22,6 +25,9 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
+
+# One BLAS thread: the numbers then measure the method, not how many idle cores the box has.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -35,12 +41,14 @@ PROBES = ROOT / ".." / "shared" / "data" / "probes"
 
 
 def best_time(fn, repeat):
-    best, out = np.inf, None
+    """``(best wall s, best CPU s, result)`` over ``repeat`` runs."""
+    wall, cpu, out = np.inf, np.inf, None
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
+        wall = min(wall, time.perf_counter() - t0)
+        cpu = min(cpu, time.process_time() - c0)
+    return wall, cpu, out
 
 
 def errors(e, ref):
@@ -48,27 +56,28 @@ def errors(e, ref):
     return 100 * float(r.mean()), 100 * float(r.max())
 
 
-def bench_probe(name, probe, out_size, repeat):
-    """Rows ``(method, ms, speedup, mean %, max %, note)`` for one probe at its size."""
-    t_ref, ref = best_time(lambda: exact_irradiance_map(probe, "latlong", out_size), 1)
+def bench_probe(probe, out_size, repeat):
+    """Rows ``(method, wall ms, cpu ms, speed-up (cpu), mean %, max %, note)`` for one probe."""
+    t_ref, c_ref, ref = best_time(lambda: exact_irradiance_map(probe, "latlong", out_size), 1)
     ref = ref.astype(np.float64)
-    rows = [("exact, full source (reference)", t_ref, 0.0, 0.0, "FFT path")]
+    rows = [("exact, full source (reference)", t_ref, c_ref, 0.0, 0.0, "FFT path")]
     for order in (1, 2, 3, 4):
         for window in (None, "hann", "dering"):
-            t, res = best_time(lambda o=order, w=window: compute_irradiance(probe, "sh", size=out_size, order=o,
-                                                                              window=w), repeat)
+            t, c, res = best_time(lambda o=order, w=window: compute_irradiance(probe, "sh", size=out_size, order=o,
+                                                                                 window=w), repeat)
             low = sh_min_value(sh_irradiance_coeffs(sh_project(probe, order), window)).min()
             note = f"series min {low / ref.mean():+.3f}·mean" if low < 0 else ""
-            rows.append((f"sh order {order}, window {window or 'none'}", t, *errors(res.map, ref), note))
+            rows.append((f"sh order {order}, window {window or 'none'}", t, c, *errors(res.map, ref), note))
     for src in (32, 64):
-        t, res = best_time(lambda s=src: compute_irradiance(probe, "exact", size=out_size, source_height=s), repeat)
-        rows.append((f"exact, source {2 * src}x{src}", t, *errors(res.map, ref), "direct sum"))
-    t, res = best_time(lambda: compute_irradiance(probe, "auto", size=out_size), repeat)
+        t, c, res = best_time(lambda s=src: compute_irradiance(probe, "exact", size=out_size, source_height=s),
+                              repeat)
+        rows.append((f"exact, source {2 * src}x{src}", t, c, *errors(res.map, ref), "direct sum"))
+    t, c, res = best_time(lambda: compute_irradiance(probe, "auto", size=out_size), repeat)
     chosen = res.choice
-    label = [c.label for c in chosen.candidates
-             if (c.method, c.order, c.source_height) == (chosen.method, chosen.order, chosen.source_height)][0]
-    rows.append(("auto (tolerance 1 %)", t, *errors(res.map, ref), f"chose {label}"))
-    return [(m, 1e3 * t, t_ref / t if t > 0 else np.inf, mean, mx, note) for m, t, mean, mx, note in rows], res
+    label = [k.label for k in chosen.candidates
+             if (k.method, k.order, k.source_height) == (chosen.method, chosen.order, chosen.source_height)][0]
+    rows.append(("auto (tolerance 1 %)", t, c, *errors(res.map, ref), f"chose {label}"))
+    return [(m, 1e3 * t, 1e3 * c, c_ref / max(c, 1e-9), mean, mx, note) for m, t, c, mean, mx, note in rows]
 
 
 def main(argv=None):
@@ -85,30 +94,31 @@ def main(argv=None):
     sizes = [int(s) for s in args.sizes.split(",")]
     print(f"# Diffuse probes: speed and accuracy\n\n{datetime.now(UTC):%Y-%m-%d %H:%M} UTC, "
           f"{platform.processor() or platform.machine()}, numpy {np.__version__}, "
-          f"output {2 * args.out_size}x{args.out_size} lat-long, best of {args.repeat}.\n")
+          f"output {2 * args.out_size}x{args.out_size} lat-long, best of {args.repeat}, one BLAS thread.\n")
     summary = []
     for width in sizes:
         for path in files:
             full = read_image(path)
             factor = full.shape[1] // width
             probe = box_downsample_latlong(full, factor) if factor > 1 else full
-            rows, auto = bench_probe(path.stem, probe, args.out_size, args.repeat)
+            rows = bench_probe(probe, args.out_size, args.repeat)
             print(f"## {path.stem} at {probe.shape[1]}x{probe.shape[0]} (peak radiance {probe.max():.0f})\n")
-            print("| method | ms | vs exact | mean err % | max err % | note |")
-            print("|---|---:|---:|---:|---:|---|")
-            for m, ms, sp, mean, mx, note in rows:
-                sp_text = "1" if m.startswith("exact, full") else f"{sp:.0f}x"
-                print(f"| {m} | {ms:.1f} | {sp_text} | {mean:.3f} | {mx:.3f} | {note} |")
+            print("| method | wall ms | CPU ms | vs exact (CPU) | mean err % | max err % | note |")
+            print("|---|---:|---:|---:|---:|---:|---|")
+            for m, ms, cpu, sp, mean, mx, note in rows:
+                sp_text = "1" if m.startswith("exact, full") else (f"{sp:.0f}x" if sp >= 10 else f"{sp:.2g}x")
+                print(f"| {m} | {ms:.1f} | {cpu:.1f} | {sp_text} | {mean:.3f} | {mx:.3f} | {note} |")
             print()
             sh2 = [r for r in rows if r[0] == "sh order 2, window none"][0]
-            summary.append((path.stem, f"{probe.shape[1]}x{probe.shape[0]}", sh2, rows[-1]))
+            summary.append((path.stem, f"{probe.shape[1]}x{probe.shape[0]}", rows[0], sh2, rows[-1]))
     print("## Summary (goals: SH order 2 of a 1024x512 probe into 128x64 < 50 ms; auto within 0.1 % of exact "
           "(mean) in < 100 ms)\n")
-    print("| probe | size | SH2 ms | SH2 mean % | SH2 max % | auto ms | auto mean % | auto max % | auto chose |")
-    print("|---|---|---:|---:|---:|---:|---:|---:|---|")
-    for name, size, sh2, auto in summary:
-        print(f"| {name} | {size} | {sh2[1]:.1f} | {sh2[3]:.2f} | {sh2[4]:.2f} | {auto[1]:.1f} | {auto[3]:.3f} | "
-              f"{auto[4]:.3f} | {auto[5].removeprefix('chose ')} |")
+    print("| probe | size | exact CPU ms | SH2 CPU ms | SH2 mean % | SH2 max % | auto wall ms | auto CPU ms "
+          "| auto mean % | auto max % | auto chose |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|")
+    for name, size, ex, sh2, auto in summary:
+        print(f"| {name} | {size} | {ex[2]:.0f} | {sh2[2]:.1f} | {sh2[4]:.2f} | {sh2[5]:.2f} | {auto[1]:.1f} | "
+              f"{auto[2]:.1f} | {auto[4]:.3f} | {auto[5]:.3f} | {auto[6].removeprefix('chose ')} |")
     return 0
 
 

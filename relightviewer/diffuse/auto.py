@@ -9,12 +9,14 @@ version of the probe before the real map is made:
 2. candidates — SH orders 1, 2 and 4 of the full probe (one order-4 projection serves all) and
    the exact method on sources of 8, 16 and 32 rows (coarsened from the reference) — are
    evaluated at the same directions;
-3. each candidate's error is ``max |E − E_ref| / mean(E_ref)`` over directions and channels
-   (times :data:`EXACT_ERROR_MARGIN` for exact candidates, whose reference is not much finer);
+3. each candidate's error is ``max |E − E_ref| / mean(E_ref)`` over directions and channels,
+   and its mean (times :data:`EXACT_ERROR_MARGIN` for exact candidates, whose reference is
+   not much finer);
 4. the cheapest candidate (by an operation-count cost model for the requested output) whose
-   error is below ``tolerance`` wins.  When none is, the exact method on a finer source is
-   chosen by extrapolating the error of the finest measured source (error ∝ rows^−1.5, a
-   conservative fit to the measured sun probes), up to the full resolution.
+   max error is below ``tolerance`` and mean error below ``MEAN_FRACTION × tolerance`` wins.
+   When none does, the exact method on a finer source is chosen by extrapolating the errors
+   of the finest measured source (error ∝ rows^−1.5, a conservative fit to the measured sun
+   probes), up to the full resolution.
 
 SH fails on probes with a sun (ringing of the truncated series, tens of percent): ``auto``
 then picks the exact method on a small source, which keeps the sun's direction exactly.
@@ -37,7 +39,15 @@ from relightviewer.diffuse.sh import sh_evaluate, sh_irradiance_coeffs, sh_proje
 from relightviewer.errors import InputError
 from relightviewer.probe.layouts import latlong_directions
 
-__all__ = ["AutoChoice", "Candidate", "choose_method", "DEFAULT_TOLERANCE", "EXACT_ERROR_MARGIN", "estimate_cost"]
+__all__ = [
+    "AutoChoice",
+    "Candidate",
+    "choose_method",
+    "DEFAULT_TOLERANCE",
+    "EXACT_ERROR_MARGIN",
+    "MEAN_FRACTION",
+    "estimate_cost",
+]
 
 #: Default tolerance: max error 1 % of the mean irradiance.
 DEFAULT_TOLERANCE = 0.01
@@ -53,6 +63,9 @@ _NS_EXACT_PAIR = 3e-9  # per (output direction, source patch) pair
 #: and the 512 test directions can miss the worst output pixel (on the shared probes the true
 #: max error over a 128×64 map was up to 1.5× the measured one).
 EXACT_ERROR_MARGIN = 1.5
+#: A candidate must also keep its *mean* error below this fraction of the tolerance (1 % max,
+#: 0.1 % mean by default).
+MEAN_FRACTION = 0.1
 
 
 @dataclass(frozen=True)
@@ -65,6 +78,7 @@ class Candidate:
     error: float  # max |E − E_ref| / mean(E_ref) on the test directions
     cost_s: float  # estimated seconds for the requested output
     measured: bool = True
+    mean_error: float = 0.0  # mean |E − E_ref| / mean(E_ref)
 
     @property
     def label(self) -> str:
@@ -89,7 +103,8 @@ class AutoChoice:
     def describe(self) -> str:
         """One line for the CLI / GUI: the choice, its estimated error and the rejected options."""
         chosen = Candidate(self.method, self.order, self.source_height, self.error, 0.0).label
-        rejected = ", ".join(f"{c.label} {100 * c.error:.2g} %" for c in self.candidates if c.error > self.tolerance)
+        rejected = ", ".join(f"{c.label} {100 * c.error:.2g} %" for c in self.candidates
+                             if not _passes(c, self.tolerance))
         text = (
             f"auto chose {chosen}: estimated max error {100 * self.error:.2g} % of the mean irradiance "
             f"(tolerance {100 * self.tolerance:.2g} %)"
@@ -108,12 +123,19 @@ def estimate_cost(method: str, probe_shape: tuple[int, int], n_out: int, order: 
     return _NS_PATCH_PIXEL * height * width + _NS_EXACT_PAIR * n_out * n_src
 
 
-def _error(e: np.ndarray, ref: np.ndarray) -> float:
+def _errors(e: np.ndarray, ref: np.ndarray) -> tuple[float, float]:
+    """``(max, mean)`` of ``|e − ref| / mean(ref)`` over directions and live channels."""
     mean = ref.mean(axis=0)
     live = mean > 0
     if not np.any(live):
-        return float(np.inf) if e.size and np.abs(e).max() > 0 else 0.0
-    return float((np.abs(e - ref)[:, live] / mean[live]).max())
+        bad = float(np.inf) if e.size and np.abs(e).max() > 0 else 0.0
+        return bad, bad
+    rel = np.abs(e - ref)[:, live] / mean[live]
+    return float(rel.max()), float(rel.mean())
+
+
+def _passes(c: Candidate, tolerance: float) -> bool:
+    return c.error <= tolerance and c.mean_error <= MEAN_FRACTION * tolerance
 
 
 def choose_method(
@@ -156,8 +178,9 @@ def choose_method(
     for order in _SH_ORDERS:
         k = (order + 1) ** 2
         e = np.maximum(sh_evaluate(sh_irradiance_coeffs(lc[:k]), dirs), 0.0)
-        candidates.append(Candidate("sh", order, None, _error(e, e_ref), estimate_cost("sh", (height, width), n_out,
-                                                                                          order=order)))
+        worst, mean = _errors(e, e_ref)
+        candidates.append(Candidate("sh", order, None, worst, estimate_cost("sh", (height, width), n_out, order=order),
+                                    mean_error=mean))
     coarse: dict[int, Patches] = {}
     for h in _EXACT_HEIGHTS:
         f = source_factor(ref.height, ref.width, h)
@@ -166,11 +189,13 @@ def choose_method(
         p = coarsen_patches(ref, f)
         coarse[p.height] = p
         e = exact_irradiance(None, grid, patches=p).reshape(-1, 3)
+        worst, mean = _errors(e, e_ref)
         candidates.append(
-            Candidate("exact", None, p.height, EXACT_ERROR_MARGIN * _error(e, e_ref),
-                      estimate_cost("exact", (height, width), n_out, source_height=p.height))
+            Candidate("exact", None, p.height, EXACT_ERROR_MARGIN * worst,
+                      estimate_cost("exact", (height, width), n_out, source_height=p.height),
+                      mean_error=EXACT_ERROR_MARGIN * mean)
         )
-    passing = sorted((c for c in candidates if c.error <= tolerance), key=lambda c: c.cost_s)
+    passing = sorted((c for c in candidates if _passes(c, tolerance)), key=lambda c: c.cost_s)
     if passing:
         best = passing[0]
     else:
@@ -180,10 +205,12 @@ def choose_method(
             finest = max(exact_measured, key=lambda c: c.source_height)
             h = finest.source_height * 2
             while h < height:
-                est = finest.error * (finest.source_height / h) ** 1.5
-                if est <= tolerance:
-                    best = Candidate("exact", None, h, est, estimate_cost("exact", (height, width), n_out,
-                                                                          source_height=h), measured=False)
+                scale = (finest.source_height / h) ** 1.5
+                guess = Candidate("exact", None, h, finest.error * scale,
+                                  estimate_cost("exact", (height, width), n_out, source_height=h), measured=False,
+                                  mean_error=finest.mean_error * scale)
+                if _passes(guess, tolerance):
+                    best = guess
                     break
                 h *= 2
         if best is None:

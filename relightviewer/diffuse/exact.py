@@ -349,13 +349,26 @@ def _tiles(shape2: tuple[int, int], tile: int) -> list[np.ndarray]:
     return [idx[r : r + tile, c : c + tile].ravel() for r in range(0, rows, tile) for c in range(0, cols, tile)]
 
 
+def _stacked(groups: list[np.ndarray]) -> np.ndarray | None:
+    """``(G, n)`` index array when every group has the same size, else None."""
+    return np.stack(groups) if len({len(g) for g in groups}) == 1 else None
+
+
 def _cones(dirs: np.ndarray, groups: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     """Bounding cone (unit axis, half-angle) of each group of unit directions."""
-    axes = np.stack([dirs[g].sum(axis=0) for g in groups])
+    idx = _stacked(groups)
+    if idx is not None:
+        members = dirs[idx]  # (G, n, 3)
+        axes = members.sum(axis=1)
+    else:
+        axes = np.stack([dirs[g].sum(axis=0) for g in groups])
     norm = np.linalg.norm(axes, axis=-1, keepdims=True)
     axes = np.where(norm > 1e-12, axes / np.maximum(norm, 1e-300), np.array([0.0, 1.0, 0.0]))
-    half = np.array([np.arccos(np.clip(dirs[g] @ a, -1.0, 1.0)).max() for g, a in zip(groups, axes)])
-    return axes, half + 1e-9
+    if idx is not None:
+        cos_min = np.einsum("gnk,gk->gn", members, axes).min(axis=1)
+    else:
+        cos_min = np.array([(dirs[g] @ a).min() for g, a in zip(groups, axes)])
+    return axes, np.arccos(np.clip(cos_min, -1.0, 1.0)) + 1e-9
 
 
 def _irradiance_tiled(directions: np.ndarray, patches: Patches, progress, message) -> np.ndarray:
@@ -377,14 +390,21 @@ def _irradiance_tiled(directions: np.ndarray, patches: Patches, progress, messag
     p_groups = _tiles((patches.height, patches.width), 4)
     o_axis, o_half = _cones(dirs, out_groups)
     p_axis, p_half = _cones(patches.directions, p_groups)
-    rho_max = np.array([patches.spread[g].max() for g in p_groups])
+    p_idx = _stacked(p_groups)
+    if p_idx is not None:
+        rho_max = patches.spread[p_idx].max(axis=1)
+    else:
+        rho_max = np.array([patches.spread[g].max() for g in p_groups])
     gamma = np.arccos(np.clip(o_axis @ p_axis.T, -1.0, 1.0))  # (n_ot, n_pt)
     slack = o_half[:, None] + p_half[None, :]
     front = (gamma + slack <= np.pi) & (np.cos(np.minimum(gamma + slack, np.pi)) >= rho_max[None, :])
     back = (gamma - slack >= 0) & (np.cos(np.maximum(gamma - slack, 0.0)) <= -rho_max[None, :])
     weights = patches.irradiance_weights  # (N, 3)
     # Linear part: Σ_j (n·d_j) a_j = n · Σ_j d_j ⊗ a_j over each patch tile.
-    lin_tile = np.stack([np.einsum("nk,nc->kc", patches.directions[g], weights[g]) for g in p_groups])
+    if p_idx is not None:
+        lin_tile = np.einsum("gnk,gnc->gkc", patches.directions[p_idx], weights[p_idx])
+    else:
+        lin_tile = np.stack([np.einsum("nk,nc->kc", patches.directions[g], weights[g]) for g in p_groups])
     lin = (front.astype(np.float64) @ lin_tile.reshape(len(p_groups), 9)).reshape(-1, 3, 3)
     # Patches in tile order, so that a tile is a contiguous run.
     perm = np.concatenate(p_groups)
