@@ -3,7 +3,8 @@
 // the base texture modulating the result (the thesis's structure), made energy-conserving.
 //
 // One variant per material type, selected by a #define the renderer adds:
-//   MATERIAL_DIFFUSE, MATERIAL_MIRROR, MATERIAL_GLASS, MATERIAL_GLOSSY.
+//   MATERIAL_DIFFUSE, MATERIAL_MIRROR, MATERIAL_GLASS, MATERIAL_GLOSSY;
+// further defines: TONEMAP_OP (include/tonemap.glsl) and WALL_COMPARE (the wall in thirds).
 // Shading (uniform u_shading):
 //   0 physical: diffuse = albedo * E / pi; reflection weighted by Fresnel F and taken out of
 //               the diffuse part: F * L(r) + (1 - F) * albedo * E / pi.  In a constant
@@ -42,10 +43,11 @@ uniform int u_shading;
 uniform float u_thesis_k;
 
 uniform sampler2D u_tex0;      // base texture (or the wall map of the current mode)
-uniform sampler2D u_tex1;      // compare mode: reflectance
-uniform sampler2D u_tex2;      // compare mode: hand-made texture
 uniform vec3 u_tex_scale[3];   // per-texture multiplier (radiance maps are normalised)
-uniform bool u_compare;        // thirds along U: tex0 | tex1 | tex2
+#if defined WALL_COMPARE       // variant for texture-set parts in compare mode: thirds along U
+uniform sampler2D u_tex1;      // reflectance
+uniform sampler2D u_tex2;      // hand-made texture
+#endif
 
 uniform vec3 u_albedo;
 #if defined MATERIAL_MIRROR || defined MATERIAL_GLOSSY
@@ -96,15 +98,15 @@ in vec2 v_uv;
 #include "include/output.glsl"
 
 vec3 base_color() {
+#if defined WALL_COMPARE
+    float third = clamp(floor(fract(v_uv.x) * 3.0), 0.0, 2.0);
     vec3 t;
-    if (u_compare) {
-        float third = clamp(floor(fract(v_uv.x) * 3.0), 0.0, 2.0);
-        if (third < 0.5) t = texture(u_tex0, v_uv).rgb * u_tex_scale[0];
-        else if (third < 1.5) t = texture(u_tex1, v_uv).rgb * u_tex_scale[1];
-        else t = texture(u_tex2, v_uv).rgb * u_tex_scale[2];
-    } else {
-        t = texture(u_tex0, v_uv).rgb * u_tex_scale[0];
-    }
+    if (third < 0.5) t = texture(u_tex0, v_uv).rgb * u_tex_scale[0];
+    else if (third < 1.5) t = texture(u_tex1, v_uv).rgb * u_tex_scale[1];
+    else t = texture(u_tex2, v_uv).rgb * u_tex_scale[2];
+#else
+    vec3 t = texture(u_tex0, v_uv).rgb * u_tex_scale[0];
+#endif
     return u_albedo * max(t, vec3(0.0));
 }
 

@@ -17,7 +17,6 @@ uniform sampler2D u_hdr;
 uniform ivec2 u_offset;      // viewport origin in the target framebuffer
 uniform float u_exposure;    // stops
 uniform float u_gamma;
-uniform int u_tonemap;       // TONEMAP_*
 uniform float u_levels;      // N = 255
 
 out vec4 f_color;
@@ -25,7 +24,7 @@ out vec4 f_color;
 void main() {
     ivec2 p = ivec2(gl_FragCoord.xy) - u_offset;
     vec3 hdr = texelFetch(u_hdr, p, 0).rgb;
-    f_color = vec4(tonemap(hdr, u_exposure, u_gamma, u_tonemap, u_levels) / u_levels, 1.0);
+    f_color = vec4(tonemap(hdr, u_exposure, u_gamma, u_levels) / u_levels, 1.0);
 }
 
 #endif

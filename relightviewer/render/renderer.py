@@ -141,10 +141,9 @@ class SceneRenderer:
         self._hdr_key = None
         self._ldr_key = None
         self._last_settings = RenderSettings()
-        self._bg = self._program("background.glsl")
-        self._tm = self._program("tonemap.glsl")
-        self._bg_vao = ctx.vertex_array(self._bg, [])
-        self._tm_vao = ctx.vertex_array(self._tm, [])
+        self._fullscreen_vaos: dict[int, moderngl.VertexArray] = {}
+        self._fullscreen("background.glsl", "gamma")
+        self._fullscreen("tonemap.glsl", "gamma")
         self._copy = self._program("copy.glsl")
         self._copy_vao = ctx.vertex_array(self._copy, [])
         self._white = ctx.texture((1, 1), 3, np.ones(3, np.float32).tobytes(), dtype="f4")
@@ -166,11 +165,24 @@ class SceneRenderer:
             self._programs[key] = prog
         return prog
 
-    def model_program(self, material_type: str) -> moderngl.Program:
-        """The compiled ``model.glsl`` variant for a material type (compiled on first use)."""
+    def model_program(self, material_type: str, tonemap: str = "gamma", compare: bool = False) -> moderngl.Program:
+        """The compiled ``model.glsl`` variant for a material type, tone mapper and wall mode
+        (compiled on first use, then cached)."""
         if material_type not in MATERIAL_TYPES:
             raise ValueError(f"unknown material type {material_type!r}")
-        return self._program("model.glsl", {f"MATERIAL_{material_type.upper()}": None})
+        defines = {f"MATERIAL_{material_type.upper()}": None, "TONEMAP_OP": TONEMAP_IDS[tonemap]}
+        if compare:
+            defines["WALL_COMPARE"] = None
+        return self._program("model.glsl", defines)
+
+    def _fullscreen(self, name: str, tonemap: str) -> tuple[moderngl.Program, moderngl.VertexArray]:
+        """A full-screen program variant for a tone mapper and its (attribute-less) VAO."""
+        prog = self._program(name, {"TONEMAP_OP": TONEMAP_IDS[tonemap]})
+        vao = self._fullscreen_vaos.get(id(prog))
+        if vao is None:
+            vao = self.ctx.vertex_array(prog, [])
+            self._fullscreen_vaos[id(prog)] = vao
+        return prog, vao
 
     @property
     def compiled_variants(self) -> set[str]:
@@ -198,7 +210,7 @@ class SceneRenderer:
             ibo = self.ctx.buffer(np.ascontiguousarray(part.indices, dtype=np.uint32).tobytes())
             self._parts.append(_GpuPart(part, vbo, ibo))
         for kind in sorted(scene.material_types()):
-            self.model_program(kind)
+            self.model_program(kind, self._last_settings.tonemap)
         if scene.probes:
             name = scene.default_probe or scene.probes[0].name
             self.use_probe(name)
@@ -472,7 +484,7 @@ class SceneRenderer:
         ctx.depth_func = "<="
         right, up, forward = camera.basis()
         t = math.tan(math.radians(camera.fov_y) / 2.0)
-        bg = self._bg
+        bg, bg_vao = self._fullscreen("background.glsl", settings.tonemap)
         _set(bg, "u_env", _UNIT_ENV)
         _write(bg, "u_env_rot", np.ascontiguousarray(env_rot.T).tobytes())
         _set(bg, "u_cam_right", tuple(right * t * aspect))
@@ -481,7 +493,7 @@ class SceneRenderer:
         _set(bg, "u_show_background", bool(settings.show_background))
         _set(bg, "u_background_color", tuple(float(c) for c in settings.background_color))
         self._set_tonemap(bg, settings)
-        self._bg_vao.render(moderngl.TRIANGLES, vertices=3)
+        bg_vao.render(moderngl.TRIANGLES, vertices=3)
         ctx.depth_func = "<"
         ctx.disable(moderngl.DEPTH_TEST)
         self._hdr_key = key
@@ -498,8 +510,9 @@ class SceneRenderer:
             material = part.material
             if settings.material_override is not None and settings.material_override != material.type:
                 material = default_material(settings.material_override)
-            prog = self.model_program(material.type)
-            vao = gp.vaos.get(material.type)
+            compare = settings.wall_mode == "compare" and part.texture_set is not None
+            prog = self.model_program(material.type, settings.tonemap, compare)
+            vao = gp.vaos.get(id(prog))
             if vao is None:
                 vao = self.ctx.vertex_array(
                     prog,
@@ -507,7 +520,7 @@ class SceneRenderer:
                     index_buffer=gp.ibo,
                     index_element_size=4,
                 )
-                gp.vaos[material.type] = vao
+                gp.vaos[id(prog)] = vao
             _write(prog, "u_view_proj", vp)
             _write(prog, "u_env_rot", rot)
             _set(prog, "u_eye", eye)
@@ -532,8 +545,10 @@ class SceneRenderer:
                                         strict=True):
                 tex.texture.use(unit)
                 _set(prog, uname, unit)
-            _set(prog, "u_tex_scale", [(t.scale,) * 3 for t in texs])
-            _set(prog, "u_compare", settings.wall_mode == "compare" and part.texture_set is not None)
+            scales = prog.get("u_tex_scale", None)
+            if scales is not None:  # the compiler may trim the array to the entries a variant reads
+                values = [(t.scale,) * 3 for t in texs]
+                scales.value = values[0] if scales.array_length == 1 else values[: scales.array_length]
             self._set_tonemap(prog, settings)
             vao.render(moderngl.TRIANGLES)
 
@@ -555,7 +570,6 @@ class SceneRenderer:
     def _set_tonemap(prog: moderngl.Program, settings: RenderSettings) -> None:
         _set(prog, "u_exposure", float(settings.exposure))
         _set(prog, "u_gamma", float(settings.gamma))
-        _set(prog, "u_tonemap", TONEMAP_IDS[settings.tonemap])
         _set(prog, "u_levels", float(LDR_LEVELS))
 
     def _tonemap_pass(self, source: moderngl.Texture, settings: RenderSettings, fbo, viewport) -> None:
@@ -564,11 +578,11 @@ class SceneRenderer:
         ctx.viewport = viewport
         ctx.disable(moderngl.DEPTH_TEST | moderngl.BLEND | moderngl.CULL_FACE)
         source.use(_UNIT_HDR)
-        tm = self._tm
+        tm, tm_vao = self._fullscreen("tonemap.glsl", settings.tonemap)
         _set(tm, "u_hdr", _UNIT_HDR)
         _set(tm, "u_offset", (int(viewport[0]), int(viewport[1])))
         self._set_tonemap(tm, settings)
-        self._tm_vao.render(moderngl.TRIANGLES, vertices=3)
+        tm_vao.render(moderngl.TRIANGLES, vertices=3)
 
     def render(
         self,
@@ -684,8 +698,9 @@ class SceneRenderer:
                 obj.release()
         self._hdr_fbo = self._hdr_tex = self._depth = self._ldr_fbo = self._ldr_tex = None
         self._size = None
-        self._bg_vao.release()
-        self._tm_vao.release()
+        for vao in self._fullscreen_vaos.values():
+            vao.release()
+        self._fullscreen_vaos = {}
         self._copy_vao.release()
         for prog in self._programs.values():
             prog.release()

@@ -14,7 +14,7 @@ from relightviewer.render.settings import LDR_LEVELS, TONEMAPS
 
 __all__ = ["tonemap_reference", "tonemap_levels", "TONEMAP_IDS"]
 
-#: Operator name → the integer the shader's ``u_tonemap`` uniform takes.
+#: Operator name → the value of the shaders' ``TONEMAP_OP`` define (one program variant each).
 TONEMAP_IDS = {name: i for i, name in enumerate(TONEMAPS)}
 
 _AGX_INSET = np.array(

@@ -5,7 +5,6 @@
 
 uniform float u_exposure;    // stops
 uniform float u_gamma;
-uniform int u_tonemap;       // TONEMAP_*
 uniform float u_levels;      // N = 255
 
 layout(location = 0) out vec4 f_color;
@@ -13,5 +12,5 @@ layout(location = 1) out vec4 f_ldr;
 
 void emit(vec3 hdr) {
     f_color = vec4(hdr, 1.0);
-    f_ldr = vec4(tonemap(hdr, u_exposure, u_gamma, u_tonemap, u_levels) / u_levels, 1.0);
+    f_ldr = vec4(tonemap(hdr, u_exposure, u_gamma, u_levels) / u_levels, 1.0);
 }

@@ -39,11 +39,21 @@ vec3 tm_agx(vec3 x) {
     return pow(clamp(v, 0.0, 1.0), vec3(2.2));
 }
 
+// The operator is chosen at compile time (TONEMAP_OP, one program variant per operator):
+// llvmpipe executes every side of a run-time branch, so a uniform switch would pay for all four.
+#ifndef TONEMAP_OP
+#define TONEMAP_OP TONEMAP_GAMMA
+#endif
+
 // Returns LDR levels in [0, N] (not yet divided by N).
-vec3 tonemap(vec3 hdr, float exposure_stops, float gamma, int op, float levels) {
+vec3 tonemap(vec3 hdr, float exposure_stops, float gamma, float levels) {
     vec3 x = max(hdr, vec3(0.0)) * exp2(exposure_stops);
-    if (op == TONEMAP_REINHARD) x = tm_reinhard(x);
-    else if (op == TONEMAP_ACES) x = tm_aces(x);
-    else if (op == TONEMAP_AGX) x = tm_agx(x);
+#if TONEMAP_OP == TONEMAP_REINHARD
+    x = tm_reinhard(x);
+#elif TONEMAP_OP == TONEMAP_ACES
+    x = tm_aces(x);
+#elif TONEMAP_OP == TONEMAP_AGX
+    x = tm_agx(x);
+#endif
     return clamp(levels * pow(x, vec3(1.0 / gamma)), 0.0, levels);
 }

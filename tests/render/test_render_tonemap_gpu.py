@@ -67,17 +67,19 @@ def test_exposure_change_reuses_the_hdr_frame(renderer, smooth_probe, monkeypatc
     renderer.render(cam, s, 32, 32)
     first = renderer.read_ldr()
     calls = []
-    original = renderer._bg_vao.render
-    monkeypatch.setattr(renderer, "_bg_vao", type("Spy", (), {
-        "render": lambda self, *a, **k: (calls.append(1), original(*a, **k)),
-        "release": lambda self: None,
-    })())
+    original = renderer._fullscreen
+
+    def spy(name, tonemap):
+        calls.append(name)
+        return original(name, tonemap)
+
+    monkeypatch.setattr(renderer, "_fullscreen", spy)
     renderer.render(cam, s.copy(exposure=2.0, gamma=1.5), 32, 32)
-    assert calls == []
+    assert calls == ["tonemap.glsl"]
     brighter = renderer.read_ldr()
     assert brighter.astype(int).sum() > first.astype(int).sum()
     renderer.render(cam, s.copy(env_yaw=30.0), 32, 32)  # a real change redraws
-    assert calls == [1]
+    assert calls[1:] == ["background.glsl"]
     monkeypatch.undo()
 
 
