@@ -75,14 +75,14 @@ def _method(method: str) -> str:
     return method
 
 
-def _fit_codes(stack: ExposureStack, n_bins: int) -> tuple[list, int]:
-    """Codes as the response fit sees them: 8-bit as is, 16-bit binned to ``n_bins``."""
+def _fit_size(stack: ExposureStack, n_bins: int) -> int:
+    """Number of codes the response fit solves for: 256 for 8-bit input, ``n_bins`` for 16-bit."""
     if stack.bit_depth == 8:
-        return stack.codes, 256
+        return 256
     n_bins = int(n_bins)
     if n_bins < 16 or n_bins > 65536 or n_bins & (n_bins - 1):
         raise InputError(f"the bin count for 16-bit input must be a power of two in 16..65536, got {n_bins}")
-    return stack.codes, n_bins
+    return n_bins
 
 
 def align_stack(stack: ExposureStack, progress: ProgressFn | None = None, max_shift: int = 64):
@@ -157,12 +157,12 @@ def _samples(stack, n, n_samples, mask, exclude_color):
 def _recover(stack, method, n_samples, smoothness, weights, mask, exclude_color, n_bins, solver, grey_patch,
              progress, monotone=True):
     """(curve, samples (N, P, 3) fit codes)."""
-    _, n = _fit_codes(stack, n_bins)
+    n = _fit_size(stack, n_bins)
     report(progress, 0.0, "sampling pixels")
     samples = _samples(stack, n, n_samples, mask, exclude_color)
-    ys = samples[:, 0, 0]
+    n_used = samples.shape[0]
     wname = weights if weights is not None and not _is_noise(weights) else METHODS[method]
-    report(progress, 0.3, f"solving ({method}, {ys.size} samples)")
+    report(progress, 0.3, f"solving ({method}, {n_used} samples)")
     if method == "debevec1997":
         lam = float(smoothness)
         g, info = solve_response_debevec(samples, np.log(stack.times), n, lam, wname, solver)
@@ -175,7 +175,7 @@ def _recover(stack, method, n_samples, smoothness, weights, mask, exclude_color,
         info["smoothness_raised"] = raised
     else:
         g, info = solve_response_robertson(samples, stack.times, n, wname)
-    info.update(method=method, n_samples=int(ys.size), weights=wname if isinstance(wname, str) else "custom")
+    info.update(method=method, n_samples=int(n_used), weights=wname if isinstance(wname, str) else "custom")
     curve = ResponseCurve(bin_centres(n, stack.bit_depth), g, stack.bit_depth, method, info)
     if grey_patch is not None:
         gains = grey_patch_gains(stack, curve, grey_patch, method=method, samples=samples)
@@ -326,6 +326,22 @@ def merge_exposures(
     are counted.  Pure key-colour pixels such as ``(0, 0, 255)`` have zero weight in every channel
     with the default weights, so they never contribute.
 
+    Parameters
+    ----------
+    images, times : see the module docstring (P ≥ 2 exposures)
+    method : ``"debevec1997"`` or ``"robertson2003"``
+    response : a curve to use (e.g. :func:`load_response_csv`); recovered from the stack when None
+    weights : merge weighting: ``"noise"`` (default for Debevec: inverse variance estimated from the
+        stack), ``"hat"``, ``"gaussian"`` (Robertson's default), ``"uniform"``, an ``(N,)`` or
+        ``(N, 3)`` array over all input codes.  The response fit always uses the method's own.
+    align : Ward MTB alignment (translation); the result is cropped to the common area
+    mask, exclude_color : pixels never sampled for the response fit
+    grey_patch : ``(x0, y0, x1, y1)``: scale the channels so this box comes out grey
+    chunk_pixels : pixels per row chunk of the merge (memory ~ a few chunk copies)
+    progress : ``progress(fraction, message)`` callback; may raise CancelledError
+    **response_options : ``n_samples``, ``smoothness``, ``n_bins``, ``solver``, ``monotone`` as in
+        :func:`recover_response`
+
     Returns
     -------
     MergeResult (``radiance``: (H, W, 3) float32, finite and > 0)
@@ -341,8 +357,9 @@ def merge_exposures(
     samples = None
     if response is None:
         sub = None if progress is None else (lambda f, m: progress(0.3 * f, m))
+        # ``weights`` are the merge's; the fit uses the method's own weighting
         response, samples = _recover(stack, method, n_samples,
-                                     response_options.pop("smoothness", DEFAULT_SMOOTHNESS), weights, mask,
+                                     response_options.pop("smoothness", DEFAULT_SMOOTHNESS), None, mask,
                                      exclude_color, response_options.pop("n_bins", 256),
                                      response_options.pop("solver", "schur"), None, sub,
                                      response_options.pop("monotone", True))
