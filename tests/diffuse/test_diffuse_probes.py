@@ -158,3 +158,19 @@ def test_synthetic_sun_is_found_with_exact_power():
     sun = detect_sun(wrapped)
     assert sun is not None and sun.pixels == 2
     np.testing.assert_allclose(sun.direction, [0, np.cos(np.pi * 60.5 / h), np.sin(np.pi * 60.5 / h)], atol=1e-3)
+
+
+def test_cube_and_latlong_files_of_one_scene_give_one_irradiance(shared_data):
+    # OpenEXR's Kerner environment as a cube strip and as a lat-long: read through probe.io and
+    # convert_probe, both must light alike (pins orientation through the whole chain).
+    from relightviewer.probe.convert import convert_probe
+    from relightviewer.probe.io import read_probe
+
+    folder = shared_data / "cubemaps"
+    cube, layout = read_probe(folder / "KernerEnvCube.exr")
+    ll, ll_layout = read_probe(folder / "KernerEnvLatLong.exr")
+    assert ll_layout == "latlong"
+    from_cube = convert_probe(cube, layout, "latlong", size=128)
+    e_cube = irradiance_map(from_cube, "exact", size=16, source_height=64)
+    e_ll = irradiance_map(ll, "exact", size=16, source_height=64)
+    assert np.abs(e_cube - e_ll).max() < 0.03 * e_ll.mean()
