@@ -16,18 +16,20 @@ path), the peer every method is measured against.
 
 from __future__ import annotations
 
-import argparse
 import os
-import platform
-import sys
-import time
-from datetime import UTC, datetime
-from pathlib import Path
 
-import numpy as np
-
-# One BLAS thread: the numbers then measure the method, not how many idle cores the box has.
+# One BLAS thread (set before numpy loads): the numbers then measure the method, not how many
+# idle cores the shared box happens to have.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import platform  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from datetime import UTC, datetime  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
