@@ -24,7 +24,7 @@ _DIM = imgui.ImVec4(0.65, 0.65, 0.65, 1.0)
 
 _WALL_LABELS = {"radiance": "radiance map", "reflectance": "reflectance map", "texture": "hand-made texture",
                 "compare": "compare (thirds)"}  # fmt: skip
-_TONEMAP_LABELS = {"gamma": "thesis (exposure, gamma)", "reinhard": "Reinhard", "aces": "ACES (fitted)",
+_TONEMAP_LABELS = {"gamma": "thesis equation", "reinhard": "Reinhard", "aces": "ACES (fitted)",
                    "agx": "AgX-like"}  # fmt: skip
 
 
