@@ -192,9 +192,11 @@ def bench_poisson() -> None:
     for h, w in ((96, 128), (192, 256)):
         gx = rng.standard_normal((h, w - 1))
         gy = rng.standard_normal((h - 1, w))
-        t0 = time.perf_counter()
-        x = integrate_gradients(gx, gy)
-        t_dct = time.perf_counter() - t0
+        t_dct = float("inf")
+        for _ in range(5):  # best of 5: the machine is shared
+            t0 = time.perf_counter()
+            x = integrate_gradients(gx, gy)
+            t_dct = min(t_dct, time.perf_counter() - t0)
 
         def d(n):
             return sp.diags([-np.ones(n - 1), np.ones(n - 1)], [0, 1], shape=(n - 1, n))
@@ -292,12 +294,19 @@ def bench_rectify() -> None:
     print()
 
 
+def _load_note() -> None:
+    load = ", ".join(f"{v:.1f}" for v in os.getloadavg())
+    print(f"(load average at the end: {load}; timings scale with it on this shared machine)\n")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="smaller sizes (development)")
     args = ap.parse_args()
+    load = ", ".join(f"{v:.1f}" for v in os.getloadavg())
     print(
-        f"## Reflectance (Weiss 2001) — {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {os.cpu_count()} CPUs\n"
+        f"## Reflectance (Weiss 2001) — {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "
+        f"{os.cpu_count()} CPUs, load average at start {load}\n"
     )
     bench_speed(args.quick)
     bench_median(args.quick)
@@ -305,6 +314,7 @@ def main() -> None:
     bench_poisson()
     bench_everett()
     bench_rectify()
+    _load_note()
 
 
 if __name__ == "__main__":
