@@ -496,6 +496,9 @@ def run_viewer(options: ViewerOptions) -> int:
     )  # fmt: skip
     if options.window == "headless":
         kwargs["backend"] = "egl"
+        if options.script is None:
+            print("relightviewer view: headless window (EGL): rendering offscreen until interrupted (Ctrl+C)",
+                  file=sys.stderr)  # fmt: skip
     try:
         window = window_cls(**kwargs)
     except Exception as exc:  # pyglet/glfw raise their own types for "no display", "no GL 3.3"

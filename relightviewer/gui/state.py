@@ -115,6 +115,20 @@ class ScreenshotRequest:
     exr: Path | None = None
 
 
+def _next_free(png: Path, exr: bool) -> Path:
+    """``png`` if neither it (nor its ``.exr``) exists, else ``stem-2.png``, ``stem-3.png``, ..."""
+
+    def taken(p: Path) -> bool:
+        return p.exists() or (exr and p.with_suffix(".exr").exists())
+
+    if not taken(png):
+        return png
+    n = 2
+    while taken(png.with_name(f"{png.stem}-{n}{png.suffix}")):
+        n += 1
+    return png.with_name(f"{png.stem}-{n}{png.suffix}")
+
+
 def _clamp(value: float, lo: float, hi: float) -> float:
     value = float(value)
     if not math.isfinite(value):
@@ -307,8 +321,10 @@ class AppState:
         """Ask the window for a PNG of the shown (tone-mapped) view, and the linear HDR frame
         as an EXR beside it (same name, ``.exr``) when ``exr`` is set.
 
-        Raises :class:`InputError` for a path that is not a ``.png`` and :class:`OutputError` for
-        one that would overwrite an input or whose folder does not exist.
+        Without ``path`` (the panel's button, F12) the panel's file name is used and numbered
+        (``screenshot-2.png``, ...) rather than replacing an earlier screenshot.  Raises
+        :class:`InputError` for a path that is not a ``.png`` and :class:`OutputError` for one
+        that would overwrite an input or whose folder does not exist.
         """
         png = Path(self.screenshot_path if path is None else path).expanduser()
         want_exr = self.screenshot_exr if exr is None else bool(exr)
@@ -316,6 +332,8 @@ class AppState:
             raise InputError(f"{png}: a screenshot is written as PNG; give a file name ending in .png")
         if not png.parent.exists():
             raise OutputError(f"{png}: the folder {png.parent} does not exist")
+        if path is None:  # the button / F12: never replace an earlier shot, number the next one
+            png = _next_free(png, want_exr)
         request = ScreenshotRequest(png, png.with_suffix(".exr") if want_exr else None)
         outputs = [request.png] + ([request.exr] if request.exr else [])
         from relightviewer.imageio import check_outputs

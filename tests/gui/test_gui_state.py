@@ -335,3 +335,14 @@ def test_selecting_an_unprepared_probe_loads_it_in_the_background():
     finish(state)
     assert state.settings.probe == "overcast" and state.last_error is None
     assert state.select_probe("noon") is None and state.settings.probe == "noon"  # ready: at once
+
+
+def test_screenshot_button_numbers_instead_of_replacing(state, tmp_path):
+    state.screenshot_path = str(tmp_path / "shot.png")
+    assert state.request_screenshot().png == tmp_path / "shot.png"
+    (tmp_path / "shot.png").write_bytes(b"x")
+    assert state.request_screenshot().png == tmp_path / "shot-2.png"
+    (tmp_path / "shot-2.exr").write_bytes(b"x")
+    assert state.request_screenshot(exr=True).png == tmp_path / "shot-3.png"
+    # an explicit path (the dialog, a script) is taken as given
+    assert state.request_screenshot(tmp_path / "shot.png").png == tmp_path / "shot.png"
