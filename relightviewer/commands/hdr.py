@@ -43,7 +43,9 @@ Merge a bracket into a linear HDR radiance map (.hdr Radiance RGBE or .exr OpenE
 the response first unless --response gives a CSV curve.  Pixels clipped white in every exposure
 take the shortest exposure's value, pixels black in every exposure the longest's; both are
 counted in the summary.  --align registers hand-held brackets (Ward's median threshold bitmaps,
-translation) and crops to the common area.
+translation) and crops to the common area.  The default weighting (noise) gives each exposure's
+estimate the inverse of its error variance, measured per code on the stack itself; --weights hat
+is Debevec's original hat function.
 
 examples:
   relightviewer hdr merge taipei/*.png --times taipei/image_list.txt -o taipei.hdr

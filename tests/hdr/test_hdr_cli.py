@@ -131,3 +131,19 @@ def test_times_from_exif(tmp_path, capsys):
     out2 = tmp_path / "list.hdr"
     assert main(["hdr", "merge", *paths, "--times", str(lst), "-o", str(out2), "-q"]) == 0
     assert np.array_equal(read_image(out2), rad)
+
+
+def test_sixteen_bit_files(tmp_path, capsys):
+    st = make_stack(scene(32, 48), [1 / 500, 1 / 60, 1 / 8, 1], "gamma", bit_depth=16, seed=1)
+    paths = [str(p) for p in write_stack(tmp_path, st)]
+    lst = str(tmp_path / "image_list.txt")
+    csv = tmp_path / "c16.csv"
+    assert main(["hdr", "response", *paths, "--times", lst, "--bins", "512", "-o", str(csv), "-q"]) == 0
+    curve = load_response_csv(csv)
+    assert curve.bit_depth == 16 and curve.n_codes == 512
+    out = tmp_path / "o16.exr"
+    assert main(["hdr", "merge", *paths, "--times", lst, "--response", str(csv), "-o", str(out), "-q"]) == 0
+    rad = read_image(out)
+    assert np.all(np.isfinite(rad)) and np.all(rad > 0)
+    assert main(["hdr", "merge", *paths, "--times", lst, "--bins", "300", "-o", str(out), "-q"]) == 2
+    _one_line_error(capsys, "power of two")
