@@ -346,3 +346,39 @@ def test_screenshot_button_numbers_instead_of_replacing(state, tmp_path):
     assert state.request_screenshot(exr=True).png == tmp_path / "shot-3.png"
     # an explicit path (the dialog, a script) is taken as given
     assert state.request_screenshot(tmp_path / "shot.png").png == tmp_path / "shot.png"
+
+
+def test_state_jobs_tools_import_without_gl_or_imgui():
+    import subprocess
+    import sys
+
+    heavy = ("moderngl", "imgui_bundle", "moderngl_window", "pyglet")
+    code = (
+        "import sys, relightviewer.gui.state, relightviewer.gui.jobs, relightviewer.gui.tools, "
+        f"relightviewer.gui.display; print(sorted(m for m in {heavy!r} if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]"
+
+
+@pytest.mark.parametrize(
+    "window,environ,platform,ok",
+    [
+        ("pyglet", {}, "linux", False),
+        ("glfw", {"DISPLAY": ""}, "linux", False),
+        ("pyglet", {"DISPLAY": ":99"}, "linux", True),
+        ("glfw", {"WAYLAND_DISPLAY": "wayland-0"}, "linux", True),
+        ("headless", {}, "linux", True),
+        ("pyglet", {}, "win32", True),
+        ("pyglet", {}, "darwin", True),
+    ],
+)
+def test_check_display(window, environ, platform, ok):
+    from relightviewer.gui.display import check_display
+
+    if ok:
+        check_display(window, environ, platform)
+    else:
+        with pytest.raises(InputError, match="relightviewer render -o shot.png"):
+            check_display(window, environ, platform)
