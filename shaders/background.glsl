@@ -27,12 +27,10 @@ in vec2 v_ndc;
 #include "include/output.glsl"
 
 void main() {
-    if (!u_show_background) {
-        emit(u_background_color);
-        return;
-    }
     vec3 d = normalize(u_cam_forward + v_ndc.x * u_cam_right + v_ndc.y * u_cam_up);
-    emit(textureLod(u_env, env_dir(d), 0.0).rgb);
+    vec3 env = textureLod(u_env, env_dir(d), 0.0).rgb;
+    // a select, not a branch (llvmpipe runs both sides of a branch, so one emit() only)
+    emit(u_show_background ? env : u_background_color);
 }
 
 #endif

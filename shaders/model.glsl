@@ -62,32 +62,18 @@ uniform samplerCube u_env;
 #endif
 #if defined MATERIAL_GLOSSY
 uniform float u_roughness;
-uniform float u_env_max_lod;
-// Prefiltered glossy levels when the probe has them (u_glossy_count > 0): level i is the
-// environment prefiltered for roughness i / (count - 1); otherwise the environment's mip chain.
-uniform int u_glossy_count;
-uniform samplerCube u_glossy0;
-uniform samplerCube u_glossy1;
-uniform samplerCube u_glossy2;
-uniform samplerCube u_glossy3;
-uniform samplerCube u_glossy4;
-uniform samplerCube u_glossy5;
-
-vec3 glossy_level(int i, vec3 d) {
-    if (i <= 0) return textureLod(u_glossy0, d, 0.0).rgb;
-    if (i == 1) return textureLod(u_glossy1, d, 0.0).rgb;
-    if (i == 2) return textureLod(u_glossy2, d, 0.0).rgb;
-    if (i == 3) return textureLod(u_glossy3, d, 0.0).rgb;
-    if (i == 4) return textureLod(u_glossy4, d, 0.0).rgb;
-    return textureLod(u_glossy5, d, 0.0).rgb;
-}
+// Prefiltered glossy levels: the renderer binds the two levels around this material's
+// roughness (uniform per draw) and their blend weight; without glossy levels both are the
+// environment itself, read at mip level roughness * max_lod.  No branches: llvmpipe would
+// execute every side of one.
+uniform samplerCube u_glossy_lo;
+uniform samplerCube u_glossy_hi;
+uniform float u_glossy_mix;
+uniform float u_glossy_lod;
 
 vec3 glossy_lookup(vec3 d) {
-    if (u_glossy_count <= 0) return textureLod(u_env, d, u_roughness * u_env_max_lod).rgb;
-    float x = clamp(u_roughness, 0.0, 1.0) * float(u_glossy_count - 1);
-    int lo = int(floor(x));
-    int hi = min(lo + 1, u_glossy_count - 1);
-    return mix(glossy_level(lo, d), glossy_level(hi, d), x - float(lo));
+    return mix(textureLod(u_glossy_lo, d, u_glossy_lod).rgb, textureLod(u_glossy_hi, d, u_glossy_lod).rgb,
+               u_glossy_mix);
 }
 #endif
 

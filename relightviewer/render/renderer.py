@@ -51,10 +51,10 @@ from relightviewer.scene.model import MATERIAL_TYPES, Part, ProbeSource, Scene, 
 __all__ = ["SceneRenderer", "ShaderCompileError", "GpuProbe", "MAX_GLOSSY_LEVELS"]
 
 _UNIT_ENV, _UNIT_TEX0, _UNIT_TEX1, _UNIT_TEX2, _UNIT_HDR = 0, 1, 2, 3, 4
-_UNIT_GLOSSY = 5  # 5 … 10
+_UNIT_GLOSSY = 5  # and 6
 
-#: Prefiltered glossy levels a probe may carry (samplers u_glossy0 … u_glossy5 in model.glsl).
-MAX_GLOSSY_LEVELS = 6
+#: Prefiltered glossy levels a probe may carry.
+MAX_GLOSSY_LEVELS = 16
 
 
 class ShaderCompileError(RelightError):
@@ -532,14 +532,15 @@ class SceneRenderer:
             _set(prog, "u_ior", float(material.ior))
             _set(prog, "u_tint", material.tint)
             _set(prog, "u_roughness", float(material.roughness))
-            _set(prog, "u_env_max_lod", probe.max_lod)
             _set(prog, "u_env", _UNIT_ENV)
             if material.type == "glossy":
-                _set(prog, "u_glossy_count", len(probe.glossy))
-                for i in range(MAX_GLOSSY_LEVELS):
-                    tex = probe.glossy[min(i, len(probe.glossy) - 1)] if probe.glossy else probe.cube
-                    tex.use(_UNIT_GLOSSY + i)
-                    _set(prog, f"u_glossy{i}", _UNIT_GLOSSY + i)
+                lo, hi, mix, lod = self._glossy_levels(probe, material.roughness)
+                lo.use(_UNIT_GLOSSY)
+                hi.use(_UNIT_GLOSSY + 1)
+                _set(prog, "u_glossy_lo", _UNIT_GLOSSY)
+                _set(prog, "u_glossy_hi", _UNIT_GLOSSY + 1)
+                _set(prog, "u_glossy_mix", mix)
+                _set(prog, "u_glossy_lod", lod)
             texs = self._part_textures(part, settings.wall_mode)
             for unit, tex, uname in zip((_UNIT_TEX0, _UNIT_TEX1, _UNIT_TEX2), texs, ("u_tex0", "u_tex1", "u_tex2"),
                                         strict=True):
@@ -551,6 +552,17 @@ class SceneRenderer:
                 scales.value = values[0] if scales.array_length == 1 else values[: scales.array_length]
             self._set_tonemap(prog, settings)
             vao.render(moderngl.TRIANGLES)
+
+    @staticmethod
+    def _glossy_levels(probe: GpuProbe, roughness: float):
+        """``(cube_lo, cube_hi, mix, lod)`` for a roughness: the two prefiltered levels around it
+        and their blend, or the environment at mip ``roughness · max_lod`` without levels."""
+        if not probe.glossy:
+            return probe.cube, probe.cube, 0.0, float(roughness) * probe.max_lod
+        x = min(max(float(roughness), 0.0), 1.0) * (len(probe.glossy) - 1)
+        lo = int(math.floor(x))
+        hi = min(lo + 1, len(probe.glossy) - 1)
+        return probe.glossy[lo], probe.glossy[hi], x - lo, 0.0
 
     def _part_textures(self, part: Part, wall_mode: str) -> tuple[_GpuTexture, _GpuTexture, _GpuTexture]:
         ts = self.scene.texture_sets.get(part.texture_set) if (self.scene and part.texture_set) else None

@@ -162,8 +162,8 @@ def test_glossy_levels_are_checked(renderer):
     env = np.ones((6, 8, 8, 3), np.float32)
     with pytest.raises(InputError, match="glossy level"):
         renderer.set_probe("bad", env, glossy_levels=[env, np.ones((5, 8, 8, 3), np.float32)])
-    with pytest.raises(InputError, match="at most 6"):
-        renderer.set_probe("bad", env, glossy_levels=[env] * 7)
+    with pytest.raises(InputError, match="at most 16"):
+        renderer.set_probe("bad", env, glossy_levels=[env] * 17)
 
 
 def test_set_wall_texture_and_invalidate(renderer):
