@@ -20,6 +20,7 @@ chunked lookup-table merge), :mod:`.weights`, :mod:`.sampling`, :mod:`.align_mtb
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -175,6 +176,11 @@ def _recover(stack, method, n_samples, smoothness, weights, mask, exclude_color,
         info["smoothness_raised"] = raised
     else:
         g, info = solve_response_robertson(samples, stack.times, n, wname)
+        if not all(info["converged"]):
+            warnings.warn(
+                f"Robertson iteration stopped after {max(info['iterations'])} iterations before converging; "
+                "the curve may be rough (try more samples or method debevec1997)", HdrWarning, stacklevel=3,
+            )
     info.update(method=method, n_samples=int(n_used), weights=wname if isinstance(wname, str) else "custom")
     curve = ResponseCurve(bin_centres(n, stack.bit_depth), g, stack.bit_depth, method, info)
     if grey_patch is not None:
