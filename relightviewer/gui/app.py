@@ -21,6 +21,7 @@ import json
 import os
 import sys
 import time
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -488,7 +489,6 @@ def run_viewer(options: ViewerOptions) -> int:
     if options.window not in WINDOW_CLASSES:
         raise InputError(f"--window must be one of {', '.join(WINDOW_CLASSES)}; got {options.window!r}")
     check_display(options.window)
-    window_cls = mglw.get_local_window_cls(options.window)
     kwargs = dict(
         title=ViewerApp.title, size=tuple(options.size), fullscreen=False, resizable=ViewerApp.resizable,
         visible=True, gl_version=ViewerApp.gl_version, aspect_ratio=None, vsync=options.vsync,
@@ -500,7 +500,11 @@ def run_viewer(options: ViewerOptions) -> int:
             print("relightviewer view: headless window (EGL): rendering offscreen until interrupted (Ctrl+C)",
                   file=sys.stderr)  # fmt: skip
     try:
-        window = window_cls(**kwargs)
+        with warnings.catch_warnings():  # glfw also warns what it then raises: say it once
+            warnings.simplefilter("ignore")
+            # importing pyglet's window module already connects to the display
+            window_cls = mglw.get_local_window_cls(options.window)
+            window = window_cls(**kwargs)
     except Exception as exc:  # pyglet/glfw raise their own types for "no display", "no GL 3.3"
         display = os.environ.get("DISPLAY", "")
         raise InputError(
