@@ -128,7 +128,13 @@ class SceneRenderer:
         self.ctx = ctx
         self.cube_size = cube_size
         self.sh_window = sh_window
-        self.anisotropy = 1.0
+        renderer_name = str(ctx.info.get("GL_RENDERER", "")).lower()
+        #: True on a software rasteriser (Mesa llvmpipe/softpipe, SwiftShader): base textures then
+        #: use bilinear filtering within the nearest mip level (≈30 % cheaper than trilinear on
+        #: llvmpipe) and no anisotropic filtering; on a GPU trilinear + 8× anisotropic.
+        self.software_gl = any(k in renderer_name for k in ("llvmpipe", "softpipe", "swiftshader"))
+        self.texture_min_filter = moderngl.LINEAR_MIPMAP_NEAREST if self.software_gl else moderngl.LINEAR_MIPMAP_LINEAR
+        self.anisotropy = 1.0 if self.software_gl else 8.0
         self.scene: Scene | None = None
         self._programs: dict[tuple, moderngl.Program] = {}
         self._parts: list[_GpuPart] = []
@@ -286,7 +292,7 @@ class SceneRenderer:
             t = self.ctx.texture((w, h), 3, img.tobytes(), dtype="f4")
             t.repeat_x = t.repeat_y = True
             t.build_mipmaps()
-            t.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+            t.filter = (self.texture_min_filter, moderngl.LINEAR)
             t.anisotropy = self.anisotropy
             scale = 1.0
             if kind == "radiance":
