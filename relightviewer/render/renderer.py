@@ -27,6 +27,7 @@ Example
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -287,6 +288,8 @@ class SceneRenderer:
         if tex is None:
             img = np.ascontiguousarray(np.flipud(np.asarray(image, dtype=np.float32)))  # v = 0 at the bottom
             if not np.isfinite(img).all():
+                bad = int((~np.isfinite(img)).any(axis=2).sum())
+                warnings.warn(f"base texture ({kind}): {bad} non-finite texels set to 0", RuntimeWarning, stacklevel=3)
                 img = np.nan_to_num(img, nan=0.0, posinf=0.0, neginf=0.0)
             h, w = img.shape[:2]
             t = self.ctx.texture((w, h), 3, img.tobytes(), dtype="f4")
