@@ -11,13 +11,15 @@ light a diffuse surface facing n receives (radiance 1 everywhere gives E = π; a
 albedo a reflects a·E/π).  Three methods trade speed for accuracy:
 
   sh      spherical harmonics (Ramamoorthi & Hanrahan 2001), --order 2 = 9 coefficients;
-          milliseconds, within a few % on soft skies, but a sun rings: tens of % off and
-          negative lobes (--window hann|lanczos|dering damps them; output is clamped at 0).
-  exact   direct summation over the probe's pixels: the reference.  --source-height N sums
-          over an area-downsampled source of N rows (error ~0.1 % at 32, far faster).
+          ~5 ms for a 1024x512 probe; on sunless skies mean error 1-3 %, max 4-14 %, but a
+          sun rings: tens of % off and negative lobes (--window hann|lanczos|dering damps
+          them at some cost in accuracy; the output is always clamped at 0).
+  exact   direct summation over the probe's pixels: the reference (~1 s for 1024x512).
+          --source-height N sums over an area-downsampled source of N rows: at 32 rows
+          ~35 ms, mean error < 0.06 %, max < 0.4 % on the shared probes, suns included.
   auto    measures sh orders 1, 2, 4 and small exact sources against an exact reference on a
           coarse copy of this probe, then runs the cheapest one within --tolerance (default
-          1 % of the mean irradiance) and says what it chose.  (default)
+          max 1 % and mean 0.1 % of the mean irradiance) and says what it chose.  (default)
 
 Output layouts: latlong (SIZE x 2·SIZE), cube faces (--to faces, six files NAME_px ...),
 cross-h, cross-v, strip (faces of SIZE), angular, mirrorball (2·SIZE square).  Irradiance is
@@ -53,7 +55,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--source-height", type=int, metavar="N",
                         help="exact: area-downsample the probe to N rows first (default: full resolution)")
     parser.add_argument("--tolerance", type=float, default=1.0, metavar="PERCENT",
-                        help="auto: largest max error in %% of the mean irradiance (default 1)")
+                        help="auto: largest max error in %% of the mean irradiance (default 1; the "
+                             "mean error must stay below a tenth of it)")
     parser.add_argument("--to", choices=TO_CHOICES, default="latlong", help="output layout (default latlong)")
     parser.add_argument("--size", type=int, default=64, metavar="N",
                         help="lat-long height / cube face side (default 64: a 128x64 lat-long)")

@@ -321,7 +321,9 @@ def sh_project(latlong: np.ndarray, order: int = 2, *, rows_per_chunk: int = 256
     Returns
     -------
     ((order + 1)², 3) float64
-        Radiance coefficients ``L_k`` in the basis of the module docstring (units: radiance).
+        Radiance coefficients ``L_k`` (``∫ L Y_k dω``, radiance units) in the
+        real, orthonormal SH without Condon–Shortley phase, index ``k = l (l + 1) + m``, as
+        polynomials of the world direction with polar axis ``z`` (table in the module docstring).
         A constant probe ``L = c`` gives ``L_0 = 2 √π c`` and zero elsewhere.
     """
     order = _check_order(order)
