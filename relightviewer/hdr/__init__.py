@@ -165,15 +165,8 @@ def _recover(stack, method, n_samples, smoothness, weights, mask, exclude_color,
     wname = weights if weights is not None and not _is_noise(weights) else METHODS[method]
     report(progress, 0.3, f"solving ({method}, {n_used} samples)")
     if method == "debevec1997":
-        lam = float(smoothness)
-        g, info = solve_response_debevec(samples, np.log(stack.times), n, lam, wname, solver)
-        raised = 0
-        # noise at the ends of the code range can bend g; raise λ (doubling, ≤ 5 times) until monotone
-        while monotone and lam > 0 and raised < 5 and not ResponseCurve(np.arange(n), g).monotonicity().is_monotone:
-            lam *= 2.0
-            raised += 1
-            g, info = solve_response_debevec(samples, np.log(stack.times), n, lam, wname, solver)
-        info["smoothness_raised"] = raised
+        g, info = solve_response_debevec(samples, np.log(stack.times), n, smoothness, wname, solver,
+                                         monotone=monotone)
     else:
         g, info = solve_response_robertson(samples, stack.times, n, wname)
         if not all(info["converged"]):

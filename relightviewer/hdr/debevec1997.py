@@ -55,6 +55,7 @@ def solve_response_debevec(
     weights="hat",
     solver: str = "schur",
     anchor: int | None = None,
+    monotone: bool = False,
 ) -> tuple[np.ndarray, dict]:
     """Solve for the log response of each channel.
 
@@ -73,11 +74,15 @@ def solve_response_debevec(
     solver : {"schur", "spsolve", "lsqr"}
     anchor : int
         Code with ``g = 0`` (default ``n_codes // 2``), the neutral colour balance.
+    monotone : bool
+        If a channel's ``g`` is not strictly increasing, double its λ (up to 5 times) and solve
+        again (only the Cholesky factorisation is repeated).
 
     Returns
     -------
     g : (n_codes, 3) float64
-    info : dict with ``samples_used`` (3,), ``residual_rms`` (3,) (weighted data residual, ln units)
+    info : dict with ``samples_used`` (3,), ``residual_rms`` (3,) (weighted data residual, ln units),
+        ``smoothness`` (3,) (λ used) and ``smoothness_raised`` (3,) (doublings)
     """
     samples = np.asarray(samples)
     if samples.ndim != 3 or samples.shape[2] != 3:
@@ -95,8 +100,9 @@ def solve_response_debevec(
     w = get_weights(weights, n)
     anchor = n // 2 if anchor is None else int(anchor)
     L = _second_difference(n)
+    K = (L.T @ sp.diags(w[1:-1] ** 2) @ L).toarray()  # Σ_z [w(z) g''(z)]² = gᵀ K g
     g = np.empty((n, 3))
-    used, resid = [], []
+    used, resid, lams, raised = [], [], [], []
     for c in range(3):
         Z = samples[:, :, c].astype(np.intp)
         W = w[Z]
@@ -106,26 +112,39 @@ def solve_response_debevec(
         if N == 0:
             raise InputError(f"no sample is unclipped in any exposure in channel {'RGB'[c]}")
         W2 = W * W
-        lam = float(smoothness) * np.sqrt(W2.sum() / n)
-        ws = lam * w[1:-1]
-        smooth = (L.T @ sp.diags(ws * ws) @ L).toarray()
-        if solver == "schur":
-            g[:, c] = _solve_schur(Z, W2, lt, n, smooth, anchor)
-        else:
-            g[:, c] = _solve_full(Z, W, lt, n, L, ws, anchor, solver)
+        lam = float(smoothness)
+        scale2 = W2.sum() / n  # λ' = λ · sqrt(mean data weight per code)
+        system = _schur_system(Z, W2, lt, n, anchor) if solver == "schur" else None
+        k = 0
+        while True:
+            if solver == "schur":
+                S, rhs = system
+                g[:, c] = _cholesky_solve(S + (lam * lam * scale2) * K, rhs)
+            else:
+                g[:, c] = _solve_full(Z, W, lt, n, L, lam * np.sqrt(scale2) * w[1:-1], anchor, solver)
+            # noise at the ends of the code range can bend g: double λ (≤ 5 times) until monotone
+            if not monotone or lam == 0 or k >= 5 or np.all(np.diff(g[1:-1, c]) > 0):
+                break
+            lam *= 2.0
+            k += 1
         # weighted data residual with the optimal x for this g
         x = ((W2 * (g[Z, c] - lt[None, :])).sum(axis=1)) / W2.sum(axis=1)
         r = W * (g[Z, c] - x[:, None] - lt[None, :])
         used.append(int(N))
         resid.append(float(np.sqrt(np.sum(r * r) / max(np.sum(W2), 1e-300))))
-    return g, {"samples_used": used, "residual_rms": resid, "smoothness": float(smoothness), "solver": solver}
+        lams.append(lam)
+        raised.append(k)
+    return g, {"samples_used": used, "residual_rms": resid, "smoothness": lams, "smoothness_raised": raised,
+               "solver": solver}
 
 
-def _solve_schur(Z, W2, lt, n, smooth, anchor) -> np.ndarray:
-    """Eliminate the per-sample unknowns: ``S = G_gg − G_gx D⁻¹ G_xg`` (``D`` diagonal), then Cholesky.
+def _schur_system(Z, W2, lt, n, anchor) -> tuple[np.ndarray, np.ndarray]:
+    """Data part of the reduced normal equations ``S g = rhs`` (smoothness added by the caller).
 
-    ``G_gx D⁻¹ G_xg = Σ_i b_i b_iᵀ / c_i`` with ``b_i`` the sample's P weights² at its codes; its
-    ``N·P²`` entries are accumulated with one ``bincount`` (cheaper than a sparse product).
+    The per-sample unknowns are eliminated: ``S = G_gg − G_gx D⁻¹ G_xg`` with ``D`` diagonal, and
+    ``G_gx D⁻¹ G_xg = Σ_i b_i b_iᵀ / c_i`` (``b_i``: the sample's P weights² at its codes) is
+    accumulated over its ``N·P²`` entries with one ``bincount`` (cheaper than a sparse product).
+    The anchor row ``g(anchor) = 0`` is included.
     """
     N, P = Z.shape
     zf = Z.ravel()
@@ -136,10 +155,14 @@ def _solve_schur(Z, W2, lt, n, smooth, anchor) -> np.ndarray:
     scaled = W2 / np.sqrt(cvec)[:, None]  # b_i / sqrt(c_i)
     pair_index = (Z[:, :, None] * n + Z[:, None, :]).ravel()
     pair_weight = (scaled[:, :, None] * scaled[:, None, :]).ravel()
-    S = smooth + np.diag(diag) - np.bincount(pair_index, pair_weight, minlength=n * n).reshape(n, n)
+    S = np.diag(diag) - np.bincount(pair_index, pair_weight, minlength=n * n).reshape(n, n)
     # G_gx D⁻¹ b_x: sample i contributes −W2_ij · b_x,i / c_i at code Z_ij
     rhs = b_g - np.bincount(zf, (-W2 * (b_x / cvec)[:, None]).ravel(), minlength=n)
     S[anchor, anchor] += 1.0
+    return S, rhs
+
+
+def _cholesky_solve(S: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     try:
         return scipy.linalg.cho_solve(scipy.linalg.cho_factor(S), rhs)
     except (np.linalg.LinAlgError, scipy.linalg.LinAlgError):
