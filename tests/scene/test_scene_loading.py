@@ -254,3 +254,20 @@ def test_ground_parts_are_not_framed(tmp_path):
     (tmp_path / "s" / "scene.json").write_text(json.dumps(doc))
     with pytest.raises(FormatError, match="focus"):
         load_scene(tmp_path / "s")
+
+
+def test_gltf_scene_graph_transforms_are_applied(tmp_path):
+    """A glTF with two nodes: node transforms end up in the part positions (relative layout kept)."""
+    a = trimesh.creation.box(extents=(1.0, 1.0, 1.0))
+    b = trimesh.creation.box(extents=(1.0, 1.0, 1.0))
+    scene = trimesh.Scene()
+    scene.add_geometry(a, node_name="left", transform=trimesh.transformations.translation_matrix((-3.0, 0.5, 0.0)))
+    scene.add_geometry(b, node_name="right", transform=trimesh.transformations.translation_matrix((3.0, 0.5, 0.0)))
+    path = tmp_path / "two.gltf"
+    scene.export(path)
+    loaded = load_model(path, size=None)
+    assert len(loaded.parts) == 2
+    centres = sorted(float(p.positions[:, 0].mean()) for p in loaded.parts)
+    np.testing.assert_allclose(centres, [-3.0, 3.0], atol=1e-5)
+    lo, hi = loaded.bounds()
+    np.testing.assert_allclose(hi - lo, [7.0, 1.0, 1.0], atol=1e-5)
