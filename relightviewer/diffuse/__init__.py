@@ -32,7 +32,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from relightviewer.diffuse.auto import DEFAULT_TOLERANCE, AutoChoice, choose_method
-from relightviewer.diffuse.exact import MIN_SOURCE_HEIGHT, exact_irradiance_map, latlong_patches, output_directions
+from relightviewer.diffuse.exact import (
+    MIN_SOURCE_HEIGHT,
+    exact_irradiance_map,
+    latlong_patches,
+    output_directions,
+    source_factor,
+)
 from relightviewer.diffuse.glossy import GlossyLevel, prefilter_glossy
 from relightviewer.diffuse.sh import (
     GLSL_SH9_IRRADIANCE,
@@ -189,10 +195,13 @@ def compute_irradiance(
         out = sh_irradiance_map(sh_irradiance_coeffs(coeffs, window), layout, size)
         result = IrradianceResult(out, "sh", order=order, window=window or "none", radiance_coeffs=coeffs)
     else:
-        patches = latlong_patches(arr, source_height)
-        out = exact_irradiance_map(arr, layout, size, patches=patches, progress=progress)
-        downsampled = source_height is not None and patches.height < max(arr.shape[0], MIN_SOURCE_HEIGHT)
-        result = IrradianceResult(out, "exact", source_height=patches.height if downsampled else None)
+        h, w = arr.shape[:2]
+        if h < MIN_SOURCE_HEIGHT:
+            rep = -(-MIN_SOURCE_HEIGHT // h)
+            h, w = h * rep, w * rep
+        f = source_factor(h, w, source_height)
+        out = exact_irradiance_map(arr, layout, size, source_height, progress=progress)
+        result = IrradianceResult(out, "exact", source_height=h // f if f > 1 else None)
     result.seconds = time.perf_counter() - t0
     report(progress, 1.0, "done")
     return result

@@ -445,11 +445,18 @@ def exact_irradiance_map(
     downsampled sources and cube maps are summed directly (:func:`exact_irradiance`).
     """
     dirs = output_directions(layout, size)
-    if patches is None:
-        patches = latlong_patches(latlong, source_height)
-    full = patches.height == max(np.asarray(latlong).shape[0], MIN_SOURCE_HEIGHT) if latlong is not None else False
     wo = 2 * int(size)
-    if layout == "latlong" and full and max(patches.width, wo) % min(patches.width, wo) == 0:
+    if patches is None:
+        arr = _check_latlong(latlong)
+        h, w = arr.shape[:2]
+        if h < MIN_SOURCE_HEIGHT:
+            rep = -(-MIN_SOURCE_HEIGHT // h)
+            h, w = h * rep, w * rep
+        if layout == "latlong" and source_factor(h, w, source_height) == 1 and max(w, wo) % min(w, wo) == 0:
+            return exact_irradiance_latlong(arr, size, progress=progress)
+        patches = latlong_patches(arr, source_height)
+    elif layout == "latlong" and latlong is not None and max(patches.width, wo) % min(patches.width, wo) == 0 \
+            and patches.height == max(np.asarray(latlong).shape[0], MIN_SOURCE_HEIGHT):
         return exact_irradiance_latlong(None, size, patches=patches, progress=progress)
     return exact_irradiance(None, dirs, patches=patches, progress=progress).astype(np.float32)
 
@@ -489,25 +496,37 @@ def exact_irradiance_latlong(
     from its own direction.  Output and source widths must divide one another (otherwise use
     :func:`exact_irradiance_map`, which falls back to direct summation).
     """
+    lean = None
     if patches is None:
-        patches = latlong_patches(latlong, source_height)
-    hs, ws = patches.height, patches.width
+        arr = _check_latlong(latlong)
+        if arr.shape[0] < MIN_SOURCE_HEIGHT:
+            rep = -(-MIN_SOURCE_HEIGHT // arr.shape[0])
+            arr = np.repeat(np.repeat(arr, rep, axis=0), rep, axis=1)
+        if source_factor(arr.shape[0], arr.shape[1], source_height) == 1:
+            lean = arr  # full resolution: V = L·m exactly, no patch records needed (memory)
+        else:
+            patches = latlong_patches(arr, source_height)
+    hs, ws = (lean.shape[0], lean.shape[1]) if lean is not None else (patches.height, patches.width)
     ho, wo = int(size), 2 * int(size)
     grid = max(ws, wo)
     if grid % ws or grid % wo:
         raise InputError(f"lat-long widths {ws} (source) and {wo} (output) must divide one another for the FFT path")
     geo, spread, _ = _row_patch_geometry(hs, ws)
     ca, sa = geo[:, 0], geo[:, 1]
-    phi = 2.0 * np.pi * ((np.arange(ws) + 0.5) / ws - 0.5)
-    sp, cp = np.sin(phi)[None, :, None], np.cos(phi)[None, :, None]
-    mom = patches.moment.reshape(hs, ws, 3, 3)  # [..., channel, xyz]
-    mx, my, mz = mom[..., 0], mom[..., 1], mom[..., 2]
-    a_, c_ = sa[:, None, None], ca[:, None, None]
-    v_r = mx * a_ * sp + my * c_ - mz * a_ * cp
-    v_t = mx * c_ * sp - my * a_ - mz * c_ * cp
-    v_p = mx * cp + mz * sp
-    # Full-resolution (or uniform) patches have V ∥ e_r: the first-order kernels are skipped.
-    first_order = bool(max(np.abs(v_t).max(), np.abs(v_p).max()) > 1e-9 * np.abs(v_r).max(initial=0.0))
+    if lean is not None:
+        v_r = np.asarray(lean, dtype=np.float64) * geo[:, 2][:, None, None]  # V·e_r = L |m|
+        first_order = False
+    else:
+        phi = 2.0 * np.pi * ((np.arange(ws) + 0.5) / ws - 0.5)
+        sp, cp = np.sin(phi)[None, :, None], np.cos(phi)[None, :, None]
+        mom = patches.moment.reshape(hs, ws, 3, 3)  # [..., channel, xyz]
+        mx, my, mz = mom[..., 0], mom[..., 1], mom[..., 2]
+        a_, c_ = sa[:, None, None], ca[:, None, None]
+        v_r = mx * a_ * sp + my * c_ - mz * a_ * cp
+        v_t = mx * c_ * sp - my * a_ - mz * c_ * cp
+        v_p = mx * cp + mz * sp
+        # Full-resolution (or uniform) patches have V ∥ e_r: the first-order kernels are skipped.
+        first_order = bool(max(np.abs(v_t).max(), np.abs(v_p).max()) > 1e-9 * np.abs(v_r).max(initial=0.0))
     sigs = [v_r, v_t, v_p] if first_order else [v_r]  # each (hs, ws, 3 channels)
     if ws >= wo:
         r = ws // wo
