@@ -24,10 +24,12 @@ the HDR value under the cursor.  File opens probes, models and textures; Tools r
 offline modules (merge exposures, stitch fisheye, convert probe, diffuse probe, reflectance
 map) in the background with a progress bar and a cancel button.
 
-Needs a display.  Without one, render offscreen instead:
-  relightviewer render -o shot.png
-or run the viewer under a virtual display:
-  xvfb-run -a relightviewer view
+Without a display (an SSH session, a container, CI) the same viewer, panel and all, runs
+offscreen on EGL for its first frames and its picture is saved to relightviewer-view.png in
+the current folder (numbered -2, -3, ... rather than replacing an earlier one); for the
+interactive window use a desktop session or a virtual display:
+  xvfb-run -a relightviewer
+To render the scene alone (no panel) at any size and camera: relightviewer render -o shot.png
 
 examples:
   relightviewer
@@ -57,8 +59,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="hand-made wall texture (PNG/JPEG, sRGB) replacing the scene's")
     parser.add_argument("--exposure", type=float, default=0.0, metavar="E", help="exposure in stops (default 0)")
     parser.add_argument("--gamma", type=float, default=2.2, metavar="G", help="display gamma > 0 (default 2.2)")
-    parser.add_argument("--window", choices=WINDOWS, default="pyglet",
-                        help="window library (default pyglet); headless renders on EGL without showing anything")
+    parser.add_argument("--window", choices=WINDOWS, default=None,
+                        help="window library (default: pyglet, or without a display one offscreen picture "
+                             "of the viewer); headless renders on EGL without showing anything")
     parser.add_argument("--size", type=parse_size, default=(1280, 720), metavar="WxH",
                         help="window size (default 1280x720)")
     # Test hook: play a JSON script of input events and exit (see relightviewer.gui.app.ScriptDriver).
@@ -78,13 +81,27 @@ def run(args) -> int:
         if path is not None and not path.exists():
             raise InputError(f"{path}: no such file (--{name})")
     # Check for a display before importing the GL/ImGui stack (fast, one clear line).
-    from relightviewer.gui.display import check_display
+    from relightviewer.gui.display import OFFSCREEN_NAME, check_display, has_display
 
-    check_display(args.window)
+    window, snapshot = args.window, None
+    if window is None:
+        window = "pyglet" if has_display() or args.script is not None else "headless"
+        if window == "headless":  # no display: one offscreen picture of the viewer
+            from relightviewer.gui.state import next_free_path
+            from relightviewer.imageio import check_outputs
+
+            snapshot = next_free_path(Path.cwd() / OFFSCREEN_NAME)
+            check_outputs([snapshot], [p for p in (args.probe, args.model, args.texture) if p is not None])
+    check_display(window)
     from relightviewer.gui.app import ViewerOptions, run_viewer
 
     options = ViewerOptions(
         probe=args.probe, model=args.model, texture=args.texture, exposure=args.exposure, gamma=args.gamma,
-        window=args.window, size=args.size, script=args.script, vsync=args.vsync,
+        window=window, size=args.size, script=args.script, vsync=args.vsync, snapshot=snapshot,
     )  # fmt: skip
-    return run_viewer(options)
+    status = run_viewer(options)
+    if snapshot is not None and status == 0:
+        shown = snapshot.name if snapshot.parent == Path.cwd() else str(snapshot)
+        print(f"relightviewer: no display, so the viewer was rendered offscreen to {shown}")
+        print("for the interactive window run it in a desktop session, or: xvfb-run -a relightviewer")
+    return status

@@ -59,6 +59,11 @@ class ViewerOptions:
     script: Path | None = None
     vsync: bool = True
     extra_inputs: list[Path] = field(default_factory=list)
+    #: offscreen picture mode (no display): save the whole window, panel included, to this PNG
+    #: once the files given are loaded and drawn, then quit
+    snapshot: Path | None = None
+    #: the longest the snapshot mode waits for background loads before saving what it shows
+    snapshot_timeout: float = 120.0
 
 
 class ViewerApp(mglw.WindowConfig):
@@ -109,6 +114,7 @@ class ViewerApp(mglw.WindowConfig):
         self._mouse_pos: tuple[float, float] | None = None
         self._key_map = self._make_key_map()
         self.script = ScriptDriver.load(opts.script, self) if opts.script else None
+        self._snapshot_deadline = time.monotonic() + float(opts.snapshot_timeout)
 
     # -- frame ---------------------------------------------------------------------------------
     def on_render(self, time_s: float, frame_time: float) -> None:
@@ -117,6 +123,8 @@ class ViewerApp(mglw.WindowConfig):
         state.poll()
         if self.script is not None:
             self.script.step()
+        if self.options.snapshot is not None:
+            self._snapshot_step()
         io = imgui.get_io()
         io.delta_time = max(frame_time, 1e-4)
         width, height = self.wnd.size
@@ -157,6 +165,24 @@ class ViewerApp(mglw.WindowConfig):
         del self.frame_times[:-120]
         if state.quit_requested:
             self.wnd.close()
+
+    def _snapshot_step(self) -> None:
+        """Offscreen picture mode: once the UI has been drawn (its font atlas is uploaded on the
+        first frame) and no background load is running (the probe is prepared and shown), grab
+        this frame — 3D view and panel — and quit."""
+        if self.grab_window_to is not None or self.state.quit_requested:
+            return
+        waiting = bool(self.state.jobs)
+        if waiting and time.monotonic() > self._snapshot_deadline:
+            print(f"relightviewer view: still loading after {self.options.snapshot_timeout:.0f} s; "
+                  "saving what is shown", file=sys.stderr)  # fmt: skip
+            waiting = False
+        if self.frames >= 2 and not waiting:
+            self.grab_window_to = Path(self.options.snapshot)
+            for m in self.state.messages:  # a file that failed to load: say so on the console too
+                if m.level == "error":
+                    print(f"relightviewer view: {m.text}", file=sys.stderr)
+            self.state.request_quit()
 
     def _grab_window(self, path: Path) -> None:
         from relightviewer.imageio import write_image
@@ -496,7 +522,7 @@ def run_viewer(options: ViewerOptions) -> int:
     )  # fmt: skip
     if options.window == "headless":
         kwargs["backend"] = "egl"
-        if options.script is None:
+        if options.script is None and options.snapshot is None:
             print("relightviewer view: headless window (EGL): rendering offscreen until interrupted (Ctrl+C)",
                   file=sys.stderr)  # fmt: skip
     try:
@@ -506,6 +532,13 @@ def run_viewer(options: ViewerOptions) -> int:
             window_cls = mglw.get_local_window_cls(options.window)
             window = window_cls(**kwargs)
     except Exception as exc:  # pyglet/glfw raise their own types for "no display", "no GL 3.3"
+        if options.window == "headless":
+            what = "no display, and " if options.snapshot is not None else ""
+            raise InputError(
+                f"{what}offscreen rendering through EGL is not available ({type(exc).__name__}: {exc}); "
+                "install EGL with Mesa (Debian: apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri) "
+                "or run in a desktop session"
+            ) from exc
         display = os.environ.get("DISPLAY", "")
         raise InputError(
             f"cannot open a {options.window} window (display {display!r}): {type(exc).__name__}: {exc}; "

@@ -44,6 +44,7 @@ __all__ = [
     "GAMMA_RANGE",
     "TEXTURE_SLOTS",
     "DRAG_ACTIONS",
+    "next_free_path",
 ]
 
 #: Slider ranges (stops, gamma).  The thesis's tone mapper takes any exposure; ±20 stops covers
@@ -115,8 +116,9 @@ class ScreenshotRequest:
     exr: Path | None = None
 
 
-def _next_free(png: Path, exr: bool) -> Path:
-    """``png`` if neither it (nor its ``.exr``) exists, else ``stem-2.png``, ``stem-3.png``, ..."""
+def next_free_path(png: Path, exr: bool = False) -> Path:
+    """``png`` if neither it (nor its ``.exr`` when ``exr``) exists, else the first free of
+    ``stem-2.png``, ``stem-3.png``, ... (screenshots never replace an earlier one)."""
 
     def taken(p: Path) -> bool:
         return p.exists() or (exr and p.with_suffix(".exr").exists())
@@ -333,7 +335,7 @@ class AppState:
         if not png.parent.exists():
             raise OutputError(f"{png}: the folder {png.parent} does not exist")
         if path is None:  # the button / F12: never replace an earlier shot, number the next one
-            png = _next_free(png, want_exr)
+            png = next_free_path(png, want_exr)
         request = ScreenshotRequest(png, png.with_suffix(".exr") if want_exr else None)
         outputs = [request.png] + ([request.exr] if request.exr else [])
         from relightviewer.imageio import check_outputs

@@ -222,20 +222,6 @@ def test_probe_opened_in_background_and_broken_one_leaves_scene(run):
     assert np.abs(_img(d / "d.png") - _img(d / "a.png")).mean() > 2
 
 
-def test_no_display_prints_one_line_and_exits_2():
-    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
-    proc = subprocess.run([sys.executable, "-m", "relightviewer", "view"], capture_output=True, text=True,
-                          timeout=60, env=env)  # fmt: skip
-    assert proc.returncode == 2
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1, proc.stderr
-    assert "no display" in lines[0] and "relightviewer render -o shot.png" in lines[0] and "xvfb-run" in lines[0]
-    assert "Traceback" not in proc.stderr and proc.stdout == ""
-    # no arguments at all maps to `view`: the same line
-    bare = subprocess.run([sys.executable, "-m", "relightviewer"], capture_output=True, text=True, timeout=60, env=env)
-    assert bare.returncode == 2 and bare.stderr == proc.stderr
-
-
 def test_texture_replaces_the_wall(run):
     d, _, _ = run
     e0, e1 = _img(d / "e0.png"), _img(d / "e1.png")
