@@ -34,6 +34,7 @@ OpenEXR, ``ImfEnvmap.h`` (lat-long and cube envmap conventions).
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -175,6 +176,17 @@ def solid_angles(layout: str, size: int) -> np.ndarray:
     cross have 0.
     """
     _check_layout(layout)
+    return _solid_angles_cached(layout, int(size)).copy()
+
+
+@functools.lru_cache(maxsize=16)
+def _solid_angles_cached(layout: str, size: int) -> np.ndarray:
+    out = _solid_angles(layout, size)
+    out.setflags(write=False)
+    return out
+
+
+def _solid_angles(layout: str, size: int) -> np.ndarray:
     if layout == "latlong":
         return L.latlong_solid_angles(size)
     if layout in L.DISK_LAYOUTS:
@@ -192,7 +204,7 @@ def probe_power(image, layout: str) -> np.ndarray:
     if layout in L.CUBE_FILE_LAYOUTS:
         a = cube_from_layout(a, layout)
         layout = "cube"
-    w = solid_angles(layout, n)
+    w = _solid_angles_cached(layout, n)
     return (a.astype(np.float64) * w[..., None]).reshape(-1, 3).sum(axis=0)
 
 
@@ -229,6 +241,29 @@ def _gather_bilinear(flat: np.ndarray, width: int, x: np.ndarray, y: np.ndarray,
     return np.where(ws > 0, out / np.maximum(ws, 1e-30), 0.0).astype(np.float32)
 
 
+def _remap(pad: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray | None:
+    """Bilinear look-up in an ``(rows, cols, C)`` float32 image at pixel-index coordinates with
+    OpenCV's multi-threaded ``remap`` (exact for float32 maps); None when OpenCV is missing or the
+    request is small (the numpy gather is then used)."""
+    m = x.size
+    if m < 4096 or max(pad.shape[:2]) > 32767:
+        return None
+    try:
+        import cv2
+    except ImportError:  # pragma: no cover - OpenCV is a dependency; keep the numpy path
+        return None
+    cols = 1024
+    rows = -(-m // cols)
+    mx = np.zeros(rows * cols, np.float32)
+    my = np.zeros(rows * cols, np.float32)
+    mx[:m] = x.reshape(-1)
+    my[:m] = y.reshape(-1)
+    out = cv2.remap(pad, mx.reshape(rows, cols), my.reshape(rows, cols), cv2.INTER_LINEAR,
+                    borderMode=cv2.BORDER_REPLICATE)  # fmt: skip
+    c = pad.shape[2] if pad.ndim == 3 else 1
+    return out.reshape(-1, c)[:m]
+
+
 class _LatLongSource:
     layout = "latlong"
 
@@ -243,6 +278,7 @@ class _LatLongSource:
         pad[-1, 1:-1] = np.roll(image[-1], -(w // 2), axis=0)
         pad[:, 0] = pad[:, -2]
         pad[:, -1] = pad[:, 1]
+        self.pad = pad
         self.flat = pad.reshape(-1, 3)
 
     @property
@@ -264,7 +300,8 @@ class _LatLongSource:
         y = np.clip(y, 0.0, self.h) + 0.5
         x = np.minimum(x, self.w + 0.5 - _EPS)
         y = np.minimum(y, self.h + 0.5 - _EPS)
-        return _gather_bilinear(self.flat, self.w + 2, x, y)
+        fast = _remap(self.pad, x, y)
+        return fast if fast is not None else _gather_bilinear(self.flat, self.w + 2, x, y)
 
 
 class _CubeSource:
@@ -288,6 +325,7 @@ class _CubeSource:
             col = np.clip(np.floor(col).astype(int), 0, n - 1)
             row = np.clip(np.floor(row).astype(int), 0, n - 1)
             pad[f, rr, cc] = cube[ff, row, col]
+        self.pad = pad.reshape(6 * (n + 2), n + 2, 3)
         self.flat = pad.reshape(-1, 3)
 
     @property
@@ -309,6 +347,9 @@ class _CubeSource:
         face, col, row = L.direction_to_cube(d, n)
         x = np.clip(col, 0.0, n - _EPS) + 0.5
         y = np.clip(row, 0.0, n - _EPS) + 0.5
+        fast = _remap(self.pad, x, y + face * (n + 2))
+        if fast is not None:
+            return fast
         return _gather_bilinear(self.flat, n + 2, x, y, base=face.astype(np.int64) * (n + 2) * (n + 2))
 
 
@@ -324,6 +365,7 @@ class _DiskSource:
         m[1:-1, 1:-1] = self.omega > 0
         self.flat = pad.reshape(-1, 3)
         self.mask = m.reshape(-1)
+        self.premultiplied = np.concatenate([pad * m[..., None], m[..., None]], axis=-1)
 
     @property
     def pixel_angle(self) -> float:
@@ -345,6 +387,10 @@ class _DiskSource:
         x, y = L.direction_to_disk(self.layout, d, n)
         x = np.clip(x, 0.0, n - _EPS) + 0.5
         y = np.clip(y, 0.0, n - _EPS) + 0.5
+        fast = _remap(self.premultiplied, x, y)
+        if fast is not None:
+            wsum = fast[:, 3:]
+            return np.where(wsum > 1e-6, fast[:, :3] / np.maximum(wsum, 1e-6), 0.0).astype(np.float32)
         return _gather_bilinear(self.flat, n + 2, x, y, mask=self.mask)
 
 
@@ -436,7 +482,7 @@ def _splat_peaks(idx, excess, src_layout, n_src, dst_layout, n_dst, rot, k: int)
     out = np.zeros((int(np.prod(shape)), 3), dtype=np.float64)
     if idx.size == 0:
         return out.reshape(shape + (3,))
-    src_omega = solid_angles(src_layout, n_src).reshape(-1)[idx]
+    src_omega = _solid_angles_cached(src_layout, n_src).reshape(-1)[idx]
     off = (np.arange(k) + 0.5) / k
     ox = np.tile(off, k)
     oy = np.repeat(off, k)
@@ -472,12 +518,12 @@ def _splat_peaks(idx, excess, src_layout, n_src, dst_layout, n_dst, rot, k: int)
             + np.clip(np.floor(yd), 0, n_dst - 1).astype(np.int64) * n_dst
             + np.clip(np.floor(xd), 0, n_dst - 1).astype(np.int64)
         )
-    dst_omega = solid_angles(dst_layout, n_dst).reshape(-1)
+    dst_omega = _solid_angles_cached(dst_layout, n_dst).reshape(-1)
     p = power.reshape(-1, 3)
-    for c in range(3):
-        out[:, c] = np.bincount(flat, weights=p[:, c], minlength=out.shape[0])
+    hit, inverse = np.unique(flat, return_inverse=True)
+    acc = np.stack([np.bincount(inverse, weights=p[:, c], minlength=hit.size) for c in range(3)], axis=-1)
     # a sub-pixel can only land in a pixel that overlaps the disk, so its solid angle is > 0
-    out /= np.maximum(dst_omega, 1e-300)[:, None]
+    out[hit] = acc / np.maximum(dst_omega[hit], 1e-300)[:, None]
     return out.reshape(shape + (3,))
 
 
@@ -547,7 +593,7 @@ def convert_probe(
         power into the output pixel that contains it), which conserves their power exactly.
         ``inf`` disables the split.
     chunk : int
-        Output pixels per vectorised batch (memory knob).
+        Look-ups per vectorised batch (memory knob).
 
     Returns
     -------
@@ -588,7 +634,7 @@ def convert_probe(
     report(progress, 0.0, f"preparing {src} source")
     inner_src = "cube" if src in CUBE_FAMILY else src
     a_in = cube_from_layout(a, src) if src in CUBE_FAMILY else a
-    base, peak_idx, peak_excess = _split_peaks(a_in, solid_angles(inner_src, n_src), peak_ratio)
+    base, peak_idx, peak_excess = _split_peaks(a_in, _solid_angles_cached(inner_src, n_src), peak_ratio)
     source = _make_source(base, inner_src)
     src_angle = source.pixel_angle
     if inner == "latlong":
@@ -608,35 +654,49 @@ def convert_probe(
             raise InputError(f"supersample must be ≥ 1, not {supersample}")
 
     offsets = (np.arange(s) + 0.5) / s - 0.5
-    acc = None
-    wsum = None
-    total = s * s
-    done = 0
-    for oy in offsets:
-        for ox in offsets:
-            d, w = _dst_samples(inner, n, ox, oy)
-            shape = d.shape[:-1]
-            d = d.reshape(-1, 3)
-            w = np.ascontiguousarray(w, dtype=np.float64).reshape(-1)
+    shape = layout_shape(inner, n)[:-1]
+    total_px = int(np.prod(shape))
+    width = shape[-1]
+    out = np.empty((total_px, 3), dtype=np.float32)
+    chunk = max(1024, int(chunk) // (s * s))
+    n_chunks = -(-total_px // chunk)
+    for ci, k0 in enumerate(range(0, total_px, chunk)):
+        sl = slice(k0, min(k0 + chunk, total_px))
+        flat = np.arange(sl.start, sl.stop)
+        rows, xc = np.divmod(flat, width)
+        xc = xc + 0.5
+        fc = None
+        if inner == "cube":
+            fc, rows = np.divmod(rows, n)
+        yc = rows + 0.5
+        if s == 1:
+            d, _ = _points(inner, n, xc, yc, fc)
             if rot is not None:
                 d = rotate_directions(d, rot.T)
-            vals = np.empty((d.shape[0], 3), dtype=np.float32)
-            for k in range(0, d.shape[0], chunk):
-                vals[k : k + chunk] = source.sample(d[k : k + chunk])
-            if acc is None:
-                acc = np.zeros((d.shape[0], 3), dtype=np.float64)
-                wsum = np.zeros(d.shape[0], dtype=np.float64)
-            acc += vals * w[:, None]
-            wsum += w
-            done += 1
-            report(progress, done / total, f"resampling {src} → {dst}")
-    out = np.where(wsum[:, None] > 0, acc / np.maximum(wsum, 1e-300)[:, None], 0.0).reshape(shape + (3,))
+            out[sl] = source.sample(d)
+        else:
+            acc = np.zeros((xc.size, 3), dtype=np.float64)
+            wsum = np.zeros(xc.size, dtype=np.float64)
+            for oy in offsets:
+                for ox in offsets:
+                    d, w = _points(inner, n, xc + ox, yc + oy, fc)
+                    if rot is not None:
+                        d = rotate_directions(d, rot.T)
+                    w = np.asarray(w, dtype=np.float64)
+                    acc += source.sample(d) * w[:, None]
+                    wsum += w
+            np.divide(acc, wsum[:, None], out=acc, where=wsum[:, None] > 0)
+            acc[wsum <= 0] = 0.0
+            out[sl] = acc
+        report(progress, (ci + 1) / n_chunks, f"resampling {src} → {dst}")
+    out = out.reshape(shape + (3,))
     if peak_idx.size:
         k = min(max(2, int(math.ceil(2.0 * src_angle / dst_angle))), 16)
-        out += _splat_peaks(peak_idx, peak_excess, inner_src, n_src, inner, n, rot, k)
-    out = out.astype(np.float32)
+        # at most ~2 M sub-pixels however many peak pixels there are
+        k = max(1, min(k, int(math.sqrt(2e6 / peak_idx.size))))
+        out += _splat_peaks(peak_idx, peak_excess, inner_src, n_src, inner, n, rot, k).astype(np.float32)
     if inner in L.DISK_LAYOUTS:
-        out[~(L.disk_solid_angles(inner, n) > 0)] = 0.0
+        out[~(_solid_angles_cached(inner, n) > 0)] = 0.0
     if dst in L.CUBE_FILE_LAYOUTS:
         out = cube_to_layout(out, dst)
     return out

@@ -61,7 +61,8 @@ def direction_to_latlong(d: np.ndarray, height: int, width: int | None = None) -
     """
     width = 2 * height if width is None else width
     d = np.asarray(d, dtype=np.float64)
-    theta = np.arccos(np.clip(d[..., 1] / np.maximum(np.linalg.norm(d, axis=-1), 1e-300), -1.0, 1.0))
+    # atan2 needs no normalisation and is accurate near the poles (arccos is not)
+    theta = np.arctan2(np.hypot(d[..., 0], d[..., 2]), d[..., 1])
     phi = np.arctan2(d[..., 0], -d[..., 2])
     u = phi / (2.0 * np.pi) + 0.5
     v = theta / np.pi

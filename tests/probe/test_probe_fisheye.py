@@ -184,6 +184,8 @@ def test_gear360_frame(shared_data):
     # measured by hand (shared/data/README): (634, 633) r≈630 and (1920, 636) r≈634
     assert math.hypot(c1[0] - 634, c1[1] - 633) < 15 and abs(c1[2] - 630) < 30
     assert math.hypot(c2[0] - 1920, c2[1] - 636) < 25 and abs(c2[2] - 634) < 30
+    # stitch at half resolution (2 × 2 box) to keep the test fast
+    frame = frame.reshape(frame.shape[0] // 2, 2, frame.shape[1] // 2, 2, 3).mean(axis=(1, 3))
     out, rep = stitch_dual_fisheye(frame, 160, clip=0.98)
     print(rep.summary())
     assert out.shape == (160, 320, 3) and np.isfinite(out).all()
