@@ -18,7 +18,8 @@ by minimising the difference in the overlap band and the seam residual is report
 HDR: give each lens's exposures (FRONT files first, then the same number of BACK files) with
 --times; each lens's bracket is merged (relightviewer.hdr, one response curve for both lenses)
 before stitching, because merging needs the camera's unresampled codes and clipping flags.
-A single pair of LDR photos is stitched as it is (display values, a preview, not radiance).
+A single pair of LDR photos is stitched as it is (display values, a preview, not radiance),
+or decoded from sRGB to linear first with --srgb.
 
 --size is the output lat-long height (width 2 × size); default: the fisheye's own resolution.
 
@@ -52,6 +53,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-refine", action="store_true", help="keep the back lens exactly opposite the front")
     parser.add_argument("--refine-fov", action="store_true", help="also refine the lenses' common field of view")
     parser.add_argument("--no-equalise", action="store_true", help="do not equalise the lenses' colour")
+    parser.add_argument(
+        "--srgb", action="store_true", help="decode sRGB-encoded LDR input to linear first (single exposures)"
+    )
     parser.add_argument("--back-rotate", metavar="YAW,PITCH,ROLL", help="start rotation of the back lens (degrees)")
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress output")
 
@@ -86,6 +90,8 @@ def _parse_times(text: str, paths):
 
 
 def run(args) -> int:
+    import numpy as np
+
     from relightviewer.errors import InputError
     from relightviewer.imageio import check_outputs, read_image, write_image
     from relightviewer.probe.fisheye import BACK_BASE, FisheyeLens, split_dual, stitch_fisheyes
@@ -144,6 +150,11 @@ def run(args) -> int:
                 raise InputError("--times needs at least two exposures per lens")
             front_img, back_img = read_image(fronts[0]), read_image(backs[0])
             clip = 0.98
+    if args.srgb and not merged_note:
+        from relightviewer.intrinsic.linearize import srgb_to_linear
+
+        front_img, back_img = srgb_to_linear(front_img), srgb_to_linear(back_img)
+        clip = float(srgb_to_linear(np.float32(0.98)))
     front = back = None
     back_rot = BACK_BASE
     if args.back_rotate:
