@@ -181,7 +181,7 @@ def integrate_gradients(
     -----
     The unweighted solution is the pseudo-inverse of Weiss (2001).  A pixel whose every edge
     has weight zero is not determined at all; give such edges a small positive weight (the
-    Weiss estimator uses ``1e-3`` and a zero target, i.e. a membrane fill).
+    Weiss estimator uses ``1e-4`` and a zero target, i.e. a membrane fill).
     """
     gx = np.asarray(gx, dtype=np.float64)
     gy = np.asarray(gy, dtype=np.float64)

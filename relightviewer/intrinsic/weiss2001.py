@@ -81,7 +81,7 @@ NORMALIZATIONS = ("percentile", "white", "input", "none")
 LUMINANCE_WEIGHTS = (0.2126, 0.7152, 0.0722)
 
 #: Weight of a difference equation that no image constrains (target 0: a smooth fill).
-FILL_WEIGHT = 1e-3
+FILL_WEIGHT = 1e-4
 
 
 def as_image_list(images) -> list[np.ndarray]:
