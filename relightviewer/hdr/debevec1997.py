@@ -6,10 +6,12 @@ For samples ``i`` seen in exposures ``j`` with codes ``Z_ij`` the unknowns are t
     Σ_ij [w(Z_ij) (g(Z_ij) − x_i − ln Δt_j)]²  +  λ'² Σ_z [w(z) g''(z)]²,   g(z_mid) = 0,
 
 with the hat weighting ``w``.  The paper solves it with a dense SVD of a
-``(N·P + n) × (n + N)`` matrix, which limits it to ~50 samples.  Here the normal equations are
-built as sparse matrices and the ``N`` irradiance unknowns are eliminated exactly (their block of
-the normal matrix is diagonal), leaving an ``n × n`` symmetric positive definite Schur complement
-(``n`` = 256 codes).  The cost is ``O(N·P + n³)``: 10⁵ samples cost milliseconds.
+``(N·P + n) × (n + N)`` matrix, which limits it to ~50 samples.  The system is sparse (each data
+row touches one ``g`` and one ``x``), and so are its normal equations; their ``x`` block is
+diagonal, so the ``N`` irradiance unknowns are eliminated exactly, accumulating the ``n × n``
+symmetric positive definite Schur complement straight from the sparse structure (``bincount``
+over the ``N·P²`` code pairs) and solving it by Cholesky (``scipy.linalg``).  The cost is
+``O(N·P² + n³)``: 10⁵ samples cost milliseconds.
 ``solver="spsolve"`` (SuperLU on the full sparse normal equations) and ``solver="lsqr"``
 (iterative, on the sparse design matrix itself) solve the same problem and serve as references.
 
