@@ -313,7 +313,8 @@ def synthetic_wall(
         Quantise to this many bits after scaling by ``exposure`` (clipping highlights to 1) — an
         LDR sequence with saturated pixels, values in [0, 1].
     exposure : float, optional
-        Multiplier applied before quantisation (default: maps the median image value to 0.35).
+        Multiplier of the images (not of ``illumination``), applied before quantisation; with
+        ``quantize_bits`` the default maps the median image value to 0.35, without it 1.
     window_grid : (rows, cols)
     clouds : float
         See :func:`day_illumination`.
