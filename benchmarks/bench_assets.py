@@ -27,6 +27,7 @@ from relightviewer.intrinsic import estimate_reflectance
 from relightviewer.synth.build import STEPS, BuildConfig, build_assets, reflectance_errors, sky_model
 from relightviewer.synth.building import BuildingSpec, facades
 from relightviewer.synth.sky import CIEOvercastSky, PreethamSky, snap_to_latlong, solar_direction
+from relightviewer.synth.textures import site_trees
 from relightviewer.synth.wallday import WallRenderer
 
 
@@ -65,25 +66,29 @@ def bench_reflectance(quick: bool) -> None:
     config = BuildConfig()
     spec = BuildingSpec()
     south = facades(spec)[0]
-    renderer = WallRenderer(south, spec, config.pixel_size)
+    renderer = WallRenderer(south, spec, config.pixel_size, trees=site_trees(spec))
+    bare = WallRenderer(south, spec, config.pixel_size)
     regions = {"wall_plane": renderer.height == 0}
     hours = config.day_hours
     variants = [
-        ("default: equinox clear day (9 h) + 1 overcast", _skies([80], hours, 1)),
-        ("equinox clear day only (9 h)", _skies([80], hours, 0)),
+        ("default: equinox clear day (9 h) + 1 overcast, tree shadows", _skies([80], hours, 1), renderer),
+        ("the same without tree shadows", _skies([80], hours, 1), bare),
+        ("equinox clear day only (9 h), tree shadows", _skies([80], hours, 0), renderer),
     ]
     if not quick:
         variants += [
-            ("3 clear days (equinox, solstices) + 3 overcast", _skies([80, 172, 355], hours, 3)),
-            ("equinox clear day + 9 overcast frames", _skies([80], hours, 9)),
+            ("3 clear days (equinox, solstices) + 3 overcast, tree shadows", _skies([80, 172, 355], hours, 3),
+             renderer),
+            ("equinox clear day + 9 overcast frames, tree shadows", _skies([80], hours, 9), renderer),
         ]
     print("## Reflectance of the south wall against the known albedo\n")
     print("Errors after one scale per channel (the estimate's unknown); LMSE of Grosse et al. 2009.\n")
     print("| inputs | method | images | LMSE | median rel. error | p95 | wall plane median | seconds | time ratio |")
     print("|---|---|---:|---:|---:|---:|---:|---:|---:|")
-    for label, skies in variants:
-        images = [renderer.render(s) for s in skies]
-        methods = ("weiss2001", "median", "max") if label.startswith("default") else ("weiss2001",)
+    for label, skies, rend in variants:
+        images = [rend.render(s) for s in skies]
+        methods = ("weiss2001", "median", "max") if "3 clear" not in label and "9 overcast" not in label else (
+            "weiss2001",)
         base = None
         for method in methods:
             res, dt = _t(lambda m=method, i=images: estimate_reflectance(i, method=m, keep_images=False))

@@ -45,7 +45,13 @@ from relightviewer.synth.sky import (
     snap_to_latlong,
     solar_direction,
 )
-from relightviewer.synth.textures import ground_texture, handmade_wall_texture, roof_texture, srgb_encode
+from relightviewer.synth.textures import (
+    ground_texture,
+    handmade_wall_texture,
+    roof_texture,
+    site_trees,
+    srgb_encode,
+)
 from relightviewer.synth.wallday import WallRenderer
 
 __all__ = [
@@ -85,6 +91,7 @@ class BuildConfig:
     latitude: float = DEFAULT_LATITUDE
     day_of_year: int = DEFAULT_DAY
     reflectance_albedo: float = 0.8  # estimate_reflectance's default normalisation target
+    tree_shadows: bool = True  # the site's trees cast sun shadows on the walls
 
     def probe_name(self, hour: float) -> str:
         names = {8.0: "early morning", 10.0: "morning", 12.0: "noon", 14.0: "afternoon", 16.0: "late afternoon"}
@@ -199,7 +206,8 @@ def _wall_chain(config: BuildConfig, facade, out: Path, inputs: Path | None, pro
     from relightviewer.intrinsic import estimate_reflectance
 
     name = facade.layout.texture_set
-    renderer = WallRenderer(facade, config.spec, config.pixel_size,
+    trees = site_trees(config.spec) if config.tree_shadows else None
+    renderer = WallRenderer(facade, config.spec, config.pixel_size, trees=trees,
                             progress=None if progress is None else (lambda f, m: progress(0.3 * f, m)))
     hours = list(config.day_hours) + ([None] if config.day_overcast else [])
     images = []

@@ -34,6 +34,9 @@ __all__ = [
     "wall_albedo",
     "ground_texture",
     "roof_texture",
+    "site_path_distance",
+    "site_trees",
+    "FACADE_TREES",
 ]
 
 
@@ -236,22 +239,7 @@ def ground_texture(spec: BuildingSpec, size: int = 512, seed: int = 80) -> np.nd
     concrete = _srgb8(186, 182, 172) * (1.0 + 0.04 * fbm_noise((size, size), rng, cells=20, octaves=2))[..., None]
     asphalt = _srgb8(70, 70, 72) * (1.0 + 0.05 * fbm_noise((size, size), rng, cells=30, octaves=2))[..., None]
     L2, D2 = spec.length / 2, spec.depth / 2
-    paths = np.full((size, size), np.inf)
-    # Footpaths from the doors of the long facades (south and north) and the end facades.
-    for b in spec.long_door_bays:
-        xc = (b + 0.5) * spec.bay - L2
-        paths = np.minimum(paths, _polyline_distance(x, z, [(xc, D2), (xc, D2 + 9.0)]))
-        paths = np.minimum(paths, _polyline_distance(x, z, [(-xc, -D2), (-xc, -g / 2 + 7.0)]))
-    for b in spec.end_door_bays:
-        zc = D2 - (b + 0.5) * spec.bay  # east facade: s runs towards −z
-        paths = np.minimum(paths, _polyline_distance(x, z, [(L2, zc), (L2 + 10.0, zc)]))
-        paths = np.minimum(paths, _polyline_distance(x, z, [(-L2, -zc), (-L2 - 10.0, -zc)]))
-    # A curved main path across the south lawn and a connector to the road.
-    u = np.linspace(0.0, 1.0, 24)
-    curve = np.stack([-g / 2 + u * g, D2 + 9.0 + 6.0 * np.sin(np.pi * u * 1.3) - 3.0 * u], axis=-1)
-    paths = np.minimum(paths, _polyline_distance(x, z, curve))
-    paths = np.minimum(paths, _polyline_distance(x, z, [(L2 + 10.0, D2 + 8.0), (L2 + 10.0, -g / 2 + 9.0)]))
-    paths = np.minimum(paths, _polyline_distance(x, z, [(-L2 - 10.0, D2 + 10.0), (-L2 - 10.0, -g / 2 + 9.0)]))
+    paths = site_path_distance(x, z, spec)
     path_mask = paths < 1.25
     out[path_mask] = concrete[path_mask]
     # Road along the north edge with a dashed centre line; a car park in the north-east.
@@ -268,22 +256,8 @@ def ground_texture(spec: BuildingSpec, size: int = 512, seed: int = 80) -> np.nd
     out[apron] = concrete[apron]
     footprint = (np.abs(x) < L2) & (np.abs(z) < D2)
     out[footprint] = _srgb8(104, 102, 98)
-    # Trees (rejection-sampled away from the building, paths and road) and their shadows.
-    trees = []
-    for _ in range(400):
-        if len(trees) >= 16:
-            break
-        cx, cz = rng.uniform(-g / 2 + 5, g / 2 - 5, size=2)
-        r = rng.uniform(2.0, 3.8)
-        if abs(cx) < L2 + 4 + r and abs(cz) < D2 + 4 + r:
-            continue
-        if cz < -g / 2 + 9 + r or abs(cx - (L2 + 28)) < 14 + r and cz < -D2 - 2:
-            continue
-        ix = int(np.clip((cx + g / 2) / g * size, 0, size - 1))
-        iz = int(np.clip((cz + g / 2) / g * size, 0, size - 1))
-        if paths[iz, ix] < 2.0 + r or any(np.hypot(cx - a, cz - b) < r + rr for a, b, rr in trees):
-            continue
-        trees.append((cx, cz, r))
+    # Trees (the same ones that cast shadows on the walls) and their shadows on the ground.
+    trees = [(cx, cz, r) for cx, _cy, cz, r in site_trees(spec)]
     for cx, cz, r in trees:
         shadow = np.hypot(x - cx - 0.8, z - cz + 2.5) < r
         out[shadow] *= 0.45
@@ -294,6 +268,68 @@ def ground_texture(spec: BuildingSpec, size: int = 512, seed: int = 80) -> np.nd
         shade = np.clip(1.15 - 0.5 * ((z - cz + r) / (2 * r)), 0.6, 1.15)[..., None]
         out[canopy] = (leaf * shade)[canopy]
     return np.clip(out, 0.0, 1.0).astype(np.float32)
+
+
+def site_path_distance(x: np.ndarray, z: np.ndarray, spec: BuildingSpec) -> np.ndarray:
+    """Distance (m) from ground points ``(x, z)`` to the nearest footpath centre line.
+
+    Footpaths run from the doors of the long facades (south to the main path, north to the
+    road) and of the end facades to two north–south connectors; a curved main path crosses the
+    south lawn.  Paths are 2.5 m wide.
+    """
+    g = spec.ground_size
+    L2, D2 = spec.length / 2, spec.depth / 2
+    x, z = np.asarray(x, dtype=np.float64), np.asarray(z, dtype=np.float64)
+    paths = np.full(np.broadcast(x, z).shape, np.inf)
+    for b in spec.long_door_bays:
+        xc = (b + 0.5) * spec.bay - L2
+        paths = np.minimum(paths, _polyline_distance(x, z, [(xc, D2), (xc, D2 + 9.0)]))
+        paths = np.minimum(paths, _polyline_distance(x, z, [(-xc, -D2), (-xc, -g / 2 + 7.0)]))
+    for b in spec.end_door_bays:
+        zc = D2 - (b + 0.5) * spec.bay  # east facade: s runs towards −z
+        paths = np.minimum(paths, _polyline_distance(x, z, [(L2, zc), (L2 + 10.0, zc)]))
+        paths = np.minimum(paths, _polyline_distance(x, z, [(-L2, -zc), (-L2 - 10.0, -zc)]))
+    u = np.linspace(0.0, 1.0, 24)
+    curve = np.stack([-g / 2 + u * g, D2 + 9.0 + 6.0 * np.sin(np.pi * u * 1.3) - 3.0 * u], axis=-1)
+    paths = np.minimum(paths, _polyline_distance(x, z, curve))
+    paths = np.minimum(paths, _polyline_distance(x, z, [(L2 + 10.0, D2 + 8.0), (L2 + 10.0, -g / 2 + 9.0)]))
+    paths = np.minimum(paths, _polyline_distance(x, z, [(-L2 - 10.0, D2 + 10.0), (-L2 - 10.0, -g / 2 + 9.0)]))
+    return paths
+
+
+#: Trees planted near the facades (x, canopy-centre height, z, canopy radius; metres), so that
+#: the walls get moving cast shadows through the day as real walls do.
+FACADE_TREES = ((-12.0, 6.5, 12.8, 3.0), (7.5, 6.0, 12.5, 2.8), (14.5, 7.0, 13.5, 3.2), (25.5, 6.0, -4.8, 2.2))
+
+
+def site_trees(spec: BuildingSpec, count: int = 16, seed: int = 81) -> np.ndarray:
+    """Trees of the site, ``(N, 4) float64``: ``x, canopy-centre height, z, canopy radius`` (m).
+
+    :data:`FACADE_TREES` plus ``count`` more, rejection-sampled on the lawns (away from the
+    building, the paths, the road, the car park and each other) with canopy radii 2–3.8 m
+    and canopy centres 1.8–2.4 radii above the ground.  The ground texture draws them and
+    :mod:`relightviewer.synth.wallday` casts their shadows on the walls.
+    """
+    rng = np.random.default_rng(seed)
+    g = spec.ground_size
+    L2, D2 = spec.length / 2, spec.depth / 2
+    trees = [tuple(t) for t in FACADE_TREES]
+    for _ in range(50 * count):
+        if len(trees) >= count + len(FACADE_TREES):
+            break
+        cx, cz = rng.uniform(-g / 2 + 5, g / 2 - 5, size=2)
+        r = rng.uniform(2.0, 3.8)
+        height = r * rng.uniform(1.8, 2.4)
+        if abs(cx) < L2 + 4 + r and abs(cz) < D2 + 4 + r:
+            continue
+        if cz < -g / 2 + 9 + r or (abs(cx - (L2 + 28)) < 14 + r and cz < -D2 - 2):
+            continue
+        if float(site_path_distance(cx, cz, spec)) < 2.0 + r:
+            continue
+        if any(np.hypot(cx - a, cz - b) < r + rr for a, _h, b, rr in trees):
+            continue
+        trees.append((cx, height, cz, r))
+    return np.asarray(trees, dtype=np.float64)
 
 
 def roof_texture(spec: BuildingSpec, pixel_size: float = 0.1, seed: int = 12) -> np.ndarray:

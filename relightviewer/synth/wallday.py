@@ -14,8 +14,12 @@ The sky integral uses a coarse lat-long partition of the sphere (``sky_rows`` ro
 unoccluded contribution is integrated with ``cell_samples``² sub-samples, visibility is taken
 at the cell centre); the sun is a directional light of irradiance ``L_sun Ω_sun`` whose
 shadow is anti-aliased by marching on a ``sun_supersample``-times finer height field.
-Interreflections between the wall and its relief are neglected (a few per cent in the
-recesses).  Everything is deterministic.
+Trees of the site (:func:`relightviewer.synth.textures.site_trees`) may be given as occluders:
+spherical canopies of extinction ``canopy_extinction`` per metre, so a ray through a canopy's
+chord ``c`` keeps ``exp(−σ c)`` of the sun (soft, leafy shadow edges).  They cast moving sun
+shadows on the wall; their occlusion of the sky and the ground (a few per cent of the hemisphere
+for trees 6 m away) is neglected.  Interreflections between the wall and its relief are
+neglected too (a few per cent in the recesses).  Everything is deterministic.
 
 The result is in the radiance unit of :mod:`relightviewer.synth.sky` (10⁴ cd/m²).
 """
@@ -36,6 +40,7 @@ __all__ = [
     "relief_heightfield",
     "march_visibility",
     "sky_cells",
+    "tree_transmittance",
     "WallRenderer",
 ]
 
@@ -135,6 +140,33 @@ def sky_cells(
     return centres[facing], contrib[facing]
 
 
+def tree_transmittance(points: np.ndarray, direction: np.ndarray, trees: np.ndarray, extinction: float) -> np.ndarray:
+    """Fraction ``(...)`` of a beam towards ``direction`` that passes the tree canopies from ``points``.
+
+    Parameters
+    ----------
+    points : (..., 3) float64
+        World positions.
+    direction : (3,) float64
+        Unit direction towards the light.
+    trees : (N, 4) float64
+        Canopies ``x, y_centre, z, radius`` (metres).
+    extinction : float
+        Canopy extinction coefficient σ (1/m); a chord of length ``c`` transmits ``exp(−σ c)``.
+    """
+    p = np.asarray(points, dtype=np.float64)
+    d = np.asarray(direction, dtype=np.float64)
+    d = d / np.linalg.norm(d)
+    optical = np.zeros(p.shape[:-1])
+    for x, yc, z, r in np.asarray(trees, dtype=np.float64).reshape(-1, 4):
+        v = np.array([x, yc, z]) - p
+        b = v @ d
+        miss2 = np.einsum("...i,...i->...", v, v) - b * b
+        chord = 2.0 * np.sqrt(np.maximum(r * r - miss2, 0.0))
+        optical += np.where(b > 0.0, chord, 0.0)
+    return np.exp(-extinction * optical)
+
+
 @dataclass
 class WallRenderer:
     """Renders one facade (relief, true albedo) under any :class:`SkyModel`.
@@ -153,6 +185,10 @@ class WallRenderer:
         Defaults to :func:`relightviewer.synth.textures.wall_albedo` of the layout.
     sky_rows, cell_samples, sun_supersample, max_distance
         Accuracy knobs, see the module docstring.
+    trees : (N, 4) float64, optional
+        Tree canopies ``x, y_centre, z, radius`` that cast sun shadows on the wall.
+    canopy_extinction : float
+        σ of the canopies (1/m); the default 0.5 lets ~5 % of the sun through a 6 m canopy.
     """
 
     facade: Facade
@@ -163,6 +199,8 @@ class WallRenderer:
     cell_samples: int = 6
     sun_supersample: int = 2
     max_distance: float = 2.0
+    trees: np.ndarray | None = None
+    canopy_extinction: float = 0.5
     progress: ProgressFn | None = None
 
     def __post_init__(self) -> None:
@@ -174,21 +212,37 @@ class WallRenderer:
         if self.albedo.shape[:2] != self.height.shape:
             raise InputError(f"albedo shape {self.albedo.shape[:2]} does not match the facade {self.height.shape}")
         self.fine_height = relief_heightfield(self.facade, self.spec, self.pixel_size / self.sun_supersample)
-        self._visibility: np.ndarray | None = None
+        s, t = facade_pixel_grid(self.facade.layout, self.pixel_size)
+        self.points = self.facade.to_world(s, t, self.height)  # (H, W, 3) metres
+        if self.trees is not None:
+            trees = np.asarray(self.trees, dtype=np.float64).reshape(-1, 4)
+            # Only canopies reaching in front of the wall plane can shadow it.
+            ahead = (trees[:, [0, 1, 2]] - self.facade.origin) @ self.facade.normal > -trees[:, 3]
+            self.trees = trees[ahead]
+        self._visibility: tuple[np.ndarray, np.ndarray] | None = None
         self._cell_dirs: np.ndarray | None = None
 
     @property
     def shape(self) -> tuple[int, int]:
         return self.height.shape
 
-    def _sky_visibility(self, dirs: np.ndarray) -> np.ndarray:
-        """``(K, H·W) bool`` visibility of each sky-cell centre (world directions)."""
+    def _sky_visibility(self, dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Visibility of each sky-cell centre (world directions) from every pixel, deduplicated.
+
+        Returns ``(patterns (U, K) float64, inverse (H·W,) int)``: pixel ``p`` sees cell ``k``
+        iff ``patterns[inverse[p], k]``.  The facade repeats one window layout, so the number
+        ``U`` of distinct visibility patterns is small and a render costs ``U × K``, not
+        ``H·W × K``.
+        """
         local = self.facade.to_local(dirs)
-        vis = np.empty((len(local), self.height.size), dtype=bool)
+        vis = np.empty((self.height.size, len(local)), dtype=bool)
         for k, d in enumerate(local):
-            vis[k] = march_visibility(self.height, self.pixel_size, d, self.max_distance).reshape(-1)
+            vis[:, k] = march_visibility(self.height, self.pixel_size, d, self.max_distance).reshape(-1)
             report(self.progress, (k + 1) / len(local), f"{self.facade.name} wall: sky visibility")
-        return vis
+        packed = np.packbits(vis, axis=1)
+        unique, first, inverse = np.unique(packed, axis=0, return_index=True, return_inverse=True)
+        del unique
+        return vis[first].astype(np.float64), inverse.reshape(-1)
 
     def irradiance(self, model: SkyModel) -> np.ndarray:
         """Irradiance ``(H, W, 3) float64`` on the facade (radiance unit × sr)."""
@@ -199,8 +253,9 @@ class WallRenderer:
         elif self._visibility is None or self._cell_dirs is None or not np.array_equal(dirs, self._cell_dirs):
             self._cell_dirs = dirs
             self._visibility = self._sky_visibility(dirs)
-        for k0 in range(0, len(dirs), 32):
-            e += self._visibility[k0 : k0 + 32].T.astype(np.float64) @ contrib[k0 : k0 + 32]
+        if len(dirs):
+            patterns, inverse = self._visibility
+            e = (patterns @ contrib)[inverse]
         e = e.reshape(self.height.shape + (3,))
         if model.sun_direction is not None and model.sun_radiance is not None:
             local = self.facade.to_local(model.sun_direction)
@@ -210,6 +265,10 @@ class WallRenderer:
                                        self.max_distance)
                 f = self.sun_supersample
                 vis = vis.reshape(self.height.shape[0], f, self.height.shape[1], f).mean(axis=(1, 3))
+                if self.trees is not None and len(self.trees):
+                    # Canopy shadows are soft: evaluated at the pixel centres.
+                    vis = vis * tree_transmittance(self.points, model.sun_direction, self.trees,
+                                                   self.canopy_extinction)
                 e += vis[..., None] * (model.sun_irradiance_normal() * cos)
         return e
 

@@ -144,3 +144,33 @@ def test_heightfield_levels_and_areas():
     lay = f.layout
     recess = sum((o.s1 - o.s0) * (o.t1 - o.t0) for o in lay.openings)
     assert np.mean(h < 0) * lay.length * lay.height == pytest.approx(recess, rel=0.03)
+
+
+def test_tree_transmittance_chords():
+    from relightviewer.synth.wallday import tree_transmittance
+
+    trees = np.array([[0.0, 5.0, 10.0, 2.0]])
+    d = np.array([0.0, 0.0, 1.0])
+    pts = np.array([[0.0, 5.0, 0.0], [0.0, 7.5, 0.0], [0.0, 5.0, 20.0], [0.0, 6.0, 0.0]])
+    t = tree_transmittance(pts, d, trees, 0.5)
+    np.testing.assert_allclose(t[:3], [np.exp(-0.5 * 4.0), 1.0, 1.0])
+    np.testing.assert_allclose(t[3], np.exp(-0.5 * 2 * np.sqrt(3.0)))
+
+
+def test_site_trees_shadow_the_wall_and_move():
+    from relightviewer.synth.textures import site_trees
+
+    f = facades(SPEC)[0]
+    trees = site_trees(SPEC)
+    r = WallRenderer(f, SPEC, pixel_size=0.1, sky_rows=8, cell_samples=2, trees=trees)
+    bare = WallRenderer(f, SPEC, pixel_size=0.1, sky_rows=8, cell_samples=2)
+    shade = {}
+    for h in (9.0, 15.0):
+        sky = PreethamSky(sun=solar_direction(h))
+        ratio = r.irradiance(sky)[..., 1] / bare.irradiance(sky)[..., 1]
+        assert ratio.max() <= 1.0 + 1e-12
+        shade[h] = ratio < 0.5
+        assert 0.005 < shade[h].mean() < 0.2
+        rows = np.nonzero(shade[h].any(axis=1))[0]
+        assert rows.min() > r.shape[0] // 3  # trees are lower than the building
+    assert (shade[9.0] & shade[15.0]).sum() < 0.5 * shade[9.0].sum()  # the shadows move
