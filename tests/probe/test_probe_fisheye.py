@@ -142,10 +142,22 @@ def test_dual_frame_matches_separate_images(probe):
     frame = np.concatenate([fi, bi], axis=1)
     out_dual, rep = stitch_dual_fisheye(frame, H, refine=False)
     out_sep, _ = stitch_fisheyes(fi, bi, height=H, refine=False)
-    assert np.allclose(out_dual, out_sep, rtol=1e-3, atol=1e-4) or rep.circle_sources != ("detected", "detected")
+    assert rep.circle_sources == ("detected", "detected")
+    assert np.allclose(out_dual, out_sep, rtol=1e-4, atol=1e-5)
     (c1, c2), sources = detect_dual_circles(frame)
     assert sources == ("detected", "detected")
     assert abs(c2[0] - (back.cx + N)) < 0.3 and abs(c1[2] - front.radius) < 0.3
+
+
+def test_white_furnace_stitch():
+    """Two evenly lit fisheyes stitch to a constant probe: no seam, no holes, no vignette."""
+    front, back = _lenses()
+    ones = np.ones((H, 2 * H, 3), np.float32)
+    fi = render_fisheye(ones, "latlong", front, N)
+    bi = render_fisheye(ones, "latlong", back, N)
+    out, rep = stitch_fisheyes(fi, bi, front, back, H, refine=False)
+    assert np.allclose(out, 1.0, atol=1e-5)
+    assert np.allclose(rep.gains_front, 1.0) and rep.residual_before < 1e-4
 
 
 def test_fov_below_180_is_refused():
