@@ -387,7 +387,8 @@ def compare_assets(reference, candidate, names=None, *, rtol: float = 1e-3) -> l
     """Differences between two built asset folders; an empty list means they agree.
 
     Files are compared by content, with float tolerance: images by decoded pixels
-    (``|a − b| ≤ rtol·max|a| + one RGBE/8-bit step``), OBJ files by their numbers, JSON by value
+    (``|a − b| ≤ rtol·|a| + one RGBE mantissa step``; PNGs within one 8-bit code; at most 0.1 %
+    of the pixels may differ), OBJ files by their numbers (1e-5 m), JSON by value
     (numbers to ``rtol``; ``build_report.json`` to 5 %: its errors are statistics over
     thousands of pixels).  ``names`` restricts the comparison (default: every file of
     ``reference`` except ``inputs/``).
@@ -411,11 +412,13 @@ def compare_assets(reference, candidate, names=None, *, rtol: float = 1e-3) -> l
             if x.shape != y.shape:
                 problems.append(f"{name}: shape {x.shape} vs {y.shape}")
                 continue
-            step = 1.0 / 255.0 if suffix == ".png" else 2.0 ** -7  # an 8-bit code / an RGBE mantissa step
-            tol = rtol * np.abs(x) + step * np.maximum(np.abs(x).max(axis=-1, keepdims=True), 1.0 / 255.0)
-            bad = np.abs(x - y) > tol
             if suffix == ".png":
-                bad = np.abs(x - y) > 1.5 / 255.0
+                bad = np.abs(x - y) > 1.5 / 255.0  # more than one 8-bit code
+            else:
+                # rtol plus one RGBE mantissa step (2^-7 of the pixel's largest channel; EXR halves
+                # are finer).
+                peak = np.abs(x).max(axis=-1, keepdims=True)
+                bad = np.abs(x - y) > rtol * np.abs(x) + 2.0**-7 * peak
             if np.mean(bad) > 1e-3:
                 problems.append(f"{name}: {100 * np.mean(bad):.2f} % of the pixels differ")
         elif suffix == ".obj":
