@@ -136,3 +136,22 @@ def test_bad_steps_and_outputs(tmp_path):
 
     with pytest.raises(OutputError, match="not a folder"):
         build_assets(tmp_path / "file", steps=("scene",))
+
+
+@pytest.mark.parametrize("tset", ["wall", "end_wall"])
+def test_texture_set_maps_are_aligned(tset):
+    """The hand-made texture, the reflectance and the radiance map of a set line up pixel for pixel:
+    their edge maps correlate best at zero shift."""
+    from relightviewer.imageio import read_image
+
+    maps = [read_image(ASSETS / f"{tset}_{k}") for k in ("texture.png", "reflectance.exr", "radiance.hdr")]
+    edges = []
+    for m in maps:
+        lum = np.log(np.maximum(m.mean(axis=-1), 1e-4))
+        edges.append(np.abs(np.diff(lum, axis=1))[:-1, :] + np.abs(np.diff(lum, axis=0))[:, :-1])
+    ref = edges[0] - edges[0].mean()
+    for e in edges[1:]:
+        e = e - e.mean()
+        scores = {(dy, dx): float((ref * np.roll(e, (dy, dx), axis=(0, 1))).sum())
+                  for dy in (-2, -1, 0, 1, 2) for dx in (-2, -1, 0, 1, 2)}
+        assert max(scores, key=scores.get) == (0, 0)
