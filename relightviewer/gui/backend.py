@@ -8,6 +8,8 @@ never touches the renderer, so the scene stays as it was.
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -16,7 +18,7 @@ import numpy as np
 from relightviewer.errors import InputError
 from relightviewer.render.camera import OrbitCamera
 from relightviewer.render.renderer import SceneRenderer
-from relightviewer.scene import Scene, default_scene, load_model, load_scene, load_texture
+from relightviewer.scene import Material, Scene, default_scene, load_model, load_scene, load_texture
 
 __all__ = ["RendererBackend", "PreparedProbe", "prepare_probe_image"]
 
@@ -215,6 +217,49 @@ class RendererBackend:
         a model without texture sets gets it as every part's base texture (``texture`` slot)."""
         self.renderer.set_wall_texture(slot, image)  # redraws on the next frame
         self.revision += 1
+
+    # -- per-part materials --------------------------------------------------------------------
+    def part_materials(self) -> list[tuple[str, Material]]:
+        """``[(part name, Material), ...]`` in draw order."""
+        scene = self.renderer.scene
+        return [(p.name, p.material) for p in scene.parts] if scene is not None else []
+
+    def set_part_material(self, index: int, material: Material) -> None:
+        """Give part ``index`` a new material; shows on the next frame (main thread).
+
+        Uses the renderer's ``set_part_material`` when it has one (requested in
+        docs/gui_requests.md); until then the part's material is replaced in the scene and the
+        renderer told to redraw (:meth:`SceneRenderer.invalidate`, "after editing the scene in
+        place"), which it reads per draw.  The shader variant of a new type is compiled first,
+        so a variant that fails to compile raises and leaves the part as it was.
+        """
+        scene = self.renderer.scene
+        if scene is None or not 0 <= int(index) < len(scene.parts):
+            raise InputError(f"no part {index} in the scene")
+        if not isinstance(material, Material):
+            raise InputError(f"part {index}: expected a Material, got {type(material).__name__}")
+        native = getattr(self.renderer, "set_part_material", None)
+        if native is not None:
+            native(int(index), material)
+        else:
+            self.renderer.model_program(material.type)  # compile (or raise) before touching the scene
+            scene.parts[int(index)].material = material
+            self.renderer.invalidate()
+        self.revision += 1
+
+    def scene_snapshot(self) -> Scene | None:
+        """A copy of the scene as shown, safe to read in a worker thread (saving) while the panel
+        edits materials or textures: new Part / TextureSet / ProbeSource objects sharing the
+        (never modified in place) arrays."""
+        scene = self.renderer.scene
+        if scene is None:
+            return None
+        return dataclasses.replace(
+            scene,
+            parts=[copy.copy(p) for p in scene.parts],
+            texture_sets={k: copy.copy(v) for k, v in scene.texture_sets.items()},
+            probes=[copy.copy(p) for p in scene.probes],
+        )
 
     # -- frames --------------------------------------------------------------------------------
     def render(self, camera, settings, width: int, height: int, fbo) -> None:

@@ -12,10 +12,18 @@ from imgui_bundle import imgui
 
 from relightviewer.errors import RelightError
 from relightviewer.gui import tools
-from relightviewer.gui.state import EXPOSURE_RANGE, GAMMA_RANGE, TEXTURE_SLOTS, AppState
+from relightviewer.gui.state import (
+    EXPOSURE_RANGE,
+    GAMMA_RANGE,
+    MATERIAL_PARAM_RANGES,
+    MATERIAL_PARAMS,
+    MATERIAL_PRESETS,
+    TEXTURE_SLOTS,
+    AppState,
+)
 from relightviewer.render.settings import MATERIAL_OVERRIDES, SHADINGS, TONEMAPS, WALL_MODES
 
-__all__ = ["draw_ui", "draw_menu_bar", "draw_panel", "draw_dialog", "draw_jobs", "PANEL_WIDTH"]
+__all__ = ["draw_ui", "draw_menu_bar", "draw_panel", "draw_parts", "draw_dialog", "draw_jobs", "PANEL_WIDTH"]
 
 PANEL_WIDTH = 330
 _ERROR = imgui.ImVec4(1.0, 0.45, 0.4, 1.0)
@@ -60,6 +68,9 @@ def draw_menu_bar(state: AppState) -> None:
                             ("open_texture", "Open texture...")):  # fmt: skip
             if imgui.menu_item(label, "", False)[0]:
                 state.open_dialog(kind)
+        if imgui.menu_item("Save scene as...", "", False, bool(state.parts()))[0]:
+            state.open_dialog("save_scene")
+        imgui.set_item_tooltip("scene.json folder with the per-part materials, textures and probes")
         imgui.separator()
         if imgui.menu_item("Screenshot", "F12", False)[0]:
             _guard(state, state.request_screenshot)
@@ -142,6 +153,7 @@ def draw_panel(state: AppState) -> None:
                             {"physical": "energy-conserving", "thesis": "thesis (additive)"})  # fmt: skip
     if changed:
         _guard(state, state.set_shading, value)
+    draw_parts(state)
 
     imgui.separator_text("Camera")
     if imgui.button("reset camera"):
@@ -176,6 +188,57 @@ def draw_panel(state: AppState) -> None:
     _draw_messages(state)
     imgui.pop_item_width()
     imgui.end()
+
+
+_TYPE_LABELS = {"diffuse": "diffuse (paint)", "glass": "glass (Fresnel)", "mirror": "mirror (polished)",
+                "glossy": "glossy (metal)"}  # fmt: skip
+_PARAM_LABELS = {"albedo": "albedo", "f0": "f0 (reflectance)", "tint": "tint", "ior": "ior", "roughness": "roughness"}
+
+
+def draw_parts(state: AppState) -> None:
+    """Per-part materials: choose a part, its material type, a preset or each parameter."""
+    parts = state.parts()
+    if not parts:
+        return
+    if not imgui.collapsing_header("Per-part materials"):
+        _record(state, "parts_header", framed=False)
+        return
+    _record(state, "parts_header", framed=False)
+    i = min(state.selected_part, len(parts) - 1)
+    labels = [f"{name} ({m.type}){' *' if state.part_edited(k) else ''}" for k, (name, m) in enumerate(parts)]
+    changed, index = imgui.combo("part", i, labels)
+    _record(state, "part")
+    if changed:
+        _guard(state, state.select_part, index)
+        i = state.selected_part
+    material = parts[i][1]
+    if state.settings.material_override is not None:
+        imgui.text_colored(_DIM, "the material override above hides these")
+    kinds = list(MATERIAL_PARAMS)
+    changed, kind = _combo("type", material.type, kinds, _TYPE_LABELS)
+    _record(state, "part_type")
+    if changed:
+        _guard(state, state.set_part_type, i, kind)
+    names = ["(choose a preset)", *MATERIAL_PRESETS]
+    changed, k = imgui.combo("preset", 0, names)
+    _record(state, "part_preset")
+    if changed and k > 0:
+        _guard(state, state.apply_preset, i, names[k])
+    for param in MATERIAL_PARAMS[material.type]:
+        lo, hi = MATERIAL_PARAM_RANGES[param]
+        value = getattr(material, param)
+        if isinstance(value, tuple):
+            changed, col = imgui.color_edit3(_PARAM_LABELS[param], list(value), imgui.ColorEditFlags_.float)
+            new = tuple(col)
+        else:
+            changed, new = imgui.slider_float(_PARAM_LABELS[param], float(value), lo, hi, "%.2f")
+        _record(state, f"part_{param}")
+        if changed:
+            _guard(state, state.set_part_param, i, param, new)
+    imgui.begin_disabled(not state.part_edited(i))
+    if imgui.small_button("reset part"):
+        _guard(state, state.reset_part_material, i)
+    imgui.end_disabled()
 
 
 def draw_jobs(state: AppState) -> None:
@@ -249,6 +312,11 @@ def draw_dialog(state: AppState) -> None:
     elif dialog.kind == "screenshot":
         _, f["path"] = imgui.input_text("PNG file", f["path"])
         _, f["exr"] = imgui.checkbox("also an EXR of the linear HDR frame", bool(f["exr"]))
+    elif dialog.kind == "save_scene":
+        imgui.text("Folder to write scene.json, meshes, textures and probes into (a new folder):")
+        _, f["path"] = imgui.input_text("##path", f["path"])
+        _, f["overwrite"] = imgui.checkbox("replace a scene saved there before", bool(f.get("overwrite", False)))
+        imgui.text_colored(_DIM, "The shipped default scene is never overwritten; reopen with File > Open model.")
     elif dialog.kind.startswith("tool:"):
         tool = tools.get_tool(dialog.kind.split(":", 1)[1])
         if tool.description:
@@ -268,7 +336,8 @@ def draw_dialog(state: AppState) -> None:
         imgui.push_text_wrap_pos(imgui.get_cursor_pos_x() + 520)
         imgui.text_colored(_ERROR, dialog.error)
         imgui.pop_text_wrap_pos()
-    ok_label = "Run" if dialog.kind.startswith("tool:") else ("Save" if dialog.kind == "screenshot" else "Open")
+    ok_label = "Run" if dialog.kind.startswith("tool:") else (
+        "Save" if dialog.kind in ("screenshot", "save_scene") else "Open")
     if imgui.button(ok_label) and state.submit_dialog():
         imgui.close_current_popup()
     imgui.same_line()

@@ -34,7 +34,14 @@ import numpy as np
 from relightviewer.errors import InputError, OutputError
 from relightviewer.scene.model import Material, Part, Scene
 
-__all__ = ["save_scene", "write_obj", "material_to_json", "protected_folders", "SCENE_FORMAT_VERSION"]
+__all__ = [
+    "save_scene",
+    "check_save_folder",
+    "write_obj",
+    "material_to_json",
+    "protected_folders",
+    "SCENE_FORMAT_VERSION",
+]
 
 #: The ``scene.json`` version written (docs/scene_format.md).
 SCENE_FORMAT_VERSION = 1
@@ -130,6 +137,37 @@ def _same_folder(a: Path, b: Path) -> bool:
         return False
 
 
+def check_save_folder(scene: Scene, folder, overwrite: bool = False) -> None:
+    """Raise :class:`~relightviewer.errors.OutputError` unless :func:`save_scene` may write
+    ``scene`` into ``folder`` (the checks it makes first; the viewer runs them before it starts
+    the save in the background, so the dialog can show the problem)."""
+    folder = Path(folder).expanduser()
+    if folder.suffix.lower() == ".json":
+        raise OutputError(f"{folder}: give the folder to save the scene into, not a .json file")
+    resolved = folder.resolve()
+    for protected in protected_folders():
+        if _same_folder(folder, protected) or resolved.is_relative_to(protected):
+            raise OutputError(f"{folder}: is the shipped default scene, which is never overwritten; "
+                              "save a copy to another folder")  # fmt: skip
+    if scene.root is not None:
+        root = Path(scene.root).resolve()
+        if _same_folder(folder, root):
+            raise OutputError(f"{folder}: the scene was loaded from this folder; save it to another one")
+        if overwrite and folder.exists() and root.is_relative_to(resolved):
+            raise OutputError(f"{folder}: holds the folder the scene was loaded from ({root}); "
+                              "replacing it would delete the scene's files; save to another folder")  # fmt: skip
+    if folder.exists():
+        if not folder.is_dir():
+            raise OutputError(f"{folder}: exists and is not a folder")
+        if any(folder.iterdir()):
+            if not (folder / "scene.json").exists():
+                raise OutputError(f"{folder}: exists and holds other files (not a scene folder); choose a new folder")
+            if not overwrite:
+                raise OutputError(f"{folder}: a scene is already saved there; choose another folder or replace it")
+    if not folder.parent.exists():
+        raise OutputError(f"{folder}: the folder {folder.parent} does not exist")
+
+
 def save_scene(scene: Scene, folder, *, name: str | None = None, default_probe: str | None = None,
                overwrite: bool = False, progress=None) -> Path:  # fmt: skip
     """Write ``scene`` as a scene folder (``scene.json`` + the files it names).
@@ -168,24 +206,7 @@ def save_scene(scene: Scene, folder, *, name: str | None = None, default_probe: 
     """
     folder = Path(folder).expanduser()
     report = progress or (lambda fraction, message="": None)
-    if folder.suffix.lower() == ".json":
-        raise OutputError(f"{folder}: give the folder to save the scene into, not a .json file")
-    for protected in protected_folders():
-        if _same_folder(folder, protected):
-            raise OutputError(f"{folder}: is the shipped default scene, which is never overwritten; "
-                              "save a copy to another folder")  # fmt: skip
-    if scene.root is not None and _same_folder(folder, Path(scene.root)):
-        raise OutputError(f"{folder}: the scene was loaded from this folder; save it to another one")
-    if folder.exists():
-        if not folder.is_dir():
-            raise OutputError(f"{folder}: exists and is not a folder")
-        if any(folder.iterdir()):
-            if not (folder / "scene.json").exists():
-                raise OutputError(f"{folder}: exists and holds other files (not a scene folder); choose a new folder")
-            if not overwrite:
-                raise OutputError(f"{folder}: a scene is already saved there; choose another folder or replace it")
-    if not folder.parent.exists():
-        raise OutputError(f"{folder}: the folder {folder.parent} does not exist")
+    check_save_folder(scene, folder, overwrite)
     probe_names = scene.probe_names()
     default_probe = scene.default_probe if default_probe is None else default_probe
     if default_probe is not None and default_probe not in probe_names:

@@ -120,6 +120,8 @@ def test_never_writes_the_default_scene_or_the_source_folder(scene, tmp_path):
             save_scene(scene, folder, overwrite=True)
         after = sorted((f.name, f.stat().st_mtime_ns) for f in folder.iterdir()) if folder.exists() else None
         assert before == after
+        with pytest.raises(OutputError, match="default scene"):
+            save_scene(scene, folder / "mine")
     with pytest.raises(OutputError, match="loaded from this folder"):
         save_scene(scene, tmp_path / "src", overwrite=True)
 
