@@ -16,12 +16,17 @@ radiance — the same units as the SH irradiance ``E(n)`` of the remainder, so t
 
 Replacing the sun's pixels by the sky around them and moving exactly the removed power into
 ``E_sun`` (:func:`relightviewer.diffuse.sun.split_sun`) makes this equal to the exact
-irradiance of the full probe up to the sun's angular size: measured against full-resolution
-exact summation on 400 normals, the split itself (exact remainder + sun) is within 0.3 % of the
-mean irradiance on ``rooitou_park_1k`` (0.1 % on the default scene's skies), and the
-renderer's path (order-2 SH of the remainder + sun) within 4 % (rooitou_park) / 3 % (default
-skies), where order-2 SH of the full probe is 20–30 % off.  The tests pin these tolerances
-(``tests/lighting/test_lighting_sunlight.py``).
+irradiance of the full probe up to the sun's angular size.  Measured against full-resolution
+exact summation over planes of every orientation (``tests/lighting/test_lighting_sunlight.py``
+pins the tolerances):
+
+* the split itself (exact remainder + sun) is within 0.02 % of the mean irradiance on every
+  plane whose horizon is more than two sun radii ``ρ`` from the sun; on a plane containing the
+  sun direction (grazing) a real disc is half below the horizon while a directional light is
+  all-or-nothing, an error of about ``ρ/4 · E_sun`` (0.3 % of the mean on ``rooitou_park_1k``
+  and the default scene's skies);
+* the renderer's path (order-2 SH of the remainder + sun) is within 4 % on ``rooitou_park_1k``
+  and 3 % on the default scene's skies, where order-2 SH of the full probe is 20–30 % off.
 """
 
 from __future__ import annotations
