@@ -20,7 +20,12 @@ In the window:
   Ctrl+Q               quit
 The panel has exposure and gamma sliders, the probe switch, the wall-texture switch
 (radiance | reflectance | texture | compare), material, environment rotation, tone mapper and
-the HDR value under the cursor.  File opens probes, models and textures; Tools runs the
+the HDR value under the cursor, and (Surfaces > Per-part materials) each part's material:
+diffuse (painted wood), glass with Fresnel (ior, tint), mirror or glossy metal (f0,
+roughness), from presets or parameter by parameter; File > Save scene as writes the scene
+with those materials to a scene.json folder (a user copy; the shipped scene is never
+overwritten) that `relightviewer view --model FOLDER` opens again.
+File opens probes, models and textures; Tools runs the
 offline modules (merge exposures, stitch fisheye, convert probe, diffuse probe, reflectance
 map) in the background with a progress bar and a cancel button.
 

@@ -57,6 +57,31 @@ SCRIPT = textwrap.dedent(
     after = backend.read_hdr()
     out["texture_changed_pixels"] = float((np.abs(after - before).max(axis=2) > 1e-4).mean())
 
+    # per-part materials: the walls become a mirror (live, next frame), nothing else changes
+    from relightviewer.scene import Material, load_scene
+    from relightviewer.scene.saving import save_scene
+    names = [n for n, _ in backend.part_materials()]
+    walls = names.index("walls")
+    old_material = backend.part_materials()[walls][1]
+    snap = backend.scene_snapshot()
+    sw = s.copy(wall_mode="texture")
+    mirror = Material("walls", "mirror", albedo=(0.0, 0.0, 0.0), f0=(0.9, 0.9, 0.9))
+    backend.set_part_material(walls, mirror)
+    backend.render(cam, sw, 160, 90, fbo)
+    mirrored = backend.read_hdr()
+    changed = np.abs(mirrored - after).max(axis=2) > 1e-4
+    out["mirror_changed_pixels"] = float(changed.mean())
+    out["mirror_changed_sky"] = float(changed[:8].mean())
+    out["mirror_variant"] = "mirror" in backend.renderer.compiled_variants
+    out["snapshot_kept_old"] = snap.parts[walls].material == old_material
+    out["others_kept"] = [m for n, m in backend.part_materials() if n != "walls"] == \
+        [p.material for p in snap.parts if p.name != "walls"]
+    saved = load_scene(save_scene(backend.scene_snapshot(), tmp / "saved"))
+    out["saved_materials_equal"] = [p.material for p in saved.parts] == [m for _, m in backend.part_materials()]
+    backend.set_part_material(walls, old_material)
+    backend.render(cam, sw, 160, 90, fbo)
+    out["reset_diff"] = float(np.abs(backend.read_hdr() - after).max())
+
     # a broken probe upload raises and leaves the current probe
     bad = PreparedProbe("bad", np.full((6, 4, 4, 3), np.nan, np.float32), np.zeros((9, 3), np.float32))
     try:
@@ -111,6 +136,17 @@ def test_texture_swap_redraws(result):
 def test_bad_upload_leaves_current_probe(result):
     assert "non-finite" in result["bad_upload"]
     assert result["after_bad"] == "sky"  # the probe the last frame used
+
+
+def test_part_material_applies_live(result):
+    assert result["mirror_changed_pixels"] > 0.02 and result["mirror_variant"]
+    assert result["mirror_changed_sky"] == 0.0
+    assert result["snapshot_kept_old"] and result["others_kept"]
+    assert result["reset_diff"] == 0.0  # back to the scene's material: the same frame
+
+
+def test_saved_scene_reloads_with_the_materials_shown(result):
+    assert result["saved_materials_equal"]
 
 
 def test_model_keeps_probes(result):

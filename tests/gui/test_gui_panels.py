@@ -80,8 +80,20 @@ SCRIPT = textwrap.dedent(
     centre = img[H // 2 - 40 : H // 2 + 40, W // 2 - 100 : W // 2 + 100]
     out["centre_without_dialog"] = float((centre.max(axis=2) > 20).mean())
 
-    for kind in ("open_probe", "open_model", "open_texture", "screenshot", "tool:merge", "tool:convert",
-                 "tool:diffuse", "tool:reflectance", "tool:stitch"):
+    # open the per-part materials section; pick the glass part with its combo; drag its ior slider
+    x0, y0, x1, y1 = state.ui_rects["parts_header"]
+    click(x0 + 20, (y0 + y1) / 2)
+    out["parts_rects"] = sorted(k for k in state.ui_rects if k.startswith("part"))
+    state.select_part(1)
+    frame(); frame()
+    out["glass_rects"] = sorted(k for k in state.ui_rects if k.startswith("part_"))
+    x0, y0, x1, y1 = state.ui_rects["part_ior"]
+    click(x0 + 0.75 * (x1 - x0), (y0 + y1) / 2)
+    out["glass_ior"] = state.parts()[1][1].ior
+    out["wall_after_click"] = state.parts()[0][1].type
+
+    for kind in ("open_probe", "open_model", "open_texture", "screenshot", "save_scene", "tool:merge",
+                 "tool:convert", "tool:diffuse", "tool:reflectance", "tool:stitch"):
         state.open_dialog(kind)
         a = frame(); a = frame()
         centre = a[H // 2 - 40 : H // 2 + 40, W // 2 - 100 : W // 2 + 100]
@@ -126,9 +138,18 @@ def test_panel_controls_drawn(result):
 
 def test_every_dialog_draws(result):
     assert result["centre_without_dialog"] == 0.0
-    assert len(result["drawn"]) == 9
+    assert len(result["drawn"]) == 10
     for kind, lit in result["drawn"].items():
         assert lit > 0.25, kind  # the modal dialog covers the centre of the window
+
+
+def test_part_material_controls(result):
+    assert {"part", "part_type", "part_preset", "part_albedo"} <= set(result["parts_rects"])
+    # the glass part shows its own parameters: albedo, ior, tint (no f0 or roughness)
+    assert {"part_albedo", "part_ior", "part_tint"} <= set(result["glass_rects"])
+    assert "part_roughness" not in result["glass_rects"] and "part_f0" not in result["glass_rects"]
+    assert 2.0 < result["glass_ior"] < 2.8  # 75 % along the 1 … 3 slider
+    assert result["wall_after_click"] == "diffuse"
 
 
 def test_menu_bar_opens_dialogs(result):

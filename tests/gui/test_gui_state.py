@@ -14,11 +14,31 @@ from relightviewer.render.camera import OrbitCamera
 from relightviewer.render.settings import RenderSettings
 
 
+def small_scene(root=None):
+    """Three quads (wall, window, rail) with materials, a wall texture set and one probe."""
+    from relightviewer.scene import Material, Part, ProbeSource, Scene, TextureSet
+
+    def quad(name, x, material, **kw):
+        pos = np.array([[x, 0, 0], [x + 1, 0, 0], [x + 1, 1, 0], [x, 1, 0]], np.float32)
+        return Part(name, pos, np.tile(np.float32([0, 0, 1]), (4, 1)), pos[:, :2], np.array([[0, 1, 2], [0, 2, 3]]),
+                    material=material, **kw)  # fmt: skip
+
+    painted = Material("painted", "diffuse", albedo=(0.9, 0.9, 0.9))
+    parts = [quad("wall", 0, painted, texture_set="wall"), quad("window", 1, Material("glass", "glass"),
+             texture_set="wall"), quad("rail", 2, painted)]  # fmt: skip
+    sky = np.linspace(0.1, 4.0, 8 * 16 * 3, dtype=np.float32).reshape(8, 16, 3)
+    return Scene("small", parts, {"wall": TextureSet(texture=np.full((4, 4, 3), 0.5, np.float32))},
+                 [ProbeSource("noon", image=sky, layout="latlong"), ProbeSource("overcast", image=sky * 0.2)],
+                 default_probe="noon", root=root)  # fmt: skip
+
+
 class FakeBackend:
     """Records what the state asks of the scene; ``fail_upload`` makes uploads raise."""
 
     def __init__(self):
         self.probes = ["noon", "overcast"]
+        self.scene = small_scene()
+        self.material_uploads = 0
         self.model = None
         self.walls: dict[str, object] = {}
         self.fail_upload = False
@@ -69,6 +89,21 @@ class FakeBackend:
         if self.fail_upload:
             raise FormatError("upload failed")
         self.walls[slot] = prepared
+
+    def part_materials(self):
+        return [(p.name, p.material) for p in self.scene.parts]
+
+    def set_part_material(self, index, material):
+        if self.fail_upload:
+            raise FormatError("upload failed")
+        self.scene.parts[index].material = material
+        self.material_uploads += 1
+
+    def scene_snapshot(self):
+        import copy
+        import dataclasses
+
+        return dataclasses.replace(self.scene, parts=[copy.copy(p) for p in self.scene.parts])
 
 
 @pytest.fixture
