@@ -2,8 +2,9 @@
 
 Prints markdown tables.  Measured through EGL on whatever GL the machine has (llvmpipe here).
 Every number is the minimum over ``--repeat`` frames (the least-disturbed run on a shared
-machine), with the median beside it; each frame ends with ``ctx.finish()`` so GPU work is
-included.
+machine), with the median beside it; the operations are interleaved (each repetition runs each
+once) so that load from other processes hits all rows alike; each frame ends with
+``ctx.finish()`` so GPU work is included.
 
 Rows
 ----
@@ -38,57 +39,73 @@ from relightviewer.render.tonemap import tonemap_reference
 from relightviewer.scene import default_scene
 
 
-def _time(fn, repeat: int) -> tuple[float, float]:
-    times = []
-    for i in range(repeat):
-        t0 = time.perf_counter()
-        fn(i)
-        times.append(time.perf_counter() - t0)
-    return min(times) * 1e3, statistics.median(times) * 1e3
-
-
 def bench_size(ctx, renderer, cam, width, height, repeat):
+    """Interleaved timing: every repetition runs every operation once, so load spikes on a shared
+    machine hit all rows alike; returns ``[(name, min ms, median ms)]``."""
     s = RenderSettings(exposure=-1.0)
     renderer.render(cam, s, width, height)
     ctx.finish()
-    rows = []
+    state = {"i": 0}
 
-    def full(i):
-        cam.orbit(2.0 if i % 2 else -2.0, 0.0)
+    def full():
+        state["i"] += 1
+        cam.orbit(2.0 if state["i"] % 2 else -2.0, 0.0)
         renderer.render(cam, s, width, height)
         ctx.finish()
 
-    rows.append(("full frame (scene redrawn)", *_time(full, repeat)))
-
-    def full_no_model(i):
-        cam.orbit(2.0 if i % 2 else -2.0, 0.0)
+    def background_only():
+        state["i"] += 1
+        cam.orbit(2.0 if state["i"] % 2 else -2.0, 0.0)
         renderer.render(cam, s.copy(show_model=False), width, height)
         ctx.finish()
 
-    rows.append(("  background only", *_time(full_no_model, repeat)))
-
     cpu = []
 
-    def exposure(i):
+    def exposure():
+        state["i"] += 1
         t0 = time.perf_counter()
-        renderer.render(cam, s.copy(exposure=-1.0 + 0.01 * (i + 1)), width, height)
+        renderer.render(cam, s.copy(exposure=-1.0 - 0.001 * state["i"]), width, height)
         cpu.append(time.perf_counter() - t0)
         ctx.finish()
 
-    rows.append(("exposure change (tone-map pass only)", *_time(exposure, repeat)))
-    cpu_min, cpu_med = min(cpu) * 1e3, statistics.median(cpu) * 1e3
-    rows.append(("  of which CPU in render()", cpu_min, cpu_med))
-
-    def gamma(i):
-        renderer.render(cam, s.copy(gamma=2.0 + 0.01 * (i + 1)), width, height)
+    def same_frame():  # untimed setup: the scene frame the tone-map-only rows start from
+        renderer.render(cam, s, width, height)
         ctx.finish()
 
-    rows.append(("gamma change", *_time(gamma, repeat)))
+    def exposure_gpu():
+        state["i"] += 1
+        renderer.render(cam, s.copy(exposure=-1.0 + 0.001 * state["i"]), width, height)
+        ctx.finish()
+
+    def gamma():
+        state["i"] += 1
+        renderer.render(cam, s.copy(gamma=2.0 + 0.001 * state["i"]), width, height)
+        ctx.finish()
+
+    ops = {
+        "full frame (scene redrawn)": full,
+        "  background only (no model)": background_only,
+        "exposure change (tone-map pass only)": exposure_gpu,
+        "gamma change": gamma,
+        "read_hdr() (float32 readback)": lambda: renderer.read_hdr(),
+        "read_ldr() (8-bit readback)": lambda: renderer.read_ldr(),
+    }
+    renderer.render(cam, s, width, height)
     hdr = renderer.read_hdr()
-    rows.append(("read_hdr() (float32 readback)", *_time(lambda i: renderer.read_hdr(), max(3, repeat // 3))))
-    rows.append(("read_ldr() (8-bit readback)", *_time(lambda i: renderer.read_ldr(), max(3, repeat // 3))))
-    rows.append(("peer: numpy tone map of the frame (CPU)",
-                 *_time(lambda i: tonemap_reference(hdr, -1.0 + 0.01 * i, 2.2), max(3, repeat // 3))))
+    ops["peer: numpy tone map of the frame (CPU)"] = lambda: tonemap_reference(hdr, -1.0 + 0.001 * state["i"], 2.2)
+    times = {name: [] for name in ops}
+    needs_same_frame = {"exposure change (tone-map pass only)", "gamma change"}
+    for _ in range(repeat):
+        for name, fn in ops.items():
+            if name in needs_same_frame:
+                same_frame()
+            t0 = time.perf_counter()
+            fn()
+            times[name].append(time.perf_counter() - t0)
+        same_frame()
+        exposure()  # CPU cost of an exposure change: render() up to the return, before finish()
+    rows = [(name, min(v) * 1e3, statistics.median(v) * 1e3) for name, v in times.items()]
+    rows.insert(3, ("  of which CPU in render()", min(cpu) * 1e3, statistics.median(cpu) * 1e3))
     return rows
 
 
@@ -120,6 +137,7 @@ def main() -> None:
         full = rows[0][1]
         numpy_tm = rows[-1][1]
         exp_gpu = rows[2][1]
+        exp_cpu = rows[3][1]
         print(f"## {w}x{h}\n")
         print("| operation | min ms | median ms |")
         print("|---|---:|---:|")
@@ -127,7 +145,7 @@ def main() -> None:
             print(f"| {name} | {mn:.2f} | {med:.2f} |")
         print(f"\nfull frame: {1e3 / full:.1f} fps at best; exposure change on the GPU is "
               f"{numpy_tm / exp_gpu:.1f}x faster than the numpy tone map and costs "
-              f"{rows[3][1]:.2f} ms of CPU ({numpy_tm / max(rows[3][1], 1e-6):.0f}x less CPU than numpy)\n")
+              f"{exp_cpu:.2f} ms of CPU ({numpy_tm / max(exp_cpu, 1e-6):.0f}x less CPU than numpy)\n")
     print(f"load average at the end: {os.getloadavg()[0]:.1f}")
     renderer.release()
     ctx.release()
