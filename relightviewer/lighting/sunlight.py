@@ -23,10 +23,11 @@ pins the tolerances):
 * the split itself (exact remainder + sun) is within 0.02 % of the mean irradiance on every
   plane whose horizon is more than two sun radii ``ρ`` from the sun; on a plane containing the
   sun direction (grazing) a real disc is half below the horizon while a directional light is
-  all-or-nothing, an error of about ``ρ/4 · E_sun`` (0.3 % of the mean on ``rooitou_park_1k``
+  all-or-nothing, an error of about ``ρ/4 · E_sun`` (0.3–0.4 % of the mean on ``rooitou_park_1k``
   and the default scene's skies);
-* the renderer's path (order-2 SH of the remainder + sun) is within 4 % on ``rooitou_park_1k``
-  and 3 % on the default scene's skies, where order-2 SH of the full probe is 20–30 % off.
+* the renderer's path (order-2 SH of the remainder + sun) is within 4.2 % on ``rooitou_park_1k``
+  and 1.3–3.0 % on the default scene's skies, where order-2 SH of the full probe is 20–34 % off
+  (``benchmarks/lighting.md``).
 """
 
 from __future__ import annotations

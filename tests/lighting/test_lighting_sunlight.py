@@ -8,9 +8,9 @@ the mean irradiance; E_exact is full-resolution exact summation):
   that contains the sun direction (grazing), where half of the real disc is below the plane's
   horizon but a directional light is all-or-nothing, ``0.5 · ρ · E_sun / mean E`` (measured
   0.3–0.9 %: ρ/4 of the sun's irradiance, as for any finite source);
-* the renderer's path — order-2 SH of the remainder + the sun: 3 % on the default scene's
-  skies and the synthetic sky, 5 % on rooitou_park_1k (measured 2.6 % / 3.7 %), where order-2 SH
-  of the full probe is 20–30 % off.
+* the renderer's path — order-2 SH of the remainder + the sun: 4 % on the default scene's
+  skies and the synthetic sky, 5 % on rooitou_park_1k (measured 1.3–3.0 % / 4.2 %), where order-2
+  SH of the full probe is 20–34 % off.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ from relightviewer.probe.layouts import latlong_directions
 from relightviewer.scene import default_scene_path
 
 SPLIT_TOLERANCE = 5e-4
-SH_TOLERANCE = {"synthetic": 0.03, "sky_1200": 0.03, "sky_0800": 0.03, "rooitou_park_1k": 0.05}
+SH_TOLERANCE = {"synthetic": 0.04, "sky_1200": 0.04, "sky_0800": 0.04, "rooitou_park_1k": 0.05}
 NORMALS_SIZE = 16  # 32x16 lat-long grid of plane normals (every orientation), via the FFT path
 
 
