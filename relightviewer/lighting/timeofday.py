@@ -71,6 +71,8 @@ __all__ = [
     "read_times_file",
     "paint_sun",
     "DEFAULT_TIMES_FILE",
+    "PATH_MAX_RESIDUAL_DEG",
+    "PATH_RATE_RANGE",
 ]
 
 #: Times file looked for in a folder when none is named.
@@ -78,6 +80,10 @@ DEFAULT_TIMES_FILE = "times.txt"
 
 #: Largest RMS distance (degrees) of the suns from the fitted path circle for it to be used.
 PATH_MAX_RESIDUAL_DEG = 1.0
+
+#: Hour-angle rates (degrees per hour) accepted as the sun's: 15 °/h in solar time; the margin
+#: allows clock time and detection noise.  Anything else is not one day's sun (great circle then).
+PATH_RATE_RANGE = (12.0, 18.0)
 
 _HHMM = re.compile(r"^(\d{1,2}):(\d{2})$")
 
@@ -169,9 +175,10 @@ def fit_solar_path(directions, times, *, max_residual_deg: float = PATH_MAX_RESI
     """Fit the sun's path (a circle on the sphere) to sun directions seen at ``times`` (hours).
 
     Needs at least three suns spread over more than 2° that move monotonically about the fitted
-    axis; returns ``None`` when they do not (too few, clustered, noisy beyond
-    ``max_residual_deg`` or going back and forth) — :func:`interpolate_sun` then uses the great
-    circle.
+    axis at a solar rate (:data:`PATH_RATE_RANGE`, 15 °/h); returns ``None`` when they do not
+    (too few, clustered, noisy beyond ``max_residual_deg``, going back and forth, or moving at
+    a rate no sun has — probes from different days or places) — :func:`interpolate_sun` then
+    uses the great circle.
 
     Parameters
     ----------
@@ -206,6 +213,8 @@ def fit_solar_path(directions, times, *, max_residual_deg: float = PATH_MAX_RESI
     if not (np.all(steps > 0) or np.all(steps < 0)):
         return None
     rate = float(np.polyfit(t, psi, 1)[0]) if np.ptp(t) > 0 else 0.0
+    if not PATH_RATE_RANGE[0] <= abs(math.degrees(rate)) <= PATH_RATE_RANGE[1]:
+        return None
     return SolarPath(axis, height, math.degrees(residual), math.degrees(rate), e1, e2)
 
 
@@ -601,8 +610,8 @@ class TimeOfDay:
         self.suns = tuple(found)
         report(progress, n / (n + 1), "projecting onto spherical harmonics")
         self.radiance_sh = np.stack([sh_project(r, self.sh_order) for r in self.remainders])
-        self._fixed_window = window is None or (isinstance(window, str) and window.lower() in ("none", "hann",
-                                                                                                 "lanczos"))
+        # "dering" depends on the coefficients (apply it after blending); every other window is fixed
+        self._fixed_window = not (isinstance(window, str) and window.lower() == "dering")
         self._irradiance_sh = np.stack([sh_irradiance_coeffs(c, window) for c in self.radiance_sh]) \
             if self._fixed_window else None
         self._power = np.array([_luminous_power(r) for r in self.remainders])

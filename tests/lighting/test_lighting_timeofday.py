@@ -155,6 +155,11 @@ def test_a_lone_sun_fades_and_moves_along_the_fitted_path():
     np.testing.assert_allclose(state.sun.irradiance, 0.5 * suns[2].irradiance, rtol=1e-12)
     assert angle_deg(state.sun.direction, solar_direction(13.0)) < 1e-5
     assert day.at(14.0).sun is None
+    # a lone sun at the upper neighbour is moved back along the path
+    late = TimeOfDay(rest, hours, [None] + [make_sun(solar_direction(h), [3.0, 3.0, 3.0]) for h in hours[1:]])
+    early = late.at(9.0).sun
+    np.testing.assert_allclose(early.irradiance, [1.5, 1.5, 1.5], rtol=1e-12)
+    assert angle_deg(early.direction, solar_direction(9.0)) < 1e-5
     # without a path (two probes), the lone sun fades in place
     two = TimeOfDay(rest[2:], hours[2:], suns[2:])
     faded = two.at(12.5).sun
@@ -169,6 +174,9 @@ def test_path_fit_refuses_what_is_no_path():
     back_and_forth = np.array([solar_direction(8.0), solar_direction(12.0), solar_direction(10.0)])
     assert fit_solar_path(back_and_forth, t) is None
     assert fit_solar_path(np.array([solar_direction(8.0), solar_direction(10.0)]), t[:2]) is None
+    good = np.array([solar_direction(h) for h in t])
+    assert fit_solar_path(good, t) is not None
+    assert fit_solar_path(good, t / 2.0) is None  # 30 °/h: not a sun (wrong times, or not one day)
 
 
 def test_split_off_plain_fade_sizes_and_windows():
