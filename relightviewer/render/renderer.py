@@ -528,6 +528,7 @@ class SceneRenderer:
                     [(gp.vbo, "3f 3f 2f", "in_position", "in_normal", "in_uv")],
                     index_buffer=gp.ibo,
                     index_element_size=4,
+                    skip_errors=True,  # a variant may not read every attribute
                 )
                 gp.vaos[id(prog)] = vao
             _write(prog, "u_view_proj", vp)
