@@ -11,6 +11,16 @@
   ``(direction, E_sun = L_sun · Ω_sun)``; :func:`irradiance_with_sun` is the unshadowed total.
 
 Pure numpy/scipy (no GL): the renderer and the GUI upload what these functions return.
+
+A time slider, for example::
+
+    day = TimeOfDay.from_scene(scene_or_folder, progress=job.progress)   # once (~0.3 s), in a job
+    state = day.at(hour, clamp=True)                                     # every frame (~40 µs)
+    direction, e_sun = sun_as_directional_light(state.sun)              # (3,), (3,) float32
+    # uniforms: state.irradiance_sh (9, 3) float32 (remainder E_k), direction, e_sun;
+    # the environment texture: state.probe_latlong (sun-free, blended on first access), or
+    # state.probe_with_sun() for a background that shows the sun; or blend the cached
+    # day.remainders[state.lower] and [state.upper] on the GPU with state.weight.
 """
 
 from __future__ import annotations
