@@ -23,12 +23,12 @@ import numpy as np
 
 from relightviewer.hdr import merge_exposures
 from relightviewer.hdr.synthetic import bracket_times, make_stack
-from relightviewer.intrinsic import estimate_reflectance
+from relightviewer.intrinsic import estimate_reflectance, rectify
 from relightviewer.synth.build import STEPS, BuildConfig, build_assets, reflectance_errors, sky_model
 from relightviewer.synth.building import BuildingSpec, facades
 from relightviewer.synth.sky import CIEOvercastSky, PreethamSky, snap_to_latlong, solar_direction
 from relightviewer.synth.textures import site_trees
-from relightviewer.synth.wallday import WallRenderer
+from relightviewer.synth.wallday import WallRenderer, perspective_photo
 
 
 def _t(fn):
@@ -80,15 +80,25 @@ def bench_reflectance(quick: bool) -> None:
             ("3 clear days (equinox, solstices) + 3 overcast, tree shadows", _skies([80, 172, 355], hours, 3),
              renderer),
             ("equinox clear day + 9 overcast frames, tree shadows", _skies([80], hours, 9), renderer),
+            ("default, photographed 1600×800 from 41 m, 17° off-axis, and rectified", _skies([80], hours, 1), None),
         ]
     print("## Reflectance of the south wall against the known albedo\n")
     print("Errors after one scale per channel (the estimate's unknown); LMSE of Grosse et al. 2009.\n")
     print("| inputs | method | images | LMSE | median rel. error | p95 | wall plane median | seconds | time ratio |")
     print("|---|---|---:|---:|---:|---:|---:|---:|---:|")
     for label, skies, rend in variants:
-        images = [rend.render(s) for s in skies]
+        images = [] if rend is None else [rend.render(s) for s in skies]
+        if rend is None:  # photographed in perspective, then rectified by the project's rectify
+            images = []
+            for sky in skies:
+                ortho = renderer.render(sky)
+                photo, corners = perspective_photo(ortho, south, config.pixel_size, np.array([-12.0, 1.7, 45.0]),
+                                                   size=(1600, 800), fov_deg=60)
+                images.append(rectify(photo, corners, (ortho.shape[1], ortho.shape[0])))
         methods = ("weiss2001", "median", "max") if "3 clear" not in label and "9 overcast" not in label else (
             "weiss2001",)
+        if rend is None:
+            methods = ("weiss2001", "median")
         base = None
         for method in methods:
             res, dt = _t(lambda m=method, i=images: estimate_reflectance(i, method=m, keep_images=False))

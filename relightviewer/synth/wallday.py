@@ -42,6 +42,7 @@ __all__ = [
     "sky_cells",
     "tree_transmittance",
     "WallRenderer",
+    "perspective_photo",
 ]
 
 
@@ -275,3 +276,86 @@ class WallRenderer:
     def render(self, model: SkyModel) -> np.ndarray:
         """Radiance image ``(H, W, 3) float32`` of the Lambertian facade under ``model``."""
         return (self.albedo.astype(np.float64) * self.irradiance(model) / np.pi).astype(np.float32)
+
+
+def perspective_photo(
+    image: np.ndarray,
+    facade: Facade,
+    pixel_size: float,
+    camera: np.ndarray,
+    size: tuple[int, int] = (800, 450),
+    fov_deg: float = 60.0,
+    background: float = 0.0,
+    supersample: int = 2,
+) -> tuple[np.ndarray, np.ndarray]:
+    """A pinhole photograph of a rendered facade, for testing rectification.
+
+    The facade image (as from :meth:`WallRenderer.render`) is treated as painted on the wall
+    plane: relief parallax is not simulated, so rectifying the photo with the returned corners
+    should give the facade image back up to resampling.
+
+    Parameters
+    ----------
+    image : (H, W, 3) float
+        Facade image, row 0 at the top, ``pixel_size`` metres per pixel.
+    facade : Facade
+    camera : (3,) float
+        Camera position (world, metres), in front of the facade; it looks at the facade's centre
+        with +Y up.
+    size : (width, height)
+        Photo size in pixels.
+    fov_deg : float
+        Horizontal field of view.
+    background : float
+        Value of pixels that miss the facade.
+    supersample : int
+        Samples per axis per photo pixel (box filtered).
+
+    Returns
+    -------
+    photo : (height, width, 3) float32
+    corners : (4, 2) float64
+        ``x, y`` photo coordinates (origin at the top-left corner of the top-left pixel) of the
+        facade's top-left, top-right, bottom-right, bottom-left corners, as
+        :func:`relightviewer.intrinsic.rectify` takes them.
+    """
+    lay = facade.layout
+    cam = np.asarray(camera, dtype=np.float64)
+    if (cam - facade.origin) @ facade.normal <= 0:
+        raise InputError("the camera must stand in front of the facade")
+    centre = facade.to_world(lay.length / 2, lay.height / 2, 0.0)
+    fwd = centre - cam
+    fwd /= np.linalg.norm(fwd)
+    right = np.cross(fwd, [0.0, 1.0, 0.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, fwd)
+    w, h = size
+    focal = 0.5 * w / np.tan(np.radians(fov_deg) / 2)
+    sub = (np.arange(supersample) + 0.5) / supersample
+    xs = (np.arange(w)[:, None] + sub[None, :]).reshape(-1)
+    ys = (np.arange(h)[:, None] + sub[None, :]).reshape(-1)
+    px, py = np.meshgrid(xs - w / 2, ys - h / 2)
+    rays = fwd * focal + px[..., None] * right - py[..., None] * up
+    denom = rays @ facade.normal
+    lam = ((facade.origin - cam) @ facade.normal) / np.where(np.abs(denom) > 1e-12, denom, np.nan)
+    hit = cam + lam[..., None] * rays
+    local = (hit - facade.origin) @ np.stack([facade.axis_s, np.array([0.0, 1.0, 0.0])]).T
+    col = local[..., 0] / pixel_size - 0.5
+    row = (lay.height - local[..., 1]) / pixel_size - 0.5
+    rows, cols = image.shape[:2]
+    inside = (lam > 0) & (col >= -0.5) & (col <= cols - 0.5) & (row >= -0.5) & (row <= rows - 0.5)
+    c0 = np.clip(np.floor(col), 0, cols - 2).astype(int)
+    r0 = np.clip(np.floor(row), 0, rows - 2).astype(int)
+    fc = np.clip(np.nan_to_num(col) - c0, 0.0, 1.0)[..., None]
+    fr = np.clip(np.nan_to_num(row) - r0, 0.0, 1.0)[..., None]
+    img = np.asarray(image, dtype=np.float64)
+    val = ((1 - fr) * ((1 - fc) * img[r0, c0] + fc * img[r0, c0 + 1])
+           + fr * ((1 - fc) * img[r0 + 1, c0] + fc * img[r0 + 1, c0 + 1]))
+    val = np.where(inside[..., None], val, background)
+    photo = val.reshape(h, supersample, w, supersample, 3).mean(axis=(1, 3))
+    corners_world = facade.to_world(np.array([0.0, lay.length, lay.length, 0.0]),
+                                    np.array([lay.height, lay.height, 0.0, 0.0]), np.zeros(4))
+    v = corners_world - cam
+    depth = v @ fwd
+    corners = np.stack([w / 2 + focal * (v @ right) / depth, h / 2 - focal * (v @ up) / depth], axis=-1)
+    return photo.astype(np.float32), corners

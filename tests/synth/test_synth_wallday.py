@@ -174,3 +174,23 @@ def test_site_trees_shadow_the_wall_and_move():
         rows = np.nonzero(shade[h].any(axis=1))[0]
         assert rows.min() > r.shape[0] // 3  # trees are lower than the building
     assert (shade[9.0] & shade[15.0]).sum() < 0.5 * shade[9.0].sum()  # the shadows move
+
+
+def test_perspective_photo_rectifies_back():
+    from relightviewer.errors import InputError
+    from relightviewer.intrinsic import rectify
+    from relightviewer.synth.wallday import perspective_photo
+
+    f = facades(SPEC)[1]  # east facade, 12 x 12.6 m
+    h, w = 126, 120
+    yy, xx = np.mgrid[0:h, 0:w]
+    image = np.stack([1 + 0.5 * np.sin(xx / 9.0), 1 + 0.5 * np.cos(yy / 7.0), 1 + 0.002 * xx * yy], axis=-1)
+    cam = f.to_world(3.0, 1.7, 25.0)
+    photo, corners = perspective_photo(image, f, 0.1, cam, size=(320, 240), fov_deg=50)
+    assert photo.shape == (240, 320, 3)
+    assert np.all((corners > 0) & (corners < [320, 240]))
+    back = rectify(photo, corners, (w, h))
+    rel = (np.abs(back - image) / image)[1:-1, 1:-1]  # the outermost texels mix with the background
+    assert np.median(rel) < 0.002 and np.percentile(rel, 99) < 0.02
+    with pytest.raises(InputError, match="in front"):
+        perspective_photo(image, f, 0.1, f.to_world(3.0, 1.7, -5.0))
