@@ -39,6 +39,13 @@ def smooth_radiance(d: np.ndarray) -> np.ndarray:
 
 
 @pytest.fixture(scope="session")
+def smooth_fn():
+    """:func:`smooth_radiance` as a fixture (test modules must not ``import conftest``: the name
+    is shared by every conftest.py of the suite)."""
+    return smooth_radiance
+
+
+@pytest.fixture(scope="session")
 def smooth_probe() -> np.ndarray:
     """``(128, 256, 3) float32`` lat-long of :func:`smooth_radiance`."""
     return smooth_radiance(latlong_directions(128)).astype(np.float32)

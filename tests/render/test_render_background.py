@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import smooth_radiance
 
 from relightviewer.probe.convert import convert_probe
 from relightviewer.render import OrbitCamera, RenderSettings
@@ -17,7 +16,7 @@ pytestmark = pytest.mark.gl
 @pytest.mark.parametrize(
     "pose", [(0.0, 0.0, 60.0), (90.0, 30.0, 90.0), (-150.0, -60.0, 40.0), (45.0, 85.0, 100.0)]
 )
-def test_background_equals_probe_in_view_direction(renderer, smooth_probe, yaw, pose):
+def test_background_equals_probe_in_view_direction(renderer, smooth_probe, yaw, pose, smooth_fn):
     az, el, fov = pose
     renderer.set_probe("smooth", smooth_probe)
     cam = OrbitCamera(azimuth=az, elevation=el, distance=5.0, target=(1.0, 2.0, 3.0), fov_y=fov)
@@ -25,17 +24,17 @@ def test_background_equals_probe_in_view_direction(renderer, smooth_probe, yaw, 
     renderer.render(cam, RenderSettings(env_yaw=yaw, show_model=False), w, h)
     hdr = renderer.read_hdr()
     d = cam.pixel_directions(w, h) @ yaw_matrix(yaw).astype(np.float64).T
-    expected = smooth_radiance(d)
+    expected = smooth_fn(d)
     np.testing.assert_allclose(hdr, expected, rtol=5e-3, atol=2e-3)
 
 
 @pytest.mark.parametrize("layout", ["cross-h", "strip", "angular"])
-def test_background_from_other_layouts(renderer, smooth_probe, layout):
+def test_background_from_other_layouts(renderer, smooth_probe, layout, smooth_fn):
     image = convert_probe(smooth_probe, "latlong", layout, 64)
     renderer.set_probe("other", image, layout=layout)
     cam = OrbitCamera(azimuth=-70.0, elevation=20.0, distance=5.0, target=(0, 0, 0))
     renderer.render(cam, RenderSettings(show_model=False), 40, 30)
-    expected = smooth_radiance(cam.pixel_directions(40, 30))
+    expected = smooth_fn(cam.pixel_directions(40, 30))
     np.testing.assert_allclose(renderer.read_hdr(), expected, rtol=2e-2, atol=1e-2)
 
 

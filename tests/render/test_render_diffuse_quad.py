@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import smooth_radiance
 
 from relightviewer.diffuse.sh import sh_evaluate, sh_irradiance_coeffs, sh_project
 from relightviewer.imageio import read_image, write_image
@@ -82,6 +81,6 @@ def test_diffuse_quad_with_a_given_diffuse_probe(renderer, smooth_probe):
     np.testing.assert_allclose(got, expected, rtol=5e-3)
 
 
-def test_smooth_probe_fixture_is_the_function(smooth_probe):
+def test_smooth_probe_fixture_is_the_function(smooth_probe, smooth_fn):
     d = latlong_directions(128)
-    np.testing.assert_allclose(smooth_probe, smooth_radiance(d), rtol=1e-6)
+    np.testing.assert_allclose(smooth_probe, smooth_fn(d), rtol=1e-6)

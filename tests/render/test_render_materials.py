@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import smooth_radiance
 
 from relightviewer.render import OrbitCamera, RenderSettings
 from relightviewer.scene import Material, ProbeSource, Scene, TextureSet
@@ -28,7 +27,7 @@ def test_only_present_variants_are_compiled(renderer):
     assert "glossy" in renderer.compiled_variants
 
 
-def test_perfect_mirror_reflects_the_environment(renderer, smooth_probe):
+def test_perfect_mirror_reflects_the_environment(renderer, smooth_probe, smooth_fn):
     """f0 = 1: the pixel is L(reflect(view, n)); at the centre of a quad facing the camera, +Z."""
     renderer.set_scene(Scene("m", [_front_quad(Material("m", "mirror", albedo=(0, 0, 0), f0=(1.0, 1.0, 1.0)))]))
     renderer.set_probe("smooth", smooth_probe)
@@ -41,7 +40,7 @@ def test_perfect_mirror_reflects_the_environment(renderer, smooth_probe):
     p = eye + t[..., None] * d
     inside = (np.abs(p[..., 0]) < 0.95) & (np.abs(p[..., 1]) < 0.95)
     r = d * np.array([1.0, 1.0, -1.0])
-    np.testing.assert_allclose(hdr[inside], smooth_radiance(r[inside]), rtol=1e-2)
+    np.testing.assert_allclose(hdr[inside], smooth_fn(r[inside]), rtol=1e-2)
 
 
 def test_glass_fresnel_grows_toward_grazing(renderer):
