@@ -98,6 +98,8 @@ class RendererBackend:
         self._uploaded: set[str] = {self.renderer.probe_name}
         #: probes of a replaced scene kept selectable after opening a model: name -> ProbeSource
         self._detached: dict = {}
+        #: CPU copies of the probes uploaded through add_probe (blend sources): name -> PreparedProbe
+        self._prepared: dict[str, PreparedProbe] = {}
 
     # -- queries -------------------------------------------------------------------------------
     @property
@@ -160,8 +162,61 @@ class RendererBackend:
         self.renderer.set_probe(prepared.name, prepared.cube, layout="cube", irradiance_sh=prepared.irradiance_sh,
                                 select=select)  # fmt: skip
         self._uploaded.add(prepared.name)
+        self._prepared[prepared.name] = prepared
         self.revision += 1
         return prepared.name
+
+    # -- blends and time of day (CPU halves run in workers) --------------------------------------
+    def prepared_probe(self, name: str, progress) -> PreparedProbe:
+        """The cube map and SH irradiance of probe ``name`` (worker thread): the copy kept when it
+        was uploaded, else prepared from the scene's (or a replaced scene's) file."""
+        prepared = self._prepared.get(name)
+        if prepared is not None:
+            return prepared
+        return self.prepare_scene_probe(name, progress)
+
+    @staticmethod
+    def blend_prepared(a: PreparedProbe, b: PreparedProbe, weight: float, name: str) -> PreparedProbe:
+        """``(1 − weight)·a + weight·b``: the cube maps blended
+        (:func:`relightviewer.lighting.blend_probes`, resampled to the larger when their sizes
+        differ) and — by linearity — the irradiance as the same blend of their SH coefficients
+        (:func:`relightviewer.lighting.blend_irradiance`), not recomputed.  A few ms for 128²
+        faces, so it runs on the main thread while the weight slider moves."""
+        from relightviewer.lighting import blend_irradiance, blend_probes
+
+        cube = blend_probes(a.cube, b.cube, weight, layout="cube")
+        sh = blend_irradiance(a.irradiance_sh, b.irradiance_sh, weight)
+        return PreparedProbe(name, cube, np.asarray(sh, dtype=np.float32))
+
+    def probe_times(self) -> dict[str, float]:
+        """``{probe name: capture hour}`` of the scene's probes that carry a time (the
+        time-of-day slider's range)."""
+        scene = self.renderer.scene
+        if scene is None:
+            return {}
+        return {p.name: float(p.time) for p in scene.probes if p.time is not None}
+
+    def prepare_time_of_day(self, progress):
+        """The scene's day of probes (:meth:`relightviewer.lighting.TimeOfDay.from_scene`: each
+        probe's sun split off, the solar path fitted) — worker thread, ~0.1–1 s."""
+        from relightviewer.lighting import TimeOfDay
+
+        scene = self.renderer.scene
+        if scene is None:
+            raise InputError("no scene, so no time of day")
+        return TimeOfDay.from_scene(scene, progress=progress)
+
+    def prepare_hour(self, day, hour: float, name: str, progress) -> tuple[PreparedProbe, object]:
+        """The lighting at ``hour`` as a probe (worker thread): the cross-faded sun-free
+        remainder with the one interpolated sun painted back (moved along its path, never two
+        half-bright suns), resampled and its SH irradiance computed like any opened probe.
+        Returns ``(prepared, LightingState)``.
+
+        The renderer has no directional sun light yet (docs/gui_requests.md), so the sun lights
+        the scene through the probe and its SH irradiance, as in a captured probe."""
+        state = day.at(hour, clamp=True)
+        image = state.probe_with_sun()
+        return self._prepare(name, image, "latlong", progress), state
 
     # -- models --------------------------------------------------------------------------------
     def prepare_model(self, path: Path, progress):

@@ -13,17 +13,20 @@ from imgui_bundle import imgui
 from relightviewer.errors import RelightError
 from relightviewer.gui import tools
 from relightviewer.gui.state import (
+    BLEND_PROBE,
     EXPOSURE_RANGE,
     GAMMA_RANGE,
     MATERIAL_PARAM_RANGES,
     MATERIAL_PARAMS,
     MATERIAL_PRESETS,
     TEXTURE_SLOTS,
+    TIME_PROBE,
     AppState,
 )
 from relightviewer.render.settings import MATERIAL_OVERRIDES, SHADINGS, TONEMAPS, WALL_MODES
 
-__all__ = ["draw_ui", "draw_menu_bar", "draw_panel", "draw_parts", "draw_dialog", "draw_jobs", "PANEL_WIDTH"]
+__all__ = ["draw_ui", "draw_menu_bar", "draw_panel", "draw_parts", "draw_lighting_mix", "draw_dialog", "draw_jobs",
+           "PANEL_WIDTH"]  # fmt: skip
 
 PANEL_WIDTH = 330
 _ERROR = imgui.ImVec4(1.0, 0.45, 0.4, 1.0)
@@ -140,6 +143,7 @@ def draw_panel(state: AppState) -> None:
     changed, value = imgui.checkbox("show environment", s.show_background)
     if changed:
         _guard(state, state.set_show_background, value)
+    draw_lighting_mix(state)
 
     imgui.separator_text("Surfaces")
     changed, value = _combo("wall", s.wall_mode, WALL_MODES, _WALL_LABELS)
@@ -188,6 +192,43 @@ def draw_panel(state: AppState) -> None:
     _draw_messages(state)
     imgui.pop_item_width()
     imgui.end()
+
+
+def draw_lighting_mix(state: AppState) -> None:
+    """Blend two probes with a weight; the time-of-day slider over the scene's timed probes."""
+    if not imgui.collapsing_header("Blend / time of day"):
+        _record(state, "mix_header", framed=False)
+        return
+    _record(state, "mix_header", framed=False)
+    sources = [p for p in state.probes if p not in (BLEND_PROBE, TIME_PROBE)]
+    if len(sources) >= 2:
+        a, b, w = state.blend or (sources[0], sources[-1] if sources[-1] != sources[0] else sources[1], 0.5)
+        changed_a, a = _combo("blend A", a, sources)
+        _record(state, "blend_a")
+        changed_b, b = _combo("blend B", b, sources)
+        _record(state, "blend_b")
+        changed_w, w = imgui.slider_float("weight of B", float(w), 0.0, 1.0, "%.2f")
+        _record(state, "blend_weight")
+        if changed_a or changed_b or changed_w:
+            _guard(state, state.set_blend, a, b, float(min(max(w, 0.0), 1.0)))
+        if state.blend is not None and state.settings.probe != BLEND_PROBE:
+            if imgui.small_button("show blend"):
+                _guard(state, state.set_blend, *state.blend)
+    else:
+        imgui.text_colored(_DIM, "open a second probe to blend two")
+    span = state.time_range()
+    if span is None:
+        imgui.text_colored(_DIM, "no probes with capture times here")
+        return
+    hour = state.hour if state.hour is not None else (span[0] + span[1]) / 2
+    changed, hour = imgui.slider_float("time of day", float(hour), span[0], span[1], "%.2f h")
+    _record(state, "time_of_day")
+    if changed:
+        _guard(state, state.set_hour, hour)
+    if state.day_info:
+        imgui.push_text_wrap_pos(imgui.get_cursor_pos_x() + PANEL_WIDTH - 30)
+        imgui.text_colored(_DIM, state.day_info)
+        imgui.pop_text_wrap_pos()
 
 
 _TYPE_LABELS = {"diffuse": "diffuse (paint)", "glass": "glass (Fresnel)", "mirror": "mirror (polished)",

@@ -47,6 +47,8 @@ __all__ = [
     "MATERIAL_PARAMS",
     "MATERIAL_PARAM_RANGES",
     "MATERIAL_PRESETS",
+    "BLEND_PROBE",
+    "TIME_PROBE",
     "next_free_path",
 ]
 
@@ -60,6 +62,10 @@ TEXTURE_SLOTS = ("texture", "radiance", "reflectance")
 
 #: Mouse button → camera action (left-drag orbit, right- or middle-drag pan).
 DRAG_ACTIONS = {"left": "orbit", "right": "pan", "middle": "pan"}
+
+#: Names of the derived probes in the probe switch: the two-probe blend and the time of day.
+BLEND_PROBE = "blend"
+TIME_PROBE = "time of day"
 
 #: The parameters each material type's shader reads (:class:`relightviewer.scene.Material`):
 #: every type multiplies the base texture by ``albedo``; mirror and glossy reflect with Schlick
@@ -229,6 +235,18 @@ class AppState:
         #: per part and type, the last parameters used (switching type back restores them)
         self._type_memory: dict[tuple[int, str], Any] = {}
         self._remember_loaded_materials()
+        #: probe blend: the two probes and the weight of B (None until the panel sets one)
+        self.blend: tuple[str, str, float] | None = None
+        self._blend_sources: dict[tuple[str, str], tuple[Any, Any]] = {}
+        self._blend_job: Job | None = None
+        #: time of day: the scene's day of probes (loaded on first use), the hour asked for and
+        #: the one shown, and what the panel says about it
+        self.day: Any = None
+        self.hour: float | None = None
+        self.hour_shown: float | None = None
+        self.day_info: str = ""
+        self._day_job: Job | None = None
+        self._hour_job: Job | None = None
 
     # -- messages ----------------------------------------------------------------------------
     def info(self, text: str) -> None:
@@ -315,6 +333,138 @@ class AppState:
             self.settings.probe = name
             self._changed()
         return None
+
+    # -- probe blend and time of day -----------------------------------------------------------
+    def _source_probes(self) -> list[str]:
+        return [p for p in self.probes if p not in (BLEND_PROBE, TIME_PROBE)]
+
+    def set_blend(self, a: str, b: str, weight: float) -> Job | None:
+        """Light with ``(1 − weight)·A + weight·B`` (a sunny and an overcast probe give a hazy
+        sky), shown as the probe :data:`BLEND_PROBE`.  The diffuse lighting of the blend is the
+        blend of the two probes' diffuse lighting (linearity), not recomputed.  The first use of
+        a pair prepares both probes in a background job (returned); after that a weight change
+        is applied at once."""
+        from relightviewer.lighting import check_weight
+
+        sources = self._source_probes()
+        for name in (a, b):
+            if name not in sources:
+                raise InputError(f"no probe named {name!r} to blend; loaded: {', '.join(sources) or 'none'}")
+        w = check_weight(weight)
+        self.blend = (a, b, w)
+        if (a, b) in self._blend_sources:
+            self._apply_blend()
+            return None
+        if self._blend_job is not None and self._blend_job.state == "running":
+            return self._blend_job  # it applies the latest self.blend when done
+
+        def work(progress):
+            pa = self.backend.prepared_probe(a, lambda f, m="": progress(0.5 * f, m))
+            pb = self.backend.prepared_probe(b, lambda f, m="": progress(0.5 + 0.5 * f, m))
+            return (a, b), (pa, pb)
+
+        def done(job: Job) -> None:
+            self._blend_job = None
+            if not self._job_ok(job):
+                return
+            key, pair = job.result
+            self._blend_sources[key] = pair
+            if self.blend is None:
+                return
+            if (self.blend[0], self.blend[1]) in self._blend_sources:
+                self._apply_blend()
+            else:  # the user picked another pair meanwhile
+                self.set_blend(*self.blend)
+
+        self._blend_job = self.runner.submit(f"Blend {a} + {b}", work, on_done=done)
+        return self._blend_job
+
+    def _apply_blend(self) -> None:
+        a, b, w = self.blend
+        pa, pb = self._blend_sources[(a, b)]
+        try:
+            prepared = self.backend.blend_prepared(pa, pb, w, BLEND_PROBE)
+            name = self.backend.add_probe(prepared)
+        except RelightError as exc:
+            self.error(str(exc))
+            return
+        if name not in self.probes:
+            self.probes.append(name)
+        self.settings.probe = name
+        self._changed()
+
+    def time_range(self) -> tuple[float, float] | None:
+        """``(first, last)`` capture hour of the scene's timed probes, or None (no slider)."""
+        fn = getattr(self.backend, "probe_times", None)
+        times = sorted(fn().values()) if fn is not None else []
+        return (times[0], times[-1]) if len(times) >= 2 else None
+
+    def set_hour(self, hour: float) -> Job | None:
+        """Light with the scene's day of probes at ``hour`` (local solar time), shown as the probe
+        :data:`TIME_PROBE`: neighbouring probes cross-faded and the sun moved along its path
+        (:class:`relightviewer.lighting.TimeOfDay`).  Runs in the background (the day is loaded
+        on first use); while the slider moves only the latest hour is computed next."""
+        span = self.time_range()
+        if span is None:
+            raise InputError("this scene has no probes with capture times (\"time\" in scene.json)")
+        self.hour = _clamp(hour, *span)
+        if self.day is None:
+            if self._day_job is None:
+                def done(job: Job) -> None:
+                    self._day_job = None
+                    if self._job_ok(job):
+                        self.day = job.result
+                        self._next_hour()
+
+                self._day_job = self.runner.submit("Load time of day", self.backend.prepare_time_of_day,
+                                                   on_done=done)  # fmt: skip
+            return self._day_job
+        return self._next_hour()
+
+    def _next_hour(self) -> Job | None:
+        if self._hour_job is not None or self.hour is None or self.hour == self.hour_shown or self.day is None:
+            return self._hour_job
+        hour, day = self.hour, self.day
+
+        def done(job: Job) -> None:
+            self._hour_job = None
+            if self._job_ok(job):
+                prepared, lighting = job.result
+                try:
+                    name = self.backend.add_probe(prepared)
+                except RelightError as exc:
+                    self.error(str(exc))
+                    return
+                if name not in self.probes:
+                    self.probes.append(name)
+                self.settings.probe = name
+                self.hour_shown = hour
+                self.day_info = self._describe(lighting)
+                self._changed()
+            self._next_hour()  # the slider moved on meanwhile: compute the latest hour
+
+        self._hour_job = self.runner.submit(
+            f"Time of day {hour:.2f} h",
+            lambda progress: self.backend.prepare_hour(day, hour, TIME_PROBE, progress), on_done=done,
+        )  # fmt: skip
+        return self._hour_job
+
+    def _describe(self, lighting) -> str:
+        day = self.day
+        names = getattr(day, "names", None)
+        text = ""
+        if names is not None and hasattr(lighting, "lower"):
+            if lighting.lower == lighting.upper:
+                text = f"probe {names[lighting.lower]}"
+            else:
+                text = f"{names[lighting.lower]} -> {names[lighting.upper]} ({lighting.weight:.2f})"
+        sun = getattr(lighting, "sun", None)
+        if sun is not None:
+            elevation = math.degrees(math.asin(max(-1.0, min(1.0, float(sun.direction[1])))))
+            text += f"; sun at {elevation:.0f} deg elevation"
+        elif names is not None:
+            text += "; no sun"
+        return text
 
     # -- per-part materials --------------------------------------------------------------------
     def _remember_loaded_materials(self) -> None:
@@ -595,6 +745,7 @@ class AppState:
             return
         if name not in self.probes:
             self.probes.append(name)
+        self._blend_sources = {k: v for k, v in self._blend_sources.items() if name not in k}
         self.settings.probe = name
         self._changed()
         self.info(f"probe {name!r} loaded ({job.elapsed:.1f} s)")
@@ -629,6 +780,7 @@ class AppState:
             self.camera.frame(*bounds())
         self.selected_part = 0
         self._remember_loaded_materials()
+        self.day, self.hour, self.hour_shown, self.day_info = None, None, None, ""  # the new scene's day
         self._changed()
         self.info(f"model loaded ({job.elapsed:.1f} s)")
 
@@ -699,6 +851,7 @@ class AppState:
                 name = self.backend.add_probe(prepared)
                 if name not in self.probes:
                     self.probes.append(name)
+                self._blend_sources = {k: v for k, v in self._blend_sources.items() if name not in k}
                 self.settings.probe = name
             elif result.kind.startswith("wall:"):
                 slot = result.kind.split(":", 1)[1]
@@ -805,4 +958,8 @@ class AppState:
             "parts": [{"name": n, "type": m.type, "albedo": list(m.albedo), "f0": list(m.f0), "ior": m.ior,
                        "tint": list(m.tint), "roughness": m.roughness} for n, m in self.parts()],
             "selected_part": self.selected_part,
+            "blend": list(self.blend) if self.blend else None,
+            "hour": self.hour,
+            "hour_shown": self.hour_shown,
+            "day_info": self.day_info,
         }

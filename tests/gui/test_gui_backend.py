@@ -82,7 +82,43 @@ SCRIPT = textwrap.dedent(
     backend.render(cam, sw, 160, 90, fbo)
     out["reset_diff"] = float(np.abs(backend.read_hdr() - after).max())
 
+    # probe blend: the renderer is linear in the light, so the frame of the blend is the blend
+    # of the frames (background, diffuse E from the blended SH, reflections)
+    pair = [n for n in backend.probe_names() if n not in ("sky", "direct")][:2]
+    pa, pb = (backend.prepared_probe(n, noop) for n in pair)
+    out["blend_pair"] = pair
+    frames = {}
+    for name, prepared in (("A", pa), ("B", pb), ("M", backend.blend_prepared(pa, pb, 0.5, "blend")),
+                           ("W0", backend.blend_prepared(pa, pb, 0.0, "blend"))):
+        backend.add_probe(PreparedProbe(f"t{name}", prepared.cube, prepared.irradiance_sh))
+        backend.render(cam, s.copy(probe=f"t{name}"), 160, 90, fbo)
+        frames[name] = backend.read_hdr().astype(np.float64)
+    mean = 0.5 * (frames["A"] + frames["B"])
+    out["blend_linearity"] = float(np.abs(frames["M"] - mean).max() / mean.max())
+    out["blend_w0_exact"] = bool(np.array_equal(frames["W0"], frames["A"]))
+    out["blend_sh_mean"] = float(np.abs(backend.blend_prepared(pa, pb, 0.5, "x").irradiance_sh
+                                        - 0.5 * (pa.irradiance_sh + pb.irradiance_sh)).max())
+    # time of day: at a capture time the day gives that probe back (sun split off, painted back)
+    times = backend.probe_times()
+    day = backend.prepare_time_of_day(noop)
+    at_capture = next(n for n in times if n in pair) if any(n in times for n in pair) else next(iter(times))
+    prepared, lighting = backend.prepare_hour(day, times[at_capture], "time of day", noop)
+    backend.add_probe(prepared)
+    backend.render(cam, s.copy(probe="time of day"), 160, 90, fbo)
+    tod = backend.read_hdr().astype(np.float64)
+    captured = backend.prepared_probe(at_capture, noop)
+    backend.add_probe(PreparedProbe("tC", captured.cube, captured.irradiance_sh))
+    backend.render(cam, s.copy(probe="tC"), 160, 90, fbo)
+    ref = backend.read_hdr().astype(np.float64)
+    out["tod_at_capture_rel"] = float(np.median(np.abs(tod - ref) / np.maximum(ref, 1e-6)))
+    prepared2, lighting2 = backend.prepare_hour(day, times[at_capture] + 1.0, "time of day", noop)
+    out["tod_sun"] = lighting.sun is not None and lighting2.sun is not None
+    if out["tod_sun"]:
+        out["tod_sun_moved_deg"] = float(np.degrees(np.arccos(np.clip(np.dot(lighting.sun.direction,
+                                                                           lighting2.sun.direction), -1, 1))))
+
     # a broken probe upload raises and leaves the current probe
+    out["before_bad"] = backend.current_probe()
     bad = PreparedProbe("bad", np.full((6, 4, 4, 3), np.nan, np.float32), np.zeros((9, 3), np.float32))
     try:
         backend.add_probe(bad)
@@ -95,13 +131,14 @@ SCRIPT = textwrap.dedent(
     # a user model (no probes): the current probe stays, the old scene's probes stay selectable
     obj = tmp / "tri.obj"
     obj.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nvn 0 0 1\nf 1/1/1 2/2/1 3/3/1\n")
-    scene_probe = next(n for n in backend.probe_names() if n not in ("sky", "direct"))
+    scene_probe = next(n for n in backend.probe_names() if n in backend.scene.probe_names())
     backend.render(cam, s.copy(probe=scene_probe), 160, 90, fbo)
+    out["scene_names"] = backend.scene.probe_names()
     backend.set_model(backend.prepare_model(obj, noop))
     out["current_after_model"] = backend.current_probe()
     out["scene_probe"] = scene_probe
     out["names_after_model"] = backend.probe_names()
-    others = [n for n in out["names_after_model"] if n not in ("sky", "direct", scene_probe)]
+    others = [n for n in out["names_after_model"] if n in out["scene_names"] and n != scene_probe]
     out["other_ready"] = [backend.probe_ready(n) for n in others]
     if others:
         backend.add_probe(backend.prepare_scene_probe(others[0], noop))
@@ -135,7 +172,7 @@ def test_texture_swap_redraws(result):
 
 def test_bad_upload_leaves_current_probe(result):
     assert "non-finite" in result["bad_upload"]
-    assert result["after_bad"] == "sky"  # the probe the last frame used
+    assert result["after_bad"] == result["before_bad"] == "tC"  # the probe the last frame used
 
 
 def test_part_material_applies_live(result):
@@ -143,6 +180,21 @@ def test_part_material_applies_live(result):
     assert result["mirror_changed_sky"] == 0.0
     assert result["snapshot_kept_old"] and result["others_kept"]
     assert result["reset_diff"] == 0.0  # back to the scene's material: the same frame
+
+
+def test_blend_frame_is_the_blend_of_the_frames(result):
+    """Light is additive and the renderer linear in it: the view lit by 0.5·A + 0.5·B (cube and
+    SH irradiance blended, not recomputed) is the mean of the views lit by A and by B."""
+    assert len(result["blend_pair"]) == 2
+    assert result["blend_linearity"] < 1e-5
+    assert result["blend_w0_exact"]  # weight 0 is probe A exactly
+    assert result["blend_sh_mean"] < 1e-6
+
+
+def test_time_of_day_at_a_capture_time_is_that_probe(result):
+    assert result["tod_at_capture_rel"] < 1e-3
+    assert result["tod_sun"]
+    assert 10 < result["tod_sun_moved_deg"] < 20  # about 15 degrees an hour, moved not cross-faded
 
 
 def test_saved_scene_reloads_with_the_materials_shown(result):

@@ -80,6 +80,16 @@ SCRIPT = textwrap.dedent(
     centre = img[H // 2 - 40 : H // 2 + 40, W // 2 - 100 : W // 2 + 100]
     out["centre_without_dialog"] = float((centre.max(axis=2) > 20).mean())
 
+    # open the blend / time-of-day section and click along the weight slider
+    x0, y0, x1, y1 = state.ui_rects["mix_header"]
+    click(x0 + 20, (y0 + y1) / 2)
+    out["mix_rects"] = sorted(k for k in state.ui_rects if k.startswith(("blend", "time")))
+    x0, y0, x1, y1 = state.ui_rects["blend_weight"]
+    click(x0 + 0.25 * (x1 - x0), (y0 + y1) / 2)
+    out["blend_after_click"] = list(state.blend) if state.blend else None
+    x0, y0, x1, y1 = state.ui_rects["mix_header"]
+    click(x0 + 20, (y0 + y1) / 2)  # close it again: the sections below move back up
+
     # open the per-part materials section; pick the glass part with its combo; drag its ior slider
     x0, y0, x1, y1 = state.ui_rects["parts_header"]
     click(x0 + 20, (y0 + y1) / 2)
@@ -150,6 +160,12 @@ def test_part_material_controls(result):
     assert "part_roughness" not in result["glass_rects"] and "part_f0" not in result["glass_rects"]
     assert 2.0 < result["glass_ior"] < 2.8  # 75 % along the 1 … 3 slider
     assert result["wall_after_click"] == "diffuse"
+
+
+def test_blend_and_time_controls(result):
+    assert {"blend_a", "blend_b", "blend_weight", "time_of_day"} <= set(result["mix_rects"])
+    a, b, w = result["blend_after_click"]
+    assert (a, b) == ("noon", "overcast") and 0.15 < w < 0.35
 
 
 def test_menu_bar_opens_dialogs(result):

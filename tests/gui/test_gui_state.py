@@ -39,6 +39,10 @@ class FakeBackend:
         self.probes = ["noon", "overcast"]
         self.scene = small_scene()
         self.material_uploads = 0
+        self.blends: list = []
+        self.times = {"noon": 12.0, "overcast": 15.0}
+        self.hours: list = []
+        self.hour_gate: threading.Event | None = None
         self.model = None
         self.walls: dict[str, object] = {}
         self.fail_upload = False
@@ -98,6 +102,33 @@ class FakeBackend:
             raise FormatError("upload failed")
         self.scene.parts[index].material = material
         self.material_uploads += 1
+
+    # probe blend and time of day: records what was asked
+    def prepared_probe(self, name, progress):
+        self._wait(progress)
+        if name not in self.probes:
+            raise FormatError(f"no probe {name}")
+        return ("prepared", name)
+
+    def blend_prepared(self, a, b, weight, name):
+        self.blends.append((a[1], b[1], weight))
+        return ("probe", name)
+
+    def probe_times(self):
+        return dict(self.times)
+
+    def prepare_time_of_day(self, progress):
+        from relightviewer.lighting import TimeOfDay
+
+        names = list(self.times)
+        skies = [np.full((8, 16, 3), 1.0 + k, np.float32) for k in range(len(names))]
+        return TimeOfDay(skies, [self.times[n] for n in names], names=names, split=False)
+
+    def prepare_hour(self, day, hour, name, progress):
+        if self.hour_gate is not None:
+            self.hour_gate.wait(5)
+        self.hours.append(hour)
+        return ("probe", name), day.at(hour, clamp=True)
 
     def scene_snapshot(self):
         import copy
