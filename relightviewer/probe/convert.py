@@ -21,10 +21,18 @@ pixel is the solid-angle-weighted mean of ``s × s`` stratified sub-samples over
 each a bilinear look-up into the source.  Bilinear look-ups wrap across lat-long seams and the
 poles and across cube face edges (faces are padded with their neighbours' texels), so there are
 no seams.  When the source is much finer than the output it is first reduced by exact 2 × 2
-area filters (solid-angle weighted box, which conserves Σ L Ω exactly) until it is less than twice
-as fine, then the sub-samples cover the rest: power (Σ radiance × solid angle) is preserved
-to well under 0.5 % even for a probe with a sun 10⁵ × brighter than the sky
-(benchmarks/probe.md).  Upsampling is plain bilinear.
+area filters (solid-angle weighted box, which conserves Σ L Ω exactly) while it stays at least
+twice as fine; the sub-samples (``s = ⌈2 × ratio⌉``, 2–8) cover the rest.  Clear upsampling
+(output pixels under 0.7 × the source's) is plain bilinear.
+
+Peaks — pixels brighter than 16 × the probe's mean radiance, a sun or a lamp — would alias in
+any filter of a few taps, so their excess over that level is moved out of the gather and
+splatted conservatively: each peak pixel is cut into sub-pixels whose exact share of
+``excess × Ω`` lands in the output pixel containing them.  Output pixels next to the peaks
+(where the clipped plateau left in the gathered part sits) are re-gathered with 4× denser
+sub-samples.  Together, power (Σ radiance × solid angle) is preserved to < 0.3 % for outputs of
+8 pixels a side or more, to 0.02 % on rooitou_park (sun 64,890) at usual sizes, in either
+direction (benchmarks/probe.md); tiny outputs (2–6 px disks) can be off by up to ~1 %.
 
 References
 ----------
@@ -434,24 +442,6 @@ def _points(layout: str, n: int, x, y, face=None) -> tuple[np.ndarray, np.ndarra
     return d, (1.0 + sc * sc + tc * tc) ** -1.5
 
 
-def _dst_samples(layout: str, n: int, ox: float, oy: float) -> tuple[np.ndarray, np.ndarray]:
-    """Directions ``(..., 3)`` and solid-angle densities ``(...)`` at offset ``(ox, oy)`` (pixels,
-    relative to the pixel centres) of every pixel of a ``layout`` probe (``cube`` for the family)."""
-    if layout == "latlong":
-        x = (np.arange(2 * n) + 0.5 + ox)[None, :]
-        y = (np.arange(n) + 0.5 + oy)[:, None]
-        return _points(layout, n, x, y)
-    if layout in L.DISK_LAYOUTS:
-        x = (np.arange(n) + 0.5 + ox)[None, :]
-        y = (np.arange(n) + 0.5 + oy)[:, None]
-        return _points(layout, n, x, y)
-    x = (np.arange(n) + 0.5 + ox)[None, None, :]
-    y = (np.arange(n) + 0.5 + oy)[None, :, None]
-    face = np.broadcast_to(np.arange(6)[:, None, None], (6, n, n))
-    x, y = np.broadcast_to(x, (6, n, n)), np.broadcast_to(y, (6, n, n))
-    return _points("cube", n, x, y, face=face)
-
-
 def _split_peaks(image: np.ndarray, omega: np.ndarray, peak_ratio: float):
     """Split ``image`` into ``base + peaks`` at ``peak_ratio`` × the mean radiance.
 
@@ -472,6 +462,43 @@ def _split_peaks(image: np.ndarray, omega: np.ndarray, peak_ratio: float):
     base = flat.copy()
     base[idx] -= excess
     return base.reshape(image.shape), idx, excess
+
+
+def _dst_flat_index(d: np.ndarray, layout: str, n: int) -> np.ndarray:
+    """Flat index of the pixel of a ``layout`` probe of size ``n`` that contains each direction."""
+    if layout == "latlong":
+        xd, yd = L.direction_to_latlong(d, n)
+        return np.clip(np.floor(yd), 0, n - 1).astype(np.int64) * (2 * n) + np.mod(np.floor(xd).astype(np.int64), 2 * n)
+    elif layout in L.DISK_LAYOUTS:
+        xd, yd = L.direction_to_disk(layout, d, n)
+        return np.clip(np.floor(yd), 0, n - 1).astype(np.int64) * n + np.clip(np.floor(xd), 0, n - 1).astype(np.int64)
+    else:
+        fd, xd, yd = L.direction_to_cube(d, n)
+        return (
+            fd.astype(np.int64) * n * n
+            + np.clip(np.floor(yd), 0, n - 1).astype(np.int64) * n
+            + np.clip(np.floor(xd), 0, n - 1).astype(np.int64)
+        )
+
+
+def _near_peaks(idx, src_layout, n_src, dst_layout, n_dst, rot) -> np.ndarray:
+    """Output pixels (flat indices) that see source pixels ``idx`` or their neighbours."""
+    off = np.array([-1.0, -0.5, 0.0, 0.5, 1.0]) + 0.5
+    ox, oy = (q.reshape(-1) for q in np.meshgrid(off, off))
+    if src_layout == "cube":
+        face, rem = np.divmod(idx, n_src * n_src)
+        row, col = np.divmod(rem, n_src)
+    else:
+        width = 2 * n_src if src_layout == "latlong" else n_src
+        row, col = np.divmod(idx, width)
+        face = None
+    x = np.clip(col[:, None] + ox[None, :], 0.0, (2 * n_src if src_layout == "latlong" else n_src) - 1e-9)
+    y = np.clip(row[:, None] + oy[None, :], 0.0, n_src - 1e-9)
+    d, _ = _points(src_layout, n_src, x, y, None if face is None else np.broadcast_to(face[:, None], x.shape))
+    d = d.reshape(-1, 3)
+    if rot is not None:
+        d = rotate_directions(d, rot)
+    return np.unique(_dst_flat_index(d, dst_layout, n_dst))
 
 
 def _splat_peaks(idx, excess, src_layout, n_src, dst_layout, n_dst, rot, k: int) -> np.ndarray:
@@ -501,23 +528,7 @@ def _splat_peaks(idx, excess, src_layout, n_src, dst_layout, n_dst, rot, k: int)
     d = d.reshape(-1, 3)
     if rot is not None:
         d = rotate_directions(d, rot)  # the feature at d moves to R d
-    if dst_layout == "latlong":
-        xd, yd = L.direction_to_latlong(d, n_dst)
-        flat = np.clip(np.floor(yd), 0, n_dst - 1).astype(np.int64) * (2 * n_dst) + np.mod(
-            np.floor(xd).astype(np.int64), 2 * n_dst
-        )
-    elif dst_layout in L.DISK_LAYOUTS:
-        xd, yd = L.direction_to_disk(dst_layout, d, n_dst)
-        flat = np.clip(np.floor(yd), 0, n_dst - 1).astype(np.int64) * n_dst + np.clip(
-            np.floor(xd), 0, n_dst - 1
-        ).astype(np.int64)
-    else:
-        fd, xd, yd = L.direction_to_cube(d, n_dst)
-        flat = (
-            fd.astype(np.int64) * n_dst * n_dst
-            + np.clip(np.floor(yd), 0, n_dst - 1).astype(np.int64) * n_dst
-            + np.clip(np.floor(xd), 0, n_dst - 1).astype(np.int64)
-        )
+    flat = _dst_flat_index(d, dst_layout, n_dst)
     dst_omega = _solid_angles_cached(dst_layout, n_dst).reshape(-1)
     p = power.reshape(-1, 3)
     hit, inverse = np.unique(flat, return_inverse=True)
@@ -566,6 +577,7 @@ def convert_probe(
     *,
     supersample: int | None = None,
     peak_ratio: float = 16.0,
+    refine_bright: bool = True,
     chunk: int = 1 << 20,
 ) -> np.ndarray:
     """Convert a light probe from layout ``src`` to layout ``dst``.
@@ -586,12 +598,15 @@ def convert_probe(
         ``progress(fraction, message)``.
     supersample : int, optional
         Sub-samples per output pixel side; default from the source/output resolution ratio
-        (1 when upsampling, up to 4 after the exact 2× area reductions).
+        (1 when clearly upsampling, else 2–4 after the exact 2× area reductions).
     peak_ratio : float
         Pixels brighter than ``peak_ratio`` × the probe's mean radiance (a sun, a lamp) keep the
         excess out of the filtered gather: it is splatted conservatively (each source sub-pixel's
         power into the output pixel that contains it), which conserves their power exactly.
         ``inf`` disables the split.
+    refine_bright : bool
+        Re-gather the output pixels next to peak pixels with 4× denser sub-samples (the
+        clipped plateau left in the filtered part is where its quadrature error concentrates).
     chunk : int
         Look-ups per vectorised batch (memory knob).
 
@@ -643,52 +658,39 @@ def convert_probe(
         dst_angle = 4.0 / n
     else:
         dst_angle = math.sqrt(4 * math.pi / (6 * n * n))
-    while source.pixel_angle * 2.0 <= dst_angle and source.can_halve():
+    # exact 2× area reductions while the source stays at least twice as fine as the output
+    while source.pixel_angle * 4.0 <= dst_angle and source.can_halve():
         source = source.halve()
     ratio = dst_angle / source.pixel_angle
     if supersample is None:
-        s = 1 if ratio <= 1.0 + 1e-6 else min(int(math.ceil(2.0 * ratio)), 8)
+        # plain bilinear only when clearly upsampling; at about equal resolution (a rotation)
+        # 2 × 2 sub-samples keep the power of sharp features
+        s = 1 if ratio < 0.7 else min(max(2, int(math.ceil(2.0 * ratio))), 8)
     else:
         s = int(supersample)
         if s < 1:
             raise InputError(f"supersample must be ≥ 1, not {supersample}")
 
-    offsets = (np.arange(s) + 0.5) / s - 0.5
     shape = layout_shape(inner, n)[:-1]
     total_px = int(np.prod(shape))
-    width = shape[-1]
     out = np.empty((total_px, 3), dtype=np.float32)
     chunk = max(1024, int(chunk) // (s * s))
     n_chunks = -(-total_px // chunk)
     for ci, k0 in enumerate(range(0, total_px, chunk)):
-        sl = slice(k0, min(k0 + chunk, total_px))
-        flat = np.arange(sl.start, sl.stop)
-        rows, xc = np.divmod(flat, width)
-        xc = xc + 0.5
-        fc = None
-        if inner == "cube":
-            fc, rows = np.divmod(rows, n)
-        yc = rows + 0.5
-        if s == 1:
-            d, _ = _points(inner, n, xc, yc, fc)
-            if rot is not None:
-                d = rotate_directions(d, rot.T)
-            out[sl] = source.sample(d)
-        else:
-            acc = np.zeros((xc.size, 3), dtype=np.float64)
-            wsum = np.zeros(xc.size, dtype=np.float64)
-            for oy in offsets:
-                for ox in offsets:
-                    d, w = _points(inner, n, xc + ox, yc + oy, fc)
-                    if rot is not None:
-                        d = rotate_directions(d, rot.T)
-                    w = np.asarray(w, dtype=np.float64)
-                    acc += source.sample(d) * w[:, None]
-                    wsum += w
-            np.divide(acc, wsum[:, None], out=acc, where=wsum[:, None] > 0)
-            acc[wsum <= 0] = 0.0
-            out[sl] = acc
-        report(progress, (ci + 1) / n_chunks, f"resampling {src} → {dst}")
+        flat = np.arange(k0, min(k0 + chunk, total_px))
+        out[flat] = _gather(source, inner, n, shape, flat, s, rot)
+        report(progress, 0.9 * (ci + 1) / n_chunks, f"resampling {src} → {dst}")
+    if refine_bright and peak_idx.size:
+        # output pixels within a source pixel of a clipped peak (a sun's plateau in the base)
+        # get denser sub-samples: the gather's quadrature error concentrates there
+        near = _near_peaks(peak_idx, inner_src, n_src, inner, n, rot)
+        if near.size:
+            s_hi = min(max(4 * s, 8), 16)
+            step = max(256, int(chunk) * s * s // (s_hi * s_hi))
+            for k0 in range(0, near.size, step):
+                idx = near[k0 : k0 + step]
+                out[idx] = _gather(source, inner, n, shape, idx, s_hi, rot)
+    report(progress, 1.0, f"resampling {src} → {dst}")
     out = out.reshape(shape + (3,))
     if peak_idx.size:
         k = min(max(2, int(math.ceil(2.0 * src_angle / dst_angle))), 16)
@@ -700,6 +702,36 @@ def convert_probe(
     if dst in L.CUBE_FILE_LAYOUTS:
         out = cube_to_layout(out, dst)
     return out
+
+
+def _gather(source, inner: str, n: int, shape, flat: np.ndarray, s: int, rot) -> np.ndarray:
+    """Solid-angle-weighted mean of ``s × s`` stratified bilinear sub-samples over each output
+    pixel ``flat`` (flat indices into ``shape``); ``(len(flat), 3) float32``."""
+    rows, xc = np.divmod(flat, shape[-1])
+    xc = xc + 0.5
+    fc = None
+    if inner == "cube":
+        fc, rows = np.divmod(rows, n)
+    yc = rows + 0.5
+    if s == 1:
+        d, _ = _points(inner, n, xc, yc, fc)
+        if rot is not None:
+            d = rotate_directions(d, rot.T)
+        return source.sample(d)
+    offsets = (np.arange(s) + 0.5) / s - 0.5
+    acc = np.zeros((xc.size, 3), dtype=np.float64)
+    wsum = np.zeros(xc.size, dtype=np.float64)
+    for oy in offsets:
+        for ox in offsets:
+            d, w = _points(inner, n, xc + ox, yc + oy, fc)
+            if rot is not None:
+                d = rotate_directions(d, rot.T)
+            w = np.asarray(w, dtype=np.float64)
+            acc += source.sample(d) * w[:, None]
+            wsum += w
+    np.divide(acc, wsum[:, None], out=acc, where=wsum[:, None] > 0)
+    acc[wsum <= 0] = 0.0
+    return acc.astype(np.float32)
 
 
 def rotate_probe(image, layout: str, rotation, progress: ProgressFn | None = None) -> np.ndarray:

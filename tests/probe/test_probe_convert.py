@@ -301,3 +301,37 @@ def test_default_size_keeps_resolution():
 
 def test_cube_family_names():
     assert set(CUBE_FAMILY) <= set(LAYOUTS)
+
+
+try:
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+except ImportError:  # pragma: no cover
+    given = None
+
+if given is not None:
+
+    @settings(max_examples=20, deadline=None)
+    @given(
+        seed=st.integers(0, 2**31 - 1),
+        src=st.sampled_from(["latlong", "cube", "angular", "mirrorball", "cross-v"]),
+        dst=st.sampled_from(["latlong", "cube", "angular", "mirrorball", "strip"]),
+        n_out=st.integers(8, 40),
+        rotate=st.booleans(),
+    )
+    def test_power_conserved_property(seed, src, dst, n_out, rotate):
+        """Random sky + a few suns 10⁴–10⁵ × brighter, any layout pair, any rotation: when the
+        output has at least 8 pixels a side, Σ L Ω is conserved to 0.5 % (up- or downsampling)."""
+        rng = np.random.default_rng(seed)
+        h = 32
+        d = L.latlong_directions(h)
+        sky = smooth_field(d) * (0.5 + rng.random((h, 2 * h, 1), dtype=np.float32))
+        for _ in range(rng.integers(1, 4)):
+            sky[rng.integers(0, h), rng.integers(0, 2 * h)] *= 10 ** rng.uniform(4, 5)
+        n_src = {"latlong": h, "cube": 16, "angular": 64, "mirrorball": 64, "cross-v": 16}[src]
+        img = sky if src == "latlong" else convert_probe(sky, "latlong", src, size=n_src)
+        p0 = probe_power(img, src)
+        rotation = tuple(rng.uniform(-180, 180, 3)) if rotate else None
+        out = convert_probe(img, src, dst, size=n_out, rotation=rotation)
+        assert np.isfinite(out).all() and out.min() >= 0
+        assert np.abs(probe_power(out, dst) / p0 - 1).max() < 0.005
