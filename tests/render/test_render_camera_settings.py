@@ -135,3 +135,22 @@ def test_project_shaders_preprocess():
         vs, fs, files = program_sources(name)
         assert "#include" not in vs and "#include" not in fs
         assert vs.lstrip().startswith("//") or vs.lstrip().startswith("#version")
+
+
+def test_shader_sh_basis_is_the_projects():
+    """shaders/include/sh.glsl (twin: lighting.sh9_basis) uses the diffuse module's basis."""
+    from relightviewer.diffuse.sh import sh_basis, sh_evaluate
+    from relightviewer.render.lighting import sh9_basis, sh9_irradiance
+    from relightviewer.render.shaders import expand_includes
+    from relightviewer.resources import shader_dir
+
+    rng = np.random.default_rng(1)
+    d = rng.standard_normal((200, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    np.testing.assert_allclose(sh9_basis(d), sh_basis(d, 2), atol=1e-12)
+    c = rng.standard_normal((9, 3))
+    np.testing.assert_allclose(sh9_irradiance(c, d), np.maximum(sh_evaluate(c, d), 0.0), atol=1e-12)
+    glsl = expand_includes(shader_dir() / "include" / "sh.glsl", shader_dir())
+    for constant in ("0.282094791773878", "0.488602511902920", "1.092548430592079", "0.315391565252520",
+                     "0.546274215296040"):
+        assert constant in glsl
