@@ -182,3 +182,33 @@ def test_set_wall_texture_and_invalidate(renderer):
 
     with pytest.raises(InputError, match="non-finite"):
         renderer.set_wall_texture("reflectance", np.full((2, 2, 3), np.nan, np.float32))
+
+
+@pytest.mark.parametrize("suffix", [".glb", ".obj"])
+def test_texture_orientation_through_trimesh(renderer, tmp_path, suffix):
+    """An image's top row lands at the top of a model whose UVs put v = 1 at the top (OBJ/GL
+    convention), for a glTF (v flipped by the format) and an OBJ alike."""
+    import trimesh
+    from PIL import Image
+
+    from relightviewer.scene import load_model
+
+    verts = np.array([[-1, 0, 0], [1, 0, 0], [1, 2, 0], [-1, 2, 0]], float)
+    faces = np.array([[0, 1, 2], [0, 2, 3]])
+    uv = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float)
+    img = np.zeros((8, 8, 3), np.uint8)
+    img[:4] = (255, 0, 0)  # top half red
+    img[4:] = (0, 0, 255)  # bottom half blue
+    mesh = trimesh.Trimesh(verts, faces, process=False)
+    mesh.visual = trimesh.visual.TextureVisuals(
+        uv=uv, material=trimesh.visual.material.SimpleMaterial(image=Image.fromarray(img)))
+    path = tmp_path / f"quad{suffix}"
+    mesh.export(path)
+    scene = load_model(path, size=2.0)
+    renderer.set_scene(scene)
+    renderer.set_probe("white", np.ones((8, 16, 3), np.float32))
+    cam = OrbitCamera(azimuth=0.0, elevation=0.0, distance=4.0, target=(0.0, 1.0, 0.0), fov_y=40.0)
+    renderer.render(cam, RenderSettings(), 32, 32)
+    hdr = renderer.read_hdr()
+    assert np.argmax(hdr[10, 16]) == 0  # upper half of the image: red
+    assert np.argmax(hdr[22, 16]) == 2  # lower half: blue
