@@ -20,7 +20,10 @@ In the window:
   Ctrl+Q               quit
 The panel has exposure and gamma sliders, the probe switch, the wall-texture switch
 (radiance | reflectance | texture | compare), material, environment rotation, tone mapper and
-the HDR value under the cursor, and (Surfaces > Per-part materials) each part's material:
+the HDR value under the cursor; Light > Blend / time of day mixes two probes with a weight
+(a sunny and an overcast sky give a hazy one) and slides through the scene's day of probes
+(probes with a "time" in scene.json: neighbours cross-faded, the sun moved along its path);
+Surfaces > Per-part materials sets each part's material:
 diffuse (painted wood), glass with Fresnel (ior, tint), mirror or glossy metal (f0,
 roughness), from presets or parameter by parameter; File > Save scene as writes the scene
 with those materials to a scene.json folder (a user copy; the shipped scene is never

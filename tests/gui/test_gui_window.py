@@ -105,6 +105,14 @@ def run(tmp_path_factory):
         {"wait_jobs": 30},
         {"wait": 2},
         {"report": f"{f}/r6.json"},
+        {"screenshot": {"png": f"{f}/m0.png"}},
+        {"call": ["apply_preset", 0, "polished metal (mirror)"]},
+        {"wait": 2},
+        {"screenshot": {"png": f"{f}/m1.png"}},
+        {"call": ["save_scene_as", f"{f}/saved"]},
+        {"wait": 1},
+        {"wait_jobs": 30},
+        {"report": f"{f}/rs.json"},
         {"call": ["open_model", f"{f}/box.obj"]},
         {"wait": 1},
         {"wait_jobs": 60},
@@ -134,6 +142,7 @@ def run(tmp_path_factory):
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=180, env=env, cwd=d)
     assert proc.returncode == 0, f"viewer failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}"
     reports = [json.loads((d / f"r{i}.json").read_text()) for i in range(9)]
+    reports.append(json.loads((d / "rs.json").read_text()))
     return d, reports, proc
 
 
@@ -220,6 +229,21 @@ def test_probe_opened_in_background_and_broken_one_leaves_scene(run):
     assert any("probe 'dusk' loaded" in t for t in infos)
     # the new probe relights the scene
     assert np.abs(_img(d / "d.png") - _img(d / "a.png")).mean() > 2
+
+
+def test_part_material_edit_shows_and_saves(run):
+    from relightviewer.scene import load_scene
+
+    d, reports, _ = run
+    rs = reports[-1]
+    assert rs["parts"][0]["type"] == "mirror"
+    assert [t for level, t in rs["messages"] if "scene saved to" in t]
+    changed = np.abs(_img(d / "m1.png") - _img(d / "m0.png")).max(axis=2) > 10
+    assert changed.mean() > 0.01  # the part turned into a mirror ...
+    assert changed[:20].mean() == 0  # ... the sky did not change
+    back = load_scene(d / "saved")
+    assert back.parts[0].material.type == "mirror" and back.parts[0].name == rs["parts"][0]["name"]
+    assert [p.material.type for p in back.parts[1:]] == [p["type"] for p in rs["parts"][1:]]
 
 
 def test_texture_replaces_the_wall(run):
