@@ -18,6 +18,12 @@ from relightviewer.errors import OutputError
 __all__ = ["atomic_write_bytes", "atomic_write_with", "check_outputs"]
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def _prepare(path: Path) -> Path:
     path = Path(path)
     folder = path.parent if str(path.parent) else Path(".")
@@ -38,6 +44,7 @@ def atomic_write_with(path, write_fn: Callable[[str], None]) -> None:
     folder = _prepare(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=folder)
     os.close(fd)
+    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp creates 0600; a normal file respects the umask
     try:
         write_fn(tmp)
         os.replace(tmp, path)

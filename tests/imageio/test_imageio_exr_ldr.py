@@ -173,3 +173,12 @@ def test_non_finite_exr_input_is_refused(tmp_path):
     write_exr(tmp_path / "nan.exr", img)
     with pytest.raises(FormatError, match="NaN"):
         read_image(tmp_path / "nan.exr")
+
+
+def test_written_files_respect_the_umask(tmp_path):
+    old = os.umask(0o022)
+    try:
+        write_image(tmp_path / "p.hdr", np.ones((2, 8, 3), np.float32))
+    finally:
+        os.umask(old)
+    assert (tmp_path / "p.hdr").stat().st_mode & 0o777 == 0o644
