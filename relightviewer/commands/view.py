@@ -89,27 +89,50 @@ def run(args) -> int:
         if path is not None and not path.exists():
             raise InputError(f"{path}: no such file (--{name})")
     # Check for a display before importing the GL/ImGui stack (fast, one clear line).
-    from relightviewer.gui.display import OFFSCREEN_NAME, check_display, has_display
+    from relightviewer.gui.display import NoWindowError, check_display, has_display
 
-    window, snapshot = args.window, None
+    window, reason = args.window, None
     if window is None:
         window = "pyglet" if has_display() or args.script is not None else "headless"
-        if window == "headless":  # no display: one offscreen picture of the viewer
-            from relightviewer.gui.state import next_free_path
-            from relightviewer.imageio import check_outputs
-
-            snapshot = next_free_path(Path.cwd() / OFFSCREEN_NAME)
-            check_outputs([snapshot], [p for p in (args.probe, args.model, args.texture) if p is not None])
+        if window == "headless":
+            reason = "no display"
     check_display(window)
     from relightviewer.gui.app import ViewerOptions, run_viewer
 
-    options = ViewerOptions(
-        probe=args.probe, model=args.model, texture=args.texture, exposure=args.exposure, gamma=args.gamma,
-        window=window, size=args.size, script=args.script, vsync=args.vsync, snapshot=snapshot,
-    )  # fmt: skip
-    status = run_viewer(options)
-    if snapshot is not None and status == 0:
+    def options(window: str, snapshot: Path | None):
+        return ViewerOptions(
+            probe=args.probe, model=args.model, texture=args.texture, exposure=args.exposure, gamma=args.gamma,
+            window=window, size=args.size, script=args.script, vsync=args.vsync, snapshot=snapshot,
+        )  # fmt: skip
+
+    if reason is None:
+        try:
+            return run_viewer(options(window, None))
+        except NoWindowError as exc:
+            cause = exc.__cause__
+            no_server = "nosuchdisplay" in type(cause).__name__.lower() or "display" in str(cause).lower()
+            # only when nothing of GLX was created: an EGL context after a GLX one kills the process
+            if args.window is not None or args.script is not None or not no_server:
+                raise
+            # DISPLAY is set but no window opens there (a stale ssh -X display, no X server)
+            import os
+
+            reason = f"no window opens on display {os.environ.get('DISPLAY', '')!r} ({type(exc.__cause__).__name__})"
+    snapshot = _offscreen_path(args)
+    status = run_viewer(options("headless", snapshot))
+    if status == 0:
         shown = snapshot.name if snapshot.parent == Path.cwd() else str(snapshot)
-        print(f"relightviewer: no display, so the viewer was rendered offscreen to {shown}")
+        print(f"relightviewer: {reason}, so the viewer was rendered offscreen to {shown}")
         print("for the interactive window run it in a desktop session, or: xvfb-run -a relightviewer")
     return status
+
+
+def _offscreen_path(args) -> Path:
+    """``./relightviewer-view.png``, numbered (``-2``, ``-3``, ...) rather than replacing one."""
+    from relightviewer.gui.display import OFFSCREEN_NAME
+    from relightviewer.gui.state import next_free_path
+    from relightviewer.imageio import check_outputs
+
+    snapshot = next_free_path(Path.cwd() / OFFSCREEN_NAME)
+    check_outputs([snapshot], [p for p in (args.probe, args.model, args.texture) if p is not None])
+    return snapshot

@@ -33,7 +33,7 @@ from moderngl_window.timers.clock import Timer
 from relightviewer.errors import InputError, RelightError
 from relightviewer.gui import panels
 from relightviewer.gui.backend import RendererBackend
-from relightviewer.gui.display import check_display
+from relightviewer.gui.display import NoWindowError, check_display
 from relightviewer.gui.imgui_renderer import ImGuiRenderer
 from relightviewer.gui.state import AppState
 from relightviewer.render.settings import RenderSettings
@@ -540,7 +540,7 @@ def run_viewer(options: ViewerOptions) -> int:
                 "or run in a desktop session"
             ) from exc
         display = os.environ.get("DISPLAY", "")
-        raise InputError(
+        raise NoWindowError(
             f"cannot open a {options.window} window (display {display!r}): {type(exc).__name__}: {exc}; "
             "`relightviewer render -o shot.png` renders offscreen"
         ) from exc

@@ -7,7 +7,7 @@ import sys
 
 from relightviewer.errors import InputError
 
-__all__ = ["check_display", "has_display", "NO_DISPLAY_MESSAGE", "OFFSCREEN_NAME"]
+__all__ = ["check_display", "has_display", "NoWindowError", "NO_DISPLAY_MESSAGE", "OFFSCREEN_NAME"]
 
 NO_DISPLAY_MESSAGE = (
     "no display to open the viewer window on (DISPLAY is not set); "
@@ -19,6 +19,11 @@ NO_DISPLAY_MESSAGE = (
 #: File name of the offscreen picture plain ``relightviewer`` writes without a display
 #: (numbered ``-2``, ``-3``, ... rather than replacing an earlier one).
 OFFSCREEN_NAME = "relightviewer-view.png"
+
+
+class NoWindowError(InputError):
+    """A desktop window could not be opened (no X server behind ``DISPLAY``, no GL 3.3, ...);
+    plain ``relightviewer`` then renders its picture offscreen instead."""
 
 
 def has_display(environ=None, platform: str | None = None) -> bool:

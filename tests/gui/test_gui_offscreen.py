@@ -76,6 +76,22 @@ def test_picture_is_the_viewer_with_its_panel(offscreen):
     assert (img[200:, 500:].max(axis=2) < 70).mean() < 0.2
 
 
+def test_display_without_a_server_also_falls_back_to_offscreen(tmp_path):
+    """DISPLAY set but nothing behind it (a stale ``ssh -X`` display): the same offscreen picture."""
+    env = dict(NO_DISPLAY, DISPLAY=":5987")
+    proc = _run([], tmp_path, env=env)
+    if proc.returncode == 2 and "EGL" in proc.stderr:
+        pytest.skip(f"no EGL on this machine: {proc.stderr.strip()}")
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.strip().splitlines()
+    assert len(lines) == 2 and "':5987'" in lines[0] and OFFSCREEN_NAME in lines[0]
+    assert read_image(tmp_path / OFFSCREEN_NAME).shape == (720, 1280, 3)
+    # asked for by name, that window library still fails with one line
+    named = _run(["view", "--window", "pyglet"], tmp_path, env=env, timeout=60)
+    assert named.returncode == 2 and len(named.stderr.strip().splitlines()) == 1
+    assert "cannot open a pyglet window" in named.stderr
+
+
 def test_named_window_library_without_display_is_one_error_line(tmp_path):
     proc = _run(["view", "--window", "pyglet"], tmp_path, timeout=60)
     assert proc.returncode == 2
