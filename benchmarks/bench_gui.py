@@ -2,7 +2,9 @@
 
 What a frame of the viewer costs in its states — idle (nothing changed), an exposure change
 (a uniform update: only the tone-mapping pass runs again), a camera change (the HDR pass runs
-again) — with the ImGui panel built and drawn by the project's renderer, plus the UI alone.
+again), a part's material, a probe-blend weight step — with the ImGui panel built and drawn by
+the project's renderer, plus the UI alone; and the CPU cost of a time-of-day step and of the
+blend's irradiance by linearity against recomputing it.
 The peer is the thesis's approach to an exposure change: tone-mapping the HDR frame again in
 software (numpy, the same equation, :func:`relightviewer.render.tonemap.tonemap_reference`).
 
@@ -92,6 +94,43 @@ def main() -> None:
     rows.append(("scene only (no panel), exposure change",
                  *timed(lambda i: state.set_exposure(-2 + 0.1 * (i % 40)), n, draw_ui=False)))  # fmt: skip
 
+    # issue 9 in the panel: a part's material, a probe-blend weight step, a time-of-day step
+    parts = [n for n, _ in state.parts()]
+    k = parts.index("windows") if "windows" in parts else 0
+    rows.append(("part material change (HDR pass)",
+                 *timed(lambda i: state.set_part_param(k, "albedo", 0.5 + 0.01 * (i % 40)), n)))  # fmt: skip
+    sources = [p for p in state.probes if p in backend.scene.probe_names()]
+    a, b = sources[0], sources[-1]
+    state.set_blend(a, b, 0.5)
+    state.runner.wait_all(60)
+    state.poll()
+    rows.append((f"probe blend weight step ({a} + {b}: cube + SH blend, upload)",
+                 *timed(lambda i: state.set_blend(a, b, 0.05 + 0.9 * (i % 20) / 19), n)))  # fmt: skip
+    noop = lambda fraction, message="": None  # noqa: E731
+    t = time.perf_counter()
+    day = backend.prepare_time_of_day(noop)
+    day_s = time.perf_counter() - t
+    hour_ms = []
+    for i in range(max(3, n // 4)):
+        t = time.perf_counter()
+        backend.prepare_hour(day, day.start + (day.end - day.start) * (i + 0.5) / max(3, n // 4), "tod", noop)
+        hour_ms.append(1000 * (time.perf_counter() - t))
+    # the blend's irradiance by linearity vs recomputing it from the blended probe
+    from relightviewer.lighting import blend_irradiance, blend_probes
+    from relightviewer.render.lighting import probe_irradiance_sh
+
+    pa, pb = backend.prepared_probe(a, noop), backend.prepared_probe(b, noop)
+    lin, rec = [], []
+    for i in range(max(3, n // 4)):
+        w = 0.1 + 0.8 * i / max(3, n // 4)
+        t = time.perf_counter()
+        blend_irradiance(pa.irradiance_sh, pb.irradiance_sh, w)
+        lin.append(1000 * (time.perf_counter() - t))
+        cube = blend_probes(pa.cube, pb.cube, w, layout="cube")
+        t = time.perf_counter()
+        probe_irradiance_sh(cube, "cube", backend.renderer.sh_window)
+        rec.append(1000 * (time.perf_counter() - t))
+
     # the peer: re-tone-mapping the HDR frame in software for each exposure change
     hdr = backend.read_hdr()
     soft = []
@@ -112,6 +151,16 @@ def main() -> None:
     print()
     print(f"ImGui renderer: {ui.stats['created']} texture(s) created, {ui.stats['updated']} updates, "
           f"{ui.stats['draw_calls']} draw calls in total")  # fmt: skip
+    print()
+    print("Issue 9 lighting steps (CPU, median)\n")
+    print("| step | ms | peer ms | peer ÷ step |")
+    print("|---|---:|---:|---:|")
+    lin_ms, rec_ms = statistics.median(lin), statistics.median(rec)
+    print(f"| blend irradiance by linearity (SH blend) vs recomputed from the blended cube | {lin_ms:.4f} | "
+          f"{rec_ms:.2f} | {rec_ms / lin_ms:.0f} |")  # fmt: skip
+    print(f"| time-of-day step in the worker (at + paint sun + cube + SH), {len(day)} probes | "
+          f"{statistics.median(hour_ms):.1f} | - | - |")  # fmt: skip
+    print(f"| loading the day (sun split off {len(day)} probes, solar path fit) | {1000 * day_s:.0f} | - | - |")
     ui.shutdown()
     backend.release()
 
