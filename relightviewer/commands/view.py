@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 from pathlib import Path
 
 __all__ = ["HELP", "DESCRIPTION", "add_arguments", "run", "parse_size"]
@@ -110,14 +111,15 @@ def run(args) -> int:
             return run_viewer(options(window, None))
         except NoWindowError as exc:
             cause = exc.__cause__
-            no_server = "nosuchdisplay" in type(cause).__name__.lower() or "display" in str(cause).lower()
-            # only when nothing of GLX was created: an EGL context after a GLX one kills the process
+            text = str(cause).lower()
+            # DISPLAY is set but no X server answers there (a stale `ssh -X` display): fall back
+            # only then, when nothing of GLX was created (an EGL context after a GLX one kills
+            # the process); a display that opens but has no GL 3.3 stays an error
+            no_server = "nosuchdisplay" in type(cause).__name__.lower() or "open display" in text or \
+                "cannot connect" in text  # fmt: skip
             if args.window is not None or args.script is not None or not no_server:
                 raise
-            # DISPLAY is set but no window opens there (a stale ssh -X display, no X server)
-            import os
-
-            reason = f"no window opens on display {os.environ.get('DISPLAY', '')!r} ({type(exc.__cause__).__name__})"
+            reason = f"no window opens on display {os.environ.get('DISPLAY', '')!r} ({type(cause).__name__})"
     snapshot = _offscreen_path(args)
     status = run_viewer(options("headless", snapshot))
     if status == 0:

@@ -538,9 +538,8 @@ class AppState:
         if kind == current.type and all(values[k] == getattr(current, k) for k in values):
             return
         # an edited part gets its own material, named after the part (what "Save scene" writes)
-        mat_name = current.name if kind == current.type and current.name == name else name
         try:
-            material = Material(mat_name, kind, **values)
+            material = Material(name, kind, **values)
         except ValueError as exc:
             raise InputError(f"part {name!r}: {exc}") from exc
         self._apply_material(i, material)
