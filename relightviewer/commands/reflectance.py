@@ -65,6 +65,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="SPEC",
         help="LDR inputs: none (default), srgb, gamma:G, or a response curve CSV (z,g_r,g_g,g_b)",
     )
+    parser.add_argument("--gamma", type=float, metavar="G", help="shorthand for --linearize gamma:G (LDR codes ** G)")
     parser.add_argument(
         "--normalize", default="percentile", choices=("percentile", "white", "input", "none"), help="scale rule"
     )
@@ -110,7 +111,12 @@ def run(args) -> int:
         raise InputError("--size is the texture size of --rectify; give --rectify X1,Y1,...,X4,Y4 too")
     corners = parse_corners(args.rectify) if args.rectify else None
     size = parse_size(args.size) if args.size else (default_size(corners) if corners is not None else None)
-    lin = parse_linearize(args.linearize)
+    if args.gamma is not None:
+        if args.linearize not in (None, "none"):
+            raise InputError(f"give either --gamma or --linearize, not both (--linearize {args.linearize})")
+        lin = parse_linearize(f"gamma:{args.gamma}")
+    else:
+        lin = parse_linearize(args.linearize)
     illum_dir = Path(args.illumination_dir) if args.illumination_dir else None
     illum_suffix = ".hdr" if out_path.suffix.lower() in (".hdr", ".pic") else ".exr"
     illum_paths: list[Path] = []

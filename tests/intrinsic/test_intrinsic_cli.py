@@ -106,3 +106,26 @@ def test_user_errors_exit_with_status_2(hdr_files, ldr_files, tmp_path, capsys):
         main(["reflectance", *map(str, lp), "-o", str(tmp_path / "x.exr"), "--mask", str(tmp_path / "small.png")]) == 2
     )
     assert "small.png" in capsys.readouterr().err
+
+
+def test_rectified_illumination_baselines_and_options(hdr_files, ldr_files, tmp_path):
+    seq, paths = hdr_files
+    out = tmp_path / "wall.exr"
+    args = ["reflectance", *map(str, paths), "-o", str(out), "--rectify", "0,0,80,0,80,60,0,60"]
+    args += ["--size", "80x60", "--illumination-dir", str(tmp_path / "ill"), "-q"]
+    assert main(args) == 0
+    # The identity quadrilateral: rectified outputs equal the unrectified estimate.
+    r = read_image(out)
+    assert lmse(seq.albedo, r) < 1e-6
+    ill = read_image(tmp_path / "ill" / "hdr2_illum.exr")
+    np.testing.assert_allclose(ill * r, seq.images[2], rtol=1e-4)
+    for method in ("median", "max"):
+        assert main(["reflectance", *map(str, paths), "-o", str(out), "--method", method, "-q"]) == 0
+        assert lmse(seq.albedo, read_image(out)) > 1e-4
+    assert main(["reflectance", *map(str, paths), "-o", str(out), "--max-value", "1e6", "-q"]) == 0
+    _, lp = ldr_files
+    assert main(["reflectance", *map(str, lp), "-o", str(out), "--gamma", "2.2", "-q"]) == 0
+    g = read_image(out)
+    assert main(["reflectance", *map(str, lp), "-o", str(out), "--linearize", "gamma:2.2", "-q"]) == 0
+    np.testing.assert_array_equal(g, read_image(out))
+    assert main(["reflectance", *map(str, lp), "-o", str(out), "--gamma", "2.2", "--linearize", "srgb", "-q"]) == 2
