@@ -34,6 +34,9 @@ Rectification: --rectify X1,Y1,X2,Y2,X3,Y3,X4,Y4 gives the wall's corners in the
 order top-left, top-right, bottom-right, bottom-left (pixel coordinates, origin at the top-left
 corner of the image, x right, y down).  They map to the corners of a --size WxH texture
 (default: the quadrilateral's mean edge lengths), area-filtered where the wall is minified.
+R and L_t are estimated in the photo's frame, then warped (so the rectified L_t times the
+rectified R reproduces the rectified photo up to the filtering).  LDR outputs (.png/.tif) hold
+the linear values clipped to [0, 1], not sRGB-encoded; use .exr for a faithful texture.
 
 examples:
   relightviewer reflectance day/*.exr -o wall_reflectance.exr
