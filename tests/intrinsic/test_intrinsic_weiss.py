@@ -235,3 +235,16 @@ def test_progress_and_cancel(wall):
 
     with pytest.raises(CancelledError):
         estimate_reflectance(wall.images, progress=cancel, workers=2)
+
+
+def test_invariants_exposure_per_image_and_fixed_pattern(wall):
+    base = estimate_reflectance(wall.images, normalize="none").reflectance
+    # Each photo at its own exposure, spanning 10^-4 .. 10^5 (HDR range): R is unchanged.
+    scales = np.logspace(-4, 5, len(wall.images)).astype(np.float32)[:, None, None, None]
+    res = estimate_reflectance(wall.images * scales, normalize="none").reflectance
+    assert _scale_free_close(res, base, 1e-4)
+    # A pattern fixed over time (e.g. vignetting, or paint) belongs to R: R scales by it exactly.
+    y, x = np.mgrid[0:96, 0:128]
+    pattern = (0.5 + 0.4 * np.cos(x / 17.0) * np.sin(y / 11.0)).astype(np.float32)[..., None]
+    res = estimate_reflectance(wall.images * pattern[None], normalize="none").reflectance
+    assert _scale_free_close(res, base * pattern, 1e-4)
