@@ -4,7 +4,11 @@
 //
 // One variant per material type, selected by a #define the renderer adds:
 //   MATERIAL_DIFFUSE, MATERIAL_MIRROR, MATERIAL_GLASS, MATERIAL_GLOSSY;
-// further defines: TONEMAP_OP (include/tonemap.glsl) and WALL_COMPARE (the wall in thirds).
+// further defines: TONEMAP_OP (include/tonemap.glsl), WALL_COMPARE (the wall in thirds),
+// ENV_BLEND (two probes mixed on the GPU, include/env.glsl), SUN_LIGHT (the probe's sun as a
+// directional light: diffuse max(0, n.s) E_sun, the disc in mirror/glass reflections, a GGX
+// highlight on glossy) and SUN_SHADOWS (its shadow map, include/sun.glsl).  Without SUN_LIGHT
+// the source is the same as before these features (the sun, if any, is inside the SH).
 // Shading (uniform u_shading):
 //   0 physical: diffuse = albedo * E / pi; reflection weighted by Fresnel F and taken out of
 //               the diffuse part: F * L(r) + (1 - F) * albedo * E / pi.  In a constant
@@ -37,6 +41,9 @@ void main() {
 
 #include "include/sh.glsl"
 #include "include/brdf.glsl"
+#if defined SUN_LIGHT
+#include "include/sun.glsl"
+#endif
 
 uniform vec3 u_eye;
 uniform int u_shading;
@@ -58,7 +65,7 @@ uniform float u_ior;
 uniform vec3 u_tint;
 #endif
 #if defined MATERIAL_MIRROR || defined MATERIAL_GLASS || defined MATERIAL_GLOSSY
-uniform samplerCube u_env;
+#include "include/env.glsl"
 #endif
 #if defined MATERIAL_GLOSSY
 uniform float u_roughness;
@@ -71,9 +78,15 @@ uniform samplerCube u_glossy_hi;
 uniform float u_glossy_mix;
 uniform float u_glossy_lod;
 
-vec3 glossy_lookup(vec3 d) {
+// world direction -> prefiltered radiance (a blend reads both probes' mip chains instead)
+vec3 glossy_lookup(vec3 world_dir) {
+  #if defined ENV_BLEND
+    return env_lookup(world_dir, u_glossy_lod);
+  #else
+    vec3 d = env_dir(world_dir);
     return mix(textureLod(u_glossy_lo, d, u_glossy_lod).rgb, textureLod(u_glossy_hi, d, u_glossy_lod).rgb,
                u_glossy_mix);
+  #endif
 }
 #endif
 
@@ -103,6 +116,10 @@ void main() {
     float cos_v = clamp(dot(n, v), 0.0, 1.0);
     vec3 base = base_color();
     vec3 diffuse_light = sh_irradiance(env_dir(n)) / PI;   // E / pi
+#if defined SUN_LIGHT
+    float sun_vis = sun_visibility(v_world, n);
+    diffuse_light += (max(dot(n, u_sun_dir), 0.0) * sun_vis / PI) * u_sun_e;
+#endif
     vec3 color;
 
 #if defined MATERIAL_DIFFUSE
@@ -111,9 +128,12 @@ void main() {
 #else
     vec3 r = reflect(-v, n);
   #if defined MATERIAL_GLOSSY
-    vec3 refl = glossy_lookup(env_dir(r));
+    vec3 refl = glossy_lookup(r);
   #else
-    vec3 refl = textureLod(u_env, env_dir(r), 0.0).rgb;
+    vec3 refl = env_lookup(r, 0.0);
+    #if defined SUN_LIGHT
+    refl += sun_vis * sun_disc(r);
+    #endif
   #endif
   #if defined MATERIAL_MIRROR
     vec3 F = fresnel_schlick(u_f0, cos_v);
@@ -125,13 +145,20 @@ void main() {
     vec3 F = vec3(fresnel_dielectric(cos_v, u_ior));
     vec3 under = min(base * u_tint, vec3(1.0));
   #endif
+  #if defined MATERIAL_GLOSSY && defined SUN_LIGHT
+    // the sun split out of the probe is no longer in the prefiltered environment: its
+    // highlight as a GGX lobe (energy max(0, n.s) E_sun times the specular BRDF)
+    vec3 sun_spec = sun_vis * ggx_sun_specular(n, v, u_sun_dir, u_f0, u_roughness) * u_sun_e;
+  #else
+    vec3 sun_spec = vec3(0.0);
+  #endif
     if (u_shading == 0) {
-        color = F * refl + (1.0 - F) * under * diffuse_light;
+        color = F * refl + (1.0 - F) * under * diffuse_light + sun_spec;
     } else {
   #if defined MATERIAL_GLASS
         color = base * u_tint * diffuse_light + u_thesis_k * refl;
   #else
-        color = base * diffuse_light + u_thesis_k * refl;
+        color = base * diffuse_light + u_thesis_k * refl + u_thesis_k * sun_spec;
   #endif
     }
 #endif

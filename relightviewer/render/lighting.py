@@ -11,6 +11,9 @@ these return:
   ``sh_irradiance_coeffs``, the project's one SH basis), so that ``E(n) = Σ_k c_k Y_k(n)`` and a
   constant radiance ``c`` gives ``E = π c``.  ``shaders/include/sh.glsl`` evaluates the same
   basis per pixel; :func:`sh9_basis` / :func:`sh9_irradiance` are its numpy twins.
+- :func:`split_probe_sun` — the sun split off a probe for the shadowed sun light: the sun-free
+  remainder as a cube, the remainder's SH irradiance and the :class:`~relightviewer.diffuse.sun.SunInfo`
+  (pure CPU, so a GUI worker can run it and hand the result to ``SceneRenderer.set_sun_split``).
 
 References
 ----------
@@ -33,6 +36,7 @@ __all__ = [
     "sh9_basis",
     "sh9_irradiance",
     "yaw_matrix",
+    "split_probe_sun",
     "default_cube_size",
     "SH_WINDOW",
 ]
@@ -154,3 +158,32 @@ def yaw_matrix(yaw_degrees: float) -> np.ndarray:
     # rotation about +Y by angle a (right-handed): x' = c x + s z, z' = -s x + c z
     return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]], dtype=np.float32)
 
+
+
+def split_probe_sun(image: np.ndarray, layout: str | None = None, size: int | None = None, window=SH_WINDOW,
+                    **sun_options):
+    """Split the sun off a probe: ``(remainder_cube, remainder_sh, sun)``.
+
+    The probe is taken to lat-long (unchanged when it is one), the sun detected and removed by
+    :func:`relightviewer.diffuse.sun.split_sun` (``sun_options`` are its detection options),
+    the sun-free remainder converted to a cube of face ``size`` (default
+    :func:`default_cube_size`) and projected to SH irradiance with ``window``.
+
+    Returns
+    -------
+    remainder_cube : (6, N, N, 3) float32 or None
+    remainder_sh : (9, 3) float32 or None
+    sun : SunInfo or None
+        Direction in the probe's axes (the renderer turns it with the environment yaw).
+        Without a sun all three are ``None``.
+    """
+    from relightviewer.diffuse.sun import split_sun
+
+    layout = guess_layout(image, layout)
+    latlong = probe_to_latlong(image, layout)
+    rest, sun = split_sun(latlong, **sun_options)
+    if sun is None:
+        return None, None, None
+    cube = probe_to_cube(rest, "latlong", size or default_cube_size(image, layout))
+    sh = probe_irradiance_sh(rest, "latlong", window)
+    return cube, sh, sun

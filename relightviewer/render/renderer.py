@@ -11,6 +11,30 @@ Exposure, gamma and tone mapper are uniforms; when only they changed since the l
 :meth:`SceneRenderer.render` skips the scene and runs one full-screen tone-mapping pass over the
 kept HDR target (``shaders/tonemap.glsl``): no uploads, a fraction of a millisecond of CPU.
 
+Lighting beyond one probe (issue 9)
+-----------------------------------
+* **Sun shadows** (``RenderSettings.sun_shadows``): the current probe's sun
+  (:func:`relightviewer.diffuse.sun.split_sun`) becomes a directional light with a shadow map
+  (:mod:`relightviewer.render.shadows`: depth pass from the sun, orthographic fit to the scene,
+  4-tap hardware PCF, slope-scaled polygon offset + normal offset).  The sun's energy is taken
+  out of the probe: the diffuse part is lit by the SH of the sun-free remainder plus
+  ``max(0, n·s) · E_sun · visibility``; mirror and glass reflect the remainder plus the
+  (shadowed) disc, glossy materials get a GGX highlight.  The background shows the remainder
+  with the disc drawn back analytically at its radiance ``E_sun / Ω_sun`` and angular radius —
+  so the visible sky keeps its sun, sharp at any cube resolution, while the lighting counts it
+  once.  A whole probe is split lazily the first time a shadowed frame needs it (cached; the
+  GUI can split in a worker with :func:`relightviewer.render.lighting.split_probe_sun` and hand
+  it over with :meth:`SceneRenderer.set_sun_split`).  Without a detected sun, or with shadows
+  off, the program variants and the frame are the ones without these features.
+* **Blends** (:meth:`SceneRenderer.set_blend`): two uploaded probes mixed by a weight on the
+  GPU (the background and reflections read both cubes, ``ENV_BLEND``); the SH irradiance is the
+  same blend of the two coefficient sets (linearity) — no probe is converted or uploaded.
+* **Time of day** (:meth:`SceneRenderer.set_time_of_day` once, then
+  :meth:`SceneRenderer.set_lighting` per slider step): the day's sun-free remainders are
+  uploaded once; a :class:`~relightviewer.lighting.LightingState` then only sets the blend
+  weight, the (9, 3) SH uniform and the one moved sun (and re-renders the shadow map when the
+  sun moved).
+
 Example
 -------
 >>> import moderngl                                                 # doctest: +SKIP
@@ -34,6 +58,7 @@ from pathlib import Path
 import moderngl
 import numpy as np
 
+from relightviewer.diffuse.sun import SunInfo
 from relightviewer.errors import InputError, RelightError
 from relightviewer.render.camera import OrbitCamera
 from relightviewer.render.lighting import (
@@ -42,17 +67,26 @@ from relightviewer.render.lighting import (
     guess_layout,
     probe_irradiance_sh,
     probe_to_cube,
+    split_probe_sun,
     yaw_matrix,
 )
 from relightviewer.render.settings import LDR_LEVELS, RenderSettings
 from relightviewer.render.shaders import program_sources
+from relightviewer.render.shadows import SunProjection, fit_sun_projection
 from relightviewer.render.tonemap import TONEMAP_IDS
-from relightviewer.scene.model import MATERIAL_TYPES, Part, ProbeSource, Scene, default_material
+from relightviewer.scene.model import MATERIAL_TYPES, Material, Part, ProbeSource, Scene, default_material
 
-__all__ = ["SceneRenderer", "ShaderCompileError", "GpuProbe", "MAX_GLOSSY_LEVELS"]
+__all__ = ["SceneRenderer", "ShaderCompileError", "GpuProbe", "MAX_GLOSSY_LEVELS", "SHADOW_POLYGON_OFFSET",
+           "SHADOW_NORMAL_OFFSET_TEXELS"]
 
 _UNIT_ENV, _UNIT_TEX0, _UNIT_TEX1, _UNIT_TEX2, _UNIT_HDR = 0, 1, 2, 3, 4
 _UNIT_GLOSSY = 5  # and 6
+_UNIT_ENV_B, _UNIT_SHADOW = 7, 8
+
+#: Slope-scaled depth offset of the shadow depth pass (``glPolygonOffset(factor, units)``).
+SHADOW_POLYGON_OFFSET = (2.0, 4.0)
+#: Normal offset of the shadow lookup, in shadow-map texels (world size of a texel × this).
+SHADOW_NORMAL_OFFSET_TEXELS = 1.5
 
 #: Prefiltered glossy levels a probe may carry.
 MAX_GLOSSY_LEVELS = 16
@@ -64,7 +98,13 @@ class ShaderCompileError(RelightError):
 
 @dataclass
 class GpuProbe:
-    """A probe on the GPU: the float32 environment cube and the SH irradiance coefficients."""
+    """A probe on the GPU: the float32 environment cube and the SH irradiance coefficients.
+
+    With ``sun`` set the cube and the SH are the sun-free remainder and the sun is lit as a
+    directional light.  A whole probe (``sun is None``) keeps its ``source`` so that its sun can
+    be split off when a shadowed frame first needs it; the result is cached in ``split``
+    (``split_checked`` once looked for: ``split`` stays ``None`` when there is no sun).
+    """
 
     name: str
     cube: moderngl.TextureCube
@@ -72,11 +112,18 @@ class GpuProbe:
     size: int
     max_lod: float
     glossy: list = field(default_factory=list)  # prefiltered glossy cubes, roughness 0 … 1
+    sun: SunInfo | None = None
+    source: tuple | None = None  # (image, layout) of a whole probe, for the lazy sun split
+    split: GpuProbe | None = None
+    split_checked: bool = False
 
     def release(self) -> None:
         self.cube.release()
         for t in self.glossy:
             t.release()
+        if self.split is not None:
+            self.split.release()
+            self.split = None
 
 
 @dataclass
@@ -97,6 +144,18 @@ class _GpuPart:
             vao.release()
         self.vbo.release()
         self.ibo.release()
+
+
+@dataclass
+class _Lighting:
+    """What one frame lights with (resolved from the current probe, blend or time of day)."""
+
+    a: GpuProbe
+    b: GpuProbe | None
+    weight: float
+    sh: np.ndarray
+    sun: SunInfo | None
+    shadows: bool
 
 
 def _set(prog: moderngl.Program, name: str, value) -> None:
@@ -155,6 +214,20 @@ class SceneRenderer:
         self._copy_vao = ctx.vertex_array(self._copy, [])
         self._white = ctx.texture((1, 1), 3, np.ones(3, np.float32).tobytes(), dtype="f4")
         self._scene_version = 0
+        #: Current mix: ``None`` (the current probe alone) or ``(name_a, name_b, weight)``.
+        self._mix: tuple[str, str, float] | None = None
+        #: Time-of-day override: ``(irradiance_sh (9, 3) float32, SunInfo or None)`` or None.
+        self._override: tuple[np.ndarray, SunInfo | None] | None = None
+        self._lighting_version = 0
+        self._time_of_day_names: list[str] = []
+        self._shadow_tex = self._shadow_fbo = None
+        self._shadow_key = None
+        self._shadow_proj: SunProjection | None = None
+        #: What the last frame lit with (for tests and the GUI's status line): the probe names,
+        #: the blend weight, whether a directional sun and a shadow map were used.
+        self.last_lighting: dict = {}
+        #: Counters of work done outside a plain frame (for benchmarks and tests).
+        self.stats = {"probe_uploads": 0, "sun_splits": 0, "shadow_passes": 0}
         # a neutral constant probe so a frame can be drawn before any probe is given
         self.set_probe("neutral", np.full((6, 4, 4, 3), 0.5, np.float32))
 
@@ -172,24 +245,52 @@ class SceneRenderer:
             self._programs[key] = prog
         return prog
 
-    def model_program(self, material_type: str, tonemap: str = "gamma", compare: bool = False) -> moderngl.Program:
+    def model_program(
+        self,
+        material_type: str,
+        tonemap: str = "gamma",
+        compare: bool = False,
+        *,
+        env_blend: bool = False,
+        sun: bool = False,
+        shadows: bool = False,
+    ) -> moderngl.Program:
         """The compiled ``model.glsl`` variant for a material type, tone mapper and wall mode
-        (compiled on first use, then cached)."""
+        (compiled on first use, then cached); ``env_blend``, ``sun`` and ``shadows`` select the
+        ``ENV_BLEND``, ``SUN_LIGHT`` and ``SUN_SHADOWS`` variants (shadows imply the sun)."""
         if material_type not in MATERIAL_TYPES:
             raise ValueError(f"unknown material type {material_type!r}")
         defines = {f"MATERIAL_{material_type.upper()}": None, "TONEMAP_OP": TONEMAP_IDS[tonemap]}
         if compare:
             defines["WALL_COMPARE"] = None
+        if env_blend:
+            defines["ENV_BLEND"] = None
+        if sun or shadows:
+            defines["SUN_LIGHT"] = None
+        if shadows:
+            defines["SUN_SHADOWS"] = None
         return self._program("model.glsl", defines)
 
-    def _fullscreen(self, name: str, tonemap: str) -> tuple[moderngl.Program, moderngl.VertexArray]:
+    def _fullscreen(
+        self, name: str, tonemap: str, extra: dict | None = None
+    ) -> tuple[moderngl.Program, moderngl.VertexArray]:
         """A full-screen program variant for a tone mapper and its (attribute-less) VAO."""
-        prog = self._program(name, {"TONEMAP_OP": TONEMAP_IDS[tonemap]})
+        prog = self._program(name, {"TONEMAP_OP": TONEMAP_IDS[tonemap], **(extra or {})})
         vao = self._fullscreen_vaos.get(id(prog))
         if vao is None:
             vao = self.ctx.vertex_array(prog, [])
             self._fullscreen_vaos[id(prog)] = vao
         return prog, vao
+
+    @property
+    def compiled_defines(self) -> set[tuple[str, tuple]]:
+        """``(program file, sorted defines)`` of every compiled program (variant bookkeeping)."""
+        return set(self._programs)
+
+    def material_types_in_use(self) -> set[str]:
+        """Material types the current scene's parts use (the variants a frame draws with,
+        before ``RenderSettings.material_override``)."""
+        return set() if self.scene is None else self.scene.material_types()
 
     @property
     def compiled_variants(self) -> set[str]:
@@ -203,13 +304,21 @@ class SceneRenderer:
         }
 
     # -- scene -------------------------------------------------------------------------------
-    def set_scene(self, scene: Scene) -> None:
+    def set_scene(self, scene: Scene, *, keep_probes: bool = False) -> None:
         """Upload a scene's meshes (replacing the previous scene) and compile the shader variants
         of the material types it uses; base textures are uploaded when a frame first needs them.
         When the scene has probes, its default probe is loaded and becomes current (the others
         load when selected); the previous scene's probes are released, probes given with
-        :meth:`set_probe` are kept."""
-        self._release_scene()
+        :meth:`set_probe` are kept.
+
+        ``keep_probes=True`` keeps every uploaded probe (the previous scene's too) and the
+        current lighting (probe, blend or time of day); the new scene's default probe is then
+        only made current when nothing but the neutral probe was current.
+        """
+        if keep_probes:
+            self._release_scene(release_probes=False)
+        else:
+            self._release_scene()
         self.scene = scene
         for part in scene.parts:
             data = np.concatenate([part.positions, part.normals, part.uvs], axis=1).astype(np.float32)
@@ -218,10 +327,44 @@ class SceneRenderer:
             self._parts.append(_GpuPart(part, vbo, ibo))
         for kind in sorted(scene.material_types()):
             self.model_program(kind, self._last_settings.tonemap)
-        if scene.probes:
+        if scene.probes and (not keep_probes or self.probe_name in (None, "neutral")):
             name = scene.default_probe or scene.probes[0].name
             self.use_probe(name)
         self._scene_version += 1
+        self._shadow_key = None
+
+    def is_uploaded(self, name: str) -> bool:
+        """Whether a probe of that name is on the GPU (selecting it needs no conversion)."""
+        return name in self._probes
+
+    def set_part_material(self, part: int | str, material: Material) -> None:
+        """Give one part of the current scene a new material (per-part materials, issue 9).
+
+        ``part`` is an index into ``scene.parts`` or a part name.  The material is validated
+        and its shader variant compiled for the current tone mapper first, so a failure leaves
+        the part as it was; the next frame shows it.
+        """
+        if self.scene is None:
+            raise RuntimeError("no scene")
+        parts = self.scene.parts
+        if isinstance(part, str):
+            index = next((i for i, p in enumerate(parts) if p.name == part), None)
+            if index is None:
+                raise InputError(f"no part named {part!r}; parts: {', '.join(p.name for p in parts)}")
+        elif isinstance(part, (int, np.integer)) and not isinstance(part, bool):
+            index = int(part)
+            if not 0 <= index < len(parts):
+                raise InputError(f"part index {index} out of range: the scene has {len(parts)} parts")
+        else:
+            raise InputError(f"a part is an index or a name, got {type(part).__name__}")
+        if not isinstance(material, Material):
+            raise InputError(f"a material must be a relightviewer.scene.Material, got {type(material).__name__}")
+        if material.type not in MATERIAL_TYPES:
+            raise InputError(f"material {material.name!r}: unknown type {material.type!r}; "
+                             f"types: {', '.join(MATERIAL_TYPES)}")
+        self.model_program(material.type, self._last_settings.tonemap)
+        parts[index].material = material
+        self.invalidate()
 
     def invalidate(self, textures: bool = False) -> None:
         """Force the next :meth:`render` to redraw the scene (after editing the scene in place).
@@ -261,7 +404,7 @@ class SceneRenderer:
             raise InputError(f"this model has no wall texture set, so it has no {slot} map to replace")
         self.invalidate(textures=True)
 
-    def _release_scene(self) -> None:
+    def _release_scene(self, release_probes: bool = True) -> None:
         for gp in self._parts:
             gp.release()
         self._parts = []
@@ -269,7 +412,7 @@ class SceneRenderer:
             t.texture.release()
         self._textures = {}
         self._texture_refs = []
-        if self.scene is not None:
+        if self.scene is not None and release_probes:
             for p in self.scene.probes:
                 gp = self._probes.pop(p.name, None)
                 if gp is not None:
@@ -278,6 +421,8 @@ class SceneRenderer:
                         self.probe_name = None
             if self.probe_name is None:
                 self.probe_name = "neutral" if "neutral" in self._probes else next(iter(self._probes), None)
+            if self._mix is not None and not (self._mix[0] in self._probes and self._mix[1] in self._probes):
+                self._clear_mix()
         self.scene = None
 
     def _texture(self, image: np.ndarray | None, kind: str = "texture") -> _GpuTexture:
@@ -318,6 +463,7 @@ class SceneRenderer:
         diffuse: np.ndarray | None = None,
         glossy_levels: list[np.ndarray] | None = None,
         select: bool = True,
+        sun: SunInfo | None = None,
     ) -> GpuProbe:
         """Upload a probe under ``name`` (replacing one of that name) and make it current.
 
@@ -340,7 +486,17 @@ class SceneRenderer:
             sizes), level ``i`` prefiltered for roughness ``i / (len − 1)``; glossy materials
             interpolate between them.  Without them glossy materials read the environment's
             box-filtered mip chain at level ``roughness · log2(N)``.
+        select : bool
+            Make it the current lighting (ending a blend or time of day).
+        sun : SunInfo, optional
+            The probe given is already sun-free (e.g. ``LightingState`` or
+            :func:`relightviewer.render.lighting.split_probe_sun`) and this is its sun, lit as a
+            directional light (shadowed when ``RenderSettings.sun_shadows``), drawn back into
+            the background as a disc.  ``irradiance_sh`` should then be the remainder's.
         """
+        if sun is not None and not isinstance(sun, SunInfo):
+            raise InputError(f"probe {name!r}: sun must be a SunInfo (relightviewer.diffuse.sun) or None, "
+                             f"got {type(sun).__name__}")
         if probe is None:
             return self.use_probe(name)
         if isinstance(probe, ProbeSource):
@@ -378,12 +534,148 @@ class SceneRenderer:
         old = self._probes.pop(name, None)
         if old is not None:
             old.release()
-        gp = GpuProbe(name, tex, sh, n, levels, glossy)
+        gp = GpuProbe(name, tex, sh, n, levels, glossy, sun=sun, source=None if sun is not None else (image, layout))
         self._probes[name] = gp
+        self.stats["probe_uploads"] += 1
         if select:
             self.probe_name = name
+            self._clear_mix()
+        elif self._mix is not None and name in self._mix[:2]:
+            self._lighting_version += 1
         self._hdr_key = None
         return gp
+
+    def set_sun_split(self, name: str, remainder, sun: SunInfo | None, *, irradiance_sh=None,
+                      layout: str | None = None) -> None:
+        """Attach a sun split computed elsewhere (a worker: :func:`~relightviewer.render.lighting.split_probe_sun`)
+        to the uploaded whole probe ``name``, so shadowed frames do not split it on the main thread.
+
+        ``sun=None`` records "this probe has no sun" (``remainder`` is then ignored).
+        """
+        gp = self._probes.get(name)
+        if gp is None:
+            raise InputError(f"no uploaded probe named {name!r}")
+        if gp.split is not None:
+            gp.split.release()
+            gp.split = None
+        if sun is not None:
+            gp.split = self._upload_split(name, remainder, layout, irradiance_sh, sun, gp)
+        gp.split_checked = True
+        self._lighting_version += 1
+        self._hdr_key = None
+
+    def _upload_split(self, name, remainder, layout, irradiance_sh, sun, whole: GpuProbe) -> GpuProbe:
+        remainder = np.asarray(remainder)
+        layout = guess_layout(remainder, layout)
+        cube = probe_to_cube(remainder, layout, whole.size if layout != "cube" else None)
+        sh = (np.asarray(irradiance_sh, np.float32).reshape(9, 3) if irradiance_sh is not None
+              else probe_irradiance_sh(remainder, layout, self.sh_window))
+        tex = self._cube_texture(cube)
+        self.stats["probe_uploads"] += 1
+        return GpuProbe(f"{name} (sun split off)", tex, sh, cube.shape[1], float(math.floor(math.log2(cube.shape[1]))),
+                        sun=sun)
+
+    def _split_of(self, gp: GpuProbe) -> GpuProbe:
+        """The sun-split version of a whole probe (split now on first use), or ``gp`` itself
+        when it is already split or has no sun."""
+        if gp.sun is not None or gp.source is None:
+            return gp
+        if not gp.split_checked:
+            image, layout = gp.source
+            cube, sh, sun = split_probe_sun(image, layout, gp.size, self.sh_window)
+            self.stats["sun_splits"] += 1
+            if sun is not None:
+                gp.split = self._upload_split(gp.name, cube, "cube", sh, sun, gp)
+            gp.split_checked = True
+        return gp.split if gp.split is not None else gp
+
+    def _clear_mix(self) -> None:
+        self._mix = None
+        self._override = None
+        self._lighting_version += 1
+
+    def set_blend(self, a: str, b: str, weight: float) -> None:
+        """Light with a blend of two uploaded probes: ``(1 − weight) · a + weight · b``.
+
+        Nothing is converted or uploaded: the background and reflections mix the two cubes on
+        the GPU, the SH irradiance is the same blend of the two probes' coefficients (irradiance
+        is linear in radiance).  With sun shadows the blend has **one** sun
+        (:func:`relightviewer.lighting.interpolate_sun`: moved between two suns, faded with its
+        weight when only one probe has one).  Ends with :meth:`use_probe` / :meth:`set_probe`.
+        """
+        from relightviewer.lighting import check_weight
+
+        w = float(check_weight(weight))
+        for n in (a, b):
+            if n not in self._probes:
+                if self.scene is not None and n in self.scene.probe_names():
+                    self.set_probe(n, self.scene.probe(n), select=False)
+                else:
+                    raise InputError(f"no probe named {n!r}; known: {', '.join(self.probe_names()) or 'none'}")
+        self._mix = (a, b, w)
+        self._override = None
+        self.probe_name = a
+        self._lighting_version += 1
+        self._hdr_key = None
+
+    def set_time_of_day(self, day, cubes=None, *, prefix: str = "time of day") -> list[str]:
+        """Upload the sun-free remainders of a :class:`~relightviewer.lighting.TimeOfDay` once
+        (each with its sun), for :meth:`set_lighting`.
+
+        Parameters
+        ----------
+        day : TimeOfDay
+        cubes : list of (6, N, N, 3) arrays, optional
+            The remainders already converted to cubes (e.g. in a worker with
+            :func:`relightviewer.render.lighting.probe_to_cube`), in ``day``'s order.
+        prefix : str
+            Probe names are ``f"{prefix} {i}"``; earlier ones under the prefix are replaced.
+
+        Returns the probe names, in ``day``'s order.
+        """
+        n = len(day)
+        if cubes is not None and len(cubes) != n:
+            raise InputError(f"time of day: {n} probes but {len(cubes)} cubes")
+        names = [f"{prefix} {i}" for i in range(n)]
+        for k, name in enumerate(names):
+            image = day.remainders[k] if cubes is None else cubes[k]
+            sh = day.at(day.times[k]).irradiance_sh
+            self.set_probe(name, image, layout=None if cubes is None else "cube", irradiance_sh=sh,
+                           sun=day.suns[k], select=False)
+            # a remainder with no sun is still "split" (nothing to split off)
+            self._probes[name].source = None
+        self._time_of_day_names = names
+        return names
+
+    def set_lighting(self, state, names: tuple[str, str] | None = None) -> None:
+        """Light with a :class:`~relightviewer.lighting.LightingState` (a time-of-day step).
+
+        Uses the remainders uploaded by :meth:`set_time_of_day` (or ``names`` = the uploaded
+        probes for ``state.lower`` and ``state.upper``): sets the blend weight, the SH uniform
+        ``state.irradiance_sh`` and the one moved sun ``state.sun``.  Nothing is converted or
+        uploaded; the shadow map is re-rendered on the next frame only when the sun moved.
+        """
+        if names is None:
+            if not self._time_of_day_names:
+                raise RuntimeError("set_time_of_day() first (or pass the probe names)")
+            try:
+                names = (self._time_of_day_names[state.lower], self._time_of_day_names[state.upper])
+            except IndexError:
+                raise InputError(f"the lighting state refers to probes {state.lower} and {state.upper}, but "
+                                 f"{len(self._time_of_day_names)} are uploaded") from None
+        for n in names:
+            if n not in self._probes:
+                raise InputError(f"no uploaded probe named {n!r}")
+        sh = np.asarray(state.irradiance_sh, dtype=np.float32)
+        if sh.shape != (9, 3):
+            raise InputError(f"the renderer needs order-2 SH irradiance (9, 3), got {sh.shape}")
+        if state.sun is not None and not isinstance(state.sun, SunInfo):
+            raise InputError(f"state.sun must be a SunInfo or None, got {type(state.sun).__name__}")
+        self._mix = (names[0], names[1], float(state.weight))
+        self._override = (sh, state.sun)
+        self.probe_name = names[0]
+        self._lighting_version += 1
+        self._hdr_key = None
 
     def _cube_texture(self, cube: np.ndarray) -> moderngl.TextureCube:
         cube = np.ascontiguousarray(cube, dtype=np.float32)
@@ -403,6 +695,7 @@ class SceneRenderer:
                 raise InputError(f"no probe named {name!r}; known: {', '.join(self.probe_names()) or 'none'}")
             gp = self.set_probe(name, self.scene.probe(name))
         self.probe_name = name
+        self._clear_mix()
         self._hdr_key = None
         return gp
 
@@ -458,7 +751,32 @@ class SceneRenderer:
             camera.azimuth, camera.elevation, camera.distance, tuple(camera.target), camera.fov_y,
             s.shading, s.wall_mode, s.env_yaw, s.show_background, tuple(s.background_color),
             s.material_override, s.thesis_reflection, s.show_model,
+            self._lighting_version, s.sun_shadows, s.shadow_map_size, s.shadow_softness,
         )
+
+    def _resolve_lighting(self, settings: RenderSettings) -> _Lighting:
+        """The probes, blend weight, SH and sun a frame lights with."""
+        if self._mix is None:
+            a, b, w = self.probe, None, 0.0
+        else:
+            a, b, w = self._probes[self._mix[0]], self._probes[self._mix[1]], self._mix[2]
+            if b is a or w == 0.0:
+                b, w = None, 0.0
+            elif w == 1.0:
+                a, b, w = b, None, 0.0
+        if settings.sun_shadows:
+            a = self._split_of(a)
+            b = self._split_of(b) if b is not None else None
+        if self._override is not None:
+            sh, sun = self._override
+        elif b is None:
+            sh, sun = a.sh, a.sun
+        else:
+            from relightviewer.lighting import interpolate_sun
+
+            sh = ((1.0 - w) * a.sh.astype(np.float64) + w * b.sh.astype(np.float64)).astype(np.float32)
+            sun = interpolate_sun(a.sun, b.sun, w) if (a.sun is not None or b.sun is not None) else None
+        return _Lighting(a, b, w, sh, sun, bool(settings.sun_shadows and sun is not None))
 
     def render_hdr(self, camera: OrbitCamera, settings: RenderSettings, width: int, height: int) -> moderngl.Texture:
         """Draw the scene into the float32 HDR target (and its tone-mapped 8-bit twin); returns
@@ -484,17 +802,47 @@ class SceneRenderer:
         self._hdr_fbo.clear(depth=1.0)
         self._hdr_fbo.color_mask = ((True,) * 4, (True,) * 4)
         env_rot = yaw_matrix(settings.env_yaw)
-        probe = self.probe
+        light = self._resolve_lighting(settings)
+        probe = light.a
+        sun_world = None
+        if light.sun is not None:
+            d = np.asarray(light.sun.direction, dtype=np.float64)
+            sun_world = env_rot.T.astype(np.float64) @ (d / np.linalg.norm(d))  # probe -> world
+        shadows = light.shadows and settings.show_model and bool(self._parts)
+        if shadows:
+            self._shadow_pass(sun_world, settings.shadow_map_size)
+            self._hdr_fbo.use()
+            ctx.viewport = (0, 0, width, height)
+            ctx.enable(moderngl.DEPTH_TEST)
         probe.cube.use(_UNIT_ENV)
+        if light.b is not None:
+            light.b.cube.use(_UNIT_ENV_B)
         aspect = width / height
+        self.last_lighting = {
+            "probes": (probe.name,) if light.b is None else (probe.name, light.b.name),
+            "weight": light.weight, "sun": light.sun is not None, "shadows": shadows,
+        }
         if settings.show_model and self._parts:
-            self._draw_parts(camera, settings, env_rot, probe, aspect)
+            self._draw_parts(camera, settings, env_rot, light, aspect, sun_world, shadows)
         # background at the far plane, only where nothing was drawn
         ctx.depth_func = "<="
         right, up, forward = camera.basis()
         t = math.tan(math.radians(camera.fov_y) / 2.0)
-        bg, bg_vao = self._fullscreen("background.glsl", settings.tonemap)
+        extra = {}
+        if light.b is not None:
+            extra["ENV_BLEND"] = None
+        if light.sun is not None:
+            extra["SUN_LIGHT"] = None
+        if extra:
+            bg, bg_vao = self._fullscreen("background.glsl", settings.tonemap, extra)
+        else:
+            bg, bg_vao = self._fullscreen("background.glsl", settings.tonemap)
         _set(bg, "u_env", _UNIT_ENV)
+        if light.b is not None:
+            _set(bg, "u_env_b", _UNIT_ENV_B)
+            _set(bg, "u_env_mix", float(light.weight))
+        if light.sun is not None:
+            self._set_sun(bg, light.sun, sun_world)
         _write(bg, "u_env_rot", np.ascontiguousarray(env_rot.T).tobytes())
         _set(bg, "u_cam_right", tuple(right * t * aspect))
         _set(bg, "u_cam_up", tuple(up * t))
@@ -509,18 +857,74 @@ class SceneRenderer:
         self._ldr_key = self._tonemap_key(settings)
         return self._hdr_tex
 
-    def _draw_parts(self, camera, settings, env_rot, probe: GpuProbe, aspect: float) -> None:
+    @staticmethod
+    def _set_sun(prog: moderngl.Program, sun: SunInfo, sun_world: np.ndarray) -> None:
+        e = np.asarray(sun.irradiance, dtype=np.float64)
+        omega = max(float(sun.solid_angle), 1e-12)
+        _set(prog, "u_sun_dir", tuple(float(v) for v in sun_world))
+        _set(prog, "u_sun_e", tuple(float(v) for v in e))
+        _set(prog, "u_sun_l", tuple(float(v) for v in e / omega))
+        _set(prog, "u_sun_cos_radius", float(math.cos(float(sun.angular_radius))))
+
+    def _shadow_pass(self, sun_world: np.ndarray, size: int) -> None:
+        """Render the scene's depth from the sun into the shadow map (skipped when the sun,
+        the scene and the map size are those of the kept map)."""
+        key = (self._scene_version, tuple(np.round(sun_world, 9)), size)
+        if key == self._shadow_key:
+            return
+        ctx = self.ctx
+        if self._shadow_tex is None or self._shadow_tex.size != (size, size):
+            if self._shadow_fbo is not None:
+                self._shadow_fbo.release()
+                self._shadow_tex.release()
+            self._shadow_tex = ctx.depth_texture((size, size))
+            self._shadow_tex.compare_func = "<="
+            self._shadow_tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+            self._shadow_tex.repeat_x = self._shadow_tex.repeat_y = False
+            self._shadow_fbo = ctx.framebuffer(depth_attachment=self._shadow_tex)
+        self._shadow_proj = fit_sun_projection(sun_world, self.scene.bounds(), self.scene.bounds(focus_only=True), size)
+        prog = self._program("shadow_depth.glsl")
+        _write(prog, "u_light_view_proj", OrbitCamera.gl_bytes(self._shadow_proj.light_view_proj))
+        self._shadow_fbo.use()
+        ctx.viewport = (0, 0, size, size)
+        ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
+        ctx.enable(moderngl.DEPTH_TEST)
+        ctx.depth_func = "<"
+        self._shadow_fbo.clear(depth=1.0)
+        ctx.polygon_offset = SHADOW_POLYGON_OFFSET
+        try:
+            for gp in self._parts:
+                vao = gp.vaos.get(id(prog))
+                if vao is None:
+                    vao = ctx.vertex_array(prog, [(gp.vbo, "3f 3f 2f", "in_position", "in_normal", "in_uv")],
+                                           index_buffer=gp.ibo, index_element_size=4, skip_errors=True)
+                    gp.vaos[id(prog)] = vao
+                vao.render(moderngl.TRIANGLES)
+        finally:
+            ctx.polygon_offset = (0.0, 0.0)
+        self._shadow_key = key
+        self.stats["shadow_passes"] += 1
+
+    def _draw_parts(self, camera, settings, env_rot, light: _Lighting, aspect: float, sun_world, shadows: bool) -> None:
+        probe = light.a
+        blend = light.b is not None
+        sun = light.sun is not None
         vp = camera.gl_bytes(camera.view_projection(aspect))
         eye = tuple(float(v) for v in camera.eye())
         rot = np.ascontiguousarray(env_rot.T).tobytes()
-        sh = [tuple(float(v) for v in row) for row in probe.sh]
+        sh = [tuple(float(v) for v in row) for row in light.sh]
+        if shadows:
+            self._shadow_tex.use(_UNIT_SHADOW)
+            shadow_matrix = OrbitCamera.gl_bytes(self._shadow_proj.texture_matrix)
+            size = self._shadow_tex.size[0]
         for gp in self._parts:
             part = gp.part
             material = part.material
             if settings.material_override is not None and settings.material_override != material.type:
                 material = default_material(settings.material_override)
             compare = settings.wall_mode == "compare" and part.texture_set is not None
-            prog = self.model_program(material.type, settings.tonemap, compare)
+            prog = self.model_program(material.type, settings.tonemap, compare, env_blend=blend, sun=sun,
+                                      shadows=shadows)
             vao = gp.vaos.get(id(prog))
             if vao is None:
                 vao = self.ctx.vertex_array(
@@ -543,8 +947,22 @@ class SceneRenderer:
             _set(prog, "u_tint", material.tint)
             _set(prog, "u_roughness", float(material.roughness))
             _set(prog, "u_env", _UNIT_ENV)
+            if blend:
+                _set(prog, "u_env_b", _UNIT_ENV_B)
+                _set(prog, "u_env_mix", float(light.weight))
+            if sun:
+                self._set_sun(prog, light.sun, sun_world)
+            if shadows:
+                _set(prog, "u_shadow_map", _UNIT_SHADOW)
+                _write(prog, "u_shadow_matrix", shadow_matrix)
+                _set(prog, "u_shadow_texel", 1.0 / size)
+                _set(prog, "u_shadow_radius", 0.5 * float(settings.shadow_softness))
+                _set(prog, "u_shadow_normal_offset", SHADOW_NORMAL_OFFSET_TEXELS * self._shadow_proj.texel_world)
             if material.type == "glossy":
                 lo, hi, mix, lod = self._glossy_levels(probe, material.roughness)
+                if blend:  # both probes' box-filtered mip chains
+                    lo = hi = probe.cube
+                    mix, lod = 0.0, float(material.roughness) * min(probe.max_lod, light.b.max_lod)
                 lo.use(_UNIT_GLOSSY)
                 hi.use(_UNIT_GLOSSY + 1)
                 _set(prog, "u_glossy_lo", _UNIT_GLOSSY)
@@ -720,6 +1138,11 @@ class SceneRenderer:
                 obj.release()
         self._hdr_fbo = self._hdr_tex = self._depth = self._ldr_fbo = self._ldr_tex = None
         self._size = None
+        if self._shadow_fbo is not None:
+            self._shadow_fbo.release()
+            self._shadow_tex.release()
+        self._shadow_fbo = self._shadow_tex = None
+        self._shadow_key = None
         for vao in self._fullscreen_vaos.values():
             vao.release()
         self._fullscreen_vaos = {}

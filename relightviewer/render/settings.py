@@ -73,6 +73,15 @@ class RenderSettings:
         ``base·diffuse + k·reflection`` with a fixed ``k``).
     show_model : bool
         Draw the model (False shows the probe alone).
+    sun_shadows : bool
+        Light with the probe's detected sun as a directional light with a shadow map (the sun's
+        energy taken out of the probe; see :meth:`SceneRenderer.render_hdr
+        <relightviewer.render.renderer.SceneRenderer.render_hdr>`).  Without a detected sun, or
+        off, the probe lights as before (the sun inside its SH irradiance, no shadows).
+    shadow_map_size : int
+        Shadow-map resolution in texels (square), a power of two, 256 … 8192.
+    shadow_softness : float
+        PCF filter radius in shadow-map texels (≥ 0; 0 = a single hardware-filtered 2×2 tap).
     """
 
     exposure: float = 0.0
@@ -87,6 +96,9 @@ class RenderSettings:
     material_override: str | None = None
     thesis_reflection: float = 0.5
     show_model: bool = True
+    sun_shadows: bool = False
+    shadow_map_size: int = 2048
+    shadow_softness: float = 1.0
 
     def validate(self) -> RenderSettings:
         """Raise ``ValueError`` naming the bad field; returns ``self`` for chaining."""
@@ -110,6 +122,13 @@ class RenderSettings:
             raise ValueError(f"background_color must be 3 finite numbers, got {self.background_color!r}")
         if not _finite(self.thesis_reflection) or self.thesis_reflection < 0:
             raise ValueError(f"thesis_reflection must be >= 0, got {self.thesis_reflection!r}")
+        if self.sun_shadows not in (True, False):
+            raise ValueError(f"sun_shadows must be True or False, got {self.sun_shadows!r}")
+        size = self.shadow_map_size
+        if isinstance(size, bool) or not isinstance(size, int) or not 256 <= size <= 8192 or size & (size - 1):
+            raise ValueError(f"shadow_map_size must be a power of two from 256 to 8192, got {size!r}")
+        if not _finite(self.shadow_softness) or not 0 <= self.shadow_softness <= 16:
+            raise ValueError(f"shadow_softness must be 0 … 16 shadow-map texels, got {self.shadow_softness!r}")
         return self
 
     def copy(self, **changes) -> RenderSettings:

@@ -25,3 +25,19 @@ float fresnel_dielectric(float cos_i, float ior) {
     float rp = (ior * cos_i - cos_t) / (ior * cos_i + cos_t);
     return 0.5 * (rs * rs + rp * rp);
 }
+
+// Specular response of a GGX microfacet surface to a directional light of unit irradiance
+// (Walter et al. 2007 distribution, Smith height-correlated visibility of Heitz 2014, Schlick
+// Fresnel): D * Vis * F * max(0, n.l).  The roughness is clamped so a sharp lobe stays finite.
+vec3 ggx_sun_specular(vec3 n, vec3 v, vec3 l, vec3 f0, float roughness) {
+    float a = max(roughness * roughness, 2e-3);
+    float a2 = a * a;
+    vec3 h = normalize(v + l);
+    float nl = max(dot(n, l), 0.0);
+    float nv = max(dot(n, v), 1e-4);
+    float nh = max(dot(n, h), 0.0);
+    float d = nh * nh * (a2 - 1.0) + 1.0;
+    float D = a2 / (PI * d * d);
+    float vis = 0.5 / (nl * sqrt(nv * nv * (1.0 - a2) + a2) + nv * sqrt(nl * nl * (1.0 - a2) + a2) + 1e-7);
+    return fresnel_schlick(f0, max(dot(v, h), 0.0)) * (D * vis * nl);
+}

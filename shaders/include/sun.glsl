@@ -1,0 +1,50 @@
+// The probe's sun as a directional light (SUN_LIGHT), optionally with a shadow map (SUN_SHADOWS).
+//
+// Units (relightviewer.lighting.sunlight): u_sun_e is the sun's irradiance at normal incidence,
+// E_sun = L_sun * Omega_sun, in probe radiance units x sr; a surface of normal n receives
+// max(0, n.s) E_sun, in the same units as the SH irradiance of the sun-free remainder, so the
+// two add.  u_sun_l = E_sun / Omega_sun is the disc's radiance, drawn where a view or mirror
+// ray falls inside the disc of angular radius acos(u_sun_cos_radius).
+//
+// Shadows: u_shadow_matrix maps world positions to shadow-map coordinates in [0, 1]^3 (an
+// orthographic projection along -s fitted to the scene, relightviewer.render.shadows); the map
+// is a depth texture with hardware depth comparison, so each tap is a 2x2 bilinear PCF; four
+// taps u_shadow_radius texels apart widen it to a smooth ~3x3-texel filter.  Acne is avoided by
+// the slope-scaled polygon offset of the depth pass plus a normal offset here (the lookup
+// point moves along the normal by u_shadow_normal_offset world units, times 0.25 + sin(theta)).
+// Points outside the map are lit.
+
+uniform vec3 u_sun_dir;           // world, unit, towards the sun
+uniform vec3 u_sun_e;             // irradiance at normal incidence
+uniform vec3 u_sun_l;             // disc radiance
+uniform float u_sun_cos_radius;   // cos of the disc's angular radius
+
+#if defined SUN_SHADOWS
+uniform sampler2DShadow u_shadow_map;
+uniform mat4 u_shadow_matrix;
+uniform float u_shadow_texel;          // 1 / map size
+uniform float u_shadow_radius;         // PCF tap offset, texels
+uniform float u_shadow_normal_offset;  // world units
+
+float sun_visibility(vec3 p, vec3 n) {
+    float c = clamp(dot(n, u_sun_dir), 0.0, 1.0);
+    vec3 q = p + n * (u_shadow_normal_offset * sqrt(1.0 - c * c) + 0.25 * u_shadow_normal_offset);
+    vec3 s = (u_shadow_matrix * vec4(q, 1.0)).xyz;
+    float o = u_shadow_radius * u_shadow_texel;
+    float v = texture(u_shadow_map, vec3(s.xy + vec2(-o, -o), s.z))
+            + texture(u_shadow_map, vec3(s.xy + vec2(o, -o), s.z))
+            + texture(u_shadow_map, vec3(s.xy + vec2(-o, o), s.z))
+            + texture(u_shadow_map, vec3(s.xy + vec2(o, o), s.z));
+    bool inside = all(greaterThanEqual(s, vec3(0.0))) && all(lessThanEqual(s, vec3(1.0)));
+    return inside ? 0.25 * v : 1.0;
+}
+#else
+float sun_visibility(vec3 p, vec3 n) {
+    return 1.0;
+}
+#endif
+
+// The disc's radiance along a world direction (0 outside the disc).
+vec3 sun_disc(vec3 d) {
+    return dot(d, u_sun_dir) >= u_sun_cos_radius ? u_sun_l : vec3(0.0);
+}
