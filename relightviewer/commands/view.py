@@ -19,7 +19,9 @@ In the window:
   mouse wheel          zoom                      R                       reset the camera
   F12                  screenshot (PNG; EXR of the linear HDR frame if ticked in the panel)
   Ctrl+Q               quit
-The panel has exposure and gamma sliders, the probe switch, the wall-texture switch
+The panel has exposure (with an "auto" button: Reinhard's key value, the frame's log-average
+luminance mapped to mid-grey 0.18, also used at start when no --exposure is given) and gamma
+sliders, the probe switch, the wall-texture switch
 (radiance | reflectance | texture | compare), material, environment rotation, tone mapper and
 the HDR value under the cursor; Light > Blend / time of day mixes two probes with a weight
 (a sunny and an overcast sky give a hazy one) and slides through the scene's day of probes
@@ -66,7 +68,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="model to show (OBJ, glTF/GLB, PLY) or a scene folder / scene.json")
     parser.add_argument("--texture", type=Path, metavar="F",
                         help="hand-made wall texture (PNG/JPEG, sRGB) replacing the scene's")
-    parser.add_argument("--exposure", type=float, default=0.0, metavar="E", help="exposure in stops (default 0)")
+    parser.add_argument("--exposure", type=float, default=None, metavar="E",
+                        help="exposure in stops (default: automatic, from the first frame: its log-average "
+                             "luminance mapped to mid-grey 0.18, the brightest 1%% left out; the panel's "
+                             "'auto' button does it again)")
     parser.add_argument("--gamma", type=float, default=2.2, metavar="G", help="display gamma > 0 (default 2.2)")
     parser.add_argument("--window", choices=WINDOWS, default=None,
                         help="window library (default: pyglet, or without a display one offscreen picture "
@@ -83,7 +88,7 @@ def run(args) -> int:
 
     if not args.gamma > 0:
         raise InputError(f"--gamma must be > 0, got {args.gamma}")
-    if args.exposure != args.exposure or abs(args.exposure) == float("inf"):
+    if args.exposure is not None and (args.exposure != args.exposure or abs(args.exposure) == float("inf")):
         raise InputError(f"--exposure must be a finite number of stops, got {args.exposure}")
     for name in ("probe", "model", "texture", "script"):
         path = getattr(args, name)

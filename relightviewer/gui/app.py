@@ -52,7 +52,8 @@ class ViewerOptions:
     probe: Path | None = None
     model: Path | None = None
     texture: Path | None = None
-    exposure: float = 0.0
+    #: stops; None: set from the first complete frame (Reinhard's key value, the *auto* button)
+    exposure: float | None = None
     gamma: float = 2.2
     window: str = "pyglet"
     size: tuple[int, int] = (1280, 720)
@@ -90,7 +91,8 @@ class ViewerApp(mglw.WindowConfig):
         self._connect_clipboard()
         self.backend = RendererBackend(self.ctx)
         inputs = [p for p in (opts.probe, opts.model, opts.texture) if p is not None]
-        settings = RenderSettings(exposure=opts.exposure, gamma=opts.gamma).validate()
+        exposure = 0.0 if opts.exposure is None else opts.exposure
+        settings = RenderSettings(exposure=exposure, gamma=opts.gamma).validate()
         self.state = AppState(self.backend, settings=settings, camera=self.backend.framed_camera(),
                               inputs=inputs + list(opts.extra_inputs))  # fmt: skip
         self.state.set_view_size(*self.wnd.buffer_size)
@@ -104,6 +106,8 @@ class ViewerApp(mglw.WindowConfig):
                     previous = getattr(self.state, action)(path, after=previous)
                 except RelightError as exc:
                     self.state.error(str(exc))
+        if opts.exposure is None:  # expose the first frame that shows what was asked for
+            self.state.request_auto_exposure(after=previous)
         self._closed = False
         #: the process exit status run_viewer returns (1 when a test script timed out)
         self.exit_status = 0
@@ -146,6 +150,12 @@ class ViewerApp(mglw.WindowConfig):
             state.error(str(exc))
             state.settings.probe = self.backend.current_probe()
             self.backend.render(state.camera, state.settings, buf_w, buf_h, self.wnd.fbo)
+        if state.auto_exposure_due():
+            try:
+                state.apply_auto_exposure(self.backend.read_hdr())
+            except RelightError as exc:
+                state.auto_exposure_pending = False
+                state.error(str(exc))
         self._update_readout()
         request = state.take_pending_screenshot()
         if request is not None:
@@ -172,7 +182,7 @@ class ViewerApp(mglw.WindowConfig):
         this frame — 3D view and panel — and quit."""
         if self.grab_window_to is not None or self.state.quit_requested:
             return
-        waiting = bool(self.state.jobs)
+        waiting = bool(self.state.jobs) or self.state.auto_exposure_pending
         if waiting and time.monotonic() > self._snapshot_deadline:
             print(f"relightviewer view: still loading after {self.options.snapshot_timeout:.0f} s; "
                   "saving what is shown", file=sys.stderr)  # fmt: skip

@@ -175,6 +175,11 @@ class JobRunner:
         """Jobs still running, oldest first."""
         return [j for j in self._jobs if j.running]
 
+    def holds(self, job: Job) -> bool:
+        """Whether ``job`` is still here: running, or finished but not yet handed back by
+        :meth:`poll` (its ``on_done`` not yet applied)."""
+        return job in self._jobs
+
     def poll(self) -> list[Job]:
         """Remove finished jobs, call their ``on_done`` (main thread) in submission order — a
         job submitted ``after`` another waits for it — and return them."""

@@ -247,6 +247,10 @@ class AppState:
         self.day_info: str = ""
         self._day_job: Job | None = None
         self._hour_job: Job | None = None
+        #: auto exposure (Reinhard's key value) from the next complete frame; the panel's line
+        self.auto_exposure_pending = False
+        self._auto_exposure_after: Job | None = None
+        self.auto_exposure_info = ""
 
     # -- messages ----------------------------------------------------------------------------
     def info(self, text: str) -> None:
@@ -269,9 +273,43 @@ class AppState:
     def set_exposure(self, stops: float) -> None:
         """Exposure in stops, clamped to :data:`EXPOSURE_RANGE` (a uniform update, no CPU work)."""
         value = _clamp(stops, *EXPOSURE_RANGE)
+        self.auto_exposure_pending, self.auto_exposure_info = False, ""  # the user's choice wins
         if value != self.settings.exposure:
             self.settings.exposure = value
             self._changed()
+
+    def request_auto_exposure(self, after: Job | None = None) -> None:
+        """Set the exposure from the next complete frame (the panel's *auto* button; at start-up
+        when no ``--exposure`` was given): the window reads that frame's HDR values back and
+        calls :meth:`apply_auto_exposure`.  ``after``: a load whose result must be shown first
+        (the files given on the command line), so the exposure fits what the user asked to see."""
+        self.auto_exposure_pending = True
+        self._auto_exposure_after = after
+
+    def auto_exposure_due(self) -> bool:
+        """Whether the frame just drawn is the one to expose from (a request is pending and the
+        load it waits for, if any, has been applied)."""
+        if not self.auto_exposure_pending:
+            return False
+        after = self._auto_exposure_after
+        return after is None or not self.runner.holds(after)
+
+    def apply_auto_exposure(self, hdr) -> float | None:
+        """Set the exposure from a linear HDR frame ``(H, W, 3)`` with Reinhard's key-value rule
+        (:func:`relightviewer.gui.auto_exposure.key_value_exposure`: key 0.18, the brightest
+        1 % left out), clamped to :data:`EXPOSURE_RANGE`.  Returns the exposure set, or None
+        (a black frame: the exposure stays).  Clears the pending request either way."""
+        from relightviewer.gui.auto_exposure import IGNORE_BRIGHTEST, KEY_VALUE, key_value_exposure
+
+        self.auto_exposure_pending = False
+        self._auto_exposure_after = None
+        found = key_value_exposure(hdr, KEY_VALUE, IGNORE_BRIGHTEST)
+        if found is None:
+            self.info("auto exposure: the frame is black, exposure left as it was")
+            return None
+        self.set_exposure(found.exposure)
+        self.auto_exposure_info = f"auto: log-average {found.log_average:.3g} -> {KEY_VALUE}"
+        return self.settings.exposure
 
     def set_gamma(self, gamma: float) -> None:
         """Display gamma, clamped to :data:`GAMMA_RANGE`."""
@@ -961,4 +999,6 @@ class AppState:
             "hour": self.hour,
             "hour_shown": self.hour_shown,
             "day_info": self.day_info,
+            "auto_exposure_pending": self.auto_exposure_pending,
+            "auto_exposure_info": self.auto_exposure_info,
         }
