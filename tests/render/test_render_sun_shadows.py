@@ -1,0 +1,230 @@
+"""Sun shadows: the probe's sun as a shadowed directional light, its energy taken out of the probe.
+
+Physics checked (EGL, llvmpipe):
+
+* an unshadowed plane gets the same irradiance with the sun split out (SH of the sun-free
+  remainder + the directional sun) as the exact irradiance of the full probe (brute-force sum
+  over its pixels) — within 0.1 % (measured ≤ 0.03 %) on planes whose horizon is more than
+  2.5 sun radii from the sun (a disc cut by the horizon is not a directional light), where
+  order-2 SH of the full probe itself is 0.2–43 % off (it rings around a sun);
+* a point behind an occluder is darker by exactly the sun's share ``ρ/π · cos θ · E_sun``;
+* the background still shows the sun: the disc at its radiance ``E_sun / Ω_sun``;
+* shadows off, or a probe without a sun, draws the frame of before (same programs, same pixels).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from relightviewer.diffuse.sun import detect_sun
+from relightviewer.probe.layouts import latlong_directions, latlong_solid_angles
+from relightviewer.render import OrbitCamera, RenderSettings
+from relightviewer.render.lighting import split_probe_sun
+from relightviewer.scene import Material, Scene
+from relightviewer.scene.procedural import quad
+
+pytestmark = pytest.mark.gl
+
+ALBEDO = (0.7, 0.6, 0.5)
+SUN_DIR = np.array([1.0, 1.0, 0.0]) / np.sqrt(2.0)  # 45° above the horizon, towards +X
+SUN_RADIUS = np.radians(2.0)
+SUN_RADIANCE = np.array([4000.0, 3600.0, 3000.0])
+
+
+def _sunny_probe(smooth_fn, sun_dir=SUN_DIR, height=128) -> np.ndarray:
+    """A smooth sky plus a sun disc of radius 2° carrying about 80 % of the power."""
+    d = latlong_directions(height)
+    sky = 0.5 * smooth_fn(d)
+    disc = (d @ sun_dir) >= np.cos(SUN_RADIUS)
+    sky[disc] += SUN_RADIANCE
+    return sky.astype(np.float32)
+
+
+def _exact_irradiance(latlong: np.ndarray, n: np.ndarray) -> np.ndarray:
+    d = latlong_directions(latlong.shape[0])
+    w = latlong_solid_angles(latlong.shape[0]) * np.maximum(d @ n, 0.0)
+    return np.einsum("hw,hwc->c", w, latlong.astype(np.float64))
+
+
+def _facing_quad(n: np.ndarray, size: float = 2.0):
+    helper = np.array([0.0, 1.0, 0.0]) if abs(n[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    u = np.cross(helper, n)
+    u /= np.linalg.norm(u)
+    v = np.cross(n, u)
+    return quad("quad", -(u + v) * size / 2, size * u, size * v, Material("m", "diffuse", albedo=ALBEDO))
+
+
+def _camera_facing(n: np.ndarray) -> OrbitCamera:
+    el = np.degrees(np.arcsin(np.clip(n[1], -1, 1)))
+    az = np.degrees(np.arctan2(n[0], n[2]))
+    return OrbitCamera(azimuth=az, elevation=el, distance=4.0, target=(0.0, 0.0, 0.0), fov_y=30.0, max_elevation=89.9)
+
+
+def _project(cam: OrbitCamera, p, w: int, h: int) -> tuple[int, int]:
+    """World point → (row, col) of the pixel it falls in (row 0 = top)."""
+    clip = cam.view_projection(w / h).astype(np.float64) @ np.append(np.asarray(p, np.float64), 1.0)
+    ndc = clip[:2] / clip[3]
+    col = int((ndc[0] * 0.5 + 0.5) * w)
+    row = int((1.0 - (ndc[1] * 0.5 + 0.5)) * h)
+    return row, col
+
+
+NORMALS = [(0, 1, 0), (1, 0.2, 0), (0.3, 0.5, 0.8), (-1, 0.1, 0.2), (0.3, 0, 1)]
+
+
+def test_unshadowed_plane_same_irradiance_with_sun_split_out(renderer, smooth_fn):
+    """Split (remainder SH + directional sun, shadow map on) vs exact irradiance of the full
+    probe: within 0.1 % (stated tolerance); the full probe's plain SH is the worse of the two."""
+    probe = _sunny_probe(smooth_fn)
+    sun = detect_sun(probe)
+    assert sun is not None and sun.power_fraction > 0.5
+    renderer.set_probe("sunny", probe)
+    errors_split, errors_sh = [], []
+    for normal in NORMALS:
+        n = np.asarray(normal, np.float64)
+        n /= np.linalg.norm(n)
+        # the horizon of every plane tested is more than two sun radii from the sun
+        assert abs(float(n @ SUN_DIR)) > np.sin(2.5 * SUN_RADIUS)
+        renderer.set_scene(Scene("quad", [_facing_quad(n)]))
+        cam = _camera_facing(n)
+        expected = np.asarray(ALBEDO) * _exact_irradiance(probe, n) / np.pi
+        got = {}
+        for shadows in (True, False):
+            renderer.render(cam, RenderSettings(sun_shadows=shadows), 48, 48)
+            got[shadows] = renderer.read_hdr()[18:30, 18:30].reshape(-1, 3).astype(np.float64)
+        assert renderer.last_lighting["shadows"] is False
+        # the split frame is uniform (no acne: the plane does not shadow itself)
+        assert np.ptp(got[True], axis=0).max() <= 1e-4 * got[True].max()
+        errors_split.append(np.abs(got[True].mean(0) / expected - 1).max())
+        errors_sh.append(np.abs(got[False].mean(0) / expected - 1).max())
+    assert max(errors_split) < 1e-3, errors_split  # measured ≤ 0.03 %
+    assert max(errors_sh) > 3 * max(errors_split), (errors_sh, errors_split)
+
+
+def test_point_behind_an_occluder_is_darker_by_the_suns_share(renderer, smooth_fn):
+    """A wall (x = 0, 4 m high) on a ground plane, the sun 45° up towards +X: the ground behind
+    the wall (−4 < x < 0) loses exactly ρ/π · cos θ · E_sun, the ground in front keeps it."""
+    probe = _sunny_probe(smooth_fn)
+    _, rem_sh, sun = split_probe_sun(probe, "latlong", window=None)
+    ground = quad("ground", (-10, 0, 10), (20, 0, 0), (0, 0, -20), Material("g", "diffuse", albedo=ALBEDO))
+    wall = quad("wall", (0, 0, 3), (0, 0, -6), (0, 4, 0), Material("w", "diffuse", albedo=ALBEDO))
+    renderer.set_scene(Scene("wall", [ground, wall]))
+    renderer.set_probe("sunny", probe)
+    w = h = 160
+    cam = OrbitCamera(azimuth=0.0, elevation=89.9, distance=30.0, target=(0, 0, 0), fov_y=40.0, max_elevation=89.9)
+    renderer.render(cam, RenderSettings(sun_shadows=True), w, h)
+    assert renderer.last_lighting == {"probes": ("sunny (sun split off)",), "weight": 0.0, "sun": True,
+                                      "shadows": True}
+    hdr = renderer.read_hdr().astype(np.float64)
+    up = np.array([0.0, 1.0, 0.0])
+    from relightviewer.render.lighting import sh9_irradiance
+
+    e_rem = sh9_irradiance(rem_sh, up)
+    e_sun = float(up @ sun.direction) * np.asarray(sun.irradiance)
+    albedo = np.asarray(ALBEDO)
+
+    def at(x, z):
+        return hdr[_project(cam, (x, 0.0, z), w, h)]
+
+    for z in (-2.0, 0.0, 1.5):
+        for x in (-3.3, -2.0, -0.8):   # in the shadow
+            np.testing.assert_allclose(at(x, z), albedo * e_rem / np.pi, rtol=2e-3)
+        for x in (0.8, 3.0, -5.0):     # lit: in front of the wall, beyond the shadow's end
+            np.testing.assert_allclose(at(x, z), albedo * (e_rem + e_sun) / np.pi, rtol=2e-3)
+    # the lit ground is within 0.5 % of the full probe's exact irradiance (nothing shadows it)
+    np.testing.assert_allclose(at(3.0, 0.0), albedo * _exact_irradiance(probe, up) / np.pi, rtol=5e-3)
+    # and the sun's share is most of it: the shadow is clearly darker
+    assert (at(-2.0, 0.0) < 0.5 * at(3.0, 0.0)).all()
+
+
+def test_background_shows_the_sun_disc(renderer, smooth_fn):
+    probe = _sunny_probe(smooth_fn)
+    sun = detect_sun(probe)
+    renderer.set_probe("sunny", probe)
+    el = np.degrees(np.arcsin(SUN_DIR[1]))
+    az = np.degrees(np.arctan2(SUN_DIR[0], SUN_DIR[2]))
+    # the camera sits on the far side so that it looks along +SUN_DIR at the sun
+    cam = OrbitCamera(azimuth=az + 180.0, elevation=-el, distance=5.0, target=(0, 0, 0), fov_y=20.0)
+    renderer.render(cam, RenderSettings(sun_shadows=True, show_model=False), 64, 64)
+    assert renderer.last_lighting["sun"] is True
+    hdr = renderer.read_hdr().astype(np.float64)
+    disc = sun.irradiance / sun.solid_angle + sun.fill
+    np.testing.assert_allclose(hdr[32, 32], disc, rtol=0.05)  # the centre of the view: the disc
+    assert hdr[2, 2].max() < 10.0                                  # 13° off: the sky
+    # the disc holds the sun's power: Σ (L − sky) Δω over the frame ≈ E_sun
+    d = cam.pixel_directions(64, 64)
+    fov = np.radians(20.0)
+    pixel_sr = (2 * np.tan(fov / 2) / 64) ** 2 * (d @ cam.basis()[2]) ** 3
+    excess = np.clip(hdr - sun.fill, 0, None) * (hdr.max(axis=2, keepdims=True) > 100)
+    np.testing.assert_allclose((excess * pixel_sr[..., None]).sum((0, 1)), sun.irradiance, rtol=0.1)
+
+
+def test_shadows_off_is_the_previous_frame(renderer, smooth_fn, smooth_probe):
+    n = np.array([0.3, 0.5, 0.8])
+    n /= np.linalg.norm(n)
+    glass = _facing_quad(n, 1.0)
+    glass.material = Material("glass", "glass")
+    scene = Scene("two", [_facing_quad(n), glass])
+    renderer.set_scene(scene)
+    cam = _camera_facing(n)
+    renderer.set_probe("sunny", _sunny_probe(smooth_fn))
+    renderer.render(cam, RenderSettings(), 40, 40)
+    before = renderer.read_hdr()
+    programs_before = renderer.compiled_defines
+    renderer.render(cam, RenderSettings(sun_shadows=True), 40, 40)
+    assert not np.array_equal(renderer.read_hdr(), before)
+    renderer.render(cam, RenderSettings(sun_shadows=False), 40, 40)
+    np.testing.assert_array_equal(renderer.read_hdr(), before)
+    # a probe without a sun: shadows on changes nothing, and no sun variant is compiled for it
+    renderer.set_probe("smooth", smooth_probe)
+    renderer.render(cam, RenderSettings(), 40, 40)
+    plain = renderer.read_hdr()
+    n_programs = len(renderer.compiled_defines)
+    renderer.render(cam, RenderSettings(sun_shadows=True), 40, 40)
+    np.testing.assert_array_equal(renderer.read_hdr(), plain)
+    assert len(renderer.compiled_defines) == n_programs
+    assert renderer.last_lighting["sun"] is False
+    assert all("SUN_LIGHT" not in dict(d) for f, d in programs_before)
+
+
+def test_shadow_map_is_kept_until_the_sun_moves(renderer, smooth_fn):
+    probe = _sunny_probe(smooth_fn)
+    ground = quad("ground", (-5, 0, 5), (10, 0, 0), (0, 0, -10), Material("g", "diffuse"))
+    renderer.set_scene(Scene("g", [ground]))
+    renderer.set_probe("sunny", probe)
+    cam = OrbitCamera(azimuth=10.0, elevation=40.0, distance=12.0, target=(0, 0, 0))
+    s = RenderSettings(sun_shadows=True)
+    renderer.render(cam, s, 32, 32)
+    passes = renderer.stats["shadow_passes"]
+    splits = renderer.stats["sun_splits"]
+    cam.azimuth = 40.0
+    renderer.render(cam, s, 32, 32)
+    assert renderer.stats["shadow_passes"] == passes and renderer.stats["sun_splits"] == splits
+    renderer.render(cam, s.copy(env_yaw=30.0), 32, 32)   # the sun turns with the environment
+    assert renderer.stats["shadow_passes"] == passes + 1
+
+
+@pytest.mark.parametrize("kind", ["mirror", "glass", "glossy"])
+def test_shiny_materials_reflect_the_split_sun(renderer, smooth_fn, kind):
+    """Every material variant compiles with the sun, shadows and a blend, and a shiny plane
+    facing the mirror direction of the sun shows it (disc or GGX highlight), finite."""
+    n = np.array([0.0, 1.0, 0.0])
+    plane = _facing_quad(n, 4.0)
+    plane.material = Material("shiny", kind, roughness=0.2)
+    renderer.set_scene(Scene("shiny", [plane]))
+    probe = _sunny_probe(smooth_fn)
+    renderer.set_probe("sunny", probe)
+    renderer.set_probe("sunny too", probe)
+    # the camera sees the plane along the sun's mirror direction: eye = reflect(-s)
+    el = np.degrees(np.arcsin(SUN_DIR[1]))
+    cam = OrbitCamera(azimuth=-90.0, elevation=el, distance=4.0, target=(0, 0, 0), fov_y=20.0)
+    renderer.render(cam, RenderSettings(sun_shadows=False), 32, 32)
+    whole = renderer.read_hdr()[16, 16].astype(np.float64)
+    renderer.set_blend("sunny", "sunny too", 0.5)
+    renderer.render(cam, RenderSettings(sun_shadows=True), 32, 32)
+    assert renderer.last_lighting["shadows"] and len(renderer.last_lighting["probes"]) == 2
+    split = renderer.read_hdr().astype(np.float64)
+    assert np.isfinite(split).all()
+    # the sun's reflection is there in both (it carries most of the light at this pixel)
+    assert split[16, 16].max() > 20.0 and whole.max() > 20.0
