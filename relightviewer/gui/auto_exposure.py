@@ -95,8 +95,8 @@ def _luminance_samples(hdr: np.ndarray, max_samples: int, mask: np.ndarray | Non
     return lum[np.isfinite(lum) & (lum > 0)]
 
 
-def log_average_luminance(hdr: np.ndarray, ignore_brightest: float = IGNORE_BRIGHTEST,
-                          max_samples: int = 1 << 18, mask: np.ndarray | None = None) -> tuple[float, int] | None:  # fmt: skip
+def log_average_luminance(hdr: np.ndarray, ignore_brightest: float = IGNORE_BRIGHTEST, max_samples: int = 1 << 18,
+                          mask: np.ndarray | None = None) -> tuple[float, int] | None:  # fmt: skip
     """Geometric-mean luminance of a linear HDR frame (Reinhard et al. 2002, eq. 1).
 
     Parameters
@@ -129,7 +129,8 @@ def log_average_luminance(hdr: np.ndarray, ignore_brightest: float = IGNORE_BRIG
 
 
 def key_value_exposure(hdr: np.ndarray, key: float = KEY_VALUE, ignore_brightest: float = IGNORE_BRIGHTEST,
-                       max_samples: int = 1 << 18, mask: np.ndarray | None = None) -> KeyValueExposure | None:  # fmt: skip
+                       max_samples: int = 1 << 18,
+                       mask: np.ndarray | None = None) -> KeyValueExposure | None:  # fmt: skip
     """The exposure that maps the frame's log-average luminance to ``key``.
 
     ``exposure = log2(key / L̄)`` with ``L̄`` from :func:`log_average_luminance` (the brightest

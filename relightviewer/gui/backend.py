@@ -18,9 +18,10 @@ import numpy as np
 from relightviewer.errors import InputError
 from relightviewer.render.camera import OrbitCamera
 from relightviewer.render.renderer import SceneRenderer
+from relightviewer.render.settings import RenderSettings
 from relightviewer.scene import Material, Scene, default_scene, load_model, load_scene, load_texture
 
-__all__ = ["RendererBackend", "PreparedProbe", "prepare_probe_image"]
+__all__ = ["RendererBackend", "PreparedProbe", "PreparedDay", "PreparedSunSplit", "prepare_probe_image"]
 
 
 @dataclass
@@ -30,6 +31,35 @@ class PreparedProbe:
     name: str
     cube: np.ndarray  # (6, N, N, 3) float32
     irradiance_sh: np.ndarray  # (9, 3) float32
+
+
+@dataclass
+class PreparedDay:
+    """The scene's day of probes ready for upload: the :class:`~relightviewer.lighting.TimeOfDay`
+    and its sun-free remainders as cube maps (converted in the worker, uploaded once)."""
+
+    day: object  # TimeOfDay
+    cubes: list  # (6, N, N, 3) float32 per probe, in day order
+
+    @property
+    def names(self):
+        return self.day.names
+
+    def at(self, hour: float, clamp: bool = False):
+        return self.day.at(hour, clamp=clamp)
+
+
+@dataclass
+class PreparedSunSplit:
+    """A probe's sun split off in a worker (:func:`relightviewer.render.lighting.split_probe_sun`):
+    the sun-free remainder cube and its SH irradiance, or all ``None`` besides the name when the
+    probe has no detected sun."""
+
+    name: str
+    cube: np.ndarray | None
+    irradiance_sh: np.ndarray | None
+    sun: object  # SunInfo or None
+    version: int = 0  # of the upload it was computed from
 
 
 def _scaled(progress, lo: float, hi: float):
@@ -100,6 +130,19 @@ class RendererBackend:
         self._detached: dict = {}
         #: CPU copies of the probes uploaded through add_probe (blend sources): name -> PreparedProbe
         self._prepared: dict[str, PreparedProbe] = {}
+        #: per uploaded whole probe: True / False once its sun was looked for (sun shadows)
+        self._sun: dict[str, bool] = {}
+        self._versions: dict[str, int] = {}  # bumped per upload under a name (stale splits are dropped)
+        #: the time of day on the GPU (the day's remainders uploaded once, see set_time_of_day),
+        #: its probe name in the switch and the last LightingState shown
+        self._day_names: list[str] = []
+        self._time_name: str | None = None
+        self._time_state = None
+        #: the GPU blend (renderer.set_blend): its probe name in the switch and (a, b, weight)
+        self._blend_name: str | None = None
+        self._blend: tuple[str, str, float] | None = None
+        #: the derived probe (time of day or blend) the renderer's own mix shows, or None
+        self._mode: str | None = None
 
     # -- queries -------------------------------------------------------------------------------
     @property
@@ -111,6 +154,8 @@ class RendererBackend:
         return names + [n for n in self._detached if n not in names]
 
     def current_probe(self) -> str | None:
+        if self._mode is not None:
+            return self._mode
         return self.renderer.probe_name
 
     def probe_ready(self, name: str) -> bool:
@@ -163,8 +208,58 @@ class RendererBackend:
                                 select=select)  # fmt: skip
         self._uploaded.add(prepared.name)
         self._prepared[prepared.name] = prepared
+        self._sun.pop(prepared.name, None)  # a new probe under that name: its sun is unknown
+        self._versions[prepared.name] = self._versions.get(prepared.name, 0) + 1
+        if select:
+            self._mode = None
         self.revision += 1
         return prepared.name
+
+    # -- the sun (sun shadows) -------------------------------------------------------------------
+    def has_sun_api(self) -> bool:
+        """Whether the renderer lights a split-off sun as a directional light with shadows."""
+        return hasattr(self.renderer, "set_sun_split") and hasattr(RenderSettings(), "sun_shadows")
+
+    def sun_status(self, name: str | None = None) -> bool | None:
+        """Whether probe ``name`` (default: the current lighting) has a detected sun: True /
+        False, or None while nobody has looked (:meth:`prepare_sun_split` in a worker)."""
+        name = self.current_probe() if name is None else name
+        if name is not None and name == self._time_name:
+            return self._time_state is not None and self._time_state.sun is not None
+        if name is not None and name == self._blend_name and self._blend is not None:
+            found = [self._sun.get(n) for n in self._blend[:2]]
+            return True if True in found else (None if None in found else False)
+        return self._sun.get(name)
+
+    def prepare_sun_split(self, name: str, progress) -> PreparedSunSplit:
+        """Split the sun off probe ``name`` (worker thread): detect it, take it out, the
+        remainder as a cube with its SH irradiance (~0.15 s for a 512×256 sky)."""
+        from relightviewer.render.lighting import split_probe_sun
+
+        version = self._versions.get(name, 0)
+        prepared = self._prepared.get(name)
+        if prepared is not None:
+            image, layout = prepared.cube, "cube"
+        else:
+            source = self._source(name)
+            progress(0.0, f"reading {source.file.name if source.file else name}")
+            image, layout = source.load()
+        progress(0.3, "looking for the sun")
+        cube, sh, sun = split_probe_sun(image, layout, self.renderer.cube_size if layout != "cube" else None,
+                                        getattr(self.renderer, "sh_window", "dering"))  # fmt: skip
+        progress(1.0, "sun split off" if sun is not None else "no sun")
+        return PreparedSunSplit(name, cube, sh, sun, version)
+
+    def set_sun_split(self, prepared: PreparedSunSplit) -> bool:
+        """Hand a worker's sun split to the renderer (main thread; uploads the remainder cube).
+        Returns whether the probe has a sun.  A probe that is not uploaded (any more) is skipped."""
+        if not self.renderer.is_uploaded(prepared.name) or prepared.version != self._versions.get(prepared.name, 0):
+            return False  # gone, or replaced meanwhile (a blend's next weight): the next check redoes it
+        self.renderer.set_sun_split(prepared.name, prepared.cube, prepared.sun, irradiance_sh=prepared.irradiance_sh,
+                                    layout="cube")  # fmt: skip
+        self._sun[prepared.name] = prepared.sun is not None
+        self.revision += 1
+        return prepared.sun is not None
 
     # -- blends and time of day (CPU halves run in workers) --------------------------------------
     def prepared_probe(self, name: str, progress) -> PreparedProbe:
@@ -188,6 +283,34 @@ class RendererBackend:
         sh = blend_irradiance(a.irradiance_sh, b.irradiance_sh, weight)
         return PreparedProbe(name, cube, np.asarray(sh, dtype=np.float32))
 
+    def show_blend(self, a: PreparedProbe, b: PreparedProbe, weight: float, name: str) -> str:
+        """Light with ``(1 − weight)·a + weight·b`` on the GPU (main thread):
+        :meth:`SceneRenderer.set_blend` mixes the two uploaded cubes per pixel and blends their SH
+        irradiance (linearity) — nothing converted, nothing uploaded once both are on the GPU; with
+        sun shadows the blend has one sun (moved between the two).  Shown under ``name`` in
+        the probe switch.  A renderer without ``set_blend`` gets the CPU blend uploaded
+        (:meth:`blend_prepared`)."""
+        if not hasattr(self.renderer, "set_blend"):
+            return self.add_probe(self.blend_prepared(a, b, weight, name))
+        for p in (a, b):
+            if not self.renderer.is_uploaded(p.name):
+                self.add_probe(p, select=False)
+        self.renderer.set_blend(a.name, b.name, float(weight))
+        self._blend, self._blend_name, self._mode = (a.name, b.name, float(weight)), name, name
+        self._uploaded.add(name)
+        self.revision += 1
+        return name
+
+    def sun_sources(self, name: str | None) -> list[str]:
+        """The uploaded probes whose sun split a frame lit by ``name`` needs (a blend: both)."""
+        if name is None:
+            return []
+        if name == self._time_name:
+            return []  # the day's remainders come with their suns
+        if name == self._blend_name and self._blend is not None:
+            return list(self._blend[:2])
+        return [name]
+
     def probe_times(self) -> dict[str, float]:
         """``{probe name: capture hour}`` of the scene's probes that carry a time (the
         time-of-day slider's range)."""
@@ -198,13 +321,46 @@ class RendererBackend:
 
     def prepare_time_of_day(self, progress):
         """The scene's day of probes (:meth:`relightviewer.lighting.TimeOfDay.from_scene`: each
-        probe's sun split off, the solar path fitted) — worker thread, ~0.1–1 s."""
+        probe's sun split off, the solar path fitted) — worker thread, ~0.1–1 s.  With the
+        renderer's sun light the sun-free remainders are also converted to cube maps here
+        (a :class:`PreparedDay`), so uploading them (:meth:`set_time_of_day`) is all the main
+        thread does, once."""
         from relightviewer.lighting import TimeOfDay
+        from relightviewer.render.lighting import probe_to_cube
 
         scene = self.renderer.scene
         if scene is None:
             raise InputError("no scene, so no time of day")
-        return TimeOfDay.from_scene(scene, progress=progress)
+        day = TimeOfDay.from_scene(scene, progress=_scaled(progress, 0.0, 0.6))
+        if not self.has_sun_api():
+            return day
+        cubes = []
+        for k, remainder in enumerate(day.remainders):
+            progress(0.6 + 0.4 * k / len(day), f"cube map of {day.names[k]}")
+            cubes.append(probe_to_cube(remainder, "latlong", self.renderer.cube_size))
+        return PreparedDay(day, cubes)
+
+    def set_time_of_day(self, prepared: PreparedDay, name: str) -> None:
+        """Upload the day's remainders, each with its sun, once (main thread); the time-of-day
+        probe ``name`` then lights through :meth:`show_hour` without converting anything."""
+        self._day_names = self.renderer.set_time_of_day(prepared.day, prepared.cubes)
+        self._time_name, self._time_state = name, None
+        self.revision += 1
+
+    def show_hour(self, prepared: PreparedDay, hour: float):
+        """Light with the day at ``hour`` (main thread, ~0.1 ms of CPU): the interpolated state
+        (:meth:`TimeOfDay.at`) — two uploaded remainders cross-faded, their SH irradiance and the
+        one moved sun as the renderer's directional light (shadowed with sun shadows on).
+        Returns the :class:`~relightviewer.lighting.LightingState`."""
+        if not self._day_names:
+            raise InputError("the time of day is not uploaded yet")
+        state = prepared.at(hour, clamp=True)
+        self.renderer.set_lighting(state)
+        self._time_state = state
+        self._mode = self._time_name
+        self._uploaded.add(self._time_name)
+        self.revision += 1
+        return state
 
     def prepare_hour(self, day, hour: float, name: str, progress) -> tuple[PreparedProbe, object]:
         """The lighting at ``hour`` as a probe (worker thread): the cross-faded sun-free
@@ -245,6 +401,13 @@ class RendererBackend:
         old = self.renderer.scene
         released = set(old.probe_names()) if old is not None else set()
         self.renderer.set_scene(scene)  # releases the old scene's probes
+        for name in released:  # a new scene's probe of the same name is another sky
+            self._sun.pop(name, None)
+            self._versions[name] = self._versions.get(name, 0) + 1
+        self._time_name = self._time_state = self._mode = None
+        self._day_names = []
+        if self._blend is not None and not all(self.renderer.is_uploaded(n) for n in self._blend[:2]):
+            self._blend = self._blend_name = None
         self._detached = detached
         self._uploaded = (self._uploaded - released) | {self.renderer.probe_name}
         if carried is not None:
@@ -317,9 +480,36 @@ class RendererBackend:
         )
 
     # -- frames --------------------------------------------------------------------------------
+    def render_settings(self, settings: RenderSettings) -> RenderSettings:
+        """The settings the renderer draws a frame with: the panel's, except that the time of
+        day is lit through the renderer's own mix (``probe=None`` keeps it) and sun shadows
+        wait until the current probe's sun split is known (a worker computes it; the renderer
+        would otherwise split it on the main thread)."""
+        changes = {}
+        if settings.probe is not None and settings.probe == self._time_name:
+            if self._mode != self._time_name:  # selected again after another probe
+                if self._time_state is None:
+                    raise InputError("the time of day has not been computed yet")
+                self.renderer.set_lighting(self._time_state)
+                self._mode = self._time_name
+            changes["probe"] = None
+        elif settings.probe is not None and settings.probe == self._blend_name and self._blend is not None:
+            if self._mode != self._blend_name:
+                self.renderer.set_blend(*self._blend)
+                self._mode = self._blend_name
+            changes["probe"] = None
+        elif settings.probe is not None:
+            self._mode = None  # the renderer switches to that probe (ending its mix)
+        if getattr(settings, "sun_shadows", False):
+            name = settings.probe or self.current_probe()
+            if self.sun_status(name) is None:
+                changes["sun_shadows"] = False
+        return settings.copy(**changes) if changes else settings
+
     def render(self, camera, settings, width: int, height: int, fbo) -> None:
-        self.renderer.render(camera, settings, width, height, fbo=fbo)
-        self._uploaded.add(self.renderer.probe_name)
+        self.renderer.render(camera, self.render_settings(settings), width, height, fbo=fbo)
+        if self._mode is None:
+            self._uploaded.add(self.renderer.probe_name)
 
     def read_ldr(self) -> np.ndarray:
         return self.renderer.read_ldr()

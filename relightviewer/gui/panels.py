@@ -25,8 +25,8 @@ from relightviewer.gui.state import (
 )
 from relightviewer.render.settings import MATERIAL_OVERRIDES, SHADINGS, TONEMAPS, WALL_MODES
 
-__all__ = ["draw_ui", "draw_menu_bar", "draw_panel", "draw_parts", "draw_lighting_mix", "draw_dialog", "draw_jobs",
-           "PANEL_WIDTH"]  # fmt: skip
+__all__ = ["draw_ui", "draw_menu_bar", "draw_panel", "draw_parts", "draw_lighting_mix", "draw_sun_shadows",
+           "draw_dialog", "draw_jobs", "PANEL_WIDTH"]  # fmt: skip
 
 PANEL_WIDTH = 330
 _ERROR = imgui.ImVec4(1.0, 0.45, 0.4, 1.0)
@@ -151,6 +151,7 @@ def draw_panel(state: AppState) -> None:
     changed, value = imgui.checkbox("show environment", s.show_background)
     if changed:
         _guard(state, state.set_show_background, value)
+    draw_sun_shadows(state)
     draw_lighting_mix(state)
 
     imgui.separator_text("Surfaces")
@@ -200,6 +201,29 @@ def draw_panel(state: AppState) -> None:
     _draw_messages(state)
     imgui.pop_item_width()
     imgui.end()
+
+
+def draw_sun_shadows(state: AppState) -> None:
+    """The "sun shadows" checkbox: the probe's sun as a directional light with a shadow map;
+    disabled (with the reason as its tooltip) while the current probe has no detected sun."""
+    if not state.sun_shadows_supported():
+        return
+    on = bool(state.settings.sun_shadows)
+    available = state.sun_available()
+    imgui.begin_disabled(available is not True and not on)
+    changed, value = imgui.checkbox("sun shadows", on)
+    imgui.end_disabled()
+    _record(state, "sun_shadows", framed=False)
+    if available is False:
+        imgui.set_item_tooltip(f"no sun detected in probe {state.settings.probe!r} (an overcast sky): "
+                               "nothing casts a sharp shadow")  # fmt: skip
+    elif available is None:
+        imgui.set_item_tooltip("looking for the probe's sun ...")
+    else:
+        imgui.set_item_tooltip("the probe's sun as a directional light with a shadow map "
+                               "(its energy taken out of the probe, counted once)")  # fmt: skip
+    if changed:
+        _guard(state, state.set_sun_shadows, value)
 
 
 def draw_lighting_mix(state: AppState) -> None:

@@ -251,6 +251,9 @@ class AppState:
         self.auto_exposure_pending = False
         self._auto_exposure_after: Job | None = None
         self.auto_exposure_info = ""
+        #: sun look-ups running, by probe name
+        self._sun_jobs: dict[str, Job] = {}
+        self._sun_failed: set[str] = set()
 
     # -- messages ----------------------------------------------------------------------------
     def info(self, text: str) -> None:
@@ -354,6 +357,63 @@ class AppState:
             self.settings.show_background = bool(show)
             self._changed()
 
+    # -- sun shadows ---------------------------------------------------------------------------
+    def sun_shadows_supported(self) -> bool:
+        """Whether the renderer has the directional sun light with a shadow map."""
+        fn = getattr(self.backend, "has_sun_api", None)
+        return bool(fn()) if fn is not None else False
+
+    def sun_available(self) -> bool | None:
+        """Whether the current lighting has a detected sun (True / False), None while a worker
+        is still looking (:meth:`poll` starts it for each new probe)."""
+        fn = getattr(self.backend, "sun_status", None)
+        return fn(self.settings.probe) if fn is not None else None
+
+    def set_sun_shadows(self, on: bool) -> None:
+        """Light with the probe's sun as a directional light with a shadow map
+        (``RenderSettings.sun_shadows``).  Raises :class:`InputError` when the renderer has no
+        sun light or the current probe has no detected sun."""
+        on = bool(on)
+        if on and not self.sun_shadows_supported():
+            raise InputError("this renderer has no sun light, so no sun shadows")
+        if on and self.sun_available() is False:
+            raise InputError(f"probe {self.settings.probe!r} has no detected sun, so there are no sun shadows")
+        if on != self.settings.sun_shadows:
+            self.settings.sun_shadows = on
+            self._changed()
+
+    def _check_sun(self) -> None:
+        """Look for the current probe's sun in a worker once (the checkbox's state; the split the
+        shadowed frame lights with), so the main thread never splits a probe."""
+        if not self.sun_shadows_supported() or self.sun_available() is not None:
+            return
+        sources = getattr(self.backend, "sun_sources", lambda n: [] if n is None else [n])(self.settings.probe)
+        for name in sources:
+            self._check_sun_of(name)
+
+    def _check_sun_of(self, name: str) -> None:
+        if name in self._sun_jobs or name in self._sun_failed or self.backend.sun_status(name) is not None:
+            return
+        ready = getattr(self.backend, "probe_ready", None)
+        if ready is not None and not ready(name):
+            return  # still loading; looked for once it is on the GPU
+
+        def done(job: Job) -> None:
+            self._sun_jobs.pop(name, None)
+            if not self._job_ok(job):
+                self._sun_failed.add(name)  # not again for this name (the message says why)
+            else:
+                try:
+                    self.backend.set_sun_split(job.result)
+                except RelightError as exc:
+                    self.error(str(exc))
+                    return
+                self._changed()
+
+        self._sun_jobs[name] = self.runner.submit(
+            f"Find the sun in {name}", lambda progress: self.backend.prepare_sun_split(name, progress), on_done=done,
+        )  # fmt: skip
+
     def select_probe(self, name: str) -> Job | None:
         """Light with (and show) the probe ``name`` — one of :attr:`probes`.
 
@@ -421,8 +481,11 @@ class AppState:
         a, b, w = self.blend
         pa, pb = self._blend_sources[(a, b)]
         try:
-            prepared = self.backend.blend_prepared(pa, pb, w, BLEND_PROBE)
-            name = self.backend.add_probe(prepared)
+            show = getattr(self.backend, "show_blend", None)
+            if show is not None:  # the renderer blends on the GPU
+                name = show(pa, pb, w, BLEND_PROBE)
+            else:
+                name = self.backend.add_probe(self.backend.blend_prepared(pa, pb, w, BLEND_PROBE))
         except RelightError as exc:
             self.error(str(exc))
             return
@@ -451,6 +514,13 @@ class AppState:
                 def done(job: Job) -> None:
                     self._day_job = None
                     if self._job_ok(job):
+                        upload = getattr(self.backend, "set_time_of_day", None)
+                        if upload is not None and hasattr(self.backend, "show_hour"):
+                            try:
+                                upload(job.result, TIME_PROBE)
+                            except RelightError as exc:
+                                self.error(str(exc))
+                                return
                         self.day = job.result
                         self._next_hour()
 
@@ -463,6 +533,20 @@ class AppState:
         if self._hour_job is not None or self.hour is None or self.hour == self.hour_shown or self.day is None:
             return self._hour_job
         hour, day = self.hour, self.day
+        show = getattr(self.backend, "show_hour", None)
+        if show is not None:  # the renderer's sun light: a uniform update, no probe converted
+            try:
+                lighting = show(day, hour)
+            except RelightError as exc:
+                self.error(str(exc))
+                return None
+            if TIME_PROBE not in self.probes:
+                self.probes.append(TIME_PROBE)
+            self.settings.probe = TIME_PROBE
+            self.hour_shown = hour
+            self.day_info = self._describe(lighting)
+            self._changed()
+            return None
 
         def done(job: Job) -> None:
             self._hour_job = None
@@ -964,8 +1048,10 @@ class AppState:
 
     # -- per frame -----------------------------------------------------------------------------
     def poll(self) -> list[Job]:
-        """Apply finished jobs (main thread, once a frame)."""
-        return self.runner.poll()
+        """Apply finished jobs (main thread, once a frame); start looking for a new probe's sun."""
+        handed = self.runner.poll()
+        self._check_sun()
+        return handed
 
     @property
     def jobs(self) -> list[Job]:
@@ -1001,4 +1087,5 @@ class AppState:
             "day_info": self.day_info,
             "auto_exposure_pending": self.auto_exposure_pending,
             "auto_exposure_info": self.auto_exposure_info,
+            "sun_available": self.sun_available(),
         }

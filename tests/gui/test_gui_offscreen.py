@@ -8,9 +8,11 @@ for by name still needs a display (one error line, exit 2), and so does a machin
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
+import textwrap
 
 import numpy as np
 import pytest
@@ -74,6 +76,49 @@ def test_picture_is_the_viewer_with_its_panel(offscreen):
     assert title[..., 2].mean() > title[..., 0].mean() + 30
     # and the view outside the panel is not covered
     assert (img[200:, 500:].max(axis=2) < 70).mean() < 0.2
+
+
+MODEL_MASK = textwrap.dedent(
+    r"""
+    import json, sys
+    import moderngl
+    import numpy as np
+    from relightviewer.gui.backend import RendererBackend
+    from relightviewer.render.settings import RenderSettings
+    w, h = 1280, 720
+    ctx = moderngl.create_context(standalone=True, backend="egl")
+    backend = RendererBackend(ctx)
+    camera, fbo = backend.framed_camera(), ctx.simple_framebuffer((w, h))
+    frames = []
+    for show in (False, True):  # the model last: ldr0 below is its frame
+        backend.render(camera, RenderSettings(show_model=show), w, h, fbo)
+        frames.append(backend.read_hdr())
+    ldr0 = backend.renderer.read_ldr(RenderSettings())  # exposure 0, for the record
+    mask = np.abs(frames[1] - frames[0]).max(axis=2) > 1e-6 * float(frames[1].max())
+    np.save(sys.argv[1], mask)
+    print(json.dumps({"saturated_at_0": float((ldr0[mask].max(axis=1) >= 255).mean())}))
+    """
+)
+
+
+def test_default_scene_is_auto_exposed_not_saturated(offscreen, tmp_path):
+    """No --exposure: the exposure comes from the first frame (key 0.18), so the default scene —
+    whose probes are in units of 10^4 cd/m^2 — is not burnt out: < 10 % of its model pixels at 255,
+    and not dark either."""
+    d, _, _ = offscreen
+    mask_file = tmp_path / "mask.npy"
+    proc = subprocess.run([sys.executable, "-c", MODEL_MASK, str(mask_file)], capture_output=True, text=True,
+                          timeout=120, env=NO_DISPLAY)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    mask = np.load(mask_file)
+    mask[:, :400] = False  # under the panel
+    mask[:24] = False  # under the menu bar
+    assert mask.mean() > 0.2  # the building and its ground fill much of the view
+    img = np.rint(read_image(d / OFFSCREEN_NAME) * 255)
+    model = img[mask]
+    saturated = float((model.max(axis=1) >= 255).mean())
+    assert saturated < 0.10, (saturated, json.loads(proc.stdout))
+    assert 50 < model.mean() < 200  # mid-grey key: a normally exposed picture
 
 
 def test_display_without_a_server_also_falls_back_to_offscreen(tmp_path):

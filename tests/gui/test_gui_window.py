@@ -137,7 +137,7 @@ def run(tmp_path_factory):
     cmd = [
         "xvfb-run", "-a", "-s", "-screen 0 1280x800x24",
         sys.executable, "-m", "relightviewer", "view", "--size", f"{SIZE[0]}x{SIZE[1]}",
-        "--script", str(script), "--no-vsync",
+        "--script", str(script), "--no-vsync", "--exposure", "0",  # fixed: the slider test reads stops
     ]  # fmt: skip
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=180, env=env, cwd=d)
     assert proc.returncode == 0, f"viewer failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}"

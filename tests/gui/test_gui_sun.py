@@ -1,0 +1,201 @@
+"""Sun shadows, the time of day and the probe blend through the renderer's sun light and GPU
+mix, on EGL: the checkbox's sun look-up runs in a worker (the main thread never splits a probe),
+toggling shadows changes the picture and back, time-of-day steps convert and upload nothing,
+a GPU blend is the blend of the frames."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+pytestmark = pytest.mark.gl
+
+SCRIPT = textwrap.dedent(
+    r"""
+    import json, sys, time
+    import moderngl
+    import numpy as np
+    from relightviewer.errors import InputError
+    try:
+        ctx = moderngl.create_context(standalone=True, backend="egl")
+    except Exception as exc:
+        print(json.dumps({"skip": f"no EGL context: {exc}"}))
+        sys.exit(0)
+    import relightviewer.render.lighting as lighting
+    import relightviewer.render.renderer as renderer_module
+    from relightviewer.gui.backend import RendererBackend
+    from relightviewer.gui.state import BLEND_PROBE, TIME_PROBE, AppState
+
+    conversions = {"n": 0}
+    def counted(fn):
+        def wrapper(*a, **k):
+            conversions["n"] += 1
+            return fn(*a, **k)
+        return wrapper
+    for mod in (lighting, renderer_module):  # every probe -> cube conversion and SH projection
+        for fname in ("probe_to_cube", "probe_irradiance_sh", "split_probe_sun"):
+            if hasattr(mod, fname):
+                setattr(mod, fname, counted(getattr(mod, fname)))
+
+    out = {}
+    backend = RendererBackend(ctx)
+    r = backend.renderer
+    state = AppState(backend, camera=backend.framed_camera())
+    W, H = 320, 180
+    fbo = ctx.simple_framebuffer((W, H))
+
+    def settle():
+        for _ in range(4):
+            state.poll()
+            state.runner.wait_all(30)
+        state.poll()
+
+    def frame():
+        state.poll()
+        backend.render(state.camera, state.settings, W, H, fbo)
+        return backend.read_hdr().astype(np.float64)
+
+    out["probe"] = state.settings.probe
+    out["sun_before"] = state.sun_available()
+    out["sun_jobs"] = [j.name for j in state.jobs] or [j.name for j in state.runner.poll()]
+    state._check_sun()
+    out["sun_jobs"] += [j.name for j in state.jobs]
+    settle()
+    out["sun_noon"] = state.sun_available()
+    off = frame()
+    state.set_sun_shadows(True)
+    on = frame()
+    out["lit_on"] = dict(r.last_lighting)
+    rel = np.abs(on - off).max(axis=2) / (off.max(axis=2) + 1e-9)
+    out["changed"] = float((rel > 0.05).mean())
+    out["darker"] = float((on.sum(axis=2) < 0.6 * off.sum(axis=2)).mean())
+    out["brighter"] = float((on.sum(axis=2) > 1.4 * off.sum(axis=2)).mean())
+    out["splits_on_main"] = r.stats["sun_splits"]
+    state.set_sun_shadows(False)
+    again = frame()
+    out["off_again"] = float(np.abs(again - off).max() / off.max())
+
+    # overcast: no sun -> the checkbox's call refuses
+    state.select_probe("overcast")
+    settle()
+    frame()
+    settle()
+    out["sun_overcast"] = state.sun_available()
+    try:
+        state.set_sun_shadows(True)
+        out["overcast_refused"] = None
+    except InputError as exc:
+        out["overcast_refused"] = str(exc)
+
+    # time of day with sun shadows: the day uploaded once, then each step is a uniform update
+    state.select_probe("noon")
+    settle()
+    frame()
+    state.set_sun_shadows(True)
+    state.set_hour(9.0)
+    settle()
+    first = frame()
+    out["tod_probe"] = state.settings.probe
+    out["tod_lit"] = dict(r.last_lighting)
+    uploads, conv = r.stats["probe_uploads"], conversions["n"]
+    steps, ms, frames = [], [], [first]
+    for hour in (10.5, 12.0, 13.25, 15.75):
+        t = time.perf_counter()
+        job = state.set_hour(hour)
+        ms.append(1e3 * (time.perf_counter() - t))
+        steps.append([job is not None, len(state.jobs), state.hour_shown])
+        frames.append(frame())
+    out["tod_steps"] = steps
+    out["tod_step_ms"] = max(ms)
+    out["tod_uploads"] = r.stats["probe_uploads"] - uploads
+    out["tod_conversions"] = conversions["n"] - conv
+    out["tod_frames_differ"] = min(float(np.abs(a - b).mean()) for a, b in zip(frames, frames[1:]))
+    out["tod_lit_last"] = dict(r.last_lighting)
+
+    # GPU blend: the frame of a 50 % blend is the mean of the frames (shadows off: linear)
+    state.set_sun_shadows(False)
+    state.select_probe("noon")
+    settle()
+    a = frame()
+    state.select_probe("overcast")
+    settle()
+    b = frame()
+    state.set_blend("noon", "overcast", 0.5)
+    settle()
+    m = frame()
+    out["blend_probe"] = state.settings.probe
+    out["blend_lit"] = dict(r.last_lighting)
+    out["blend_linearity"] = float(np.abs(m - (a + b) / 2).max() / m.max())
+    uploads, conv = r.stats["probe_uploads"], conversions["n"]
+    for w in (0.2, 0.7, 0.9):
+        state.set_blend("noon", "overcast", w)
+        frame()
+    out["blend_uploads"] = r.stats["probe_uploads"] - uploads
+    out["blend_conversions"] = conversions["n"] - conv
+    settle()
+    out["sun_blend"] = state.sun_available()
+    state.set_sun_shadows(True)
+    frame()
+    out["blend_shadow_lit"] = dict(r.last_lighting)
+    out["splits_on_main_end"] = r.stats["sun_splits"]
+    out["errors"] = [m.text for m in state.messages if m.level == "error"]
+    print(json.dumps(out))
+    """
+)
+
+
+@pytest.fixture(scope="module")
+def result():
+    proc = subprocess.run([sys.executable, "-c", SCRIPT], capture_output=True, text=True, timeout=240)
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    if "skip" in out:
+        pytest.skip(out["skip"])
+    if not out.get("lit_on"):
+        pytest.fail(f"no frame info: {out}")
+    return out
+
+
+def test_sun_is_looked_for_in_a_worker(result):
+    assert result["probe"] == "noon" and result["sun_before"] is None
+    assert "Find the sun in noon" in result["sun_jobs"]
+    assert result["sun_noon"] is True
+    assert result["splits_on_main"] == 0 and result["splits_on_main_end"] == 0  # never on the main thread
+
+
+def test_toggling_sun_shadows_changes_the_image_and_back(result):
+    assert result["lit_on"]["shadows"] and result["lit_on"]["sun"]
+    assert result["changed"] > 0.005  # the building's shadow on the ground
+    assert result["darker"] > 0.003  # ... is darker: the sun's share taken away there
+    assert result["off_again"] < 1e-6  # off: exactly the unshadowed frame again
+    assert not result["errors"], result["errors"]
+
+
+def test_no_sun_no_shadows(result):
+    assert result["sun_overcast"] is False
+    assert result["overcast_refused"] and "no detected sun" in result["overcast_refused"]
+
+
+def test_time_of_day_steps_convert_and_upload_nothing(result):
+    assert result["tod_probe"] == "time of day"
+    assert result["tod_lit"]["sun"] and result["tod_lit"]["shadows"]
+    assert len(result["tod_lit"]["probes"]) == 2  # two neighbouring remainders cross-faded
+    for job, running, _shown in result["tod_steps"]:
+        assert not job and running == 0  # applied at once, no background job
+    assert [s[2] for s in result["tod_steps"]] == [10.5, 12.0, 13.25, 15.75]
+    assert result["tod_uploads"] == 0 and result["tod_conversions"] == 0
+    assert result["tod_frames_differ"] > 1e-4  # and the light moves
+    assert result["tod_step_ms"] < 50  # a uniform update (generous for a loaded CI box)
+
+
+def test_gpu_blend_is_the_blend_of_the_frames_without_uploads(result):
+    assert result["blend_probe"] == "blend"
+    assert result["blend_lit"]["probes"] == ["noon", "overcast"] and result["blend_lit"]["weight"] == 0.5
+    assert result["blend_linearity"] < 1e-5
+    assert result["blend_uploads"] == 0 and result["blend_conversions"] == 0
+    assert result["sun_blend"] is True  # noon's sun
+    assert result["blend_shadow_lit"]["shadows"]
