@@ -13,6 +13,15 @@ Rows
 - *exposure change*: only the exposure moves: one full-screen tone-mapping pass over the kept
   HDR frame; "CPU" is the time spent in ``render()`` before ``ctx.finish()`` (uniform updates and
   command submission), i.e. what the UI thread pays.
+- *full frame, sun shadows on*: the same moving camera with ``sun_shadows=True`` (the noon
+  probe's sun as a directional light, 2048² shadow map kept while the sun stands still): the
+  per-frame price of shadows is the 4 PCF taps per model pixel.
+- *time-of-day step*: ``set_lighting(day.at(hour))`` with a new hour each time, then a frame
+  with shadows on (the sun moved, so the shadow map is re-rendered); "CPU in set_lighting()"
+  is what a slider drag pays per step outside the frame.  Peer: what the GUI did before
+  ``set_lighting`` existed — paint the sun back into the cross-faded remainder
+  (``LightingState.probe_with_sun``), convert it to a cube, project its SH and ``set_probe`` it,
+  then draw the frame (shadows off: the sun is in the probe).
 - peers: the same exposure change done in software — the numpy reference tone mapper over the
   read-back HDR frame (:func:`relightviewer.render.tonemap.tonemap_reference`), the way a CPU
   viewer (and the thesis, ~10 s) would — and the cost of reading the frames back.
@@ -32,14 +41,16 @@ import platform
 import statistics
 import time
 
+from relightviewer.lighting import TimeOfDay
 from relightviewer.render import OrbitCamera, RenderSettings
 from relightviewer.render.headless import create_headless_context
+from relightviewer.render.lighting import probe_irradiance_sh, probe_to_cube
 from relightviewer.render.renderer import SceneRenderer
 from relightviewer.render.tonemap import tonemap_reference
 from relightviewer.scene import default_scene
 
 
-def bench_size(ctx, renderer, cam, width, height, repeat):
+def bench_size(ctx, renderer, cam, width, height, repeat, day=None):
     """Interleaved timing: every repetition runs every operation once, so load spikes on a shared
     machine hit all rows alike; returns ``[(name, min ms, median ms)]``."""
     s = RenderSettings(exposure=-1.0)
@@ -82,8 +93,41 @@ def bench_size(ctx, renderer, cam, width, height, repeat):
         renderer.render(cam, s.copy(gamma=2.0 + 0.001 * state["i"]), width, height)
         ctx.finish()
 
+    shadow_s = s.copy(sun_shadows=True)
+
+    def full_shadows():
+        state["i"] += 1
+        cam.orbit(2.0 if state["i"] % 2 else -2.0, 0.0)
+        renderer.render(cam, shadow_s, width, height)
+        ctx.finish()
+
+    def use_noon():  # untimed setup: back to the scene's noon probe after a time-of-day row
+        renderer.use_probe("noon")
+
+    set_lighting_cpu = []
+
+    def time_step():
+        state["i"] += 1
+        hour = 10.0 + (state["i"] % 40) * 0.1
+        t0 = time.perf_counter()
+        renderer.set_lighting(day.at(hour))
+        set_lighting_cpu.append(time.perf_counter() - t0)
+        renderer.render(cam, shadow_s, width, height)
+        ctx.finish()
+
+    def time_step_peer():
+        state["i"] += 1
+        st = day.at(10.0 + (state["i"] % 40) * 0.1)
+        image = st.probe_with_sun()
+        cube = probe_to_cube(image, "latlong", renderer.cube_size)
+        sh = probe_irradiance_sh(image, "latlong", renderer.sh_window)
+        renderer.set_probe("time of day (peer)", cube, layout="cube", irradiance_sh=sh)
+        renderer.render(cam, s, width, height)
+        ctx.finish()
+
     ops = {
         "full frame (scene redrawn)": full,
+        "full frame, sun shadows on": full_shadows,
         "  background only (no model)": background_only,
         "exposure change (tone-map pass only)": exposure_gpu,
         "gamma change": gamma,
@@ -93,19 +137,31 @@ def bench_size(ctx, renderer, cam, width, height, repeat):
     renderer.render(cam, s, width, height)
     hdr = renderer.read_hdr()
     ops["peer: numpy tone map of the frame (CPU)"] = lambda: tonemap_reference(hdr, -1.0 + 0.001 * state["i"], 2.2)
+    if day is not None:
+        ops["time-of-day step: set_lighting + frame (shadow map re-rendered)"] = time_step
+        ops["peer: time-of-day step re-uploading the probe + frame"] = time_step_peer
     times = {name: [] for name in ops}
     needs_same_frame = {"exposure change (tone-map pass only)", "gamma change"}
     for _ in range(repeat):
         for name, fn in ops.items():
             if name in needs_same_frame:
                 same_frame()
+            if not name.startswith("time-of-day") and not name.startswith("peer: time"):
+                use_noon()
+            if name == "full frame, sun shadows on":
+                renderer.render(cam, shadow_s, width, height)  # untimed: the noon shadow map
+                ctx.finish()
             t0 = time.perf_counter()
             fn()
             times[name].append(time.perf_counter() - t0)
         same_frame()
         exposure()  # CPU cost of an exposure change: render() up to the return, before finish()
     rows = [(name, min(v) * 1e3, statistics.median(v) * 1e3) for name, v in times.items()]
-    rows.insert(3, ("  of which CPU in render()", min(cpu) * 1e3, statistics.median(cpu) * 1e3))
+    rows.insert(4, ("  of which CPU in render()", min(cpu) * 1e3, statistics.median(cpu) * 1e3))
+    if day is not None:
+        at = [r[0] for r in rows].index("time-of-day step: set_lighting + frame (shadow map re-rendered)") + 1
+        rows.insert(at, ("  of which CPU in set_lighting()", min(set_lighting_cpu) * 1e3,
+                         statistics.median(set_lighting_cpu) * 1e3))
     return rows
 
 
@@ -123,6 +179,13 @@ def main() -> None:
     upload = time.perf_counter() - t0
     cam = OrbitCamera()
     cam.frame(*scene.bounds(focus_only=True))
+    t0 = time.perf_counter()
+    day = TimeOfDay.from_scene(scene)
+    t_day = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    renderer.set_time_of_day(day)
+    t_upload_day = time.perf_counter() - t0
+    renderer.use_probe("noon")
 
     print(f"# Renderer benchmark ({datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC)\n")
     print(f"- GL: {ctx.info['GL_RENDERER']} ({ctx.info['GL_VERSION']}); CPU cores: {os.cpu_count()}; "
@@ -130,14 +193,20 @@ def main() -> None:
     print(f"- scene: {scene.name} ({sum(len(p.indices) for p in scene.parts)} triangles, "
           f"{len(scene.parts)} parts, materials {sorted(scene.material_types())}); "
           f"set_scene (upload + compile + default probe) {upload * 1e3:.0f} ms")
+    print(f"- time of day: TimeOfDay.from_scene {t_day * 1e3:.0f} ms ({len(day)} probes split once); "
+          f"set_time_of_day (remainders to cubes + upload, once) {t_upload_day * 1e3:.0f} ms")
     print(f"- each row: min and median over {args.repeat} frames, ms; goal: full frame <= 33 ms at 1920x1080\n")
     for size in args.sizes.split(","):
         w, h = (int(v) for v in size.split("x"))
-        rows = bench_size(ctx, renderer, cam, w, h, args.repeat)
-        full = rows[0][1]
-        numpy_tm = rows[-1][1]
-        exp_gpu = rows[2][1]
-        exp_cpu = rows[3][1]
+        rows = bench_size(ctx, renderer, cam, w, h, args.repeat, day)
+        by = {r[0]: r[1] for r in rows}
+        full = by["full frame (scene redrawn)"]
+        full_sh = by["full frame, sun shadows on"]
+        numpy_tm = by["peer: numpy tone map of the frame (CPU)"]
+        exp_gpu = by["exposure change (tone-map pass only)"]
+        exp_cpu = by["  of which CPU in render()"]
+        tod = by["time-of-day step: set_lighting + frame (shadow map re-rendered)"]
+        tod_peer = by["peer: time-of-day step re-uploading the probe + frame"]
         print(f"## {w}x{h}\n")
         print("| operation | min ms | median ms |")
         print("|---|---:|---:|")
@@ -145,7 +214,9 @@ def main() -> None:
             print(f"| {name} | {mn:.2f} | {med:.2f} |")
         print(f"\nfull frame: {1e3 / full:.1f} fps at best; exposure change on the GPU is "
               f"{numpy_tm / exp_gpu:.1f}x faster than the numpy tone map and costs "
-              f"{exp_cpu:.2f} ms of CPU ({numpy_tm / max(exp_cpu, 1e-6):.0f}x less CPU than numpy)\n")
+              f"{exp_cpu:.2f} ms of CPU ({numpy_tm / max(exp_cpu, 1e-6):.0f}x less CPU than numpy)")
+        print(f"sun shadows: {full_sh / full:.2f}x the frame time without ({full_sh - full:+.1f} ms); "
+              f"time-of-day step {tod:.1f} ms vs {tod_peer:.1f} ms re-uploading ({tod_peer / tod:.1f}x faster)\n")
     print(f"load average at the end: {os.getloadavg()[0]:.1f}")
     renderer.release()
     ctx.release()

@@ -83,6 +83,12 @@ _UNIT_ENV, _UNIT_TEX0, _UNIT_TEX1, _UNIT_TEX2, _UNIT_HDR = 0, 1, 2, 3, 4
 _UNIT_GLOSSY = 5  # and 6
 _UNIT_ENV_B, _UNIT_SHADOW = 7, 8
 
+#: Whole probes up to this size keep a reference to their source array for the lazy sun split.
+_MAX_KEPT_SOURCE_BYTES = 64 << 20
+#: Largest sun region (sr) accepted when splitting a cube read back from the GPU: resampling
+#: (lat-long → cube → lat-long) spreads a 0.5° sun over a few texels (4× detect_sun's default).
+_READ_BACK_SUN_SOLID_ANGLE = 2e-2
+
 #: Slope-scaled depth offset of the shadow depth pass (``glPolygonOffset(factor, units)``).
 SHADOW_POLYGON_OFFSET = (2.0, 4.0)
 #: Normal offset of the shadow lookup, in shadow-map texels (world size of a texel × this).
@@ -534,7 +540,10 @@ class SceneRenderer:
         old = self._probes.pop(name, None)
         if old is not None:
             old.release()
-        gp = GpuProbe(name, tex, sh, n, levels, glossy, sun=sun, source=None if sun is not None else (image, layout))
+        # keep a reference to the source for the lazy sun split (no copy: it is the caller's array
+        # or the scene's cached one) unless it is large; a large one is read back from the GPU then
+        source = (image, layout) if sun is None and image.nbytes <= _MAX_KEPT_SOURCE_BYTES else None
+        gp = GpuProbe(name, tex, sh, n, levels, glossy, sun=sun, source=source, split_checked=sun is not None)
         self._probes[name] = gp
         self.stats["probe_uploads"] += 1
         if select:
@@ -578,15 +587,23 @@ class SceneRenderer:
     def _split_of(self, gp: GpuProbe) -> GpuProbe:
         """The sun-split version of a whole probe (split now on first use), or ``gp`` itself
         when it is already split or has no sun."""
-        if gp.sun is not None or gp.source is None:
+        if gp.sun is not None:
             return gp
         if not gp.split_checked:
-            image, layout = gp.source
-            cube, sh, sun = split_probe_sun(image, layout, gp.size, self.sh_window)
+            options = {}
+            if gp.source is not None:
+                image, layout = gp.source
+            else:  # read the cube back (6 faces, +X … −Z, as uploaded)
+                faces = [np.frombuffer(gp.cube.read(f), np.float32).reshape(gp.size, gp.size, 3) for f in range(6)]
+                image, layout = np.stack(faces), "cube"
+                # the sun of a resampled cube is spread over more pixels than the capture's
+                options["max_solid_angle"] = _READ_BACK_SUN_SOLID_ANGLE
+            cube, sh, sun = split_probe_sun(image, layout, gp.size, self.sh_window, **options)
             self.stats["sun_splits"] += 1
             if sun is not None:
                 gp.split = self._upload_split(gp.name, cube, "cube", sh, sun, gp)
             gp.split_checked = True
+            gp.source = None
         return gp.split if gp.split is not None else gp
 
     def _clear_mix(self) -> None:
@@ -643,7 +660,7 @@ class SceneRenderer:
             self.set_probe(name, image, layout=None if cubes is None else "cube", irradiance_sh=sh,
                            sun=day.suns[k], select=False)
             # a remainder with no sun is still "split" (nothing to split off)
-            self._probes[name].source = None
+            self._probes[name].split_checked = True
         self._time_of_day_names = names
         return names
 

@@ -228,3 +228,24 @@ def test_shiny_materials_reflect_the_split_sun(renderer, smooth_fn, kind):
     assert np.isfinite(split).all()
     # the sun's reflection is there in both (it carries most of the light at this pixel)
     assert split[16, 16].max() > 20.0 and whole.max() > 20.0
+
+
+def test_large_probe_is_split_from_the_gpu_copy(renderer, smooth_fn, monkeypatch):
+    """A probe too large to keep a reference to is split from its cube read back from the GPU:
+    the same sun (direction within 1°, power within 1 %; measured 0.01°, 0.02 %) as from the source."""
+    import relightviewer.render.renderer as mod
+
+    probe = _sunny_probe(smooth_fn)
+    ground = quad("ground", (-5, 0, 5), (10, 0, 0), (0, 0, -10), Material("g", "diffuse"))
+    renderer.set_scene(Scene("g", [ground]))
+    cam = OrbitCamera(azimuth=10.0, elevation=40.0, distance=12.0, target=(0, 0, 0))
+    renderer.set_probe("kept", probe)
+    renderer.render(cam, RenderSettings(sun_shadows=True), 16, 16)
+    kept = renderer.probe.split.sun
+    monkeypatch.setattr(mod, "_MAX_KEPT_SOURCE_BYTES", 0)
+    renderer.set_probe("read back", probe)
+    assert renderer.probe.source is None
+    renderer.render(cam, RenderSettings(sun_shadows=True), 16, 16)
+    back = renderer.probe.split.sun
+    assert np.degrees(np.arccos(np.clip(kept.direction @ back.direction, -1, 1))) < 1.0
+    np.testing.assert_allclose(back.irradiance, kept.irradiance, rtol=0.01)  # measured 0.02 %
