@@ -260,10 +260,12 @@ class SceneRenderer:
         env_blend: bool = False,
         sun: bool = False,
         shadows: bool = False,
+        single_tap: bool = False,
     ) -> moderngl.Program:
         """The compiled ``model.glsl`` variant for a material type, tone mapper and wall mode
         (compiled on first use, then cached); ``env_blend``, ``sun`` and ``shadows`` select the
-        ``ENV_BLEND``, ``SUN_LIGHT`` and ``SUN_SHADOWS`` variants (shadows imply the sun)."""
+        ``ENV_BLEND``, ``SUN_LIGHT`` and ``SUN_SHADOWS`` variants (shadows imply the sun;
+        ``single_tap``: one 2×2 PCF tap, ``SHADOW_SINGLE_TAP``)."""
         if material_type not in MATERIAL_TYPES:
             raise ValueError(f"unknown material type {material_type!r}")
         defines = {f"MATERIAL_{material_type.upper()}": None, "TONEMAP_OP": TONEMAP_IDS[tonemap]}
@@ -275,6 +277,8 @@ class SceneRenderer:
             defines["SUN_LIGHT"] = None
         if shadows:
             defines["SUN_SHADOWS"] = None
+            if single_tap:
+                defines["SHADOW_SINGLE_TAP"] = None
         return self._program("model.glsl", defines)
 
     def _fullscreen(
@@ -941,7 +945,7 @@ class SceneRenderer:
                 material = default_material(settings.material_override)
             compare = settings.wall_mode == "compare" and part.texture_set is not None
             prog = self.model_program(material.type, settings.tonemap, compare, env_blend=blend, sun=sun,
-                                      shadows=shadows)
+                                      shadows=shadows, single_tap=settings.shadow_softness == 0)
             vao = gp.vaos.get(id(prog))
             if vao is None:
                 vao = self.ctx.vertex_array(

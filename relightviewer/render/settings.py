@@ -81,7 +81,8 @@ class RenderSettings:
     shadow_map_size : int
         Shadow-map resolution in texels (square), a power of two, 256 … 8192.
     shadow_softness : float
-        PCF filter radius in shadow-map texels (≥ 0; 0 = a single hardware-filtered 2×2 tap).
+        PCF tap offset in shadow-map texels, 0 … 16: four hardware-filtered 2×2 taps this far
+        apart (1 ≈ a smooth 3×3-texel filter); 0 = one 2×2 tap (a cheaper shader variant).
     """
 
     exposure: float = 0.0

@@ -9,7 +9,8 @@
 // Shadows: u_shadow_matrix maps world positions to shadow-map coordinates in [0, 1]^3 (an
 // orthographic projection along -s fitted to the scene, relightviewer.render.shadows); the map
 // is a depth texture with hardware depth comparison, so each tap is a 2x2 bilinear PCF; four
-// taps u_shadow_radius texels apart widen it to a smooth ~3x3-texel filter.  Acne is avoided by
+// taps u_shadow_radius texels apart widen it to a smooth ~3x3-texel filter (SHADOW_SINGLE_TAP:
+// the one 2x2 tap, for RenderSettings.shadow_softness = 0).  Acne is avoided by
 // the slope-scaled polygon offset of the depth pass plus a normal offset here (the lookup
 // point moves along the normal by u_shadow_normal_offset world units, times 0.25 + sin(theta)).
 // Points outside the map are lit.
@@ -30,13 +31,17 @@ float sun_visibility(vec3 p, vec3 n) {
     float c = clamp(dot(n, u_sun_dir), 0.0, 1.0);
     vec3 q = p + n * (u_shadow_normal_offset * sqrt(1.0 - c * c) + 0.25 * u_shadow_normal_offset);
     vec3 s = (u_shadow_matrix * vec4(q, 1.0)).xyz;
+  #if defined SHADOW_SINGLE_TAP
+    float v = texture(u_shadow_map, s);
+  #else
     float o = u_shadow_radius * u_shadow_texel;
-    float v = texture(u_shadow_map, vec3(s.xy + vec2(-o, -o), s.z))
-            + texture(u_shadow_map, vec3(s.xy + vec2(o, -o), s.z))
-            + texture(u_shadow_map, vec3(s.xy + vec2(-o, o), s.z))
-            + texture(u_shadow_map, vec3(s.xy + vec2(o, o), s.z));
+    float v = 0.25 * (texture(u_shadow_map, vec3(s.xy + vec2(-o, -o), s.z))
+                    + texture(u_shadow_map, vec3(s.xy + vec2(o, -o), s.z))
+                    + texture(u_shadow_map, vec3(s.xy + vec2(-o, o), s.z))
+                    + texture(u_shadow_map, vec3(s.xy + vec2(o, o), s.z)));
+  #endif
     bool inside = all(greaterThanEqual(s, vec3(0.0))) && all(lessThanEqual(s, vec3(1.0)));
-    return inside ? 0.25 * v : 1.0;
+    return inside ? v : 1.0;
 }
 #else
 float sun_visibility(vec3 p, vec3 n) {

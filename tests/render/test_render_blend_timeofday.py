@@ -133,3 +133,13 @@ def test_set_part_material_and_scene_probe_keeping(renderer, smooth_probe):
     renderer.set_scene(_scene(), keep_probes=True)
     assert renderer.probe_name == "smooth" and renderer.is_uploaded("smooth")
     np.testing.assert_array_equal(_frame(renderer), before)
+
+
+def test_shadow_settings_are_validated():
+    s = RenderSettings(sun_shadows=True, shadow_map_size=1024, shadow_softness=0.0).validate()
+    assert s.to_dict()["sun_shadows"] is True
+    for bad in ({"shadow_map_size": 1000}, {"shadow_map_size": 128}, {"shadow_map_size": True},
+                {"shadow_softness": -1.0}, {"shadow_softness": float("nan")}, {"sun_shadows": "yes"}):
+        name = next(iter(bad))
+        with pytest.raises(ValueError, match=name):
+            RenderSettings().copy(**bad)

@@ -102,7 +102,8 @@ def test_unshadowed_plane_same_irradiance_with_sun_split_out(renderer, smooth_fn
     assert max(errors_sh) > 3 * max(errors_split), (errors_sh, errors_split)
 
 
-def test_point_behind_an_occluder_is_darker_by_the_suns_share(renderer, smooth_fn):
+@pytest.mark.parametrize("softness", [1.0, 0.0])
+def test_point_behind_an_occluder_is_darker_by_the_suns_share(renderer, smooth_fn, softness):
     """A wall (x = 0, 4 m high) on a ground plane, the sun 45° up towards +X: the ground behind
     the wall (−4 < x < 0) loses exactly ρ/π · cos θ · E_sun, the ground in front keeps it."""
     probe = _sunny_probe(smooth_fn)
@@ -113,7 +114,8 @@ def test_point_behind_an_occluder_is_darker_by_the_suns_share(renderer, smooth_f
     renderer.set_probe("sunny", probe)
     w = h = 160
     cam = OrbitCamera(azimuth=0.0, elevation=89.9, distance=30.0, target=(0, 0, 0), fov_y=40.0, max_elevation=89.9)
-    renderer.render(cam, RenderSettings(sun_shadows=True), w, h)
+    renderer.render(cam, RenderSettings(sun_shadows=True, shadow_softness=softness), w, h)
+    assert ("SHADOW_SINGLE_TAP" in str(renderer.compiled_defines)) == (softness == 0)
     assert renderer.last_lighting == {"probes": ("sunny (sun split off)",), "weight": 0.0, "sun": True,
                                       "shadows": True}
     hdr = renderer.read_hdr().astype(np.float64)
