@@ -2,9 +2,11 @@
 
 What a frame of the viewer costs in its states — idle (nothing changed), an exposure change
 (a uniform update: only the tone-mapping pass runs again), a camera change (the HDR pass runs
-again), a part's material, a probe-blend weight step — with the ImGui panel built and drawn by
-the project's renderer, plus the UI alone; and the CPU cost of a time-of-day step and of the
-blend's irradiance by linearity against recomputing it.
+again), a part's material, a probe-blend weight step (GPU mix, against round 2's CPU blend and
+upload), camera moves and time-of-day steps with sun shadows on and off — with the ImGui panel
+built and drawn by the project's renderer, plus the UI alone; and the CPU cost of a
+time-of-day step (now uniforms, against round 2's worker step that converted a probe), of auto
+exposure, and of the blend's irradiance by linearity against recomputing it.
 The peer is the thesis's approach to an exposure change: tone-mapping the HDR frame again in
 software (numpy, the same equation, :func:`relightviewer.render.tonemap.tonemap_reference`).
 
@@ -100,21 +102,79 @@ def main() -> None:
     rows.append(("part material change (HDR pass)",
                  *timed(lambda i: state.set_part_param(k, "albedo", 0.5 + 0.01 * (i % 40)), n)))  # fmt: skip
     sources = [p for p in state.probes if p in backend.scene.probe_names()]
-    a, b = sources[0], sources[-1]
+    a, b = "noon" if "noon" in sources else sources[0], "overcast" if "overcast" in sources else sources[-1]
     state.set_blend(a, b, 0.5)
     state.runner.wait_all(60)
     state.poll()
-    rows.append((f"probe blend weight step ({a} + {b}: cube + SH blend, upload)",
+    rows.append((f"probe blend weight step, GPU mix ({a} + {b}: weight + SH uniforms, no upload)",
                  *timed(lambda i: state.set_blend(a, b, 0.05 + 0.9 * (i % 20) / 19), n)))  # fmt: skip
+    pa0, pb0 = state._blend_sources[(a, b)]
+
+    def cpu_blend(i):  # the previous path: blend the cubes on the CPU and upload the result
+        backend.add_probe(backend.blend_prepared(pa0, pb0, 0.05 + 0.9 * (i % 20) / 19, "cpu blend"))
+        state.settings.probe = "cpu blend"
+
+    rows.append(("peer: probe blend weight step, CPU cube blend + upload (round 2)", *timed(cpu_blend, n)))
+
+    # sun shadows: the current probe's sun split in a worker, then a shadowed frame
+    state.select_probe(a)
+    for _ in range(3):
+        frame()
+        state.runner.wait_all(60)
+    frame()
+    shadows = state.sun_available() is True
+    if shadows:
+        state.set_sun_shadows(True)
+        frame()
+        assert backend.renderer.last_lighting.get("shadows"), backend.renderer.last_lighting
+        rows.append(("camera orbit, sun shadows on (HDR pass, shadow map kept)", *timed(orbit, n)))
+        rows.append(("exposure change, sun shadows on (uniform)",
+                     *timed(lambda i: state.set_exposure(-2 + 0.1 * (i % 40)), n)))  # fmt: skip
+        state.set_sun_shadows(False)
+        frame()
+
+    # time of day: the day uploaded once, then each slider step is set_lighting (uniforms)
     noop = lambda fraction, message="": None  # noqa: E731
     t = time.perf_counter()
-    day = backend.prepare_time_of_day(noop)
+    state.set_hour(12.0)
+    state.runner.wait_all(120)
+    state.poll()
     day_s = time.perf_counter() - t
+    day = state.day
+    span = (day.day.start, day.day.end) if hasattr(day, "day") else (day.start, day.end)
+    hours = [span[0] + (span[1] - span[0]) * ((i * 7) % 20 + 0.5) / 20 for i in range(n)]
+    uploads = backend.renderer.stats.get("probe_uploads", 0)
+    rows.append(("time-of-day step, shadows off (set_lighting: uniforms)",
+                 *timed(lambda i: state.set_hour(hours[i]), n)))  # fmt: skip
+    if shadows:
+        state.set_sun_shadows(True)
+        frame()
+        rows.append(("time-of-day step, sun shadows on (uniforms + shadow map re-rendered)",
+                     *timed(lambda i: state.set_hour(hours[-1 - i]), n)))  # fmt: skip
+        state.set_sun_shadows(False)
+    tod_uploads = backend.renderer.stats.get("probe_uploads", 0) - uploads
     hour_ms = []
+    for i in range(max(3, n // 4)):  # the previous path: a probe per step, in a worker
+        t = time.perf_counter()
+        backend.prepare_hour(day, hours[i], "tod", noop)
+        hour_ms.append(1000 * (time.perf_counter() - t))
+    show_ms = []
     for i in range(max(3, n // 4)):
         t = time.perf_counter()
-        backend.prepare_hour(day, day.start + (day.end - day.start) * (i + 0.5) / max(3, n // 4), "tod", noop)
-        hour_ms.append(1000 * (time.perf_counter() - t))
+        backend.show_hour(day, hours[i])
+        show_ms.append(1000 * (time.perf_counter() - t))
+
+    # auto exposure: read the HDR frame back and take the key value
+    from relightviewer.gui.auto_exposure import key_value_exposure
+
+    state.select_probe(a)
+    frame()
+    auto_ms = []
+    for _ in range(max(3, n // 4)):
+        t = time.perf_counter()
+        key_value_exposure(backend.read_hdr())
+        auto_ms.append(1000 * (time.perf_counter() - t))
+
     # the blend's irradiance by linearity vs recomputing it from the blended probe
     from relightviewer.lighting import blend_irradiance, blend_probes
     from relightviewer.render.lighting import probe_irradiance_sh
@@ -158,9 +218,13 @@ def main() -> None:
     lin_ms, rec_ms = statistics.median(lin), statistics.median(rec)
     print(f"| blend irradiance by linearity (SH blend) vs recomputed from the blended cube | {lin_ms:.4f} | "
           f"{rec_ms:.2f} | {rec_ms / lin_ms:.0f} |")  # fmt: skip
-    print(f"| time-of-day step in the worker (at + paint sun + cube + SH), {len(day)} probes | "
-          f"{statistics.median(hour_ms):.1f} | - | - |")  # fmt: skip
-    print(f"| loading the day (sun split off {len(day)} probes, solar path fit) | {1000 * day_s:.0f} | - | - |")
+    show, worker = statistics.median(show_ms), statistics.median(hour_ms)
+    print(f"| time-of-day step on the main thread (at + set_lighting) vs the round-2 worker step (at + paint "
+          f"sun + cube + SH), {len(day.names)} probes | {show:.3f} | {worker:.1f} | {worker / show:.0f} |")  # fmt: skip
+    print(f"| probe uploads during {2 * n if shadows else n} time-of-day steps | {tod_uploads} | - | - |")
+    print(f"| loading the day (sun split off {len(day.names)} probes, solar path fit, remainder cubes, upload) | "
+          f"{1000 * day_s:.0f} | - | - |")  # fmt: skip
+    print(f"| auto exposure: read_hdr + key value ({width}x{height}) | {statistics.median(auto_ms):.1f} | - | - |")
     ui.shutdown()
     backend.release()
 

@@ -23,7 +23,9 @@ The panel has exposure (with an "auto" button: Reinhard's key value, the frame's
 luminance mapped to mid-grey 0.18, also used at start when no --exposure is given) and gamma
 sliders, the probe switch, the wall-texture switch
 (radiance | reflectance | texture | compare), material, environment rotation, tone mapper and
-the HDR value under the cursor; Light > Blend / time of day mixes two probes with a weight
+the HDR value under the cursor; Light > sun shadows lights with the probe's sun as a directional
+light with a shadow map (off, and disabled, for a sky without a detected sun);
+Light > Blend / time of day mixes two probes with a weight
 (a sunny and an overcast sky give a hazy one) and slides through the scene's day of probes
 (probes with a "time" in scene.json: neighbours cross-faded, the sun moved along its path);
 Surfaces > Per-part materials sets each part's material:

@@ -368,8 +368,10 @@ class RendererBackend:
         half-bright suns), resampled and its SH irradiance computed like any opened probe.
         Returns ``(prepared, LightingState)``.
 
-        The renderer has no directional sun light yet (docs/gui_requests.md), so the sun lights
-        the scene through the probe and its SH irradiance, as in a captured probe."""
+        The path for a renderer without a directional sun light: the sun then lights the scene
+        through the probe and its SH irradiance, as in a captured probe.  With one, the window
+        uses :meth:`set_time_of_day` once and :meth:`show_hour` per step instead (no probe is
+        converted per step); the benchmark keeps this as the peer."""
         state = day.at(hour, clamp=True)
         image = state.probe_with_sun()
         return self._prepare(name, image, "latlong", progress), state

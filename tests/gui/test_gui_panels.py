@@ -121,6 +121,28 @@ SCRIPT = textwrap.dedent(
     click(60, 8)
     click(90, 8 + 19)
     out["dialog_after_tools_click"] = state.dialog.kind if state.dialog else None
+
+    # the sun-shadows checkbox: a backend with the sun light; disabled for a sky without a sun
+    sun = {"noon": True, "overcast": False}
+    state.backend.has_sun_api = lambda: True
+    state.backend.sun_status = lambda name=None: sun.get(name)
+    state.backend.sun_sources = lambda name: [] if name is None else [name]
+    state.close_dialog()  # the Tools dialog above is modal
+    state.settings.probe = "overcast"
+    frame(); frame()
+    out["sun_rect"] = "sun_shadows" in state.ui_rects
+    x0, y0, x1, y1 = state.ui_rects["sun_shadows"]
+    click(x0 + 8, (y0 + y1) / 2)
+    out["shadows_overcast_click"] = state.settings.sun_shadows
+    state.settings.probe = "noon"
+    frame(); frame()
+    x0, y0, x1, y1 = state.ui_rects["sun_shadows"]
+    click(x0 + 8, (y0 + y1) / 2)
+    out["shadows_noon_click"] = state.settings.sun_shadows
+    # the auto exposure button asks the window for the next frame's exposure
+    x0, y0, x1, y1 = state.ui_rects["auto_exposure"]
+    click((x0 + x1) / 2, (y0 + y1) / 2)
+    out["auto_pending"] = state.auto_exposure_pending
     gate.set()
     state.runner.wait_all(5)
     renderer.shutdown()
@@ -166,6 +188,13 @@ def test_blend_and_time_controls(result):
     assert {"blend_a", "blend_b", "blend_weight", "time_of_day"} <= set(result["mix_rects"])
     a, b, w = result["blend_after_click"]
     assert (a, b) == ("noon", "overcast") and 0.15 < w < 0.35
+
+
+def test_sun_shadows_checkbox_and_auto_button(result):
+    assert result["sun_rect"]
+    assert result["shadows_overcast_click"] is False  # disabled: no sun in that sky
+    assert result["shadows_noon_click"] is True
+    assert result["auto_pending"] is True
 
 
 def test_menu_bar_opens_dialogs(result):
