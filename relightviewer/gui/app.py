@@ -182,7 +182,7 @@ class ViewerApp(mglw.WindowConfig):
         this frame — 3D view and panel — and quit."""
         if self.grab_window_to is not None or self.state.quit_requested:
             return
-        waiting = bool(self.state.jobs) or self.state.auto_exposure_pending
+        waiting = bool(self.state.loading_jobs()) or self.state.auto_exposure_pending
         if waiting and time.monotonic() > self._snapshot_deadline:
             print(f"relightviewer view: still loading after {self.options.snapshot_timeout:.0f} s; "
                   "saving what is shown", file=sys.stderr)  # fmt: skip

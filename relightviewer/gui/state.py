@@ -1057,6 +1057,12 @@ class AppState:
     def jobs(self) -> list[Job]:
         return self.runner.active
 
+    def loading_jobs(self) -> list[Job]:
+        """Running jobs that change what is shown (all but the sun look-ups, which only enable
+        the sun-shadows checkbox while shadows are off)."""
+        sun = set(map(id, self._sun_jobs.values())) if not self.settings.sun_shadows else set()
+        return [j for j in self.runner.active if id(j) not in sun]
+
     def request_quit(self) -> None:
         self.runner.cancel_all()
         self.quit_requested = True
