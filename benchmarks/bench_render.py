@@ -102,7 +102,9 @@ def bench_size(ctx, renderer, cam, width, height, repeat, day=None):
         ctx.finish()
 
     def use_noon():  # untimed setup: back to the scene's noon probe after a time-of-day row
-        renderer.use_probe("noon")
+        if renderer.last_lighting.get("probes", ("noon",))[0] not in ("noon", "noon (sun split off)") \
+                or renderer.probe_name != "noon":
+            renderer.use_probe("noon")
 
     set_lighting_cpu = []
 
@@ -115,12 +117,16 @@ def bench_size(ctx, renderer, cam, width, height, repeat, day=None):
         renderer.render(cam, shadow_s, width, height)
         ctx.finish()
 
+    peer_cpu = []
+
     def time_step_peer():
         state["i"] += 1
+        t0 = time.perf_counter()
         st = day.at(10.0 + (state["i"] % 40) * 0.1)
         image = st.probe_with_sun()
         cube = probe_to_cube(image, "latlong", renderer.cube_size)
         sh = probe_irradiance_sh(image, "latlong", renderer.sh_window)
+        peer_cpu.append(time.perf_counter() - t0)
         renderer.set_probe("time of day (peer)", cube, layout="cube", irradiance_sh=sh)
         renderer.render(cam, s, width, height)
         ctx.finish()
@@ -144,16 +150,17 @@ def bench_size(ctx, renderer, cam, width, height, repeat, day=None):
     needs_same_frame = {"exposure change (tone-map pass only)", "gamma change"}
     for _ in range(repeat):
         for name, fn in ops.items():
-            if name in needs_same_frame:
-                same_frame()
             if not name.startswith("time-of-day") and not name.startswith("peer: time"):
                 use_noon()
+            if name in needs_same_frame:
+                same_frame()
             if name == "full frame, sun shadows on":
                 renderer.render(cam, shadow_s, width, height)  # untimed: the noon shadow map
                 ctx.finish()
             t0 = time.perf_counter()
             fn()
             times[name].append(time.perf_counter() - t0)
+        use_noon()
         same_frame()
         exposure()  # CPU cost of an exposure change: render() up to the return, before finish()
     rows = [(name, min(v) * 1e3, statistics.median(v) * 1e3) for name, v in times.items()]
@@ -162,6 +169,8 @@ def bench_size(ctx, renderer, cam, width, height, repeat, day=None):
         at = [r[0] for r in rows].index("time-of-day step: set_lighting + frame (shadow map re-rendered)") + 1
         rows.insert(at, ("  of which CPU in set_lighting()", min(set_lighting_cpu) * 1e3,
                          statistics.median(set_lighting_cpu) * 1e3))
+        rows.append(("  of which CPU: probe_with_sun + cube + SH", min(peer_cpu) * 1e3,
+                     statistics.median(peer_cpu) * 1e3))
     return rows
 
 

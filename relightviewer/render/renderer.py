@@ -611,9 +611,10 @@ class SceneRenderer:
         return gp.split if gp.split is not None else gp
 
     def _clear_mix(self) -> None:
-        self._mix = None
-        self._override = None
-        self._lighting_version += 1
+        if self._mix is not None or self._override is not None:
+            self._mix = None
+            self._override = None
+            self._lighting_version += 1
 
     def set_blend(self, a: str, b: str, weight: float) -> None:
         """Light with a blend of two uploaded probes: ``(1 − weight) · a + weight · b``.
@@ -804,6 +805,13 @@ class SceneRenderer:
         the HDR texture.
 
         Skipped (the previous frame kept) when nothing but tone-mapping settings changed.
+
+        The lighting is the current probe, blend (:meth:`set_blend`) or time-of-day state
+        (:meth:`set_lighting`).  With ``settings.sun_shadows`` and a sun (detected in a whole
+        probe on first use, or given with the probe) the sun is a shadowed directional light
+        and the probe's SH is the sun-free remainder's; the shadow map is re-rendered only when
+        the sun's world direction (probe sun turned by ``env_yaw``), the scene or the map size
+        changed.  :attr:`last_lighting` records what the frame used.
         """
         settings.validate()
         if settings.probe is not None and settings.probe != self.probe_name:
