@@ -136,6 +136,7 @@ class RendererBackend:
         #: the time of day on the GPU (the day's remainders uploaded once, see set_time_of_day),
         #: its probe name in the switch and the last LightingState shown
         self._day_names: list[str] = []
+        self._internal: set[str] = set()  # renderer probes not listed in the switch
         self._time_name: str | None = None
         self._time_state = None
         #: the GPU blend (renderer.set_blend): its probe name in the switch and (a, b, weight)
@@ -150,7 +151,9 @@ class RendererBackend:
         return self.renderer.scene
 
     def probe_names(self) -> list[str]:
-        names = list(self.renderer.probe_names())
+        """The probe switch's names: the renderer's probes (less the day's remainders uploaded for
+        the time of day, which are no probes of their own) and a replaced scene's."""
+        names = [n for n in self.renderer.probe_names() if n not in self._internal]
         return names + [n for n in self._detached if n not in names]
 
     def current_probe(self) -> str | None:
@@ -344,6 +347,7 @@ class RendererBackend:
         """Upload the day's remainders, each with its sun, once (main thread); the time-of-day
         probe ``name`` then lights through :meth:`show_hour` without converting anything."""
         self._day_names = self.renderer.set_time_of_day(prepared.day, prepared.cubes)
+        self._internal.update(self._day_names)
         self._time_name, self._time_state = name, None
         self.revision += 1
 

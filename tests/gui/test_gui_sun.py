@@ -115,6 +115,7 @@ SCRIPT = textwrap.dedent(
     out["tod_conversions"] = conversions["n"] - conv
     out["tod_frames_differ"] = min(float(np.abs(a - b).mean()) for a, b in zip(frames, frames[1:]))
     out["tod_lit_last"] = dict(r.last_lighting)
+    out["probe_switch"] = backend.probe_names()
 
     # GPU blend: the frame of a 50 % blend is the mean of the frames (shadows off: linear)
     state.set_sun_shadows(False)
@@ -190,6 +191,7 @@ def test_time_of_day_steps_convert_and_upload_nothing(result):
     assert result["tod_uploads"] == 0 and result["tod_conversions"] == 0
     assert result["tod_frames_differ"] > 1e-4  # and the light moves
     assert result["tod_step_ms"] < 50  # a uniform update (generous for a loaded CI box)
+    assert not [n for n in result["probe_switch"] if n.startswith("time of day ")]  # the day's remainders
 
 
 def test_gpu_blend_is_the_blend_of_the_frames_without_uploads(result):
