@@ -251,3 +251,42 @@ def test_large_probe_is_split_from_the_gpu_copy(renderer, smooth_fn, monkeypatch
     back = renderer.probe.split.sun
     assert np.degrees(np.arccos(np.clip(kept.direction @ back.direction, -1, 1))) < 1.0
     np.testing.assert_allclose(back.irradiance, kept.irradiance, rtol=0.01)  # measured 0.02 %
+
+
+def test_default_scene_building_shades_the_ground(renderer):
+    """The default scene in the early-morning sky: ground the building hides from the sun gets
+    the sky's share only (< 70 % of the unshadowed frame there), open ground keeps the frame
+    without shadows to within the whole probe's SH error (measured 3–5.5 %)."""
+    from relightviewer.scene import default_scene
+
+    scene = default_scene()
+    renderer.set_scene(scene)
+    renderer.use_probe("early morning")
+    w, h = 240, 240
+    cam = OrbitCamera(azimuth=0.0, elevation=89.9, distance=110.0, target=(-10.0, 0.0, 0.0), fov_y=45.0,
+                      max_elevation=89.9)
+    renderer.render(cam, RenderSettings(sun_shadows=False), w, h)
+    off = renderer.read_hdr().astype(np.float64)
+    renderer.render(cam, RenderSettings(sun_shadows=True), w, h)
+    on = renderer.read_hdr().astype(np.float64)
+    assert renderer.last_lighting["shadows"]
+    sun = renderer.probe.split.sun
+    s = np.asarray(sun.direction)
+    lo, hi = scene.bounds(focus_only=True)
+    edge = np.array([lo[0] + 0.3, 0.5 * hi[1], 0.5 * (lo[2] + hi[2])])   # inside the west wall, mid-height
+    shadowed = edge - s * (edge[1] / s[1])                                # its shadow on the ground
+    assert shadowed[0] < lo[0] - 3.0                                      # outside the footprint
+    lit = shadowed + np.array([0.0, 0.0, 18.0])
+    ratio_shadow = on[_project(cam, shadowed, w, h)] / off[_project(cam, shadowed, w, h)]
+    ratio_lit = on[_project(cam, lit, w, h)] / off[_project(cam, lit, w, h)]
+    # the same ground pixel, so its texture cancels: on / off = (E_rem + [lit] s_y E_sun) / E_full
+    from relightviewer.render.lighting import sh9_irradiance
+
+    up = np.array([0.0, 1.0, 0.0])
+    e_full = sh9_irradiance(renderer._probes["early morning"].sh, up)
+    e_rem = sh9_irradiance(renderer.probe.split.sh, up)
+    e_sun = s[1] * np.asarray(sun.irradiance)
+    np.testing.assert_allclose(ratio_shadow, e_rem / e_full, rtol=1e-2)
+    np.testing.assert_allclose(ratio_lit, (e_rem + e_sun) / e_full, rtol=1e-2)
+    assert (ratio_shadow < 0.7).all(), ratio_shadow
+    np.testing.assert_allclose(ratio_lit, 1.0, atol=0.08)  # split vs whole-probe SH: a few %
