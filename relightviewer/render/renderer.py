@@ -16,7 +16,7 @@ Lighting beyond one probe (issue 9)
 * **Sun shadows** (``RenderSettings.sun_shadows``): the current probe's sun
   (:func:`relightviewer.diffuse.sun.split_sun`) becomes a directional light with a shadow map
   (:mod:`relightviewer.render.shadows`: depth pass from the sun, orthographic fit to the scene,
-  4-tap hardware PCF, slope-scaled polygon offset + normal offset).  The sun's energy is taken
+  4-tap hardware PCF, slope-scaled polygon offset + normal offset; glass parts cast none).  The sun's energy is taken
   out of the probe: the diffuse part is lit by the SH of the sun-free remainder plus
   ``max(0, n·s) · E_sun · visibility``; mirror and glass reflect the remainder plus the
   (shadowed) disc, glossy materials get a GGX highlight.  The background shows the remainder
@@ -839,7 +839,7 @@ class SceneRenderer:
             sun_world = env_rot.T.astype(np.float64) @ (d / np.linalg.norm(d))  # probe -> world
         shadows = light.shadows and settings.show_model and bool(self._parts)
         if shadows:
-            self._shadow_pass(sun_world, settings.shadow_map_size)
+            self._shadow_pass(sun_world, settings.shadow_map_size, settings.material_override)
             self._hdr_fbo.use()
             ctx.viewport = (0, 0, width, height)
             ctx.enable(moderngl.DEPTH_TEST)
@@ -895,10 +895,18 @@ class SceneRenderer:
         _set(prog, "u_sun_l", tuple(float(v) for v in e / omega))
         _set(prog, "u_sun_cos_radius", float(math.cos(float(sun.angular_radius))))
 
-    def _shadow_pass(self, sun_world: np.ndarray, size: int) -> None:
+    def _shadow_pass(self, sun_world: np.ndarray, size: int, override: str | None) -> None:
         """Render the scene's depth from the sun into the shadow map (skipped when the sun,
-        the scene and the map size are those of the kept map)."""
-        key = (self._scene_version, tuple(np.round(sun_world, 9)), size)
+        the scene, the casting parts and the map size are those of the kept map).
+
+        Glass parts do not cast: a window transmits most of the sun (the wall or the interior
+        behind it casts the shadow); every other material is opaque to the sun.
+        """
+        casters = tuple(
+            i for i, gp in enumerate(self._parts)
+            if (override if override is not None else gp.part.material.type) != "glass"
+        )
+        key = (self._scene_version, tuple(np.round(sun_world, 9)), size, casters)
         if key == self._shadow_key:
             return
         ctx = self.ctx
@@ -922,7 +930,8 @@ class SceneRenderer:
         self._shadow_fbo.clear(depth=1.0)
         ctx.polygon_offset = SHADOW_POLYGON_OFFSET
         try:
-            for gp in self._parts:
+            for i in casters:
+                gp = self._parts[i]
                 vao = gp.vaos.get(id(prog))
                 if vao is None:
                     vao = ctx.vertex_array(prog, [(gp.vbo, "3f 3f 2f", "in_position", "in_normal", "in_uv")],

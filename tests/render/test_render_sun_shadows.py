@@ -290,3 +290,21 @@ def test_default_scene_building_shades_the_ground(renderer):
     np.testing.assert_allclose(ratio_lit, (e_rem + e_sun) / e_full, rtol=1e-2)
     assert (ratio_shadow < 0.7).all(), ratio_shadow
     np.testing.assert_allclose(ratio_lit, 1.0, atol=0.08)  # split vs whole-probe SH: a few %
+
+
+def test_glass_casts_no_shadow_until_it_is_made_opaque(renderer, smooth_fn):
+    probe = _sunny_probe(smooth_fn)
+    ground = quad("ground", (-10, 0, 10), (20, 0, 0), (0, 0, -20), Material("g", "diffuse", albedo=ALBEDO))
+    pane = quad("pane", (0, 0, 3), (0, 0, -6), (0, 4, 0), Material("glass", "glass"))
+    renderer.set_scene(Scene("pane", [ground, pane]))
+    renderer.set_probe("sunny", probe)
+    w = h = 96
+    cam = OrbitCamera(azimuth=0.0, elevation=89.9, distance=30.0, target=(0, 0, 0), fov_y=40.0, max_elevation=89.9)
+    behind, front = _project(cam, (-2.0, 0.0, 0.0), w, h), _project(cam, (2.0, 0.0, 0.0), w, h)
+    renderer.render(cam, RenderSettings(sun_shadows=True), w, h)
+    hdr = renderer.read_hdr()
+    np.testing.assert_allclose(hdr[behind], hdr[front], rtol=1e-3)
+    renderer.set_part_material("pane", Material("board", "diffuse"))
+    renderer.render(cam, RenderSettings(sun_shadows=True), w, h)
+    hdr = renderer.read_hdr()
+    assert (hdr[behind] < 0.5 * hdr[front]).all()
