@@ -222,6 +222,8 @@ class SceneRenderer:
         self._scene_version = 0
         #: Current mix: ``None`` (the current probe alone) or ``(name_a, name_b, weight)``.
         self._mix: tuple[str, str, float] | None = None
+        #: Name of the current blend / time-of-day mix (``None`` when one probe lights).
+        self.mix_name: str | None = None
         #: Time-of-day override: ``(irradiance_sh (9, 3) float32, SunInfo or None)`` or None.
         self._override: tuple[np.ndarray, SunInfo | None] | None = None
         self._lighting_version = 0
@@ -610,13 +612,27 @@ class SceneRenderer:
             gp.source = None
         return gp.split if gp.split is not None else gp
 
+    def sun_checked(self, name: str) -> bool | None:
+        """Whether an uploaded probe has a sun for the sun light: ``True`` (given with it, or split
+        off), ``False`` (looked for, none), ``None`` (a whole probe not looked at yet: the first
+        shadowed frame, or :meth:`set_sun_split`, decides)."""
+        gp = self._probes.get(name)
+        if gp is None:
+            raise InputError(f"no uploaded probe named {name!r}")
+        if gp.sun is not None:
+            return True
+        if not gp.split_checked:
+            return None
+        return gp.split is not None
+
     def _clear_mix(self) -> None:
         if self._mix is not None or self._override is not None:
             self._mix = None
             self._override = None
+            self.mix_name = None
             self._lighting_version += 1
 
-    def set_blend(self, a: str, b: str, weight: float) -> None:
+    def set_blend(self, a: str, b: str, weight: float, *, name: str = "blend") -> None:
         """Light with a blend of two uploaded probes: ``(1 − weight) · a + weight · b``.
 
         Nothing is converted or uploaded: the background and reflections mix the two cubes on
@@ -624,6 +640,9 @@ class SceneRenderer:
         is linear in radiance).  With sun shadows the blend has **one** sun
         (:func:`relightviewer.lighting.interpolate_sun`: moved between two suns, faded with its
         weight when only one probe has one).  Ends with :meth:`use_probe` / :meth:`set_probe`.
+
+        ``name`` names the mix: ``RenderSettings.probe == name`` keeps it (any other probe name
+        selects that probe and ends the mix); :attr:`mix_name` holds it while the mix lights.
         """
         from relightviewer.lighting import check_weight
 
@@ -636,6 +655,7 @@ class SceneRenderer:
                     raise InputError(f"no probe named {n!r}; known: {', '.join(self.probe_names()) or 'none'}")
         self._mix = (a, b, w)
         self._override = None
+        self.mix_name = str(name)
         self.probe_name = a
         self._lighting_version += 1
         self._hdr_key = None
@@ -669,13 +689,14 @@ class SceneRenderer:
         self._time_of_day_names = names
         return names
 
-    def set_lighting(self, state, names: tuple[str, str] | None = None) -> None:
+    def set_lighting(self, state, names: tuple[str, str] | None = None, *, name: str = "time of day") -> None:
         """Light with a :class:`~relightviewer.lighting.LightingState` (a time-of-day step).
 
         Uses the remainders uploaded by :meth:`set_time_of_day` (or ``names`` = the uploaded
         probes for ``state.lower`` and ``state.upper``): sets the blend weight, the SH uniform
         ``state.irradiance_sh`` and the one moved sun ``state.sun``.  Nothing is converted or
         uploaded; the shadow map is re-rendered on the next frame only when the sun moved.
+        ``name`` names the mix as in :meth:`set_blend` (``RenderSettings.probe == name`` keeps it).
         """
         if names is None:
             if not self._time_of_day_names:
@@ -695,6 +716,7 @@ class SceneRenderer:
             raise InputError(f"state.sun must be a SunInfo or None, got {type(state.sun).__name__}")
         self._mix = (names[0], names[1], float(state.weight))
         self._override = (sh, state.sun)
+        self.mix_name = str(name)
         self.probe_name = names[0]
         self._lighting_version += 1
         self._hdr_key = None
@@ -814,7 +836,8 @@ class SceneRenderer:
         changed.  :attr:`last_lighting` records what the frame used.
         """
         settings.validate()
-        if settings.probe is not None and settings.probe != self.probe_name:
+        if settings.probe is not None and settings.probe != self.probe_name and (
+                self._mix is None or settings.probe != self.mix_name):
             self.use_probe(settings.probe)
         self._ensure_targets(width, height)
         key = self._frame_key(camera, settings, width, height)
@@ -1112,11 +1135,28 @@ class SceneRenderer:
         return (s.exposure, s.gamma, s.tonemap)
 
     # -- readback ----------------------------------------------------------------------------
-    def read_hdr(self) -> np.ndarray:
-        """The last frame's linear HDR values before tone mapping, ``(H, W, 3) float32``, row 0 = top."""
+    def read_hdr(self, max_size: int | None = None) -> np.ndarray:
+        """The last frame's linear HDR values before tone mapping, ``(H, W, 3) float32``, row 0 = top.
+
+        ``max_size``: read a mip level of the frame instead, the first whose width and height
+        are ``<= max_size`` — each texel the mean of a ``2^L × 2^L`` block (the GL box-filtered
+        mip chain, built on the GPU), e.g. for auto exposure without reading the whole frame.
+        """
         if self._hdr_fbo is None:
             raise RuntimeError("nothing rendered yet")
         w, h = self._size
+        if max_size is not None:
+            if isinstance(max_size, bool) or int(max_size) != max_size or max_size < 1:
+                raise ValueError(f"max_size must be a positive integer, got {max_size!r}")
+            level = 0
+            while max(w >> level, 1) > max_size or max(h >> level, 1) > max_size:
+                level += 1
+            if level > 0:
+                self._hdr_tex.build_mipmaps(0, level)
+                self._hdr_tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+                lw, lh = max(w >> level, 1), max(h >> level, 1)
+                data = self._hdr_tex.read(level=level)
+                return np.flipud(np.frombuffer(data, np.float32).reshape(lh, lw, 4)[..., :3]).copy()
         data = self._hdr_fbo.read(components=3, dtype="f4", attachment=0)
         return np.flipud(np.frombuffer(data, np.float32).reshape(h, w, 3)).copy()
 

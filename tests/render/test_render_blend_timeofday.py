@@ -143,3 +143,42 @@ def test_shadow_settings_are_validated():
         name = next(iter(bad))
         with pytest.raises(ValueError, match=name):
             RenderSettings().copy(**bad)
+
+
+def test_mix_names_keep_the_mix_through_settings_probe(renderer, smooth_fn):
+    a, b = _sky(None, 1.0, smooth_fn), _sky(None, 0.3, smooth_fn)
+    renderer.set_scene(_scene())
+    renderer.set_probe("a", a)
+    renderer.set_probe("b", b)
+    renderer.set_blend("a", "b", 0.5, name="hazy")
+    assert renderer.mix_name == "hazy"
+    _frame(renderer, RenderSettings(probe="hazy"))
+    assert renderer.last_lighting["probes"] == ("a", "b")
+    _frame(renderer, RenderSettings(probe="b"))         # another probe ends the mix
+    assert renderer.last_lighting["probes"] == ("b",) and renderer.mix_name is None
+
+
+def test_sun_checked(renderer, smooth_fn, smooth_probe):
+    renderer.set_scene(_scene())
+    renderer.set_probe("sunny", _sky((1, 0.5, 0.3), 0.5, smooth_fn))
+    renderer.set_probe("smooth", smooth_probe)
+    assert renderer.sun_checked("sunny") is None and renderer.sun_checked("smooth") is None
+    _frame(renderer, RenderSettings(probe="sunny", sun_shadows=True))
+    _frame(renderer, RenderSettings(probe="smooth", sun_shadows=True))
+    assert renderer.sun_checked("sunny") is True and renderer.sun_checked("smooth") is False
+    with pytest.raises(InputError, match="no uploaded probe"):
+        renderer.sun_checked("nope")
+
+
+def test_read_hdr_downsampled_is_the_block_mean(renderer, smooth_fn):
+    renderer.set_scene(_scene())
+    renderer.set_probe("a", _sky(None, 1.0, smooth_fn))
+    renderer.render(CAM, RenderSettings(), 128, 64)
+    full = renderer.read_hdr().astype(np.float64)
+    small = renderer.read_hdr(max_size=16)
+    assert small.shape == (8, 16, 3) and small.dtype == np.float32
+    np.testing.assert_allclose(small, full.reshape(8, 8, 16, 8, 3).mean(axis=(1, 3)), rtol=1e-4, atol=1e-6)
+    np.testing.assert_array_equal(renderer.read_hdr(max_size=128), renderer.read_hdr())
+    np.testing.assert_array_equal(renderer.read_hdr(), full.astype(np.float32))  # the frame is intact
+    with pytest.raises(ValueError):
+        renderer.read_hdr(max_size=0)
