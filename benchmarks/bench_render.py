@@ -139,6 +139,7 @@ def bench_size(ctx, renderer, cam, width, height, repeat, day=None):
         "gamma change": gamma,
         "read_hdr() (float32 readback)": lambda: renderer.read_hdr(),
         "read_ldr() (8-bit readback)": lambda: renderer.read_ldr(),
+        "read_hdr(max_size=256) (GPU mip level, auto exposure)": lambda: renderer.read_hdr(max_size=256),
     }
     renderer.render(cam, s, width, height)
     hdr = renderer.read_hdr()
