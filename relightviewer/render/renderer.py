@@ -144,6 +144,7 @@ class _GpuPart:
     vbo: moderngl.Buffer
     ibo: moderngl.Buffer
     vaos: dict = field(default_factory=dict)
+    bounds: tuple = ()  # (lo (3,), hi (3,)) of the uploaded positions
 
     def release(self) -> None:
         for vao in self.vaos.values():
@@ -236,6 +237,8 @@ class SceneRenderer:
         self.last_lighting: dict = {}
         #: Counters of work done outside a plain frame (for benchmarks and tests).
         self.stats = {"probe_uploads": 0, "sun_splits": 0, "shadow_passes": 0}
+        #: Names of the parts drawn into the last shadow map.
+        self.shadow_casters: tuple[str, ...] = ()
         # a neutral constant probe so a frame can be drawn before any probe is given
         self.set_probe("neutral", np.full((6, 4, 4, 3), 0.5, np.float32))
 
@@ -336,7 +339,7 @@ class SceneRenderer:
             data = np.concatenate([part.positions, part.normals, part.uvs], axis=1).astype(np.float32)
             vbo = self.ctx.buffer(np.ascontiguousarray(data).tobytes())
             ibo = self.ctx.buffer(np.ascontiguousarray(part.indices, dtype=np.uint32).tobytes())
-            self._parts.append(_GpuPart(part, vbo, ibo))
+            self._parts.append(_GpuPart(part, vbo, ibo, bounds=part.bounds()))
         for kind in sorted(scene.material_types()):
             self.model_program(kind, self._last_settings.tonemap)
         if scene.probes and (not keep_probes or self.probe_name in (None, "neutral")):
@@ -923,11 +926,19 @@ class SceneRenderer:
         the scene, the casting parts and the map size are those of the kept map).
 
         Glass parts do not cast: a window transmits most of the sun (the wall or the interior
-        behind it casts the shadow); every other material is opaque to the sun.
+        behind it casts the shadow); every other material is opaque to the sun.  A flat part
+        lying in the scene's lowest horizontal plane (the ground) cannot shadow anything while
+        the sun is above the horizon — every point of the scene is at or above it and its ray
+        to the sun goes up — so it is left out of the depth pass (on llvmpipe it would be most
+        of the map's fragments).
         """
+        lo_scene, hi_scene = self.scene.bounds()
+        eps = 1e-6 * max(float(np.max(hi_scene - lo_scene)), 1.0)
         casters = tuple(
             i for i, gp in enumerate(self._parts)
             if (override if override is not None else gp.part.material.type) != "glass"
+            and not (sun_world[1] > 0.0 and gp.bounds[1][1] - gp.bounds[0][1] <= eps
+                     and gp.bounds[0][1] <= lo_scene[1] + eps)
         )
         key = (self._scene_version, tuple(np.round(sun_world, 9)), size, casters)
         if key == self._shadow_key:
@@ -964,6 +975,7 @@ class SceneRenderer:
         finally:
             ctx.polygon_offset = (0.0, 0.0)
         self._shadow_key = key
+        self.shadow_casters = tuple(self._parts[i].part.name for i in casters)
         self.stats["shadow_passes"] += 1
 
     def _draw_parts(self, camera, settings, env_rot, light: _Lighting, aspect: float, sun_world, shadows: bool) -> None:

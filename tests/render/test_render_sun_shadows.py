@@ -308,3 +308,20 @@ def test_glass_casts_no_shadow_until_it_is_made_opaque(renderer, smooth_fn):
     renderer.render(cam, RenderSettings(sun_shadows=True), w, h)
     hdr = renderer.read_hdr()
     assert (hdr[behind] < 0.5 * hdr[front]).all()
+    assert renderer.shadow_casters == ("pane",)  # the ground (lowest flat part) cannot cast
+
+
+def test_a_raised_flat_part_still_casts(renderer, smooth_fn):
+    """Only a flat part in the scene's lowest plane is left out of the depth pass: a flat
+    canopy 2 m up shades the ground under it (offset by the sun, 45° towards +X)."""
+    ground = quad("ground", (-10, 0, 10), (20, 0, 0), (0, 0, -20), Material("g", "diffuse", albedo=ALBEDO))
+    canopy = quad("canopy", (-1, 2, 2), (2, 0, 0), (0, 0, -4), Material("c", "diffuse"))
+    renderer.set_scene(Scene("canopy", [ground, canopy]))
+    renderer.set_probe("sunny", _sunny_probe(smooth_fn))
+    w = h = 96
+    cam = OrbitCamera(azimuth=0.0, elevation=60.0, distance=30.0, target=(0, 0, 0), fov_y=40.0)
+    renderer.render(cam, RenderSettings(sun_shadows=True), w, h)
+    assert renderer.shadow_casters == ("canopy",)
+    hdr = renderer.read_hdr()
+    under, open_ground = _project(cam, (-2.5, 0.0, 0.0), w, h), _project(cam, (5.0, 0.0, 0.0), w, h)
+    assert (hdr[under] < 0.5 * hdr[open_ground]).all()
