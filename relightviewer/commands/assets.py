@@ -37,7 +37,7 @@ def _default_dir() -> Path:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from relightviewer.synth.build import STEPS
+    from relightviewer.synth import BUILD_STEPS as STEPS
 
     sub = parser.add_subparsers(dest="assets_verb", metavar="VERB")
     b = sub.add_parser("build", help="write the default scene into a folder",

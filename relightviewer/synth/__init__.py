@@ -19,4 +19,8 @@ Modules
     (``relightviewer assets build``).
 """
 
-__all__: list[str] = []
+__all__ = ["BUILD_STEPS"]
+
+#: Steps of ``relightviewer assets build`` in order (here, not in :mod:`.build`, so that the
+#: command line can list them without importing scipy).
+BUILD_STEPS = ("meshes", "textures", "probes", "walls", "scene")

@@ -33,6 +33,7 @@ import numpy as np
 
 from relightviewer.errors import InputError, OutputError
 from relightviewer.progress import ProgressFn, report
+from relightviewer.synth import BUILD_STEPS
 from relightviewer.synth.building import BuildingSpec, building_meshes, facades, write_obj
 from relightviewer.synth.sky import (
     DEFAULT_DAY,
@@ -66,7 +67,7 @@ __all__ = [
 ]
 
 #: Build steps in order; :func:`build_assets` can run a subset (``steps=``).
-STEPS = ("meshes", "textures", "probes", "walls", "scene")
+STEPS = BUILD_STEPS
 
 
 @dataclass(frozen=True)

@@ -105,3 +105,15 @@ def test_ruff_lint_is_clean():
         pytest.skip("ruff not installed (pip install -e '.[test]')")
     out = subprocess.run([ruff, "check", "--quiet", str(ROOT)], capture_output=True, text=True, cwd=ROOT)
     assert out.returncode == 0, out.stdout + out.stderr
+
+
+def test_help_does_not_import_scipy_or_gl():
+    """``relightviewer --help`` stays fast: building the parser imports no scipy, GL or GUI package."""
+    code = (
+        "import sys, relightviewer.cli as c; c.build_parser();"
+        "heavy=('scipy','moderngl','moderngl_window','imgui_bundle','trimesh','cv2','OpenEXR');"
+        "print(','.join(sorted({m.split('.')[0] for m in sys.modules if m.split('.')[0] in heavy})))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "", f"imported while building the parser: {out.stdout}"
