@@ -17,8 +17,18 @@ Without --model the default scene is used (assets/default_scene/, or a procedura
 any layout (lat-long, cube strip/cross, angular map, mirror ball) replaces the scene's probes;
 its diffuse lighting is computed on the fly unless --diffuse gives a precomputed one.
 
+Exposure: without --exposure it is chosen automatically from the first HDR frame with
+Reinhard's key value (the log-average luminance, brightest 1 % and black pixels left out, is
+mapped to 0.18 — a mid-grey card); the chosen value is printed.  --exposure E fixes it
+(--exposure 0 is the frame as it is, the behaviour before automatic exposure).
+
+--sun-shadows lights with the probe's detected sun as a directional light with a shadow map
+(the sun is taken out of the probe's diffuse lighting and drawn back in the sky); a probe
+without a detectable sun renders as without the option, and the progress line says so.
+
 examples:
   relightviewer render -o shot.png
+  relightviewer render -o shadows.png --probe-name "early morning" --sun-shadows
   relightviewer render -o shot.png --hdr-out shot.exr --probe sky.hdr --exposure -2 --gamma 2.2
   relightviewer render -o house.png --model house.obj --texture house.png --camera 45,20,30
   relightviewer render -o walls.png --wall compare --shading thesis --tonemap aces --size 1920x1080
@@ -27,7 +37,12 @@ examples:
 A negative azimuth needs the `=` form (--camera=-40,10) so it is not read as an option.
 """
 
+__all__ = ["HELP", "DESCRIPTION", "KEY_VALUE", "add_arguments", "run"]
+
 MODEL_HELP_MATERIALS = ("diffuse", "mirror", "glass", "glossy")
+
+#: Reinhard's key value the automatic exposure maps the log-average luminance to.
+KEY_VALUE = 0.18
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -71,7 +86,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="force one material type on every part (default: each part's own)")
     parser.add_argument("--up", choices=("y", "z"), default="y", help="up axis of --model (default y)")
     parser.add_argument("--size", type=_size, default=(1280, 720), metavar="WxH", help="image size (default 1280x720)")
-    parser.add_argument("--exposure", type=float, default=0.0, help="exposure in stops (default 0)")
+    parser.add_argument("--exposure", type=float, default=None,
+                        help="exposure in stops (default: automatic, Reinhard's key value 0.18; "
+                        "0 = the frame unscaled)")
     parser.add_argument("--gamma", type=float, default=2.2, help="display gamma > 0 (default 2.2)")
     parser.add_argument("--tonemap", choices=TONEMAPS, default="gamma",
                         help="tone mapper; gamma = the thesis's clamp(255*(H*2^E)^(1/g)) (default)")
@@ -83,6 +100,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--shading", choices=SHADINGS, default="physical",
                         help="physical (energy-conserving) or thesis (the thesis's additive mix)")
     parser.add_argument("--yaw", type=float, default=0.0, help="environment rotation about +Y, degrees")
+    parser.add_argument("--sun-shadows", action="store_true",
+                        help="light with the probe's detected sun as a shadowed directional light")
     parser.add_argument("--no-background", action="store_true", help="black background instead of the probe")
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress output")
 
@@ -113,9 +132,11 @@ def run(args) -> int:
         raise InputError(f"{args.output}: -o and --hdr-out name the same file")
     try:
         settings = RenderSettings(
-            exposure=args.exposure, gamma=args.gamma, tonemap=args.tonemap, shading=args.shading,
+            exposure=0.0 if args.exposure is None else args.exposure, gamma=args.gamma, tonemap=args.tonemap,
+            shading=args.shading,
             wall_mode=args.wall, env_yaw=args.yaw, show_background=not args.no_background,
             material_override=args.material if args.model is None else None,
+            sun_shadows=bool(args.sun_shadows),
         ).validate()
     except ValueError as exc:
         raise InputError(str(exc)) from exc
@@ -152,12 +173,29 @@ def run(args) -> int:
     def sub(fraction, message):
         progress(0.1 + 0.85 * fraction, message)
 
+    details: dict = {}
     ldr, hdr = render_offscreen(
         scene, settings, width, height, camera=camera, probe=args.probe,
-        probe_name=args.probe.stem if args.probe else "probe", progress=sub, **probe_options,
+        probe_name=args.probe.stem if args.probe else "probe", progress=sub,
+        auto_exposure=_auto_exposure if args.exposure is None else None, details=details, **probe_options,
     )
     write_image(args.output, ldr)
     if args.hdr_out is not None:
         write_image(args.hdr_out, hdr)
-    progress(1.0, f"wrote {args.output}" + (f" and {args.hdr_out}" if args.hdr_out else ""))
+    notes = []
+    if args.exposure is None:
+        notes.append(f"auto exposure {details['exposure']:+.2f} stops (key value {KEY_VALUE})")
+    if args.sun_shadows and not details["lighting"].get("shadows", False):
+        notes.append("no sun detected in the probe: rendered without sun shadows")
+    progress(1.0, f"wrote {args.output}" + (f" and {args.hdr_out}" if args.hdr_out else "")
+             + "".join(f"; {n}" for n in notes))
     return 0
+
+
+def _auto_exposure(hdr):
+    """Stops that map the frame's log-average luminance to :data:`KEY_VALUE` (``None`` for a
+    black frame: the exposure then stays 0)."""
+    from relightviewer.gui.auto_exposure import key_value_exposure  # numpy-only (no GL, no ImGui)
+
+    found = key_value_exposure(hdr, key=KEY_VALUE)
+    return None if found is None else found.exposure

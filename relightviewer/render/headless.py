@@ -7,6 +7,8 @@ same process afterwards (shared/DESIGN.md).
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from relightviewer.errors import RelightError
@@ -58,12 +60,22 @@ def render_offscreen(
     probe=None,
     probe_name: str = "probe",
     progress: ProgressFn | None = None,
+    auto_exposure: Callable[[np.ndarray], float | None] | None = None,
+    details: dict | None = None,
     **probe_options,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Render one frame offscreen: ``(ldr (H, W, 3) uint8, hdr (H, W, 3) float32)``.
 
     ``probe`` (array, path or ProbeSource) replaces the scene's probes; ``probe_options`` go to
     :meth:`~relightviewer.render.renderer.SceneRenderer.set_probe`.
+
+    ``auto_exposure``: a function of the linear frame ``(H, W, 3) float32`` returning the
+    exposure in stops (or ``None`` to keep ``settings.exposure``), e.g. Reinhard's key value;
+    the scene is drawn once and only the tone mapping is run again with the chosen exposure
+    (one full-screen pass, see :meth:`~relightviewer.render.renderer.SceneRenderer.render`).
+    ``details``: a dict filled with ``"exposure"`` (the exposure used) and ``"lighting"``
+    (:attr:`~relightviewer.render.renderer.SceneRenderer.last_lighting`: probes, whether a
+    sun and shadows were used).
     """
     from relightviewer.render.renderer import SceneRenderer
 
@@ -83,7 +95,15 @@ def render_offscreen(
             report(progress, 0.7, f"rendering {width}x{height}")
             renderer.render(camera, settings, width, height)
             hdr = renderer.read_hdr()
+            if auto_exposure is not None:
+                chosen = auto_exposure(hdr)
+                if chosen is not None:
+                    settings = settings.copy(exposure=float(chosen)).validate()
+                    renderer.render(camera, settings, width, height)  # tone-map pass only
             ldr = renderer.read_ldr()
+            if details is not None:
+                details["exposure"] = float(settings.exposure)
+                details["lighting"] = dict(renderer.last_lighting)
         finally:
             renderer.release()
     finally:

@@ -56,3 +56,67 @@ def test_render_errors_name_the_problem(tmp_path, capsys, gl_ctx):
     with pytest.raises(SystemExit):
         main(["render", "-o", str(tmp_path / "x.png"), "--size", "big"])
     assert not (tmp_path / "x.png").exists()
+
+
+def test_render_auto_exposure_maps_the_log_average_to_the_key(tmp_path, capsys, gl_ctx):
+    from relightviewer.gui.auto_exposure import log_average_luminance
+
+    png, exr = tmp_path / "auto.png", tmp_path / "auto.exr"
+    rc = main(["render", "-o", str(png), "--hdr-out", str(exr), "--size", "96x54", "--gamma", "2.2"])
+    assert rc == 0
+    err = capsys.readouterr().err
+    hdr = read_image(exr)
+    mean, _ = log_average_luminance(hdr)
+    expected = float(np.log2(0.18 / mean))
+    # the progress line names the chosen value, and the PNG is the EXR tone-mapped with it
+    assert f"auto exposure {expected:+.2f} stops" in err
+    codes = np.rint(read_image(png) * 255).astype(int)
+    assert np.abs(codes - tonemap_reference(hdr, expected, 2.2).astype(int)).max() <= 1
+    assert abs(expected) > 0.5  # the default scene's units are far from exposure 0
+
+
+def test_render_exposure_zero_keeps_the_unscaled_frame(tmp_path, capsys, gl_ctx):
+    png, exr = tmp_path / "zero.png", tmp_path / "zero.exr"
+    rc = main(["render", "-o", str(png), "--hdr-out", str(exr), "--size", "64x36", "--exposure", "0"])
+    assert rc == 0
+    assert "auto exposure" not in capsys.readouterr().err
+    codes = np.rint(read_image(png) * 255).astype(int)
+    assert np.abs(codes - tonemap_reference(read_image(exr), 0.0, 2.2).astype(int)).max() <= 1
+
+
+def test_render_auto_exposure_of_a_black_frame_stays_zero(tmp_path, capsys, gl_ctx):
+    probe = tmp_path / "black.exr"
+    write_image(probe, np.zeros((16, 32, 3), np.float32))
+    png = tmp_path / "black.png"
+    rc = main(["render", "-o", str(png), "--probe", str(probe), "--size", "16x16"])
+    assert rc == 0
+    assert "auto exposure +0.00 stops" in capsys.readouterr().err
+    assert read_image(png).max() == 0
+
+
+def test_render_sun_shadows_darken_the_shaded_side(tmp_path, capsys, gl_ctx):
+    """The early-morning sky's low sun: with --sun-shadows the building's shadow on the ground
+    is darker than without, and the sunlit frame is otherwise the same scene."""
+    outs = {}
+    for flag in ((), ("--sun-shadows",)):
+        exr = tmp_path / f"m{len(flag)}.exr"
+        rc = main(["render", "-o", str(tmp_path / f"m{len(flag)}.png"), "--hdr-out", str(exr), "--size", "96x54",
+                   "--probe-name", "early morning", "--exposure", "0", *flag])
+        assert rc == 0
+        outs[flag] = (read_image(exr), capsys.readouterr().err)
+    plain, shadowed = outs[()][0], outs[("--sun-shadows",)][0]
+    assert "no sun detected" not in outs[("--sun-shadows",)][1]
+    lum = lambda im: im @ np.array([0.2126, 0.7152, 0.0722])  # noqa: E731
+    ratio = lum(shadowed) / np.maximum(lum(plain), 1e-12)
+    # some pixels lose the sun (shadow), some gain the sharp directional term; most stay close
+    assert (ratio < 0.7).mean() > 0.01
+    assert np.median(ratio) == pytest.approx(1.0, abs=0.35)
+
+
+def test_render_sun_shadows_without_a_sun_says_so(tmp_path, capsys, gl_ctx):
+    probe = tmp_path / "grey.exr"
+    write_image(probe, np.full((16, 32, 3), 0.5, np.float32))
+    rc = main(["render", "-o", str(tmp_path / "g.png"), "--probe", str(probe), "--size", "16x16", "--sun-shadows",
+               "--exposure", "0"])
+    assert rc == 0
+    assert "no sun detected in the probe" in capsys.readouterr().err
