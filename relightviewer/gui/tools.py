@@ -42,6 +42,8 @@ class Field:
     choices: tuple[str, ...] = ()
     help: str = ""
     required: bool = True
+    #: optional check/convert of a non-empty ``text`` value (raises :class:`InputError`)
+    validate: Callable[[str], Any] | None = None
 
 
 @dataclass
@@ -57,6 +59,9 @@ class ToolResult:
     diffuse: np.ndarray | None = None
     #: what to write to the output file when it is not ``image``
     save: np.ndarray | None = None
+    #: the result before rectification, in the photos' frame (the reflectance tool), so the
+    #: corner picker can rectify it again with other corners
+    source: np.ndarray | None = None
 
 
 @dataclass
@@ -142,6 +147,13 @@ class Tool:
                 if not np.isfinite(out[f.name]):
                     raise InputError(f"{self.label}: {f.label} must be finite")
             else:
+                if f.required and not text:
+                    raise InputError(f"{self.label}: {f.label} is required")
+                if f.validate is not None and text:
+                    try:
+                        f.validate(text)
+                    except InputError as exc:
+                        raise InputError(f"{self.label}: {f.label}: {exc}") from None
                 out[f.name] = text
         return out
 
@@ -295,20 +307,62 @@ def _call_diffuse(fn, p, progress) -> ToolResult:
 
 
 def _call_reflectance(fn, p, progress) -> ToolResult:
-    from relightviewer.imageio import read_image
+    """What ``relightviewer reflectance`` does: :func:`~relightviewer.intrinsic.load_sequence`
+    (LDR codes linearised, black and clipped codes and the user mask excluded per sample), the
+    estimator with ``mask=seq.mask`` and ``saturation=seq.saturation``, then the optional
+    rectification of the reflectance map."""
+    from relightviewer.intrinsic import load_sequence
+    from relightviewer.intrinsic.linearize import parse_linearize
+    from relightviewer.intrinsic.rectify import default_size, parse_corners, parse_size, rectify
 
     images = p["images"]
     if len(images) < 2:
         raise InputError("Compute reflectance map: give at least two photos of the wall under different light")
+    corners = parse_corners(p["corners"]) if p.get("corners") else None
+    if p.get("size") and corners is None:
+        raise InputError("Compute reflectance map: the texture size needs the rectify corners too")
+    size = parse_size(p["size"]) if p.get("size") else (default_size(corners) if corners is not None else None)
+    seq = load_sequence(
+        images,
+        linearize=parse_linearize(p["linearize"] or "none"),
+        mask=p.get("mask"),
+        invert_mask=p.get("invert_mask") == "yes",
+        progress=_span(progress, 0.0, 0.3),
+    )
+    result = _with_progress(
+        fn, _span(progress, 0.3, 0.9 if corners is not None else 1.0), seq.images, seq.mask,
+        method="weiss2001", normalize=p.get("normalize", "percentile"), albedo=float(p.get("albedo", 0.8)),
+        saturation=seq.saturation, keep_images=False,
+    )  # fmt: skip
+    reflectance = np.asarray(_image_of(result), np.float32)
+    image = reflectance
+    if corners is not None:
+        image = rectify(reflectance, corners, size, progress=_span(progress, 0.9, 1.0))
+    kind = "HDR" if seq.kind == "hdr" else "LDR"
+    return ToolResult("wall:reflectance", f"reflectance ({len(seq.images)} {kind} photos)", image, source=reflectance)
+
+
+def _span(progress, lo: float, hi: float):
+    """``progress`` mapped into ``[lo, hi]`` (a stage of a longer job)."""
+    return lambda f, msg="": progress(lo + (hi - lo) * float(f), msg)
+
+
+def _check_linearize(text: str) -> None:
     from relightviewer.intrinsic.linearize import parse_linearize
 
-    linearize = parse_linearize(p["linearize"])
-    stack = [linearize(read_image(f)) for f in images]
-    shapes = {im.shape for im in stack}
-    if len(shapes) != 1:
-        raise InputError(f"Compute reflectance map: the photos differ in size ({', '.join(map(str, shapes))})")
-    result = _with_progress(fn, progress, stack, method="weiss2001")
-    return ToolResult("wall:reflectance", "reflectance", _image_of(result))
+    parse_linearize(text)
+
+
+def _check_corners(text: str) -> None:
+    from relightviewer.intrinsic.rectify import parse_corners
+
+    parse_corners(text)
+
+
+def _check_size(text: str) -> None:
+    from relightviewer.intrinsic.rectify import parse_size
+
+    parse_size(text)
 
 
 _OUT = Field("output", "save as (optional)", "output", "", required=False,
@@ -372,8 +426,24 @@ TOOLS: list[Tool] = [
         "reflectance", "Compute reflectance map", "relightviewer.intrinsic", "estimate_reflectance",
         [
             Field("images", "photos of the wall", "paths", "", help="the same view under changing light"),
-            Field("linearize", "photo encoding", "choice", "srgb", choices=("srgb", "none"),
-                  help="srgb: 8-bit photos decoded to linear; none: already linear (HDR maps)"),
+            Field("linearize", "photo encoding (linearize)", "text", "srgb", required=False,
+                  validate=_check_linearize,
+                  help="LDR photos: srgb (camera JPEGs), none (codes/255), gamma:G, or a response curve "
+                       ".csv from `relightviewer hdr response`; HDR inputs: none (they are linear). "
+                       "Black and clipped codes are left out either way."),
+            Field("mask", "mask image (optional)", "path", "", required=False,
+                  help="white = use the pixel, black = ignore it (trees, passers-by)"),
+            Field("invert_mask", "invert the mask", "choice", "no", choices=("no", "yes"),
+                  help="yes: the mask marks the pixels to IGNORE"),
+            Field("normalize", "scale rule", "choice", "percentile", choices=("percentile", "white", "input", "none"),
+                  help="percentile: the 99th luminance percentile = albedo; white: per channel; "
+                       "input: the photos' units; none: log R of zero mean"),
+            Field("albedo", "albedo at the 99th percentile", "float", "0.8"),
+            Field("corners", "rectify corners (optional)", "text", "", required=False, validate=_check_corners,
+                  help="X1,Y1,...,X4,Y4: the wall's top-left, top-right, bottom-right, bottom-left corners "
+                       "in the photo (pixels, origin top-left); Tools > Rectify wall photo picks them"),
+            Field("size", "texture size WxH (optional)", "text", "", required=False, validate=_check_size,
+                  help="size of the rectified texture; empty: the quadrilateral's mean edge lengths"),
             _OUT,
         ],
         _call_reflectance,

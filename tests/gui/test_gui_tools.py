@@ -154,6 +154,77 @@ def test_reflectance_map_up_to_one_scale(tmp_path):
     assert log_ratio.reshape(-1, 3).std(axis=0).max() < 0.1
 
 
+def _clipped_wall(tmp_path, h=32, w=40):
+    """7 LDR photos (codes/255 linear) of a wall whose right half is in the sun, clipped at code
+    255, in the first four; a shadow edge moves across it.  Returns (reflectance, codes/255 list)."""
+    rng = np.random.default_rng(5)
+    reflectance = rng.uniform(0.35, 0.9, size=(h, w, 3))
+    photos = []
+    for t in range(7):
+        light = np.full((h, w, 3), 0.7 + 0.05 * t)
+        light[:, : 5 * t + 2] *= 0.45
+        if t < 4:
+            light[:, w // 2 :] *= 3.0
+        codes = np.clip(np.round(255 * reflectance * light), 0, 255).astype(np.uint8)
+        write_image(tmp_path / f"wall_{t}.png", codes)
+        photos.append(codes / 255.0)
+    return reflectance, photos
+
+
+def test_reflectance_tool_leaves_out_clipped_codes(tmp_path):
+    """As on the command line: clipped LDR codes are excluded per sample (load_sequence's mask),
+    so the sunlit half is recovered from the photos where it is not clipped."""
+    _available("reflectance")
+    from relightviewer.intrinsic import estimate_reflectance
+
+    reflectance, photos = _clipped_wall(tmp_path)
+    assert np.mean(np.stack(photos) >= 1.0) > 0.2  # many samples really are clipped
+    tool = tools.get_tool("reflectance")
+    values = tool.defaults()
+    values.update(images=str(tmp_path / "wall_*.png"), linearize="none")
+    result = tool.run(tool.parse(values), lambda *a: None)
+    assert result.kind == "wall:reflectance" and "LDR" in result.name
+    spread = np.log(result.image / reflectance).reshape(-1, 3).std(axis=0).max()
+    assert spread < 0.12
+    # the same photos without the clipping mask: the clipped half poisons the median
+    naive = estimate_reflectance(photos).reflectance
+    assert np.log(naive / reflectance).reshape(-1, 3).std(axis=0).max() > 3 * spread
+    # a user mask that excludes everything but a corner is applied too (load_sequence's mask)
+    mask = np.zeros((32, 40, 3), np.float32)
+    mask[:8, :8] = 1.0
+    write_image(tmp_path / "mask.exr", mask)
+    values.update(mask=str(tmp_path / "mask.exr"), invert_mask="yes")
+    inverted = tool.run(tool.parse(values), lambda *a: None).image
+    assert inverted.shape == (32, 40, 3) and np.isfinite(inverted).all()
+    assert not np.allclose(inverted, result.image)
+
+
+def test_reflectance_tool_linearize_and_rectify_fields(tmp_path):
+    _available("reflectance")
+    reflectance, photos = _clipped_wall(tmp_path)
+    tool = tools.get_tool("reflectance")
+    values = tool.defaults()
+    assert values["linearize"] == "srgb"
+    values.update(images=str(tmp_path / "wall_*.png"))
+    for field, bad, message in (("linearize", "gamma:99", "gamma"), ("corners", "1,2,3", "8 finite numbers"),
+                                ("size", "big", "WIDTHxHEIGHT")):  # fmt: skip
+        with pytest.raises(InputError, match=message):
+            tool.parse({**values, field: bad})
+    srgb = tool.run(tool.parse(values), lambda *a: None)
+    linear = tool.run(tool.parse({**values, "linearize": "none"}), lambda *a: None)
+    # sRGB decoding expands the contrast of the codes: the log-reflectance spreads more
+    assert np.log(srgb.image).std() > 1.3 * np.log(linear.image).std()
+    # corners: the reflectance map rectified to the size asked for; the unrectified one is kept
+    corners = "0,0,40,0,40,32,0,32"
+    rect = tool.run(tool.parse({**values, "linearize": "none", "corners": corners, "size": "20x16"}),
+                    lambda *a: None)  # fmt: skip
+    assert rect.image.shape == (16, 20, 3)
+    np.testing.assert_allclose(rect.source, linear.image, rtol=1e-5)
+    np.testing.assert_allclose(rect.image, linear.image.reshape(16, 2, 20, 2, 3).mean(axis=(1, 3)), rtol=1e-4)
+    with pytest.raises(InputError, match="corners"):
+        tool.run(tool.parse({**values, "size": "20x16"}), lambda *a: None)
+
+
 class RecordingBackend:
     def __init__(self):
         self.probes, self.walls, self.prepared = ["noon"], {}, []
