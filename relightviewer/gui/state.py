@@ -143,7 +143,7 @@ class Dialog:
     """An open modal dialog: a file to open, a tool's inputs, or the screenshot options.
 
     ``kind`` is ``"open_probe"``, ``"open_model"``, ``"open_texture"``, ``"screenshot"``,
-    ``"save_scene"`` or ``"tool:<key>"``; ``fields`` maps field names to the (text) values being edited.
+    ``"save_scene"``, ``"rectify"`` (the photo for the corner picker) or ``"tool:<key>"``; ``fields`` maps field names to the (text) values being edited.
     """
 
     kind: str
@@ -254,6 +254,12 @@ class AppState:
         #: sun look-ups running, by probe name
         self._sun_jobs: dict[str, Job] = {}
         self._sun_failed: set[str] = set()
+        #: the Rectify-wall-photo window's corners and view (None: closed); the reflectance
+        #: tool's last map in the photos' frame (the picker can rectify it); each tool's last inputs
+        self.picker: Any = None
+        self.last_reflectance: Any = None
+        self._tool_values: dict[str, dict] = {}
+        self._picker_job: Job | None = None
 
     # -- messages ----------------------------------------------------------------------------
     def info(self, text: str) -> None:
@@ -981,9 +987,116 @@ class AppState:
         except RelightError as exc:
             self.error(str(exc))
             return
+        if getattr(result, "source", None) is not None:
+            self.last_reflectance = result.source
         self._changed()
         saved = f", saved to {result.saved}" if result.saved else ""
         self.info(f"{job.name}: done in {job.elapsed:.1f} s{saved}")
+
+    # -- rectify wall photo (the corner picker) ------------------------------------------------
+    def open_picker_file(self, path: str | Path) -> Job:
+        """Read a photo (LDR codes / 255) or a radiance/reflectance map (HDR) in the background
+        and show it in the *Rectify wall photo* window."""
+        p = self._existing_file(path, "photo")
+
+        def work(progress):
+            from relightviewer.gui.corner_picker import CornerPicker
+            from relightviewer.imageio import read_image_info
+
+            progress(0.1, f"reading {p.name}")
+            image, info = read_image_info(p)
+            return CornerPicker(image, name=p.name, hdr=info["format"] != "ldr", source=p)
+
+        self._picker_job = self.runner.submit(f"Open {p.name} to rectify", work, on_done=self._apply_picker)
+        return self._picker_job
+
+    def _apply_picker(self, job: Job) -> None:
+        if not self._job_ok(job):
+            return
+        self.show_picker(job.result)
+
+    def show_picker(self, picker) -> None:
+        """Open the *Rectify wall photo* window on a :class:`~relightviewer.gui.corner_picker.CornerPicker`
+        (its view is fitted to the canvas on the first frame)."""
+        picker.fit()
+        picker.needs_fit = True
+        self.picker = picker
+
+    def open_picker_reflectance(self) -> None:
+        """Show the reflectance map the tool computed last (in the photos' frame) to rectify it."""
+        from relightviewer.gui.corner_picker import CornerPicker
+
+        if self.last_reflectance is None:
+            raise InputError("no reflectance map computed yet: run Tools > Compute reflectance map first")
+        self.show_picker(CornerPicker(self.last_reflectance, name="reflectance map", hdr=True))
+
+    def close_picker(self) -> None:
+        self.picker = None
+
+    def rectify_picked(self) -> Job:
+        """Rectify the picker's image with its four corners to its output size in the background;
+        the result replaces the wall slot ``picker.load_as`` and/or is written to ``picker.save_path``."""
+        picker = self.picker
+        if picker is None:
+            raise InputError("Rectify wall photo: no image open")
+        problem = picker.problem()
+        if problem is not None:
+            raise InputError(f"Rectify wall photo: {problem}")
+        corners, size = picker.corners_array(), picker.output_size()
+        slot = picker.load_as
+        if slot not in (*TEXTURE_SLOTS, "none"):
+            raise InputError(f"Rectify wall photo: load as one of {', '.join(TEXTURE_SLOTS)} or none; got {slot!r}")
+        out = Path(picker.save_path).expanduser() if str(picker.save_path).strip() else None
+        if slot == "none" and out is None:
+            raise InputError("Rectify wall photo: give a file to save to, or a wall slot to load the result into")
+        if out is not None:
+            from relightviewer.imageio import check_outputs
+
+            if not out.parent.is_dir():
+                raise InputError(f"Rectify wall photo: {out}: the folder {out.parent} does not exist")
+            check_outputs([out], [q for q in (picker.source, *self.inputs) if q is not None])
+        image, name = picker.image, picker.name
+
+        def work(progress):
+            from relightviewer.intrinsic.rectify import rectify
+
+            texture = rectify(image, corners, size, progress=lambda f, m="": progress(0.8 * f, m))
+            if out is not None:
+                from relightviewer.imageio import write_image
+
+                progress(0.8, f"writing {out.name}")
+                write_image(out, texture)
+            prepared = None if slot == "none" else self.backend.prepare_texture_array(texture, progress)
+            return texture, prepared
+
+        def done(job: Job) -> None:
+            if not self._job_ok(job):
+                return
+            texture, prepared = job.result
+            if prepared is not None:
+                try:
+                    self.backend.set_wall_texture(slot, prepared)
+                except RelightError as exc:
+                    self.error(str(exc))
+                    return
+                self.settings.wall_mode = slot
+                self._changed()
+            h, w = texture.shape[:2]
+            where = ([f"wall {slot}"] if prepared is not None else []) + ([str(out)] if out is not None else [])
+            self.info(f"{name} rectified to {w}x{h} ({job.elapsed:.1f} s): {', '.join(where)}")
+
+        return self.runner.submit(f"Rectify {name}", work, on_done=done)
+
+    def picker_to_reflectance_tool(self) -> Dialog:
+        """Open *Compute reflectance map* with the picked corners (and size) filled in."""
+        picker = self.picker
+        if picker is None or picker.problem() is not None:
+            raise InputError(f"Rectify wall photo: {picker.problem() if picker else 'no image open'}")
+        dialog = self.open_dialog("tool:reflectance")
+        dialog.fields["corners"] = picker.corners_text()
+        w, h = picker.output_size()
+        dialog.fields["size"] = f"{w}x{h}"
+        return dialog
 
     def tool_availability(self) -> dict[str, tuple[bool, str]]:
         """``{tool key: (available, reason)}``, re-checked at most every 5 s (the Tools menu)."""
@@ -1011,7 +1124,9 @@ class AppState:
             from relightviewer.gui import tools
 
             tool = tools.get_tool(kind.split(":", 1)[1])
-            self.dialog = Dialog(kind, tool.label, tool.defaults())
+            self.dialog = Dialog(kind, tool.label, {**tool.defaults(), **self._tool_values.get(tool.key, {})})
+        elif kind == "rectify":
+            self.dialog = Dialog(kind, "Rectify wall photo", {"path": "", "source": "file"})
         else:
             raise InputError(f"unknown dialog {kind!r}")
         return self.dialog
@@ -1036,7 +1151,14 @@ class AppState:
             elif dialog.kind == "save_scene":
                 self.save_scene_as(f["path"], bool(f.get("overwrite", False)))
             elif dialog.kind.startswith("tool:"):
-                self.run_tool(dialog.kind.split(":", 1)[1], f)
+                key = dialog.kind.split(":", 1)[1]
+                self.run_tool(key, f)
+                self._tool_values[key] = dict(f)  # the next time it opens with these inputs
+            elif dialog.kind == "rectify":
+                if f.get("source") == "reflectance map":
+                    self.open_picker_reflectance()
+                else:
+                    self.open_picker_file(f["path"])
         except RelightError as exc:
             dialog.error = str(exc)
             return False
@@ -1094,4 +1216,8 @@ class AppState:
             "auto_exposure_pending": self.auto_exposure_pending,
             "auto_exposure_info": self.auto_exposure_info,
             "sun_available": self.sun_available(),
+            "picker": None if self.picker is None else {
+                "name": self.picker.name, "corners": [list(c) for c in self.picker.corners],
+                "zoom": self.picker.zoom, "pan": list(self.picker.pan), "problem": self.picker.problem(),
+            },
         }
