@@ -143,7 +143,8 @@ class Dialog:
     """An open modal dialog: a file to open, a tool's inputs, or the screenshot options.
 
     ``kind`` is ``"open_probe"``, ``"open_model"``, ``"open_texture"``, ``"screenshot"``,
-    ``"save_scene"``, ``"rectify"`` (the photo for the corner picker) or ``"tool:<key>"``; ``fields`` maps field names to the (text) values being edited.
+    ``"save_scene"``, ``"rectify"`` (the photo for the corner picker) or ``"tool:<key>"``;
+    ``fields`` maps field names to the (text) values being edited.
     """
 
     kind: str
