@@ -35,6 +35,7 @@ from relightviewer.gui import panels
 from relightviewer.gui.backend import RendererBackend
 from relightviewer.gui.display import NoWindowError, check_display
 from relightviewer.gui.imgui_renderer import ImGuiRenderer
+from relightviewer.gui.picker_texture import PickerTexture
 from relightviewer.gui.state import AppState
 from relightviewer.render.settings import RenderSettings
 from relightviewer.scene import MODEL_SUFFIXES
@@ -90,6 +91,7 @@ class ViewerApp(mglw.WindowConfig):
         self.imgui = ImGuiRenderer(self.ctx)
         self._connect_clipboard()
         self.backend = RendererBackend(self.ctx)
+        self.picker_texture = PickerTexture(self.ctx, self.imgui)  # the Rectify window's image
         inputs = [p for p in (opts.probe, opts.model, opts.texture) if p is not None]
         exposure = 0.0 if opts.exposure is None else opts.exposure
         settings = RenderSettings(exposure=exposure, gamma=opts.gamma).validate()
@@ -129,6 +131,7 @@ class ViewerApp(mglw.WindowConfig):
             self.script.step()
         if self.options.snapshot is not None:
             self._snapshot_step()
+        self.picker_texture.sync(state.picker)  # uploads only when another image was opened
         io = imgui.get_io()
         io.delta_time = max(frame_time, 1e-4)
         width, height = self.wnd.size
@@ -227,6 +230,7 @@ class ViewerApp(mglw.WindowConfig):
         self._closed = True
         self.state.runner.cancel_all()
         self.state.runner.wait_all(2.0)
+        self.picker_texture.release()
         self.imgui.shutdown()
         self.backend.release()
 
@@ -385,7 +389,8 @@ class ScriptDriver:
     - ``{"drag": {"button": "left", "from": [x, y], "to": [x, y], "steps": 8}}``: press, move in
       steps (one event per frame), release — the camera sees it as a user's drag;
     - ``{"click_item": {"item": "exposure", "fx": 0.75}}``: click a panel control at a fraction of
-      its width (the panels record control rectangles in ``state.ui_rects``);
+      its width (and ``fy`` of its height, default the middle; the panels record control
+      rectangles in ``state.ui_rects``, e.g. ``rectify_canvas`` for the corner picker's image);
     - ``{"scroll": {"at": [x, y], "steps": 2}}``; ``{"key": "R"}``; ``{"drop": [paths]}`` (files
       dropped on the window);
     - ``{"call": ["set_exposure", 2.0]}``: call an :class:`AppState` method directly;
@@ -478,7 +483,7 @@ class ScriptDriver:
             if rect is None:
                 raise RuntimeError(f"script: no control {c['item']!r} on screen; known: {sorted(state.ui_rects)}")
             x = rect[0] + float(c.get("fx", 0.5)) * (rect[2] - rect[0])
-            y = (rect[1] + rect[3]) / 2
+            y = rect[1] + float(c.get("fy", 0.5)) * (rect[3] - rect[1])
             code = self._button_code("left")
             self.pending += [
                 lambda: app.on_mouse_position_event(x, y, 0, 0),

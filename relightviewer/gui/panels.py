@@ -26,7 +26,7 @@ from relightviewer.gui.state import (
 from relightviewer.render.settings import MATERIAL_OVERRIDES, SHADINGS, TONEMAPS, WALL_MODES
 
 __all__ = ["draw_ui", "draw_menu_bar", "draw_panel", "draw_parts", "draw_lighting_mix", "draw_sun_shadows",
-           "draw_dialog", "draw_jobs", "PANEL_WIDTH"]  # fmt: skip
+           "draw_dialog", "draw_jobs", "draw_rectify_window", "PANEL_WIDTH"]  # fmt: skip
 
 PANEL_WIDTH = 330
 _ERROR = imgui.ImVec4(1.0, 0.45, 0.4, 1.0)
@@ -60,6 +60,7 @@ def draw_ui(state: AppState) -> None:
         state.ui_rects = {}
     draw_menu_bar(state)
     draw_panel(state)
+    draw_rectify_window(state)
     draw_dialog(state)
 
 
@@ -93,6 +94,10 @@ def draw_menu_bar(state: AppState) -> None:
                 imgui.set_item_tooltip(reason)
             elif tool.description:
                 imgui.set_item_tooltip(tool.description)
+        if imgui.menu_item("Rectify wall photo...", "", False)[0]:
+            state.open_dialog("rectify")
+        imgui.set_item_tooltip("pick a wall's four corners in a photo or the reflectance map and map it to a "
+                               "fronto-parallel wall texture (four-point homography)")  # fmt: skip
         imgui.end_menu()
     state.ui_rects["menu_bar_height"] = (0.0, 0.0, 0.0, imgui.get_frame_height())
     imgui.end_main_menu_bar()
@@ -343,6 +348,147 @@ def _draw_messages(state: AppState) -> None:
         state.messages.clear()
 
 
+_CORNER_LABELS = ("TL", "TR", "BR", "BL")
+_LOAD_AS = ("reflectance", "texture", "radiance", "none")
+_LOAD_AS_LABELS = {"reflectance": "wall reflectance map", "texture": "wall hand-made texture",
+                   "radiance": "wall radiance map", "none": "nothing (only save it)"}  # fmt: skip
+_CONTROLS_HEIGHT = 150.0  # below the canvas: size, slot, file, buttons
+
+
+def _col(r: float, g: float, b: float, a: float = 1.0) -> int:
+    return imgui.get_color_u32(imgui.ImVec4(r, g, b, a))
+
+
+def draw_rectify_window(state: AppState) -> None:
+    """The *Rectify wall photo* window: the image (zoom: wheel, pan: right/middle drag), its
+    four corners placed by clicks in the order top-left, top-right, bottom-right, bottom-left
+    and dragged to adjust, the quadrilateral drawn over it, and the size / target / Rectify."""
+    p = state.picker
+    if p is None:
+        return
+    viewport = imgui.get_main_viewport()
+    imgui.set_next_window_pos(imgui.ImVec2(viewport.pos.x + PANEL_WIDTH + 24, viewport.pos.y + 30),
+                              imgui.Cond_.first_use_ever)  # fmt: skip
+    imgui.set_next_window_size(imgui.ImVec2(min(760.0, viewport.size.x - PANEL_WIDTH - 32),
+                                            min(640.0, viewport.size.y - 40)), imgui.Cond_.first_use_ever)  # fmt: skip
+    expanded, keep = imgui.begin(f"Rectify wall photo: {p.name}###rectify-window", True)
+    if not keep:
+        state.close_picker()
+        imgui.end()
+        return
+    if not expanded:
+        imgui.end()
+        return
+    _record(state, "rectify_window", framed=False)
+    problem = p.problem()
+    imgui.text_colored(_INFO if problem is None else _DIM,
+                       problem or "drag a corner to adjust it; Rectify when the quad fits the wall")  # fmt: skip
+    imgui.text_colored(_DIM, f"{p.width}x{p.height} px   zoom {p.zoom:.3g}   "
+                             "wheel: zoom  right/middle drag: pan")  # fmt: skip
+    for label, key, action in (("fit", "rectify_fit", p.fit), ("1:1", "rectify_1to1", None),
+                               ("undo corner", "rectify_undo", p.undo), ("reset corners", "rectify_reset", p.reset)):
+        if imgui.small_button(label):
+            if action is None:
+                cx, cy = p.origin[0] + p.canvas[0] / 2, p.origin[1] + p.canvas[1] / 2
+                p.zoom_at(cx, cy, 1.0 / p.zoom)
+            else:
+                action()
+        _record(state, key, framed=False)
+        imgui.same_line()
+    imgui.new_line()
+
+    avail = imgui.get_content_region_avail()
+    size = imgui.ImVec2(max(avail.x, 64.0), max(avail.y - _CONTROLS_HEIGHT, 64.0))
+    flags = imgui.WindowFlags_.no_scrollbar | imgui.WindowFlags_.no_scroll_with_mouse | imgui.WindowFlags_.no_move
+    imgui.begin_child("##rectify-canvas", size, imgui.ChildFlags_.borders, flags)
+    origin = imgui.get_cursor_screen_pos()
+    inner = imgui.get_content_region_avail()
+    p.set_canvas((origin.x, origin.y), (inner.x, inner.y))
+    if p.needs_fit:
+        p.fit()
+        p.needs_fit = False
+    buttons = (imgui.ButtonFlags_.mouse_button_left | imgui.ButtonFlags_.mouse_button_right
+               | imgui.ButtonFlags_.mouse_button_middle)  # fmt: skip
+    imgui.invisible_button("##rectify-input", imgui.ImVec2(max(inner.x, 1.0), max(inner.y, 1.0)), buttons)
+    _record(state, "rectify_canvas", framed=False)
+    hovered, active = imgui.is_item_hovered(), imgui.is_item_active()
+    io = imgui.get_io()
+    mx, my = io.mouse_pos.x, io.mouse_pos.y
+    if hovered and imgui.is_mouse_clicked(0):
+        p.press(mx, my)
+    if p.dragging is not None:
+        if imgui.is_mouse_down(0):
+            p.drag_to(mx, my)
+        else:
+            p.release()
+    if active and (imgui.is_mouse_down(1) or imgui.is_mouse_down(2)):
+        p.pan_by(io.mouse_delta.x, io.mouse_delta.y)
+    if hovered and io.mouse_wheel != 0.0:
+        p.zoom_at(mx, my, 1.25**io.mouse_wheel)
+
+    x0, y0 = p.image_to_screen(0.0, 0.0)
+    if p.texture_id:
+        imgui.set_cursor_screen_pos(imgui.ImVec2(float(x0), float(y0)))
+        imgui.image(imgui.ImTextureRef(p.texture_id), imgui.ImVec2(p.zoom * p.width, p.zoom * p.height))
+    else:
+        imgui.text_colored(_DIM, "(uploading the image ...)")
+    dl = imgui.get_window_draw_list()
+    x1, y1 = p.image_to_screen(p.width, p.height)
+    dl.add_rect(imgui.ImVec2(float(x0), float(y0)), imgui.ImVec2(float(x1), float(y1)), _col(0.5, 0.5, 0.5, 0.8))
+    pts = [imgui.ImVec2(*map(float, p.image_to_screen(x, y))) for x, y in p.corners]
+    quad = _col(1.0, 0.85, 0.1) if problem is None else _col(1.0, 0.35, 0.3)
+    if len(pts) >= 2:
+        dl.add_polyline(pts, quad, 2.0, imgui.ImDrawFlags_.closed if p.complete else 0)
+    if not p.complete and pts and hovered and p.dragging is None:  # rubber band to the pointer
+        dl.add_line(pts[-1], imgui.ImVec2(mx, my), _col(1.0, 0.85, 0.1, 0.5), 1.0)
+    for i, pt in enumerate(pts):
+        grabbed = p.dragging == i
+        dl.add_circle_filled(pt, 6.0 if grabbed else 4.5, _col(0.2, 0.9, 1.0) if grabbed else quad)
+        dl.add_text(imgui.ImVec2(pt.x + 7, pt.y - 18), _col(1.0, 1.0, 1.0), _CORNER_LABELS[i])
+    imgui.end_child()
+
+    imgui.push_item_width(200)
+    auto = p.size is None
+    changed, auto_new = imgui.checkbox("automatic size", auto)
+    imgui.set_item_tooltip("the quadrilateral's mean edge lengths (no up- or down-sampling on average)")
+    shown = (p.output_size() if p.complete else (512, 512)) if auto_new else p.size
+    if changed and not auto_new:
+        _guard(state, p.set_size, *shown)
+    elif changed:
+        p.set_size(None)
+    imgui.same_line()
+    imgui.begin_disabled(auto_new)
+    changed, wh = imgui.input_int2("texture size (W x H)", list(shown))
+    imgui.end_disabled()
+    _record(state, "rectify_size")
+    if changed and not auto_new:
+        _guard(state, p.set_size, max(int(wh[0]), 1), max(int(wh[1]), 1))
+    changed, value = _combo("load as", p.load_as, _LOAD_AS, _LOAD_AS_LABELS)
+    _record(state, "rectify_load_as")
+    if changed:
+        p.load_as = value
+    changed, text = imgui.input_text("save as (optional)", p.save_path)
+    imgui.set_item_tooltip("also write the texture to this file (.exr keeps it linear); empty: only load it")
+    if changed:
+        p.save_path = text
+    imgui.pop_item_width()
+    if p.complete:
+        imgui.text_colored(_DIM, f"--rectify {p.corners_text()}")
+    imgui.begin_disabled(problem is not None)
+    if imgui.button("Rectify"):
+        _guard(state, state.rectify_picked)
+    _record(state, "rectify_run", framed=False)
+    imgui.same_line()
+    if imgui.button("Use in Compute reflectance map..."):
+        _guard(state, state.picker_to_reflectance_tool)
+    imgui.set_item_tooltip("open the reflectance tool with these corners and size filled in")
+    imgui.end_disabled()
+    imgui.same_line()
+    if imgui.button("Close"):
+        state.close_picker()
+    imgui.end()
+
+
 _POPUP_ID = "Dialog###relightviewer-dialog"
 
 
@@ -390,6 +536,13 @@ def draw_dialog(state: AppState) -> None:
         _, f["path"] = imgui.input_text("##path", f["path"])
         _, f["overwrite"] = imgui.checkbox("replace a scene saved there before", bool(f.get("overwrite", False)))
         imgui.text_colored(_DIM, "The shipped default scene is never overwritten; reopen with File > Open model.")
+    elif dialog.kind == "rectify":
+        sources = ["file", "reflectance map"] if state.last_reflectance is not None else ["file"]
+        _, f["source"] = _combo("rectify", f.get("source", "file"), sources,
+                                {"file": "a photo or map file", "reflectance map": "the computed reflectance map"})
+        if f["source"] == "file":
+            imgui.text("Photo (PNG/JPEG, shown as it is) or radiance/reflectance map (.hdr/.exr):")
+            _, f["path"] = imgui.input_text("##path", f["path"])
     elif dialog.kind.startswith("tool:"):
         tool = tools.get_tool(dialog.kind.split(":", 1)[1])
         if tool.description:

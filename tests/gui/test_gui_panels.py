@@ -103,7 +103,7 @@ SCRIPT = textwrap.dedent(
     out["wall_after_click"] = state.parts()[0][1].type
 
     for kind in ("open_probe", "open_model", "open_texture", "screenshot", "save_scene", "tool:merge",
-                 "tool:convert", "tool:diffuse", "tool:reflectance", "tool:stitch"):
+                 "tool:convert", "tool:diffuse", "tool:reflectance", "tool:stitch", "rectify"):
         state.open_dialog(kind)
         a = frame(); a = frame()
         centre = a[H // 2 - 40 : H // 2 + 40, W // 2 - 100 : W // 2 + 100]
@@ -170,7 +170,7 @@ def test_panel_controls_drawn(result):
 
 def test_every_dialog_draws(result):
     assert result["centre_without_dialog"] == 0.0
-    assert len(result["drawn"]) == 10
+    assert len(result["drawn"]) == 11
     for kind, lit in result["drawn"].items():
         assert lit > 0.25, kind  # the modal dialog covers the centre of the window
 

@@ -1,6 +1,8 @@
 """The exposure "auto" button and the "sun shadows" checkbox clicked in the real window (Xvfb),
 through the ``--script`` hook: started at +5 stops (burnt out), *auto* brings the key-value
-exposure, the checkbox turns the sun's shadow map on and changes the picture."""
+exposure, the checkbox turns the sun's shadow map on and changes the picture.  Then the
+Rectify-wall-photo window: a photo opened in it, four corners clicked on its image, Rectify
+loads the wall's reflectance slot."""
 
 from __future__ import annotations
 
@@ -13,7 +15,7 @@ import sys
 import numpy as np
 import pytest
 
-from relightviewer.imageio import read_image
+from relightviewer.imageio import read_image, write_image
 
 pytestmark = pytest.mark.window
 
@@ -24,6 +26,11 @@ def run(tmp_path_factory):
         pytest.skip("xvfb-run is not installed; the window test needs a virtual display")
     d = tmp_path_factory.mktemp("window_light")
     f = str(d)
+    photo = np.zeros((120, 160, 3), np.uint8)
+    photo[:, :, 0] = np.linspace(0, 255, 160).astype(np.uint8)[None, :]
+    photo[:, :, 2] = 200
+    write_image(d / "wall.png", photo)
+    corners = [(0.25, 0.2), (0.75, 0.2), (0.75, 0.8), (0.25, 0.8)]
     steps = [
         {"wait": 3},
         {"wait_jobs": 30},  # the sun look-up of the default probe
@@ -42,6 +49,18 @@ def run(tmp_path_factory):
         {"screenshot": {"png": f"{f}/c.png"}},
         {"wait": 1},
         {"wait_jobs": 20},
+        {"call": ["open_picker_file", f"{f}/wall.png"]},
+        {"wait_jobs": 20},
+        {"wait": 3},
+        *[{"click_item": {"item": "rectify_canvas", "fx": fx, "fy": fy}} for fx, fy in corners],
+        {"wait": 2},
+        {"report": f"{f}/r3.json"},
+        {"grab_window": f"{f}/picker.png"},
+        {"click_item": {"item": "rectify_run", "fx": 0.5}},
+        {"wait": 1},
+        {"wait_jobs": 20},
+        {"wait": 2},
+        {"report": f"{f}/r4.json"},
     ]
     script = d / "script.json"
     script.write_text(json.dumps({"timeout": 90, "steps": steps}))
@@ -51,7 +70,7 @@ def run(tmp_path_factory):
            "--size", "960x540", "--script", str(script), "--no-vsync", "--exposure", "5"]  # fmt: skip
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=180, env=env, cwd=d)
     assert proc.returncode == 0, f"viewer failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}"
-    reports = [json.loads((d / f"r{i}.json").read_text()) for i in range(3)]
+    reports = [json.loads((d / f"r{i}.json").read_text()) for i in range(5)]
     return d, reports
 
 
@@ -60,7 +79,7 @@ def _img(path):
 
 
 def test_auto_button_sets_the_key_value_exposure(run):
-    d, (r0, r1, _) = run
+    d, (r0, r1, *_) = run
     assert r0["settings"]["exposure"] == 5.0  # --exposure given: no automatic exposure at start
     assert not r0["auto_exposure_pending"]
     e = r1["settings"]["exposure"]
@@ -71,9 +90,23 @@ def test_auto_button_sets_the_key_value_exposure(run):
 
 
 def test_sun_shadows_checkbox_turns_shadows_on(run):
-    d, (r0, r1, r2) = run
+    d, (r0, r1, r2, *_) = run
     assert r0["sun_available"] is True  # the default scene's noon sky has a sun
     assert not r1["settings"]["sun_shadows"] and r2["settings"]["sun_shadows"]
     b, c = _img(d / "b.png"), _img(d / "c.png")
     assert (np.abs(c - b).max(axis=2) > 8).mean() > 0.003  # the building's shadow appears
     assert not [m for m in r2["messages"] if m[0] == "error"], r2["messages"]
+
+
+def test_corners_clicked_in_the_rectify_window(run):
+    d, (*_, r3, r4) = run
+    picker = r3["picker"]
+    assert picker is not None and picker["name"] == "wall.png", r3["messages"]
+    (x0, y0), (x1, y1), (x2, y2), (x3, y3) = picker["corners"]  # clicked TL, TR, BR, BL of a rectangle
+    assert picker["problem"] is None
+    assert x0 == x3 and x1 == x2 and y0 == y1 and y2 == y3 and x1 > x0 and y3 > y0
+    assert 0 < x0 and x1 < 160 and 0 < y0 and y3 < 120
+    assert r4["settings"]["wall_mode"] == "reflectance"
+    assert any("wall.png rectified to" in m[1] for m in r4["messages"]), r4["messages"]
+    grab = _img(d / "picker.png")
+    assert (grab[..., 2] > 150).mean() > 0.02  # the blue photo shows in the window
