@@ -115,6 +115,9 @@ class CornerPicker:
     needs_fit: bool = True
     #: the GL texture name of the preview (set by the window; 0 = not uploaded yet)
     texture_id: int = 0
+    #: the 8-bit preview to upload, (h, w, 4) uint8 (:meth:`make_preview`, in a worker: a
+    #: 24-megapixel photo takes ~0.7 s, too long for the frame loop)
+    preview: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         img = np.asarray(self.image, np.float32)
@@ -124,6 +127,11 @@ class CornerPicker:
             raise InputError(f"{self.name}: the image to rectify must be (H, W, 3) of at least 2x2, "
                              f"got shape {np.shape(self.image)}")  # fmt: skip
         self.image = img[..., :3]
+
+    def make_preview(self, max_size: int = PREVIEW_MAX) -> np.ndarray:
+        """Compute (and keep) :attr:`preview` with :func:`preview_rgba8`."""
+        self.preview = preview_rgba8(self.image, self.hdr, max_size)
+        return self.preview
 
     # -- the view ------------------------------------------------------------------------------
     @property

@@ -4,8 +4,8 @@
 (:func:`relightviewer.gui.corner_picker.preview_rgba8`) of the image open in the *Rectify wall
 photo* window, registered with the project's ImGui renderer so the panel can draw it with
 ``imgui.image(imgui.ImTextureRef(texture.glo), size)``.  Call :meth:`PickerTexture.sync` once a
-frame before the UI is built: it uploads when a new image was opened and frees the texture when
-the window was closed.
+frame before the UI is built: it uploads when a new image was opened (the preview made in the
+worker that opened it) and frees the texture when the window was closed.
 """
 
 from __future__ import annotations
@@ -44,8 +44,10 @@ class PickerTexture:
         self.release()
         if picker is None:
             return
-        size = int(self.ctx.info.get("GL_MAX_TEXTURE_SIZE", 4096) or 4096)
-        rgba = preview_rgba8(picker.image, picker.hdr, max_size=min(size, 2048))
+        limit = int(self.ctx.info.get("GL_MAX_TEXTURE_SIZE", 4096) or 4096)
+        rgba = picker.preview  # made in the worker that opened the image
+        if rgba is None or max(rgba.shape[:2]) > limit:
+            rgba = preview_rgba8(picker.image, picker.hdr, max_size=min(limit, 2048))
         h, w = rgba.shape[:2]
         # top row first: ImGui's uv (0, 0) is the image's top-left corner
         tex = self.ctx.texture((w, h), 4, rgba.tobytes())

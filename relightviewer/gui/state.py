@@ -1006,7 +1006,10 @@ class AppState:
 
             progress(0.1, f"reading {p.name}")
             image, info = read_image_info(p)
-            return CornerPicker(image, name=p.name, hdr=info["format"] != "ldr", source=p)
+            picker = CornerPicker(image, name=p.name, hdr=info["format"] != "ldr", source=p)
+            progress(0.7, "preview")
+            picker.make_preview()
+            return picker
 
         self._picker_job = self.runner.submit(f"Open {p.name} to rectify", work, on_done=self._apply_picker)
         return self._picker_job
@@ -1023,13 +1026,23 @@ class AppState:
         picker.needs_fit = True
         self.picker = picker
 
-    def open_picker_reflectance(self) -> None:
-        """Show the reflectance map the tool computed last (in the photos' frame) to rectify it."""
+    def open_picker_reflectance(self) -> Job:
+        """Show the reflectance map the tool computed last (in the photos' frame) to rectify it
+        (its preview is made in the background)."""
         from relightviewer.gui.corner_picker import CornerPicker
 
         if self.last_reflectance is None:
             raise InputError("no reflectance map computed yet: run Tools > Compute reflectance map first")
-        self.show_picker(CornerPicker(self.last_reflectance, name="reflectance map", hdr=True))
+        image = self.last_reflectance
+
+        def work(progress):
+            picker = CornerPicker(image, name="reflectance map", hdr=True)
+            picker.make_preview()
+            return picker
+
+        self._picker_job = self.runner.submit("Open the reflectance map to rectify", work,
+                                              on_done=self._apply_picker)  # fmt: skip
+        return self._picker_job
 
     def close_picker(self) -> None:
         self.picker = None

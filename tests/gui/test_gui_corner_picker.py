@@ -137,6 +137,7 @@ def test_state_opens_photo_and_rectifies_into_wall_slot(tmp_path):
     _finish(state)
     p = state.picker
     assert p is not None and p.name == "wall.png" and p.hdr is False and p.source == path
+    np.testing.assert_array_equal(p.preview[..., :3], photo)  # an LDR photo previews as its codes
     with pytest.raises(InputError, match="top-left"):
         state.rectify_picked()
     p.set_corners([20, 10, 60, 10, 60, 50, 20, 50])  # an axis-aligned rectangle: the crop
@@ -182,6 +183,8 @@ def test_corners_go_to_the_reflectance_tool_and_its_inputs_are_kept(tmp_path):
     state.open_dialog("rectify")
     state.dialog.fields["source"] = "reflectance map"
     assert state.submit_dialog()
+    _finish(state)
+    assert state.picker.preview.shape == (30, 20, 4)  # made in the worker
     assert state.picker.name == "reflectance map" and state.picker.hdr and state.picker.source is None
     # a missing photo keeps the dialog open with the message
     state.open_dialog("rectify")
