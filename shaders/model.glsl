@@ -9,6 +9,11 @@
 // directional light: diffuse max(0, n.s) E_sun, the disc in mirror/glass reflections, a GGX
 // highlight on glossy) and SUN_SHADOWS (its shadow map, include/sun.glsl).  Without SUN_LIGHT
 // the source is the same as before these features (the sun, if any, is inside the SH).
+// SH_PER_VERTEX (flat-shaded parts: a triangle's three vertex normals are equal): the SH
+// irradiance E(n) is evaluated in the vertex shader, with n turned to the side that faces the
+// eye there.  On a flat triangle n is one vector and the eye is on one side of its plane at every
+// point, so this is the per-pixel value up to rounding; on llvmpipe the per-pixel SH (9 vec3
+// terms and the rotation, 8 pixels per SIMD row) is ~a fifth of the model's fragment cost.
 // Shading (uniform u_shading):
 //   0 physical: diffuse = albedo * E / pi; reflection weighted by Fresnel F and taken out of
 //               the diffuse part: F * L(r) + (1 - F) * albedo * E / pi.  In a constant
@@ -17,10 +22,15 @@
 //               nothing taken out of the diffuse part; brighter than the environment).
 #version 330 core
 #include "include/common.glsl"
+#include "include/sh.glsl"
 
 #if defined VERTEX_SHADER
 
 uniform mat4 u_view_proj;
+#if defined SH_PER_VERTEX
+uniform vec3 u_eye;
+out vec3 v_irradiance;   // E(n) of the eye-facing side, probe units
+#endif
 
 in vec3 in_position;
 in vec3 in_normal;
@@ -34,12 +44,16 @@ void main() {
     v_world = in_position;
     v_normal = in_normal;
     v_uv = in_uv;
+#if defined SH_PER_VERTEX
+    vec3 n = normalize(in_normal);
+    if (dot(n, u_eye - in_position) < 0.0) n = -n;   // two-sided, as in the fragment shader
+    v_irradiance = sh_irradiance(env_dir(n));
+#endif
     gl_Position = u_view_proj * vec4(in_position, 1.0);
 }
 
 #elif defined FRAGMENT_SHADER
 
-#include "include/sh.glsl"
 #include "include/brdf.glsl"
 #if defined SUN_LIGHT
 #include "include/sun.glsl"
@@ -93,6 +107,9 @@ vec3 glossy_lookup(vec3 world_dir) {
 in vec3 v_world;
 in vec3 v_normal;
 in vec2 v_uv;
+#if defined SH_PER_VERTEX
+in vec3 v_irradiance;
+#endif
 
 #include "include/output.glsl"
 
@@ -115,7 +132,11 @@ void main() {
     if (dot(n, v) < 0.0) n = -n;               // two-sided surfaces
     float cos_v = clamp(dot(n, v), 0.0, 1.0);
     vec3 base = base_color();
+#if defined SH_PER_VERTEX
+    vec3 diffuse_light = v_irradiance / PI;                // E / pi, from the vertices
+#else
     vec3 diffuse_light = sh_irradiance(env_dir(n)) / PI;   // E / pi
+#endif
 #if defined SUN_LIGHT
     float sun_vis = sun_visibility(v_world, n);
     diffuse_light += (max(dot(n, u_sun_dir), 0.0) * sun_vis / PI) * u_sun_e;

@@ -145,6 +145,7 @@ class _GpuPart:
     ibo: moderngl.Buffer
     vaos: dict = field(default_factory=dict)
     bounds: tuple = ()  # (lo (3,), hi (3,)) of the uploaded positions
+    flat: bool = False  # every triangle's three vertex normals are equal (SH_PER_VERTEX applies)
 
     def release(self) -> None:
         for vao in self.vaos.values():
@@ -163,6 +164,16 @@ class _Lighting:
     sh: np.ndarray
     sun: SunInfo | None
     shadows: bool
+
+
+def _flat_shaded(part: Part, tol: float = 1e-6) -> bool:
+    """Whether every triangle of a part has three equal vertex normals (within ``tol``)."""
+    normals = np.asarray(part.normals, dtype=np.float32)
+    tri = np.asarray(part.indices, dtype=np.int64).reshape(-1, 3)
+    if tri.size == 0:
+        return False
+    corners = normals[tri]  # (T, 3, 3)
+    return bool(np.abs(corners - corners[:, :1]).max() <= tol)
 
 
 def _set(prog: moderngl.Program, name: str, value) -> None:
@@ -202,6 +213,13 @@ class SceneRenderer:
         self.software_gl = any(k in renderer_name for k in ("llvmpipe", "softpipe", "swiftshader"))
         self.texture_min_filter = moderngl.LINEAR_MIPMAP_NEAREST if self.software_gl else moderngl.LINEAR_MIPMAP_LINEAR
         self.anisotropy = 1.0 if self.software_gl else 8.0
+        #: Flat-shaded parts (each triangle's vertex normals equal) evaluate the SH irradiance
+        #: per vertex (``SH_PER_VERTEX``): on a flat triangle the normal, and so E(n), is one
+        #: value, and which side faces the eye is the same at every point of its plane, so the
+        #: frame is the per-pixel one up to float rounding — ~12 ms less per 1080p frame of the
+        #: default scene on llvmpipe (benchmarks/render.md).  ``False`` forces per-pixel SH
+        #: everywhere (benchmarks, tests).  Smooth parts always evaluate per pixel.
+        self.sh_per_vertex = True
         self.scene: Scene | None = None
         self._programs: dict[tuple, moderngl.Program] = {}
         self._parts: list[_GpuPart] = []
@@ -266,11 +284,15 @@ class SceneRenderer:
         sun: bool = False,
         shadows: bool = False,
         single_tap: bool = False,
+        flat: bool = False,
     ) -> moderngl.Program:
         """The compiled ``model.glsl`` variant for a material type, tone mapper and wall mode
         (compiled on first use, then cached); ``env_blend``, ``sun`` and ``shadows`` select the
         ``ENV_BLEND``, ``SUN_LIGHT`` and ``SUN_SHADOWS`` variants (shadows imply the sun;
-        ``single_tap``: one 2×2 PCF tap, ``SHADOW_SINGLE_TAP``)."""
+        ``single_tap``: one 2×2 PCF tap, ``SHADOW_SINGLE_TAP``); ``flat``: the ``SH_PER_VERTEX``
+        variant for flat-shaded parts (the SH irradiance evaluated per vertex — the same value
+        as per pixel where a triangle's vertex normals are equal, at a fraction of the cost on
+        llvmpipe; see :attr:`sh_per_vertex`)."""
         if material_type not in MATERIAL_TYPES:
             raise ValueError(f"unknown material type {material_type!r}")
         defines = {f"MATERIAL_{material_type.upper()}": None, "TONEMAP_OP": TONEMAP_IDS[tonemap]}
@@ -284,6 +306,8 @@ class SceneRenderer:
             defines["SUN_SHADOWS"] = None
             if single_tap:
                 defines["SHADOW_SINGLE_TAP"] = None
+        if flat:
+            defines["SH_PER_VERTEX"] = None
         return self._program("model.glsl", defines)
 
     def _fullscreen(
@@ -339,9 +363,9 @@ class SceneRenderer:
             data = np.concatenate([part.positions, part.normals, part.uvs], axis=1).astype(np.float32)
             vbo = self.ctx.buffer(np.ascontiguousarray(data).tobytes())
             ibo = self.ctx.buffer(np.ascontiguousarray(part.indices, dtype=np.uint32).tobytes())
-            self._parts.append(_GpuPart(part, vbo, ibo, bounds=part.bounds()))
-        for kind in sorted(scene.material_types()):
-            self.model_program(kind, self._last_settings.tonemap)
+            self._parts.append(_GpuPart(part, vbo, ibo, bounds=part.bounds(), flat=_flat_shaded(part)))
+        for kind, flat in sorted({(gp.part.material.type, gp.flat and self.sh_per_vertex) for gp in self._parts}):
+            self.model_program(kind, self._last_settings.tonemap, flat=flat)
         if scene.probes and (not keep_probes or self.probe_name in (None, "neutral")):
             name = scene.default_probe or scene.probes[0].name
             self.use_probe(name)
@@ -377,7 +401,9 @@ class SceneRenderer:
         if material.type not in MATERIAL_TYPES:
             raise InputError(f"material {material.name!r}: unknown type {material.type!r}; "
                              f"types: {', '.join(MATERIAL_TYPES)}")
-        self.model_program(material.type, self._last_settings.tonemap)
+        gp = self._parts[index] if index < len(self._parts) else None
+        self.model_program(material.type, self._last_settings.tonemap,
+                           flat=gp is not None and gp.flat and self.sh_per_vertex)
         parts[index].material = material
         self.invalidate()
 
@@ -452,7 +478,12 @@ class SceneRenderer:
                 warnings.warn(f"base texture ({kind}): {bad} non-finite texels set to 0", RuntimeWarning, stacklevel=3)
                 img = np.nan_to_num(img, nan=0.0, posinf=0.0, neginf=0.0)
             h, w = img.shape[:2]
-            t = self.ctx.texture((w, h), 3, img.tobytes(), dtype="f4")
+            # RGBA, not RGB: llvmpipe fetches 4-channel float32 texels on a faster path
+            # (-15 % per bilinear lookup measured; the values are the same)
+            rgba = np.empty((h, w, 4), np.float32)
+            rgba[..., :3] = img[..., :3] if img.ndim == 3 else img[..., None]
+            rgba[..., 3] = 1.0
+            t = self.ctx.texture((w, h), 4, rgba.tobytes(), dtype="f4")
             t.repeat_x = t.repeat_y = True
             t.build_mipmaps()
             t.filter = (self.texture_min_filter, moderngl.LINEAR)
@@ -997,7 +1028,8 @@ class SceneRenderer:
                 material = default_material(settings.material_override)
             compare = settings.wall_mode == "compare" and part.texture_set is not None
             prog = self.model_program(material.type, settings.tonemap, compare, env_blend=blend, sun=sun,
-                                      shadows=shadows, single_tap=settings.shadow_softness == 0)
+                                      shadows=shadows, single_tap=settings.shadow_softness == 0,
+                                      flat=gp.flat and self.sh_per_vertex)
             vao = gp.vaos.get(id(prog))
             if vao is None:
                 vao = self.ctx.vertex_array(
