@@ -6,7 +6,9 @@ again), a part's material, a probe-blend weight step (GPU mix, against round 2's
 upload), camera moves and time-of-day steps with sun shadows on and off — with the ImGui panel
 built and drawn by the project's renderer, plus the UI alone; and the CPU cost of a
 time-of-day step (now uniforms, against round 2's worker step that converted a probe), of auto
-exposure, and of the blend's irradiance by linearity against recomputing it.
+exposure, and of the blend's irradiance by linearity against recomputing it; and the
+Rectify-wall-photo window (issue 6) on a 24-megapixel photo: what runs in workers (preview,
+rectification) and what a frame with the window open costs.
 The peer is the thesis's approach to an exposure change: tone-mapping the HDR frame again in
 software (numpy, the same equation, :func:`relightviewer.render.tonemap.tonemap_reference`).
 
@@ -225,8 +227,57 @@ def main() -> None:
     print(f"| loading the day (sun split off {len(day.names)} probes, solar path fit, remainder cubes, upload) | "
           f"{1000 * day_s:.0f} | - | - |")  # fmt: skip
     print(f"| auto exposure: read_hdr + key value ({width}x{height}) | {statistics.median(auto_ms):.1f} | - | - |")
+    print()
+    _bench_picker(ctx, ui, state, frame, timed, n, width, height)
     ui.shutdown()
     backend.release()
+
+
+def _bench_picker(ctx, ui, state, frame, timed, n: int, width: int, height: int) -> None:
+    """Issue 6 in the viewer: the Rectify-wall-photo window on a 24-megapixel photo."""
+    import numpy as np
+
+    from relightviewer.gui.corner_picker import CornerPicker
+    from relightviewer.gui.picker_texture import PickerTexture
+    from relightviewer.intrinsic.rectify import rectify
+
+    rng = np.random.default_rng(0)
+    photo = rng.uniform(0.0, 4.0, size=(4000, 6000, 3)).astype(np.float32)
+    picker = CornerPicker(photo, name="24 MP photo", hdr=True)
+    t = time.perf_counter()
+    picker.make_preview()
+    preview_ms = 1000 * (time.perf_counter() - t)
+    tex = PickerTexture(ctx, ui)
+    t = time.perf_counter()
+    tex.sync(picker)
+    ctx.finish()
+    upload_ms = 1000 * (time.perf_counter() - t)
+    base_wall, _ = timed(lambda i: None, n, scene=False)
+    state.show_picker(picker)
+    frame(scene=False)
+    picker.set_corners([400, 300, 5600, 500, 5500, 3700, 500, 3500])
+    open_wall, _ = timed(lambda i: tex.sync(state.picker), n, scene=False)
+    picker.dragging = 2
+    drag_wall, drag_cpu = timed(lambda i: picker.drag_to(*picker.image_to_screen(5500 - i, 3700)), n, scene=False)
+    picker.release()
+    t = time.perf_counter()
+    texture = rectify(photo, picker.corners_array(), (2048, 1536))
+    rect_s = time.perf_counter() - t
+    state.close_picker()
+    tex.release()
+    print(f"Issue 6 corner picker (Rectify wall photo window), {picker.width}x{picker.height} HDR photo, "
+          f"{width}x{height} UI, median of {n} frames\n")  # fmt: skip
+    print("| step | where | ms |")
+    print("|---|---|---:|")
+    print(f"| preview: box-downsample to {picker.preview.shape[1]}x{picker.preview.shape[0]}, 99th-percentile white, "
+          f"gamma | worker (open job) | {preview_ms:.0f} |")  # fmt: skip
+    print(f"| preview texture upload + mipmaps (once per image; {tex.uploads} upload) | main thread | "
+          f"{upload_ms:.1f} |")  # fmt: skip
+    print(f"| frame, UI only, no picker | main thread | {base_wall:.2f} |")
+    print(f"| frame, UI only, picker open with the quad drawn | main thread | {open_wall:.2f} |")
+    print(f"| frame while dragging a corner (drag_to: {drag_cpu:.4f} ms CPU) | main thread | {drag_wall:.2f} |")
+    print(f"| rectify to {texture.shape[1]}x{texture.shape[0]} (adaptive area filter) | worker (rectify job) | "
+          f"{1000 * rect_s:.0f} |")  # fmt: skip
 
 
 if __name__ == "__main__":
