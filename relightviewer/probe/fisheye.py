@@ -51,6 +51,7 @@ __all__ = [
     "stitch_fisheyes",
     "stitch_dual_fisheye",
     "BACK_BASE",
+    "SEAM_MAX_ELEVATION",
 ]
 
 #: Lens projections r = f(θ) understood by :class:`FisheyeLens`.
@@ -286,6 +287,19 @@ def detect_circle(image, threshold: float | None = None, name: str = "image", wi
     return cx, cy, r
 
 
+def _find_circle(image, name: str) -> tuple[float, float, float]:
+    """The ray/RANSAC detector when it is confident, else the row/column rim detector."""
+    from relightviewer.probe.fisheye_circle import detect_circle_rays
+
+    try:
+        fit = detect_circle_rays(image, name=name)
+    except InputError:
+        fit = None
+    if fit is not None and fit.confident:
+        return fit.cx, fit.cy, fit.radius
+    return detect_circle(image, name=name)
+
+
 def split_dual(frame) -> tuple[np.ndarray, np.ndarray, int]:
     """Split a dual-fisheye frame (two circles side by side) into ``(left, right, x_offset)``."""
     a = np.asarray(frame)
@@ -295,33 +309,48 @@ def split_dual(frame) -> tuple[np.ndarray, np.ndarray, int]:
     return a[:, :half], a[:, half : 2 * half], half
 
 
-def detect_dual_circles(frame, threshold: float | None = None, name: str = "frame", min_inliers: float = 0.6):
+def detect_dual_circles(frame, threshold: float | None = None, name: str = "frame", with_fits: bool = False):
     """Circles of the left and right halves of a dual-fisheye frame, in frame coordinates.
 
-    Each half's circle is detected (:func:`detect_circle`).  Where the rim is not a clean
-    circle — fewer than ``min_inliers`` of the rim points on the fitted circle, or a circle not
-    centred inside its half, as when lens flare spills outside the circle — the nominal circle
-    of the half (centred, radius half the shorter side, the layout 360 cameras use) is taken.
+    Each half's circle is found from rim edges along rays from the half's centre
+    (:func:`relightviewer.probe.fisheye_circle.detect_circle_rays`: outermost falling edge per
+    ray, rays ending bright on the frame edge rejected, RANSAC + geometric fit), which copes with
+    circles that run past the frame and with flare outside them.  Where the fit is not
+    :attr:`~relightviewer.probe.fisheye_circle.CircleFit.confident`, or its centre is not inside
+    its half, the nominal circle of the half (centred, radius half the shorter side) is taken.
 
     Returns
     -------
     circles : ((cx, cy, r), (cx, cy, r))
     sources : (str, str)
         ``"detected"`` or ``"nominal"`` for each half.
+    fits : (CircleFit or None, CircleFit or None)
+        Only with ``with_fits``: the fits (in each half's coordinates) for a confidence report.
     """
+    from relightviewer.probe.fisheye_circle import detect_circle_rays
+
     left, right, off = split_dual(frame)
-    circles, sources = [], []
+    circles, sources, fits = [], [], []
     for half, nm, dx in ((left, "left half", 0), (right, "right half", off)):
         hh, ww = half.shape[:2]
         nominal = ((ww - 1) / 2.0, (hh - 1) / 2.0, min(hh, ww) / 2.0)
         try:
-            cx, cy, r, q = detect_circle(half, threshold, f"{name} ({nm})", with_quality=True)
-            ok = q >= min_inliers and 0 <= cx < ww and 0 <= cy < hh and 0.25 * min(hh, ww) < r < 0.6 * max(hh, ww)
+            fit = detect_circle_rays(half, threshold=threshold, name=f"{name} ({nm})")
         except InputError:
-            ok = False
-        c = (cx, cy, r) if ok else nominal
+            fit = None
+        ok = (
+            fit is not None
+            and fit.confident
+            and 0 <= fit.cx < ww
+            and 0 <= fit.cy < hh
+            and 0.25 * min(hh, ww) < fit.radius < 0.75 * max(hh, ww)
+        )
+        c = (fit.cx, fit.cy, fit.radius) if ok else nominal
         circles.append((c[0] + dx, c[1], c[2]))
         sources.append("detected" if ok else "nominal")
+        fits.append(fit)
+    if with_fits:
+        return (circles[0], circles[1]), (sources[0], sources[1]), (fits[0], fits[1])
     return (circles[0], circles[1]), (sources[0], sources[1])
 
 
@@ -452,9 +481,18 @@ def _ramp(theta: np.ndarray, centre: float, width: float) -> np.ndarray:
     return t * t * (3.0 - 2.0 * t)
 
 
+#: The seam residual is measured only where the seam is within this elevation (degrees) of the
+#: horizon: near the zenith and nadir ends of the seam a dual-fisheye camera sees its own body,
+#: hand or tripod and the sun's flare, with parallax of centimetres, which on the Gear 360 frame
+#: dominated the residual and pulled the refinement to its ±8° bound.
+SEAM_MAX_ELEVATION = 50.0
+
+
 def _band_points(front: FisheyeLens, back: FisheyeLens, band: float, n: int) -> np.ndarray:
-    """Unit directions (K, 3) on a lat-long grid of height n inside the overlap band."""
+    """Unit directions (K, 3) on a lat-long grid of height n inside the overlap band, within
+    :data:`SEAM_MAX_ELEVATION` of the horizon."""
     d = _latlong_dirs(n, np.float64).reshape(-1, 3)
+    d = d[np.abs(d[:, 1]) < math.sin(math.radians(SEAM_MAX_ELEVATION))]
     _, _, tf = fisheye_pixels(d, front)
     _, _, tb = fisheye_pixels(d, back)
     lim = math.pi / 2 + band / 2
@@ -630,12 +668,10 @@ def stitch_fisheyes(
     report(progress, 0.0, "finding image circles")
     sources = ["given", "given"]
     if front is None:
-        cx, cy, r = detect_circle(fi, name="front image")
-        front = FisheyeLens(cx, cy, r, fov, model)
+        front = FisheyeLens(*_find_circle(fi, "front image"), fov, model)
         sources[0] = "detected"
     if back is None:
-        cx, cy, r = detect_circle(bi, name="back image")
-        back = FisheyeLens(cx, cy, r, fov, model, BACK_BASE)
+        back = FisheyeLens(*_find_circle(bi, "back image"), fov, model, BACK_BASE)
         sources[1] = "detected"
     for lens, nm in ((front, "front"), (back, "back")):
         if lens.fov < 180.0:

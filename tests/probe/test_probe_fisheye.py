@@ -192,17 +192,35 @@ def test_hdr_exposure_sets_merge_per_lens_then_stitch(probe):
 
 def test_gear360_frame(shared_data):
     frame = read_image(shared_data / "fisheye" / "gear360" / "extract.png")
-    (c1, c2), sources = detect_dual_circles(frame)
-    # measured by hand (shared/data/README): (634, 633) r≈630 and (1920, 636) r≈634
-    assert math.hypot(c1[0] - 634, c1[1] - 633) < 15 and abs(c1[2] - 630) < 30
-    assert math.hypot(c2[0] - 1920, c2[1] - 636) < 25 and abs(c2[2] - 634) < 30
-    # stitch at half resolution (2 × 2 box) to keep the test fast
+    (c1, c2), sources, fits = detect_dual_circles(frame, with_fits=True)
+    assert sources == ("detected", "detected"), [f.describe() for f in fits if f is not None]
+    # The rim (outer edge of the bright ring the lens throws round its picture), checked by eye on
+    # an overlay: left (635.7, 647.9) r 677.6, right (1913.7, 642.0) r 679.7.  The README's
+    # "(634, 633) r≈630, (1920, 636) r≈634" is the threshold bounding box of circles that run
+    # past the frame (its red circle cuts through the photographer's shirt), so it is not used.
+    assert math.hypot(c1[0] - 635.7, c1[1] - 647.9) < 3 and abs(c1[2] - 677.6) < 3
+    assert math.hypot(c2[0] - 1913.7, c2[1] - 642.0) < 3 and abs(c2[2] - 679.7) < 3
+    # independent check: just outside the fitted circle it is mostly dark (flare aside), inside not
+    lum = frame.mean(axis=-1)
+    for (cx, cy, r) in (c1, c2):
+        t = np.radians(np.arange(0, 360, 0.5))
+        for dr, dark in ((10.0, True), (-30.0, False)):
+            x, y = cx + (r + dr) * np.cos(t), cy - (r + dr) * np.sin(t)
+            ok = (x >= 0) & (x < frame.shape[1]) & (y >= 0) & (y < frame.shape[0])
+            v = np.percentile(lum[y[ok].astype(int), x[ok].astype(int)], 25 if dark else 50)
+            assert (v < 0.035) if dark else (v > 0.07), (cx, dr, v)
+    # stitch at half resolution (2 × 2 box) to keep the test fast; fov 202° is what makes the two
+    # halves meet with these rim circles (194° leaves the woman at the seam doubled by ~8°)
     frame = frame.reshape(frame.shape[0] // 2, 2, frame.shape[1] // 2, 2, 3).mean(axis=(1, 3))
-    out, rep = stitch_dual_fisheye(frame, 160, clip=0.98)
+    res = {}
+    for fov in (194.0, 202.0):
+        res[fov] = stitch_dual_fisheye(frame, 160, clip=0.98, fov=fov, refine=False)[1].residual_before
+    assert res[202.0] < res[194.0]
+    out, rep = stitch_dual_fisheye(frame, 160, clip=0.98, fov=202.0)
     print(rep.summary())
     assert out.shape == (160, 320, 3) and np.isfinite(out).all()
     assert rep.residual_after < rep.residual_before
-    assert max(abs(v) for v in rep.correction) < 8.0 - 1e-3  # an interior optimum, not the search bound
+    assert max(abs(v) for v in rep.correction) < 4.0  # an interior optimum, far from the ±8° bound
     # the refined seam beats a deliberately mis-turned back lens (parallax of the photographer,
     # 40 cm from the lenses, keeps the residual of this real frame well above the synthetic one)
     off = stitch_fisheyes(
