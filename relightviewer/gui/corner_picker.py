@@ -88,6 +88,10 @@ class CornerPicker:
         What it is (a file name, "reflectance map"), shown in the window's title line.
     hdr : bool
         Linear values (shown scaled to the 99th percentile) rather than LDR codes / 255.
+    encoding : {"srgb", "none"}
+        LDR images only: how the codes / 255 are made linear for the texture (``srgb``: decoded
+        as :func:`relightviewer.scene.load_texture` does for PNG/JPEG textures; ``none``: used
+        as they are).  HDR images are linear already.
     source : Path, optional
         The file it came from (a save never overwrites it).
     """
@@ -96,6 +100,7 @@ class CornerPicker:
     name: str = "image"
     hdr: bool = True
     source: Path | None = None
+    encoding: str = "srgb"
     #: up to four (x, y) image points, in :data:`~relightviewer.intrinsic.CORNER_ORDER`
     corners: list[tuple[float, float]] = field(default_factory=list)
     zoom: float = 1.0
@@ -127,6 +132,16 @@ class CornerPicker:
             raise InputError(f"{self.name}: the image to rectify must be (H, W, 3) of at least 2x2, "
                              f"got shape {np.shape(self.image)}")  # fmt: skip
         self.image = img[..., :3]
+
+    def linear_image(self) -> np.ndarray:
+        """The image the rectification warps: linear values (LDR codes decoded per :attr:`encoding`)."""
+        if self.hdr or self.encoding == "none":
+            return self.image
+        if self.encoding != "srgb":
+            raise InputError(f"{self.name}: photo encoding must be srgb or none, got {self.encoding!r}")
+        from relightviewer.intrinsic.linearize import srgb_to_linear
+
+        return np.asarray(srgb_to_linear(np.clip(self.image, 0.0, 1.0)), np.float32)
 
     def make_preview(self, max_size: int = PREVIEW_MAX) -> np.ndarray:
         """Compute (and keep) :attr:`preview` with :func:`preview_rgba8`."""

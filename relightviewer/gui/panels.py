@@ -352,7 +352,6 @@ _CORNER_LABELS = ("TL", "TR", "BR", "BL")
 _LOAD_AS = ("reflectance", "texture", "radiance", "none")
 _LOAD_AS_LABELS = {"reflectance": "wall reflectance map", "texture": "wall hand-made texture",
                    "radiance": "wall radiance map", "none": "nothing (only save it)"}  # fmt: skip
-_CONTROLS_HEIGHT = 150.0  # below the canvas: size, slot, file, buttons
 
 
 def _col(r: float, g: float, b: float, a: float = 1.0) -> int:
@@ -371,7 +370,9 @@ def draw_rectify_window(state: AppState) -> None:
                               imgui.Cond_.first_use_ever)  # fmt: skip
     imgui.set_next_window_size(imgui.ImVec2(min(760.0, viewport.size.x - PANEL_WIDTH - 32),
                                             min(640.0, viewport.size.y - 40)), imgui.Cond_.first_use_ever)  # fmt: skip
-    expanded, keep = imgui.begin(f"Rectify wall photo: {p.name}###rectify-window", True)
+    # the wheel zooms the image: it must never scroll this window instead
+    expanded, keep = imgui.begin(f"Rectify wall photo: {p.name}###rectify-window", True,
+                                 imgui.WindowFlags_.no_scroll_with_mouse)  # fmt: skip
     if not keep:
         state.close_picker()
         imgui.end()
@@ -398,7 +399,10 @@ def draw_rectify_window(state: AppState) -> None:
     imgui.new_line()
 
     avail = imgui.get_content_region_avail()
-    size = imgui.ImVec2(max(avail.x, 64.0), max(avail.y - _CONTROLS_HEIGHT, 64.0))
+    # rows below the canvas: size, (encoding), load as, save as, --rectify text, buttons
+    rows = 5 + (0 if p.hdr else 1)
+    below = rows * imgui.get_frame_height_with_spacing() + imgui.get_style().item_spacing.y
+    size = imgui.ImVec2(max(avail.x, 64.0), max(avail.y - below, 64.0))
     flags = imgui.WindowFlags_.no_scrollbar | imgui.WindowFlags_.no_scroll_with_mouse | imgui.WindowFlags_.no_move
     imgui.begin_child("##rectify-canvas", size, imgui.ChildFlags_.borders, flags)
     origin = imgui.get_cursor_screen_pos()
@@ -463,6 +467,12 @@ def draw_rectify_window(state: AppState) -> None:
     _record(state, "rectify_size")
     if changed and not auto_new:
         _guard(state, p.set_size, max(int(wh[0]), 1), max(int(wh[1]), 1))
+    if not p.hdr:
+        changed, value = _combo("photo encoding", p.encoding, ("srgb", "none"),
+                                {"srgb": "sRGB (decoded to linear)", "none": "linear codes / 255"})  # fmt: skip
+        imgui.set_item_tooltip("how the LDR codes become the linear texture (sRGB: as File > Open texture does)")
+        if changed:
+            p.encoding = value
     changed, value = _combo("load as", p.load_as, _LOAD_AS, _LOAD_AS_LABELS)
     _record(state, "rectify_load_as")
     if changed:

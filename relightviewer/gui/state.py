@@ -1069,12 +1069,13 @@ class AppState:
             if not out.parent.is_dir():
                 raise InputError(f"Rectify wall photo: {out}: the folder {out.parent} does not exist")
             check_outputs([out], [q for q in (picker.source, *self.inputs) if q is not None])
-        image, name = picker.image, picker.name
+        picker.linear_image()  # a bad encoding is a user error here, not in the worker
+        name = picker.name
 
         def work(progress):
             from relightviewer.intrinsic.rectify import rectify
 
-            texture = rectify(image, corners, size, progress=lambda f, m="": progress(0.8 * f, m))
+            texture = rectify(picker.linear_image(), corners, size, progress=lambda f, m="": progress(0.8 * f, m))
             if out is not None:
                 from relightviewer.imageio import write_image
 

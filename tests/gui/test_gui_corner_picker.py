@@ -12,7 +12,8 @@ from relightviewer.gui.corner_picker import GRAB_RADIUS, CornerPicker, preview_r
 from relightviewer.gui.state import AppState
 from relightviewer.imageio import read_image, write_image
 from relightviewer.intrinsic import CORNER_ORDER
-from relightviewer.intrinsic.rectify import parse_corners
+from relightviewer.intrinsic.linearize import srgb_to_linear
+from relightviewer.intrinsic.rectify import parse_corners, rectify
 
 
 def _picker(w=200, h=100, **kw):
@@ -147,8 +148,18 @@ def test_state_opens_photo_and_rectifies_into_wall_slot(tmp_path):
     _finish(state)
     assert state.backend.walls["reflectance"] == ("texture", (40, 40, 3))
     assert state.settings.wall_mode == "reflectance"
-    saved = read_image(tmp_path / "wall_rect.exr")
-    np.testing.assert_allclose(saved, photo[10:50, 20:60] / 255.0, atol=1e-6)
+    saved = read_image(tmp_path / "wall_rect.exr")  # the sRGB photo decoded, as File > Open texture does
+    corners = [20, 10, 60, 10, 60, 50, 20, 50]
+    np.testing.assert_allclose(saved, rectify(srgb_to_linear(photo / 255.0), corners, (40, 40)), atol=1e-6)
+    np.testing.assert_allclose(saved, srgb_to_linear(photo[10:50, 20:60] / 255.0), rtol=5e-3)
+    p.encoding, p.save_path = "none", str(tmp_path / "wall_codes.exr")
+    state.rectify_picked()
+    _finish(state)
+    np.testing.assert_allclose(read_image(tmp_path / "wall_codes.exr"), photo[10:50, 20:60] / 255.0, atol=1e-6)
+    p.encoding = "gamma"
+    with pytest.raises(InputError, match="encoding"):
+        state.rectify_picked()
+    p.encoding = "srgb"
     assert "rectified to 40x40" in state.messages[-1].text
     # never over the photo itself; nothing to do without a slot or a file
     p.save_path = str(path)
