@@ -35,7 +35,11 @@ with those materials to a scene.json folder (a user copy; the shipped scene is n
 overwritten) that `relightviewer view --model FOLDER` opens again.
 File opens probes, models and textures; Tools runs the
 offline modules (merge exposures, stitch fisheye, convert probe, diffuse probe, reflectance
-map) in the background with a progress bar and a cancel button.
+map) in the background with a progress bar and a cancel button.  Tools > Rectify wall photo
+shows a photo (or the computed reflectance map): click the wall's corners top-left, top-right,
+bottom-right, bottom-left, drag one to adjust (wheel: zoom, right-drag: pan), choose the size,
+and Rectify maps the wall to a fronto-parallel texture loaded as the wall's reflectance map
+(or saved); it also shows the corners as `relightviewer reflectance --rectify X1,Y1,...`.
 
 Without a display (an SSH session, a container, CI) the same viewer, panel and all, runs
 offscreen on EGL for its first frames and its picture is saved to relightviewer-view.png in

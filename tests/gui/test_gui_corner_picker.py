@@ -201,3 +201,24 @@ def test_corners_go_to_the_reflectance_tool_and_its_inputs_are_kept(tmp_path):
     state.open_dialog("rectify")
     state.dialog.fields["path"] = str(tmp_path / "nope.png")
     assert not state.submit_dialog() and "nope.png" in state.dialog.error
+
+
+def test_reflectance_tool_result_opens_in_the_picker(tmp_path):
+    """The reflectance tool's map in the photos' frame is kept, so the picker can rectify it."""
+    from test_gui_tools import _available, _clipped_wall
+
+    _available("reflectance")
+    _clipped_wall(tmp_path)
+    state = AppState(FakeBackend())
+    state.open_dialog("tool:reflectance")
+    state.dialog.fields.update(images=str(tmp_path / "wall_*.png"), linearize="none",
+                               corners="0,0,40,0,40,32,0,32", size="20x16")  # fmt: skip
+    assert state.submit_dialog()
+    _finish(state)
+    assert state.backend.walls["reflectance"] == ("texture", (16, 20, 3))  # rectified
+    assert state.last_reflectance.shape == (32, 40, 3)  # the photos' frame
+    state.open_picker_reflectance()
+    _finish(state)
+    assert state.picker.width == 40 and state.picker.height == 32
+    # the dialog opens again with the inputs last used
+    assert state.open_dialog("tool:reflectance").fields["size"] == "20x16"
