@@ -500,6 +500,12 @@ def _band_points(front: FisheyeLens, back: FisheyeLens, band: float, n: int) -> 
     return d[keep]
 
 
+def _in_frame(image: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Whether pixel-index coordinates fall on the image (circles may run past the frame)."""
+    h, w = image.shape[:2]
+    return (x >= -0.5) & (x <= w - 0.5) & (y >= -0.5) & (y <= h - 0.5)
+
+
 def _log_lum(v: np.ndarray) -> np.ndarray:
     return np.log(np.maximum(v.mean(axis=-1), 1e-6))
 
@@ -525,10 +531,10 @@ def _residual(front_img, back_img, front, back, pts, clip, vf=None, outside: flo
         vf = _bilinear(front_img, xf, yf)
     xb, yb, tb = fisheye_pixels(pts, back)
     vb = _bilinear(back_img, xb, yb)
-    ok_f = (vf.min(axis=-1) > 1e-5) & (tf < front.half_fov)
+    ok_f = (vf.min(axis=-1) > 1e-5) & (tf < front.half_fov) & _in_frame(front_img, xf, yf)
     if clip is not None:
         ok_f &= vf.max(axis=-1) < clip
-    ok_b = (vb.min(axis=-1) > 1e-5) & (tb < back.half_fov)
+    ok_b = (vb.min(axis=-1) > 1e-5) & (tb < back.half_fov) & _in_frame(back_img, xb, yb)
     if clip is not None:
         ok_b &= vb.max(axis=-1) < clip
     both = ok_f & ok_b
@@ -627,6 +633,7 @@ def stitch_fisheyes(
     refine_fov: bool = False,
     equalise: bool = True,
     clip: float | None = None,
+    rim_margin: float = 2.0,
     progress: ProgressFn | None = None,
 ) -> tuple[np.ndarray, StitchReport]:
     """Stitch two opposite fisheye images into one lat-long probe.
@@ -643,7 +650,7 @@ def stitch_fisheyes(
         Output lat-long height (width 2H).  Default: the fisheye's resolution on the horizon.
     band : float, optional
         Full width of the feathered blend band in degrees, centred on the 90° seam.  Default:
-        80 % of the overlap (2 × (fov/2 − 90°)), at most 20°.
+        80 % of the usable overlap (2 × (fov/2 − rim margin − 90°)), at most 20°.
     refine : bool
         Refine the back lens's rotation (yaw, pitch, roll, within ±8°) by minimising the mean
         absolute log-luminance difference in the band, coarse to fine.
@@ -656,6 +663,11 @@ def stitch_fisheyes(
     clip : float, optional
         Values at or above this are treated as clipped and ignored when comparing the lenses
         (e.g. 0.98 for LDR input).
+    rim_margin : float
+        Degrees inside each circle's rim that are not used (the vignetted, ringed edge of real
+        lenses; at most a quarter of ``fov − 180°``); the default band and the blend weights
+        stop there.  Pixels that fall outside
+        the frame (a circle running past the sensor) get no weight either.
     progress : callable, optional
 
     Returns
@@ -678,7 +690,11 @@ def stitch_fisheyes(
             raise InputError(
                 f"{nm} lens: a {lens.fov:g}° field of view cannot cover a hemisphere; two lenses need ≥ 180°"
             )
-    overlap = 2.0 * (min(front.half_fov, back.half_fov) - math.pi / 2)
+    if not rim_margin >= 0.0:
+        raise InputError(f"rim margin must be ≥ 0 degrees, not {rim_margin:g}")
+    # at most half of each lens's reach past 90°, so that some overlap always remains
+    margin = math.radians(min(rim_margin, max(min(front.fov, back.fov) - 180.0, 0.0) / 4.0))
+    overlap = 2.0 * (min(front.half_fov, back.half_fov) - margin - math.pi / 2)
     band_rad = min(0.8 * overlap, math.radians(20.0)) if band is None else math.radians(band)
     if band_rad < 0 or band_rad > max(overlap, 0.0) + 1e-9:
         raise InputError(
@@ -726,7 +742,7 @@ def stitch_fisheyes(
     for lens, img, g in ((front, fi, gf), (back, bi, gb)):
         x, y, th = fisheye_pixels(d, lens)
         w = _ramp(th, math.pi / 2, band_rad) if band_rad > 0 else (th <= math.pi / 2).astype(np.float32)
-        w = np.where(th <= lens.half_fov, w, np.float32(0.0)).astype(np.float32)
+        w = np.where((th <= lens.half_fov - margin) & _in_frame(img, x, y), w, np.float32(0.0)).astype(np.float32)
         vals = _bilinear(img, x, y)
         vals *= (w[..., None] * g).astype(np.float32)
         out += vals
