@@ -22,6 +22,12 @@ Rows
   ``set_lighting`` existed — paint the sun back into the cross-faded remainder
   (``LightingState.probe_with_sun``), convert it to a cube, project its SH and ``set_probe`` it,
   then draw the frame (shadows off: the sun is in the probe).
+- *baseline REV* (``--baseline REV``): the renderer of git revision REV (its ``relightviewer/``,
+  ``shaders/`` and ``assets/`` extracted with ``git archive``) in a child process drawing the same
+  frames — same camera path, same settings — interleaved with this process's rows (one frame
+  each in turn, the other process idle meanwhile), so before/after numbers come from one run.
+- *A/B* rows: one optimisation of this revision switched off on the same renderer
+  (``SceneRenderer.sh_per_vertex``, ``.background_sampler``).
 - peers: the same exposure change done in software — the numpy reference tone mapper over the
   read-back HDR frame (:func:`relightviewer.render.tonemap.tonemap_reference`), the way a CPU
   viewer (and the thesis, ~10 s) would — and the cost of reading the frames back.
@@ -30,6 +36,7 @@ Usage::
 
     .venv/bin/python benchmarks/bench_render.py            # 1920x1080 and 1280x720
     .venv/bin/python benchmarks/bench_render.py --sizes 1920x1080 --repeat 30
+    .venv/bin/python benchmarks/bench_render.py --baseline d9929bf   # before/after in one run
 """
 
 from __future__ import annotations
@@ -38,8 +45,14 @@ import argparse
 import datetime
 import os
 import platform
+import shutil
 import statistics
+import subprocess
+import sys
+import tarfile
+import tempfile
 import time
+from pathlib import Path
 
 from relightviewer.lighting import TimeOfDay
 from relightviewer.render import OrbitCamera, RenderSettings
@@ -49,8 +62,69 @@ from relightviewer.render.renderer import SceneRenderer
 from relightviewer.render.tonemap import tonemap_reference
 from relightviewer.scene import default_scene
 
+#: The child process that draws the baseline revision's frames (only API every revision has).
+_BASELINE_CHILD = r'''
+import sys, time
+from relightviewer.render import OrbitCamera, RenderSettings
+from relightviewer.render.headless import create_headless_context
+from relightviewer.render.renderer import SceneRenderer
+from relightviewer.scene import default_scene
+ctx = create_headless_context()
+r = SceneRenderer(ctx)
+scene = default_scene()
+r.set_scene(scene)
+r.use_probe("noon")
+cam = OrbitCamera()
+cam.frame(*scene.bounds(focus_only=True))
+s = RenderSettings(exposure=-1.0)
+print("ready", flush=True)
+i = 0
+for line in sys.stdin:
+    op, w, h = line.split()
+    w, h = int(w), int(h)
+    st = s.copy(sun_shadows=True) if op == "shadows" else s
+    if op == "shadows":
+        r.render(cam, st, w, h)  # untimed: the noon shadow map, as in the parent
+        ctx.finish()
+    i += 1
+    cam.orbit(2.0 if i % 2 else -2.0, 0.0)
+    t0 = time.perf_counter()
+    r.render(cam, st, w, h)
+    ctx.finish()
+    print(f"{time.perf_counter() - t0:.9f}", flush=True)
+'''
 
-def bench_size(ctx, renderer, cam, width, height, repeat, day=None):
+
+class Baseline:
+    """The renderer of another git revision in a child process, one timed frame per request."""
+
+    def __init__(self, rev: str) -> None:
+        root = Path(__file__).resolve().parent.parent
+        self.rev = subprocess.run(["git", "rev-parse", "--short", rev], cwd=root, check=True,
+                                  capture_output=True, text=True).stdout.strip()
+        self.dir = Path(tempfile.mkdtemp(prefix="bench_render_baseline_"))
+        archive = subprocess.run(["git", "archive", self.rev, "relightviewer", "shaders", "assets"], cwd=root,
+                                 check=True, capture_output=True).stdout
+        with tarfile.open(fileobj=__import__("io").BytesIO(archive)) as tar:
+            tar.extractall(self.dir, filter="data")
+        env = dict(os.environ, PYTHONPATH=str(self.dir))
+        self.proc = subprocess.Popen([sys.executable, "-c", _BASELINE_CHILD], stdin=subprocess.PIPE,
+                                     stdout=subprocess.PIPE, text=True, env=env, cwd=self.dir)
+        if self.proc.stdout.readline().strip() != "ready":
+            raise RuntimeError(f"the baseline {self.rev} did not start")
+
+    def frame(self, op: str, width: int, height: int) -> float:
+        self.proc.stdin.write(f"{op} {width} {height}\n")
+        self.proc.stdin.flush()
+        return float(self.proc.stdout.readline())
+
+    def close(self) -> None:
+        self.proc.stdin.close()
+        self.proc.wait(timeout=30)
+        shutil.rmtree(self.dir, ignore_errors=True)
+
+
+def bench_size(ctx, renderer, cam, width, height, repeat, day=None, baseline: Baseline | None = None):
     """Interleaved timing: every repetition runs every operation once, so load spikes on a shared
     machine hit all rows alike; returns ``[(name, min ms, median ms)]``."""
     s = RenderSettings(exposure=-1.0)
@@ -131,16 +205,32 @@ def bench_size(ctx, renderer, cam, width, height, repeat, day=None):
         renderer.render(cam, s, width, height)
         ctx.finish()
 
+    def ab(attribute):
+        def fn():
+            setattr(renderer, attribute, False)
+            try:
+                full()
+            finally:
+                setattr(renderer, attribute, True)
+        return fn
+
     ops = {
         "full frame (scene redrawn)": full,
         "full frame, sun shadows on": full_shadows,
+    }
+    if baseline is not None:
+        ops[f"baseline {baseline.rev}: full frame"] = "baseline full"
+        ops[f"baseline {baseline.rev}: full frame, sun shadows on"] = "baseline shadows"
+    ops.update({
+        "  A/B: SH per pixel on flat parts (sh_per_vertex=False)": ab("sh_per_vertex"),
+        "  A/B: background through the cube's mip filter (background_sampler=False)": ab("background_sampler"),
         "  background only (no model)": background_only,
         "exposure change (tone-map pass only)": exposure_gpu,
         "gamma change": gamma,
         "read_hdr() (float32 readback)": lambda: renderer.read_hdr(),
         "read_ldr() (8-bit readback)": lambda: renderer.read_ldr(),
         "read_hdr(max_size=256) (GPU mip level, auto exposure)": lambda: renderer.read_hdr(max_size=256),
-    }
+    })
     renderer.render(cam, s, width, height)
     hdr = renderer.read_hdr()
     ops["peer: numpy tone map of the frame (CPU)"] = lambda: tonemap_reference(hdr, -1.0 + 0.001 * state["i"], 2.2)
@@ -158,6 +248,9 @@ def bench_size(ctx, renderer, cam, width, height, repeat, day=None):
             if name == "full frame, sun shadows on":
                 renderer.render(cam, shadow_s, width, height)  # untimed: the noon shadow map
                 ctx.finish()
+            if isinstance(fn, str):  # the baseline's child process times its own frame
+                times[name].append(baseline.frame(fn.split()[1], width, height))
+                continue
             t0 = time.perf_counter()
             fn()
             times[name].append(time.perf_counter() - t0)
@@ -165,7 +258,8 @@ def bench_size(ctx, renderer, cam, width, height, repeat, day=None):
         same_frame()
         exposure()  # CPU cost of an exposure change: render() up to the return, before finish()
     rows = [(name, min(v) * 1e3, statistics.median(v) * 1e3) for name, v in times.items()]
-    rows.insert(4, ("  of which CPU in render()", min(cpu) * 1e3, statistics.median(cpu) * 1e3))
+    at = [r[0] for r in rows].index("exposure change (tone-map pass only)") + 1
+    rows.insert(at, ("  of which CPU in render()", min(cpu) * 1e3, statistics.median(cpu) * 1e3))
     if day is not None:
         at = [r[0] for r in rows].index("time-of-day step: set_lighting + frame (shadow map re-rendered)") + 1
         rows.insert(at, ("  of which CPU in set_lighting()", min(set_lighting_cpu) * 1e3,
@@ -179,7 +273,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--sizes", default="1920x1080,1280x720")
     parser.add_argument("--repeat", type=int, default=20)
+    parser.add_argument("--baseline", metavar="REV", help="also time the renderer of this git revision "
+                        "(interleaved, in a child process)")
     args = parser.parse_args()
+    baseline = Baseline(args.baseline) if args.baseline else None
 
     ctx = create_headless_context()
     renderer = SceneRenderer(ctx)
@@ -208,7 +305,7 @@ def main() -> None:
     print(f"- each row: min and median over {args.repeat} frames, ms; goal: full frame <= 33 ms at 1920x1080\n")
     for size in args.sizes.split(","):
         w, h = (int(v) for v in size.split("x"))
-        rows = bench_size(ctx, renderer, cam, w, h, args.repeat, day)
+        rows = bench_size(ctx, renderer, cam, w, h, args.repeat, day, baseline)
         by = {r[0]: r[1] for r in rows}
         full = by["full frame (scene redrawn)"]
         full_sh = by["full frame, sun shadows on"]
@@ -226,8 +323,18 @@ def main() -> None:
               f"{numpy_tm / exp_gpu:.1f}x faster than the numpy tone map and costs "
               f"{exp_cpu:.2f} ms of CPU ({numpy_tm / max(exp_cpu, 1e-6):.0f}x less CPU than numpy)")
         print(f"sun shadows: {full_sh / full:.2f}x the frame time without ({full_sh - full:+.1f} ms); "
-              f"time-of-day step {tod:.1f} ms vs {tod_peer:.1f} ms re-uploading ({tod_peer / tod:.1f}x faster)\n")
+              f"time-of-day step {tod:.1f} ms vs {tod_peer:.1f} ms re-uploading ({tod_peer / tod:.1f}x faster)")
+        if baseline is not None:
+            base = by[f"baseline {baseline.rev}: full frame"]
+            base_sh = by[f"baseline {baseline.rev}: full frame, sun shadows on"]
+            print(f"vs baseline {baseline.rev}: full frame {base:.1f} -> {full:.1f} ms ({base / full:.2f}x), "
+                  f"sun shadows on {base_sh:.1f} -> {full_sh:.1f} ms ({base_sh / full_sh:.2f}x)"
+                  + (f"; goal 33 ms: {'met' if full <= 33.0 else f'{full - 33.0:+.1f} ms to go'}"
+                     if (w, h) == (1920, 1080) else ""))
+        print()
     print(f"load average at the end: {os.getloadavg()[0]:.1f}")
+    if baseline is not None:
+        baseline.close()
     renderer.release()
     ctx.release()
 

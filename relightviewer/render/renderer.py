@@ -220,6 +220,18 @@ class SceneRenderer:
         #: default scene on llvmpipe (benchmarks/render.md).  ``False`` forces per-pixel SH
         #: everywhere (benchmarks, tests).  Smooth parts always evaluate per pixel.
         self.sh_per_vertex = True
+        #: Channels of the float32 base textures and probe cubes uploaded from now on: 4 (RGBA32F,
+        #: alpha 1) — llvmpipe filters 4-channel float32 texels on a faster path than RGB32F
+        #: (-15 % per bilinear 2D lookup, a few % per cube lookup; the values are the same) — or
+        #: 3 (the layout before, kept for A/B benchmarks).
+        self.texel_components = 4
+        #: The background reads the environment at mip level 0 through a sampler object without
+        #: mipmap filtering (``LINEAR``/``LINEAR``): the same texels as the cube's own
+        #: ``LINEAR_MIPMAP_LINEAR`` filter at level 0, but llvmpipe then skips its mip-filter
+        #: code (-3 ms per 1080p screen of background).  ``False``: the cube's own filter.
+        self.background_sampler = True
+        self._lod0_sampler = ctx.sampler(filter=(moderngl.LINEAR, moderngl.LINEAR), repeat_x=False,
+                                         repeat_y=False, repeat_z=False)
         self.scene: Scene | None = None
         self._programs: dict[tuple, moderngl.Program] = {}
         self._parts: list[_GpuPart] = []
@@ -237,7 +249,7 @@ class SceneRenderer:
         self._fullscreen("tonemap.glsl", "gamma")
         self._copy = self._program("copy.glsl")
         self._copy_vao = ctx.vertex_array(self._copy, [])
-        self._white = ctx.texture((1, 1), 3, np.ones(3, np.float32).tobytes(), dtype="f4")
+        self._white = ctx.texture((1, 1), 4, np.ones(4, np.float32).tobytes(), dtype="f4")
         self._scene_version = 0
         #: Current mix: ``None`` (the current probe alone) or ``(name_a, name_b, weight)``.
         self._mix: tuple[str, str, float] | None = None
@@ -478,12 +490,9 @@ class SceneRenderer:
                 warnings.warn(f"base texture ({kind}): {bad} non-finite texels set to 0", RuntimeWarning, stacklevel=3)
                 img = np.nan_to_num(img, nan=0.0, posinf=0.0, neginf=0.0)
             h, w = img.shape[:2]
-            # RGBA, not RGB: llvmpipe fetches 4-channel float32 texels on a faster path
-            # (-15 % per bilinear lookup measured; the values are the same)
-            rgba = np.empty((h, w, 4), np.float32)
+            rgba = np.ones((h, w, self.texel_components), np.float32)
             rgba[..., :3] = img[..., :3] if img.ndim == 3 else img[..., None]
-            rgba[..., 3] = 1.0
-            t = self.ctx.texture((w, h), 4, rgba.tobytes(), dtype="f4")
+            t = self.ctx.texture((w, h), self.texel_components, rgba.tobytes(), dtype="f4")
             t.repeat_x = t.repeat_y = True
             t.build_mipmaps()
             t.filter = (self.texture_min_filter, moderngl.LINEAR)
@@ -634,7 +643,9 @@ class SceneRenderer:
             if gp.source is not None:
                 image, layout = gp.source
             else:  # read the cube back (6 faces, +X … −Z, as uploaded)
-                faces = [np.frombuffer(gp.cube.read(f), np.float32).reshape(gp.size, gp.size, 3) for f in range(6)]
+                c = gp.cube.components
+                faces = [np.frombuffer(gp.cube.read(f), np.float32).reshape(gp.size, gp.size, c)[..., :3]
+                         for f in range(6)]
                 image, layout = np.stack(faces), "cube"
                 # the sun of a resampled cube is spread over more pixels than the capture's
                 options["max_solid_angle"] = _READ_BACK_SUN_SOLID_ANGLE
@@ -760,7 +771,9 @@ class SceneRenderer:
         if not np.isfinite(cube).all():
             raise InputError("probe: non-finite radiance values")
         n = cube.shape[1]
-        tex = self.ctx.texture_cube((n, n), 3, cube.tobytes(), dtype="f4")
+        if self.texel_components == 4:
+            cube = np.concatenate([cube[..., :3], np.ones(cube.shape[:3] + (1,), np.float32)], axis=-1)
+        tex = self.ctx.texture_cube((n, n), self.texel_components, cube.tobytes(), dtype="f4")
         tex.build_mipmaps()
         tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
         return tex
@@ -936,7 +949,16 @@ class SceneRenderer:
         _set(bg, "u_show_background", bool(settings.show_background))
         _set(bg, "u_background_color", tuple(float(c) for c in settings.background_color))
         self._set_tonemap(bg, settings)
-        bg_vao.render(moderngl.TRIANGLES, vertices=3)
+        units = (_UNIT_ENV,) if light.b is None else (_UNIT_ENV, _UNIT_ENV_B)
+        if self.background_sampler:
+            for unit in units:
+                self._lod0_sampler.use(unit)
+        try:
+            bg_vao.render(moderngl.TRIANGLES, vertices=3)
+        finally:
+            if self.background_sampler:
+                for unit in units:
+                    self._lod0_sampler.clear(unit)
         ctx.depth_func = "<"
         ctx.disable(moderngl.DEPTH_TEST)
         self._hdr_key = key
@@ -1273,3 +1295,4 @@ class SceneRenderer:
             prog.release()
         self._programs = {}
         self._white.release()
+        self._lod0_sampler.release()
