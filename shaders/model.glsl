@@ -10,8 +10,9 @@
 // highlight on glossy) and SUN_SHADOWS (its shadow map, include/sun.glsl).  Without SUN_LIGHT
 // the source is the same as before these features (the sun, if any, is inside the SH).
 // SH_PER_VERTEX (flat-shaded parts: a triangle's three vertex normals are equal): the SH
-// irradiance E(n) is evaluated in the vertex shader, with n turned to the side that faces the
-// eye there.  On a flat triangle n is one vector and the eye is on one side of its plane at every
+// irradiance E(n) and, with SUN_SHADOWS, the shadow-map coordinates (an affine function of the
+// position for a fixed normal) are evaluated in the vertex shader, with n turned to the side
+// that faces the eye there.  On a flat triangle n is one vector and the eye is on one side of its plane at every
 // point, so this is the per-pixel value up to rounding; on llvmpipe the per-pixel SH (9 vec3
 // terms and the rotation, 8 pixels per SIMD row) is ~a fifth of the model's fragment cost.
 // Shading (uniform u_shading):
@@ -23,6 +24,9 @@
 #version 330 core
 #include "include/common.glsl"
 #include "include/sh.glsl"
+#if defined SUN_LIGHT
+#include "include/sun.glsl"
+#endif
 
 #if defined VERTEX_SHADER
 
@@ -30,6 +34,9 @@ uniform mat4 u_view_proj;
 #if defined SH_PER_VERTEX
 uniform vec3 u_eye;
 out vec3 v_irradiance;   // E(n) of the eye-facing side, probe units
+#if defined SUN_SHADOWS
+out vec3 v_shadow_coord; // shadow-map coordinates (affine in the position on a flat triangle)
+#endif
 #endif
 
 in vec3 in_position;
@@ -48,6 +55,9 @@ void main() {
     vec3 n = normalize(in_normal);
     if (dot(n, u_eye - in_position) < 0.0) n = -n;   // two-sided, as in the fragment shader
     v_irradiance = sh_irradiance(env_dir(n));
+  #if defined SUN_SHADOWS
+    v_shadow_coord = shadow_coord(in_position, n);
+  #endif
 #endif
     gl_Position = u_view_proj * vec4(in_position, 1.0);
 }
@@ -55,9 +65,6 @@ void main() {
 #elif defined FRAGMENT_SHADER
 
 #include "include/brdf.glsl"
-#if defined SUN_LIGHT
-#include "include/sun.glsl"
-#endif
 
 uniform vec3 u_eye;
 uniform int u_shading;
@@ -109,6 +116,9 @@ in vec3 v_normal;
 in vec2 v_uv;
 #if defined SH_PER_VERTEX
 in vec3 v_irradiance;
+#if defined SUN_SHADOWS
+in vec3 v_shadow_coord;
+#endif
 #endif
 
 #include "include/output.glsl"
@@ -138,7 +148,11 @@ void main() {
     vec3 diffuse_light = sh_irradiance(env_dir(n)) / PI;   // E / pi
 #endif
 #if defined SUN_LIGHT
+  #if defined SH_PER_VERTEX && defined SUN_SHADOWS
+    float sun_vis = sun_visibility_at(v_shadow_coord);
+  #else
     float sun_vis = sun_visibility(v_world, n);
+  #endif
     diffuse_light += (max(dot(n, u_sun_dir), 0.0) * sun_vis / PI) * u_sun_e;
 #endif
     vec3 color;

@@ -27,10 +27,17 @@ uniform float u_shadow_texel;          // 1 / map size
 uniform float u_shadow_radius;         // PCF tap offset, texels
 uniform float u_shadow_normal_offset;  // world units
 
-float sun_visibility(vec3 p, vec3 n) {
+// Shadow-map coordinates of the point p with (eye-facing) normal n, normal offset applied.
+// Affine in p for a fixed n: on a flat triangle it can be interpolated from the vertices
+// (SH_PER_VERTEX variant of model.glsl).
+vec3 shadow_coord(vec3 p, vec3 n) {
     float c = clamp(dot(n, u_sun_dir), 0.0, 1.0);
     vec3 q = p + n * (u_shadow_normal_offset * sqrt(1.0 - c * c) + 0.25 * u_shadow_normal_offset);
-    vec3 s = (u_shadow_matrix * vec4(q, 1.0)).xyz;
+    return (u_shadow_matrix * vec4(q, 1.0)).xyz;
+}
+
+// Visibility of the sun at shadow-map coordinates s (1 outside the map).
+float sun_visibility_at(vec3 s) {
   #if defined SHADOW_SINGLE_TAP
     float v = texture(u_shadow_map, s);
   #else
@@ -42,6 +49,10 @@ float sun_visibility(vec3 p, vec3 n) {
   #endif
     bool inside = all(greaterThanEqual(s, vec3(0.0))) && all(lessThanEqual(s, vec3(1.0)));
     return inside ? v : 1.0;
+}
+
+float sun_visibility(vec3 p, vec3 n) {
+    return sun_visibility_at(shadow_coord(p, n));
 }
 #else
 float sun_visibility(vec3 p, vec3 n) {

@@ -86,3 +86,29 @@ def test_smooth_parts_keep_per_pixel_sh(gl_ctx, smooth_probe):
     b, _ = _frame(gl_ctx, Scene("s", [sphere]), False, cam, RenderSettings(), smooth_probe, (64, 64))
     assert "SH_PER_VERTEX" not in d
     np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("probe", ["early morning"])
+def test_sun_shadows_per_vertex_match_per_pixel(gl_ctx, probe):
+    """With sun shadows the flat variant also interpolates the shadow-map coordinates (affine
+    in the position for a fixed normal): per pixel within 1e-3 relative — the only change is
+    rounding, which moves the PCF weights of shadow-edge texels a little."""
+    scene = default_scene()
+    cam = OrbitCamera()
+    cam.frame(*scene.bounds(focus_only=True))
+    frames, shadowed = {}, {}
+    for pv in (False, True):
+        r = SceneRenderer(gl_ctx)
+        try:
+            r.sh_per_vertex = pv
+            r.set_scene(scene)
+            r.use_probe(probe)
+            r.render(cam, RenderSettings(sun_shadows=True), 240, 135)
+            frames[pv] = r.read_hdr()
+            shadowed[pv] = r.last_lighting["shadows"]
+        finally:
+            r.release()
+    assert shadowed[True] and shadowed[False]
+    a, b = frames[False], frames[True]
+    rel = np.abs(a - b).max(axis=-1) / np.maximum(a.max(axis=-1), 1e-6)
+    assert rel.max() <= 1e-3
