@@ -15,16 +15,15 @@ void main() {
 
 uniform sampler2D u_hdr;
 uniform ivec2 u_offset;      // viewport origin in the target framebuffer
-uniform float u_exposure;    // stops
-uniform float u_gamma;
-uniform float u_levels;      // N = 255
+uniform float u_exposure_scale;   // 2^exposure
+uniform float u_inv_gamma;        // 1 / gamma
 
 out vec4 f_color;
 
 void main() {
     ivec2 p = ivec2(gl_FragCoord.xy) - u_offset;
     vec3 hdr = texelFetch(u_hdr, p, 0).rgb;
-    f_color = vec4(tonemap(hdr, u_exposure, u_gamma, u_levels) / u_levels, 1.0);
+    f_color = vec4(tonemap_display(hdr, u_exposure_scale, u_inv_gamma), 1.0);
 }
 
 #endif

@@ -70,7 +70,7 @@ from relightviewer.render.lighting import (
     split_probe_sun,
     yaw_matrix,
 )
-from relightviewer.render.settings import LDR_LEVELS, RenderSettings
+from relightviewer.render.settings import RenderSettings
 from relightviewer.render.shaders import program_sources
 from relightviewer.render.shadows import SunProjection, fit_sun_projection
 from relightviewer.render.tonemap import TONEMAP_IDS
@@ -1135,9 +1135,11 @@ class SceneRenderer:
 
     @staticmethod
     def _set_tonemap(prog: moderngl.Program, settings: RenderSettings) -> None:
-        _set(prog, "u_exposure", float(settings.exposure))
-        _set(prog, "u_gamma", float(settings.gamma))
-        _set(prog, "u_levels", float(LDR_LEVELS))
+        # the 8-bit targets store LDR / N (N = LDR_LEVELS); 2^E and 1/gamma once per frame
+        with np.errstate(over="ignore"):  # a huge exposure is +inf, as exp2 on the GPU
+            scale = float(np.exp2(np.float32(settings.exposure)))
+        _set(prog, "u_exposure_scale", scale)
+        _set(prog, "u_inv_gamma", float(1.0 / float(settings.gamma)))
 
     def _tonemap_pass(self, source: moderngl.Texture, settings: RenderSettings, fbo, viewport) -> None:
         ctx = self.ctx

@@ -45,15 +45,29 @@ vec3 tm_agx(vec3 x) {
 #define TONEMAP_OP TONEMAP_GAMMA
 #endif
 
+// The operator applied to x = H * 2^exposure (the identity for the thesis's gamma curve).
+vec3 tm_operator(vec3 x) {
+#if TONEMAP_OP == TONEMAP_REINHARD
+    return tm_reinhard(x);
+#elif TONEMAP_OP == TONEMAP_ACES
+    return tm_aces(x);
+#elif TONEMAP_OP == TONEMAP_AGX
+    return tm_agx(x);
+#else
+    return x;
+#endif
+}
+
 // Returns LDR levels in [0, N] (not yet divided by N).
 vec3 tonemap(vec3 hdr, float exposure_stops, float gamma, float levels) {
-    vec3 x = max(hdr, vec3(0.0)) * exp2(exposure_stops);
-#if TONEMAP_OP == TONEMAP_REINHARD
-    x = tm_reinhard(x);
-#elif TONEMAP_OP == TONEMAP_ACES
-    x = tm_aces(x);
-#elif TONEMAP_OP == TONEMAP_AGX
-    x = tm_agx(x);
-#endif
+    vec3 x = tm_operator(max(hdr, vec3(0.0)) * exp2(exposure_stops));
     return clamp(levels * pow(x, vec3(1.0 / gamma)), 0.0, levels);
+}
+
+// The same curve as the value an 8-bit (unorm) target stores, LDR / N in [0, 1], with
+// scale = 2^exposure and inv_gamma = 1 / gamma computed once per frame on the CPU (the
+// per-pixel exp2, division and the multiply/divide by N cost ~1 ms per 1080p screen on llvmpipe).
+vec3 tonemap_display(vec3 hdr, float scale, float inv_gamma) {
+    vec3 x = tm_operator(max(hdr, vec3(0.0)) * scale);
+    return clamp(pow(x, vec3(inv_gamma)), 0.0, 1.0);
 }
