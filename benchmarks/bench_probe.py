@@ -162,6 +162,81 @@ def bench_stitch(quick: bool):
     print()
 
 
+def _hough(half):
+    """Peer circle detector: OpenCV's gradient Hough transform on the 8-bit luminance."""
+    import cv2
+
+    g = cv2.medianBlur(np.clip(half.mean(-1) * 255, 0, 255).astype(np.uint8), 5)
+    n = min(half.shape[:2])
+    c = cv2.HoughCircles(g, cv2.HOUGH_GRADIENT, dp=2, minDist=4 * n, param1=60, param2=30,
+                         minRadius=int(0.4 * n), maxRadius=int(0.6 * n))  # fmt: skip
+    return None if c is None else tuple(float(v) for v in c[0, 0])
+
+
+def bench_gear360(quick: bool):
+    """The real Gear 360 dual-fisheye frame: circle detection and the seam at 194° and 202°."""
+    path = DATA / "fisheye" / "gear360" / "extract.png"
+    if not path.exists():
+        print(f"(skipped the Gear 360 frame: {path} not found)\n")
+        return
+    from relightviewer.intrinsic.linearize import srgb_to_linear
+    from relightviewer.probe.fisheye import _band_points, _residual, detect_dual_circles, stitch_dual_fisheye
+    from relightviewer.probe.fisheye_circle import detect_circle_rays
+
+    frame = read_image(path)
+    half_w = frame.shape[1] // 2
+    print("### Gear 360 frame (2560 × 1280): image circles\n")
+    print("README's hand measurement: (634, 633) r≈630 and (1920, 636) r≈634 — the bounding box of")
+    print("circles that run past the frame, not the rim.\n")
+    print("| half | ours (rays + RANSAC) | time (s) | cv2.HoughCircles (peer) | time (s) |")
+    print("|---|---|---|---|---|")
+    for k, half in enumerate((frame[:, :half_w], frame[:, half_w:])):
+        t, fit = best_of(lambda half=half: detect_circle_rays(half), 1)
+        dx = k * half_w
+        ours = (
+            f"({fit.cx + dx:.1f}, {fit.cy:.1f}) r={fit.radius:.1f}; {fit.inliers:.0%} inliers, "
+            f"coverage {fit.coverage:.0%}, rms {fit.rms:.2f} px"
+        )
+        if quick:
+            print(f"| {'left' if k == 0 else 'right'} | {ours} | {t:.3f} | (skipped) | |")
+            continue
+        th, hc = best_of(lambda half=half: _hough(half), 1)
+        peer = "none" if hc is None else f"({hc[0] + dx:.1f}, {hc[1]:.1f}) r={hc[2]:.1f}"
+        print(f"| {'left' if k == 0 else 'right'} | {ours} | {t:.3f} | {peer} | {th:.3f} |")
+    print()
+    lin = srgb_to_linear(frame)
+    clip = float(srgb_to_linear(np.float32(0.98)))
+    (c1, c2), _ = detect_dual_circles(frame)
+    left, right = np.ascontiguousarray(lin[:, :half_w]), np.ascontiguousarray(lin[:, half_w:])
+    ref_f = FisheyeLens(c1[0], c1[1], c1[2], 202.0)
+    ref_b = FisheyeLens(c2[0] - half_w, c2[1], c2[2], 202.0, rotation=BACK_BASE)
+    pts = _band_points(ref_f, ref_b, math.radians(8.0), 512)
+    print("### Gear 360 frame: seam (sRGB decoded to linear, clip 0.98)\n")
+    print("Residual = mean |Δ log luminance| between the lenses (median removed) on one common set of")
+    print(f"{pts.shape[0]} directions (8° band round the seam, elevation within ±50°), so rows compare;")
+    print("+X is the side of the woman at the steps (metres away), −X the photographer's face (~40 cm).\n")
+    print("| circles, fov | refined | time (s) | residual all / +X / −X | back correction (yaw, pitch, roll)° "
+          "| colour gains back |")  # fmt: skip
+    print("|---|---|---|---|---|---|")
+    nominal = ((639.5, 639.5, 640.0), (half_w + 639.5, 639.5, 640.0))
+    cases = [("nominal r=640 (old fallback)", nominal, 194.0), ("detected", (c1, c2), 194.0), ("detected", (c1, c2), 202.0)]
+    for label, circles, fov in cases:
+        for refine in (False, True) if not quick else (False,):
+            t, (out, rep) = best_of(
+                lambda circles=circles, fov=fov, refine=refine: stitch_dual_fisheye(
+                    lin, 1024, circles=circles, fov=fov, clip=clip, refine=refine
+                ),
+                1,
+            )
+            vals = [_residual(left, right, rep.front, rep.back, pts[m], clip)[0]
+                    for m in (slice(None), pts[:, 0] > 0, pts[:, 0] < 0)]  # fmt: skip
+            corr = ", ".join(f"{c:+.2f}" for c in rep.correction)
+            gains = ", ".join(f"{g:.3f}" for g in rep.gains_back)
+            print(f"| {label}, {fov:g}° | {'yes' if refine else 'no'} | {t:.3f} | "
+                  f"{vals[0]:.3f} / {vals[1]:.3f} / {vals[2]:.3f} | {corr} | {gains} |")  # fmt: skip
+    print()
+
+
 def bench_mirrorball():
     d, inside = L.disk_directions("mirrorball", 512)
     a = smooth(d)
@@ -188,6 +263,7 @@ def main():
           f"{os.cpu_count()} CPUs, load average {load:.1f})\n")  # fmt: skip
     bench_conversions(args.quick)
     bench_stitch(args.quick)
+    bench_gear360(args.quick)
     bench_mirrorball()
 
 

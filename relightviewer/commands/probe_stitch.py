@@ -9,8 +9,10 @@ DESCRIPTION = """\
 Stitch two back-to-back fisheye photos into one lat-long light probe.
 
 FRONT looks along -Z (image right = +X, up = +Y); BACK is the camera turned 180° about the
-vertical axis.  Each image circle is found automatically (or give --circle CX,CY,R twice,
-front first, in pixel coordinates); the lens model maps every output pixel straight into both
+vertical axis.  Each image circle is found automatically from its rim (the outermost falling
+edge into the dark outside along 720 rays, robust to flare and to circles cut by the frame; the
+confidence is printed), or give --circle CX,CY,R twice, front first, in pixel coordinates; the
+lens model maps every output pixel straight into both
 fisheyes; the two halves are blended across a feathered band around the 90° seam; the colour of
 the two lenses is equalised in the overlap; the back lens's rotation (yaw, pitch, roll) is refined
 by minimising the difference in the overlap band and the seam residual is reported.
@@ -21,11 +23,18 @@ before stitching, because merging needs the camera's unresampled codes and clipp
 A single pair of LDR photos is stitched as it is (display values, a preview, not radiance),
 or decoded from sRGB to linear first with --srgb.
 
+--fov is the angle the DETECTED RIM spans.  A real lens's rim (with its bright ring) lies a few
+degrees past its nominal field of view: for the Samsung Gear 360 the rim circles (r≈678 px in a
+2560×1280 frame) span about 202°, not the nominal 194-195° (at 194° the two halves miss each
+other by ~8° at the seam); --refine-fov searches ±10° around --fov.  --rim-margin (2°) is kept
+out of the blend, where the lens edge is vignetted and ringed.
+
 --size is the output lat-long height (width 2 × size); default: the fisheye's own resolution.
 
 examples:
   relightviewer probe stitch front.jpg back.jpg -o probe.hdr --fov 194
   relightviewer probe stitch --dual gear360.png -o probe.png --size 1024
+  relightviewer probe stitch --dual gear360.png --srgb --fov 202 -o probe.hdr
   relightviewer probe stitch f1.png f2.png f3.png b1.png b2.png b3.png --times 1/30,1/250,1/2000 -o probe.exr
   relightviewer probe stitch --dual d1.jpg d2.jpg d3.jpg --times list.txt -o probe.hdr --lens equisolid
 """
@@ -49,6 +58,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--blend", type=float, metavar="DEG", help="blend band width in degrees (default: 80%% of overlap)"
+    )
+    parser.add_argument(
+        "--rim-margin",
+        type=float,
+        default=2.0,
+        metavar="DEG",
+        help="degrees inside each circle's rim left out of the blend (default 2)",
     )
     parser.add_argument("--no-refine", action="store_true", help="keep the back lens exactly opposite the front")
     parser.add_argument("--refine-fov", action="store_true", help="also refine the lenses' common field of view")
@@ -116,6 +132,7 @@ def run(args) -> int:
         raise InputError(f"--circle must be given twice (front, then back), got it {len(circles)} time(s)")
 
     merged_note = ""
+    fit_note = ""
     clip = None
     sources = ("given", "given") if circles else ("detected", "detected")
     if args.dual:
@@ -134,8 +151,12 @@ def run(args) -> int:
         else:
             from relightviewer.probe.fisheye import detect_dual_circles
 
-            (c1, c2), sources = detect_dual_circles(frame, name=str(frames[0]))
+            (c1, c2), sources, fits = detect_dual_circles(frame, name=str(frames[0]), with_fits=True)
             circles = [c1, (c2[0] - off, c2[1], c2[2])]
+            fit_note = "; ".join(
+                f"{side} {'no rim found' if fit is None else fit.describe()} -> {src}"
+                for side, fit, src in zip(("front (left half)", "back (right half)"), fits, sources)
+            )
     else:
         p = len(args.images) // 2
         fronts, backs = args.images[:p], args.images[p:]
@@ -183,6 +204,7 @@ def run(args) -> int:
         refine_fov=args.refine_fov,
         equalise=not args.no_equalise,
         clip=clip,
+        rim_margin=args.rim_margin,
         progress=progress,
     )
     if args.dual or not circles:
@@ -191,6 +213,8 @@ def run(args) -> int:
     if not args.quiet:
         if merged_note:
             print(f"merged: {merged_note}")
+        if fit_note:
+            print(f"circle fits: {fit_note}")
         print(rep.summary())
         print(f"wrote {args.output} ({out.shape[1]}×{out.shape[0]} lat-long)")
     return 0

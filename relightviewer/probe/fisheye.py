@@ -563,9 +563,9 @@ def _blur(image: np.ndarray, sigma: float) -> np.ndarray:
         return gaussian_filter(image, (sigma, sigma, 0), mode="nearest")
 
 
-def _refine_rotation(front_img, back_img, front, back, band, clip, progress, max_angle=8.0, fov=False):
+def _refine_rotation(front_img, back_img, front, back, band, clip, progress, max_angle=8.0, fov=False, max_dfov=10.0):
     """Minimise the overlap-band difference over the back lens's (yaw, pitch, roll) and, with
-    ``fov``, a common change of both lenses' field of view (±6°).
+    ``fov``, a common change of both lenses' field of view (±``max_dfov``, 10°).
 
     Nelder–Mead on the mean absolute log-luminance difference (robust to parallax), coarse to
     fine: the images are blurred (σ = 6, 2, 0.8 px at a 640 px radius) and the band sampled more
@@ -597,7 +597,7 @@ def _refine_rotation(front_img, back_img, front, back, band, clip, progress, max
 
         def cost(p, fi=fi, bi=bi, pts=pts, base=base):
             q = base + p
-            if np.abs(q[:3]).max() > max_angle or (fov and abs(q[3]) > 6.0):
+            if np.abs(q[:3]).max() > max_angle or (fov and abs(q[3]) > max_dfov):
                 return 1e3 + float(np.abs(q).max())
             f1, b1 = lenses(q)
             return _residual(fi, bi, f1, b1, pts, clip, outside=1.0)[0]
@@ -655,7 +655,7 @@ def stitch_fisheyes(
         Refine the back lens's rotation (yaw, pitch, roll, within ±8°) by minimising the mean
         absolute log-luminance difference in the band, coarse to fine.
     refine_fov : bool
-        Also refine a common change of both lenses' field of view (±6°) with the rotation, for
+        Also refine a common change of both lenses' field of view (±10°) with the rotation, for
         lenses whose nominal field of view is not trusted.
     equalise : bool
         Equalise per-channel colour between the lenses (auto white balance differences): gains
