@@ -11,6 +11,19 @@ Exposure, gamma and tone mapper are uniforms; when only they changed since the l
 :meth:`SceneRenderer.render` skips the scene and runs one full-screen tone-mapping pass over the
 kept HDR target (``shaders/tonemap.glsl``): no uploads, a fraction of a millisecond of CPU.
 
+Frame time on llvmpipe (issue 7: ≤ 33 ms at 1920×1080)
+-------------------------------------------------------
+Every choice below was measured A/B in one process (benchmarks/render.md) and leaves the frame
+the same up to float rounding: flat-shaded parts (each triangle's vertex normals equal — every
+part of the default scene) evaluate the SH irradiance and the shadow-map coordinates per
+vertex (``SH_PER_VERTEX``, :attr:`SceneRenderer.sh_per_vertex`); base textures and probe cubes
+are RGBA32F (:attr:`SceneRenderer.texel_components`); the background reads its cube through a
+``LINEAR`` sampler at level 0 (:attr:`SceneRenderer.background_sampler`) with the view
+direction interpolated from the vertices; the tone curve gets ``2^exposure`` and ``1/gamma``
+from the CPU.  Still in place from before: tone mapping fused into the scene pass (second
+colour attachment), depth-only clear, the background after the model (early depth test rejects
+covered pixels), shader variants instead of run-time branches.
+
 Lighting beyond one probe (issue 9)
 -----------------------------------
 * **Sun shadows** (``RenderSettings.sun_shadows``): the current probe's sun
