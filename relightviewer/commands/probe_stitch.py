@@ -12,10 +12,11 @@ FRONT looks along -Z (image right = +X, up = +Y); BACK is the camera turned 180�
 vertical axis.  Each image circle is found automatically from its rim (the outermost falling
 edge into the dark outside along 720 rays, robust to flare and to circles cut by the frame; the
 confidence is printed), or give --circle CX,CY,R twice, front first, in pixel coordinates; the
-lens model maps every output pixel straight into both
-fisheyes; the two halves are blended across a feathered band around the 90° seam; the colour of
-the two lenses is equalised in the overlap; the back lens's rotation (yaw, pitch, roll) is refined
-by minimising the difference in the overlap band and the seam residual is reported.
+lens model maps every output pixel straight into both fisheyes; the two halves are blended
+across a feathered band around the 90° seam; the colour of the two lenses is equalised in the
+overlap; the back lens's rotation (yaw, pitch, roll) is refined by minimising the difference in
+the overlap band (within ±50° of the horizon, away from the camera's own body and the sun) and
+the seam residual is reported.
 
 HDR: give each lens's exposures (FRONT files first, then the same number of BACK files) with
 --times; each lens's bracket is merged (relightviewer.hdr, one response curve for both lenses)

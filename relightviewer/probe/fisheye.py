@@ -138,6 +138,8 @@ class StitchReport:
     band_deg : the blend band's full width in degrees
     overlap_samples : number of overlap samples the residual was measured on
     circle_sources : how each circle was found: "given", "detected" or "nominal"
+    filled_fraction : fraction of output pixels outside both lenses' weighted (usable) circles,
+        filled from whichever lens still sees them (the rim margin included)
     """
 
     front: FisheyeLens
@@ -150,6 +152,7 @@ class StitchReport:
     band_deg: float = 0.0
     overlap_samples: int = 0
     circle_sources: tuple[str, str] = ("given", "given")
+    filled_fraction: float = 0.0
 
     def summary(self) -> str:
         f, b = self.front, self.back
@@ -161,6 +164,7 @@ class StitchReport:
             f"luminance|) {self.residual_before:.4f} -> {self.residual_after:.4f} on {self.overlap_samples} "
             f"samples; colour gains front {tuple(round(g, 3) for g in self.gains_front)} back "
             f"{tuple(round(g, 3) for g in self.gains_back)}; blend band {self.band_deg:.1f}°"
+            + (f"; {self.filled_fraction:.2%} of the output filled from the lens rims" if self.filled_fraction else "")
         )
 
 
@@ -739,6 +743,7 @@ def stitch_fisheyes(
     d = _latlong_dirs(height)
     out = np.zeros((height, 2 * height, 3), dtype=np.float32)
     wsum = np.zeros((height, 2 * height), dtype=np.float32)
+    mapped = []
     for lens, img, g in ((front, fi, gf), (back, bi, gb)):
         x, y, th = fisheye_pixels(d, lens)
         w = _ramp(th, math.pi / 2, band_rad) if band_rad > 0 else (th <= math.pi / 2).astype(np.float32)
@@ -747,8 +752,38 @@ def stitch_fisheyes(
         vals *= (w[..., None] * g).astype(np.float32)
         out += vals
         wsum += w
+        mapped.append((lens, img, g, x, y, th))
         report(progress, 0.65 + 0.35 * (1 if lens is back else 0.5), "mapping lenses into the lat-long")
     np.divide(out, wsum[..., None], out=out, where=wsum[..., None] > 0)
+    # Directions neither weighted lens covers (a refined rotation can turn the back lens's usable
+    # circle off one side of the seam; a circle cut by the frame): take whatever lens sees them,
+    # the rim margin included, weighted by how far inside its circle they are.
+    hole = wsum <= 0
+    if hole.any():
+        acc = np.zeros((int(hole.sum()), 3), np.float32)
+        wacc = np.zeros(acc.shape[0], np.float32)
+        for lens, img, g, x, y, th in mapped:
+            xs, ys, ts = x[hole], y[hole], th[hole]
+            wt = np.where(_in_frame(img, xs, ys), np.maximum(lens.half_fov - ts, 0.0), 0.0).astype(np.float32)
+            acc += _bilinear(img, xs, ys) * (wt[:, None] * g).astype(np.float32)
+            wacc += wt
+        filled = np.zeros_like(acc)
+        np.divide(acc, wacc[:, None], out=filled, where=wacc[:, None] > 0)
+        # still nothing: just past the frame edge of both lenses; extend the nearer frame's edge
+        rest = np.flatnonzero(wacc <= 0)
+        if rest.size:
+            best = np.full(rest.size, np.inf, np.float32)
+            for lens, img, g, x, y, th in mapped:
+                xs, ys, ts = x[hole][rest], y[hole][rest], th[hole][rest]
+                hh, ww = img.shape[:2]
+                gap = np.maximum(np.maximum(-0.5 - xs, xs - (ww - 0.5)), np.maximum(-0.5 - ys, ys - (hh - 0.5)))
+                gap = np.where(ts < lens.half_fov, np.maximum(gap, 0.0), np.inf).astype(np.float32)
+                take = gap < best
+                if take.any():
+                    filled[rest[take]] = _bilinear(img, xs[take], ys[take], fast=False) * g
+                    best[take] = gap[take]
+        out[hole] = filled
+        rep.filled_fraction = float(np.count_nonzero(filled.max(axis=-1) > 0)) / hole.size
     return out, rep
 
 

@@ -65,3 +65,22 @@ def test_dual_frame_of_cropped_circles_and_fallback():
     assert sources == ("nominal", "nominal") and n1 == (59.5, 59.5, 60.0)
     with pytest.raises(InputError, match="black.png"):
         detect_circle_rays(np.zeros((64, 64, 3), np.float32), name="black.png")
+
+
+def test_stitch_fills_directions_outside_both_usable_circles():
+    """A back lens turned 8° (and a 2° blend band) leaves a sliver on one side that neither lens covers inside its rim
+    margin: it is filled from the lens rims, not left black."""
+    from relightviewer.probe.convert import sample_probe
+    from relightviewer.probe.fisheye import BACK_BASE, _latlong_dirs, stitch_fisheyes
+
+    sky = _sky()
+    front = FisheyeLens(95.5, 95.5, 94.0, 194.0)
+    back = FisheyeLens(95.5, 95.5, 94.0, 194.0, rotation=BACK_BASE).rotated(8.0, 0.0, 0.0)
+    fi = render_fisheye(sky, "latlong", front, 192)
+    bi = render_fisheye(sky, "latlong", back, 192)
+    out, rep = stitch_fisheyes(fi, bi, front, back, 64, band=2.0, refine=False, equalise=False, rim_margin=2.0)
+    assert rep.filled_fraction > 0.0
+    assert out.max(axis=-1).min() > 0.1  # no black hole
+    truth = sample_probe(sky, "latlong", _latlong_dirs(64, np.float64).reshape(-1, 3)).reshape(out.shape)
+    rel = np.abs(out - truth).mean(-1) / truth.mean(-1)
+    assert np.median(rel) < 0.02 and np.percentile(rel, 99.5) < 0.15
