@@ -229,7 +229,7 @@ class SceneRenderer:
         #: Flat-shaded parts (each triangle's vertex normals equal) evaluate the SH irradiance
         #: per vertex (``SH_PER_VERTEX``): on a flat triangle the normal, and so E(n), is one
         #: value, and which side faces the eye is the same at every point of its plane, so the
-        #: frame is the per-pixel one up to float rounding — ~12 ms less per 1080p frame of the
+        #: frame is the per-pixel one up to float rounding — 12–16 ms less per 1080p frame of the
         #: default scene on llvmpipe (benchmarks/render.md).  ``False`` forces per-pixel SH
         #: everywhere (benchmarks, tests).  Smooth parts always evaluate per pixel.
         self.sh_per_vertex = True
