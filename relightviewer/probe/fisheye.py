@@ -13,6 +13,12 @@ the lens's whole field of view:
 - equidistant: ``r = R θ / (fov/2)``,
 - equisolid: ``r = R sin(θ/2) / sin(fov/4)``.
 
+Image circles are found from their rim (:mod:`relightviewer.probe.fisheye_circle`: outermost
+falling edge on rays from the expected centre, RANSAC + geometric fit), which copes with circles
+that run past the frame and with flare outside them.  The field of view is the angle the
+detected rim spans: a real lens's rim (with its bright ring) lies a few degrees past its nominal
+field of view (Samsung Gear 360: ≈ 202° for the rim against the nominal 194–195°).
+
 Pixel coordinates here are pixel *indices*: the centre of pixel ``(row i, column j)`` is
 ``(x, y) = (j, i)``, as an image viewer reports them.
 

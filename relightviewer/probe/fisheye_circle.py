@@ -292,12 +292,13 @@ def detect_circle_rays(
         raise InputError(f"{name}: {w}×{h} is too small to find a fisheye circle in")
     if centre is None:
         centre = ((w - 1) / 2.0, (h - 1) / 2.0)
-    # The rim criterion depends on the tone scale: try the values as given and gamma-encoded
-    # (linear radiance looks like display codes then), keep the better-supported circle.
+    # The rim criterion depends on the tone scale: try the values as given and sRGB-encoded
+    # (linear radiance looks like display codes then), keep the first confident circle.
     peak = float(np.percentile(lum, 99.9))
     scales = [lum]
     if threshold is None and peak > 0:
-        scales.append(np.power(np.maximum(lum, 0.0) / peak, 1.0 / 2.2, dtype=np.float32))
+        v = np.clip(lum / np.float32(peak), 0.0, 1.0)
+        scales.append(np.where(v <= 0.0031308, 12.92 * v, 1.055 * np.power(v, 1.0 / 2.4) - 0.055).astype(np.float32))
     fits, errors = [], []
     for lm in scales:
         try:

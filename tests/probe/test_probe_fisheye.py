@@ -200,6 +200,12 @@ def test_gear360_frame(shared_data):
     # past the frame (its red circle cuts through the photographer's shirt), so it is not used.
     assert math.hypot(c1[0] - 635.7, c1[1] - 647.9) < 3 and abs(c1[2] - 677.6) < 3
     assert math.hypot(c2[0] - 1913.7, c2[1] - 642.0) < 3 and abs(c2[2] - 679.7) < 3
+    # the same circles from linear radiance at any scale (an HDR merge of dual frames)
+    from relightviewer.intrinsic.linearize import srgb_to_linear
+
+    (l1, l2), lsrc = detect_dual_circles(37.0 * srgb_to_linear(frame))
+    assert lsrc == ("detected", "detected")
+    assert max(abs(a - b) for a, b in zip(l1 + l2, c1 + c2)) < 0.5
     # independent check: just outside the fitted circle it is mostly dark (flare aside), inside not
     lum = frame.mean(axis=-1)
     for (cx, cy, r) in (c1, c2):
