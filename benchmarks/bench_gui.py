@@ -167,7 +167,7 @@ def main() -> None:
         show_ms.append(1000 * (time.perf_counter() - t))
 
     # auto exposure: read the HDR frame back and take the key value
-    from relightviewer.gui.auto_exposure import key_value_exposure
+    from relightviewer.exposure import key_value_exposure
 
     state.select_probe(a)
     frame()

@@ -195,7 +195,7 @@ def run(args) -> int:
 def _auto_exposure(hdr):
     """Stops that map the frame's log-average luminance to :data:`KEY_VALUE` (``None`` for a
     black frame: the exposure then stays 0)."""
-    from relightviewer.gui.auto_exposure import key_value_exposure  # numpy-only (no GL, no ImGui)
+    from relightviewer.exposure import key_value_exposure
 
     found = key_value_exposure(hdr, key=KEY_VALUE)
     return None if found is None else found.exposure

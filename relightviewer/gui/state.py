@@ -306,10 +306,10 @@ class AppState:
 
     def apply_auto_exposure(self, hdr) -> float | None:
         """Set the exposure from a linear HDR frame ``(H, W, 3)`` with Reinhard's key-value rule
-        (:func:`relightviewer.gui.auto_exposure.key_value_exposure`: key 0.18, the brightest
+        (:func:`relightviewer.exposure.key_value_exposure`: key 0.18, the brightest
         1 % left out), clamped to :data:`EXPOSURE_RANGE`.  Returns the exposure set, or None
         (a black frame: the exposure stays).  Clears the pending request either way."""
-        from relightviewer.gui.auto_exposure import IGNORE_BRIGHTEST, KEY_VALUE, key_value_exposure
+        from relightviewer.exposure import IGNORE_BRIGHTEST, KEY_VALUE, key_value_exposure
 
         self.auto_exposure_pending = False
         self._auto_exposure_after = None

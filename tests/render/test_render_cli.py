@@ -59,7 +59,7 @@ def test_render_errors_name_the_problem(tmp_path, capsys, gl_ctx):
 
 
 def test_render_auto_exposure_maps_the_log_average_to_the_key(tmp_path, capsys, gl_ctx):
-    from relightviewer.gui.auto_exposure import log_average_luminance
+    from relightviewer.exposure import log_average_luminance
 
     png, exr = tmp_path / "auto.png", tmp_path / "auto.exr"
     rc = main(["render", "-o", str(png), "--hdr-out", str(exr), "--size", "96x54", "--gamma", "2.2"])

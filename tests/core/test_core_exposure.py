@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from relightviewer.errors import InputError
-from relightviewer.gui.auto_exposure import KEY_VALUE, key_value_exposure, log_average_luminance
+from relightviewer.exposure import KEY_VALUE, key_value_exposure, log_average_luminance
 from relightviewer.gui.jobs import JobRunner
 from relightviewer.gui.state import EXPOSURE_RANGE, AppState
 
