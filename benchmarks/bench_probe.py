@@ -219,7 +219,11 @@ def bench_gear360(quick: bool):
           "| colour gains back |")  # fmt: skip
     print("|---|---|---|---|---|---|")
     nominal = ((639.5, 639.5, 640.0), (half_w + 639.5, 639.5, 640.0))
-    cases = [("nominal r=640 (old fallback)", nominal, 194.0), ("detected", (c1, c2), 194.0), ("detected", (c1, c2), 202.0)]
+    cases = [
+        ("nominal r=640 (old fallback)", nominal, 194.0),
+        ("detected", (c1, c2), 194.0),
+        ("detected", (c1, c2), 202.0),
+    ]
     for label, circles, fov in cases:
         for refine in (False, True) if not quick else (False,):
             t, (out, rep) = best_of(
@@ -234,6 +238,20 @@ def bench_gear360(quick: bool):
             gains = ", ".join(f"{g:.3f}" for g in rep.gains_back)
             print(f"| {label}, {fov:g}° | {'yes' if refine else 'no'} | {t:.3f} | "
                   f"{vals[0]:.3f} / {vals[1]:.3f} / {vals[2]:.3f} | {corr} | {gains} |")  # fmt: skip
+    print()
+    fovs = list(range(190, 212, 2))
+    sweep = {}
+    for side, m in (("+X", pts[:, 0] > 0), ("−X", pts[:, 0] < 0)):
+        for fv in fovs:
+            fr = FisheyeLens(c1[0], c1[1], c1[2], float(fv))
+            bk = FisheyeLens(c2[0] - half_w, c2[1], c2[2], float(fv), rotation=BACK_BASE)
+            sweep[side, fv] = _residual(left, right, fr, bk, pts[m], clip)[0]
+    print("fov sweep, detected circles, no rotation (residual on the common set, per side):\n")
+    print("| side | " + " | ".join(f"{fv}°" for fv in fovs) + " | best |")
+    print("|---|" + "---|" * (len(fovs) + 1))
+    for side in ("+X", "−X"):
+        best = min(fovs, key=lambda fv, side=side: sweep[side, fv])
+        print(f"| {side} | " + " | ".join(f"{sweep[side, fv]:.3f}" for fv in fovs) + f" | {best}° |")
     print()
 
 
