@@ -3,12 +3,10 @@ renderer's own, texture swaps redraw, a model keeps the probes, a failed upload 
 
 from __future__ import annotations
 
-import json
-import subprocess
-import sys
 import textwrap
 
 import pytest
+from gl_script import run_gl_script
 
 pytestmark = pytest.mark.gl
 
@@ -16,19 +14,16 @@ SCRIPT = textwrap.dedent(
     r"""
     import json, sys
     from pathlib import Path
-    import moderngl
     import numpy as np
+    sys.path.insert(0, sys.argv[1])
+    from gl_script import egl_context
     from relightviewer.errors import RelightError
     from relightviewer.gui.backend import PreparedProbe, RendererBackend
     from relightviewer.imageio import write_image
     from relightviewer.render.settings import RenderSettings
 
-    try:
-        ctx = moderngl.create_context(standalone=True, backend="egl")
-    except Exception as exc:
-        print(json.dumps({"skip": f"no EGL context: {exc}"}))
-        sys.exit(0)
-    tmp = Path(sys.argv[1])
+    ctx = egl_context()
+    tmp = Path(sys.argv[2])
     rng = np.random.default_rng(0)
     sky = (rng.uniform(0.2, 3.0, (32, 64, 3)) * np.linspace(2, 0.1, 32)[:, None, None]).astype(np.float32)
     write_image(tmp / "sky.exr", sky)
@@ -153,12 +148,7 @@ SCRIPT = textwrap.dedent(
 @pytest.fixture(scope="module")
 def result(tmp_path_factory):
     d = tmp_path_factory.mktemp("backend")
-    proc = subprocess.run([sys.executable, "-c", SCRIPT, str(d)], capture_output=True, text=True, timeout=180)
-    assert proc.returncode == 0, proc.stderr
-    data = json.loads(proc.stdout.strip().splitlines()[-1])
-    if "skip" in data:
-        pytest.skip(data["skip"])
-    return data
+    return run_gl_script(SCRIPT, str(d), timeout=180)
 
 
 def test_background_probe_path_matches_renderer(result):

@@ -6,37 +6,26 @@ Runs in a subprocess so the EGL context never meets a GLX window in the same pro
 
 from __future__ import annotations
 
-import json
-import subprocess
-import sys
 import textwrap
 
 import pytest
+from gl_script import run_gl_script
 
 pytestmark = pytest.mark.gl
 
 SCRIPT = textwrap.dedent(
     r"""
     import json, sys
-    import moderngl
     import numpy as np
     from imgui_bundle import imgui
-    from relightviewer.gui.imgui_renderer import ImGuiRenderer
+    sys.path.insert(0, sys.argv[1])
+    from gl_script import egl_context, imgui_headless
 
-    try:
-        ctx = moderngl.create_context(standalone=True, backend="egl")
-    except Exception as exc:
-        print(json.dumps({"skip": f"no EGL context: {exc}"}))
-        sys.exit(0)
+    ctx = egl_context()
     W, H = 480, 360
     fbo = ctx.simple_framebuffer((W, H))
     fbo.use()
-    imgui.create_context()
-    imgui.get_io().set_ini_filename(None)
-    r = ImGuiRenderer(ctx)
-    io = imgui.get_io()
-    io.display_size = imgui.ImVec2(W, H)
-    io.delta_time = 1 / 60
+    r, io = imgui_headless(ctx, W, H)
 
     # A user texture shown through imgui.image (pure red 8x8).
     red = ctx.texture((8, 8), 4, data=bytes([255, 0, 0, 255]) * 64)
@@ -102,12 +91,7 @@ SCRIPT = textwrap.dedent(
 
 @pytest.fixture(scope="module")
 def result():
-    proc = subprocess.run([sys.executable, "-c", SCRIPT], capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stderr
-    data = json.loads(proc.stdout.strip().splitlines()[-1])
-    if "skip" in data:
-        pytest.skip(data["skip"])
-    return data
+    return run_gl_script(SCRIPT)
 
 
 def test_panel_pixels_drawn(result):

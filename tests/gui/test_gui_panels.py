@@ -3,40 +3,28 @@ draws, and clicking the menu bar opens the File and Tools menus and their dialog
 
 from __future__ import annotations
 
-import json
-import subprocess
-import sys
 import textwrap
 
 import pytest
+from gl_script import run_gl_script
 
 pytestmark = pytest.mark.gl
 
 SCRIPT = textwrap.dedent(
     r"""
     import json, sys, threading
-    import moderngl
     import numpy as np
     from imgui_bundle import imgui
     sys.path.insert(0, sys.argv[1])
+    from gl_script import egl_context, imgui_headless
     from test_gui_state import FakeBackend
     from relightviewer.gui import panels
-    from relightviewer.gui.imgui_renderer import ImGuiRenderer
     from relightviewer.gui.state import AppState
 
-    try:
-        ctx = moderngl.create_context(standalone=True, backend="egl")
-    except Exception as exc:
-        print(json.dumps({"skip": f"no EGL context: {exc}"}))
-        sys.exit(0)
+    ctx = egl_context()
     W, H = 1024, 700
     fbo = ctx.simple_framebuffer((W, H))
-    imgui.create_context()
-    imgui.get_io().set_ini_filename(None)
-    renderer = ImGuiRenderer(ctx)
-    io = imgui.get_io()
-    io.display_size = imgui.ImVec2(W, H)
-    io.delta_time = 1 / 60
+    renderer, io = imgui_headless(ctx, W, H)
     state = AppState(FakeBackend())
     out = {"drawn": {}}
 
@@ -152,14 +140,8 @@ SCRIPT = textwrap.dedent(
 
 
 @pytest.fixture(scope="module")
-def result(request):
-    here = str(request.path.parent)
-    proc = subprocess.run([sys.executable, "-c", SCRIPT, here], capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stderr
-    data = json.loads(proc.stdout.strip().splitlines()[-1])
-    if "skip" in data:
-        pytest.skip(data["skip"])
-    return data
+def result():
+    return run_gl_script(SCRIPT)
 
 
 def test_panel_controls_drawn(result):

@@ -4,43 +4,31 @@ the quad is drawn over the image, the wheel zooms, and Rectify loads the wall te
 
 from __future__ import annotations
 
-import json
-import subprocess
-import sys
 import textwrap
 
 import pytest
+from gl_script import run_gl_script
 
 pytestmark = pytest.mark.gl
 
 SCRIPT = textwrap.dedent(
     r"""
     import json, sys
-    import moderngl
     import numpy as np
     from imgui_bundle import imgui
     sys.path.insert(0, sys.argv[1])
+    from gl_script import egl_context, imgui_headless
     from test_gui_state import FakeBackend
     from relightviewer.gui import panels
     from relightviewer.gui.corner_picker import CornerPicker
-    from relightviewer.gui.imgui_renderer import ImGuiRenderer
     from relightviewer.gui.picker_texture import PickerTexture
     from relightviewer.gui.state import AppState
 
-    try:
-        ctx = moderngl.create_context(standalone=True, backend="egl")
-    except Exception as exc:
-        print(json.dumps({"skip": f"no EGL context: {exc}"}))
-        sys.exit(0)
+    ctx = egl_context()
     W, H = 1200, 760
     fbo = ctx.simple_framebuffer((W, H))
-    imgui.create_context()
-    imgui.get_io().set_ini_filename(None)
-    renderer = ImGuiRenderer(ctx)
+    renderer, io = imgui_headless(ctx, W, H)
     texture = PickerTexture(ctx, renderer)
-    io = imgui.get_io()
-    io.display_size = imgui.ImVec2(W, H)
-    io.delta_time = 1 / 60
     state = AppState(FakeBackend())
     out = {}
 
@@ -125,14 +113,8 @@ SCRIPT = textwrap.dedent(
 
 
 @pytest.fixture(scope="module")
-def result(request):
-    here = str(request.path.parent)
-    proc = subprocess.run([sys.executable, "-c", SCRIPT, here], capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stderr
-    data = json.loads(proc.stdout.strip().splitlines()[-1])
-    if "skip" in data:
-        pytest.skip(data["skip"])
-    return data
+def result():
+    return run_gl_script(SCRIPT)
 
 
 def test_image_drawn_as_texture(result):

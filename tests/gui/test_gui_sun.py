@@ -5,26 +5,21 @@ a GPU blend is the blend of the frames."""
 
 from __future__ import annotations
 
-import json
-import subprocess
-import sys
 import textwrap
 
 import pytest
+from gl_script import run_gl_script
 
 pytestmark = pytest.mark.gl
 
 SCRIPT = textwrap.dedent(
     r"""
     import json, sys, time
-    import moderngl
     import numpy as np
     from relightviewer.errors import InputError
-    try:
-        ctx = moderngl.create_context(standalone=True, backend="egl")
-    except Exception as exc:
-        print(json.dumps({"skip": f"no EGL context: {exc}"}))
-        sys.exit(0)
+    sys.path.insert(0, sys.argv[1])
+    from gl_script import egl_context
+    ctx = egl_context()
     import relightviewer.render.lighting as lighting
     import relightviewer.render.renderer as renderer_module
     from relightviewer.gui.backend import RendererBackend
@@ -151,11 +146,7 @@ SCRIPT = textwrap.dedent(
 
 @pytest.fixture(scope="module")
 def result():
-    proc = subprocess.run([sys.executable, "-c", SCRIPT], capture_output=True, text=True, timeout=240)
-    assert proc.returncode == 0, proc.stderr
-    out = json.loads(proc.stdout.strip().splitlines()[-1])
-    if "skip" in out:
-        pytest.skip(out["skip"])
+    out = run_gl_script(SCRIPT, timeout=240)
     if not out.get("lit_on"):
         pytest.fail(f"no frame info: {out}")
     return out

@@ -9,13 +9,10 @@ and a broken one leaves the scene as it was.  The checks read the files and JSON
 from __future__ import annotations
 
 import json
-import os
-import shutil
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+from gl_script import img, run_viewer_script
 
 from relightviewer.imageio import read_image, write_image
 
@@ -37,8 +34,6 @@ BOX_OBJ = "\n".join(
 
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
-    if shutil.which("xvfb-run") is None:
-        pytest.skip("xvfb-run is not installed (apt-get install xvfb); the window test needs a virtual display")
     d = tmp_path_factory.mktemp("window")
     # a small synthetic probe: warm sky above, dark ground below (64 x 32 lat-long)
     probe = np.zeros((32, 64, 3), np.float32)
@@ -130,29 +125,15 @@ def run(tmp_path_factory):
         {"wait_jobs": 20},
         {"report": f"{f}/r8.json"},
     ]
-    script = d / "script.json"
-    script.write_text(json.dumps({"timeout": 90, "steps": steps}))
-    env = dict(os.environ)
-    env.pop("MODERNGL_WINDOW", None)
-    cmd = [
-        "xvfb-run", "-a", "-s", "-screen 0 1280x800x24",
-        sys.executable, "-m", "relightviewer", "view", "--size", f"{SIZE[0]}x{SIZE[1]}",
-        "--script", str(script), "--no-vsync", "--exposure", "0",  # fixed: the slider test reads stops
-    ]  # fmt: skip
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=180, env=env, cwd=d)
-    assert proc.returncode == 0, f"viewer failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}"
+    proc = run_viewer_script(d, steps, SIZE, exposure=0)  # fixed: the slider test reads stops
     reports = [json.loads((d / f"r{i}.json").read_text()) for i in range(9)]
     reports.append(json.loads((d / "rs.json").read_text()))
     return d, reports, proc
 
 
-def _img(path):
-    return (read_image(path) * 255).round()
-
-
 def test_default_scene_drawn_and_screenshot_not_blank(run):
     d, reports, _ = run
-    a = _img(d / "a.png")
+    a = img(d / "a.png")
     assert a.shape == (SIZE[1], SIZE[0], 3)
     assert a.std() > 10  # not a flat colour
     assert len(np.unique(a.reshape(-1, 3), axis=0)) > 200
@@ -168,7 +149,7 @@ def test_png_is_the_tonemapped_exr(run):
     assert hdr.shape == (SIZE[1], SIZE[0], 3) and np.isfinite(hdr).all() and hdr.max() > 0
     s = reports[0]["settings"]
     expected = tonemap_reference(hdr, s["exposure"], s["gamma"], s["tonemap"]).astype(float)
-    diff = np.abs(_img(d / "a.png") - expected)
+    diff = np.abs(img(d / "a.png") - expected)
     assert np.mean(diff <= 1) > 0.99
 
 
@@ -181,8 +162,8 @@ def test_readout_is_the_hdr_value_under_the_cursor(run):
 
 def test_panel_drawn_in_the_window(run):
     d, _, _ = run
-    window = _img(d / "window.png")
-    view = _img(d / "a.png")
+    window = img(d / "window.png")
+    view = img(d / "a.png")
     panel = np.abs(window[40:300, 10:300] - view[40:300, 10:300]).sum(axis=2) > 30
     assert panel.mean() > 0.5  # the panel covers the top-left of the view
     outside = np.abs(window[300:, 500:] - view[300:, 500:]).sum(axis=2) > 30
@@ -195,7 +176,7 @@ def test_drag_orbits_the_camera(run):
     assert c1["azimuth"] < c0["azimuth"] - 10  # dragging right turns the view
     assert c1["elevation"] > c0["elevation"]
     assert c1["distance"] == pytest.approx(c0["distance"])
-    assert np.abs(_img(d / "b.png") - _img(d / "a.png")).mean() > 2
+    assert np.abs(img(d / "b.png") - img(d / "a.png")).mean() > 2
 
 
 def test_slider_click_changes_exposure_and_image(run):
@@ -203,7 +184,7 @@ def test_slider_click_changes_exposure_and_image(run):
     e = reports[2]["settings"]["exposure"]
     assert -8 < e < -1  # 42 % along the -20 … +20 stops slider
     assert reports[2]["camera"] == reports[1]["camera"]
-    b, c = _img(d / "b.png"), _img(d / "c.png")
+    b, c = img(d / "b.png"), img(d / "c.png")
     assert c.mean() < b.mean() - 20  # darker ...
     assert c.std() > 3  # ... but not black
 
@@ -228,7 +209,7 @@ def test_probe_opened_in_background_and_broken_one_leaves_scene(run):
     infos = [text for level, text in r5["messages"] if level == "info"]
     assert any("probe 'dusk' loaded" in t for t in infos)
     # the new probe relights the scene
-    assert np.abs(_img(d / "d.png") - _img(d / "a.png")).mean() > 2
+    assert np.abs(img(d / "d.png") - img(d / "a.png")).mean() > 2
 
 
 def test_part_material_edit_shows_and_saves(run):
@@ -238,7 +219,7 @@ def test_part_material_edit_shows_and_saves(run):
     rs = reports[-1]
     assert rs["parts"][0]["type"] == "mirror"
     assert [t for level, t in rs["messages"] if "scene saved to" in t]
-    changed = np.abs(_img(d / "m1.png") - _img(d / "m0.png")).max(axis=2) > 10
+    changed = np.abs(img(d / "m1.png") - img(d / "m0.png")).max(axis=2) > 10
     assert changed.mean() > 0.01  # the part turned into a mirror ...
     assert changed[:20].mean() == 0  # ... the sky did not change
     back = load_scene(d / "saved")
@@ -248,7 +229,7 @@ def test_part_material_edit_shows_and_saves(run):
 
 def test_texture_replaces_the_wall(run):
     d, _, _ = run
-    e0, e1 = _img(d / "e0.png"), _img(d / "e1.png")
+    e0, e1 = img(d / "e0.png"), img(d / "e1.png")
     changed = np.abs(e1 - e0).max(axis=2) > 10
     assert changed.mean() > 0.003  # the textured walls changed ...
     assert changed[:20].mean() == 0  # ... not the sky
@@ -268,7 +249,7 @@ def test_model_opened_keeps_probes_and_reframes(run):
     assert set(r6["probes"]) <= set(r7["probes"])  # the default scene's probes carried over
     assert r7["settings"]["probe"] == r6["settings"]["probe"]
     assert r7["camera"]["distance"] < r6["camera"]["distance"]  # framed on the smaller model
-    g = _img(d / "g.png")
+    g = img(d / "g.png")
     assert g.std() > 5
 
 
@@ -279,4 +260,4 @@ def test_probe_of_the_replaced_scene_still_selectable(run):
     r8 = reports[8]
     assert r8["settings"]["probe"] == "noon"
     assert not [t for level, t in r8["messages"] if level == "error"]
-    assert np.abs(_img(d / "h.png") - _img(d / "g.png")).mean() > 1  # relit by another probe
+    assert np.abs(img(d / "h.png") - img(d / "g.png")).mean() > 1  # relit by another probe

@@ -7,23 +7,18 @@ loads the wall's reflectance slot."""
 from __future__ import annotations
 
 import json
-import os
-import shutil
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+from gl_script import img, run_viewer_script
 
-from relightviewer.imageio import read_image, write_image
+from relightviewer.imageio import write_image
 
 pytestmark = pytest.mark.window
 
 
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
-    if shutil.which("xvfb-run") is None:
-        pytest.skip("xvfb-run is not installed; the window test needs a virtual display")
     d = tmp_path_factory.mktemp("window_light")
     f = str(d)
     photo = np.zeros((120, 160, 3), np.uint8)
@@ -62,20 +57,9 @@ def run(tmp_path_factory):
         {"wait": 2},
         {"report": f"{f}/r4.json"},
     ]
-    script = d / "script.json"
-    script.write_text(json.dumps({"timeout": 90, "steps": steps}))
-    env = dict(os.environ)
-    env.pop("MODERNGL_WINDOW", None)
-    cmd = ["xvfb-run", "-a", "-s", "-screen 0 1280x800x24", sys.executable, "-m", "relightviewer", "view",
-           "--size", "960x540", "--script", str(script), "--no-vsync", "--exposure", "5"]  # fmt: skip
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=180, env=env, cwd=d)
-    assert proc.returncode == 0, f"viewer failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}"
+    run_viewer_script(d, steps, (960, 540), exposure=5)
     reports = [json.loads((d / f"r{i}.json").read_text()) for i in range(5)]
     return d, reports
-
-
-def _img(path):
-    return (read_image(path) * 255).round()
 
 
 def test_auto_button_sets_the_key_value_exposure(run):
@@ -85,7 +69,7 @@ def test_auto_button_sets_the_key_value_exposure(run):
     e = r1["settings"]["exposure"]
     assert -6 < e < 2 and e != 5.0, r1["messages"]
     assert "0.18" in r1["auto_exposure_info"]
-    a, b = _img(d / "a.png"), _img(d / "b.png")
+    a, b = img(d / "a.png"), img(d / "b.png")
     assert (a.max(axis=2) >= 255).mean() > 2 * (b.max(axis=2) >= 255).mean()  # far fewer burnt pixels
 
 
@@ -93,7 +77,7 @@ def test_sun_shadows_checkbox_turns_shadows_on(run):
     d, (r0, r1, r2, *_) = run
     assert r0["sun_available"] is True  # the default scene's noon sky has a sun
     assert not r1["settings"]["sun_shadows"] and r2["settings"]["sun_shadows"]
-    b, c = _img(d / "b.png"), _img(d / "c.png")
+    b, c = img(d / "b.png"), img(d / "c.png")
     assert (np.abs(c - b).max(axis=2) > 8).mean() > 0.003  # the building's shadow appears
     assert not [m for m in r2["messages"] if m[0] == "error"], r2["messages"]
 
@@ -108,5 +92,5 @@ def test_corners_clicked_in_the_rectify_window(run):
     assert 0 < x0 and x1 < 160 and 0 < y0 and y3 < 120
     assert r4["settings"]["wall_mode"] == "reflectance"
     assert any("wall.png rectified to" in m[1] for m in r4["messages"]), r4["messages"]
-    grab = _img(d / "picker.png")
+    grab = img(d / "picker.png")
     assert (grab[..., 2] > 150).mean() > 0.02  # the blue photo shows in the window
