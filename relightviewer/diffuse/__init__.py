@@ -34,6 +34,7 @@ import numpy as np
 from relightviewer.diffuse.auto import DEFAULT_TOLERANCE, AutoChoice, choose_method
 from relightviewer.diffuse.exact import (
     MIN_SOURCE_HEIGHT,
+    _check_latlong,
     exact_irradiance_map,
     latlong_patches,
     output_directions,
@@ -125,11 +126,7 @@ class IrradianceResult:
 
 
 def _check_probe(probe) -> np.ndarray:
-    arr = np.asarray(probe)
-    if arr.ndim != 3 or arr.shape[2] != 3:
-        raise InputError(f"a lat-long probe must be an (H, W, 3) array, got shape {arr.shape}")
-    if arr.shape[0] < 1 or arr.shape[1] < 1:
-        raise InputError(f"empty probe of shape {arr.shape}")
+    arr = _check_latlong(probe, name=None)
     if not np.issubdtype(arr.dtype, np.floating):
         raise InputError(f"a probe must hold float radiance, not {arr.dtype}")
     if arr.dtype == np.float16:

@@ -91,12 +91,19 @@ class Patches:
         return np.einsum("nk,nck->nc", self.directions, self.moment)
 
 
-def _check_latlong(latlong, name: str = "probe") -> np.ndarray:
+def _check_latlong(latlong, name: str | None = "probe") -> np.ndarray:
+    """``latlong`` as an array, checked to be a non-empty (H, W, 3) lat-long probe.
+
+    The one shape check of the diffuse modules (:mod:`~relightviewer.diffuse.sh` and
+    :func:`relightviewer.diffuse.diffuse_probe` add their dtype rules); ``name`` prefixes the
+    messages (None: no prefix).  Raises InputError.
+    """
     arr = np.asarray(latlong)
+    prefix = f"{name}: " if name else ""
     if arr.ndim != 3 or arr.shape[2] != 3:
-        raise InputError(f"{name}: a lat-long probe must be an (H, W, 3) array, got shape {arr.shape}")
+        raise InputError(f"{prefix}a lat-long probe must be an (H, W, 3) array, got shape {arr.shape}")
     if arr.shape[0] < 1 or arr.shape[1] < 1:
-        raise InputError(f"{name}: empty probe of shape {arr.shape}")
+        raise InputError(f"{prefix}empty probe of shape {arr.shape}")
     return arr
 
 

@@ -81,6 +81,7 @@ from pathlib import Path
 
 import numpy as np
 
+from relightviewer.diffuse.exact import _check_latlong as _check_latlong_shape
 from relightviewer.errors import FormatError, InputError
 from relightviewer.probe.layouts import cube_directions
 
@@ -233,11 +234,7 @@ def sh_basis(directions: np.ndarray, order: int = 2) -> np.ndarray:
 
 
 def _check_latlong(latlong, name: str = "probe") -> np.ndarray:
-    arr = np.asarray(latlong)
-    if arr.ndim != 3 or arr.shape[2] != 3:
-        raise InputError(f"{name}: a lat-long probe must be an (H, W, 3) array, got shape {arr.shape}")
-    if arr.shape[0] < 1 or arr.shape[1] < 1:
-        raise InputError(f"{name}: empty probe of shape {arr.shape}")
+    arr = _check_latlong_shape(latlong, name)
     if not np.issubdtype(arr.dtype, np.floating):
         arr = arr.astype(np.float32)
     return arr

@@ -94,30 +94,17 @@ def estimate_reflectance(
     -------
     ReflectanceResult
     """
+    common = dict(
+        normalize=normalize,
+        albedo=albedo,
+        percentile=percentile,
+        dark=dark,
+        saturation=saturation,
+        keep_images=keep_images,
+        progress=progress,
+    )
     if method == "weiss2001":
-        return weiss_reflectance(
-            images,
-            mask,
-            normalize=normalize,
-            albedo=albedo,
-            percentile=percentile,
-            dark=dark,
-            saturation=saturation,
-            keep_images=keep_images,
-            workers=workers,
-            progress=progress,
-        )
+        return weiss_reflectance(images, mask, workers=workers, **common)
     if method in BASELINES:
-        return baseline_reflectance(
-            images,
-            mask,
-            method=method,
-            normalize=normalize,
-            albedo=albedo,
-            percentile=percentile,
-            dark=dark,
-            saturation=saturation,
-            keep_images=keep_images,
-            progress=progress,
-        )
+        return baseline_reflectance(images, mask, method=method, **common)
     raise InputError(f"unknown reflectance method {method!r}; choose one of {', '.join(METHODS)}")
