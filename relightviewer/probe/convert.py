@@ -253,22 +253,32 @@ def _remap(pad: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray | None:
     """Bilinear look-up in an ``(rows, cols, C)`` float32 image at pixel-index coordinates with
     OpenCV's multi-threaded ``remap`` (exact for float32 maps); None when OpenCV is missing or the
     request is small (the numpy gather is then used)."""
-    m = x.size
-    if m < 4096 or max(pad.shape[:2]) > 32767:
+    if x.size < 4096:
+        return None
+    return _cv2_remap(pad, x, y)
+
+
+def _cv2_remap(image: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray | None:
+    """Bilinear look-up in an ``(rows, cols[, C])`` float32 image at the ``M`` points ``(x, y)``
+    (pixel-index coordinates, any shape) with OpenCV's ``remap``, border replicated: ``(M, C)``
+    float32, or None when OpenCV is missing or a side exceeds its 32767-pixel limit.  The points
+    are laid out as a ``(ceil(M / 1024), 1024)`` map, so any count of points is one call."""
+    if max(image.shape[:2]) > 32767:
         return None
     try:
         import cv2
     except ImportError:  # pragma: no cover - OpenCV is a dependency; keep the numpy path
         return None
+    m = x.size
     cols = 1024
     rows = -(-m // cols)
     mx = np.zeros(rows * cols, np.float32)
     my = np.zeros(rows * cols, np.float32)
     mx[:m] = x.reshape(-1)
     my[:m] = y.reshape(-1)
-    out = cv2.remap(pad, mx.reshape(rows, cols), my.reshape(rows, cols), cv2.INTER_LINEAR,
+    out = cv2.remap(image, mx.reshape(rows, cols), my.reshape(rows, cols), cv2.INTER_LINEAR,
                     borderMode=cv2.BORDER_REPLICATE)  # fmt: skip
-    c = pad.shape[2] if pad.ndim == 3 else 1
+    c = image.shape[2] if image.ndim == 3 else 1
     return out.reshape(-1, c)[:m]
 
 
@@ -481,17 +491,23 @@ def _dst_flat_index(d: np.ndarray, layout: str, n: int) -> np.ndarray:
         )
 
 
+def _face_row_col(idx: np.ndarray, layout: str, n: int) -> tuple[np.ndarray | None, np.ndarray, np.ndarray]:
+    """Face (None outside ``"cube"``), row and column of the flat pixel indices ``idx`` of a
+    ``layout`` image of size ``n`` (the flat order of :func:`layout_shape`)."""
+    if layout == "cube":
+        face, rem = np.divmod(idx, n * n)
+        row, col = np.divmod(rem, n)
+        return face, row, col
+    width = 2 * n if layout == "latlong" else n
+    row, col = np.divmod(idx, width)
+    return None, row, col
+
+
 def _near_peaks(idx, src_layout, n_src, dst_layout, n_dst, rot) -> np.ndarray:
     """Output pixels (flat indices) that see source pixels ``idx`` or their neighbours."""
     off = np.array([-1.0, -0.5, 0.0, 0.5, 1.0]) + 0.5
     ox, oy = (q.reshape(-1) for q in np.meshgrid(off, off))
-    if src_layout == "cube":
-        face, rem = np.divmod(idx, n_src * n_src)
-        row, col = np.divmod(rem, n_src)
-    else:
-        width = 2 * n_src if src_layout == "latlong" else n_src
-        row, col = np.divmod(idx, width)
-        face = None
+    face, row, col = _face_row_col(idx, src_layout, n_src)
     x = np.clip(col[:, None] + ox[None, :], 0.0, (2 * n_src if src_layout == "latlong" else n_src) - 1e-9)
     y = np.clip(row[:, None] + oy[None, :], 0.0, n_src - 1e-9)
     d, _ = _points(src_layout, n_src, x, y, None if face is None else np.broadcast_to(face[:, None], x.shape))
@@ -513,13 +529,7 @@ def _splat_peaks(idx, excess, src_layout, n_src, dst_layout, n_dst, rot, k: int)
     off = (np.arange(k) + 0.5) / k
     ox = np.tile(off, k)
     oy = np.repeat(off, k)
-    if src_layout == "cube":
-        face, rem = np.divmod(idx, n_src * n_src)
-        row, col = np.divmod(rem, n_src)
-    else:
-        width = 2 * n_src if src_layout == "latlong" else n_src
-        row, col = np.divmod(idx, width)
-        face = None
+    face, row, col = _face_row_col(idx, src_layout, n_src)
     x = col[:, None] + ox[None, :]
     y = row[:, None] + oy[None, :]
     d, jac = _points(src_layout, n_src, x, y, None if face is None else np.broadcast_to(face[:, None], x.shape))

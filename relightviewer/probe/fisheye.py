@@ -39,7 +39,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from relightviewer.errors import InputError, ShapeMismatchError
-from relightviewer.probe.convert import _check_image, sample_probe
+from relightviewer.probe.convert import _check_image, _cv2_remap, sample_probe
 from relightviewer.probe.rotation import rotate_directions, rotation_matrix
 from relightviewer.progress import ProgressFn, report
 
@@ -395,24 +395,12 @@ def fisheye_pixels(d: np.ndarray, lens: FisheyeLens) -> tuple[np.ndarray, np.nda
 
 
 def _remap_cv2(image: np.ndarray, x: np.ndarray, y: np.ndarray):
-    """OpenCV's multi-threaded bilinear remap (exact for float32 maps), or None if unavailable."""
-    try:
-        import cv2
-    except ImportError:  # pragma: no cover - OpenCV is a dependency, but keep the numpy path
+    """OpenCV's multi-threaded bilinear remap (exact for float32 maps) of an (H, W, 3) float32
+    image, shape ``x.shape + (3,)``, or None if unavailable (see :func:`convert._cv2_remap`)."""
+    if image.dtype != np.float32 or image.ndim != 3 or image.shape[2] != 3:
         return None
-    if image.dtype != np.float32 or image.ndim != 3 or image.shape[2] != 3 or max(image.shape[:2]) > 32767:
-        return None
-    m = x.size
-    cols = 1024
-    rows = -(-m // cols)
-    mx = np.zeros(rows * cols, np.float32)
-    my = np.zeros(rows * cols, np.float32)
-    mx[:m] = x.reshape(-1)
-    my[:m] = y.reshape(-1)
-    out = cv2.remap(
-        image, mx.reshape(rows, cols), my.reshape(rows, cols), cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
-    )
-    return out.reshape(-1, 3)[:m].reshape(x.shape + (3,))
+    out = _cv2_remap(image, x, y)
+    return None if out is None else out.reshape(x.shape + (3,))
 
 
 def _bilinear(image: np.ndarray, x: np.ndarray, y: np.ndarray, fast: bool = True) -> np.ndarray:
