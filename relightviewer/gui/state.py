@@ -842,26 +842,30 @@ class AppState:
 
     # -- opening files -------------------------------------------------------------------------
     @staticmethod
-    def _existing_file(path: str | Path, what: str) -> Path:
+    def _existing_file(path: str | Path, what: str, folder_ok: bool = False) -> Path:
         text = str(path).strip()
         if not text:
             raise InputError(f"give the path of the {what} to open")
         p = Path(text).expanduser()
         if not p.exists():
             raise InputError(f"{p}: no such file")
-        if p.is_dir():
+        if p.is_dir() and not folder_ok:
             raise InputError(f"{p}: is a folder, not a {what} file")
         return p
+
+    def _open_job(self, what: str, p: Path, prepare, on_done, after: Job | None) -> Job:
+        """Record ``p`` as an input and prepare it in the background job "Open {what} {name}":
+        ``prepare(p, progress)``, then ``on_done(job)`` (after ``after`` was applied)."""
+        self.inputs.append(p)
+        return self.runner.submit(
+            f"Open {what} {p.name}", lambda progress: prepare(p, progress), on_done=on_done, after=after
+        )
 
     def open_probe(self, path: str | Path, after: Job | None = None) -> Job:
         """Load a probe file (any layout) in the background; when done it is added to the probe
         switch and selected.  ``after``: apply only once that job has been applied."""
         p = self._existing_file(path, "probe")
-        self.inputs.append(p)
-        return self.runner.submit(
-            f"Open probe {p.name}", lambda progress: self.backend.prepare_probe(p, progress),
-            on_done=self._apply_probe, after=after,
-        )  # fmt: skip
+        return self._open_job("probe", p, self.backend.prepare_probe, self._apply_probe, after)
 
     def _apply_probe(self, job: Job) -> None:
         if not self._job_ok(job):
@@ -880,16 +884,8 @@ class AppState:
 
     def open_model(self, path: str | Path, after: Job | None = None) -> Job:
         """Load a model (OBJ, glTF/GLB, PLY, or a scene folder/scene.json) in the background."""
-        p = Path(str(path).strip()).expanduser()
-        if not str(path).strip():
-            raise InputError("give the path of the model to open")
-        if not p.exists():
-            raise InputError(f"{p}: no such file")
-        self.inputs.append(p)
-        return self.runner.submit(
-            f"Open model {p.name}", lambda progress: self.backend.prepare_model(p, progress),
-            on_done=self._apply_model, after=after,
-        )  # fmt: skip
+        p = self._existing_file(path, "model", folder_ok=True)  # a scene folder is a model
+        return self._open_job("model", p, self.backend.prepare_model, self._apply_model, after)
 
     def _apply_model(self, job: Job) -> None:
         if not self._job_ok(job):
@@ -918,11 +914,8 @@ class AppState:
         if slot not in TEXTURE_SLOTS:
             raise InputError(f"texture slot must be one of {', '.join(TEXTURE_SLOTS)}; got {slot!r}")
         p = self._existing_file(path, "texture")
-        self.inputs.append(p)
-        return self.runner.submit(
-            f"Open texture {p.name}", lambda progress: self.backend.prepare_texture(p, progress),
-            on_done=lambda job: self._apply_texture(job, slot), after=after,
-        )  # fmt: skip
+        return self._open_job("texture", p, self.backend.prepare_texture, lambda job: self._apply_texture(job, slot),
+                              after)  # fmt: skip
 
     def _apply_texture(self, job: Job, slot: str) -> None:
         if not self._job_ok(job):
