@@ -104,3 +104,38 @@ def imgui_headless(ctx, width: int, height: int):
     io.display_size = imgui.ImVec2(width, height)
     io.delta_time = 1 / 60
     return renderer, io
+
+
+def panel_frames(fbo, renderer, io, state, before=None):
+    """``(frame, click)`` drawing the app's panels for ``state`` into ``fbo`` (child side).
+
+    ``frame(events=())`` runs the ``events`` (callables, e.g. ``io.add_mouse_pos_event``), then
+    ``before()`` when given, draws one ImGui frame of :func:`relightviewer.gui.panels.draw_ui` over
+    a black clear and returns the framebuffer as an (H, W, 3) uint8 array, top row first.
+    ``click(x, y)``: three frames — the pointer moved to (x, y), the left button down, up.
+    """
+    from imgui_bundle import imgui
+
+    from relightviewer.gui import panels
+
+    width, height = fbo.size
+
+    def frame(events=()):
+        for e in events:
+            e()
+        if before is not None:
+            before()
+        fbo.use()
+        fbo.clear(0.0, 0.0, 0.0, 1.0)
+        imgui.new_frame()
+        panels.draw_ui(state)
+        imgui.render()
+        renderer.render(imgui.get_draw_data())
+        return np.frombuffer(fbo.read(components=3), np.uint8).reshape(height, width, 3)[::-1]
+
+    def click(x, y):
+        frame([lambda: io.add_mouse_pos_event(x, y)])
+        frame([lambda: io.add_mouse_button_event(0, True)])
+        frame([lambda: io.add_mouse_button_event(0, False)])
+
+    return frame, click

@@ -13,12 +13,9 @@ pytestmark = pytest.mark.gl
 SCRIPT = textwrap.dedent(
     r"""
     import json, sys, threading
-    import numpy as np
-    from imgui_bundle import imgui
     sys.path.insert(0, sys.argv[1])
-    from gl_script import egl_context, imgui_headless
+    from gl_script import egl_context, imgui_headless, panel_frames
     from test_gui_state import FakeBackend
-    from relightviewer.gui import panels
     from relightviewer.gui.state import AppState
 
     ctx = egl_context()
@@ -28,21 +25,10 @@ SCRIPT = textwrap.dedent(
     state = AppState(FakeBackend())
     out = {"drawn": {}}
 
-    def frame(events=()):
-        for e in events:
-            e()
-        fbo.use()
-        fbo.clear(0.0, 0.0, 0.0, 1.0)
-        imgui.new_frame()
-        panels.draw_ui(state)
-        imgui.render()
-        renderer.render(imgui.get_draw_data())
-        return np.frombuffer(fbo.read(components=3), np.uint8).reshape(H, W, 3)[::-1]
+    frame, click3 = panel_frames(fbo, renderer, io, state)
 
     def click(x, y):
-        frame([lambda: io.add_mouse_pos_event(x, y)])
-        frame([lambda: io.add_mouse_button_event(0, True)])
-        frame([lambda: io.add_mouse_button_event(0, False)])
+        click3(x, y)
         frame()
 
     # a running job (progress bar + cancel), a readout and messages

@@ -15,11 +15,9 @@ SCRIPT = textwrap.dedent(
     r"""
     import json, sys
     import numpy as np
-    from imgui_bundle import imgui
     sys.path.insert(0, sys.argv[1])
-    from gl_script import egl_context, imgui_headless
+    from gl_script import egl_context, imgui_headless, panel_frames
     from test_gui_state import FakeBackend
-    from relightviewer.gui import panels
     from relightviewer.gui.corner_picker import CornerPicker
     from relightviewer.gui.picker_texture import PickerTexture
     from relightviewer.gui.state import AppState
@@ -32,22 +30,7 @@ SCRIPT = textwrap.dedent(
     state = AppState(FakeBackend())
     out = {}
 
-    def frame(events=()):
-        for e in events:
-            e()
-        texture.sync(state.picker)
-        fbo.use()
-        fbo.clear(0.0, 0.0, 0.0, 1.0)
-        imgui.new_frame()
-        panels.draw_ui(state)
-        imgui.render()
-        renderer.render(imgui.get_draw_data())
-        return np.frombuffer(fbo.read(components=3), np.uint8).reshape(H, W, 3)[::-1]
-
-    def click(x, y):
-        frame([lambda: io.add_mouse_pos_event(x, y)])
-        frame([lambda: io.add_mouse_button_event(0, True)])
-        frame([lambda: io.add_mouse_button_event(0, False)])
+    frame, click = panel_frames(fbo, renderer, io, state, before=lambda: texture.sync(state.picker))
 
     # an LDR photo: left half pure red, right half pure blue (0..1 codes, shown as they are)
     photo = np.zeros((300, 400, 3), np.float32)
