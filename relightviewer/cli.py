@@ -88,7 +88,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args._run(args) or 0)
     except RelightError as exc:
-        print(f"relightviewer {args.command}: error: {exc}", file=sys.stderr)
+        verb = getattr(args, "probe_verb", None)
+        name = f"{args.command} {verb}" if verb else args.command
+        print(f"relightviewer {name}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"relightviewer {args.command}: interrupted", file=sys.stderr)

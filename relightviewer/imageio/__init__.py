@@ -45,6 +45,10 @@ __all__ = [
 
 HDR_SUFFIXES = (".hdr", ".pic", ".rgbe", ".exr")
 
+# First bytes of the LDR formats Pillow reads (PNG, JPEG, TIFF both byte orders, BMP, WebP, PNM).
+_LDR_MAGIC = (b"\x89PNG", b"\xff\xd8\xff", b"II*\x00", b"MM\x00*", b"BM", b"RIFF", b"P1", b"P2", b"P3", b"P4",
+              b"P5", b"P6")
+
 
 def sniff_format(path) -> str:
     """``"rgbe"``, ``"exr"`` or ``"ldr"`` from the file's first bytes."""
@@ -58,12 +62,20 @@ def sniff_format(path) -> str:
             head = f.read(512)
     except OSError as exc:
         raise InputError(f"{path}: cannot read ({exc.strerror})") from exc
+    if not head:
+        raise FormatError(f"{path}: empty file")
     if head[:4] == b"\x76\x2f\x31\x01":
         return "exr"
     if head.startswith(b"#?") or (b"\n#?RADIANCE" in head or b"\n#?RGBE" in head):
         return "rgbe"
-    if not head:
-        raise FormatError(f"{path}: empty file")
+    if any(head.startswith(m) for m in _LDR_MAGIC):
+        return "ldr"
+    # Unrecognised bytes: let the suffix pick the reader, whose error then names the right format.
+    suffix = path.suffix.lower()
+    if suffix in (".hdr", ".pic", ".rgbe"):
+        return "rgbe"
+    if suffix == ".exr":
+        return "exr"
     return "ldr"
 
 

@@ -102,7 +102,11 @@ def read_ldr(path) -> LdrImage:
         im = Image.open(path)
         im.load()
     except UnidentifiedImageError as exc:
-        raise FormatError(f"{path}: not an image file Pillow can read") from exc
+        if path.suffix.lower() in (".hdr", ".pic", ".exr"):
+            raise FormatError(
+                f"{path}: not an 8- or 16-bit photo (PNG, JPEG, TIFF, ...); HDR files cannot be used here"
+            ) from exc
+        raise FormatError(f"{path}: not an image file Pillow can read (PNG, JPEG, TIFF, BMP, WebP, PNM)") from exc
     except (OSError, SyntaxError, ValueError) as exc:
         raise FormatError(f"{path}: corrupt or truncated image ({exc})") from exc
     meta = _exif(im)

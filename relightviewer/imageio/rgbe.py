@@ -82,9 +82,13 @@ def _parse_header(data: bytes, name: str) -> tuple[dict, int, tuple]:
     n = len(data)
     while True:
         if pos >= n or pos > _MAX_HEADER:
+            if not saw_magic:
+                raise FormatError(f"{name}: not a Radiance HDR file (no '#?RADIANCE' magic line)")
             raise FormatError(f"{name}: no resolution line (e.g. '-Y 512 +X 1024') found in the header")
         end = data.find(b"\n", pos, pos + _MAX_HEADER)
         if end < 0:
+            if not saw_magic:
+                raise FormatError(f"{name}: not a Radiance HDR file (no '#?RADIANCE' magic line)")
             raise FormatError(f"{name}: header is not terminated (truncated file or not a Radiance file)")
         line = data[pos:end].rstrip(b"\r")
         pos = end + 1

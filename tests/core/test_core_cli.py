@@ -117,3 +117,12 @@ def test_help_does_not_import_scipy_or_gl():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "", f"imported while building the parser: {out.stdout}"
+
+
+def test_probe_verb_errors_name_the_verb(tmp_path):
+    if importlib.util.find_spec("relightviewer.commands.probe_diffuse") is None:
+        pytest.skip("probe diffuse not present")
+    out = _run("probe", "diffuse", str(tmp_path / "missing.hdr"), "-o", str(tmp_path / "d.hdr"))
+    assert out.returncode == 2
+    assert out.stderr.strip().splitlines()[-1].startswith("relightviewer probe diffuse: error: ")
+    assert "missing.hdr" in out.stderr and "Traceback" not in out.stderr

@@ -182,3 +182,19 @@ def test_written_files_respect_the_umask(tmp_path):
     finally:
         os.umask(old)
     assert (tmp_path / "p.hdr").stat().st_mode & 0o777 == 0o644
+
+
+def test_garbage_with_an_hdr_suffix_gets_the_radiance_reader_message(tmp_path):
+    (tmp_path / "junk.hdr").write_bytes(b"junk\n")
+    with pytest.raises(FormatError, match="junk.hdr: not a Radiance HDR file"):
+        read_image(tmp_path / "junk.hdr")
+    (tmp_path / "junk.exr").write_bytes(b"junk\n")
+    with pytest.raises(FormatError, match="junk.exr: not a readable OpenEXR file"):
+        read_image(tmp_path / "junk.exr")
+
+
+def test_an_exr_named_hdr_is_read_by_its_content(tmp_path):
+    img = np.full((2, 4, 3), 0.25, np.float32)
+    write_image(tmp_path / "a.exr", img)
+    (tmp_path / "a.exr").rename(tmp_path / "really_exr.hdr")
+    np.testing.assert_array_equal(read_image(tmp_path / "really_exr.hdr"), img)
