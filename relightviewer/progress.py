@@ -11,7 +11,7 @@ import sys
 import time
 from collections.abc import Callable
 
-__all__ = ["ProgressFn", "ConsoleProgress", "report"]
+__all__ = ["ProgressFn", "ConsoleProgress", "report", "sub_range"]
 
 ProgressFn = Callable[[float, str], None]
 
@@ -20,6 +20,34 @@ def report(progress: ProgressFn | None, fraction: float, message: str = "") -> N
     """Call ``progress`` if there is one (keeps call sites one line)."""
     if progress is not None:
         progress(min(max(float(fraction), 0.0), 1.0), message)
+
+
+def sub_range(progress: ProgressFn | None, lo: float, hi: float) -> ProgressFn | None:
+    """``progress`` restricted to the stage ``[lo, hi]`` of a longer job.
+
+    Parameters
+    ----------
+    progress : callable or None
+        The job's callback, ``progress(fraction, message)``.
+    lo, hi : float
+        The stage's start and end as fractions of the whole job, ``0 <= lo <= hi <= 1``.
+
+    Returns
+    -------
+    callable or None
+        ``None`` when ``progress`` is None (so the result can be passed straight on); otherwise a
+        callback that maps a stage fraction ``f`` in [0, 1] (clamped) to ``lo + (hi - lo) * f`` and
+        passes the message through unchanged.
+    """
+    if progress is None:
+        return None
+    lo, hi = float(lo), float(hi)
+
+    def stage(fraction: float, message: str = "") -> None:
+        f = min(max(float(fraction), 0.0), 1.0)
+        progress(lo + (hi - lo) * f, message)
+
+    return stage
 
 
 class ConsoleProgress:
