@@ -8,6 +8,8 @@
 
 #if defined VERTEX_SHADER
 
+#include "include/fullscreen.glsl"
+
 uniform vec3 u_cam_right;    // world-space camera basis scaled by tan(fov/2) (and aspect)
 uniform vec3 u_cam_up;
 uniform vec3 u_cam_forward;
@@ -22,7 +24,7 @@ out vec3 v_world_dir;        // view direction in world space (not normalised)
 // arithmetic, rotation or normalisation (a cube lookup ignores the length; llvmpipe: -2 ms
 // per 1080p screen of background).
 void main() {
-    vec2 p = vec2(float((gl_VertexID << 1) & 2), float(gl_VertexID & 2)) * 2.0 - 1.0;
+    vec2 p = fullscreen_ndc();
     vec3 d = u_cam_forward + p.x * u_cam_right + p.y * u_cam_up;
     v_probe_dir = env_dir(d);
 #if defined SUN_LIGHT

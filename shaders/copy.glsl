@@ -4,9 +4,10 @@
 
 #if defined VERTEX_SHADER
 
+#include "include/fullscreen.glsl"
+
 void main() {
-    vec2 p = vec2(float((gl_VertexID << 1) & 2), float(gl_VertexID & 2)) * 2.0 - 1.0;
-    gl_Position = vec4(p, 0.0, 1.0);
+    gl_Position = vec4(fullscreen_ndc(), 0.0, 1.0);
 }
 
 #elif defined FRAGMENT_SHADER
