@@ -11,6 +11,9 @@ name, ``texture.glo``).
 Your own moderngl textures can be shown with ``imgui.image(imgui.ImTextureRef(tex.glo), size)``;
 call :meth:`ImGuiRenderer.register_texture` once so the renderer can bind them.
 
+The GLSL program is ``shaders/imgui.glsl``, loaded like the scene's programs
+(:func:`relightviewer.render.shaders.program_sources`).
+
 The renderer draws into whatever framebuffer is bound (``ctx.fbo``): the window, or an
 offscreen framebuffer in tests.  It changes the blend, scissor and enable state while it
 draws and leaves ``enable_only(NOTHING)`` and no scissor behind; callers that depend on state
@@ -31,33 +34,9 @@ import moderngl
 import numpy as np
 from imgui_bundle import imgui
 
-__all__ = ["ImGuiRenderer", "VERTEX_SHADER", "FRAGMENT_SHADER"]
+from relightviewer.render.shaders import program_sources
 
-VERTEX_SHADER = """
-#version 330
-uniform mat4 ProjMtx;
-in vec2 Position;
-in vec2 UV;
-in vec4 Color;
-out vec2 Frag_UV;
-out vec4 Frag_Color;
-void main() {
-    Frag_UV = UV;
-    Frag_Color = Color;
-    gl_Position = ProjMtx * vec4(Position.xy, 0.0, 1.0);
-}
-"""
-
-FRAGMENT_SHADER = """
-#version 330
-uniform sampler2D Texture;
-in vec2 Frag_UV;
-in vec4 Frag_Color;
-out vec4 Out_Color;
-void main() {
-    Out_Color = Frag_Color * texture(Texture, Frag_UV.st);
-}
-"""
+__all__ = ["ImGuiRenderer"]
 
 _INITIAL_VERTICES = 1 << 15
 _INITIAL_INDICES = 1 << 16
@@ -90,7 +69,8 @@ class ImGuiRenderer:
         platform_io.renderer_texture_max_width = max_size
         platform_io.renderer_texture_max_height = max_size
 
-        self._program = ctx.program(vertex_shader=VERTEX_SHADER, fragment_shader=FRAGMENT_SHADER)
+        vertex_shader, fragment_shader, _ = program_sources("imgui.glsl")
+        self._program = ctx.program(vertex_shader=vertex_shader, fragment_shader=fragment_shader)
         self._program["Texture"].value = 0
         self._proj = self._program["ProjMtx"]
         self._vbo = ctx.buffer(reserve=imgui.VERTEX_SIZE * _INITIAL_VERTICES, dynamic=True)
