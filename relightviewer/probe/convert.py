@@ -51,6 +51,7 @@ from relightviewer.errors import InputError, ShapeMismatchError
 from relightviewer.probe import layouts as L
 from relightviewer.probe.rotation import rotate_directions, rotation_matrix
 from relightviewer.progress import ProgressFn, report
+from relightviewer.validate import PROBE_LAYOUTS, check_cube, check_layout, check_probe, probe_size
 
 __all__ = [
     "LAYOUTS",
@@ -69,34 +70,24 @@ __all__ = [
 ]
 
 #: Every layout name :func:`convert_probe` accepts.
-LAYOUTS = ("latlong", "angular", "mirrorball", "cube", "faces", "cross-h", "cross-v", "strip")
+LAYOUTS = PROBE_LAYOUTS
 #: Layouts that hold the six faces of a cube map.
 CUBE_FAMILY = ("cube", "faces", "cross-h", "cross-v", "strip")
 
 _EPS = 1e-9
 
 
-def _check_layout(layout: str) -> str:
-    if layout not in LAYOUTS:
-        raise InputError(f"unknown probe layout {layout!r}; use one of {', '.join(LAYOUTS)}")
-    return layout
+def _check_image(image, layout: str, finite: str = "raise") -> np.ndarray:
+    """``image`` checked as a probe of ``layout`` (:func:`relightviewer.validate.check_probe`).
 
-
-def _check_image(image, layout: str) -> np.ndarray:
-    a = np.asarray(image)
-    if a.dtype.kind not in "fiu":
-        raise InputError(f"probe image has dtype {a.dtype}; expected float or integer pixels")
-    if a.ndim == (4 if layout in ("cube", "faces") else 3) and a.shape[-1] == 4:
-        a = a[..., :3]
-    a = a.astype(np.float32, copy=False)
-    if not np.all(np.isfinite(a)):
-        raise InputError("probe image contains NaN or infinite pixels")
-    return a
+    Kept for :mod:`relightviewer.probe.fisheye`; new code calls ``check_probe`` directly.
+    """
+    return check_probe(image, layout, "probe image", finite=finite)
 
 
 def layout_shape(layout: str, size: int) -> tuple[int, ...]:
     """Array shape of a probe of ``layout`` with ``size`` (see the module table)."""
-    _check_layout(layout)
+    check_layout(layout)
     n = int(size)
     if n < 1:
         raise InputError(f"probe size must be a positive integer, not {size}")
@@ -111,28 +102,11 @@ def layout_shape(layout: str, size: int) -> tuple[int, ...]:
 
 
 def layout_size(image, layout: str) -> int:
-    """The ``size`` of a probe array (lat-long height, face size, disk side); checks the shape."""
-    _check_layout(layout)
-    shape = np.shape(image)
-    if layout in ("cube", "faces"):
-        if len(shape) != 4 or shape[0] != 6 or shape[1] != shape[2] or shape[3] not in (3, 4):
-            raise ShapeMismatchError(f"a {layout} probe must be (6, N, N, 3), not {shape}")
-        return int(shape[1])
-    if len(shape) != 3 or shape[2] not in (3, 4):
-        raise ShapeMismatchError(f"a {layout} probe must be (H, W, 3), not {shape}")
-    h, w = shape[:2]
-    if layout == "latlong":
-        if w != 2 * h:
-            raise ShapeMismatchError(f"a lat-long probe must be twice as wide as high, not {w}×{h}")
-        return int(h)
-    if layout in L.DISK_LAYOUTS:
-        if w != h:
-            raise ShapeMismatchError(f"an {layout} probe must be square, not {w}×{h}")
-        return int(h)
-    (rows, cols), _ = L.CUBE_FILE_LAYOUTS[layout]
-    if h % rows or w % cols or h // rows != w // cols:
-        raise ShapeMismatchError(f"a {layout} probe must be {cols}N wide and {rows}N high (square faces), not {w}×{h}")
-    return int(h // rows)
+    """The ``size`` of a probe array (lat-long height, face size, disk side); checks the shape.
+
+    The rule is :func:`relightviewer.validate.probe_size` (ShapeMismatchError, InputError).
+    """
+    return probe_size(np.shape(image), layout)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -142,12 +116,27 @@ def layout_size(image, layout: str) -> int:
 
 def cube_from_layout(image, layout: str) -> np.ndarray:
     """The ``(6, N, N, 3)`` GL cube of a cube-family probe (exact texel permutation)."""
-    a = _check_image(image, layout)
-    n = layout_size(a, layout)
+    _cube_layout(layout)
+    return _cube_from_layout(check_probe(image, layout), layout)
+
+
+def cube_to_layout(cube, layout: str) -> np.ndarray:
+    """Lay a ``(6, N, N, 3)`` GL cube out as ``layout`` (unused cross tiles are 0)."""
+    _cube_layout(layout)
+    return _cube_to_layout(check_cube(cube), layout)
+
+
+def _cube_layout(layout: str) -> None:
+    check_layout(layout)
+    if layout not in CUBE_FAMILY:
+        raise InputError(f"{layout} is not a cube layout; use convert_probe to resample it")
+
+
+def _cube_from_layout(a: np.ndarray, layout: str) -> np.ndarray:
+    """:func:`cube_from_layout` of a checked float32 probe (no validation)."""
+    n = probe_size(a.shape, layout)
     if layout in ("cube", "faces"):
         return a
-    if layout not in L.CUBE_FILE_LAYOUTS:
-        raise InputError(f"{layout} is not a cube layout; use convert_probe to resample it")
     _, tiles = L.CUBE_FILE_LAYOUTS[layout]
     cube = np.zeros((6, n, n, 3), dtype=np.float32)
     for tr, tc, f, r, u in tiles:
@@ -156,14 +145,11 @@ def cube_from_layout(image, layout: str) -> np.ndarray:
     return cube
 
 
-def cube_to_layout(cube, layout: str) -> np.ndarray:
-    """Lay a ``(6, N, N, 3)`` GL cube out as ``layout`` (unused cross tiles are 0)."""
-    c = _check_image(cube, "cube")
-    n = layout_size(c, "cube")
+def _cube_to_layout(c: np.ndarray, layout: str) -> np.ndarray:
+    """:func:`cube_to_layout` of a checked float32 cube (no validation)."""
+    n = c.shape[1]
     if layout in ("cube", "faces"):
         return c
-    if layout not in L.CUBE_FILE_LAYOUTS:
-        raise InputError(f"{layout} is not a cube layout; use convert_probe to resample it")
     (rows_t, cols_t), tiles = L.CUBE_FILE_LAYOUTS[layout]
     out = np.zeros((rows_t * n, cols_t * n, 3), dtype=np.float32)
     for tr, tc, f, r, u in tiles:
@@ -183,7 +169,7 @@ def solid_angles(layout: str, size: int) -> np.ndarray:
     Shape ``layout_shape(layout, size)[:-1]``; pixels outside the disk or in the empty tiles of a
     cross have 0.
     """
-    _check_layout(layout)
+    check_layout(layout)
     return _solid_angles_cached(layout, int(size)).copy()
 
 
@@ -202,15 +188,15 @@ def _solid_angles(layout: str, size: int) -> np.ndarray:
     cube = L.cube_solid_angles(size)
     if layout in ("cube", "faces"):
         return cube
-    return cube_to_layout(np.repeat(cube[..., None], 3, axis=-1), layout)[..., 0].astype(np.float64)
+    return _cube_to_layout(np.repeat(cube[..., None], 3, axis=-1).astype(np.float32), layout)[..., 0].astype(np.float64)
 
 
 def probe_power(image, layout: str) -> np.ndarray:
     """Total power ``Σ L Ω`` per channel, ``(3,) float64`` (W/m²·(radiance unit) × sr)."""
-    a = _check_image(image, layout)
-    n = layout_size(a, layout)
+    a = check_probe(image, layout)
+    n = probe_size(a.shape, layout)
     if layout in L.CUBE_FILE_LAYOUTS:
-        a = cube_from_layout(a, layout)
+        a = _cube_from_layout(a, layout)
         layout = "cube"
     w = _solid_angles_cached(layout, n)
     return (a.astype(np.float64) * w[..., None]).reshape(-1, 3).sum(axis=0)
@@ -417,7 +403,7 @@ def _make_source(image: np.ndarray, layout: str):
         return _LatLongSource(image)
     if layout in L.DISK_LAYOUTS:
         return _DiskSource(image, layout)
-    return _CubeSource(cube_from_layout(image, layout))
+    return _CubeSource(_cube_from_layout(image, layout))
 
 
 # ----------------------------------------------------------------------------------------------
@@ -564,9 +550,7 @@ def sample_probe(image, layout: str, directions, *, rotation=None) -> np.ndarray
     Wraps across lat-long seams, poles and cube face edges.  With ``rotation`` (yaw, pitch, roll)
     the probe is rotated first (see :mod:`relightviewer.probe.rotation`).
     """
-    _check_layout(layout)
-    a = _check_image(image, layout)
-    layout_size(a, layout)
+    a = check_probe(image, layout)
     d = np.asarray(directions, dtype=np.float64)
     if d.shape[-1:] != (3,):
         raise ShapeMismatchError(f"directions must have shape (..., 3), not {d.shape}")
@@ -589,14 +573,15 @@ def convert_probe(
     peak_ratio: float = 16.0,
     refine_bright: bool = True,
     chunk: int = 1 << 20,
+    finite: str = "raise",
 ) -> np.ndarray:
     """Convert a light probe from layout ``src`` to layout ``dst``.
 
     Parameters
     ----------
     image : array
-        The probe in layout ``src`` (see the module table); float32 or integer pixels, 3 or 4
-        channels (alpha is dropped).
+        The probe in layout ``src`` (see the module table); float or integer pixels (taken as
+        values, :mod:`relightviewer.validate`), 3 or 4 channels (alpha is dropped).
     src, dst : str
         Layout names from :data:`LAYOUTS`.
     size : int, optional
@@ -619,6 +604,9 @@ def convert_probe(
         clipped plateau left in the filtered part is where its quadrature error concentrates).
     chunk : int
         Look-ups per vectorised batch (memory knob).
+    finite : {"raise", "repair", "allow"}
+        NaN / inf policy for ``image`` (:mod:`relightviewer.validate`): an error by default;
+        ``"allow"`` when the caller has already checked it (no second scan).
 
     Returns
     -------
@@ -634,10 +622,9 @@ def convert_probe(
     >>> convert_probe(ll, "latlong", "cube", size=16).shape
     (6, 16, 16, 3)
     """
-    _check_layout(src)
-    _check_layout(dst)
-    a = _check_image(image, src)
-    n_src = layout_size(a, src)
+    check_layout(dst)
+    a = check_probe(image, src, finite=finite)
+    n_src = probe_size(a.shape, src)
     n = _default_size(dst, src, n_src) if size is None else int(size)
     if n < 1:
         raise InputError(f"output size must be a positive integer, not {size}")
@@ -650,7 +637,7 @@ def convert_probe(
     # lossless cube-family rearrangement
     if src in CUBE_FAMILY and dst in CUBE_FAMILY and n == n_src and rot is None:
         report(progress, 1.0, "rearranged cube faces")
-        return cube_to_layout(cube_from_layout(a, src), dst)
+        return _cube_to_layout(_cube_from_layout(a, src), dst)
     if src == dst and n == n_src and rot is None:
         report(progress, 1.0, "nothing to do")
         return a.copy()
@@ -658,7 +645,7 @@ def convert_probe(
     inner = "cube" if dst in CUBE_FAMILY else dst
     report(progress, 0.0, f"preparing {src} source")
     inner_src = "cube" if src in CUBE_FAMILY else src
-    a_in = cube_from_layout(a, src) if src in CUBE_FAMILY else a
+    a_in = _cube_from_layout(a, src) if src in CUBE_FAMILY else a
     base, peak_idx, peak_excess = _split_peaks(a_in, _solid_angles_cached(inner_src, n_src), peak_ratio)
     source = _make_source(base, inner_src)
     src_angle = source.pixel_angle
@@ -710,7 +697,7 @@ def convert_probe(
     if inner in L.DISK_LAYOUTS:
         out[~(_solid_angles_cached(inner, n) > 0)] = 0.0
     if dst in L.CUBE_FILE_LAYOUTS:
-        out = cube_to_layout(out, dst)
+        out = _cube_to_layout(out, dst)
     return out
 
 
