@@ -31,18 +31,20 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from relightviewer.diffuse.auto import DEFAULT_TOLERANCE, AutoChoice, choose_method
+from relightviewer.diffuse.auto import DEFAULT_TOLERANCE, AutoChoice, _choose_method, choose_method
 from relightviewer.diffuse.exact import (
     MIN_SOURCE_HEIGHT,
-    _check_latlong,
+    _exact_irradiance_map,
+    _latlong_patches,
+    _probe,
     exact_irradiance_map,
-    latlong_patches,
     output_directions,
     source_factor,
 )
 from relightviewer.diffuse.glossy import GlossyLevel, prefilter_glossy
 from relightviewer.diffuse.sh import (
     GLSL_SH9_IRRADIANCE,
+    _sh_project,
     read_sh_json,
     sh_evaluate,
     sh_irradiance_coeffs,
@@ -125,17 +127,6 @@ class IrradianceResult:
         return text
 
 
-def _check_probe(probe) -> np.ndarray:
-    arr = _check_latlong(probe, name=None)
-    if not np.issubdtype(arr.dtype, np.floating):
-        raise InputError(f"a probe must hold float radiance, not {arr.dtype}")
-    if arr.dtype == np.float16:
-        arr = arr.astype(np.float32)
-    if not np.all(np.isfinite(arr)):
-        raise InputError("the probe contains NaN or infinite pixels; repair or re-read it")
-    return arr
-
-
 def compute_irradiance(
     probe_latlong: np.ndarray,
     method: str = "sh",
@@ -147,13 +138,15 @@ def compute_irradiance(
     source_height: int | None = None,
     tolerance: float = DEFAULT_TOLERANCE,
     progress: ProgressFn | None = None,
+    finite: str = "raise",
 ) -> IrradianceResult:
     """Irradiance map of a lat-long probe by the named method, with what was done.
 
     Parameters
     ----------
-    probe_latlong : (H, W, 3) float array
-        Radiance, lat-long layout (DESIGN.md); float32 keeps suns above 65,504 intact.
+    probe_latlong : (H, W, 3) array
+        Radiance, lat-long layout (DESIGN.md); float32 keeps suns above 65,504 intact (float16
+        and integer arrays are taken as values, :mod:`relightviewer.validate`).
     method : {"sh", "exact", "auto"}
     layout : {"latlong", "cube"}
     size : int
@@ -168,8 +161,11 @@ def compute_irradiance(
         ``"auto"`` only: largest ``max |E − E_exact| / mean E`` accepted.
     progress : callable, optional
         ``progress(fraction, message)``.
+    finite : {"raise", "repair", "allow"}
+        NaN/inf policy for the probe (:mod:`relightviewer.validate`; ``"allow"`` when the caller
+        has checked it).  The probe is scanned once, whatever the method.
     """
-    arr = _check_probe(probe_latlong)
+    arr = _probe(probe_latlong, finite)
     if method not in METHODS:
         raise InputError(f"unknown irradiance method {method!r}; choose one of {', '.join(METHODS)}")
     dirs = output_directions(layout, size)
@@ -177,18 +173,18 @@ def compute_irradiance(
     t0 = time.perf_counter()
     if method == "auto":
         report(progress, 0.0, "measuring candidates")
-        choice = choose_method(arr, tolerance, n_out=n_out)
+        choice = _choose_method(arr, tolerance, n_out=n_out)
         if choice.method == "sh":
             coeffs = choice.sh_coeffs[: (choice.order + 1) ** 2]
             out = sh_irradiance_map(sh_irradiance_coeffs(coeffs), layout, size)
             result = IrradianceResult(out, "sh", order=choice.order, window="none", radiance_coeffs=coeffs,
                                       choice=choice)
         else:
-            patches = choice.patches or latlong_patches(arr, choice.source_height)
-            out = exact_irradiance_map(None, layout, size, patches=patches, progress=progress)
+            patches = choice.patches or _latlong_patches(arr, choice.source_height)
+            out = _exact_irradiance_map(None, layout, size, patches=patches, progress=progress)
             result = IrradianceResult(out, "exact", source_height=choice.source_height, choice=choice)
     elif method == "sh":
-        coeffs = sh_project(arr, order)
+        coeffs = _sh_project(arr, order)
         out = sh_irradiance_map(sh_irradiance_coeffs(coeffs, window), layout, size)
         result = IrradianceResult(out, "sh", order=order, window=window or "none", radiance_coeffs=coeffs)
     else:
@@ -197,7 +193,7 @@ def compute_irradiance(
             rep = -(-MIN_SOURCE_HEIGHT // h)
             h, w = h * rep, w * rep
         f = source_factor(h, w, source_height)
-        out = exact_irradiance_map(arr, layout, size, source_height, progress=progress)
+        out = _exact_irradiance_map(arr, layout, size, source_height, progress=progress)
         result = IrradianceResult(out, "exact", source_height=h // f if f > 1 else None)
     result.seconds = time.perf_counter() - t0
     report(progress, 1.0, "done")

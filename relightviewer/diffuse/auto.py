@@ -30,12 +30,13 @@ import numpy as np
 
 from relightviewer.diffuse.exact import (
     Patches,
+    _latlong_patches,
+    _probe,
     coarsen_patches,
     exact_irradiance,
-    latlong_patches,
     source_factor,
 )
-from relightviewer.diffuse.sh import sh_evaluate, sh_irradiance_coeffs, sh_project
+from relightviewer.diffuse.sh import _sh_project, sh_evaluate, sh_irradiance_coeffs
 from relightviewer.errors import InputError
 from relightviewer.probe.layouts import latlong_directions
 
@@ -165,16 +166,22 @@ def choose_method(
     -------
     AutoChoice
     """
+    return _choose_method(_probe(latlong), tolerance, n_out=n_out, reference_height=reference_height,
+                          test_size=test_size)
+
+
+def _choose_method(arr: np.ndarray, tolerance: float = DEFAULT_TOLERANCE, *, n_out: int = 64 * 128,
+                   reference_height: int = 64, test_size: int = 16) -> AutoChoice:
+    """:func:`choose_method` on a checked probe ``arr`` (no validation of the array)."""
     if not (np.isfinite(tolerance) and tolerance > 0):
         raise InputError(f"auto tolerance must be a positive number, not {tolerance!r}")
-    arr = np.asarray(latlong)
     height, width = arr.shape[:2]
-    ref = latlong_patches(arr, reference_height)
+    ref = _latlong_patches(arr, reference_height)
     grid = latlong_directions(test_size)  # a grid: exact_irradiance then skips far tile pairs
     dirs = grid.reshape(-1, 3)
     e_ref = exact_irradiance(None, grid, patches=ref).reshape(-1, 3)
     candidates: list[Candidate] = []
-    lc = sh_project(arr, max(_SH_ORDERS))
+    lc = _sh_project(arr, max(_SH_ORDERS))
     for order in _SH_ORDERS:
         k = (order + 1) ** 2
         e = np.maximum(sh_evaluate(sh_irradiance_coeffs(lc[:k]), dirs), 0.0)

@@ -34,6 +34,7 @@ import numpy as np
 from relightviewer.errors import InputError
 from relightviewer.probe.layouts import cube_directions, latlong_directions
 from relightviewer.progress import ProgressFn, report
+from relightviewer.validate import check_int, check_latlong
 
 __all__ = [
     "LUMINANCE",
@@ -91,20 +92,11 @@ class Patches:
         return np.einsum("nk,nck->nc", self.directions, self.moment)
 
 
-def _check_latlong(latlong, name: str | None = "probe") -> np.ndarray:
-    """``latlong`` as an array, checked to be a non-empty (H, W, 3) lat-long probe.
-
-    The one shape check of the diffuse modules (:mod:`~relightviewer.diffuse.sh` and
-    :func:`relightviewer.diffuse.diffuse_probe` add their dtype rules); ``name`` prefixes the
-    messages (None: no prefix).  Raises InputError.
-    """
-    arr = np.asarray(latlong)
-    prefix = f"{name}: " if name else ""
-    if arr.ndim != 3 or arr.shape[2] != 3:
-        raise InputError(f"{prefix}a lat-long probe must be an (H, W, 3) array, got shape {arr.shape}")
-    if arr.shape[0] < 1 or arr.shape[1] < 1:
-        raise InputError(f"{prefix}empty probe of shape {arr.shape}")
-    return arr
+def _probe(latlong, finite: str = "raise") -> np.ndarray:
+    """The diffuse modules' one input check: an (H, W, 3) lat-long probe (any width), float32 or
+    float64 kept (the sums are float64 anyway), checked for NaN/inf once
+    (:func:`relightviewer.validate.check_latlong`)."""
+    return check_latlong(latlong, "probe", dtype=None, finite=finite)
 
 
 def latlong_pixel_moments(height: int, width: int) -> tuple[np.ndarray, ...]:
@@ -156,7 +148,12 @@ def latlong_patches(latlong: np.ndarray, source_height: int | None = None, *, mi
         Probes lower than this are first refined by pixel replication (same function, finer
         patches), so a 2×1 probe is summed as accurately as a 64×32 one.
     """
-    arr = _check_latlong(latlong)
+    return _latlong_patches(_probe(latlong), source_height, min_height=min_height, rows_per_chunk=rows_per_chunk)
+
+
+def _latlong_patches(arr: np.ndarray, source_height: int | None = None, *, min_height: int = MIN_SOURCE_HEIGHT,
+                     rows_per_chunk: int = 128) -> Patches:
+    """:func:`latlong_patches` of a checked probe (no validation)."""
     if arr.shape[0] < min_height:
         rep = -(-min_height // arr.shape[0])
         arr = np.repeat(np.repeat(arr, rep, axis=0), rep, axis=1)
@@ -225,7 +222,7 @@ def box_downsample_latlong(latlong: np.ndarray, factor: int) -> np.ndarray:
     Each output pixel is the mean radiance over its ``factor × factor`` block weighted by the
     fine pixels' exact solid angles, so ``Σ L Δω`` (the power) is preserved exactly.
     """
-    arr = _check_latlong(latlong)
+    arr = _probe(latlong)
     height, width = arr.shape[:2]
     if factor < 1 or height % factor or width % factor:
         raise InputError(f"box factor {factor} must divide the probe size {width}x{height}")
@@ -299,12 +296,11 @@ def kernel_sum(
 
 def output_directions(layout: str, size: int) -> np.ndarray:
     """Directions of an output map: ``(size, 2·size, 3)`` lat-long or ``(6, size, size, 3)`` cube."""
-    if isinstance(size, bool) or not isinstance(size, (int, np.integer)) or size < 1:
-        raise InputError(f"output size must be a positive integer, not {size!r}")
+    size = check_int(size, "output size", low=1)
     if layout == "latlong":
-        return latlong_directions(int(size))
+        return latlong_directions(size)
     if layout == "cube":
-        return cube_directions(int(size))
+        return cube_directions(size)
     raise InputError(f"irradiance maps are computed as 'latlong' or 'cube', not {layout!r}")
 
 
@@ -333,7 +329,7 @@ def exact_irradiance(
         ``progress(fraction, message)``.
     """
     if patches is None:
-        patches = latlong_patches(latlong, source_height)
+        patches = _latlong_patches(_probe(latlong), source_height)
     d = np.asarray(directions, dtype=np.float64)
     message = f"exact irradiance from {patches.width}x{patches.height}"
     if d.ndim >= 3 and min(d.shape[-3:-1]) >= 4 and patches.height >= 24 and patches.width >= 24:
@@ -444,27 +440,36 @@ def exact_irradiance_map(
     *,
     patches: Patches | None = None,
     progress: ProgressFn | None = None,
+    finite: str = "raise",
 ) -> np.ndarray:
     """Irradiance map by direct summation: ``(size, 2·size, 3)`` or ``(6, size, size, 3)`` float32.
 
     A full-resolution source into a lat-long map goes through the equivalent azimuthal
     convolution (:func:`exact_irradiance_latlong`, ~20× faster, same sum up to rounding);
     downsampled sources and cube maps are summed directly (:func:`exact_irradiance`).
+    ``finite`` is the NaN/inf policy for ``latlong`` (:mod:`relightviewer.validate`; ``"allow"``
+    when the caller has checked it).
     """
+    if patches is None:
+        latlong = _probe(latlong, finite)
+    return _exact_irradiance_map(latlong, layout, size, source_height, patches=patches, progress=progress)
+
+
+def _exact_irradiance_map(arr, layout, size, source_height=None, *, patches=None, progress=None) -> np.ndarray:
+    """:func:`exact_irradiance_map` of a checked probe ``arr`` (no validation)."""
     dirs = output_directions(layout, size)
     wo = 2 * int(size)
     if patches is None:
-        arr = _check_latlong(latlong)
         h, w = arr.shape[:2]
         if h < MIN_SOURCE_HEIGHT:
             rep = -(-MIN_SOURCE_HEIGHT // h)
             h, w = h * rep, w * rep
         if layout == "latlong" and source_factor(h, w, source_height) == 1 and max(w, wo) % min(w, wo) == 0:
-            return exact_irradiance_latlong(arr, size, progress=progress)
-        patches = latlong_patches(arr, source_height)
-    elif layout == "latlong" and latlong is not None and max(patches.width, wo) % min(patches.width, wo) == 0 \
-            and patches.height == max(np.asarray(latlong).shape[0], MIN_SOURCE_HEIGHT):
-        return exact_irradiance_latlong(None, size, patches=patches, progress=progress)
+            return _exact_irradiance_latlong(arr, size, progress=progress)
+        patches = _latlong_patches(arr, source_height)
+    elif layout == "latlong" and arr is not None and max(patches.width, wo) % min(patches.width, wo) == 0 \
+            and patches.height == max(np.shape(arr)[0], MIN_SOURCE_HEIGHT):
+        return _exact_irradiance_latlong(None, size, patches=patches, progress=progress)
     return exact_irradiance(None, dirs, patches=patches, progress=progress).astype(np.float32)
 
 
@@ -503,16 +508,21 @@ def exact_irradiance_latlong(
     from its own direction.  Output and source widths must divide one another (otherwise use
     :func:`exact_irradiance_map`, which falls back to direct summation).
     """
+    return _exact_irradiance_latlong(None if patches is not None else _probe(latlong), size, source_height,
+                                     patches=patches, progress=progress)
+
+
+def _exact_irradiance_latlong(arr, size=64, source_height=None, *, patches=None, progress=None) -> np.ndarray:
+    """:func:`exact_irradiance_latlong` of a checked probe ``arr`` (no validation)."""
     lean = None
     if patches is None:
-        arr = _check_latlong(latlong)
         if arr.shape[0] < MIN_SOURCE_HEIGHT:
             rep = -(-MIN_SOURCE_HEIGHT // arr.shape[0])
             arr = np.repeat(np.repeat(arr, rep, axis=0), rep, axis=1)
         if source_factor(arr.shape[0], arr.shape[1], source_height) == 1:
             lean = arr  # full resolution: V = L·m exactly, no patch records needed (memory)
         else:
-            patches = latlong_patches(arr, source_height)
+            patches = _latlong_patches(arr, source_height)
     hs, ws = (lean.shape[0], lean.shape[1]) if lean is not None else (patches.height, patches.width)
     ho, wo = int(size), 2 * int(size)
     grid = max(ws, wo)

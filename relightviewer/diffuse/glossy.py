@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from relightviewer.diffuse.exact import kernel_sum, latlong_patches, latlong_pixel_moments, output_directions
+from relightviewer.diffuse.exact import _latlong_patches, _probe, kernel_sum, latlong_pixel_moments, output_directions
 from relightviewer.errors import InputError
 from relightviewer.progress import ProgressFn, report
 
@@ -132,11 +132,7 @@ def prefilter_glossy(
     list of GlossyLevel
         In the order of ``roughness``; maps float32, ``≥ 0``.
     """
-    arr = np.asarray(latlong)
-    if arr.ndim != 3 or arr.shape[2] != 3:
-        raise InputError(f"a lat-long probe must be an (H, W, 3) array, got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise InputError("the probe contains NaN or infinite pixels; repair or re-read it")
+    arr = _probe(latlong)
     if lobe not in LOBES:
         raise InputError(f"unknown glossy lobe {lobe!r}; choose one of {', '.join(LOBES)}")
     values = [float(roughness)] if np.isscalar(roughness) else [float(r) for r in roughness]
@@ -150,7 +146,7 @@ def prefilter_glossy(
         out_size, src_rows = level_sizes(r, arr.shape[0])
         out_size = size or out_size
         src_rows = source_height or src_rows
-        patches = latlong_patches(arr, src_rows)
+        patches = _latlong_patches(arr, src_rows)
         _, _, band, _, _, dphi = latlong_pixel_moments(patches.height, patches.width)
         omega = np.repeat(band * dphi, patches.width)
         weights = np.concatenate([patches.power, omega[:, None]], axis=1)  # (N, 4): RGB power, solid angle

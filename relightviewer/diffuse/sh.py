@@ -81,9 +81,10 @@ from pathlib import Path
 
 import numpy as np
 
-from relightviewer.diffuse.exact import _check_latlong as _check_latlong_shape
+from relightviewer.diffuse.exact import _probe
 from relightviewer.errors import FormatError, InputError
 from relightviewer.probe.layouts import cube_directions
+from relightviewer.validate import check_int, check_sh_coeffs
 
 __all__ = [
     "sh_count",
@@ -147,8 +148,8 @@ _BASIS_TEXT = (
 
 
 def _check_order(order) -> int:
-    if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or order < 0:
-        raise InputError(f"SH order must be a non-negative integer, not {order!r}")
+    """The SH order as an int in 0..16 (InputError otherwise); also used by the probe commands."""
+    order = check_int(order, "SH order", low=0)
     if order > 16:
         raise InputError(f"SH order {order} is too high for irradiance (bands above 2 carry < 1 %); use <= 16")
     return int(order)
@@ -233,13 +234,6 @@ def sh_basis(directions: np.ndarray, order: int = 2) -> np.ndarray:
     return out
 
 
-def _check_latlong(latlong, name: str = "probe") -> np.ndarray:
-    arr = _check_latlong_shape(latlong, name)
-    if not np.issubdtype(arr.dtype, np.floating):
-        arr = arr.astype(np.float32)
-    return arr
-
-
 def _trig_columns(phi: np.ndarray, order: int) -> np.ndarray:
     """``T = {1, cos φ, sin φ, cos 2φ, sin 2φ, …}`` at ``phi``: ``(len(phi), 2·order + 1)``."""
     t = np.empty((phi.shape[0], 2 * order + 1))
@@ -301,7 +295,7 @@ def _evaluation_factors(height: int, width: int, order: int) -> tuple[np.ndarray
     return _row_factors(theta, order), _trig_columns(phi, order)
 
 
-def sh_project(latlong: np.ndarray, order: int = 2, *, rows_per_chunk: int = 256) -> np.ndarray:
+def sh_project(latlong: np.ndarray, order: int = 2, *, rows_per_chunk: int = 256, finite: str = "raise") -> np.ndarray:
     """Project a lat-long radiance map onto real SH: ``L_k = Σ_i L(ω_i) Y_k(ω_i) Δω_i``.
 
     Each pixel is integrated exactly as a patch of constant radiance (not sampled at its centre),
@@ -314,6 +308,9 @@ def sh_project(latlong: np.ndarray, order: int = 2, *, rows_per_chunk: int = 256
         Radiance, lat-long layout of DESIGN.md (any ``W``; 2:1 is usual).
     order : int
         Highest band (default 2: nine coefficients).
+    finite : {"raise", "repair", "allow"}
+        NaN/inf policy for ``latlong`` (:mod:`relightviewer.validate`; ``"allow"`` when the
+        caller has checked it).
 
     Returns
     -------
@@ -324,7 +321,12 @@ def sh_project(latlong: np.ndarray, order: int = 2, *, rows_per_chunk: int = 256
         A constant probe ``L = c`` gives ``L_0 = 2 √π c`` and zero elsewhere.
     """
     order = _check_order(order)
-    arr = _check_latlong(latlong)
+    return _sh_project(_probe(latlong, finite), order, rows_per_chunk=rows_per_chunk)
+
+
+def _sh_project(arr: np.ndarray, order: int = 2, *, rows_per_chunk: int = 256) -> np.ndarray:
+    """:func:`sh_project` of a checked probe ``arr`` (no validation of the array)."""
+    order = _check_order(order)
     height, width = arr.shape[:2]
     r_int, t_int = _projection_factors(height, width, order)
     coeffs = np.zeros(((order + 1) ** 2, 3))
@@ -431,9 +433,7 @@ def sh_irradiance_coeffs(coeffs: np.ndarray, window: str | np.ndarray | None = N
         Irradiance coefficients: ``E(n) = Σ_k E_k Y_k(n)``.  A constant radiance ``c`` gives
         ``E_0 = 2 π^{3/2} c``, i.e. ``E = π c`` everywhere.
     """
-    c = np.asarray(coeffs, dtype=np.float64)
-    if c.ndim != 2 or c.shape[1] != 3:
-        raise InputError(f"SH coefficients must have shape (K, 3), got {c.shape}")
+    c = check_sh_coeffs(coeffs)
     order = _order_of_count(c.shape[0])
     return c * (clamped_cosine_coeffs(order) * _window_weights(c, window))[_band_of_k(order)][:, None]
 
@@ -494,9 +494,7 @@ def sh_evaluate(coeffs: np.ndarray, directions: np.ndarray, *, chunk: int = 1 <<
     (..., 3) float64
         ``Σ_k c_k Y_k(d)`` — *not* clamped (use :func:`sh_irradiance_map` for output maps).
     """
-    c = np.asarray(coeffs, dtype=np.float64)
-    if c.ndim != 2 or c.shape[1] != 3:
-        raise InputError(f"SH coefficients must have shape (K, 3), got {c.shape}")
+    c = check_sh_coeffs(coeffs)
     order = _order_of_count(c.shape[0])
     d = np.asarray(directions, dtype=np.float64)
     flat = d.reshape(-1, 3)
@@ -520,8 +518,9 @@ def sh_irradiance_map(
     size : int
         Lat-long height or cube face edge.
     """
-    c = np.asarray(irradiance_coeffs, dtype=np.float64)
+    c = check_sh_coeffs(irradiance_coeffs, "SH irradiance coefficients")
     order = _order_of_count(c.shape[0])
+    size = check_int(size, "output size", low=1)
     if layout == "latlong":
         r, t_cols = _evaluation_factors(size, 2 * size, order)
         rows = np.einsum("hkj,kc->hjc", r, c)  # (H, n_t, 3)
@@ -535,7 +534,7 @@ def sh_irradiance_map(
 
 def sh_json_dict(radiance_coeffs: np.ndarray, window=None, source: dict | None = None) -> dict:
     """The JSON document of the module docstring for radiance coefficients ``(K, 3)``."""
-    lc = np.asarray(radiance_coeffs, dtype=np.float64)
+    lc = check_sh_coeffs(radiance_coeffs, "SH radiance coefficients")
     order = _order_of_count(lc.shape[0])
     w = _window_weights(lc, window)
     ec = sh_irradiance_coeffs(lc, w)

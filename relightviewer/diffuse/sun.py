@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from relightviewer.diffuse.exact import LUMINANCE, latlong_pixel_moments
+from relightviewer.diffuse.exact import LUMINANCE, _probe, latlong_pixel_moments
 from relightviewer.errors import InputError
 
 __all__ = ["SunInfo", "detect_sun", "split_sun", "sun_irradiance"]
@@ -98,11 +98,7 @@ class SunInfo:
 def _detect(latlong, min_contrast, region_fraction, max_solid_angle, min_power_fraction):
     from scipy import ndimage
 
-    arr = np.asarray(latlong)
-    if arr.ndim != 3 or arr.shape[2] != 3 or arr.shape[0] < 1 or arr.shape[1] < 1:
-        raise InputError(f"sun detection needs an (H, W, 3) lat-long probe, got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise InputError("sun detection: the probe contains NaN or infinite pixels")
+    arr = latlong  # checked by the callers (detect_sun, split_sun)
     height, width = arr.shape[:2]
     y = arr.astype(np.float64) @ LUMINANCE
     py, px = np.unravel_index(int(np.argmax(y)), y.shape)
@@ -178,7 +174,7 @@ def detect_sun(
     min_power_fraction : float
         Smallest share of the probe's luminous power the sun must carry.
     """
-    found = _detect(latlong, min_contrast, region_fraction, max_solid_angle, min_power_fraction)
+    found = _detect(_probe(latlong), min_contrast, region_fraction, max_solid_angle, min_power_fraction)
     return None if found is None else found[0]
 
 
@@ -189,7 +185,7 @@ def split_sun(latlong: np.ndarray, **options) -> tuple[np.ndarray, SunInfo | Non
     exactly the removed power.  Without a sun the probe comes back unchanged (a float32 copy).
     Options are those of :func:`detect_sun`.
     """
-    arr = np.asarray(latlong)
+    arr = _probe(latlong)
     found = _detect(
         arr,
         options.pop("min_contrast", 1000.0),
