@@ -15,6 +15,10 @@ from relightviewer.render.settings import LDR_LEVELS, TONEMAPS
 __all__ = ["tonemap_reference", "tonemap_levels", "TONEMAP_IDS"]
 
 #: Operator name → the value of the shaders' ``TONEMAP_OP`` define (one program variant each).
+#: The one table of the ids: :func:`relightviewer.render.shaders.program_sources` gives every
+#: program ``#define TONEMAP_<NAME> <id>`` from it, and ``shaders/include/tonemap.glsl``
+#: compares ``TONEMAP_OP`` with those names, so a new operator is an entry in
+#: :data:`~relightviewer.render.settings.TONEMAPS` (and :func:`_curve`) plus its GLSL branch.
 TONEMAP_IDS = {name: i for i, name in enumerate(TONEMAPS)}
 
 _AGX_INSET = np.array(

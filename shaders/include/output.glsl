@@ -3,13 +3,10 @@
 // separate tone-mapping pass (an exposure-only change runs shaders/tonemap.glsl instead).
 #include "include/tonemap.glsl"
 
-uniform float u_exposure_scale;   // 2^exposure
-uniform float u_inv_gamma;        // 1 / gamma
-
 layout(location = 0) out vec4 f_color;
 layout(location = 1) out vec4 f_ldr;
 
 void emit(vec3 hdr) {
     f_color = vec4(hdr, 1.0);
-    f_ldr = vec4(tonemap_display(hdr, u_exposure_scale, u_inv_gamma), 1.0);
+    f_ldr = vec4(tonemap_display(hdr), 1.0);
 }

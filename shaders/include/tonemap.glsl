@@ -2,11 +2,17 @@
 // The thesis's equation: LDR = clamp(N * (H * 2^exposure)^(1/gamma), 0, N), N = 255.
 // The optional operators map x = H * 2^exposure into [0, 1] first, then the same power and N.
 // relightviewer.render.tonemap.tonemap_reference is the numpy twin of this file.
+//
+// The operator ids TONEMAP_GAMMA, TONEMAP_REINHARD, ... are #defined by the loader
+// (relightviewer.render.shaders.program_sources) from the one table
+// relightviewer.render.tonemap.TONEMAP_IDS; the renderer picks one with TONEMAP_OP.  A new
+// operator is a table entry there plus its branch in tm_operator below.
+#if !defined TONEMAP_GAMMA
+#error "the TONEMAP_<NAME> ids are defined by relightviewer.render.shaders.program_sources"
+#endif
 
-#define TONEMAP_GAMMA 0
-#define TONEMAP_REINHARD 1
-#define TONEMAP_ACES 2
-#define TONEMAP_AGX 3
+uniform float u_exposure_scale;   // 2^exposure
+uniform float u_inv_gamma;        // 1 / gamma
 
 // Reinhard et al. 2002, per channel: x / (1 + x).
 vec3 tm_reinhard(vec3 x) {
@@ -41,33 +47,30 @@ vec3 tm_agx(vec3 x) {
 
 // The operator is chosen at compile time (TONEMAP_OP, one program variant per operator):
 // llvmpipe executes every side of a run-time branch, so a uniform switch would pay for all four.
-#ifndef TONEMAP_OP
-#define TONEMAP_OP TONEMAP_GAMMA
+#if !defined TONEMAP_OP
+#error "TONEMAP_OP is not defined (relightviewer.render.shaders.tonemap_defines)"
 #endif
 
 // The operator applied to x = H * 2^exposure (the identity for the thesis's gamma curve).
 vec3 tm_operator(vec3 x) {
-#if TONEMAP_OP == TONEMAP_REINHARD
+#if TONEMAP_OP == TONEMAP_GAMMA
+    return x;
+#elif TONEMAP_OP == TONEMAP_REINHARD
     return tm_reinhard(x);
 #elif TONEMAP_OP == TONEMAP_ACES
     return tm_aces(x);
 #elif TONEMAP_OP == TONEMAP_AGX
     return tm_agx(x);
 #else
-    return x;
+#error "TONEMAP_OP names no operator of tm_operator (relightviewer.render.tonemap.TONEMAP_IDS)"
 #endif
 }
 
-// Returns LDR levels in [0, N] (not yet divided by N).
-vec3 tonemap(vec3 hdr, float exposure_stops, float gamma, float levels) {
-    vec3 x = tm_operator(max(hdr, vec3(0.0)) * exp2(exposure_stops));
-    return clamp(levels * pow(x, vec3(1.0 / gamma)), 0.0, levels);
-}
-
-// The same curve as the value an 8-bit (unorm) target stores, LDR / N in [0, 1], with
-// scale = 2^exposure and inv_gamma = 1 / gamma computed once per frame on the CPU (the
-// per-pixel exp2, division and the multiply/divide by N cost ~1 ms per 1080p screen on llvmpipe).
-vec3 tonemap_display(vec3 hdr, float scale, float inv_gamma) {
-    vec3 x = tm_operator(max(hdr, vec3(0.0)) * scale);
-    return clamp(pow(x, vec3(inv_gamma)), 0.0, 1.0);
+// The value an 8-bit (unorm) target stores, LDR / N in [0, 1]:
+// clamp((tm_operator(H * 2^exposure))^(1/gamma), 0, 1), with u_exposure_scale = 2^exposure
+// and u_inv_gamma = 1 / gamma computed once per frame on the CPU (the per-pixel exp2, division
+// and the multiply/divide by N cost ~1 ms per 1080p screen on llvmpipe).
+vec3 tonemap_display(vec3 hdr) {
+    vec3 x = tm_operator(max(hdr, vec3(0.0)) * u_exposure_scale);
+    return clamp(pow(x, vec3(u_inv_gamma)), 0.0, 1.0);
 }
