@@ -281,27 +281,21 @@ def probe_size(shape, layout: str, name: str = "probe") -> int:
     check_layout(layout)
     shape = tuple(int(s) for s in shape)
     if layout in ("cube", "faces"):
-        if len(shape) != 4 or shape[0] != 6 or shape[1] != shape[2] or shape[3] not in (3, 4):
-            raise ShapeMismatchError(f"{name} must be a cube (6, N, N, 3) array, got shape {shape}")
-        n = shape[1]
-    elif len(shape) != 3 or shape[2] not in (3, 4):
-        raise ShapeMismatchError(f"{name} must be an (H, W, 3) {layout} image, got shape {shape}")
-    elif layout == "latlong":
-        if shape[1] != 2 * shape[0]:
-            raise ShapeMismatchError(f"{name} must be a lat-long (H, 2H, 3) array, got shape {shape}")
-        n = shape[0]
-    elif layout in DISK_LAYOUTS:
-        if shape[0] != shape[1]:
-            raise ShapeMismatchError(f"{name} must be a square {layout} (N, N, 3) image, got shape {shape}")
-        n = shape[0]
+        ok = len(shape) == 4 and shape[0] == 6 and shape[1] == shape[2] and shape[3] in (3, 4)
+        want, n = "a cube (6, N, N, 3) array", shape[1] if ok else 0
     else:
-        (rows, cols), _ = CUBE_FILE_LAYOUTS[layout]
-        h, w = shape[:2]
-        if h % rows or w % cols or h // rows != w // cols:
-            raise ShapeMismatchError(
-                f"{name} must be a {layout} image {cols}N wide and {rows}N high (square faces), got shape {shape}"
-            )
-        n = h // rows
+        ok = len(shape) == 3 and shape[2] in (3, 4)
+        h, w = shape[:2] if ok else (0, 0)
+        if layout == "latlong":
+            ok, want, n = ok and w == 2 * h, "a lat-long (H, 2H, 3) array", h
+        elif layout in DISK_LAYOUTS:
+            ok, want, n = ok and w == h, f"a square {layout} (N, N, 3) image", h
+        else:
+            (rows, cols), _ = CUBE_FILE_LAYOUTS[layout]
+            ok = ok and not (h % rows or w % cols or h // rows != w // cols)
+            want, n = f"a {layout} image {cols}N wide and {rows}N high (square faces)", h // rows
+    if not ok:
+        raise ShapeMismatchError(f"{name} must be {want}, got shape {shape}")
     if n < 1:
         raise InputError(f"{name} is empty (shape {shape})")
     return int(n)

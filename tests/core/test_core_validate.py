@@ -119,7 +119,8 @@ def test_probe_sizes(layout, shape, size):
         ("angular", (4, 5, 3), "square angular"),
         ("cross-h", (12, 15, 3), "4N wide and 3N high"),
         ("strip", (8, 16, 3), "1N wide and 6N high"),
-        ("latlong", (8, 16), r"\(H, W, 3\) latlong image"),
+        ("latlong", (8, 16), "lat-long"),
+        ("latlong", (6, 4, 4, 3), "probe B must be a lat-long"),
     ],
 )
 def test_wrong_probe_shapes_name_the_input_and_the_layout(layout, shape, words):
