@@ -33,12 +33,12 @@ SIGGRAPH 2001 (irradiance as a linear filter of the radiance).
 from __future__ import annotations
 
 import math
-import numbers
 
 import numpy as np
 
-from relightviewer.errors import InputError, ShapeMismatchError
+from relightviewer.errors import ShapeMismatchError
 from relightviewer.progress import ProgressFn, report
+from relightviewer.validate import check_layout, check_number, check_probe, check_sh_coeffs, probe_size
 
 __all__ = ["check_weight", "blend_probes", "blend_irradiance", "blend_irradiance_maps", "BLEND_LAYOUTS"]
 
@@ -49,52 +49,32 @@ BLEND_LAYOUTS = ("latlong", "cube")
 def check_weight(weight) -> float:
     """The blend weight as a float in ``[0, 1]``; :class:`InputError` otherwise.
 
-    ``0`` gives probe A, ``1`` gives probe B.
+    ``0`` gives probe A, ``1`` gives probe B (:func:`relightviewer.validate.check_number`).
     """
-    if isinstance(weight, bool) or not isinstance(weight, numbers.Real):
-        raise InputError(f"blend weight must be a number in [0, 1] (0 = probe A, 1 = probe B), got {weight!r}")
-    w = float(weight)
-    if not math.isfinite(w) or not 0.0 <= w <= 1.0:
-        raise InputError(f"blend weight must be in [0, 1] (0 = probe A, 1 = probe B), got {w}")
-    return w
+    return check_number(weight, "blend weight", low=0.0, high=1.0, hint=" (0 = probe A, 1 = probe B)")
 
 
-def _size_of(arr: np.ndarray, layout: str, name: str, what: str) -> int:
-    if layout == "latlong":
-        if arr.ndim != 3 or arr.shape[2] != 3 or arr.shape[1] != 2 * arr.shape[0] or arr.shape[0] < 1:
-            raise ShapeMismatchError(f"{what} {name} must be a lat-long (H, 2H, 3) array, got shape {arr.shape}")
-        return int(arr.shape[0])
-    if arr.ndim != 4 or arr.shape[0] != 6 or arr.shape[1] != arr.shape[2] or arr.shape[3] != 3 or arr.shape[1] < 1:
-        raise ShapeMismatchError(f"{what} {name} must be a cube (6, N, N, 3) array, got shape {arr.shape}")
-    return int(arr.shape[1])
+def _check_map(image, layout: str, name: str, what: str, finite: str = "raise") -> tuple[np.ndarray, int]:
+    """A probe / irradiance map of ``layout`` (float32 or float64 kept: the mix is float64), and its size."""
+    arr = check_probe(image, layout, f"{what} {name}", dtype=None, finite=finite)
+    return arr, probe_size(arr.shape, layout)
 
 
-def _check_map(image, layout: str, name: str, what: str) -> tuple[np.ndarray, int]:
-    if layout not in BLEND_LAYOUTS:
-        raise InputError(f"blend layout must be one of {', '.join(BLEND_LAYOUTS)}, not {layout!r} "
-                         "(convert other layouts with relightviewer.probe.convert_probe first)")
-    arr = np.asarray(image)
-    if not np.issubdtype(arr.dtype, np.floating):
-        raise InputError(f"{what} {name} must hold float radiance, not {arr.dtype}")
-    size = _size_of(arr, layout, name, what)
-    if not np.all(np.isfinite(arr)):
-        raise InputError(f"{what} {name} contains NaN or infinite pixels; repair or re-read it before blending")
-    return arr, size
-
-
-def _blend(a, b, weight, layout: str, what: str, progress: ProgressFn | None) -> np.ndarray:
+def _blend(a, b, weight, layout: str, what: str, progress: ProgressFn | None, finite: str = "raise") -> np.ndarray:
     w = check_weight(weight)
-    arr_a, size_a = _check_map(a, layout, "A", what)
-    arr_b, size_b = _check_map(b, layout, "B", what)
+    check_layout(layout, BLEND_LAYOUTS, "blend layout",
+                 " (convert other layouts with relightviewer.probe.convert_probe first)")
+    arr_a, size_a = _check_map(a, layout, "A", what, finite)
+    arr_b, size_b = _check_map(b, layout, "B", what, finite)
     if size_a != size_b:
         from relightviewer.probe.convert import convert_probe
 
         size = max(size_a, size_b)
         report(progress, 0.0, f"resampling {what} {'A' if size_a < size else 'B'} to size {size}")
         if size_a < size:
-            arr_a = convert_probe(arr_a, layout, layout, size=size)
+            arr_a = convert_probe(arr_a, layout, layout, size=size, finite="allow")
         else:
-            arr_b = convert_probe(arr_b, layout, layout, size=size)
+            arr_b = convert_probe(arr_b, layout, layout, size=size, finite="allow")
     report(progress, 0.5, f"blending {what}s")
     if w == 0.0:
         out = np.array(arr_a, dtype=np.float32, copy=True)
@@ -106,14 +86,16 @@ def _blend(a, b, weight, layout: str, what: str, progress: ProgressFn | None) ->
     return out
 
 
-def blend_probes(a, b, weight, *, layout: str = "latlong", progress: ProgressFn | None = None) -> np.ndarray:
+def blend_probes(a, b, weight, *, layout: str = "latlong", progress: ProgressFn | None = None,
+                 finite: str = "raise") -> np.ndarray:
     """Mix two light probes: ``(1 − weight) · a + weight · b``, float32.
 
     Parameters
     ----------
-    a, b : (H, 2H, 3) or (6, N, N, 3) float array
-        Radiance in ``layout`` (values above 65,504 — a real sun — are kept exactly).  When the
-        sizes differ, the smaller probe is resampled to the larger one's size first
+    a, b : (H, 2H, 3) or (6, N, N, 3) array
+        Radiance in ``layout`` (values above 65,504 — a real sun — are kept exactly; integer
+        arrays are taken as values, :mod:`relightviewer.validate`).  When the sizes differ, the
+        smaller probe is resampled to the larger one's size first
         (:func:`relightviewer.probe.convert.convert_probe`, which conserves a sun's power), so
         no detail of either is lost.
     weight : float in [0, 1]
@@ -121,6 +103,9 @@ def blend_probes(a, b, weight, *, layout: str = "latlong", progress: ProgressFn 
     layout : {"latlong", "cube"}
     progress : callable, optional
         ``progress(fraction, message)``.
+    finite : {"raise", "repair", "allow"}
+        NaN/inf policy for ``a`` and ``b`` (:mod:`relightviewer.validate`; ``"allow"`` when the
+        caller has checked them).  Each is scanned once, resampling included.
 
     Returns
     -------
@@ -130,7 +115,8 @@ def blend_probes(a, b, weight, *, layout: str = "latlong", progress: ProgressFn 
     Raises
     ------
     InputError
-        A weight outside [0, 1] (or not a number), non-float or non-finite pixels.
+        A weight outside [0, 1] (or not a number), pixels that are not real numbers (bool,
+        complex ...), non-finite pixels.
     ShapeMismatchError
         An array that is not of ``layout``.
 
@@ -141,7 +127,7 @@ def blend_probes(a, b, weight, *, layout: str = "latlong", progress: ProgressFn 
     >>> float(blend_probes(sunny, cloudy, 0.25)[0, 0, 0])
     1.75
     """
-    return _blend(a, b, weight, layout, "probe", progress)
+    return _blend(a, b, weight, layout, "probe", progress, finite)
 
 
 def blend_irradiance_maps(e_a, e_b, weight, *, layout: str = "latlong") -> np.ndarray:
@@ -193,14 +179,8 @@ def blend_irradiance(sh_a, sh_b, weight) -> np.ndarray:
     [0.25, 0.25, 0.25]
     """
     w = check_weight(weight)
-    ca = np.asarray(sh_a, dtype=np.float64)
-    cb = np.asarray(sh_b, dtype=np.float64)
-    for name, c in (("A", ca), ("B", cb)):
-        k = c.shape[0] if c.ndim == 2 else 0
-        if c.ndim != 2 or c.shape[1] != 3 or k < 1 or math.isqrt(k) ** 2 != k:
-            raise ShapeMismatchError(f"SH coefficients {name} must have shape ((order + 1)², 3), got {c.shape}")
-        if not np.all(np.isfinite(c)):
-            raise InputError(f"SH coefficients {name} contain NaN or infinite values")
+    ca = check_sh_coeffs(sh_a, "SH coefficients A")
+    cb = check_sh_coeffs(sh_b, "SH coefficients B")
     if ca.shape != cb.shape:
         raise ShapeMismatchError(
             f"SH coefficients of different orders cannot be blended: A has {ca.shape[0]} "

@@ -58,14 +58,36 @@ def test_mismatched_layouts_and_bad_pixels_are_clear_errors():
         blend_probes(ll, ll, 0.5, layout="angular")
     bad = ll.copy()
     bad[2, 2, 1] = np.nan
-    with pytest.raises(InputError, match="NaN"):
+    with pytest.raises(InputError, match=r"probe B: 1 non-finite value \(NaN or inf\)"):
         blend_probes(ll, bad, 0.5)
-    with pytest.raises(InputError, match="float"):
-        blend_probes(ll, (ll * 100).astype(np.uint8), 0.5)
+    with pytest.raises(InputError, match="probe B must hold real numbers"):
+        blend_probes(ll, ll > 0.5, 0.5)
+    with pytest.raises(InputError, match="irradiance map A: 1 non-finite value"):
+        blend_irradiance_maps(bad, ll, 0.5)
     with pytest.raises(ShapeMismatchError, match="different orders"):
         blend_irradiance(np.ones((9, 3)), np.ones((16, 3)), 0.5)
     with pytest.raises(ShapeMismatchError):
         blend_irradiance(np.ones((8, 3)), np.ones((8, 3)), 0.5)
+
+
+def test_integer_probes_are_blended_as_values():
+    """One dtype policy (relightviewer.validate): integer radiance is radiance, not codes to rescale."""
+    ll = sky(8)
+    codes = (ll * 100).astype(np.uint8)
+    out = blend_probes(ll, codes, 0.5)
+    assert out.dtype == np.float32
+    np.testing.assert_allclose(out, 0.5 * ll.astype(np.float64) + 0.5 * codes, rtol=1e-6)
+    assert np.array_equal(blend_probes(ll, codes, 1.0), codes.astype(np.float32))
+
+
+def test_nan_scan_runs_once_per_probe_even_when_resampling(monkeypatch):
+    import relightviewer.validate as V
+
+    scans = []
+    real = V._count_nonfinite
+    monkeypatch.setattr(V, "_count_nonfinite", lambda a: scans.append(a.shape) or real(a))
+    blend_probes(sky(32, (10, 40)), sky(16), 0.3)
+    assert scans == [(32, 64, 3), (16, 32, 3)]
 
 
 def test_different_sizes_are_resampled_to_the_larger_conserving_power():
