@@ -29,11 +29,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from relightviewer.errors import InputError, ShapeMismatchError
+from relightviewer.errors import InputError
 from relightviewer.probe import layouts as L
 from relightviewer.probe.convert import convert_probe
 from relightviewer.probe.rotation import rotation_matrix
 from relightviewer.progress import ProgressFn, report
+from relightviewer.validate import check_image, check_probe
 
 __all__ = [
     "MirrorBallReport",
@@ -113,9 +114,7 @@ def crop_ball(image, cx: float, cy: float, radius: float, size: int | None = Non
     photo into an ``N × N`` mirror-ball image whose inscribed disk is the ball (bilinear)."""
     from scipy.ndimage import map_coordinates
 
-    a = np.asarray(image, dtype=np.float32)
-    if a.ndim != 3:
-        raise ShapeMismatchError(f"a ball photo must be (H, W, 3), not {a.shape}")
+    a = check_image(image, "ball photo")
     if radius <= 0:
         raise InputError(f"ball radius must be positive, not {radius}")
     n = int(size) if size is not None else max(2, int(round(2 * radius)))
@@ -128,13 +127,8 @@ def crop_ball(image, cx: float, cy: float, radius: float, size: int | None = Non
 
 
 def _check_ball(ball, name: str) -> np.ndarray:
-    a = np.asarray(ball)
-    if a.ndim != 3 or a.shape[0] != a.shape[1] or a.shape[2] not in (3, 4):
-        raise ShapeMismatchError(f"{name}: a mirror-ball image must be a square (N, N, 3) crop, not {a.shape}")
-    a = a[..., :3].astype(np.float32)
-    if not np.all(np.isfinite(a)):
-        raise InputError(f"{name}: contains NaN or infinite pixels")
-    return a
+    """A square ``(N, N, 3)`` mirror-ball crop as float32, checked once (:func:`relightviewer.validate.check_probe`)."""
+    return check_probe(ball, "mirrorball", name)
 
 
 def mirrorball_probe(
@@ -173,7 +167,7 @@ def mirrorball_probe(
         raise InputError(f"fill must be 'keep' or 'black', not {fill!r}")
     a = _check_ball(ball, "mirror ball")
     h = max(1, a.shape[0] // 2) if height is None else int(height)
-    ll = convert_probe(a, "mirrorball", "latlong", size=h, rotation=rotation, progress=progress)
+    ll = convert_probe(a, "mirrorball", "latlong", size=h, rotation=rotation, progress=progress, finite="allow")
     cam = np.array([0.0, 0.0, 1.0])
     if rotation is not None:
         cam = rotation_matrix(*rotation) @ cam
@@ -228,9 +222,9 @@ def combine_mirrorballs(
         )
     h = max(1, min(a.shape[0], b.shape[0]) // 2) if height is None else int(height)
     report(progress, 0.0, "converting first view")
-    la = convert_probe(a, "mirrorball", "latlong", size=h)
+    la = convert_probe(a, "mirrorball", "latlong", size=h, finite="allow")
     report(progress, 0.4, "converting second view")
-    lb = convert_probe(b, "mirrorball", "latlong", size=h, rotation=(angle, 0.0, 0.0))
+    lb = convert_probe(b, "mirrorball", "latlong", size=h, rotation=(angle, 0.0, 0.0), finite="allow")
     d = L.latlong_directions(h)
     cam_a = np.array([0.0, 0.0, 1.0])
     cam_b = rotation_matrix(angle, 0.0, 0.0) @ cam_a

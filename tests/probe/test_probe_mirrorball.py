@@ -111,6 +111,22 @@ def test_bad_inputs():
         mirrorball_probe(ball_view(), fill="grey")
 
 
+def test_bad_pixels_name_the_view_and_each_view_is_scanned_once(monkeypatch):
+    import relightviewer.validate as V
+
+    bad = ball_view(90.0)
+    bad[3, 4, 0] = np.inf
+    with pytest.raises(InputError, match=r"second mirror ball: 1 non-finite value \(NaN or inf\)"):
+        combine_mirrorballs(ball_view(), bad)
+    with pytest.raises(InputError, match="ball photo: 1 non-finite value"):
+        crop_ball(bad, 8.0, 8.0, 4.0)
+    scans = []
+    real = V._count_nonfinite
+    monkeypatch.setattr(V, "_count_nonfinite", lambda a: scans.append(a.shape) or real(a))
+    combine_mirrorballs(ball_view(), ball_view(90.0), height=8)
+    assert scans == [(N, N, 3), (N, N, 3)]
+
+
 def test_real_chrome_ball_crop(shared_data):
     """A real (tiny, LDR) chrome-ball crop from the MIT multi-illumination scene converts."""
     ball = read_image(shared_data / "multilight" / "everett_kitchen2" / "everett_kitchen2" / "probes" /
