@@ -5,6 +5,12 @@ line), ``DESCRIPTION`` (the ``--help`` text), ``add_arguments(parser)`` and ``ru
 A subcommand is listed only when its module exists, so ``--help`` never advertises work that
 has not landed.  Command modules import their heavy packages (GL, ImGui, scipy) inside
 ``run`` so that ``--help`` and the offline commands start fast.
+
+Commands are thin: they parse their arguments into a task's options
+(:mod:`relightviewer.tasks`), run the task and report.  A task or core error about an option
+(:class:`~relightviewer.errors.OptionError`) is printed with the command's own flag for it: the
+flag whose ``dest`` is the option's name, or the one a command's ``FLAGS`` table names
+(``{"corners": "--rectify"}``).
 """
 
 from __future__ import annotations
@@ -15,9 +21,9 @@ import importlib.util
 import sys
 
 from relightviewer import __version__
-from relightviewer.errors import RelightError
+from relightviewer.errors import OptionError, RelightError
 
-__all__ = ["main", "build_parser", "available_commands"]
+__all__ = ["main", "build_parser", "available_commands", "flag_names"]
 
 #: Subcommands in the order ``--help`` lists them.
 COMMAND_ORDER = ("view", "render", "hdr", "probe", "reflectance", "assets")
@@ -62,8 +68,16 @@ def build_parser() -> argparse.ArgumentParser:
             formatter_class=argparse.RawDescriptionHelpFormatter,
         )
         module.add_arguments(p)
-        p.set_defaults(_run=module.run)
+        p.set_defaults(_run=module.run, _leaf_parser=p, _flags=getattr(module, "FLAGS", {}))
     return parser
+
+
+def flag_names(parser: argparse.ArgumentParser, extra: dict | None = None) -> dict[str, str]:
+    """``{dest: flag}`` for the options of ``parser`` (the longest spelling, ``--output`` over
+    ``-o``), updated with ``extra`` (a command's ``FLAGS``: options whose name is not a dest)."""
+    names = {a.dest: max(a.option_strings, key=len) for a in parser._actions if a.option_strings}
+    names.update(extra or {})
+    return names
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -90,7 +104,10 @@ def main(argv: list[str] | None = None) -> int:
     except RelightError as exc:
         verb = getattr(args, "probe_verb", None)
         name = f"{args.command} {verb}" if verb else args.command
-        print(f"relightviewer {name}: error: {exc}", file=sys.stderr)
+        message = str(exc)
+        if isinstance(exc, OptionError):  # the option as this command spells it
+            message = exc.worded(flag_names(args._leaf_parser, getattr(args, "_flags", None)))
+        print(f"relightviewer {name}: error: {message}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"relightviewer {args.command}: interrupted", file=sys.stderr)

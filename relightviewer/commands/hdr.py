@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import warnings
-from pathlib import Path
 
 __all__ = ["HELP", "DESCRIPTION", "add_arguments", "run"]
 
@@ -80,7 +79,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     _common(p)
     p.add_argument("-o", "--output", required=True, metavar="CURVE.csv", help="response curve CSV to write")
     p.add_argument("--plot", metavar="PLOT.png", help="also draw the curve into a PNG")
-    p.set_defaults(_hdr_run=_run_response)
+    p.set_defaults(_hdr_run=_run_response, _leaf_parser=p)
     p = sub.add_parser("merge", help="merge exposures -> .hdr / .exr", description=MERGE_DESCRIPTION,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     _common(p)
@@ -89,7 +88,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help="merge weighting (default: noise for debevec1997, gaussian for robertson2003)")
     p.add_argument("--save-response", metavar="CURVE.csv", help="also save the recovered response curve")
     p.add_argument("-o", "--output", required=True, metavar="OUT.hdr|OUT.exr", help="radiance map to write")
-    p.set_defaults(_hdr_run=_run_merge)
+    p.set_defaults(_hdr_run=_run_merge, _leaf_parser=p)
     parser.set_defaults(_hdr_parser=parser)
 
 
@@ -111,116 +110,45 @@ def run(args) -> int:
                     print(f"relightviewer hdr: warning: {w.message}", file=sys.stderr)
 
 
-def _ints(text: str | None, n: int, what: str):
-    from relightviewer.errors import InputError
-
-    if text is None:
-        return None
-    try:
-        vals = [int(v) for v in text.replace(" ", "").split(",")]
-    except ValueError:
-        raise InputError(f"{what} needs {n} integers separated by commas, got {text!r}") from None
-    if len(vals) != n:
-        raise InputError(f"{what} needs {n} integers separated by commas, got {text!r}")
-    return vals
-
-
-def _load(args, progress):
-    """(stack, mask, exclude colour, grey patch) from the common options."""
-    import numpy as np
-
-    from relightviewer.errors import InputError, ShapeMismatchError
-    from relightviewer.hdr import as_stack, times_for_files
-    from relightviewer.imageio import read_image, read_ldr
-    from relightviewer.progress import report
-
-    paths = [Path(p) for p in args.images]
-    if len(paths) < 2:
-        raise InputError(f"{paths[0]}: an HDR merge needs at least two exposures, got one")
-    if args.samples < 10:
-        raise InputError(f"--samples must be at least 10, got {args.samples}")
-    if args.smoothness is not None and not args.smoothness >= 0:
-        raise InputError(f"--smoothness must be zero or positive, got {args.smoothness}")
-    if args.times is not None and not Path(args.times).is_file():
-        raise InputError(f"{args.times}: no such exposure list file")
-    exclude = _ints(args.exclude_color, 3, "--exclude-color")
-    patch = _ints(args.grey_patch, 4, "--grey-patch")
-    images = []
-    for k, p in enumerate(paths):
-        report(progress, 0.2 * k / len(paths), f"reading {p.name}")
-        images.append(read_ldr(p))
-    times = times_for_files(paths, args.times, [im.exposure_time for im in images])
-    stack = as_stack(images, times, names=[str(p) for p in paths])
-    mask = None
-    if args.mask:
-        m = read_image(args.mask)
-        if m.shape[:2] != stack.shape:
-            raise ShapeMismatchError(
-                f"{args.mask}: mask is {m.shape[1]}x{m.shape[0]} but the images are {stack.shape[1]}x{stack.shape[0]}"
-            )
-        mask = np.max(m, axis=2) > 0.5
-    return stack, mask, exclude, patch
-
-
-def _options(args) -> dict:
-    from relightviewer.hdr.debevec1997 import DEFAULT_SMOOTHNESS
+def _bracket(args) -> dict:
+    """The common options as keyword arguments of :class:`~relightviewer.tasks.merge.BracketOptions`."""
+    from relightviewer.tasks.parsing import parse_ints
 
     return {
-        "n_samples": args.samples,
-        "smoothness": DEFAULT_SMOOTHNESS if args.smoothness is None else args.smoothness,
-        "n_bins": args.bins,
-    }
+        "images": args.images,
+        "times": args.times,
+        "method": args.method,
+        "mask": args.mask,
+        "exclude_color": None if args.exclude_color is None else parse_ints(args.exclude_color, 3, "exclude_color",
+                                                                            "excluded colour"),
+        "grey_patch": None if args.grey_patch is None else parse_ints(args.grey_patch, 4, "grey_patch", "grey patch"),
+        "samples": args.samples,
+        "smoothness": args.smoothness,
+        "bins": args.bins,
+        "align": args.align,
+    }  # fmt: skip
 
 
 def _run_response(args) -> int:
-    from relightviewer.errors import InputError
-    from relightviewer.hdr import plot_response, recover_response, save_response_csv
-    from relightviewer.imageio import check_outputs
     from relightviewer.progress import ConsoleProgress
+    from relightviewer.tasks.merge import ResponseOptions, run_response
 
-    if Path(args.output).suffix.lower() != ".csv":
-        raise InputError(f"{args.output}: the response curve is written as .csv")
-    if args.plot and Path(args.plot).suffix.lower() != ".png":
-        raise InputError(f"{args.plot}: the plot is written as .png")
-    check_outputs([args.output, args.plot], [*args.images, args.times, args.mask])
+    options = ResponseOptions(**_bracket(args), output=args.output, plot=args.plot)
     progress = ConsoleProgress("hdr response", enabled=not args.quiet)
-    stack, mask, exclude, patch = _load(args, progress)
-    curve = recover_response(stack, method=args.method, mask=mask, exclude_color=exclude, grey_patch=patch,
-                             align=args.align, progress=lambda f, m: progress(0.2 + 0.8 * f, m), **_options(args))
-    save_response_csv(args.output, curve)
-    if args.plot:
-        plot_response(args.plot, curve)
-    mono = curve.monotonicity()
+    curve = run_response(options, progress).curve
     print(f"{args.output}: {curve.n_codes} codes, {curve.info.get('n_samples')} samples, {args.method}; "
-          f"curve {mono}")
+          f"curve {curve.monotonicity()}")
     return 0
 
 
 def _run_merge(args) -> int:
-    from relightviewer.errors import InputError
-    from relightviewer.hdr import load_response_csv, merge_exposures, save_response_csv
-    from relightviewer.imageio import check_outputs, write_image
     from relightviewer.progress import ConsoleProgress
+    from relightviewer.tasks.merge import MergeOptions, run_merge
 
-    suffix = Path(args.output).suffix.lower()
-    if suffix not in (".hdr", ".pic", ".exr"):
-        raise InputError(f"{args.output}: write the radiance map as .hdr or .exr, not {suffix or 'no suffix'}")
-    if args.save_response and Path(args.save_response).suffix.lower() != ".csv":
-        raise InputError(f"{args.save_response}: the response curve is written as .csv")
-    if args.response and args.save_response:
-        raise InputError("--save-response saves a recovered curve; it cannot be combined with --response")
-    check_outputs([args.output, args.save_response], [*args.images, args.times, args.mask, args.response])
-    response = load_response_csv(args.response) if args.response else None
+    options = MergeOptions(**_bracket(args), response=args.response, weights=args.weights, output=args.output,
+                           save_response=args.save_response)  # fmt: skip
     progress = ConsoleProgress("hdr merge", enabled=not args.quiet)
-    stack, mask, exclude, patch = _load(args, progress)
-    opts = _options(args) if response is None else {}
-    result = merge_exposures(stack, method=args.method, response=response, weights=args.weights, align=args.align,
-                             mask=mask, exclude_color=exclude, grey_patch=patch,
-                             progress=lambda f, m: progress(0.2 + 0.75 * f, m), **opts)
-    write_image(args.output, result.radiance)
-    progress(1.0, "written")
-    if args.save_response:
-        save_response_csv(args.save_response, result.response)
+    result = run_merge(options, progress).merge
     extra = f"; aligned, shifts {result.shifts.tolist()}" if result.shifts is not None else ""
     print(f"{args.output}: {result.summary()}; curve {result.response.monotonicity()}{extra}")
     return 0

@@ -37,7 +37,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
             formatter_class=argparse.RawDescriptionHelpFormatter,
         )
         module.add_arguments(p)
-        p.set_defaults(_probe_run=module.run)
+        p.set_defaults(_probe_run=module.run, _leaf_parser=p, _flags=getattr(module, "FLAGS", {}))
     parser.set_defaults(_probe_parser=parser)
 
 

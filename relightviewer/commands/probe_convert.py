@@ -58,26 +58,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress output")
 
 
-def run(args) -> int:
-    from relightviewer.errors import InputError
-    from relightviewer.imageio import check_outputs
-    from relightviewer.probe.convert import convert_probe
-    from relightviewer.probe.io import face_paths, probe_input_paths, read_probe, write_probe
-    from relightviewer.probe.rotation import parse_rotation
-    from relightviewer.progress import ConsoleProgress
+#: Options whose flag is not ``--<option>`` (for :class:`~relightviewer.errors.OptionError` messages).
+FLAGS = {"layout": "--from", "rotation": "--rotate"}
 
-    if args.size is not None and args.size < 1:
-        raise InputError(f"--size {args.size}: must be a positive number of pixels")
-    rotation = parse_rotation(args.rotate) if args.rotate else None
-    image, src = read_probe(args.input, args.src)
-    outputs = face_paths(args.output) if args.to == "faces" else [args.output]
-    inputs = probe_input_paths(args.input)
-    check_outputs(outputs, inputs)
-    progress = ConsoleProgress("probe convert", enabled=not args.quiet)
-    out = convert_probe(image, src, args.to, size=args.size, rotation=rotation, progress=progress)
-    options = {"half": True} if args.half and str(args.output).lower().endswith(".exr") else {}
-    written = write_probe(args.output, out, args.to, **options)
+
+def run(args) -> int:
+    from relightviewer.progress import ConsoleProgress
+    from relightviewer.tasks.convert import ConvertOptions, run_convert
+    from relightviewer.tasks.parsing import parse_rotation
+
+    options = ConvertOptions(args.input, to=args.to, layout=args.src, size=args.size,
+                             rotation=parse_rotation(args.rotate) if args.rotate else None, output=args.output,
+                             half=args.half)  # fmt: skip
+    result = run_convert(options, ConsoleProgress("probe convert", enabled=not args.quiet))
     if not args.quiet:
-        shape = "×".join(str(s) for s in out.shape[:-1][::-1])
-        print(f"{args.input} ({src}) -> {', '.join(str(p) for p in written)} ({args.to}, {shape})")
+        shape = "×".join(str(s) for s in result.image.shape[:-1][::-1])
+        print(f"{args.input} ({result.layout}) -> {', '.join(str(p) for p in result.written)} ({args.to}, {shape})")
     return 0

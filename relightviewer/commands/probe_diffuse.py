@@ -65,68 +65,30 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress output")
 
 
-def run(args) -> int:
-    import numpy as np
+#: Options whose flag is not ``--<option>`` (for :class:`~relightviewer.errors.OptionError` messages).
+FLAGS = {"layout": "--from"}
 
-    from relightviewer.diffuse import compute_irradiance, sh_project, write_sh_json
-    from relightviewer.diffuse.sh import _check_order
+
+def run(args) -> int:
     from relightviewer.errors import InputError
-    from relightviewer.imageio import check_outputs
-    from relightviewer.probe.convert import convert_probe
-    from relightviewer.probe.io import face_paths, probe_input_paths, read_probe, write_probe
     from relightviewer.progress import ConsoleProgress
+    from relightviewer.tasks.diffuse import DiffuseOptions, run_diffuse
 
     if not args.output and not args.sh_out:
         raise InputError("nothing to write: give -o OUT (the irradiance map) and/or --sh-out FILE.json")
-    if args.size < 1:
-        raise InputError(f"--size {args.size}: must be a positive number of pixels")
-    _check_order(args.order)
-    if args.source_height is not None and args.source_height < 1:
-        raise InputError(f"--source-height {args.source_height}: must be a positive number of rows")
-    if not args.tolerance > 0:
-        raise InputError(f"--tolerance {args.tolerance}: must be a positive percentage")
-    if args.source_height is not None and args.method != "exact":
-        raise InputError("--source-height applies to --method exact only")
-    outputs = []
-    if args.output:
-        outputs += face_paths(args.output) if args.to == "faces" else [args.output]
-    if args.sh_out:
-        outputs.append(args.sh_out)
-    check_outputs(outputs, probe_input_paths(args.input))
-
-    image, layout = read_probe(args.input, args.src)
-    latlong = image if layout == "latlong" else convert_probe(image, layout, "latlong")
-    window = None if args.window == "none" else args.window
-    progress = ConsoleProgress("probe diffuse", enabled=not args.quiet)
+    options = DiffuseOptions(args.input, layout=args.src, method=args.method, order=args.order, window=args.window,
+                             source_height=args.source_height, tolerance=args.tolerance, to=args.to, size=args.size,
+                             output=args.output, sh_out=args.sh_out, half=args.half)  # fmt: skip
+    result = run_diffuse(options, ConsoleProgress("probe diffuse", enabled=not args.quiet))
     say = (lambda text: None) if args.quiet else print
-
-    if args.output:
-        native = "latlong" if args.to in ("latlong", "angular", "mirrorball") else "cube"
-        result = compute_irradiance(
-            latlong, args.method, layout=native, size=args.size, order=args.order, window=window,
-            source_height=args.source_height, tolerance=args.tolerance / 100.0, progress=progress,
-        )
-        out = result.map
-        if args.to in ("angular", "mirrorball"):
-            out = convert_probe(out, "latlong", args.to, size=2 * args.size)
-        elif args.to in ("cross-h", "cross-v", "strip"):
-            out = convert_probe(out, "cube", args.to, size=args.size)
-        options = {"half": True} if args.half and str(args.output).lower().endswith(".exr") else {}
-        written = write_probe(args.output, np.maximum(out, 0.0), "faces" if args.to == "faces" else args.to, **options)
-        say(f"probe diffuse: {result.describe()}")
-        mean = out.reshape(-1, 3).mean(axis=0)
+    if result.map is not None:
+        say(f"probe diffuse: {result.irradiance.describe()}")
+        mean = result.map.reshape(-1, 3).mean(axis=0)
+        maps = [p for p in result.written if p != options.sh_out]
         say(f"probe diffuse: mean irradiance {mean[0]:.4g} {mean[1]:.4g} {mean[2]:.4g}; wrote "
-            + ", ".join(str(p) for p in written))
-        coeffs = result.radiance_coeffs if result.radiance_coeffs is not None and \
-            result.radiance_coeffs.shape[0] == (args.order + 1) ** 2 else None
-    else:
-        coeffs = None
-    if args.sh_out:
-        if coeffs is None:
-            coeffs = sh_project(latlong, args.order)
-        doc = write_sh_json(args.sh_out, coeffs, window, source={
-            "input": str(args.input), "layout": layout, "height": int(latlong.shape[0]), "width": int(latlong.shape[1]),
-        })
+            + ", ".join(str(p) for p in maps))
+    if result.sh is not None:
+        doc = result.sh
         low = min(doc["min_irradiance"])
         note = "" if low >= 0 else f" (the series dips to {low:.3g}: the shader clamps; --window dering avoids it)"
         say(f"probe diffuse: wrote {doc['count']} SH coefficients, order {doc['order']}, window {doc['window']}, "

@@ -77,46 +77,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress output")
 
 
-def _parse_circle(text: str):
-    from relightviewer.errors import InputError
-
-    try:
-        v = [float(x) for x in text.split(",")]
-    except ValueError:
-        v = []
-    if len(v) != 3 or v[2] <= 0:
-        raise InputError(f"--circle {text!r}: give CX,CY,R in pixels, e.g. --circle 634,633,630")
-    return tuple(v)
-
-
-def _parse_times(text: str, paths):
-    from pathlib import Path
-
-    from relightviewer.errors import InputError
-    from relightviewer.hdr.times import parse_time, times_for_files
-
-    if Path(text).is_file():
-        return times_for_files(paths, Path(text))
-    try:
-        times = [parse_time(t) for t in text.split(",") if t.strip()]
-    except (ValueError, ZeroDivisionError):
-        raise InputError(f"--times {text!r}: not a list of exposure times (e.g. 1/30,1/250) nor a list file") from None
-    if len(times) != len(paths):
-        raise InputError(f"--times gives {len(times)} exposure times for {len(paths)} exposures per lens")
-    return times
+#: Options whose flag is not ``--<option>`` (for :class:`~relightviewer.errors.OptionError` messages).
+FLAGS = {"rotation": "--back-rotate"}
 
 
 def run(args) -> int:
-    import numpy as np
-
     from relightviewer.errors import InputError
-    from relightviewer.imageio import check_outputs, read_image, write_image
-    from relightviewer.probe.fisheye import BACK_BASE, FisheyeLens, split_dual, stitch_fisheyes
-    from relightviewer.probe.fisheye_hdr import merge_dual_exposures, merge_fisheye_exposures
-    from relightviewer.probe.rotation import parse_rotation
     from relightviewer.progress import ConsoleProgress
+    from relightviewer.tasks.parsing import parse_circle, parse_rotation, parse_times
+    from relightviewer.tasks.stitch import StitchOptions, run_stitch
 
-    progress = ConsoleProgress("probe stitch", enabled=not args.quiet)
     if args.dual and args.images:
         raise InputError("give either FRONT BACK images or --dual FRAME(s), not both")
     if not args.dual and (len(args.images) < 2 or len(args.images) % 2):
@@ -124,98 +94,24 @@ def run(args) -> int:
             f"give FRONT and BACK images (the same number of exposures each), got {len(args.images)} file(s); "
             "for a dual-fisheye frame use --dual"
         )
-    if args.size is not None and args.size < 2:
-        raise InputError(f"--size {args.size}: must be at least 2")
-    inputs = list(args.dual or args.images)
-    check_outputs([args.output], inputs)
-    circles = [_parse_circle(c) for c in (args.circle or [])]
+    circles = [parse_circle(c) for c in (args.circle or [])]
     if circles and len(circles) != 2:
         raise InputError(f"--circle must be given twice (front, then back), got it {len(circles)} time(s)")
-
-    merged_note = ""
-    fit_note = ""
-    clip = None
-    sources = ("given", "given") if circles else ("detected", "detected")
-    if args.dual:
-        frames = args.dual
-        if len(frames) > 1:
-            times = _parse_times(args.times, frames) if args.times else None
-            res = merge_dual_exposures(frames, times, method=args.method, progress=progress)
-            frame = res.radiance
-            merged_note = res.summary()
-        else:
-            frame = read_image(frames[0])
-            clip = 0.98
-        front_img, back_img, off = split_dual(frame)
-        if circles:
-            circles[1] = (circles[1][0] - off, circles[1][1], circles[1][2])
-        else:
-            from relightviewer.probe.fisheye import detect_dual_circles
-
-            (c1, c2), sources, fits = detect_dual_circles(frame, name=str(frames[0]), with_fits=True)
-            circles = [c1, (c2[0] - off, c2[1], c2[2])]
-            fit_note = "; ".join(
-                f"{side} {'no rim found' if fit is None else fit.describe()} -> {src}"
-                for side, fit, src in zip(("front (left half)", "back (right half)"), fits, sources)
-            )
-    else:
-        p = len(args.images) // 2
-        fronts, backs = args.images[:p], args.images[p:]
-        if p > 1:
-            times = _parse_times(args.times, fronts) if args.times else None
-            front_img, back_img, res = merge_fisheye_exposures(
-                fronts, backs, times, method=args.method, progress=progress
-            )
-            merged_note = res.summary()
-        else:
-            if args.times:
-                raise InputError("--times needs at least two exposures per lens")
-            front_img, back_img = read_image(fronts[0]), read_image(backs[0])
-            clip = 0.98
-    if args.srgb and not merged_note:
-        from relightviewer.intrinsic.linearize import srgb_to_linear
-
-        front_img, back_img = srgb_to_linear(front_img), srgb_to_linear(back_img)
-        clip = float(srgb_to_linear(np.float32(0.98)))
-    front = back = None
-    back_rot = BACK_BASE
-    if args.back_rotate:
-        from relightviewer.probe.rotation import rotation_matrix
-
-        back_rot = BACK_BASE @ rotation_matrix(*parse_rotation(args.back_rotate))
-    if circles:
-        front = FisheyeLens(*circles[0], fov=args.fov, model=args.lens)
-        back = FisheyeLens(*circles[1], fov=args.fov, model=args.lens, rotation=back_rot)
-    elif args.back_rotate:
-        from relightviewer.probe.fisheye import detect_circle
-
-        back = FisheyeLens(
-            *detect_circle(back_img, name="back image"), fov=args.fov, model=args.lens, rotation=back_rot
-        )
-    out, rep = stitch_fisheyes(
-        front_img,
-        back_img,
-        front,
-        back,
-        args.size,
-        fov=args.fov,
-        model=args.lens,
-        band=args.blend,
-        refine=not args.no_refine,
-        refine_fov=args.refine_fov,
-        equalise=not args.no_equalise,
-        clip=clip,
-        rim_margin=args.rim_margin,
-        progress=progress,
-    )
-    if args.dual or not circles:
-        rep.circle_sources = tuple(sources)
-    write_image(args.output, out)
+    p = len(args.images) // 2
+    options = StitchOptions(
+        front=args.images[:p], back=args.images[p:], dual=args.dual or (), output=args.output, fov=args.fov,
+        lens=args.lens, size=args.size, times=parse_times(args.times) if args.times else None, method=args.method,
+        circles=tuple(circles) or None, blend=args.blend, rim_margin=args.rim_margin, refine=not args.no_refine,
+        refine_fov=args.refine_fov, equalise=not args.no_equalise, srgb=args.srgb,
+        back_rotation=parse_rotation(args.back_rotate) if args.back_rotate else None,
+    )  # fmt: skip
+    result = run_stitch(options, ConsoleProgress("probe stitch", enabled=not args.quiet))
     if not args.quiet:
-        if merged_note:
-            print(f"merged: {merged_note}")
-        if fit_note:
-            print(f"circle fits: {fit_note}")
-        print(rep.summary())
+        if result.merged:
+            print(f"merged: {result.merged}")
+        if result.circle_fits:
+            print(f"circle fits: {result.circle_fits}")
+        print(result.report.summary())
+        out = result.image
         print(f"wrote {args.output} ({out.shape[1]}×{out.shape[0]} lat-long)")
     return 0

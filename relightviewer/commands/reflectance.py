@@ -90,102 +90,46 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress output")
 
 
-def _span(progress, lo: float, hi: float):
-    return lambda f, msg="": progress(lo + (hi - lo) * f, msg)
+#: Options whose flag is not ``--<option>`` (for :class:`~relightviewer.errors.OptionError` messages).
+FLAGS = {"corners": "--rectify", "images": "IMAGE"}
 
 
 def run(args) -> int:
     import numpy as np
 
-    from relightviewer.errors import InputError, OutputError
-    from relightviewer.imageio import check_outputs, write_image
-    from relightviewer.intrinsic import estimate_reflectance
-    from relightviewer.intrinsic.linearize import parse_linearize
-    from relightviewer.intrinsic.rectify import default_size, parse_corners, parse_size, rectify
-    from relightviewer.intrinsic.sequence import collect_inputs, load_sequence
+    from relightviewer.errors import InputError
     from relightviewer.progress import ConsoleProgress
+    from relightviewer.tasks.parsing import parse_corners, parse_linearize, parse_size
+    from relightviewer.tasks.reflectance import ReflectanceOptions, run_reflectance
 
     start = time.perf_counter()
-    paths = collect_inputs(args.images)
-    if len(paths) < 2:
-        raise InputError(f"need at least 2 photos of the same view, got {len(paths)}")
-    out_path = Path(args.output)
     if args.size and not args.rectify:
         raise InputError("--size is the texture size of --rectify; give --rectify X1,Y1,...,X4,Y4 too")
-    corners = parse_corners(args.rectify) if args.rectify else None
-    size = parse_size(args.size) if args.size else (default_size(corners) if corners is not None else None)
     if args.gamma is not None:
         if args.linearize not in (None, "none"):
             raise InputError(f"give either --gamma or --linearize, not both (--linearize {args.linearize})")
         lin = parse_linearize(f"gamma:{args.gamma}")
     else:
         lin = parse_linearize(args.linearize)
-    illum_dir = Path(args.illumination_dir) if args.illumination_dir else None
-    illum_suffix = ".hdr" if out_path.suffix.lower() in (".hdr", ".pic") else ".exr"
-    illum_paths: list[Path] = []
-    if illum_dir is not None:
-        stems = [p.stem for p in paths]
-        unique = len(set(stems)) == len(stems)
-        illum_paths = [
-            illum_dir / (f"{s}_illum{illum_suffix}" if unique else f"{i:03d}_{s}_illum{illum_suffix}")
-            for i, s in enumerate(stems)
-        ]
-    mask_path = Path(args.mask) if args.mask else None
-    check_outputs([out_path, *illum_paths], [*paths, mask_path])
-    if not out_path.parent.is_dir() and str(out_path.parent):
-        raise InputError(f"{out_path}: the folder {out_path.parent} does not exist")
-
-    progress = ConsoleProgress("reflectance", enabled=not args.quiet)
-    seq = load_sequence(
-        paths,
-        linearize=lin,
-        mask=mask_path,
-        invert_mask=args.invert_mask,
-        min_code=args.min_code,
-        max_code=args.max_code,
-        max_value=args.max_value,
-        progress=_span(progress, 0.0, 0.3),
-    )
-    kind, images, mask, saturation = seq.kind, seq.images, seq.mask, seq.saturation
-    result = estimate_reflectance(
-        images,
-        mask,
-        method=args.method,
-        normalize=args.normalize,
-        albedo=args.albedo,
-        percentile=args.percentile,
-        saturation=saturation,
-        workers=args.workers,
-        progress=_span(progress, 0.3, 0.8),
-    )
-    refl = result.reflectance
-    if corners is not None:
-        refl = rectify(refl, corners, size, samples=args.samples, progress=_span(progress, 0.8, 0.85))
-    options = {"half": True} if args.half and out_path.suffix.lower() == ".exr" else {}
-    progress(0.85, f"writing {out_path.name}")
-    write_image(out_path, refl, **options)
-    if illum_dir is not None:
-        try:
-            illum_dir.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise OutputError(f"{illum_dir}: cannot create the illumination folder ({exc.strerror or exc})") from exc
-        iopt = {"half": True} if args.half and illum_suffix == ".exr" else {}
-        for t, ip in enumerate(illum_paths):
-            progress(0.85 + 0.15 * t / len(illum_paths), f"writing {ip.name}")
-            ill = result.illumination(t)
-            if corners is not None:
-                ill = rectify(ill, corners, size, samples=args.samples)
-            write_image(ip, ill, **iopt)
-    progress(1.0, "done")
+    options = ReflectanceOptions(
+        args.images, linearize=lin, mask=args.mask, invert_mask=args.invert_mask, normalize=args.normalize,
+        albedo=args.albedo, percentile=args.percentile, method=args.method, min_code=args.min_code,
+        max_code=args.max_code, max_value=args.max_value,
+        corners=parse_corners(args.rectify) if args.rectify else None,
+        size=parse_size(args.size) if args.size else None, samples=args.samples, output=Path(args.output),
+        illumination_dir=args.illumination_dir, half=args.half, workers=args.workers,
+    )  # fmt: skip
+    result = run_reflectance(options, ConsoleProgress("reflectance", enabled=not args.quiet))
     if not args.quiet:
-        uncovered = int(np.count_nonzero(result.coverage == 0))
-        h, w = refl.shape[:2]
+        uncovered = int(np.count_nonzero(result.estimate.coverage == 0))
+        h, w = result.reflectance.shape[:2]
+        n_illum = len(result.written) - 1
         print(
-            f"{out_path}: {w}x{h} reflectance from {len(paths)} {'HDR' if kind == 'hdr' else 'LDR'} images "
+            f"{args.output}: {w}x{h} reflectance from {len(result.paths)} {result.kind.upper()} images "
             f"({args.method}, normalise {args.normalize}"
             + (f", albedo {args.albedo} at p{args.percentile:g}" if args.normalize in ("percentile", "white") else "")
             + f"); {uncovered} pixel(s) without a usable sample were filled; "
-            + (f"{len(illum_paths)} illumination images in {illum_dir}; " if illum_dir else "")
+            + (f"{n_illum} illumination images in {args.illumination_dir}; " if args.illumination_dir else "")
             + f"{time.perf_counter() - start:.2f} s"
         )
     return 0

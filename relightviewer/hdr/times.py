@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from relightviewer.errors import FormatError, InputError
+from relightviewer.errors import FormatError, InputError, OptionError
 
 __all__ = [
     "HdrWarning",
@@ -121,10 +121,11 @@ def times_for_files(paths, list_file=None, exif_times=None) -> np.ndarray:
     exif_times = list(exif_times) if exif_times is not None else [None] * len(paths)
     missing = [str(p) for p, t in zip(paths, exif_times) if t is None]
     if missing:
-        raise InputError(
+        raise OptionError(
             f"{missing[0]}: no exposure time in EXIF"
             + (f" (nor in {len(missing) - 1} more)" if len(missing) > 1 else "")
-            + "; give a list file with --times (lines 'name seconds')"
+            + "; give {times} (a list file, lines 'name seconds')",
+            times="the exposure times",
         )
     return np.array(exif_times, dtype=np.float64)
 

@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from relightviewer.errors import InputError
+from relightviewer.errors import InputError, OptionError
 
 __all__ = ["Linearizer", "parse_linearize", "read_response_csv", "srgb_to_linear"]
 
@@ -100,7 +100,11 @@ class Linearizer:
 
 
 def parse_linearize(spec) -> Linearizer:
-    """Build a :class:`Linearizer` from ``"none"``, ``"srgb"``, ``"gamma:G"``, a number, or a CSV path."""
+    """Build a :class:`Linearizer` from ``"none"``, ``"srgb"``, ``"gamma:G"``, a number, or a CSV path.
+
+    A bad spec raises :class:`~relightviewer.errors.OptionError` about option ``linearize``
+    (``--linearize`` on the command line, the dialog's field in the GUI).
+    """
     if spec is None:
         return Linearizer("none")
     if isinstance(spec, int | float):
@@ -118,9 +122,10 @@ def parse_linearize(spec) -> Linearizer:
         g = None
     if g is not None:
         if not (np.isfinite(g) and 0.05 <= g <= 20.0):
-            raise InputError(f"--linearize {s}: the gamma must be within 0.05..20")
+            raise OptionError(f"{{linearize}} {s}: the gamma must be within 0.05..20", linearize="linearisation")
         return Linearizer("gamma", gamma=g, source=s)
     if low.endswith(".csv") or Path(s).is_file():
         lut, depth = read_response_csv(s)
         return Linearizer("curve", lut=lut, bit_depth=depth, source=s)
-    raise InputError(f"--linearize {s!r}: use none, srgb, gamma:G (e.g. gamma:2.2) or a response curve .csv file")
+    raise OptionError(f"{{linearize}} {s!r}: use none, srgb, gamma:G (e.g. gamma:2.2) or a response curve .csv file",
+                      linearize="linearisation")

@@ -28,6 +28,9 @@ from __future__ import annotations
 import numpy as np
 import scipy.fft
 
+from relightviewer.errors import InputError, ShapeMismatchError
+from relightviewer.validate import check_array
+
 __all__ = [
     "divergence",
     "apply_laplacian",
@@ -36,14 +39,31 @@ __all__ = [
 ]
 
 
-def _check_shapes(gx: np.ndarray, gy: np.ndarray) -> tuple[int, int]:
-    if gx.ndim != 2 or gy.ndim != 2:
-        raise ValueError(f"gx and gy must be 2-D, got {gx.shape} and {gy.shape}")
+def _gradients(gx, gy) -> tuple[np.ndarray, np.ndarray]:
+    """``gx (H, W-1)`` and ``gy (H-1, W)`` as float64, checked once (shapes, dtype, NaN/inf).
+
+    Raises ShapeMismatchError (a ``ValueError``) for shapes that do not fit one grid, InputError
+    for values that are not finite real numbers (:mod:`relightviewer.validate`).
+    """
+    gx = check_array(gx, "gx", ndim=2, dtype=np.float64, allow_empty=True)
+    gy = check_array(gy, "gy", ndim=2, dtype=np.float64, allow_empty=True)
     h, w1 = gx.shape
     h1, w = gy.shape
     if h1 != h - 1 or w1 != w - 1:
-        raise ValueError(f"gx must be (H, W-1) and gy (H-1, W); got {gx.shape} and {gy.shape}")
-    return h, w
+        raise ShapeMismatchError(f"gx must be (H, W-1) and gy (H-1, W); got {gx.shape} and {gy.shape}")
+    return gx, gy
+
+
+def _weights(weights, shape: tuple[int, int], name: str) -> np.ndarray:
+    """Non-negative finite edge weights of ``shape`` (ones when None), float64."""
+    if weights is None:
+        return np.ones(shape)
+    wt = check_array(weights, name, ndim=2, dtype=np.float64, allow_empty=True)
+    if wt.shape != tuple(shape):
+        raise ShapeMismatchError(f"{name} must have the shape of the gradients, {tuple(shape)}; got {wt.shape}")
+    if np.any(wt < 0):
+        raise InputError(f"{name} must be non-negative")
+    return wt
 
 
 def divergence(gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
@@ -62,7 +82,12 @@ def divergence(gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
         Note the sign: this is minus the usual backward-difference divergence, so that
         ``apply_laplacian(r) == divergence(Dx r, Dy r)``.
     """
-    h, w = _check_shapes(gx, gy)
+    return _divergence(*_gradients(gx, gy))
+
+
+def _divergence(gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
+    """:func:`divergence` of checked gradients (no validation: the CG loop calls it)."""
+    h, w = gx.shape[0], gy.shape[1]
     out = np.zeros((h, w), dtype=np.float64)
     if w > 1:
         out[:, :-1] -= gx
@@ -86,14 +111,22 @@ def apply_laplacian(r: np.ndarray, weights_x: np.ndarray | None = None, weights_
     -------
     (H, W) float64
     """
-    r = np.asarray(r, dtype=np.float64)
+    r = check_array(r, "r", ndim=2, dtype=np.float64)
+    h, w = r.shape
+    wx = None if weights_x is None else _weights(weights_x, (h, w - 1), "weights_x")
+    wy = None if weights_y is None else _weights(weights_y, (h - 1, w), "weights_y")
+    return _apply_laplacian(r, wx, wy)
+
+
+def _apply_laplacian(r: np.ndarray, weights_x: np.ndarray | None = None, weights_y: np.ndarray | None = None):
+    """:func:`apply_laplacian` of checked arrays (no validation: the CG loop calls it)."""
     dx = np.diff(r, axis=1)
     dy = np.diff(r, axis=0)
     if weights_x is not None:
         dx *= weights_x
     if weights_y is not None:
         dy *= weights_y
-    return divergence(dx, dy)
+    return _divergence(dx, dy)
 
 
 _EIG_CACHE: dict[tuple[int, int, str], np.ndarray] = {}
@@ -183,24 +216,18 @@ def integrate_gradients(
     has weight zero is not determined at all; give such edges a small positive weight (the
     Weiss estimator uses ``1e-4`` and a zero target, i.e. a membrane fill).
     """
-    gx = np.asarray(gx, dtype=np.float64)
-    gy = np.asarray(gy, dtype=np.float64)
-    _check_shapes(gx, gy)
+    gx, gy = _gradients(gx, gy)
     if weights_x is None and weights_y is None:
-        return solve_neumann_poisson(divergence(gx, gy), workers=workers)
-    wx = np.ones_like(gx) if weights_x is None else np.asarray(weights_x, dtype=np.float64)
-    wy = np.ones_like(gy) if weights_y is None else np.asarray(weights_y, dtype=np.float64)
-    if wx.shape != gx.shape or wy.shape != gy.shape:
-        raise ValueError("weights must have the shapes of gx and gy")
-    if np.any(wx < 0) or np.any(wy < 0):
-        raise ValueError("weights must be non-negative")
-    b = divergence(wx * gx, wy * gy)
+        return solve_neumann_poisson(_divergence(gx, gy), workers=workers)
+    wx = _weights(weights_x, gx.shape, "weights_x")
+    wy = _weights(weights_y, gy.shape, "weights_y")
+    b = _divergence(wx * gx, wy * gy)
     b -= b.mean()
     bnorm = float(np.linalg.norm(b))
-    x = solve_neumann_poisson(divergence(gx, gy), workers=workers)
+    x = solve_neumann_poisson(_divergence(gx, gy), workers=workers)
     if bnorm == 0.0:
         return np.zeros_like(b)
-    r = b - apply_laplacian(x, wx, wy)
+    r = b - _apply_laplacian(x, wx, wy)
     r -= r.mean()
     # Preconditioner in float32: half the transform time, and CG only needs an approximate inverse.
     z = solve_neumann_poisson(r, workers=workers, dtype=np.float32)
@@ -209,7 +236,7 @@ def integrate_gradients(
     for _ in range(max_iter):
         if float(np.linalg.norm(r)) <= tol * bnorm:
             break
-        ap = apply_laplacian(p, wx, wy)
+        ap = _apply_laplacian(p, wx, wy)
         pap = float(np.vdot(p, ap))
         if pap <= 0.0:
             break

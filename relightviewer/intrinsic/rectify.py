@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from relightviewer.errors import InputError
+from relightviewer.errors import InputError, OptionError
 from relightviewer.progress import ProgressFn, report
 
 __all__ = [
@@ -231,30 +231,37 @@ def rectify(
 
 
 def parse_corners(text: str) -> np.ndarray:
-    """``"X1,Y1,X2,Y2,X3,Y3,X4,Y4"`` → ``(4, 2)`` float64 (top-left, top-right, bottom-right, bottom-left)."""
+    """``"X1,Y1,X2,Y2,X3,Y3,X4,Y4"`` → ``(4, 2)`` float64 (top-left, top-right, bottom-right, bottom-left).
+
+    Raises :class:`~relightviewer.errors.OptionError` about option ``corners`` (a front end names
+    it: ``--rectify`` on the command line, the dialog's field in the GUI).
+    """
     parts = [p for p in text.replace(";", ",").replace(" ", ",").split(",") if p]
     try:
         vals = [float(p) for p in parts]
     except ValueError as exc:
-        raise InputError(f"--rectify {text!r}: corners must be 8 numbers X1,Y1,...,X4,Y4") from exc
+        raise OptionError(f"{{corners}} {text!r}: corners must be 8 numbers X1,Y1,...,X4,Y4",
+                          corners="rectify corners") from exc
     if len(vals) != 8 or not all(np.isfinite(vals)):
-        raise InputError(
-            f"--rectify {text!r}: expected 8 finite numbers X1,Y1,X2,Y2,X3,Y3,X4,Y4 "
-            f"({', '.join(CORNER_ORDER)}), got {len(vals)}"
+        raise OptionError(
+            f"{{corners}} {text!r}: expected 8 finite numbers X1,Y1,X2,Y2,X3,Y3,X4,Y4 "
+            f"({', '.join(CORNER_ORDER)}), got {len(vals)}",
+            corners="rectify corners",
         )
     return np.asarray(vals, np.float64).reshape(4, 2)
 
 
 def parse_size(text: str) -> tuple[int, int]:
-    """``"WxH"`` → ``(W, H)`` (positive integers)."""
+    """``"WxH"`` → ``(W, H)`` (positive integers); errors are about option ``size``."""
     t = text.lower().replace("×", "x")
     parts = t.split("x")
     try:
         w, h = (int(p) for p in parts)
     except ValueError as exc:
-        raise InputError(f"--size {text!r}: expected WIDTHxHEIGHT, e.g. 1024x768") from exc
+        raise OptionError(f"{{size}} {text!r}: expected WIDTHxHEIGHT, e.g. 1024x768", size="texture size") from exc
     if w < 1 or h < 1 or w * h > 1 << 28:
-        raise InputError(f"--size {text!r}: width and height must be positive (and at most 2^28 pixels)")
+        raise OptionError(f"{{size}} {text!r}: width and height must be positive (and at most 2^28 pixels)",
+                          size="texture size")
     return w, h
 
 

@@ -38,7 +38,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from relightviewer.errors import InputError, ShapeMismatchError
+from relightviewer.errors import InputError, OptionError, ShapeMismatchError
 from relightviewer.probe.convert import _check_image, _cv2_remap, sample_probe
 from relightviewer.probe.rotation import rotate_directions, rotation_matrix
 from relightviewer.progress import ProgressFn, report
@@ -254,9 +254,9 @@ def detect_circle(image, threshold: float | None = None, name: str = "image", wi
         centre = lum[(xx - w / 2) ** 2 + (yy - h / 2) ** 2 < (0.3 * min(h, w)) ** 2]
         lo, hi = float(np.percentile(corners, 99)), float(np.median(centre))
         if not hi > lo:
-            raise InputError(
+            raise OptionError(
                 f"{name}: cannot find a fisheye image circle (the centre is not brighter than the corners); "
-                "give the circle (--circle CX,CY,R)"
+                "give {circle} CX,CY,R", circle="the image circle"
             )
         threshold = lo + 0.1 * (hi - lo)
     mask = lum > threshold
@@ -280,7 +280,8 @@ def detect_circle(image, threshold: float | None = None, name: str = "image", wi
     good = np.isfinite(x) & np.isfinite(y)
     x, y = x[good], y[good]
     if x.size < 8:
-        raise InputError(f"{name}: the fisheye circle fills the frame; give it (--circle CX,CY,R)")
+        raise OptionError(f"{name}: the fisheye circle fills the frame; give {{circle}} CX,CY,R",
+                          circle="the image circle")
     keep = np.ones(x.size, dtype=bool)
     cx, cy, r = _fit_circle(x, y)
     for _ in range(6):
@@ -695,9 +696,9 @@ def stitch_fisheyes(
     overlap = 2.0 * (min(front.half_fov, back.half_fov) - margin - math.pi / 2)
     band_rad = min(0.8 * overlap, math.radians(20.0)) if band is None else math.radians(band)
     if band_rad < 0 or band_rad > max(overlap, 0.0) + 1e-9:
-        raise InputError(
+        raise OptionError(
             f"blend band {math.degrees(band_rad):.1f}° is wider than the lenses' overlap "
-            f"({math.degrees(overlap):.1f}°); give a smaller --blend"
+            f"({math.degrees(overlap):.1f}°); give a smaller {{blend}}", blend="band"
         )
     if height is None:
         if front.model == "equidistant":

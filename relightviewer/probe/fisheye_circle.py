@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from relightviewer.errors import InputError
+from relightviewer.errors import InputError, OptionError
 
 __all__ = ["CircleFit", "rim_edges", "fit_circle_robust", "detect_circle_rays"]
 
@@ -306,7 +306,8 @@ def detect_circle_rays(
         except InputError as exc:
             errors.append(str(exc))
     if not fits:
-        raise InputError(f"{name}: cannot find a fisheye image circle ({errors[0]}); give it (--circle CX,CY,R)")
+        raise OptionError(f"{name}: cannot find a fisheye image circle ({errors[0]}); give {{circle}} CX,CY,R",
+                          circle="the image circle")
     confident = [f for f in fits if f.confident]
     return confident[0] if confident else max(fits, key=lambda f: f.inliers * f.coverage)
 

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from relightviewer.errors import InputError, ShapeMismatchError
+from relightviewer.errors import InputError, OptionError, ShapeMismatchError
 from relightviewer.progress import ProgressFn
 
 __all__ = ["merge_fisheye_exposures", "merge_dual_exposures"]
@@ -53,7 +53,8 @@ def _exif_times(images):
         else:
             times.append(read_ldr(im).exposure_time)
     if any(t is None for t in times):
-        raise InputError("exposure times are needed for an HDR merge: give --times (the files carry no EXIF times)")
+        raise OptionError("exposure times are needed for an HDR merge: give {times} (the files carry no EXIF times)",
+                          times="them")
     return times
 
 

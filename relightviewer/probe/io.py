@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from relightviewer.errors import FormatError, InputError, ShapeMismatchError
+from relightviewer.errors import FormatError, InputError, OptionError, ShapeMismatchError
 from relightviewer.imageio import read_image_info, write_image
 from relightviewer.probe.convert import LAYOUTS, layout_size
 from relightviewer.probe.layouts import FACE_FILE_SUFFIXES
@@ -124,13 +124,13 @@ def detect_layout(shape: tuple[int, ...], info: dict | None = None, path=None) -
             return "mirrorball"
         if any(k in name for k in _ANGULAR_WORDS):
             return "angular"
-        raise InputError(
+        raise OptionError(
             f"{where}a square {w}×{h} image is either an angular map or a mirror ball; "
-            "say which (--from angular or --from mirrorball)"
+            "say which: set {layout} to angular or mirrorball", layout="the layout"
         )
-    raise InputError(
+    raise OptionError(
         f"{where}cannot tell the probe layout of a {w}×{h} image (lat-long is 2:1, strip 1:6, "
-        "cross-h 4:3, cross-v 3:4, angular/mirrorball 1:1); give it (--from LAYOUT)"
+        "cross-h 4:3, cross-v 3:4, angular/mirrorball 1:1); set {layout}", layout="the layout"
     )
 
 

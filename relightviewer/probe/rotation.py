@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from relightviewer.errors import InputError
+from relightviewer.errors import OptionError
 
 __all__ = ["rotation_matrix", "parse_rotation", "rotation_angles", "rotate_directions"]
 
@@ -37,16 +37,22 @@ def rotation_angles(matrix: np.ndarray) -> tuple[float, float, float]:
 
 
 def parse_rotation(text: str) -> tuple[float, float, float]:
-    """Parse ``"YAW,PITCH,ROLL"`` (degrees; missing trailing values are 0) for the CLI."""
+    """Parse ``"YAW,PITCH,ROLL"`` (degrees; missing trailing values are 0).
+
+    Errors are :class:`~relightviewer.errors.OptionError` about option ``rotation`` (a front end
+    names it: ``--rotate`` on the command line).
+    """
     parts = [p.strip() for p in str(text).split(",")]
     if not 1 <= len(parts) <= 3:
-        raise InputError(f"--rotate {text!r}: give YAW[,PITCH[,ROLL]] in degrees, e.g. --rotate 90,0,0")
+        raise OptionError(f"{{rotation}} {text!r}: give YAW[,PITCH[,ROLL]] in degrees, e.g. 90,0,0",
+                          rotation="rotation")
     try:
         values = [float(p) for p in parts]
     except ValueError as exc:
-        raise InputError(f"--rotate {text!r}: not a number ({exc}); give e.g. --rotate 90,0,0") from exc
+        raise OptionError(f"{{rotation}} {text!r}: not a number ({exc}); give e.g. 90,0,0",
+                          rotation="rotation") from exc
     if not all(np.isfinite(values)):
-        raise InputError(f"--rotate {text!r}: angles must be finite")
+        raise OptionError(f"{{rotation}} {text!r}: angles must be finite", rotation="rotation")
     values += [0.0] * (3 - len(values))
     return values[0], values[1], values[2]
 

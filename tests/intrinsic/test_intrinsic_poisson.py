@@ -5,6 +5,7 @@ import pytest
 import scipy.sparse as sp
 import scipy.sparse.linalg as spl
 
+from relightviewer.errors import InputError
 from relightviewer.intrinsic.poisson import apply_laplacian, divergence, integrate_gradients, solve_neumann_poisson
 
 
@@ -78,7 +79,31 @@ def test_divergence_is_the_adjoint_of_the_differences():
 
 
 def test_bad_shapes_raise():
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"gx must be \(H, W-1\) and gy \(H-1, W\)"):
         integrate_gradients(np.zeros((5, 5)), np.zeros((4, 5)))
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="weights_x must be non-negative"):
         integrate_gradients(np.zeros((5, 4)), np.zeros((4, 5)), -np.ones((5, 4)), np.ones((4, 5)))
+    with pytest.raises(ValueError, match="weights_y must have the shape of the gradients"):
+        integrate_gradients(np.zeros((5, 4)), np.zeros((4, 5)), np.ones((5, 4)), np.ones((5, 4)))
+    with pytest.raises(ValueError, match="gy must be a 2-D array"):
+        divergence(np.zeros((5, 4)), np.zeros(20))
+
+
+def test_non_finite_gradients_are_refused_not_spread_over_the_image():
+    gx, gy = np.zeros((5, 4)), np.zeros((4, 5))
+    gy[1, 2] = np.nan
+    with pytest.raises(InputError, match=r"gy: 1 non-finite value \(NaN or inf\)"):
+        integrate_gradients(gx, gy)
+    wx = np.ones((5, 4))
+    wx[0, 0] = np.inf
+    with pytest.raises(InputError, match="weights_x: 1 non-finite value"):
+        integrate_gradients(gx, np.zeros((4, 5)), wx, None)
+    with pytest.raises(InputError, match="gx must hold real numbers"):
+        divergence(gx.astype(complex), np.zeros((4, 5)))
+
+
+def test_integer_gradients_are_values():
+    gx = np.ones((3, 4), np.int32)
+    gy = np.zeros((2, 5), np.int64)
+    r = integrate_gradients(gx, gy)
+    np.testing.assert_allclose(np.diff(r, axis=1), 1.0, atol=1e-12)

@@ -1,0 +1,99 @@
+"""Change a light probe's layout, size and orientation (``probe convert`` on the command line,
+*Convert probe* in the GUI)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from relightviewer.progress import ProgressFn
+from relightviewer.tasks._common import as_path, check_choice, check_int, check_output_folder, check_tuple, set_field
+
+__all__ = ["LAYOUTS", "ConvertOptions", "ConvertTaskResult", "read_latlong", "run_convert"]
+
+#: Probe layouts of files (``faces``: six files NAME_px ... NAME_nz).
+LAYOUTS = ("latlong", "angular", "mirrorball", "cross-h", "cross-v", "strip", "faces")
+
+
+@dataclass(frozen=True)
+class ConvertOptions:
+    """Options of :func:`run_convert`.
+
+    Attributes
+    ----------
+    input : Path
+        A probe file, a six-face folder, or a face pattern with ``{face}``.
+    to : str
+        Output layout, one of :data:`LAYOUTS`.
+    layout : str, optional
+        The input's layout; detected (envmap attribute, aspect ratio, name) when None.
+    size : int, optional
+        Output size: lat-long height, cube face side or disk side (default: about the input's).
+    rotation : (yaw, pitch, roll), optional
+        Degrees: yaw about +Y, pitch about +X, roll about +Z.
+    output : Path, optional
+        The file to write (``faces``: NAME.ext → NAME_px.ext ...); None: only return the probe.
+    half : bool
+        Write .exr as float16.
+    """
+
+    input: Path
+    to: str = "latlong"
+    layout: str | None = None
+    size: int | None = None
+    rotation: tuple[float, float, float] | None = None
+    output: Path | None = None
+    half: bool = False
+
+    def __post_init__(self):
+        set_field(self, "input", as_path(self.input))
+        set_field(self, "output", as_path(self.output))
+        check_choice(self.to, LAYOUTS, "to", "output layout")
+        if self.layout is not None:
+            check_choice(self.layout, LAYOUTS, "layout", "input layout")
+        check_int(self.size, "size", "size", minimum=1, optional=True, problem="must be a positive number of pixels")
+        set_field(self, "rotation", check_tuple(self.rotation, 3, "rotation", "rotation",
+                                                what="angles YAW,PITCH,ROLL"))
+
+
+@dataclass
+class ConvertTaskResult:
+    """What :func:`run_convert` produced: ``image`` in layout ``to`` (float32; ``(6, N, N, 3)``
+    for faces), the input's ``layout`` (as given or detected) and the files ``written``."""
+
+    image: np.ndarray
+    layout: str
+    to: str
+    written: list[Path] = field(default_factory=list)
+
+
+def read_latlong(path, layout: str | None = None, progress: ProgressFn | None = None) -> tuple[np.ndarray, str]:
+    """A probe file as a lat-long ``(H, 2H, 3)`` float32 array and the layout it was in."""
+    from relightviewer.probe.convert import convert_probe
+    from relightviewer.probe.io import read_probe
+
+    image, found = read_probe(path, layout)
+    if found == "latlong":
+        return np.asarray(image, dtype=np.float32), found
+    return convert_probe(image, found, "latlong", progress=progress), found
+
+
+def run_convert(options: ConvertOptions, progress: ProgressFn | None = None) -> ConvertTaskResult:
+    """Read the probe, convert it (area-correct resampling, rotation) and write it when asked."""
+    from relightviewer.imageio import check_outputs
+    from relightviewer.probe.convert import convert_probe
+    from relightviewer.probe.io import face_paths, probe_input_paths, read_probe, write_probe
+
+    image, src = read_probe(options.input, options.layout)
+    written = []
+    if options.output is not None:
+        outputs = face_paths(options.output) if options.to == "faces" else [options.output]
+        check_outputs(outputs, probe_input_paths(options.input))
+        check_output_folder(options.output)
+    out = convert_probe(image, src, options.to, size=options.size, rotation=options.rotation, progress=progress)
+    if options.output is not None:
+        half = options.half and options.output.suffix.lower() == ".exr"
+        written = write_probe(options.output, out, options.to, **({"half": True} if half else {}))
+    return ConvertTaskResult(out, src, options.to, list(written))

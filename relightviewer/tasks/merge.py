@@ -1,0 +1,265 @@
+"""HDR from a bracket: recover the camera response (``hdr response``) and merge the exposures
+into a radiance map (``hdr merge`` on the command line, *Merge exposures* in the GUI)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from relightviewer.errors import InputError, OptionError
+from relightviewer.progress import ProgressFn, report, sub_range
+from relightviewer.tasks._common import (
+    as_path,
+    as_paths,
+    check_choice,
+    check_int,
+    check_number,
+    check_output_folder,
+    check_tuple,
+    set_field,
+)
+
+__all__ = ["METHODS", "WEIGHTS", "BracketOptions", "ResponseOptions", "MergeOptions", "ResponseTaskResult",
+           "MergeTaskResult", "read_bracket", "run_response", "run_merge"]
+
+#: Response recovery and merge methods.
+METHODS = ("debevec1997", "robertson2003")
+#: Merge weightings (``None``: the method's default).
+WEIGHTS = ("noise", "hat", "gaussian", "uniform")
+
+
+@dataclass(frozen=True)
+class BracketOptions:
+    """The bracket and how the response is fitted to it (shared by response and merge).
+
+    Attributes
+    ----------
+    images : tuple of Path
+        The bracketed LDR exposures (8- or 16-bit), at least two.
+    times : Path, tuple of float or None
+        An exposure list file (``name seconds`` lines), the exposure time of each image in
+        seconds, or None to read them from EXIF.
+    method : {"debevec1997", "robertson2003"}
+    mask : Path, optional
+        An image of the same size; its non-black pixels are never sampled.
+    exclude_color : (3,) int, optional
+        Codes never sampled (e.g. ``(0, 0, 255)`` borders).
+    grey_patch : (4,) int, optional
+        ``(x0, y0, x1, y1)``: a pixel box of a grey object for the colour balance.
+    samples : int
+        Pixels sampled for the response fit (>= 10).
+    smoothness : float, optional
+        Debevec's smoothness lambda (>= 0; default :data:`~relightviewer.hdr.debevec1997.DEFAULT_SMOOTHNESS`).
+    bins : int
+        Code bins for 16-bit input (a power of two, checked by the fit).
+    align : bool
+        Align hand-held exposures first (Ward 2003, translation).
+    """
+
+    images: tuple[Path, ...]
+    times: Path | tuple[float, ...] | None = None
+    method: str = "debevec1997"
+    mask: Path | None = None
+    exclude_color: tuple[int, int, int] | None = None
+    grey_patch: tuple[int, int, int, int] | None = None
+    samples: int = 4096
+    smoothness: float | None = None
+    bins: int = 256
+    align: bool = False
+
+    def __post_init__(self):
+        set_field(self, "images", as_paths(self.images))
+        if len(self.images) < 2:
+            where = f"{self.images[0]}: " if self.images else ""
+            got = ("none", "one")[len(self.images)]
+            raise InputError(f"{where}an HDR merge needs at least two exposures, got {got}")
+        if isinstance(self.times, str | Path):
+            set_field(self, "times", Path(self.times))
+            if not self.times.is_file():
+                raise InputError(f"{self.times}: no such exposure list file")
+        elif self.times is not None:
+            times = check_tuple(self.times, len(self.images), "times", "exposure times", what="seconds")
+            if min(times) <= 0:
+                raise OptionError("{times}: exposure times must be positive seconds", times="exposure times")
+            set_field(self, "times", times)
+        check_choice(self.method, METHODS, "method", "method")
+        set_field(self, "mask", as_path(self.mask))
+        set_field(self, "exclude_color", check_tuple(self.exclude_color, 3, "exclude_color", "excluded colour",
+                                                     kind=int, what="integer codes R,G,B"))
+        set_field(self, "grey_patch", check_tuple(self.grey_patch, 4, "grey_patch", "grey patch", kind=int,
+                                                  what="integer pixel coordinates X0,Y0,X1,Y1"))
+        check_int(self.samples, "samples", "samples", minimum=10, problem="must be at least 10")
+        check_number(self.smoothness, "smoothness", "smoothness", minimum=0.0, optional=True,
+                     problem="must be zero or positive")
+        check_int(self.bins, "bins", "code bins", minimum=2, problem="must be a power of two")
+
+    def fit_options(self) -> dict:
+        """Keyword options of the response fit (``n_samples``, ``smoothness``, ``n_bins``)."""
+        from relightviewer.hdr.debevec1997 import DEFAULT_SMOOTHNESS
+
+        smoothness = DEFAULT_SMOOTHNESS if self.smoothness is None else self.smoothness
+        return {"n_samples": self.samples, "smoothness": smoothness, "n_bins": self.bins}
+
+    def inputs(self) -> list[Path]:
+        """Every file the task reads (for :func:`~relightviewer.imageio.check_outputs`)."""
+        return [*self.images, *(p for p in (self.times, self.mask) if isinstance(p, Path))]
+
+
+@dataclass(frozen=True)
+class ResponseOptions(BracketOptions):
+    """Options of :func:`run_response`: the bracket, the curve's CSV file and an optional plot."""
+
+    output: Path | None = None
+    plot: Path | None = None
+
+    def __post_init__(self):
+        super().__post_init__()
+        set_field(self, "output", as_path(self.output))
+        set_field(self, "plot", as_path(self.plot))
+        if self.output is not None and self.output.suffix.lower() != ".csv":
+            raise InputError(f"{self.output}: the response curve is written as .csv")
+        if self.plot is not None and self.plot.suffix.lower() != ".png":
+            raise InputError(f"{self.plot}: the plot is written as .png")
+
+
+@dataclass(frozen=True)
+class MergeOptions(BracketOptions):
+    """Options of :func:`run_merge`.
+
+    Attributes
+    ----------
+    response : Path, optional
+        A response curve CSV to use instead of recovering one.
+    weights : {"noise", "hat", "gaussian", "uniform"}, optional
+        Merge weighting (default: noise for debevec1997, gaussian for robertson2003).
+    output : Path, optional
+        The radiance map to write (.hdr or .exr); None: only return it.
+    save_response : Path, optional
+        Also save the recovered curve (CSV); not with ``response``.
+    """
+
+    response: Path | None = None
+    weights: str | None = None
+    output: Path | None = None
+    save_response: Path | None = None
+
+    def __post_init__(self):
+        super().__post_init__()
+        for name in ("response", "output", "save_response"):
+            set_field(self, name, as_path(getattr(self, name)))
+        if self.weights is not None:
+            check_choice(self.weights, WEIGHTS, "weights", "weights")
+        if self.output is not None and self.output.suffix.lower() not in (".hdr", ".pic", ".exr"):
+            raise InputError(f"{self.output}: write the radiance map as .hdr or .exr, "
+                             f"not {self.output.suffix.lower() or 'no suffix'}")  # fmt: skip
+        if self.save_response is not None and self.save_response.suffix.lower() != ".csv":
+            raise InputError(f"{self.save_response}: the response curve is written as .csv")
+        if self.response is not None and self.save_response is not None:
+            raise OptionError("{save_response} saves a recovered curve; it cannot be combined with {response}",
+                              save_response="saving the response", response="a given response curve")
+
+    def inputs(self) -> list[Path]:
+        return [*super().inputs(), *([self.response] if self.response is not None else [])]
+
+
+@dataclass
+class ResponseTaskResult:
+    """What :func:`run_response` produced: the curve and the files written."""
+
+    curve: object  # relightviewer.hdr.ResponseCurve
+    written: list[Path] = field(default_factory=list)
+
+
+@dataclass
+class MergeTaskResult:
+    """What :func:`run_merge` produced.
+
+    merge : :class:`relightviewer.hdr.MergeResult` (``radiance`` (H, W, 3) float32, the curve, counts)
+    written : the files written (the radiance map, the saved curve)
+    """
+
+    merge: object  # relightviewer.hdr.MergeResult
+    written: list[Path] = field(default_factory=list)
+
+    @property
+    def radiance(self) -> np.ndarray:
+        """(H, W, 3) float32 relative linear radiance."""
+        return self.merge.radiance
+
+
+def read_bracket(options: BracketOptions, progress: ProgressFn | None = None):
+    """Read the exposures, their times and the mask: ``(stack, mask)``.
+
+    ``stack`` is an :class:`~relightviewer.hdr.stack.ExposureStack`; ``mask`` is ``(H, W)`` bool
+    (True = never sampled) or None.
+    """
+    from relightviewer.errors import ShapeMismatchError
+    from relightviewer.hdr import as_stack, times_for_files
+    from relightviewer.imageio import read_image, read_ldr
+
+    images = []
+    for k, p in enumerate(options.images):
+        report(progress, k / len(options.images), f"reading {p.name}")
+        images.append(read_ldr(p))
+    if isinstance(options.times, Path) or options.times is None:
+        times = times_for_files(options.images, options.times, [im.exposure_time for im in images])
+    else:
+        times = np.asarray(options.times, dtype=np.float64)
+    stack = as_stack(images, times, names=[str(p) for p in options.images])
+    mask = None
+    if options.mask is not None:
+        m = read_image(options.mask)
+        if m.shape[:2] != stack.shape:
+            raise ShapeMismatchError(f"{options.mask}: mask is {m.shape[1]}x{m.shape[0]} but the images are "
+                                     f"{stack.shape[1]}x{stack.shape[0]}")  # fmt: skip
+        mask = np.max(m, axis=2) > 0.5
+    report(progress, 1.0, "read")
+    return stack, mask
+
+
+def run_response(options: ResponseOptions, progress: ProgressFn | None = None) -> ResponseTaskResult:
+    """Recover the camera response of the bracket; write its CSV (and plot) when asked."""
+    from relightviewer.hdr import plot_response, recover_response, save_response_csv
+    from relightviewer.imageio import check_outputs
+
+    check_outputs([options.output, options.plot], options.inputs())
+    check_output_folder(options.output)
+    stack, mask = read_bracket(options, sub_range(progress, 0.0, 0.2))
+    curve = recover_response(stack, method=options.method, mask=mask, exclude_color=options.exclude_color,
+                             grey_patch=options.grey_patch, align=options.align,
+                             progress=sub_range(progress, 0.2, 1.0), **options.fit_options())  # fmt: skip
+    written = []
+    if options.output is not None:
+        save_response_csv(options.output, curve)
+        written.append(options.output)
+    if options.plot is not None:
+        plot_response(options.plot, curve)
+        written.append(options.plot)
+    return ResponseTaskResult(curve, written)
+
+
+def run_merge(options: MergeOptions, progress: ProgressFn | None = None) -> MergeTaskResult:
+    """Merge the bracket into a radiance map (recovering the response unless one is given);
+    write it, and the recovered curve, when asked.  Progress: reading 0–0.2, merge 0.2–0.95."""
+    from relightviewer.hdr import load_response_csv, merge_exposures, save_response_csv
+    from relightviewer.imageio import check_outputs, write_image
+
+    check_outputs([options.output, options.save_response], options.inputs())
+    check_output_folder(options.output)
+    response = load_response_csv(options.response) if options.response is not None else None
+    stack, mask = read_bracket(options, sub_range(progress, 0.0, 0.2))
+    fit = options.fit_options() if response is None else {}
+    result = merge_exposures(stack, method=options.method, response=response, weights=options.weights,
+                             align=options.align, mask=mask, exclude_color=options.exclude_color,
+                             grey_patch=options.grey_patch, progress=sub_range(progress, 0.2, 0.95), **fit)
+    written = []
+    if options.output is not None:
+        write_image(options.output, result.radiance)
+        written.append(options.output)
+    if options.save_response is not None:
+        save_response_csv(options.save_response, result.response)
+        written.append(options.save_response)
+    report(progress, 1.0, "written" if written else "merged")
+    return MergeTaskResult(result, written)
