@@ -45,6 +45,7 @@ import numpy as np
 from relightviewer.errors import InputError, ShapeMismatchError
 from relightviewer.intrinsic.poisson import integrate_gradients
 from relightviewer.progress import ProgressFn, report
+from relightviewer.validate import real_array
 
 __all__ = [
     "NORMALIZATIONS",
@@ -127,8 +128,7 @@ def as_image_list(images) -> list[np.ndarray]:
     for i, a in enumerate(out):
         if a.shape != shape:
             raise ShapeMismatchError(f"image {i} has shape {a.shape}, image 0 has {shape}: all must match")
-        if a.dtype.kind not in "uif":
-            raise InputError(f"image {i}: dtype {a.dtype} is not a real number type")
+        real_array(a, f"image {i}")  # the dtype policy of relightviewer.validate (no copy)
     if shape[0] < 1 or shape[1] < 1 or shape[2] < 1:
         raise InputError(f"images are empty (shape {shape})")
     return out

@@ -212,6 +212,8 @@ def test_errors():
     bad[1, 2, 3, 0] = np.nan
     with pytest.raises(InputError, match="image 1"):
         estimate_reflectance(bad)
+    with pytest.raises(InputError, match=r"image 2 must hold real numbers \(float or integer\), not bool"):
+        estimate_reflectance([good[0], good[1], good[2] > 0])
     with pytest.raises(InputError, match="no usable pixel"):
         estimate_reflectance(np.zeros((3, 8, 8, 3), np.float32))
     with pytest.raises(InputError):
