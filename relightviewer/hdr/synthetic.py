@@ -24,6 +24,7 @@ import numpy as np
 
 from relightviewer.errors import InputError
 from relightviewer.hdr.response import ResponseCurve
+from relightviewer.validate import check_image
 
 __all__ = [
     "CURVES",
@@ -150,11 +151,9 @@ def make_stack(
     SyntheticStack
     """
     f = _curve(curve)[0]
-    rad = np.asarray(radiance, dtype=np.float64)
-    if rad.ndim != 3 or rad.shape[2] != 3:
-        raise InputError(f"radiance must be (H, W, 3), got {rad.shape}")
-    if not np.all(np.isfinite(rad)) or np.any(rad < 0):
-        raise InputError("radiance must be finite and non-negative")
+    rad = check_image(radiance, "radiance", dtype=np.float64)
+    if np.any(rad < 0):
+        raise InputError("radiance must be non-negative")
     if bit_depth not in (8, 16):
         raise InputError(f"bit depth must be 8 or 16, got {bit_depth}")
     t = np.asarray(times, dtype=np.float64).reshape(-1)

@@ -237,6 +237,15 @@ def test_bad_input_errors(radiance):
         merge_exposures(c, [0.1, 0.2, 0.4], method="mitsunaga")
     with pytest.raises(ShapeMismatchError, match="16-bit"):
         merge_exposures(c, [0.1, 0.2, 0.4], response=true_response("gamma", 16))
+    # the synthetic camera takes radiance under the one array policy (relightviewer.validate)
+    bad = np.array(radiance, np.float64)
+    bad[0, 0, 1] = np.nan
+    with pytest.raises(InputError, match=r"radiance: 1 non-finite value \(NaN or inf\)"):
+        make_stack(bad, [0.1, 0.2])
+    with pytest.raises(InputError, match="radiance must be non-negative"):
+        make_stack(-np.ones((4, 4, 3)), [0.1, 0.2])
+    with pytest.raises(ShapeMismatchError, match=r"radiance must be an \(H, W, 3\) image"):
+        make_stack(np.ones((4, 4)), [0.1, 0.2])
 
 
 def test_wrong_time_order_warns(radiance):
