@@ -461,7 +461,9 @@ def program_uniforms(name: str, defines: Mapping[str, object] | None = None) -> 
 
 def file_uniforms(name: str, root: Path | None = None) -> frozenset[str]:
     """Every uniform name declared anywhere in ``shaders/<name>`` and its includes, whatever
-    the defines (conditionals ignored): the union over all its variants."""
+    the defines (conditionals ignored): a superset of the union over its reachable variants
+    (e.g. ``background.glsl`` lists the shadow uniforms of ``include/sun.glsl``), for
+    :class:`UniformWriter`'s ``other_variants``; still no misspelt name is in it."""
     if root is None:
         from relightviewer.resources import shader_dir
 
