@@ -19,6 +19,7 @@ import numpy as np
 
 from relightviewer.errors import FormatError, InputError
 from relightviewer.scene.model import MATERIAL_TYPES, Material, Part, ProbeSource, Scene, TextureSet, default_material
+from relightviewer.validate import check_image
 
 __all__ = [
     "load_scene",
@@ -195,7 +196,7 @@ def load_model(
         raise InputError(f"{path}: not a model file this viewer reads (suffixes: {', '.join(MODEL_SUFFIXES)})")
     parts = _trimesh_parts(path, _read_trimesh(path))
     if texture is not None:
-        tex = load_texture(texture) if not isinstance(texture, np.ndarray) else np.asarray(texture, dtype=np.float32)
+        tex = load_texture(texture) if not isinstance(texture, np.ndarray) else check_image(texture, "texture")
         for p in parts:
             p.texture = tex
     if material is not None:

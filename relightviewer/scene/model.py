@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from relightviewer.validate import check_array
+
 __all__ = ["MATERIAL_TYPES", "Material", "Part", "TextureSet", "ProbeSource", "Scene", "default_material"]
 
 #: Material types the renderer has shader variants for.
@@ -136,10 +138,11 @@ class Part:
     focus: bool = True
 
     def __post_init__(self) -> None:
-        self.positions = np.ascontiguousarray(self.positions, dtype=np.float32).reshape(-1, 3)
+        # vertex data: relightviewer.validate's dtype and NaN/inf policy, once per array
+        self.positions = self._vertices(self.positions, "positions", 3)
         n = len(self.positions)
-        self.normals = np.ascontiguousarray(self.normals, dtype=np.float32).reshape(-1, 3)
-        self.uvs = np.ascontiguousarray(self.uvs, dtype=np.float32).reshape(-1, 2)
+        self.normals = self._vertices(self.normals, "normals", 3)
+        self.uvs = self._vertices(self.uvs, "uvs", 2)
         self.indices = np.ascontiguousarray(self.indices, dtype=np.uint32).reshape(-1, 3)
         if len(self.normals) != n or len(self.uvs) != n:
             raise ValueError(
@@ -147,8 +150,11 @@ class Part:
             )
         if self.indices.size and int(self.indices.max()) >= n:
             raise ValueError(f"part {self.name!r}: face index {int(self.indices.max())} out of range ({n} vertices)")
-        if not (np.isfinite(self.positions).all() and np.isfinite(self.normals).all() and np.isfinite(self.uvs).all()):
-            raise ValueError(f"part {self.name!r}: non-finite vertex data")
+
+    def _vertices(self, values, what: str, width: int) -> np.ndarray:
+        """``(N, width)`` float32, C-contiguous; InputError (a ValueError) for NaN/inf or non-numbers."""
+        arr = check_array(values, f"part {self.name!r} {what}", dtype=np.float32, allow_empty=True)
+        return np.ascontiguousarray(arr).reshape(-1, width)
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Axis-aligned bounds ``(min (3,), max (3,))`` float64."""

@@ -87,6 +87,18 @@ def test_generated_glb_with_texture(tmp_path):
     np.testing.assert_allclose(hi - lo, [4.0, 2.0, 8.0], rtol=1e-5)  # scaled 2x, shape kept
 
 
+def test_an_array_texture_is_checked_once_by_the_array_policy(tmp_path):
+    path = tmp_path / "box.glb"
+    _textured_box_glb(path)
+    rgba = np.full((4, 4, 4), 0.5, np.float16)
+    scene = load_model(path, texture=rgba)
+    tex = scene.parts[0].texture
+    assert tex.shape == (4, 4, 3) and tex.dtype == np.float32  # alpha dropped, float16 promoted
+    rgba[1, 1, 0] = np.nan
+    with pytest.raises(InputError, match=r"texture: 1 non-finite value \(NaN or inf\)"):
+        load_model(path, texture=rgba)
+
+
 def test_generated_ply_and_z_up(tmp_path):
     path = tmp_path / "cyl.ply"
     cyl = trimesh.creation.cylinder(radius=1.0, height=6.0)  # along +Z
@@ -242,6 +254,12 @@ def test_part_and_material_validation():
         Material("m", "glossy", roughness=2.0)
     with pytest.raises(ValueError, match="ior"):
         Material("m", "glass", ior=0.5)
+    bad = np.zeros((3, 3))
+    bad[1, 2] = np.inf
+    with pytest.raises(ValueError, match=r"part 'p' normals: 1 non-finite value \(NaN or inf\)"):
+        Part("p", np.zeros((3, 3)), bad, np.zeros((3, 2)), [[0, 1, 2]])
+    with pytest.raises(ValueError, match="part 'p' uvs must hold real numbers"):
+        Part("p", np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 2), bool), [[0, 1, 2]])
 
 
 def test_ground_parts_are_not_framed(tmp_path):
