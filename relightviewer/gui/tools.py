@@ -1,9 +1,14 @@
-"""The Tools menu: the offline modules behind a form, run as background jobs.
+"""The Tools menu: the offline tasks behind a form, run as background jobs.
 
-Each :class:`Tool` names the offline function it calls (imported only when it runs, so a
-module that is not installed/built yet makes its menu entry disabled with the reason instead
-of breaking the viewer), the fields of its dialog, and what its result becomes in the scene:
-a probe (added to the probe switch) or one slot of the wall texture set.
+Each :class:`Tool` is a dialog in front of one task of :mod:`relightviewer.tasks` (the same
+pipeline the command line runs): its fields are parsed into the task's options, the task runs
+in a worker thread, and its result becomes part of the scene: a probe (added to the probe
+switch) or one slot of the wall texture set.  A tool also names the core function its task
+needs; that module is imported only to check it, so a module that is missing or fails to import
+makes the menu entry disabled with the reason instead of breaking the viewer.
+
+Errors about an option (:class:`~relightviewer.errors.OptionError`) are worded with the
+dialog's field labels, never with command-line flags.
 
 No GL or ImGui here; tools are tested without a window.
 """
@@ -13,7 +18,6 @@ from __future__ import annotations
 import glob
 import importlib
 import importlib.util
-import inspect
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from relightviewer.errors import InputError
+from relightviewer.errors import InputError, OptionError
 
 __all__ = ["Field", "Tool", "ToolResult", "TOOLS", "get_tool", "available_tools", "expand_paths"]
 
@@ -42,7 +46,8 @@ class Field:
     choices: tuple[str, ...] = ()
     help: str = ""
     required: bool = True
-    #: optional check/convert of a non-empty ``text`` value (raises :class:`InputError`)
+    #: optional parser of a non-empty ``text`` value into the task's typed value (raises
+    #: :class:`InputError`); the parsed value replaces the text, an empty text becomes None
     validate: Callable[[str], Any] | None = None
 
 
@@ -57,8 +62,6 @@ class ToolResult:
     saved: Path | None = None
     #: a diffuse (irradiance) probe the scene should light with, for ``probe`` results
     diffuse: np.ndarray | None = None
-    #: what to write to the output file when it is not ``image``
-    save: np.ndarray | None = None
     #: the result before rectification, in the photos' frame (the reflectance tool), so the
     #: corner picker can rectify it again with other corners
     source: np.ndarray | None = None
@@ -68,8 +71,10 @@ class ToolResult:
 class Tool:
     """A Tools-menu entry.
 
-    ``module``/``function`` name the offline front door; ``call(fn, params, progress)`` adapts
-    the dialog's parsed values to it and returns a :class:`ToolResult`.
+    ``module``/``function`` name the core function the tool's task needs (checked by
+    :meth:`availability`); ``options(params)`` builds the task's options from the parsed dialog
+    values (so :meth:`parse` reports bad combinations before the job starts) and
+    ``call(params, progress)`` runs the task and returns a :class:`ToolResult`.
     """
 
     key: str
@@ -77,12 +82,13 @@ class Tool:
     module: str
     function: str
     fields: list[Field]
-    call: Callable[[Callable, dict, Callable], ToolResult]
+    call: Callable[[dict, Callable], ToolResult]
     description: str = ""
     alternatives: list[tuple[str, str]] = field(default_factory=list)
+    options: Callable[[dict], Any] | None = None
 
     def resolve(self) -> Callable:
-        """The offline function; raises :class:`InputError` saying what is missing."""
+        """The core function; raises :class:`InputError` saying what is missing."""
         for module, function in [(self.module, self.function), *self.alternatives]:
             try:
                 spec = importlib.util.find_spec(module)
@@ -109,6 +115,13 @@ class Tool:
 
     def defaults(self) -> dict:
         return {f.name: f.default for f in self.fields}
+
+    def field_labels(self) -> dict[str, str]:
+        """``{field name: label}``: how this dialog names an option in a message."""
+        return {f.name: f.label.removesuffix(" (optional)") for f in self.fields}
+
+    def _option_message(self, exc: OptionError) -> InputError:
+        return InputError(f"{self.label}: {exc.worded(self.field_labels())}")
 
     def parse(self, values: dict) -> dict:
         """Check and convert the dialog's values; raises :class:`InputError` naming the field."""
@@ -149,34 +162,38 @@ class Tool:
             else:
                 if f.required and not text:
                     raise InputError(f"{self.label}: {f.label} is required")
-                if f.validate is not None and text:
-                    try:
-                        f.validate(text)
-                    except InputError as exc:
-                        raise InputError(f"{self.label}: {f.label}: {exc}") from None
-                out[f.name] = text
+                if f.validate is None:
+                    out[f.name] = text
+                    continue
+                try:
+                    out[f.name] = f.validate(text) if text else None
+                except OptionError as exc:
+                    raise self._option_message(exc) from None
+                except InputError as exc:
+                    raise InputError(f"{self.label}: {f.label}: {exc}") from None
+        if self.options is not None:
+            try:
+                self.options(out)
+            except OptionError as exc:
+                raise self._option_message(exc) from None
+            except InputError as exc:
+                raise InputError(f"{self.label}: {exc}") from None
         return out
 
     def run(self, params: dict, progress) -> ToolResult:
-        """Run in a worker thread: resolve the function, call it, save the result if asked."""
-        fn = self.resolve()
-        result = self.call(fn, params, progress)
+        """Run in a worker thread: check the core module is there, run the task (which saves
+        the result when the dialog named an output file)."""
+        self.resolve()
+        try:
+            result = self.call(params, progress)
+        except OptionError as exc:
+            raise self._option_message(exc) from None
         image = np.asarray(result.image, dtype=np.float32)
         if image.ndim != 3 or image.shape[-1] != 3:
             raise InputError(f"{self.label}: produced an array of shape {image.shape}, not (H, W, 3)")
         if not np.isfinite(image).all():
             raise InputError(f"{self.label}: the result has non-finite values")
         result.image = image
-        out = params.get("output")
-        if out is not None:
-            from relightviewer.imageio import check_outputs, write_image
-
-            given = [params[f.name] for f in self.fields if f.kind in ("path", "paths")]
-            inputs = [v for v in given if isinstance(v, Path)]
-            inputs += [p for v in given if isinstance(v, list) for p in v]
-            check_outputs([out], inputs)
-            write_image(out, np.asarray(result.save if result.save is not None else image, dtype=np.float32))
-            result.saved = out
         return result
 
 
@@ -199,170 +216,115 @@ def expand_paths(text: str) -> list[Path]:
     return files
 
 
-def _accepts(fn: Callable, name: str) -> bool:
-    try:
-        params = inspect.signature(fn).parameters
-    except (TypeError, ValueError):
-        return False
-    return name in params or any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
-
-
-def _with_progress(fn: Callable, progress, *args, **kwargs):
-    """Call ``fn`` passing ``progress=`` when it takes one (every long offline function should)."""
-    if _accepts(fn, "progress"):
-        kwargs["progress"] = progress
-    return fn(*args, **kwargs)
-
-
-def _image_of(result) -> np.ndarray:
-    """The (H, W, 3) image in an offline function's return value (an array, or an object or
-    tuple holding one)."""
-    if isinstance(result, np.ndarray):
-        return result
-    for attr in ("radiance", "image", "reflectance", "irradiance", "probe"):
-        value = getattr(result, attr, None)
-        if isinstance(value, np.ndarray):
-            return value
-    if isinstance(result, tuple | list):
-        for item in result:
-            if isinstance(item, np.ndarray) and item.ndim == 3:
-                return item
-    raise InputError(f"unexpected result type {type(result).__name__} (no image in it)")
-
-
 LOAD_AS = ("probe", "wall:radiance", "wall:reflectance", "wall:texture")
 
 
-# -- the tools -------------------------------------------------------------------------------
+# -- the tools: dialog values -> task options -> task -> what the scene loads --------------------
 
 
-def _call_merge(fn, p, progress) -> ToolResult:
-    from relightviewer.hdr.times import parse_time, times_for_files
+def _merge_options(p: dict):
+    from relightviewer.tasks.merge import MergeOptions
 
-    images = p["images"]
-    if len(images) < 2:
-        raise InputError("Merge exposures: give at least two bracketed photos")
-    times = None  # None: the merge reads EXIF exposure times
-    if p["times"]:
-        list_file = Path(p["times"]).expanduser()
-        if list_file.is_file():
-            times = times_for_files(images, list_file)
-        else:
-            try:
-                times = [parse_time(t) for t in p["times"].replace(",", " ").split()]
-            except (ValueError, InputError):
-                raise InputError(
-                    f"Merge exposures: exposure times {p['times']!r}: not a list file or seconds like 1/250 1/60"
-                ) from None
-            if len(times) != len(images):
-                raise InputError(f"Merge exposures: {len(images)} photos but {len(times)} exposure times")
-    result = _with_progress(fn, progress, [str(f) for f in images], times, method=p["method"])
-    return ToolResult(p["load_as"], images[0].stem + " (merged)", _image_of(result))
+    return MergeOptions(p["images"], times=p["times"], method=p["method"], output=p["output"])
 
 
-def _read_probe(path: Path, layout: str):
-    from relightviewer.probe.io import read_probe
+def _call_merge(p, progress) -> ToolResult:
+    from relightviewer.tasks.merge import run_merge
 
-    return read_probe(path, None if layout == "auto" else layout)
-
-
-def _latlong(image, layout: str, progress=None) -> np.ndarray:
-    if layout == "latlong":
-        return np.asarray(image, dtype=np.float32)
-    from relightviewer.probe.convert import convert_probe
-
-    return convert_probe(image, layout, "latlong", progress=progress)
+    result = run_merge(_merge_options(p), progress)
+    return ToolResult(p["load_as"], p["images"][0].stem + " (merged)", result.radiance, saved=p["output"])
 
 
-def _call_stitch(fn, p, progress) -> ToolResult:
-    from relightviewer.imageio import read_image
+def _stitch_options(p: dict):
+    from relightviewer.tasks.stitch import StitchOptions
 
-    image = read_image(p["image"])
-    if p["encoding"] == "srgb":  # an LDR frame: decode to linear for a preview probe
-        from relightviewer.intrinsic.linearize import srgb_to_linear
-
-        image = srgb_to_linear(image)
-    result = _with_progress(fn, progress, image, fov=p["fov"], model=p["lens"], refine=p["refine"] == "yes")
-    return ToolResult("probe", p["image"].stem + " (stitched)", _image_of(result))
+    srgb = p["encoding"] == "srgb"  # one LDR frame (a preview): decoded, clipped codes left out of the seam
+    return StitchOptions(dual=(p["image"],), fov=p["fov"], lens=p["lens"], srgb=srgb, clip=0.98 if srgb else None,
+                         refine=p["refine"] == "yes", output=p["output"])  # fmt: skip
 
 
-def _call_convert(fn, p, progress) -> ToolResult:
-    image, layout = _read_probe(p["probe"], p["layout"])
-    result = _with_progress(fn, progress, image, layout, "latlong")
-    return ToolResult("probe", p["probe"].stem, _image_of(result))
+def _call_stitch(p, progress) -> ToolResult:
+    from relightviewer.tasks.stitch import run_stitch
+
+    result = run_stitch(_stitch_options(p), progress)
+    return ToolResult("probe", p["image"].stem + " (stitched)", result.image, saved=p["output"])
 
 
-def _call_diffuse(fn, p, progress) -> ToolResult:
-    image, layout = _read_probe(p["probe"], "auto")
-    latlong = _latlong(image, layout)
-    result = _with_progress(fn, progress, latlong, p["method"], layout="latlong", size=64)
-    irradiance = np.asarray(getattr(result, "map", result), dtype=np.float32)
+def _convert_options(p: dict):
+    from relightviewer.tasks.convert import ConvertOptions
+
+    return ConvertOptions(p["probe"], to="latlong", layout=None if p["layout"] == "auto" else p["layout"],
+                          output=p["output"])  # fmt: skip
+
+
+def _call_convert(p, progress) -> ToolResult:
+    from relightviewer.tasks.convert import run_convert
+
+    result = run_convert(_convert_options(p), progress)
+    return ToolResult("probe", p["probe"].stem, result.image, saved=p["output"])
+
+
+def _diffuse_options(p: dict):
+    from relightviewer.tasks.diffuse import DiffuseOptions
+
+    return DiffuseOptions(p["probe"], method=p["method"], size=64, output=p["output"])
+
+
+def _call_diffuse(p, progress) -> ToolResult:
+    from relightviewer.tasks.diffuse import run_diffuse
+
+    result = run_diffuse(_diffuse_options(p), progress)
+    stem, saved = p["probe"].stem, p["output"]
     if p["load_as"] == "lighting":
         # the probe lights the scene through this diffuse probe (not the renderer's own SH fit)
-        return ToolResult("probe", p["probe"].stem + f" (diffuse: {p['method']})", latlong, diffuse=irradiance,
-                          save=irradiance)  # fmt: skip
+        return ToolResult("probe", f"{stem} (diffuse: {p['method']})", result.latlong, diffuse=result.map,
+                          saved=saved)  # fmt: skip
     # Show the diffuse probe itself as radiance E/π: a white diffuse surface facing a direction
     # has exactly that radiance, so the map reads in the probe's own units.
-    return ToolResult("probe", p["probe"].stem + " (E/pi)", irradiance / np.float32(np.pi), save=irradiance)
+    return ToolResult("probe", stem + " (E/pi)", result.map / np.float32(np.pi), saved=saved)
 
 
-def _call_reflectance(fn, p, progress) -> ToolResult:
-    """What ``relightviewer reflectance`` does: :func:`~relightviewer.intrinsic.load_sequence`
-    (LDR codes linearised, black and clipped codes and the user mask excluded per sample), the
-    estimator with ``mask=seq.mask`` and ``saturation=seq.saturation``, then the optional
-    rectification of the reflectance map."""
-    from relightviewer.intrinsic import load_sequence
-    from relightviewer.intrinsic.linearize import parse_linearize
-    from relightviewer.intrinsic.rectify import default_size, parse_corners, parse_size, rectify
+def _reflectance_options(p: dict):
+    from relightviewer.tasks.reflectance import ReflectanceOptions
 
-    images = p["images"]
-    if len(images) < 2:
-        raise InputError("Compute reflectance map: give at least two photos of the wall under different light")
-    corners = parse_corners(p["corners"]) if p.get("corners") else None
-    if p.get("size") and corners is None:
-        raise InputError("Compute reflectance map: the texture size needs the rectify corners too")
-    size = parse_size(p["size"]) if p.get("size") else (default_size(corners) if corners is not None else None)
-    seq = load_sequence(
-        images,
-        linearize=parse_linearize(p["linearize"] or "none"),
-        mask=p.get("mask"),
-        invert_mask=p.get("invert_mask") == "yes",
-        progress=_span(progress, 0.0, 0.3),
-    )
-    result = _with_progress(
-        fn, _span(progress, 0.3, 0.9 if corners is not None else 1.0), seq.images, seq.mask,
-        method="weiss2001", normalize=p.get("normalize", "percentile"), albedo=float(p.get("albedo", 0.8)),
-        saturation=seq.saturation, keep_images=False,
-    )  # fmt: skip
-    reflectance = np.asarray(_image_of(result), np.float32)
-    image = reflectance
-    if corners is not None:
-        image = rectify(reflectance, corners, size, progress=_span(progress, 0.9, 1.0))
-    kind = "HDR" if seq.kind == "hdr" else "LDR"
-    return ToolResult("wall:reflectance", f"reflectance ({len(seq.images)} {kind} photos)", image, source=reflectance)
+    return ReflectanceOptions(p["images"], linearize=p["linearize"], mask=p["mask"],
+                              invert_mask=p["invert_mask"] == "yes", normalize=p["normalize"], albedo=p["albedo"],
+                              corners=p["corners"], size=p["size"], output=p["output"])  # fmt: skip
 
 
-def _span(progress, lo: float, hi: float):
-    """``progress`` mapped into ``[lo, hi]`` (a stage of a longer job)."""
-    return lambda f, msg="": progress(lo + (hi - lo) * float(f), msg)
+def _call_reflectance(p, progress) -> ToolResult:
+    """What ``relightviewer reflectance`` does (:func:`relightviewer.tasks.run_reflectance`): LDR
+    codes linearised, black and clipped codes and the user mask excluded per sample, the Weiss
+    estimate, then the optional rectification; the unrectified map is kept for the corner picker."""
+    from relightviewer.tasks.reflectance import run_reflectance
+
+    result = run_reflectance(_reflectance_options(p), progress)
+    name = f"reflectance ({len(result.paths)} {result.kind.upper()} photos)"
+    return ToolResult("wall:reflectance", name, result.reflectance, saved=p["output"], source=result.unrectified)
 
 
-def _check_linearize(text: str) -> None:
-    from relightviewer.intrinsic.linearize import parse_linearize
+def _parse_times(text: str):
+    from relightviewer.tasks.parsing import parse_times
 
-    parse_linearize(text)
-
-
-def _check_corners(text: str) -> None:
-    from relightviewer.intrinsic.rectify import parse_corners
-
-    parse_corners(text)
+    return parse_times(text)
 
 
-def _check_size(text: str) -> None:
-    from relightviewer.intrinsic.rectify import parse_size
+def _parse_linearize(text: str):
+    from relightviewer.tasks.parsing import parse_linearize
 
-    parse_size(text)
+    return parse_linearize(text)
+
+
+def _parse_corners(text: str):
+    from relightviewer.tasks.parsing import parse_corners
+
+    return parse_corners(text)
+
+
+def _parse_size(text: str):
+    from relightviewer.tasks.parsing import parse_size
+
+    return parse_size(text)
 
 
 _OUT = Field("output", "save as (optional)", "output", "", required=False,
@@ -374,7 +336,7 @@ TOOLS: list[Tool] = [
         "merge", "Merge exposures", "relightviewer.hdr", "merge_exposures",
         [
             Field("images", "photos", "paths", "", help="bracketed LDR photos: a glob (stack/*.png) or a;b;c"),
-            Field("times", "exposure times", "text", "", required=False,
+            Field("times", "exposure times", "text", "", required=False, validate=_parse_times,
                   help="a list file (name seconds per line), or seconds like 1/250 1/60 1/15; empty: EXIF"),
             Field("method", "method", "choice", "debevec1997", choices=("debevec1997", "robertson2003")),
             Field("load_as", "load result as", "choice", "probe", choices=LOAD_AS),
@@ -382,6 +344,7 @@ TOOLS: list[Tool] = [
         ],
         _call_merge,
         "Debevec & Malik 1997: recover the camera response and merge the stack into a radiance map.",
+        options=_merge_options,
     ),
     Tool(
         "stitch", "Stitch fisheye", "relightviewer.probe.fisheye", "stitch_dual_fisheye",
@@ -398,6 +361,7 @@ TOOLS: list[Tool] = [
         ],
         _call_stitch,
         "Stitch a dual-fisheye frame (two back-to-back 180°+ lenses) into a 360° lat-long probe.",
+        options=_stitch_options,
     ),
     Tool(
         "convert", "Convert probe", "relightviewer.probe.convert", "convert_probe",
@@ -408,6 +372,7 @@ TOOLS: list[Tool] = [
         ],
         _call_convert,
         "Resample a probe of any layout (angular, mirror ball, crosses, strip) to lat-long and load it.",
+        options=_convert_options,
     ),
     Tool(
         "diffuse", "Compute diffuse probe", "relightviewer.diffuse", "compute_irradiance",
@@ -421,13 +386,14 @@ TOOLS: list[Tool] = [
         ],
         _call_diffuse,
         "Irradiance map of a probe: spherical harmonics (Ramamoorthi & Hanrahan 2001) or exact summation.",
+        options=_diffuse_options,
     ),
     Tool(
         "reflectance", "Compute reflectance map", "relightviewer.intrinsic", "estimate_reflectance",
         [
             Field("images", "photos of the wall", "paths", "", help="the same view under changing light"),
             Field("linearize", "photo encoding (linearize)", "text", "srgb", required=False,
-                  validate=_check_linearize,
+                  validate=_parse_linearize,
                   help="LDR photos: srgb (camera JPEGs), none (codes/255), gamma:G, or a response curve "
                        ".csv from `relightviewer hdr response`; HDR inputs: none (they are linear). "
                        "Black and clipped codes are left out either way."),
@@ -439,15 +405,16 @@ TOOLS: list[Tool] = [
                   help="percentile: the 99th luminance percentile = albedo; white: per channel; "
                        "input: the photos' units; none: log R of zero mean"),
             Field("albedo", "albedo at the 99th percentile", "float", "0.8"),
-            Field("corners", "rectify corners (optional)", "text", "", required=False, validate=_check_corners,
+            Field("corners", "rectify corners (optional)", "text", "", required=False, validate=_parse_corners,
                   help="X1,Y1,...,X4,Y4: the wall's top-left, top-right, bottom-right, bottom-left corners "
                        "in the photo (pixels, origin top-left); Tools > Rectify wall photo picks them"),
-            Field("size", "texture size WxH (optional)", "text", "", required=False, validate=_check_size,
+            Field("size", "texture size WxH (optional)", "text", "", required=False, validate=_parse_size,
                   help="size of the rectified texture; empty: the quadrilateral's mean edge lengths"),
             _OUT,
         ],
         _call_reflectance,
         "Weiss 2001: the reflectance map from photos through a day; replaces the wall's reflectance.",
+        options=_reflectance_options,
     ),
 ]
 

@@ -11,10 +11,12 @@ import numpy as np
 from relightviewer.progress import ProgressFn
 from relightviewer.tasks._common import as_path, check_choice, check_int, check_output_folder, check_tuple, set_field
 
-__all__ = ["LAYOUTS", "ConvertOptions", "ConvertTaskResult", "read_latlong", "run_convert"]
+__all__ = ["LAYOUTS", "INPUT_LAYOUTS", "ConvertOptions", "ConvertTaskResult", "read_latlong", "run_convert"]
 
 #: Probe layouts of files (``faces``: six files NAME_px ... NAME_nz).
 LAYOUTS = ("latlong", "angular", "mirrorball", "cross-h", "cross-v", "strip", "faces")
+#: Layouts an input may be declared as (``cube``: a ``(6, N, N, 3)`` face stack, as ``faces``).
+INPUT_LAYOUTS = (*LAYOUTS, "cube")
 
 
 @dataclass(frozen=True)
@@ -28,7 +30,8 @@ class ConvertOptions:
     to : str
         Output layout, one of :data:`LAYOUTS`.
     layout : str, optional
-        The input's layout; detected (envmap attribute, aspect ratio, name) when None.
+        The input's layout (:data:`INPUT_LAYOUTS`); detected (envmap attribute, aspect ratio,
+        name) when None.
     size : int, optional
         Output size: lat-long height, cube face side or disk side (default: about the input's).
     rotation : (yaw, pitch, roll), optional
@@ -52,7 +55,7 @@ class ConvertOptions:
         set_field(self, "output", as_path(self.output))
         check_choice(self.to, LAYOUTS, "to", "output layout")
         if self.layout is not None:
-            check_choice(self.layout, LAYOUTS, "layout", "input layout")
+            check_choice(self.layout, INPUT_LAYOUTS, "layout", "input layout")
         check_int(self.size, "size", "size", minimum=1, optional=True, problem="must be a positive number of pixels")
         set_field(self, "rotation", check_tuple(self.rotation, 3, "rotation", "rotation",
                                                 what="angles YAW,PITCH,ROLL"))

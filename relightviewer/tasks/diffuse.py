@@ -18,8 +18,7 @@ from relightviewer.tasks._common import (
     check_output_folder,
     set_field,
 )
-from relightviewer.tasks.convert import LAYOUTS as INPUT_LAYOUTS
-from relightviewer.tasks.convert import read_latlong
+from relightviewer.tasks.convert import INPUT_LAYOUTS, read_latlong
 
 __all__ = ["METHODS", "WINDOWS", "OUTPUT_LAYOUTS", "DiffuseOptions", "DiffuseTaskResult", "run_diffuse"]
 

@@ -118,6 +118,7 @@ class ResponseOptions(BracketOptions):
         super().__post_init__()
         set_field(self, "output", as_path(self.output))
         set_field(self, "plot", as_path(self.plot))
+        _check_not_inputs(self, [self.output, self.plot])
         if self.output is not None and self.output.suffix.lower() != ".csv":
             raise InputError(f"{self.output}: the response curve is written as .csv")
         if self.plot is not None and self.plot.suffix.lower() != ".png":
@@ -149,6 +150,7 @@ class MergeOptions(BracketOptions):
         super().__post_init__()
         for name in ("response", "output", "save_response"):
             set_field(self, name, as_path(getattr(self, name)))
+        _check_not_inputs(self, [self.output, self.save_response])
         if self.weights is not None:
             check_choice(self.weights, WEIGHTS, "weights", "weights")
         if self.output is not None and self.output.suffix.lower() not in (".hdr", ".pic", ".exr"):
@@ -162,6 +164,13 @@ class MergeOptions(BracketOptions):
 
     def inputs(self) -> list[Path]:
         return [*super().inputs(), *([self.response] if self.response is not None else [])]
+
+
+def _check_not_inputs(options: BracketOptions, outputs) -> None:
+    """An output may not name an input (checked first: it is the costliest mistake)."""
+    from relightviewer.imageio import check_outputs
+
+    check_outputs(outputs, options.inputs())
 
 
 @dataclass
@@ -222,9 +231,7 @@ def read_bracket(options: BracketOptions, progress: ProgressFn | None = None):
 def run_response(options: ResponseOptions, progress: ProgressFn | None = None) -> ResponseTaskResult:
     """Recover the camera response of the bracket; write its CSV (and plot) when asked."""
     from relightviewer.hdr import plot_response, recover_response, save_response_csv
-    from relightviewer.imageio import check_outputs
 
-    check_outputs([options.output, options.plot], options.inputs())
     check_output_folder(options.output)
     stack, mask = read_bracket(options, sub_range(progress, 0.0, 0.2))
     curve = recover_response(stack, method=options.method, mask=mask, exclude_color=options.exclude_color,
@@ -244,9 +251,8 @@ def run_merge(options: MergeOptions, progress: ProgressFn | None = None) -> Merg
     """Merge the bracket into a radiance map (recovering the response unless one is given);
     write it, and the recovered curve, when asked.  Progress: reading 0–0.2, merge 0.2–0.95."""
     from relightviewer.hdr import load_response_csv, merge_exposures, save_response_csv
-    from relightviewer.imageio import check_outputs, write_image
+    from relightviewer.imageio import write_image
 
-    check_outputs([options.output, options.save_response], options.inputs())
     check_output_folder(options.output)
     response = load_response_csv(options.response) if options.response is not None else None
     stack, mask = read_bracket(options, sub_range(progress, 0.0, 0.2))
