@@ -219,5 +219,46 @@ def test_bad_input():
         irradiance_map(np.ones((4, 8), np.float32), "exact")
 
 
+@pytest.mark.parametrize(
+    "call",
+    [
+        lambda p: compute_irradiance(p, "sh", size=4),
+        lambda p: compute_irradiance(p, "exact", size=4),
+        lambda p: compute_irradiance(p, "auto", size=4),
+        lambda p: exact_irradiance_map(p, "cube", 4),
+        lambda p: exact_irradiance_latlong(p, 4),
+        lambda p: latlong_patches(p, 8),
+        lambda p: choose_method(p),
+        lambda p: box_downsample_latlong(p, 2),
+    ],
+)
+def test_every_entry_refuses_nan_and_inf_and_scans_once(call, monkeypatch):
+    import relightviewer.validate as V
+
+    bad = _sky(16)
+    bad[3, 5, 2] = np.inf
+    bad[4, 5, 0] = np.nan
+    with pytest.raises(InputError, match=r"probe: 2 non-finite values \(NaN or inf\)"):
+        call(bad)
+    scans = []
+    real = V._count_nonfinite
+    monkeypatch.setattr(V, "_count_nonfinite", lambda a: scans.append(a.shape) or real(a))
+    call(_sky(16))
+    # the probe once (SH coefficient checks on (K, 3) arrays along the way cost nothing)
+    assert [s for s in scans if len(s) == 3] == [(16, 32, 3)]
+
+
+def test_integer_and_float16_probes_are_radiance_values():
+    sky = _sky(16) * 40
+    want = compute_irradiance(sky.round(), "exact", size=4).map
+    for probe in (sky.round().astype(np.uint16), sky.round().astype(np.int32)):
+        np.testing.assert_allclose(compute_irradiance(probe, "exact", size=4).map, want, rtol=1e-6)
+    half = _sky(16).astype(np.float16)
+    np.testing.assert_allclose(irradiance_map(half, "sh", size=4),
+                               irradiance_map(half.astype(np.float32), "sh", size=4), rtol=1e-6)
+    with pytest.raises(InputError, match="probe must hold real numbers"):
+        irradiance_map(_sky(16) > 1, "sh")
+
+
 def test_cube_directions_match_output_directions():
     np.testing.assert_array_equal(output_directions("cube", 3), cube_directions(3))

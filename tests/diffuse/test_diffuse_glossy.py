@@ -63,8 +63,18 @@ def test_glossy_bad_input():
         prefilter_glossy(np.ones((8, 16, 3), np.float32), 0.0)
     with pytest.raises(InputError, match="lobe"):
         prefilter_glossy(np.ones((8, 16, 3), np.float32), 0.5, lobe="beckmann")
-    with pytest.raises(InputError, match="NaN"):
+    with pytest.raises(InputError, match=r"probe: 384 non-finite values \(NaN or inf\)"):
         prefilter_glossy(np.full((8, 16, 3), np.inf, np.float32), 0.5)
+
+
+def test_glossy_scans_the_probe_once_for_all_levels(monkeypatch):
+    import relightviewer.validate as V
+
+    scans = []
+    real = V._count_nonfinite
+    monkeypatch.setattr(V, "_count_nonfinite", lambda a: scans.append(a.shape) or real(a))
+    prefilter_glossy(np.ones((16, 32, 3), np.float32), [0.5, 1.0], size=4)
+    assert scans == [(16, 32, 3)]
 
 
 def test_probe_glossy_cli(tmp_path):

@@ -13,6 +13,7 @@ from relightviewer.diffuse import (
     sun_irradiance,
 )
 from relightviewer.diffuse.exact import box_downsample_latlong, exact_irradiance_map
+from relightviewer.errors import InputError
 from relightviewer.imageio import read_image
 from relightviewer.probe.layouts import direction_to_latlong, latlong_directions, latlong_solid_angles
 
@@ -174,3 +175,16 @@ def test_cube_and_latlong_files_of_one_scene_give_one_irradiance(shared_data):
     e_cube = irradiance_map(from_cube, "exact", size=16, source_height=64)
     e_ll = irradiance_map(ll, "exact", size=16, source_height=64)
     assert np.abs(e_cube - e_ll).max() < 0.03 * e_ll.mean()
+
+
+def test_sun_detection_checks_the_probe_by_the_array_policy():
+    sky = np.ones((16, 32, 3), np.float32)
+    sky[5, 9] = 5e4
+    sky[0, 0, 0] = np.nan
+    with pytest.raises(InputError, match=r"probe: 1 non-finite value \(NaN or inf\)"):
+        split_sun(sky)
+    with pytest.raises(InputError, match="probe: 1 non-finite value"):
+        detect_sun(sky)
+    sky[0, 0, 0] = 1.0
+    out, info = split_sun(sky.astype(np.float64))  # float64 kept for the sums, float32 out
+    assert out.dtype == np.float32 and info is not None and out.max() < 10

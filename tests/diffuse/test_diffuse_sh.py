@@ -193,6 +193,27 @@ def test_bad_arguments():
         sh_irradiance_map(np.ones((9, 3)), "angular", 8)
 
 
+def test_non_finite_inputs_are_refused_not_projected():
+    probe = np.ones((8, 16, 3), np.float32)
+    probe[2, 3, 1] = np.nan
+    with pytest.raises(InputError, match=r"probe: 1 non-finite value \(NaN or inf\)"):
+        sh_project(probe, 2)
+    coeffs = np.ones((9, 3))
+    coeffs[4, 0] = np.inf
+    for call in (lambda: sh_irradiance_coeffs(coeffs), lambda: sh_evaluate(coeffs, np.array([[0.0, 1.0, 0.0]])),
+                 lambda: sh_irradiance_map(coeffs, "latlong", 4)):
+        with pytest.raises(InputError, match="coefficients: 1 non-finite value"):
+            call()
+    # the caller that checked the probe already can skip the scan; the result is the same
+    clean = np.ones((8, 16, 3), np.float32)
+    np.testing.assert_array_equal(sh_project(clean, 2, finite="allow"), sh_project(clean, 2))
+
+
+def test_integer_probes_project_as_values():
+    codes = np.full((8, 16, 3), 7, np.uint8)
+    np.testing.assert_allclose(sh_project(codes, 2), sh_project(np.full((8, 16, 3), 7.0), 2), rtol=1e-12)
+
+
 def test_cube_and_latlong_outputs_agree():
     coeffs = sh_irradiance_coeffs(sh_project(np.random.default_rng(8).random((16, 32, 3)), 2))
     cube = sh_irradiance_map(coeffs, "cube", 4)
