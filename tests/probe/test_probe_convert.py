@@ -290,6 +290,38 @@ def test_tiny_and_bad_inputs():
         convert_probe(bad, "latlong", "cube")
     with pytest.raises(InputError):
         convert_probe(np.ones((4, 8, 3)), "latlong", "cube", size=0)
+    with pytest.raises(InputError, match=r"probe: 1 non-finite value \(NaN or inf\)"):
+        probe_power(bad, "latlong")
+    with pytest.raises(InputError, match="probe must hold real numbers"):
+        convert_probe(np.ones((4, 8, 3), bool), "latlong", "cube")
+    with pytest.raises(InputError, match="empty"):
+        convert_probe(np.ones((0, 0, 3)), "latlong", "cube")
+    with pytest.warns(RuntimeWarning, match="probe: 1 non-finite value .* set to 0"):
+        fixed = convert_probe(bad, "latlong", "latlong", finite="repair")
+    assert fixed[0, 0, 0] == 0 and np.isfinite(fixed).all()
+
+
+def test_integer_probes_are_converted_as_values():
+    codes = np.full((8, 16, 3), 200, np.uint8)
+    out = convert_probe(codes, "latlong", "cube", size=4)
+    assert out.dtype == np.float32
+    np.testing.assert_allclose(out, 200.0, rtol=1e-6)
+
+
+@pytest.mark.parametrize("src, dst", [("latlong", "cube"), ("cube", "latlong"), ("cross-h", "cube"),
+                                      ("cross-h", "strip"), ("cross-h", "latlong"), ("strip", "angular")])
+def test_convert_scans_the_input_once(src, dst, monkeypatch):
+    import relightviewer.validate as V
+
+    image = convert_probe(np.random.default_rng(1).random((16, 32, 3), dtype=np.float32), "latlong", src)
+    scans = []
+    real = V._count_nonfinite
+    monkeypatch.setattr(V, "_count_nonfinite", lambda a: scans.append(a.shape) or real(a))
+    convert_probe(image, src, dst)
+    assert scans == [image.shape]
+    scans.clear()
+    convert_probe(image, src, dst, finite="allow")
+    assert scans == []
 
 
 def test_default_size_keeps_resolution():
