@@ -104,6 +104,10 @@ def _read_coeffs(path, order: int):
     return coeffs
 
 
+#: Options whose flag is not ``--<option>`` (for :class:`~relightviewer.errors.OptionError` messages).
+FLAGS = {"layout": "--from-a/--from-b"}
+
+
 def run(args) -> int:
     import numpy as np
 
@@ -113,7 +117,7 @@ def run(args) -> int:
     from relightviewer.imageio import check_outputs
     from relightviewer.lighting.blend import blend_irradiance, blend_irradiance_maps, blend_probes
     from relightviewer.probe.io import probe_input_paths, write_probe
-    from relightviewer.progress import ConsoleProgress
+    from relightviewer.progress import ConsoleProgress, sub_range
 
     if not (args.output or args.diffuse_out or args.sh_out):
         raise InputError("nothing to write: give -o OUT (the blend), --diffuse-out D and/or --sh-out FILE.json")
@@ -146,13 +150,13 @@ def run(args) -> int:
     blended = None
     if need_probes:
         progress(0.0, "reading A")
-        a = _latlong(args.a, args.src_a, progress, "A")
+        a = _latlong(args.a, args.src_a, sub_range(progress, 0.0, 0.2), "A")
         progress(0.2, "reading B")
-        b = _latlong(args.b, args.src_b, progress, "B")
+        b = _latlong(args.b, args.src_b, sub_range(progress, 0.2, 0.4), "B")
         if a.shape != b.shape:
             say(f"probe blend: A is {a.shape[1]}x{a.shape[0]}, B is {b.shape[1]}x{b.shape[0]}; "
                 "resampling the smaller to the larger")
-        blended = blend_probes(a, b, w, progress=lambda f, m: progress(0.4 + 0.2 * f, m))
+        blended = blend_probes(a, b, w, progress=sub_range(progress, 0.4, 0.6))
         if args.output:
             write_probe(args.output, blended, "latlong",
                         **(options if str(args.output).lower().endswith(".exr") else {}))
@@ -185,7 +189,7 @@ def run(args) -> int:
             how = f"SH order {args.order} from the blended coefficients"
         else:
             result = compute_irradiance(blended, "exact", size=args.size,
-                                        progress=lambda f, m: progress(0.7 + 0.3 * f, m))
+                                        progress=sub_range(progress, 0.7, 1.0))
             e = result.map
             how = "exact summation over the blended probe"
         write_probe(args.diffuse_out, np.maximum(e, 0.0), "latlong",

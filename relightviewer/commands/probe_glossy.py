@@ -46,6 +46,10 @@ def level_path(output, roughness: float):
     return out.with_name(f"{out.stem}_r{roughness:g}{out.suffix}")
 
 
+#: Options whose flag is not ``--<option>`` (for :class:`~relightviewer.errors.OptionError` messages).
+FLAGS = {"layout": "--from"}
+
+
 def run(args) -> int:
     from relightviewer.diffuse.glossy import prefilter_glossy
     from relightviewer.errors import InputError
@@ -53,11 +57,9 @@ def run(args) -> int:
     from relightviewer.probe.convert import convert_probe
     from relightviewer.probe.io import face_paths, probe_input_paths, read_probe, write_probe
     from relightviewer.progress import ConsoleProgress
+    from relightviewer.tasks.parsing import parse_numbers
 
-    try:
-        values = [float(v) for v in args.roughness.split(",") if v.strip()]
-    except ValueError as exc:
-        raise InputError(f"--roughness {args.roughness!r}: give numbers separated by commas") from exc
+    values = list(parse_numbers(args.roughness, "roughness", "roughness"))
     if args.size is not None and args.size < 1:
         raise InputError(f"--size {args.size}: must be a positive number of pixels")
     paths = [level_path(args.output, r) for r in values]

@@ -62,6 +62,7 @@ def run(args) -> int:
         mirrorball_probe,
     )
     from relightviewer.progress import ConsoleProgress
+    from relightviewer.tasks.parsing import parse_circle
 
     if len(args.balls) > 2:
         raise InputError(f"give one or two mirror-ball images, not {len(args.balls)}")
@@ -74,11 +75,7 @@ def run(args) -> int:
     for i, path in enumerate(args.balls):
         img = read_image(path)
         if args.circle:
-            try:
-                cx, cy, r = (float(v) for v in args.circle[i].split(","))
-            except ValueError:
-                raise InputError(f"--circle {args.circle[i]!r}: give CX,CY,R in pixels") from None
-            img = crop_ball(img, cx, cy, r)
+            img = crop_ball(img, *parse_circle(args.circle[i]))
         elif img.shape[0] != img.shape[1]:
             raise InputError(
                 f"{path}: {img.shape[1]}×{img.shape[0]} is not a square ball crop; crop it or give --circle CX,CY,R"

@@ -110,7 +110,7 @@ def run(args) -> int:
     from relightviewer.errors import InputError
     from relightviewer.imageio import check_outputs, write_image
     from relightviewer.imageio.ldr import LDR_SUFFIXES
-    from relightviewer.progress import ConsoleProgress
+    from relightviewer.progress import ConsoleProgress, sub_range
     from relightviewer.render.headless import frame_camera, render_offscreen
     from relightviewer.render.settings import RenderSettings
     from relightviewer.scene import default_scene, load_model, load_scene
@@ -170,13 +170,10 @@ def run(args) -> int:
     camera = frame_camera(scene, az, el, dist)
     width, height = args.size
 
-    def sub(fraction, message):
-        progress(0.1 + 0.85 * fraction, message)
-
     details: dict = {}
     ldr, hdr = render_offscreen(
         scene, settings, width, height, camera=camera, probe=args.probe,
-        probe_name=args.probe.stem if args.probe else "probe", progress=sub,
+        probe_name=args.probe.stem if args.probe else "probe", progress=sub_range(progress, 0.1, 0.95),
         auto_exposure=_auto_exposure if args.exposure is None else None, details=details, **probe_options,
     )
     write_image(args.output, ldr)

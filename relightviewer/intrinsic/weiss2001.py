@@ -44,7 +44,7 @@ import numpy as np
 
 from relightviewer.errors import InputError, ShapeMismatchError
 from relightviewer.intrinsic.poisson import integrate_gradients
-from relightviewer.progress import ProgressFn, report
+from relightviewer.progress import ProgressFn, report, sub_range
 from relightviewer.validate import real_array
 
 __all__ = [
@@ -216,7 +216,6 @@ def median_log_gradients(
     saturation: float | None = None,
     workers: int | None = None,
     progress: ProgressFn | None = None,
-    progress_span: tuple[float, float] = (0.0, 1.0),
 ) -> LogGradientMedians:
     """Steps 1–3 of Weiss (2001): masked medians of the log-derivatives, per channel.
 
@@ -234,8 +233,7 @@ def median_log_gradients(
         Threads (default: the number of CPUs, at most 8).
     progress : callable, optional
         ``progress(fraction, message)``; may raise :class:`~relightviewer.errors.CancelledError`.
-    progress_span : (float, float)
-        The fraction range this step reports in.
+        A step of a longer job passes :func:`relightviewer.progress.sub_range`.
 
     Returns
     -------
@@ -291,12 +289,11 @@ def median_log_gradients(
             ny[r0 : r0 + nr - 1, :, ch] = cy
 
     nworkers = workers if workers is not None else min(8, os.cpu_count() or 1)
-    lo, hi = progress_span
-    report(progress, lo, "median log-derivatives")
+    report(progress, 0.0, "median log-derivatives")
     if nworkers <= 1 or len(tasks) == 1:
         for k in range(len(tasks)):
             work(k)
-            report(progress, min(hi, lo + (hi - lo) * (k + 1) / len(tasks)), "median log-derivatives")
+            report(progress, (k + 1) / len(tasks), "median log-derivatives")
     else:
         with ThreadPoolExecutor(max_workers=nworkers) as pool:
             pending = {pool.submit(work, k) for k in range(len(tasks))}
@@ -307,7 +304,7 @@ def median_log_gradients(
                     for f in done:
                         f.result()
                     done_count += len(done)
-                    report(progress, min(hi, lo + (hi - lo) * done_count / len(tasks)), "median log-derivatives")
+                    report(progress, done_count / len(tasks), "median log-derivatives")
             except BaseException:
                 for f in pending:
                     f.cancel()
@@ -503,7 +500,7 @@ def weiss_reflectance(
     if not fill_weight > 0:
         raise InputError(f"fill_weight must be positive, got {fill_weight}")
     med = median_log_gradients(
-        ims, mask, dark=dark, saturation=saturation, workers=workers, progress=progress, progress_span=(0.0, 0.8)
+        ims, mask, dark=dark, saturation=saturation, workers=workers, progress=sub_range(progress, 0.0, 0.8)
     )
     for ch in range(c):
         if not np.any(med.count[..., ch] > 0):

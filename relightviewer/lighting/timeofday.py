@@ -59,7 +59,7 @@ from relightviewer.diffuse.exact import LUMINANCE
 from relightviewer.diffuse.sh import sh_irradiance_coeffs, sh_project
 from relightviewer.diffuse.sun import SunInfo, split_sun
 from relightviewer.errors import FormatError, InputError, ShapeMismatchError
-from relightviewer.progress import ProgressFn, report
+from relightviewer.progress import ProgressFn, report, sub_range
 
 __all__ = [
     "TimeOfDay",
@@ -672,7 +672,7 @@ class TimeOfDay:
                 image, layout = src.load()
                 images.append(_scene_probe_latlong(image, layout, name))
         return cls(images, [e[1] for e in entries], names=[e[0] for e in entries],
-                   progress=_scaled(progress, 0.5, 0.5), **options)
+                   progress=sub_range(progress, 0.5, 1.0), **options)
 
     @classmethod
     def from_folder(cls, folder, times_file=None, *, progress: ProgressFn | None = None, **options) -> TimeOfDay:
@@ -697,7 +697,7 @@ class TimeOfDay:
             report(progress, 0.5 * k / len(entries), f"reading {name}")
             images.append(_read_latlong(file))
         return cls(images, [e[1] for e in entries], names=[e[0] for e in entries],
-                   progress=_scaled(progress, 0.5, 0.5), **options)
+                   progress=sub_range(progress, 0.5, 1.0), **options)
 
     # ------------------------------------------------------------------ queries
 
@@ -774,10 +774,3 @@ def _scene_probe_latlong(image, layout, name: str) -> np.ndarray:
         return convert_probe(arr, "cube", "latlong")
     layout = layout or detect_layout(arr.shape, None, name)
     return arr if layout == "latlong" else convert_probe(arr, layout, "latlong")
-
-
-def _scaled(progress: ProgressFn | None, offset: float, span: float) -> ProgressFn | None:
-    if progress is None:
-        return None
-    return lambda fraction, message="": progress(offset + span * fraction, message)
-
