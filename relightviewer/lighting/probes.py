@@ -1,7 +1,7 @@
-"""Lighting data for the GPU: probes as float32 cube maps and SH irradiance coefficients.
+"""Probes as the renderer needs them: float32 cube maps, SH irradiance, the sun split off.
 
-Pure numpy (no GL), thin adapters over the probe and diffuse modules; the renderer uploads what
-these return:
+Pure numpy (no GL), thin adapters over the probe and diffuse modules, used by the lighting
+session (:mod:`relightviewer.lighting.session`), whose frames the renderer uploads and draws:
 
 - :func:`probe_to_cube` — any probe (lat-long, cube, cross, strip, angular, mirror ball) as a
   ``(6, N, N, 3) float32`` cube in the OpenGL face order of shared/DESIGN.md, through
@@ -10,10 +10,10 @@ these return:
   (Ramamoorthi & Hanrahan 2001) through :mod:`relightviewer.diffuse.sh` (``sh_project`` +
   ``sh_irradiance_coeffs``, the project's one SH basis), so that ``E(n) = Σ_k c_k Y_k(n)`` and a
   constant radiance ``c`` gives ``E = π c``.  ``shaders/include/sh.glsl`` evaluates the same
-  basis per pixel; :func:`sh9_basis` / :func:`sh9_irradiance` are its numpy twins.
+  basis per pixel; :func:`relightviewer.diffuse.sh.sh_evaluate` is its numpy twin.
 - :func:`split_probe_sun` — the sun split off a probe for the shadowed sun light: the sun-free
   remainder as a cube, the remainder's SH irradiance and the :class:`~relightviewer.diffuse.sun.SunInfo`
-  (pure CPU, so a GUI worker can run it and hand the result to ``SceneRenderer.set_sun_split``).
+  (pure CPU, so a GUI worker can run it and hand the result to the lighting session).
 
 References
 ----------
@@ -33,8 +33,6 @@ __all__ = [
     "probe_to_latlong",
     "probe_irradiance_sh",
     "diffuse_map_sh",
-    "sh9_basis",
-    "sh9_irradiance",
     "yaw_matrix",
     "split_probe_sun",
     "default_cube_size",
@@ -116,35 +114,6 @@ def diffuse_map_sh(diffuse: np.ndarray, layout: str | None = None) -> np.ndarray
     from relightviewer.diffuse.sh import sh_project
 
     return sh_project(probe_to_latlong(diffuse, layout), order=2).astype(np.float32)
-
-
-def sh9_basis(d: np.ndarray) -> np.ndarray:
-    """Real SH basis up to order 2 at unit directions ``(..., 3)`` → ``(..., 9) float64``.
-
-    Order: Y00, Y1-1 (y), Y10 (z), Y11 (x), Y2-2 (xy), Y2-1 (yz), Y20 (3z²−1), Y21 (xz), Y22 (x²−y²).
-    """
-    d = np.asarray(d, dtype=np.float64)
-    x, y, z = d[..., 0], d[..., 1], d[..., 2]
-    return np.stack(
-        [
-            np.full_like(x, 0.282094791773878),
-            0.488602511902920 * y,
-            0.488602511902920 * z,
-            0.488602511902920 * x,
-            1.092548430592079 * x * y,
-            1.092548430592079 * y * z,
-            0.315391565252520 * (3.0 * z * z - 1.0),
-            1.092548430592079 * x * z,
-            0.546274215296040 * (x * x - y * y),
-        ],
-        axis=-1,
-    )
-
-
-def sh9_irradiance(coeffs: np.ndarray, normals: np.ndarray) -> np.ndarray:
-    """Evaluate ``E(n) = max(Σ c_i Y_i(n), 0)`` for normals ``(..., 3)`` → ``(..., 3) float64``
-    (the numpy twin of ``sh_irradiance`` in shaders/include/sh.glsl)."""
-    return np.maximum(sh9_basis(normals) @ np.asarray(coeffs, dtype=np.float64), 0.0)
 
 
 def yaw_matrix(yaw_degrees: float) -> np.ndarray:

@@ -66,8 +66,8 @@ def render_offscreen(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Render one frame offscreen: ``(ldr (H, W, 3) uint8, hdr (H, W, 3) float32)``.
 
-    ``probe`` (array, path or ProbeSource) replaces the scene's probes; ``probe_options`` go to
-    :meth:`~relightviewer.render.renderer.SceneRenderer.set_probe`.
+    ``probe`` (array, path or ProbeSource) lights instead of the scene's probes; ``probe_options``
+    go to :meth:`~relightviewer.lighting.session.LightingSession.set_probe`.
 
     ``auto_exposure``: a function of the linear frame ``(H, W, 3) float32`` returning the
     exposure in stops (or ``None`` to keep ``settings.exposure``), e.g. Reinhard's key value;
@@ -77,29 +77,30 @@ def render_offscreen(
     (:attr:`~relightviewer.render.renderer.SceneRenderer.last_lighting`: probes, whether a
     sun and shadows were used).
     """
-    from relightviewer.render.renderer import SceneRenderer
+    from relightviewer.render.view import SceneView
 
     report(progress, 0.0, "creating the EGL context")
     ctx = create_headless_context()
     try:
-        renderer = SceneRenderer(ctx)
+        view = SceneView(ctx)
+        renderer = view.renderer
         try:
             report(progress, 0.1, "uploading the scene")
-            renderer.set_scene(scene)
+            view.set_scene(scene)
             if probe is not None:
                 report(progress, 0.3, "converting the probe")
-                renderer.set_probe(probe_name, probe, **probe_options)
+                view.lighting.set_probe(probe_name, probe, **probe_options)
                 if settings.probe is not None and settings.probe != probe_name:
                     settings = settings.copy(probe=probe_name)
             camera = camera or frame_camera(scene)
             report(progress, 0.7, f"rendering {width}x{height}")
-            renderer.render(camera, settings, width, height)
+            view.render(camera, settings, width, height)
             hdr = renderer.read_hdr()
             if auto_exposure is not None:
                 chosen = auto_exposure(hdr)
                 if chosen is not None:
                     settings = settings.copy(exposure=float(chosen)).validate()
-                    renderer.render(camera, settings, width, height)  # tone-map pass only
+                    view.render(camera, settings, width, height)  # tone-map pass only
             ldr = renderer.read_ldr()
             if details is not None:
                 details["exposure"] = float(settings.exposure)

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["SunProjection", "fit_sun_projection", "box_corners"]
+__all__ = ["SunProjection", "fit_sun_projection", "box_corners", "shadow_casters"]
 
 #: Sun elevations below this sine are treated as grazing when projecting shadows to the ground
 #: (the shadow would be unbounded; the footprint is then clipped to the scene).
@@ -124,4 +124,34 @@ def fit_sun_projection(direction, scene_bounds, focus_bounds=None, size: int = 2
         texture_matrix=(bias @ m).astype(np.float32),
         texel_world=float(max(w[0], w[1]) / size),
         depth_range=float(d1 - d0),
+    )
+
+
+def shadow_casters(parts, part_bounds, scene_bounds, sun_world, material_override: str | None = None) -> tuple:
+    """Indices of the parts drawn into the shadow map.
+
+    Glass parts do not cast: a window transmits most of the sun (the wall or the interior behind
+    it casts the shadow); every other material is opaque to the sun.  A flat part lying in the
+    scene's lowest horizontal plane (the ground) cannot shadow anything while the sun is above the
+    horizon — every point of the scene is at or above it and its ray to the sun goes up — so it is
+    left out (on llvmpipe it would be most of the map's fragments).
+
+    Parameters
+    ----------
+    parts : sequence of Part
+    part_bounds : sequence of (lo (3,), hi (3,))
+        Bounds of each part's positions.
+    scene_bounds : (lo (3,), hi (3,))
+    sun_world : (3,) array_like
+        Unit vector towards the sun, world axes.
+    material_override : str, optional
+        ``RenderSettings.material_override`` (every part drawn as that type).
+    """
+    lo_scene, hi_scene = (np.asarray(b, np.float64) for b in scene_bounds)
+    eps = 1e-6 * max(float(np.max(hi_scene - lo_scene)), 1.0)
+    above = float(sun_world[1]) > 0.0
+    return tuple(
+        i for i, (part, (lo, hi)) in enumerate(zip(parts, part_bounds, strict=True))
+        if (material_override if material_override is not None else part.material.type) != "glass"
+        and not (above and hi[1] - lo[1] <= eps and lo[1] <= lo_scene[1] + eps)
     )

@@ -1,4 +1,4 @@
-"""Fixtures for the renderer tests: one EGL context per session (skips cleanly without EGL)."""
+"""Fixtures for the view tests: one EGL context per session (skips cleanly without EGL)."""
 
 from __future__ import annotations
 
@@ -21,12 +21,13 @@ def gl_ctx():
 
 
 @pytest.fixture
-def renderer(gl_ctx):
-    from relightviewer.render.renderer import SceneRenderer
+def view(gl_ctx):
+    """A :class:`~relightviewer.render.view.SceneView` (renderer + lighting session, plain SH)."""
+    from relightviewer.render.view import SceneView
 
-    r = SceneRenderer(gl_ctx, sh_window=None)
-    yield r
-    r.release()
+    v = SceneView(gl_ctx, sh_window=None)
+    yield v
+    v.release()
 
 
 def smooth_radiance(d: np.ndarray) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""Probe blends on the GPU, time-of-day lighting and the issue-9 renderer API for the GUI.
+"""Probe blends on the GPU, time-of-day lighting and the issue-9 view API for the GUI.
 
 A blend is linear in radiance, so the frame of ``(1 − w) A + w B`` (background, diffuse and
 glass reflections) is ``(1 − w)`` frame(A) ``+ w`` frame(B); a time-of-day state lights like the
@@ -39,100 +39,104 @@ def _sky(sun_dir, scale, smooth_fn, height=128):
     return sky.astype(np.float32)
 
 
-def _frame(renderer, settings=None):
-    renderer.render(CAM, settings or RenderSettings(), 64, 48)
-    return renderer.read_hdr().astype(np.float64)
+def _frame(view, settings=None):
+    view.render(CAM, settings or RenderSettings(), 64, 48)
+    return view.read_hdr().astype(np.float64)
 
 
-def test_gpu_blend_is_the_blend_of_the_frames(renderer, smooth_fn):
+def test_gpu_blend_is_the_blend_of_the_frames(view, smooth_fn):
     a, b = _sky(None, 1.0, smooth_fn), _sky(None, 0.3, smooth_fn)[:, ::-1].copy()
-    renderer.set_scene(_scene())
-    renderer.set_probe("a", a)
-    fa = _frame(renderer)
-    renderer.set_probe("b", b)
-    fb = _frame(renderer)
-    uploads = renderer.stats["probe_uploads"]
+    view.set_scene(_scene())
+    view.lighting.set_probe("a", a)
+    fa = _frame(view)
+    view.lighting.set_probe("b", b)
+    fb = _frame(view)
+    uploads = view.stats["probe_uploads"]
     for w in (0.0, 0.3, 1.0):
-        renderer.set_blend("a", "b", w)
-        got = _frame(renderer)
+        view.lighting.set_blend("a", "b", w)
+        got = _frame(view)
         np.testing.assert_allclose(got, (1 - w) * fa + w * fb, atol=2e-6 * fa.max())
-    assert renderer.last_lighting["probes"] == ("b",)  # weight 1: b alone, no blend variant
-    renderer.set_blend("a", "b", 0.3)
-    _frame(renderer)
-    assert renderer.last_lighting["probes"] == ("a", "b")
-    assert renderer.stats["probe_uploads"] == uploads  # nothing converted or uploaded
-    renderer.use_probe("a")                              # selecting a probe ends the blend
-    np.testing.assert_array_equal(_frame(renderer), fa)
+    assert view.last_lighting["probes"] == ("b",)  # weight 1: b alone, no blend variant
+    view.lighting.set_blend("a", "b", 0.3)
+    _frame(view)
+    assert view.last_lighting["probes"] == ("a", "b")
+    assert view.stats["probe_uploads"] == uploads  # nothing converted or uploaded
+    view.lighting.select("a")                              # selecting a probe ends the blend
+    np.testing.assert_array_equal(_frame(view), fa)
     with pytest.raises(InputError, match="no probe named 'nope'"):
-        renderer.set_blend("a", "nope", 0.5)
+        view.lighting.set_blend("a", "nope", 0.5)
     with pytest.raises(InputError):
-        renderer.set_blend("a", "b", 1.5)
+        view.lighting.set_blend("a", "b", 1.5)
 
 
-def test_time_of_day_state_lights_like_the_same_probe_uploaded(renderer, smooth_fn):
+def test_time_of_day_state_lights_like_the_same_probe_uploaded(view, smooth_fn):
     skies = [_sky((1, 0.5, 0.3), 0.5, smooth_fn), _sky((-0.2, 1.0, 0.4), 0.8, smooth_fn),
              _sky((-1, 0.6, 0.2), 0.6, smooth_fn)]
     day = TimeOfDay(skies, [9.0, 12.0, 15.0])
     assert all(s is not None for s in day.suns)
-    renderer.set_scene(_scene())
-    names = renderer.set_time_of_day(day)
+    view.set_scene(_scene())
+    names = view.lighting.set_time_of_day(day)
     assert names == ["time of day 0", "time of day 1", "time of day 2"]
-    uploads = renderer.stats["probe_uploads"]
+    view.lighting.set_state(day.at(10.2))
+    _frame(view)  # the first frame uploads the two remainders it lights with, once
+    uploads = view.stats["probe_uploads"]
     for shadows in (True, False):
         settings = RenderSettings(sun_shadows=shadows)
         state = day.at(10.2)
-        renderer.set_lighting(state)
-        got = _frame(renderer, settings)
-        assert renderer.last_lighting["sun"] and renderer.last_lighting["shadows"] == shadows
-        assert renderer.last_lighting["probes"] == ("time of day 0", "time of day 1")
-        assert renderer.stats["probe_uploads"] == uploads
+        view.lighting.set_state(state)
+        got = _frame(view, settings)
+        assert view.last_lighting["sun"] and view.last_lighting["shadows"] == shadows
+        assert view.last_lighting["probes"] == ("time of day 0", "time of day 1")
+        assert view.stats["probe_uploads"] == uploads
         # the reference: the cross-faded remainder, its SH and the moved sun as one probe
-        renderer.set_probe("ref", state.probe_latlong, irradiance_sh=state.irradiance_sh, sun=state.sun)
-        ref = _frame(renderer, settings)
-        uploads = renderer.stats["probe_uploads"]
+        view.lighting.set_probe("ref", state.probe_latlong, irradiance_sh=state.irradiance_sh, sun=state.sun)
+        ref = _frame(view, settings)
+        uploads = view.stats["probe_uploads"]
         np.testing.assert_allclose(got, ref, atol=2e-3 * np.percentile(ref, 99))
 
 
-def test_time_slider_sweep_uploads_nothing_and_moves_the_shadow(renderer, smooth_fn):
+def test_time_slider_sweep_uploads_nothing_and_moves_the_shadow(view, smooth_fn):
     skies = [_sky((1, 0.5, 0.3), 0.5, smooth_fn), _sky((-1, 0.6, 0.2), 0.6, smooth_fn)]
     day = TimeOfDay(skies, [9.0, 15.0])
-    renderer.set_scene(_scene())
-    renderer.set_time_of_day(day)
-    uploads, passes = renderer.stats["probe_uploads"], renderer.stats["shadow_passes"]
+    view.set_scene(_scene())
+    view.lighting.set_time_of_day(day)
     settings = RenderSettings(sun_shadows=True)
+    view.lighting.set_state(day.at(12.0))
+    _frame(view, settings)  # the first frame uploads the day's two remainders, once
+    uploads, passes = view.stats["probe_uploads"], view.stats["shadow_passes"]
     frames = []
     for hour in (9.5, 11.0, 13.0, 14.5):
-        renderer.set_lighting(day.at(hour))
-        frames.append(_frame(renderer, settings))
-        _frame(renderer, settings)  # the same state again: kept frame, no new shadow pass
-    assert renderer.stats["probe_uploads"] == uploads
-    assert renderer.stats["shadow_passes"] == passes + 4
+        view.lighting.set_state(day.at(hour))
+        frames.append(_frame(view, settings))
+        _frame(view, settings)  # the same state again: kept frame, no new shadow pass
+    assert view.stats["probe_uploads"] == uploads
+    assert view.stats["shadow_passes"] == passes + 4
     assert not np.allclose(frames[0], frames[-1])
 
 
-def test_set_part_material_and_scene_probe_keeping(renderer, smooth_probe):
+def test_set_part_material_and_scene_probe_keeping(view, smooth_probe):
     scene = _scene()
-    renderer.set_scene(scene)
-    renderer.set_probe("smooth", smooth_probe)
-    before = _frame(renderer)
-    renderer.set_part_material("wall", Material("metal", "mirror", albedo=(0.9, 0.9, 0.9), f0=(0.9, 0.9, 0.9)))
-    assert renderer.material_types_in_use() == {"diffuse", "glass", "mirror"}
-    assert "mirror" in renderer.compiled_variants
-    after = _frame(renderer)
+    view.set_scene(scene)
+    view.lighting.set_probe("smooth", smooth_probe)
+    before = _frame(view)
+    view.renderer.set_part_material("wall", Material("metal", "mirror", albedo=(0.9, 0.9, 0.9), f0=(0.9, 0.9, 0.9)))
+    assert view.renderer.material_types_in_use() == {"diffuse", "glass", "mirror"}
+    assert "mirror" in view.renderer.compiled_variants
+    after = _frame(view)
     assert not np.array_equal(before, after)
-    renderer.set_part_material(1, Material("w", "diffuse", albedo=(0.8, 0.5, 0.3)))
-    np.testing.assert_array_equal(_frame(renderer), before)
+    view.renderer.set_part_material(1, Material("w", "diffuse", albedo=(0.8, 0.5, 0.3)))
+    np.testing.assert_array_equal(_frame(view), before)
     with pytest.raises(InputError, match="out of range"):
-        renderer.set_part_material(7, Material("w", "diffuse"))
+        view.renderer.set_part_material(7, Material("w", "diffuse"))
     with pytest.raises(InputError, match="no part named"):
-        renderer.set_part_material("door", Material("w", "diffuse"))
+        view.renderer.set_part_material("door", Material("w", "diffuse"))
     with pytest.raises(InputError, match="must be a relightviewer.scene.Material"):
-        renderer.set_part_material(0, "mirror")
+        view.renderer.set_part_material(0, "mirror")
     # set_scene(keep_probes=True): the current probe stays current and uploaded
-    assert renderer.is_uploaded("smooth")
-    renderer.set_scene(_scene(), keep_probes=True)
-    assert renderer.probe_name == "smooth" and renderer.is_uploaded("smooth")
-    np.testing.assert_array_equal(_frame(renderer), before)
+    assert view.lighting.is_ready("smooth")
+    view.set_scene(_scene(), keep_probes=True)
+    assert view.lighting.current_probe == "smooth" and view.lighting.is_ready("smooth")
+    np.testing.assert_array_equal(_frame(view), before)
 
 
 def test_shadow_settings_are_validated():
@@ -145,40 +149,42 @@ def test_shadow_settings_are_validated():
             RenderSettings().copy(**bad)
 
 
-def test_mix_names_keep_the_mix_through_settings_probe(renderer, smooth_fn):
+def test_mix_names_keep_the_mix_through_settings_probe(view, smooth_fn):
     a, b = _sky(None, 1.0, smooth_fn), _sky(None, 0.3, smooth_fn)
-    renderer.set_scene(_scene())
-    renderer.set_probe("a", a)
-    renderer.set_probe("b", b)
-    renderer.set_blend("a", "b", 0.5, name="hazy")
-    assert renderer.mix_name == "hazy"
-    _frame(renderer, RenderSettings(probe="hazy"))
-    assert renderer.last_lighting["probes"] == ("a", "b")
-    _frame(renderer, RenderSettings(probe="b"))         # another probe ends the mix
-    assert renderer.last_lighting["probes"] == ("b",) and renderer.mix_name is None
+    view.set_scene(_scene())
+    view.lighting.set_probe("a", a)
+    view.lighting.set_probe("b", b)
+    view.lighting.set_blend("a", "b", 0.5)
+    assert view.lighting.current == "blend" and "blend" in view.lighting.probe_names()
+    _frame(view, RenderSettings(probe="blend"))
+    assert view.last_lighting["probes"] == ("a", "b")
+    _frame(view, RenderSettings(probe="b"))         # another probe ends the mix
+    assert view.last_lighting["probes"] == ("b",) and view.lighting.current == "b"
+    _frame(view, RenderSettings(probe="blend"))     # and selecting the blend shows it again
+    assert view.last_lighting["probes"] == ("a", "b")
 
 
-def test_sun_checked(renderer, smooth_fn, smooth_probe):
-    renderer.set_scene(_scene())
-    renderer.set_probe("sunny", _sky((1, 0.5, 0.3), 0.5, smooth_fn))
-    renderer.set_probe("smooth", smooth_probe)
-    assert renderer.sun_checked("sunny") is None and renderer.sun_checked("smooth") is None
-    _frame(renderer, RenderSettings(probe="sunny", sun_shadows=True))
-    _frame(renderer, RenderSettings(probe="smooth", sun_shadows=True))
-    assert renderer.sun_checked("sunny") is True and renderer.sun_checked("smooth") is False
-    with pytest.raises(InputError, match="no uploaded probe"):
-        renderer.sun_checked("nope")
+def test_sun_checked(view, smooth_fn, smooth_probe):
+    view.set_scene(_scene())
+    view.lighting.set_probe("sunny", _sky((1, 0.5, 0.3), 0.5, smooth_fn))
+    view.lighting.set_probe("smooth", smooth_probe)
+    assert view.lighting.sun_status("sunny") is None and view.lighting.sun_status("smooth") is None
+    _frame(view, RenderSettings(probe="sunny", sun_shadows=True))
+    _frame(view, RenderSettings(probe="smooth", sun_shadows=True))
+    assert view.lighting.sun_status("sunny") is True and view.lighting.sun_status("smooth") is False
+    with pytest.raises(InputError, match="no probe named 'nope'"):
+        view.lighting.sun_status("nope")
 
 
-def test_read_hdr_downsampled_is_the_block_mean(renderer, smooth_fn):
-    renderer.set_scene(_scene())
-    renderer.set_probe("a", _sky(None, 1.0, smooth_fn))
-    renderer.render(CAM, RenderSettings(), 128, 64)
-    full = renderer.read_hdr().astype(np.float64)
-    small = renderer.read_hdr(max_size=16)
+def test_read_hdr_downsampled_is_the_block_mean(view, smooth_fn):
+    view.set_scene(_scene())
+    view.lighting.set_probe("a", _sky(None, 1.0, smooth_fn))
+    view.render(CAM, RenderSettings(), 128, 64)
+    full = view.read_hdr().astype(np.float64)
+    small = view.read_hdr(max_size=16)
     assert small.shape == (8, 16, 3) and small.dtype == np.float32
     np.testing.assert_allclose(small, full.reshape(8, 8, 16, 8, 3).mean(axis=(1, 3)), rtol=1e-4, atol=1e-6)
-    np.testing.assert_array_equal(renderer.read_hdr(max_size=128), renderer.read_hdr())
-    np.testing.assert_array_equal(renderer.read_hdr(), full.astype(np.float32))  # the frame is intact
+    np.testing.assert_array_equal(view.read_hdr(max_size=128), view.read_hdr())
+    np.testing.assert_array_equal(view.read_hdr(), full.astype(np.float32))  # the frame is intact
     with pytest.raises(ValueError):
-        renderer.read_hdr(max_size=0)
+        view.read_hdr(max_size=0)

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from relightviewer.lighting.probes import yaw_matrix
 from relightviewer.render import OrbitCamera, RenderSettings
-from relightviewer.render.lighting import yaw_matrix
 from relightviewer.render.shaders import ShaderSourceError, expand_includes, program_sources
 
 
@@ -138,19 +138,20 @@ def test_project_shaders_preprocess():
 
 
 def test_shader_sh_basis_is_the_projects():
-    """shaders/include/sh.glsl (twin: lighting.sh9_basis) uses the diffuse module's basis."""
-    from relightviewer.diffuse.sh import sh_basis, sh_evaluate
-    from relightviewer.render.lighting import sh9_basis, sh9_irradiance
+    """shaders/include/sh.glsl uses the diffuse module's basis (Python's one SH basis,
+    :func:`relightviewer.diffuse.sh.sh_basis`; its order-2 constants are SH9_BASIS_CONSTANTS)."""
+    import re
+
+    from relightviewer.diffuse.sh import SH9_BASIS_CONSTANTS, sh_basis
     from relightviewer.render.shaders import expand_includes
     from relightviewer.resources import shader_dir
 
     rng = np.random.default_rng(1)
     d = rng.standard_normal((200, 3))
     d /= np.linalg.norm(d, axis=1, keepdims=True)
-    np.testing.assert_allclose(sh9_basis(d), sh_basis(d, 2), atol=1e-12)
-    c = rng.standard_normal((9, 3))
-    np.testing.assert_allclose(sh9_irradiance(c, d), np.maximum(sh_evaluate(c, d), 0.0), atol=1e-12)
+    x, y, z = d.T
+    monomials = np.stack([np.ones_like(x), y, z, x, x * y, y * z, 3 * z * z - 1, x * z, x * x - y * y], axis=1)
+    np.testing.assert_allclose(sh_basis(d, 2), monomials * SH9_BASIS_CONSTANTS, atol=1e-12)
     glsl = expand_includes(shader_dir() / "include" / "sh.glsl", shader_dir())
-    for constant in ("0.282094791773878", "0.488602511902920", "1.092548430592079", "0.315391565252520",
-                     "0.546274215296040"):
-        assert constant in glsl
+    found = [float(v) for v in re.findall(r"u_sh_irradiance\[\d\]\s*\*\s*\(?([0-9.]+)", glsl)]
+    np.testing.assert_allclose(found, SH9_BASIS_CONSTANTS, rtol=1e-12)

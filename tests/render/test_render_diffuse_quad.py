@@ -12,9 +12,9 @@ import pytest
 
 from relightviewer.diffuse.sh import sh_evaluate, sh_irradiance_coeffs, sh_project
 from relightviewer.imageio import read_image, write_image
+from relightviewer.lighting.probes import yaw_matrix
 from relightviewer.probe.layouts import latlong_directions, latlong_solid_angles
 from relightviewer.render import OrbitCamera, RenderSettings
-from relightviewer.render.lighting import yaw_matrix
 from relightviewer.scene import Material, Scene
 from relightviewer.scene.procedural import quad
 
@@ -48,16 +48,16 @@ def _camera_facing(n: np.ndarray) -> OrbitCamera:
 
 @pytest.mark.parametrize("normal", [(0, 0, 1), (1, 0, 0), (0, 0.999, 0.04), (-1, 0.4, -0.7), (0.3, -0.8, 0.5)])
 @pytest.mark.parametrize("yaw", [0.0, 90.0, -37.0])
-def test_diffuse_quad_matches_irradiance(renderer, smooth_probe, normal, yaw, tmp_path):
+def test_diffuse_quad_matches_irradiance(view, smooth_probe, normal, yaw, tmp_path):
     n = np.asarray(normal, dtype=np.float64)
     n /= np.linalg.norm(n)
-    renderer.set_scene(Scene("quad", [_facing_quad(n)]))
-    renderer.set_probe("smooth", smooth_probe)
+    view.set_scene(Scene("quad", [_facing_quad(n)]))
+    view.lighting.set_probe("smooth", smooth_probe)
     cam = _camera_facing(n)
-    renderer.render(cam, RenderSettings(env_yaw=yaw), 64, 64)
-    write_image(tmp_path / "quad.exr", renderer.read_hdr())  # the EXR screenshot path, float32
+    view.render(cam, RenderSettings(env_yaw=yaw), 64, 64)
+    write_image(tmp_path / "quad.exr", view.read_hdr())  # the EXR screenshot path, float32
     hdr = read_image(tmp_path / "quad.exr")
-    np.testing.assert_array_equal(hdr, renderer.read_hdr())
+    np.testing.assert_array_equal(hdr, view.read_hdr())
     centre = hdr[24:40, 24:40].reshape(-1, 3)
     n_probe = yaw_matrix(yaw).astype(np.float64) @ n
     e_sh = sh_evaluate(sh_irradiance_coeffs(sh_project(smooth_probe)), n_probe)
@@ -67,16 +67,16 @@ def test_diffuse_quad_matches_irradiance(renderer, smooth_probe, normal, yaw, tm
     np.testing.assert_allclose(centre.mean(axis=0), np.asarray(ALBEDO) * e_exact / np.pi, rtol=1e-2)
 
 
-def test_diffuse_quad_with_a_given_diffuse_probe(renderer, smooth_probe):
+def test_diffuse_quad_with_a_given_diffuse_probe(view, smooth_probe):
     """A precomputed diffuse probe (irradiance map) lights the quad the same way."""
     d = latlong_directions(64)
     coeffs = sh_irradiance_coeffs(sh_project(smooth_probe))
     irradiance_map = sh_evaluate(coeffs, d).astype(np.float32)
     n = np.array([0.0, 0.0, 1.0])
-    renderer.set_scene(Scene("quad", [_facing_quad(n)]))
-    renderer.set_probe("given", smooth_probe, diffuse=irradiance_map)
-    renderer.render(_camera_facing(n), RenderSettings(), 32, 32)
-    got = renderer.read_hdr()[16, 16]
+    view.set_scene(Scene("quad", [_facing_quad(n)]))
+    view.lighting.set_probe("given", smooth_probe, diffuse=irradiance_map)
+    view.render(_camera_facing(n), RenderSettings(), 32, 32)
+    got = view.read_hdr()[16, 16]
     expected = np.asarray(ALBEDO) * sh_evaluate(coeffs, n) / np.pi
     np.testing.assert_allclose(got, expected, rtol=5e-3)
 

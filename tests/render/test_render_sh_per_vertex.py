@@ -4,33 +4,50 @@ On a flat triangle the normal is one vector and the eye is on one side of the tr
 so E(n) of the eye-facing side is one value: evaluated per vertex and interpolated it equals the
 per-pixel evaluation up to float rounding (tolerance here: 1e-5 of the frame's peak).  Smooth
 parts (vertex normals differ within a triangle) keep the per-pixel evaluation.
+
+The per-pixel reference is the same scene with one vertex normal per part turned by 2e-6 rad
+(above the flatness tolerance of 1e-6): the part is then drawn with the per-pixel variant, and
+its irradiance changes by about 1e-6 relative, far below the tolerances.
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 import pytest
 
 from relightviewer.render import OrbitCamera, RenderSettings
-from relightviewer.render.renderer import SceneRenderer, _flat_shaded
+from relightviewer.render.meshes import flat_shaded
+from relightviewer.render.view import SceneView
 from relightviewer.scene import Material, Part, Scene, default_scene
 from relightviewer.scene.procedural import quad
 
 pytestmark = pytest.mark.gl
 
 
-def _frame(ctx, scene, per_vertex, cam, settings, probe=None, size=(160, 90)):
-    r = SceneRenderer(ctx, sh_window=None)
+def _not_flat(scene: Scene) -> Scene:
+    """The scene with one vertex normal per part turned by 2e-6 rad (no part is flat-shaded)."""
+    parts = []
+    for p in scene.parts:
+        normals = np.array(p.normals, dtype=np.float32, copy=True)
+        normals[int(np.asarray(p.indices).reshape(-1)[0])] += np.float32([2e-6, 0.0, 0.0])
+        parts.append(dataclasses.replace(p, normals=normals))
+    return dataclasses.replace(scene, parts=parts)
+
+
+def _frame(ctx, scene, per_vertex, cam, settings, probe=None, size=(160, 90), probe_name=None):
+    view = SceneView(ctx, sh_window=None)
     try:
-        r.sh_per_vertex = per_vertex
-        r.set_scene(scene)
+        view.set_scene(scene if per_vertex else _not_flat(scene))
         if probe is not None:
-            r.set_probe("p", probe)
-        r.render(cam, settings, *size)
-        defines = str(r.compiled_defines)
-        return r.read_hdr(), defines
+            view.lighting.set_probe("p", probe)
+        if probe_name is not None:
+            view.lighting.select(probe_name)
+        view.render(cam, settings, *size)
+        return view.read_hdr(), str(view.renderer.compiled_defines), view.last_lighting
     finally:
-        r.release()
+        view.release()
 
 
 def _sphere(n_lat=12, n_lon=24) -> Part:
@@ -50,12 +67,12 @@ def _sphere(n_lat=12, n_lon=24) -> Part:
 
 def test_default_scene_parts_are_flat_and_the_frame_is_unchanged(gl_ctx):
     scene = default_scene()
-    assert all(_flat_shaded(p) for p in scene.parts)
+    assert all(flat_shaded(p) for p in scene.parts)
     cam = OrbitCamera()
     cam.frame(*scene.bounds(focus_only=True))
     s = RenderSettings(exposure=-1.0)
-    per_pixel, d0 = _frame(gl_ctx, scene, False, cam, s)
-    per_vertex, d1 = _frame(gl_ctx, scene, True, cam, s)
+    per_pixel, d0, _ = _frame(gl_ctx, scene, False, cam, s)
+    per_vertex, d1, _ = _frame(gl_ctx, scene, True, cam, s)
     assert "SH_PER_VERTEX" in d1 and "SH_PER_VERTEX" not in d0
     peak = float(per_pixel.max())
     assert np.abs(per_vertex - per_pixel).max() <= 1e-5 * peak
@@ -64,7 +81,7 @@ def test_default_scene_parts_are_flat_and_the_frame_is_unchanged(gl_ctx):
 def test_back_faces_flip_the_odd_bands(gl_ctx, smooth_probe):
     """A quad seen from behind is lit by E(−n) = even − odd bands, per vertex as per pixel."""
     part = quad("q", (-1.0, -1.0, 0.0), (2.0, 0.0, 0.0), (0.0, 2.0, 0.0), Material("m", "diffuse"))
-    assert _flat_shaded(part)
+    assert flat_shaded(part)
     front = OrbitCamera(azimuth=0.0, elevation=10.0, distance=4.0, target=(0, 0, 0), fov_y=40.0)
     back = OrbitCamera(azimuth=180.0, elevation=10.0, distance=4.0, target=(0, 0, 0), fov_y=40.0)
     s = RenderSettings(show_background=False, background_color=(0.0, 0.0, 0.0), env_yaw=25.0)
@@ -80,12 +97,10 @@ def test_back_faces_flip_the_odd_bands(gl_ctx, smooth_probe):
 
 def test_smooth_parts_keep_per_pixel_sh(gl_ctx, smooth_probe):
     sphere = _sphere()
-    assert not _flat_shaded(sphere)
+    assert not flat_shaded(sphere)
     cam = OrbitCamera(azimuth=30.0, elevation=20.0, distance=4.0, target=(0, 0, 0), fov_y=40.0)
-    a, d = _frame(gl_ctx, Scene("s", [sphere]), True, cam, RenderSettings(), smooth_probe, (64, 64))
-    b, _ = _frame(gl_ctx, Scene("s", [sphere]), False, cam, RenderSettings(), smooth_probe, (64, 64))
-    assert "SH_PER_VERTEX" not in d
-    np.testing.assert_array_equal(a, b)
+    a, d, _ = _frame(gl_ctx, Scene("s", [sphere]), True, cam, RenderSettings(), smooth_probe, (64, 64))
+    assert "SH_PER_VERTEX" not in d and "MATERIAL_DIFFUSE" in d
 
 
 @pytest.mark.parametrize("probe", ["early morning"])
@@ -98,16 +113,9 @@ def test_sun_shadows_per_vertex_match_per_pixel(gl_ctx, probe):
     cam.frame(*scene.bounds(focus_only=True))
     frames, shadowed = {}, {}
     for pv in (False, True):
-        r = SceneRenderer(gl_ctx)
-        try:
-            r.sh_per_vertex = pv
-            r.set_scene(scene)
-            r.use_probe(probe)
-            r.render(cam, RenderSettings(sun_shadows=True), 240, 135)
-            frames[pv] = r.read_hdr()
-            shadowed[pv] = r.last_lighting["shadows"]
-        finally:
-            r.release()
+        frames[pv], _, lit = _frame(gl_ctx, scene, pv, cam, RenderSettings(sun_shadows=True), None, (240, 135),
+                                    probe_name=probe)
+        shadowed[pv] = lit["shadows"]
     assert shadowed[True] and shadowed[False]
     a, b = frames[False], frames[True]
     rel = np.abs(a - b).max(axis=-1) / np.maximum(a.max(axis=-1), 1e-6)

@@ -18,9 +18,9 @@ import numpy as np
 import pytest
 
 from relightviewer.diffuse.sun import detect_sun
+from relightviewer.lighting.probes import split_probe_sun
 from relightviewer.probe.layouts import latlong_directions, latlong_solid_angles
 from relightviewer.render import OrbitCamera, RenderSettings
-from relightviewer.render.lighting import split_probe_sun
 from relightviewer.scene import Material, Scene
 from relightviewer.scene.procedural import quad
 
@@ -73,27 +73,27 @@ def _project(cam: OrbitCamera, p, w: int, h: int) -> tuple[int, int]:
 NORMALS = [(0, 1, 0), (1, 0.2, 0), (0.3, 0.5, 0.8), (-1, 0.1, 0.2), (0.3, 0, 1)]
 
 
-def test_unshadowed_plane_same_irradiance_with_sun_split_out(renderer, smooth_fn):
+def test_unshadowed_plane_same_irradiance_with_sun_split_out(view, smooth_fn):
     """Split (remainder SH + directional sun, shadow map on) vs exact irradiance of the full
     probe: within 0.1 % (stated tolerance); the full probe's plain SH is the worse of the two."""
     probe = _sunny_probe(smooth_fn)
     sun = detect_sun(probe)
     assert sun is not None and sun.power_fraction > 0.5
-    renderer.set_probe("sunny", probe)
+    view.lighting.set_probe("sunny", probe)
     errors_split, errors_sh = [], []
     for normal in NORMALS:
         n = np.asarray(normal, np.float64)
         n /= np.linalg.norm(n)
         # the horizon of every plane tested is more than two sun radii from the sun
         assert abs(float(n @ SUN_DIR)) > np.sin(2.5 * SUN_RADIUS)
-        renderer.set_scene(Scene("quad", [_facing_quad(n)]))
+        view.set_scene(Scene("quad", [_facing_quad(n)]))
         cam = _camera_facing(n)
         expected = np.asarray(ALBEDO) * _exact_irradiance(probe, n) / np.pi
         got = {}
         for shadows in (True, False):
-            renderer.render(cam, RenderSettings(sun_shadows=shadows), 48, 48)
-            got[shadows] = renderer.read_hdr()[18:30, 18:30].reshape(-1, 3).astype(np.float64)
-        assert renderer.last_lighting["shadows"] is False
+            view.render(cam, RenderSettings(sun_shadows=shadows), 48, 48)
+            got[shadows] = view.read_hdr()[18:30, 18:30].reshape(-1, 3).astype(np.float64)
+        assert view.last_lighting["shadows"] is False
         # the split frame is uniform (no acne: the plane does not shadow itself)
         assert np.ptp(got[True], axis=0).max() <= 1e-4 * got[True].max()
         errors_split.append(np.abs(got[True].mean(0) / expected - 1).max())
@@ -103,26 +103,26 @@ def test_unshadowed_plane_same_irradiance_with_sun_split_out(renderer, smooth_fn
 
 
 @pytest.mark.parametrize("softness", [1.0, 0.0])
-def test_point_behind_an_occluder_is_darker_by_the_suns_share(renderer, smooth_fn, softness):
+def test_point_behind_an_occluder_is_darker_by_the_suns_share(view, smooth_fn, softness):
     """A wall (x = 0, 4 m high) on a ground plane, the sun 45° up towards +X: the ground behind
     the wall (−4 < x < 0) loses exactly ρ/π · cos θ · E_sun, the ground in front keeps it."""
     probe = _sunny_probe(smooth_fn)
     _, rem_sh, sun = split_probe_sun(probe, "latlong", window=None)
     ground = quad("ground", (-10, 0, 10), (20, 0, 0), (0, 0, -20), Material("g", "diffuse", albedo=ALBEDO))
     wall = quad("wall", (0, 0, 3), (0, 0, -6), (0, 4, 0), Material("w", "diffuse", albedo=ALBEDO))
-    renderer.set_scene(Scene("wall", [ground, wall]))
-    renderer.set_probe("sunny", probe)
+    view.set_scene(Scene("wall", [ground, wall]))
+    view.lighting.set_probe("sunny", probe)
     w = h = 160
     cam = OrbitCamera(azimuth=0.0, elevation=89.9, distance=30.0, target=(0, 0, 0), fov_y=40.0, max_elevation=89.9)
-    renderer.render(cam, RenderSettings(sun_shadows=True, shadow_softness=softness), w, h)
-    assert ("SHADOW_SINGLE_TAP" in str(renderer.compiled_defines)) == (softness == 0)
-    assert renderer.last_lighting == {"probes": ("sunny (sun split off)",), "weight": 0.0, "sun": True,
+    view.render(cam, RenderSettings(sun_shadows=True, shadow_softness=softness), w, h)
+    assert ("SHADOW_SINGLE_TAP" in str(view.renderer.compiled_defines)) == (softness == 0)
+    assert view.last_lighting == {"probes": ("sunny (sun split off)",), "weight": 0.0, "sun": True,
                                       "shadows": True}
-    hdr = renderer.read_hdr().astype(np.float64)
+    hdr = view.read_hdr().astype(np.float64)
     up = np.array([0.0, 1.0, 0.0])
-    from relightviewer.render.lighting import sh9_irradiance
+    from relightviewer.diffuse.sh import sh_evaluate
 
-    e_rem = sh9_irradiance(rem_sh, up)
+    e_rem = np.maximum(sh_evaluate(rem_sh, up), 0.0)
     e_sun = float(up @ sun.direction) * np.asarray(sun.irradiance)
     albedo = np.asarray(ALBEDO)
 
@@ -140,17 +140,17 @@ def test_point_behind_an_occluder_is_darker_by_the_suns_share(renderer, smooth_f
     assert (at(-2.0, 0.0) < 0.5 * at(3.0, 0.0)).all()
 
 
-def test_background_shows_the_sun_disc(renderer, smooth_fn):
+def test_background_shows_the_sun_disc(view, smooth_fn):
     probe = _sunny_probe(smooth_fn)
     sun = detect_sun(probe)
-    renderer.set_probe("sunny", probe)
+    view.lighting.set_probe("sunny", probe)
     el = np.degrees(np.arcsin(SUN_DIR[1]))
     az = np.degrees(np.arctan2(SUN_DIR[0], SUN_DIR[2]))
     # the camera sits on the far side so that it looks along +SUN_DIR at the sun
     cam = OrbitCamera(azimuth=az + 180.0, elevation=-el, distance=5.0, target=(0, 0, 0), fov_y=20.0)
-    renderer.render(cam, RenderSettings(sun_shadows=True, show_model=False), 64, 64)
-    assert renderer.last_lighting["sun"] is True
-    hdr = renderer.read_hdr().astype(np.float64)
+    view.render(cam, RenderSettings(sun_shadows=True, show_model=False), 64, 64)
+    assert view.last_lighting["sun"] is True
+    hdr = view.read_hdr().astype(np.float64)
     disc = sun.irradiance / sun.solid_angle + sun.fill
     np.testing.assert_allclose(hdr[32, 32], disc, rtol=0.05)  # the centre of the view: the disc
     assert hdr[2, 2].max() < 10.0                                  # 13° off: the sky
@@ -162,115 +162,116 @@ def test_background_shows_the_sun_disc(renderer, smooth_fn):
     np.testing.assert_allclose((excess * pixel_sr[..., None]).sum((0, 1)), sun.irradiance, rtol=0.1)
 
 
-def test_shadows_off_is_the_previous_frame(renderer, smooth_fn, smooth_probe):
+def test_shadows_off_is_the_previous_frame(view, smooth_fn, smooth_probe):
     n = np.array([0.3, 0.5, 0.8])
     n /= np.linalg.norm(n)
     glass = _facing_quad(n, 1.0)
     glass.material = Material("glass", "glass")
     scene = Scene("two", [_facing_quad(n), glass])
-    renderer.set_scene(scene)
+    view.set_scene(scene)
     cam = _camera_facing(n)
-    renderer.set_probe("sunny", _sunny_probe(smooth_fn))
-    renderer.render(cam, RenderSettings(), 40, 40)
-    before = renderer.read_hdr()
-    programs_before = renderer.compiled_defines
-    renderer.render(cam, RenderSettings(sun_shadows=True), 40, 40)
-    assert not np.array_equal(renderer.read_hdr(), before)
-    renderer.render(cam, RenderSettings(sun_shadows=False), 40, 40)
-    np.testing.assert_array_equal(renderer.read_hdr(), before)
+    view.lighting.set_probe("sunny", _sunny_probe(smooth_fn))
+    view.render(cam, RenderSettings(), 40, 40)
+    before = view.read_hdr()
+    programs_before = view.renderer.compiled_defines
+    view.render(cam, RenderSettings(sun_shadows=True), 40, 40)
+    assert not np.array_equal(view.read_hdr(), before)
+    view.render(cam, RenderSettings(sun_shadows=False), 40, 40)
+    np.testing.assert_array_equal(view.read_hdr(), before)
     # a probe without a sun: shadows on changes nothing, and no sun variant is compiled for it
-    renderer.set_probe("smooth", smooth_probe)
-    renderer.render(cam, RenderSettings(), 40, 40)
-    plain = renderer.read_hdr()
-    n_programs = len(renderer.compiled_defines)
-    renderer.render(cam, RenderSettings(sun_shadows=True), 40, 40)
-    np.testing.assert_array_equal(renderer.read_hdr(), plain)
-    assert len(renderer.compiled_defines) == n_programs
-    assert renderer.last_lighting["sun"] is False
+    view.lighting.set_probe("smooth", smooth_probe)
+    view.render(cam, RenderSettings(), 40, 40)
+    plain = view.read_hdr()
+    n_programs = len(view.renderer.compiled_defines)
+    view.render(cam, RenderSettings(sun_shadows=True), 40, 40)
+    np.testing.assert_array_equal(view.read_hdr(), plain)
+    assert len(view.renderer.compiled_defines) == n_programs
+    assert view.last_lighting["sun"] is False
     assert all("SUN_LIGHT" not in dict(d) for f, d in programs_before)
 
 
-def test_shadow_map_is_kept_until_the_sun_moves(renderer, smooth_fn):
+def test_shadow_map_is_kept_until_the_sun_moves(view, smooth_fn):
     probe = _sunny_probe(smooth_fn)
     ground = quad("ground", (-5, 0, 5), (10, 0, 0), (0, 0, -10), Material("g", "diffuse"))
-    renderer.set_scene(Scene("g", [ground]))
-    renderer.set_probe("sunny", probe)
+    view.set_scene(Scene("g", [ground]))
+    view.lighting.set_probe("sunny", probe)
     cam = OrbitCamera(azimuth=10.0, elevation=40.0, distance=12.0, target=(0, 0, 0))
     s = RenderSettings(sun_shadows=True)
-    renderer.render(cam, s, 32, 32)
-    passes = renderer.stats["shadow_passes"]
-    splits = renderer.stats["sun_splits"]
+    view.render(cam, s, 32, 32)
+    passes = view.stats["shadow_passes"]
+    splits = view.stats["sun_splits"]
     cam.azimuth = 40.0
-    renderer.render(cam, s, 32, 32)
-    assert renderer.stats["shadow_passes"] == passes and renderer.stats["sun_splits"] == splits
-    renderer.render(cam, s.copy(env_yaw=30.0), 32, 32)   # the sun turns with the environment
-    assert renderer.stats["shadow_passes"] == passes + 1
+    view.render(cam, s, 32, 32)
+    assert view.stats["shadow_passes"] == passes and view.stats["sun_splits"] == splits
+    view.render(cam, s.copy(env_yaw=30.0), 32, 32)   # the sun turns with the environment
+    assert view.stats["shadow_passes"] == passes + 1
 
 
 @pytest.mark.parametrize("kind", ["mirror", "glass", "glossy"])
-def test_shiny_materials_reflect_the_split_sun(renderer, smooth_fn, kind):
+def test_shiny_materials_reflect_the_split_sun(view, smooth_fn, kind):
     """Every material variant compiles with the sun, shadows and a blend, and a shiny plane
     facing the mirror direction of the sun shows it (disc or GGX highlight), finite."""
     n = np.array([0.0, 1.0, 0.0])
     plane = _facing_quad(n, 4.0)
     plane.material = Material("shiny", kind, roughness=0.2)
-    renderer.set_scene(Scene("shiny", [plane]))
+    view.set_scene(Scene("shiny", [plane]))
     probe = _sunny_probe(smooth_fn)
-    renderer.set_probe("sunny", probe)
-    renderer.set_probe("sunny too", probe)
+    view.lighting.set_probe("sunny", probe)
+    view.lighting.set_probe("sunny too", probe)
     # the camera sees the plane along the sun's mirror direction: eye = reflect(-s)
     el = np.degrees(np.arcsin(SUN_DIR[1]))
     cam = OrbitCamera(azimuth=-90.0, elevation=el, distance=4.0, target=(0, 0, 0), fov_y=20.0)
-    renderer.render(cam, RenderSettings(sun_shadows=False), 32, 32)
-    whole = renderer.read_hdr()[16, 16].astype(np.float64)
-    renderer.set_blend("sunny", "sunny too", 0.5)
-    renderer.render(cam, RenderSettings(sun_shadows=True), 32, 32)
-    assert renderer.last_lighting["shadows"] and len(renderer.last_lighting["probes"]) == 2
-    split = renderer.read_hdr().astype(np.float64)
+    view.render(cam, RenderSettings(sun_shadows=False), 32, 32)
+    whole = view.read_hdr()[16, 16].astype(np.float64)
+    view.lighting.set_blend("sunny", "sunny too", 0.5)
+    view.render(cam, RenderSettings(sun_shadows=True), 32, 32)
+    assert view.last_lighting["shadows"] and len(view.last_lighting["probes"]) == 2
+    split = view.read_hdr().astype(np.float64)
     assert np.isfinite(split).all()
     # the sun's reflection is there in both (it carries most of the light at this pixel)
     assert split[16, 16].max() > 20.0 and whole.max() > 20.0
 
 
-def test_large_probe_is_split_from_the_gpu_copy(renderer, smooth_fn, monkeypatch):
-    """A probe too large to keep a reference to is split from its cube read back from the GPU:
-    the same sun (direction within 1°, power within 1 %; measured 0.01°, 0.02 %) as from the source."""
-    import relightviewer.render.renderer as mod
+def test_large_probe_is_split_from_its_cube(view, smooth_fn, monkeypatch):
+    """A probe too large to keep a reference to is split from its cube map: the same sun
+    (direction within 1°, power within 1 %; measured 0.01°, 0.02 %) as from the source."""
+    import relightviewer.lighting.session as mod
 
     probe = _sunny_probe(smooth_fn)
     ground = quad("ground", (-5, 0, 5), (10, 0, 0), (0, 0, -10), Material("g", "diffuse"))
-    renderer.set_scene(Scene("g", [ground]))
+    view.set_scene(Scene("g", [ground]))
     cam = OrbitCamera(azimuth=10.0, elevation=40.0, distance=12.0, target=(0, 0, 0))
-    renderer.set_probe("kept", probe)
-    renderer.render(cam, RenderSettings(sun_shadows=True), 16, 16)
-    kept = renderer.probe.split.sun
+    view.lighting.set_probe("kept", probe)
+    view.render(cam, RenderSettings(sun_shadows=True), 16, 16)
+    kept = view.frame.sun
     monkeypatch.setattr(mod, "_MAX_KEPT_SOURCE_BYTES", 0)
-    renderer.set_probe("read back", probe)
-    assert renderer.probe.source is None
-    renderer.render(cam, RenderSettings(sun_shadows=True), 16, 16)
-    back = renderer.probe.split.sun
+    view.lighting.set_probe("from the cube", probe)
+    assert view.lighting.cpu_probe("from the cube").source is None
+    view.render(cam, RenderSettings(sun_shadows=True), 16, 16)
+    back = view.frame.sun
+    assert view.last_lighting["probes"] == ("from the cube (sun split off)",)
     assert np.degrees(np.arccos(np.clip(kept.direction @ back.direction, -1, 1))) < 1.0
     np.testing.assert_allclose(back.irradiance, kept.irradiance, rtol=0.01)  # measured 0.02 %
 
 
-def test_default_scene_building_shades_the_ground(renderer):
+def test_default_scene_building_shades_the_ground(view):
     """The default scene in the early-morning sky: ground the building hides from the sun gets
     the sky's share only (< 70 % of the unshadowed frame there), open ground keeps the frame
     without shadows to within the whole probe's SH error (measured 3–5.5 %)."""
     from relightviewer.scene import default_scene
 
     scene = default_scene()
-    renderer.set_scene(scene)
-    renderer.use_probe("early morning")
+    view.set_scene(scene)
+    view.lighting.select("early morning")
     w, h = 240, 240
     cam = OrbitCamera(azimuth=0.0, elevation=89.9, distance=110.0, target=(-10.0, 0.0, 0.0), fov_y=45.0,
                       max_elevation=89.9)
-    renderer.render(cam, RenderSettings(sun_shadows=False), w, h)
-    off = renderer.read_hdr().astype(np.float64)
-    renderer.render(cam, RenderSettings(sun_shadows=True), w, h)
-    on = renderer.read_hdr().astype(np.float64)
-    assert renderer.last_lighting["shadows"]
-    sun = renderer.probe.split.sun
+    view.render(cam, RenderSettings(sun_shadows=False), w, h)
+    off = view.read_hdr().astype(np.float64)
+    view.render(cam, RenderSettings(sun_shadows=True), w, h)
+    on = view.read_hdr().astype(np.float64)
+    assert view.last_lighting["shadows"]
+    sun = view.frame.sun
     s = np.asarray(sun.direction)
     lo, hi = scene.bounds(focus_only=True)
     edge = np.array([lo[0] + 0.3, 0.5 * hi[1], 0.5 * (lo[2] + hi[2])])   # inside the west wall, mid-height
@@ -280,11 +281,11 @@ def test_default_scene_building_shades_the_ground(renderer):
     ratio_shadow = on[_project(cam, shadowed, w, h)] / off[_project(cam, shadowed, w, h)]
     ratio_lit = on[_project(cam, lit, w, h)] / off[_project(cam, lit, w, h)]
     # the same ground pixel, so its texture cancels: on / off = (E_rem + [lit] s_y E_sun) / E_full
-    from relightviewer.render.lighting import sh9_irradiance
+    from relightviewer.diffuse.sh import sh_evaluate
 
     up = np.array([0.0, 1.0, 0.0])
-    e_full = sh9_irradiance(renderer._probes["early morning"].sh, up)
-    e_rem = sh9_irradiance(renderer.probe.split.sh, up)
+    e_full = np.maximum(sh_evaluate(view.lighting.cpu_probe("early morning").irradiance_sh, up), 0.0)
+    e_rem = np.maximum(sh_evaluate(view.frame.irradiance_sh, up), 0.0)
     e_sun = s[1] * np.asarray(sun.irradiance)
     np.testing.assert_allclose(ratio_shadow, e_rem / e_full, rtol=1e-2)
     np.testing.assert_allclose(ratio_lit, (e_rem + e_sun) / e_full, rtol=1e-2)
@@ -292,36 +293,36 @@ def test_default_scene_building_shades_the_ground(renderer):
     np.testing.assert_allclose(ratio_lit, 1.0, atol=0.08)  # split vs whole-probe SH: a few %
 
 
-def test_glass_casts_no_shadow_until_it_is_made_opaque(renderer, smooth_fn):
+def test_glass_casts_no_shadow_until_it_is_made_opaque(view, smooth_fn):
     probe = _sunny_probe(smooth_fn)
     ground = quad("ground", (-10, 0, 10), (20, 0, 0), (0, 0, -20), Material("g", "diffuse", albedo=ALBEDO))
     pane = quad("pane", (0, 0, 3), (0, 0, -6), (0, 4, 0), Material("glass", "glass"))
-    renderer.set_scene(Scene("pane", [ground, pane]))
-    renderer.set_probe("sunny", probe)
+    view.set_scene(Scene("pane", [ground, pane]))
+    view.lighting.set_probe("sunny", probe)
     w = h = 96
     cam = OrbitCamera(azimuth=0.0, elevation=89.9, distance=30.0, target=(0, 0, 0), fov_y=40.0, max_elevation=89.9)
     behind, front = _project(cam, (-2.0, 0.0, 0.0), w, h), _project(cam, (2.0, 0.0, 0.0), w, h)
-    renderer.render(cam, RenderSettings(sun_shadows=True), w, h)
-    hdr = renderer.read_hdr()
+    view.render(cam, RenderSettings(sun_shadows=True), w, h)
+    hdr = view.read_hdr()
     np.testing.assert_allclose(hdr[behind], hdr[front], rtol=1e-3)
-    renderer.set_part_material("pane", Material("board", "diffuse"))
-    renderer.render(cam, RenderSettings(sun_shadows=True), w, h)
-    hdr = renderer.read_hdr()
+    view.renderer.set_part_material("pane", Material("board", "diffuse"))
+    view.render(cam, RenderSettings(sun_shadows=True), w, h)
+    hdr = view.read_hdr()
     assert (hdr[behind] < 0.5 * hdr[front]).all()
-    assert renderer.shadow_casters == ("pane",)  # the ground (lowest flat part) cannot cast
+    assert view.renderer.shadow_casters == ("pane",)  # the ground (lowest flat part) cannot cast
 
 
-def test_a_raised_flat_part_still_casts(renderer, smooth_fn):
+def test_a_raised_flat_part_still_casts(view, smooth_fn):
     """Only a flat part in the scene's lowest plane is left out of the depth pass: a flat
     canopy 2 m up shades the ground under it (offset by the sun, 45° towards +X)."""
     ground = quad("ground", (-10, 0, 10), (20, 0, 0), (0, 0, -20), Material("g", "diffuse", albedo=ALBEDO))
     canopy = quad("canopy", (-1, 2, 2), (2, 0, 0), (0, 0, -4), Material("c", "diffuse"))
-    renderer.set_scene(Scene("canopy", [ground, canopy]))
-    renderer.set_probe("sunny", _sunny_probe(smooth_fn))
+    view.set_scene(Scene("canopy", [ground, canopy]))
+    view.lighting.set_probe("sunny", _sunny_probe(smooth_fn))
     w = h = 96
     cam = OrbitCamera(azimuth=0.0, elevation=60.0, distance=30.0, target=(0, 0, 0), fov_y=40.0)
-    renderer.render(cam, RenderSettings(sun_shadows=True), w, h)
-    assert renderer.shadow_casters == ("canopy",)
-    hdr = renderer.read_hdr()
+    view.render(cam, RenderSettings(sun_shadows=True), w, h)
+    assert view.renderer.shadow_casters == ("canopy",)
+    hdr = view.read_hdr()
     under, open_ground = _project(cam, (-2.5, 0.0, 0.0), w, h), _project(cam, (5.0, 0.0, 0.0), w, h)
     assert (hdr[under] < 0.5 * hdr[open_ground]).all()

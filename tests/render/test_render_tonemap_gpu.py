@@ -22,9 +22,9 @@ def _ramp() -> np.ndarray:
 @pytest.mark.parametrize("exposure", [-20.0, 0.0, 20.0])
 @pytest.mark.parametrize("gamma", [0.1, 1.0, 2.2, 10.0])
 @pytest.mark.parametrize("op", TONEMAPS)
-def test_tonemap_matches_numpy_reference(renderer, exposure, gamma, op):
+def test_tonemap_matches_numpy_reference(view, exposure, gamma, op):
     hdr = _ramp()
-    got = renderer.tonemap_image(hdr, RenderSettings(exposure=exposure, gamma=gamma, tonemap=op))
+    got = view.renderer.tonemap_image(hdr, RenderSettings(exposure=exposure, gamma=gamma, tonemap=op))
     levels = tonemap_levels(hdr, exposure, gamma, op)
     ref = tonemap_reference(hdr, exposure, gamma, op)
     diff = np.abs(got.astype(int) - ref.astype(int))
@@ -42,51 +42,52 @@ def test_tonemap_matches_numpy_reference(renderer, exposure, gamma, op):
         assert got.min() == 0
 
 
-def test_thesis_equation_by_hand(renderer):
+def test_thesis_equation_by_hand(view):
     hdr = np.array([[[0.5, 1.0, 4.0]]], np.float32)
-    got = renderer.tonemap_image(hdr, RenderSettings(exposure=-2.0, gamma=2.0))
+    got = view.renderer.tonemap_image(hdr, RenderSettings(exposure=-2.0, gamma=2.0))
     expected = np.rint(np.clip(255 * (np.array([0.5, 1.0, 4.0]) * 0.25) ** 0.5, 0, 255))
     np.testing.assert_array_equal(got[0, 0], expected)
 
 
-def test_frame_ldr_is_the_tone_mapped_hdr(renderer, smooth_probe):
-    renderer.set_probe("smooth", smooth_probe)
+def test_frame_ldr_is_the_tone_mapped_hdr(view, smooth_probe):
+    view.lighting.set_probe("smooth", smooth_probe)
     cam = OrbitCamera(azimuth=40.0, elevation=5.0, distance=3.0, target=(0, 0, 0))
     for exposure, gamma, op in [(0.0, 2.2, "gamma"), (1.5, 1.8, "aces"), (-3.0, 2.2, "reinhard")]:
         s = RenderSettings(exposure=exposure, gamma=gamma, tonemap=op, show_model=False)
-        renderer.render(cam, s, 48, 32)
-        hdr, ldr = renderer.read_hdr(), renderer.read_ldr()
+        view.render(cam, s, 48, 32)
+        hdr, ldr = view.read_hdr(), view.read_ldr()
         assert np.abs(ldr.astype(int) - tonemap_reference(hdr, exposure, gamma, op).astype(int)).max() <= 1
 
 
-def test_exposure_change_reuses_the_hdr_frame(renderer, smooth_probe, monkeypatch):
+def test_exposure_change_reuses_the_hdr_frame(view, smooth_probe, monkeypatch):
     """Only the tone-mapping pass runs when exposure/gamma/tone mapper change."""
-    renderer.set_probe("smooth", smooth_probe)
+    view.lighting.set_probe("smooth", smooth_probe)
     cam = OrbitCamera(azimuth=10.0, elevation=0.0, distance=3.0, target=(0, 0, 0))
     s = RenderSettings(exposure=0.0)
-    renderer.render(cam, s, 32, 32)
-    first = renderer.read_ldr()
+    view.render(cam, s, 32, 32)
+    first = view.read_ldr()
     calls = []
-    original = renderer._fullscreen
+    programs = view.renderer.programs
+    original = programs.fullscreen
 
-    def spy(name, tonemap):
+    def spy(name, tonemap, extra=None):
         calls.append(name)
-        return original(name, tonemap)
+        return original(name, tonemap, extra)
 
-    monkeypatch.setattr(renderer, "_fullscreen", spy)
-    renderer.render(cam, s.copy(exposure=2.0, gamma=1.5), 32, 32)
+    monkeypatch.setattr(programs, "fullscreen", spy)
+    view.render(cam, s.copy(exposure=2.0, gamma=1.5), 32, 32)
     assert calls == ["tonemap.glsl"]
-    brighter = renderer.read_ldr()
+    brighter = view.read_ldr()
     assert brighter.astype(int).sum() > first.astype(int).sum()
-    renderer.render(cam, s.copy(env_yaw=30.0), 32, 32)  # a real change redraws
+    view.render(cam, s.copy(env_yaw=30.0), 32, 32)  # a real change redraws
     assert calls[1:] == ["background.glsl"]
     monkeypatch.undo()
 
 
 @pytest.mark.parametrize("origin", [(0, 0), (13, 7)])
-def test_render_into_a_callers_framebuffer(renderer, gl_ctx, smooth_probe, origin):
+def test_render_into_a_callers_framebuffer(view, gl_ctx, smooth_probe, origin):
     """The GUI path: the frame lands in the caller's framebuffer at its viewport, unchanged."""
-    renderer.set_probe("smooth", smooth_probe)
+    view.lighting.set_probe("smooth", smooth_probe)
     cam = OrbitCamera(azimuth=33.0, elevation=12.0, distance=3.0, target=(0, 0, 0))
     s = RenderSettings(exposure=0.5, show_model=False)
     w, h = 40, 24
@@ -94,18 +95,18 @@ def test_render_into_a_callers_framebuffer(renderer, gl_ctx, smooth_probe, origi
     fbo = gl_ctx.framebuffer([target])
     try:
         fbo.clear(0.0, 0.0, 0.0, 1.0)
-        out = renderer.render(cam, s, w, h, fbo=fbo, viewport=(*origin, w, h))
+        out = view.render(cam, s, w, h, fbo=fbo, viewport=(*origin, w, h))
         assert out is fbo
         assert gl_ctx.viewport == (*origin, w, h)
         full = np.flipud(np.frombuffer(fbo.read(components=3), np.uint8).reshape(40, 64, 3))
         x0, y0 = origin
         region = full[40 - y0 - h: 40 - y0, x0: x0 + w]
-        np.testing.assert_array_equal(region, renderer.read_ldr())
+        np.testing.assert_array_equal(region, view.read_ldr())
         outside = np.ones((40, 64), bool)
         outside[40 - y0 - h: 40 - y0, x0: x0 + w] = False
         assert full[outside].max() == 0
         # an exposure-only change reaches the caller's framebuffer too
-        renderer.render(cam, s.copy(exposure=3.0), w, h, fbo=fbo, viewport=(*origin, w, h))
+        view.render(cam, s.copy(exposure=3.0), w, h, fbo=fbo, viewport=(*origin, w, h))
         brighter = np.flipud(np.frombuffer(fbo.read(components=3), np.uint8).reshape(40, 64, 3))
         assert brighter[40 - y0 - h: 40 - y0, x0: x0 + w].astype(int).sum() > region.astype(int).sum()
     finally:

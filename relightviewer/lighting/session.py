@@ -1,0 +1,715 @@
+"""The lighting session: the one place that knows what a frame is lit with (GL-free).
+
+A :class:`LightingSession` owns
+
+* the **probe set**: every probe given to it (a file opened, a tool's result, the scene's own
+  probes, loaded on first use) as a float32 cube map with the SH coefficients of its
+  irradiance, each under a name and a version (bumped when a probe is replaced under its name);
+* the **mode**: one probe, a blend of two probes (:data:`BLEND`), or a time of day
+  (:data:`TIME_OF_DAY`: a day of probes interpolated with one moving sun);
+* the **sun splits** (sun shadows): per whole probe, unknown / no sun / its sun-free remainder
+  and the sun as a directional light, tied to the probe's version so a late split of a replaced
+  probe is dropped.
+
+and :meth:`LightingSession.resolve` turns the current choice into one immutable
+:class:`FrameLighting` — the environment cube(s) and blend weight, the diffuse representation
+(order-2 SH irradiance, ``(9, 3) float32``), the directional sun and whether it casts shadows.
+The renderer (:class:`relightviewer.render.renderer.SceneRenderer`) only uploads the cube arrays
+of the :class:`Environment` objects it is handed and draws; the GUI and the command line only
+call the session.  Nothing here imports GL.
+
+The CPU work of loading (reading, resampling to a cube, projecting to SH, splitting the sun)
+is done by the ``prepare_*`` methods, which read nothing but their arguments and the session's
+fixed options, so a GUI worker thread can run them; the matching ``add_*`` / ``set_*`` methods
+apply the result on the main thread and are cheap.
+
+Example
+-------
+>>> import numpy as np
+>>> session = LightingSession()
+>>> _ = session.set_probe("grey", np.full((8, 16, 3), 0.5, np.float32))
+>>> light = session.resolve()
+>>> light.name, light.environment.cube.shape
+('grey', (6, 8, 8, 3))
+>>> round(float(light.irradiance_sh[0, 0]) * 0.282095, 4)  # E = π · 0.5 everywhere
+1.5708
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from relightviewer.diffuse.sun import SunInfo
+from relightviewer.errors import InputError
+from relightviewer.lighting.probes import (
+    SH_WINDOW,
+    default_cube_size,
+    diffuse_map_sh,
+    guess_layout,
+    probe_irradiance_sh,
+    probe_to_cube,
+    split_probe_sun,
+)
+from relightviewer.progress import ProgressFn, report, sub_range
+
+__all__ = [
+    "LightingSession",
+    "FrameLighting",
+    "Environment",
+    "PreparedProbe",
+    "PreparedSunSplit",
+    "PreparedDay",
+    "BLEND",
+    "TIME_OF_DAY",
+    "NEUTRAL",
+    "MAX_GLOSSY_LEVELS",
+]
+
+#: Names of the derived lightings in the probe switch: the two-probe blend and the time of day.
+BLEND = "blend"
+TIME_OF_DAY = "time of day"
+#: A constant grey probe that lights frames before any probe is given (never listed).
+NEUTRAL = "neutral"
+
+#: Prefiltered glossy levels a probe may carry.
+MAX_GLOSSY_LEVELS = 16
+
+#: Whole probes up to this size keep their source array (no copy) so their sun is split from
+#: the capture; larger ones are split from their cube.
+_MAX_KEPT_SOURCE_BYTES = 64 << 20
+#: Largest sun region (sr) accepted when splitting a resampled cube: resampling spreads a 0.5°
+#: sun over a few texels (4× detect_sun's default).
+_CUBE_SUN_SOLID_ANGLE = 2e-2
+
+
+@dataclass(frozen=True, eq=False)
+class Environment:
+    """An environment cube map for the GPU, immutable.
+
+    ``key`` is unique for the content — ``(probe name, version, "whole" | "sun-free")`` — so the
+    renderer uploads each environment once and frees its textures when no session holds it.
+
+    Attributes
+    ----------
+    key : tuple
+    name : str
+        For status lines (``"park"``, ``"park (sun split off)"``).
+    cube : (6, N, N, 3) float32
+        Radiance, OpenGL face order (shared/DESIGN.md), read-only.
+    glossy : tuple of (6, n, n, 3) float32
+        Prefiltered glossy levels, roughness ``i / (len − 1)``; empty: the renderer reads the
+        cube's box-filtered mip chain at level ``roughness · log2(N)``.
+    """
+
+    key: tuple
+    name: str
+    cube: np.ndarray
+    glossy: tuple = ()
+
+    @property
+    def size(self) -> int:
+        return int(self.cube.shape[1])
+
+    @property
+    def max_lod(self) -> float:
+        return float(math.floor(math.log2(self.size)))
+
+
+@dataclass(frozen=True, eq=False)
+class FrameLighting:
+    """What one frame is lit with — the value the renderer draws (:meth:`LightingSession.resolve`).
+
+    Attributes
+    ----------
+    name : str
+        The lighting as the probe switch names it (a probe, :data:`BLEND`, :data:`TIME_OF_DAY`).
+    environment : Environment
+        Background, reflections, glossy lobes.
+    environment_b : Environment or None
+        Second environment of a blend, mixed on the GPU as ``(1 − weight)·a + weight·b``.
+    weight : float
+    irradiance_sh : (9, 3) float32
+        Order-2 SH coefficients of the diffuse irradiance E (of the sun-free remainder when
+        ``sun`` is set), basis of :func:`relightviewer.diffuse.sh.sh_basis`.
+    sun : SunInfo or None
+        The directional sun (probe axes), lit as ``max(0, n·s)·E_sun`` and drawn back into the
+        background as a disc; ``None`` when the environment still contains its sun.
+    shadows : bool
+        The sun casts shadows (a shadow map).
+    probes : tuple of str
+        The probes lit with (for status lines and tests).
+    pending_sun : tuple of str
+        Whole probes whose sun is not known yet: sun shadows were asked for and wait for
+        :meth:`LightingSession.prepare_sun_split` (``resolve(wait_for_sun=False)``).
+    key : tuple
+        Equal for equal lightings: the renderer redraws only when it changes.
+    """
+
+    name: str
+    environment: Environment
+    environment_b: Environment | None
+    weight: float
+    irradiance_sh: np.ndarray
+    sun: SunInfo | None
+    shadows: bool
+    probes: tuple
+    pending_sun: tuple = ()
+    key: tuple = field(default=(), repr=False)
+
+
+@dataclass
+class PreparedProbe:
+    """A probe ready to add (:meth:`LightingSession.prepare_probe`, worker-safe)."""
+
+    name: str
+    cube: np.ndarray  # (6, N, N, 3) float32
+    irradiance_sh: np.ndarray  # (9, 3) float32
+    glossy: tuple = ()
+    sun: SunInfo | None = None  # given: the cube is already sun-free
+    source: tuple | None = None  # (image, layout) kept for the sun split
+
+
+@dataclass
+class PreparedSunSplit:
+    """A probe's sun split off (:meth:`LightingSession.prepare_sun_split`): the sun-free remainder
+    cube and its SH irradiance, or ``None`` for both when the probe has no detected sun."""
+
+    name: str
+    cube: np.ndarray | None
+    irradiance_sh: np.ndarray | None
+    sun: SunInfo | None
+    version: int = 0  # of the probe it was computed from: a replaced probe drops it
+
+
+@dataclass
+class PreparedDay:
+    """A day of probes ready to add: the :class:`~relightviewer.lighting.TimeOfDay` and its sun-free
+    remainders as cube maps (:meth:`LightingSession.prepare_time_of_day`)."""
+
+    day: object  # TimeOfDay
+    cubes: list  # (6, N, N, 3) float32 per probe, in day order
+
+    @property
+    def names(self):
+        return self.day.names
+
+    def at(self, hour: float, clamp: bool = False):
+        return self.day.at(hour, clamp=clamp)
+
+
+@dataclass
+class _Probe:
+    name: str
+    version: int
+    env: Environment
+    sh: np.ndarray
+    sun: SunInfo | None  # given with the probe (a sun-free remainder)
+    source: tuple | None
+    listed: bool = True
+    #: sun split: None (not looked for), False (no sun), or (Environment, sh, SunInfo)
+    split: object = None
+
+    def sun_known(self) -> bool:
+        return self.sun is not None or self.split is not None
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a = np.ascontiguousarray(a, dtype=np.float32)
+    if a.flags.writeable:
+        a = a.view()
+        a.flags.writeable = False
+    return a
+
+
+def _check_sh(sh, what: str) -> np.ndarray:
+    sh = np.asarray(sh, dtype=np.float32)
+    if sh.size != 27:
+        raise InputError(f"{what}: the renderer needs order-2 SH irradiance (9, 3), got shape {sh.shape}")
+    sh = sh.reshape(9, 3)
+    if not np.isfinite(sh).all():
+        raise InputError(f"{what}: SH irradiance has non-finite values")
+    return _readonly(sh)
+
+
+def _sun_key(sun: SunInfo | None) -> tuple:
+    if sun is None:
+        return ()
+    return (tuple(np.round(np.asarray(sun.direction, np.float64), 12)),
+            tuple(np.asarray(sun.irradiance, np.float64)), float(sun.solid_angle), float(sun.angular_radius))
+
+
+class LightingSession:
+    """The probe set, the lighting mode and the sun splits; :meth:`resolve` gives each frame's lighting.
+
+    Parameters
+    ----------
+    cube_size : int, optional
+        Face size for probes converted from other layouts (default: lat-long width / 4,
+        :func:`relightviewer.lighting.probes.default_cube_size`).
+    sh_window : str or None
+        SH window for the diffuse lighting computed from a probe (see
+        :func:`relightviewer.diffuse.sh.sh_irradiance_coeffs`); ``None`` is the plain series.
+    """
+
+    def __init__(self, *, cube_size: int | None = None, sh_window=SH_WINDOW) -> None:
+        self.cube_size = cube_size
+        self.sh_window = sh_window
+        self._probes: dict[str, _Probe] = {}
+        self._sources: dict = {}  # name -> ProbeSource: the scene's probes (and a replaced scene's)
+        self._scene_probe_names: set[str] = set()
+        self._versions: dict[str, int] = {}
+        self._current: str = NEUTRAL
+        self._mode: str | None = None  # None (the current probe), BLEND or TIME_OF_DAY
+        self._blend: tuple[str, str, float] | None = None
+        self._day: PreparedDay | None = None
+        self._day_names: list[str] = []
+        self._day_state = None  # LightingState shown last
+        #: bumped whenever what :meth:`resolve` returns may have changed
+        self.version = 0
+        #: CPU work done (benchmarks, tests): probe conversions and sun splits
+        self.stats = {"probes_prepared": 0, "sun_splits": 0}
+        self.add_probe(PreparedProbe(NEUTRAL, np.full((6, 4, 4, 3), 0.5, np.float32),
+                                     probe_irradiance_sh(np.full((6, 4, 4, 3), 0.5, np.float32), "cube", None)),
+                       listed=False)  # fmt: skip
+
+    # -- the probe set ---------------------------------------------------------------------------
+    def prepare_probe(self, name: str, image, layout: str | None = None, *, irradiance_sh=None, diffuse=None,
+                      glossy_levels=None, sun: SunInfo | None = None,
+                      progress: ProgressFn | None = None) -> PreparedProbe:  # fmt: skip
+        """CPU part of adding a probe (worker-safe): the cube map and the SH irradiance.
+
+        Parameters
+        ----------
+        name : str
+        image : (H, W, 3) or (6, N, N, 3) array
+            Radiance in ``layout`` (detected from the shape when ``None``), any layout the probe
+            module converts (lat-long, cube, cross, strip, angular map, mirror ball).
+        irradiance_sh : (9, 3) array, optional
+            SH coefficients of the irradiance; computed from the probe when neither this nor
+            ``diffuse`` is given.
+        diffuse : (h, 2h, 3) or (6, n, n, 3) array, optional
+            A precomputed diffuse (irradiance) probe of this probe; its SH projection lights.
+        glossy_levels : list of arrays, optional
+            Up to :data:`MAX_GLOSSY_LEVELS` prefiltered glossy probes, level ``i`` for roughness
+            ``i / (len − 1)``.
+        sun : SunInfo, optional
+            ``image`` is already sun-free and this is its sun (``irradiance_sh`` should then be
+            the remainder's).
+        """
+        if sun is not None and not isinstance(sun, SunInfo):
+            raise InputError(f"probe {name!r}: sun must be a SunInfo (relightviewer.diffuse.sun) or None, "
+                             f"got {type(sun).__name__}")
+        image = np.asarray(image)
+        if image.dtype.kind not in "fiu":
+            raise InputError(f"probe {name!r}: radiance must be numbers, got an array of {image.dtype}")
+        if not np.isfinite(image).all():  # the one scan of this probe's radiance
+            raise InputError(f"probe {name!r}: has non-finite radiance values (NaN or inf)")
+        layout = guess_layout(image, layout)
+        report(progress, 0.1, f"{layout} -> cube map")
+        cube = probe_to_cube(image, layout, None if layout == "cube" else self.cube_size)
+        report(progress, 0.7, "diffuse irradiance (SH)")
+        if irradiance_sh is not None:
+            sh = _check_sh(irradiance_sh, f"probe {name!r}")
+        elif diffuse is not None:
+            sh = _check_sh(diffuse_map_sh(np.asarray(diffuse, np.float32)), f"probe {name!r}: diffuse map")
+        else:
+            sh = probe_irradiance_sh(image, layout, self.sh_window)
+        glossy = ()
+        if glossy_levels:
+            if len(glossy_levels) > MAX_GLOSSY_LEVELS:
+                raise InputError(f"probe {name!r}: at most {MAX_GLOSSY_LEVELS} glossy levels, got {len(glossy_levels)}")
+            try:
+                glossy = tuple(_readonly(probe_to_cube(np.asarray(g))) for g in glossy_levels)
+            except (ValueError, InputError) as exc:
+                raise InputError(f"probe {name!r}: bad glossy level ({exc})") from exc
+        source = (image, layout) if sun is None and image.nbytes <= _MAX_KEPT_SOURCE_BYTES else None
+        report(progress, 1.0, "ready")
+        self.stats["probes_prepared"] += 1
+        return PreparedProbe(name, _readonly(cube), _check_sh(sh, f"probe {name!r}"), glossy, sun, source)
+
+    def add_probe(self, prepared: PreparedProbe, *, select: bool = True, listed: bool = True) -> str:
+        """Add (or replace, bumping its version) a prepared probe; ``select`` makes it the lighting
+        (ending a blend or time of day).  Returns its name."""
+        name = prepared.name
+        version = self._versions.get(name, 0) + 1
+        self._versions[name] = version
+        env = Environment((name, version, "whole" if prepared.sun is None else "sun-free"), name,
+                          _readonly(prepared.cube), tuple(prepared.glossy))  # fmt: skip
+        entry = _Probe(name, version, env, _check_sh(prepared.irradiance_sh, f"probe {name!r}"), prepared.sun,
+                       prepared.source, listed)  # fmt: skip
+        if prepared.sun is not None:
+            entry.split = False  # given sun-free: nothing to split off
+        self._probes[name] = entry
+        if select:
+            self._current, self._mode = name, None
+        self.version += 1
+        return name
+
+    def set_probe(self, name: str, image, layout: str | None = None, *, select: bool = True, **options) -> str:
+        """Prepare and add a probe at once (the command line, tests): see :meth:`prepare_probe`.
+        ``image`` may also be a path (read with :func:`relightviewer.probe.io.read_probe`) or a
+        :class:`~relightviewer.scene.ProbeSource`."""
+        image, layout = self._load(image, layout)
+        return self.add_probe(self.prepare_probe(name, image, layout, **options), select=select)
+
+    def prepare_file(self, path, progress: ProgressFn | None = None, *, name: str | None = None) -> PreparedProbe:
+        """CPU part of opening a probe file of any layout (worker-safe); named after the file's stem."""
+        from relightviewer.probe.io import read_probe
+
+        path = Path(path)
+        report(progress, 0.0, f"reading {path.name}")
+        image, layout = read_probe(path)
+        return self.prepare_probe(name or path.stem, image, layout, progress=sub_range(progress, 0.2, 1.0))
+
+    @staticmethod
+    def _load(image, layout):
+        from relightviewer.scene.model import ProbeSource
+
+        if isinstance(image, ProbeSource):
+            loaded, own = image.load()
+            return loaded, layout or own
+        if isinstance(image, (str, Path)):
+            from relightviewer.probe.io import read_probe
+
+            return read_probe(image, layout)
+        return image, layout
+
+    def set_scene(self, scene, *, keep: bool = False) -> None:
+        """Take a scene's probes as loadable sources (loaded on first use).
+
+        A scene with probes replaces the previous scene's (their loaded copies are dropped) and its
+        default probe is loaded and selected — unless ``keep``, which keeps every probe and the
+        current lighting (the default is then selected only when nothing was).  A scene without
+        probes keeps the current lighting and the previous scene's probes selectable.
+        """
+        probes = list(getattr(scene, "probes", []) or [])
+        if not probes:
+            return
+        if not keep:
+            for name in self._scene_probe_names:
+                self._sources.pop(name, None)
+                if name in self._probes and name not in (NEUTRAL,):
+                    del self._probes[name]
+                    self._versions[name] = self._versions.get(name, 0) + 1
+            if self._blend is not None and not all(n in self._probes for n in self._blend[:2]):
+                self._blend = None
+            self._drop_day()
+            self._scene_probe_names = set()
+        for p in probes:
+            self._sources[p.name] = p
+            self._scene_probe_names.add(p.name)
+        if not keep or self._current == NEUTRAL:
+            self._current, self._mode = NEUTRAL, None
+            self.select(scene.default_probe or probes[0].name)
+        self.version += 1
+
+    def _drop_day(self) -> None:
+        for n in self._day_names:
+            self._probes.pop(n, None)
+        self._day, self._day_names, self._day_state = None, [], None
+        if self._mode == TIME_OF_DAY:
+            self._mode = None
+
+    def probe_names(self) -> list[str]:
+        """The probe switch: listed probes, the scene's not-yet-loaded ones, then the blend and the
+        time of day once set."""
+        names = [n for n, p in self._probes.items() if p.listed]
+        names += [n for n in self._sources if n not in names]
+        if self._blend is not None:
+            names.append(BLEND)
+        if self._day is not None:
+            names.append(TIME_OF_DAY)
+        return names
+
+    def is_ready(self, name: str) -> bool:
+        """Whether selecting ``name`` needs no CPU work (else :meth:`prepare_source` in a worker)."""
+        if name == BLEND:
+            return self._blend is not None
+        if name == TIME_OF_DAY:
+            return self._day is not None
+        return name in self._probes
+
+    @property
+    def current(self) -> str:
+        """The lighting's name in the probe switch."""
+        return self._mode or self._current
+
+    @property
+    def current_probe(self) -> str:
+        """The probe a single-probe lighting uses (the blend's first probe while blending)."""
+        return self._current
+
+    def prepare_source(self, name: str, progress: ProgressFn | None = None) -> PreparedProbe:
+        """CPU part of loading one of the scene's probes (worker-safe)."""
+        source = self._sources.get(name)
+        if source is None:
+            raise InputError(f"no probe named {name!r}; known: {', '.join(self.probe_names()) or 'none'}")
+        report(progress, 0.0, f"reading {source.file.name if source.file else name}")
+        image, layout = source.load()
+        return self.prepare_probe(name, image, layout, progress=sub_range(progress, 0.2, 1.0))
+
+    def select(self, name: str) -> None:
+        """Light with ``name``: a probe (a scene probe is loaded now when it is not yet),
+        :data:`BLEND` or :data:`TIME_OF_DAY` (the last blend / hour set)."""
+        if name == self.current and (self._mode is not None or name in self._probes):
+            return
+        if name == BLEND:
+            if self._blend is None:
+                raise InputError("no blend set yet")
+            self._mode = BLEND
+            self._current = self._blend[0]
+        elif name == TIME_OF_DAY:
+            if self._day is None or self._day_state is None:
+                raise InputError("the time of day has not been computed yet")
+            self._mode = TIME_OF_DAY
+        else:
+            if name not in self._probes:
+                if name not in self._sources:
+                    raise InputError(f"no probe named {name!r}; known: {', '.join(self.probe_names()) or 'none'}")
+                self.add_probe(self.prepare_source(name), select=False)
+            self._current, self._mode = name, None
+        self.version += 1
+
+    def probe_times(self) -> dict[str, float]:
+        """``{probe name: capture hour}`` of the scene's probes that carry a time."""
+        return {n: float(s.time) for n, s in self._sources.items()
+                if n in self._scene_probe_names and s.time is not None}  # fmt: skip
+
+    def cpu_probe(self, name: str) -> PreparedProbe:
+        """The probe ``name`` as added (its cube and SH) — e.g. to blend on the CPU or save."""
+        p = self._probes.get(name)
+        if p is None:
+            raise InputError(f"no loaded probe named {name!r}")
+        return PreparedProbe(name, p.env.cube, p.sh, p.env.glossy, p.sun, p.source)
+
+    # -- blends ------------------------------------------------------------------------------------
+    def set_blend(self, a: str, b: str, weight: float) -> None:
+        """Light with ``(1 − weight)·a + weight·b``, shown as :data:`BLEND`.
+
+        Nothing is converted: the renderer mixes the two cubes per pixel, the SH irradiance is
+        the same blend of the two probes' coefficients (irradiance is linear in radiance); with
+        sun shadows the blend has **one** sun (:func:`relightviewer.lighting.interpolate_sun`).
+        Scene probes not loaded yet are loaded now (a GUI prepares them in a worker first).
+        """
+        from relightviewer.lighting.blend import check_weight
+
+        w = float(check_weight(weight))
+        for n in (a, b):
+            if n in (BLEND, TIME_OF_DAY):
+                raise InputError(f"cannot blend {n!r}: blend two probes")
+            if n not in self._probes:
+                if n not in self._sources:
+                    raise InputError(f"no probe named {n!r}; known: {', '.join(self.probe_names()) or 'none'}")
+                self.add_probe(self.prepare_source(n), select=False)
+        self._blend = (a, b, w)
+        self._mode, self._current = BLEND, a
+        self.version += 1
+
+    @property
+    def blend(self) -> tuple[str, str, float] | None:
+        """``(a, b, weight)`` of the blend last set, or ``None``."""
+        return self._blend
+
+    # -- time of day ----------------------------------------------------------------------------------
+    def prepare_time_of_day(self, scene, progress: ProgressFn | None = None) -> PreparedDay:
+        """The scene's day of probes (worker-safe, ~0.1–1 s): each probe's sun split off, the solar
+        path fitted (:meth:`relightviewer.lighting.TimeOfDay.from_scene`), the remainders as cubes."""
+        from relightviewer.lighting.timeofday import TimeOfDay
+
+        if scene is None:
+            raise InputError("no scene, so no time of day")
+        day = TimeOfDay.from_scene(scene, progress=sub_range(progress, 0.0, 0.6))
+        cubes = []
+        for k, remainder in enumerate(day.remainders):
+            report(progress, 0.6 + 0.4 * k / len(day), f"cube map of {day.names[k]}")
+            cubes.append(probe_to_cube(remainder, "latlong", self.cube_size))
+        return PreparedDay(day, cubes)
+
+    def set_time_of_day(self, prepared: PreparedDay | object) -> list[str]:
+        """Take a day of probes (a :class:`PreparedDay`, or a bare ``TimeOfDay`` whose remainders
+        are converted now): each sun-free remainder is kept once with its sun, so each hour is
+        only a blend weight, an SH blend and one moved sun.  Returns the remainders' names."""
+        if not isinstance(prepared, PreparedDay):
+            prepared = PreparedDay(prepared, [probe_to_cube(r, "latlong", self.cube_size)
+                                              for r in prepared.remainders])  # fmt: skip
+        day = prepared.day
+        if len(prepared.cubes) != len(day):
+            raise InputError(f"time of day: {len(day)} probes but {len(prepared.cubes)} cubes")
+        self._drop_day()
+        names = [f"{TIME_OF_DAY} {i}" for i in range(len(day))]
+        for k, name in enumerate(names):
+            sh = day.at(day.times[k]).irradiance_sh
+            self.add_probe(PreparedProbe(name, prepared.cubes[k], sh, sun=day.suns[k]), select=False, listed=False)
+            self._probes[name].split = False  # a remainder has nothing more to split off
+        self._day, self._day_names = prepared, names
+        self.version += 1
+        return names
+
+    def set_hour(self, hour: float):
+        """Light with the day at ``hour`` (clamped to its range), shown as :data:`TIME_OF_DAY`:
+        two remainders cross-faded, their SH blended and the one sun moved along its path.
+        Returns the :class:`~relightviewer.lighting.LightingState` (~0.1 ms)."""
+        if self._day is None:
+            raise InputError("no time of day: set_time_of_day() first")
+        return self.set_state(self._day.at(hour, clamp=True))
+
+    def set_state(self, state):
+        """Light with a :class:`~relightviewer.lighting.LightingState` of the day set with
+        :meth:`set_time_of_day` (``state.lower``/``upper`` index its probes)."""
+        if not self._day_names:
+            raise InputError("no time of day: set_time_of_day() first")
+        n = len(self._day_names)
+        if not (0 <= state.lower < n and 0 <= state.upper < n):
+            raise InputError(f"the lighting state refers to probes {state.lower} and {state.upper}, but the day "
+                             f"has {n}")  # fmt: skip
+        _check_sh(state.irradiance_sh, "time of day")
+        if state.sun is not None and not isinstance(state.sun, SunInfo):
+            raise InputError(f"state.sun must be a SunInfo or None, got {type(state.sun).__name__}")
+        self._day_state = state
+        self._mode = TIME_OF_DAY
+        self.version += 1
+        return state
+
+    @property
+    def day(self) -> PreparedDay | None:
+        return self._day
+
+    @property
+    def day_state(self):
+        """The :class:`~relightviewer.lighting.LightingState` of the hour shown last, or ``None``."""
+        return self._day_state
+
+    # -- the sun ---------------------------------------------------------------------------------------
+    def _sources_of(self, name: str) -> list[str]:
+        if name == BLEND and self._blend is not None:
+            return list(self._blend[:2])
+        if name == TIME_OF_DAY:
+            return []  # the day's remainders come with their suns
+        return [name]
+
+    def sun_status(self, name: str | None = None) -> bool | None:
+        """Whether the lighting ``name`` (default: the current one) has a detected sun: True /
+        False, or ``None`` while a whole probe's sun has not been looked for."""
+        name = self.current if name is None else name
+        if name == TIME_OF_DAY:
+            return self._day_state is not None and self._day_state.sun is not None
+        if name not in self._probes and name not in self._sources and name != BLEND:
+            raise InputError(f"no probe named {name!r}; known: {', '.join(self.probe_names()) or 'none'}")
+        found = []
+        for n in self._sources_of(name):
+            p = self._probes.get(n)
+            found.append(None if p is None or not p.sun_known() else (p.sun is not None or p.split is not False))
+        return True if True in found else (None if None in found or not found else False)
+
+    def sun_pending(self, name: str | None = None) -> list[str]:
+        """Loaded whole probes of the lighting ``name`` whose sun has not been looked for."""
+        name = self.current if name is None else name
+        return [n for n in self._sources_of(name) if n in self._probes and not self._probes[n].sun_known()]
+
+    def prepare_sun_split(self, name: str, progress: ProgressFn | None = None) -> PreparedSunSplit:
+        """Split the sun off the loaded probe ``name`` (worker-safe, ~0.15 s for a 512×256 sky):
+        detect it, take it out, the remainder as a cube with its SH irradiance."""
+        p = self._probes.get(name)
+        if p is None:
+            raise InputError(f"no loaded probe named {name!r}")
+        options = {}
+        if p.source is not None:
+            image, layout = p.source
+            size = p.env.size if layout != "cube" else None
+        else:
+            image, layout, size = p.env.cube, "cube", None
+            options["max_solid_angle"] = _CUBE_SUN_SOLID_ANGLE
+        report(progress, 0.3, "looking for the sun")
+        cube, sh, sun = split_probe_sun(image, layout, size or default_cube_size(image, layout), self.sh_window,
+                                        **options)  # fmt: skip
+        self.stats["sun_splits"] += 1
+        report(progress, 1.0, "sun split off" if sun is not None else "no sun")
+        return PreparedSunSplit(name, cube, sh, sun, p.version)
+
+    def set_sun_split(self, prepared: PreparedSunSplit) -> bool:
+        """Attach a sun split to its probe.  Returns whether the probe has a sun; a split of a
+        probe that is gone or was replaced meanwhile is dropped (False)."""
+        p = self._probes.get(prepared.name)
+        if p is None or p.version != prepared.version:
+            return False
+        if prepared.sun is None:
+            p.split = False
+        else:
+            env = Environment((p.name, p.version, "sun-free"), f"{p.name} (sun split off)",
+                              _readonly(probe_to_cube(prepared.cube, "cube")))  # fmt: skip
+            p.split = (env, _check_sh(prepared.irradiance_sh, f"probe {p.name!r}"), prepared.sun)
+        self.version += 1
+        return prepared.sun is not None
+
+    def _lit(self, p: _Probe, shadows: bool):
+        """``(environment, sh, sun)`` a probe lights with: its sun-free split with sun shadows."""
+        if shadows and isinstance(p.split, tuple):
+            return p.split
+        return p.env, p.sh, p.sun
+
+    # -- the frame -------------------------------------------------------------------------------------
+    def resolve(self, sun_shadows: bool = False, *, wait_for_sun: bool = True) -> FrameLighting:
+        """The lighting of the next frame.
+
+        With ``sun_shadows`` whole probes are lit by their sun-free remainder plus the sun as a
+        shadowed directional light; a probe whose sun was not looked for yet is split now
+        (``wait_for_sun``, the command line) or lit whole without shadows and listed in
+        :attr:`FrameLighting.pending_sun` (the GUI splits it in a worker).
+        """
+        if sun_shadows:
+            pending = self.sun_pending()
+            if pending and wait_for_sun:
+                for n in pending:
+                    self.set_sun_split(self.prepare_sun_split(n))
+                pending = []
+        else:
+            pending = []
+        split = bool(sun_shadows) and not pending
+        if self._mode == TIME_OF_DAY:
+            state = self._day_state
+            a = self._probes[self._day_names[state.lower]]
+            b = self._probes[self._day_names[state.upper]]
+            w = float(state.weight)
+            env_a, env_b = a.env, b.env
+            if b is a or w == 0.0:
+                env_b, w = None, 0.0
+            elif w == 1.0:
+                env_a, env_b, w = b.env, None, 0.0
+            sh, sun = _check_sh(state.irradiance_sh, "time of day"), state.sun
+            probes = (a.name,) if env_b is None and env_a is a.env else (
+                (b.name,) if env_b is None else (a.name, b.name))
+        elif self._mode == BLEND:
+            na, nb, w = self._blend
+            pa, pb = self._probes[na], self._probes[nb]
+            ea, sha, suna = self._lit(pa, split)
+            eb, shb, sunb = self._lit(pb, split)
+            if pb is pa or w == 0.0:
+                env_a, env_b, sh, sun, probes, w = ea, None, sha, suna, (na,), 0.0
+            elif w == 1.0:
+                env_a, env_b, sh, sun, probes, w = eb, None, shb, sunb, (nb,), 0.0
+            else:
+                from relightviewer.lighting.timeofday import interpolate_sun
+
+                env_a, env_b, probes = ea, eb, (na, nb)
+                sh = _readonly((1.0 - w) * sha.astype(np.float64) + w * shb.astype(np.float64))
+                sun = interpolate_sun(suna, sunb, w) if (suna is not None or sunb is not None) else None
+        else:
+            p = self._probes[self._current]
+            env_a, sh, sun = self._lit(p, split)
+            env_b, w, probes = None, 0.0, (p.name,)
+        shadows = bool(sun_shadows and sun is not None)
+        key = (env_a.key, env_b.key if env_b is not None else None, w, sh.tobytes(), _sun_key(sun), shadows)
+        return FrameLighting(self.current, env_a, env_b, float(w), sh, sun, shadows, probes, tuple(pending), key)
+
+    def environments(self) -> list[Environment]:
+        """Every environment the session holds (the renderer may keep these uploaded)."""
+        out = []
+        for p in self._probes.values():
+            out.append(p.env)
+            if isinstance(p.split, tuple):
+                out.append(p.split[0])
+        return out

@@ -1,0 +1,93 @@
+"""The renderer's frame targets (moderngl): the float32 HDR colour, its 8-bit twin, depth; read-back.
+
+One framebuffer with two colour attachments (``shaders/include/output.glsl``): ``RGBA32F`` linear
+HDR (never float16: a sun is brighter than 65504) and ``RGBA8`` tone-mapped, plus a depth
+renderbuffer; a second framebuffer holds the 8-bit texture alone for the tone-mapping pass.
+Read-back flips rows so that row 0 is the top of the image.
+"""
+
+from __future__ import annotations
+
+import math
+
+import moderngl
+import numpy as np
+
+__all__ = ["FrameTargets"]
+
+
+class FrameTargets:
+    """Render targets of one size, re-made when the size changes."""
+
+    def __init__(self, ctx: moderngl.Context) -> None:
+        self.ctx = ctx
+        self.size: tuple[int, int] | None = None
+        self.hdr_tex = self.ldr_tex = self.depth = self.hdr_fbo = self.ldr_fbo = None
+
+    def ensure(self, width: int, height: int) -> bool:
+        """Targets of ``width`` × ``height``; returns whether they were (re)made."""
+        if width < 1 or height < 1:
+            raise ValueError(f"render size must be positive, got {width}x{height}")
+        if self.size == (width, height):
+            return False
+        self.release()
+        ctx = self.ctx
+        self.hdr_tex = ctx.texture((width, height), 4, dtype="f4")
+        self.hdr_tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        self.ldr_tex = ctx.texture((width, height), 4)
+        self.ldr_tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        self.depth = ctx.depth_renderbuffer((width, height))
+        self.hdr_fbo = ctx.framebuffer([self.hdr_tex, self.ldr_tex], self.depth)
+        self.ldr_fbo = ctx.framebuffer([self.ldr_tex])
+        self.size = (width, height)
+        return True
+
+    def _check(self) -> tuple[int, int]:
+        if self.hdr_fbo is None:
+            raise RuntimeError("nothing rendered yet")
+        return self.size
+
+    def read_hdr(self, max_size: int | None = None) -> np.ndarray:
+        """The linear HDR frame ``(H, W, 3) float32``, row 0 = top; with ``max_size`` the first mip
+        level whose sides are ``<= max_size`` (each texel the mean of a ``2^L × 2^L`` block, built
+        on the GPU) — auto exposure without reading the whole frame."""
+        w, h = self._check()
+        if max_size is not None:
+            if isinstance(max_size, bool) or int(max_size) != max_size or max_size < 1:
+                raise ValueError(f"max_size must be a positive integer, got {max_size!r}")
+            level = 0
+            while max(w >> level, 1) > max_size or max(h >> level, 1) > max_size:
+                level += 1
+            if level > 0:
+                self.hdr_tex.build_mipmaps(0, level)
+                self.hdr_tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+                lw, lh = max(w >> level, 1), max(h >> level, 1)
+                data = self.hdr_tex.read(level=level)
+                return np.flipud(np.frombuffer(data, np.float32).reshape(lh, lw, 4)[..., :3]).copy()
+        data = self.hdr_fbo.read(components=3, dtype="f4", attachment=0)
+        return np.flipud(np.frombuffer(data, np.float32).reshape(h, w, 3)).copy()
+
+    def read_ldr(self) -> np.ndarray:
+        """The 8-bit target ``(H, W, 3) uint8``, row 0 = top."""
+        w, h = self._check()
+        data = self.ldr_fbo.read(components=3, attachment=0)
+        return np.flipud(np.frombuffer(data, np.uint8).reshape(h, w, 3)).copy()
+
+    def hdr_at(self, x: float, y: float) -> np.ndarray | None:
+        """Linear HDR value ``(3,) float32`` at pixel ``(x, y)`` (top-left origin), or ``None``
+        outside the frame or before the first frame."""
+        if self.hdr_fbo is None:
+            return None
+        w, h = self.size
+        ix, iy = int(math.floor(x)), int(math.floor(y))
+        if not (0 <= ix < w and 0 <= iy < h):
+            return None
+        data = self.hdr_fbo.read(viewport=(ix, h - 1 - iy, 1, 1), components=3, dtype="f4", attachment=0)
+        return np.frombuffer(data, np.float32).copy()
+
+    def release(self) -> None:
+        for obj in (self.hdr_fbo, self.hdr_tex, self.depth, self.ldr_fbo, self.ldr_tex):
+            if obj is not None:
+                obj.release()
+        self.hdr_fbo = self.hdr_tex = self.depth = self.ldr_fbo = self.ldr_tex = None
+        self.size = None
