@@ -91,7 +91,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 #: Options whose flag is not ``--<option>`` (for :class:`~relightviewer.errors.OptionError` messages).
-FLAGS = {"corners": "--rectify", "images": "IMAGE"}
+FLAGS = {"corners": "--rectify"}
 
 
 def run(args) -> int:
