@@ -179,7 +179,7 @@ def main() -> None:
 
     # the blend's irradiance by linearity vs recomputing it from the blended probe
     from relightviewer.lighting import blend_irradiance, blend_probes
-    from relightviewer.render.lighting import probe_irradiance_sh
+    from relightviewer.lighting.probes import probe_irradiance_sh
 
     pa, pb = backend.prepared_probe(a, noop), backend.prepared_probe(b, noop)
     lin, rec = [], []

@@ -55,9 +55,9 @@ import time
 from pathlib import Path
 
 from relightviewer.lighting import TimeOfDay
+from relightviewer.lighting.probes import probe_irradiance_sh, probe_to_cube
 from relightviewer.render import OrbitCamera, RenderSettings
 from relightviewer.render.headless import create_headless_context
-from relightviewer.render.lighting import probe_irradiance_sh, probe_to_cube
 from relightviewer.render.renderer import SceneRenderer
 from relightviewer.render.tonemap import tonemap_reference
 from relightviewer.scene import default_scene

@@ -151,7 +151,7 @@ class ViewerApp(mglw.WindowConfig):
             self.backend.render(state.camera, state.settings, buf_w, buf_h, self.wnd.fbo)
         except RelightError as exc:  # e.g. a probe that vanished with its scene: show the current one
             state.error(str(exc))
-            state.settings.probe = self.backend.current_probe()
+            state.lighting.sync()
             self.backend.render(state.camera, state.settings, buf_w, buf_h, self.wnd.fbo)
         if state.auto_exposure_due():
             try:
@@ -507,7 +507,10 @@ class ScriptDriver:
             self.pending.append(lambda: app.on_key_event(key, keys.ACTION_RELEASE, mods))
         elif "call" in step:
             name, *args = step["call"]
-            getattr(state, name)(*args)
+            target = state
+            for attr in name.split("."):  # "lighting.set_blend": a method of the lighting controls
+                target = getattr(target, attr)
+            target(*args)
         elif "screenshot" in step:
             s = step["screenshot"]
             state.request_screenshot(s["png"], bool(s.get("exr", False)))

@@ -10,48 +10,33 @@ from __future__ import annotations
 
 from imgui_bundle import imgui
 
-from relightviewer.errors import RelightError
 from relightviewer.gui import tools
+from relightviewer.gui.lighting_panel import draw_lighting_mix, draw_probe_switch, draw_sun_shadows
 from relightviewer.gui.state import (
-    BLEND_PROBE,
     EXPOSURE_RANGE,
     GAMMA_RANGE,
     MATERIAL_PARAM_RANGES,
     MATERIAL_PARAMS,
     MATERIAL_PRESETS,
     TEXTURE_SLOTS,
-    TIME_PROBE,
     AppState,
 )
+from relightviewer.gui.widgets import DIM as _DIM
+from relightviewer.gui.widgets import ERROR as _ERROR
+from relightviewer.gui.widgets import INFO as _INFO
+from relightviewer.gui.widgets import PANEL_WIDTH
+from relightviewer.gui.widgets import combo as _combo
+from relightviewer.gui.widgets import guard as _guard
+from relightviewer.gui.widgets import record as _record
 from relightviewer.render.settings import MATERIAL_OVERRIDES, SHADINGS, TONEMAPS, WALL_MODES
 
 __all__ = ["draw_ui", "draw_menu_bar", "draw_panel", "draw_parts", "draw_lighting_mix", "draw_sun_shadows",
            "draw_dialog", "draw_jobs", "draw_rectify_window", "PANEL_WIDTH"]  # fmt: skip
 
-PANEL_WIDTH = 330
-_ERROR = imgui.ImVec4(1.0, 0.45, 0.4, 1.0)
-_INFO = imgui.ImVec4(0.7, 0.9, 0.7, 1.0)
-_DIM = imgui.ImVec4(0.65, 0.65, 0.65, 1.0)
-
 _WALL_LABELS = {"radiance": "radiance map", "reflectance": "reflectance map", "texture": "hand-made texture",
                 "compare": "compare (thirds)"}  # fmt: skip
 _TONEMAP_LABELS = {"gamma": "thesis equation", "reinhard": "Reinhard", "aces": "ACES (fitted)",
                    "agx": "AgX-like"}  # fmt: skip
-
-
-def _record(state: AppState, key: str, framed: bool = True) -> None:
-    """Store the last item's rectangle; ``framed``: only its frame (sliders, combos), not the label."""
-    lo, hi = imgui.get_item_rect_min(), imgui.get_item_rect_max()
-    x1 = min(hi.x, lo.x + imgui.calc_item_width()) if framed else hi.x
-    state.ui_rects[key] = (lo.x, lo.y, x1, hi.y)
-
-
-def _guard(state: AppState, fn, *args) -> None:
-    """Run a state method; a user error becomes a panel message (the scene stays as it was)."""
-    try:
-        fn(*args)
-    except RelightError as exc:
-        state.error(str(exc))
 
 
 def draw_ui(state: AppState) -> None:
@@ -72,7 +57,7 @@ def draw_menu_bar(state: AppState) -> None:
                             ("open_texture", "Open texture...")):  # fmt: skip
             if imgui.menu_item(label, "", False)[0]:
                 state.open_dialog(kind)
-        if imgui.menu_item("Save scene as...", "", False, bool(state.parts()))[0]:
+        if imgui.menu_item("Save scene as...", "", False, bool(state.materials.parts()))[0]:
             state.open_dialog("save_scene")
         imgui.set_item_tooltip("scene.json folder with the per-part materials, textures and probes")
         imgui.separator()
@@ -101,13 +86,6 @@ def draw_menu_bar(state: AppState) -> None:
         imgui.end_menu()
     state.ui_rects["menu_bar_height"] = (0.0, 0.0, 0.0, imgui.get_frame_height())
     imgui.end_main_menu_bar()
-
-
-def _combo(label: str, current, values, labels=None):
-    names = [str(labels.get(v, v) if labels else v) for v in values]
-    index = list(values).index(current) if current in values else 0
-    changed, index = imgui.combo(label, index, names)
-    return changed, values[index]
 
 
 def draw_panel(state: AppState) -> None:
@@ -142,13 +120,7 @@ def draw_panel(state: AppState) -> None:
         _guard(state, state.set_tonemap, value)
 
     imgui.separator_text("Light")
-    if state.probes:
-        changed, value = _combo("probe", s.probe, state.probes)
-        _record(state, "probe")
-        if changed:
-            _guard(state, state.select_probe, value)
-    else:
-        imgui.text_colored(_DIM, "no probe loaded (File > Open probe)")
+    draw_probe_switch(state)
     changed, value = imgui.slider_float("env. rotation", s.env_yaw, -180.0, 180.0, "%.0f deg")
     _record(state, "env_rotation")
     if changed:
@@ -208,66 +180,6 @@ def draw_panel(state: AppState) -> None:
     imgui.end()
 
 
-def draw_sun_shadows(state: AppState) -> None:
-    """The "sun shadows" checkbox: the probe's sun as a directional light with a shadow map;
-    disabled (with the reason as its tooltip) while the current probe has no detected sun."""
-    if not state.sun_shadows_supported():
-        return
-    on = bool(state.settings.sun_shadows)
-    available = state.sun_available()
-    imgui.begin_disabled(available is not True and not on)
-    changed, value = imgui.checkbox("sun shadows", on)
-    imgui.end_disabled()
-    _record(state, "sun_shadows", framed=False)
-    if available is False:
-        imgui.set_item_tooltip(f"no sun detected in probe {state.settings.probe!r} (an overcast sky): "
-                               "nothing casts a sharp shadow")  # fmt: skip
-    elif available is None:
-        imgui.set_item_tooltip("looking for the probe's sun ...")
-    else:
-        imgui.set_item_tooltip("the probe's sun as a directional light with a shadow map "
-                               "(its energy taken out of the probe, counted once)")  # fmt: skip
-    if changed:
-        _guard(state, state.set_sun_shadows, value)
-
-
-def draw_lighting_mix(state: AppState) -> None:
-    """Blend two probes with a weight; the time-of-day slider over the scene's timed probes."""
-    if not imgui.collapsing_header("Blend / time of day"):
-        _record(state, "mix_header", framed=False)
-        return
-    _record(state, "mix_header", framed=False)
-    sources = [p for p in state.probes if p not in (BLEND_PROBE, TIME_PROBE)]
-    if len(sources) >= 2:
-        a, b, w = state.blend or (sources[0], sources[-1] if sources[-1] != sources[0] else sources[1], 0.5)
-        changed_a, a = _combo("blend A", a, sources)
-        _record(state, "blend_a")
-        changed_b, b = _combo("blend B", b, sources)
-        _record(state, "blend_b")
-        changed_w, w = imgui.slider_float("weight of B", float(w), 0.0, 1.0, "%.2f")
-        _record(state, "blend_weight")
-        if changed_a or changed_b or changed_w:
-            _guard(state, state.set_blend, a, b, float(min(max(w, 0.0), 1.0)))
-        if state.blend is not None and state.settings.probe != BLEND_PROBE:
-            if imgui.small_button("show blend"):
-                _guard(state, state.set_blend, *state.blend)
-    else:
-        imgui.text_colored(_DIM, "open a second probe to blend two")
-    span = state.time_range()
-    if span is None:
-        imgui.text_colored(_DIM, "no probes with capture times here")
-        return
-    hour = state.hour if state.hour is not None else (span[0] + span[1]) / 2
-    changed, hour = imgui.slider_float("time of day", float(hour), span[0], span[1], "%.2f h")
-    _record(state, "time_of_day")
-    if changed:
-        _guard(state, state.set_hour, hour)
-    if state.day_info:
-        imgui.push_text_wrap_pos(imgui.get_cursor_pos_x() + PANEL_WIDTH - 30)
-        imgui.text_colored(_DIM, state.day_info)
-        imgui.pop_text_wrap_pos()
-
-
 _TYPE_LABELS = {"diffuse": "diffuse (paint)", "glass": "glass (Fresnel)", "mirror": "mirror (polished)",
                 "glossy": "glossy (metal)"}  # fmt: skip
 _PARAM_LABELS = {"albedo": "albedo", "f0": "f0 (reflectance)", "tint": "tint", "ior": "ior", "roughness": "roughness"}
@@ -275,20 +187,20 @@ _PARAM_LABELS = {"albedo": "albedo", "f0": "f0 (reflectance)", "tint": "tint", "
 
 def draw_parts(state: AppState) -> None:
     """Per-part materials: choose a part, its material type, a preset or each parameter."""
-    parts = state.parts()
+    parts = state.materials.parts()
     if not parts:
         return
     if not imgui.collapsing_header("Per-part materials"):
         _record(state, "parts_header", framed=False)
         return
     _record(state, "parts_header", framed=False)
-    i = min(state.selected_part, len(parts) - 1)
-    labels = [f"{name} ({m.type}){' *' if state.part_edited(k) else ''}" for k, (name, m) in enumerate(parts)]
+    i = min(state.materials.selected_part, len(parts) - 1)
+    labels = [f"{name} ({m.type}){' *' if state.materials.part_edited(k) else ''}" for k, (name, m) in enumerate(parts)]
     changed, index = imgui.combo("part", i, labels)
     _record(state, "part")
     if changed:
-        _guard(state, state.select_part, index)
-        i = state.selected_part
+        _guard(state, state.materials.select_part, index)
+        i = state.materials.selected_part
     material = parts[i][1]
     if state.settings.material_override is not None:
         imgui.text_colored(_DIM, "the material override above hides these")
@@ -296,12 +208,12 @@ def draw_parts(state: AppState) -> None:
     changed, kind = _combo("type", material.type, kinds, _TYPE_LABELS)
     _record(state, "part_type")
     if changed:
-        _guard(state, state.set_part_type, i, kind)
+        _guard(state, state.materials.set_part_type, i, kind)
     names = ["(choose a preset)", *MATERIAL_PRESETS]
     changed, k = imgui.combo("preset", 0, names)
     _record(state, "part_preset")
     if changed and k > 0:
-        _guard(state, state.apply_preset, i, names[k])
+        _guard(state, state.materials.apply_preset, i, names[k])
     for param in MATERIAL_PARAMS[material.type]:
         lo, hi = MATERIAL_PARAM_RANGES[param]
         value = getattr(material, param)
@@ -312,10 +224,10 @@ def draw_parts(state: AppState) -> None:
             changed, new = imgui.slider_float(_PARAM_LABELS[param], float(value), lo, hi, "%.2f")
         _record(state, f"part_{param}")
         if changed:
-            _guard(state, state.set_part_param, i, param, new)
-    imgui.begin_disabled(not state.part_edited(i))
+            _guard(state, state.materials.set_part_param, i, param, new)
+    imgui.begin_disabled(not state.materials.part_edited(i))
     if imgui.small_button("reset part"):
-        _guard(state, state.reset_part_material, i)
+        _guard(state, state.materials.reset_part_material, i)
     imgui.end_disabled()
 
 
@@ -374,7 +286,7 @@ def draw_rectify_window(state: AppState) -> None:
     expanded, keep = imgui.begin(f"Rectify wall photo: {p.name}###rectify-window", True,
                                  imgui.WindowFlags_.no_scroll_with_mouse)  # fmt: skip
     if not keep:
-        state.close_picker()
+        state.rectify_window.close()
         imgui.end()
         return
     if not expanded:
@@ -486,16 +398,16 @@ def draw_rectify_window(state: AppState) -> None:
         imgui.text_colored(_DIM, f"--rectify {p.corners_text()}")
     imgui.begin_disabled(problem is not None)
     if imgui.button("Rectify"):
-        _guard(state, state.rectify_picked)
+        _guard(state, state.rectify_window.rectify)
     _record(state, "rectify_run", framed=False)
     imgui.same_line()
     if imgui.button("Use in Compute reflectance map..."):
-        _guard(state, state.picker_to_reflectance_tool)
+        _guard(state, state.rectify_window.to_reflectance_tool)
     imgui.set_item_tooltip("open the reflectance tool with these corners and size filled in")
     imgui.end_disabled()
     imgui.same_line()
     if imgui.button("Close"):
-        state.close_picker()
+        state.rectify_window.close()
     imgui.end()
 
 
@@ -547,7 +459,7 @@ def draw_dialog(state: AppState) -> None:
         _, f["overwrite"] = imgui.checkbox("replace a scene saved there before", bool(f.get("overwrite", False)))
         imgui.text_colored(_DIM, "The shipped default scene is never overwritten; reopen with File > Open model.")
     elif dialog.kind == "rectify":
-        sources = ["file", "reflectance map"] if state.last_reflectance is not None else ["file"]
+        sources = ["file", "reflectance map"] if state.rectify_window.last_reflectance is not None else ["file"]
         _, f["source"] = _combo("rectify", f.get("source", "file"), sources,
                                 {"file": "a photo or map file", "reflectance map": "the computed reflectance map"})
         if f["source"] == "file":

@@ -262,6 +262,7 @@ class LightingSession:
         self._sources: dict = {}  # name -> ProbeSource: the scene's probes (and a replaced scene's)
         self._scene_probe_names: set[str] = set()
         self._versions: dict[str, int] = {}
+        self._order: list[str] = []  # the probe switch's order: first added or given first
         self._current: str = NEUTRAL
         self._mode: str | None = None  # None (the current probe), BLEND or TIME_OF_DAY
         self._blend: tuple[str, str, float] | None = None
@@ -344,6 +345,8 @@ class LightingSession:
         if prepared.sun is not None:
             entry.split = False  # given sun-free: nothing to split off
         self._probes[name] = entry
+        if name not in self._order:
+            self._order.append(name)
         if select:
             self._current, self._mode = name, None
         self.version += 1
@@ -395,6 +398,8 @@ class LightingSession:
                 if name in self._probes and name not in (NEUTRAL,):
                     del self._probes[name]
                     self._versions[name] = self._versions.get(name, 0) + 1
+                if name in self._order:
+                    self._order.remove(name)
             if self._blend is not None and not all(n in self._probes for n in self._blend[:2]):
                 self._blend = None
             self._drop_day()
@@ -402,6 +407,8 @@ class LightingSession:
         for p in probes:
             self._sources[p.name] = p
             self._scene_probe_names.add(p.name)
+            if p.name not in self._order:
+                self._order.append(p.name)
         if not keep or self._current == NEUTRAL:
             self._current, self._mode = NEUTRAL, None
             self.select(scene.default_probe or probes[0].name)
@@ -417,8 +424,8 @@ class LightingSession:
     def probe_names(self) -> list[str]:
         """The probe switch: listed probes, the scene's not-yet-loaded ones, then the blend and the
         time of day once set."""
-        names = [n for n, p in self._probes.items() if p.listed]
-        names += [n for n in self._sources if n not in names]
+        names = [n for n in self._order
+                 if (n in self._probes and self._probes[n].listed) or (n not in self._probes and n in self._sources)]
         if self._blend is not None:
             names.append(BLEND)
         if self._day is not None:

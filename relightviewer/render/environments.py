@@ -69,6 +69,12 @@ class EnvironmentCache:
             self.stats["probe_uploads"] = self.stats.get("probe_uploads", 0) + 1
         return gpu
 
+    def upload(self, envs) -> None:
+        """Upload every environment of ``envs`` not on the GPU yet (e.g. all a session holds, so
+        that switching between them later costs no upload: a time-of-day step, a blend)."""
+        for env in envs:
+            self.get(env)
+
     def _cube(self, cube: np.ndarray) -> moderngl.TextureCube:
         n = cube.shape[1]
         tex = self.ctx.texture_cube((n, n), 4, rgba(np.asarray(cube, np.float32)).tobytes(), dtype="f4")

@@ -33,6 +33,7 @@ class SceneView:
         self.lighting = lighting if lighting is not None else LightingSession(**session_options)
         #: the lighting of the last frame drawn
         self.frame: FrameLighting | None = None
+        self._uploaded_version = -1
         if scene is not None:
             self.set_scene(scene)
 
@@ -57,6 +58,9 @@ class SceneView:
         """Resolve the lighting and draw it (:meth:`SceneRenderer.render`, whose framebuffer is
         returned); :attr:`frame` holds the :class:`FrameLighting` drawn."""
         self.frame = self.frame_lighting(settings, wait_for_sun=wait_for_sun)
+        if self.lighting.version != self._uploaded_version:  # every probe on the GPU before it is switched to
+            self.renderer.environments.upload(self.lighting.environments())
+            self._uploaded_version = self.lighting.version
         return self.renderer.render(camera, settings, width, height, self.frame, fbo=fbo, viewport=viewport)
 
     def read_hdr(self, max_size: int | None = None):

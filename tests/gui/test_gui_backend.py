@@ -1,5 +1,5 @@
-"""The GL scene backend on EGL: the background (CPU) probe path lights exactly like the
-renderer's own, texture swaps redraw, a model keeps the probes, a failed upload changes nothing."""
+"""The GL scene backend on EGL: the GUI's worker probe path lights exactly like the command line's,
+texture swaps redraw, a model keeps the probes, a failed upload changes nothing."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ SCRIPT = textwrap.dedent(
     sys.path.insert(0, sys.argv[1])
     from gl_script import egl_context
     from relightviewer.errors import RelightError
-    from relightviewer.gui.backend import PreparedProbe, RendererBackend
+    from relightviewer.gui.backend import RendererBackend
     from relightviewer.imageio import write_image
     from relightviewer.render.settings import RenderSettings
 
@@ -29,16 +29,19 @@ SCRIPT = textwrap.dedent(
     write_image(tmp / "sky.exr", sky)
     out = {}
     backend = RendererBackend(ctx)
-    r = backend.renderer
+    light = backend.lighting
     noop = lambda fraction, message="": None
-    prepared = backend.prepare_probe(tmp / "sky.exr", noop)
-    backend.add_probe(prepared)
-    mine = r.probe
-    r.set_probe("direct", tmp / "sky.exr")
-    direct = r.probe
-    out["sh_diff"] = float(np.abs(mine.sh - direct.sh).max())
-    out["sh_scale"] = float(np.abs(direct.sh).max())
-    out["cube_size"] = [mine.size, direct.size]
+    out["names_at_start"] = light.probe_names()
+    start = light.current  # the scene's default probe, loaded with the scene
+    # the GUI's path (file read and converted in a worker, added on the main thread) and the
+    # command line's (set_probe) give the same probe
+    light.add_probe(light.prepare_file(tmp / "sky.exr", noop))
+    mine = light.cpu_probe("sky")
+    light.set_probe("direct", tmp / "sky.exr")
+    direct = light.cpu_probe("direct")
+    out["sh_diff"] = float(np.abs(mine.irradiance_sh - direct.irradiance_sh).max())
+    out["sh_scale"] = float(np.abs(direct.irradiance_sh).max())
+    out["cube_size"] = [mine.cube.shape[1], direct.cube.shape[1]]
 
     cam = backend.framed_camera()
     s = RenderSettings(probe="sky")
@@ -77,68 +80,69 @@ SCRIPT = textwrap.dedent(
     backend.render(cam, sw, 160, 90, fbo)
     out["reset_diff"] = float(np.abs(backend.read_hdr() - after).max())
 
-    # probe blend: the renderer is linear in the light, so the frame of the blend is the blend
-    # of the frames (background, diffuse E from the blended SH, reflections)
-    pair = [n for n in backend.probe_names() if n not in ("sky", "direct")][:2]
-    pa, pb = (backend.prepared_probe(n, noop) for n in pair)
+    # probe blend on the GPU: the renderer is linear in the light, so the frame of the blend is
+    # the blend of the frames (background, diffuse E from the blended SH, reflections)
+    pair = [n for n in out["names_at_start"]][:2]
     out["blend_pair"] = pair
     frames = {}
-    for name, prepared in (("A", pa), ("B", pb), ("M", backend.blend_prepared(pa, pb, 0.5, "blend")),
-                           ("W0", backend.blend_prepared(pa, pb, 0.0, "blend"))):
-        backend.add_probe(PreparedProbe(f"t{name}", prepared.cube, prepared.irradiance_sh))
-        backend.render(cam, s.copy(probe=f"t{name}"), 160, 90, fbo)
+    for name in pair:
+        backend.render(cam, s.copy(probe=name), 160, 90, fbo)
         frames[name] = backend.read_hdr().astype(np.float64)
-    mean = 0.5 * (frames["A"] + frames["B"])
-    out["blend_linearity"] = float(np.abs(frames["M"] - mean).max() / mean.max())
-    out["blend_w0_exact"] = bool(np.array_equal(frames["W0"], frames["A"]))
-    out["blend_sh_mean"] = float(np.abs(backend.blend_prepared(pa, pb, 0.5, "x").irradiance_sh
-                                        - 0.5 * (pa.irradiance_sh + pb.irradiance_sh)).max())
-    # time of day: at a capture time the day gives that probe back (sun split off, painted back)
-    times = backend.probe_times()
-    day = backend.prepare_time_of_day(noop)
-    at_capture = next(n for n in times if n in pair) if any(n in times for n in pair) else next(iter(times))
-    prepared, lighting = backend.prepare_hour(day, times[at_capture], "time of day", noop)
-    backend.add_probe(prepared)
-    backend.render(cam, s.copy(probe="time of day"), 160, 90, fbo)
-    tod = backend.read_hdr().astype(np.float64)
-    captured = backend.prepared_probe(at_capture, noop)
-    backend.add_probe(PreparedProbe("tC", captured.cube, captured.irradiance_sh))
-    backend.render(cam, s.copy(probe="tC"), 160, 90, fbo)
-    ref = backend.read_hdr().astype(np.float64)
-    out["tod_at_capture_rel"] = float(np.median(np.abs(tod - ref) / np.maximum(ref, 1e-6)))
-    prepared2, lighting2 = backend.prepare_hour(day, times[at_capture] + 1.0, "time of day", noop)
-    out["tod_sun"] = lighting.sun is not None and lighting2.sun is not None
-    if out["tod_sun"]:
-        out["tod_sun_moved_deg"] = float(np.degrees(np.arccos(np.clip(np.dot(lighting.sun.direction,
-                                                                           lighting2.sun.direction), -1, 1))))
+    uploads = backend.renderer.stats["probe_uploads"]
+    for w in (0.5, 0.0):
+        light.set_blend(pair[0], pair[1], w)
+        backend.render(cam, s.copy(probe="blend"), 160, 90, fbo)
+        frames[w] = backend.read_hdr().astype(np.float64)
+    out["blend_uploads"] = backend.renderer.stats["probe_uploads"] - uploads
+    mean = 0.5 * (frames[pair[0]] + frames[pair[1]])
+    out["blend_linearity"] = float(np.abs(frames[0.5] - mean).max() / mean.max())
+    out["blend_w0_exact"] = bool(np.array_equal(frames[0.0], frames[pair[0]]))
 
-    # a broken probe upload raises and leaves the current probe
-    out["before_bad"] = backend.current_probe()
-    bad = PreparedProbe("bad", np.full((6, 4, 4, 3), np.nan, np.float32), np.zeros((9, 3), np.float32))
+    # time of day: at a capture time the day lights like that probe with its sun split off
+    times = light.probe_times()
+    at_capture = next(iter(times))
+    light.set_time_of_day(light.prepare_time_of_day(backend.scene, noop))
+    state = light.set_hour(times[at_capture])
+    shadowed = s.copy(probe="time of day", sun_shadows=True)
+    backend.view.render(cam, shadowed, 160, 90, fbo)
+    tod = backend.read_hdr().astype(np.float64)
+    backend.view.render(cam, shadowed.copy(probe=at_capture), 160, 90, fbo)  # split now (wait_for_sun)
+    ref = backend.read_hdr().astype(np.float64)
+    out["tod_lit"] = dict(backend.renderer.last_lighting)
+    out["tod_at_capture_rel"] = float(np.median(np.abs(tod - ref) / np.maximum(ref, 1e-6)))
+    state2 = light.set_hour(times[at_capture] + 1.0)
+    out["tod_sun"] = state.sun is not None and state2.sun is not None
+    if out["tod_sun"]:
+        out["tod_sun_moved_deg"] = float(np.degrees(np.arccos(np.clip(np.dot(state.sun.direction,
+                                                                           state2.sun.direction), -1, 1))))
+
+    # a broken probe raises when prepared and leaves the current lighting
+    light.select("sky")
+    out["before_bad"] = light.current
     try:
-        backend.add_probe(bad)
+        light.add_probe(light.prepare_probe("bad", np.full((6, 4, 4, 3), np.nan, np.float32)))
         out["bad_upload"] = "accepted"
     except RelightError as exc:
         out["bad_upload"] = str(exc)
-    out["after_bad"] = backend.current_probe()
-    out["names_before_model"] = backend.probe_names()
+    out["after_bad"] = light.current
+    out["names_before_model"] = light.probe_names()
 
-    # a user model (no probes): the current probe stays, the old scene's probes stay selectable
+    # a user model (no probes): the current lighting stays, the old scene's probes stay selectable
     obj = tmp / "tri.obj"
     obj.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nvn 0 0 1\nf 1/1/1 2/2/1 3/3/1\n")
-    scene_probe = next(n for n in backend.probe_names() if n in backend.scene.probe_names())
+    scene_probe = pair[0]
     backend.render(cam, s.copy(probe=scene_probe), 160, 90, fbo)
     out["scene_names"] = backend.scene.probe_names()
     backend.set_model(backend.prepare_model(obj, noop))
-    out["current_after_model"] = backend.current_probe()
+    out["current_after_model"] = light.current
     out["scene_probe"] = scene_probe
-    out["names_after_model"] = backend.probe_names()
-    others = [n for n in out["names_after_model"] if n in out["scene_names"] and n != scene_probe]
-    out["other_ready"] = [backend.probe_ready(n) for n in others]
+    out["names_after_model"] = light.probe_names()
+    others = [n for n in out["names_after_model"] if n in out["scene_names"] and n not in (*pair, at_capture, start)]
+    out["other_ready"] = [light.is_ready(n) for n in others]
     if others:
-        backend.add_probe(backend.prepare_scene_probe(others[0], noop))
+        light.add_probe(light.prepare_source(others[0], noop), select=False)
         backend.render(backend.framed_camera(), s.copy(probe=others[0]), 160, 90, fbo)
-        out["selected_other"] = backend.current_probe() == others[0]
+        out["selected_other"] = light.current == others[0]
     backend.release()
     print(json.dumps(out))
     """
@@ -162,7 +166,7 @@ def test_texture_swap_redraws(result):
 
 def test_bad_upload_leaves_current_probe(result):
     assert "non-finite" in result["bad_upload"]
-    assert result["after_bad"] == result["before_bad"] == "tC"  # the probe the last frame used
+    assert result["after_bad"] == result["before_bad"] == "sky"
 
 
 def test_part_material_applies_live(result):
@@ -178,10 +182,13 @@ def test_blend_frame_is_the_blend_of_the_frames(result):
     assert len(result["blend_pair"]) == 2
     assert result["blend_linearity"] < 1e-5
     assert result["blend_w0_exact"]  # weight 0 is probe A exactly
-    assert result["blend_sh_mean"] < 1e-6
+    assert result["blend_uploads"] == 0  # both probes were on the GPU: nothing converted or uploaded
 
 
 def test_time_of_day_at_a_capture_time_is_that_probe(result):
+    """At a capture time the day lights with that probe's remainder and sun (shadowed), as the
+    probe itself does with sun shadows."""
+    assert result["tod_lit"]["shadows"] and result["tod_lit"]["sun"]
     assert result["tod_at_capture_rel"] < 1e-3
     assert result["tod_sun"]
     assert 10 < result["tod_sun_moved_deg"] < 20  # about 15 degrees an hour, moved not cross-faded

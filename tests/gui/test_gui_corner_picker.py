@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_gui_state import FakeBackend
+from fakes import FakeBackend
 
 from relightviewer.errors import InputError, OutputError
 from relightviewer.gui.corner_picker import GRAB_RADIUS, CornerPicker, preview_rgba8
@@ -140,11 +140,11 @@ def test_state_opens_photo_and_rectifies_into_wall_slot(tmp_path):
     assert p is not None and p.name == "wall.png" and p.hdr is False and p.source == path
     np.testing.assert_array_equal(p.preview[..., :3], photo)  # an LDR photo previews as its codes
     with pytest.raises(InputError, match="top-left"):
-        state.rectify_picked()
+        state.rectify_window.rectify()
     p.set_corners([20, 10, 60, 10, 60, 50, 20, 50])  # an axis-aligned rectangle: the crop
     p.set_size(40, 40)
     p.save_path = str(tmp_path / "wall_rect.exr")
-    state.rectify_picked()
+    state.rectify_window.rectify()
     _finish(state)
     assert state.backend.walls["reflectance"] == ("texture", (40, 40, 3))
     assert state.settings.wall_mode == "reflectance"
@@ -153,43 +153,43 @@ def test_state_opens_photo_and_rectifies_into_wall_slot(tmp_path):
     np.testing.assert_allclose(saved, rectify(srgb_to_linear(photo / 255.0), corners, (40, 40)), atol=1e-6)
     np.testing.assert_allclose(saved, srgb_to_linear(photo[10:50, 20:60] / 255.0), rtol=5e-3)
     p.encoding, p.save_path = "none", str(tmp_path / "wall_codes.exr")
-    state.rectify_picked()
+    state.rectify_window.rectify()
     _finish(state)
     np.testing.assert_allclose(read_image(tmp_path / "wall_codes.exr"), photo[10:50, 20:60] / 255.0, atol=1e-6)
     p.encoding = "gamma"
     with pytest.raises(InputError, match="encoding"):
-        state.rectify_picked()
+        state.rectify_window.rectify()
     p.encoding = "srgb"
     assert "rectified to 40x40" in state.messages[-1].text
     # never over the photo itself; nothing to do without a slot or a file
     p.save_path = str(path)
     with pytest.raises(OutputError):
-        state.rectify_picked()
+        state.rectify_window.rectify()
     p.save_path, p.load_as = "", "none"
     with pytest.raises(InputError, match="file to save"):
-        state.rectify_picked()
+        state.rectify_window.rectify()
     p.load_as = "texture"
-    state.rectify_picked()
+    state.rectify_window.rectify()
     _finish(state)
     assert state.settings.wall_mode == "texture"
     report = state.snapshot()["picker"]
     assert report["corners"] == [[20.0, 10.0], [60.0, 10.0], [60.0, 50.0], [20.0, 50.0]]
-    state.close_picker()
+    state.rectify_window.close()
     assert state.picker is None
 
 
 def test_corners_go_to_the_reflectance_tool_and_its_inputs_are_kept(tmp_path):
     state, path, _ = _state_with_photo(tmp_path)
-    state.open_picker_file(path)
+    state.rectify_window.open_file(path)
     _finish(state)
     state.picker.set_corners([20, 10, 60, 10, 60, 50, 20, 50])
-    dialog = state.picker_to_reflectance_tool()
+    dialog = state.rectify_window.to_reflectance_tool()
     assert dialog.kind == "tool:reflectance"
     assert dialog.fields["corners"] == "20,10,60,10,60,50,20,50" and dialog.fields["size"] == "40x40"
     # the computed reflectance map (photos' frame) can be opened in the picker
     with pytest.raises(InputError, match="no reflectance map"):
-        state.open_picker_reflectance()
-    state.last_reflectance = np.ones((30, 20, 3), np.float32)
+        state.rectify_window.open_reflectance()
+    state.rectify_window.last_reflectance = np.ones((30, 20, 3), np.float32)
     state.close_dialog()
     state.open_dialog("rectify")
     state.dialog.fields["source"] = "reflectance map"
@@ -205,10 +205,10 @@ def test_corners_go_to_the_reflectance_tool_and_its_inputs_are_kept(tmp_path):
 
 def test_reflectance_tool_result_opens_in_the_picker(tmp_path):
     """The reflectance tool's map in the photos' frame is kept, so the picker can rectify it."""
-    from test_gui_tools import _available, _clipped_wall
+    from fakes import clipped_wall, tool_available
 
-    _available("reflectance")
-    _clipped_wall(tmp_path)
+    tool_available("reflectance")
+    clipped_wall(tmp_path)
     state = AppState(FakeBackend())
     state.open_dialog("tool:reflectance")
     state.dialog.fields.update(images=str(tmp_path / "wall_*.png"), linearize="none",
@@ -216,8 +216,8 @@ def test_reflectance_tool_result_opens_in_the_picker(tmp_path):
     assert state.submit_dialog()
     _finish(state)
     assert state.backend.walls["reflectance"] == ("texture", (16, 20, 3))  # rectified
-    assert state.last_reflectance.shape == (32, 40, 3)  # the photos' frame
-    state.open_picker_reflectance()
+    assert state.rectify_window.last_reflectance.shape == (32, 40, 3)  # the photos' frame
+    state.rectify_window.open_reflectance()
     _finish(state)
     assert state.picker.width == 40 and state.picker.height == 32
     # the dialog opens again with the inputs last used

@@ -15,7 +15,7 @@ SCRIPT = textwrap.dedent(
     import json, sys, threading
     sys.path.insert(0, sys.argv[1])
     from gl_script import egl_context, imgui_headless, panel_frames
-    from test_gui_state import FakeBackend
+    from fakes import FakeBackend
     from relightviewer.gui.state import AppState
 
     ctx = egl_context()
@@ -60,7 +60,7 @@ SCRIPT = textwrap.dedent(
     out["mix_rects"] = sorted(k for k in state.ui_rects if k.startswith(("blend", "time")))
     x0, y0, x1, y1 = state.ui_rects["blend_weight"]
     click(x0 + 0.25 * (x1 - x0), (y0 + y1) / 2)
-    out["blend_after_click"] = list(state.blend) if state.blend else None
+    out["blend_after_click"] = list(state.lighting.blend) if state.lighting.blend else None
     x0, y0, x1, y1 = state.ui_rects["mix_header"]
     click(x0 + 20, (y0 + y1) / 2)  # close it again: the sections below move back up
 
@@ -68,13 +68,13 @@ SCRIPT = textwrap.dedent(
     x0, y0, x1, y1 = state.ui_rects["parts_header"]
     click(x0 + 20, (y0 + y1) / 2)
     out["parts_rects"] = sorted(k for k in state.ui_rects if k.startswith("part"))
-    state.select_part(1)
+    state.materials.select_part(1)
     frame(); frame()
     out["glass_rects"] = sorted(k for k in state.ui_rects if k.startswith("part_"))
     x0, y0, x1, y1 = state.ui_rects["part_ior"]
     click(x0 + 0.75 * (x1 - x0), (y0 + y1) / 2)
-    out["glass_ior"] = state.parts()[1][1].ior
-    out["wall_after_click"] = state.parts()[0][1].type
+    out["glass_ior"] = state.materials.parts()[1][1].ior
+    out["wall_after_click"] = state.materials.parts()[0][1].type
 
     for kind in ("open_probe", "open_model", "open_texture", "screenshot", "save_scene", "tool:merge",
                  "tool:convert", "tool:diffuse", "tool:reflectance", "tool:stitch", "rectify"):
@@ -96,11 +96,17 @@ SCRIPT = textwrap.dedent(
     click(90, 8 + 19)
     out["dialog_after_tools_click"] = state.dialog.kind if state.dialog else None
 
-    # the sun-shadows checkbox: a backend with the sun light; disabled for a sky without a sun
-    sun = {"noon": True, "overcast": False}
-    state.backend.has_sun_api = lambda: True
-    state.backend.sun_status = lambda name=None: sun.get(name)
-    state.backend.sun_sources = lambda name: [] if name is None else [name]
+    # the sun-shadows checkbox: disabled for a sky without a sun; the session's own sun look-up
+    # (run here on the main thread, the window runs it in a worker) decides
+    import numpy as np
+    light = state.backend.lighting
+    sunny = np.full((32, 64, 3), 0.2, np.float32)
+    sunny[8, 20] = 5e4
+    light.set_probe("sunny", sunny, select=False)
+    light.set_probe("overcast", np.full((32, 64, 3), 0.2, np.float32), select=False)
+    for name in ("sunny", "overcast"):
+        light.set_sun_split(light.prepare_sun_split(name))
+    out["sun_known"] = [light.sun_status("sunny"), light.sun_status("overcast")]
     state.close_dialog()  # the Tools dialog above is modal
     state.settings.probe = "overcast"
     frame(); frame()
@@ -108,7 +114,7 @@ SCRIPT = textwrap.dedent(
     x0, y0, x1, y1 = state.ui_rects["sun_shadows"]
     click(x0 + 8, (y0 + y1) / 2)
     out["shadows_overcast_click"] = state.settings.sun_shadows
-    state.settings.probe = "noon"
+    state.settings.probe = "sunny"
     frame(); frame()
     x0, y0, x1, y1 = state.ui_rects["sun_shadows"]
     click(x0 + 8, (y0 + y1) / 2)
@@ -160,6 +166,7 @@ def test_blend_and_time_controls(result):
 
 def test_sun_shadows_checkbox_and_auto_button(result):
     assert result["sun_rect"]
+    assert result["sun_known"] == [True, False]
     assert result["shadows_overcast_click"] is False  # disabled: no sun in that sky
     assert result["shadows_noon_click"] is True
     assert result["auto_pending"] is True

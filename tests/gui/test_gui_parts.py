@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 import pytest
-from test_gui_state import FakeBackend, finish
+from fakes import FakeBackend, finish
 
 from relightviewer.errors import FormatError, InputError
 from relightviewer.gui.state import MATERIAL_PARAMS, MATERIAL_PRESETS, AppState
@@ -22,86 +22,86 @@ def state():
 
 
 def materials(state):
-    return [m for _, m in state.parts()]
+    return [m for _, m in state.materials.parts()]
 
 
 def test_parts_listed_in_draw_order(state):
-    assert [n for n, _ in state.parts()] == ["wall", "window", "rail"]
+    assert [n for n, _ in state.materials.parts()] == ["wall", "window", "rail"]
     assert [m.type for m in materials(state)] == ["diffuse", "glass", "diffuse"]
-    assert not any(state.part_edited(i) for i in range(3))
+    assert not any(state.materials.part_edited(i) for i in range(3))
 
 
 def test_parameter_changes_one_part_only(state):
     rev = state.revision
-    state.set_part_param(2, "albedo", (0.2, 0.4, 0.1))
+    state.materials.set_part_param(2, "albedo", (0.2, 0.4, 0.1))
     wall, window, rail = materials(state)
     assert rail.albedo == (0.2, 0.4, 0.1) and rail.type == "diffuse"
     assert wall.albedo == (0.9, 0.9, 0.9)  # shared the material before: not changed with it
     assert rail.name == "rail"  # an edited part gets its own material, named after it
-    assert state.revision > rev and state.part_edited(2) and not state.part_edited(0)
+    assert state.revision > rev and state.materials.part_edited(2) and not state.materials.part_edited(0)
     # the same value again is no upload
     uploads = state.backend.material_uploads
-    state.set_part_param(2, "albedo", (0.2, 0.4, 0.1))
+    state.materials.set_part_param(2, "albedo", (0.2, 0.4, 0.1))
     assert state.backend.material_uploads == uploads
 
 
 def test_values_clamped_to_energy_conserving_ranges(state):
-    state.set_part_param(0, "albedo", (1.7, -0.5, 0.5))
+    state.materials.set_part_param(0, "albedo", (1.7, -0.5, 0.5))
     assert materials(state)[0].albedo == (1.0, 0.0, 0.5)
-    state.set_part_param(1, "ior", 9.0)
+    state.materials.set_part_param(1, "ior", 9.0)
     assert materials(state)[1].ior == 3.0
-    state.set_part_param(1, "ior", 0.2)
+    state.materials.set_part_param(1, "ior", 0.2)
     assert materials(state)[1].ior == 1.0
-    state.set_part_param(0, "albedo", 0.25)  # one number: grey
+    state.materials.set_part_param(0, "albedo", 0.25)  # one number: grey
     assert materials(state)[0].albedo == (0.25, 0.25, 0.25)
     for bad in ((math.nan, 0, 0), (1, 2)):
         with pytest.raises(InputError):
-            state.set_part_param(0, "albedo", bad)
+            state.materials.set_part_param(0, "albedo", bad)
     with pytest.raises(InputError, match="unknown material parameter"):
-        state.set_part_param(0, "shininess", 3)
+        state.materials.set_part_param(0, "shininess", 3)
     with pytest.raises(InputError, match="no part 7"):
-        state.set_part_param(7, "albedo", 0.5)
+        state.materials.set_part_param(7, "albedo", 0.5)
     with pytest.raises(InputError, match="material type"):
-        state.set_part_type(0, "velvet")
+        state.materials.set_part_type(0, "velvet")
 
 
 def test_type_switch_uses_defaults_then_remembers(state):
-    state.set_part_type(0, "glossy")
+    state.materials.set_part_type(0, "glossy")
     m = materials(state)[0]
     assert m.type == "glossy" and m.f0 == (0.9, 0.9, 0.9) and m.albedo == (0.0, 0.0, 0.0)  # metal defaults
-    state.set_part_param(0, "roughness", 0.8)
-    state.set_part_type(0, "diffuse")
+    state.materials.set_part_param(0, "roughness", 0.8)
+    state.materials.set_part_type(0, "diffuse")
     assert materials(state)[0].type == "diffuse"
-    state.set_part_type(0, "glossy")  # back: the part's own glossy parameters, not the defaults
+    state.materials.set_part_type(0, "glossy")  # back: the part's own glossy parameters, not the defaults
     assert materials(state)[0].roughness == pytest.approx(0.8)
     for kind, params in MATERIAL_PARAMS.items():
-        state.set_part_type(1, kind)
+        state.materials.set_part_type(1, kind)
         assert materials(state)[1].type == kind
         assert set(params) <= {"albedo", "f0", "tint", "ior", "roughness"}
 
 
 def test_presets_set_type_and_parameters_and_show_part_materials(state):
     state.set_material("mirror")  # the global override hides per-part materials ...
-    state.apply_preset(2, "exposed metal (steel)")
+    state.materials.apply_preset(2, "exposed metal (steel)")
     assert state.settings.material_override is None  # ... so a preset turns it off
     rail = materials(state)[2]
     assert rail.type == "glossy" and rail.f0 == (0.56, 0.57, 0.58) and rail.albedo == (0, 0, 0)
-    state.apply_preset(1, "window glass")
+    state.materials.apply_preset(1, "window glass")
     assert materials(state)[1].type == "glass" and materials(state)[1].ior == pytest.approx(1.52)
-    state.apply_preset(0, "painted wood (green)")
+    state.materials.apply_preset(0, "painted wood (green)")
     assert materials(state)[0].type == "diffuse" and materials(state)[0].albedo == (0.10, 0.30, 0.12)
     with pytest.raises(InputError, match="no material preset"):
-        state.apply_preset(0, "gold leaf")
+        state.materials.apply_preset(0, "gold leaf")
     for kind, _ in MATERIAL_PRESETS.values():
         assert kind in MATERIAL_PARAMS
 
 
 def test_reset_restores_the_material_the_scene_opened_with(state):
     before = materials(state)[1]
-    state.apply_preset(1, "polished metal (mirror)")
-    assert state.part_edited(1)
-    state.reset_part_material(1)
-    assert materials(state)[1] == before and not state.part_edited(1)
+    state.materials.apply_preset(1, "polished metal (mirror)")
+    assert state.materials.part_edited(1)
+    state.materials.reset_part_material(1)
+    assert materials(state)[1] == before and not state.materials.part_edited(1)
 
 
 def test_failed_upload_leaves_the_part(state):
@@ -109,31 +109,34 @@ def test_failed_upload_leaves_the_part(state):
     rev = state.revision
     state.backend.fail_upload = True
     with pytest.raises(FormatError):
-        state.set_part_param(0, "albedo", 0.1)
+        state.materials.set_part_param(0, "albedo", 0.1)
     assert materials(state) == before and state.revision == rev
 
 
 def test_opening_a_model_resets_the_part_selection_and_originals(state, tmp_path):
-    state.select_part(2)
-    state.apply_preset(2, "aluminium")
+    state.materials.select_part(2)
+    state.materials.apply_preset(2, "aluminium")
     obj = tmp_path / "m.obj"
     obj.write_text("v 0 0 0\n")
     state.backend.scene.parts = state.backend.scene.parts[:1]  # the "new model" has one part
     state.open_model(obj)
     finish(state)
     state.poll()
-    assert state.selected_part == 0 and not state.part_edited(0)
+    assert state.materials.selected_part == 0 and not state.materials.part_edited(0)
 
 
 def test_backend_without_parts_has_no_material_controls():
-    class Bare:  # the protocol's part methods are optional
-        def probe_names(self):
-            return ["noon"]
+    class Bare(FakeBackend):  # a scene with no parts, and nothing to save
+        def part_materials(self):
+            return []
+
+        def scene_snapshot(self):
+            return None
 
     state = AppState(Bare())
-    assert state.parts() == []
+    assert state.materials.parts() == []
     with pytest.raises(InputError, match="no parts"):
-        state.set_part_param(0, "albedo", 0.5)
+        state.materials.set_part_param(0, "albedo", 0.5)
     with pytest.raises(InputError, match="no scene to save"):
         state.save_scene_as("somewhere")
 
@@ -142,12 +145,13 @@ def test_backend_without_parts_has_no_material_controls():
 
 
 def test_save_scene_as_writes_what_is_shown(state, tmp_path):
-    state.apply_preset(0, "painted wood (green)")
-    state.apply_preset(1, "window glass")
-    state.apply_preset(2, "exposed metal (steel)")
-    state.select_probe("overcast")
+    state.materials.apply_preset(0, "painted wood (green)")
+    state.materials.apply_preset(1, "window glass")
+    state.materials.apply_preset(2, "exposed metal (steel)")
+    state.lighting.select_probe("overcast")
+    finish(state)  # a scene probe read on first use
     job = state.save_scene_as(tmp_path / "mine")
-    state.set_part_param(2, "roughness", 1.0)  # an edit after "Save": not in the saved copy
+    state.materials.set_part_param(2, "roughness", 1.0)  # an edit after "Save": not in the saved copy
     finish(state)
     state.poll()
     assert job.state == "done", job.error
@@ -175,7 +179,7 @@ def test_save_dialog_keeps_errors_in_the_dialog(state, tmp_path, monkeypatch):
     assert not state.submit_dialog()
     assert "already saved" in state.dialog.error
     state.dialog.fields["overwrite"] = True
-    state.set_part_type(0, "mirror")
+    state.materials.set_part_type(0, "mirror")
     assert state.submit_dialog()
     finish(state)
     state.poll()

@@ -17,7 +17,7 @@ SCRIPT = textwrap.dedent(
     import numpy as np
     sys.path.insert(0, sys.argv[1])
     from gl_script import egl_context, imgui_headless, panel_frames
-    from test_gui_state import FakeBackend
+    from fakes import FakeBackend
     from relightviewer.gui.corner_picker import CornerPicker
     from relightviewer.gui.picker_texture import PickerTexture
     from relightviewer.gui.state import AppState
@@ -36,7 +36,7 @@ SCRIPT = textwrap.dedent(
     photo = np.zeros((300, 400, 3), np.float32)
     photo[:, :200, 0] = 1.0
     photo[:, 200:, 2] = 1.0
-    state.show_picker(CornerPicker(photo, name="wall.png", hdr=False))
+    state.rectify_window.show(CornerPicker(photo, name="wall.png", hdr=False))
     frame(); img = frame()
     p = state.picker
     cx0, cy0, cx1, cy1 = state.ui_rects["rectify_canvas"]
@@ -86,7 +86,7 @@ SCRIPT = textwrap.dedent(
     out["messages"] = [m.text for m in state.messages]
     out["uploads"] = texture.uploads
     # the close box: the picker and its texture go
-    state.close_picker()
+    state.rectify_window.close()
     frame()
     out["texture_after_close"] = texture.texture is not None
     renderer.shutdown()

@@ -3,148 +3,20 @@
 from __future__ import annotations
 
 import threading
-from pathlib import Path
 
 import numpy as np
 import pytest
+from fakes import FakeBackend, finish, write_probe
 
-from relightviewer.errors import FormatError, InputError, OutputError
+from relightviewer.errors import InputError, OutputError
 from relightviewer.gui.state import EXPOSURE_RANGE, GAMMA_RANGE, AppState
 from relightviewer.render.camera import OrbitCamera
 from relightviewer.render.settings import RenderSettings
 
 
-def small_scene(root=None):
-    """Three quads (wall, window, rail) with materials, a wall texture set and one probe."""
-    from relightviewer.scene import Material, Part, ProbeSource, Scene, TextureSet
-
-    def quad(name, x, material, **kw):
-        pos = np.array([[x, 0, 0], [x + 1, 0, 0], [x + 1, 1, 0], [x, 1, 0]], np.float32)
-        return Part(name, pos, np.tile(np.float32([0, 0, 1]), (4, 1)), pos[:, :2], np.array([[0, 1, 2], [0, 2, 3]]),
-                    material=material, **kw)  # fmt: skip
-
-    painted = Material("painted", "diffuse", albedo=(0.9, 0.9, 0.9))
-    parts = [quad("wall", 0, painted, texture_set="wall"), quad("window", 1, Material("glass", "glass"),
-             texture_set="wall"), quad("rail", 2, painted)]  # fmt: skip
-    sky = np.linspace(0.1, 4.0, 8 * 16 * 3, dtype=np.float32).reshape(8, 16, 3)
-    return Scene("small", parts, {"wall": TextureSet(texture=np.full((4, 4, 3), 0.5, np.float32))},
-                 [ProbeSource("noon", image=sky, layout="latlong"), ProbeSource("overcast", image=sky * 0.2)],
-                 default_probe="noon", root=root)  # fmt: skip
-
-
-class FakeBackend:
-    """Records what the state asks of the scene; ``fail_upload`` makes uploads raise."""
-
-    def __init__(self):
-        self.probes = ["noon", "overcast"]
-        self.scene = small_scene()
-        self.material_uploads = 0
-        self.blends: list = []
-        self.times = {"noon": 12.0, "overcast": 15.0}
-        self.hours: list = []
-        self.hour_gate: threading.Event | None = None
-        self.model = None
-        self.walls: dict[str, object] = {}
-        self.fail_upload = False
-        self.gate: threading.Event | None = None  # blocks prepare_* until set (cancel tests)
-
-    def probe_names(self):
-        return list(self.probes)
-
-    def _wait(self, progress):
-        if self.gate is not None:
-            while not self.gate.wait(0.01):
-                progress(0.5, "waiting")
-
-    def prepare_probe(self, path, progress):
-        self._wait(progress)
-        progress(0.5, "reading")
-        if Path(path).read_bytes()[:2] != b"#?":
-            raise FormatError(f"{path}: not a probe")
-        return ("probe", Path(path).stem)
-
-    def prepare_probe_array(self, name, image, progress, diffuse=None):
-        return ("probe", name)
-
-    def add_probe(self, prepared):
-        if self.fail_upload:
-            raise FormatError("upload failed")
-        name = prepared[1]
-        if name not in self.probes:
-            self.probes.append(name)
-        return name
-
-    def prepare_model(self, path, progress):
-        self._wait(progress)
-        return ("model", Path(path).name)
-
-    def set_model(self, prepared):
-        if self.fail_upload:
-            raise FormatError("upload failed")
-        self.model = prepared
-
-    def prepare_texture(self, path, progress):
-        return ("texture", Path(path).name)
-
-    def prepare_texture_array(self, image, progress):
-        return ("texture", image.shape)
-
-    def set_wall_texture(self, slot, prepared):
-        if self.fail_upload:
-            raise FormatError("upload failed")
-        self.walls[slot] = prepared
-
-    def part_materials(self):
-        return [(p.name, p.material) for p in self.scene.parts]
-
-    def set_part_material(self, index, material):
-        if self.fail_upload:
-            raise FormatError("upload failed")
-        self.scene.parts[index].material = material
-        self.material_uploads += 1
-
-    # probe blend and time of day: records what was asked
-    def prepared_probe(self, name, progress):
-        self._wait(progress)
-        if name not in self.probes:
-            raise FormatError(f"no probe {name}")
-        return ("prepared", name)
-
-    def blend_prepared(self, a, b, weight, name):
-        self.blends.append((a[1], b[1], weight))
-        return ("probe", name)
-
-    def probe_times(self):
-        return dict(self.times)
-
-    def prepare_time_of_day(self, progress):
-        from relightviewer.lighting import TimeOfDay
-
-        names = list(self.times)
-        skies = [np.full((8, 16, 3), 1.0 + k, np.float32) for k in range(len(names))]
-        return TimeOfDay(skies, [self.times[n] for n in names], names=names, split=False)
-
-    def prepare_hour(self, day, hour, name, progress):
-        if self.hour_gate is not None:
-            self.hour_gate.wait(5)
-        self.hours.append(hour)
-        return ("probe", name), day.at(hour, clamp=True)
-
-    def scene_snapshot(self):
-        import copy
-        import dataclasses
-
-        return dataclasses.replace(self.scene, parts=[copy.copy(p) for p in self.scene.parts])
-
-
 @pytest.fixture
 def state():
     return AppState(FakeBackend(), camera=OrbitCamera(azimuth=10.0, elevation=5.0, distance=20.0))
-
-
-def finish(state: AppState, timeout: float = 5.0) -> None:
-    assert state.runner.wait_all(timeout), "background job did not finish"
-    state.poll()
 
 
 def test_defaults_pick_first_probe(state):
@@ -199,10 +71,12 @@ def test_env_rotation_wraps(state):
 
 
 def test_probe_switch(state):
-    state.select_probe("overcast")
-    assert state.settings.probe == "overcast"
+    finish_job = state.lighting.select_probe("overcast")  # a scene probe: loaded in the background
+    assert finish_job is not None
+    finish(state)
+    assert state.settings.probe == "overcast" and state.backend.lighting.current == "overcast"
     with pytest.raises(InputError, match="no probe named"):
-        state.select_probe("midnight")
+        state.lighting.select_probe("midnight")
     assert state.settings.probe == "overcast"
 
 
@@ -274,11 +148,6 @@ def test_screenshot_written(state, tmp_path):
     assert "screenshot written" in state.messages[-1].text
 
 
-def write_probe(path: Path) -> Path:
-    path.write_bytes(b"#?RADIANCE\n")
-    return path
-
-
 def test_open_probe_job_adds_and_selects(state, tmp_path):
     state.open_probe(write_probe(tmp_path / "dusk.hdr"))
     finish(state)
@@ -294,7 +163,7 @@ def test_open_probe_bad_file_leaves_scene(state, tmp_path):
     state.open_probe(bad)
     finish(state)
     assert state.probes == ["noon", "overcast"] and state.settings.probe == "noon"
-    assert "not a probe" in state.last_error
+    assert "not a Radiance HDR file" in state.last_error and "bad.hdr" in state.last_error
     assert state.revision == rev
 
 
@@ -370,37 +239,17 @@ def test_initial_settings_validated():
         AppState(FakeBackend(), settings=RenderSettings(gamma=-1.0))
 
 
-class LazyBackend(FakeBackend):
-    """Scene probes that need preparing before they can be selected (like the GL backend's)."""
-
-    def __init__(self):
-        super().__init__()
-        self.ready = {"noon"}
-
-    def current_probe(self):
-        return "noon"
-
-    def probe_ready(self, name):
-        return name in self.ready
-
-    def prepare_scene_probe(self, name, progress):
-        self._wait(progress)
-        return ("probe", name)
-
-    def add_probe(self, prepared):
-        self.ready.add(prepared[1])
-        return super().add_probe(prepared)
-
-
 def test_selecting_an_unprepared_probe_loads_it_in_the_background():
-    state = AppState(LazyBackend())
+    state = AppState(FakeBackend())
+    assert not state.backend.lighting.is_ready("overcast")  # a scene probe, read on first use
     state.backend.gate = threading.Event()
-    job = state.select_probe("overcast")
+    job = state.lighting.select_probe("overcast")
     assert job is not None and state.settings.probe == "noon"  # still lit by the old one
     state.backend.gate.set()
     finish(state)
     assert state.settings.probe == "overcast" and state.last_error is None
-    assert state.select_probe("noon") is None and state.settings.probe == "noon"  # ready: at once
+    assert state.backend.lighting.current == "overcast"
+    assert state.lighting.select_probe("noon") is None and state.settings.probe == "noon"  # ready: at once
 
 
 def test_screenshot_button_numbers_instead_of_replacing(state, tmp_path):

@@ -20,8 +20,8 @@ SCRIPT = textwrap.dedent(
     sys.path.insert(0, sys.argv[1])
     from gl_script import egl_context
     ctx = egl_context()
-    import relightviewer.render.lighting as lighting
-    import relightviewer.render.renderer as renderer_module
+    import threading
+    import relightviewer.lighting.session as session_module
     from relightviewer.gui.backend import RendererBackend
     from relightviewer.gui.state import BLEND_PROBE, TIME_PROBE, AppState
 
@@ -31,14 +31,18 @@ SCRIPT = textwrap.dedent(
             conversions["n"] += 1
             return fn(*a, **k)
         return wrapper
-    for mod in (lighting, renderer_module):  # every probe -> cube conversion and SH projection
-        for fname in ("probe_to_cube", "probe_irradiance_sh", "split_probe_sun"):
-            if hasattr(mod, fname):
-                setattr(mod, fname, counted(getattr(mod, fname)))
+    for fname in ("probe_to_cube", "probe_irradiance_sh", "split_probe_sun"):  # every conversion
+        setattr(session_module, fname, counted(getattr(session_module, fname)))
 
     out = {}
     backend = RendererBackend(ctx)
     r = backend.renderer
+    main_splits = {"n": 0}
+    split = backend.lighting.prepare_sun_split
+    def watched(*a, **k):  # sun splits on the main thread (there must be none)
+        main_splits["n"] += threading.current_thread() is threading.main_thread()
+        return split(*a, **k)
+    backend.lighting.prepare_sun_split = watched
     state = AppState(backend, camera=backend.framed_camera())
     W, H = 320, 180
     fbo = ctx.simple_framebuffer((W, H))
@@ -55,43 +59,43 @@ SCRIPT = textwrap.dedent(
         return backend.read_hdr().astype(np.float64)
 
     out["probe"] = state.settings.probe
-    out["sun_before"] = state.sun_available()
+    out["sun_before"] = state.lighting.sun_available()
     out["sun_jobs"] = [j.name for j in state.jobs] or [j.name for j in state.runner.poll()]
-    state._check_sun()
+    state.lighting.poll()
     out["sun_jobs"] += [j.name for j in state.jobs]
     settle()
-    out["sun_noon"] = state.sun_available()
+    out["sun_noon"] = state.lighting.sun_available()
     off = frame()
-    state.set_sun_shadows(True)
+    state.lighting.set_sun_shadows(True)
     on = frame()
     out["lit_on"] = dict(r.last_lighting)
     rel = np.abs(on - off).max(axis=2) / (off.max(axis=2) + 1e-9)
     out["changed"] = float((rel > 0.05).mean())
     out["darker"] = float((on.sum(axis=2) < 0.6 * off.sum(axis=2)).mean())
     out["brighter"] = float((on.sum(axis=2) > 1.4 * off.sum(axis=2)).mean())
-    out["splits_on_main"] = r.stats["sun_splits"]
-    state.set_sun_shadows(False)
+    out["splits_on_main"] = main_splits["n"]
+    state.lighting.set_sun_shadows(False)
     again = frame()
     out["off_again"] = float(np.abs(again - off).max() / off.max())
 
     # overcast: no sun -> the checkbox's call refuses
-    state.select_probe("overcast")
+    state.lighting.select_probe("overcast")
     settle()
     frame()
     settle()
-    out["sun_overcast"] = state.sun_available()
+    out["sun_overcast"] = state.lighting.sun_available()
     try:
-        state.set_sun_shadows(True)
+        state.lighting.set_sun_shadows(True)
         out["overcast_refused"] = None
     except InputError as exc:
         out["overcast_refused"] = str(exc)
 
     # time of day with sun shadows: the day uploaded once, then each step is a uniform update
-    state.select_probe("noon")
+    state.lighting.select_probe("noon")
     settle()
     frame()
-    state.set_sun_shadows(True)
-    state.set_hour(9.0)
+    state.lighting.set_sun_shadows(True)
+    state.lighting.set_hour(9.0)
     settle()
     first = frame()
     out["tod_probe"] = state.settings.probe
@@ -100,9 +104,9 @@ SCRIPT = textwrap.dedent(
     steps, ms, frames = [], [], [first]
     for hour in (10.5, 12.0, 13.25, 15.75):
         t = time.perf_counter()
-        job = state.set_hour(hour)
+        job = state.lighting.set_hour(hour)
         ms.append(1e3 * (time.perf_counter() - t))
-        steps.append([job is not None, len(state.jobs), state.hour_shown])
+        steps.append([job is not None, len(state.jobs), state.lighting.hour_shown])
         frames.append(frame())
     out["tod_steps"] = steps
     out["tod_step_ms"] = max(ms)
@@ -110,17 +114,17 @@ SCRIPT = textwrap.dedent(
     out["tod_conversions"] = conversions["n"] - conv
     out["tod_frames_differ"] = min(float(np.abs(a - b).mean()) for a, b in zip(frames, frames[1:]))
     out["tod_lit_last"] = dict(r.last_lighting)
-    out["probe_switch"] = backend.probe_names()
+    out["probe_switch"] = backend.lighting.probe_names()
 
     # GPU blend: the frame of a 50 % blend is the mean of the frames (shadows off: linear)
-    state.set_sun_shadows(False)
-    state.select_probe("noon")
+    state.lighting.set_sun_shadows(False)
+    state.lighting.select_probe("noon")
     settle()
     a = frame()
-    state.select_probe("overcast")
+    state.lighting.select_probe("overcast")
     settle()
     b = frame()
-    state.set_blend("noon", "overcast", 0.5)
+    state.lighting.set_blend("noon", "overcast", 0.5)
     settle()
     m = frame()
     out["blend_probe"] = state.settings.probe
@@ -128,16 +132,17 @@ SCRIPT = textwrap.dedent(
     out["blend_linearity"] = float(np.abs(m - (a + b) / 2).max() / m.max())
     uploads, conv = r.stats["probe_uploads"], conversions["n"]
     for w in (0.2, 0.7, 0.9):
-        state.set_blend("noon", "overcast", w)
+        state.lighting.set_blend("noon", "overcast", w)
         frame()
     out["blend_uploads"] = r.stats["probe_uploads"] - uploads
     out["blend_conversions"] = conversions["n"] - conv
     settle()
-    out["sun_blend"] = state.sun_available()
-    state.set_sun_shadows(True)
+    out["sun_blend"] = state.lighting.sun_available()
+    state.lighting.set_sun_shadows(True)
     frame()
     out["blend_shadow_lit"] = dict(r.last_lighting)
-    out["splits_on_main_end"] = r.stats["sun_splits"]
+    out["splits_on_main_end"] = main_splits["n"]
+    out["splits"] = backend.lighting.stats["sun_splits"]
     out["errors"] = [m.text for m in state.messages if m.level == "error"]
     print(json.dumps(out))
     """
@@ -157,6 +162,7 @@ def test_sun_is_looked_for_in_a_worker(result):
     assert "Find the sun in noon" in result["sun_jobs"]
     assert result["sun_noon"] is True
     assert result["splits_on_main"] == 0 and result["splits_on_main_end"] == 0  # never on the main thread
+    assert result["splits"] >= 2  # noon's and overcast's suns were looked for (in workers)
 
 
 def test_toggling_sun_shadows_changes_the_image_and_back(result):

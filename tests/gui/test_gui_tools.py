@@ -7,6 +7,7 @@ import threading
 
 import numpy as np
 import pytest
+from fakes import FakeBackend, clipped_wall, tool_available
 
 from relightviewer.errors import InputError, OutputError
 from relightviewer.gui import tools
@@ -17,12 +18,6 @@ from relightviewer.imageio import read_image, write_image
 def _progress_log():
     log = []
     return log, lambda fraction, message="": log.append((fraction, message))
-
-
-def _available(key):
-    ok, reason = tools.get_tool(key).availability()
-    if not ok:
-        pytest.skip(reason)
 
 
 def test_every_tool_listed_with_availability():
@@ -68,7 +63,7 @@ def test_expand_paths(tmp_path):
 
 
 def test_merge_exposures_recovers_relative_radiance(tmp_path):
-    _available("merge")
+    tool_available("merge")
     from relightviewer.hdr.synthetic import make_stack, write_stack
 
     rng = np.random.default_rng(1)
@@ -95,7 +90,7 @@ def test_merge_exposures_recovers_relative_radiance(tmp_path):
 
 
 def test_convert_angular_probe_to_latlong(tmp_path):
-    _available("convert")
+    tool_available("convert")
     from relightviewer.probe.convert import convert_probe
 
     latlong = np.ones((32, 64, 3), np.float32)
@@ -116,7 +111,7 @@ def test_convert_angular_probe_to_latlong(tmp_path):
 @pytest.mark.parametrize("load_as", ["lighting", "show E/pi"])
 def test_diffuse_probe_white_furnace(tmp_path, load_as):
     """Radiance c everywhere has irradiance E = πc in every direction."""
-    _available("diffuse")
+    tool_available("diffuse")
     c = 2.5
     write_image(tmp_path / "const.exr", np.full((32, 64, 3), c, np.float32))
     tool = tools.get_tool("diffuse")
@@ -132,7 +127,7 @@ def test_diffuse_probe_white_furnace(tmp_path, load_as):
 
 
 def test_reflectance_map_up_to_one_scale(tmp_path):
-    _available("reflectance")
+    tool_available("reflectance")
     rng = np.random.default_rng(3)
     h, w = 24, 32
     reflectance = rng.uniform(0.2, 0.9, size=(h, w, 3)).astype(np.float32)
@@ -154,30 +149,13 @@ def test_reflectance_map_up_to_one_scale(tmp_path):
     assert log_ratio.reshape(-1, 3).std(axis=0).max() < 0.1
 
 
-def _clipped_wall(tmp_path, h=32, w=40):
-    """7 LDR photos (codes/255 linear) of a wall whose right half is in the sun, clipped at code
-    255, in the first four; a shadow edge moves across it.  Returns (reflectance, codes/255 list)."""
-    rng = np.random.default_rng(5)
-    reflectance = rng.uniform(0.35, 0.9, size=(h, w, 3))
-    photos = []
-    for t in range(7):
-        light = np.full((h, w, 3), 0.7 + 0.05 * t)
-        light[:, : 5 * t + 2] *= 0.45
-        if t < 4:
-            light[:, w // 2 :] *= 3.0
-        codes = np.clip(np.round(255 * reflectance * light), 0, 255).astype(np.uint8)
-        write_image(tmp_path / f"wall_{t}.png", codes)
-        photos.append(codes / 255.0)
-    return reflectance, photos
-
-
 def test_reflectance_tool_leaves_out_clipped_codes(tmp_path):
     """As on the command line: clipped LDR codes are excluded per sample (load_sequence's mask),
     so the sunlit half is recovered from the photos where it is not clipped."""
-    _available("reflectance")
+    tool_available("reflectance")
     from relightviewer.intrinsic import estimate_reflectance
 
-    reflectance, photos = _clipped_wall(tmp_path)
+    reflectance, photos = clipped_wall(tmp_path)
     assert np.mean(np.stack(photos) >= 1.0) > 0.2  # many samples really are clipped
     tool = tools.get_tool("reflectance")
     values = tool.defaults()
@@ -200,8 +178,8 @@ def test_reflectance_tool_leaves_out_clipped_codes(tmp_path):
 
 
 def test_reflectance_tool_linearize_and_rectify_fields(tmp_path):
-    _available("reflectance")
-    reflectance, photos = _clipped_wall(tmp_path)
+    tool_available("reflectance")
+    reflectance, photos = clipped_wall(tmp_path)
     tool = tools.get_tool("reflectance")
     values = tool.defaults()
     assert values["linearize"] == "srgb"
@@ -225,36 +203,10 @@ def test_reflectance_tool_linearize_and_rectify_fields(tmp_path):
         tool.run(tool.parse({**values, "size": "20x16"}), lambda *a: None)
 
 
-class RecordingBackend:
-    def __init__(self):
-        self.probes, self.walls, self.prepared = ["noon"], {}, []
-        self.gate = None
-
-    def probe_names(self):
-        return list(self.probes)
-
-    def prepare_probe_array(self, name, image, progress, diffuse=None):
-        if self.gate is not None:
-            while not self.gate.wait(0.01):
-                progress(0.9, "waiting")
-        self.prepared.append((name, image.shape, None if diffuse is None else float(diffuse.mean())))
-        return name
-
-    def add_probe(self, prepared):
-        self.probes.append(prepared)
-        return prepared
-
-    def prepare_texture_array(self, image, progress):
-        return image
-
-    def set_wall_texture(self, slot, image):
-        self.walls[slot] = image
-
-
 def test_tool_result_loaded_into_scene(tmp_path):
-    _available("diffuse")
+    tool_available("diffuse")
     write_image(tmp_path / "const.exr", np.full((16, 32, 3), 1.0, np.float32))
-    state = AppState(RecordingBackend())
+    state = AppState(FakeBackend())
     state.open_dialog("tool:diffuse")
     state.dialog.fields["probe"] = str(tmp_path / "const.exr")
     assert state.submit_dialog()
@@ -263,11 +215,14 @@ def test_tool_result_loaded_into_scene(tmp_path):
     assert state.last_error is None, state.last_error
     name = state.settings.probe
     assert name.startswith("const (diffuse") and name in state.probes
-    assert state.backend.prepared[-1][2] == pytest.approx(np.pi, rel=1e-3)
+    # the tool's diffuse map (E = π everywhere) lights: its SH projection is the constant π
+    sh = state.backend.lighting.cpu_probe(name).irradiance_sh
+    assert sh[0, 0] * 0.28209479 == pytest.approx(np.pi, rel=1e-3)
+    assert np.abs(sh[1:]).max() < 1e-3 * sh[0, 0]
 
 
 def test_tool_error_stays_in_dialog_or_panel_and_scene_unchanged(tmp_path):
-    state = AppState(RecordingBackend())
+    state = AppState(FakeBackend())
     state.open_dialog("tool:convert")
     assert not state.submit_dialog()  # no probe given: the dialog shows why and stays open
     assert "required" in state.dialog.error
@@ -278,25 +233,33 @@ def test_tool_error_stays_in_dialog_or_panel_and_scene_unchanged(tmp_path):
     assert state.runner.wait_all(30)
     state.poll()
     assert "junk.hdr" in state.last_error
-    assert state.probes == ["noon"] and state.settings.probe == "noon"
+    assert state.probes == ["noon", "overcast"] and state.settings.probe == "noon"
 
 
 def test_tool_cancel(tmp_path):
-    _available("convert")
+    tool_available("convert")
     write_image(tmp_path / "sky.exr", np.ones((16, 32, 3), np.float32))
-    backend = RecordingBackend()
-    backend.gate = threading.Event()
-    state = AppState(backend)
+    state = AppState(FakeBackend())
+    gate = threading.Event()
+    prepare = state.lighting.prepare_array
+
+    def held(*args, **kwargs):  # the worker waits here; its progress call raises once cancelled
+        while not gate.wait(0.01):
+            args[2](0.9, "waiting")
+        return prepare(*args, **kwargs)
+
+    state.lighting.prepare_array = held
     job = state.run_tool("convert", {"probe": str(tmp_path / "sky.exr"), "layout": "auto", "output": ""})
     job.cancel()
     assert state.runner.wait_all(30)
+    gate.set()
     state.poll()
-    assert job.state == "cancelled" and state.probes == ["noon"] and state.last_error is None
+    assert job.state == "cancelled" and state.probes == ["noon", "overcast"] and state.last_error is None
 
 
 def test_stitch_dual_fisheye_round_trip(tmp_path):
     """Photograph a known probe with two synthetic back-to-back fisheyes; stitching gives it back."""
-    _available("stitch")
+    tool_available("stitch")
     from relightviewer.probe.fisheye import BACK_BASE, FisheyeLens, render_fisheye
 
     h = 32

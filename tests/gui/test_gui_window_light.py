@@ -44,7 +44,7 @@ def run(tmp_path_factory):
         {"screenshot": {"png": f"{f}/c.png"}},
         {"wait": 1},
         {"wait_jobs": 20},
-        {"call": ["open_picker_file", f"{f}/wall.png"]},
+        {"call": ["rectify_window.open_file", f"{f}/wall.png"]},
         {"wait_jobs": 20},
         {"wait": 3},
         *[{"click_item": {"item": "rectify_canvas", "fx": fx, "fy": fy}} for fx, fy in corners],

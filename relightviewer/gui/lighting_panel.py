@@ -1,0 +1,95 @@
+"""The lighting part of the viewer's panel (ImGui): probe switch, sun shadows, blend, time of day.
+
+Functions of :class:`relightviewer.gui.state.AppState` that draw widgets and call its
+:class:`~relightviewer.gui.lighting_controls.LightingControls` (``state.lighting``); no logic
+beyond layout.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from imgui_bundle import imgui
+
+from relightviewer.gui.lighting_controls import BLEND_PROBE
+from relightviewer.gui.widgets import DIM as _DIM
+from relightviewer.gui.widgets import PANEL_WIDTH
+from relightviewer.gui.widgets import combo as _combo
+from relightviewer.gui.widgets import guard as _guard
+from relightviewer.gui.widgets import record as _record
+
+if TYPE_CHECKING:
+    from relightviewer.gui.state import AppState
+
+__all__ = ["draw_probe_switch", "draw_sun_shadows", "draw_lighting_mix"]
+
+
+def draw_probe_switch(state: AppState) -> None:
+    """The probe switch: every probe of the session, the blend and the time of day."""
+    lighting = state.lighting
+    if lighting.probes:
+        changed, value = _combo("probe", state.settings.probe, lighting.probes)
+        _record(state, "probe")
+        if changed:
+            _guard(state, lighting.select_probe, value)
+    else:
+        imgui.text_colored(_DIM, "no probe loaded (File > Open probe)")
+
+
+def draw_sun_shadows(state: AppState) -> None:
+    """The "sun shadows" checkbox: the probe's sun as a directional light with a shadow map;
+    disabled (with the reason as its tooltip) while the current probe has no detected sun."""
+    on = bool(state.settings.sun_shadows)
+    available = state.lighting.sun_available()
+    imgui.begin_disabled(available is not True and not on)
+    changed, value = imgui.checkbox("sun shadows", on)
+    imgui.end_disabled()
+    _record(state, "sun_shadows", framed=False)
+    if available is False:
+        imgui.set_item_tooltip(f"no sun detected in probe {state.settings.probe!r} (an overcast sky): "
+                               "nothing casts a sharp shadow")  # fmt: skip
+    elif available is None:
+        imgui.set_item_tooltip("looking for the probe's sun ...")
+    else:
+        imgui.set_item_tooltip("the probe's sun as a directional light with a shadow map "
+                               "(its energy taken out of the probe, counted once)")  # fmt: skip
+    if changed:
+        _guard(state, state.lighting.set_sun_shadows, value)
+
+
+def draw_lighting_mix(state: AppState) -> None:
+    """Blend two probes with a weight; the time-of-day slider over the scene's timed probes."""
+    if not imgui.collapsing_header("Blend / time of day"):
+        _record(state, "mix_header", framed=False)
+        return
+    _record(state, "mix_header", framed=False)
+    lighting = state.lighting
+    sources = lighting.source_probes()
+    if len(sources) >= 2:
+        a, b, w = lighting.blend or (sources[0], sources[-1] if sources[-1] != sources[0] else sources[1], 0.5)
+        changed_a, a = _combo("blend A", a, sources)
+        _record(state, "blend_a")
+        changed_b, b = _combo("blend B", b, sources)
+        _record(state, "blend_b")
+        changed_w, w = imgui.slider_float("weight of B", float(w), 0.0, 1.0, "%.2f")
+        _record(state, "blend_weight")
+        if changed_a or changed_b or changed_w:
+            _guard(state, lighting.set_blend, a, b, float(min(max(w, 0.0), 1.0)))
+        if lighting.blend is not None and state.settings.probe != BLEND_PROBE:
+            if imgui.small_button("show blend"):
+                _guard(state, lighting.set_blend, *lighting.blend)
+    else:
+        imgui.text_colored(_DIM, "open a second probe to blend two")
+    span = lighting.time_range()
+    if span is None:
+        imgui.text_colored(_DIM, "no probes with capture times here")
+        return
+    hour = lighting.hour if lighting.hour is not None else (span[0] + span[1]) / 2
+    changed, hour = imgui.slider_float("time of day", float(hour), span[0], span[1], "%.2f h")
+    _record(state, "time_of_day")
+    if changed:
+        _guard(state, lighting.set_hour, hour)
+    if lighting.day_info:
+        imgui.push_text_wrap_pos(imgui.get_cursor_pos_x() + PANEL_WIDTH - 30)
+        imgui.text_colored(_DIM, lighting.day_info)
+        imgui.pop_text_wrap_pos()
