@@ -22,7 +22,7 @@ from relightviewer.diffuse.sh import (
     write_sh_json,
 )
 from relightviewer.errors import FormatError, InputError
-from relightviewer.probe.layouts import cube_directions, latlong_directions, latlong_solid_angles
+from relightviewer.probe.layouts import cube_directions, cube_solid_angles, latlong_directions, latlong_solid_angles
 
 
 def _random_dirs(n, seed=0):
@@ -220,4 +220,11 @@ def test_cube_and_latlong_outputs_agree():
     np.testing.assert_allclose(cube, np.maximum(sh_evaluate(coeffs, cube_directions(4)), 0), rtol=1e-6)
     ll = sh_irradiance_map(coeffs, "latlong", 8)
     np.testing.assert_allclose(ll, np.maximum(sh_evaluate(coeffs, latlong_directions(8)), 0), rtol=1e-6)
-    assert math.isclose(float(ll.min()), float(ll.min()))
+    # both maps hold the same irradiance: their solid-angle means agree (each within its own
+    # quadrature error of the exact mean, c_00 · Y_00, the clamp at 0 being inactive here)
+    assert float(ll.min()) > 0.0 and float(cube.min()) > 0.0
+    exact = coeffs[0] * 0.5 / math.sqrt(math.pi)
+    mean_ll = (ll * latlong_solid_angles(8)[..., None]).sum(axis=(0, 1)) / (4 * math.pi)
+    mean_cube = (cube * cube_solid_angles(4)[..., None]).sum(axis=(0, 1, 2)) / (4 * math.pi)
+    np.testing.assert_allclose(mean_ll, exact, rtol=1e-3)  # measured 1e-4
+    np.testing.assert_allclose(mean_cube, exact, rtol=1e-3)  # measured 1e-8
