@@ -16,7 +16,6 @@ from pathlib import Path
 
 import numpy as np
 
-from relightviewer.errors import InputError
 from relightviewer.render.camera import OrbitCamera
 from relightviewer.scene import Material, Scene, default_scene, load_model, load_scene, load_texture
 
@@ -78,12 +77,9 @@ class RendererBackend:
         return self.prepare_texture_array(load_texture(path), progress)
 
     def prepare_texture_array(self, image, progress) -> np.ndarray:
-        image = np.ascontiguousarray(image, dtype=np.float32)
-        if image.ndim != 3 or image.shape[2] != 3:
-            raise InputError(f"a texture must be an (H, W, 3) image, got shape {image.shape}")
-        if not np.isfinite(image).all():
-            raise InputError("the texture has non-finite values (NaN or inf)")
-        return image
+        from relightviewer.validate import check_image
+
+        return np.ascontiguousarray(check_image(image, "the texture"))
 
     def set_wall_texture(self, slot: str, image: np.ndarray) -> None:
         """Put ``image`` into the ``slot`` of every texture set of the scene (the wall switch);

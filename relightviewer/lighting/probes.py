@@ -71,49 +71,57 @@ def default_cube_size(image: np.ndarray, layout: str) -> int:
     return int(np.clip(n if layout in ("cross-h", "cross-v", "strip") else n // 2, 8, 1024))
 
 
-def probe_to_cube(image: np.ndarray, layout: str | None = None, size: int | None = None) -> np.ndarray:
+def probe_to_cube(image: np.ndarray, layout: str | None = None, size: int | None = None, *,
+                  finite: str = "raise") -> np.ndarray:  # fmt: skip
     """Any probe as a float32 cube ``(6, N, N, 3)`` (face size ``size``, default
-    :func:`default_cube_size`)."""
+    :func:`default_cube_size`).  ``finite``: the NaN/inf policy of :mod:`relightviewer.validate`
+    (``"allow"`` when the caller has checked the probe already)."""
     layout = guess_layout(image, layout)
     size = size or default_cube_size(image, layout)
     if layout == "cube" and np.asarray(image).shape[1] == size:
-        cube = np.asarray(image)
+        from relightviewer.validate import check_cube
+
+        cube = check_cube(image, finite=finite)
         if cube.shape != (6, size, size, 3):
             raise ShapeMismatchError(f"expected a (6, N, N, 3) cube map, got shape {cube.shape}")
         return np.ascontiguousarray(cube, dtype=np.float32)
     from relightviewer.probe.convert import convert_probe
 
-    return np.ascontiguousarray(convert_probe(image, layout, "cube", size), dtype=np.float32)
+    return np.ascontiguousarray(convert_probe(image, layout, "cube", size, finite=finite), dtype=np.float32)
 
 
-def probe_to_latlong(image: np.ndarray, layout: str | None = None) -> np.ndarray:
-    """Any probe as a lat-long ``(H, 2H, 3) float32`` (unchanged when it is one)."""
+def probe_to_latlong(image: np.ndarray, layout: str | None = None, *, finite: str = "raise") -> np.ndarray:
+    """Any probe as a lat-long ``(H, 2H, 3) float32`` (unchanged when it is one); ``finite`` as
+    in :func:`probe_to_cube`."""
     layout = guess_layout(image, layout)
     if layout == "latlong":
-        return np.asarray(image, dtype=np.float32)
+        from relightviewer.validate import check_probe
+
+        return check_probe(image, "latlong", finite=finite)
     from relightviewer.probe.convert import convert_probe
 
-    return convert_probe(image, layout, "latlong")
+    return convert_probe(image, layout, "latlong", finite=finite)
 
 
-def probe_irradiance_sh(image: np.ndarray, layout: str | None = None, window=SH_WINDOW) -> np.ndarray:
+def probe_irradiance_sh(image: np.ndarray, layout: str | None = None, window=SH_WINDOW, *,
+                        finite: str = "raise") -> np.ndarray:  # fmt: skip
     """SH coefficients of the irradiance E of a radiance probe, ``(9, 3) float32``.
 
     ``window`` is passed to :func:`relightviewer.diffuse.sh.sh_irradiance_coeffs` (``None`` for
-    the plain truncated series, ``"dering"`` by default).
+    the plain truncated series, ``"dering"`` by default); ``finite`` as in :func:`probe_to_cube`.
     """
     from relightviewer.diffuse.sh import sh_irradiance_coeffs, sh_project
 
-    coeffs = sh_project(probe_to_latlong(image, layout), order=2)
+    coeffs = sh_project(probe_to_latlong(image, layout, finite=finite), order=2, finite="allow")
     return sh_irradiance_coeffs(coeffs, window).astype(np.float32)
 
 
-def diffuse_map_sh(diffuse: np.ndarray, layout: str | None = None) -> np.ndarray:
+def diffuse_map_sh(diffuse: np.ndarray, layout: str | None = None, *, finite: str = "raise") -> np.ndarray:
     """SH coefficients ``(9, 3) float32`` of a given diffuse (irradiance) probe: its plain
     projection (irradiance is band-limited to order 2 to within about 1 %)."""
     from relightviewer.diffuse.sh import sh_project
 
-    return sh_project(probe_to_latlong(diffuse, layout), order=2).astype(np.float32)
+    return sh_project(probe_to_latlong(diffuse, layout, finite=finite), order=2, finite="allow").astype(np.float32)
 
 
 def yaw_matrix(yaw_degrees: float) -> np.ndarray:
@@ -153,6 +161,6 @@ def split_probe_sun(image: np.ndarray, layout: str | None = None, size: int | No
     rest, sun = split_sun(latlong, **sun_options)
     if sun is None:
         return None, None, None
-    cube = probe_to_cube(rest, "latlong", size or default_cube_size(image, layout))
-    sh = probe_irradiance_sh(rest, "latlong", window)
+    cube = probe_to_cube(rest, "latlong", size or default_cube_size(image, layout), finite="allow")
+    sh = probe_irradiance_sh(rest, "latlong", window, finite="allow")
     return cube, sh, sun

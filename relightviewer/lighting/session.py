@@ -226,13 +226,12 @@ def _readonly(a: np.ndarray) -> np.ndarray:
 
 
 def _check_sh(sh, what: str) -> np.ndarray:
-    sh = np.asarray(sh, dtype=np.float32)
-    if sh.size != 27:
-        raise InputError(f"{what}: the renderer needs order-2 SH irradiance (9, 3), got shape {sh.shape}")
-    sh = sh.reshape(9, 3)
-    if not np.isfinite(sh).all():
-        raise InputError(f"{what}: SH irradiance has non-finite values")
-    return _readonly(sh)
+    """Order-2 SH irradiance ``(9, 3)`` as read-only float32 (:func:`relightviewer.validate.check_sh_coeffs`)."""
+    from relightviewer.validate import check_sh_coeffs
+
+    if np.asarray(sh).size != 27:
+        raise InputError(f"{what}: the renderer needs order-2 SH irradiance (9, 3), got shape {np.shape(sh)}")
+    return _readonly(check_sh_coeffs(np.asarray(sh).reshape(9, 3), f"{what}: SH irradiance"))
 
 
 def _sun_key(sun: SunInfo | None) -> tuple:
@@ -304,21 +303,19 @@ class LightingSession:
         if sun is not None and not isinstance(sun, SunInfo):
             raise InputError(f"probe {name!r}: sun must be a SunInfo (relightviewer.diffuse.sun) or None, "
                              f"got {type(sun).__name__}")
-        image = np.asarray(image)
-        if image.dtype.kind not in "fiu":
-            raise InputError(f"probe {name!r}: radiance must be numbers, got an array of {image.dtype}")
-        if not np.isfinite(image).all():  # the one scan of this probe's radiance
-            raise InputError(f"probe {name!r}: has non-finite radiance values (NaN or inf)")
+        from relightviewer.validate import check_probe
+
         layout = guess_layout(image, layout)
+        image = check_probe(image, layout, f"probe {name!r}")  # the one NaN/inf scan of this probe
         report(progress, 0.1, f"{layout} -> cube map")
-        cube = probe_to_cube(image, layout, None if layout == "cube" else self.cube_size)
+        cube = probe_to_cube(image, layout, None if layout == "cube" else self.cube_size, finite="allow")
         report(progress, 0.7, "diffuse irradiance (SH)")
         if irradiance_sh is not None:
             sh = _check_sh(irradiance_sh, f"probe {name!r}")
         elif diffuse is not None:
-            sh = _check_sh(diffuse_map_sh(np.asarray(diffuse, np.float32)), f"probe {name!r}: diffuse map")
+            sh = _check_sh(diffuse_map_sh(diffuse), f"probe {name!r}: diffuse map")
         else:
-            sh = probe_irradiance_sh(image, layout, self.sh_window)
+            sh = probe_irradiance_sh(image, layout, self.sh_window, finite="allow")
         glossy = ()
         if glossy_levels:
             if len(glossy_levels) > MAX_GLOSSY_LEVELS:

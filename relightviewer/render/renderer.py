@@ -195,11 +195,9 @@ class SceneRenderer:
             raise RuntimeError("no scene")
         if slot not in ("radiance", "reflectance", "texture"):
             raise ValueError(f"slot must be radiance, reflectance or texture, got {slot!r}")
-        image = np.ascontiguousarray(image, dtype=np.float32)
-        if image.ndim != 3 or image.shape[2] != 3:
-            raise InputError(f"a texture must be an (H, W, 3) image, got shape {image.shape}")
-        if not np.isfinite(image).all():
-            raise InputError("the texture has non-finite values (NaN or inf)")
+        from relightviewer.validate import check_image
+
+        image = np.ascontiguousarray(check_image(image, "the texture"))
         if self.scene.texture_sets:
             for ts in self.scene.texture_sets.values():
                 setattr(ts, slot, image)

@@ -7,7 +7,6 @@ A radiance map shown as a base texture is scaled so that its 99th-percentile pix
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass
 
 import moderngl
@@ -49,13 +48,14 @@ class TextureCache:
         tex = self._textures.get(id(image))
         if tex is not None:
             return tex
-        img = np.ascontiguousarray(np.flipud(np.asarray(image, dtype=np.float32)))  # v = 0 at the bottom
+        from relightviewer.validate import check_image
+
+        img = np.asarray(image)
         if img.ndim == 2:
             img = np.repeat(img[..., None], 3, axis=2)
-        if not np.isfinite(img).all():
-            bad = int((~np.isfinite(img)).any(axis=2).sum())
-            warnings.warn(f"base texture ({kind}): {bad} non-finite texels set to 0", RuntimeWarning, stacklevel=3)
-            img = np.nan_to_num(img, nan=0.0, posinf=0.0, neginf=0.0)
+        # a bad texel must not stop the frame: set to 0 with a warning
+        img = check_image(img, f"base texture ({kind})", finite="repair")
+        img = np.ascontiguousarray(np.flipud(img))  # v = 0 at the bottom
         h, w = img.shape[:2]
         t = self.ctx.texture((w, h), 4, rgba(img).tobytes(), dtype="f4")
         t.repeat_x = t.repeat_y = True
