@@ -12,6 +12,19 @@ rectification) and what a frame with the window open costs.
 The peer is the thesis's approach to an exposure change: tone-mapping the HDR frame again in
 software (numpy, the same equation, :func:`relightviewer.render.tonemap.tonemap_reference`).
 
+Since issue 13 the viewer's lighting is one GL-free
+:class:`~relightviewer.lighting.session.LightingSession` (``backend.lighting``), driven by the
+panel's :class:`~relightviewer.gui.lighting_controls.LightingControls` (``state.lighting``); the
+backend's CPU fallbacks are gone, so the round-2 peers are rebuilt here from the same public
+pieces they used: the CPU blend is ``blend_probes`` + ``blend_irradiance`` of the session's
+probes (``lighting.cpu_probe``) added as a probe (``state.lighting.add_prepared``, uploaded by
+the next frame); the round-2 time-of-day step is ``day.at(hour).probe_with_sun()`` prepared as
+a probe (``lighting.prepare_probe``: cube + SH, and the finite scan every probe now gets).  The
+main-thread time-of-day step is ``lighting.set_hour`` (before: ``backend.show_hour`` =
+``TimeOfDay.at`` + ``SceneRenderer.set_lighting``); the per-frame ``lighting.resolve()`` it
+leads to is timed in a row of its own.  No row of this script compared a renderer switch, so
+none was dropped.
+
 Run:  .venv/bin/python benchmarks/bench_gui.py [--size 1920x1080] [--frames 20]
 Prints markdown tables (copy into benchmarks/gui.md).
 """
@@ -38,6 +51,8 @@ def main() -> None:
     from relightviewer.gui.backend import RendererBackend
     from relightviewer.gui.imgui_renderer import ImGuiRenderer
     from relightviewer.gui.state import AppState
+    from relightviewer.lighting import blend_irradiance, blend_probes
+    from relightviewer.lighting.session import PreparedProbe
     from relightviewer.render.tonemap import tonemap_reference
 
     ctx = moderngl.create_context(standalone=True, backend="egl")
@@ -99,77 +114,88 @@ def main() -> None:
                  *timed(lambda i: state.set_exposure(-2 + 0.1 * (i % 40)), n, draw_ui=False)))  # fmt: skip
 
     # issue 9 in the panel: a part's material, a probe-blend weight step, a time-of-day step
-    parts = [n for n, _ in state.parts()]
+    lighting, session = state.lighting, backend.lighting
+    parts = [n for n, _ in state.materials.parts()]
     k = parts.index("windows") if "windows" in parts else 0
     rows.append(("part material change (HDR pass)",
-                 *timed(lambda i: state.set_part_param(k, "albedo", 0.5 + 0.01 * (i % 40)), n)))  # fmt: skip
+                 *timed(lambda i: state.materials.set_part_param(k, "albedo", 0.5 + 0.01 * (i % 40)), n)))  # fmt: skip
     sources = [p for p in state.probes if p in backend.scene.probe_names()]
     a, b = "noon" if "noon" in sources else sources[0], "overcast" if "overcast" in sources else sources[-1]
-    state.set_blend(a, b, 0.5)
+    lighting.set_blend(a, b, 0.5)
     state.runner.wait_all(60)
     state.poll()
+    assert session.blend is not None and session.blend[:2] == (a, b), session.blend
     rows.append((f"probe blend weight step, GPU mix ({a} + {b}: weight + SH uniforms, no upload)",
-                 *timed(lambda i: state.set_blend(a, b, 0.05 + 0.9 * (i % 20) / 19), n)))  # fmt: skip
-    pa0, pb0 = state._blend_sources[(a, b)]
+                 *timed(lambda i: lighting.set_blend(a, b, 0.05 + 0.9 * (i % 20) / 19), n)))  # fmt: skip
+    pa0, pb0 = session.cpu_probe(a), session.cpu_probe(b)
 
     def cpu_blend(i):  # the previous path: blend the cubes on the CPU and upload the result
-        backend.add_probe(backend.blend_prepared(pa0, pb0, 0.05 + 0.9 * (i % 20) / 19, "cpu blend"))
-        state.settings.probe = "cpu blend"
+        w = 0.05 + 0.9 * (i % 20) / 19
+        cube = blend_probes(pa0.cube, pb0.cube, w, layout="cube")
+        sh = blend_irradiance(pa0.irradiance_sh, pb0.irradiance_sh, w)
+        lighting.add_prepared(PreparedProbe("cpu blend", cube, sh))  # selected; uploaded by the frame
 
     rows.append(("peer: probe blend weight step, CPU cube blend + upload (round 2)", *timed(cpu_blend, n)))
 
     # sun shadows: the current probe's sun split in a worker, then a shadowed frame
-    state.select_probe(a)
+    lighting.select_probe(a)
     for _ in range(3):
         frame()
         state.runner.wait_all(60)
     frame()
-    shadows = state.sun_available() is True
+    shadows = lighting.sun_available() is True
     if shadows:
-        state.set_sun_shadows(True)
+        lighting.set_sun_shadows(True)
         frame()
         assert backend.renderer.last_lighting.get("shadows"), backend.renderer.last_lighting
         rows.append(("camera orbit, sun shadows on (HDR pass, shadow map kept)", *timed(orbit, n)))
         rows.append(("exposure change, sun shadows on (uniform)",
                      *timed(lambda i: state.set_exposure(-2 + 0.1 * (i % 40)), n)))  # fmt: skip
-        state.set_sun_shadows(False)
+        lighting.set_sun_shadows(False)
         frame()
 
-    # time of day: the day uploaded once, then each slider step is set_lighting (uniforms)
+    # time of day: the day uploaded once, then each slider step is set_hour (uniforms)
     noop = lambda fraction, message="": None  # noqa: E731
     t = time.perf_counter()
-    state.set_hour(12.0)
+    lighting.set_hour(12.0)
     state.runner.wait_all(120)
     state.poll()
+    # the upload the next frame does (SceneView.render uploads every new environment of the
+    # session), done here so that it counts for loading the day, as before issue 13
+    backend.renderer.environments.upload(session.environments())
     day_s = time.perf_counter() - t
-    day = state.day
-    span = (day.day.start, day.day.end) if hasattr(day, "day") else (day.start, day.end)
+    day = session.day
+    assert day is not None and session.current == "time of day", session.current
+    span = (day.day.start, day.day.end)
     hours = [span[0] + (span[1] - span[0]) * ((i * 7) % 20 + 0.5) / 20 for i in range(n)]
     uploads = backend.renderer.stats.get("probe_uploads", 0)
-    rows.append(("time-of-day step, shadows off (set_lighting: uniforms)",
-                 *timed(lambda i: state.set_hour(hours[i]), n)))  # fmt: skip
+    rows.append(("time-of-day step, shadows off (set_hour: uniforms)",
+                 *timed(lambda i: lighting.set_hour(hours[i]), n)))  # fmt: skip
     if shadows:
-        state.set_sun_shadows(True)
+        lighting.set_sun_shadows(True)
         frame()
         rows.append(("time-of-day step, sun shadows on (uniforms + shadow map re-rendered)",
-                     *timed(lambda i: state.set_hour(hours[-1 - i]), n)))  # fmt: skip
-        state.set_sun_shadows(False)
+                     *timed(lambda i: lighting.set_hour(hours[-1 - i]), n)))  # fmt: skip
+        lighting.set_sun_shadows(False)
     tod_uploads = backend.renderer.stats.get("probe_uploads", 0) - uploads
     hour_ms = []
     for i in range(max(3, n // 4)):  # the previous path: a probe per step, in a worker
         t = time.perf_counter()
-        backend.prepare_hour(day, hours[i], "tod", noop)
+        session.prepare_probe("tod", day.at(hours[i], clamp=True).probe_with_sun(), "latlong", progress=noop)
         hour_ms.append(1000 * (time.perf_counter() - t))
-    show_ms = []
+    show_ms, resolve_ms = [], []
     for i in range(max(3, n // 4)):
         t = time.perf_counter()
-        backend.show_hour(day, hours[i])
+        session.set_hour(hours[i])
         show_ms.append(1000 * (time.perf_counter() - t))
+        t = time.perf_counter()
+        session.resolve(state.settings.sun_shadows, wait_for_sun=False)
+        resolve_ms.append(1000 * (time.perf_counter() - t))
 
     # auto exposure: read the HDR frame back and take the key value
     from relightviewer.exposure import key_value_exposure
 
-    state.select_probe(a)
+    lighting.select_probe(a)
     frame()
     auto_ms = []
     for _ in range(max(3, n // 4)):
@@ -178,10 +204,9 @@ def main() -> None:
         auto_ms.append(1000 * (time.perf_counter() - t))
 
     # the blend's irradiance by linearity vs recomputing it from the blended probe
-    from relightviewer.lighting import blend_irradiance, blend_probes
     from relightviewer.lighting.probes import probe_irradiance_sh
 
-    pa, pb = backend.prepared_probe(a, noop), backend.prepared_probe(b, noop)
+    pa, pb = session.cpu_probe(a), session.cpu_probe(b)
     lin, rec = [], []
     for i in range(max(3, n // 4)):
         w = 0.1 + 0.8 * i / max(3, n // 4)
@@ -190,7 +215,7 @@ def main() -> None:
         lin.append(1000 * (time.perf_counter() - t))
         cube = blend_probes(pa.cube, pb.cube, w, layout="cube")
         t = time.perf_counter()
-        probe_irradiance_sh(cube, "cube", backend.renderer.sh_window)
+        probe_irradiance_sh(cube, "cube", session.sh_window)
         rec.append(1000 * (time.perf_counter() - t))
 
     # the peer: re-tone-mapping the HDR frame in software for each exposure change
@@ -221,8 +246,11 @@ def main() -> None:
     print(f"| blend irradiance by linearity (SH blend) vs recomputed from the blended cube | {lin_ms:.4f} | "
           f"{rec_ms:.2f} | {rec_ms / lin_ms:.0f} |")  # fmt: skip
     show, worker = statistics.median(show_ms), statistics.median(hour_ms)
-    print(f"| time-of-day step on the main thread (at + set_lighting) vs the round-2 worker step (at + paint "
-          f"sun + cube + SH), {len(day.names)} probes | {show:.3f} | {worker:.1f} | {worker / show:.0f} |")  # fmt: skip
+    print(f"| time-of-day step on the main thread (set_hour: at + set_state) vs the round-2 worker step "
+          f"(at + paint sun + cube + SH), {len(day.names)} probes | {show:.3f} | {worker:.1f} | "
+          f"{worker / show:.0f} |")  # fmt: skip
+    print(f"| resolve() of the time-of-day lighting (once per frame drawn) | {statistics.median(resolve_ms):.3f} "
+          f"| - | - |")  # fmt: skip
     print(f"| probe uploads during {2 * n if shadows else n} time-of-day steps | {tod_uploads} | - | - |")
     print(f"| loading the day (sun split off {len(day.names)} probes, solar path fit, remainder cubes, upload) | "
           f"{1000 * day_s:.0f} | - | - |")  # fmt: skip
@@ -253,7 +281,7 @@ def _bench_picker(ctx, ui, state, frame, timed, n: int, width: int, height: int)
     ctx.finish()
     upload_ms = 1000 * (time.perf_counter() - t)
     base_wall, _ = timed(lambda i: None, n, scene=False)
-    state.show_picker(picker)
+    state.rectify_window.show(picker)
     frame(scene=False)
     picker.set_corners([400, 300, 5600, 500, 5500, 3700, 500, 3500])
     open_wall, _ = timed(lambda i: tex.sync(state.picker), n, scene=False)
@@ -263,7 +291,7 @@ def _bench_picker(ctx, ui, state, frame, timed, n: int, width: int, height: int)
     t = time.perf_counter()
     texture = rectify(photo, picker.corners_array(), (2048, 1536))
     rect_s = time.perf_counter() - t
-    state.close_picker()
+    state.rectify_window.close()
     tex.release()
     print(f"Issue 6 corner picker (Rectify wall photo window), {picker.width}x{picker.height} HDR photo, "
           f"{width}x{height} UI, median of {n} frames\n")  # fmt: skip

@@ -1,5 +1,11 @@
 """Renderer benchmark: frame time of the default scene offscreen, and the cost of an exposure change.
 
+Frames are drawn the way the viewer and the command line draw them since issue 13: a
+:class:`~relightviewer.render.view.SceneView` — the GL-free
+:class:`~relightviewer.lighting.session.LightingSession` resolves the frame's lighting into a
+``FrameLighting`` and :class:`~relightviewer.render.renderer.SceneRenderer` draws it — so every
+timed frame includes ``resolve()``.
+
 Prints markdown tables.  Measured through EGL on whatever GL the machine has (llvmpipe here).
 Every number is the minimum over ``--repeat`` frames (the least-disturbed run on a shared
 machine), with the median beside it; the operations are interleaved (each repetition runs each
@@ -16,18 +22,30 @@ Rows
 - *full frame, sun shadows on*: the same moving camera with ``sun_shadows=True`` (the noon
   probe's sun as a directional light, 2048² shadow map kept while the sun stands still): the
   per-frame price of shadows is the 4 PCF taps per model pixel.
-- *time-of-day step*: ``set_lighting(day.at(hour))`` with a new hour each time, then a frame
-  with shadows on (the sun moved, so the shadow map is re-rendered); "CPU in set_lighting()"
-  is what a slider drag pays per step outside the frame.  Peer: what the GUI did before
-  ``set_lighting`` existed — paint the sun back into the cross-faded remainder
-  (``LightingState.probe_with_sun``), convert it to a cube, project its SH and ``set_probe`` it,
-  then draw the frame (shadows off: the sun is in the probe).
+- *time-of-day step*: ``LightingSession.set_hour(hour)`` (``day.at(hour)`` + ``set_state``; up
+  to issue 13 ``SceneRenderer.set_lighting(day.at(hour))``) with a new hour each time, then a
+  frame with shadows on (the sun moved, so the shadow map is re-rendered); "CPU in set_hour()"
+  is what a slider drag pays per step outside the frame.  Peer: what the GUI did before a
+  directional sun existed — paint the sun back into the cross-faded remainder
+  (``LightingState.probe_with_sun``), convert it to a cube, project its SH, add it to the session
+  as a probe (uploaded by the next frame), then draw the frame (shadows off: the sun is in the
+  probe).
 - *baseline REV* (``--baseline REV``): the renderer of git revision REV (its ``relightviewer/``,
   ``shaders/`` and ``assets/`` extracted with ``git archive``) in a child process drawing the same
   frames — same camera path, same settings — interleaved with this process's rows (one frame
   each in turn, the other process idle meanwhile), so before/after numbers come from one run.
-- *A/B* rows: one optimisation of this revision switched off on the same renderer
-  (``SceneRenderer.sh_per_vertex``, ``.background_sampler``).
+  The child uses the API of the revision it runs: a ``SceneView`` where REV has
+  ``relightviewer/render/view.py`` (issue 13 and later), else ``SceneRenderer`` with
+  ``use_probe`` (the renderer kept the lighting then).
+- *A/B rows: dropped.*  Up to issue 13 two rows switched one optimisation off on the same
+  renderer (``SceneRenderer.sh_per_vertex=False``: SH per pixel on flat parts;
+  ``.background_sampler=False``: the background through the cube's mip filter; a third switch,
+  ``texel_components``, had no row).  The switches left production code in issue 13; the chosen
+  paths (SH per vertex on flat parts, the lod-0 ``LINEAR`` background sampler, RGBA32F texels)
+  are the only ones.  Figures from the last run before removal (2026-12-12 23:58 UTC, min /
+  median ms, 1920x1080 then 1280x720; full frame 27.62 / 29.32 and 26.12 / 28.46):
+  ``sh_per_vertex=False`` 43.77 / 49.37 and 41.87 / 43.45; ``background_sampler=False``
+  29.44 / 31.13 and 29.34 / 30.47 (benchmarks/render.md).
 - peers: the same exposure change done in software — the numpy reference tone mapper over the
   read-back HDR frame (:func:`relightviewer.render.tonemap.tonemap_reference`), the way a CPU
   viewer (and the thesis, ~10 s) would — and the cost of reading the frames back.
@@ -37,6 +55,7 @@ Usage::
     .venv/bin/python benchmarks/bench_render.py            # 1920x1080 and 1280x720
     .venv/bin/python benchmarks/bench_render.py --sizes 1920x1080 --repeat 30
     .venv/bin/python benchmarks/bench_render.py --baseline d9929bf   # before/after in one run
+    .venv/bin/python benchmarks/bench_render.py --sizes 1280x720 --repeat 5   # quick
 """
 
 from __future__ import annotations
@@ -56,24 +75,33 @@ from pathlib import Path
 
 from relightviewer.lighting import TimeOfDay
 from relightviewer.lighting.probes import probe_irradiance_sh, probe_to_cube
+from relightviewer.lighting.session import PreparedProbe
 from relightviewer.render import OrbitCamera, RenderSettings
 from relightviewer.render.headless import create_headless_context
-from relightviewer.render.renderer import SceneRenderer
 from relightviewer.render.tonemap import tonemap_reference
+from relightviewer.render.view import SceneView
 from relightviewer.scene import default_scene
 
-#: The child process that draws the baseline revision's frames (only API every revision has).
+#: The child process that draws the baseline revision's frames, with the API that revision has:
+#: a SceneView (lighting session + renderer, issue 13 and later) or the SceneRenderer that kept
+#: the lighting itself (``use_probe``); both draw with ``render(camera, settings, w, h)``.
 _BASELINE_CHILD = r'''
 import sys, time
 from relightviewer.render import OrbitCamera, RenderSettings
 from relightviewer.render.headless import create_headless_context
-from relightviewer.render.renderer import SceneRenderer
 from relightviewer.scene import default_scene
 ctx = create_headless_context()
-r = SceneRenderer(ctx)
 scene = default_scene()
-r.set_scene(scene)
-r.use_probe("noon")
+try:
+    from relightviewer.render.view import SceneView
+except ImportError:  # before issue 13
+    from relightviewer.render.renderer import SceneRenderer
+    r = SceneRenderer(ctx)
+    r.set_scene(scene)
+    r.use_probe("noon")
+else:
+    r = SceneView(ctx, scene)
+    r.lighting.select("noon")
 cam = OrbitCamera()
 cam.frame(*scene.bounds(focus_only=True))
 s = RenderSettings(exposure=-1.0)
@@ -124,24 +152,26 @@ class Baseline:
         shutil.rmtree(self.dir, ignore_errors=True)
 
 
-def bench_size(ctx, renderer, cam, width, height, repeat, day=None, baseline: Baseline | None = None):
+def bench_size(ctx, view: SceneView, cam, width, height, repeat, day=None, baseline: Baseline | None = None):
     """Interleaved timing: every repetition runs every operation once, so load spikes on a shared
-    machine hit all rows alike; returns ``[(name, min ms, median ms)]``."""
+    machine hit all rows alike; returns ``[(name, min ms, median ms)]``.  ``day``: the session
+    already holds it (``LightingSession.set_time_of_day``)."""
+    lighting = view.lighting
     s = RenderSettings(exposure=-1.0)
-    renderer.render(cam, s, width, height)
+    view.render(cam, s, width, height)
     ctx.finish()
     state = {"i": 0}
 
     def full():
         state["i"] += 1
         cam.orbit(2.0 if state["i"] % 2 else -2.0, 0.0)
-        renderer.render(cam, s, width, height)
+        view.render(cam, s, width, height)
         ctx.finish()
 
     def background_only():
         state["i"] += 1
         cam.orbit(2.0 if state["i"] % 2 else -2.0, 0.0)
-        renderer.render(cam, s.copy(show_model=False), width, height)
+        view.render(cam, s.copy(show_model=False), width, height)
         ctx.finish()
 
     cpu = []
@@ -149,22 +179,22 @@ def bench_size(ctx, renderer, cam, width, height, repeat, day=None, baseline: Ba
     def exposure():
         state["i"] += 1
         t0 = time.perf_counter()
-        renderer.render(cam, s.copy(exposure=-1.0 - 0.001 * state["i"]), width, height)
+        view.render(cam, s.copy(exposure=-1.0 - 0.001 * state["i"]), width, height)
         cpu.append(time.perf_counter() - t0)
         ctx.finish()
 
     def same_frame():  # untimed setup: the scene frame the tone-map-only rows start from
-        renderer.render(cam, s, width, height)
+        view.render(cam, s, width, height)
         ctx.finish()
 
     def exposure_gpu():
         state["i"] += 1
-        renderer.render(cam, s.copy(exposure=-1.0 + 0.001 * state["i"]), width, height)
+        view.render(cam, s.copy(exposure=-1.0 + 0.001 * state["i"]), width, height)
         ctx.finish()
 
     def gamma():
         state["i"] += 1
-        renderer.render(cam, s.copy(gamma=2.0 + 0.001 * state["i"]), width, height)
+        view.render(cam, s.copy(gamma=2.0 + 0.001 * state["i"]), width, height)
         ctx.finish()
 
     shadow_s = s.copy(sun_shadows=True)
@@ -172,23 +202,22 @@ def bench_size(ctx, renderer, cam, width, height, repeat, day=None, baseline: Ba
     def full_shadows():
         state["i"] += 1
         cam.orbit(2.0 if state["i"] % 2 else -2.0, 0.0)
-        renderer.render(cam, shadow_s, width, height)
+        view.render(cam, shadow_s, width, height)
         ctx.finish()
 
     def use_noon():  # untimed setup: back to the scene's noon probe after a time-of-day row
-        if renderer.last_lighting.get("probes", ("noon",))[0] not in ("noon", "noon (sun split off)") \
-                or renderer.probe_name != "noon":
-            renderer.use_probe("noon")
+        if lighting.current != "noon":
+            lighting.select("noon")
 
-    set_lighting_cpu = []
+    set_hour_cpu = []
 
     def time_step():
         state["i"] += 1
         hour = 10.0 + (state["i"] % 40) * 0.1
         t0 = time.perf_counter()
-        renderer.set_lighting(day.at(hour))
-        set_lighting_cpu.append(time.perf_counter() - t0)
-        renderer.render(cam, shadow_s, width, height)
+        lighting.set_hour(hour)
+        set_hour_cpu.append(time.perf_counter() - t0)
+        view.render(cam, shadow_s, width, height)
         ctx.finish()
 
     peer_cpu = []
@@ -198,21 +227,12 @@ def bench_size(ctx, renderer, cam, width, height, repeat, day=None, baseline: Ba
         t0 = time.perf_counter()
         st = day.at(10.0 + (state["i"] % 40) * 0.1)
         image = st.probe_with_sun()
-        cube = probe_to_cube(image, "latlong", renderer.cube_size)
-        sh = probe_irradiance_sh(image, "latlong", renderer.sh_window)
+        cube = probe_to_cube(image, "latlong", lighting.cube_size)
+        sh = probe_irradiance_sh(image, "latlong", lighting.sh_window)
         peer_cpu.append(time.perf_counter() - t0)
-        renderer.set_probe("time of day (peer)", cube, layout="cube", irradiance_sh=sh)
-        renderer.render(cam, s, width, height)
+        lighting.add_probe(PreparedProbe("time of day (peer)", cube, sh))  # uploaded by the frame
+        view.render(cam, s, width, height)
         ctx.finish()
-
-    def ab(attribute):
-        def fn():
-            setattr(renderer, attribute, False)
-            try:
-                full()
-            finally:
-                setattr(renderer, attribute, True)
-        return fn
 
     ops = {
         "full frame (scene redrawn)": full,
@@ -222,20 +242,18 @@ def bench_size(ctx, renderer, cam, width, height, repeat, day=None, baseline: Ba
         ops[f"baseline {baseline.rev}: full frame"] = "baseline full"
         ops[f"baseline {baseline.rev}: full frame, sun shadows on"] = "baseline shadows"
     ops.update({
-        "  A/B: SH per pixel on flat parts (sh_per_vertex=False)": ab("sh_per_vertex"),
-        "  A/B: background through the cube's mip filter (background_sampler=False)": ab("background_sampler"),
         "  background only (no model)": background_only,
         "exposure change (tone-map pass only)": exposure_gpu,
         "gamma change": gamma,
-        "read_hdr() (float32 readback)": lambda: renderer.read_hdr(),
-        "read_ldr() (8-bit readback)": lambda: renderer.read_ldr(),
-        "read_hdr(max_size=256) (GPU mip level, auto exposure)": lambda: renderer.read_hdr(max_size=256),
+        "read_hdr() (float32 readback)": lambda: view.read_hdr(),
+        "read_ldr() (8-bit readback)": lambda: view.read_ldr(),
+        "read_hdr(max_size=256) (GPU mip level, auto exposure)": lambda: view.read_hdr(max_size=256),
     })
-    renderer.render(cam, s, width, height)
-    hdr = renderer.read_hdr()
+    view.render(cam, s, width, height)
+    hdr = view.read_hdr()
     ops["peer: numpy tone map of the frame (CPU)"] = lambda: tonemap_reference(hdr, -1.0 + 0.001 * state["i"], 2.2)
     if day is not None:
-        ops["time-of-day step: set_lighting + frame (shadow map re-rendered)"] = time_step
+        ops["time-of-day step: set_hour + frame (shadow map re-rendered)"] = time_step
         ops["peer: time-of-day step re-uploading the probe + frame"] = time_step_peer
     times = {name: [] for name in ops}
     needs_same_frame = {"exposure change (tone-map pass only)", "gamma change"}
@@ -246,7 +264,7 @@ def bench_size(ctx, renderer, cam, width, height, repeat, day=None, baseline: Ba
             if name in needs_same_frame:
                 same_frame()
             if name == "full frame, sun shadows on":
-                renderer.render(cam, shadow_s, width, height)  # untimed: the noon shadow map
+                view.render(cam, shadow_s, width, height)  # untimed: the noon shadow map
                 ctx.finish()
             if isinstance(fn, str):  # the baseline's child process times its own frame
                 times[name].append(baseline.frame(fn.split()[1], width, height))
@@ -261,9 +279,9 @@ def bench_size(ctx, renderer, cam, width, height, repeat, day=None, baseline: Ba
     at = [r[0] for r in rows].index("exposure change (tone-map pass only)") + 1
     rows.insert(at, ("  of which CPU in render()", min(cpu) * 1e3, statistics.median(cpu) * 1e3))
     if day is not None:
-        at = [r[0] for r in rows].index("time-of-day step: set_lighting + frame (shadow map re-rendered)") + 1
-        rows.insert(at, ("  of which CPU in set_lighting()", min(set_lighting_cpu) * 1e3,
-                         statistics.median(set_lighting_cpu) * 1e3))
+        at = [r[0] for r in rows].index("time-of-day step: set_hour + frame (shadow map re-rendered)") + 1
+        rows.insert(at, ("  of which CPU in set_hour()", min(set_hour_cpu) * 1e3,
+                         statistics.median(set_hour_cpu) * 1e3))
         rows.append(("  of which CPU: probe_with_sun + cube + SH", min(peer_cpu) * 1e3,
                      statistics.median(peer_cpu) * 1e3))
     return rows
@@ -279,10 +297,11 @@ def main() -> None:
     baseline = Baseline(args.baseline) if args.baseline else None
 
     ctx = create_headless_context()
-    renderer = SceneRenderer(ctx)
+    view = SceneView(ctx)
     scene = default_scene()
     t0 = time.perf_counter()
-    renderer.set_scene(scene)
+    view.set_scene(scene)  # meshes uploaded, the default probe prepared by the session ...
+    view.renderer.environments.upload(view.lighting.environments())  # ... and its cube uploaded
     upload = time.perf_counter() - t0
     cam = OrbitCamera()
     cam.frame(*scene.bounds(focus_only=True))
@@ -290,9 +309,10 @@ def main() -> None:
     day = TimeOfDay.from_scene(scene)
     t_day = time.perf_counter() - t0
     t0 = time.perf_counter()
-    renderer.set_time_of_day(day)
+    view.lighting.set_time_of_day(day)  # the remainders to cubes ...
+    view.renderer.environments.upload(view.lighting.environments())  # ... and uploaded, once
     t_upload_day = time.perf_counter() - t0
-    renderer.use_probe("noon")
+    view.lighting.select("noon")
 
     print(f"# Renderer benchmark ({datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC)\n")
     print(f"- GL: {ctx.info['GL_RENDERER']} ({ctx.info['GL_VERSION']}); CPU cores: {os.cpu_count()}; "
@@ -305,14 +325,14 @@ def main() -> None:
     print(f"- each row: min and median over {args.repeat} frames, ms; goal: full frame <= 33 ms at 1920x1080\n")
     for size in args.sizes.split(","):
         w, h = (int(v) for v in size.split("x"))
-        rows = bench_size(ctx, renderer, cam, w, h, args.repeat, day, baseline)
+        rows = bench_size(ctx, view, cam, w, h, args.repeat, day, baseline)
         by = {r[0]: r[1] for r in rows}
         full = by["full frame (scene redrawn)"]
         full_sh = by["full frame, sun shadows on"]
         numpy_tm = by["peer: numpy tone map of the frame (CPU)"]
         exp_gpu = by["exposure change (tone-map pass only)"]
         exp_cpu = by["  of which CPU in render()"]
-        tod = by["time-of-day step: set_lighting + frame (shadow map re-rendered)"]
+        tod = by["time-of-day step: set_hour + frame (shadow map re-rendered)"]
         tod_peer = by["peer: time-of-day step re-uploading the probe + frame"]
         print(f"## {w}x{h}\n")
         print("| operation | min ms | median ms |")
@@ -335,7 +355,7 @@ def main() -> None:
     print(f"load average at the end: {os.getloadavg()[0]:.1f}")
     if baseline is not None:
         baseline.close()
-    renderer.release()
+    view.release()
     ctx.release()
 
 
