@@ -160,12 +160,12 @@ class ViewerApp(mglw.WindowConfig):
                 state.auto_exposure_pending = False
                 state.error(str(exc))
         self._update_readout()
-        request = state.take_pending_screenshot()
+        request = state.screenshots.take_pending()
         if request is not None:
             try:
                 ldr = self.backend.read_ldr()
                 hdr = self.backend.read_hdr() if request.exr is not None else None
-                state.save_screenshot(request, ldr, hdr)
+                state.screenshots.save(request, ldr, hdr)
             except RelightError as exc:
                 state.error(str(exc))
         self.wnd.use()
@@ -370,7 +370,7 @@ class ViewerApp(mglw.WindowConfig):
             self.state.reset_camera()
         elif key == keys.F12:
             try:
-                self.state.request_screenshot()
+                self.state.screenshots.request()
             except RelightError as exc:
                 self.state.error(str(exc))
         elif key == keys.Q and modifiers.ctrl:
@@ -513,7 +513,7 @@ class ScriptDriver:
             target(*args)
         elif "screenshot" in step:
             s = step["screenshot"]
-            state.request_screenshot(s["png"], bool(s.get("exr", False)))
+            state.screenshots.request(s["png"], bool(s.get("exr", False)))
         elif "grab_window" in step:
             app.grab_window_to = Path(step["grab_window"])
         elif "report" in step:

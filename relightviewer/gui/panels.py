@@ -70,7 +70,7 @@ def draw_menu_bar(state: AppState) -> None:
             state.request_quit()
         imgui.end_menu()
     if imgui.begin_menu("Tools"):
-        availability = state.tool_availability()
+        availability = state.tools.availability()
         for tool in tools.TOOLS:
             ok, reason = availability[tool.key]
             if imgui.menu_item(tool.label + "...", "", False, ok)[0]:
@@ -164,12 +164,12 @@ def draw_panel(state: AppState) -> None:
         imgui.text_colored(_DIM, "(cursor not over the view)")
 
     imgui.separator_text("Screenshot")
-    changed, text = imgui.input_text("file", state.screenshot_path)
+    changed, text = imgui.input_text("file", state.screenshots.path)
     if changed:
-        state.screenshot_path = text
-    changed, value = imgui.checkbox("also EXR of the linear HDR frame", state.screenshot_exr)
+        state.screenshots.path = text
+    changed, value = imgui.checkbox("also EXR of the linear HDR frame", state.screenshots.exr)
     if changed:
-        state.screenshot_exr = value
+        state.screenshots.exr = value
     if imgui.button("save screenshot"):
         _guard(state, state.request_screenshot)
     _record(state, "screenshot", framed=False)

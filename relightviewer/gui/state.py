@@ -23,11 +23,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
 
-from relightviewer.errors import InputError, OutputError, RelightError
+from relightviewer.errors import InputError, RelightError
 from relightviewer.gui.jobs import Job, JobRunner
 from relightviewer.gui.lighting_controls import BLEND_PROBE, TIME_PROBE, LightingControls
 from relightviewer.gui.materials import MATERIAL_PARAM_RANGES, MATERIAL_PARAMS, MATERIAL_PRESETS, PartMaterials
 from relightviewer.gui.picker_controls import PickerControls
+from relightviewer.gui.screenshots import ScreenshotRequest, Screenshots, next_free_path
+from relightviewer.gui.tool_controls import ToolControls
 from relightviewer.render.camera import OrbitCamera
 from relightviewer.render.settings import MATERIAL_OVERRIDES, SHADINGS, TONEMAPS, WALL_MODES, RenderSettings
 
@@ -135,29 +137,6 @@ class Dialog:
     error: str | None = None
 
 
-@dataclass
-class ScreenshotRequest:
-    """A screenshot the window takes after the next frame: a PNG, and an EXR if ``exr`` is set."""
-
-    png: Path
-    exr: Path | None = None
-
-
-def next_free_path(png: Path, exr: bool = False) -> Path:
-    """``png`` if neither it (nor its ``.exr`` when ``exr``) exists, else the first free of
-    ``stem-2.png``, ``stem-3.png``, ... (screenshots never replace an earlier one)."""
-
-    def taken(p: Path) -> bool:
-        return p.exists() or (exr and p.with_suffix(".exr").exists())
-
-    if not taken(png):
-        return png
-    n = 2
-    while taken(png.with_name(f"{png.stem}-{n}{png.suffix}")):
-        n += 1
-    return png.with_name(f"{png.stem}-{n}{png.suffix}")
-
-
 def _clamp(value: float, lo: float, hi: float) -> float:
     value = float(value)
     if not math.isfinite(value):
@@ -194,9 +173,6 @@ class AppState:
         self.inputs: list[Path] = [Path(p) for p in inputs]
         self.messages: deque[Message] = deque(maxlen=self.MAX_MESSAGES)
         self.dialog: Dialog | None = None
-        self.screenshot_path = "screenshot.png"
-        self.screenshot_exr = False
-        self.pending_screenshot: ScreenshotRequest | None = None
         self.quit_requested = False
         #: view size in pixels and the HDR readout under the cursor
         self.view_size: tuple[int, int] = (1280, 720)
@@ -207,7 +183,6 @@ class AppState:
         self._drag_button: str | None = None
         #: screen rectangles of the main controls, written by the panels (script hook, tests)
         self.ui_rects: dict[str, tuple[float, float, float, float]] = {}
-        self._tool_availability: tuple[float, dict] | None = None
         self._tool_values: dict[str, dict] = {}  # each tool's last inputs
         #: auto exposure (Reinhard's key value) from the next complete frame; the panel's line
         self.auto_exposure_pending = False
@@ -218,6 +193,8 @@ class AppState:
         self.lighting = LightingControls(self)
         self.materials = PartMaterials(self)
         self.rectify_window = PickerControls(self)
+        self.screenshots = Screenshots(self)
+        self.tools = ToolControls(self)
         if self.settings.probe is None:
             self.lighting.sync()
         elif self.settings.probe != backend.lighting.current:
@@ -414,66 +391,6 @@ class AppState:
         self.cursor = cursor
         self.readout = None if value is None else tuple(float(v) for v in value)
 
-    # -- screenshots ---------------------------------------------------------------------------
-    def request_screenshot(self, path: str | Path | None = None, exr: bool | None = None) -> ScreenshotRequest:
-        """Ask the window for a PNG of the shown (tone-mapped) view, and the linear HDR frame
-        as an EXR beside it (same name, ``.exr``) when ``exr`` is set.
-
-        Without ``path`` (the panel's button, F12) the panel's file name is used and numbered
-        (``screenshot-2.png``, ...) rather than replacing an earlier screenshot.  Raises
-        :class:`InputError` for a path that is not a ``.png`` and :class:`OutputError` for one
-        that would overwrite an input or whose folder does not exist.
-        """
-        png = Path(self.screenshot_path if path is None else path).expanduser()
-        want_exr = self.screenshot_exr if exr is None else bool(exr)
-        if png.suffix.lower() != ".png":
-            raise InputError(f"{png}: a screenshot is written as PNG; give a file name ending in .png")
-        if not png.parent.exists():
-            raise OutputError(f"{png}: the folder {png.parent} does not exist")
-        if path is None:  # the button / F12: never replace an earlier shot, number the next one
-            png = next_free_path(png, want_exr)
-        request = ScreenshotRequest(png, png.with_suffix(".exr") if want_exr else None)
-        outputs = [request.png] + ([request.exr] if request.exr else [])
-        from relightviewer.imageio import check_outputs
-
-        check_outputs(outputs, self.inputs)
-        self.pending_screenshot = request
-        return request
-
-    def take_pending_screenshot(self) -> ScreenshotRequest | None:
-        """The window calls this after drawing a frame; returns the request once."""
-        request, self.pending_screenshot = self.pending_screenshot, None
-        return request
-
-    def save_screenshot(self, request: ScreenshotRequest, ldr, hdr=None) -> Job:
-        """Write the frame the window read back, in a background job (EXR of a 1080p frame
-        takes a moment).  ``ldr`` is ``(H, W, 3) uint8`` as shown, ``hdr`` ``(H, W, 3) float32``."""
-        import numpy as np
-
-        from relightviewer.imageio import write_image
-
-        ldr = np.ascontiguousarray(ldr)
-        if request.exr is not None and hdr is None:
-            raise InputError("an EXR screenshot needs the HDR frame")
-
-        def work(progress):
-            progress(0.0, f"writing {request.png.name}")
-            write_image(request.png, ldr)
-            if request.exr is not None:
-                progress(0.5, f"writing {request.exr.name}")
-                write_image(request.exr, np.asarray(hdr, dtype=np.float32))
-            progress(1.0, "written")
-            return request
-
-        def done(job: Job) -> None:
-            if job.state == "done":
-                names = str(request.png) + (f" and {request.exr}" if request.exr else "")
-                self.info(f"screenshot written: {names}")
-            else:
-                self.error(job.error or "screenshot failed")
-
-        return self.runner.submit(f"Screenshot {request.png.name}", work, on_done=done)
-
     # -- opening files -------------------------------------------------------------------------
     @staticmethod
     def existing_file(path: str | Path, what: str, folder_ok: bool = False) -> Path:
@@ -557,52 +474,8 @@ class AppState:
 
     # -- offline tools -------------------------------------------------------------------------
     def run_tool(self, key: str, values: dict) -> Job:
-        """Run an offline tool (:mod:`relightviewer.gui.tools`) in the background and load its
-        result into the scene: a probe joins the probe switch, a wall map replaces its slot."""
-        from relightviewer.gui import tools
-
-        tool = tools.get_tool(key)
-        params = tool.parse(values)  # raises InputError naming the bad field
-
-        def work(progress):
-            result = tool.run(params, progress)
-            prepared = None
-            if result.kind == "probe":
-                prepared = self.lighting.prepare_array(result.name, result.image, progress, diffuse=result.diffuse)
-            elif result.kind.startswith("wall:"):
-                prepared = self.backend.prepare_texture_array(result.image, progress)
-            return result, prepared
-
-        return self.runner.submit(tool.label, work, on_done=self._apply_tool)
-
-    def _apply_tool(self, job: Job) -> None:
-        if not self.job_ok(job):
-            return
-        result, prepared = job.result
-        try:
-            if result.kind == "probe":
-                self.lighting.add_prepared(prepared)
-            elif result.kind.startswith("wall:"):
-                slot = result.kind.split(":", 1)[1]
-                self.backend.set_wall_texture(slot, prepared)
-                self.settings.wall_mode = slot
-        except RelightError as exc:
-            self.error(str(exc))
-            return
-        if result.source is not None:
-            self.rectify_window.last_reflectance = result.source
-        self.changed()
-        saved = f", saved to {result.saved}" if result.saved else ""
-        self.info(f"{job.name}: done in {job.elapsed:.1f} s{saved}")
-
-    def tool_availability(self) -> dict[str, tuple[bool, str]]:
-        """``{tool key: (available, reason)}``, re-checked at most every 5 s (the Tools menu)."""
-        from relightviewer.gui import tools
-
-        now = time.monotonic()
-        if self._tool_availability is None or now - self._tool_availability[0] > 5.0:
-            self._tool_availability = (now, tools.available_tools())
-        return self._tool_availability[1]
+        """Run an offline tool in the background and load its result (:meth:`ToolControls.run`)."""
+        return self.tools.run(key, values)
 
     # -- dialogs ---------------------------------------------------------------------------------
     def open_dialog(self, kind: str) -> Dialog:
@@ -614,7 +487,7 @@ class AppState:
         elif kind == "open_texture":
             self.dialog = Dialog(kind, "Open wall texture", {"path": "", "slot": "texture"})
         elif kind == "screenshot":
-            self.dialog = Dialog(kind, "Screenshot", {"path": self.screenshot_path, "exr": self.screenshot_exr})
+            self.dialog = Dialog(kind, "Screenshot", {"path": self.screenshots.path, "exr": self.screenshots.exr})
         elif kind == "save_scene":
             self.dialog = Dialog(kind, "Save scene as", {"path": str(self.default_save_folder()), "overwrite": False})
         elif kind.startswith("tool:"):
@@ -643,8 +516,8 @@ class AppState:
             elif dialog.kind == "open_texture":
                 self.open_texture(f["path"], f.get("slot", "texture"))
             elif dialog.kind == "screenshot":
-                self.request_screenshot(f["path"], bool(f["exr"]))
-                self.screenshot_path, self.screenshot_exr = str(f["path"]), bool(f["exr"])
+                self.screenshots.request(f["path"], bool(f["exr"]))
+                self.screenshots.path, self.screenshots.exr = str(f["path"]), bool(f["exr"])
             elif dialog.kind == "save_scene":
                 self.save_scene_as(f["path"], bool(f.get("overwrite", False)))
             elif dialog.kind.startswith("tool:"):

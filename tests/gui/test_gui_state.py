@@ -115,13 +115,13 @@ def test_scroll_zooms_and_reset(state):
 
 def test_screenshot_request_rules(state, tmp_path):
     with pytest.raises(InputError, match=r"\.png"):
-        state.request_screenshot(tmp_path / "shot.jpg")
+        state.screenshots.request(tmp_path / "shot.jpg")
     with pytest.raises(OutputError, match="does not exist"):
-        state.request_screenshot(tmp_path / "missing" / "shot.png")
-    req = state.request_screenshot(tmp_path / "shot.png", exr=True)
+        state.screenshots.request(tmp_path / "missing" / "shot.png")
+    req = state.screenshots.request(tmp_path / "shot.png", exr=True)
     assert req.exr == tmp_path / "shot.exr"
-    assert state.take_pending_screenshot() is req
-    assert state.take_pending_screenshot() is None
+    assert state.screenshots.take_pending() is req
+    assert state.screenshots.take_pending() is None
 
 
 def test_screenshot_never_overwrites_an_input(tmp_path):
@@ -129,7 +129,7 @@ def test_screenshot_never_overwrites_an_input(tmp_path):
     probe.write_bytes(b"x")
     st = AppState(FakeBackend(), inputs=[probe])
     with pytest.raises(OutputError):
-        st.request_screenshot(probe)
+        st.screenshots.request(probe)
 
 
 def test_screenshot_written(state, tmp_path):
@@ -138,9 +138,9 @@ def test_screenshot_written(state, tmp_path):
     ldr = np.zeros((4, 6, 3), np.uint8)
     ldr[1, 2] = (255, 128, 0)
     hdr = np.full((4, 6, 3), 7.5, np.float32)
-    req = state.request_screenshot(tmp_path / "shot.png", exr=True)
-    state.take_pending_screenshot()
-    state.save_screenshot(req, ldr, hdr)
+    req = state.screenshots.request(tmp_path / "shot.png", exr=True)
+    state.screenshots.take_pending()
+    state.screenshots.save(req, ldr, hdr)
     finish(state)
     assert state.last_error is None
     assert read_image(tmp_path / "shot.png")[1, 2, 0] == pytest.approx(1.0)
@@ -221,8 +221,8 @@ def test_dialog_flow(state, tmp_path):
     state.open_dialog("screenshot")
     state.dialog.fields.update(path=str(tmp_path / "a.png"), exr=True)
     assert state.submit_dialog()
-    assert state.screenshot_path == str(tmp_path / "a.png") and state.screenshot_exr
-    assert state.pending_screenshot.exr == tmp_path / "a.exr"
+    assert state.screenshots.path == str(tmp_path / "a.png") and state.screenshots.exr
+    assert state.screenshots.pending.exr == tmp_path / "a.exr"
 
 
 def test_readout_and_snapshot(state):
@@ -253,14 +253,14 @@ def test_selecting_an_unprepared_probe_loads_it_in_the_background():
 
 
 def test_screenshot_button_numbers_instead_of_replacing(state, tmp_path):
-    state.screenshot_path = str(tmp_path / "shot.png")
-    assert state.request_screenshot().png == tmp_path / "shot.png"
+    state.screenshots.path = str(tmp_path / "shot.png")
+    assert state.screenshots.request().png == tmp_path / "shot.png"
     (tmp_path / "shot.png").write_bytes(b"x")
-    assert state.request_screenshot().png == tmp_path / "shot-2.png"
+    assert state.screenshots.request().png == tmp_path / "shot-2.png"
     (tmp_path / "shot-2.exr").write_bytes(b"x")
-    assert state.request_screenshot(exr=True).png == tmp_path / "shot-3.png"
+    assert state.screenshots.request(exr=True).png == tmp_path / "shot-3.png"
     # an explicit path (the dialog, a script) is taken as given
-    assert state.request_screenshot(tmp_path / "shot.png").png == tmp_path / "shot.png"
+    assert state.screenshots.request(tmp_path / "shot.png").png == tmp_path / "shot.png"
 
 
 def test_state_jobs_tools_import_without_gl_or_imgui():
