@@ -1,11 +1,25 @@
-"""GPU side of the viewer (moderngl): shaders, textures, the scene renderer, headless render.
+"""GPU side of the viewer (moderngl): what draws a scene lit by a lighting session.
 
-Importing this package does not import moderngl; :mod:`relightviewer.render.settings` and
-:mod:`relightviewer.render.camera` are pure Python/numpy so GUI state can be tested without GL.
-The GL pieces live in :mod:`relightviewer.render.renderer` (``SceneRenderer``),
-:mod:`relightviewer.render.shaders` (``#include``/``#define`` preprocessor) and
-:mod:`relightviewer.render.headless` (EGL context, one-call offscreen render);
-:mod:`relightviewer.render.shadows` fits the sun's shadow-map projection (numpy).
+GL code:
+
+- :mod:`.renderer` — :class:`~relightviewer.render.renderer.SceneRenderer`: draws a scene lit by
+  one :class:`~relightviewer.lighting.session.FrameLighting` (it decides nothing about lighting);
+- :mod:`.programs` (compiled variants, strict uniforms), :mod:`.targets` (HDR/LDR frame targets,
+  read-back), :mod:`.textures` (base textures), :mod:`.meshes` (vertex buffers),
+  :mod:`.environments` (environment cubes uploaded from the session's values);
+- :mod:`.view` — :class:`~relightviewer.render.view.SceneView`: renderer + lighting session;
+- :mod:`.headless` — the EGL context and the one-call offscreen render of ``relightviewer render``.
+
+CPU modules that live here because they exist only to feed the GPU (none imports moderngl, so
+GUI state and tests use them without a context):
+
+- :mod:`.camera` — the orbit camera's view/projection matrices (uploaded as ``mat4`` uniforms);
+- :mod:`.settings` — :class:`RenderSettings`, what a frame is drawn with (the panel edits it);
+- :mod:`.shaders` — the GLSL preprocessor: ``#include``, variant ``#define`` s, declared uniforms;
+- :mod:`.shadows` — the sun's shadow-map projection fit and the shadow-caster rule;
+- :mod:`.tonemap` — the tone-mapper id table the shaders are compiled with, and its numpy twin.
+
+Importing this package does not import moderngl.
 """
 
 from relightviewer.render.camera import OrbitCamera

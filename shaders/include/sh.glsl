@@ -1,7 +1,7 @@
 // Irradiance from 9 real spherical-harmonic coefficients (Ramamoorthi & Hanrahan 2001).
 // u_sh_irradiance holds the coefficients of E itself (the cosine-lobe factors pi, 2pi/3, pi/4
 // already applied on the CPU), so E(n) = sum_i c_i Y_i(n); radiance L everywhere gives E = pi L.
-// Basis order and constants match relightviewer.render.lighting.sh9_basis.
+// Basis order and constants: relightviewer.diffuse.sh.SH9_BASIS_CONSTANTS (the one Python basis).
 
 uniform vec3 u_sh_irradiance[9];
 
