@@ -30,11 +30,12 @@ Rows
   (``LightingState.probe_with_sun``), convert it to a cube, project its SH, add it to the session
   as a probe (uploaded by the next frame), then draw the frame (shadows off: the sun is in the
   probe).
-- *baseline REV* (``--baseline REV``): the renderer of git revision REV (its ``relightviewer/``,
-  ``shaders/`` and ``assets/`` extracted with ``git archive``) in a child process drawing the same
-  frames — same camera path, same settings — interleaved with this process's rows (one frame
-  each in turn, the other process idle meanwhile), so before/after numbers come from one run.
-  The child uses the API of the revision it runs: a ``SceneView`` where REV has
+- *baseline REV* (``--baseline REV[,REV...]``): the renderer of git revision REV (its
+  ``relightviewer/``, ``shaders/`` and ``assets/`` extracted with ``git archive``) in a child
+  process drawing the same frames — same camera path, same settings — interleaved with this
+  process's rows (one frame each in turn, the other process idle meanwhile), so before/after
+  numbers come from one run; several revisions (comma-separated) each get a child and their own
+  rows.  The child uses the API of the revision it runs: a ``SceneView`` where REV has
   ``relightviewer/render/view.py`` (issue 13 and later), else ``SceneRenderer`` with
   ``use_probe`` (the renderer kept the lighting then).
 - *A/B rows: dropped.*  Up to issue 13 two rows switched one optimisation off on the same
@@ -55,6 +56,7 @@ Usage::
     .venv/bin/python benchmarks/bench_render.py            # 1920x1080 and 1280x720
     .venv/bin/python benchmarks/bench_render.py --sizes 1920x1080 --repeat 30
     .venv/bin/python benchmarks/bench_render.py --baseline d9929bf   # before/after in one run
+    .venv/bin/python benchmarks/bench_render.py --baseline 0c1636d,0a5ecc1   # several revisions
     .venv/bin/python benchmarks/bench_render.py --sizes 1280x720 --repeat 5   # quick
 """
 
@@ -152,7 +154,7 @@ class Baseline:
         shutil.rmtree(self.dir, ignore_errors=True)
 
 
-def bench_size(ctx, view: SceneView, cam, width, height, repeat, day=None, baseline: Baseline | None = None):
+def bench_size(ctx, view: SceneView, cam, width, height, repeat, day=None, baselines: tuple[Baseline, ...] = ()):
     """Interleaved timing: every repetition runs every operation once, so load spikes on a shared
     machine hit all rows alike; returns ``[(name, min ms, median ms)]``.  ``day``: the session
     already holds it (``LightingSession.set_time_of_day``)."""
@@ -238,9 +240,9 @@ def bench_size(ctx, view: SceneView, cam, width, height, repeat, day=None, basel
         "full frame (scene redrawn)": full,
         "full frame, sun shadows on": full_shadows,
     }
-    if baseline is not None:
-        ops[f"baseline {baseline.rev}: full frame"] = "baseline full"
-        ops[f"baseline {baseline.rev}: full frame, sun shadows on"] = "baseline shadows"
+    for k, baseline in enumerate(baselines):
+        ops[f"baseline {baseline.rev}: full frame"] = (k, "full")
+        ops[f"baseline {baseline.rev}: full frame, sun shadows on"] = (k, "shadows")
     ops.update({
         "  background only (no model)": background_only,
         "exposure change (tone-map pass only)": exposure_gpu,
@@ -266,8 +268,8 @@ def bench_size(ctx, view: SceneView, cam, width, height, repeat, day=None, basel
             if name == "full frame, sun shadows on":
                 view.render(cam, shadow_s, width, height)  # untimed: the noon shadow map
                 ctx.finish()
-            if isinstance(fn, str):  # the baseline's child process times its own frame
-                times[name].append(baseline.frame(fn.split()[1], width, height))
+            if isinstance(fn, tuple):  # a baseline's child process times its own frame
+                times[name].append(baselines[fn[0]].frame(fn[1], width, height))
                 continue
             t0 = time.perf_counter()
             fn()
@@ -292,9 +294,10 @@ def main() -> None:
     parser.add_argument("--sizes", default="1920x1080,1280x720")
     parser.add_argument("--repeat", type=int, default=20)
     parser.add_argument("--baseline", metavar="REV", help="also time the renderer of this git revision "
+                        "(several: REV,REV,...) "
                         "(interleaved, in a child process)")
     args = parser.parse_args()
-    baseline = Baseline(args.baseline) if args.baseline else None
+    baselines = tuple(Baseline(rev) for rev in args.baseline.split(",")) if args.baseline else ()
 
     ctx = create_headless_context()
     view = SceneView(ctx)
@@ -325,7 +328,7 @@ def main() -> None:
     print(f"- each row: min and median over {args.repeat} frames, ms; goal: full frame <= 33 ms at 1920x1080\n")
     for size in args.sizes.split(","):
         w, h = (int(v) for v in size.split("x"))
-        rows = bench_size(ctx, view, cam, w, h, args.repeat, day, baseline)
+        rows = bench_size(ctx, view, cam, w, h, args.repeat, day, baselines)
         by = {r[0]: r[1] for r in rows}
         full = by["full frame (scene redrawn)"]
         full_sh = by["full frame, sun shadows on"]
@@ -344,7 +347,7 @@ def main() -> None:
               f"{exp_cpu:.2f} ms of CPU ({numpy_tm / max(exp_cpu, 1e-6):.0f}x less CPU than numpy)")
         print(f"sun shadows: {full_sh / full:.2f}x the frame time without ({full_sh - full:+.1f} ms); "
               f"time-of-day step {tod:.1f} ms vs {tod_peer:.1f} ms re-uploading ({tod_peer / tod:.1f}x faster)")
-        if baseline is not None:
+        for baseline in baselines:
             base = by[f"baseline {baseline.rev}: full frame"]
             base_sh = by[f"baseline {baseline.rev}: full frame, sun shadows on"]
             print(f"vs baseline {baseline.rev}: full frame {base:.1f} -> {full:.1f} ms ({base / full:.2f}x), "
@@ -353,7 +356,7 @@ def main() -> None:
                      if (w, h) == (1920, 1080) else ""))
         print()
     print(f"load average at the end: {os.getloadavg()[0]:.1f}")
-    if baseline is not None:
+    for baseline in baselines:
         baseline.close()
     view.release()
     ctx.release()
