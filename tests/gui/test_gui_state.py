@@ -297,3 +297,32 @@ def test_check_display(window, environ, platform, ok):
     else:
         with pytest.raises(InputError, match="relightviewer render -o shot.png"):
             check_display(window, environ, platform)
+
+
+def test_backends_implement_the_whole_protocol():
+    """The SceneBackend protocol is complete and required: the GL backend and the test fake both
+    have every member, and the GUI never probes its backend with getattr/hasattr."""
+    import inspect
+    import re
+    from pathlib import Path
+
+    from relightviewer.gui import state as state_module
+    from relightviewer.gui.backend import RendererBackend
+    from relightviewer.gui.state import SceneBackend
+
+    methods = {n for n, v in vars(SceneBackend).items() if not n.startswith("_") and (callable(v) or
+               isinstance(v, property))}  # fmt: skip
+    attributes = set(SceneBackend.__annotations__)
+    assert {"lighting", "revision"} <= attributes and {"render", "set_model", "scene_snapshot"} <= methods
+    fake = FakeBackend()
+    init_source = inspect.getsource(RendererBackend.__init__)
+    for name in methods:
+        assert callable(getattr(RendererBackend, name)) or isinstance(getattr(RendererBackend, name), property), name
+        assert hasattr(fake, name), name
+    for name in attributes:
+        assert f"self.{name} =" in init_source and hasattr(fake, name), name
+    gui = Path(state_module.__file__).parent
+    probing = re.compile(r"(getattr|hasattr)\((self\.)?(app\.)?backend\b")
+    offenders = [f"{p.name}:{i}" for p in gui.glob("*.py") for i, line in enumerate(p.read_text().splitlines(), 1)
+                 if probing.search(line)]  # fmt: skip
+    assert offenders == []
