@@ -8,7 +8,7 @@ import textwrap
 import pytest
 from gl_script import run_gl_script
 
-pytestmark = pytest.mark.gl
+pytestmark = [pytest.mark.gl, pytest.mark.slow]  # a GL child process per module (3-10 s)
 
 SCRIPT = textwrap.dedent(
     r"""

@@ -20,7 +20,7 @@ import pytest
 from relightviewer.gui.display import OFFSCREEN_NAME
 from relightviewer.imageio import read_image
 
-pytestmark = pytest.mark.gl
+pytestmark = [pytest.mark.gl, pytest.mark.slow]  # a GL child process per module (3-10 s)
 
 NO_DISPLAY = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "MODERNGL_WINDOW")}
 

@@ -16,7 +16,7 @@ from gl_script import img, run_viewer_script
 
 from relightviewer.imageio import read_image, write_image
 
-pytestmark = pytest.mark.window
+pytestmark = [pytest.mark.window, pytest.mark.slow]  # a real window under Xvfb (4-6 s)
 
 SIZE = (960, 540)
 

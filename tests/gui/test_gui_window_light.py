@@ -14,7 +14,7 @@ from gl_script import img, run_viewer_script
 
 from relightviewer.imageio import write_image
 
-pytestmark = pytest.mark.window
+pytestmark = [pytest.mark.window, pytest.mark.slow]  # a real window under Xvfb (4-6 s)
 
 
 @pytest.fixture(scope="module")

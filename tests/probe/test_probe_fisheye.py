@@ -190,6 +190,7 @@ def test_hdr_exposure_sets_merge_per_lens_then_stitch(probe):
         merge_fisheye_exposures(fronts, backs[:-1], times)
 
 
+@pytest.mark.slow  # a 2560x1280 frame: 4-9 s
 def test_gear360_frame(shared_data):
     frame = read_image(shared_data / "fisheye" / "gear360" / "extract.png")
     (c1, c2), sources, fits = detect_dual_circles(frame, with_fits=True)

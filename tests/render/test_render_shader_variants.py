@@ -274,6 +274,7 @@ def test_every_glsl_function_is_called_in_some_variant():
 # -- GL: compile and link every reachable variant -----------------------------------------------------
 
 @pytest.mark.gl
+@pytest.mark.slow  # 535 programs: 2 s quiet, 10 s loaded
 def test_every_reachable_variant_compiles_and_links(gl_ctx):
     """All reachable (file, defines) compile and link on this driver; the uniforms the driver
     reports active are a subset of those declared_uniforms reads from the sources."""

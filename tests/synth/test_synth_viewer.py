@@ -28,6 +28,7 @@ def _render(tmp_path: Path, wall: str) -> np.ndarray:
     return read_image(out)
 
 
+@pytest.mark.slow  # four offscreen renders: 4-9 s
 def test_default_scene_renders_with_each_wall_map(tmp_path):
     images = {w: _render(tmp_path, w) for w in ("texture", "reflectance", "radiance")}
     for w, img in images.items():
