@@ -32,12 +32,13 @@ Rows
   probe).
 - *baseline REV* (``--baseline REV[,REV...]``): the renderer of git revision REV (its
   ``relightviewer/``, ``shaders/`` and ``assets/`` extracted with ``git archive``) in a child
-  process drawing the same frames — same camera path, same settings — interleaved with this
-  process's rows (one frame each in turn, the other process idle meanwhile), so before/after
-  numbers come from one run; several revisions (comma-separated) each get a child and their own
-  rows.  The child uses the API of the revision it runs: a ``SceneView`` where REV has
-  ``relightviewer/render/view.py`` (issue 13 and later), else ``SceneRenderer`` with
-  ``use_probe`` (the renderer kept the lighting then).
+  process drawing the same frames — same camera path, same settings: a full frame, a full frame
+  with sun shadows, an exposure change — interleaved with this process's rows (one frame each
+  in turn, the other process idle meanwhile), so before/after numbers come from one run;
+  several revisions (comma-separated) each get a child and their own rows.  The child uses the
+  API of the revision it runs: a ``SceneView`` where REV has ``relightviewer/render/view.py``
+  (issue 13 and later), else ``SceneRenderer`` with ``use_probe`` (the renderer kept the
+  lighting then).
 - *A/B rows: dropped.*  Up to issue 13 two rows switched one optimisation off on the same
   renderer (``SceneRenderer.sh_per_vertex=False``: SH per pixel on flat parts;
   ``.background_sampler=False``: the background through the cube's mip filter; a third switch,
@@ -113,11 +114,14 @@ for line in sys.stdin:
     op, w, h = line.split()
     w, h = int(w), int(h)
     st = s.copy(sun_shadows=True) if op == "shadows" else s
-    if op == "shadows":
-        r.render(cam, st, w, h)  # untimed: the noon shadow map, as in the parent
+    if op in ("shadows", "exposure"):
+        r.render(cam, st, w, h)  # untimed, as in the parent: the noon shadow map / the kept frame
         ctx.finish()
     i += 1
-    cam.orbit(2.0 if i % 2 else -2.0, 0.0)
+    if op == "exposure":  # only the exposure moves: the tone-mapping pass over the kept HDR frame
+        st = s.copy(exposure=-1.0 + 0.001 * i)
+    else:
+        cam.orbit(2.0 if i % 2 else -2.0, 0.0)
     t0 = time.perf_counter()
     r.render(cam, st, w, h)
     ctx.finish()
@@ -243,6 +247,7 @@ def bench_size(ctx, view: SceneView, cam, width, height, repeat, day=None, basel
     for k, baseline in enumerate(baselines):
         ops[f"baseline {baseline.rev}: full frame"] = (k, "full")
         ops[f"baseline {baseline.rev}: full frame, sun shadows on"] = (k, "shadows")
+        ops[f"baseline {baseline.rev}: exposure change (tone-map pass only)"] = (k, "exposure")
     ops.update({
         "  background only (no model)": background_only,
         "exposure change (tone-map pass only)": exposure_gpu,
@@ -350,8 +355,10 @@ def main() -> None:
         for baseline in baselines:
             base = by[f"baseline {baseline.rev}: full frame"]
             base_sh = by[f"baseline {baseline.rev}: full frame, sun shadows on"]
+            base_exp = by[f"baseline {baseline.rev}: exposure change (tone-map pass only)"]
             print(f"vs baseline {baseline.rev}: full frame {base:.1f} -> {full:.1f} ms ({base / full:.2f}x), "
-                  f"sun shadows on {base_sh:.1f} -> {full_sh:.1f} ms ({base_sh / full_sh:.2f}x)"
+                  f"sun shadows on {base_sh:.1f} -> {full_sh:.1f} ms ({base_sh / full_sh:.2f}x), "
+                  f"exposure change {base_exp:.1f} -> {exp_gpu:.1f} ms ({base_exp / exp_gpu:.2f}x)"
                   + (f"; goal 33 ms: {'met' if full <= 33.0 else f'{full - 33.0:+.1f} ms to go'}"
                      if (w, h) == (1920, 1080) else ""))
         print()
