@@ -124,13 +124,17 @@ for line in sys.stdin:
         cam.orbit(2.0 if i % 2 else -2.0, 0.0)
     t0 = time.perf_counter()
     r.render(cam, st, w, h)
+    t1 = time.perf_counter()  # CPU in render(): up to the return, before finish()
     ctx.finish()
-    print(f"{time.perf_counter() - t0:.9f}", flush=True)
+    print(f"{time.perf_counter() - t0:.9f} {t1 - t0:.9f}", flush=True)
 '''
 
 
 class Baseline:
-    """The renderer of another git revision in a child process, one timed frame per request."""
+    """The renderer of another git revision in a child process, one timed frame per request.
+
+    :attr:`cpu` keeps, per operation, the seconds its frames spent in ``render()`` before
+    ``ctx.finish()``."""
 
     def __init__(self, rev: str) -> None:
         root = Path(__file__).resolve().parent.parent
@@ -146,11 +150,15 @@ class Baseline:
                                      stdout=subprocess.PIPE, text=True, env=env, cwd=self.dir)
         if self.proc.stdout.readline().strip() != "ready":
             raise RuntimeError(f"the baseline {self.rev} did not start")
+        self.cpu: dict[str, list[float]] = {}
 
     def frame(self, op: str, width: int, height: int) -> float:
+        """Wall seconds of one frame of ``op`` (``full``, ``shadows`` or ``exposure``)."""
         self.proc.stdin.write(f"{op} {width} {height}\n")
         self.proc.stdin.flush()
-        return float(self.proc.stdout.readline())
+        wall, cpu = (float(v) for v in self.proc.stdout.readline().split())
+        self.cpu.setdefault(op, []).append(cpu)
+        return wall
 
     def close(self) -> None:
         self.proc.stdin.close()
@@ -285,6 +293,10 @@ def bench_size(ctx, view: SceneView, cam, width, height, repeat, day=None, basel
     rows = [(name, min(v) * 1e3, statistics.median(v) * 1e3) for name, v in times.items()]
     at = [r[0] for r in rows].index("exposure change (tone-map pass only)") + 1
     rows.insert(at, ("  of which CPU in render()", min(cpu) * 1e3, statistics.median(cpu) * 1e3))
+    for baseline in baselines:
+        at = [r[0] for r in rows].index(f"baseline {baseline.rev}: exposure change (tone-map pass only)") + 1
+        c = baseline.cpu["exposure"][-repeat:]
+        rows.insert(at, ("  of which CPU in render()", min(c) * 1e3, statistics.median(c) * 1e3))
     if day is not None:
         at = [r[0] for r in rows].index("time-of-day step: set_hour + frame (shadow map re-rendered)") + 1
         rows.insert(at, ("  of which CPU in set_hour()", min(set_hour_cpu) * 1e3,
@@ -339,7 +351,7 @@ def main() -> None:
         full_sh = by["full frame, sun shadows on"]
         numpy_tm = by["peer: numpy tone map of the frame (CPU)"]
         exp_gpu = by["exposure change (tone-map pass only)"]
-        exp_cpu = by["  of which CPU in render()"]
+        exp_cpu = rows[[r[0] for r in rows].index("exposure change (tone-map pass only)") + 1][1]
         tod = by["time-of-day step: set_hour + frame (shadow map re-rendered)"]
         tod_peer = by["peer: time-of-day step re-uploading the probe + frame"]
         print(f"## {w}x{h}\n")
