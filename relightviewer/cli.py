@@ -16,9 +16,12 @@ flag whose ``dest`` is the option's name, or the one a command's ``FLAGS`` table
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import importlib.util
+import signal
 import sys
+import warnings
 
 from relightviewer import __version__
 from relightviewer.errors import OptionError, RelightError
@@ -99,19 +102,66 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "command", None):
         parser.print_help()
         return 0
+    from relightviewer.imageio.atomic import output_transaction
+
+    verb = getattr(args, "probe_verb", None)
+    name = f"{args.command} {verb}" if verb else args.command
+    with _one_line_warnings(name), _terminate_as_interrupt():
+        try:
+            with output_transaction():  # all outputs of the command, or none
+                return int(args._run(args) or 0)
+        except RelightError as exc:
+            message = str(exc)
+            if isinstance(exc, OptionError):  # the option as this command spells it
+                message = exc.worded(flag_names(args._leaf_parser, getattr(args, "_flags", None)))
+            print(f"relightviewer {name}: error: {message}", file=sys.stderr)
+            return 2
+        except MemoryError:
+            print(f"relightviewer {name}: error: out of memory; use smaller inputs or sizes (see --help)",
+                  file=sys.stderr)
+            return 2
+        except KeyboardInterrupt:
+            print(f"relightviewer {args.command}: interrupted", file=sys.stderr)
+            return 130
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM / SIGHUP, raised so that temporary outputs are removed on the way out."""
+
+
+@contextlib.contextmanager
+def _terminate_as_interrupt():
+    """Turn SIGTERM and SIGHUP into an exception while a command runs (SIGINT already is one)."""
+
+    def _raise(signum, frame):
+        raise _Terminated(signum)
+
+    old = {}
     try:
-        return int(args._run(args) or 0)
-    except RelightError as exc:
-        verb = getattr(args, "probe_verb", None)
-        name = f"{args.command} {verb}" if verb else args.command
-        message = str(exc)
-        if isinstance(exc, OptionError):  # the option as this command spells it
-            message = exc.worded(flag_names(args._leaf_parser, getattr(args, "_flags", None)))
-        print(f"relightviewer {name}: error: {message}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"relightviewer {args.command}: interrupted", file=sys.stderr)
-        return 130
+        for sig in (signal.SIGTERM, signal.SIGHUP):
+            old[sig] = signal.signal(sig, _raise)
+    except ValueError:  # not the main thread: leave the handlers alone
+        pass
+    try:
+        yield
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+
+
+@contextlib.contextmanager
+def _one_line_warnings(name: str):
+    """Print each warning as ``relightviewer NAME: warning: MESSAGE`` (no source line)."""
+
+    def _show(message, category, filename, lineno, file=None, line=None):
+        print(f"relightviewer {name}: warning: {message}", file=file or sys.stderr)
+
+    saved = warnings.showwarning
+    warnings.showwarning = _show
+    try:
+        yield
+    finally:
+        warnings.showwarning = saved
 
 
 if __name__ == "__main__":  # pragma: no cover

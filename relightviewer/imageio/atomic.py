@@ -1,21 +1,52 @@
-"""Atomic writes and input protection for every file the project writes.
+"""Atomic writes, all-or-nothing output sets and input protection for every file the project writes.
 
 A write goes to a temporary file in the destination folder and is renamed over the target only
 when complete, so an interrupted or failed write never leaves a half-written file or destroys an
-existing one.  :func:`check_outputs` refuses an output path that is also an input of the same
-command.
+existing one.  Temporary names start with a dot and hold :data:`TEMP_MARK`
+(``.park.rvtmp-k2x9.hdr``), so folder inputs, which skip hidden files, never pick one up.
+
+* A target that exists and is not a regular file (``/dev/null``, a FIFO, a terminal) is written
+  *in place*, as every Unix tool does: renaming over it would replace the device with a file.
+* Inside :func:`output_transaction` (the command line runs every command in one) the renames are
+  deferred to the end: a command writes all of its outputs or none, and two outputs of one
+  command on the same file are refused.
+* :func:`check_outputs` refuses an output path that is also an input of the same command (and an
+  output given twice); :func:`check_input_file` makes sure an input is a regular, readable file
+  (a FIFO would block the read forever).
 """
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import os
+import shutil
+import stat
 import tempfile
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 
-from relightviewer.errors import OutputError
+from relightviewer.errors import InputError, OutputError
 
-__all__ = ["atomic_write_bytes", "atomic_write_with", "check_outputs"]
+__all__ = [
+    "TEMP_MARK",
+    "atomic_write_bytes",
+    "atomic_write_with",
+    "check_outputs",
+    "check_input_file",
+    "finite_for_writing",
+    "is_temp_name",
+    "output_transaction",
+    "OutputTransaction",
+]
+
+#: Part of every temporary output name (after a leading dot).
+TEMP_MARK = ".rvtmp-"
+
+
+def is_temp_name(name: str) -> bool:
+    """Whether a file name is one of this module's temporary names (or any hidden file)."""
+    return Path(name).name.startswith(".")
 
 
 def _umask() -> int:
@@ -24,33 +55,152 @@ def _umask() -> int:
     return mask
 
 
+def _is_special(path: Path) -> bool:
+    """An existing target that is neither a regular file nor a folder (device, FIFO, socket)."""
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return False
+    return not stat.S_ISREG(mode) and not stat.S_ISDIR(mode)
+
+
 def _prepare(path: Path) -> Path:
-    path = Path(path)
+    """Check that ``path`` can be written by rename; returns its folder."""
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
         raise OutputError(f"{path}: the folder {folder} does not exist")
     if path.is_dir():
         raise OutputError(f"{path}: is a folder; give a file name")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise OutputError(f"{path}: the folder {folder} is not writable")
     return folder
 
 
-def atomic_write_with(path, write_fn: Callable[[str], None]) -> None:
-    """Call ``write_fn(temp_path)`` to write a temporary file, then rename it to ``path``.
+def check_input_file(path, what: str = "") -> Path:
+    """``path`` as a :class:`~pathlib.Path` if it is an existing regular file; InputError otherwise.
 
-    The temporary file keeps ``path``'s suffix so that libraries which choose the format by
-    extension (OpenEXR, Pillow) do the right thing.
+    A FIFO or a device would block or never end a read, a folder is not a file; the message says
+    which (``what`` names the expected file, e.g. ``"an image file"``).
     """
     path = Path(path)
-    folder = _prepare(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=folder)
-    os.close(fd)
-    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp creates 0600; a normal file respects the umask
     try:
-        write_fn(tmp)
-        os.replace(tmp, path)
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such file") from None
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    if stat.S_ISDIR(mode):
+        raise InputError(f"{path}: is a folder, not {what or 'a file'}")
+    if not stat.S_ISREG(mode):
+        raise InputError(f"{path}: not a regular file (a device, FIFO or socket cannot be read as an input)")
+    if not os.access(path, os.R_OK):
+        raise InputError(f"{path}: cannot read (permission denied)")
+    return path
+
+
+class OutputTransaction:
+    """The outputs of one command: written to temporary files, renamed together by :meth:`commit`.
+
+    Use through :func:`output_transaction`.  ``pending`` holds ``(temp, target, special)``.
+    """
+
+    def __init__(self) -> None:
+        self.pending: list[tuple[str, Path, bool]] = []
+        self._targets: dict[str, Path] = {}
+
+    def claim(self, path: Path) -> None:
+        """Register ``path`` as an output; OutputError when an earlier output has the same file."""
+        real = os.path.realpath(path)
+        if real in self._targets:
+            raise OutputError(f"{path}: given for two outputs of this command (also {self._targets[real]}); "
+                              "give each output its own file")
+        self._targets[real] = path
+
+    def commit(self) -> None:
+        """Move every temporary file onto its target (in place for special files)."""
+        try:
+            while self.pending:
+                tmp, path, special = self.pending[0]
+                _finish(tmp, path, special)
+                self.pending.pop(0)
+        finally:
+            self.rollback()
+
+    def rollback(self) -> None:
+        """Delete the temporary files not committed."""
+        for tmp, _path, _special in self.pending:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(tmp)
+        self.pending.clear()
+
+
+_CURRENT: contextvars.ContextVar[OutputTransaction | None] = contextvars.ContextVar("output_transaction",
+                                                                                    default=None)
+
+
+@contextlib.contextmanager
+def output_transaction() -> Iterator[OutputTransaction]:
+    """Defer every atomic write inside the block until it ends normally; drop them all otherwise.
+
+    The command line runs each command in one, so a command that fails (or is interrupted with
+    SIGINT/SIGTERM) after writing some outputs leaves none of them behind.
+    """
+    tx = OutputTransaction()
+    token = _CURRENT.set(tx)
+    try:
+        yield tx
     except BaseException:
-        if os.path.exists(tmp):
+        tx.rollback()
+        raise
+    finally:
+        _CURRENT.reset(token)
+    tx.commit()
+
+
+def _finish(tmp: str, path: Path, special: bool) -> None:
+    """Put the complete temporary file ``tmp`` at ``path`` (rename, or copy into a special file)."""
+    try:
+        if special:
+            with open(tmp, "rb") as src, open(path, "wb") as dst:
+                shutil.copyfileobj(src, dst)
             os.unlink(tmp)
+        else:
+            os.replace(tmp, path)
+    except OSError as exc:
+        raise OutputError(f"{path}: cannot write ({exc.strerror or exc})") from exc
+
+
+def atomic_write_with(path, write_fn: Callable[[str], None]) -> None:
+    """Call ``write_fn(temp_path)`` to write a temporary file, then move it to ``path``.
+
+    The temporary file keeps ``path``'s suffix so that libraries which choose the format by
+    extension (OpenEXR, Pillow) do the right thing.  Inside :func:`output_transaction` the move
+    happens when the transaction ends.  Any ``OSError`` becomes an :class:`OutputError` naming
+    ``path``; nothing is left behind on failure.
+    """
+    path = Path(path)
+    tx = _CURRENT.get()
+    special = _is_special(path)
+    folder = Path(tempfile.gettempdir()) if special else _prepare(path)
+    if tx is not None and not special:
+        tx.claim(path)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}{TEMP_MARK}", suffix=path.suffix, dir=folder)
+    except OSError as exc:
+        raise OutputError(f"{path}: cannot write ({exc.strerror or exc})") from exc
+    os.close(fd)
+    try:
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp creates 0600; a normal file respects the umask
+        write_fn(tmp)
+        if tx is not None:
+            tx.pending.append((tmp, path, special))
+        else:
+            _finish(tmp, path, special)
+    except BaseException as exc:
+        if os.path.exists(tmp) and (tx is None or all(p[0] != tmp for p in tx.pending)):
+            os.unlink(tmp)
+        if isinstance(exc, OSError) and not isinstance(exc, OutputError):
+            raise OutputError(f"{path}: cannot write ({exc.strerror or exc})") from exc
         raise
 
 
@@ -61,25 +211,46 @@ def atomic_write_bytes(path, data: bytes) -> None:
         with open(tmp, "wb") as f:
             f.write(data)
 
-    try:
-        atomic_write_with(path, _write)
-    except OSError as exc:
-        if isinstance(exc, OutputError):
-            raise
-        raise OutputError(f"{path}: cannot write ({exc.strerror or exc})") from exc
+    atomic_write_with(path, _write)
 
 
 def check_outputs(outputs: Iterable, inputs: Iterable) -> None:
-    """Raise :class:`OutputError` if any output path names the same file as an input."""
+    """Raise :class:`OutputError` if an output names the same file as an input or another output."""
     resolved = {}
     for p in inputs:
         if p is None:
             continue
         p = Path(p)
         resolved[os.path.realpath(p)] = p
+    seen: dict[str, Path] = {}
     for out in outputs:
         if out is None:
             continue
         real = os.path.realpath(Path(out))
         if real in resolved:
             raise OutputError(f"{out}: refusing to overwrite an input of this command ({resolved[real]})")
+        if real in seen and not _is_special(Path(out)):
+            raise OutputError(f"{out}: given for two outputs of this command (also {seen[real]}); "
+                              "give each output its own file")
+        seen[real] = Path(out)
+
+
+def finite_for_writing(path, image):
+    """``image`` (float data) as float32 ready to store; InputError naming ``path`` when it holds NaN
+    or infinite values, or values beyond float32 that would be stored as infinite.
+
+    Nothing is written then: a file of Inf or NaN pixels poisons everything that reads it.
+    """
+    import numpy as np
+
+    image = np.asarray(image)
+    if image.dtype.kind != "f":
+        return image
+    with np.errstate(over="ignore"):
+        as32 = image.astype(np.float32, copy=False)
+    finite = np.isfinite(as32)
+    if not finite.all():
+        bad = int(as32.size - np.count_nonzero(finite))
+        raise InputError(f"{path}: cannot write NaN or infinite values ({bad} of them: an input too bright or an "
+                         "exposure too short?); nothing was written")
+    return as32

@@ -9,7 +9,6 @@ request (with a warning when values exceed the float16 maximum of 65504).
 from __future__ import annotations
 
 import warnings
-from pathlib import Path
 
 import numpy as np
 
@@ -42,9 +41,21 @@ def read_exr(path, with_alpha: bool = False) -> tuple[np.ndarray, dict]:
     """
     import OpenEXR
 
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{path}: no such file")
+    from relightviewer.imageio.atomic import check_input_file
+    from relightviewer.imageio.budget import check_image_size
+
+    path = check_input_file(path, "an image file")
+    try:
+        head = OpenEXR.File(str(path), header_only=True).header()
+        (x0, y0), (x1, y1) = (np.asarray(v, dtype=np.int64) for v in head["dataWindow"])
+        nch = len(head.get("channels", ())) or 1
+    except Exception as exc:  # OpenEXR raises plain RuntimeError/Exception for corrupt files
+        raise FormatError(f"{path}: not a readable OpenEXR file ({exc})") from exc
+    if "tiles" not in head and head.get("type") not in (None, OpenEXR.scanlineimage, OpenEXR.tiledimage):
+        raise FormatError(f"{path}: deep or multi-part OpenEXR data is not supported")
+    # Every channel as stored (up to 4 bytes) plus the float32 RGB result.
+    check_image_size(int(x1 - x0 + 1), int(y1 - y0 + 1), str(path), file_size=path.stat().st_size,
+                     bytes_per_pixel=12 + 4 * nch)
     try:
         f = OpenEXR.File(str(path), separate_channels=True)
         header = f.header()
@@ -81,12 +92,13 @@ def read_exr(path, with_alpha: bool = False) -> tuple[np.ndarray, dict]:
 def write_exr(path, image: np.ndarray, half: bool = False, envmap: str | None = None) -> None:
     """Write ``(H, W, 3|4)`` float data as a ZIP-compressed scanline OpenEXR file, atomically.
 
-    ``half=True`` stores float16 (warns when values exceed 65504, which become inf);
+    ``half=True`` stores float16 (values beyond ±65504 are clamped to it, with a warning);
+    NaN or infinite values are refused (:class:`~relightviewer.errors.OutputError`);
     ``envmap`` may be ``"latlong"`` or ``"cube"`` to tag an environment map.
     """
     import OpenEXR
 
-    from relightviewer.imageio.atomic import atomic_write_with
+    from relightviewer.imageio.atomic import atomic_write_with, finite_for_writing
 
     image = np.asarray(image)
     if image.ndim == 2:
@@ -94,14 +106,16 @@ def write_exr(path, image: np.ndarray, half: bool = False, envmap: str | None = 
     if image.ndim != 3 or image.shape[2] not in (3, 4):
         raise InputError(f"EXR needs an (H, W, 3) or (H, W, 4) image, got shape {image.shape}")
     dtype = np.float16 if half else np.float32
+    image = finite_for_writing(path, image)
     if half:
-        peak = float(np.nanmax(np.abs(image))) if image.size else 0.0
+        peak = float(np.max(np.abs(image))) if image.size else 0.0
         if peak > HALF_MAX:
             warnings.warn(
-                f"{path}: values up to {peak:g} exceed the float16 maximum {HALF_MAX:g} and become inf; "
-                "write float32 instead",
+                f"{path}: values up to {peak:g} exceed the float16 maximum {HALF_MAX:g} and are clamped to it; "
+                "write float32 (without --half) to keep them",
                 stacklevel=2,
             )
+            image = np.clip(image, -HALF_MAX, HALF_MAX)
     names = "RGBA"[: image.shape[2]]
     with np.errstate(over="ignore"):
         channels = {n: np.ascontiguousarray(image[..., i].astype(dtype)) for i, n in enumerate(names)}

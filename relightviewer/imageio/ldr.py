@@ -8,9 +8,11 @@ those) are decoded with OpenCV, imported lazily.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from fractions import Fraction
 from pathlib import Path
+from struct import error as struct_error
 
 import numpy as np
 
@@ -95,19 +97,36 @@ def read_ldr(path) -> LdrImage:
     """Read an 8- or 16-bit image file; see :class:`LdrImage`."""
     from PIL import Image, UnidentifiedImageError
 
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{path}: no such file")
+    from relightviewer.imageio.atomic import check_input_file
+    from relightviewer.imageio.budget import check_image_size
+
+    path = check_input_file(path, "an image file")
     try:
-        im = Image.open(path)
-        im.load()
+        with open(path, "rb") as f:
+            f.read(1)
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read ({exc.strerror or exc})") from exc
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)  # our own budget decides
+            im = Image.open(path)
+            w, h = im.size
+            lossy = im.format in ("JPEG", "WEBP", "MPO")
+            # the float32 RGB result (the budget counts decoded images as float32 RGB)
+            check_image_size(w, h, str(path), file_size=path.stat().st_size, bytes_per_pixel=12,
+                             lossy=lossy)
+            im.load()
+    except Image.DecompressionBombError as exc:
+        raise InputError(f"{path}: declares too many pixels to decode ({exc})") from exc
+    except MemoryError:
+        raise InputError(f"{path}: not enough memory to decode this image") from None
     except UnidentifiedImageError as exc:
         if path.suffix.lower() in (".hdr", ".pic", ".exr"):
             raise FormatError(
                 f"{path}: not an 8- or 16-bit photo (PNG, JPEG, TIFF, ...); HDR files cannot be used here"
             ) from exc
         raise FormatError(f"{path}: not an image file Pillow can read (PNG, JPEG, TIFF, BMP, WebP, PNM)") from exc
-    except (OSError, SyntaxError, ValueError) as exc:
+    except (OSError, SyntaxError, ValueError, EOFError, struct_error, IndexError, TypeError) as exc:
         raise FormatError(f"{path}: corrupt or truncated image ({exc})") from exc
     meta = _exif(im)
     sixteen = _bit_depth_16(path, im)
@@ -150,7 +169,7 @@ def write_ldr(path, image: np.ndarray, bit_depth: int = 8) -> None:
     """
     from PIL import Image
 
-    from relightviewer.imageio.atomic import atomic_write_with
+    from relightviewer.imageio.atomic import atomic_write_with, finite_for_writing
 
     image = np.asarray(image)
     if image.ndim == 2:
@@ -158,8 +177,7 @@ def write_ldr(path, image: np.ndarray, bit_depth: int = 8) -> None:
     if image.ndim != 3 or image.shape[2] not in (1, 3, 4):
         raise InputError(f"an LDR image must be (H, W), (H, W, 3) or (H, W, 4), got {image.shape}")
     if image.dtype.kind == "f":
-        if not np.all(np.isfinite(image)):
-            raise InputError(f"{path}: cannot write NaN or infinite values to an LDR file")
+        image = finite_for_writing(path, image)
         top = 2**bit_depth - 1
         codes = np.round(np.clip(image, 0.0, 1.0) * top).astype(np.uint16 if bit_depth == 16 else np.uint8)
     else:

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from relightviewer.errors import FormatError, InputError
+from relightviewer.imageio.budget import check_image_size
 
 __all__ = ["read_rgbe", "write_rgbe", "decode_rgbe_bytes", "encode_rgbe_bytes", "float_to_rgbe", "rgbe_to_float"]
 
@@ -52,7 +53,7 @@ def rgbe_to_float(rgbe: np.ndarray) -> np.ndarray:
     return out
 
 
-def float_to_rgbe(rgb: np.ndarray) -> np.ndarray:
+def float_to_rgbe(rgb: np.ndarray, name: str = "") -> np.ndarray:
     """``(..., 3)`` linear float → ``(..., 4) uint8`` RGBE (Radiance ``setcolr``).
 
     Negative values are clamped to 0 (RGBE cannot hold them); values ≥ 2**127 saturate.
@@ -60,7 +61,7 @@ def float_to_rgbe(rgb: np.ndarray) -> np.ndarray:
     """
     rgb = np.asarray(rgb, dtype=np.float32)
     if not np.all(np.isfinite(rgb)):
-        raise InputError("cannot write NaN or infinite values to an RGBE file")
+        raise InputError(f"{name + ': ' if name else ''}cannot write NaN or infinite values to an RGBE file")
     rgb = np.maximum(rgb, 0.0)
     vmax = rgb.max(axis=-1)
     mant, exp = np.frexp(vmax)  # vmax = mant * 2**exp, mant in [0.5, 1)
@@ -117,6 +118,9 @@ def _parse_header(data: bytes, name: str) -> tuple[dict, int, tuple]:
             if not (np.isfinite(exposure) and exposure > 0):
                 raise FormatError(f"{name}: EXPOSURE must be a positive number, got {exposure}")
             info["exposure"] *= exposure
+            if not 1e-30 <= info["exposure"] <= 1e30:
+                raise FormatError(f"{name}: the EXPOSURE values multiply to {info['exposure']:g}, outside "
+                                  "1e-30..1e30 (a corrupt header)")
     if not saw_magic:
         raise FormatError(f"{name}: not a Radiance HDR file (no '#?RADIANCE' or '#?RGBE' magic line)")
     fmt = info["format"]
@@ -139,8 +143,10 @@ def _parse_header(data: bytes, name: str) -> tuple[dict, int, tuple]:
     return info, end + 1, (s1.decode(), a1.decode(), n1, s2.decode(), a2.decode(), n2)
 
 
-def _decode_rle(buf: np.ndarray, raw: bytes, pos: int, nlines: int, width: int, name: str) -> np.ndarray:
-    """Decode new-style RLE scanlines into ``(nlines, width, 4) uint8``.
+def _decode_rle(buf: np.ndarray, raw: bytes, pos: int, nlines: int, width: int, name: str,
+                y0: int = 0) -> tuple[np.ndarray, int]:
+    """Decode ``nlines`` new-style RLE scanlines from ``pos`` into ``(nlines, width, 4) uint8``;
+    returns them and the position after them (``y0``: the first line's number, for messages).
 
     A Python loop visits only packet headers (a few per hundred pixels) and records their
     positions; all validation of counts happens per byte plane.  The source index of every
@@ -150,7 +156,7 @@ def _decode_rle(buf: np.ndarray, raw: bytes, pos: int, nlines: int, width: int, 
     heads: list[int] = []
     put = heads.append
     try:
-        for y in range(nlines):
+        for y in range(y0, y0 + nlines):
             if raw[pos] != 2 or raw[pos + 1] != 2 or (raw[pos + 2] << 8 | raw[pos + 3]) != width:
                 raise FormatError(f"{name}: scanline {y} has a bad run-length header (corrupt or mixed encoding)")
             pos += 4
@@ -189,7 +195,7 @@ def _decode_rle(buf: np.ndarray, raw: bytes, pos: int, nlines: int, width: int, 
     diff[first[1:]] = (st[1:] + 1) - last_src[:-1]
     np.cumsum(diff, out=diff)
     planes = buf[diff].reshape(nlines, 4, width)
-    return planes.transpose(0, 2, 1)
+    return planes.transpose(0, 2, 1), pos
 
 
 def decode_rgbe_bytes(data: bytes, name: str = "<bytes>", apply_exposure: bool = True) -> tuple[np.ndarray, dict]:
@@ -213,34 +219,44 @@ def decode_rgbe_bytes(data: bytes, name: str = "<bytes>", apply_exposure: bool =
         and data[pos + 1] == 2
         and not (data[pos + 2] & 0x80)
     )
+    min_bytes = n1 * (4 + 4 * 2 * -(-width // 127)) if is_rle else n1 * n2 * 4
+    # The decoded float32 image, the uint8 RGBE planes and one chunk of temporaries.
+    check_image_size(n2, n1, name, file_size=total)
     if is_rle:
         # Cheapest possible RLE scanline: 4 header bytes and 4 planes of ceil(W/127) repeat packets.
-        min_bytes = n1 * (4 + 4 * 2 * -(-width // 127))
         if total - pos < min_bytes:
             raise FormatError(
                 f"{name}: file too small for a {n2}x{n1} image ({total} bytes; truncated or bad size line)"
             )
-        pix = _decode_rle(buf, data, pos, n1, width, name)
     else:
-        need = n1 * n2 * 4
-        if total - pos < need:
+        if total - pos < min_bytes:
             raise FormatError(
-                f"{name}: truncated pixel data ({total - pos} of {need} bytes for {n2}x{n1} flat scanlines)"
+                f"{name}: truncated pixel data ({total - pos} of {min_bytes} bytes for {n2}x{n1} flat scanlines)"
             )
-        pix = buf[pos : pos + need].reshape(n1, n2, 4)
-        if np.any((pix[:, :, 0] == 1) & (pix[:, :, 1] == 1) & (pix[:, :, 2] == 1)):
-            raise FormatError(f"{name}: old-style (pre-1991) run-length encoding is not supported")
-    img = rgbe_to_float(pix)
-    # File order is (slow axis, fast axis); bring it to (Y down, X right).
-    if a1 == "X":
-        img = img.transpose(1, 0, 2)
+    # File order is (slow axis, fast axis); the result is (Y down, X right).  ``view`` is the
+    # result seen in file order, so each decoded chunk of scanlines lands in place.
+    out_h, out_w = (n2, n1) if a1 == "X" else (n1, n2)
+    img = np.empty((out_h, out_w, 3), dtype=np.float32)
     sy = s1 if a1 == "Y" else s2
     sx = s2 if a2 == "X" else s1
-    if sy == "+":
-        img = img[::-1]
+    view = img
     if sx == "-":
-        img = img[:, ::-1]
-    img = np.ascontiguousarray(img)
+        view = view[:, ::-1]
+    if sy == "+":
+        view = view[::-1]
+    if a1 == "X":
+        view = view.transpose(1, 0, 2)
+    step = max(1, (1 << 21) // width)
+    for y in range(0, n1, step):
+        k = min(step, n1 - y)
+        if is_rle:
+            pix, pos = _decode_rle(buf, data, pos, k, width, name, y0=y)
+        else:
+            pix = buf[pos : pos + k * n2 * 4].reshape(k, n2, 4)
+            pos += k * n2 * 4
+            if np.any((pix[:, :, 0] == 1) & (pix[:, :, 1] == 1) & (pix[:, :, 2] == 1)):
+                raise FormatError(f"{name}: old-style (pre-1991) run-length encoding is not supported")
+        view[y : y + k] = rgbe_to_float(pix)
     if apply_exposure and info["exposure"] != 1.0:
         img /= np.float32(info["exposure"])
     return img, info
@@ -248,7 +264,9 @@ def decode_rgbe_bytes(data: bytes, name: str = "<bytes>", apply_exposure: bool =
 
 def read_rgbe(path, apply_exposure: bool = True) -> tuple[np.ndarray, dict]:
     """Read a Radiance ``.hdr`` file; see :func:`decode_rgbe_bytes` for the result."""
-    path = Path(path)
+    from relightviewer.imageio.atomic import check_input_file
+
+    path = check_input_file(path, "an image file")
     try:
         data = path.read_bytes()
     except FileNotFoundError as exc:
@@ -315,8 +333,9 @@ def encode_rgbe_bytes(image: np.ndarray, exposure: float | None = None, rle: boo
 
 def write_rgbe(path, image: np.ndarray, exposure: float | None = None) -> None:
     """Write ``image`` as an RLE Radiance file at ``path`` (atomically: temp file + rename)."""
-    from relightviewer.imageio.atomic import atomic_write_bytes
+    from relightviewer.imageio.atomic import atomic_write_bytes, finite_for_writing
 
+    image = finite_for_writing(path, image)
     atomic_write_bytes(Path(path), encode_rgbe_bytes(image, exposure=exposure))
 
 

@@ -170,7 +170,12 @@ def test_check_outputs_refuses_overwriting_an_input(tmp_path):
 def test_non_finite_exr_input_is_refused(tmp_path):
     img = np.ones((2, 2, 3), np.float32)
     img[0, 0, 0] = np.nan
-    write_exr(tmp_path / "nan.exr", img)
+    with pytest.raises(InputError, match="NaN"):  # never written by the project ...
+        write_exr(tmp_path / "nan.exr", img)
+    assert not (tmp_path / "nan.exr").exists()
+    import OpenEXR  # ... but read from other tools
+
+    OpenEXR.File({"type": OpenEXR.scanlineimage}, {"RGB": img}).write(str(tmp_path / "nan.exr"))
     with pytest.raises(FormatError, match="NaN"):
         read_image(tmp_path / "nan.exr")
 
