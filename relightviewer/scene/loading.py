@@ -13,6 +13,7 @@ Every user mistake raises :class:`~relightviewer.errors.InputError` or
 from __future__ import annotations
 
 import json
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +30,7 @@ __all__ = [
     "srgb_to_linear",
     "MODEL_SUFFIXES",
     "DEFAULT_MODEL_SIZE",
+    "ModelColourWarning",
 ]
 
 #: File suffixes :func:`load_model` accepts (what trimesh reads with geometry, UVs and textures).
@@ -42,6 +44,10 @@ _LINEAR_SUFFIXES = (".hdr", ".pic", ".rgbe", ".exr")
 #: Part names the camera does not frame unless the part says ``"focus": true`` (a large ground
 #: plane would otherwise push the camera far away).
 _GROUND_NAMES = ("ground", "terrain", "floor", "lawn")
+
+
+class ModelColourWarning(UserWarning):
+    """A model's colours cannot be drawn exactly as the file gives them (e.g. varying vertex colours)."""
 
 
 def srgb_to_linear(c: np.ndarray) -> np.ndarray:
@@ -66,12 +72,153 @@ def load_texture(path, *, srgb: bool | None = None) -> np.ndarray:
 
 
 def _pil_to_linear(image) -> np.ndarray:
-    rgb = np.asarray(image.convert("RGB"), dtype=np.float64) / 255.0
+    """A PIL image (8- or 16-bit, any mode) as ``(H, W, 3) float32`` linear, decoded from sRGB."""
+    if image.mode.startswith("I;16") or image.mode == "I":  # 16-bit grey: PIL's convert("RGB") clips to 8 bits
+        grey = np.asarray(image, dtype=np.float64) / 65535.0
+        rgb = np.repeat(np.clip(grey, 0.0, 1.0)[..., None], 3, axis=-1)
+    else:
+        rgb = np.asarray(image.convert("RGB"), dtype=np.float64) / 255.0
     return srgb_to_linear(rgb)
 
 
+def _is_trimesh_placeholder(material) -> bool:
+    """Whether ``material`` is trimesh's stand-in for "no material" (an OBJ with UVs and no .mtl,
+    a mesh given UVs only): an unnamed :class:`SimpleMaterial` holding trimesh's 2×2 grey
+    ``color_image()`` (100/255) that no file supplied.  It is not the file's base colour."""
+    from trimesh.visual.material import SimpleMaterial, color_image
+
+    if not isinstance(material, SimpleMaterial) or material.kwargs:
+        return False
+    image = material.image
+    if image is None:
+        return True
+    if "file_path" in image.info or image.size != (2, 2):
+        return False
+    return bool(np.array_equal(np.asarray(image.convert("RGBA")), np.asarray(color_image())))
+
+
+def _gltf_header(path: Path) -> dict | None:
+    """The JSON header of a ``.gltf``/``.glb`` file (None when it cannot be read: trimesh reports that)."""
+    try:
+        data = path.read_bytes()
+        if path.suffix.lower() == ".glb":
+            # 12-byte header (magic, version, length), then the first chunk: length, type b"JSON", data
+            if len(data) < 20 or data[:4] != b"glTF" or data[16:20] != b"JSON":
+                return None
+            length = int.from_bytes(data[12:16], "little")
+            data = data[20 : 20 + length]
+        doc = json.loads(data.decode("utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError):
+        return None
+    return doc if isinstance(doc, dict) else None
+
+
+def _gltf_base_factors(path: Path) -> list[tuple[str | None, tuple[float, ...]]]:
+    """``(name, baseColorFactor)`` of every material of a glTF file, as written (linear floats)."""
+    header = _gltf_header(path)
+    out = []
+    for mat in (header or {}).get("materials") or []:
+        if not isinstance(mat, dict):
+            continue
+        pbr = mat.get("pbrMetallicRoughness") or {}
+        factor = pbr.get("baseColorFactor", [1.0, 1.0, 1.0, 1.0]) if isinstance(pbr, dict) else [1.0] * 4
+        try:
+            out.append((mat.get("name"), tuple(float(v) for v in factor)))
+        except (TypeError, ValueError):
+            continue
+    return out
+
+
+def _exact_gltf_factor(quantized: np.ndarray, name, file_factors) -> tuple[float, float, float]:
+    """The file's float ``baseColorFactor`` behind trimesh's 8-bit copy of it.
+
+    trimesh keeps glTF colour factors as uint8 (0.5 becomes 128/255); the header holds the exact
+    floats.  The material whose factor quantizes to the same bytes (and, when named, has the same
+    name) gives them; with no unambiguous match the 8-bit value is used (error ≤ 1/510).
+    """
+    from trimesh.visual.color import to_rgba
+
+    q = np.asarray(quantized, dtype=np.uint8).reshape(-1)[:3]
+    matches = {f[:3] for n, f in file_factors if np.array_equal(to_rgba(np.asarray(f))[:3], q)
+               and (name is None or n is None or n == name)}
+    if len(matches) == 1:
+        return tuple(float(v) for v in matches.pop())
+    return tuple(float(v) for v in q / 255.0)
+
+
+def _vertex_colour_albedo(path: Path, visual) -> tuple[float, float, float] | None:
+    """A mesh's vertex/face colours as a linear albedo (None when it has none).
+
+    glTF ``COLOR_0`` is linear (spec); PLY, OFF and the others carry display (sRGB) values.  One
+    colour over the part is its albedo exactly.  The renderer has no per-vertex colour, so colours
+    that vary give their linear mean, with a :class:`ModelColourWarning` saying so.
+    """
+    kind = getattr(visual, "kind", None)
+    if kind not in ("vertex", "face"):
+        return None
+    colours = np.asarray(visual.vertex_colors if kind == "vertex" else visual.face_colors)[:, :3]
+    c = colours.astype(np.float64) / 255.0
+    linear = c if path.suffix.lower() in (".gltf", ".glb") else srgb_to_linear(c).astype(np.float64)
+    unique = np.unique(colours, axis=0)
+    if len(unique) > 1:
+        warnings.warn(
+            f"{path}: {len(unique)} different {kind} colours; this viewer draws one base colour per part "
+            "(or a UV texture), so the part gets their mean — bake them into a texture for the exact look",
+            ModelColourWarning,
+            stacklevel=4,
+        )
+    return tuple(float(v) for v in linear.mean(axis=0))
+
+
+def _base_colour(path: Path, visual, n: int, file_factors):
+    """``(uvs (n, 2), texture or None, albedo (3,), material name or None)`` as the file says.
+
+    - glTF: ``baseColorFactor`` is linear, ``baseColorTexture`` sRGB (glTF 2.0 §3.9.2); they multiply.
+    - OBJ/MTL: ``Kd`` is linear, ``map_Kd`` sRGB and multiplied by ``Kd`` (the MTL spec); a material
+      without ``Kd`` has albedo 1.
+    - trimesh's placeholder for "no material" is no base colour at all (albedo 1, no texture).
+    - vertex colours: see :func:`_vertex_colour_albedo`.
+    """
+    import trimesh
+
+    uvs = np.zeros((n, 2), dtype=np.float32)
+    texture = None
+    albedo = (1.0, 1.0, 1.0)
+    name = None
+    if isinstance(visual, trimesh.visual.TextureVisuals):
+        if visual.uv is not None and len(visual.uv) == n:
+            uvs = np.asarray(visual.uv, dtype=np.float32)
+        mat = visual.material
+        if isinstance(mat, trimesh.visual.material.PBRMaterial):
+            name = mat.name
+            if mat.baseColorTexture is not None:
+                texture = _pil_to_linear(mat.baseColorTexture)
+            if mat.baseColorFactor is not None:
+                albedo = _exact_gltf_factor(mat.baseColorFactor, getattr(mat, "_name", None), file_factors)
+        elif isinstance(mat, trimesh.visual.material.SimpleMaterial) and not _is_trimesh_placeholder(mat):
+            name = mat.name
+            if mat.image is not None:
+                texture = _pil_to_linear(mat.image)
+            kd = mat.kwargs.get("kd")
+            if kd is not None:
+                kd = np.atleast_1d(np.asarray(kd, dtype=np.float64))
+                if kd.size == 1:
+                    kd = np.repeat(kd, 3)
+                if kd.size < 3 or not np.all(np.isfinite(kd[:3])) or kd[:3].min() < 0:
+                    raise FormatError(
+                        f"{path}: material {mat.name!r} has Kd {mat.kwargs['kd']!r}; expected 3 numbers >= 0"
+                    )
+                albedo = tuple(float(v) for v in kd[:3])
+    else:
+        colour = _vertex_colour_albedo(path, visual)
+        if colour is not None:
+            albedo = colour
+    return uvs, texture, albedo, name
+
+
 def _trimesh_parts(path: Path, scene_or_mesh) -> list[Part]:
-    """Flatten a trimesh Scene/Trimesh into parts (node transforms applied)."""
+    """Flatten a trimesh Scene/Trimesh into parts (node transforms applied), base colours as the
+    file says (:func:`_base_colour`)."""
     import trimesh
 
     if isinstance(scene_or_mesh, trimesh.Trimesh):
@@ -88,29 +235,13 @@ def _trimesh_parts(path: Path, scene_or_mesh) -> list[Part]:
             items.append((str(node), mesh))
     else:
         raise FormatError(f"{path}: trimesh read a {type(scene_or_mesh).__name__}, not a triangle mesh")
+    file_factors = _gltf_base_factors(path) if path.suffix.lower() in (".gltf", ".glb") else []
     parts = []
     for name, mesh in items:
         if len(mesh.faces) == 0:
             continue
         n = len(mesh.vertices)
-        uvs = np.zeros((n, 2), dtype=np.float32)
-        texture = None
-        albedo = (1.0, 1.0, 1.0)
-        visual = mesh.visual
-        if isinstance(visual, trimesh.visual.TextureVisuals):
-            if visual.uv is not None and len(visual.uv) == n:
-                uvs = np.asarray(visual.uv, dtype=np.float32)
-            mat = visual.material
-            image = getattr(mat, "baseColorTexture", None)
-            if image is None:
-                image = getattr(mat, "image", None)
-            if image is not None:
-                texture = _pil_to_linear(image)
-            factor = getattr(mat, "baseColorFactor", None)
-            if factor is not None:
-                f = np.asarray(factor, dtype=np.float64)[:3]
-                f = f / 255.0 if f.max() > 1.0 else f
-                albedo = tuple(float(v) for v in srgb_to_linear(f))
+        uvs, texture, albedo, mat_name = _base_colour(path, mesh.visual, n, file_factors)
         normals = np.asarray(mesh.vertex_normals, dtype=np.float64)
         length = np.linalg.norm(normals, axis=1, keepdims=True)
         normals = np.where(length > 1e-12, normals / np.maximum(length, 1e-12), [0.0, 1.0, 0.0])
@@ -121,13 +252,65 @@ def _trimesh_parts(path: Path, scene_or_mesh) -> list[Part]:
                 normals=normals.astype(np.float32),
                 uvs=uvs,
                 indices=np.asarray(mesh.faces, dtype=np.uint32),
-                material=Material(name, "diffuse", albedo=albedo),
+                material=Material(str(mat_name or name), "diffuse", albedo=albedo),
                 texture=texture,
             )
         )
     if not parts:
         raise FormatError(f"{path}: no triangle geometry in the file")
     return parts
+
+
+#: Bytes that never occur in a text model file (OBJ, ASCII PLY/OFF): C0 controls except tab, LF, FF, CR.
+_BINARY_BYTES = bytes(set(range(32)) - {9, 10, 12, 13})
+_TEXT_SUFFIXES = (".obj",)
+
+
+def _check_text_model(path: Path) -> None:
+    """Refuse binary data in a text format before trimesh tries to guess its encoding."""
+    with open(path, "rb") as fh:
+        head = fh.read(1 << 16)
+    bad = next((i for i, b in enumerate(head) if b in _BINARY_BYTES), None)
+    if bad is not None:
+        raise FormatError(
+            f"{path}: not an OBJ model: binary data at byte {bad} (0x{head[bad]:02x}); "
+            "an OBJ file is text (v/vt/vn/f lines)"
+        )
+
+
+def _normalise_mtl(data: bytes) -> bytes:
+    """MTL text as trimesh parses it: ``Kd 0.3`` (one number: grey, MTL spec) becomes ``Kd 0.3 0.3 0.3``
+    — trimesh drops the whole material otherwise."""
+    lines = data.splitlines(keepends=True)
+    out = []
+    for line in lines:
+        words = line.split()
+        if len(words) == 2 and words[0].lower() in (b"kd", b"ka", b"ks"):
+            try:
+                float(words[1])
+            except ValueError:
+                pass  # not a number ("Kd spectral file.rfl" needs a file): trimesh decides
+            else:
+                ending = line[len(line.rstrip(b"\r\n")):]
+                line = b" ".join([words[0]] + [words[1]] * 3) + ending
+        out.append(line)
+    return b"".join(out)
+
+
+def _obj_resolver(path: Path):
+    """trimesh's file resolver for an OBJ's .mtl and textures, with :func:`_normalise_mtl`; textures
+    may sit beside the folder (``../textures/wall.png``, common in exported models)."""
+    from trimesh.resolvers import FilePathResolver
+
+    class _ObjResolver(FilePathResolver):
+        def get(self, name: str):
+            data = super().get(name)
+            return _normalise_mtl(data) if str(name).strip().lower().endswith(".mtl") else data
+
+    try:
+        return _ObjResolver(str(path), allow_anywhere=True)
+    except TypeError:  # trimesh < 5 has no sandbox (and no allow_anywhere)
+        return _ObjResolver(str(path))
 
 
 def _read_trimesh(path: Path):
@@ -138,7 +321,17 @@ def _read_trimesh(path: Path):
     if path.is_dir():
         raise InputError(f"{path}: is a folder, not a model file")
     try:
-        return trimesh.load(path, process=False, maintain_order=True)
+        if path.suffix.lower() in _TEXT_SUFFIXES:
+            _check_text_model(path)
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read ({exc.strerror})") from exc
+    try:
+        resolver = _obj_resolver(path) if path.suffix.lower() == ".obj" else None
+        return trimesh.load(path, process=False, maintain_order=True, resolver=resolver)
+    except ImportError as exc:  # trimesh imports optional packages lazily (encoding detection, XML, ...)
+        raise FormatError(
+            f"{path}: cannot read the model: trimesh needs the optional package {exc.name or exc} for this file"
+        ) from exc
     except Exception as exc:  # trimesh's loaders raise anything from ValueError to struct.error
         raise FormatError(f"{path}: cannot read the model ({type(exc).__name__}: {exc})") from exc
 
@@ -180,8 +373,10 @@ def load_model(
     Parameters
     ----------
     path : path-like
-        OBJ, glTF/GLB, PLY, ... (anything trimesh reads as triangles); UVs and base-colour textures
-        (glTF ``baseColorTexture``, OBJ ``map_Kd``) are kept and decoded from sRGB.
+        OBJ, glTF/GLB, PLY, ... (anything trimesh reads as triangles).  UVs and the base colour are
+        kept exactly as the file says: glTF ``baseColorFactor`` (linear) × ``baseColorTexture``
+        (sRGB), MTL ``Kd`` (linear) × ``map_Kd`` (sRGB), one vertex colour (sRGB; linear in glTF);
+        a file without any (an OBJ with no .mtl) has albedo 1 and no texture.
     texture : path-like or (H, W, 3) float32, optional
         Base texture for every part (e.g. an OBJ without an .mtl); overrides the file's.
     material : str or Material, optional
@@ -299,7 +494,7 @@ def load_scene(folder_or_json) -> Scene:
         mesh_path = resolve(spec["mesh"], f"part {pname!r} mesh")
         mname = spec.get("material")
         if mname is None:
-            material = default_material("diffuse", "diffuse")
+            material = None  # the mesh file's own base colour (MTL Kd, glTF factor), else diffuse albedo 1
         elif mname in materials:
             material = materials[mname]
         else:
@@ -313,7 +508,7 @@ def load_scene(folder_or_json) -> Scene:
             raise FormatError(f"{json_path}: part {pname!r} 'focus' must be true or false, got {focus!r}")
         for k, sub in enumerate(_trimesh_parts(mesh_path, _read_trimesh(mesh_path))):
             sub.name = pname if k == 0 else f"{pname}.{k}"
-            sub.material = material
+            sub.material = material if material is not None else sub.material
             sub.texture = texture if texture is not None else sub.texture
             sub.texture_set = tset
             sub.focus = focus
