@@ -9,6 +9,7 @@
 // directional light: diffuse max(0, n.s) E_sun, the disc in mirror/glass reflections, a GGX
 // highlight on glossy) and SUN_SHADOWS (its shadow map, include/sun.glsl).  Without SUN_LIGHT
 // the source is the same as before these features (the sun, if any, is inside the SH).
+// DIFFUSE_CUBE (include/diffuse.glsl): E(n) from an irradiance cube map instead of the SH.
 // SH_PER_VERTEX (flat-shaded parts: a triangle's three vertex normals are equal): the SH
 // irradiance E(n) and, with SUN_SHADOWS, the shadow-map coordinates (an affine function of the
 // position for a fixed normal) are evaluated in the vertex shader, with n turned to the side
@@ -23,7 +24,7 @@
 //               nothing taken out of the diffuse part; brighter than the environment).
 #version 330 core
 #include "include/common.glsl"
-#include "include/sh.glsl"
+#include "include/diffuse.glsl"
 #if defined SUN_LIGHT
 #include "include/sun.glsl"
 #endif
@@ -54,7 +55,7 @@ void main() {
 #if defined SH_PER_VERTEX
     vec3 n = normalize(in_normal);
     if (dot(n, u_eye - in_position) < 0.0) n = -n;   // two-sided, as in the fragment shader
-    v_irradiance = sh_irradiance(env_dir(n));
+    v_irradiance = diffuse_irradiance(env_dir(n));
   #if defined SUN_SHADOWS
     v_shadow_coord = shadow_coord(in_position, n);
   #endif
@@ -145,7 +146,7 @@ void main() {
 #if defined SH_PER_VERTEX
     vec3 diffuse_light = v_irradiance / PI;                // E / pi, from the vertices
 #else
-    vec3 diffuse_light = sh_irradiance(env_dir(n)) / PI;   // E / pi
+    vec3 diffuse_light = diffuse_irradiance(env_dir(n)) / PI;   // E / pi
 #endif
 #if defined SUN_LIGHT
   #if defined SH_PER_VERTEX && defined SUN_SHADOWS

@@ -59,6 +59,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args) -> int:
     from relightviewer.errors import InputError
+    from relightviewer.imageio.atomic import output_transaction
     from relightviewer.progress import ConsoleProgress
     from relightviewer.synth.build import build_assets, compare_assets, step_files
 
@@ -81,7 +82,10 @@ def run(args) -> int:
     if not folder.is_dir():
         raise InputError(f"{folder}: no such folder (build it with `relightviewer assets build --out {folder}`)")
     with tempfile.TemporaryDirectory(prefix="relightviewer-assets-") as tmp:
-        build_assets(tmp, progress, steps=args.steps)
+        # the command's own transaction would defer these writes past the folder's removal: the
+        # fresh build is scratch, committed on its own before the comparison
+        with output_transaction():
+            build_assets(tmp, progress, steps=args.steps)
         problems = compare_assets(folder, tmp, step_files(steps=args.steps))
     if problems:
         for p in problems:

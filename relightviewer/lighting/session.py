@@ -52,6 +52,7 @@ from relightviewer.lighting.probes import (
     guess_layout,
     probe_irradiance_sh,
     probe_to_cube,
+    probe_to_latlong,
     split_probe_sun,
 )
 from relightviewer.progress import ProgressFn, report, sub_range
@@ -67,6 +68,9 @@ __all__ = [
     "TIME_OF_DAY",
     "NEUTRAL",
     "MAX_GLOSSY_LEVELS",
+    "IRRADIANCE_CUBE_SIZE",
+    "SH_TOLERANCE",
+    "diffuse_of",
 ]
 
 #: Names of the derived lightings in the probe switch: the two-probe blend and the time of day.
@@ -77,6 +81,15 @@ NEUTRAL = "neutral"
 
 #: Prefiltered glossy levels a probe may carry.
 MAX_GLOSSY_LEVELS = 16
+
+#: Face size of the exactly computed irradiance cube maps (E is smooth once the sun is split off;
+#: the GPU interpolates it per pixel) and the lat-long source height they are summed from
+#: (:func:`relightviewer.diffuse.exact_irradiance_map`: ~45 ms for a 1k probe, 3e-5 median error).
+IRRADIANCE_CUBE_SIZE = 16
+IRRADIANCE_SOURCE_HEIGHT = 64
+#: The SH model lights a probe when its p90 relative error against the exact irradiance cube is at
+#: most this; otherwise the cube does (``FrameLighting.diffuse_model``).
+SH_TOLERANCE = 0.02
 
 #: Whole probes up to this size keep their source array (no copy) so their sun is split from
 #: the capture; larger ones are split from their cube.
@@ -143,8 +156,17 @@ class FrameLighting:
     probes : tuple of str
         The probes lit with (for status lines and tests).
     pending_sun : tuple of str
-        Whole probes whose sun is not known yet: sun shadows were asked for and wait for
+        Whole probes whose sun is not known yet (lit whole meanwhile): they wait for
         :meth:`LightingSession.prepare_sun_split` (``resolve(wait_for_sun=False)``).
+    diffuse_model : str
+        How the diffuse light is represented: ``"sh9"`` (order-2 SH, within
+        :data:`SH_TOLERANCE` of exact), ``"cube"`` (the exact irradiance cube map sampled per pixel)
+        or ``"given"`` (the user's own diffuse probe, as it is).
+    irradiance, irradiance_b : Environment or None
+        The irradiance cube maps E (``diffuse_model`` ``"cube"``/``"given"``; ``irradiance_b`` of a blend).
+    sh_error : float
+        p90 relative error of the SH irradiance against the exact cube for the probes lit (what
+        choosing SH would cost; 0 for a given diffuse probe).
     key : tuple
         Equal for equal lightings: the renderer redraws only when it changes.
     """
@@ -158,6 +180,10 @@ class FrameLighting:
     shadows: bool
     probes: tuple
     pending_sun: tuple = ()
+    diffuse_model: str = "sh9"
+    irradiance: Environment | None = None
+    irradiance_b: Environment | None = None
+    sh_error: float = 0.0
     key: tuple = field(default=(), repr=False)
 
 
@@ -171,27 +197,33 @@ class PreparedProbe:
     glossy: tuple = ()
     sun: SunInfo | None = None  # given: the cube is already sun-free
     source: tuple | None = None  # (image, layout) kept for the sun split
+    irradiance: np.ndarray | None = None  # (6, n, n, 3) float32 exact (or given) irradiance E
+    sh_error: float = 0.0  # p90 relative error of irradiance_sh against it
+    diffuse_given: bool = False  # the irradiance is the user's diffuse probe: lit as it is, never split
 
 
 @dataclass
 class PreparedSunSplit:
     """A probe's sun split off (:meth:`LightingSession.prepare_sun_split`): the sun-free remainder
-    cube and its SH irradiance, or ``None`` for both when the probe has no detected sun."""
+    cube, its SH and exact irradiance, or ``None`` for all when the probe has no detected sun."""
 
     name: str
     cube: np.ndarray | None
     irradiance_sh: np.ndarray | None
     sun: SunInfo | None
     version: int = 0  # of the probe it was computed from: a replaced probe drops it
+    irradiance: np.ndarray | None = None
+    sh_error: float = 0.0
 
 
 @dataclass
 class PreparedDay:
-    """A day of probes ready to add: the :class:`~relightviewer.lighting.TimeOfDay` and its sun-free
-    remainders as cube maps (:meth:`LightingSession.prepare_time_of_day`)."""
+    """A day of probes ready to add: the :class:`~relightviewer.lighting.TimeOfDay`, its sun-free
+    remainders as cube maps and their exact irradiance (:meth:`LightingSession.prepare_time_of_day`)."""
 
     day: object  # TimeOfDay
     cubes: list  # (6, N, N, 3) float32 per probe, in day order
+    irradiance: list = field(default_factory=list)  # (irradiance cube, sh_error) per probe
 
     @property
     def names(self):
@@ -201,20 +233,67 @@ class PreparedDay:
         return self.day.at(hour, clamp=clamp)
 
 
+@dataclass(frozen=True)
+class _Light:
+    """What a probe lights with: its environment, SH and exact irradiance (and the sun, when split)."""
+
+    env: Environment
+    sh: np.ndarray
+    irradiance: Environment
+    sh_error: float
+    sun: SunInfo | None = None
+    given: bool = False
+
+
 @dataclass
 class _Probe:
     name: str
     version: int
-    env: Environment
-    sh: np.ndarray
-    sun: SunInfo | None  # given with the probe (a sun-free remainder)
+    whole: _Light
     source: tuple | None
     listed: bool = True
-    #: sun split: None (not looked for), False (no sun), or (Environment, sh, SunInfo)
+    #: sun split: None (not looked for), False (no sun, or nothing to split), or the sun-free _Light
     split: object = None
 
+    @property
+    def env(self) -> Environment:
+        return self.whole.env
+
+    @property
+    def sh(self) -> np.ndarray:
+        return self.whole.sh
+
+    @property
+    def sun(self) -> SunInfo | None:
+        return self.whole.sun
+
     def sun_known(self) -> bool:
-        return self.sun is not None or self.split is not None
+        return self.split is not None
+
+    def light(self) -> _Light:
+        """The sun-free split with its directional sun once known, else the whole probe."""
+        return self.split if isinstance(self.split, _Light) else self.whole
+
+
+def diffuse_of(latlong: np.ndarray, window=SH_WINDOW) -> tuple[np.ndarray, np.ndarray, float]:
+    """The two diffuse representations of a checked lat-long probe and what SH costs:
+    ``(sh (9, 3) float32, irradiance cube (6, n, n, 3) float32, sh p90 relative error)``.
+
+    The cube is the exact irradiance (direct summation over an area-downsampled source,
+    :data:`IRRADIANCE_CUBE_SIZE`), the error is measured at its texels, relative to
+    ``max(E, 1 % of the mean E)`` so that dark directions do not dominate.
+    """
+    from relightviewer.diffuse.exact import exact_irradiance_map
+    from relightviewer.diffuse.sh import sh_evaluate, sh_irradiance_coeffs, sh_project
+    from relightviewer.probe.layouts import cube_directions
+
+    sh = sh_irradiance_coeffs(sh_project(latlong, order=2, finite="allow"), window).astype(np.float32)
+    exact = exact_irradiance_map(latlong, "cube", IRRADIANCE_CUBE_SIZE, source_height=IRRADIANCE_SOURCE_HEIGHT,
+                                 finite="allow")  # fmt: skip
+    approx = np.maximum(sh_evaluate(sh.astype(np.float64), cube_directions(IRRADIANCE_CUBE_SIZE)), 0.0)
+    floor = 0.01 * max(float(exact.mean()), 1e-30)
+    rel = np.abs(approx - exact) / np.maximum(exact, floor)
+    return sh, np.ascontiguousarray(exact, np.float32), float(np.percentile(rel, 90))
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -232,6 +311,17 @@ def _check_sh(sh, what: str) -> np.ndarray:
     if np.asarray(sh).size != 27:
         raise InputError(f"{what}: the renderer needs order-2 SH irradiance (9, 3), got shape {np.shape(sh)}")
     return _readonly(check_sh_coeffs(np.asarray(sh).reshape(9, 3), f"{what}: SH irradiance"))
+
+
+def _sh_error(sh, irradiance: np.ndarray) -> float:
+    """p90 relative error of SH irradiance ``sh`` against an irradiance cube (see :func:`diffuse_of`)."""
+    from relightviewer.diffuse.sh import sh_evaluate
+    from relightviewer.probe.layouts import cube_directions
+
+    exact = np.asarray(irradiance, np.float64)
+    approx = np.maximum(sh_evaluate(np.asarray(sh, np.float64), cube_directions(exact.shape[1])), 0.0)
+    rel = np.abs(approx - exact) / np.maximum(exact, 0.01 * max(float(exact.mean()), 1e-30))
+    return float(np.percentile(rel, 90))
 
 
 def _sun_key(sun: SunInfo | None) -> tuple:
@@ -272,8 +362,9 @@ class LightingSession:
         self.version = 0
         #: CPU work done (benchmarks, tests): probe conversions and sun splits
         self.stats = {"probes_prepared": 0, "sun_splits": 0}
-        self.add_probe(PreparedProbe(NEUTRAL, np.full((6, 4, 4, 3), 0.5, np.float32),
-                                     probe_irradiance_sh(np.full((6, 4, 4, 3), 0.5, np.float32), "cube", None)),
+        grey = np.full((6, 4, 4, 3), 0.5, np.float32)
+        self.add_probe(PreparedProbe(NEUTRAL, grey, probe_irradiance_sh(grey, "cube", None),
+                                     irradiance=np.full((6, 4, 4, 3), 0.5 * math.pi, np.float32)),
                        listed=False)  # fmt: skip
 
     # -- the probe set ---------------------------------------------------------------------------
@@ -292,7 +383,8 @@ class LightingSession:
             SH coefficients of the irradiance; computed from the probe when neither this nor
             ``diffuse`` is given.
         diffuse : (h, 2h, 3) or (6, n, n, 3) array, optional
-            A precomputed diffuse (irradiance) probe of this probe; its SH projection lights.
+            A precomputed diffuse (irradiance) probe of this probe: it lights as it is (an
+            irradiance cube map sampled per pixel), and the probe's sun is not split off.
         glossy_levels : list of arrays, optional
             Up to :data:`MAX_GLOSSY_LEVELS` prefiltered glossy probes, level ``i`` for roughness
             ``i / (len − 1)``.
@@ -309,13 +401,21 @@ class LightingSession:
         image = check_probe(image, layout, f"probe {name!r}")  # the one NaN/inf scan of this probe
         report(progress, 0.1, f"{layout} -> cube map")
         cube = probe_to_cube(image, layout, None if layout == "cube" else self.cube_size, finite="allow")
-        report(progress, 0.7, "diffuse irradiance (SH)")
-        if irradiance_sh is not None:
-            sh = _check_sh(irradiance_sh, f"probe {name!r}")
-        elif diffuse is not None:
-            sh = _check_sh(diffuse_map_sh(diffuse), f"probe {name!r}: diffuse map")
+        report(progress, 0.6, "diffuse irradiance (SH and exact)")
+        given = diffuse is not None
+        if given:
+            from relightviewer.validate import check_probe as _check
+
+            d_layout = guess_layout(diffuse)
+            diffuse = _check(diffuse, d_layout, f"probe {name!r}: diffuse map")
+            sh = _check_sh(diffuse_map_sh(diffuse, d_layout, finite="allow"), f"probe {name!r}: diffuse map")
+            irradiance = probe_to_cube(diffuse, d_layout, min(default_cube_size(diffuse, d_layout), 64),
+                                       finite="allow")  # fmt: skip
+            sh_error = 0.0
         else:
-            sh = probe_irradiance_sh(image, layout, self.sh_window, finite="allow")
+            computed, irradiance, sh_error = diffuse_of(probe_to_latlong(image, layout, finite="allow"),
+                                                        self.sh_window)  # fmt: skip
+            sh = computed if irradiance_sh is None else _check_sh(irradiance_sh, f"probe {name!r}")
         glossy = ()
         if glossy_levels:
             if len(glossy_levels) > MAX_GLOSSY_LEVELS:
@@ -327,7 +427,8 @@ class LightingSession:
         source = (image, layout) if sun is None and image.nbytes <= _MAX_KEPT_SOURCE_BYTES else None
         report(progress, 1.0, "ready")
         self.stats["probes_prepared"] += 1
-        return PreparedProbe(name, _readonly(cube), _check_sh(sh, f"probe {name!r}"), glossy, sun, source)
+        return PreparedProbe(name, _readonly(cube), _check_sh(sh, f"probe {name!r}"), glossy, sun,
+                             None if given else source, _readonly(irradiance), sh_error, given)  # fmt: skip
 
     def add_probe(self, prepared: PreparedProbe, *, select: bool = True, listed: bool = True) -> str:
         """Add (or replace, bumping its version) a prepared probe; ``select`` makes it the lighting
@@ -335,12 +436,19 @@ class LightingSession:
         name = prepared.name
         version = self._versions.get(name, 0) + 1
         self._versions[name] = version
-        env = Environment((name, version, "whole" if prepared.sun is None else "sun-free"), name,
-                          _readonly(prepared.cube), tuple(prepared.glossy))  # fmt: skip
-        entry = _Probe(name, version, env, _check_sh(prepared.irradiance_sh, f"probe {name!r}"), prepared.sun,
-                       prepared.source, listed)  # fmt: skip
-        if prepared.sun is not None:
-            entry.split = False  # given sun-free: nothing to split off
+        kind = "whole" if prepared.sun is None else "sun-free"
+        env = Environment((name, version, kind), name, _readonly(prepared.cube), tuple(prepared.glossy))
+        irradiance = prepared.irradiance
+        sh_error = float(prepared.sh_error)
+        if irradiance is None:  # added without its exact irradiance: compute it now
+            _, irradiance, sh_error = diffuse_of(probe_to_latlong(prepared.cube, "cube", finite="allow"), None)
+            sh_error = _sh_error(prepared.irradiance_sh, irradiance)
+        irr = Environment((name, version, kind + " E"), f"{name} (irradiance)", _readonly(irradiance))
+        whole = _Light(env, _check_sh(prepared.irradiance_sh, f"probe {name!r}"), irr, sh_error, prepared.sun,
+                       prepared.diffuse_given)  # fmt: skip
+        entry = _Probe(name, version, whole, prepared.source, listed)
+        if prepared.sun is not None or prepared.diffuse_given:
+            entry.split = False  # given sun-free (or with its own diffuse probe): nothing to split off
         self._probes[name] = entry
         if name not in self._order:
             self._order.append(name)
@@ -488,7 +596,9 @@ class LightingSession:
         p = self._probes.get(name)
         if p is None:
             raise InputError(f"no loaded probe named {name!r}")
-        return PreparedProbe(name, p.env.cube, p.sh, p.env.glossy, p.sun, p.source)
+        w = p.whole
+        return PreparedProbe(name, w.env.cube, w.sh, w.env.glossy, w.sun, p.source, w.irradiance.cube, w.sh_error,
+                             w.given)  # fmt: skip
 
     # -- blends ------------------------------------------------------------------------------------
     def set_blend(self, a: str, b: str, weight: float) -> None:
@@ -527,19 +637,23 @@ class LightingSession:
         if scene is None:
             raise InputError("no scene, so no time of day")
         day = TimeOfDay.from_scene(scene, progress=sub_range(progress, 0.0, 0.6))
-        cubes = []
+        return self._prepare_day(day, sub_range(progress, 0.6, 1.0))
+
+    def _prepare_day(self, day, progress: ProgressFn | None = None) -> PreparedDay:
+        cubes, irradiance = [], []
         for k, remainder in enumerate(day.remainders):
-            report(progress, 0.6 + 0.4 * k / len(day), f"cube map of {day.names[k]}")
-            cubes.append(probe_to_cube(remainder, "latlong", self.cube_size))
-        return PreparedDay(day, cubes)
+            report(progress, k / len(day), f"cube map and irradiance of {day.names[k]}")
+            cubes.append(probe_to_cube(remainder, "latlong", self.cube_size, finite="allow"))
+            _, exact, _ = diffuse_of(remainder, self.sh_window)
+            irradiance.append((exact, _sh_error(day.at(day.times[k]).irradiance_sh, exact)))
+        return PreparedDay(day, cubes, irradiance)
 
     def set_time_of_day(self, prepared: PreparedDay | object) -> list[str]:
         """Take a day of probes (a :class:`PreparedDay`, or a bare ``TimeOfDay`` whose remainders
         are converted now): each sun-free remainder is kept once with its sun, so each hour is
         only a blend weight, an SH blend and one moved sun.  Returns the remainders' names."""
         if not isinstance(prepared, PreparedDay):
-            prepared = PreparedDay(prepared, [probe_to_cube(r, "latlong", self.cube_size)
-                                              for r in prepared.remainders])  # fmt: skip
+            prepared = self._prepare_day(prepared)
         day = prepared.day
         if len(prepared.cubes) != len(day):
             raise InputError(f"time of day: {len(day)} probes but {len(prepared.cubes)} cubes")
@@ -547,8 +661,9 @@ class LightingSession:
         names = [f"{TIME_OF_DAY} {i}" for i in range(len(day))]
         for k, name in enumerate(names):
             sh = day.at(day.times[k]).irradiance_sh
-            self.add_probe(PreparedProbe(name, prepared.cubes[k], sh, sun=day.suns[k]), select=False, listed=False)
-            self._probes[name].split = False  # a remainder has nothing more to split off
+            exact, err = prepared.irradiance[k] if prepared.irradiance else (None, 0.0)
+            self.add_probe(PreparedProbe(name, prepared.cubes[k], sh, sun=day.suns[k], irradiance=exact, sh_error=err),
+                           select=False, listed=False)  # a remainder has nothing more to split off
         self._day, self._day_names = prepared, names
         self.version += 1
         return names
@@ -606,7 +721,7 @@ class LightingSession:
         found = []
         for n in self._sources_of(name):
             p = self._probes.get(n)
-            found.append(None if p is None or not p.sun_known() else (p.sun is not None or p.split is not False))
+            found.append(None if p is None or not p.sun_known() else p.light().sun is not None)
         return True if True in found else (None if None in found or not found else False)
 
     def sun_pending(self, name: str | None = None) -> list[str]:
@@ -631,8 +746,13 @@ class LightingSession:
         cube, sh, sun = split_probe_sun(image, layout, size or default_cube_size(image, layout), self.sh_window,
                                         **options)  # fmt: skip
         self.stats["sun_splits"] += 1
+        irradiance, sh_error = None, 0.0
+        if sun is not None:
+            report(progress, 0.8, "irradiance of the sun-free sky")
+            _, irradiance, _ = diffuse_of(probe_to_latlong(cube, "cube", finite="allow"), self.sh_window)
+            sh_error = _sh_error(sh, irradiance)
         report(progress, 1.0, "sun split off" if sun is not None else "no sun")
-        return PreparedSunSplit(name, cube, sh, sun, p.version)
+        return PreparedSunSplit(name, cube, sh, sun, p.version, irradiance, sh_error)
 
     def set_sun_split(self, prepared: PreparedSunSplit) -> bool:
         """Attach a sun split to its probe.  Returns whether the probe has a sun; a split of a
@@ -645,75 +765,82 @@ class LightingSession:
         else:
             env = Environment((p.name, p.version, "sun-free"), f"{p.name} (sun split off)",
                               _readonly(probe_to_cube(prepared.cube, "cube")))  # fmt: skip
-            p.split = (env, _check_sh(prepared.irradiance_sh, f"probe {p.name!r}"), prepared.sun)
+            sh = _check_sh(prepared.irradiance_sh, f"probe {p.name!r}")
+            irradiance, err = prepared.irradiance, prepared.sh_error
+            if irradiance is None:
+                _, irradiance, _ = diffuse_of(probe_to_latlong(env.cube, "cube", finite="allow"), None)
+                err = _sh_error(sh, irradiance)
+            irr = Environment((p.name, p.version, "sun-free E"), f"{p.name} (sun-free irradiance)",
+                              _readonly(irradiance))  # fmt: skip
+            p.split = _Light(env, sh, irr, float(err), prepared.sun)
         self.version += 1
         return prepared.sun is not None
-
-    def _lit(self, p: _Probe, shadows: bool):
-        """``(environment, sh, sun)`` a probe lights with: its sun-free split with sun shadows."""
-        if shadows and isinstance(p.split, tuple):
-            return p.split
-        return p.env, p.sh, p.sun
 
     # -- the frame -------------------------------------------------------------------------------------
     def resolve(self, sun_shadows: bool = False, *, wait_for_sun: bool = True) -> FrameLighting:
         """The lighting of the next frame.
 
-        With ``sun_shadows`` whole probes are lit by their sun-free remainder plus the sun as a
-        shadowed directional light; a probe whose sun was not looked for yet is split now
-        (``wait_for_sun``, the command line) or lit whole without shadows and listed in
-        :attr:`FrameLighting.pending_sun` (the GUI splits it in a worker).
+        A whole probe's sun is split off and lit as a directional light whether or not it casts
+        shadows (``sun_shadows`` only adds its visibility): the diffuse light of the sun-free
+        remainder is smooth, so its SH or interpolated irradiance cube is accurate.  A probe whose
+        sun was not looked for yet is split now (``wait_for_sun``, the command line) or lit whole
+        meanwhile and listed in :attr:`FrameLighting.pending_sun` (the GUI splits it in a worker).
+        The diffuse model is the SH where that is within :data:`SH_TOLERANCE` of exact, else the
+        exact irradiance cube (for every probe of a blend alike), or the user's diffuse probe.
         """
-        if sun_shadows:
-            pending = self.sun_pending()
-            if pending and wait_for_sun:
-                for n in pending:
-                    self.set_sun_split(self.prepare_sun_split(n))
-                pending = []
-        else:
+        pending = self.sun_pending()
+        if pending and wait_for_sun:
+            for n in pending:
+                self.set_sun_split(self.prepare_sun_split(n))
             pending = []
-        split = bool(sun_shadows) and not pending
         if self._mode == TIME_OF_DAY:
             state = self._day_state
-            a = self._probes[self._day_names[state.lower]]
-            b = self._probes[self._day_names[state.upper]]
+            la = self._probes[self._day_names[state.lower]].whole
+            lb = self._probes[self._day_names[state.upper]].whole
             w = float(state.weight)
-            env_a, env_b = a.env, b.env
-            if b is a or w == 0.0:
-                env_b, w = None, 0.0
-            elif w == 1.0:
-                env_a, env_b, w = b.env, None, 0.0
+            names = (self._day_names[state.lower], self._day_names[state.upper])
             sh, sun = _check_sh(state.irradiance_sh, "time of day"), state.sun
-            probes = (a.name,) if env_b is None and env_a is a.env else (
-                (b.name,) if env_b is None else (a.name, b.name))
         elif self._mode == BLEND:
             na, nb, w = self._blend
-            pa, pb = self._probes[na], self._probes[nb]
-            ea, sha, suna = self._lit(pa, split)
-            eb, shb, sunb = self._lit(pb, split)
-            if pb is pa or w == 0.0:
-                env_a, env_b, sh, sun, probes, w = ea, None, sha, suna, (na,), 0.0
-            elif w == 1.0:
-                env_a, env_b, sh, sun, probes, w = eb, None, shb, sunb, (nb,), 0.0
+            la, lb = self._probes[na].light(), self._probes[nb].light()
+            names = (na, nb)
+            sh, sun = None, None
+        else:
+            la = lb = self._probes[self._current].light()
+            names, w, sh, sun = (self._current,) * 2, 0.0, la.sh, la.sun
+        if lb is la or w == 0.0:
+            lb, w, names = None, 0.0, names[:1]
+        elif w == 1.0:
+            la, lb, w, names = lb, None, 0.0, names[1:]
+        if self._mode == BLEND:  # SH and the one sun of the blend (by linearity; the sun moved)
+            if lb is None:
+                sh, sun = la.sh, la.sun
             else:
                 from relightviewer.lighting.timeofday import interpolate_sun
 
-                env_a, env_b, probes = ea, eb, (na, nb)
-                sh = _readonly((1.0 - w) * sha.astype(np.float64) + w * shb.astype(np.float64))
-                sun = interpolate_sun(suna, sunb, w) if (suna is not None or sunb is not None) else None
+                sh = _readonly((1.0 - w) * la.sh.astype(np.float64) + w * lb.sh.astype(np.float64))
+                sun = interpolate_sun(la.sun, lb.sun, w) if (la.sun is not None or lb.sun is not None) else None
+        lights = (la,) if lb is None else (la, lb)
+        sh_error = max(x.sh_error for x in lights)
+        if any(x.given for x in lights):
+            model = "given"
         else:
-            p = self._probes[self._current]
-            env_a, sh, sun = self._lit(p, split)
-            env_b, w, probes = None, 0.0, (p.name,)
+            model = "sh9" if sh_error <= SH_TOLERANCE else "cube"
+        irr_a = irr_b = None
+        if model != "sh9":
+            irr_a, irr_b = la.irradiance, (lb.irradiance if lb is not None else None)
+        env_a, env_b = la.env, (lb.env if lb is not None else None)
         shadows = bool(sun_shadows and sun is not None)
-        key = (env_a.key, env_b.key if env_b is not None else None, w, sh.tobytes(), _sun_key(sun), shadows)
-        return FrameLighting(self.current, env_a, env_b, float(w), sh, sun, shadows, probes, tuple(pending), key)
+        key = (env_a.key, env_b.key if env_b is not None else None, w, sh.tobytes(), _sun_key(sun), shadows, model,
+               irr_a.key if irr_a is not None else None, irr_b.key if irr_b is not None else None)  # fmt: skip
+        return FrameLighting(self.current, env_a, env_b, float(w), sh, sun, shadows, tuple(names), tuple(pending),
+                             model, irr_a, irr_b, float(sh_error), key)  # fmt: skip
 
     def environments(self) -> list[Environment]:
         """Every environment the session holds (the renderer may keep these uploaded)."""
         out = []
         for p in self._probes.values():
-            out.append(p.env)
-            if isinstance(p.split, tuple):
-                out.append(p.split[0])
+            out += [p.whole.env, p.whole.irradiance]
+            if isinstance(p.split, _Light):
+                out += [p.split.env, p.split.irradiance]
         return out

@@ -71,6 +71,7 @@ __all__ = ["SceneRenderer", "ShaderCompileError", "SHADOW_POLYGON_OFFSET", "SHAD
 _UNIT_ENV, _UNIT_TEX0, _UNIT_TEX1, _UNIT_TEX2, _UNIT_HDR = 0, 1, 2, 3, 4
 _UNIT_GLOSSY = 5  # and 6
 _UNIT_ENV_B, _UNIT_SHADOW = 7, 8
+_UNIT_IRRADIANCE, _UNIT_IRRADIANCE_B = 9, 10
 
 #: Slope-scaled depth offset of the shadow depth pass (``glPolygonOffset(factor, units)``).
 SHADOW_POLYGON_OFFSET = (2.0, 4.0)
@@ -251,6 +252,7 @@ class SceneRenderer:
         ctx = self.ctx
         env_a = self.environments.get(lighting.environment)
         env_b = self.environments.get(lighting.environment_b) if lighting.environment_b is not None else None
+        irr = [self.environments.get(e) for e in (lighting.irradiance, lighting.irradiance_b) if e is not None]
         env_rot = yaw_matrix(settings.env_yaw)
         sun_world = None
         if lighting.sun is not None:
@@ -271,6 +273,8 @@ class SceneRenderer:
         env_a.cube.use(_UNIT_ENV)
         if env_b is not None:
             env_b.cube.use(_UNIT_ENV_B)
+        for unit, gpu in zip((_UNIT_IRRADIANCE, _UNIT_IRRADIANCE_B), irr):  # the diffuse cube(s), DIFFUSE_CUBE
+            gpu.cube.use(unit)
         names = (lighting.environment.name,) + ((lighting.environment_b.name,) if env_b is not None else ())
         self.last_lighting = {"probes": names, "weight": lighting.weight, "sun": lighting.sun is not None,
                               "shadows": shadows}  # fmt: skip
@@ -374,6 +378,7 @@ class SceneRenderer:
         eye = tuple(float(v) for v in camera.eye())
         rot = np.ascontiguousarray(env_rot.T).tobytes()
         sh = [tuple(float(v) for v in row) for row in lighting.irradiance_sh]
+        diffuse_cube = lighting.irradiance is not None
         if shadows:
             self._shadow_tex.use(_UNIT_SHADOW)
             shadow_matrix = OrbitCamera.gl_bytes(self._shadow_proj.texture_matrix)
@@ -385,7 +390,8 @@ class SceneRenderer:
                 material = default_material(settings.material_override)
             compare = settings.wall_mode == "compare" and part.texture_set is not None
             prog = self.model_program(material.type, settings.tonemap, compare, env_blend=blend, sun=sun,
-                                      shadows=shadows, single_tap=settings.shadow_softness == 0, flat=gp.flat)
+                                      shadows=shadows, single_tap=settings.shadow_softness == 0, flat=gp.flat,
+                                      diffuse_cube=diffuse_cube)  # fmt: skip
             u = self.programs.uniforms(prog)
             u.write("u_view_proj", vp)
             u.write("u_env_rot", rot)
@@ -402,6 +408,11 @@ class SceneRenderer:
             if blend:
                 u.set("u_env_b", _UNIT_ENV_B)
                 u.set("u_env_mix", float(lighting.weight))
+            if diffuse_cube:
+                u.set("u_irradiance", _UNIT_IRRADIANCE)
+                if blend:
+                    u.set("u_irradiance_b", _UNIT_IRRADIANCE_B)
+                    u.set("u_irradiance_mix", float(lighting.weight))
             if sun:
                 self._set_sun(u, lighting.sun, sun_world)
             if shadows:

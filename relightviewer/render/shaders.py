@@ -174,6 +174,7 @@ def model_defines(
     shadows: bool = False,
     single_tap: bool = False,
     flat: bool = False,
+    diffuse_cube: bool = False,
 ) -> dict[str, object]:
     """Defines of the ``model.glsl`` variant for a material type and tone mapper.
 
@@ -181,7 +182,8 @@ def model_defines(
     mixed on the GPU); ``sun``: ``SUN_LIGHT``; ``shadows``: ``SUN_SHADOWS`` and ``SUN_LIGHT``
     (shadows imply the sun); ``single_tap``: ``SHADOW_SINGLE_TAP`` (one 2×2 PCF tap; only with
     shadows, ignored without); ``flat``: ``SH_PER_VERTEX`` (SH irradiance per vertex, for
-    flat-shaded parts).  Bare macros map to ``None``.
+    flat-shaded parts); ``diffuse_cube``: ``DIFFUSE_CUBE`` (E(n) from an irradiance cube map, not
+    the SH).  Bare macros map to ``None``.
     """
     if material_type not in MATERIAL_TYPES:
         raise ValueError(f"unknown material type {material_type!r}; types: {', '.join(MATERIAL_TYPES)}")
@@ -198,6 +200,8 @@ def model_defines(
             defines["SHADOW_SINGLE_TAP"] = None
     if flat:
         defines["SH_PER_VERTEX"] = None
+    if diffuse_cube:
+        defines["DIFFUSE_CUBE"] = None
     return defines
 
 
@@ -213,7 +217,7 @@ def background_defines(tonemap: str, *, env_blend: bool = False, sun: bool = Fal
 
 
 #: Boolean options of :func:`model_defines`, in signature order.
-_MODEL_FLAGS = ("compare", "env_blend", "sun", "shadows", "single_tap", "flat")
+_MODEL_FLAGS = ("compare", "env_blend", "sun", "shadows", "single_tap", "flat", "diffuse_cube")
 
 
 def reachable_variants() -> list[tuple[str, dict[str, object]]]:

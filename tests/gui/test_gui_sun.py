@@ -193,7 +193,10 @@ def test_time_of_day_steps_convert_and_upload_nothing(result):
 
 def test_gpu_blend_is_the_blend_of_the_frames_without_uploads(result):
     assert result["blend_probe"] == "blend"
-    assert result["blend_lit"]["probes"] == ["noon", "overcast"] and result["blend_lit"]["weight"] == 0.5
+    # noon's sun is split off whenever it is known (shadows only decide its visibility): the blend
+    # cross-fades noon's sun-free remainder with overcast, and noon's sun is a light of its own
+    assert result["blend_lit"]["probes"] == ["noon (sun split off)", "overcast"]
+    assert result["blend_lit"]["weight"] == 0.5
     assert result["blend_linearity"] < 1e-5
     assert result["blend_uploads"] == 0 and result["blend_conversions"] == 0
     assert result["sun_blend"] is True  # noon's sun

@@ -47,6 +47,7 @@ def run(tmp_path_factory):
     f = str(d)
     steps = [
         {"wait": 3},
+        {"wait_jobs": 20},  # the sun split in a worker swaps the lighting: the readout and a.exr see one frame
         {"move": [480, 300]},
         {"wait": 2},
         {"grab_window": f"{f}/window.png"},

@@ -95,7 +95,8 @@ def test_sun_split_waits_or_runs_and_stale_splits_are_dropped():
     light = s.resolve(sun_shadows=True)  # the command line: split now
     assert light.shadows and light.sun is not None and light.environment.key[2] == "sun-free"
     assert s.sun_status("sunny") is True and s.stats["sun_splits"] == 2
-    assert s.resolve(sun_shadows=False).sun is None  # without shadows the whole probe lights
+    unshadowed = s.resolve(sun_shadows=False)  # the sun stays a directional light; shadows are visibility only
+    assert unshadowed.sun is light.sun and not unshadowed.shadows and unshadowed.environment is light.environment
     s.select("flat")
     assert s.resolve(sun_shadows=True).sun is None and s.sun_status("flat") is False
 
@@ -114,7 +115,7 @@ def test_time_of_day_steps_are_uniform_updates():
     s.set_hour(99.0)  # clamped to the day
     assert s.resolve().probes == ("time of day 1",)
     assert s.stats["probes_prepared"] == prepared  # nothing converted per step
-    assert len(s.environments()) == 3  # neutral + the two remainders, each held once
+    assert len(s.environments()) == 6  # neutral + the two remainders, each with its irradiance cube, held once
 
 
 def test_non_finite_probe_is_refused_with_one_scan(monkeypatch):
@@ -136,3 +137,34 @@ def test_non_finite_probe_is_refused_with_one_scan(monkeypatch):
 def test_frame_lighting_type():
     s = LightingSession()
     assert isinstance(s.resolve(), FrameLighting)
+
+
+def test_diffuse_model_is_sh_only_within_tolerance_of_exact():
+    from relightviewer.diffuse.exact import exact_irradiance_map
+    from relightviewer.lighting.session import SH_TOLERANCE
+
+    s = LightingSession()
+    s.set_probe("smooth", sky())
+    smooth = s.resolve()
+    assert smooth.diffuse_model == "sh9" and smooth.sh_error <= SH_TOLERANCE and smooth.irradiance is None
+    hard = sky()
+    hard[: hard.shape[0] // 2, : hard.shape[1] // 8] = 60.0  # a large bright window: no sun, not smooth
+    s.set_probe("window", hard)
+    light = s.resolve()
+    assert light.pending_sun == () and light.sun is None  # nothing compact to split off
+    assert light.diffuse_model == "cube" and light.sh_error > SH_TOLERANCE
+    exact = exact_irradiance_map(hard, "cube", light.irradiance.size)  # full-resolution reference
+    np.testing.assert_allclose(light.irradiance.cube, exact, rtol=5e-3)
+    s.set_blend("smooth", "window", 0.5)  # one model for both probes of a blend
+    blend = s.resolve()
+    assert blend.diffuse_model == "cube" and blend.irradiance is not None and blend.irradiance_b is not None
+
+
+def test_a_given_diffuse_probe_lights_as_it_is():
+    s = LightingSession()
+    given = np.full((6, 8, 8, 3), 2.0, np.float32)
+    given[2] = 5.0  # +Y brighter: not what the probe itself would give
+    s.set_probe("p", sky((0.3, 0.6, -0.7)), diffuse=given)
+    light = s.resolve(sun_shadows=True)
+    assert light.diffuse_model == "given" and light.sun is None and light.pending_sun == ()
+    np.testing.assert_array_equal(light.irradiance.cube, given)

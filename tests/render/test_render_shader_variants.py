@@ -106,9 +106,9 @@ def test_reachable_variants_are_every_combination_once():
     keys = [(name, tuple(sorted(d.items()))) for name, d in variants]
     assert len(keys) == len(set(keys))
     counts = Counter(name for name, _ in variants)
-    # model: material x tone mapper x compare x blend x {no sun, sun, shadows, single-tap shadows} x flat
+    # model: material x tone mapper x compare x blend x {no sun, sun, shadows, single-tap shadows} x flat x diffuse cube
     n_ops, n_mat = len(TONEMAPS), len(MATERIAL_TYPES)
-    assert counts == {"model.glsl": n_mat * n_ops * 2 * 2 * 4 * 2, "background.glsl": n_ops * 4,
+    assert counts == {"model.glsl": n_mat * n_ops * 2 * 2 * 4 * 2 * 2, "background.glsl": n_ops * 4,
                       "tonemap.glsl": n_ops, "copy.glsl": 1, "shadow_depth.glsl": 1, "imgui.glsl": 1}
     assert ("model.glsl", model_defines("glossy", "aces", compare=True, shadows=True, single_tap=True)) in variants
     assert {name for name, _ in variants} == {p.name for p in SHADERS.glob("*.glsl")}  # every program file

@@ -74,13 +74,16 @@ NORMALS = [(0, 1, 0), (1, 0.2, 0), (0.3, 0.5, 0.8), (-1, 0.1, 0.2), (0.3, 0, 1)]
 
 
 def test_unshadowed_plane_same_irradiance_with_sun_split_out(view, smooth_fn):
-    """Split (remainder SH + directional sun, shadow map on) vs exact irradiance of the full
-    probe: within 0.1 % (stated tolerance); the full probe's plain SH is the worse of the two."""
+    """Split (remainder's diffuse model + directional sun) vs exact irradiance of the full probe:
+    within 0.1 % (stated tolerance) with shadows on and off alike (the sun is split off either
+    way); the full probe's plain SH, the viewer's diffuse light before issue 12, is worse."""
+    from relightviewer.diffuse.sh import sh_evaluate, sh_irradiance_coeffs, sh_project
+
     probe = _sunny_probe(smooth_fn)
     sun = detect_sun(probe)
     assert sun is not None and sun.power_fraction > 0.5
     view.lighting.set_probe("sunny", probe)
-    errors_split, errors_sh = [], []
+    errors_split, errors_unshadowed, errors_sh = [], [], []
     for normal in NORMALS:
         n = np.asarray(normal, np.float64)
         n /= np.linalg.norm(n)
@@ -97,8 +100,11 @@ def test_unshadowed_plane_same_irradiance_with_sun_split_out(view, smooth_fn):
         # the split frame is uniform (no acne: the plane does not shadow itself)
         assert np.ptp(got[True], axis=0).max() <= 1e-4 * got[True].max()
         errors_split.append(np.abs(got[True].mean(0) / expected - 1).max())
-        errors_sh.append(np.abs(got[False].mean(0) / expected - 1).max())
+        errors_unshadowed.append(np.abs(got[False].mean(0) / expected - 1).max())
+        whole_sh = np.maximum(sh_evaluate(sh_irradiance_coeffs(sh_project(probe, 2)), n), 0.0)
+        errors_sh.append(np.abs(np.asarray(ALBEDO) * whole_sh / np.pi / expected - 1).max())
     assert max(errors_split) < 1e-3, errors_split  # measured ≤ 0.03 %
+    assert max(errors_unshadowed) < 1e-3, errors_unshadowed
     assert max(errors_sh) > 3 * max(errors_split), (errors_sh, errors_split)
 
 
@@ -174,8 +180,11 @@ def test_shadows_off_is_the_previous_frame(view, smooth_fn, smooth_probe):
     view.render(cam, RenderSettings(), 40, 40)
     before = view.read_hdr()
     programs_before = view.renderer.compiled_defines
+    assert view.last_lighting["sun"]  # the sun is a directional light with shadows off too
     view.render(cam, RenderSettings(sun_shadows=True), 40, 40)
-    assert not np.array_equal(view.read_hdr(), before)
+    # shadows only add visibility: the glass casts none, so nothing changes
+    np.testing.assert_array_equal(view.read_hdr(), before)
+    assert view.last_lighting["shadows"]
     view.render(cam, RenderSettings(sun_shadows=False), 40, 40)
     np.testing.assert_array_equal(view.read_hdr(), before)
     # a probe without a sun: shadows on changes nothing, and no sun variant is compiled for it
@@ -187,7 +196,7 @@ def test_shadows_off_is_the_previous_frame(view, smooth_fn, smooth_probe):
     np.testing.assert_array_equal(view.read_hdr(), plain)
     assert len(view.renderer.compiled_defines) == n_programs
     assert view.last_lighting["sun"] is False
-    assert all("SUN_LIGHT" not in dict(d) for f, d in programs_before)
+    assert any("SUN_LIGHT" in dict(d) for f, d in programs_before)
 
 
 def test_shadow_map_is_kept_until_the_sun_moves(view, smooth_fn):
@@ -257,7 +266,7 @@ def test_large_probe_is_split_from_its_cube(view, smooth_fn, monkeypatch):
 def test_default_scene_building_shades_the_ground(view):
     """The default scene in the early-morning sky: ground the building hides from the sun gets
     the sky's share only (< 70 % of the unshadowed frame there), open ground keeps the frame
-    without shadows to within the whole probe's SH error (measured 3–5.5 %)."""
+    without shadows (the sun is the same directional light either way)."""
     from relightviewer.scene import default_scene
 
     scene = default_scene()
@@ -280,17 +289,20 @@ def test_default_scene_building_shades_the_ground(view):
     lit = shadowed + np.array([0.0, 0.0, 18.0])
     ratio_shadow = on[_project(cam, shadowed, w, h)] / off[_project(cam, shadowed, w, h)]
     ratio_lit = on[_project(cam, lit, w, h)] / off[_project(cam, lit, w, h)]
-    # the same ground pixel, so its texture cancels: on / off = (E_rem + [lit] s_y E_sun) / E_full
+    # the same ground pixel, so its texture cancels: on / off = (E_rem + [lit] s_y E_sun) / (E_rem + s_y E_sun)
     from relightviewer.diffuse.sh import sh_evaluate
 
     up = np.array([0.0, 1.0, 0.0])
-    e_full = np.maximum(sh_evaluate(view.lighting.cpu_probe("early morning").irradiance_sh, up), 0.0)
-    e_rem = np.maximum(sh_evaluate(view.frame.irradiance_sh, up), 0.0)
+    frame = view.frame
+    if frame.irradiance is not None:  # the exact irradiance cube: +Y face, its centre (bilinear)
+        c = frame.irradiance.size // 2
+        e_rem = frame.irradiance.cube[2, c - 1:c + 1, c - 1:c + 1].reshape(-1, 3).mean(axis=0).astype(np.float64)
+    else:
+        e_rem = np.maximum(sh_evaluate(frame.irradiance_sh, up), 0.0)
     e_sun = s[1] * np.asarray(sun.irradiance)
-    np.testing.assert_allclose(ratio_shadow, e_rem / e_full, rtol=1e-2)
-    np.testing.assert_allclose(ratio_lit, (e_rem + e_sun) / e_full, rtol=1e-2)
+    np.testing.assert_allclose(ratio_shadow, e_rem / (e_rem + e_sun), rtol=1e-2)
+    np.testing.assert_allclose(ratio_lit, 1.0, atol=1e-3)
     assert (ratio_shadow < 0.7).all(), ratio_shadow
-    np.testing.assert_allclose(ratio_lit, 1.0, atol=0.08)  # split vs whole-probe SH: a few %
 
 
 def test_glass_casts_no_shadow_until_it_is_made_opaque(view, smooth_fn):
