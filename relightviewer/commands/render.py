@@ -13,7 +13,8 @@ with the thesis's equation  LDR = clamp(255 * (H * 2^exposure)^(1/gamma), 0, 255
 tone mapper).  --hdr-out writes the linear frame before tone mapping (float32 EXR or .hdr).
 
 Without --model the default scene is used (assets/default_scene/, or a procedural building while
-`relightviewer assets build` has not run); --scene loads another scene.json folder.  A probe in
+`relightviewer assets build` has not run); --scene loads another scene.json folder.  A --model
+without --probe is lit by the default scene's sky.  A probe in
 any layout (lat-long, cube strip/cross, angular map, mirror ball) replaces the scene's probes;
 its diffuse lighting is computed on the fly unless --diffuse gives a precomputed one.
 
@@ -22,9 +23,11 @@ Reinhard's key value (the log-average luminance, brightest 1 % and black pixels 
 mapped to 0.18 — a mid-grey card); the chosen value is printed.  --exposure E fixes it
 (--exposure 0 is the frame as it is, the behaviour before automatic exposure).
 
---sun-shadows lights with the probe's detected sun as a directional light with a shadow map
-(the sun is taken out of the probe's diffuse lighting and drawn back in the sky); a probe
-without a detectable sun renders as without the option, and the progress line says so.
+Lighting: a probe's sun, where one is detected, is split off and lit as a directional light
+(drawn back into the sky); --sun-shadows adds its shadow map.  The diffuse light of the rest is
+order-2 spherical harmonics (SH9) where they are within 2 % (p90) of the exact irradiance, else
+the exact irradiance cube map sampled per pixel; a --diffuse probe is used as it is.  -v prints
+which, and the SH error against exact.
 
 examples:
   relightviewer render -o shot.png
@@ -104,6 +107,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="light with the probe's detected sun as a shadowed directional light")
     parser.add_argument("--no-background", action="store_true", help="black background instead of the probe")
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress output")
+    parser.add_argument("-v", "--verbose", action="store_true",
+                        help="also print how the frame was lit: the sun light, the diffuse model (SH9, exact "
+                        "irradiance cube or the given diffuse probe) and its error against exact irradiance")
 
 
 def run(args) -> int:
@@ -149,6 +155,17 @@ def run(args) -> int:
         scene = load_scene(args.scene)
     else:
         scene = default_scene()
+    sky_note = None
+    if args.probe is None and not scene.probes:
+        # a model without a probe is lit by the default scene's sky, as the viewer does
+        sky = default_scene()
+        if not sky.probes:
+            raise InputError(f"{args.model or args.scene}: the scene has no probe; give one with --probe")
+        scene.probes = list(sky.probes)
+        if args.probe_name is None:
+            settings = settings.copy(probe=sky.default_probe or sky.probes[0].name)
+        sky_note = f"lit by the default scene's sky ({settings.probe or args.probe_name}; give another with --probe)"
+
     if args.probe_name is not None:
         if args.probe is not None:
             raise InputError("give either --probe or --probe-name, not both")
@@ -156,9 +173,6 @@ def run(args) -> int:
             known = ", ".join(scene.probe_names()) or "none"
             raise InputError(f"the scene has no probe named {args.probe_name!r} (it has: {known})")
         settings = settings.copy(probe=args.probe_name)
-    if args.probe is None and not scene.probes:
-        raise InputError(f"{args.model or args.scene}: the scene has no probe; give one with --probe")
-
     probe_options = {}
     if args.probe_layout:
         probe_options["layout"] = args.probe_layout
@@ -179,13 +193,15 @@ def run(args) -> int:
     write_image(args.output, ldr)
     if args.hdr_out is not None:
         write_image(args.hdr_out, hdr)
-    notes = []
+    notes = [sky_note] if sky_note else []
     if args.exposure is None:
         notes.append(f"auto exposure {details['exposure']:+.2f} stops (key value {KEY_VALUE})")
     if args.sun_shadows and not details["lighting"].get("shadows", False):
         notes.append("no sun detected in the probe: rendered without sun shadows")
     progress(1.0, f"wrote {args.output}" + (f" and {args.hdr_out}" if args.hdr_out else "")
              + "".join(f"; {n}" for n in notes))
+    if args.verbose:
+        print(f"lighting: {details['lighting']['description']}")
     return 0
 
 

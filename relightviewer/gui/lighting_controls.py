@@ -64,6 +64,14 @@ class LightingControls:
         """The probe switch's entries (the session's probe names)."""
         return self.session.probe_names()
 
+    def model_lines(self) -> tuple[str, str]:
+        """What lit the last frame: a short line for the panel and the full one for its tooltip
+        (:meth:`~relightviewer.lighting.session.FrameLighting.summary` / ``describe``)."""
+        frame = self.session.last_frame
+        if frame is None:
+            return "", ""
+        return frame.summary(), frame.describe()
+
     def sync(self) -> None:
         """Show the session's current lighting in the probe switch."""
         self.app.settings.probe = self.session.current

@@ -21,7 +21,7 @@ from relightviewer.gui.widgets import record as _record
 if TYPE_CHECKING:
     from relightviewer.gui.state import AppState
 
-__all__ = ["draw_probe_switch", "draw_sun_shadows", "draw_lighting_mix"]
+__all__ = ["draw_probe_switch", "draw_sun_shadows", "draw_diffuse_model", "draw_lighting_mix"]
 
 
 def draw_probe_switch(state: AppState) -> None:
@@ -55,6 +55,16 @@ def draw_sun_shadows(state: AppState) -> None:
                                "(its energy taken out of the probe, counted once)")  # fmt: skip
     if changed:
         _guard(state, state.lighting.set_sun_shadows, value)
+    draw_diffuse_model(state)
+
+
+def draw_diffuse_model(state: AppState) -> None:
+    """One dim line, always drawn (the controls below never move): how the last frame's diffuse
+    light was modelled and its error against exact irradiance; the full sentence as tooltip."""
+    short, full = state.lighting.model_lines()
+    imgui.text_colored(_DIM, f"light: {short}" if short else " ")
+    if full:
+        imgui.set_item_tooltip(full)
 
 
 def draw_lighting_mix(state: AppState) -> None:

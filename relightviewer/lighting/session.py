@@ -186,6 +186,40 @@ class FrameLighting:
     sh_error: float = 0.0
     key: tuple = field(default=(), repr=False)
 
+    def summary(self) -> str:
+        """A short line for the panel (``"sun + SH9, 0.8 % off exact"``,
+        ``"sun + exact irradiance cube (SH9 9.1 % off)"``, ``"given diffuse probe"``)."""
+        sun = "sun + " if self.sun is not None else ""
+        if self.diffuse_model == "given":
+            return f"{sun}given diffuse probe"
+        if self.diffuse_model == "cube":
+            return f"{sun}exact irradiance cube (SH9 {100 * self.sh_error:.1f} % off)"
+        return f"{sun}SH9, {100 * self.sh_error:.1f} % off exact"
+
+    def describe(self) -> str:
+        """One line for ``render -v`` and the lighting panel: the sun light, the diffuse model and
+        what it costs against the exact irradiance (e.g. ``"sun split off (elevation 42.0°, 31 % of
+        the power); diffuse: exact irradiance cube 16² (SH9 would be 66 % off, p90)"``)."""
+        parts = []
+        if self.sun is not None:
+            d = np.asarray(self.sun.direction, dtype=np.float64)
+            elevation = math.degrees(math.asin(max(-1.0, min(1.0, float(d[1])))))
+            sun = f"sun split off (elevation {elevation:.1f}°, {100 * float(self.sun.power_fraction):.0f} % of the power"
+            parts.append(sun + (", shadowed)" if self.shadows else ", no shadows)"))
+        elif self.pending_sun:
+            parts.append("sun not looked for yet (lit whole)")
+        else:
+            parts.append("no sun")
+        if self.diffuse_model == "given":
+            diffuse = "the given diffuse probe, as it is"
+        elif self.diffuse_model == "cube":
+            size = self.irradiance.size if self.irradiance is not None else IRRADIANCE_CUBE_SIZE
+            diffuse = (f"exact irradiance cube {size}² (SH9 would be {100 * self.sh_error:.1f} % off, p90; "
+                       f"tolerance {100 * SH_TOLERANCE:.0f} %)")
+        else:
+            diffuse = f"SH9 ({100 * self.sh_error:.1f} % off the exact irradiance, p90)"
+        return f"{'; '.join(parts)}; diffuse: {diffuse}"
+
 
 @dataclass
 class PreparedProbe:
@@ -362,6 +396,8 @@ class LightingSession:
         self.version = 0
         #: CPU work done (benchmarks, tests): probe conversions and sun splits
         self.stats = {"probes_prepared": 0, "sun_splits": 0}
+        #: the last :meth:`resolve` result (the panel's "what lights the frame" line)
+        self.last_frame: FrameLighting | None = None
         grey = np.full((6, 4, 4, 3), 0.5, np.float32)
         self.add_probe(PreparedProbe(NEUTRAL, grey, probe_irradiance_sh(grey, "cube", None),
                                      irradiance=np.full((6, 4, 4, 3), 0.5 * math.pi, np.float32)),
@@ -833,8 +869,9 @@ class LightingSession:
         shadows = bool(sun_shadows and sun is not None)
         key = (env_a.key, env_b.key if env_b is not None else None, w, sh.tobytes(), _sun_key(sun), shadows, model,
                irr_a.key if irr_a is not None else None, irr_b.key if irr_b is not None else None)  # fmt: skip
-        return FrameLighting(self.current, env_a, env_b, float(w), sh, sun, shadows, tuple(names), tuple(pending),
-                             model, irr_a, irr_b, float(sh_error), key)  # fmt: skip
+        self.last_frame = FrameLighting(self.current, env_a, env_b, float(w), sh, sun, shadows, tuple(names),
+                                        tuple(pending), model, irr_a, irr_b, float(sh_error), key)  # fmt: skip
+        return self.last_frame
 
     def environments(self) -> list[Environment]:
         """Every environment the session holds (the renderer may keep these uploaded)."""

@@ -277,7 +277,8 @@ class SceneRenderer:
             gpu.cube.use(unit)
         names = (lighting.environment.name,) + ((lighting.environment_b.name,) if env_b is not None else ())
         self.last_lighting = {"probes": names, "weight": lighting.weight, "sun": lighting.sun is not None,
-                              "shadows": shadows}  # fmt: skip
+                              "shadows": shadows, "diffuse_model": lighting.diffuse_model,
+                              "sh_error": lighting.sh_error, "description": lighting.describe()}  # fmt: skip
         aspect = width / height
         if settings.show_model and self._parts:
             self._draw_parts(camera, settings, env_rot, lighting, env_a, env_b, aspect, sun_world, shadows)

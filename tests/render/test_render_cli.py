@@ -120,3 +120,37 @@ def test_render_sun_shadows_without_a_sun_says_so(tmp_path, capsys, gl_ctx):
                "--exposure", "0"])
     assert rc == 0
     assert "no sun detected in the probe" in capsys.readouterr().err
+
+
+def test_render_verbose_names_the_diffuse_model_and_its_error(tmp_path, capsys, gl_ctx):
+    grey = tmp_path / "grey.exr"
+    write_image(grey, np.full((32, 64, 3), 0.5, np.float32))
+    softbox = tmp_path / "softbox.exr"  # a bright rectangle on a dark studio: SH9 cannot hold it
+    img = np.full((32, 64, 3), 0.05, np.float32)
+    img[5:10, 15:25] = 20.0
+    write_image(softbox, img)
+    lines = {}
+    for probe in (grey, softbox):
+        rc = main(["render", "-q", "-v", "-o", str(tmp_path / "x.png"), "--probe", str(probe), "--size", "16x16"])
+        assert rc == 0
+        lines[probe.stem] = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("lighting:")]
+    assert len(lines["grey"]) == 1 and "diffuse: SH9 (0.0 % off the exact irradiance" in lines["grey"][0]
+    assert "no sun" in lines["grey"][0]
+    assert len(lines["softbox"]) == 1 and "diffuse: exact irradiance cube 16²" in lines["softbox"][0]
+    rc = main(["render", "-q", "-o", str(tmp_path / "x.png"), "--probe", str(grey), "--size", "16x16"])
+    assert rc == 0 and "lighting:" not in capsys.readouterr().out  # only with -v
+
+
+def test_render_model_without_a_probe_is_lit_by_the_default_sky(tmp_path, capsys, gl_ctx):
+    model = tmp_path / "box.obj"
+    model.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3\nf 1 3 4\n")
+    rc = main(["render", "-o", str(tmp_path / "a.png"), "--hdr-out", str(tmp_path / "a.exr"), "--model", str(model),
+               "--size", "32x24", "--exposure", "0", "--camera", "0,0"])
+    assert rc == 0
+    err = capsys.readouterr().err
+    assert "lit by the default scene's sky (noon" in err
+    rc = main(["render", "-q", "-o", str(tmp_path / "b.png"), "--hdr-out", str(tmp_path / "b.exr"), "--model",
+               str(model), "--size", "32x24", "--exposure", "0", "--camera", "0,0", "--probe-name", "noon"])
+    assert rc == 0
+    a, b = read_image(tmp_path / "a.exr"), read_image(tmp_path / "b.exr")
+    assert a.max() > 0.01 and np.array_equal(a, b)  # the default sky is the default scene's noon probe

@@ -1,0 +1,40 @@
+"""The panel's "light:" line: what lit the last frame and what SH would have cost (issue 12)."""
+
+from __future__ import annotations
+
+import numpy as np
+from fakes import FakeBackend, finish, settle
+
+from relightviewer.gui.state import AppState
+from relightviewer.imageio import write_image
+from relightviewer.render.camera import OrbitCamera
+
+
+def _frame(state: AppState):
+    """A frame, then the sun look-up it asked for (a worker), then the frame with its result."""
+    state.backend.render(state.camera, state.settings, 8, 8, None)
+    state.poll()
+    settle(state)
+    return state.backend.render(state.camera, state.settings, 8, 8, None)
+
+
+def test_the_line_follows_the_probe_it_describes(tmp_path):
+    state = AppState(FakeBackend(), camera=OrbitCamera(azimuth=10.0, elevation=5.0, distance=20.0))
+    assert state.lighting.model_lines() == ("", "")  # nothing drawn yet: nothing claimed
+    grey = tmp_path / "grey.exr"
+    write_image(grey, np.full((16, 32, 3), 0.5, np.float32))
+    studio = tmp_path / "studio.exr"  # one softbox on a dark studio: SH9 cannot hold it
+    img = np.full((16, 32, 3), 0.05, np.float32)
+    img[3:6, 8:13] = 20.0
+    write_image(studio, img)
+    state.open_probe(grey)
+    finish(state)
+    _frame(state)
+    short, full = state.lighting.model_lines()
+    assert short == "SH9, 0.0 % off exact" and "no sun" in full
+    state.open_probe(studio)
+    finish(state)
+    frame = _frame(state)
+    short, full = state.lighting.model_lines()
+    assert frame.diffuse_model == "cube" and short.startswith("exact irradiance cube (SH9 ")
+    assert f"{100 * frame.sh_error:.1f} % off" in short and "exact irradiance cube 16²" in full
