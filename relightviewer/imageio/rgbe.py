@@ -278,8 +278,61 @@ def read_rgbe(path, apply_exposure: bool = True) -> tuple[np.ndarray, dict]:
     return decode_rgbe_bytes(data, str(path), apply_exposure=apply_exposure)
 
 
+def _rle_planes(planes: np.ndarray, line_head: bytes) -> bytes:
+    """RLE scanlines of ``planes`` ``(H, 4, W) uint8``, the whole image at once: each line's
+    4-byte head, then its four planes as packets (a repeat packet for each run of ≥ 4 equal bytes,
+    split at 127; literal packets of ≤ 128 bytes between them)."""
+    h, nc, w = planes.shape
+    flat = planes.reshape(-1)
+    n = flat.size
+    eq = np.zeros(n, dtype=bool)  # eq[i]: byte i repeats byte i − 1 in the same plane
+    np.equal(flat[1:], flat[:-1], out=eq[1:])
+    eq[::w] = False
+    # byte i is in a run of >= 4 iff a window of 4 equal bytes covers it
+    win = np.zeros(n, dtype=bool)  # win[i]: bytes i..i+3 are equal (one plane)
+    win[: n - 3] = eq[1 : n - 2] & eq[2 : n - 1] & eq[3:]
+    run = win.copy()
+    run[1:] |= win[:-1]
+    run[2:] |= win[:-2]
+    run[3:] |= win[:-3]
+    # segments: a run of equal bytes, or a stretch of literals, never crossing a plane
+    head = np.ones(n, dtype=bool)
+    head[1:] = (run[1:] != run[:-1]) | (run[1:] & ~eq[1:])
+    head[::w] = True
+    seg_start = np.flatnonzero(head)
+    seg_len = np.diff(np.append(seg_start, n))
+    seg_run = run[seg_start]
+    cap = np.where(seg_run, 127, 128)
+    npk = -(-seg_len // cap)
+    pk_seg = np.repeat(np.arange(seg_start.size), npk)
+    k_in = np.arange(pk_seg.size) - (np.cumsum(npk) - npk)[pk_seg]
+    pk_cap = cap[pk_seg]
+    pk_start = seg_start[pk_seg] + k_in * pk_cap
+    pk_len = np.minimum(pk_cap, seg_len[pk_seg] - k_in * pk_cap)
+    pk_run = seg_run[pk_seg]
+    size = np.where(pk_run, 2, 1 + pk_len)
+    line = pk_start // (nc * w)
+    off = np.cumsum(size) - size + 4 * (line + 1)  # 4 head bytes before each scanline
+    total = int(size.sum()) + 4 * h
+    out = np.empty(total, dtype=np.uint8)
+    literal = np.ones(total, dtype=bool)
+    line_sizes = np.bincount(line, size, minlength=h).astype(np.int64) + 4
+    line_off = (np.cumsum(line_sizes) - line_sizes)[:, None] + np.arange(4)
+    out[line_off] = np.frombuffer(line_head, dtype=np.uint8)
+    literal[line_off] = False
+    out[off] = np.where(pk_run, 128 + pk_len, pk_len).astype(np.uint8)
+    literal[off] = False
+    r_off = off[pk_run] + 1
+    out[r_off] = flat[pk_start[pk_run]]
+    literal[r_off] = False
+    out[literal] = flat[~run]  # literal bytes keep their order
+    return out.tobytes()
+
+
 def _rle_plane(values: np.ndarray, out: bytearray) -> None:
-    """Append the packets of one byte plane (1-D uint8) to ``out``: repeats for runs ≥ 4."""
+    """Append the packets of one byte plane (1-D uint8) to ``out``: repeats for runs ≥ 4.
+
+    The plane-by-plane reference of :func:`_rle_planes` (byte-identical; tests/hdr compares them)."""
     n = values.size
     change = np.flatnonzero(np.diff(values)) + 1
     run_starts = np.concatenate(([0], change))
@@ -324,10 +377,7 @@ def encode_rgbe_bytes(image: np.ndarray, exposure: float | None = None, rle: boo
         return bytes(out)
     line_head = bytes((2, 2, w >> 8, w & 0xFF))
     planes = np.ascontiguousarray(pix.transpose(0, 2, 1))  # (H, 4, W)
-    for y in range(h):
-        out += line_head
-        for c in range(4):
-            _rle_plane(planes[y, c], out)
+    out += _rle_planes(planes, line_head)
     return bytes(out)
 
 
