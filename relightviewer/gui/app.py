@@ -8,7 +8,9 @@ own targets, so the PNG shows the tone-mapped view without the panel and the EXR
 linear HDR frame.
 
 Input mapping: left-drag orbits, right- or middle-drag pans, the wheel zooms (all only when
-the pointer is not over the panel), R resets the camera, F12 takes a screenshot, Ctrl+Q quits.
+the pointer is not over the panel), R resets the camera, F12 takes a screenshot, Esc closes the
+open dialog (and nothing else: moderngl-window's close-on-Esc is switched off), Ctrl+Q quits —
+asking first when the scene has unsaved changes (:meth:`AppState.ask_quit`).
 
 A hidden test hook, ``relightviewer view --script FILE``, plays a JSON list of steps
 (:class:`ScriptDriver`) through the same event handlers a real window calls, so the window
@@ -104,6 +106,8 @@ class ViewerApp(mglw.WindowConfig):
         for action, path in (("open_model", opts.model), ("open_texture", opts.texture),
                              ("open_probe", opts.probe)):  # fmt: skip
             if path is not None:
+                if action == "open_probe":
+                    self.state.startup_probes.add(Path(path).stem)
                 try:
                     previous = getattr(self.state, action)(path, after=previous)
                 except RelightError as exc:
@@ -185,7 +189,9 @@ class ViewerApp(mglw.WindowConfig):
         this frame — 3D view and panel — and quit."""
         if self.grab_window_to is not None or self.state.quit_requested:
             return
-        waiting = bool(self.state.loading_jobs()) or self.state.auto_exposure_pending
+        # every started job, the sun look-ups included: a picture with "30 % looking for the sun"
+        # and a greyed sun-shadows checkbox is not what the viewer shows a moment later
+        waiting = bool(self.state.jobs) or self.state.auto_exposure_pending
         if waiting and time.monotonic() > self._snapshot_deadline:
             print(f"relightviewer view: still loading after {self.options.snapshot_timeout:.0f} s; "
                   "saving what is shown", file=sys.stderr)  # fmt: skip
@@ -364,7 +370,17 @@ class ViewerApp(mglw.WindowConfig):
         io.add_key_event(imgui.Key.mod_alt, bool(modifiers.alt))
         if key in self._key_map:
             io.add_key_event(self._key_map[key], down)
-        if not down or io.want_capture_keyboard:
+        if not down:
+            return
+        # Esc and Ctrl+Q act even while a dialog's text field has the keyboard
+        if key == keys.ESCAPE:
+            if self.state.dialog is not None:
+                self.state.close_dialog()
+            return  # never quits
+        if key == keys.Q and modifiers.ctrl:
+            self.state.ask_quit()
+            return
+        if io.want_capture_keyboard:
             return
         if key == keys.R and not modifiers.ctrl:
             self.state.reset_camera()
@@ -373,10 +389,6 @@ class ViewerApp(mglw.WindowConfig):
                 self.state.screenshots.request()
             except RelightError as exc:
                 self.state.error(str(exc))
-        elif key == keys.Q and modifiers.ctrl:
-            self.state.request_quit()
-        elif key == keys.ESCAPE and self.state.dialog is not None:
-            self.state.close_dialog()
 
 
 class ScriptDriver:
@@ -385,6 +397,8 @@ class ScriptDriver:
     The script is JSON: ``{"timeout": seconds, "steps": [...]}`` (or just the list).  Steps:
 
     - ``{"wait": N}``: N frames; ``{"wait_jobs": seconds}``: until background jobs finished;
+      ``{"wait_file": path}``: until that file exists (an outside driver, e.g. xdotool sending real
+      key events, says it is done) — the script's timeout still applies;
     - ``{"move": [x, y]}``: pointer to window pixel (x, y), top-left origin;
     - ``{"drag": {"button": "left", "from": [x, y], "to": [x, y], "steps": 8}}``: press, move in
       steps (one event per frame), release — the camera sees it as a user's drag;
@@ -392,7 +406,7 @@ class ScriptDriver:
       its width (and ``fy`` of its height, default the middle; the panels record control
       rectangles in ``state.ui_rects``, e.g. ``rectify_canvas`` for the corner picker's image);
     - ``{"scroll": {"at": [x, y], "steps": 2}}``; ``{"key": "R"}``; ``{"drop": [paths]}`` (files
-      dropped on the window);
+      dropped on the window); ``{"key": "ctrl+q"}`` with modifiers;
     - ``{"call": ["set_exposure", 2.0]}``: call an :class:`AppState` method directly;
     - ``{"screenshot": {"png": path, "exr": bool}}``: like the screenshot button;
     - ``{"grab_window": path}``: PNG of the whole window (3D view and panel) after this frame;
@@ -407,6 +421,7 @@ class ScriptDriver:
         self.deadline = time.monotonic() + float(timeout)
         self._wait_frames = 0
         self._wait_jobs_until: float | None = None
+        self._wait_file: Path | None = None
 
     @classmethod
     def load(cls, path: Path, app: ViewerApp) -> ScriptDriver:
@@ -431,6 +446,10 @@ class ScriptDriver:
         if self._wait_frames > 0:
             self._wait_frames -= 1
             return
+        if self._wait_file is not None:
+            if not self._wait_file.exists():
+                return
+            self._wait_file = None
         if self._wait_jobs_until is not None:
             if app.state.jobs and time.monotonic() < self._wait_jobs_until:
                 return
@@ -471,6 +490,8 @@ class ScriptDriver:
             self._wait_frames = int(step["wait"])
         elif "wait_jobs" in step:
             self._wait_jobs_until = time.monotonic() + float(step["wait_jobs"])
+        elif "wait_file" in step:
+            self._wait_file = Path(step["wait_file"])
         elif "move" in step:
             x, y = step["move"]
             app.on_mouse_position_event(x, y, 0, 0)
@@ -499,10 +520,12 @@ class ScriptDriver:
             self.pending.append(lambda: app.on_mouse_scroll_event(0.0, float(s.get("steps", 1))))
         elif "key" in step:
             keys = app.wnd.keys
-            key = getattr(keys, str(step["key"]).upper(), _UNDEFINED)
+            *held, name = str(step["key"]).split("+")
+            key = getattr(keys, name.upper(), _UNDEFINED)
             if key == _UNDEFINED:
                 raise RuntimeError(f"script: key {step['key']!r} has no code in a {app.options.window} window")
-            mods = type("Mods", (), {"ctrl": False, "shift": False, "alt": False})()
+            held = {m.lower() for m in held}
+            mods = type("Mods", (), {m: m in held for m in ("ctrl", "shift", "alt")})()
             app.on_key_event(key, keys.ACTION_PRESS, mods)
             self.pending.append(lambda: app.on_key_event(key, keys.ACTION_RELEASE, mods))
         elif "call" in step:
@@ -521,6 +544,7 @@ class ScriptDriver:
             report["frames"] = app.frames
             report["frame_ms_median"] = 1000 * float(np.median(app.frame_times)) if app.frame_times else None
             report["imgui"] = dict(app.imgui.stats)
+            report["ui_rects"] = {k: list(v) for k, v in state.ui_rects.items()}
             Path(step["report"]).write_text(json.dumps(report, indent=1, default=str), encoding="utf-8")
         elif step.get("quit"):
             state.request_quit()
@@ -549,6 +573,7 @@ def run_viewer(options: ViewerOptions) -> int:
             # importing pyglet's window module already connects to the display
             window_cls = mglw.get_local_window_cls(options.window)
             window = window_cls(**kwargs)
+        window.exit_key = None  # Esc closes a dialog, never the app (Ctrl+Q quits, asking first)
     except Exception as exc:  # pyglet/glfw raise their own types for "no display", "no GL 3.3"
         if options.window == "headless":
             what = "no display, and " if options.snapshot is not None else ""

@@ -62,12 +62,12 @@ def draw_menu_bar(state: AppState) -> None:
         imgui.set_item_tooltip("scene.json folder with the per-part materials, textures and probes")
         imgui.separator()
         if imgui.menu_item("Screenshot", "F12", False)[0]:
-            _guard(state, state.request_screenshot)
+            _guard(state, state.screenshots.request)
         if imgui.menu_item("Screenshot as...", "", False)[0]:
             state.open_dialog("screenshot")
         imgui.separator()
-        if imgui.menu_item("Quit", "Esc", False)[0]:
-            state.request_quit()
+        if imgui.menu_item("Quit", "Ctrl+Q", False)[0]:
+            state.ask_quit()
         imgui.end_menu()
     if imgui.begin_menu("Tools"):
         availability = state.tools.availability()
@@ -94,6 +94,10 @@ def draw_panel(state: AppState) -> None:
     top = viewport.pos.y + imgui.get_frame_height()  # below the main menu bar
     imgui.set_next_window_pos(imgui.ImVec2(viewport.pos.x + 8, top + 8), imgui.Cond_.first_use_ever)
     imgui.set_next_window_size(imgui.ImVec2(PANEL_WIDTH, 0), imgui.Cond_.first_use_ever)
+    # never taller than the window: a short window scrolls the panel (wheel over it) instead of
+    # putting its last controls out of reach
+    imgui.set_next_window_size_constraints(imgui.ImVec2(0, 0),
+                                           imgui.ImVec2(1e9, max(viewport.size.y - (top - viewport.pos.y) - 16, 100)))
     imgui.begin("Relight", None, imgui.WindowFlags_.always_auto_resize)
     imgui.push_item_width(170)
 
@@ -155,6 +159,7 @@ def draw_panel(state: AppState) -> None:
     imgui.text_colored(_DIM, "drag: orbit  right/middle: pan  wheel: zoom")
 
     imgui.separator_text("Under the cursor (linear HDR)")
+    # always two lines: the controls below never move when the pointer enters the view
     if state.readout is not None and state.cursor is not None:
         r, g, b = state.readout
         lum = 0.2126 * r + 0.7152 * g + 0.0722 * b
@@ -162,6 +167,7 @@ def draw_panel(state: AppState) -> None:
         imgui.text(f"luminance {lum:.4g}")
     else:
         imgui.text_colored(_DIM, "(cursor not over the view)")
+        imgui.text_colored(_DIM, "luminance -")
 
     imgui.separator_text("Screenshot")
     changed, text = imgui.input_text("file", state.screenshots.path)
@@ -171,7 +177,7 @@ def draw_panel(state: AppState) -> None:
     if changed:
         state.screenshots.exr = value
     if imgui.button("save screenshot"):
-        _guard(state, state.request_screenshot)
+        _guard(state, state.screenshots.request)
     _record(state, "screenshot", framed=False)
 
     draw_jobs(state)
@@ -465,6 +471,12 @@ def draw_dialog(state: AppState) -> None:
         if f["source"] == "file":
             imgui.text("Photo (PNG/JPEG, shown as it is) or radiance/reflectance map (.hdr/.exr):")
             _, f["path"] = imgui.input_text("##path", f["path"])
+    elif dialog.kind == "quit":
+        imgui.text("The scene has unsaved changes that quitting loses:")
+        for change in f.get("changes", []):
+            imgui.bullet_text(change)
+        imgui.text_colored(_DIM, "Save scene as keeps the materials and the scene's own probes.\n"
+                                 "Ctrl+Q again quits; Esc or Cancel goes back.")
     elif dialog.kind.startswith("tool:"):
         tool = tools.get_tool(dialog.kind.split(":", 1)[1])
         if tool.description:
@@ -485,11 +497,24 @@ def draw_dialog(state: AppState) -> None:
         imgui.text_colored(_ERROR, dialog.error)
         imgui.pop_text_wrap_pos()
     ok_label = "Run" if dialog.kind.startswith("tool:") else (
-        "Save" if dialog.kind in ("screenshot", "save_scene") else "Open")
+        "Save" if dialog.kind in ("screenshot", "save_scene") else "Quit" if dialog.kind == "quit" else "Open")
     if imgui.button(ok_label) and state.submit_dialog():
         imgui.close_current_popup()
+    _record(state, "dialog_ok", framed=False)
     imgui.same_line()
+    if dialog.kind == "quit":
+        if imgui.button("Save scene as..."):
+            state.close_dialog()
+            state.open_dialog("save_scene")
+        imgui.same_line()
     if imgui.button("Cancel"):
         state.close_dialog()
         imgui.close_current_popup()
+    _record(state, "dialog_cancel", framed=False)
+    _record_window(state, "dialog")
     imgui.end_popup()
+
+
+def _record_window(state: AppState, key: str) -> None:
+    pos, size = imgui.get_window_pos(), imgui.get_window_size()
+    state.ui_rects[key] = (pos.x, pos.y, pos.x + size.x, pos.y + size.y)

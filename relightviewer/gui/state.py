@@ -127,14 +127,18 @@ class Dialog:
     """An open modal dialog: a file to open, a tool's inputs, or the screenshot options.
 
     ``kind`` is ``"open_probe"``, ``"open_model"``, ``"open_texture"``, ``"screenshot"``,
-    ``"save_scene"``, ``"rectify"`` (the photo for the corner picker) or ``"tool:<key>"``;
-    ``fields`` maps field names to the (text) values being edited.
+    ``"save_scene"``, ``"rectify"`` (the photo for the corner picker), ``"quit"`` (the
+    unsaved-changes confirmation) or ``"tool:<key>"``; ``fields`` maps field names to the (text)
+    values being edited.
     """
 
     kind: str
     title: str
     fields: dict[str, Any]
     error: str | None = None
+    #: the panel gives the first text field the keyboard focus on the first frame it draws, so
+    #: text typed right after the dialog opens lands in it (then clears this)
+    focus_pending: bool = True
 
 
 def _clamp(value: float, lo: float, hi: float) -> float:
@@ -195,6 +199,12 @@ class AppState:
         self.rectify_window = PickerControls(self)
         self.screenshots = Screenshots(self)
         self.tools = ToolControls(self)
+        #: what "unsaved changes" compares against (Ctrl+Q asks first when the scene differs):
+        #: the probe names a saved or opened scene has, and the part materials as last opened/saved
+        self._saved_probes: set[str] = set(backend.lighting.probe_names())
+        self._saved_materials: list = [m for _, m in self.materials.parts()]
+        #: names of the probes given on the command line (files the user has; not "unsaved")
+        self.startup_probes: set[str] = set()
         if self.settings.probe is None:
             self.lighting.sync()
         elif self.settings.probe != backend.lighting.current:
@@ -335,12 +345,16 @@ class AppState:
         target = Path(text).expanduser()
         check_save_folder(scene, target, overwrite)
         default = self.settings.probe if self.settings.probe in scene.probe_names() else None
+        probes = set(scene.probe_names())
+        materials = [p.material for p in scene.parts]
 
         def work(progress):
             return save_scene(scene, target, default_probe=default, overwrite=overwrite, progress=progress)
 
         def done(job: Job) -> None:
             if self.job_ok(job):
+                self._saved_probes |= probes
+                self._saved_materials = materials
                 self.info(f"scene saved to {job.result.parent} (open it with File > Open model)")
 
         return self.runner.submit(f"Save scene {target.name}", work, on_done=done)
@@ -434,6 +448,9 @@ class AppState:
         self.camera.frame(*self.backend.bounds())  # the reset button returns here
         self.materials.selected_part = 0
         self.materials.remember_loaded()
+        self._saved_materials = [m for _, m in self.materials.parts()]
+        scene = self.backend.scene
+        self._saved_probes |= set(scene.probe_names()) if scene is not None else set()
         self.lighting.scene_changed()
         self.changed()
         self.info(f"model loaded ({job.elapsed:.1f} s)")
@@ -497,6 +514,8 @@ class AppState:
             self.dialog = Dialog(kind, tool.label, {**tool.defaults(), **self._tool_values.get(tool.key, {})})
         elif kind == "rectify":
             self.dialog = Dialog(kind, "Rectify wall photo", {"path": "", "source": "file"})
+        elif kind == "quit":
+            self.dialog = Dialog(kind, "Quit relightviewer?", {"changes": self.unsaved_changes()})
         else:
             raise InputError(f"unknown dialog {kind!r}")
         return self.dialog
@@ -524,6 +543,8 @@ class AppState:
                 key = dialog.kind.split(":", 1)[1]
                 self.run_tool(key, f)
                 self._tool_values[key] = dict(f)  # the next time it opens with these inputs
+            elif dialog.kind == "quit":
+                self.request_quit()
             elif dialog.kind == "rectify":
                 if f.get("source") == "reflectance map":
                     self.rectify_window.open_reflectance()
@@ -556,8 +577,36 @@ class AppState:
         return [j for j in self.runner.active if id(j) not in sun]
 
     def request_quit(self) -> None:
+        """Quit now (no question asked): cancel the jobs; the window closes after this frame."""
         self.runner.cancel_all()
         self.quit_requested = True
+
+    def ask_quit(self) -> bool:
+        """Ctrl+Q and File > Quit: quit at once when nothing would be lost, else open the
+        ``quit`` dialog that lists the unsaved changes (Ctrl+Q again, or its Quit button, quits;
+        Esc or Cancel keeps the app).  Returns whether the app is quitting."""
+        if self.dialog is not None and self.dialog.kind == "quit":
+            self.request_quit()
+            return True
+        if self.unsaved_changes():
+            self.open_dialog("quit")
+            return False
+        self.request_quit()
+        return True
+
+    def unsaved_changes(self) -> list[str]:
+        """What quitting would lose, one phrase each: part materials edited since the scene was
+        opened or saved, probes opened or computed that no saved scene holds (blends and the time
+        of day are derived from the scene's own probes and are not counted)."""
+        out = []
+        now = [m for _, m in self.materials.parts()]
+        edited = [name for (name, m), old in zip(self.materials.parts(), self._saved_materials) if m != old]
+        if len(now) == len(self._saved_materials) and edited:
+            out.append(f"edited materials ({', '.join(edited)})")
+        probes = [n for n in self.lighting.source_probes() if n not in self._saved_probes | self.startup_probes]
+        if probes:
+            out.append(f"{len(probes)} loaded probe{'s' if len(probes) > 1 else ''} ({', '.join(probes)})")
+        return out
 
     def snapshot(self) -> dict:
         """The state as plain data (the test-script hook writes it to a JSON report)."""
@@ -575,6 +624,11 @@ class AppState:
             "cursor": self.cursor,
             "view_size": list(self.view_size),
             "jobs": [j.name for j in self.jobs],
+            "dialog": None if self.dialog is None else {"kind": self.dialog.kind, "error": self.dialog.error,
+                                                        "fields": {k: v for k, v in self.dialog.fields.items()
+                                                                   if isinstance(v, (str, bool, int, float))}},
+            "unsaved": self.unsaved_changes(),
+            "quit_requested": self.quit_requested,
             "revision": self.revision,
             "parts": [{"name": n, "type": m.type, "albedo": list(m.albedo), "f0": list(m.f0), "ior": m.ior,
                        "tint": list(m.tint), "roughness": m.roughness} for n, m in self.materials.parts()],
