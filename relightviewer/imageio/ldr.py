@@ -11,6 +11,7 @@ from __future__ import annotations
 import warnings
 from dataclasses import dataclass, field
 from fractions import Fraction
+from functools import cached_property
 from pathlib import Path
 from struct import error as struct_error
 
@@ -33,20 +34,24 @@ _TAG_SHUTTER_SPEED = 37377
 class LdrImage:
     """An LDR image as the HDR merge needs it.
 
-    image : (H, W, 3) float32, codes / (2**bit_depth - 1), not linearised
+    image : (H, W, 3) float32, codes / (2**bit_depth - 1), not linearised (made on first use:
+        the HDR merge reads only the codes)
     codes : (H, W, 3) uint8 or uint16, the integer codes as stored
     bit_depth : 8 or 16
     exposure_time : seconds from EXIF (ExposureTime, else 2**-ShutterSpeedValue), or None
     f_number, iso : from EXIF when present
     """
 
-    image: np.ndarray
     codes: np.ndarray
     bit_depth: int
     exposure_time: float | None = None
     f_number: float | None = None
     iso: float | None = None
     extra: dict = field(default_factory=dict)
+
+    @cached_property
+    def image(self) -> np.ndarray:
+        return self.codes.astype(np.float32) * np.float32(1.0 / (2**self.bit_depth - 1))
 
 
 def _rational(value) -> float | None:
@@ -150,9 +155,7 @@ def read_ldr(path) -> LdrImage:
         codes = np.asarray(im, dtype=np.uint8)
         depth = 8
     codes = np.ascontiguousarray(codes)
-    scale = np.float32(1.0 / (2**depth - 1))
     return LdrImage(
-        image=codes.astype(np.float32) * scale,
         codes=codes,
         bit_depth=depth,
         exposure_time=meta.get("exposure_time"),
