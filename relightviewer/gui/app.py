@@ -36,9 +36,11 @@ from relightviewer.errors import InputError, RelightError
 from relightviewer.gui import panels
 from relightviewer.gui.backend import RendererBackend
 from relightviewer.gui.display import NoWindowError, check_display
+from relightviewer.gui.file_dialogs import default_recent_path
 from relightviewer.gui.imgui_renderer import ImGuiRenderer
 from relightviewer.gui.picker_texture import PickerTexture
 from relightviewer.gui.state import AppState
+from relightviewer.gui.widgets import apply_style
 from relightviewer.render.settings import RenderSettings
 from relightviewer.scene import MODEL_SUFFIXES
 
@@ -89,7 +91,7 @@ class ViewerApp(mglw.WindowConfig):
 
         imgui.create_context()
         imgui.get_io().set_ini_filename(None)  # do not write imgui.ini into the user's folder
-        imgui.style_colors_dark()
+        apply_style()  # dark, with fields that stand out in the dialogs
         self.imgui = ImGuiRenderer(self.ctx)
         self._connect_clipboard()
         self.backend = RendererBackend(self.ctx)
@@ -97,8 +99,10 @@ class ViewerApp(mglw.WindowConfig):
         inputs = [p for p in (opts.probe, opts.model, opts.texture) if p is not None]
         exposure = 0.0 if opts.exposure is None else opts.exposure
         settings = RenderSettings(exposure=exposure, gamma=opts.gamma).validate()
+        # recent files are remembered between sessions, except in the test and picture modes
+        recent = None if opts.script is not None or opts.snapshot is not None else default_recent_path()
         self.state = AppState(self.backend, settings=settings, camera=self.backend.framed_camera(),
-                              inputs=inputs + list(opts.extra_inputs))  # fmt: skip
+                              inputs=inputs + list(opts.extra_inputs), recent_path=recent)  # fmt: skip
         self.state.set_view_size(*self.wnd.buffer_size)
         # Files from the command line load like File > Open: in the background, errors in the
         # panel; applied in this order (the texture goes onto the new model, not the old scene).
@@ -343,7 +347,7 @@ class ViewerApp(mglw.WindowConfig):
             self.state.scroll(y_offset)
 
     def on_unicode_char_entered(self, char: str) -> None:
-        imgui.get_io().add_input_character(ord(char))
+        panels.input_character(self.state, ord(char))
 
     def _make_key_map(self) -> dict:
         keys = self.wnd.keys

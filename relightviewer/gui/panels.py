@@ -30,7 +30,7 @@ from relightviewer.gui.widgets import guard as _guard
 from relightviewer.gui.widgets import record as _record
 from relightviewer.render.settings import MATERIAL_OVERRIDES, SHADINGS, TONEMAPS, WALL_MODES
 
-__all__ = ["draw_ui", "draw_menu_bar", "draw_panel", "draw_parts", "draw_lighting_mix", "draw_sun_shadows",
+__all__ = ["draw_ui", "input_character", "draw_menu_bar", "draw_panel", "draw_parts", "draw_lighting_mix", "draw_sun_shadows",
            "draw_dialog", "draw_jobs", "draw_rectify_window", "PANEL_WIDTH"]  # fmt: skip
 
 _WALL_LABELS = {"radiance": "radiance map", "reflectance": "reflectance map", "texture": "hand-made texture",
@@ -436,7 +436,9 @@ def draw_dialog(state: AppState) -> None:
     if not imgui.is_popup_open(popup_id):
         imgui.open_popup(popup_id)
     viewport = imgui.get_main_viewport()
-    imgui.set_next_window_pos(viewport.get_center(), imgui.Cond_.always, imgui.ImVec2(0.5, 0.5))
+    # centred when it opens, then left where it is: an error line grows it downwards instead of
+    # re-centring it (which moved its buttons under the pointer)
+    imgui.set_next_window_pos(viewport.get_center(), imgui.Cond_.appearing, imgui.ImVec2(0.5, 0.5))
     opened, keep = imgui.begin_popup_modal(popup_id, True, imgui.WindowFlags_.always_auto_resize)
     if not opened:
         if keep is False:
@@ -453,15 +455,16 @@ def draw_dialog(state: AppState) -> None:
         what = {"open_probe": "probe (.hdr/.exr, any layout)", "open_model": "model (OBJ/glTF/PLY or scene folder)",
                 "open_texture": "image (PNG/JPEG sRGB, or linear .hdr/.exr)"}[dialog.kind]  # fmt: skip
         imgui.text(f"Path of the {what}:")
-        _, f["path"] = imgui.input_text("##path", f["path"])
+        _path_field(state, dialog, "##path", "path", "open")  # a scene folder: its scene.json
         if dialog.kind == "open_texture":
             _, f["slot"] = _combo("replaces", f.get("slot", "texture"), TEXTURE_SLOTS)
     elif dialog.kind == "screenshot":
-        _, f["path"] = imgui.input_text("PNG file", f["path"])
+        _path_field(state, dialog, "PNG file", "path", "save")
         _, f["exr"] = imgui.checkbox("also an EXR of the linear HDR frame", bool(f["exr"]))
+        _record(state, "dialog_check", framed=False)
     elif dialog.kind == "save_scene":
         imgui.text("Folder to write scene.json, meshes, textures and probes into (a new folder):")
-        _, f["path"] = imgui.input_text("##path", f["path"])
+        _path_field(state, dialog, "##path", "path", "folder")
         _, f["overwrite"] = imgui.checkbox("replace a scene saved there before", bool(f.get("overwrite", False)))
         imgui.text_colored(_DIM, "The shipped default scene is never overwritten; reopen with File > Open model.")
     elif dialog.kind == "rectify":
@@ -470,7 +473,7 @@ def draw_dialog(state: AppState) -> None:
                                 {"file": "a photo or map file", "reflectance map": "the computed reflectance map"})
         if f["source"] == "file":
             imgui.text("Photo (PNG/JPEG, shown as it is) or radiance/reflectance map (.hdr/.exr):")
-            _, f["path"] = imgui.input_text("##path", f["path"])
+            _path_field(state, dialog, "##path", "path", "open")
     elif dialog.kind == "quit":
         imgui.text("The scene has unsaved changes that quitting loses:")
         for change in f.get("changes", []):
@@ -487,11 +490,15 @@ def draw_dialog(state: AppState) -> None:
         for fld in tool.fields:
             if fld.kind == "choice":
                 _, f[fld.name] = _combo(fld.label, f[fld.name], fld.choices)
+            elif fld.kind in ("path", "output"):
+                _path_field(state, dialog, fld.label, fld.name, "open" if fld.kind == "path" else "save",
+                            recent=False)  # fmt: skip
             else:
-                _, f[fld.name] = imgui.input_text(fld.label, str(f[fld.name]))
+                _text_field(dialog, fld.label, fld.name)
             if fld.help:
                 imgui.set_item_tooltip(fld.help)
     imgui.pop_item_width()
+    dialog.focus_pending = False  # a dialog without a text field (quit) has nothing to focus
     if dialog.error:
         imgui.push_text_wrap_pos(imgui.get_cursor_pos_x() + 520)
         imgui.text_colored(_ERROR, dialog.error)
@@ -513,6 +520,57 @@ def draw_dialog(state: AppState) -> None:
     _record(state, "dialog_cancel", framed=False)
     _record_window(state, "dialog")
     imgui.end_popup()
+
+
+def _text_field(dialog, label: str, field: str) -> None:
+    """A text field of the dialog; the first one drawn takes the keyboard focus when the dialog opens."""
+    flags = 0
+    first = dialog.focus_pending
+    if first:
+        imgui.set_keyboard_focus_here()
+        dialog.focus_pending = False
+        dialog.focus_field = field
+        flags = imgui.InputTextFlags_.auto_select_all  # typing replaces a suggested name
+    _, dialog.fields[field] = imgui.input_text(label, str(dialog.fields[field]), flags)
+    if dialog.focus_field == field and not dialog.field_active and imgui.is_item_active():
+        dialog.field_active = True  # from now on typed characters go to ImGui directly
+        io = imgui.get_io()
+        for ch in dialog.typeahead:  # typed while the dialog appeared: into the field, next frame
+            io.add_input_character(ord(ch))
+        dialog.typeahead = ""
+
+
+def input_character(state: AppState, code: int) -> None:
+    """A typed character (the window's text event): to ImGui, or — while a dialog that just opened
+    has not yet given its first field the keyboard — kept for that field (:func:`_text_field`)."""
+    dialog = state.dialog
+    if dialog is not None and dialog.kind != "quit" and not dialog.field_active:
+        dialog.typeahead += chr(code)
+        return
+    imgui.get_io().add_input_character(code)
+
+
+def _path_field(state: AppState, dialog, label: str, field: str, mode: str, recent: bool = True) -> None:
+    """A path: typed, or chosen with the desktop's file dialog (*Browse...*, disabled with the reason
+    where there is none), or picked from the recent files of this dialog kind."""
+    _text_field(dialog, label, field)
+    _record(state, f"dialog_{field}")
+    imgui.same_line()
+    imgui.begin_disabled(not state.native_dialogs)
+    if imgui.small_button(f"Browse...##{field}"):
+        _guard(state, state.browse, field, "folder" if mode == "folder" else "save" if mode == "save" else "open")
+    imgui.end_disabled()
+    if not state.native_dialogs:
+        imgui.set_item_tooltip("no file dialog on this desktop (install zenity or kdialog): type the path")
+    if recent:
+        items = state.recent.get(dialog.kind)
+        if items:
+            names = ["(recent files)", *items]
+            changed, k = imgui.combo(f"recent##{field}", 0, names)
+            _record(state, "dialog_recent")
+            if changed and k > 0:
+                dialog.fields[field] = names[k]
+                dialog.error = None
 
 
 def _record_window(state: AppState, key: str) -> None:

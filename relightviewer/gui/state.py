@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
 
 from relightviewer.errors import InputError, RelightError
+from relightviewer.gui.file_dialogs import FILTERS, NativeBrowser, RecentFiles, native_available
 from relightviewer.gui.jobs import Job, JobRunner
 from relightviewer.gui.lighting_controls import BLEND_PROBE, TIME_PROBE, LightingControls
 from relightviewer.gui.materials import MATERIAL_PARAM_RANGES, MATERIAL_PARAMS, MATERIAL_PRESETS, PartMaterials
@@ -139,6 +140,11 @@ class Dialog:
     #: the panel gives the first text field the keyboard focus on the first frame it draws, so
     #: text typed right after the dialog opens lands in it (then clears this)
     focus_pending: bool = True
+    #: characters typed before that field took the keyboard (ImGui drops input that no widget
+    #: takes in its frame); the panel hands them to the field once it is active
+    typeahead: str = ""
+    field_active: bool = False
+    focus_field: str | None = None
 
 
 def _clamp(value: float, lo: float, hi: float) -> float:
@@ -163,13 +169,15 @@ class AppState:
         Where background jobs run (tests may pass their own).
     inputs : list of path, optional
         Files given on the command line; screenshots never overwrite them.
+    recent_path : path, optional
+        Where the recent-files list is kept between sessions (None: this session only).
     """
 
     MAX_MESSAGES = 8
 
     def __init__(self, backend: SceneBackend, settings: RenderSettings | None = None,
                  camera: OrbitCamera | None = None, runner: JobRunner | None = None,
-                 inputs=()):  # fmt: skip
+                 inputs=(), recent_path=None):  # fmt: skip
         self.backend = backend
         self.settings = (settings or RenderSettings()).validate()
         self.camera = camera or OrbitCamera()
@@ -177,6 +185,12 @@ class AppState:
         self.inputs: list[Path] = [Path(p) for p in inputs]
         self.messages: deque[Message] = deque(maxlen=self.MAX_MESSAGES)
         self.dialog: Dialog | None = None
+        #: the dialogs' file choosing: recent files per kind, the native dialog in flight (if any),
+        #: whether the desktop has one (else the path is typed), and the pfd factory (tests)
+        self.recent = RecentFiles(recent_path)
+        self.browser: NativeBrowser | None = None
+        self.native_dialogs = native_available()
+        self.browser_factory = None
         self.quit_requested = False
         #: view size in pixels and the HDR readout under the cursor
         self.view_size: tuple[int, int] = (1280, 720)
@@ -553,17 +567,49 @@ class AppState:
         except RelightError as exc:
             dialog.error = str(exc)
             return False
-        self.dialog = None
+        if dialog.kind in FILTERS and dialog.kind != "screenshot" and str(f.get("path", "")).strip() \
+                and f.get("source", "file") == "file":  # fmt: skip
+            self.recent.add(dialog.kind, str(f["path"]).strip())
+        self.close_dialog()
         return True
 
     def close_dialog(self) -> None:
         self.dialog = None
+        if self.browser is not None:
+            self.browser.kill()
+            self.browser = None
+
+    def browse(self, field: str = "path", mode: str = "open") -> NativeBrowser:
+        """Open the desktop's file dialog for ``field`` of the open dialog (polled by :meth:`poll`;
+        the chosen path replaces the field).  Raises :class:`InputError` without a dialog program."""
+        dialog = self.dialog
+        if dialog is None:
+            raise InputError("no dialog is open")
+        if not self.native_dialogs:
+            raise InputError("no file dialog on this desktop (install zenity or kdialog); type the path")
+        if self.browser is not None:
+            self.browser.kill()
+        self.browser = NativeBrowser(field, dialog.title, str(dialog.fields.get(field, "")), mode,
+                                     FILTERS.get(dialog.kind), factory=self.browser_factory)  # fmt: skip
+        return self.browser
+
+    def _poll_browser(self) -> None:
+        if self.browser is None:
+            return
+        chosen = self.browser.poll()
+        if chosen is None:
+            return
+        field, self.browser = self.browser.field, None
+        if chosen and self.dialog is not None:
+            self.dialog.fields[field] = chosen
+            self.dialog.error = None
 
     # -- per frame -----------------------------------------------------------------------------
     def poll(self) -> list[Job]:
         """Apply finished jobs (main thread, once a frame); start looking for a new probe's sun."""
         handed = self.runner.poll()
         self.lighting.poll()
+        self._poll_browser()
         return handed
 
     @property

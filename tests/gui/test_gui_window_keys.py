@@ -141,8 +141,15 @@ def run(tmp_path_factory):
 def test_esc_with_a_dialog_open_closes_only_the_dialog(run):
     _, r, _ = run
     assert r[0]["dialog"]["kind"] == "open_probe"
+    assert r[1]["dialog"]["kind"] == "open_probe"
     assert r[2]["dialog"] is None  # closed by the real Esc ...
     assert not r[2]["quit_requested"]  # ... and the app is alive (it wrote r2 and later reports)
+
+
+def test_text_typed_right_after_the_dialog_opens_lands_in_its_field(run):
+    _, r, _ = run
+    assert r[0]["dialog"]["fields"]["path"] == ""
+    assert r[1]["dialog"]["fields"]["path"] == "abc"  # real X key events, no click first
 
 
 def test_esc_without_a_dialog_leaves_the_app_alive(run):
