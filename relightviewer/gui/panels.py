@@ -400,8 +400,10 @@ def draw_rectify_window(state: AppState) -> None:
     if changed:
         p.save_path = text
     imgui.pop_item_width()
-    if p.complete:
-        imgui.text_colored(_DIM, f"--rectify {p.corners_text()}")
+    # the line is always there (a placeholder before the fourth corner): the buttons below
+    # never drop under the pointer when it fills in
+    imgui.text_colored(_DIM, f"--rectify {p.corners_text()}" if p.complete else
+                       "--rectify (the four corners, once clicked)")  # fmt: skip
     imgui.begin_disabled(problem is not None)
     if imgui.button("Rectify"):
         _guard(state, state.rectify_window.rectify)

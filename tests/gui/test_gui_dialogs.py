@@ -107,6 +107,20 @@ SCRIPT = textwrap.dedent(
     state.set_readout((500.0, 300.0), (1.5, 0.25, 0.125))
     frame(); frame()
     out["screenshot_moved"] = [shot_off, rect("screenshot")]
+    # the Rectify button: same place before and after the fourth corner (its --rectify line)
+    from relightviewer.imageio import write_image
+    write_image(tmp / "wall.png", np.full((60, 80, 3), 128, np.uint8))
+    state.rectify_window.open_file(tmp / "wall.png")
+    state.runner.wait_all(5); state.poll()
+    frame(); frame(); frame()
+    p = state.picker
+    p.set_corners([(10, 10), (70, 10), (70, 50), (10, 50)])
+    p.undo()  # three corners
+    frame(); frame()
+    three = rect("rectify_run")
+    p.set_corners([(10, 10), (70, 10), (70, 50), (10, 50)])
+    frame(); frame()
+    out["rectify_moved"] = [three, rect("rectify_run"), p.complete]
     renderer.shutdown()
     print(json.dumps(out))
     """
@@ -145,3 +159,8 @@ def test_dialog_keeps_its_place_when_an_error_appears(result):
 def test_panel_controls_do_not_move_when_the_readout_fills_in(result):
     off, on = result["screenshot_moved"]
     assert off == on
+
+
+def test_rectify_button_keeps_its_place_when_the_corners_line_appears(result):
+    three, four, complete = result["rectify_moved"]
+    assert complete and three == four
