@@ -15,21 +15,33 @@ OpenBLAS is pinned to one thread before numpy loads (on a shared 2-core machine 
 256x256 Cholesky is slower, not faster); OpenCV is timed single-threaded and with its default
 threads.
 
+Whole process (issue 16): ``relightviewer hdr merge`` of 8 exposures of 1024x384 (PNG files of a
+synthetic S-curve bracket) against a script that imports OpenCV, decodes the same files, runs
+CalibrateDebevec + MergeDebevec and writes an .hdr: paired child processes, the order alternating
+within each pair, median of the per-pair ratios.  The children get this machine's environment
+without the one-thread BLAS pin above (both use their libraries' default threads) and with a
+bytecode cache (PYTHONPYCACHEPREFIX; this sandbox sets PYTHONDONTWRITEBYTECODE, which an installed
+package does not meet); one row without the cache shows what that costs.  ``--baseline DIR`` also
+times a checkout of another revision (``git worktree add DIR REV``) the same way.
+
 Debevec's memorial stack is not available on this machine, so no comparison with his published
 radiance map is made.
 
-Usage:  python benchmarks/bench_hdr.py [--quick] [--repeats N]
+Usage:  python benchmarks/bench_hdr.py [--quick] [--repeats N] [--process-only] [--pairs N] [--baseline DIR]
 """
 
 from __future__ import annotations
 
 import os
 
+_CHILD_ENV = dict(os.environ)  # the whole-process children run as a user would, without the pin below
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
+import subprocess  # noqa: E402
 import sys  # noqa: E402
+import tempfile  # noqa: E402
 import time  # noqa: E402
 import warnings  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -220,11 +232,100 @@ def timing(repeats: int, default_threads: int) -> list[str]:
     return rows
 
 
+OPENCV_SCRIPT = """\
+import sys
+import cv2
+import numpy as np
+folder, out = sys.argv[1], sys.argv[2]
+names, times = [], []
+for line in open(folder + "/image_list.txt"):
+    if line.strip() and not line.startswith("#"):
+        name, t = line.split()[:2]
+        names.append(name)
+        times.append(float(t))
+images = [cv2.imread(folder + "/" + n) for n in names]
+t = np.asarray(times, dtype=np.float32)
+response = cv2.createCalibrateDebevec().process(images, t)
+radiance = cv2.createMergeDebevec().process(images, t, response)
+assert cv2.imwrite(out, radiance)
+"""
+
+
+def _process_stack(folder: Path) -> list[Path]:
+    """8 exposures of 1024x384 (rows 64..447 of kiara_1_dawn through the S-curve), PNG + list file."""
+    from relightviewer.hdr.synthetic import write_stack
+
+    rad = read_image(DATA / "probes" / "kiara_1_dawn_1k.hdr").astype(np.float64)[64:448]
+    rad = np.maximum(rad, 1e-6 * rad.max())
+    st = make_stack(rad, bracket_times(rad, 8, 1.0), "s-curve", seed=3)
+    return write_stack(folder, st)
+
+
+def _run_timed(cmd, cwd, env) -> float:
+    t0 = time.perf_counter()
+    subprocess.run(cmd, cwd=cwd, env=env, check=True, stdout=subprocess.DEVNULL)
+    return time.perf_counter() - t0
+
+
+def process_timing(pairs: int, baseline: Path | None = None) -> list[str]:
+    """Whole processes: ``relightviewer hdr merge`` vs the OpenCV script, paired and alternating."""
+    rows = [
+        "| contender | bytecode cache | median (s) | min (s) | median ratio to OpenCV (per pair) | pairs |",
+        "|---|---|---|---|---|---|",
+    ]
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        folder = tmp / "stack"
+        folder.mkdir()
+        paths = _process_stack(folder)
+        script = tmp / "opencv_merge.py"
+        script.write_text(OPENCV_SCRIPT)
+        env = dict(_CHILD_ENV)
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
+        env["PYTHONPYCACHEPREFIX"] = str(tmp / "pycache")
+        nocache = dict(_CHILD_ENV, PYTHONDONTWRITEBYTECODE="1")
+        cv = [sys.executable, str(script), str(folder), str(tmp / "cv.hdr")]
+
+        def ours(out):
+            return [sys.executable, "-m", "relightviewer", "hdr", "merge", *map(str, paths), "--times",
+                    str(folder / "image_list.txt"), "-q", "-o", str(tmp / out)]
+
+        contenders = [("relightviewer (this checkout)", ours("ours.hdr"), ROOT, env, "yes")]
+        if baseline is not None:
+            contenders.append((f"relightviewer ({baseline.name})", ours("base.hdr"), baseline, env, "yes"))
+        contenders.append(("relightviewer (this checkout)", ours("ours2.hdr"), ROOT, nocache, "no"))
+        for _, cmd, cwd, e, _ in contenders:  # warm-up: fills the bytecode cache and the file cache
+            _run_timed(cmd, cwd, e)
+        _run_timed(cv, ROOT, env)
+        for label, cmd, cwd, e, cache in contenders:
+            t_us, t_cv = [], []
+            for k in range(pairs):
+                if k % 2 == 0:
+                    t_us.append(_run_timed(cmd, cwd, e))
+                    t_cv.append(_run_timed(cv, ROOT, env))
+                else:
+                    t_cv.append(_run_timed(cv, ROOT, env))
+                    t_us.append(_run_timed(cmd, cwd, e))
+            ratio = np.median(np.array(t_us) / np.array(t_cv))
+            rows.append(f"| {label} | {cache} | {np.median(t_us):.3f} | {min(t_us):.3f} | {ratio:.2f} | {pairs} |")
+            rows.append(f"| OpenCV script (paired with the row above) | yes | {np.median(t_cv):.3f} | {min(t_cv):.3f} "
+                        f"| 1 | {pairs} |")
+    rows.append("")
+    rows.append("Each pair runs both processes back to back (order alternating); the ratio is the median over "
+                "pairs of ours / OpenCV's. Goal (issue 16): ≤ 1.0 with the bytecode cache.")
+    return rows
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="one probe, fewer repeats")
     ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--process-only", action="store_true", help="only the whole-process comparison")
+    ap.add_argument("--pairs", type=int, default=9, help="whole-process pairs (at least 5)")
+    ap.add_argument("--baseline", type=Path, help="a checkout of another revision to time as well")
     args = ap.parse_args(argv)
+    if args.pairs < 5:
+        ap.error("--pairs must be at least 5")
     if not DATA.is_dir():
         print(f"shared data not found at {DATA}; nothing to benchmark")
         return 1
@@ -235,6 +336,11 @@ def main(argv=None) -> int:
 
     print(f"# HDR benchmark ({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, OpenCV {cv2.__version__}, "
           f"numpy {np.__version__})\n")
+    print("## Whole process: `hdr merge` of 8 x 1024x384 vs an OpenCV script\n")
+    print("\n".join(process_timing(args.pairs, args.baseline)))
+    print(f"\nLoad average at the end: {', '.join(f'{v:.1f}' for v in os.getloadavg())} (2 cores).\n")
+    if args.process_only:
+        return 0
     print("## Accuracy on synthetic stacks (10 exposures, 1 stop apart, 8 bit, 1 % shot + 0.2 % read noise)\n")
     print("\n".join(accuracy(PROBES[:1] if args.quick else PROBES, CURVES)))
     print("\n### Noisier camera (3 % shot + 1 % read noise)\n")

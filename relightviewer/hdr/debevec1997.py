@@ -10,10 +10,16 @@ with the hat weighting ``w``.  The paper solves it with a dense SVD of a
 row touches one ``g`` and one ``x``), and so are its normal equations; their ``x`` block is
 diagonal, so the ``N`` irradiance unknowns are eliminated exactly, accumulating the ``n × n``
 symmetric positive definite Schur complement straight from the sparse structure (``bincount``
-over the ``N·P²`` code pairs) and solving it by Cholesky (``scipy.linalg``).  The cost is
+over the ``N·P²`` code pairs) and solving it by Cholesky (``numpy.linalg``).  The cost is
 ``O(N·P² + n³)``: 10⁵ samples cost milliseconds.
 ``solver="spsolve"`` (SuperLU on the full sparse normal equations) and ``solver="lsqr"``
-(iterative, on the sparse design matrix itself) solve the same problem and serve as references.
+(iterative, on the sparse design matrix itself) solve the same problem and serve as references;
+only they import scipy.
+
+A 256×256 factorisation takes ~0.5 ms on one core but 0.1–2 s through OpenBLAS's thread pool
+(its start, and its spinning threads on a busy machine), so the default solver runs with BLAS
+limited to one thread (:func:`single_threaded_blas`, threadpoolctl) for systems of up to
+:data:`SINGLE_THREAD_MAX_CODES` codes.
 
 ``λ' = λ · sqrt(mean data weight per code)``, so the smoothness ``λ`` has the same effect for 50
 or 50,000 samples.
@@ -26,15 +32,15 @@ References
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
-import scipy.linalg
-import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from relightviewer.errors import InputError
 from relightviewer.hdr.weights import get_weights
 
-__all__ = ["solve_response_debevec", "debevec_merge_luts", "SOLVERS", "DEFAULT_SMOOTHNESS"]
+__all__ = ["solve_response_debevec", "debevec_merge_luts", "single_threaded_blas", "SOLVERS", "DEFAULT_SMOOTHNESS",
+           "SINGLE_THREAD_MAX_CODES"]
 
 SOLVERS = ("schur", "spsolve", "lsqr")
 
@@ -42,11 +48,50 @@ SOLVERS = ("schur", "spsolve", "lsqr")
 DEFAULT_SMOOTHNESS = 10.0
 
 
-def _second_difference(n: int) -> sp.csr_matrix:
+#: Dense solves of up to this many codes run with BLAS on one thread (larger ones may use the pool).
+SINGLE_THREAD_MAX_CODES = 2048
+
+_SECOND_DIFFERENCE = (1.0, -2.0, 1.0)
+
+_controller = None  # threadpoolctl.ThreadpoolController, made once per process (it scans the loaded libraries)
+
+
+@contextlib.contextmanager
+def single_threaded_blas():
+    """Limit the BLAS libraries loaded in this process (OpenBLAS, MKL, BLIS) to one thread inside
+    the block, restoring their thread counts after it.
+
+    Small dense factorisations are much faster on one core than through a thread pool, whose
+    threads must start (the first call) and, on a machine busy with other work, wait for a core.
+    """
+    global _controller
+    if _controller is None:
+        from threadpoolctl import ThreadpoolController
+
+        _controller = ThreadpoolController()
+    with _controller.limit(limits=1, user_api="blas"):
+        yield
+
+
+def _second_difference(n: int):
+    """The ``(n − 2) × n`` second-difference operator (sparse; the reference solvers only)."""
+    import scipy.sparse as sp
+
     rows = np.repeat(np.arange(n - 2), 3)
     cols = (np.arange(n - 2)[:, None] + np.arange(3)[None, :]).ravel()
-    vals = np.tile([1.0, -2.0, 1.0], n - 2)
+    vals = np.tile(_SECOND_DIFFERENCE, n - 2)
     return sp.csr_matrix((vals, (rows, cols)), shape=(n - 2, n))
+
+
+def _smoothness_matrix(v: np.ndarray, n: int) -> np.ndarray:
+    """``K = Lᵀ diag(v) L`` (``L`` the second difference, ``v`` of length ``n − 2``): the
+    pentadiagonal ``n × n`` matrix of ``Σ_z v_z g''(z)²``, built entry by entry (no matrix product)."""
+    K = np.zeros((n, n))
+    r = np.arange(n - 2)
+    for a, ca in enumerate(_SECOND_DIFFERENCE):
+        for b, cb in enumerate(_SECOND_DIFFERENCE):
+            K[r + a, r + b] += ca * cb * v  # each (r+a, r+b) pair occurs once per a, b
+    return K
 
 
 def solve_response_debevec(
@@ -101,8 +146,20 @@ def solve_response_debevec(
         raise InputError(f"sample codes must lie in [0, {n}), got {samples.min()}..{samples.max()}")
     w = get_weights(weights, n)
     anchor = n // 2 if anchor is None else int(anchor)
-    L = _second_difference(n)
-    K = (L.T @ sp.diags(w[1:-1] ** 2) @ L).toarray()  # Σ_z [w(z) g''(z)]² = gᵀ K g
+    if solver == "schur":
+        K = _smoothness_matrix(w[1:-1] ** 2, n)  # Σ_z [w(z) g''(z)]² = gᵀ K g
+        limit = single_threaded_blas() if n <= SINGLE_THREAD_MAX_CODES else contextlib.nullcontext()
+    else:
+        L = _second_difference(n)
+        limit = contextlib.nullcontext()
+    with limit:
+        g, info = _solve_channels(samples, lt, n, w, anchor, solver, smoothness, monotone,
+                                  K if solver == "schur" else L)
+    return g, info
+
+
+def _solve_channels(samples, lt, n, w, anchor, solver, smoothness, monotone, op):
+    """The per-channel solves of :func:`solve_response_debevec` (``op``: ``K`` for schur, else ``L``)."""
     g = np.empty((n, 3))
     used, resid, lams, raised = [], [], [], []
     for c in range(3):
@@ -121,9 +178,9 @@ def solve_response_debevec(
         while True:
             if solver == "schur":
                 S, rhs = system
-                g[:, c] = _cholesky_solve(S + (lam * lam * scale2) * K, rhs)
+                g[:, c] = _cholesky_solve(S + (lam * lam * scale2) * op, rhs)
             else:
-                g[:, c] = _solve_full(Z, W, lt, n, L, lam * np.sqrt(scale2) * w[1:-1], anchor, solver)
+                g[:, c] = _solve_full(Z, W, lt, n, op, lam * np.sqrt(scale2) * w[1:-1], anchor, solver)
             # noise at the ends of the code range can bend g: double λ (≤ 5 times) until monotone
             if not monotone or lam == 0 or k >= 5 or np.all(np.diff(g[1:-1, c]) > 0):
                 break
@@ -165,14 +222,31 @@ def _schur_system(Z, W2, lt, n, anchor) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _cholesky_solve(S: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """``S⁻¹ rhs`` for a symmetric positive definite ``S`` by Cholesky (least squares if it is not)."""
     try:
-        return scipy.linalg.cho_solve(scipy.linalg.cho_factor(S), rhs)
-    except (np.linalg.LinAlgError, scipy.linalg.LinAlgError):
+        L = np.linalg.cholesky(S)
+    except np.linalg.LinAlgError:
         return np.linalg.lstsq(S, rhs, rcond=None)[0]
+    y = _lower_solve(L, rhs)
+    return _lower_solve(L.T[::-1, ::-1], y[::-1])[::-1]  # Lᵀ x = y, reversed into a lower triangle
+
+
+def _lower_solve(L: np.ndarray, b: np.ndarray, block: int = 32) -> np.ndarray:
+    """``L⁻¹ b`` for a lower-triangular ``L`` by block forward substitution (numpy has no
+    triangular solver; a full LU of ``L`` would cost twice the Cholesky factorisation)."""
+    x = np.array(b, dtype=np.float64)
+    n = x.shape[0]
+    for i in range(0, n, block):
+        j = min(i + block, n)
+        x[i:j] = np.linalg.solve(L[i:j, i:j], x[i:j])
+        x[j:] -= L[j:, i:j] @ x[i:j]
+    return x
 
 
 def _design_matrix(Z, W, lt, n, L, ws, anchor):
     """The paper's sparse system ``A [g; x] = b`` (data rows, smoothness rows, anchor row)."""
+    import scipy.sparse as sp
+
     N, P = Z.shape
     wf = W.ravel()
     r = np.arange(N * P)
@@ -188,6 +262,8 @@ def _design_matrix(Z, W, lt, n, L, ws, anchor):
 
 
 def _solve_full(Z, W, lt, n, L, ws, anchor, solver) -> np.ndarray:
+    import scipy.sparse.linalg as spla
+
     A, b = _design_matrix(Z, W, lt, n, L, ws, anchor)
     if solver == "lsqr":
         sol = spla.lsqr(A, b, atol=1e-12, btol=1e-12, iter_lim=20 * A.shape[1])[0]
