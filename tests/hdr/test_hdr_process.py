@@ -13,8 +13,8 @@ import pytest
 from hdr_helpers import scene
 from threadpoolctl import threadpool_info, threadpool_limits
 
-from relightviewer.hdr import merge_exposures, recover_response
 from relightviewer.hdr import debevec1997 as d97
+from relightviewer.hdr import merge_exposures, recover_response
 from relightviewer.hdr.synthetic import bracket_times, make_stack, write_stack
 
 
