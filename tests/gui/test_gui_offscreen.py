@@ -78,6 +78,16 @@ def test_picture_is_the_viewer_with_its_panel(offscreen):
     assert (img[200:, 500:].max(axis=2) < 70).mean() < 0.2
 
 
+def test_picture_waits_for_the_started_jobs(offscreen):
+    """The snapshot is taken once every started job (the sun look-up too) has finished: no "Jobs"
+    progress bar (ImGui's amber histogram colour) anywhere in the panel."""
+    d, _, _ = offscreen
+    img = (read_image(d / OFFSCREEN_NAME) * 255).round()
+    panel = img[24:, :400]
+    amber = (panel[..., 0] > 200) & (panel[..., 1] > 140) & (panel[..., 1] < 200) & (panel[..., 2] < 40)
+    assert amber.sum() < 20, int(amber.sum())
+
+
 MODEL_MASK = textwrap.dedent(
     r"""
     import json, sys
