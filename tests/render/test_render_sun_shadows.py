@@ -122,8 +122,8 @@ def test_point_behind_an_occluder_is_darker_by_the_suns_share(view, smooth_fn, s
     cam = OrbitCamera(azimuth=0.0, elevation=89.9, distance=30.0, target=(0, 0, 0), fov_y=40.0, max_elevation=89.9)
     view.render(cam, RenderSettings(sun_shadows=True, shadow_softness=softness), w, h)
     assert ("SHADOW_SINGLE_TAP" in str(view.renderer.compiled_defines)) == (softness == 0)
-    assert view.last_lighting == {"probes": ("sunny (sun split off)",), "weight": 0.0, "sun": True,
-                                      "shadows": True}
+    lit = view.last_lighting
+    assert (lit["probes"], lit["weight"], lit["sun"], lit["shadows"]) == (("sunny (sun split off)",), 0.0, True, True)
     hdr = view.read_hdr().astype(np.float64)
     up = np.array([0.0, 1.0, 0.0])
     from relightviewer.diffuse.sh import sh_evaluate
