@@ -409,6 +409,7 @@ class ScriptDriver:
     - ``{"click_item": {"item": "exposure", "fx": 0.75}}``: click a panel control at a fraction of
       its width (and ``fy`` of its height, default the middle; the panels record control
       rectangles in ``state.ui_rects``, e.g. ``rectify_canvas`` for the corner picker's image);
+    - ``{"drag_item": {"item": "exposure", "dx": -150}}``: a left-drag from a control's centre;
     - ``{"scroll": {"at": [x, y], "steps": 2}}``; ``{"key": "R"}``; ``{"drop": [paths]}`` (files
       dropped on the window); ``{"key": "ctrl+q"}`` with modifiers;
     - ``{"call": ["set_exposure", 2.0]}``: call an :class:`AppState` method directly;
@@ -515,6 +516,13 @@ class ScriptDriver:
                 lambda: app.on_mouse_press_event(x, y, code),
                 lambda: app.on_mouse_release_event(x, y, code),
             ]
+        elif "drag_item" in step:  # press on a panel control's centre, move by (dx, dy), release
+            c = step["drag_item"]
+            rect = state.ui_rects.get(c["item"])
+            if rect is None:
+                raise RuntimeError(f"script: no control {c['item']!r} on screen; known: {sorted(state.ui_rects)}")
+            x, y = (rect[0] + rect[2]) / 2, (rect[1] + rect[3]) / 2
+            self._drag("left", (x, y), (x + float(c.get("dx", 0)), y + float(c.get("dy", 0))), int(c.get("steps", 8)))
         elif "drop" in step:
             app.on_files_dropped_event(0, 0, [str(p) for p in step["drop"]])
         elif "scroll" in step:

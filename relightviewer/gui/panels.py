@@ -13,6 +13,7 @@ from imgui_bundle import imgui
 from relightviewer.gui import tools
 from relightviewer.gui.lighting_panel import draw_lighting_mix, draw_probe_switch, draw_sun_shadows
 from relightviewer.gui.state import (
+    EXPOSURE_DRAG_SPEED,
     EXPOSURE_RANGE,
     GAMMA_RANGE,
     MATERIAL_PARAM_RANGES,
@@ -102,8 +103,13 @@ def draw_panel(state: AppState) -> None:
     imgui.push_item_width(170)
 
     imgui.separator_text("Tone mapping")
-    changed, value = imgui.slider_float("exposure (stops)", s.exposure, *EXPOSURE_RANGE, "%+.2f")
+    # a drag, not a slider over the whole ±20 stops (0.25 stop per pixel): EXPOSURE_DRAG_SPEED
+    # stops per pixel, Shift x10, Alt x0.1, double-click or Ctrl+click to type a value
+    changed, value = imgui.drag_float("exposure (stops)", s.exposure, EXPOSURE_DRAG_SPEED, *EXPOSURE_RANGE,
+                                      "%+.2f", imgui.SliderFlags_.always_clamp)  # fmt: skip
     _record(state, "exposure")
+    imgui.set_item_tooltip(f"drag: {EXPOSURE_DRAG_SPEED * 100:g} stops per 100 px (Shift: x10, Alt: x0.1); "
+                           "double-click to type")
     if changed:
         _guard(state, state.set_exposure, value)
     imgui.same_line()

@@ -45,6 +45,7 @@ __all__ = [
     "Dialog",
     "ScreenshotRequest",
     "EXPOSURE_RANGE",
+    "EXPOSURE_DRAG_SPEED",
     "GAMMA_RANGE",
     "TEXTURE_SLOTS",
     "DRAG_ACTIONS",
@@ -59,6 +60,9 @@ __all__ = [
 #: Slider ranges (stops, gamma).  The thesis's tone mapper takes any exposure; ±20 stops covers
 #: a sun 10^5 brighter than the sky and the darkest interior.
 EXPOSURE_RANGE = (-20.0, 20.0)
+#: The exposure control's drag speed, stops per pixel: a 170 px drag is 3.4 stops (a photographer's
+#: bracket), fine steps of 1/50 stop; the whole range needs Shift (x10) or a typed value.
+EXPOSURE_DRAG_SPEED = 0.02
 GAMMA_RANGE = (0.1, 10.0)
 
 #: Slots of the wall texture set that *File ▸ Open texture* can replace.

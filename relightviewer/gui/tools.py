@@ -275,9 +275,13 @@ def _call_diffuse(p, progress) -> ToolResult:
 
     result = run_diffuse(_diffuse_options(p), progress)
     stem, saved = p["probe"].stem, p["output"]
+    method = p["method"]
+    chosen = result.irradiance.method if result.irradiance is not None else None
+    if method == "auto" and chosen:
+        method = f"auto: {chosen}"  # what auto chose for this probe
     if p["load_as"] == "lighting":
         # the probe lights the scene through this diffuse probe (not the renderer's own SH fit)
-        return ToolResult("probe", f"{stem} (diffuse: {p['method']})", result.latlong, diffuse=result.map,
+        return ToolResult("probe", f"{stem} (diffuse: {method})", result.latlong, diffuse=result.map,
                           saved=saved)  # fmt: skip
     # Show the diffuse probe itself as radiance E/π: a white diffuse surface facing a direction
     # has exactly that radiance, so the map reads in the probe's own units.
@@ -378,7 +382,9 @@ TOOLS: list[Tool] = [
         "diffuse", "Compute diffuse probe", "relightviewer.diffuse", "compute_irradiance",
         [
             Field("probe", "probe file", "path", ""),
-            Field("method", "method", "choice", "sh", choices=("sh", "exact", "auto")),
+            Field("method", "method", "choice", "auto", choices=("auto", "sh", "exact"),
+                  help="auto (as the command line): SH when it is accurate enough for this probe, else the "
+                       "exact sum on the smallest source that is; sh: 9 SH coefficients; exact: full sum"),
             Field("load_as", "use it", "choice", "lighting", choices=("lighting", "show E/pi"),
                   help="lighting: the probe lights the model through this diffuse probe; "
                        "show E/pi: look at the diffuse probe as an environment"),

@@ -126,6 +126,20 @@ def test_diffuse_probe_white_furnace(tmp_path, load_as):
         assert result.diffuse is None
 
 
+def test_diffuse_tool_defaults_to_auto_like_the_cli(tmp_path):
+    """The dialog's default is the command line's ``auto``, and the probe's name says what it chose."""
+    from relightviewer.tasks.diffuse import DiffuseOptions
+
+    tool_available("diffuse")
+    tool = tools.get_tool("diffuse")
+    assert tool.defaults()["method"] == "auto" == DiffuseOptions.__dataclass_fields__["method"].default
+    write_image(tmp_path / "const.exr", np.full((16, 32, 3), 1.5, np.float32))
+    values = {**tool.defaults(), "probe": str(tmp_path / "const.exr")}
+    result = tool.run(tool.parse(values), lambda *a: None)
+    assert result.name in ("const (diffuse: auto: sh)", "const (diffuse: auto: exact)"), result.name
+    np.testing.assert_allclose(result.diffuse, np.pi * 1.5, rtol=2e-3)
+
+
 def test_reflectance_map_up_to_one_scale(tmp_path):
     tool_available("reflectance")
     rng = np.random.default_rng(3)

@@ -61,7 +61,7 @@ def run(tmp_path_factory):
         {"wait": 1},
         {"wait_jobs": 20},
         {"report": f"{f}/r1.json"},
-        {"click_item": {"item": "exposure", "fx": 0.42}},
+        {"drag_item": {"item": "exposure", "dx": -150, "steps": 10}},
         {"wait": 1},
         {"screenshot": {"png": f"{f}/c.png"}},
         {"wait": 1},
@@ -180,10 +180,14 @@ def test_drag_orbits_the_camera(run):
     assert np.abs(img(d / "b.png") - img(d / "a.png")).mean() > 2
 
 
-def test_slider_click_changes_exposure_and_image(run):
+def test_exposure_drag_changes_exposure_and_image(run):
+    from relightviewer.gui.state import EXPOSURE_DRAG_SPEED
+
     d, reports, _ = run
     e = reports[2]["settings"]["exposure"]
-    assert -8 < e < -1  # 42 % along the -20 … +20 stops slider
+    # a 150 px drag to the left: 3 stops down at 0.02 stops per pixel (was 14 stops per 57 px);
+    # ImGui starts a drag after its 3 px threshold, hence the tolerance
+    assert e == pytest.approx(-150 * EXPOSURE_DRAG_SPEED, abs=0.1)
     assert reports[2]["camera"] == reports[1]["camera"]
     b, c = img(d / "b.png"), img(d / "c.png")
     assert c.mean() < b.mean() - 20  # darker ...
