@@ -146,9 +146,9 @@ def recover_response(
                     grey_patch, progress, monotone)[0]
 
 
-def _samples(stack, n, n_samples, mask, exclude_color):
+def _samples(stack, n, n_samples, mask, exclude_color, empty_ok=False):
     ys, xs = select_samples(stack.codes, n_samples, mask=mask, exclude_color=exclude_color,
-                            bit_depth=stack.bit_depth)
+                            bit_depth=stack.bit_depth, empty_ok=empty_ok)
     samples = gather_samples(stack.codes, ys, xs)
     if stack.bit_depth == 16 and n != 65536:
         samples = bin_codes(samples, 16, n)
@@ -208,8 +208,9 @@ def merge_weights(stack: ExposureStack, curve: ResponseCurve, method: str = "deb
         # residual statistics need many samples per code: at most 1024 bins for 16-bit input
         nw = n if stack.bit_depth == 8 else min(n, 1024)
         if samples is None or (stack.bit_depth == 16 and nw != n):
-            samples = _samples(stack, nw, n_samples, None, None)
-        if samples.max() >= nw:
+            # a stack clipped in every exposure has no samples: the estimate keeps the hat weights
+            samples = _samples(stack, nw, n_samples, None, None, empty_ok=True)
+        if samples.size and samples.max() >= nw:
             raise InputError(f"the response curve has {n} codes but the stack shows codes up to {samples.max()}")
         g_w = curve.g if nw == n else curve.lut(nw)
         w = noise_weights(samples, g_w, np.log(stack.times))

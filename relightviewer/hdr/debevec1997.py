@@ -53,24 +53,18 @@ SINGLE_THREAD_MAX_CODES = 2048
 
 _SECOND_DIFFERENCE = (1.0, -2.0, 1.0)
 
-_controller = None  # threadpoolctl.ThreadpoolController, made once per process (it scans the loaded libraries)
-
-
-@contextlib.contextmanager
 def single_threaded_blas():
     """Limit the BLAS libraries loaded in this process (OpenBLAS, MKL, BLIS) to one thread inside
-    the block, restoring their thread counts after it.
+    the block (a context manager), restoring their thread counts after it.
 
     Small dense factorisations are much faster on one core than through a thread pool, whose
     threads must start (the first call) and, on a machine busy with other work, wait for a core.
+    The loaded libraries are looked up on every call (a few ms): one loaded later (scipy's own
+    OpenBLAS, say) is limited too.
     """
-    global _controller
-    if _controller is None:
-        from threadpoolctl import ThreadpoolController
+    from threadpoolctl import threadpool_limits
 
-        _controller = ThreadpoolController()
-    with _controller.limit(limits=1, user_api="blas"):
-        yield
+    return threadpool_limits(limits=1, user_api="blas")
 
 
 def _second_difference(n: int):

@@ -60,6 +60,7 @@ def select_samples(
     n_levels: int = 64,
     max_candidates: int = 32768,
     bit_depth: int = 8,
+    empty_ok: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Pick up to ``n_samples`` pixels for the response fit.
 
@@ -73,6 +74,8 @@ def select_samples(
         Brightness levels that share the budget evenly.
     max_candidates : int
         Size of the candidate lattice (bounds the cost on large images).
+    empty_ok : bool
+        Return no samples (instead of an InputError) when every pixel is clipped or excluded.
 
     Returns
     -------
@@ -122,6 +125,8 @@ def select_samples(
     key, grad, wsum, informative = key.ravel(), grad.ravel(), wsum.ravel(), informative.ravel()
     score = grad / np.maximum(wsum, 1e-12)
     valid = informative & ~excluded_pixels(codes, mask, exclude_color, ys, xs)
+    if not np.any(valid) and empty_ok:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
     if not np.any(valid):
         raise InputError(
             "no usable pixels for the response fit: every pixel is clipped in every exposure or excluded"

@@ -23,6 +23,9 @@ import numpy as np
 from relightviewer.errors import FormatError, InputError, OptionError
 
 __all__ = [
+    "MIN_TIME",
+    "MAX_TIME",
+    "time_problem",
     "HdrWarning",
     "parse_time",
     "read_exposure_list",
@@ -30,6 +33,20 @@ __all__ = [
     "check_times",
     "check_brightness_order",
 ]
+
+
+#: Usable exposure times in seconds: far beyond any shutter (1/32000 s) or astro exposure, and
+#: near enough to 1 s that ``ln Δt`` and the radiance ``~1/Δt`` stay finite in float32.
+MIN_TIME, MAX_TIME = 1e-9, 1e6
+
+
+def time_problem(seconds: float) -> str | None:
+    """Why ``seconds`` is not a usable exposure time, or None."""
+    if not np.isfinite(seconds) or seconds <= 0:
+        return "must be a positive number of seconds"
+    if not MIN_TIME <= seconds <= MAX_TIME:
+        return f"is outside the usable {MIN_TIME:g} .. {MAX_TIME:g} s (a mistyped time?)"
+    return None
 
 
 class HdrWarning(UserWarning):
@@ -81,6 +98,8 @@ def read_exposure_list(path) -> dict[str, float]:
             value = 1.0 / value if value > 0 else float("nan")
         if not np.isfinite(value) or value <= 0:
             raise FormatError(f"{path}: line {lineno}: exposure time must be positive, got {parts[1]}")
+        if time_problem(value):
+            raise FormatError(f"{path}: line {lineno}: exposure time {parts[1]} {time_problem(value)}")
         if parts[0] in out:
             raise FormatError(f"{path}: line {lineno}: {parts[0]} is listed twice")
         out[parts[0]] = value
@@ -131,7 +150,7 @@ def times_for_files(paths, list_file=None, exif_times=None) -> np.ndarray:
 
 
 def check_times(times, names=None) -> np.ndarray:
-    """Check exposure times: finite and positive (error), distinct (warning).
+    """Check exposure times: positive and within ``MIN_TIME .. MAX_TIME`` (error), distinct (warning).
 
     Returns ``(P,) float64``.
     """
@@ -140,6 +159,8 @@ def check_times(times, names=None) -> np.ndarray:
     for name, v in zip(names, t):
         if not np.isfinite(v) or v <= 0:
             raise InputError(f"{name}: exposure time must be a positive number of seconds, got {v}")
+        if time_problem(v):
+            raise InputError(f"{name}: exposure time {v:g} s {time_problem(v)}")
     uniq, counts = np.unique(t, return_counts=True)
     if np.any(counts > 1):
         dup = uniq[counts > 1][0]

@@ -80,9 +80,14 @@ class BracketOptions:
             if not self.times.is_file():
                 raise InputError(f"{self.times}: no such exposure list file")
         elif self.times is not None:
+            from relightviewer.hdr.times import time_problem
+
             times = check_tuple(self.times, len(self.images), "times", "exposure times", what="seconds")
             if min(times) <= 0:
                 raise OptionError("{times}: exposure times must be positive seconds", times="exposure times")
+            bad = [t for t in times if time_problem(t)]
+            if bad:
+                raise OptionError(f"{{times}} {bad[0]:g}: {time_problem(bad[0])}", times="exposure times")
             set_field(self, "times", times)
         check_choice(self.method, METHODS, "method", "method")
         set_field(self, "mask", as_path(self.mask))
@@ -173,6 +178,24 @@ def _check_not_inputs(options: BracketOptions, outputs) -> None:
     check_outputs(outputs, options.inputs())
 
 
+def _check_output_paths(paths) -> None:
+    """Every output can be written (its folder exists and is writable, it is no folder) before any
+    input is read, so that a bad last output costs no work and leaves nothing behind."""
+    import os
+
+    for path in paths:
+        if path is None:
+            continue
+        check_output_folder(path)
+        if path.is_dir():
+            raise InputError(f"{path}: is a folder; give a file name")
+        if path.exists() and not path.is_file():
+            continue  # a device or FIFO is written in place
+        folder = path.parent if str(path.parent) else Path(".")
+        if not os.access(folder, os.W_OK | os.X_OK):
+            raise InputError(f"{path}: the folder {folder} is not writable")
+
+
 @dataclass
 class ResponseTaskResult:
     """What :func:`run_response` produced: the curve and the files written."""
@@ -208,14 +231,17 @@ def read_bracket(options: BracketOptions, progress: ProgressFn | None = None):
     from relightviewer.hdr import as_stack, times_for_files
     from relightviewer.imageio import read_image, read_ldr
 
+    times = None
+    if isinstance(options.times, Path):  # a list file is read (and checked) before any image
+        times = times_for_files(options.images, options.times)
+    elif options.times is not None:
+        times = np.asarray(options.times, dtype=np.float64)
     images = []
     for k, p in enumerate(options.images):
         report(progress, k / len(options.images), f"reading {p.name}")
         images.append(read_ldr(p))
-    if isinstance(options.times, Path) or options.times is None:
-        times = times_for_files(options.images, options.times, [im.exposure_time for im in images])
-    else:
-        times = np.asarray(options.times, dtype=np.float64)
+    if times is None:
+        times = times_for_files(options.images, None, [im.exposure_time for im in images])
     stack = as_stack(images, times, names=[str(p) for p in options.images])
     mask = None
     if options.mask is not None:
@@ -232,7 +258,7 @@ def run_response(options: ResponseOptions, progress: ProgressFn | None = None) -
     """Recover the camera response of the bracket; write its CSV (and plot) when asked."""
     from relightviewer.hdr import plot_response, recover_response, save_response_csv
 
-    check_output_folder(options.output)
+    _check_output_paths([options.output, options.plot])
     stack, mask = read_bracket(options, sub_range(progress, 0.0, 0.2))
     curve = recover_response(stack, method=options.method, mask=mask, exclude_color=options.exclude_color,
                              grey_patch=options.grey_patch, align=options.align,
@@ -253,7 +279,7 @@ def run_merge(options: MergeOptions, progress: ProgressFn | None = None) -> Merg
     from relightviewer.hdr import load_response_csv, merge_exposures, save_response_csv
     from relightviewer.imageio import write_image
 
-    check_output_folder(options.output)
+    _check_output_paths([options.output, options.save_response])
     response = load_response_csv(options.response) if options.response is not None else None
     stack, mask = read_bracket(options, sub_range(progress, 0.0, 0.2))
     fit = options.fit_options() if response is None else {}

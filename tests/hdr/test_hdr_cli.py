@@ -147,3 +147,98 @@ def test_sixteen_bit_files(tmp_path, capsys):
     assert np.all(np.isfinite(rad)) and np.all(rad > 0)
     assert main(["hdr", "merge", *paths, "--times", lst, "--bins", "300", "-o", str(out), "-q"]) == 2
     _one_line_error(capsys, "power of two")
+
+
+def _files(folder):
+    return sorted(p.name for p in folder.iterdir())
+
+
+@pytest.mark.parametrize("verb, extra", [
+    ("response", ["-o", "{d}/c.csv", "--plot", "{d}/nodir/p.png"]),
+    ("merge", ["-o", "{d}/r.hdr", "--save-response", "{d}/nodir/c.csv"]),
+    ("merge", ["-o", "{d}/nodir/r.hdr", "--save-response", "{d}/c.csv"]),
+])
+def test_every_output_is_checked_before_any_work(bracket, capsys, verb, extra):
+    """A bad second output stops the command before it reads anything: one line, no progress, no file."""
+    folder, paths, times = bracket
+    before = _files(folder)
+    argv = ["hdr", verb, *paths, "--times", times, *(a.replace("{d}", str(folder)) for a in extra)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "does not exist" in err[0], err
+    assert _files(folder) == before
+
+
+def test_output_in_a_read_only_folder_is_refused_first(bracket, capsys, tmp_path):
+    import os
+
+    folder, paths, times = bracket
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    try:
+        if os.access(ro, os.W_OK):
+            pytest.skip("running as a user who can write anywhere")
+        assert main(["hdr", "merge", *paths, "--times", times, "-o", str(ro / "r.hdr")]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "not writable" in err[0], err
+    finally:
+        ro.chmod(0o755)
+
+
+@pytest.mark.parametrize("bad", ["1e-320", "1e-12", "1e9"])
+def test_unusable_exposure_time_is_refused_before_reading(bracket, capsys, bad):
+    """1e-320 s would make the radiance infinite (1/t overflows): refused with the line, nothing read."""
+    folder, paths, _ = bracket
+    names = [p.split("/")[-1] for p in paths]
+    lst = folder / "bad_times.txt"
+    lst.write_text("".join(f"{n} {bad if k == 0 else 2.0 ** -k}\n" for k, n in enumerate(names)))
+    before = _files(folder)
+    assert main(["hdr", "merge", *paths, "--times", str(lst), "-o", str(folder / "r.hdr")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "line 1" in err[0] and "outside the usable" in err[0], err
+    assert _files(folder) == before
+
+
+def test_unusable_exposure_time_in_options_and_library(bracket):
+    from relightviewer.errors import InputError, OptionError
+    from relightviewer.hdr import as_stack
+    from relightviewer.tasks.merge import MergeOptions
+
+    folder, paths, _ = bracket
+    with pytest.raises(OptionError, match="outside the usable"):
+        MergeOptions(images=paths, times=(1e-320, 0.1, 0.2, 0.3, 0.4))
+    codes = [read_image(p) for p in paths[:2]]
+    codes = [np.clip(np.rint(c * 255), 0, 255).astype(np.uint8) for c in codes]
+    with pytest.raises(InputError, match="outside the usable"):
+        as_stack(codes, [1e-320, 1.0])
+
+
+def test_given_curve_merges_a_stack_clipped_in_every_exposure(tmp_path, capsys):
+    """Every pixel white or black in every exposure: with --response and the default (noise) weights
+    the merge has no samples to estimate from, keeps the hat weights and merges (issue 16 part 3)."""
+    from relightviewer.hdr import save_response_csv
+    from relightviewer.hdr.synthetic import true_response
+
+    codes = np.zeros((16, 24, 3), dtype=np.uint8)
+    codes[:, 12:] = 255
+    paths = []
+    for k in range(3):
+        p = tmp_path / f"e{k}.png"
+        write_image(p, codes, bit_depth=8)
+        paths.append(str(p))
+    (tmp_path / "t.txt").write_text("e0.png 1/100\ne1.png 1/25\ne2.png 1/6\n")
+    curve = tmp_path / "curve.csv"
+    save_response_csv(curve, true_response("gamma", 8))
+    out = tmp_path / "r.hdr"
+    for weights in ([], ["--weights", "hat"]):
+        assert main(["hdr", "merge", *paths, "--times", str(tmp_path / "t.txt"), "--response", str(curve),
+                     "-o", str(out), "-q", *weights]) == 0, capsys.readouterr().err
+        text = capsys.readouterr().out
+        assert "192 pixel(s) (50.00%) saturated and 192 (50.00%) black" in text, text
+        rad = read_image(out)
+        assert np.all(np.isfinite(rad)) and np.all(rad > 0)
+        assert rad[:, 12:].min() > rad[:, :12].max()
+    # recovering a curve from such a stack is still impossible, and says why
+    assert main(["hdr", "merge", *paths, "--times", str(tmp_path / "t.txt"), "-o", str(tmp_path / "x.hdr")]) == 2
+    assert "every pixel is clipped" in capsys.readouterr().err
