@@ -163,7 +163,8 @@ class ViewerApp(mglw.WindowConfig):
             self.backend.render(state.camera, state.settings, buf_w, buf_h, self.wnd.fbo)
         if state.auto_exposure_due():
             try:
-                state.apply_auto_exposure(self.backend.read_hdr())
+                mask = self.backend.model_mask() if state.settings.show_model else None
+                state.apply_auto_exposure(self.backend.read_hdr(), mask)
             except RelightError as exc:
                 state.auto_exposure_pending = False
                 state.error(str(exc))

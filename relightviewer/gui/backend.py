@@ -129,5 +129,17 @@ class RendererBackend:
     def hdr_at(self, x: float, y: float):
         return self.renderer.hdr_at(x, y)
 
+    def model_mask(self) -> np.ndarray | None:
+        """``(H, W) bool`` of the last frame: True where the model was drawn (its depth is nearer
+        than the far plane the background is drawn at), row 0 = top — the pixels automatic exposure
+        meters on; None before the first frame."""
+        t = self.renderer.targets
+        if t.hdr_fbo is None:
+            return None
+        w, h = t.size
+        data = t.hdr_fbo.read(components=1, dtype="f4", attachment=-1)
+        depth = np.frombuffer(data, np.float32).reshape(h, w)
+        return np.flipud(depth < 1.0).copy()
+
     def release(self) -> None:
         self.renderer.release()

@@ -118,8 +118,8 @@ def draw_panel(state: AppState) -> None:
     _record(state, "auto_exposure", framed=False)
     imgui.set_item_tooltip("exposure from this frame: its log-average luminance to mid-grey 0.18 "
                            "(Reinhard's key value; the brightest 1 % left out)")
-    if state.auto_exposure_info:
-        imgui.text_colored(_DIM, state.auto_exposure_info)
+    # always one line (the controls below stay put): what automatic exposure metered on
+    imgui.text_colored(_DIM, state.auto_exposure_info or "manual exposure ('auto' meters on the model)")
     changed, value = imgui.slider_float("gamma", s.gamma, *GAMMA_RANGE, "%.2f",
                                         imgui.SliderFlags_.logarithmic)  # fmt: skip
     _record(state, "gamma")

@@ -115,6 +115,8 @@ class SceneBackend(Protocol):
 
     def hdr_at(self, x: float, y: float) -> Any: ...
 
+    def model_mask(self) -> Any: ...
+
     def release(self) -> None: ...
 
 
@@ -281,21 +283,45 @@ class AppState:
         after = self._auto_exposure_after
         return after is None or not self.runner.holds(after)
 
-    def apply_auto_exposure(self, hdr) -> float | None:
+    #: the least fraction of the view the model must cover for automatic exposure to meter on it
+    MODEL_METER_MIN = 0.01
+
+    def apply_auto_exposure(self, hdr, mask=None) -> float | None:
         """Set the exposure from a linear HDR frame ``(H, W, 3)`` with Reinhard's key-value rule
         (:func:`relightviewer.exposure.key_value_exposure`: key 0.18, the brightest
-        1 % left out), clamped to :data:`EXPOSURE_RANGE`.  Returns the exposure set, or None
-        (a black frame: the exposure stays).  Clears the pending request either way."""
+        1 % left out), clamped to :data:`EXPOSURE_RANGE`.
+
+        ``mask`` (``(H, W)`` bool, the backend's :meth:`~SceneBackend.model_mask`): meter on the
+        model's pixels only when it covers at least :attr:`MODEL_METER_MIN` of the view — a dark
+        studio background must not burn out the building — else on the whole frame; the panel's
+        line says which.  Returns the exposure set, or None (a black frame: the exposure stays).
+        Clears the pending request either way."""
+        import numpy as np
+
         from relightviewer.exposure import IGNORE_BRIGHTEST, KEY_VALUE, key_value_exposure
 
         self.auto_exposure_pending = False
         self._auto_exposure_after = None
-        found = key_value_exposure(hdr, KEY_VALUE, IGNORE_BRIGHTEST)
+        where = "the whole frame"
+        if mask is not None:
+            mask = np.asarray(mask, dtype=bool)
+            if mask.shape != np.shape(hdr)[:2]:
+                raise InputError(f"auto exposure: the model mask is {mask.shape}, the frame {np.shape(hdr)[:2]}")
+            cover = float(mask.mean())
+            if cover >= self.MODEL_METER_MIN:
+                where = f"the model ({100 * cover:.0f} % of the view)"
+            else:
+                where, mask = "the whole frame (model < 1 %)", None
+        else:
+            where = "the whole frame (no model)"
+        found = key_value_exposure(hdr, KEY_VALUE, IGNORE_BRIGHTEST, mask=mask)
+        if found is None and mask is not None:  # a black model (no light on it): meter on the frame
+            found, where = key_value_exposure(hdr, KEY_VALUE, IGNORE_BRIGHTEST), "the whole frame (model black)"
         if found is None:
             self.info("auto exposure: the frame is black, exposure left as it was")
             return None
         self.set_exposure(found.exposure)
-        self.auto_exposure_info = f"auto: log-average {found.log_average:.3g} -> {KEY_VALUE}"
+        self.auto_exposure_info = f"auto on {where}: log-avg {found.log_average:.3g} -> {KEY_VALUE}"
         return self.settings.exposure
 
     def set_gamma(self, gamma: float) -> None:

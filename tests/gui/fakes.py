@@ -102,6 +102,7 @@ class FakeBackend:
         self.walls: dict[str, object] = {}
         self.material_uploads = 0
         self.frames: list = []
+        self.mask = None
 
     @property
     def scene(self) -> Scene:
@@ -172,6 +173,9 @@ class FakeBackend:
 
     def hdr_at(self, x, y):
         return None
+
+    def model_mask(self):
+        return self.mask  # a test sets it to the frame's model pixels (None: no model drawn)
 
     def release(self) -> None:
         pass

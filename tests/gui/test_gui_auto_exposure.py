@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from fakes import FakeBackend
 
+from relightviewer.errors import InputError
 from relightviewer.gui.jobs import JobRunner
 from relightviewer.gui.state import EXPOSURE_RANGE, AppState
 
@@ -64,3 +65,33 @@ def test_waits_for_the_load_it_follows_and_the_user_wins(state):
     assert applied == ["loaded"] and state.auto_exposure_due()
     state.set_exposure(-3.0)  # the user moved the slider first: the request is dropped
     assert not state.auto_exposure_due() and state.settings.exposure == -3.0
+
+
+def test_meters_on_the_model_pixels_not_a_dark_background(state):
+    """A bright model on a dark studio background: the exposure fits the model (key 0.18 on it),
+    not the background's log-average, and the panel line says so."""
+    frame = grey(0.001)  # the background
+    mask = np.zeros(frame.shape[:2], bool)
+    mask[10:30, 10:40] = True  # the model: 30 % of the view
+    frame[mask] = 2.88
+    state.request_auto_exposure()
+    assert state.apply_auto_exposure(frame, mask) == pytest.approx(-4.0, abs=1e-5)
+    assert "the model (30 % of the view)" in state.auto_exposure_info
+    state.request_auto_exposure()
+    whole = state.apply_auto_exposure(frame)  # no mask: the whole frame, far brighter exposure
+    assert whole > 0 and "whole frame (no model)" in state.auto_exposure_info
+
+
+def test_tiny_or_black_model_meters_on_the_whole_frame(state):
+    frame = grey(0.72)
+    mask = np.zeros(frame.shape[:2], bool)
+    mask[0, 0] = True  # 0.05 % of the view
+    frame[0, 0] = 100.0
+    assert state.apply_auto_exposure(frame, mask) == pytest.approx(-2.0, abs=0.05)
+    assert "model < 1 %" in state.auto_exposure_info
+    mask[:10] = True
+    frame[:10] = 0.0  # an unlit model
+    assert state.apply_auto_exposure(frame, mask) == pytest.approx(-2.0, abs=0.05)
+    assert "model black" in state.auto_exposure_info
+    with pytest.raises(InputError, match="mask"):
+        state.apply_auto_exposure(frame, mask[:5])

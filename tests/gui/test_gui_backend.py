@@ -54,6 +54,15 @@ SCRIPT = textwrap.dedent(
     backend.render(cam, s.copy(wall_mode="texture"), 160, 90, fbo)
     after = backend.read_hdr()
     out["texture_changed_pixels"] = float((np.abs(after - before).max(axis=2) > 1e-4).mean())
+    # the model mask (auto exposure meters on it): exactly the pixels that change when the
+    # model is hidden (a black wall texture aside, the frame without the model is the sky alone)
+    mask = backend.model_mask()
+    backend.render(cam, s.copy(show_model=False), 160, 90, fbo)
+    sky_only = backend.read_hdr()
+    differs = np.abs(sky_only - before).max(axis=2) > 1e-6
+    out["mask"] = {"shape": list(mask.shape), "cover": float(mask.mean()),
+                   "agree": float((mask == differs).mean()), "top_row": float(mask[0].mean())}
+    backend.render(cam, s.copy(wall_mode="texture"), 160, 90, fbo)
 
     # per-part materials: the walls become a mirror (live, next frame), nothing else changes
     from relightviewer.scene import Material, load_scene
@@ -147,6 +156,14 @@ SCRIPT = textwrap.dedent(
     print(json.dumps(out))
     """
 )
+
+
+def test_model_mask_is_where_the_model_was_drawn(result):
+    m = result["mask"]
+    assert m["shape"] == [90, 160]
+    assert 0.05 < m["cover"] < 0.95  # the building and its ground, not the sky
+    assert m["agree"] > 0.995  # the pixels the model changes, row 0 = top
+    assert m["top_row"] < m["cover"]  # sky at the top
 
 
 @pytest.fixture(scope="module")
