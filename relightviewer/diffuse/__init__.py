@@ -18,7 +18,10 @@ the method by name:
 Irradiance is ``E(n) = ∫ L(ω) max(0, n·ω) dω`` (radiance 1 everywhere gives ``E = π``); a
 Lambertian surface of albedo ``ρ`` reflects ``ρ E / π``.  Output maps are float32, never
 negative, lat-long ``(size, 2·size, 3)`` or cube ``(6, size, size, 3)`` (OpenGL face order).
-Other layouts are conversions at the file boundary (``relightviewer probe diffuse --to``).
+Other output layouts are conversions at the file boundary (``relightviewer probe diffuse --to``).
+Input probes may be in any layout (``source_layout=``): angular maps, mirror balls and cube
+maps (crosses, strips) are read straight from their pixels with their solid angles
+(:mod:`.sources`), never converted to a lat-long first.
 
 Also here: :func:`detect_sun` / :func:`split_sun` (:mod:`.sun`) and glossy prefiltered levels
 (:mod:`.glossy`).
@@ -31,9 +34,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from relightviewer.diffuse.auto import DEFAULT_TOLERANCE, AutoChoice, _choose_method, choose_method
+from relightviewer.diffuse.auto import DEFAULT_TOLERANCE, AutoChoice, _choose, _choose_method, choose_method
 from relightviewer.diffuse.exact import (
     MIN_SOURCE_HEIGHT,
+    _exact_irradiance_latlong,
     _exact_irradiance_map,
     _latlong_patches,
     _probe,
@@ -52,6 +56,7 @@ from relightviewer.diffuse.sh import (
     sh_project,
     write_sh_json,
 )
+from relightviewer.diffuse.sources import SOURCE_LAYOUTS, PixelSource, pixel_source, probe_sh_project, scan_source
 from relightviewer.diffuse.sun import SunInfo, detect_sun, split_sun, sun_irradiance
 from relightviewer.errors import InputError
 from relightviewer.progress import ProgressFn, report
@@ -62,6 +67,10 @@ __all__ = [
     "compute_irradiance",
     "irradiance_map",
     "sh_project",
+    "probe_sh_project",
+    "SOURCE_LAYOUTS",
+    "PixelSource",
+    "pixel_source",
     "sh_irradiance_coeffs",
     "sh_evaluate",
     "sh_irradiance_map",
@@ -131,6 +140,7 @@ def compute_irradiance(
     probe_latlong: np.ndarray,
     method: str = "sh",
     *,
+    source_layout: str = "latlong",
     layout: str = "latlong",
     size: int = 64,
     order: int = 2,
@@ -146,8 +156,14 @@ def compute_irradiance(
     ----------
     probe_latlong : (H, W, 3) array
         Radiance, lat-long layout (DESIGN.md); float32 keeps suns above 65,504 intact (float16
-        and integer arrays are taken as values, :mod:`relightviewer.validate`).
+        and integer arrays are taken as values, :mod:`relightviewer.validate`).  With
+        ``source_layout`` another layout's array (``(N, N, 3)`` disk, ``(6, N, N, 3)`` cube, a
+        cross or strip image).
     method : {"sh", "exact", "auto"}
+    source_layout : str
+        ``"latlong"`` or one of :data:`SOURCE_LAYOUTS`: the probe is then read straight from its
+        pixels (:mod:`.sources`).  ``"exact"`` at full resolution bins them into a lat-long patch
+        grid with about as many patches as the probe has pixels (a multiple of ``size`` rows).
     layout : {"latlong", "cube"}
     size : int
         Output lat-long height (width ``2·size``) or cube face edge.
@@ -165,9 +181,13 @@ def compute_irradiance(
         NaN/inf policy for the probe (:mod:`relightviewer.validate`; ``"allow"`` when the caller
         has checked it).  The probe is scanned once, whatever the method.
     """
-    arr = _probe(probe_latlong, finite)
     if method not in METHODS:
         raise InputError(f"unknown irradiance method {method!r}; choose one of {', '.join(METHODS)}")
+    if source_layout != "latlong":
+        src = pixel_source(probe_latlong, source_layout, finite=finite)
+        return _compute_from_source(src, method, layout=layout, size=size, order=order, window=window,
+                                    source_height=source_height, tolerance=tolerance, progress=progress)
+    arr = _probe(probe_latlong, finite)
     dirs = output_directions(layout, size)
     n_out = int(np.prod(dirs.shape[:-1]))
     t0 = time.perf_counter()
@@ -195,6 +215,65 @@ def compute_irradiance(
         f = source_factor(h, w, source_height)
         out = _exact_irradiance_map(arr, layout, size, source_height, progress=progress)
         result = IrradianceResult(out, "exact", source_height=h // f if f > 1 else None)
+    result.seconds = time.perf_counter() - t0
+    report(progress, 1.0, "done")
+    return result
+
+
+def _full_bins_height(source: PixelSource, layout: str, size: int) -> int:
+    """Rows of the lat-long patch grid for a full-resolution exact sum from ``source``: about as
+    many patches as the source has pixels, and (lat-long output) a multiple of ``size`` so that
+    the FFT path applies."""
+    h = source.equivalent_height
+    if layout != "latlong":
+        return max(h, MIN_SOURCE_HEIGHT)
+    # Half the equivalent height, rounded up to a multiple of size: each patch holds a few
+    # pixels' exact power and first moment and the FFT path's first-order terms place them;
+    # as accurate as one patch per pixel at a third of the cost (benchmarks/diffuse.md).
+    return int(size) * max(1, -(-h // (2 * int(size))))
+
+
+def _exact_from_patches(patches, layout: str, size: int, progress, *, full: bool) -> np.ndarray:
+    """Exact irradiance map from a lat-long patch grid: the FFT path (first-order terms) for the
+    full-resolution grid when the widths divide, else the direct sum (as for lat-long probes)."""
+    wo = 2 * int(size)
+    if full and layout == "latlong" and max(patches.width, wo) % min(patches.width, wo) == 0:
+        return _exact_irradiance_latlong(None, size, patches=patches, progress=progress, first_order=True)
+    return _exact_irradiance_map(None, layout, size, patches=patches, progress=progress)
+
+
+def _compute_from_source(src: PixelSource, method: str, *, layout: str, size: int, order: int, window,
+                         source_height: int | None, tolerance: float, progress) -> IrradianceResult:
+    """:func:`compute_irradiance` of a probe read as pixel samples (:mod:`.sources`)."""
+    output_directions(layout, size)  # checks layout and size before any work
+    t0 = time.perf_counter()
+    if method == "auto":
+        report(progress, 0.0, "measuring candidates")
+        lc, ref = scan_source(src, 4, 64)
+        h_eq = src.equivalent_height
+        dirs = output_directions(layout, size)
+        choice = _choose(ref, lc, (h_eq, 2 * h_eq), tolerance, n_out=int(np.prod(dirs.shape[:-1])))
+        if choice.method == "sh":
+            coeffs = choice.sh_coeffs[: (choice.order + 1) ** 2]
+            out = sh_irradiance_map(sh_irradiance_coeffs(coeffs), layout, size)
+            result = IrradianceResult(out, "sh", order=choice.order, window="none", radiance_coeffs=coeffs,
+                                      choice=choice)
+        else:
+            patches = choice.patches
+            if patches is None:
+                height = choice.source_height or _full_bins_height(src, layout, size)
+                patches = scan_source(src, None, height)[1]
+            out = _exact_from_patches(patches, layout, size, progress, full=choice.source_height is None)
+            result = IrradianceResult(out, "exact", source_height=choice.source_height, choice=choice)
+    elif method == "sh":
+        coeffs = scan_source(src, order, None)[0]
+        out = sh_irradiance_map(sh_irradiance_coeffs(coeffs, window), layout, size)
+        result = IrradianceResult(out, "sh", order=order, window=window or "none", radiance_coeffs=coeffs)
+    else:
+        height = source_height or _full_bins_height(src, layout, size)
+        patches = scan_source(src, None, height)[1]
+        out = _exact_from_patches(patches, layout, size, progress, full=source_height is None)
+        result = IrradianceResult(out, "exact", source_height=source_height)
     result.seconds = time.perf_counter() - t0
     report(progress, 1.0, "done")
     return result

@@ -175,13 +175,25 @@ def _choose_method(arr: np.ndarray, tolerance: float = DEFAULT_TOLERANCE, *, n_o
     """:func:`choose_method` on a checked probe ``arr`` (no validation of the array)."""
     if not (np.isfinite(tolerance) and tolerance > 0):
         raise InputError(f"auto tolerance must be a positive number, not {tolerance!r}")
-    height, width = arr.shape[:2]
     ref = _latlong_patches(arr, reference_height)
+    return _choose(ref, _sh_project(arr, max(_SH_ORDERS)), arr.shape[:2], tolerance, n_out=n_out,
+                   test_size=test_size)
+
+
+def _choose(ref: Patches, lc: np.ndarray, shape: tuple[int, int], tolerance: float, *, n_out: int,
+            test_size: int = 16) -> AutoChoice:
+    """The measurement of :func:`choose_method` on a coarse reference ``ref`` and the order-4
+    radiance coefficients ``lc`` of a probe whose (lat-long equivalent) size is ``shape``.
+
+    Shared by lat-long probes and the other layouts (:mod:`.sources`).
+    """
+    if not (np.isfinite(tolerance) and tolerance > 0):
+        raise InputError(f"auto tolerance must be a positive number, not {tolerance!r}")
+    height, width = shape
     grid = latlong_directions(test_size)  # a grid: exact_irradiance then skips far tile pairs
     dirs = grid.reshape(-1, 3)
     e_ref = exact_irradiance(None, grid, patches=ref).reshape(-1, 3)
     candidates: list[Candidate] = []
-    lc = _sh_project(arr, max(_SH_ORDERS))
     for order in _SH_ORDERS:
         k = (order + 1) ** 2
         e = np.maximum(sh_evaluate(sh_irradiance_coeffs(lc[:k]), dirs), 0.0)

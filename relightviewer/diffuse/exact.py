@@ -512,8 +512,13 @@ def exact_irradiance_latlong(
                                      patches=patches, progress=progress)
 
 
-def _exact_irradiance_latlong(arr, size=64, source_height=None, *, patches=None, progress=None) -> np.ndarray:
-    """:func:`exact_irradiance_latlong` of a checked probe ``arr`` (no validation)."""
+def _exact_irradiance_latlong(arr, size=64, source_height=None, *, patches=None, progress=None,
+                              first_order: bool | None = None) -> np.ndarray:
+    """:func:`exact_irradiance_latlong` of a checked probe ``arr`` (no validation).
+
+    ``first_order``: include the first-order terms of patches whose moment is not along their
+    geometric centre (None: when any is; False: never — each patch's ``V·e_r`` at its centre).
+    """
     lean = None
     if patches is None:
         if arr.shape[0] < MIN_SOURCE_HEIGHT:
@@ -543,7 +548,8 @@ def _exact_irradiance_latlong(arr, size=64, source_height=None, *, patches=None,
         v_t = mx * c_ * sp - my * a_ - mz * c_ * cp
         v_p = mx * cp + mz * sp
         # Full-resolution (or uniform) patches have V ∥ e_r: the first-order kernels are skipped.
-        first_order = bool(max(np.abs(v_t).max(), np.abs(v_p).max()) > 1e-9 * np.abs(v_r).max(initial=0.0))
+        if first_order is None:
+            first_order = bool(max(np.abs(v_t).max(), np.abs(v_p).max()) > 1e-9 * np.abs(v_r).max(initial=0.0))
     sigs = [v_r, v_t, v_p] if first_order else [v_r]  # each (hs, ws, 3 channels)
     if ws >= wo:
         r = ws // wo

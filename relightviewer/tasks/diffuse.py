@@ -16,9 +16,10 @@ from relightviewer.tasks._common import (
     check_int,
     check_number,
     check_output_folder,
+    check_size_budget,
     set_field,
 )
-from relightviewer.tasks.convert import INPUT_LAYOUTS, read_latlong
+from relightviewer.tasks.convert import INPUT_LAYOUTS
 
 __all__ = ["METHODS", "WINDOWS", "OUTPUT_LAYOUTS", "DiffuseOptions", "DiffuseTaskResult", "run_diffuse"]
 
@@ -26,6 +27,8 @@ METHODS = ("auto", "sh", "exact")
 #: SH deringing windows (``None``: none).
 WINDOWS = ("hann", "lanczos", "dering")
 OUTPUT_LAYOUTS = ("latlong", "faces", "cross-h", "cross-v", "strip", "angular", "mirrorball")
+#: Highest SH order (as :func:`relightviewer.diffuse.sh.sh_project` allows for irradiance).
+MAX_ORDER = 16
 
 
 @dataclass(frozen=True)
@@ -79,7 +82,8 @@ class DiffuseOptions:
         if self.layout is not None:
             check_choice(self.layout, INPUT_LAYOUTS, "layout", "input layout")
         check_choice(self.method, METHODS, "method", "method")
-        check_int(self.order, "order", "SH order", minimum=0, problem="must be a non-negative integer")
+        check_int(self.order, "order", "SH order", minimum=0, maximum=MAX_ORDER,
+                  problem=f"must be an integer in 0..{MAX_ORDER} (bands above 2 carry < 1 % of the irradiance)")
         if self.window == "none":
             set_field(self, "window", None)
         if self.window is not None:
@@ -90,6 +94,8 @@ class DiffuseOptions:
                      problem="must be a positive percentage")
         check_choice(self.to, OUTPUT_LAYOUTS, "to", "output layout")
         check_int(self.size, "size", "size", minimum=1, problem="must be a positive number of pixels")
+        disk = self.to in ("angular", "mirrorball")  # disks are 2 size square
+        check_size_budget(2 * self.size if disk else self.size, "cube" if self.to == "faces" else self.to)
         if self.source_height is not None and self.method != "exact":
             raise OptionError("{source_height} applies to {method} exact only", source_height="a source height",
                               method="method")
@@ -104,28 +110,43 @@ class DiffuseOptions:
 class DiffuseTaskResult:
     """What :func:`run_diffuse` produced.
 
-    latlong : (H, 2H, 3) float32, the input probe as a lat-long
+    probe : the input probe in its own layout (float32; the irradiance is computed from its
+        pixels, whatever the layout)
     layout : the input's layout (as given or detected)
+    latlong : (H, 2H, 3) float32, the input probe as a lat-long (converted on first use)
     irradiance : :class:`relightviewer.diffuse.IrradianceResult` or None (SH file alone)
     map : the irradiance map in layout ``to``, clamped at 0, or None
     sh : the SH document written to ``sh_out``, or None
     written : the files written
     """
 
-    latlong: np.ndarray
+    probe: np.ndarray
     layout: str
     irradiance: object | None = None
     map: np.ndarray | None = None
     sh: dict | None = None
     written: list[Path] = field(default_factory=list)
+    _latlong: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def latlong(self) -> np.ndarray:
+        """The input probe as a lat-long (the probe itself when it is one; converted once)."""
+        if self._latlong is None:
+            if self.layout == "latlong":
+                self._latlong = np.asarray(self.probe, dtype=np.float32)
+            else:
+                from relightviewer.probe.convert import convert_probe
+
+                self._latlong = convert_probe(self.probe, self.layout, "latlong")
+        return self._latlong
 
 
 def run_diffuse(options: DiffuseOptions, progress: ProgressFn | None = None) -> DiffuseTaskResult:
     """Compute the irradiance map (and/or the SH coefficients) of the probe; write them when asked."""
-    from relightviewer.diffuse import compute_irradiance, sh_project, write_sh_json
+    from relightviewer.diffuse import compute_irradiance, probe_sh_project, write_sh_json
     from relightviewer.imageio import check_outputs
     from relightviewer.probe.convert import convert_probe
-    from relightviewer.probe.io import face_paths, probe_input_paths, write_probe
+    from relightviewer.probe.io import face_paths, probe_input_paths, read_probe, write_probe
 
     outputs = []
     if options.output is not None:
@@ -135,13 +156,18 @@ def run_diffuse(options: DiffuseOptions, progress: ProgressFn | None = None) -> 
     check_outputs(outputs, probe_input_paths(options.input))
     check_output_folder(options.output)
     check_output_folder(options.sh_out)
-    latlong, layout = read_latlong(options.input, options.layout)
-    result = DiffuseTaskResult(latlong, layout)
+    # The probe stays in its own layout: SH and exact sums read its pixels with their solid
+    # angles (relightviewer.diffuse.sources), no full-resolution lat-long is made.
+    image, layout = read_probe(options.input, options.layout)
+    if layout == "latlong":
+        image = np.asarray(image, dtype=np.float32)
+    result = DiffuseTaskResult(image, layout)
     coeffs = None
     if options.computes_map:
         native = "latlong" if options.to in ("latlong", "angular", "mirrorball") else "cube"
         irradiance = compute_irradiance(
-            latlong, options.method, layout=native, size=options.size, order=options.order, window=options.window,
+            image, options.method, source_layout=layout, layout=native, size=options.size, order=options.order,
+            window=options.window,
             source_height=options.source_height, tolerance=options.tolerance / 100.0, progress=progress,
         )  # fmt: skip
         out = irradiance.map
@@ -159,10 +185,10 @@ def run_diffuse(options: DiffuseOptions, progress: ProgressFn | None = None) -> 
             coeffs = own
     if options.sh_out is not None:
         if coeffs is None:
-            coeffs = sh_project(latlong, options.order)
+            coeffs = probe_sh_project(image, layout, options.order)
         result.sh = write_sh_json(options.sh_out, coeffs, options.window, source={
-            "input": str(options.input), "layout": layout, "height": int(latlong.shape[0]),
-            "width": int(latlong.shape[1]),
+            "input": str(options.input), "layout": layout, "height": int(image.shape[-3]),
+            "width": int(image.shape[-2]),
         })  # fmt: skip
         result.written.append(options.sh_out)
     return result

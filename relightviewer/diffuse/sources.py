@@ -1,0 +1,491 @@
+"""Light probes in their own layout as weighted pixel samples: SH and exact irradiance straight
+from the source pixels, without resampling to a lat-long first.
+
+A lat-long probe has closed-form pixel integrals (:mod:`.sh`, :mod:`.exact`).  Every other
+layout — angular map, mirror ball, cube (and its crosses, strip and face files, which are exact
+texel permutations of the cube) — is read here as ``N`` pixel samples, each with
+
+- its radiance ``L_i`` (the pixel value, float64 in the sums),
+- its solid angle ``Ω_i`` (exact: closed form for the cube and the mirror ball, Gauss–Legendre
+  quadrature of the disk Jacobian for the angular map; pixels cut by the disk's rim get their
+  partial share, pixels outside it 0 and are skipped),
+- its direction ``d_i`` and the length ratio ``μ_i = |∫ ω dω| / Ω_i`` of its first moment
+  (``1 − μ`` is the pixel's angular spread): pixel centres and the second-order ratio
+  ``1 − (e_r² + e_t²)/24`` of a rectangle of angular sides ``e_r × e_t`` inside; quadrature of
+  the pixel's covered part (8 × 8 points) near the rim of a disk, where a mirror ball's pixels
+  stretch over many degrees.
+
+Then
+
+- the SH projection is ``L_k = Σ_i L_i Y_k(d_i) Ω_i`` (:func:`source_sh_project`), one pass over
+  the pixels in row blocks (memory O(block));
+- the exact method's source is a lat-long grid of :class:`~relightviewer.diffuse.exact.Patches`
+  that *bins* the pixels (:func:`source_latlong_patches`): each pixel's power ``L Ω`` and first
+  moment ``L Ω μ d`` go, whole, into the patch containing its direction, so every patch keeps the
+  exact power and first moment of its pixels (a sun stays where it is) — the same reading the
+  lat-long path makes of an area-downsampled source — and the lat-long machinery (the FFT path,
+  the tiled direct sum, ``auto``'s coarse reference) runs unchanged.
+
+References
+----------
+P. Debevec, "Rendering Synthetic Objects into Real Scenes", SIGGRAPH 1998 (angular map, mirror
+ball).  R. Ramamoorthi and P. Hanrahan, SIGGRAPH 2001 (SH projection).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from relightviewer.diffuse.exact import Patches, _finish_patches
+from relightviewer.diffuse.sh import _check_order, sh_basis
+from relightviewer.errors import InputError
+from relightviewer.probe.layouts import cube_face_basis, direction_to_latlong
+from relightviewer.validate import check_int, check_probe
+
+__all__ = [
+    "SOURCE_LAYOUTS",
+    "PixelSource",
+    "pixel_source",
+    "disk_row_solid_angles",
+    "cube_face_solid_angles",
+    "source_sh_project",
+    "source_latlong_patches",
+    "scan_source",
+    "probe_sh_project",
+]
+
+#: Layouts read as pixel samples (``latlong`` has its own closed forms).
+SOURCE_LAYOUTS = ("angular", "mirrorball", "cube", "faces", "cross-h", "cross-v", "strip")
+_DISKS = ("angular", "mirrorball")
+_CUBE_FILES = ("cross-h", "cross-v", "strip")
+
+# Gauss–Legendre points for fully covered disk pixels (the Jacobian is analytic there) and for
+# pixels near / on the rim (covered part only).
+_INNER_GL = 2
+_RIM_GL = 8
+
+
+def _leggauss01(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss–Legendre nodes in ``[−½, ½]`` and weights summing to 1."""
+    g, w = np.polynomial.legendre.leggauss(n)
+    return 0.5 * g, 0.5 * w
+
+
+def _disk_alpha(layout: str, r: np.ndarray) -> np.ndarray:
+    """Angle ``α`` from the layout's centre direction at normalised radius ``r ≤ 1``."""
+    if layout == "angular":
+        return np.pi * r
+    return 2.0 * np.arcsin(np.minimum(r, 1.0))
+
+
+def _disk_dirs(layout: str, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Unit directions at disk coordinates ``(a, b)`` with ``r ≤ 1`` (DESIGN.md formulas; both
+    are unit length by construction, ``r`` is clipped to 1)."""
+    r = np.hypot(a, b)
+    d = np.empty(np.shape(a) + (3,))
+    if layout == "angular":
+        alpha = np.pi * np.minimum(r, 1.0)
+        s = np.sin(alpha)
+        np.divide(s, r, out=s, where=r > 1e-12)
+        s[r <= 1e-12] = np.pi
+        d[..., 0], d[..., 1], d[..., 2] = a * s, b * s, -np.cos(alpha)
+    else:
+        scale = 1.0 / np.maximum(r, 1.0)
+        nz = np.sqrt(np.maximum(1.0 - (r * scale) ** 2, 0.0))
+        d[..., 0], d[..., 1], d[..., 2] = 2.0 * nz * a * scale, 2.0 * nz * b * scale, 2.0 * nz * nz - 1.0
+    return d
+
+
+def _disk_jac(layout: str, r: np.ndarray) -> np.ndarray:
+    """``dΩ / (da db)`` at radius ``r``, 0 outside the disk (as :func:`layouts.disk_jacobian`)."""
+    inside = r <= 1.0
+    if layout == "angular":
+        j = np.where(r > 1e-12, np.pi * np.sin(np.pi * np.minimum(r, 1.0)) / np.maximum(r, 1e-300), np.pi * np.pi)
+    else:
+        j = np.full(np.shape(r), 4.0)
+    return np.where(inside, j, 0.0)
+
+
+def _quadrant_area(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Signed area of ``{0 ≤ u ≤ x, 0 ≤ v ≤ y, u² + v² ≤ 1}`` (odd in ``x`` and in ``y``)."""
+    sx, sy = np.sign(x), np.sign(y)
+    x, y = np.minimum(np.abs(x), 1.0), np.minimum(np.abs(y), 1.0)
+    m = np.minimum(x, np.sqrt(np.maximum(1.0 - y * y, 0.0)))
+
+    def g(u):
+        return 0.5 * (u * np.sqrt(np.maximum(1.0 - u * u, 0.0)) + np.arcsin(u))
+
+    return sx * sy * (y * m + g(x) - g(m))
+
+
+def _rim_zone(layout: str, h: float) -> float:
+    """Pixels whose farthest corner lies beyond this radius are integrated by quadrature."""
+    if layout == "angular":
+        return 1.0 - 2.0 * h
+    # A mirror ball's pixels stretch radially by 2 / √(1 − r²): beyond r = 0.98 a pixel spans
+    # > 5× its central angle, so its moment is integrated too.
+    return min(0.98, 1.0 - 2.0 * h)
+
+
+def _rim_points(size: int) -> int:
+    """Quadrature points per axis on rim pixels (more for tiny disks, whose rim pixels are large)."""
+    return 8 if size >= 64 else 16 if size >= 8 else 48
+
+
+def _disk_quadrant(layout: str, size: int, y0: int, y1: int):
+    """Pixel samples of the top-right quadrant (``a, b ≥ 0``) of rows ``y0:y1 ≤ ⌈N/2⌉``.
+
+    Returns ``(omega (r, M), dirs (r, M, 3), mu (r, M))`` for the ``M = ⌈N/2⌉`` columns
+    ``N//2 … N − 1``; ``omega`` is 0 outside the disk.  The other quadrants are mirror images
+    (:func:`_disk_rows`).
+    """
+    h = 2.0 / size
+    c = -1.0 + h * (np.arange(size) + 0.5)
+    a = np.broadcast_to(c[None, size // 2 :], (y1 - y0, size - size // 2))
+    b = np.broadcast_to(-c[y0:y1, None], a.shape)
+    r = np.hypot(a, b)
+    zone = _rim_zone(layout, h)
+    # Farthest / nearest pixel corner from the centre.
+    far = np.hypot(np.abs(a) + 0.5 * h, np.abs(b) + 0.5 * h)
+    # Every pixel first as fully covered: its solid angle to fourth order, h² (j + h²/24 Δj)
+    # (the mirror ball's Jacobian is the constant 4), the centre direction, and the
+    # second-order moment ratio of its angular rectangle e_r × e_t.
+    rc = np.minimum(r, 1.0)
+    dirs = np.empty(a.shape + (3,))
+    if layout == "angular":
+        sn, cs = np.sin(np.pi * rc), np.cos(np.pi * rc)
+        small = rc < 1e-3
+        rs = np.where(small, 1.0, rc)
+        f = np.where(small, np.pi - np.pi**3 * rc * rc / 6.0, sn / rs)  # sin(π r) / r
+        # f'/r = (π r cos − sin) / r³, → −π³/3 at the centre.
+        fr = np.where(small, -(np.pi**3) / 3.0 + np.pi**5 * rc * rc / 30.0, (np.pi * rs * cs - sn) / rs**3)
+        omega = (h * h * np.pi) * (f + (h * h / 24.0) * (-(np.pi**2) * f - fr))
+        omega[r > 1.0] = 0.0
+        dirs[..., 0], dirs[..., 1], dirs[..., 2] = a * f, b * f, -cs
+        mu = 1.0 - ((np.pi * h) ** 2 + (f * h) ** 2) / 24.0
+    else:
+        omega = np.where(r <= 1.0, 4.0 * h * h, 0.0)
+        nz = np.sqrt(np.maximum(1.0 - rc * rc, 0.0))
+        scale = 1.0 / np.maximum(r, 1.0)
+        dirs[..., 0], dirs[..., 1], dirs[..., 2] = 2.0 * nz * a * scale, 2.0 * nz * b * scale, 2.0 * nz * nz - 1.0
+        nzc = np.sqrt(np.maximum(1.0 - np.minimum(r, zone) ** 2, 1e-300))
+        mu = 1.0 - (4.0 * h * h / (nzc * nzc) + (2.0 * nzc * h) ** 2) / 24.0
+    # Pixels near or on the rim: quadrature over the covered part, first moment from it.
+    rim = far > zone
+    near = np.hypot(np.maximum(np.abs(a) - 0.5 * h, 0.0), np.maximum(np.abs(b) - 0.5 * h, 0.0))
+    omega[rim & (near >= 1.0)] = 0.0
+    rim &= near < 1.0
+    if np.any(rim):
+        ar, br = a[rim], b[rim]
+        n_gl = _rim_points(size)
+        g, w = _leggauss01(n_gl)
+        ww = (w[:, None] * w[None, :]).ravel()
+        sa = ar[:, None] + (h * np.repeat(g, n_gl))[None, :]
+        sb = br[:, None] + (h * np.tile(g, n_gl))[None, :]
+        jac = _disk_jac(layout, np.hypot(sa, sb)) * ww[None, :]
+        m = np.einsum("ps,psk->pk", jac, _disk_dirs(layout, sa, sb)) * h * h
+        om = jac.sum(axis=1) * h * h
+        fallback = _disk_dirs(layout, ar, br)  # the rim direction nearest the pixel
+        if layout == "mirrorball":
+            # The covered area is known in closed form: scale the quadrature to it.
+            x0, x1, yb0, yb1 = ar - 0.5 * h, ar + 0.5 * h, br - 0.5 * h, br + 0.5 * h
+            exact = 4.0 * np.abs(_quadrant_area(x1, yb1) - _quadrant_area(x0, yb1) - _quadrant_area(x1, yb0)
+                                 + _quadrant_area(x0, yb0))
+            m *= np.where(om > 0, exact / np.maximum(om, 1e-300), 0.0)[:, None]
+            m[om <= 0] = exact[om <= 0, None] * fallback[om <= 0]
+            om = exact
+        norm = np.linalg.norm(m, axis=-1)
+        ok = (om > 0) & (norm > 0)
+        omega[rim] = np.maximum(om, 0.0)
+        dirs[rim] = np.where(ok[:, None], m / np.maximum(norm, 1e-300)[:, None], fallback)
+        mu[rim] = np.where(ok, np.minimum(norm / np.maximum(om, 1e-300), 1.0), 1.0)
+    return omega, dirs, mu
+
+
+def _mirror_maps(size: int, rows: np.ndarray):
+    """Quadrant row / column of each pixel of ``rows`` and the signs of its ``a`` and ``b``."""
+    x = np.arange(size)
+    col = np.maximum(x, size - 1 - x) - size // 2
+    sign_a = np.where(x < size // 2, -1.0, 1.0)
+    qrow = np.minimum(rows, size - 1 - rows)
+    sign_b = np.where(rows > size - 1 - rows, -1.0, 1.0)
+    return qrow, col, sign_a, sign_b
+
+
+def _disk_rows(layout: str, size: int, y0: int, y1: int):
+    """Pixel samples of rows ``y0:y1`` of a disk image (from the mirrored top-right quadrant).
+
+    Returns ``(omega (r, N), dirs (r, N, 3), mu (r, N))``; ``omega`` is 0 outside the disk.
+    """
+    qrow, col, sign_a, sign_b = _mirror_maps(size, np.arange(y0, y1))
+    q0, q1 = int(qrow.min()), int(qrow.max()) + 1
+    om, d, mu = _disk_quadrant(layout, size, q0, q1)
+    r = qrow - q0
+    om, d, mu = om[r][:, col], d[r][:, col], mu[r][:, col]
+    d[..., 0] *= sign_a[None, :]
+    d[..., 1] *= sign_b[:, None]
+    return om, d, mu
+
+
+def disk_row_solid_angles(layout: str, size: int, y0: int = 0, y1: int | None = None) -> np.ndarray:
+    """Solid angles of rows ``y0:y1`` of an angular map or mirror ball, ``(y1 − y0, N) float64``.
+
+    The same values as :func:`relightviewer.probe.layouts.disk_solid_angles` (to ~1e-9 sr per
+    pixel), computed a block of rows at a time (memory O(rows · N)): 2 × 2 Gauss–Legendre points
+    inside the disk, 8 × 8 on the pixels the rim cuts (the mirror ball's covered areas in closed
+    form).
+    """
+    if layout not in _DISKS:
+        raise InputError(f"disk solid angles are for 'angular' or 'mirrorball', not {layout!r}")
+    size = check_int(size, "disk size", low=1)
+    y1 = size if y1 is None else y1
+    return _disk_rows(layout, size, y0, y1)[0]
+
+
+def _cube_edges_f(size: int) -> np.ndarray:
+    e = 2.0 * np.arange(size + 1) / size - 1.0
+    return e
+
+
+def cube_face_solid_angles(size: int, y0: int = 0, y1: int | None = None) -> np.ndarray:
+    """Exact solid angles of rows ``y0:y1`` of one cube face, ``(y1 − y0, N) float64`` (closed form)."""
+    size = check_int(size, "cube face size", low=1)
+    y1 = size if y1 is None else y1
+    e = _cube_edges_f(size)
+    x, y = e[None, :], e[y0 : y1 + 1, None]
+    f = np.arctan2(x * y, np.sqrt(x * x + y * y + 1.0))
+    return f[1:, 1:] - f[:-1, 1:] - f[1:, :-1] + f[:-1, :-1]
+
+
+@dataclass(frozen=True)
+class PixelSource:
+    """A probe in its own layout, read as pixel samples (see the module docstring).
+
+    Attributes
+    ----------
+    image : (N, N, 3) or (6, N, N, 3) array
+        The checked probe: a disk image, or the GL cube (crosses, strips and face files are
+        rearranged to it, an exact texel permutation).
+    layout : {"angular", "mirrorball", "cube"}
+    size : int
+        Disk side or cube face side ``N``.
+    """
+
+    image: np.ndarray
+    layout: str
+    size: int
+
+    @property
+    def pixel_count(self) -> int:
+        """Pixels carrying light: the disk's ``π N² / 4`` (rounded) or the cube's ``6 N²``."""
+        if self.layout == "cube":
+            return 6 * self.size * self.size
+        return max(1, round(math.pi / 4.0 * self.size * self.size))
+
+    @property
+    def equivalent_height(self) -> int:
+        """Height of the 2:1 lat-long with the same number of pixels."""
+        return max(1, round(math.sqrt(self.pixel_count / 2.0)))
+
+    def quad_blocks(self, rows: int = 64) -> Iterator[tuple]:
+        """The pixels four at a time, by the layout's mirror symmetry.
+
+        Yields ``(directions (n, 3), omega (n,), mu (n,), radiance (4, n, 3) float64, axes)``:
+        ``directions`` are those of one quadrant (a disk's ``a, b ≥ 0``; a cube face's
+        ``s, t ≥ 0``) and ``radiance[m]`` the pixels at the mirror image ``m`` (bit 0: world
+        axis ``axes[0]`` negated, bit 1: ``axes[1]`` negated).  Pixels on the mirror line of an
+        odd-sized image are their own images: their ``omega`` is halved (quartered at the
+        centre), so every pixel with ``Ω > 0`` is counted exactly once.  The geometry is computed
+        for a quarter of the pixels only.
+        """
+        n = self.size
+        half = n - n // 2
+        cols = n // 2 + np.arange(half)  # quadrant columns
+        mcols = n - 1 - cols
+        col_w = np.where(cols == mcols, 0.5, 1.0)
+        if self.layout == "cube":
+            basis = cube_face_basis()
+            c = 2.0 * (np.arange(n) + 0.5) / n - 1.0
+            for face in range(6):
+                ma, s_ax, t_ax = basis[face]
+                axes = (int(np.flatnonzero(s_ax)[0]), int(np.flatnonzero(t_ax)[0]))
+                for y0 in range(n // 2, n, rows):
+                    y1 = min(n, y0 + rows)
+                    qrows = np.arange(y0, y1)
+                    om = cube_face_solid_angles(n, y0, y1)[:, n // 2 :]
+                    om = om * col_w[None, :] * np.where(qrows == n - 1 - qrows, 0.5, 1.0)[:, None]
+                    d = (ma[None, None, :] + c[None, cols, None] * s_ax[None, None, :]
+                         + c[y0:y1, None, None] * t_ax[None, None, :])
+                    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+                    mu = 1.0 - om / 12.0
+                    img = self.image[face]
+                    rad = _mirrored(img, qrows, n - 1 - qrows, cols, mcols)
+                    yield d.reshape(-1, 3), om.ravel(), mu.ravel(), rad, axes
+            return
+        for q0 in range(0, half, rows):
+            q1 = min(half, q0 + rows)
+            qrows = np.arange(q0, q1)
+            om, d, mu = _disk_quadrant(self.layout, n, q0, q1)
+            om = om * col_w[None, :] * np.where(qrows == n - 1 - qrows, 0.5, 1.0)[:, None]
+            keep = om.ravel() > 0
+            rad = _mirrored(self.image, qrows, n - 1 - qrows, cols, mcols)[:, keep]
+            yield d.reshape(-1, 3)[keep], om.ravel()[keep], mu.ravel()[keep], rad, (0, 1)
+
+    def blocks(self, rows: int = 64) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+        """``(radiance (n, 3) float64, directions (n, 3), omega (n,), mu (n,))`` per block.
+
+        Every pixel with ``Ω > 0`` once (pixels on an odd image's mirror lines as two or four
+        samples of that pixel sharing its solid angle); the plain form of :meth:`quad_blocks`.
+        """
+        for d, om, mu, rad, axes in self.quad_blocks(rows):
+            for m in range(4):
+                dm = d.copy()
+                if m & 1:
+                    dm[:, axes[0]] *= -1.0
+                if m & 2:
+                    dm[:, axes[1]] *= -1.0
+                yield rad[m], dm, om, mu
+
+
+def _mirrored(img: np.ndarray, rows, mrows, cols, mcols) -> np.ndarray:
+    """``(4, n, 3) float64``: ``img`` at (rows, cols), (rows, mcols), (mrows, cols), (mrows, mcols).
+
+    Bit 0 of the index mirrors the column (the first axis of :meth:`PixelSource.quad_blocks`),
+    bit 1 the row.  ``rows``, ``cols`` are ascending runs, ``mrows``, ``mcols`` their mirror
+    images (descending), so every gather is a strided view.
+    """
+    r = slice(int(rows[0]), int(rows[-1]) + 1)
+    c = slice(int(cols[0]), int(cols[-1]) + 1)
+    mr = slice(int(mrows[0]), int(mrows[-1]) - 1 if mrows[-1] > 0 else None, -1)
+    mc = slice(int(mcols[0]), int(mcols[-1]) - 1 if mcols[-1] > 0 else None, -1)
+    out = np.empty((4, len(rows), len(cols), 3))
+    out[0], out[1], out[2], out[3] = img[r, c], img[r, mc], img[mr, c], img[mr, mc]
+    return out.reshape(4, -1, 3)
+
+
+def pixel_source(image, layout: str, *, finite: str = "raise", checked: bool = False) -> PixelSource:
+    """A :class:`PixelSource` of a probe in one of :data:`SOURCE_LAYOUTS` (checked once).
+
+    ``finite`` is the NaN/inf policy (:mod:`relightviewer.validate`); ``checked=True`` skips the
+    scan when the caller has done it.
+    """
+    if layout not in SOURCE_LAYOUTS:
+        raise InputError(f"pixel sources are {', '.join(SOURCE_LAYOUTS)}, not {layout!r}")
+    arr = image if checked else check_probe(image, layout, dtype=None, finite=finite)
+    if layout in _CUBE_FILES:
+        from relightviewer.probe.convert import _cube_from_layout
+
+        arr = _cube_from_layout(arr, layout)
+    if layout in _DISKS:
+        return PixelSource(arr, layout, int(arr.shape[0]))
+    return PixelSource(arr, "cube", int(arr.shape[1]))
+
+
+def source_sh_project(source: PixelSource, order: int = 2, *, rows: int | None = None) -> np.ndarray:
+    """``L_k = Σ_i L_i Y_k(d_i) Ω_i`` over the source's pixels: ``((order + 1)², 3) float64``.
+
+    The coefficients of :func:`relightviewer.diffuse.sh.sh_project` (same basis and index).
+    """
+    return scan_source(source, order, None, rows=rows)[0]
+
+
+@lru_cache(maxsize=8)
+def _row_band_solid_angles(height: int) -> np.ndarray:
+    t = np.pi * np.arange(height + 1) / height
+    return 2.0 * np.pi * (np.cos(t[:-1]) - np.cos(t[1:]))
+
+
+def source_latlong_patches(source: PixelSource, height: int, *, rows: int | None = None) -> Patches:
+    """Bin the source's pixels into a ``height × 2·height`` lat-long grid of :class:`Patches`.
+
+    Each pixel's power ``L Ω`` and first moment ``L Ω μ d`` go whole into the patch containing
+    ``d``, so the patches keep the exact power and first moment of the pixels; a patch's
+    direction is its luminance centroid and its spread follows from ``|moment| / power``
+    (pixel spreads included), as for an area-downsampled lat-long.
+    """
+    return scan_source(source, None, height, rows=rows)[1]
+
+
+def scan_source(source: PixelSource, order: int | None, height: int | None, *,
+                rows: int | None = None) -> tuple[np.ndarray | None, Patches | None]:
+    """One pass over the pixels: the SH projection up to ``order`` and/or the binned patches of
+    ``height`` rows (either may be None)."""
+    if order is not None:
+        order = _check_order(order)
+        coeffs = np.zeros(((order + 1) ** 2, 3))
+    if height is not None:
+        height = check_int(height, "patch grid height", low=1)
+        width = 2 * height
+        n_bins = height * width
+        acc = np.zeros(12 * n_bins)
+    if rows is None:
+        rows = max(8, (1 << 16) // max(1, source.size))  # ~64k geometry samples (256k pixels) a block
+    if order is not None:
+        # Parity of every Y_k under x → −x, y → −y, z → −z: a mirror image's contribution is
+        # Y_k(d) times ±1, so the basis is evaluated on one quadrant only.
+        probe = np.array([[0.3, 0.5, 0.8]]) / np.linalg.norm([0.3, 0.5, 0.8])
+        y0 = sh_basis(probe, order)[0]
+        parity = np.empty((3, y0.size))
+        for ax in range(3):
+            flipped = probe.copy()
+            flipped[0, ax] *= -1.0
+            parity[ax] = np.sign(sh_basis(flipped, order)[0] * y0)
+    for d, om, mu, rad, axes in source.quad_blocks(rows):
+        p = rad * om[None, :, None]  # (4, n, 3)
+        if order is not None:
+            basis = sh_basis(d, order)  # (n, K)
+            pa, pb = parity[axes[0]], parity[axes[1]]
+            for sa in (1.0, -1.0):
+                for sb in (1.0, -1.0):
+                    ks = np.flatnonzero((pa == sa) & (pb == sb))
+                    if ks.size:
+                        comb = p[0] + sa * p[1] + sb * p[2] + sa * sb * p[3]
+                        coeffs[ks] += basis[:, ks].T @ comb
+        if height is not None:
+            x, y = direction_to_latlong(d, height, width)
+            for m in range(4):
+                dm, xm, ym = d, x, y
+                flips = [axes[0]] if m & 1 else []
+                flips += [axes[1]] if m & 2 else []
+                if flips:
+                    dm = d.copy()
+                    for ax in flips:
+                        dm[:, ax] *= -1.0
+                        if ax == 0:
+                            xm = width - xm
+                        elif ax == 1:
+                            ym = height - ym
+                        else:
+                            xm = np.mod(1.5 * width - xm, width)
+                ix = np.clip(np.floor(xm).astype(np.int64), 0, width - 1)
+                iy = np.clip(np.floor(ym).astype(np.int64), 0, height - 1)
+                # One bincount for the 12 sums (power per channel, moment per channel and axis).
+                w = np.empty((dm.shape[0], 12))
+                w[:, :3] = p[m]
+                w[:, 3:].reshape(-1, 3, 3)[:] = (p[m] * mu[:, None])[:, :, None] * dm[:, None, :]
+                idx = (iy * width + ix)[:, None] * 12 + np.arange(12)[None, :]
+                acc += np.bincount(idx.ravel(), weights=w.ravel(), minlength=12 * n_bins)
+    patches = None
+    if height is not None:
+        acc = acc.reshape(height, width, 12)
+        patches = _finish_patches(acc[..., 3:].reshape(height, width, 3, 3), acc[..., :3],
+                                  _row_band_solid_angles(height))
+    return (coeffs if order is not None else None), patches
+
+
+def probe_sh_project(image, layout: str, order: int = 2, *, finite: str = "raise") -> np.ndarray:
+    """SH radiance coefficients of a probe in any layout, straight from its pixels.
+
+    ``latlong`` goes through :func:`relightviewer.diffuse.sh.sh_project` (exact pixel
+    integrals); the other layouts through :func:`source_sh_project`.
+    """
+    if layout == "latlong":
+        from relightviewer.diffuse.sh import sh_project
+
+        return sh_project(image, order, finite=finite)
+    return source_sh_project(pixel_source(image, layout, finite=finite), order)
