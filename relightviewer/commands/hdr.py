@@ -1,4 +1,5 @@
-"""``relightviewer hdr response|merge ...``: camera response curves and HDR merges of brackets."""
+"""``relightviewer hdr response|merge|tonemap ...``: camera response curves, HDR merges of brackets,
+and tone-mapped 8-bit pictures of HDR images."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import warnings
 
 __all__ = ["HELP", "DESCRIPTION", "add_arguments", "run"]
 
-HELP = "HDR from bracketed photos: recover the camera response, merge to .hdr/.exr"
+HELP = "HDR from bracketed photos: recover the camera response, merge to .hdr/.exr, tone-map to .png"
 DESCRIPTION = """\
 Recover a camera's response curve and merge bracketed LDR exposures into an HDR radiance map
 (Debevec & Malik 1997 by default; Robertson et al. 2003 with --method robertson2003).
@@ -20,6 +21,7 @@ examples:
   relightviewer hdr merge DSC_00*.png --times image_list.txt -o radiance.hdr
   relightviewer hdr merge *.jpg --response curve.csv --align -o radiance.exr
   relightviewer hdr merge memorial*.png --times list.txt --exclude-color 0,0,255 -o memorial.hdr
+  relightviewer hdr tonemap radiance.hdr -o radiance.png --op aces --exposure auto
 
 Run `relightviewer hdr VERB --help` for each verb.
 """
@@ -49,6 +51,21 @@ is Debevec's original hat function.
 examples:
   relightviewer hdr merge taipei/*.png --times taipei/image_list.txt -o taipei.hdr
   relightviewer hdr merge *.png --times list.txt --response curve.csv --grey-patch 100,80,140,120 -o out.exr
+"""
+
+TONEMAP_DESCRIPTION = """\
+Tone-map a linear HDR image (.hdr, .exr) to an 8-bit picture with the viewer's own tone mappers,
+computed exactly as the GPU does (tested equal to +-1 code):
+
+  LDR = clamp(255 * f(H * 2^exposure)^(1/gamma), 0, 255), rounded to the nearest code
+
+f: thesis (= gamma: none, the thesis's equation), reinhard (x/(1+x)), aces (Narkowicz's fit),
+agx (AgX-like, desaturates highlights).  --exposure auto (the default) meters the image like the
+viewer's auto button: its log-average luminance (the brightest 1 % left out) maps to 0.18.
+
+examples:
+  relightviewer hdr tonemap radiance.hdr -o radiance.png
+  relightviewer hdr tonemap probe.exr -o probe.jpg --op aces --exposure -3.5 --gamma 2.2
 """
 
 
@@ -89,6 +106,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--save-response", metavar="CURVE.csv", help="also save the recovered response curve")
     p.add_argument("-o", "--output", required=True, metavar="OUT.hdr|OUT.exr", help="radiance map to write")
     p.set_defaults(_hdr_run=_run_merge, _leaf_parser=p)
+    p = sub.add_parser("tonemap", help="tone-map an HDR image -> 8-bit .png/.jpg/.tif",
+                       description=TONEMAP_DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("input", metavar="IN", help="linear HDR image (.hdr or .exr)")
+    p.add_argument("-o", "--output", required=True, metavar="OUT.png", help="8-bit picture to write")
+    p.add_argument("--op", default="thesis", metavar="OP",
+                   help="tone mapper: thesis (= gamma), reinhard, aces, agx (default thesis)")
+    p.add_argument("--exposure", default="auto", metavar="EV|auto",
+                   help="stops applied before the tone mapper, or auto (key value 0.18; default)")
+    p.add_argument("--gamma", default="2.2", metavar="G", help="display gamma, 0.1 .. 10 (default 2.2)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress output")
+    p.set_defaults(_hdr_run=_run_tonemap, _leaf_parser=p)
     parser.set_defaults(_hdr_parser=parser)
 
 
@@ -151,4 +179,26 @@ def _run_merge(args) -> int:
     result = run_merge(options, progress).merge
     extra = f"; aligned, shifts {result.shifts.tolist()}" if result.shifts is not None else ""
     print(f"{args.output}: {result.summary()}; curve {result.response.monotonicity()}{extra}")
+    return 0
+
+
+def _number(text: str, option: str, label: str) -> float:
+    from relightviewer.errors import OptionError
+
+    try:
+        return float(text)
+    except ValueError:
+        raise OptionError(f"{{{option}}} {text!r}: not a number", **{option: label}) from None
+
+
+def _run_tonemap(args) -> int:
+    from relightviewer.progress import ConsoleProgress
+    from relightviewer.tasks.tonemap import TonemapOptions, run_tonemap
+
+    exposure = "auto" if args.exposure.strip().lower() == "auto" else _number(args.exposure, "exposure", "exposure")
+    options = TonemapOptions(input=args.input, output=args.output, op=args.op, exposure=exposure,
+                             gamma=_number(args.gamma, "gamma", "gamma"))  # fmt: skip
+    progress = ConsoleProgress("hdr tonemap", enabled=not args.quiet)
+    result = run_tonemap(options, progress)
+    print(f"{args.output}: {result.summary()}")
     return 0

@@ -21,6 +21,7 @@ package keeps ``relightviewer --help`` fast.
 task               command line                      GUI (Tools menu)
 =================  ================================  ============================================
 :mod:`.merge`      ``hdr response``, ``hdr merge``   Merge exposures
+:mod:`.tonemap`    ``hdr tonemap``                   (none yet)
 :mod:`.stitch`     ``probe stitch``                  Stitch fisheye
 :mod:`.convert`    ``probe convert``                 Convert probe
 :mod:`.diffuse`    ``probe diffuse``                 Compute diffuse probe
@@ -42,6 +43,7 @@ from relightviewer.tasks.merge import (
 )
 from relightviewer.tasks.reflectance import ReflectanceOptions, ReflectanceTaskResult, run_reflectance
 from relightviewer.tasks.stitch import StitchOptions, StitchTaskResult, run_stitch
+from relightviewer.tasks.tonemap import TonemapOptions, TonemapTaskResult, run_tonemap
 
 __all__ = [
     "ConvertOptions", "ConvertTaskResult", "run_convert",
@@ -49,4 +51,5 @@ __all__ = [
     "MergeOptions", "MergeTaskResult", "ResponseOptions", "ResponseTaskResult", "run_merge", "run_response",
     "ReflectanceOptions", "ReflectanceTaskResult", "run_reflectance",
     "StitchOptions", "StitchTaskResult", "run_stitch",
+    "TonemapOptions", "TonemapTaskResult", "run_tonemap",
 ]  # fmt: skip
