@@ -115,14 +115,16 @@ def check_image_size(width: int, height: int, name: str, *, file_size: int | Non
     return need
 
 
-def check_output_size(pixels: int, option: str, label: str, *, bytes_per_pixel: int = 12) -> int:
+def check_output_size(pixels: int, option: str, label: str, *, bytes_per_pixel: int = 12, value=None) -> int:
     """Refuse an option (``--size``) that makes an output of ``pixels`` pixels over the budget.
 
-    Raises :class:`~relightviewer.errors.OptionError` naming ``option``.
+    Raises :class:`~relightviewer.errors.OptionError` naming ``option`` (and its ``value``, when
+    given: ``--size 100000: the output would need ...``).
     """
     need = int(pixels) * int(bytes_per_pixel)
     budget = memory_budget()
     if need > budget:
-        raise OptionError(f"{{{option}}}: the output would need {format_bytes(need)}, over the memory budget of "
-                          f"{format_bytes(budget)}; use a smaller size or set {ENV_VAR}", **{option: label})
+        shown = "" if value is None else f" {value}"
+        raise OptionError(f"{{{option}}}{shown}: the output would need {format_bytes(need)}, over the memory budget "
+                          f"of {format_bytes(budget)}; use a smaller size or set {ENV_VAR}", **{option: label})
     return need

@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = [
+    "layout_pixels",
     "latlong_directions",
     "latlong_solid_angles",
     "direction_to_latlong",
@@ -232,14 +233,23 @@ def disk_solid_angles(layout: str, size: int, subsamples: int = 8) -> np.ndarray
     h = 2.0 / size
     c = -1.0 + h * (np.arange(size) + 0.5)
     off = 0.5 * h * g
-    a = (c[:, None] + off[None, :]).reshape(-1)  # (N*s,)
     ww = 0.5 * w
-    total = np.zeros((size, size))
-    # loop over subsample rows to keep memory at O(N² s)
-    for i in range(subsamples):
-        b_vals = -(c + off[i])  # one b per pixel row
-        j = disk_jacobian(layout, a[None, :], b_vals[:, None])  # (N, N*s)
-        total += ww[i] * (j.reshape(size, size, subsamples) * ww[None, None, :]).sum(axis=-1)
+    # The Jacobian depends on r only: the map is symmetric under a -> -a, b -> -b and a <-> b, so
+    # one quadrant is integrated (in tiles of about 2^20 points: peak memory O(N²) for the result,
+    # not O(N² s²) temporaries) and mirrored.
+    half = (size + 1) // 2
+    q = np.zeros((half, half))
+    a = (c[size - half :, None] + off[None, :]).reshape(-1)  # the right half's a samples, (half*s,)
+    rows = max(1, (1 << 20) // max(1, a.size * subsamples))
+    for r0 in range(0, half, rows):
+        r1 = min(half, r0 + rows)
+        for i in range(subsamples):
+            b_vals = c[size - half + r0 : size - half + r1] + off[i]  # one b per pixel row (b >= 0 half)
+            j = disk_jacobian(layout, a[None, :], b_vals[:, None])  # (rows, half*s)
+            q[r0:r1] += ww[i] * (j.reshape(r1 - r0, half, subsamples) @ ww)
+    k = np.arange(size)
+    idx = np.where(k >= size - half, k, size - 1 - k) - (size - half)  # each pixel's mirror in the quadrant
+    total = q[np.ix_(idx, idx)]
     return total * h * h
 
 
@@ -348,6 +358,22 @@ CUBE_FILE_LAYOUTS = {
 
 #: File-name suffixes of the six separate face files, in GL face order.
 FACE_FILE_SUFFIXES = ("px", "nx", "py", "ny", "pz", "nz")
+
+
+def layout_pixels(layout: str, size: int) -> int:
+    """Pixels of a probe of ``size`` in ``layout`` (lat-long height, face side or disk side): what
+    a ``--size`` asks for, checked against the memory budget before anything is allocated."""
+    n = int(size)
+    if layout == "latlong":
+        return 2 * n * n
+    if layout in DISK_LAYOUTS:
+        return n * n
+    if layout in CUBE_FILE_LAYOUTS:
+        (rows, cols), _ = CUBE_FILE_LAYOUTS[layout]
+        return rows * cols * n * n
+    if layout in ("cube", "faces"):
+        return 6 * n * n
+    raise ValueError(f"unknown layout {layout!r}")
 
 
 def tile_index_maps(forward: str, right: str, up: str, size: int) -> tuple[int, np.ndarray, np.ndarray]:

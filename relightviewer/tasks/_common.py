@@ -11,7 +11,7 @@ from pathlib import Path
 from relightviewer.errors import InputError, OptionError
 
 __all__ = ["set_field", "as_path", "as_paths", "check_choice", "check_int", "check_number", "check_tuple",
-           "check_output_folder"]
+           "check_output_folder", "check_size_budget"]
 
 
 def set_field(options, name: str, value) -> None:
@@ -43,11 +43,13 @@ def check_choice(value: str, choices: Iterable[str], option: str, label: str) ->
     return value
 
 
-def check_int(value, option: str, label: str, *, minimum: int, problem: str, optional: bool = False) -> int | None:
-    """An integer ``>= minimum`` (``None`` passes when ``optional``); ``problem`` ends the message."""
+def check_int(value, option: str, label: str, *, minimum: int, problem: str, optional: bool = False,
+              maximum: int | None = None) -> int | None:
+    """An integer in ``[minimum, maximum]`` (``None`` passes when ``optional``); ``problem`` ends the message."""
     if value is None and optional:
         return None
-    if isinstance(value, bool) or not isinstance(value, Integral) or value < minimum:
+    if (isinstance(value, bool) or not isinstance(value, Integral) or value < minimum
+            or (maximum is not None and value > maximum)):
         raise OptionError(f"{{{option}}} {value}: {problem}", **{option: label})
     return int(value)
 
@@ -88,3 +90,15 @@ def check_output_folder(path: Path | None) -> None:
     """An output's folder must exist (the task writes into it, it does not create it)."""
     if path is not None and str(path.parent) and not path.parent.is_dir():
         raise InputError(f"{path}: the folder {path.parent} does not exist")
+
+
+def check_size_budget(size: int | None, layout: str, option: str = "size", label: str = "size", *,
+                      scale: int = 1) -> None:
+    """A probe of ``size`` in ``layout`` (``scale`` times that many pixels: several levels or maps)
+    must fit the memory budget (:func:`relightviewer.imageio.budget.check_output_size`)."""
+    if size is None:
+        return
+    from relightviewer.imageio.budget import check_output_size
+    from relightviewer.probe.layouts import layout_pixels
+
+    check_output_size(scale * layout_pixels(layout, size), option, label, value=size)
