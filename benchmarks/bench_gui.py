@@ -27,6 +27,15 @@ none was dropped.
 
 Run:  .venv/bin/python benchmarks/bench_gui.py [--size 1920x1080] [--frames 20]
 Prints markdown tables (copy into benchmarks/gui.md).
+
+Start-up (issue 15, item 5; needs a display — under Xvfb:
+``xvfb-run -a -s "-screen 0 1600x1000x24" .venv/bin/python benchmarks/bench_gui.py --startup 5``):
+launches ``relightviewer view`` N times as a user would (a fresh interpreter each time) with a
+script that waits for the jobs, opens a 1024x512 probe and waits again, and reads the viewer's
+start-up marks (``ViewerApp.startup``, wall clock): the window shown, the first frame drawn (the
+default scene is lit from its first frame: its probe loads with the scene), the first frame with
+no job left (the sun split done), and the 1k probe's load job — against the goals "default scene
+lit within 3 s of launch" and "a 1k probe lit within 0.5 s of opening".
 """
 
 from __future__ import annotations
@@ -41,7 +50,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--size", default="1920x1080")
     parser.add_argument("--frames", type=int, default=20)
+    parser.add_argument("--startup", type=int, default=0, metavar="N",
+                        help="instead: launch the viewer window N times and time its start-up (needs a display)")
     args = parser.parse_args()
+    if args.startup:
+        _bench_startup(args.startup)
+        return
     width, height = (int(v) for v in args.size.lower().split("x"))
 
     import moderngl
@@ -306,6 +320,64 @@ def _bench_picker(ctx, ui, state, frame, timed, n: int, width: int, height: int)
     print(f"| frame while dragging a corner (drag_to: {drag_cpu:.4f} ms CPU) | main thread | {drag_wall:.2f} |")
     print(f"| rectify to {texture.shape[1]}x{texture.shape[0]} (adaptive area filter) | worker (rectify job) | "
           f"{1000 * rect_s:.0f} |")  # fmt: skip
+
+
+
+def _bench_startup(runs: int) -> None:
+    """Launch-to-window, launch-to-first-frame and launch-to-idle of ``relightviewer view``, and the
+    load time of a 1k probe opened in it, over ``runs`` fresh processes (median, min, max)."""
+    import json
+    import os
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    import numpy as np
+
+    from relightviewer.imageio import write_image
+
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        sys.exit("bench_gui --startup needs a display: run it under xvfb-run -a")
+    marks: dict[str, list[float]] = {"window": [], "app": [], "first_frame": [], "idle": [], "probe": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        d = Path(tmp)
+        rng = np.random.default_rng(1)
+        sky = rng.uniform(0.5, 2.0, (512, 1024, 3)).astype(np.float32)
+        sky[40:44, 300:304] = 5e4  # a sun: the load splits it off like a real sky's
+        write_image(d / "sky1k.hdr", sky)
+        for k in range(runs):
+            steps = [{"wait_jobs": 60}, {"wait": 1}, {"report": str(d / f"s{k}.json")},
+                     {"call": ["open_probe", str(d / "sky1k.hdr")]}, {"wait": 1}, {"wait_jobs": 60}, {"wait": 1},
+                     {"report": str(d / f"p{k}.json")}]  # fmt: skip
+            (d / "script.json").write_text(json.dumps({"timeout": 120, "steps": steps}))
+            t0 = time.time()
+            proc = subprocess.run([sys.executable, "-m", "relightviewer", "view", "--script", str(d / "script.json"),
+                                   "--exposure", "0"], capture_output=True, text=True, cwd=d, timeout=300)  # fmt: skip
+            if proc.returncode != 0:
+                sys.exit(f"viewer failed ({proc.returncode}): {proc.stderr[-2000:]}")
+            start = json.loads((d / f"s{k}.json").read_text())["startup"]
+            for key in ("window", "app", "first_frame", "idle"):
+                marks[key].append(start[key] - t0)
+            messages = json.loads((d / f"p{k}.json").read_text())["messages"]
+            loaded = [t for _, t in messages if t.startswith("probe 'sky1k' loaded (")]
+            if loaded:
+                marks["probe"].append(float(loaded[-1].split("(")[1].split(" s)")[0]))
+
+    def row(name, values, goal):
+        if not values:
+            return f"| {name} | - | - | - | {goal} |"
+        return (f"| {name} | {statistics.median(values):.2f} | {min(values):.2f} | {max(values):.2f} | {goal} |")
+
+    print(f"Viewer start-up, {runs} launches of `relightviewer view` (1280x720 pyglet window, "
+          f"display {os.environ.get('DISPLAY', '')}), seconds from launch\n")  # fmt: skip
+    print("| mark | median s | min s | max s | goal |")
+    print("|---|---:|---:|---:|---|")
+    print(row("window shown", marks["window"], "-"))
+    print(row("viewer ready (default scene read and uploaded, ImGui, panel state)", marks["app"], "-"))
+    print(row("first frame drawn (default scene lit)", marks["first_frame"], "3 s"))
+    print(row("no job left (sun split off the default probe)", marks["idle"], "-"))
+    print(row("1024x512 probe opened: load job (read, cube, SH) until shown", marks["probe"], "0.5 s"))
 
 
 if __name__ == "__main__":

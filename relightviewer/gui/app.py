@@ -129,6 +129,10 @@ class ViewerApp(mglw.WindowConfig):
         self._key_map = self._make_key_map()
         self.script = ScriptDriver.load(opts.script, self) if opts.script else None
         self._snapshot_deadline = time.monotonic() + float(opts.snapshot_timeout)
+        #: wall-clock (time.time) marks of the start-up, for benchmarks/bench_gui.py --startup:
+        #: window (set by run_viewer), app (this object ready), first_frame (first frame drawn),
+        #: idle (first frame with no job left: the default probe's sun split done)
+        self.startup: dict[str, float] = {"app": time.time()}
 
     # -- frame ---------------------------------------------------------------------------------
     def on_render(self, time_s: float, frame_time: float) -> None:
@@ -183,6 +187,10 @@ class ViewerApp(mglw.WindowConfig):
             self._grab_window(self.grab_window_to)
             self.grab_window_to = None
         self.frames += 1
+        if self.frames == 1:
+            self.startup["first_frame"] = time.time()
+        if "idle" not in self.startup and not state.jobs:
+            self.startup["idle"] = time.time()
         self.frame_times.append(time.perf_counter() - t0)
         del self.frame_times[:-120]
         if state.quit_requested:
@@ -558,6 +566,7 @@ class ScriptDriver:
             report["frame_ms_median"] = 1000 * float(np.median(app.frame_times)) if app.frame_times else None
             report["imgui"] = dict(app.imgui.stats)
             report["ui_rects"] = {k: list(v) for k, v in state.ui_rects.items()}
+            report["startup"] = dict(app.startup)
             Path(step["report"]).write_text(json.dumps(report, indent=1, default=str), encoding="utf-8")
         elif step.get("quit"):
             state.request_quit()
@@ -600,9 +609,11 @@ def run_viewer(options: ViewerOptions) -> int:
             f"cannot open a {options.window} window (display {display!r}): {type(exc).__name__}: {exc}; "
             "`relightviewer render -o shot.png` renders offscreen"
         ) from exc
+    window_shown = time.time()
     mglw.activate_context(window=window)
     timer = Timer()
     app = ViewerApp(options=options, ctx=window.ctx, wnd=window, timer=timer)
+    app.startup["window"] = window_shown
     window.config = app
     window.swap_buffers()
     window.set_default_viewport()
