@@ -60,18 +60,28 @@ def float_to_rgbe(rgb: np.ndarray, name: str = "") -> np.ndarray:
     Non-finite values are refused.
     """
     rgb = np.asarray(rgb, dtype=np.float32)
-    if not np.all(np.isfinite(rgb)):
+    if rgb.size and not (np.isfinite(rgb.min()) and np.isfinite(rgb.max())):  # flat reductions: fast
         raise InputError(f"{name + ': ' if name else ''}cannot write NaN or infinite values to an RGBE file")
-    rgb = np.maximum(rgb, 0.0)
-    vmax = rgb.max(axis=-1)
-    mant, exp = np.frexp(vmax)  # vmax = mant * 2**exp, mant in [0.5, 1)
-    exp = np.minimum(exp, 127)
+    # channel by channel: reductions over a length-3 axis and (..., 3) float64 temporaries cost 15x more
+    ch = [rgb[..., k] for k in range(3)]
+    vmax = np.maximum(np.maximum(ch[0], ch[1]), ch[2])
+    exp = np.frexp(vmax)[1]  # vmax = mant * 2**exp, mant in [0.5, 1)
+    np.minimum(exp, 127, out=exp)
     valid = vmax > 1e-38
-    scale = np.where(valid, np.ldexp(256.0, -np.where(valid, exp, 0)), 0.0)
-    m = np.clip(np.floor(rgb * scale[..., None] + 0.5), 0, 255).astype(np.uint8)
+    exp[~valid] = 0
+    scale = np.ldexp(256.0, -exp)  # float64: 2**(8 - exp) exactly
+    scale[~valid] = 0.0
     out = np.empty(rgb.shape[:-1] + (4,), dtype=np.uint8)
-    out[..., :3] = np.where(valid[..., None], m, 0)
-    out[..., 3] = np.where(valid, exp + 128, 0).astype(np.uint8)
+    m = np.empty(vmax.shape)
+    for k in range(3):  # negative values come out 0 (RGBE cannot hold them)
+        np.multiply(ch[k], scale, out=m)
+        m += 0.5
+        np.floor(m, out=m)
+        np.clip(m, 0.0, 255.0, out=m)
+        out[..., k] = m
+    exp += 128
+    exp[~valid] = 0
+    out[..., 3] = exp
     return out
 
 

@@ -135,3 +135,37 @@ def test_rle_encoder_matches_per_plane_reference(w):
             for c in range(4):
                 rgbe._rle_plane(planes[y, c], ref)
         assert rgbe._rle_planes(planes, head) == bytes(ref)
+
+
+def _float_to_rgbe_reference(rgb):
+    """The straightforward Radiance ``setcolr`` in float64 (the former implementation)."""
+    rgb = np.maximum(np.asarray(rgb, dtype=np.float32), 0.0)
+    vmax = rgb.max(axis=-1)
+    exp = np.minimum(np.frexp(vmax)[1], 127)
+    valid = vmax > 1e-38
+    scale = np.where(valid, np.ldexp(256.0, -np.where(valid, exp, 0)), 0.0)
+    m = np.clip(np.floor(rgb * scale[..., None] + 0.5), 0, 255).astype(np.uint8)
+    out = np.empty(rgb.shape[:-1] + (4,), dtype=np.uint8)
+    out[..., :3] = np.where(valid[..., None], m, 0)
+    out[..., 3] = np.where(valid, exp + 128, 0).astype(np.uint8)
+    return out
+
+
+def test_float_to_rgbe_matches_the_float64_reference():
+    from relightviewer.errors import InputError
+    from relightviewer.imageio import rgbe
+
+    rng = np.random.default_rng(5)
+    cases = [
+        (rng.standard_normal((40, 50, 3)) * np.exp(rng.uniform(-80, 80, (40, 50, 1)))).astype(np.float32),
+        np.zeros((3, 4, 3), np.float32),
+        np.full((2, 2, 3), 3e38, np.float32),
+        np.full((2, 2, 3), 1e-39, np.float32),
+        np.array([[[1e-38, 2e-38, 0.0], [0.5, 0.49999997, 255.5], [-1.0, 2.0, -3.0]]], np.float32),
+        np.float32(rng.random((7, 3)) * 2.0),  # (N, 3), not an image
+    ]
+    for rgb in cases:
+        np.testing.assert_array_equal(rgbe.float_to_rgbe(rgb), _float_to_rgbe_reference(rgb))
+    for bad in (np.nan, np.inf, -np.inf):
+        with pytest.raises(InputError, match="NaN or infinite"):
+            rgbe.float_to_rgbe(np.array([[[1.0, bad, 0.5]]], np.float32))
