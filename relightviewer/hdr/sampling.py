@@ -144,14 +144,14 @@ def select_samples(
     gx_n = max(1, int(round(g * np.sqrt(w / h))))
     cell = (ys * gy_n // h) * gx_n + (xs * gx_n // w)
     # rank of each candidate within its (level, cell) group by flatness
-    order = np.lexsort((score, cell, level))
+    order = _sort_by(score, level * (gy_n * gx_n) + cell)
     grp = level[order] * (gy_n * gx_n) + cell[order]
     starts = np.r_[0, np.flatnonzero(np.diff(grp)) + 1]
     rank = np.arange(order.size) - np.repeat(starts, np.diff(np.r_[starts, order.size]))
     rank_of = np.empty(order.size, dtype=np.int64)
     rank_of[order] = rank
     # within a level: best of each cell first (flattest cells first), then second-bests, ...
-    order = np.lexsort((score, rank_of, level))
+    order = _sort_by(score, level * (int(rank_of.max()) + 1) + rank_of)
     lev_sorted = level[order]
     lstarts = np.searchsorted(lev_sorted, np.arange(n_levels))
     pos_in_level = np.arange(order.size) - lstarts[lev_sorted]
@@ -160,6 +160,13 @@ def select_samples(
     quota = _water_fill(counts, n_samples)
     take = order[pos_in_level < quota[lev_sorted]]
     return ys[take].astype(np.int64), xs[take].astype(np.int64)
+
+
+def _sort_by(score: np.ndarray, group: np.ndarray) -> np.ndarray:
+    """``np.lexsort((score, group))`` (by integer group, then score, ties in index order) as two
+    stable argsorts: lexsort's indirect merge sorts cost ~10x more on 40k candidates."""
+    by_score = np.argsort(score, kind="stable")
+    return by_score[np.argsort(group[by_score], kind="stable")]
 
 
 def _water_fill(counts: np.ndarray, total: int) -> np.ndarray:

@@ -169,3 +169,13 @@ def test_float_to_rgbe_matches_the_float64_reference():
     for bad in (np.nan, np.inf, -np.inf):
         with pytest.raises(InputError, match="NaN or infinite"):
             rgbe.float_to_rgbe(np.array([[[1.0, bad, 0.5]]], np.float32))
+
+
+def test_sample_ordering_is_lexsort():
+    from relightviewer.hdr.sampling import _sort_by
+
+    rng = np.random.default_rng(9)
+    for n in (0, 1, 17, 5000):
+        score = np.round(rng.random(n) * 20) / 20  # many ties: they keep index order
+        a, b = rng.integers(0, 64, n), rng.integers(0, 144, n)
+        np.testing.assert_array_equal(_sort_by(score, a * 144 + b), np.lexsort((score, b, a)))
