@@ -29,7 +29,7 @@ from relightviewer.errors import OptionError, RelightError
 __all__ = ["main", "build_parser", "available_commands", "flag_names"]
 
 #: Subcommands in the order ``--help`` lists them.
-COMMAND_ORDER = ("view", "render", "hdr", "probe", "reflectance", "assets")
+COMMAND_ORDER = ("view", "render", "hdr", "probe", "reflectance", "sky", "assets")
 
 EPILOG = """\
 examples:
