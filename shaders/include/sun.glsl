@@ -7,13 +7,17 @@
 // ray falls inside the disc of angular radius acos(u_sun_cos_radius).
 //
 // Shadows: u_shadow_matrix maps world positions to shadow-map coordinates in [0, 1]^3 (an
-// orthographic projection along -s fitted to the scene, relightviewer.render.shadows); the map
-// is a depth texture with hardware depth comparison, so each tap is a 2x2 bilinear PCF; four
-// taps u_shadow_radius texels apart widen it to a smooth ~3x3-texel filter (SHADOW_SINGLE_TAP:
-// the one 2x2 tap, for RenderSettings.shadow_softness = 0).  Acne is avoided by
-// the slope-scaled polygon offset of the depth pass plus a normal offset here (the lookup
-// point moves along the normal by u_shadow_normal_offset world units, times 0.25 + sin(theta)).
-// Points outside the map are lit.
+// orthographic projection along -s fitted to the casters, relightviewer.render.shadows); the
+// map is a depth texture with hardware depth comparison, so one tap is a 2x2 bilinear PCF.
+// That one tap is the filter (SHADOW_SINGLE_TAP, RenderSettings.shadow_softness <= 1): on
+// llvmpipe each texture() call costs about as much as the rest of the sun term, and four taps
+// made shadows +15 ms a 1080p frame (benchmarks/render.md).  A softer edge (softness > 1) takes
+// four such taps u_shadow_radius texels from the point along both axes.
+// Bias (relightviewer.render.shadows.shadow_bias): the depth pass has a slope-scaled polygon
+// offset; the lookup point moves along the eye-facing normal by
+// (u_shadow_normal_offset.x * sin(theta) + u_shadow_normal_offset.y) world units, theta the
+// angle between n and the sun: x covers the receiver's slope over the filter's footprint
+// (it grows with the tap radius), y a smooth normal's deviation.  Points outside the map are lit.
 
 uniform vec3 u_sun_dir;           // world, unit, towards the sun
 uniform vec3 u_sun_e;             // irradiance at normal incidence
@@ -25,14 +29,14 @@ uniform sampler2DShadow u_shadow_map;
 uniform mat4 u_shadow_matrix;
 uniform float u_shadow_texel;          // 1 / map size
 uniform float u_shadow_radius;         // PCF tap offset, texels
-uniform float u_shadow_normal_offset;  // world units
+uniform vec2 u_shadow_normal_offset;   // world units: x per sin(theta), y constant
 
 // Shadow-map coordinates of the point p with (eye-facing) normal n, normal offset applied.
 // Affine in p for a fixed n: on a flat triangle it can be interpolated from the vertices
 // (SH_PER_VERTEX variant of model.glsl).
 vec3 shadow_coord(vec3 p, vec3 n) {
     float c = clamp(dot(n, u_sun_dir), 0.0, 1.0);
-    vec3 q = p + n * (u_shadow_normal_offset * sqrt(1.0 - c * c) + 0.25 * u_shadow_normal_offset);
+    vec3 q = p + n * (u_shadow_normal_offset.x * sqrt(1.0 - c * c) + u_shadow_normal_offset.y);
     return (u_shadow_matrix * vec4(q, 1.0)).xyz;
 }
 

@@ -108,10 +108,11 @@ def test_unshadowed_plane_same_irradiance_with_sun_split_out(view, smooth_fn):
     assert max(errors_sh) > 3 * max(errors_split), (errors_sh, errors_split)
 
 
-@pytest.mark.parametrize("softness", [1.0, 0.0])
+@pytest.mark.parametrize("softness", [1.0, 0.0, 4.0])
 def test_point_behind_an_occluder_is_darker_by_the_suns_share(view, smooth_fn, softness):
     """A wall (x = 0, 4 m high) on a ground plane, the sun 45° up towards +X: the ground behind
-    the wall (−4 < x < 0) loses exactly ρ/π · cos θ · E_sun, the ground in front keeps it."""
+    the wall (−4 < x < 0) loses exactly ρ/π · cos θ · E_sun, the ground in front keeps it.
+    Softness ≤ 1 is one hardware-compared 2×2 tap (``SHADOW_SINGLE_TAP``), more is four."""
     probe = _sunny_probe(smooth_fn)
     _, rem_sh, sun = split_probe_sun(probe, "latlong", window=None)
     ground = quad("ground", (-10, 0, 10), (20, 0, 0), (0, 0, -20), Material("g", "diffuse", albedo=ALBEDO))
@@ -121,7 +122,7 @@ def test_point_behind_an_occluder_is_darker_by_the_suns_share(view, smooth_fn, s
     w = h = 160
     cam = OrbitCamera(azimuth=0.0, elevation=89.9, distance=30.0, target=(0, 0, 0), fov_y=40.0, max_elevation=89.9)
     view.render(cam, RenderSettings(sun_shadows=True, shadow_softness=softness), w, h)
-    assert ("SHADOW_SINGLE_TAP" in str(view.renderer.compiled_defines)) == (softness == 0)
+    assert ("SHADOW_SINGLE_TAP" in str(view.renderer.compiled_defines)) == (softness <= 1)
     lit = view.last_lighting
     assert (lit["probes"], lit["weight"], lit["sun"], lit["shadows"]) == (("sunny (sun split off)",), 0.0, True, True)
     hdr = view.read_hdr().astype(np.float64)
@@ -338,3 +339,50 @@ def test_a_raised_flat_part_still_casts(view, smooth_fn):
     hdr = view.read_hdr()
     under, open_ground = _project(cam, (-2.5, 0.0, 0.0), w, h), _project(cam, (5.0, 0.0, 0.0), w, h)
     assert (hdr[under] < 0.5 * hdr[open_ground]).all()
+
+
+def _wall_with_hole(name, origin, eu, ev, hole, material):
+    """Four quads: the rectangle ``origin + s·eu + t·ev`` less the hole ``(s0, s1, t0, t1)``."""
+    o, eu, ev = (np.asarray(a, np.float64) for a in (origin, eu, ev))
+    s0, s1, t0, t1 = hole
+    strips = [(0, 1, 0, t0), (0, 1, t1, 1), (0, s0, t0, t1), (s1, 1, t0, t1)]
+    return [quad(f"{name}{k}", o + a * eu + c * ev, (b - a) * eu, (d - c) * ev, material)
+            for k, (a, b, c, d) in enumerate(strips)]
+
+
+def test_sun_does_not_pass_through_a_building_by_its_windows(view, smooth_fn):
+    """A hollow 4 m building with a window in its sunlit wall and one lower in the opposite
+    wall, the sun 10° up through both: the ground where that beam would land stays in the
+    building's shadow (the windows of a shell cast like its walls — issue 12's repro showed
+    lit stripes there), while a free-standing pane still casts nothing
+    (test_glass_casts_no_shadow_until_it_is_made_opaque)."""
+    from relightviewer.scene.model import Part
+
+    e = np.radians(10.0)
+    sun_dir = np.array([np.cos(e), np.sin(e), 0.0])
+    wall_m, glass = Material("w", "diffuse", albedo=ALBEDO), Material("glass", "glass")
+    front_hole, back_hole = (0.3125, 0.6875, 0.5, 0.875), (0.3125, 0.6875, 0.25, 0.625)
+    walls = (_wall_with_hole("front", (2, 0, 2), (0, 0, -4), (0, 4, 0), front_hole, wall_m)
+             + _wall_with_hole("back", (-2, 0, -2), (0, 0, 4), (0, 4, 0), back_hole, wall_m)
+             + [quad("side0", (-2, 0, 2), (4, 0, 0), (0, 4, 0), wall_m),
+                quad("side1", (2, 0, -2), (-4, 0, 0), (0, 4, 0), wall_m),
+                quad("roof", (-2, 4, 2), (4, 0, 0), (0, 0, -4), wall_m)])
+    offsets = np.cumsum([0] + [len(p.positions) for p in walls[:-1]])
+    shell = Part("walls", np.concatenate([p.positions for p in walls]), np.concatenate([p.normals for p in walls]),
+                 np.concatenate([p.uvs for p in walls]),
+                 np.concatenate([p.indices + o for p, o in zip(walls, offsets, strict=True)]), wall_m)
+    windows = [quad("window_front", (2, 2.0, 0.75), (0, 0, -1.5), (0, 1.5, 0), glass),
+               quad("window_back", (-2, 1.0, -0.75), (0, 0, 1.5), (0, 1.5, 0), glass)]
+    ground = quad("ground", (-30, 0, 30), (60, 0, 0), (0, 0, -60), Material("g", "diffuse", albedo=ALBEDO))
+    view.set_scene(Scene("shell", [shell, *windows, ground]))
+    view.lighting.set_probe("low sun", _sunny_probe(smooth_fn, sun_dir=sun_dir))
+    w = h = 96
+    cam = OrbitCamera(azimuth=0.0, elevation=89.9, distance=45.0, target=(-8, 0, 0), fov_y=40.0, max_elevation=89.9)
+    view.render(cam, RenderSettings(sun_shadows=True), w, h)
+    assert view.renderer.shadow_casters == ("walls", "window_front", "window_back")
+    hdr = view.read_hdr()
+    # the beam through both windows would land at x in [-16, -9.3], |z| < 0.75
+    beam, beside = _project(cam, (-12.5, 0.0, 0.0), w, h), _project(cam, (-12.5, 0.0, 6.0), w, h)
+    shade = _project(cam, (-8.0, 0.0, 1.5), w, h)   # behind the back wall, beside its window
+    np.testing.assert_allclose(hdr[beam], hdr[shade], rtol=1e-3)
+    assert (hdr[beam] < 0.8 * hdr[beside]).all(), (hdr[beam], hdr[beside])  # the sun's share: 44 % here
