@@ -95,7 +95,7 @@ def _bad_cases(folder, paths, times):
         (["merge", *paths, str(corrupt), "--times", times, "-o", o], "corrupt.png"),
         (["merge", *paths, "--times", times, "--mask", str(mask), "-o", o], "mask is 5x5"),
         (["merge", *paths, "--times", times, "--response", str(badcsv), "-o", o], "expected the header"),
-        (["merge", *paths, "--times", times, "--grey-patch", "500,500,600,600", "-o", o], "grey"),  # "grey patch" from the core, "--grey-patch" from the options
+        (["merge", *paths, "--times", times, "--grey-patch", "500,500,600,600", "-o", o], "grey"),
         (["response", *paths, "--times", str(t_csv), "-o", str(t_csv)], "refusing to overwrite"),
         (["response", *paths, "--times", times, "-o", str(folder / "c.txt")], "written as .csv"),
         (["response", *paths, "--times", times, "--samples", "3", "-o", str(folder / "c.csv")], "--samples"),
