@@ -49,8 +49,16 @@ def available_commands() -> list[str]:
     ]
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors: ``relightviewer probe blend: error: ... (see ... --help)``
+    instead of the usage block (the subcommands' parsers are of this class too)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="relightviewer",
         description=(
             "Relight a 3D model of a building with real, captured light: merge bracketed photos "

@@ -38,7 +38,7 @@ def _weight(text: str) -> float:
         w = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not 0.0 <= w <= 1.0:
+    if not 0.0 <= w <= 1.0:  # also NaN
         raise argparse.ArgumentTypeError(f"{text} is outside [0, 1] (0 = probe A, 1 = probe B)")
     return w
 
@@ -112,18 +112,23 @@ def run(args) -> int:
     import numpy as np
 
     from relightviewer.diffuse import compute_irradiance, sh_project, write_sh_json
-    from relightviewer.diffuse.sh import _check_order, sh_irradiance_coeffs, sh_irradiance_map
+    from relightviewer.diffuse.sh import sh_irradiance_coeffs, sh_irradiance_map
     from relightviewer.errors import InputError
-    from relightviewer.imageio import check_outputs
+    from relightviewer.imageio import check_image_outputs, check_outputs
     from relightviewer.lighting.blend import blend_irradiance, blend_irradiance_maps, blend_probes
     from relightviewer.probe.io import probe_input_paths, write_probe
     from relightviewer.progress import ConsoleProgress, sub_range
+    from relightviewer.tasks._common import check_int, check_size_budget
+    from relightviewer.tasks.diffuse import MAX_ORDER
 
     if not (args.output or args.diffuse_out or args.sh_out):
         raise InputError("nothing to write: give -o OUT (the blend), --diffuse-out D and/or --sh-out FILE.json")
     if args.size < 1:
         raise InputError(f"--size {args.size}: must be a positive number of pixels")
-    _check_order(args.order)
+    if args.diffuse_out:
+        check_size_budget(args.size, "latlong")
+    check_int(args.order, "order", "SH order", minimum=0, maximum=MAX_ORDER,
+              problem=f"must be an integer in 0..{MAX_ORDER}")
     if args.diffuse_from and not args.diffuse_out:
         raise InputError("--diffuse-from needs --diffuse-out (where the blended diffuse probe goes)")
     if args.sh_from and not (args.sh_out or (args.diffuse_out and args.method == "sh" and not args.diffuse_from)):
@@ -131,12 +136,10 @@ def run(args) -> int:
     if args.diffuse_from and args.method == "exact":
         raise InputError("--diffuse-from blends existing diffuse probes; --method exact would recompute: give one")
     outputs = [args.output, args.diffuse_out, args.sh_out]
-    named = [p for p in outputs if p]
-    if len({str(p) for p in named}) != len(named):
-        raise InputError("-o, --diffuse-out and --sh-out must be different files")
     inputs = probe_input_paths(args.a) + probe_input_paths(args.b) + list(args.diffuse_from or []) + \
         list(args.sh_from or [])
-    check_outputs(outputs, inputs)
+    check_outputs(outputs, inputs)  # all of them before any work: two on one file, missing folders ...
+    check_image_outputs([args.output, args.diffuse_out])
 
     progress = ConsoleProgress("probe blend", enabled=not args.quiet)
     say = (lambda text: None) if args.quiet else print

@@ -52,19 +52,26 @@ FLAGS = {"layout": "--from"}
 
 def run(args) -> int:
     from relightviewer.diffuse.glossy import prefilter_glossy
-    from relightviewer.errors import InputError
-    from relightviewer.imageio import check_outputs
+    from relightviewer.errors import InputError, OptionError
+    from relightviewer.imageio import check_image_outputs, check_outputs
     from relightviewer.probe.convert import convert_probe
     from relightviewer.probe.io import face_paths, probe_input_paths, read_probe, write_probe
     from relightviewer.progress import ConsoleProgress
+    from relightviewer.tasks._common import check_size_budget
     from relightviewer.tasks.parsing import parse_numbers
 
     values = list(parse_numbers(args.roughness, "roughness", "roughness"))
+    for r in values:
+        if not 0.0 < r <= 1.0:  # also NaN
+            raise OptionError(f"{{roughness}} {r:g}: every roughness must be in (0, 1]; roughness 0 is the probe "
+                              "itself", roughness="roughness")
     if args.size is not None and args.size < 1:
         raise InputError(f"--size {args.size}: must be a positive number of pixels")
+    check_size_budget(args.size, "cube" if args.to == "faces" else args.to, scale=len(values))
     paths = [level_path(args.output, r) for r in values]
     outputs = [q for p in paths for q in (face_paths(p) if args.to == "faces" else [p])]
     check_outputs(outputs, probe_input_paths(args.input))
+    check_image_outputs([args.output])
     image, layout = read_probe(args.input, args.src)
     latlong = image if layout == "latlong" else convert_probe(image, layout, "latlong")
     native = "latlong" if args.to == "latlong" else "cube"

@@ -53,7 +53,7 @@ def run(args) -> int:
     import numpy as np
 
     from relightviewer.errors import InputError
-    from relightviewer.imageio import check_outputs, read_image, write_image
+    from relightviewer.imageio import check_image_outputs, check_outputs, read_image, write_image
     from relightviewer.probe.mirrorball import (
         DEFAULT_BLIND_DEG,
         DEFAULT_CAMERA_DEG,
@@ -62,13 +62,16 @@ def run(args) -> int:
         mirrorball_probe,
     )
     from relightviewer.progress import ConsoleProgress
+    from relightviewer.tasks._common import check_size_budget
     from relightviewer.tasks.parsing import parse_circle
 
     if len(args.balls) > 2:
         raise InputError(f"give one or two mirror-ball images, not {len(args.balls)}")
     if args.size is not None and args.size < 1:
         raise InputError(f"--size {args.size}: must be a positive number of pixels")
+    check_size_budget(args.size, "latlong")
     check_outputs([args.output, args.weight_out], args.balls)
+    check_image_outputs([args.output, args.weight_out])
     if args.circle and len(args.circle) != len(args.balls):
         raise InputError(f"give --circle once per ball image ({len(args.balls)}), got {len(args.circle)}")
     balls = []

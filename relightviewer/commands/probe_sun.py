@@ -41,18 +41,21 @@ FLAGS = {"layout": "--from"}
 
 def run(args) -> int:
     import json
+    import math
 
     import numpy as np
 
     from relightviewer.diffuse.sun import split_sun
     from relightviewer.errors import InputError
-    from relightviewer.imageio import atomic_write_bytes, check_outputs
+    from relightviewer.imageio import atomic_write_bytes, check_image_outputs, check_outputs
     from relightviewer.probe.convert import convert_probe
     from relightviewer.probe.io import probe_input_paths, read_probe, write_probe
 
-    if not args.min_contrast > 0 or not args.max_solid_angle > 0:
-        raise InputError("--min-contrast and --max-solid-angle must be positive")
+    for flag, value in (("--min-contrast", args.min_contrast), ("--max-solid-angle", args.max_solid_angle)):
+        if not (value > 0 and math.isfinite(value)):
+            raise InputError(f"{flag} {value:g}: must be a positive number")
     check_outputs([args.output, args.json], probe_input_paths(args.input))
+    check_image_outputs([args.output])
     image, layout = read_probe(args.input, args.src)
     latlong = image if layout == "latlong" else convert_probe(image, layout, "latlong")
     rest, sun = split_sun(latlong, min_contrast=args.min_contrast, max_solid_angle=args.max_solid_angle)

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from relightviewer.errors import FormatError, InputError
-from relightviewer.imageio.atomic import atomic_write_bytes, atomic_write_with, check_outputs
+from relightviewer.imageio.atomic import atomic_write_bytes, atomic_write_with, check_output_path, check_outputs
 from relightviewer.imageio.exr import HALF_MAX, read_exr, write_exr
 from relightviewer.imageio.ldr import LDR_SUFFIXES, LdrImage, read_ldr, write_ldr
 from relightviewer.imageio.rgbe import read_rgbe, write_rgbe
@@ -35,6 +35,8 @@ __all__ = [
     "read_exr",
     "write_exr",
     "check_outputs",
+    "check_output_path",
+    "check_image_outputs",
     "atomic_write_bytes",
     "atomic_write_with",
     "HDR_SUFFIXES",
@@ -105,6 +107,18 @@ def read_image(path) -> np.ndarray:
     return read_image_info(path)[0]
 
 
+def _unknown_format(path: Path) -> InputError:
+    suffix = path.suffix.lower()
+    return InputError(f"{path}: unknown output format {suffix or '(no suffix)'}; use .hdr, .exr, .png, .jpg or .tif")
+
+
+def check_image_outputs(paths) -> None:
+    """Refuse, before any work, an image output whose suffix :func:`write_image` cannot write."""
+    for path in paths:
+        if path is not None and Path(path).suffix.lower() not in (*HDR_SUFFIXES, ".rgbe", *LDR_SUFFIXES):
+            raise _unknown_format(Path(path))
+
+
 def write_image(path, image: np.ndarray, **options) -> None:
     """Write ``image`` with the format chosen by ``path``'s suffix.
 
@@ -120,6 +134,4 @@ def write_image(path, image: np.ndarray, **options) -> None:
     elif suffix in LDR_SUFFIXES:
         write_ldr(path, image, **options)
     else:
-        raise InputError(
-            f"{path}: unknown output format {suffix or '(no suffix)'}; use .hdr, .exr, .png, .jpg or .tif"
-        )
+        raise _unknown_format(path)

@@ -10,9 +10,10 @@ existing one.  Temporary names start with a dot and hold :data:`TEMP_MARK`
 * Inside :func:`output_transaction` (the command line runs every command in one) the renames are
   deferred to the end: a command writes all of its outputs or none, and two outputs of one
   command on the same file are refused.
-* :func:`check_outputs` refuses an output path that is also an input of the same command (and an
-  output given twice); :func:`check_input_file` makes sure an input is a regular, readable file
-  (a FIFO would block the read forever).
+* :func:`check_outputs` validates every output of a command before the first is written: its
+  folder exists and is writable, it is no folder, it names no input and no other output;
+  :func:`check_input_file` makes sure an input is a regular, readable file (a FIFO would block
+  the read forever).
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ __all__ = [
     "atomic_write_bytes",
     "atomic_write_with",
     "check_outputs",
+    "check_output_path",
     "check_input_file",
     "finite_for_writing",
     "is_temp_name",
@@ -64,6 +66,12 @@ def _is_special(path: Path) -> bool:
     return not stat.S_ISREG(mode) and not stat.S_ISDIR(mode)
 
 
+def _writable(folder: Path) -> bool:
+    """Whether this process may create files in ``folder`` (by its effective ids, as a write would)."""
+    effective = os.access in os.supports_effective_ids
+    return os.access(folder, os.W_OK | os.X_OK, effective_ids=effective)
+
+
 def _prepare(path: Path) -> Path:
     """Check that ``path`` can be written by rename; returns its folder."""
     folder = path.parent if str(path.parent) else Path(".")
@@ -71,7 +79,7 @@ def _prepare(path: Path) -> Path:
         raise OutputError(f"{path}: the folder {folder} does not exist")
     if path.is_dir():
         raise OutputError(f"{path}: is a folder; give a file name")
-    if not os.access(folder, os.W_OK | os.X_OK):
+    if not _writable(folder):
         raise OutputError(f"{path}: the folder {folder} is not writable")
     return folder
 
@@ -93,7 +101,7 @@ def check_input_file(path, what: str = "") -> Path:
         raise InputError(f"{path}: is a folder, not {what or 'a file'}")
     if not stat.S_ISREG(mode):
         raise InputError(f"{path}: not a regular file (a device, FIFO or socket cannot be read as an input)")
-    if not os.access(path, os.R_OK):
+    if not os.access(path, os.R_OK, effective_ids=os.access in os.supports_effective_ids):
         raise InputError(f"{path}: cannot read (permission denied)")
     return path
 
@@ -214,8 +222,40 @@ def atomic_write_bytes(path, data: bytes) -> None:
     atomic_write_with(path, _write)
 
 
-def check_outputs(outputs: Iterable, inputs: Iterable) -> None:
-    """Raise :class:`OutputError` if an output names the same file as an input or another output."""
+def check_output_path(path, *, made_folder=None) -> Path:
+    """``path`` as a :class:`~pathlib.Path` if an output can be written there; OutputError otherwise.
+
+    The checks :func:`atomic_write_with` makes when it writes, made *before* any work: the folder
+    exists (or is ``made_folder`` or inside it, a folder the command creates, whose nearest existing
+    parent must then be writable), it is writable, and ``path`` is not itself a folder.  A device or
+    FIFO passes (it is written in place).
+    """
+    path = Path(path)
+    if _is_special(path):
+        return path
+    if path.is_dir():
+        raise OutputError(f"{path}: is a folder; give a file name")
+    folder = path.parent if str(path.parent) else Path(".")
+    if made_folder is not None and not folder.is_dir():
+        made = Path(made_folder)
+        if folder == made or made in folder.parents:
+            folder = made
+            while not folder.is_dir():
+                if folder.exists() or folder.parent == folder:
+                    raise OutputError(f"{made}: cannot create the folder ({folder} is not a folder)")
+                folder = folder.parent if str(folder.parent) else Path(".")
+    if not folder.is_dir():
+        what = "is not a folder" if folder.exists() else "does not exist"
+        raise OutputError(f"{path}: the folder {folder} {what}")
+    if not _writable(folder):
+        raise OutputError(f"{path}: the folder {folder} is not writable")
+    return path
+
+
+def check_outputs(outputs: Iterable, inputs: Iterable, *, made_folder=None) -> None:
+    """Validate every output of a command before the first is written (so a bad last output costs
+    no work): each must be writable (:func:`check_output_path`; ``made_folder`` is a folder the
+    command creates), none may name an input, and no two the same file.  Raises OutputError."""
     resolved = {}
     for p in inputs:
         if p is None:
@@ -233,6 +273,9 @@ def check_outputs(outputs: Iterable, inputs: Iterable) -> None:
             raise OutputError(f"{out}: given for two outputs of this command (also {seen[real]}); "
                               "give each output its own file")
         seen[real] = Path(out)
+    for out in outputs:
+        if out is not None:
+            check_output_path(out, made_folder=made_folder)
 
 
 def finite_for_writing(path, image):

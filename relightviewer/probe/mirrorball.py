@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from relightviewer.errors import InputError
+from relightviewer.errors import InputError, OptionError
 from relightviewer.probe import layouts as L
 from relightviewer.probe.convert import convert_probe
 from relightviewer.probe.rotation import rotation_matrix
@@ -115,8 +115,14 @@ def crop_ball(image, cx: float, cy: float, radius: float, size: int | None = Non
     from scipy.ndimage import map_coordinates
 
     a = check_image(image, "ball photo")
-    if radius <= 0:
-        raise InputError(f"ball radius must be positive, not {radius}")
+    h, w = a.shape[:2]
+    if not all(math.isfinite(float(v)) for v in (cx, cy, radius)) or radius <= 0:
+        raise OptionError(f"{{circle}} {cx:g},{cy:g},{radius:g}: give a finite centre and a positive radius",
+                          circle="ball circle")
+    slack = 0.05 * radius + 1.0  # a fitted circle may overhang the crop a little
+    if cx - radius < -slack or cy - radius < -slack or cx + radius > w - 1 + slack or cy + radius > h - 1 + slack:
+        raise OptionError(f"{{circle}} {cx:g},{cy:g},{radius:g}: the ball circle must lie inside the {w}x{h} photo",
+                          circle="ball circle")
     n = int(size) if size is not None else max(2, int(round(2 * radius)))
     c = (np.arange(n) + 0.5) / n * 2.0 - 1.0
     xs = cx + c[None, :] * radius
@@ -124,6 +130,15 @@ def crop_ball(image, cx: float, cy: float, radius: float, size: int | None = Non
     xs, ys = np.broadcast_arrays(xs, ys)
     out = np.stack([map_coordinates(a[..., k], [ys, xs], order=1, mode="nearest") for k in range(3)], axis=-1)
     return out.astype(np.float32)
+
+
+def _check_cones(blind_deg, camera_deg) -> None:
+    """The blind and camera cones' half-angles: finite degrees in [0, 90] (OptionError naming them)."""
+    for key, value, what in (("blind", blind_deg, "blind-cone half-angle"),
+                             ("camera", camera_deg, "camera-cone half-angle")):
+        ok = isinstance(value, (int, float, np.floating, np.integer)) and math.isfinite(float(value))
+        if not ok or not 0.0 <= float(value) <= 90.0:
+            raise OptionError(f"{{{key}}} {value}: must be degrees in [0, 90] (a cone's half-angle)", **{key: what})
 
 
 def _check_ball(ball, name: str) -> np.ndarray:
@@ -165,6 +180,7 @@ def mirrorball_probe(
     """
     if fill not in ("keep", "black"):
         raise InputError(f"fill must be 'keep' or 'black', not {fill!r}")
+    _check_cones(blind_deg, camera_deg)
     a = _check_ball(ball, "mirror ball")
     h = max(1, a.shape[0] // 2) if height is None else int(height)
     ll = convert_probe(a, "mirrorball", "latlong", size=h, rotation=rotation, progress=progress, finite="allow")
@@ -214,11 +230,13 @@ def combine_mirrorballs(
         Summed quality of the two views; 0 where neither samples well.
     report : MirrorBallReport
     """
+    _check_cones(blind_deg, camera_deg)
     a = _check_ball(ball_a, "first mirror ball")
     b = _check_ball(ball_b, "second mirror ball")
     if not np.isfinite(angle) or abs(angle) < 20 or abs(angle) > 160:
-        raise InputError(
-            f"views {angle}° apart cannot fill each other's blind spot well; use two views 60–120° apart (90° best)"
+        raise OptionError(
+            f"{{angle}} {angle:g}: views that far apart cannot fill each other's blind spot well; use two views "
+            "60–120° apart (90° best)", angle="angle between the views"
         )
     h = max(1, min(a.shape[0], b.shape[0]) // 2) if height is None else int(height)
     report(progress, 0.0, "converting first view")

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from relightviewer.progress import ProgressFn
-from relightviewer.tasks._common import as_path, check_choice, check_int, check_output_folder, check_tuple, set_field
+from relightviewer.tasks._common import as_path, check_choice, check_int, check_size_budget, check_tuple, set_field
 
 __all__ = ["LAYOUTS", "INPUT_LAYOUTS", "ConvertOptions", "ConvertTaskResult", "read_latlong", "run_convert"]
 
@@ -57,6 +57,7 @@ class ConvertOptions:
         if self.layout is not None:
             check_choice(self.layout, INPUT_LAYOUTS, "layout", "input layout")
         check_int(self.size, "size", "size", minimum=1, optional=True, problem="must be a positive number of pixels")
+        check_size_budget(self.size, self.to)
         set_field(self, "rotation", check_tuple(self.rotation, 3, "rotation", "rotation",
                                                 what="angles YAW,PITCH,ROLL"))
 
@@ -85,16 +86,16 @@ def read_latlong(path, layout: str | None = None, progress: ProgressFn | None = 
 
 def run_convert(options: ConvertOptions, progress: ProgressFn | None = None) -> ConvertTaskResult:
     """Read the probe, convert it (area-correct resampling, rotation) and write it when asked."""
-    from relightviewer.imageio import check_outputs
+    from relightviewer.imageio import check_image_outputs, check_outputs
     from relightviewer.probe.convert import convert_probe
     from relightviewer.probe.io import face_paths, probe_input_paths, read_probe, write_probe
 
-    image, src = read_probe(options.input, options.layout)
     written = []
-    if options.output is not None:
+    if options.output is not None:  # every output checked before the input is read
         outputs = face_paths(options.output) if options.to == "faces" else [options.output]
         check_outputs(outputs, probe_input_paths(options.input))
-        check_output_folder(options.output)
+        check_image_outputs([options.output])
+    image, src = read_probe(options.input, options.layout)
     out = convert_probe(image, src, options.to, size=options.size, rotation=options.rotation, progress=progress)
     if options.output is not None:
         half = options.half and options.output.suffix.lower() == ".exr"

@@ -95,6 +95,14 @@ class BracketOptions:
                                                      kind=int, what="integer codes R,G,B"))
         set_field(self, "grey_patch", check_tuple(self.grey_patch, 4, "grey_patch", "grey patch", kind=int,
                                                   what="integer pixel coordinates X0,Y0,X1,Y1"))
+        if self.exclude_color is not None and not all(0 <= c <= 65535 for c in self.exclude_color):
+            raise OptionError(f"{{exclude_color}} {self.exclude_color}: codes must be in 0..255 (8-bit) or "
+                              "0..65535 (16-bit)", exclude_color="excluded colour")
+        if self.grey_patch is not None:
+            x0, y0, x1, y1 = self.grey_patch
+            if min(self.grey_patch) < 0 or x1 <= x0 or y1 <= y0:
+                raise OptionError(f"{{grey_patch}} {x0},{y0},{x1},{y1}: give X0,Y0,X1,Y1 with 0 <= X0 < X1 and "
+                                  "0 <= Y0 < Y1 (the grey patch's corners in pixels)", grey_patch="grey patch")
         check_int(self.samples, "samples", "samples", minimum=10, problem="must be at least 10")
         check_number(self.smoothness, "smoothness", "smoothness", minimum=0.0, optional=True,
                      problem="must be zero or positive")
@@ -221,6 +229,21 @@ class MergeTaskResult:
         return self.merge.radiance
 
 
+def _check_against_stack(options: BracketOptions, stack) -> None:
+    """The options that depend on the images: excluded codes within the bit depth, the grey patch
+    inside the frame."""
+    top = (1 << stack.bit_depth) - 1
+    if options.exclude_color is not None and max(options.exclude_color) > top:
+        raise OptionError(f"{{exclude_color}} {options.exclude_color}: codes of these {stack.bit_depth}-bit images "
+                          f"are 0..{top}", exclude_color="excluded colour")
+    if options.grey_patch is not None:
+        x0, y0, x1, y1 = options.grey_patch
+        h, w = stack.shape
+        if x1 > w or y1 > h:
+            raise OptionError(f"{{grey_patch}} {x0},{y0},{x1},{y1}: the grey patch must lie inside the {w}x{h} images",
+                              grey_patch="grey patch")
+
+
 def read_bracket(options: BracketOptions, progress: ProgressFn | None = None):
     """Read the exposures, their times and the mask: ``(stack, mask)``.
 
@@ -243,6 +266,7 @@ def read_bracket(options: BracketOptions, progress: ProgressFn | None = None):
     if times is None:
         times = times_for_files(options.images, None, [im.exposure_time for im in images])
     stack = as_stack(images, times, names=[str(p) for p in options.images])
+    _check_against_stack(options, stack)
     mask = None
     if options.mask is not None:
         m = read_image(options.mask)

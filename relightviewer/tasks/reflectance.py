@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from relightviewer.errors import InputError, OptionError
+from relightviewer.imageio.budget import check_output_size
 from relightviewer.progress import ProgressFn, report, sub_range
 from relightviewer.tasks._common import (
     as_path,
@@ -17,7 +18,6 @@ from relightviewer.tasks._common import (
     check_choice,
     check_int,
     check_number,
-    check_output_folder,
     check_tuple,
     set_field,
 )
@@ -29,6 +29,8 @@ __all__ = ["METHODS", "NORMALIZATIONS", "ReflectanceOptions", "ReflectanceTaskRe
 
 METHODS = ("weiss2001", "median", "max")
 NORMALIZATIONS = ("percentile", "white", "input", "none")
+#: Most rectification samples per texel side (the adaptive default stops at 16).
+MAX_SAMPLES = 32
 
 
 @dataclass(frozen=True)
@@ -123,8 +125,11 @@ class ReflectanceOptions:
             if self.corners is None:
                 raise OptionError("{size} is the size of the rectified texture: give {corners} too",
                                   size="a texture size", corners="the rectify corners")
-        check_int(self.samples, "samples", "samples per texel", minimum=1, optional=True,
-                  problem="must be a positive number")
+        check_int(self.samples, "samples", "samples per texel", minimum=1, maximum=MAX_SAMPLES, optional=True,
+                  problem=f"must be in 1..{MAX_SAMPLES} (N x N samples per texel)")
+        if self.size is not None:
+            check_output_size(self.size[0] * self.size[1], "size", "texture size",
+                              value=f"{self.size[0]}x{self.size[1]}")
         check_int(self.workers, "workers", "threads", minimum=1, optional=True, problem="must be at least 1")
 
 
@@ -166,7 +171,7 @@ def run_reflectance(options: ReflectanceOptions, progress: ProgressFn | None = N
     Progress: reading 0–0.3, estimate 0.3–0.8, rectification 0.8–0.85, writing 0.85–1.
     """
     from relightviewer.errors import OutputError
-    from relightviewer.imageio import check_outputs, write_image
+    from relightviewer.imageio import check_image_outputs, check_outputs, write_image
     from relightviewer.intrinsic import estimate_reflectance
     from relightviewer.intrinsic.rectify import default_size, rectify
     from relightviewer.intrinsic.sequence import collect_inputs, load_sequence
@@ -176,9 +181,12 @@ def run_reflectance(options: ReflectanceOptions, progress: ProgressFn | None = N
         raise InputError(f"need at least 2 photos of the same view, got {len(paths)}")
     corners = None if options.corners is None else np.asarray(options.corners, np.float64)
     size = options.size if options.size is not None or corners is None else default_size(corners)
+    if options.size is None and size is not None:  # the texture the corners span must fit the budget
+        check_output_size(int(size[0]) * int(size[1]), "corners", "rectify corners",
+                          value=f"(a {size[0]}x{size[1]} texture)")
     illum_paths = _illumination_paths(options, paths)
-    check_outputs([options.output, *illum_paths], [*paths, options.mask])
-    check_output_folder(options.output)
+    check_outputs([options.output, *illum_paths], [*paths, options.mask], made_folder=options.illumination_dir)
+    check_image_outputs([options.output])
     seq = load_sequence(paths, linearize=options.linearize, mask=options.mask, invert_mask=options.invert_mask,
                         min_code=options.min_code, max_code=options.max_code, max_value=options.max_value,
                         progress=sub_range(progress, 0.0, 0.3))  # fmt: skip

@@ -16,7 +16,7 @@ from relightviewer.tasks._common import (
     check_choice,
     check_int,
     check_number,
-    check_output_folder,
+    check_size_budget,
     check_tuple,
     set_field,
 )
@@ -94,9 +94,11 @@ class StitchOptions:
         if not self.dual and (not self.front or len(self.front) != len(self.back)):
             raise InputError(f"give front and back fisheye photos, the same number of exposures each "
                              f"(got {len(self.front)} and {len(self.back)}), or dual-fisheye frames")  # fmt: skip
-        check_number(self.fov, "fov", "field of view", minimum=0.0, strict=True, problem="must be positive degrees")
+        check_number(self.fov, "fov", "field of view", minimum=0.0, strict=True, maximum=360.0,
+                     problem="must be degrees in (0, 360]")
         check_choice(self.lens, LENSES, "lens", "lens model")
         check_int(self.size, "size", "size", minimum=2, optional=True, problem="must be at least 2")
+        check_size_budget(self.size, "latlong")
         check_choice(self.method, METHODS, "method", "merge method")
         per_lens = len(self.dual) or len(self.front)
         if isinstance(self.times, str | Path):
@@ -125,6 +127,11 @@ class StitchOptions:
             set_field(self, "circles", circles)
         check_number(self.blend, "blend", "blend band", minimum=0.0, optional=True, problem="must be ≥ 0 degrees")
         check_number(self.rim_margin, "rim_margin", "rim margin", minimum=0.0, problem="must be ≥ 0 degrees")
+        if self.rim_margin >= self.fov / 2:
+            raise OptionError(f"{{rim_margin}} {self.rim_margin:g}: must be smaller than half the field of view "
+                              f"({self.fov / 2:g}°), or nothing of the lens is left", rim_margin="rim margin")
+        check_number(self.blend, "blend", "blend band", maximum=self.fov, optional=True,
+                     problem=f"must be at most the field of view ({self.fov:g}°)")
         check_number(self.clip, "clip", "clip level", minimum=0.0, strict=True, optional=True,
                      problem="must be positive")
         set_field(self, "back_rotation", check_tuple(self.back_rotation, 3, "rotation", "back lens rotation",
@@ -161,6 +168,15 @@ def _times(options: StitchOptions, paths):
     return None if options.times is None else list(options.times)
 
 
+def _check_circle(cx: float, cy: float, r: float, shape, side: str) -> None:
+    """A given image circle must have its centre in the lens's image and fit its diagonal (a
+    full-frame fisheye's circle may extend past the frame, but not anywhere)."""
+    h, w = shape[:2]
+    if not (-0.5 <= cx <= w - 0.5 and -0.5 <= cy <= h - 0.5) or r > float(np.hypot(w, h)):
+        raise OptionError(f"{{circle}} {cx:g},{cy:g},{r:g}: the {side} circle must have its centre inside the "
+                          f"{w}x{h} lens image and a radius of at most its diagonal", circle="image circle")
+
+
 def run_stitch(options: StitchOptions, progress: ProgressFn | None = None) -> StitchTaskResult:
     """Stitch the fisheyes into a lat-long probe; write it when ``options.output`` is set.
 
@@ -168,12 +184,12 @@ def run_stitch(options: StitchOptions, progress: ProgressFn | None = None) -> St
     unresampled codes; then the circles are detected (unless given), the back lens's rotation
     refined and the halves blended (:func:`relightviewer.probe.fisheye.stitch_fisheyes`).
     """
-    from relightviewer.imageio import check_outputs, read_image, write_image
+    from relightviewer.imageio import check_image_outputs, check_outputs, read_image, write_image
     from relightviewer.probe.fisheye import BACK_BASE, FisheyeLens, split_dual, stitch_fisheyes
     from relightviewer.probe.fisheye_hdr import merge_dual_exposures, merge_fisheye_exposures
 
     check_outputs([options.output], options.inputs())
-    check_output_folder(options.output)
+    check_image_outputs([options.output])
     circles = list(options.circles) if options.circles is not None else []
     merged = fits_note = ""
     clip = None
@@ -220,6 +236,9 @@ def run_stitch(options: StitchOptions, progress: ProgressFn | None = None) -> St
         from relightviewer.probe.rotation import rotation_matrix
 
         back_rot = BACK_BASE @ rotation_matrix(*options.back_rotation)
+    if options.circles is not None:
+        for (cx, cy, r), img, side in zip(circles, (front_img, back_img), ("front", "back")):
+            _check_circle(cx, cy, r, img.shape, side)
     if circles:
         front = FisheyeLens(*circles[0], fov=options.fov, model=options.lens)
         back = FisheyeLens(*circles[1], fov=options.fov, model=options.lens, rotation=back_rot)
