@@ -21,6 +21,7 @@ from relightviewer.errors import FormatError, InputError
 from relightviewer.imageio.atomic import atomic_write_bytes, atomic_write_with, check_output_path, check_outputs
 from relightviewer.imageio.exr import HALF_MAX, read_exr, write_exr
 from relightviewer.imageio.ldr import LDR_SUFFIXES, LdrImage, read_ldr, write_ldr
+from relightviewer.imageio.pfm import read_pfm, write_pfm
 from relightviewer.imageio.rgbe import read_rgbe, write_rgbe
 
 __all__ = [
@@ -34,6 +35,8 @@ __all__ = [
     "write_rgbe",
     "read_exr",
     "write_exr",
+    "read_pfm",
+    "write_pfm",
     "check_outputs",
     "check_output_path",
     "check_image_outputs",
@@ -45,7 +48,7 @@ __all__ = [
     "sniff_format",
 ]
 
-HDR_SUFFIXES = (".hdr", ".pic", ".rgbe", ".exr")
+HDR_SUFFIXES = (".hdr", ".pic", ".rgbe", ".exr", ".pfm")
 
 # First bytes of the LDR formats Pillow reads (PNG, JPEG, TIFF both byte orders, BMP, WebP, PNM).
 _LDR_MAGIC = (b"\x89PNG", b"\xff\xd8\xff", b"II*\x00", b"MM\x00*", b"BM", b"RIFF", b"P1", b"P2", b"P3", b"P4",
@@ -53,7 +56,7 @@ _LDR_MAGIC = (b"\x89PNG", b"\xff\xd8\xff", b"II*\x00", b"MM\x00*", b"BM", b"RIFF
 
 
 def sniff_format(path) -> str:
-    """``"rgbe"``, ``"exr"`` or ``"ldr"`` from the file's first bytes."""
+    """``"rgbe"``, ``"exr"``, ``"pfm"`` or ``"ldr"`` from the file's first bytes."""
     path = Path(path)
     if not path.exists():
         raise InputError(f"{path}: no such file")
@@ -70,6 +73,8 @@ def sniff_format(path) -> str:
         return "exr"
     if head.startswith(b"#?") or (b"\n#?RADIANCE" in head or b"\n#?RGBE" in head):
         return "rgbe"
+    if head[:2] in (b"PF", b"Pf") and head[2:3].isspace():
+        return "pfm"
     if any(head.startswith(m) for m in _LDR_MAGIC):
         return "ldr"
     # Unrecognised bytes: let the suffix pick the reader, whose error then names the right format.
@@ -78,6 +83,8 @@ def sniff_format(path) -> str:
         return "rgbe"
     if suffix == ".exr":
         return "exr"
+    if suffix == ".pfm":
+        return "pfm"
     return "ldr"
 
 
@@ -93,6 +100,8 @@ def read_image_info(path) -> tuple[np.ndarray, dict]:
         image, info = read_rgbe(path)
     elif fmt == "exr":
         image, info = read_exr(path)
+    elif fmt == "pfm":
+        image, info = read_pfm(path)
     else:
         ldr = read_ldr(path)
         image, info = ldr.image, {"ldr": ldr, "bit_depth": ldr.bit_depth}
@@ -109,7 +118,8 @@ def read_image(path) -> np.ndarray:
 
 def _unknown_format(path: Path) -> InputError:
     suffix = path.suffix.lower()
-    return InputError(f"{path}: unknown output format {suffix or '(no suffix)'}; use .hdr, .exr, .png, .jpg or .tif")
+    return InputError(f"{path}: unknown output format {suffix or '(no suffix)'}; use .hdr, .exr, .pfm, .png, .jpg "
+                      "or .tif")
 
 
 def check_image_outputs(paths) -> None:
@@ -123,6 +133,7 @@ def write_image(path, image: np.ndarray, **options) -> None:
     """Write ``image`` with the format chosen by ``path``'s suffix.
 
     ``.hdr``/``.pic`` → RLE Radiance RGBE; ``.exr`` → OpenEXR (``half=``, ``envmap=`` options);
+    ``.pfm`` → little-endian Portable Float Map;
     ``.png``/``.jpg``/``.tif``... → LDR (``bit_depth=`` option; float data clipped to [0, 1]).
     """
     path = Path(path)
@@ -131,6 +142,10 @@ def write_image(path, image: np.ndarray, **options) -> None:
         write_rgbe(path, np.asarray(image, dtype=np.float32)[..., :3], **options)
     elif suffix == ".exr":
         write_exr(path, image, **options)
+    elif suffix == ".pfm":
+        if options:
+            raise InputError(f"{path}: PFM files take no write options ({', '.join(sorted(options))})")
+        write_pfm(path, image)
     elif suffix in LDR_SUFFIXES:
         write_ldr(path, image, **options)
     else:
