@@ -10,6 +10,9 @@
 // highlight on glossy) and SUN_SHADOWS (its shadow map, include/sun.glsl).  Without SUN_LIGHT
 // the source is the same as before these features (the sun, if any, is inside the SH).
 // DIFFUSE_CUBE (include/diffuse.glsl): E(n) from an irradiance cube map instead of the SH.
+// OCCLUSION (include/occlusion.glsl): the model's precomputed occlusion of its own environment
+// (per vertex and side, relightviewer.lighting.occlusion) scales the diffuse light of the
+// environment -- not the split-off sun, whose visibility is the shadow map.
 // SH_PER_VERTEX (flat-shaded parts: a triangle's three vertex normals are equal): the SH
 // irradiance E(n) and, with SUN_SHADOWS, the shadow-map coordinates (an affine function of the
 // position for a fixed normal) are evaluated in the vertex shader, with n turned to the side
@@ -24,7 +27,11 @@
 //               nothing taken out of the diffuse part; brighter than the environment).
 #version 330 core
 #include "include/common.glsl"
+#include "include/sh_basis.glsl"
 #include "include/diffuse.glsl"
+#if defined OCCLUSION
+#include "include/occlusion.glsl"
+#endif
 #if defined SUN_LIGHT
 #include "include/sun.glsl"
 #endif
@@ -32,8 +39,19 @@
 #if defined VERTEX_SHADER
 
 uniform mat4 u_view_proj;
-#if defined SH_PER_VERTEX
+#if defined SH_PER_VERTEX || defined OCCLUSION
 uniform vec3 u_eye;
+#endif
+#if defined OCCLUSION
+in vec3 in_occ_front0;   // D_0..2, D_3..5, D_6..8 of the normal's side
+in vec3 in_occ_front1;
+in vec3 in_occ_front2;
+in vec3 in_occ_back0;    // ... and of the other side
+in vec3 in_occ_back1;
+in vec3 in_occ_back2;
+out vec3 v_occlusion;    // the open share of the environment's diffuse light
+#endif
+#if defined SH_PER_VERTEX
 out vec3 v_irradiance;   // E(n) of the eye-facing side, probe units
 #if defined SUN_SHADOWS
 out vec3 v_shadow_coord; // shadow-map coordinates (affine in the position on a flat triangle)
@@ -52,6 +70,19 @@ void main() {
     v_world = in_position;
     v_normal = in_normal;
     v_uv = in_uv;
+#if defined OCCLUSION
+    vec3 side_n = normalize(in_normal);
+    float d[9];
+    if (dot(side_n, u_eye - in_position) >= 0.0) {   // the side the eye sees at this vertex
+        d = float[9](in_occ_front0.x, in_occ_front0.y, in_occ_front0.z, in_occ_front1.x, in_occ_front1.y,
+                     in_occ_front1.z, in_occ_front2.x, in_occ_front2.y, in_occ_front2.z);
+    } else {
+        side_n = -side_n;
+        d = float[9](in_occ_back0.x, in_occ_back0.y, in_occ_back0.z, in_occ_back1.x, in_occ_back1.y,
+                     in_occ_back1.z, in_occ_back2.x, in_occ_back2.y, in_occ_back2.z);
+    }
+    v_occlusion = occlusion_factor(side_n, d);
+#endif
 #if defined SH_PER_VERTEX
     vec3 n = normalize(in_normal);
     if (dot(n, u_eye - in_position) < 0.0) n = -n;   // two-sided, as in the fragment shader
@@ -115,6 +146,9 @@ vec3 glossy_lookup(vec3 world_dir) {
 in vec3 v_world;
 in vec3 v_normal;
 in vec2 v_uv;
+#if defined OCCLUSION
+in vec3 v_occlusion;
+#endif
 #if defined SH_PER_VERTEX
 in vec3 v_irradiance;
 #if defined SUN_SHADOWS
@@ -147,6 +181,9 @@ void main() {
     vec3 diffuse_light = v_irradiance / PI;                // E / pi, from the vertices
 #else
     vec3 diffuse_light = diffuse_irradiance(env_dir(n)) / PI;   // E / pi
+#endif
+#if defined OCCLUSION
+    diffuse_light *= v_occlusion;
 #endif
 #if defined SUN_LIGHT
   #if defined SH_PER_VERTEX && defined SUN_SHADOWS

@@ -106,6 +106,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sun-shadows", action="store_true",
                         help="light with the probe's detected sun as a shadowed directional light")
     parser.add_argument("--no-background", action="store_true", help="black background instead of the probe")
+    parser.add_argument("--no-occlusion", action="store_true",
+                        help="do not let the model occlude its own environment light (skips the per-mesh "
+                        "ray-cast precomputation, ~0.5-2 s)")
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress output")
     parser.add_argument("-v", "--verbose", action="store_true",
                         help="also print how the frame was lit: the sun light, the diffuse model (SH9, exact "
@@ -142,7 +145,7 @@ def run(args) -> int:
             shading=args.shading,
             wall_mode=args.wall, env_yaw=args.yaw, show_background=not args.no_background,
             material_override=args.material if args.model is None else None,
-            sun_shadows=bool(args.sun_shadows),
+            sun_shadows=bool(args.sun_shadows), occlusion=not args.no_occlusion,
         ).validate()
     except ValueError as exc:
         raise InputError(str(exc)) from exc

@@ -12,7 +12,7 @@ from collections.abc import Callable
 import numpy as np
 
 from relightviewer.errors import RelightError
-from relightviewer.progress import ProgressFn, report
+from relightviewer.progress import ProgressFn, report, sub_range
 from relightviewer.render.camera import OrbitCamera
 from relightviewer.render.settings import RenderSettings
 
@@ -92,6 +92,8 @@ def render_offscreen(
                 view.lighting.set_probe(probe_name, probe, **probe_options)
                 if settings.probe is not None and settings.probe != probe_name:
                     settings = settings.copy(probe=probe_name)
+            if settings.occlusion and scene.parts:
+                view.set_occlusion(view.prepare_occlusion(sub_range(progress, 0.4, 0.7)))
             camera = camera or frame_camera(scene)
             report(progress, 0.7, f"rendering {width}x{height}")
             view.render(camera, settings, width, height)

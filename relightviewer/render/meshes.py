@@ -1,6 +1,8 @@
 """A scene's meshes on the GPU (moderngl): one interleaved vertex buffer and index buffer per part.
 
-Vertices are ``3f position, 3f normal, 2f uv``; one VAO per program the part is drawn with.
+Vertices are ``3f position, 3f normal, 2f uv`` — and, for a part drawn with its precomputed
+occlusion (:mod:`relightviewer.lighting.occlusion`), the re-meshed part's vertices with
+``18f`` blocked transfer (front side D_0..8, back side D_0..8); one VAO per program.
 A part is *flat-shaded* when each triangle's three vertex normals are equal (every part of the
 default scene): its SH irradiance and shadow-map coordinates can then be evaluated per vertex
 (``SH_PER_VERTEX`` in ``shaders/model.glsl``) with the per-pixel result.
@@ -15,7 +17,11 @@ import numpy as np
 
 from relightviewer.scene.model import Part
 
-__all__ = ["GpuPart", "flat_shaded", "upload_part"]
+__all__ = ["GpuPart", "flat_shaded", "upload_part", "with_occlusion", "world_radiance_sh"]
+
+_LAYOUT = ("3f 3f 2f", "in_position", "in_normal", "in_uv")
+_OCCLUSION_LAYOUT = ("3f 3f 2f 3f 3f 3f 3f 3f 3f", "in_position", "in_normal", "in_uv", "in_occ_front0",
+                     "in_occ_front1", "in_occ_front2", "in_occ_back0", "in_occ_back1", "in_occ_back2")
 
 
 @dataclass
@@ -26,12 +32,14 @@ class GpuPart:
     vaos: dict = field(default_factory=dict)
     bounds: tuple = ()  # (lo (3,), hi (3,)) of the uploaded positions
     flat: bool = False  # every triangle's three vertex normals are equal (SH_PER_VERTEX applies)
+    occlusion: bool = False  # the vertices carry the blocked transfer (the OCCLUSION variant)
 
     def vao(self, ctx: moderngl.Context, prog: moderngl.Program) -> moderngl.VertexArray:
         vao = self.vaos.get(id(prog))
         if vao is None:  # skip_errors: a variant may not read every attribute
-            vao = ctx.vertex_array(prog, [(self.vbo, "3f 3f 2f", "in_position", "in_normal", "in_uv")],
-                                   index_buffer=self.ibo, index_element_size=4, skip_errors=True)  # fmt: skip
+            layout = _OCCLUSION_LAYOUT if self.occlusion else _LAYOUT
+            vao = ctx.vertex_array(prog, [(self.vbo, *layout)], index_buffer=self.ibo, index_element_size=4,
+                                   skip_errors=True)  # fmt: skip
             self.vaos[id(prog)] = vao
         return vao
 
@@ -52,9 +60,51 @@ def flat_shaded(part: Part, tol: float = 1e-6) -> bool:
     return bool(np.abs(corners - corners[:, :1]).max() <= tol)
 
 
-def upload_part(ctx: moderngl.Context, part: Part) -> GpuPart:
-    """A part's vertex and index buffers, its bounds and whether it is flat-shaded."""
-    data = np.concatenate([part.positions, part.normals, part.uvs], axis=1).astype(np.float32)
+def upload_part(ctx: moderngl.Context, part: Part, transfer=None) -> GpuPart:
+    """A part's vertex and index buffers, its bounds and whether it is flat-shaded; with a
+    :class:`~relightviewer.lighting.occlusion.PartTransfer` the re-meshed part and its
+    blocked transfer instead (``GpuPart.occlusion``)."""
+    if transfer is None:
+        data = np.concatenate([part.positions, part.normals, part.uvs], axis=1).astype(np.float32)
+        indices = part.indices
+        flat, bounds = flat_shaded(part), part.bounds()
+    else:
+        blocked = np.asarray(transfer.blocked, np.float32).reshape(len(transfer.positions), 18)
+        data = np.concatenate([transfer.positions, transfer.normals, transfer.uvs, blocked], axis=1).astype(np.float32)
+        indices = transfer.indices
+        tri = np.asarray(indices, np.int64).reshape(-1, 3)
+        corners = np.asarray(transfer.normals, np.float32)[tri]
+        flat = bool(tri.size) and bool(np.abs(corners - corners[:, :1]).max() <= 1e-6)
+        pos = np.asarray(transfer.positions, np.float32)
+        bounds = (pos.min(axis=0).astype(np.float64), pos.max(axis=0).astype(np.float64)) if len(pos) else part.bounds()
     vbo = ctx.buffer(np.ascontiguousarray(data).tobytes())
-    ibo = ctx.buffer(np.ascontiguousarray(part.indices, dtype=np.uint32).tobytes())
-    return GpuPart(part, vbo, ibo, bounds=part.bounds(), flat=flat_shaded(part))
+    ibo = ctx.buffer(np.ascontiguousarray(indices, dtype=np.uint32).tobytes())
+    return GpuPart(part, vbo, ibo, bounds=bounds, flat=flat, occlusion=transfer is not None)
+
+
+def with_occlusion(ctx: moderngl.Context, parts: list[GpuPart], occlusion, current: str | None):
+    """``(parts, key)``: the parts uploaded again with their blocked transfer from
+    ``occlusion`` (a :class:`~relightviewer.lighting.occlusion.SceneOcclusion`; ``None`` or one
+    of other meshes: without), the old buffers released; unchanged when ``key == current``."""
+    if occlusion is not None:
+        from relightviewer.lighting.occlusion import mesh_digest
+
+        if occlusion.key != mesh_digest([gp.part for gp in parts]):
+            occlusion = None
+    key = occlusion.key if occlusion is not None else None
+    if key == current:
+        return parts, current
+    transfers = occlusion.parts if occlusion is not None else {}
+    new = [upload_part(ctx, gp.part, transfers.get(gp.part.name)) for gp in parts]
+    for gp in parts:
+        gp.release()
+    return new, key
+
+
+def world_radiance_sh(irradiance_sh, env_rot: np.ndarray) -> list[tuple[float, float, float]]:
+    """``u_sh_radiance`` of ``include/occlusion.glsl``: the irradiance SH (probe axes) rotated
+    to world axes by ``u_env_rot`` (world → probe) and divided by the cosine-lobe band factors."""
+    from relightviewer.lighting.occlusion import BAND_FACTORS, sh_rotation
+
+    world = sh_rotation(env_rot) @ np.asarray(irradiance_sh, np.float64)
+    return [tuple(float(v) for v in row) for row in world / BAND_FACTORS[:, None]]

@@ -57,15 +57,16 @@ class ProgramCache:
 
     def model(self, material_type: str, tonemap: str = "gamma", compare: bool = False, *, env_blend: bool = False,
               sun: bool = False, shadows: bool = False, single_tap: bool = False, flat: bool = False,
-              diffuse_cube: bool = False) -> moderngl.Program:  # fmt: skip
+              diffuse_cube: bool = False, occlusion: bool = False) -> moderngl.Program:  # fmt: skip
         """The ``model.glsl`` variant: a material type, tone mapper and wall mode (``compare``);
         ``env_blend``, ``sun`` and ``shadows`` select ``ENV_BLEND``, ``SUN_LIGHT`` and
         ``SUN_SHADOWS`` (shadows imply the sun; ``single_tap``: one 2×2 PCF tap); ``flat``:
         ``SH_PER_VERTEX`` for flat-shaded parts (each triangle's vertex normals equal);
-        ``diffuse_cube``: ``DIFFUSE_CUBE`` (the irradiance from a cube map, not the SH)."""
+        ``diffuse_cube``: ``DIFFUSE_CUBE`` (the irradiance from a cube map, not the SH);
+        ``occlusion``: ``OCCLUSION`` (per-vertex occlusion attributes)."""
         defines = model_defines(material_type, tonemap, compare=compare, env_blend=env_blend, sun=sun,
                                 shadows=shadows, single_tap=single_tap, flat=flat,
-                                diffuse_cube=diffuse_cube)  # fmt: skip
+                                diffuse_cube=diffuse_cube, occlusion=occlusion)  # fmt: skip
         return self.program("model.glsl", defines)
 
     def fullscreen(self, name: str, tonemap: str | None, extra: dict | None = None):

@@ -22,9 +22,8 @@ Sun light (``FrameLighting.sun``): the diffuse part is lit by the SH of the sun-
 plus ``max(0, n·s) · E_sun · visibility``; mirror and glass reflect the remainder plus the
 (shadowed) disc, glossy materials get a GGX highlight; the background shows the remainder with
 the disc drawn back at its radiance ``E_sun / Ω_sun``.  With ``FrameLighting.shadows`` the
-visibility is a 2048² shadow map (:mod:`relightviewer.render.shadows`: orthographic fit to the
-casters, one hardware-compared 2×2 tap — four for ``shadow_softness`` > 1 —, slope-scaled polygon
-offset + a normal offset scaled by the texel and the filter's reach), re-rendered only when the sun's
+visibility is a 2048² shadow map (:mod:`relightviewer.render.shadows`: orthographic fit, 4-tap
+hardware PCF, slope-scaled polygon offset + normal offset), re-rendered only when the sun's
 world direction, the scene, the casters or the map size changed.
 
 Frame time on llvmpipe (issue 7: ≤ 33 ms at 1080p): flat-shaded parts evaluate SH and shadow
@@ -59,23 +58,25 @@ from relightviewer.errors import InputError
 from relightviewer.lighting.probes import yaw_matrix
 from relightviewer.render.camera import OrbitCamera
 from relightviewer.render.environments import EnvironmentCache
-from relightviewer.render.meshes import GpuPart, upload_part
+from relightviewer.render.meshes import GpuPart, upload_part, with_occlusion, world_radiance_sh
 from relightviewer.render.programs import ProgramCache, ShaderCompileError
 from relightviewer.render.settings import RenderSettings
-from relightviewer.render.shadows import POLYGON_OFFSET as SHADOW_POLYGON_OFFSET
-from relightviewer.render.shadows import SunProjection, caster_bounds, fit_sun_projection, shadow_bias, shadow_casters
-from relightviewer.render.shadows import single_tap as one_tap
+from relightviewer.render.shadows import SunProjection, fit_sun_projection, shadow_casters
 from relightviewer.render.targets import FrameTargets
 from relightviewer.render.textures import TextureCache
 from relightviewer.scene.model import MATERIAL_TYPES, Material, Scene, default_material
 
-__all__ = ["SceneRenderer", "ShaderCompileError", "SHADOW_POLYGON_OFFSET"]
+__all__ = ["SceneRenderer", "ShaderCompileError", "SHADOW_POLYGON_OFFSET", "SHADOW_NORMAL_OFFSET_TEXELS"]
 
 _UNIT_ENV, _UNIT_TEX0, _UNIT_TEX1, _UNIT_TEX2, _UNIT_HDR = 0, 1, 2, 3, 4
 _UNIT_GLOSSY = 5  # and 6
 _UNIT_ENV_B, _UNIT_SHADOW = 7, 8
 _UNIT_IRRADIANCE, _UNIT_IRRADIANCE_B = 9, 10
 
+#: Slope-scaled depth offset of the shadow depth pass (``glPolygonOffset(factor, units)``).
+SHADOW_POLYGON_OFFSET = (2.0, 4.0)
+#: Normal offset of the shadow lookup, in shadow-map texels (world size of a texel × this).
+SHADOW_NORMAL_OFFSET_TEXELS = 1.5
 
 
 class SceneRenderer:
@@ -104,6 +105,7 @@ class SceneRenderer:
         self.programs = ProgramCache(ctx)
         self.targets = FrameTargets(ctx)
         self._parts: list[GpuPart] = []
+        self._occlusion_key: str | None = None
         self.textures = TextureCache(ctx, min_filter=self.texture_min_filter, anisotropy=self.anisotropy)
         self.environments = EnvironmentCache(ctx, self.stats)
         self._hdr_key = None
@@ -144,11 +146,29 @@ class SceneRenderer:
         self._release_scene()
         self.scene = scene
         self._parts = [upload_part(self.ctx, part) for part in scene.parts]
+        self._occlusion_key = None
         for kind, flat in sorted({(gp.part.material.type, gp.flat) for gp in self._parts}):
             self.model_program(kind, self._last_settings.tonemap, flat=flat)
         self._scene_version += 1
         self._shadow_key = None
         self.invalidate()
+
+    def set_occlusion(self, occlusion) -> bool:
+        """Draw the parts with a :class:`~relightviewer.lighting.occlusion.SceneOcclusion` of
+        these very meshes (``None``: without); one of other meshes is ignored.  Returns whether
+        it applies (drawn while ``RenderSettings.occlusion``)."""
+        if self.scene is None:
+            return False
+        self._parts, key = with_occlusion(self.ctx, self._parts, occlusion, self._occlusion_key)
+        if key != self._occlusion_key:
+            self._occlusion_key, self._shadow_key = key, None
+            self.invalidate()
+        return key is not None
+
+    @property
+    def occlusion_key(self) -> str | None:
+        """The mesh digest of the occlusion the parts are drawn with (``None``: without)."""
+        return self._occlusion_key
 
     def material_types_in_use(self) -> set[str]:
         """Material types the current scene's parts use (before ``RenderSettings.material_override``)."""
@@ -175,7 +195,8 @@ class SceneRenderer:
         if material.type not in MATERIAL_TYPES:
             raise InputError(f"material {material.name!r}: unknown type {material.type!r}; "
                              f"types: {', '.join(MATERIAL_TYPES)}")  # fmt: skip
-        self.model_program(material.type, self._last_settings.tonemap, flat=self._parts[index].flat)
+        self.model_program(material.type, self._last_settings.tonemap, flat=self._parts[index].flat,
+                           occlusion=self._parts[index].occlusion)  # fmt: skip
         parts[index].material = material
         self.invalidate()
 
@@ -233,6 +254,7 @@ class SceneRenderer:
             camera.azimuth, camera.elevation, camera.distance, tuple(camera.target), camera.fov_y,
             s.shading, s.wall_mode, s.env_yaw, s.show_background, tuple(s.background_color),
             s.material_override, s.thesis_reflection, s.show_model, s.shadow_map_size, s.shadow_softness,
+            s.occlusion, self._occlusion_key,
         )  # fmt: skip
 
     def render_hdr(self, camera: OrbitCamera, settings: RenderSettings, width: int, height: int,
@@ -351,8 +373,7 @@ class SceneRenderer:
             self._shadow_tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
             self._shadow_tex.repeat_x = self._shadow_tex.repeat_y = False
             self._shadow_fbo = ctx.framebuffer(depth_attachment=self._shadow_tex)
-        focus = caster_bounds([gp.part for gp in self._parts], casters, self.scene.bounds())
-        self._shadow_proj = fit_sun_projection(sun_world, self.scene.bounds(), focus, size)
+        self._shadow_proj = fit_sun_projection(sun_world, self.scene.bounds(), self.scene.bounds(focus_only=True), size)
         prog = self.programs.program("shadow_depth.glsl")
         self.programs.uniforms(prog).write("u_light_view_proj", OrbitCamera.gl_bytes(self._shadow_proj.light_view_proj))
         self._shadow_fbo.use()
@@ -380,6 +401,8 @@ class SceneRenderer:
         rot = np.ascontiguousarray(env_rot.T).tobytes()
         sh = [tuple(float(v) for v in row) for row in lighting.irradiance_sh]
         diffuse_cube = lighting.irradiance is not None
+        occluded = settings.occlusion and any(gp.occlusion for gp in self._parts)
+        sh_radiance = world_radiance_sh(lighting.irradiance_sh, env_rot) if occluded else None
         if shadows:
             self._shadow_tex.use(_UNIT_SHADOW)
             shadow_matrix = OrbitCamera.gl_bytes(self._shadow_proj.texture_matrix)
@@ -391,9 +414,11 @@ class SceneRenderer:
                 material = default_material(settings.material_override)
             compare = settings.wall_mode == "compare" and part.texture_set is not None
             prog = self.model_program(material.type, settings.tonemap, compare, env_blend=blend, sun=sun,
-                                      shadows=shadows, single_tap=one_tap(settings.shadow_softness), flat=gp.flat,
-                                      diffuse_cube=diffuse_cube)  # fmt: skip
+                                      shadows=shadows, single_tap=settings.shadow_softness == 0, flat=gp.flat,
+                                      diffuse_cube=diffuse_cube, occlusion=occluded and gp.occlusion)  # fmt: skip
             u = self.programs.uniforms(prog)
+            if occluded and gp.occlusion:
+                u.set("u_sh_radiance", sh_radiance)
             u.write("u_view_proj", vp)
             u.write("u_env_rot", rot)
             u.set("u_eye", eye)
@@ -421,8 +446,7 @@ class SceneRenderer:
                 u.write("u_shadow_matrix", shadow_matrix)
                 u.set("u_shadow_texel", 1.0 / size)
                 u.set("u_shadow_radius", 0.5 * float(settings.shadow_softness))
-                u.set("u_shadow_normal_offset", tuple(c * self._shadow_proj.texel_world
-                                                      for c in shadow_bias(settings.shadow_softness).normal_offset))
+                u.set("u_shadow_normal_offset", SHADOW_NORMAL_OFFSET_TEXELS * self._shadow_proj.texel_world)
             if material.type == "glossy":
                 lo, hi, mix, lod = env_a.glossy_levels(material.roughness)
                 if blend:  # both probes' box-filtered mip chains

@@ -74,10 +74,12 @@ class RenderSettings:
     show_model : bool
         Draw the model (False shows the probe alone).
     sun_shadows : bool
-        Light with the probe's detected sun as a directional light with a shadow map (the sun's
-        energy taken out of the probe; see :meth:`SceneRenderer.render_hdr
-        <relightviewer.render.renderer.SceneRenderer.render_hdr>`).  Without a detected sun, or
-        off, the probe lights as before (the sun inside its SH irradiance, no shadows).
+        The probe's detected sun (always split off and lit as a directional light) casts
+        shadows through a shadow map.
+    occlusion : bool
+        Scale the environment's diffuse light by the model's precomputed occlusion of it, where
+        the parts carry one (:meth:`SceneRenderer.set_occlusion
+        <relightviewer.render.renderer.SceneRenderer.set_occlusion>`).
     shadow_map_size : int
         Shadow-map resolution in texels (square), a power of two, 256 … 8192.
     shadow_softness : float
@@ -98,6 +100,7 @@ class RenderSettings:
     thesis_reflection: float = 0.5
     show_model: bool = True
     sun_shadows: bool = False
+    occlusion: bool = True
     shadow_map_size: int = 2048
     shadow_softness: float = 1.0
 
@@ -125,6 +128,8 @@ class RenderSettings:
             raise ValueError(f"thesis_reflection must be >= 0, got {self.thesis_reflection!r}")
         if self.sun_shadows not in (True, False):
             raise ValueError(f"sun_shadows must be True or False, got {self.sun_shadows!r}")
+        if self.occlusion not in (True, False):
+            raise ValueError(f"occlusion must be True or False, got {self.occlusion!r}")
         size = self.shadow_map_size
         if isinstance(size, bool) or not isinstance(size, int) or not 256 <= size <= 8192 or size & (size - 1):
             raise ValueError(f"shadow_map_size must be a power of two from 256 to 8192, got {size!r}")

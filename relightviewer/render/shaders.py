@@ -175,6 +175,7 @@ def model_defines(
     single_tap: bool = False,
     flat: bool = False,
     diffuse_cube: bool = False,
+    occlusion: bool = False,
 ) -> dict[str, object]:
     """Defines of the ``model.glsl`` variant for a material type and tone mapper.
 
@@ -183,7 +184,8 @@ def model_defines(
     (shadows imply the sun); ``single_tap``: ``SHADOW_SINGLE_TAP`` (one 2×2 PCF tap; only with
     shadows, ignored without); ``flat``: ``SH_PER_VERTEX`` (SH irradiance per vertex, for
     flat-shaded parts); ``diffuse_cube``: ``DIFFUSE_CUBE`` (E(n) from an irradiance cube map, not
-    the SH).  Bare macros map to ``None``.
+    the SH); ``occlusion``: ``OCCLUSION`` (the part's precomputed occlusion of the environment,
+    per-vertex attributes).  Bare macros map to ``None``.
     """
     if material_type not in MATERIAL_TYPES:
         raise ValueError(f"unknown material type {material_type!r}; types: {', '.join(MATERIAL_TYPES)}")
@@ -202,6 +204,8 @@ def model_defines(
         defines["SH_PER_VERTEX"] = None
     if diffuse_cube:
         defines["DIFFUSE_CUBE"] = None
+    if occlusion:
+        defines["OCCLUSION"] = None
     return defines
 
 
@@ -217,7 +221,7 @@ def background_defines(tonemap: str, *, env_blend: bool = False, sun: bool = Fal
 
 
 #: Boolean options of :func:`model_defines`, in signature order.
-_MODEL_FLAGS = ("compare", "env_blend", "sun", "shadows", "single_tap", "flat", "diffuse_cube")
+_MODEL_FLAGS = ("compare", "env_blend", "sun", "shadows", "single_tap", "flat", "diffuse_cube", "occlusion")
 
 
 def reachable_variants() -> list[tuple[str, dict[str, object]]]:

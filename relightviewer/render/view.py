@@ -47,6 +47,19 @@ class SceneView:
         self.renderer.set_scene(scene)
         self.lighting.set_scene(scene, keep=keep_probes)
 
+    def prepare_occlusion(self, progress=None):
+        """The current scene's occlusion of its environment (CPU, worker-safe; cached by mesh:
+        :func:`relightviewer.lighting.occlusion.scene_occlusion`)."""
+        from relightviewer.lighting.occlusion import scene_occlusion
+
+        if self.renderer.scene is None:
+            raise RuntimeError("no scene")
+        return scene_occlusion(self.renderer.scene.parts, progress)
+
+    def set_occlusion(self, occlusion) -> bool:
+        """Draw the parts with ``occlusion`` (:meth:`prepare_occlusion`; ``None``: without)."""
+        return self.renderer.set_occlusion(occlusion)
+
     def frame_lighting(self, settings: RenderSettings, *, wait_for_sun: bool = True) -> FrameLighting:
         """The session's lighting for a frame drawn with ``settings`` (``settings.probe`` selected)."""
         if settings.probe is not None and settings.probe != self.lighting.current:

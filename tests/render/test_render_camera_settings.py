@@ -138,8 +138,9 @@ def test_project_shaders_preprocess():
 
 
 def test_shader_sh_basis_is_the_projects():
-    """shaders/include/sh.glsl uses the diffuse module's basis (Python's one SH basis,
-    :func:`relightviewer.diffuse.sh.sh_basis`; its order-2 constants are SH9_BASIS_CONSTANTS)."""
+    """shaders/include/sh_basis.glsl (the one GLSL basis, used by sh.glsl and occlusion.glsl)
+    is the diffuse module's basis (Python's one SH basis, :func:`relightviewer.diffuse.sh.sh_basis`;
+    its order-2 constants are SH9_BASIS_CONSTANTS)."""
     import re
 
     from relightviewer.diffuse.sh import SH9_BASIS_CONSTANTS, sh_basis
@@ -153,5 +154,6 @@ def test_shader_sh_basis_is_the_projects():
     monomials = np.stack([np.ones_like(x), y, z, x, x * y, y * z, 3 * z * z - 1, x * z, x * x - y * y], axis=1)
     np.testing.assert_allclose(sh_basis(d, 2), monomials * SH9_BASIS_CONSTANTS, atol=1e-12)
     glsl = expand_includes(shader_dir() / "include" / "sh.glsl", shader_dir())
-    found = [float(v) for v in re.findall(r"u_sh_irradiance\[\d\]\s*\*\s*\(?([0-9.]+)", glsl)]
+    assert "sh9_basis(n, y)" in glsl  # sh.glsl evaluates through the one basis
+    found = [float(v) for v in re.findall(r"y\[\d\]\s*=\s*([0-9.]+)", glsl)]
     np.testing.assert_allclose(found, SH9_BASIS_CONSTANTS, rtol=1e-12)

@@ -106,9 +106,10 @@ def test_reachable_variants_are_every_combination_once():
     keys = [(name, tuple(sorted(d.items()))) for name, d in variants]
     assert len(keys) == len(set(keys))
     counts = Counter(name for name, _ in variants)
-    # model: material x tone mapper x compare x blend x {no sun, sun, shadows, single-tap shadows} x flat x diffuse cube
+    # model: material x tone mapper x compare x blend x {no sun, sun, shadows, single-tap shadows} x flat
+    # x diffuse cube x occlusion
     n_ops, n_mat = len(TONEMAPS), len(MATERIAL_TYPES)
-    assert counts == {"model.glsl": n_mat * n_ops * 2 * 2 * 4 * 2 * 2, "background.glsl": n_ops * 4,
+    assert counts == {"model.glsl": n_mat * n_ops * 2 * 2 * 4 * 2 * 2 * 2, "background.glsl": n_ops * 4,
                       "tonemap.glsl": n_ops, "copy.glsl": 1, "shadow_depth.glsl": 1, "imgui.glsl": 1}
     assert ("model.glsl", model_defines("glossy", "aces", compare=True, shadows=True, single_tap=True)) in variants
     assert {name for name, _ in variants} == {p.name for p in SHADERS.glob("*.glsl")}  # every program file
@@ -243,11 +244,11 @@ def test_full_screen_triangle_is_in_one_include():
         assert '#include "include/fullscreen.glsl"' in (SHADERS / name).read_text()
 
 
-def test_sh_basis_constants_only_in_sh_glsl():
+def test_sh_basis_constants_only_in_sh_basis_glsl():
     constants = ("0.282094791773878", "0.488602511902920", "1.092548430592079", "0.315391565252520",
                  "0.546274215296040", "0.2820947", "0.4886025", "1.0925484", "0.3153915", "0.5462742")
     holders = {p.name for p in _glsl_files() if any(c in p.read_text() for c in constants)}
-    assert holders == {"sh.glsl"}
+    assert holders == {"sh_basis.glsl"}
 
 
 def test_imgui_shader_is_a_shader_file():
@@ -264,23 +265,55 @@ def test_every_glsl_function_is_called_in_some_variant():
     defined = {name for path in _glsl_files() for name in _FUNCTION.findall(path.read_text())} - {"main"}
     assert {"tonemap_display", "sun_visibility_at", "fullscreen_ndc", "glossy_lookup"} <= defined
     called: set[str] = set()
-    for name, defines in reachable_variants():
+    # the other programs first: the loop ends as soon as every function was seen called
+    for name, defines in sorted(_compiled_variants(), key=lambda v: v[0] == "model.glsl"):
         for source in program_sources(name, defines)[:2]:
             text = active_source(source)
             called |= {f for f in defined - called if len(re.findall(rf"\b{f}\s*\(", text)) >= 2}
+        if not defined - called:
+            break
     assert defined - called == set()
 
 
 # -- GL: compile and link every reachable variant -----------------------------------------------------
 
+def _compiled_variants():
+    """The reachable variants with the tone mapper factored out: every model variant with the
+    first tone mapper, and every tone mapper for each material with all model flags off and on.
+    The tone mapper only selects a branch of include/tonemap.glsl called from emit() in
+    include/output.glsl, independent of the model flags (so 528 of 2,048 model programs, each
+    flag combination compiled at least once)."""
+    first = TONEMAPS[0]
+    out = []
+    for name, defines in reachable_variants():
+        if name != "model.glsl" or defines.get("TONEMAP_OP") == TONEMAP_IDS[first]:
+            out.append((name, defines))
+    flags = ("compare", "env_blend", "shadows", "flat", "diffuse_cube", "occlusion")
+    for material in MATERIAL_TYPES:
+        for op in TONEMAPS[1:]:
+            for on in (False, True):
+                out.append(("model.glsl", model_defines(material, op, **dict.fromkeys(flags, on))))
+    return out
+
+
+def test_compiled_variants_cover_every_flag_combination():
+    strip = {"TONEMAP_OP"}
+    every = {(n, tuple(sorted((k, v) for k, v in d.items() if k not in strip))) for n, d in reachable_variants()}
+    compiled = {(n, tuple(sorted((k, v) for k, v in d.items() if k not in strip))) for n, d in _compiled_variants()}
+    assert compiled == every
+    ops = {d.get("TONEMAP_OP") for n, d in _compiled_variants() if n == "model.glsl"}
+    assert ops == {TONEMAP_IDS[op] for op in TONEMAPS}
+
+
 @pytest.mark.gl
-@pytest.mark.slow  # 535 programs: 2 s quiet, 10 s loaded
+@pytest.mark.slow  # 561 programs: 2 s quiet, 10 s loaded
 def test_every_reachable_variant_compiles_and_links(gl_ctx):
-    """All reachable (file, defines) compile and link on this driver; the uniforms the driver
-    reports active are a subset of those declared_uniforms reads from the sources."""
+    """All flag combinations of every program (:func:`_compiled_variants`) compile and link on
+    this driver; the uniforms the driver reports active are a subset of those declared_uniforms
+    reads from the sources."""
     import moderngl
 
-    variants = reachable_variants()
+    variants = _compiled_variants()
     t0 = time.perf_counter()
     failures = []
     for name, defines in variants:

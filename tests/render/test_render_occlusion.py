@@ -1,0 +1,70 @@
+"""The model's occlusion of its environment on the GPU (OCCLUSION variant): the frame against the
+analytic view factor of a wall over the ground, and nothing recomputed when only the light changes."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from relightviewer.lighting.occlusion import compute_occlusion
+from relightviewer.render import OrbitCamera, RenderSettings
+from relightviewer.scene import Material, Scene
+from relightviewer.scene.procedural import quad
+
+pytestmark = pytest.mark.gl
+
+ALBEDO = (0.5, 0.5, 0.5)
+HEIGHT = 4.0
+
+
+def _scene():
+    m = Material("grey", "diffuse", albedo=ALBEDO)
+    ground = quad("ground", (-20, 0, 8), (40, 0, 0), (0, 0, -8), m)  # y = 0, z in [0, 8]
+    wall = quad("wall", (-20, 0, 0), (40, 0, 0), (0, HEIGHT, 0), m)  # z = 0, facing +z
+    return Scene("wall", [ground, wall])
+
+
+def _project(cam: OrbitCamera, p, w: int, h: int) -> tuple[int, int]:
+    clip = cam.view_projection(w / h).astype(np.float64) @ np.append(np.asarray(p, np.float64), 1.0)
+    ndc = clip[:2] / clip[3]
+    return int((1.0 - (ndc[1] * 0.5 + 0.5)) * h), int((ndc[0] * 0.5 + 0.5) * w)
+
+
+def test_ground_by_a_wall_is_darkened_by_the_view_factor(view):
+    scene = _scene()
+    view.set_scene(scene)
+    view.lighting.set_probe("white", np.ones((32, 64, 3), np.float32))  # L = 1: E = π open
+    occ = compute_occlusion(scene.parts, max_edge=0.5)
+    assert view.set_occlusion(occ)
+    w = h = 200
+    cam = OrbitCamera(azimuth=0.0, elevation=89.9, distance=22.0, target=(0, 0, 4), fov_y=30.0, max_elevation=89.9)
+    view.render(cam, RenderSettings(), w, h)
+    on = view.read_hdr().astype(np.float64)
+    view.render(cam, RenderSettings(occlusion=False), w, h)
+    off = view.read_hdr().astype(np.float64)
+    rho = ALBEDO[0]
+    for d in (0.5, 1.0, 2.0, 4.0, 6.0):
+        px = _project(cam, (0.3, 0.0, d), w, h)
+        np.testing.assert_allclose(off[px], rho, rtol=2e-3)  # unoccluded: ρ·E/π = ρ
+        view_factor = 0.5 * (1.0 - d / math.hypot(d, HEIGHT))
+        np.testing.assert_allclose(on[px] / off[px], 1.0 - view_factor, atol=0.02)
+
+
+def test_the_occlusion_stays_when_only_the_light_changes(view, smooth_probe):
+    scene = _scene()
+    view.set_scene(scene)
+    occ = compute_occlusion(scene.parts, samples=16, max_edge=2.0)
+    view.set_occlusion(occ)
+    parts = list(view.renderer._parts)
+    cam = OrbitCamera(azimuth=20.0, elevation=40.0, distance=30.0, target=(0, 0, 4))
+    for settings in (RenderSettings(), RenderSettings(env_yaw=90.0)):
+        for name, probe in (("white", np.ones((16, 32, 3), np.float32)), ("smooth", smooth_probe)):
+            view.lighting.set_probe(name, probe)
+            view.render(cam, settings, 32, 32)
+    assert view.renderer._parts == parts  # no part uploaded again
+    assert view.set_occlusion(occ) and view.renderer._parts == parts
+    other = compute_occlusion([quad("q", (0, 0, 0), (1, 0, 0), (0, 1, 0), Material("m", "diffuse"))], samples=4)
+    assert not view.set_occlusion(other)  # another mesh's occlusion does not apply
+    assert view.renderer.occlusion_key is None
