@@ -31,19 +31,34 @@ task               command line                      GUI (Tools menu)
 
 from __future__ import annotations
 
-from relightviewer.tasks.convert import ConvertOptions, ConvertTaskResult, run_convert
-from relightviewer.tasks.diffuse import DiffuseOptions, DiffuseTaskResult, run_diffuse
-from relightviewer.tasks.merge import (
-    MergeOptions,
-    MergeTaskResult,
-    ResponseOptions,
-    ResponseTaskResult,
-    run_merge,
-    run_response,
-)
-from relightviewer.tasks.reflectance import ReflectanceOptions, ReflectanceTaskResult, run_reflectance
-from relightviewer.tasks.stitch import StitchOptions, StitchTaskResult, run_stitch
-from relightviewer.tasks.tonemap import TonemapOptions, TonemapTaskResult, run_tonemap
+import importlib
+
+#: Each public name → the task module that defines it.  A name is imported on first use
+#: (PEP 562), so ``from relightviewer.tasks.merge import ...`` loads only the merge task.
+_MODULES = {
+    "convert": ("ConvertOptions", "ConvertTaskResult", "run_convert"),
+    "diffuse": ("DiffuseOptions", "DiffuseTaskResult", "run_diffuse"),
+    "merge": ("MergeOptions", "MergeTaskResult", "ResponseOptions", "ResponseTaskResult", "run_merge",
+              "run_response"),
+    "reflectance": ("ReflectanceOptions", "ReflectanceTaskResult", "run_reflectance"),
+    "stitch": ("StitchOptions", "StitchTaskResult", "run_stitch"),
+    "tonemap": ("TonemapOptions", "TonemapTaskResult", "run_tonemap"),
+}
+_WHERE = {name: module for module, names in _MODULES.items() for name in names}
+
+
+def __getattr__(name: str):
+    module = _WHERE.get(name)
+    if module is None:
+        raise AttributeError(f"module 'relightviewer.tasks' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"relightviewer.tasks.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted([*globals(), *_WHERE])
+
 
 __all__ = [
     "ConvertOptions", "ConvertTaskResult", "run_convert",
