@@ -28,7 +28,9 @@ irradiance survives.
 
 --sh-out FILE.json writes the order-N SH coefficients of the probe (whatever --method says) in
 the JSON format of relightviewer.diffuse.sh: "glsl" holds 9 RGB values for the shader function
-sh9Irradiance(n, c) that the file also carries.
+sh9Irradiance(n, c) that the file also carries.  --sh-format filament writes Filament's sh.txt
+(the 9 pre-scaled lines cmgen --sh-shader/--deploy writes, in Filament's frame); --sh-format
+threejs a THREE.LightProbe JSON (ObjectLoader / LightProbe.fromJSON); both take bands 0-2.
 
 examples:
   relightviewer probe diffuse park.hdr -o park_diffuse.hdr
@@ -36,6 +38,8 @@ examples:
   relightviewer probe diffuse park.hdr --method exact --source-height 64 --size 32 -o e.exr
   relightviewer probe diffuse park.hdr --method exact -o e_reference.hdr      (slow: full resolution)
   relightviewer probe diffuse sky_cross.exr --to faces --size 32 -o sky_e.hdr  (sky_e_px.hdr ...)
+  relightviewer probe diffuse park.hdr --sh-out sh.txt --sh-format filament
+  relightviewer probe diffuse park.hdr --sh-out park_probe.json --sh-format threejs
 """
 
 TO_CHOICES = ("latlong", "faces", "cross-h", "cross-v", "strip", "angular", "mirrorball")
@@ -60,7 +64,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--to", choices=TO_CHOICES, default="latlong", help="output layout (default latlong)")
     parser.add_argument("--size", type=int, default=64, metavar="N",
                         help="lat-long height / cube face side (default 64: a 128x64 lat-long)")
-    parser.add_argument("--sh-out", metavar="JSON", help="also write the SH coefficients for the shader")
+    parser.add_argument("--sh-out", metavar="FILE", help="also write the SH coefficients for the shader")
+    parser.add_argument("--sh-format", choices=("json", "filament", "threejs"), default="json",
+                        help="--sh-out format: json (this project's, default), filament (sh.txt as cmgen writes "
+                             "it: pre-scaled, E/pi), threejs (LightProbe.toJSON)")
     parser.add_argument("--half", action="store_true", help="write .exr as float16 (clamps above 65504)")
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress output")
 
@@ -78,7 +85,8 @@ def run(args) -> int:
         raise InputError("nothing to write: give -o OUT (the irradiance map) and/or --sh-out FILE.json")
     options = DiffuseOptions(args.input, layout=args.src, method=args.method, order=args.order, window=args.window,
                              source_height=args.source_height, tolerance=args.tolerance, to=args.to, size=args.size,
-                             output=args.output, sh_out=args.sh_out, half=args.half)  # fmt: skip
+                             output=args.output, sh_out=args.sh_out, half=args.half,
+                             sh_format=args.sh_format)  # fmt: skip
     result = run_diffuse(options, ConsoleProgress("probe diffuse", enabled=not args.quiet))
     say = (lambda text: None) if args.quiet else print
     if result.map is not None:

@@ -59,6 +59,9 @@ class DiffuseOptions:
     sh_out : Path, optional
         The SH coefficients to write (JSON for the shader).  With ``sh_out`` alone the map is
         not computed.
+    sh_format : {"json", "filament", "threejs"}
+        ``sh_out``'s format: this project's JSON, Filament's ``sh.txt`` as cmgen writes it, or a
+        three.js ``LightProbe`` JSON (:mod:`relightviewer.diffuse.sh_formats`).
     half : bool
         Write .exr as float16.
     """
@@ -75,6 +78,7 @@ class DiffuseOptions:
     output: Path | None = None
     sh_out: Path | None = None
     half: bool = False
+    sh_format: str = "json"
 
     def __post_init__(self):
         for name in ("input", "output", "sh_out"):
@@ -94,6 +98,7 @@ class DiffuseOptions:
                      problem="must be a positive percentage")
         check_choice(self.to, OUTPUT_LAYOUTS, "to", "output layout")
         check_int(self.size, "size", "size", minimum=1, problem="must be a positive number of pixels")
+        check_choice(self.sh_format, ("json", "filament", "threejs"), "sh_format", "SH file format")
         disk = self.to in ("angular", "mirrorball")  # disks are 2 size square
         check_size_budget(2 * self.size if disk else self.size, "cube" if self.to == "faces" else self.to)
         if self.source_height is not None and self.method != "exact":
@@ -143,7 +148,8 @@ class DiffuseTaskResult:
 
 def run_diffuse(options: DiffuseOptions, progress: ProgressFn | None = None) -> DiffuseTaskResult:
     """Compute the irradiance map (and/or the SH coefficients) of the probe; write them when asked."""
-    from relightviewer.diffuse import compute_irradiance, probe_sh_project, write_sh_json
+    from relightviewer.diffuse import compute_irradiance, probe_sh_project
+    from relightviewer.diffuse.sh_formats import write_sh
     from relightviewer.imageio import check_outputs
     from relightviewer.probe.convert import convert_probe
     from relightviewer.probe.io import face_paths, probe_input_paths, read_probe, write_probe
@@ -186,7 +192,7 @@ def run_diffuse(options: DiffuseOptions, progress: ProgressFn | None = None) -> 
     if options.sh_out is not None:
         if coeffs is None:
             coeffs = probe_sh_project(image, layout, options.order)
-        result.sh = write_sh_json(options.sh_out, coeffs, options.window, source={
+        result.sh = write_sh(options.sh_out, coeffs, options.sh_format, options.window, source={
             "input": str(options.input), "layout": layout, "height": int(image.shape[-3]),
             "width": int(image.shape[-2]),
         })  # fmt: skip
