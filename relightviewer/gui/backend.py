@@ -71,6 +71,19 @@ class RendererBackend:
         self.view.set_scene(scene)
         self.revision += 1
 
+    # -- occlusion -----------------------------------------------------------------------------
+    def prepare_occlusion(self, scene: Scene, progress):
+        """The model's occlusion of its environment (worker thread; cached by mesh)."""
+        from relightviewer.lighting.occlusion import scene_occlusion
+
+        return scene_occlusion(scene.parts, progress)
+
+    def set_occlusion(self, prepared) -> bool:
+        """Draw the parts with it; ignored (False) when the scene changed meanwhile."""
+        applied = self.view.set_occlusion(prepared)
+        self.revision += 1
+        return applied
+
     # -- wall textures -------------------------------------------------------------------------
     def prepare_texture(self, path: Path, progress) -> np.ndarray:
         progress(0.0, f"reading {Path(path).name}")

@@ -53,6 +53,9 @@ class LightingControls:
         #: sun look-ups running, by probe name, and the names whose look-up failed
         self._sun_jobs: dict[str, Job] = {}
         self._sun_failed: set[str] = set()
+        #: the scene whose occlusion was asked for, and its job
+        self._occlusion_scene = None
+        self._occlusion_job: Job | None = None
 
     @property
     def session(self):
@@ -254,7 +257,10 @@ class LightingControls:
 
     def poll(self) -> None:
         """Look for the current lighting's sun in a worker once per probe (the checkbox's state and
-        the split the shadowed frame lights with), so the main thread never splits a probe."""
+        the split the shadowed frame lights with), so the main thread never splits a probe; and
+        compute the model's occlusion of its environment once per scene shown, also in a worker
+        (the frames until then are lit unoccluded)."""
+        self._poll_occlusion()
         name = self.app.settings.probe
         if name is None or name not in self.probes or not self.session.is_ready(name):
             return
@@ -277,6 +283,23 @@ class LightingControls:
 
         self._sun_jobs[name] = self.app.runner.submit(
             f"Find the sun in {name}", lambda progress: self.session.prepare_sun_split(name, progress), on_done=done)
+
+    def _poll_occlusion(self) -> None:
+        scene = self.app.backend.scene
+        if not self.app.settings.occlusion or scene is None or scene is self._occlusion_scene:
+            return
+        if self._occlusion_job is not None:
+            return  # the scene changed while one ran: the next poll after it asks again
+        self._occlusion_scene = scene
+
+        def done(job: Job) -> None:
+            self._occlusion_job = None
+            if self.app.job_ok(job) and self.app.backend.set_occlusion(job.result):
+                self.app.changed()
+
+        self._occlusion_job = self.app.runner.submit(
+            "Occlusion of the sky by the model", lambda progress: self.app.backend.prepare_occlusion(scene, progress),
+            on_done=done)  # fmt: skip
 
     def sun_jobs(self) -> list[Job]:
         return list(self._sun_jobs.values())

@@ -103,6 +103,8 @@ class FakeBackend:
         self.material_uploads = 0
         self.frames: list = []
         self.mask = None
+        self.occlusion = None
+        self.occlusions_prepared = 0
 
     @property
     def scene(self) -> Scene:
@@ -129,6 +131,16 @@ class FakeBackend:
 
             return load_scene(path)
         return ("model", path.name)
+
+    def prepare_occlusion(self, scene, progress):
+        from relightviewer.lighting.occlusion import scene_occlusion
+
+        self.occlusions_prepared += 1
+        return scene_occlusion(scene.parts, progress, samples=4)
+
+    def set_occlusion(self, prepared) -> bool:
+        self.occlusion = prepared
+        return prepared is not None
 
     def set_model(self, prepared) -> None:
         self._upload()

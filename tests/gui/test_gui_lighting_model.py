@@ -38,3 +38,24 @@ def test_the_line_follows_the_probe_it_describes(tmp_path):
     short, full = state.lighting.model_lines()
     assert frame.diffuse_model == "cube" and short.startswith("exact irradiance cube (SH9 ")
     assert f"{100 * frame.sh_error:.1f} % off" in short and "exact irradiance cube 16²" in full
+
+
+def test_occlusion_is_computed_in_a_worker_once_per_scene(tmp_path):
+    backend = FakeBackend()
+    state = AppState(backend, camera=OrbitCamera(azimuth=10.0, elevation=5.0, distance=20.0))
+    state.poll()
+    settle(state)
+    assert backend.occlusions_prepared == 1 and backend.occlusion is not None
+    assert set(backend.occlusion.parts) == {p.name for p in backend.scene.parts}
+    grey = tmp_path / "grey.exr"
+    write_image(grey, np.full((16, 32, 3), 0.5, np.float32))
+    state.open_probe(grey)  # new light, same meshes: nothing recomputed
+    settle(state)
+    state.set_env_rotation(40.0)
+    settle(state)
+    assert backend.occlusions_prepared == 1
+    state.settings.occlusion = False  # off: a new scene asks for none
+    backend._scene = backend.scene.__class__("other", list(backend.scene.parts))
+    state.poll()
+    settle(state)
+    assert backend.occlusions_prepared == 1
