@@ -232,6 +232,93 @@ def timing(repeats: int, default_threads: int) -> list[str]:
     return rows
 
 
+# --- issue 16 part 1: film-like S-curve families (measured, not tuned on) -------------------------
+
+#: family → (toe end, shoulder end) in units of 1/k from the curve's mid point (ln exposure), and the
+#: per-channel slope factors and mid shifts (stops).  At the ends the slope is 4σ(1−σ) of the
+#: mid-tone slope: 0.12 at 3.3/k, 0.04 at 4.5/k — all below the issue's 0.2.
+S_FAMILIES = {
+    "logistic, symmetric": ((-3.3, 3.3), (1.0, 1.0, 1.0), (0.0, 0.0, 0.0)),
+    "logistic, per-channel slope/shift": ((-3.3, 3.3), (0.85, 1.0, 1.2), (-0.4, 0.0, 0.3)),
+    "long toe": ((-4.5, 3.0), (0.9, 1.0, 1.1), (0.2, 0.0, -0.2)),
+    "long shoulder": ((-3.0, 4.5), (1.1, 1.0, 0.9), (0.0, 0.3, -0.3)),
+}
+
+
+def _s_family_curve(ends, k: float, mid: float):
+    """(f, f⁻¹) over exposure x > 0: a logistic in u = ln x, rescaled so the ends map to 0 and 1."""
+    lo, hi = ends
+
+    def sig(t):
+        return 1.0 / (1.0 + np.exp(-t))
+
+    s_lo, s_hi = sig(lo), sig(hi)
+
+    def f(x):
+        u = np.log(np.maximum(x, 1e-300))
+        return np.clip((sig(k * (u - mid)) - s_lo) / (s_hi - s_lo), 0.0, 1.0)
+
+    def f_inv(y):
+        v = np.clip(s_lo + y * (s_hi - s_lo), 1e-15, 1 - 1e-15)
+        return np.exp(mid + np.log(v / (1.0 - v)) / k)
+
+    return f, f_inv
+
+
+def _s_family_stack(rad, family: str, n: int = 10, stops: float = 1.0, shot=0.01, read=0.002, seed=1):
+    """(codes, times, true ResponseCurve) of ``rad`` seen through the family's per-channel curves."""
+    from relightviewer.hdr.response import ResponseCurve
+
+    ends, slopes, shifts = S_FAMILIES[family]
+    k0 = 7.0 / (8.0 * np.log(2.0))  # the curve's useful range (ends at ±3.5/k) spans about 8 stops
+    curves = [_s_family_curve(ends, k0 * sl, sh * np.log(2.0)) for sl, sh in zip(slopes, shifts)]
+    times = bracket_times(rad, n, stops, key=1.0)  # mid exposure puts the median at the curve's mid point
+    rng = np.random.default_rng(seed)
+    codes = []
+    for t in times:
+        x = rad * t
+        x = np.maximum(x + np.sqrt(shot**2 * x + read**2) * rng.standard_normal(x.shape), 0.0)
+        y = np.stack([curves[c][0](x[..., c]) for c in range(3)], axis=-1)
+        codes.append(np.clip(np.rint(y * 255), 0, 255).astype(np.uint8))
+    z = np.clip(np.arange(256, dtype=np.float64), 0.25, 254.75) / 255
+    g = np.stack([np.log(curves[c][1](z)) for c in range(3)], axis=1)
+    return codes, times, ResponseCurve(np.arange(256.0), g, 8, f"synthetic:{family}")
+
+
+def s_curve_families(probes, brackets=((10, 1.0), (5, 2.0))) -> list[str]:
+    """Each family through every probe, for a dense bracket and a typical ±4 EV AEB one."""
+    rows = [
+        "| family | bracket | probe | ours | OpenCV | floor (true curve, our w) | ours / floor | ours / OpenCV |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    worst = {}
+    for n, stops in brackets:
+        for family in S_FAMILIES:
+            for name in probes:
+                path = DATA / "probes" / f"{name}_1k.hdr"
+                if not path.is_file():
+                    continue
+                rad = read_image(path).astype(np.float64)
+                rad = np.maximum(rad, 1e-6 * rad.max())
+                codes, times, true = _s_family_stack(rad, family, n, stops)
+                stack = as_stack(codes, times)
+                ours = merge_exposures(stack)
+                floor = merge_exposures(stack, response=true)
+                cv_rad, _ = opencv_hdr(codes, times)
+                # the truth is the scene radiance (the per-channel mid shifts are the camera's colour
+                # balance, which one scale per channel removes)
+                e = [median_rel_error(r, rad) for r in (ours.radiance, cv_rad, floor.radiance)]
+                rf, rc = e[0] / e[2], e[0] / e[1]
+                w = worst.setdefault((family, n, stops), [0.0, 0.0])
+                w[0], w[1] = max(w[0], rf), max(w[1], rc)
+                rows.append(f"| {family} | {n} x {stops:g} EV | {name} | {e[0]:.4f} | {e[1]:.4f} | {e[2]:.4f} | "
+                            f"{rf:.2f} | {rc:.2f} |")
+    rows.append("")
+    rows.append("Worst per family and bracket (goal ≤ 1.3× floor and ≤ 0.6× OpenCV): " + "; ".join(
+        f"{f} ({n} x {st:g} EV): {w[0]:.2f}× floor, {w[1]:.2f}× OpenCV" for (f, n, st), w in worst.items()) + ".")
+    return rows
+
+
 OPENCV_SCRIPT = """\
 import sys
 import cv2
@@ -261,17 +348,24 @@ def _process_stack(folder: Path) -> list[Path]:
     return write_stack(folder, st)
 
 
-def _run_timed(cmd, cwd, env) -> float:
+def _run_timed(cmd, cwd, env) -> tuple[float, float]:
+    """(wall seconds, CPU seconds: user + system of the child)."""
+    import resource
+
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     subprocess.run(cmd, cwd=cwd, env=env, check=True, stdout=subprocess.DEVNULL)
-    return time.perf_counter() - t0
+    wall = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
 
 
 def process_timing(pairs: int, baseline: Path | None = None) -> list[str]:
     """Whole processes: ``relightviewer hdr merge`` vs the OpenCV script, paired and alternating."""
     rows = [
-        "| contender | bytecode cache | median (s) | min (s) | median ratio to OpenCV (per pair) | pairs |",
-        "|---|---|---|---|---|---|",
+        "| contender | bytecode cache | wall median (s) | wall min (s) | wall ratio to OpenCV (median of pairs) "
+        "| CPU median (s) | CPU ratio (median of pairs) | pairs |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -306,13 +400,16 @@ def process_timing(pairs: int, baseline: Path | None = None) -> list[str]:
                 else:
                     t_cv.append(_run_timed(cv, ROOT, env))
                     t_us.append(_run_timed(cmd, cwd, e))
-            ratio = np.median(np.array(t_us) / np.array(t_cv))
-            rows.append(f"| {label} | {cache} | {np.median(t_us):.3f} | {min(t_us):.3f} | {ratio:.2f} | {pairs} |")
-            rows.append(f"| OpenCV script (paired with the row above) | yes | {np.median(t_cv):.3f} | {min(t_cv):.3f} "
-                        f"| 1 | {pairs} |")
+            (w_us, c_us), (w_cv, c_cv) = (np.array(t).T for t in (t_us, t_cv))
+            ratio, cratio = np.median(w_us / w_cv), np.median(c_us / c_cv)
+            rows.append(f"| {label} | {cache} | {np.median(w_us):.3f} | {w_us.min():.3f} | {ratio:.2f} | "
+                        f"{np.median(c_us):.3f} | {cratio:.2f} | {pairs} |")
+            rows.append(f"| OpenCV script (paired with the row above) | yes | {np.median(w_cv):.3f} | {w_cv.min():.3f} "
+                        f"| 1 | {np.median(c_cv):.3f} | 1 | {pairs} |")
     rows.append("")
-    rows.append("Each pair runs both processes back to back (order alternating); the ratio is the median over "
-                "pairs of ours / OpenCV's. Goal (issue 16): ≤ 1.0 with the bytecode cache.")
+    rows.append("Each pair runs both processes back to back (order alternating); a ratio is the median over "
+                "pairs of ours / OpenCV's. CPU = user + system time of the child (OpenCV runs 2 threads). "
+                "Goal (issue 16): wall ratio ≤ 1.0 with the bytecode cache.")
     return rows
 
 
@@ -321,6 +418,7 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="one probe, fewer repeats")
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--process-only", action="store_true", help="only the whole-process comparison")
+    ap.add_argument("--s-families-only", action="store_true", help="only the S-curve families (issue 16 part 1)")
     ap.add_argument("--pairs", type=int, default=9, help="whole-process pairs (at least 5)")
     ap.add_argument("--baseline", type=Path, help="a checkout of another revision to time as well")
     args = ap.parse_args(argv)
@@ -336,6 +434,10 @@ def main(argv=None) -> int:
 
     print(f"# HDR benchmark ({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, OpenCV {cv2.__version__}, "
           f"numpy {np.__version__})\n")
+    if args.s_families_only:
+        print("## Film-like S-curve families (issue 16 part 1; 10 exposures 1 stop apart, same noise)\n")
+        print("\n".join(s_curve_families(PROBES[:1] if args.quick else PROBES)))
+        return 0
     print("## Whole process: `hdr merge` of 8 x 1024x384 vs an OpenCV script\n")
     print("\n".join(process_timing(args.pairs, args.baseline)))
     print(f"\nLoad average at the end: {', '.join(f'{v:.1f}' for v in os.getloadavg())} (2 cores).\n")
