@@ -34,6 +34,7 @@ examples:
   relightviewer render -o shadows.png --probe-name "early morning" --sun-shadows
   relightviewer render -o shot.png --hdr-out shot.exr --probe sky.hdr --exposure -2 --gamma 2.2
   relightviewer render -o house.png --model house.obj --texture house.png --camera 45,20,30
+  relightviewer render -o house.png --model house.obj --ground --sun-shadows --probe park.hdr -v
   relightviewer render -o walls.png --wall compare --shading thesis --tonemap aces --size 1920x1080
   relightviewer render -o dusk.png --probe-name "late afternoon" --camera=-40,10 --exposure -1.5
 
@@ -88,6 +89,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--material", choices=MODEL_HELP_MATERIALS,
                         help="force one material type on every part (default: each part's own)")
     parser.add_argument("--up", choices=("y", "z"), default="y", help="up axis of --model (default y)")
+    parser.add_argument("--ground", action="store_true",
+                        help="stand --model on a grey ground disc (albedo 0.5) lit by the same light: it catches "
+                        "the model's shadow and occludes the lower sky")
     parser.add_argument("--size", type=_size, default=(1280, 720), metavar="WxH", help="image size (default 1280x720)")
     parser.add_argument("--exposure", type=float, default=None,
                         help="exposure in stops (default: automatic, Reinhard's key value 0.18; "
@@ -132,6 +136,8 @@ def run(args) -> int:
         raise InputError("give either --model or --scene, not both")
     if args.texture is not None and args.model is None:
         raise InputError(f"{args.texture}: --texture applies to --model")
+    if args.ground and args.model is None:
+        raise InputError("--ground applies to --model (the default scene has its own ground)")
     if args.diffuse is not None and args.probe is None:
         raise InputError(f"{args.diffuse}: --diffuse needs --probe")
     inputs = [args.probe, args.diffuse, args.scene, args.model, args.texture]
@@ -154,6 +160,10 @@ def run(args) -> int:
     progress(0.0, "loading the scene")
     if args.model is not None:
         scene = load_model(args.model, texture=args.texture, material=args.material, up=args.up)
+        if args.ground:
+            from relightviewer.scene.procedural import ground_disc
+
+            scene.parts.append(ground_disc(scene))
     elif args.scene is not None:
         scene = load_scene(args.scene)
     else:

@@ -29,6 +29,36 @@ def quad(name: str, origin, edge_u, edge_v, material: Material, *, uv_scale=(1.0
     return Part(name, pos, np.tile(n, (4, 1)), uv, np.array([[0, 1, 2], [0, 2, 3]]), material, **kw)
 
 
+def ground_disc(scene: Scene, *, albedo: float = 0.5, radius_factor: float = 2.5, segments: int = 96) -> Part:
+    """A horizontal disc under an imported model (a shadow catcher lit by the same light).
+
+    Centred below the middle of the model's bounds at its lowest point, radius
+    ``radius_factor`` × the half-diagonal of its footprint, grey ``albedo`` (linear), named
+    ``"ground"`` and not framed by the camera.  Rings of vertices (a fan split into ``segments``
+    sectors and 8 rings) so that per-vertex occlusion near the model has vertices to live on.
+    """
+    lo, hi = scene.bounds()
+    centre = (lo + hi) / 2.0
+    radius = radius_factor * 0.5 * float(np.hypot(hi[0] - lo[0], hi[2] - lo[2])) or 1.0
+    rings = 8
+    r = radius * (np.arange(1, rings + 1) / rings) ** 1.5  # denser near the model
+    phi = np.linspace(0.0, 2.0 * np.pi, segments, endpoint=False)
+    ring_xz = r[:, None, None] * np.stack([np.cos(phi), -np.sin(phi)], axis=-1)[None]  # (rings, seg, 2)
+    xz = np.concatenate([[[0.0, 0.0]], ring_xz.reshape(-1, 2)])
+    pos = np.stack([xz[:, 0] + centre[0], np.full(len(xz), lo[1]), xz[:, 1] + centre[2]], axis=1)
+    seg = np.arange(segments)
+    nxt = (seg + 1) % segments
+    tris = [np.stack([np.zeros(segments, int), 1 + seg, 1 + nxt], axis=1)]
+    for k in range(rings - 1):
+        a, b = 1 + k * segments, 1 + (k + 1) * segments
+        tris.append(np.stack([a + seg, b + seg, b + nxt], axis=1))
+        tris.append(np.stack([a + seg, b + nxt, a + nxt], axis=1))
+    idx = np.concatenate(tris)
+    uv = (xz / (2.0 * radius)) + 0.5
+    mat = Material("ground", "diffuse", albedo=(albedo, albedo, albedo))
+    return Part("ground", pos, np.tile([0.0, 1.0, 0.0], (len(pos), 1)), uv, idx, mat, focus=False)
+
+
 def _merge(name: str, parts: list[Part], **kw) -> Part:
     offsets = np.cumsum([0] + [len(p.positions) for p in parts[:-1]])
     return Part(

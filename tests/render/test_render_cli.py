@@ -154,3 +154,19 @@ def test_render_model_without_a_probe_is_lit_by_the_default_sky(tmp_path, capsys
     assert rc == 0
     a, b = read_image(tmp_path / "a.exr"), read_image(tmp_path / "b.exr")
     assert a.max() > 0.01 and np.array_equal(a, b)  # the default sky is the default scene's noon probe
+
+
+def test_render_ground_disc_under_a_model(tmp_path, capsys, gl_ctx):
+    model = tmp_path / "box.obj"
+    model.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3\nf 1 3 4\n")
+    rc = main(["render", "-q", "-o", str(tmp_path / "x.png"), "--ground", "--size", "16x16"])
+    assert rc == 2 and "--ground applies to --model" in capsys.readouterr().err
+    frames = {}
+    for extra in ([], ["--ground"]):
+        out = tmp_path / f"g{len(extra)}.exr"
+        rc = main(["render", "-q", "-o", str(tmp_path / "g.png"), "--hdr-out", str(out), "--model", str(model),
+                   "--size", "48x32", "--exposure", "0", "--camera", "0,30", "--no-occlusion", *extra])
+        assert rc == 0
+        frames[len(extra)] = read_image(out)
+    # the lower part of the frame shows the sky below the horizon without the disc, grey ground with it
+    assert np.abs(frames[1][-4:] - frames[0][-4:]).mean() > 0.01
