@@ -695,7 +695,11 @@ def convert_probe(
         k = max(1, min(k, int(math.sqrt(2e6 / peak_idx.size))))
         out += _splat_peaks(peak_idx, peak_excess, inner_src, n_src, inner, n, rot, k).astype(np.float32)
     if inner in L.DISK_LAYOUTS:
-        out[~(_solid_angles_cached(inner, n) > 0)] = 0.0
+        # Pixels wholly outside the disk are 0 (a geometric test: the closed-form solid angles
+        # leave ~1e-16 sr of rounding there, so "Ω > 0" let 33 % of them through).
+        a, b = L.disk_coordinates(n)
+        h = 1.0 / n  # half a pixel in normalised units
+        out[np.hypot(np.maximum(np.abs(a) - h, 0.0), np.maximum(np.abs(b) - h, 0.0)) >= 1.0] = 0.0
     if dst in L.CUBE_FILE_LAYOUTS:
         out = _cube_to_layout(out, dst)
     return out

@@ -233,8 +233,9 @@ def test_white_furnace_every_layout():
     for dst in LAYOUTS:
         out = convert_probe(ones, "latlong", dst, size=24)
         omega = solid_angles(dst, 24)
-        assert np.allclose(out[omega > 0], 1.0, atol=1e-5), dst
-        assert np.all(out[omega == 0] == 0), dst
+        inside = omega > 1e-9 * omega.max()  # the mirror ball's closed form leaves ~1e-16 sr outside
+        assert np.allclose(out[inside], 1.0, atol=1e-5), dst
+        assert np.all(out[~inside] == 0), dst
 
 
 def test_rotation_moves_features_as_documented():
