@@ -22,6 +22,14 @@ Rows
 - *full frame, sun shadows on*: the same moving camera with ``sun_shadows=True`` (the noon
   probe's sun as a directional light, 2048² shadow map kept while the sun stands still): the
   per-frame price of shadows is the 4 PCF taps per model pixel.
+- *full frame, sun shadows on, softness 4 (four taps)*: the same with
+  ``shadow_softness=4``: four hardware-compared 2×2 taps 2 texels out, the filter every shadowed
+  frame used before issue 12 (then at ±0.5 texels, softness 1); since issue 12 softness ≤ 1 (the
+  default) is one such tap.
+- ``--shadows-only``: just the full-frame rows with shadows off/on (and their baselines) — the
+  figures of benchmarks/render.md's shadow section — with the process's CPU time per frame
+  beside the wall time (every thread, llvmpipe's included: on a shared, loaded machine the
+  work done is steadier than the wall time it took).
 - *time-of-day step*: ``LightingSession.set_hour(hour)`` (``day.at(hour)`` + ``set_state``; up
   to issue 13 ``SceneRenderer.set_lighting(day.at(hour))``) with a new hour each time, then a
   frame with shadows on (the sun moved, so the shadow map is re-rendered); "CPU in set_hour()"
@@ -59,6 +67,7 @@ Usage::
     .venv/bin/python benchmarks/bench_render.py --baseline d9929bf   # before/after in one run
     .venv/bin/python benchmarks/bench_render.py --baseline 0c1636d,0a5ecc1   # several revisions
     .venv/bin/python benchmarks/bench_render.py --sizes 1280x720 --repeat 5   # quick
+    .venv/bin/python benchmarks/bench_render.py --sizes 1920x1080 --shadows-only --baseline bbeeb1e
 """
 
 from __future__ import annotations
@@ -122,11 +131,12 @@ for line in sys.stdin:
         st = s.copy(exposure=-1.0 + 0.001 * i)
     else:
         cam.orbit(2.0 if i % 2 else -2.0, 0.0)
+    c0 = time.process_time()
     t0 = time.perf_counter()
     r.render(cam, st, w, h)
     t1 = time.perf_counter()  # CPU in render(): up to the return, before finish()
     ctx.finish()
-    print(f"{time.perf_counter() - t0:.9f} {t1 - t0:.9f}", flush=True)
+    print(f"{time.perf_counter() - t0:.9f} {t1 - t0:.9f} {time.process_time() - c0:.9f}", flush=True)
 '''
 
 
@@ -134,7 +144,8 @@ class Baseline:
     """The renderer of another git revision in a child process, one timed frame per request.
 
     :attr:`cpu` keeps, per operation, the seconds its frames spent in ``render()`` before
-    ``ctx.finish()``."""
+    ``ctx.finish()``; :attr:`process_cpu` the process's CPU seconds per frame (every thread:
+    llvmpipe's rasteriser threads included)."""
 
     def __init__(self, rev: str) -> None:
         root = Path(__file__).resolve().parent.parent
@@ -151,13 +162,15 @@ class Baseline:
         if self.proc.stdout.readline().strip() != "ready":
             raise RuntimeError(f"the baseline {self.rev} did not start")
         self.cpu: dict[str, list[float]] = {}
+        self.process_cpu: dict[str, list[float]] = {}
 
     def frame(self, op: str, width: int, height: int) -> float:
         """Wall seconds of one frame of ``op`` (``full``, ``shadows`` or ``exposure``)."""
         self.proc.stdin.write(f"{op} {width} {height}\n")
         self.proc.stdin.flush()
-        wall, cpu = (float(v) for v in self.proc.stdout.readline().split())
+        wall, cpu, process_cpu = (float(v) for v in self.proc.stdout.readline().split())
         self.cpu.setdefault(op, []).append(cpu)
+        self.process_cpu.setdefault(op, []).append(process_cpu)
         return wall
 
     def close(self) -> None:
@@ -166,10 +179,12 @@ class Baseline:
         shutil.rmtree(self.dir, ignore_errors=True)
 
 
-def bench_size(ctx, view: SceneView, cam, width, height, repeat, day=None, baselines: tuple[Baseline, ...] = ()):
+def bench_size(ctx, view: SceneView, cam, width, height, repeat, day=None, baselines: tuple[Baseline, ...] = (),
+               shadows_only: bool = False):
     """Interleaved timing: every repetition runs every operation once, so load spikes on a shared
     machine hit all rows alike; returns ``[(name, min ms, median ms)]``.  ``day``: the session
-    already holds it (``LightingSession.set_time_of_day``)."""
+    already holds it (``LightingSession.set_time_of_day``); ``shadows_only``: the full-frame rows
+    with shadows off and on only (and the baselines')."""
     lighting = view.lighting
     s = RenderSettings(exposure=-1.0)
     view.render(cam, s, width, height)
@@ -248,15 +263,27 @@ def bench_size(ctx, view: SceneView, cam, width, height, repeat, day=None, basel
         view.render(cam, s, width, height)
         ctx.finish()
 
+    soft_s = shadow_s.copy(shadow_softness=4.0)
+
+    def full_soft_shadows():
+        state["i"] += 1
+        cam.orbit(2.0 if state["i"] % 2 else -2.0, 0.0)
+        view.render(cam, soft_s, width, height)
+        ctx.finish()
+
     ops = {
         "full frame (scene redrawn)": full,
         "full frame, sun shadows on": full_shadows,
+        "full frame, sun shadows on, softness 4 (four taps)": full_soft_shadows,
     }
     for k, baseline in enumerate(baselines):
         ops[f"baseline {baseline.rev}: full frame"] = (k, "full")
         ops[f"baseline {baseline.rev}: full frame, sun shadows on"] = (k, "shadows")
-        ops[f"baseline {baseline.rev}: exposure change (tone-map pass only)"] = (k, "exposure")
-    ops.update({
+        if not shadows_only:
+            ops[f"baseline {baseline.rev}: exposure change (tone-map pass only)"] = (k, "exposure")
+    if shadows_only:
+        day = None
+    ops.update({} if shadows_only else {
         "  background only (no model)": background_only,
         "exposure change (tone-map pass only)": exposure_gpu,
         "gamma change": gamma,
@@ -266,11 +293,13 @@ def bench_size(ctx, view: SceneView, cam, width, height, repeat, day=None, basel
     })
     view.render(cam, s, width, height)
     hdr = view.read_hdr()
-    ops["peer: numpy tone map of the frame (CPU)"] = lambda: tonemap_reference(hdr, -1.0 + 0.001 * state["i"], 2.2)
+    if not shadows_only:
+        ops["peer: numpy tone map of the frame (CPU)"] = lambda: tonemap_reference(hdr, -1.0 + 0.001 * state["i"], 2.2)
     if day is not None:
         ops["time-of-day step: set_hour + frame (shadow map re-rendered)"] = time_step
         ops["peer: time-of-day step re-uploading the probe + frame"] = time_step_peer
     times = {name: [] for name in ops}
+    process_cpu = {name: [] for name in ops}  # CPU seconds of the process (all threads) per frame
     needs_same_frame = {"exposure change (tone-map pass only)", "gamma change"}
     for _ in range(repeat):
         for name, fn in ops.items():
@@ -278,19 +307,26 @@ def bench_size(ctx, view: SceneView, cam, width, height, repeat, day=None, basel
                 use_noon()
             if name in needs_same_frame:
                 same_frame()
-            if name == "full frame, sun shadows on":
-                view.render(cam, shadow_s, width, height)  # untimed: the noon shadow map
-                ctx.finish()
+            if name.startswith("full frame, sun shadows on"):
+                view.render(cam, soft_s if "softness" in name else shadow_s, width, height)  # untimed: the
+                ctx.finish()                                                                # noon shadow map
             if isinstance(fn, tuple):  # a baseline's child process times its own frame
                 times[name].append(baselines[fn[0]].frame(fn[1], width, height))
+                process_cpu[name].append(baselines[fn[0]].process_cpu[fn[1]][-1])
                 continue
+            c0 = time.process_time()
             t0 = time.perf_counter()
             fn()
             times[name].append(time.perf_counter() - t0)
-        use_noon()
-        same_frame()
-        exposure()  # CPU cost of an exposure change: render() up to the return, before finish()
+            process_cpu[name].append(time.process_time() - c0)
+        if not shadows_only:
+            use_noon()
+            same_frame()
+            exposure()  # CPU cost of an exposure change: render() up to the return, before finish()
     rows = [(name, min(v) * 1e3, statistics.median(v) * 1e3) for name, v in times.items()]
+    if shadows_only:  # (name, min, median, CPU min, CPU median)
+        return [(name, mn, med, min(process_cpu[name]) * 1e3, statistics.median(process_cpu[name]) * 1e3)
+                for name, mn, med in rows]
     at = [r[0] for r in rows].index("exposure change (tone-map pass only)") + 1
     rows.insert(at, ("  of which CPU in render()", min(cpu) * 1e3, statistics.median(cpu) * 1e3))
     for baseline in baselines:
@@ -306,10 +342,35 @@ def bench_size(ctx, view: SceneView, cam, width, height, repeat, day=None, basel
     return rows
 
 
+def print_shadow_rows(w: int, h: int, rows, by: dict, baselines) -> None:
+    """The ``--shadows-only`` table and its summary lines."""
+    full, full_sh = by["full frame (scene redrawn)"], by["full frame, sun shadows on"]
+    print(f"## {w}x{h} (shadow rows)\n")
+    print("| operation | min ms | median ms | CPU min ms | CPU median ms |")
+    print("|---|---:|---:|---:|---:|")
+    for name, mn, med, cmn, cmed in rows:
+        print(f"| {name} | {mn:.2f} | {med:.2f} | {cmn:.2f} | {cmed:.2f} |")
+    cpu = {r[0]: r[3] for r in rows}
+    goal = "; goal 33 ms with shadows: " + ("met" if full_sh <= 33.0 else f"{full_sh - 33.0:+.1f} ms to go")
+    print(f"\nsun shadows: {full_sh / full:.2f}x the frame time without ({full_sh - full:+.1f} ms)"
+          + (goal if (w, h) == (1920, 1080) else "")
+          + f"; CPU per frame {cpu['full frame, sun shadows on'] / cpu['full frame (scene redrawn)']:.2f}x "
+          f"({cpu['full frame, sun shadows on'] - cpu['full frame (scene redrawn)']:+.1f} ms)")
+    for baseline in baselines:
+        base = by[f"baseline {baseline.rev}: full frame"]
+        base_sh = by[f"baseline {baseline.rev}: full frame, sun shadows on"]
+        print(f"vs baseline {baseline.rev}: full frame {base:.1f} -> {full:.1f} ms, "
+              f"sun shadows on {base_sh:.1f} -> {full_sh:.1f} ms ({base_sh / full_sh:.2f}x; "
+              f"its shadows cost {base_sh - base:+.1f} ms, now {full_sh - full:+.1f} ms)")
+    print()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--sizes", default="1920x1080,1280x720")
     parser.add_argument("--repeat", type=int, default=20)
+    parser.add_argument("--shadows-only", action="store_true",
+                        help="only the full-frame rows with sun shadows off and on (and the baselines')")
     parser.add_argument("--baseline", metavar="REV", help="also time the renderer of this git revision "
                         "(several: REV,REV,...) "
                         "(interleaved, in a child process)")
@@ -345,8 +406,11 @@ def main() -> None:
     print(f"- each row: min and median over {args.repeat} frames, ms; goal: full frame <= 33 ms at 1920x1080\n")
     for size in args.sizes.split(","):
         w, h = (int(v) for v in size.split("x"))
-        rows = bench_size(ctx, view, cam, w, h, args.repeat, day, baselines)
+        rows = bench_size(ctx, view, cam, w, h, args.repeat, day, baselines, args.shadows_only)
         by = {r[0]: r[1] for r in rows}
+        if args.shadows_only:
+            print_shadow_rows(w, h, rows, by, baselines)
+            continue
         full = by["full frame (scene redrawn)"]
         full_sh = by["full frame, sun shadows on"]
         numpy_tm = by["peer: numpy tone map of the frame (CPU)"]

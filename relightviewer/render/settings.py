@@ -83,8 +83,10 @@ class RenderSettings:
     shadow_map_size : int
         Shadow-map resolution in texels (square), a power of two, 256 … 8192.
     shadow_softness : float
-        PCF tap offset in shadow-map texels, 0 … 16: four hardware-filtered 2×2 taps this far
-        apart (1 ≈ a smooth 3×3-texel filter); 0 = one 2×2 tap (a cheaper shader variant).
+        Shadow-edge filter width in shadow-map texels, 0 … 16: up to 1 (the default), one
+        hardware-compared 2×2 tap (its bilinear footprint; the cheap ``SHADOW_SINGLE_TAP``
+        variant); above 1, four such taps ``softness / 2`` texels from the point along both axes
+        (the depth bias grows with it: :func:`relightviewer.render.shadows.shadow_bias`).
     """
 
     exposure: float = 0.0

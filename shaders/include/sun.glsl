@@ -10,9 +10,10 @@
 // orthographic projection along -s fitted to the casters, relightviewer.render.shadows); the
 // map is a depth texture with hardware depth comparison, so one tap is a 2x2 bilinear PCF.
 // That one tap is the filter (SHADOW_SINGLE_TAP, RenderSettings.shadow_softness <= 1): on
-// llvmpipe each texture() call costs about as much as the rest of the sun term, and four taps
-// made shadows +15 ms a 1080p frame (benchmarks/render.md).  A softer edge (softness > 1) takes
-// four such taps u_shadow_radius texels from the point along both axes.
+// llvmpipe a tap costs its memory traffic (a tap at one constant texel is free), and the four
+// taps every shadowed frame used before issue 12 took +46 ms of CPU per 1080p frame of the
+// default scene over no shadows, one tap +21 (benchmarks/render.md).  A softer edge
+// (softness > 1) takes four such taps u_shadow_radius texels from the point along both axes.
 // Bias (relightviewer.render.shadows.shadow_bias): the depth pass has a slope-scaled polygon
 // offset; the lookup point moves along the eye-facing normal by
 // (u_shadow_normal_offset.x * sin(theta) + u_shadow_normal_offset.y) world units, theta the
