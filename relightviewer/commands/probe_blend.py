@@ -140,6 +140,9 @@ def run(args) -> int:
         list(args.sh_from or [])
     check_outputs(outputs, inputs)  # all of them before any work: two on one file, missing folders ...
     check_image_outputs([args.output, args.diffuse_out])
+    given = None  # coefficient files are read before any work, so a bad one costs none
+    if args.sh_from:
+        given = [_read_coeffs(args.sh_from[0], args.order), _read_coeffs(args.sh_from[1], args.order)]
 
     progress = ConsoleProgress("probe blend", enabled=not args.quiet)
     say = (lambda text: None) if args.quiet else print
@@ -170,8 +173,7 @@ def run(args) -> int:
     if args.sh_out or map_from_sh:
         progress(0.6, "SH coefficients")
         if args.sh_from:
-            coeffs = blend_irradiance(_read_coeffs(args.sh_from[0], args.order),
-                                      _read_coeffs(args.sh_from[1], args.order), w)
+            coeffs = blend_irradiance(given[0], given[1], w)
             how = f"blend of {args.sh_from[0]} and {args.sh_from[1]}"
         else:
             coeffs = blend_irradiance(sh_project(a, args.order), sh_project(b, args.order), w)

@@ -57,11 +57,9 @@ _LDR_MAGIC = (b"\x89PNG", b"\xff\xd8\xff", b"II*\x00", b"MM\x00*", b"BM", b"RIFF
 
 def sniff_format(path) -> str:
     """``"rgbe"``, ``"exr"``, ``"pfm"`` or ``"ldr"`` from the file's first bytes."""
-    path = Path(path)
-    if not path.exists():
-        raise InputError(f"{path}: no such file")
-    if path.is_dir():
-        raise InputError(f"{path}: is a folder, not an image file")
+    from relightviewer.imageio.atomic import check_input_file
+
+    path = check_input_file(path, "an image file")  # a FIFO or device is refused before it is opened
     try:
         with open(path, "rb") as f:
             head = f.read(512)

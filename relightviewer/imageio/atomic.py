@@ -233,7 +233,11 @@ def check_output_path(path, *, made_folder=None) -> Path:
     path = Path(path)
     if _is_special(path):
         return path
-    if path.is_dir():
+    try:
+        is_dir = path.is_dir()
+    except OSError as exc:  # a name too long, a loop of links ...
+        raise OutputError(f"{path}: cannot write ({exc.strerror or exc})") from None
+    if is_dir:
         raise OutputError(f"{path}: is a folder; give a file name")
     folder = path.parent if str(path.parent) else Path(".")
     if made_folder is not None and not folder.is_dir():
@@ -249,6 +253,13 @@ def check_output_path(path, *, made_folder=None) -> Path:
         raise OutputError(f"{path}: the folder {folder} {what}")
     if not _writable(folder):
         raise OutputError(f"{path}: the folder {folder} is not writable")
+    try:
+        longest = os.pathconf(folder, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        longest = 255
+    if len(os.fsencode(path.name)) + 16 > longest:  # the temporary name adds a dot, a mark and 8 characters
+        raise OutputError(f"{path.name[:40]}...: the file name is too long ({len(path.name)} characters; "
+                          f"at most {longest - 16} here)")
     return path
 
 

@@ -8,6 +8,10 @@ request (with a warning when values exceed the float16 maximum of 65504).
 
 from __future__ import annotations
 
+import io
+import os
+import sys
+import tempfile
 import warnings
 
 import numpy as np
@@ -32,6 +36,81 @@ def _find_channels(names: list[str]) -> tuple[list[str], str | None]:
     raise FormatError(f"no R, G, B or Y channels (found {', '.join(sorted(names))})")
 
 
+def _flush_c_streams() -> None:
+    """``fflush(NULL)``: push what C code has buffered for stdout/stderr to the descriptors now."""
+    try:
+        import ctypes
+
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError):  # no C library to call: nothing buffered by it either
+        pass
+
+
+class _LibraryOutput:
+    """Hold what the OpenEXR library prints on file descriptors 1 and 2 while it reads a file.
+
+    On a corrupt file the bindings print their own line on stdout ("Warning: Exception raised
+    reading pixel data ...") and the C++ library may print on stderr, and a read may still return
+    (zero-filled) pixels; the user should see one error line.  ``complaint`` is the first such
+    line about the file (the read then failed, whatever it returned); everything else held is
+    printed again afterwards on its own descriptor, so nothing else is lost.
+    """
+
+    def __init__(self, path):
+        self.path = str(path)
+        self.complaint = ""
+        self._held = []
+
+    def __enter__(self):
+        _flush_c_streams()
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (AttributeError, OSError, ValueError):
+                pass
+        for fd in (1, 2):
+            try:
+                saved = os.dup(fd)
+            except OSError:  # no such descriptor
+                continue
+            held = tempfile.TemporaryFile()
+            os.dup2(held.fileno(), fd)
+            self._held.append((fd, saved, held))
+        # the bindings' warning is a Python print(): it goes to sys.stdout, whatever that is now
+        self._streams = (sys.stdout, sys.stderr)
+        sys.stdout, sys.stderr = io.StringIO(), io.StringIO()
+        return self
+
+    def _ours(self, line: str) -> bool:
+        return self.path in line or line.startswith("Warning: Exception raised")
+
+    def __exit__(self, *exc):
+        _flush_c_streams()  # C++ code writes through C stdio, buffered when not a terminal
+        py_out, py_err = sys.stdout.getvalue(), sys.stderr.getvalue()
+        sys.stdout, sys.stderr = self._streams
+        for text, stream in ((py_out, sys.stdout), (py_err, sys.stderr)):
+            lines = text.splitlines(keepends=True)
+            ours = [ln for ln in lines if self._ours(ln)]
+            if ours and not self.complaint:
+                self.complaint = ours[0].strip()
+            rest = "".join(ln for ln in lines if not self._ours(ln))
+            if rest and stream is not None:
+                stream.write(rest)
+        for fd, saved, held in self._held:
+            os.dup2(saved, fd)
+            os.close(saved)
+            held.seek(0)
+            lines = held.read().decode(errors="replace").splitlines(keepends=True)
+            held.close()
+            ours = [ln for ln in lines if self._ours(ln)]
+            if ours and not self.complaint:
+                self.complaint = ours[0].strip()
+            rest = "".join(ln for ln in lines if not self._ours(ln))
+            if rest:
+                os.write(fd, rest.encode())
+        return False
+
+
 def read_exr(path, with_alpha: bool = False) -> tuple[np.ndarray, dict]:
     """Read an OpenEXR file.
 
@@ -46,7 +125,10 @@ def read_exr(path, with_alpha: bool = False) -> tuple[np.ndarray, dict]:
 
     path = check_input_file(path, "an image file")
     try:
-        head = OpenEXR.File(str(path), header_only=True).header()
+        with _LibraryOutput(path) as lib:
+            head = OpenEXR.File(str(path), header_only=True).header()
+        if lib.complaint:
+            raise RuntimeError(lib.complaint)
         (x0, y0), (x1, y1) = (np.asarray(v, dtype=np.int64) for v in head["dataWindow"])
         nch = len(head.get("channels", ())) or 1
     except Exception as exc:  # OpenEXR raises plain RuntimeError/Exception for corrupt files
@@ -57,9 +139,12 @@ def read_exr(path, with_alpha: bool = False) -> tuple[np.ndarray, dict]:
     check_image_size(int(x1 - x0 + 1), int(y1 - y0 + 1), str(path), file_size=path.stat().st_size,
                      bytes_per_pixel=12 + 4 * nch)
     try:
-        f = OpenEXR.File(str(path), separate_channels=True)
-        header = f.header()
-        channels = f.channels()
+        with _LibraryOutput(path) as lib:
+            f = OpenEXR.File(str(path), separate_channels=True)
+            header = f.header()
+            channels = f.channels()
+        if lib.complaint:
+            raise RuntimeError(lib.complaint)
     except Exception as exc:  # OpenEXR raises plain RuntimeError/Exception for corrupt files
         raise FormatError(f"{path}: not a readable OpenEXR file ({exc})") from exc
     try:

@@ -259,6 +259,10 @@ def read_bracket(options: BracketOptions, progress: ProgressFn | None = None):
         times = times_for_files(options.images, options.times)
     elif options.times is not None:
         times = np.asarray(options.times, dtype=np.float64)
+    from relightviewer.imageio.atomic import check_input_file
+
+    for p in (*options.images, *([options.mask] if options.mask is not None else [])):
+        check_input_file(p, "an image file")  # all of them before the first is read (a FIFO never blocks)
     images = []
     for k, p in enumerate(options.images):
         report(progress, k / len(options.images), f"reading {p.name}")

@@ -172,6 +172,7 @@ def run_reflectance(options: ReflectanceOptions, progress: ProgressFn | None = N
     """
     from relightviewer.errors import OutputError
     from relightviewer.imageio import check_image_outputs, check_outputs, write_image
+    from relightviewer.imageio.atomic import check_input_file
     from relightviewer.intrinsic import estimate_reflectance
     from relightviewer.intrinsic.rectify import default_size, rectify
     from relightviewer.intrinsic.sequence import collect_inputs, load_sequence
@@ -179,6 +180,8 @@ def run_reflectance(options: ReflectanceOptions, progress: ProgressFn | None = N
     paths = collect_inputs(options.images)
     if len(paths) < 2:
         raise InputError(f"need at least 2 photos of the same view, got {len(paths)}")
+    for p in (*paths, *([options.mask] if options.mask is not None else [])):
+        check_input_file(p, "an image file")  # all of them before the first is read (a FIFO never blocks)
     corners = None if options.corners is None else np.asarray(options.corners, np.float64)
     size = options.size if options.size is not None or corners is None else default_size(corners)
     if options.size is None and size is not None:  # the texture the corners span must fit the budget

@@ -26,8 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["Arena", "Outcome", "attack_inprocess", "attack_subprocess", "unprivileged", "MEMORY_LIMIT",
-           "TIME_LIMIT"]
+__all__ = ["Arena", "Outcome", "attack_inprocess", "attack_subprocess", "attack_batch", "unprivileged",
+           "MEMORY_LIMIT", "TIME_LIMIT"]
 
 #: Address-space limit of an attacked child (the goal: peak memory under 1 GB).
 MEMORY_LIMIT = 1 << 30
@@ -191,14 +191,24 @@ def unprivileged():
 
 def attack_inprocess(argv: list[str], capsys) -> Outcome:
     """Run ``relightviewer ARGV`` in this process through :func:`relightviewer.cli.main`."""
+    import signal
+
     from relightviewer.cli import main
 
+    def _hang(signum, frame):
+        raise AssertionError(f"relightviewer {' '.join(map(str, argv))}: still running after {TIME_LIMIT} s")
+
     capsys.readouterr()
+    old = signal.signal(signal.SIGALRM, _hang)  # a blocking read (a FIFO) fails the test, not the run
+    signal.alarm(int(TIME_LIMIT))
     t = time.perf_counter()
     try:
         rc = main([str(a) for a in argv])
     except SystemExit as exc:  # argparse errors
         rc = exc.code if isinstance(exc.code, int) else 2
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
     wall = time.perf_counter() - t
     cap = capsys.readouterr()
     return Outcome(rc, cap.out, cap.err, 0, wall)
@@ -239,3 +249,58 @@ def attack_subprocess(argv: list[str], *, memory: int = MEMORY_LIMIT, timeout: f
         out, err = fout.read(), ferr.read()
     return Outcome(p.returncode, out.decode(errors="replace"), err.decode(errors="replace"),
                    usage.ru_maxrss * 1024, wall)
+
+
+# The child of attack_batch: plays each command line of a JSON list through cli.main with its own
+# stderr/stdout, and prints one JSON list of [rc, out, err, wall] back.
+_BATCH_CHILD = r"""
+import contextlib, io, json, sys, time
+from relightviewer.cli import main
+results = []
+for argv in json.load(sys.stdin):
+    out, err = io.StringIO(), io.StringIO()
+    t = time.perf_counter()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            rc = main(argv)
+        except SystemExit as exc:
+            rc = exc.code if isinstance(exc.code, int) else 2
+        except BaseException:
+            import traceback
+            traceback.print_exc(file=err)
+            rc = 1
+    results.append([rc, out.getvalue(), err.getvalue(), time.perf_counter() - t])
+sys.__stdout__.write(json.dumps(results))
+"""
+
+
+def attack_batch(argvs: list[list[str]], *, memory: int = MEMORY_LIMIT, timeout: float = TIME_LIMIT) -> list[Outcome]:
+    """Play several attacks in **one** child process under ``memory`` bytes of address space (so the
+    interpreter starts once); each :class:`Outcome` carries the child's peak resident memory."""
+    import json
+
+    child_env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1",
+                     PYTHONPATH=str(ROOT))
+    child_env.pop("RELIGHTVIEWER_MEMORY_LIMIT", None)
+    with tempfile.TemporaryFile() as fin, tempfile.TemporaryFile() as fout, tempfile.TemporaryFile() as ferr:
+        fin.write(json.dumps([[str(a) for a in argv] for argv in argvs]).encode())
+        fin.seek(0)
+        t = time.perf_counter()
+        p = subprocess.Popen([sys.executable, "-c", _BATCH_CHILD], stdin=fin, stdout=fout, stderr=ferr,
+                             env=child_env, preexec_fn=_limit(memory))
+        while True:
+            pid, status, usage = os.wait4(p.pid, os.WNOHANG)
+            if pid:
+                break
+            if time.perf_counter() - t > timeout:
+                p.kill()
+                os.wait4(p.pid, 0)
+                raise AssertionError(f"attack batch still running after {timeout} s")
+            time.sleep(0.02)
+        fout.seek(0)
+        ferr.seek(0)
+        text, errors = fout.read().decode(errors="replace"), ferr.read().decode(errors="replace")
+    rc = os.waitstatus_to_exitcode(status)
+    assert rc == 0 and text, f"the attack batch died (status {rc}): {errors[-3000:]}"
+    peak = usage.ru_maxrss * 1024
+    return [Outcome(r[0], r[1], r[2] + (errors if i == 0 else ""), peak, r[3]) for i, r in enumerate(json.loads(text))]
