@@ -78,11 +78,12 @@ class TonemapOptions:
                                               problem=f"must lie in {lo:g} .. {hi:g}"))
         if self.input.suffix.lower() not in HDR_SUFFIXES:
             raise InputError(f"{self.input}: tone mapping needs a linear HDR image (.hdr or .exr); "
-                             f"{self.input.suffix or 'no suffix'} is not one")  # fmt: skip
+                             f"{self.input.suffix or 'a name without a suffix'} is not one")  # fmt: skip
         if self.output is not None:
             if self.output.suffix.lower() not in LDR_SUFFIXES:
+                got = self.output.suffix or "a name without a suffix"
                 raise InputError(f"{self.output}: write the tone-mapped picture as an 8-bit image "
-                                 f"({', '.join(LDR_SUFFIXES[:4])}, ...), not {self.output.suffix or 'no suffix'}")
+                                 f"({', '.join(LDR_SUFFIXES[:4])}, ...), not {got}")
             from relightviewer.imageio import check_outputs
 
             check_outputs([self.output], [self.input])
