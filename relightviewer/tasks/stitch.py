@@ -211,6 +211,11 @@ def run_stitch(options: StitchOptions, progress: ProgressFn | None = None) -> St
             from relightviewer.probe.fisheye import detect_dual_circles
 
             (c1, c2), sources, fits = detect_dual_circles(frame, name=str(frames[0]), with_fits=True)
+            if sources == ("nominal", "nominal"):  # not a dual-fisheye frame (or rims it cannot see)
+                raise OptionError(
+                    f"{frames[0]}: no fisheye image circle found in either half (no rim falling into a dark "
+                    "outside); is this a dual-fisheye frame? Give {circle} CX,CY,R twice (front, then back)",
+                    circle="the image circles")
             circles = [c1, (c2[0] - off, c2[1], c2[2])]
             fits_note = "; ".join(
                 f"{side} {'no rim found' if fit is None else fit.describe()} -> {src}"
