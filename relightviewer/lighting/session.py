@@ -204,7 +204,8 @@ class FrameLighting:
         if self.sun is not None:
             d = np.asarray(self.sun.direction, dtype=np.float64)
             elevation = math.degrees(math.asin(max(-1.0, min(1.0, float(d[1])))))
-            sun = f"sun split off (elevation {elevation:.1f}°, {100 * float(self.sun.power_fraction):.0f} % of the power"
+            share = 100 * float(self.sun.power_fraction)
+            sun = f"sun split off (elevation {elevation:.1f}°, {share:.0f} % of the power"
             parts.append(sun + (", shadowed)" if self.shadows else ", no shadows)"))
         elif self.pending_sun:
             parts.append("sun not looked for yet (lit whole)")

@@ -11,8 +11,14 @@ import pytest
 from relightviewer.diffuse.sh import sh_basis
 from relightviewer.errors import InputError
 from relightviewer.lighting.occlusion import (
-    BAND_FACTORS, blocked_transfer, compute_occlusion, mesh_digest, occlusion_factor, scene_occlusion,
-    sh_rotation, subdivide,
+    BAND_FACTORS,
+    blocked_transfer,
+    compute_occlusion,
+    mesh_digest,
+    occlusion_factor,
+    scene_occlusion,
+    sh_rotation,
+    subdivide,
 )  # fmt: skip
 from relightviewer.lighting.probes import yaw_matrix
 from relightviewer.scene.model import Part
