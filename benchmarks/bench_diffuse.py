@@ -4,6 +4,17 @@ the same probe, in the same run.
 
     .venv/bin/python benchmarks/bench_diffuse.py                  # all shared probes, 256x128 and 1024x512
     .venv/bin/python benchmarks/bench_diffuse.py --sizes 256 --repeat 1 --probes rooitou
+    .venv/bin/python benchmarks/bench_diffuse.py --layouts               # whole processes, any layout
+    .venv/bin/python benchmarks/bench_diffuse.py --layouts --baseline REV  # + the same runs at REV
+
+``--layouts`` times whole ``relightviewer probe diffuse`` processes (start-up, reading, the
+method, writing) on one shared probe made into a 640² angular map, a 640² mirror ball, a
+horizontal cross of 261² faces (408,726 texels) and the 896×448 lat-long of about the same pixel
+count (401,408; 640² = 409,600), for ``--method sh``, ``auto`` and ``exact``: the goal of issue
+#17 is ≤ 1.5× the lat-long's time per layout.  Errors are against the exact irradiance of the
+original 1024×512 probe (so they include the loss of making the layout).  ``--baseline REV``
+runs the same commands on ``git archive REV`` in a temporary folder (the old path: convert to a
+lat-long first).
 
 Output map: lat-long 128×64 (``--out-size 64``).  Errors are relative to the mean irradiance of
 the reference map, per channel, then the mean / max over pixels and channels.  Times are the
@@ -82,13 +93,97 @@ def bench_probe(probe, out_size, repeat):
     return [(m, 1e3 * t, 1e3 * c, c_ref / max(c, 1e-9), mean, mx, note) for m, t, c, mean, mx, note in rows]
 
 
+LAYOUT_INPUTS = (  # (name, layout, convert size)
+    ("latlong 896x448", "latlong", 448),
+    ("angular 640x640", "angular", 640),
+    ("mirrorball 640x640", "mirrorball", 640),
+    ("cross-h 1044x783 (261² faces)", "cross-h", 261),
+)
+
+
+def _child_run(cmd, env, cwd):
+    """``(wall s, child CPU s)`` of one process."""
+    import resource
+    import subprocess
+
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, env=env, cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    wall = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+
+
+def bench_layouts(args) -> int:
+    """Whole ``probe diffuse`` processes per input layout (see the module docstring)."""
+    import shutil
+    import subprocess
+    import tempfile
+
+    from relightviewer.diffuse.exact import exact_irradiance_map
+    from relightviewer.probe.convert import convert_probe
+    from relightviewer.probe.io import write_probe
+
+    src_path = sorted(p for p in PROBES.glob("*.hdr") if (args.probes or "rooitou") in p.stem)[0]
+    full = read_image(src_path)
+    truth = exact_irradiance_map(full, "latlong", args.out_size).astype(np.float64)
+    tmp = Path(tempfile.mkdtemp(prefix="bench_diffuse_"))
+    trees = [("this tree", ROOT)]
+    if args.baseline:
+        old = tmp / "baseline"
+        old.mkdir()
+        archive = subprocess.run(["git", "-C", str(ROOT), "archive", args.baseline], check=True,
+                                 capture_output=True).stdout
+        subprocess.run(["tar", "-x", "-C", str(old)], input=archive, check=True)
+        trees.append((f"baseline {args.baseline}", old))
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
+    print(f"# probe diffuse as whole processes, per input layout\n\n{datetime.now(UTC):%Y-%m-%d %H:%M} UTC, "
+          f"{platform.processor() or platform.machine()}, numpy {np.__version__}, load average "
+          f"{os.getloadavg()[0]:.1f}; {src_path.stem} made into each layout; output "
+          f"{2 * args.out_size}x{args.out_size} lat-long; best of {args.repeat} (wall and child CPU), one BLAS "
+          f"thread.\n")
+    files = []
+    for name, layout, size in LAYOUT_INPUTS:
+        img = convert_probe(full, "latlong", layout, size=size)
+        path = tmp / f"probe_{layout}.exr"
+        write_probe(path, img, layout)
+        files.append((name, layout, path))
+    rows = []
+    for method in ("sh", "auto", "exact"):
+        for tree_name, tree in trees:
+            base_wall = base_cpu = None
+            for name, layout, path in files:
+                out = tmp / f"e_{method}_{layout}.exr"
+                cmd = [sys.executable, "-m", "relightviewer", "probe", "diffuse", str(path), "--from", layout,
+                       "--method", method, "--size", str(args.out_size), "-q", "-o", str(out)]
+                times = [_child_run(cmd, dict(env, PYTHONPATH=str(tree)), tree) for _ in range(args.repeat)]
+                wall, cpu = min(t[0] for t in times), min(t[1] for t in times)
+                e = read_image(out).astype(np.float64)
+                rel = np.abs(e - truth) / truth.reshape(-1, 3).mean(axis=0)
+                if layout == "latlong":
+                    base_wall, base_cpu = wall, cpu
+                rows.append((method, tree_name, name, wall, cpu, wall / base_wall, cpu / base_cpu,
+                             100 * rel.mean(), 100 * rel.max()))
+    print("| method | code | input | wall s | CPU s | wall / lat-long | CPU / lat-long | mean err % | max err % |")
+    print("|---|---|---|---:|---:|---:|---:|---:|---:|")
+    for m, tree_name, name, wall, cpu, rw, rc, mean, mx in rows:
+        print(f"| {m} | {tree_name} | {name} | {wall:.2f} | {cpu:.2f} | {rw:.2f}x | {rc:.2f}x | {mean:.3f} | "
+              f"{mx:.3f} |")
+    shutil.rmtree(tmp, ignore_errors=True)
+    return 0
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--layouts", action="store_true", help="whole processes per input layout (issue #17)")
+    ap.add_argument("--baseline", metavar="REV", help="--layouts: also run git revision REV")
     ap.add_argument("--sizes", default="256,1024", help="probe widths to test (comma list; 1024 = the files)")
     ap.add_argument("--out-size", type=int, default=64, help="output lat-long height (default 64: 128x64)")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--probes", default="", help="substring filter on probe names")
     args = ap.parse_args(argv)
+    if args.layouts:
+        return bench_layouts(args)
     files = sorted(p for p in PROBES.glob("*.hdr") if args.probes in p.stem)
     if not files:
         print(f"no probes found in {PROBES}")
