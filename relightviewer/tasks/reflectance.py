@@ -164,6 +164,27 @@ def _illumination_paths(options: ReflectanceOptions, paths: list[Path]) -> list[
             for i, s in enumerate(stems)]  # fmt: skip
 
 
+#: Rectified textures more than this many times larger (per side) than the wall region they come
+#: from are made with a warning: they hold no more detail than the photo.
+MAX_RECTIFY_UPSAMPLING = 2.0
+
+
+def _warn_upsampling(corners, size) -> None:
+    """Warn when the texture ``size`` upsamples the corners' quadrilateral above 2× per side."""
+    import warnings
+
+    from relightviewer.intrinsic.rectify import default_size
+
+    natural = default_size(corners)  # the quadrilateral's mean edge lengths, photo pixels
+    factor = max(size[0] / natural[0], size[1] / natural[1])
+    if factor > MAX_RECTIFY_UPSAMPLING:
+        keep = (max(1, int(MAX_RECTIFY_UPSAMPLING * natural[0])), max(1, int(MAX_RECTIFY_UPSAMPLING * natural[1])))
+        warnings.warn(
+            f"the rectified wall region spans about {natural[0]}x{natural[1]} photo pixels: a {size[0]}x{size[1]} "
+            f"texture upsamples it {factor:.1f}x and holds no more detail than the photo (at most "
+            f"{keep[0]}x{keep[1]} stays within {MAX_RECTIFY_UPSAMPLING:g}x)", stacklevel=3)
+
+
 def run_reflectance(options: ReflectanceOptions, progress: ProgressFn | None = None) -> ReflectanceTaskResult:
     """Read the photos (LDR codes linearised; black and clipped codes and the mask excluded per
     sample), estimate the reflectance, rectify it when asked and write the outputs.
@@ -187,6 +208,8 @@ def run_reflectance(options: ReflectanceOptions, progress: ProgressFn | None = N
     if options.size is None and size is not None:  # the texture the corners span must fit the budget
         check_output_size(int(size[0]) * int(size[1]), "corners", "rectify corners",
                           value=f"(a {size[0]}x{size[1]} texture)")
+    if corners is not None and options.size is not None:
+        _warn_upsampling(corners, size)
     illum_paths = _illumination_paths(options, paths)
     check_outputs([options.output, *illum_paths], [*paths, options.mask], made_folder=options.illumination_dir)
     check_image_outputs([options.output])
