@@ -17,6 +17,8 @@ LDR = clamp(N*(H*2^exposure)^(1/gamma), 0, N).
 In the window:
   left-drag            orbit the camera          right- or middle-drag   pan
   mouse wheel          zoom                      R                       reset the camera
+  1 / 2 / 3            camera preset: front / side / top
+  H                    show / hide the list of every shortcut
   F12                  screenshot (PNG; EXR of the linear HDR frame if ticked in the panel)
   Esc                  close the open dialog (Esc never quits)
   Ctrl+Q               quit (File > Quit); asks first when the scene has unsaved changes

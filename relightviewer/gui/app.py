@@ -8,7 +8,8 @@ own targets, so the PNG shows the tone-mapped view without the panel and the EXR
 linear HDR frame.
 
 Input mapping: left-drag orbits, right- or middle-drag pans, the wheel zooms (all only when
-the pointer is not over the panel), R resets the camera, F12 takes a screenshot, Esc closes the
+the pointer is not over the panel), R resets the camera, 1/2/3 the front/side/top presets, H
+toggles the shortcut overlay, F12 takes a screenshot, Esc closes the
 open dialog (and nothing else: moderngl-window's close-on-Esc is switched off), Ctrl+Q quits —
 asking first when the scene has unsaved changes (:meth:`AppState.ask_quit`).
 
@@ -193,6 +194,8 @@ class ViewerApp(mglw.WindowConfig):
             self.startup["idle"] = time.time()
         self.frame_times.append(time.perf_counter() - t0)
         del self.frame_times[:-120]
+        if self.frames % 15 == 0:  # the panel's readout: median of the last 60 frames' CPU+GPU-submit time
+            state.set_frame_time(1000 * float(np.median(self.frame_times[-60:])))
         if state.quit_requested:
             self.wnd.close()
 
@@ -395,8 +398,13 @@ class ViewerApp(mglw.WindowConfig):
             return
         if io.want_capture_keyboard:
             return
+        presets = {keys.NUMBER_1: "front", keys.NUMBER_2: "side", keys.NUMBER_3: "top"}
         if key == keys.R and not modifiers.ctrl:
             self.state.reset_camera()
+        elif key == keys.H and not modifiers.ctrl:
+            self.state.toggle_shortcuts()
+        elif key in presets and not modifiers.ctrl:
+            self.state.camera_preset(presets[key])
         elif key == keys.F12:
             try:
                 self.state.screenshots.request()

@@ -13,12 +13,14 @@ from imgui_bundle import imgui
 from relightviewer.gui import tools
 from relightviewer.gui.lighting_panel import draw_lighting_mix, draw_probe_switch, draw_sun_shadows
 from relightviewer.gui.state import (
+    CAMERA_PRESETS,
     EXPOSURE_DRAG_SPEED,
     EXPOSURE_RANGE,
     GAMMA_RANGE,
     MATERIAL_PARAM_RANGES,
     MATERIAL_PARAMS,
     MATERIAL_PRESETS,
+    SHORTCUTS,
     TEXTURE_SLOTS,
     AppState,
 )
@@ -32,7 +34,7 @@ from relightviewer.gui.widgets import record as _record
 from relightviewer.render.settings import MATERIAL_OVERRIDES, SHADINGS, TONEMAPS, WALL_MODES
 
 __all__ = ["draw_ui", "input_character", "draw_menu_bar", "draw_panel", "draw_parts", "draw_lighting_mix", "draw_sun_shadows",
-           "draw_dialog", "draw_jobs", "draw_rectify_window", "PANEL_WIDTH"]  # fmt: skip
+           "draw_dialog", "draw_shortcuts", "draw_activity", "draw_jobs", "draw_rectify_window", "PANEL_WIDTH"]  # fmt: skip
 
 _WALL_LABELS = {"radiance": "radiance map", "reflectance": "reflectance map", "texture": "hand-made texture",
                 "compare": "compare (thirds)"}  # fmt: skip
@@ -48,6 +50,32 @@ def draw_ui(state: AppState) -> None:
     draw_panel(state)
     draw_rectify_window(state)
     draw_dialog(state)
+    draw_shortcuts(state)
+
+
+def draw_shortcuts(state: AppState) -> None:
+    """The H overlay: every shortcut of the window, top right, over the view (no input taken)."""
+    if not state.show_shortcuts:
+        return
+    viewport = imgui.get_main_viewport()
+    imgui.set_next_window_pos(imgui.ImVec2(viewport.pos.x + viewport.size.x - 12, viewport.pos.y + 32),
+                              imgui.Cond_.always, imgui.ImVec2(1.0, 0.0))  # fmt: skip
+    imgui.set_next_window_bg_alpha(0.85)
+    flags = (imgui.WindowFlags_.no_decoration | imgui.WindowFlags_.always_auto_resize | imgui.WindowFlags_.no_inputs
+             | imgui.WindowFlags_.no_focus_on_appearing | imgui.WindowFlags_.no_nav | imgui.WindowFlags_.no_saved_settings)
+    imgui.begin("Shortcuts###relightviewer-shortcuts", None, flags)
+    imgui.text("Shortcuts (H to hide)")
+    imgui.separator()
+    if imgui.begin_table("##shortcuts", 2):
+        for keys, action in SHORTCUTS:
+            imgui.table_next_row()
+            imgui.table_next_column()
+            imgui.text_colored(_INFO, keys)
+            imgui.table_next_column()
+            imgui.text(action)
+        imgui.end_table()
+    _record_window(state, "shortcuts")
+    imgui.end()
 
 
 def draw_menu_bar(state: AppState) -> None:
@@ -159,10 +187,20 @@ def draw_panel(state: AppState) -> None:
     if imgui.button("reset camera"):
         state.reset_camera()
     _record(state, "reset_camera", framed=False)
-    imgui.same_line()
+    for k, name in enumerate(CAMERA_PRESETS, 1):
+        imgui.same_line()
+        if imgui.small_button(name):
+            state.camera_preset(name)
+        _record(state, f"camera_{name}", framed=False)
+        imgui.set_item_tooltip(f"key {k}")
     imgui.text_colored(_DIM, f"az {state.camera.azimuth:.0f}  el {state.camera.elevation:.0f}  "
                              f"d {state.camera.distance:.1f}")  # fmt: skip
-    imgui.text_colored(_DIM, "drag: orbit  right/middle: pan  wheel: zoom")
+    imgui.same_line()
+    fms = state.frame_ms
+    imgui.text_colored(_DIM, f"  frame {fms:.1f} ms ({1000 / max(fms, 1e-3):.0f} fps)" if fms is not None
+                       else "  frame - ms")  # fmt: skip
+    imgui.set_item_tooltip("median time of the last 60 frames in the viewer's frame loop (UI, scene, readback)")
+    imgui.text_colored(_DIM, "drag: orbit  right: pan  wheel: zoom  H: keys")
 
     imgui.separator_text("Under the cursor (linear HDR)")
     # always two lines: the controls below never move when the pointer enters the view
@@ -186,9 +224,27 @@ def draw_panel(state: AppState) -> None:
         _guard(state, state.screenshots.request)
     _record(state, "screenshot", framed=False)
 
+    imgui.pop_item_width()
+    imgui.end()
+    draw_activity(state)
+
+
+def draw_activity(state: AppState) -> None:
+    """Jobs (progress, cancel) and messages in their own window at the bottom right of the view:
+    always in sight whatever the panel's scroll, and nothing in the panel moves when they come
+    and go."""
+    if not state.jobs and not state.messages:
+        return
+    viewport = imgui.get_main_viewport()
+    imgui.set_next_window_pos(imgui.ImVec2(viewport.pos.x + viewport.size.x - 8, viewport.pos.y + viewport.size.y - 8),
+                              imgui.Cond_.always, imgui.ImVec2(1.0, 1.0))  # fmt: skip
+    imgui.set_next_window_size_constraints(imgui.ImVec2(0, 0), imgui.ImVec2(PANEL_WIDTH + 80, viewport.size.y * 0.5))
+    flags = (imgui.WindowFlags_.always_auto_resize | imgui.WindowFlags_.no_saved_settings | imgui.WindowFlags_.no_move
+             | imgui.WindowFlags_.no_focus_on_appearing)  # a job starting never takes the panel's focus
+    imgui.begin("Activity###relightviewer-activity", None, flags)
     draw_jobs(state)
     _draw_messages(state)
-    imgui.pop_item_width()
+    _record_window(state, "activity")
     imgui.end()
 
 

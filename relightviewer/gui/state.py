@@ -49,6 +49,8 @@ __all__ = [
     "GAMMA_RANGE",
     "TEXTURE_SLOTS",
     "DRAG_ACTIONS",
+    "CAMERA_PRESETS",
+    "SHORTCUTS",
     "MATERIAL_PARAMS",
     "MATERIAL_PARAM_RANGES",
     "MATERIAL_PRESETS",
@@ -70,6 +72,25 @@ TEXTURE_SLOTS = ("texture", "radiance", "reflectance")
 
 #: Mouse button → camera action (left-drag orbit, right- or middle-drag pan).
 DRAG_ACTIONS = {"left": "orbit", "right": "pan", "middle": "pan"}
+
+#: Camera presets (the panel's buttons, keys 1-3): ``name -> (azimuth, elevation)`` degrees about
+#: the home target and distance.  Front looks along -Z (the default view's axis), side from +X,
+#: top straight down (the camera's elevation limit).
+CAMERA_PRESETS = {"front": (0.0, 5.0), "side": (90.0, 5.0), "top": (0.0, 89.0)}
+
+#: Every shortcut of the window (the H overlay lists them; ``view --help`` too).
+SHORTCUTS = (
+    ("left-drag", "orbit the camera"),
+    ("right- or middle-drag", "pan"),
+    ("mouse wheel", "zoom (over the panel: scroll it)"),
+    ("R", "reset the camera"),
+    ("1 / 2 / 3", "camera preset: front / side / top"),
+    ("F12", "screenshot (PNG; EXR too if ticked)"),
+    ("H", "show / hide this list"),
+    ("Esc", "close the open dialog (never quits)"),
+    ("Ctrl+Q", "quit (asks first with unsaved changes)"),
+    ("double-click a value", "type it (exposure, sliders)"),
+)
 
 
 class SceneBackend(Protocol):
@@ -202,6 +223,9 @@ class AppState:
         self.native_dialogs = native_available()
         self.browser_factory = None
         self.quit_requested = False
+        #: the H overlay listing every shortcut; the frame-time readout (median ms, set by the window)
+        self.show_shortcuts = False
+        self.frame_ms: float | None = None
         #: view size in pixels and the HDR readout under the cursor
         self.view_size: tuple[int, int] = (1280, 720)
         self.cursor: tuple[float, float] | None = None
@@ -306,26 +330,26 @@ class AppState:
 
         self.auto_exposure_pending = False
         self._auto_exposure_after = None
-        where = "the whole frame"
+        where = "whole frame"
         if mask is not None:
             mask = np.asarray(mask, dtype=bool)
             if mask.shape != np.shape(hdr)[:2]:
                 raise InputError(f"auto exposure: the model mask is {mask.shape}, the frame {np.shape(hdr)[:2]}")
             cover = float(mask.mean())
             if cover >= self.MODEL_METER_MIN:
-                where = f"the model ({100 * cover:.0f} % of the view)"
+                where = f"model ({100 * cover:.0f} % of view)"
             else:
-                where, mask = "the whole frame (model < 1 %)", None
+                where, mask = "whole frame (model < 1 %)", None
         else:
-            where = "the whole frame (no model)"
+            where = "whole frame (no model)"
         found = key_value_exposure(hdr, KEY_VALUE, IGNORE_BRIGHTEST, mask=mask)
         if found is None and mask is not None:  # a black model (no light on it): meter on the frame
-            found, where = key_value_exposure(hdr, KEY_VALUE, IGNORE_BRIGHTEST), "the whole frame (model black)"
+            found, where = key_value_exposure(hdr, KEY_VALUE, IGNORE_BRIGHTEST), "whole frame (model black)"
         if found is None:
             self.info("auto exposure: the frame is black, exposure left as it was")
             return None
         self.set_exposure(found.exposure)
-        self.auto_exposure_info = f"auto on {where}: log-avg {found.log_average:.3g} -> {KEY_VALUE}"
+        self.auto_exposure_info = f"auto: {where}, log-avg {found.log_average:.3g} -> {KEY_VALUE}"
         return self.settings.exposure
 
     def set_gamma(self, gamma: float) -> None:
@@ -441,6 +465,23 @@ class AppState:
     def reset_camera(self) -> None:
         self.camera.reset()
         self.changed()
+
+    def camera_preset(self, name: str) -> None:
+        """Look from the front, the side or the top (:data:`CAMERA_PRESETS`) at the home target and
+        distance (the framed model)."""
+        if name not in CAMERA_PRESETS:
+            raise InputError(f"camera preset must be one of {', '.join(CAMERA_PRESETS)}; got {name!r}")
+        self.camera.reset()
+        self.camera.azimuth, self.camera.elevation = CAMERA_PRESETS[name]
+        self.camera.orbit(0.0, 0.0)  # clamps the elevation to the camera's limit
+        self.changed()
+
+    def toggle_shortcuts(self) -> None:
+        self.show_shortcuts = not self.show_shortcuts
+
+    def set_frame_time(self, ms: float | None) -> None:
+        """The window's median frame time (shown in the panel; not a change of what is drawn)."""
+        self.frame_ms = None if ms is None else float(ms)
 
     def set_view_size(self, width: int, height: int) -> None:
         size = (max(int(width), 1), max(int(height), 1))
@@ -708,6 +749,8 @@ class AppState:
                                                         "fields": {k: v for k, v in self.dialog.fields.items()
                                                                    if isinstance(v, (str, bool, int, float))}},
             "unsaved": self.unsaved_changes(),
+            "show_shortcuts": self.show_shortcuts,
+            "frame_ms": self.frame_ms,
             "quit_requested": self.quit_requested,
             "revision": self.revision,
             "parts": [{"name": n, "type": m.type, "albedo": list(m.albedo), "f0": list(m.f0), "ior": m.ior,

@@ -76,7 +76,7 @@ def test_meters_on_the_model_pixels_not_a_dark_background(state):
     frame[mask] = 2.88
     state.request_auto_exposure()
     assert state.apply_auto_exposure(frame, mask) == pytest.approx(-4.0, abs=1e-5)
-    assert "the model (30 % of the view)" in state.auto_exposure_info
+    assert "model (30 % of view)" in state.auto_exposure_info
     state.request_auto_exposure()
     whole = state.apply_auto_exposure(frame)  # no mask: the whole frame, far brighter exposure
     assert whole > 0 and "whole frame (no model)" in state.auto_exposure_info

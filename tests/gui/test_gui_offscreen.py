@@ -80,11 +80,11 @@ def test_picture_is_the_viewer_with_its_panel(offscreen):
 
 def test_picture_waits_for_the_started_jobs(offscreen):
     """The snapshot is taken once every started job (the sun look-up too) has finished: no "Jobs"
-    progress bar (ImGui's amber histogram colour) anywhere in the panel."""
+    progress bar (ImGui's amber histogram colour) anywhere in the picture (the jobs window sits at
+    the bottom right of the view)."""
     d, _, _ = offscreen
-    img = (read_image(d / OFFSCREEN_NAME) * 255).round()
-    panel = img[24:, :400]
-    amber = (panel[..., 0] > 200) & (panel[..., 1] > 140) & (panel[..., 1] < 200) & (panel[..., 2] < 40)
+    img = (read_image(d / OFFSCREEN_NAME) * 255).round()[24:]
+    amber = (img[..., 0] > 200) & (img[..., 1] > 140) & (img[..., 1] < 200) & (img[..., 2] < 40)
     assert amber.sum() < 20, int(amber.sum())
 
 

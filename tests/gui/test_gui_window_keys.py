@@ -3,7 +3,8 @@
 A driver child runs under ``xvfb-run``: it starts ``relightviewer view --script`` (the script
 opens a dialog, reports, and waits for the driver's go-files between the steps) and sends X
 events with xdotool in between: text typed right after a dialog opens, Esc with a dialog open,
-Esc with none, the pointer over the view and a real click on "save screenshot", Ctrl+Q with
+Esc with none, the pointer over the view and a real click on "save screenshot", H (the shortcut
+overlay) and 3 (the top view), Ctrl+Q with
 unsaved changes (the confirmation) and Ctrl+Q again (quits, exit 0, before the script's timeout).
 """
 
@@ -84,9 +85,14 @@ DRIVER = textwrap.dedent(
     xdo("click", "1")
     go(5)
     wait_for("r5.json")
-    xdo("key", "ctrl+q")
+    xdo("mousemove", "--window", wid, "700", "300")  # keys for the view: not over a panel field
+    xdo("key", "h")
+    xdo("key", "3")
     go(6)
     wait_for("r6.json")
+    xdo("key", "ctrl+q")
+    go(7)
+    wait_for("r7.json")
     xdo("key", "ctrl+q")
     try:
         out, err = viewer.communicate(timeout=30)
@@ -122,9 +128,11 @@ def run(tmp_path_factory):
         {"wait_file": f"{f}/go5"}, settle, {"wait_jobs": 20}, {"wait": 2},
         {"call": ["materials.apply_preset", 0, "polished metal (mirror)"]},
         {"wait": 2},
-        {"report": f"{f}/r5.json"},  # unsaved changes: then Ctrl+Q
+        {"report": f"{f}/r5.json"},  # unsaved changes: then H and 3 (top view)
         {"wait_file": f"{f}/go6"}, settle,
-        {"report": f"{f}/r6.json"},  # the question; then Ctrl+Q again quits
+        {"report": f"{f}/r6.json"},  # then Ctrl+Q
+        {"wait_file": f"{f}/go7"}, settle,
+        {"report": f"{f}/r7.json"},  # the question; then Ctrl+Q again quits
         {"wait_file": f"{f}/never"},  # only the timeout ends this: exit 1 unless Ctrl+Q quit
     ]
     (d / "script.json").write_text(json.dumps({"timeout": 80, "steps": steps}))
@@ -134,7 +142,7 @@ def run(tmp_path_factory):
     assert proc.returncode == 0, proc.stderr
     result = json.loads(proc.stdout.strip().splitlines()[-1])
     assert "error" not in result, result
-    reports = {i: json.loads((d / f"r{i}.json").read_text()) for i in range(7)}
+    reports = {i: json.loads((d / f"r{i}.json").read_text()) for i in range(8)}
     return d, reports, result
 
 
@@ -168,9 +176,17 @@ def test_save_screenshot_hit_where_it_was_with_the_pointer_over_the_view(run):
     assert any("screenshot written" in t for _, t in r[5]["messages"])
 
 
+def test_h_shows_the_shortcuts_and_3_is_the_top_view(run):
+    _, r, _ = run
+    assert not r[5]["show_shortcuts"] and r[6]["show_shortcuts"]
+    assert "shortcuts" in r[6]["ui_rects"]
+    assert r[6]["camera"]["elevation"] == pytest.approx(89.0) and r[5]["camera"]["elevation"] < 80
+    assert r[6]["frame_ms"] is not None and r[6]["frame_ms"] > 0  # the frame-time readout
+
+
 def test_ctrl_q_asks_with_unsaved_changes_then_quits(run):
     _, r, result = run
     assert r[5]["unsaved"] and r[5]["dialog"] is None
-    assert r[6]["dialog"]["kind"] == "quit" and not r[6]["quit_requested"]
+    assert r[7]["dialog"]["kind"] == "quit" and not r[7]["quit_requested"]
     assert result["returncode"] == 0, result["stderr"]  # the second Ctrl+Q quit, not the timeout
     assert "timed out" not in result["stderr"]

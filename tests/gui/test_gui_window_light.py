@@ -69,7 +69,7 @@ def test_auto_button_sets_the_key_value_exposure(run):
     e = r1["settings"]["exposure"]
     assert -6 < e < 2 and e != 5.0, r1["messages"]
     assert "0.18" in r1["auto_exposure_info"]
-    assert "auto on the model (" in r1["auto_exposure_info"]  # metered on the building, not the sky
+    assert "auto: model (" in r1["auto_exposure_info"]  # metered on the building, not the sky
     a, b = img(d / "a.png"), img(d / "b.png")
     assert (a.max(axis=2) >= 255).mean() > 2 * (b.max(axis=2) >= 255).mean()  # far fewer burnt pixels
 
