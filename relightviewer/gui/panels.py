@@ -33,8 +33,9 @@ from relightviewer.gui.widgets import guard as _guard
 from relightviewer.gui.widgets import record as _record
 from relightviewer.render.settings import MATERIAL_OVERRIDES, SHADINGS, TONEMAPS, WALL_MODES
 
-__all__ = ["draw_ui", "input_character", "draw_menu_bar", "draw_panel", "draw_parts", "draw_lighting_mix", "draw_sun_shadows",
-           "draw_dialog", "draw_shortcuts", "draw_activity", "draw_jobs", "draw_rectify_window", "PANEL_WIDTH"]  # fmt: skip
+__all__ = ["draw_ui", "input_character", "draw_menu_bar", "draw_panel", "draw_parts", "draw_lighting_mix",
+           "draw_sun_shadows", "draw_dialog", "draw_shortcuts", "draw_activity", "draw_jobs", "draw_rectify_window",
+           "PANEL_WIDTH"]  # fmt: skip
 
 _WALL_LABELS = {"radiance": "radiance map", "reflectance": "reflectance map", "texture": "hand-made texture",
                 "compare": "compare (thirds)"}  # fmt: skip
@@ -61,8 +62,9 @@ def draw_shortcuts(state: AppState) -> None:
     imgui.set_next_window_pos(imgui.ImVec2(viewport.pos.x + viewport.size.x - 12, viewport.pos.y + 32),
                               imgui.Cond_.always, imgui.ImVec2(1.0, 0.0))  # fmt: skip
     imgui.set_next_window_bg_alpha(0.85)
-    flags = (imgui.WindowFlags_.no_decoration | imgui.WindowFlags_.always_auto_resize | imgui.WindowFlags_.no_inputs
-             | imgui.WindowFlags_.no_focus_on_appearing | imgui.WindowFlags_.no_nav | imgui.WindowFlags_.no_saved_settings)
+    w = imgui.WindowFlags_
+    flags = (w.no_decoration | w.always_auto_resize | w.no_inputs | w.no_focus_on_appearing | w.no_nav
+             | w.no_saved_settings)  # fmt: skip
     imgui.begin("Shortcuts###relightviewer-shortcuts", None, flags)
     imgui.text("Shortcuts (H to hide)")
     imgui.separator()
