@@ -30,6 +30,7 @@ class FrameTargets:
             raise ValueError(f"render size must be positive, got {width}x{height}")
         if self.size == (width, height):
             return False
+        self._check_size(width, height)
         self.release()
         ctx = self.ctx
         self.hdr_tex = ctx.texture((width, height), 4, dtype="f4")
@@ -41,6 +42,24 @@ class FrameTargets:
         self.ldr_fbo = ctx.framebuffer([self.ldr_tex])
         self.size = (width, height)
         return True
+
+    def _check_size(self, width: int, height: int) -> None:
+        """Refuse a size the driver cannot make (``GL_MAX_TEXTURE_SIZE``, ``GL_MAX_VIEWPORT_DIMS``)
+        or whose targets and read-backs exceed the memory budget (:mod:`relightviewer.imageio.budget`:
+        RGBA float32 + RGBA8 + depth on the GPU, the float32 and 8-bit frames read back)."""
+        from relightviewer.errors import InputError
+        from relightviewer.imageio.budget import format_bytes, memory_budget
+
+        info = self.ctx.info
+        limit = int(info.get("GL_MAX_TEXTURE_SIZE", 16384))
+        vw, vh = (int(v) for v in info.get("GL_MAX_VIEWPORT_DIMS", (limit, limit)))
+        if width > min(limit, vw) or height > min(limit, vh):
+            raise InputError(f"render size {width}x{height} is larger than this OpenGL driver allows "
+                             f"({min(limit, vw)}x{min(limit, vh)})")  # fmt: skip
+        need = width * height * (16 + 4 + 4 + 12 + 3)
+        if need > memory_budget():
+            raise InputError(f"render size {width}x{height} needs {format_bytes(need)}, more than the memory budget "
+                             f"of {format_bytes(memory_budget())} (set RELIGHTVIEWER_MEMORY_LIMIT to raise it)")  # fmt: skip
 
     def _check(self) -> tuple[int, int]:
         if self.hdr_fbo is None:

@@ -170,3 +170,14 @@ def test_render_ground_disc_under_a_model(tmp_path, capsys, gl_ctx):
         frames[len(extra)] = read_image(out)
     # the lower part of the frame shows the sky below the horizon without the disc, grey ground with it
     assert np.abs(frames[1][-4:] - frames[0][-4:]).mean() > 0.01
+
+
+def test_render_size_beyond_the_memory_budget_or_the_driver_is_one_line(tmp_path, capsys, monkeypatch, gl_ctx):
+    out = tmp_path / "big.png"
+    rc = main(["render", "-q", "-o", str(out), "--size", "16384x16384", "--no-occlusion"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "render size 16384x16384 needs" in err and "Traceback" not in err
+    monkeypatch.setenv("RELIGHTVIEWER_MEMORY_LIMIT", "100K")
+    rc = main(["render", "-q", "-o", str(out), "--size", "64x64", "--no-occlusion"])  # 64·64·39 B = 156 KiB
+    assert rc == 2 and "RELIGHTVIEWER_MEMORY_LIMIT" in capsys.readouterr().err
+    assert not out.exists() and list(tmp_path.iterdir()) == []
