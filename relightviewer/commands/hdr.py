@@ -76,7 +76,9 @@ def _common(p: argparse.ArgumentParser) -> None:
         "--method", default="debevec1997", choices=("debevec1997", "robertson2003"),
         help="response recovery and merge method (default debevec1997)",
     )
-    p.add_argument("--mask", metavar="FILE", help="image of the same size; non-black pixels are never sampled")
+    p.add_argument("--mask", metavar="FILE",
+                   help="image of the same size: white = sample, black = never sampled (as reflectance --mask)")
+    p.add_argument("--invert-mask", action="store_true", help="the mask marks the pixels to leave out")
     p.add_argument(
         "--exclude-color", metavar="R,G,B",
         help="codes never sampled, e.g. 0,0,255 for the blue borders of Debevec's memorial stack",
@@ -147,6 +149,7 @@ def _bracket(args) -> dict:
         "times": args.times,
         "method": args.method,
         "mask": args.mask,
+        "invert_mask": args.invert_mask,
         "exclude_color": None if args.exclude_color is None else parse_ints(args.exclude_color, 3, "exclude_color",
                                                                             "excluded colour"),
         "grey_patch": None if args.grey_patch is None else parse_ints(args.grey_patch, 4, "grey_patch", "grey patch"),

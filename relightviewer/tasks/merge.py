@@ -43,7 +43,10 @@ class BracketOptions:
         seconds, or None to read them from EXIF.
     method : {"debevec1997", "robertson2003"}
     mask : Path, optional
-        An image of the same size; its non-black pixels are never sampled.
+        An image of the same size: white (channel mean > 0.5) = use, black = never sampled — the
+        meaning ``reflectance --mask`` has.
+    invert_mask : bool
+        The mask marks the pixels to leave out instead (white = never sampled).
     exclude_color : (3,) int, optional
         Codes never sampled (e.g. ``(0, 0, 255)`` borders).
     grey_patch : (4,) int, optional
@@ -62,6 +65,7 @@ class BracketOptions:
     times: Path | tuple[float, ...] | None = None
     method: str = "debevec1997"
     mask: Path | None = None
+    invert_mask: bool = False
     exclude_color: tuple[int, int, int] | None = None
     grey_patch: tuple[int, int, int, int] | None = None
     samples: int = 4096
@@ -277,7 +281,12 @@ def read_bracket(options: BracketOptions, progress: ProgressFn | None = None):
         if m.shape[:2] != stack.shape:
             raise ShapeMismatchError(f"{options.mask}: mask is {m.shape[1]}x{m.shape[0]} but the images are "
                                      f"{stack.shape[1]}x{stack.shape[0]}")  # fmt: skip
-        mask = np.max(m, axis=2) > 0.5
+        use = m.mean(axis=2) > 0.5  # white = use, black = ignore (as reflectance --mask)
+        if options.invert_mask:
+            use = ~use
+        if not use.any():
+            raise InputError(f"{options.mask}: the mask leaves no pixel to sample (white = use; see invert)")
+        mask = ~use  # the samplers take True = excluded
     report(progress, 1.0, "read")
     return stack, mask
 
