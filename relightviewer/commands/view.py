@@ -22,7 +22,8 @@ In the window:
   F12                  screenshot (PNG; EXR of the linear HDR frame if ticked in the panel)
   Esc                  close the open dialog (Esc never quits)
   Ctrl+Q               quit (File > Quit); asks first when the scene has unsaved changes
-                       (edited materials, loaded probes); Ctrl+Q again quits
+                       (edited materials, loaded probes); Ctrl+Q again quits; the window's
+                       close button does the same
 The panel has exposure (with an "auto" button: Reinhard's key value, the frame's log-average
 luminance mapped to mid-grey 0.18, also used at start when no --exposure is given) and gamma
 sliders, the probe switch, the wall-texture switch

@@ -11,7 +11,8 @@ Input mapping: left-drag orbits, right- or middle-drag pans, the wheel zooms (al
 the pointer is not over the panel), R resets the camera, 1/2/3 the front/side/top presets, H
 toggles the shortcut overlay, F12 takes a screenshot, Esc closes the
 open dialog (and nothing else: moderngl-window's close-on-Esc is switched off), Ctrl+Q quits —
-asking first when the scene has unsaved changes (:meth:`AppState.ask_quit`).
+asking first when the scene has unsaved changes (:meth:`AppState.ask_quit`), and so does the
+window's close button.
 
 A hidden test hook, ``relightviewer view --script FILE``, plays a JSON list of steps
 (:class:`ScriptDriver`) through the same event handlers a real window calls, so the window
@@ -429,6 +430,7 @@ class ScriptDriver:
     - ``{"drag_item": {"item": "exposure", "dx": -150}}``: a left-drag from a control's centre;
     - ``{"scroll": {"at": [x, y], "steps": 2}}``; ``{"key": "R"}``; ``{"drop": [paths]}`` (files
       dropped on the window); ``{"key": "ctrl+q"}`` with modifiers;
+    - ``{"close_window": true}``: the window's close button (pyglet's on_close event);
     - ``{"call": ["set_exposure", 2.0]}``: call an :class:`AppState` method directly;
     - ``{"screenshot": {"png": path, "exr": bool}}``: like the screenshot button;
     - ``{"grab_window": path}``: PNG of the whole window (3D view and panel) after this frame;
@@ -576,10 +578,40 @@ class ScriptDriver:
             report["ui_rects"] = {k: list(v) for k, v in state.ui_rects.items()}
             report["startup"] = dict(app.startup)
             Path(step["report"]).write_text(json.dumps(report, indent=1, default=str), encoding="utf-8")
+        elif "close_window" in step:  # what pyglet does on the desktop's WM_DELETE_WINDOW (close button)
+            native = getattr(app.wnd, "_window", None)
+            if native is None or app.options.window != "pyglet":
+                raise RuntimeError("script: close_window needs a pyglet window")
+            native.dispatch_event("on_close")
         elif step.get("quit"):
             state.request_quit()
         else:
             raise RuntimeError(f"script: unknown step {step!r}")
+
+
+def _route_window_close(window, app: ViewerApp, kind: str) -> None:
+    """The window's close button (the desktop's WM_DELETE_WINDOW) acts like Ctrl+Q: it asks first
+    when the scene has unsaved changes, and the window closes after the frame, through the same
+    path (moderngl-window's own handler would release the GL objects at once and close)."""
+    native = getattr(window, "_window", None)
+    if native is None:  # headless: no close button
+        return
+    if kind == "pyglet":
+        import pyglet
+
+        def on_close():
+            app.state.ask_quit()
+            return pyglet.event.EVENT_HANDLED  # never the default close; on_render closes after a quit
+
+        native.push_handlers(on_close=on_close)
+    elif kind == "glfw":
+        import glfw
+
+        def close_callback(handle) -> None:
+            glfw.set_window_should_close(handle, False)
+            app.state.ask_quit()
+
+        glfw.set_window_close_callback(native, close_callback)
 
 
 def run_viewer(options: ViewerOptions) -> int:
@@ -623,6 +655,7 @@ def run_viewer(options: ViewerOptions) -> int:
     app = ViewerApp(options=options, ctx=window.ctx, wnd=window, timer=timer)
     app.startup["window"] = window_shown
     window.config = app
+    _route_window_close(window, app, options.window)
     window.swap_buffers()
     window.set_default_viewport()
     timer.start()

@@ -130,7 +130,9 @@ def run(tmp_path_factory):
         {"wait": 2},
         {"report": f"{f}/r5.json"},  # unsaved changes: then H and 3 (top view)
         {"wait_file": f"{f}/go6"}, settle,
-        {"report": f"{f}/r6.json"},  # then Ctrl+Q
+        {"close_window": True}, {"wait": 3},  # the window's close button: asks, like Ctrl+Q
+        {"report": f"{f}/r6.json"},
+        {"call": ["close_dialog"]}, {"wait": 2},  # then Ctrl+Q
         {"wait_file": f"{f}/go7"}, settle,
         {"report": f"{f}/r7.json"},  # the question; then Ctrl+Q again quits
         {"wait_file": f"{f}/never"},  # only the timeout ends this: exit 1 unless Ctrl+Q quit
@@ -182,6 +184,12 @@ def test_h_shows_the_shortcuts_and_3_is_the_top_view(run):
     assert "shortcuts" in r[6]["ui_rects"]
     assert r[6]["camera"]["elevation"] == pytest.approx(89.0) and r[5]["camera"]["elevation"] < 80
     assert r[6]["frame_ms"] is not None and r[6]["frame_ms"] > 0  # the frame-time readout
+
+
+def test_close_button_asks_with_unsaved_changes(run):
+    _, r, _ = run
+    assert r[6]["dialog"]["kind"] == "quit" and not r[6]["quit_requested"]
+    assert r[7]["frames"] > r[6]["frames"]  # the window stayed open and kept drawing
 
 
 def test_ctrl_q_asks_with_unsaved_changes_then_quits(run):
