@@ -131,6 +131,8 @@ class IrradianceResult:
             what = "exact" + (f", source {2 * self.source_height}x{self.source_height}" if self.source_height else
                               ", full-resolution source")
         text = f"{what}: {self.seconds * 1e3:.1f} ms"
+        if self.notes:
+            text += " (" + "; ".join(self.notes) + ")"
         if self.choice is not None:
             text = self.choice.describe() + "; " + text
         return text
@@ -274,6 +276,9 @@ def _compute_from_source(src: PixelSource, method: str, *, layout: str, size: in
         patches = scan_source(src, None, height)[1]
         out = _exact_from_patches(patches, layout, size, progress, full=source_height is None)
         result = IrradianceResult(out, "exact", source_height=source_height)
+    result.notes.append(f"read from the {src.layout} pixels, {src.pixel_count} with light"
+                        + (f", binned into {2 * patches.height}x{patches.height} patches" if result.method == "exact"
+                           else ""))
     result.seconds = time.perf_counter() - t0
     report(progress, 1.0, "done")
     return result
