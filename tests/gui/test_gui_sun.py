@@ -116,8 +116,11 @@ SCRIPT = textwrap.dedent(
     out["tod_lit_last"] = dict(r.last_lighting)
     out["probe_switch"] = backend.lighting.probe_names()
 
-    # GPU blend: the frame of a 50 % blend is the mean of the frames (shadows off: linear)
+    # GPU blend: the frame of a 50 % blend is the mean of the frames (shadows off: linear).  The
+    # model's occlusion scales the diffuse light by a ratio to the SH (exact at no and at full
+    # occlusion, not linear in the light between): the blend itself is checked without it.
     state.lighting.set_sun_shadows(False)
+    state.settings.occlusion = False
     state.lighting.select_probe("noon")
     settle()
     a = frame()
