@@ -12,8 +12,10 @@ Fit (orthographic, looking along ``−s``, ``s`` the unit vector towards the sun
 * **footprint** (the map's x/y extent): the bounds of the geometry that can cast
   (:func:`caster_bounds`: the casting parts' triangles, less those lying in the scene's lowest
   horizontal plane — a ground cannot shadow anything while the sun is up, whether it is a part
-  of its own or the floor of a model's mesh) plus their shadow on the ground plane
-  ``y = min y`` of the scene (the corners moved along ``−s`` to that plane), clipped to the
+  of its own or the floor of a model's mesh) and their shadow on the ground plane
+  ``y = min y`` of the scene (the corners moved along ``−s`` to that plane: in the light's
+  x/y these are the casters' own points, since a shadow lies along the light's rays — every
+  receiver a caster can shade lies inside the casters' light-space extent), clipped to the
   whole scene's footprint.  A 120 m ground under a 36 m building, or a box on its own 100 m
   ground in one mesh, then does not waste the map's texels on ground no shadow reaches;
   receivers outside the footprint are lit (the shader treats coordinates outside ``[0, 1]`` as

@@ -242,3 +242,46 @@ def test_filters_and_map_sizes(view, elevation, ground_casts, softness, size):
     ground-plane scene, and the 512² map lit 15 % (5°) and 41 % (60°) of the one-mesh shadow."""
     e = shadow_errors(view, elevation, ground_casts, RenderSettings(shadow_softness=softness, shadow_map_size=size))
     _check(e)
+
+
+def test_caster_bounds_leave_out_the_ground_of_a_one_mesh_model():
+    """GL-free: the footprint is fitted to what can cast — the box, not the 100 m floor of the
+    same mesh — so the map's texel is that of the box alone (50× finer here)."""
+    from relightviewer.render.shadows import caster_bounds, fit_sun_projection
+
+    scene = _scene(ground_casts=True)
+    lo, hi = caster_bounds(scene.parts, (0,), scene.bounds())
+    np.testing.assert_allclose(lo, BOX_LO)
+    np.testing.assert_allclose(hi, BOX_HI)
+    sun = _sun_direction(30.0)
+    tight = fit_sun_projection(sun, scene.bounds(), (lo, hi), 2048)
+    loose = fit_sun_projection(sun, scene.bounds(), scene.bounds(), 2048)
+    assert loose.texel_world > 30 * tight.texel_world
+    # every box corner maps into the map, with the depth range covering the whole scene
+    from relightviewer.render.shadows import box_corners
+
+    for corners in (box_corners(BOX_LO, BOX_HI), box_corners(*scene.bounds())):
+        q = np.c_[corners, np.ones(8)] @ tight.texture_matrix.T.astype(np.float64)
+        assert ((q[:, 2] > 0) & (q[:, 2] < 1)).all()
+    q = np.c_[box_corners(BOX_LO, BOX_HI), np.ones(8)] @ tight.texture_matrix.T.astype(np.float64)
+    assert ((q[:, :2] >= 0) & (q[:, :2] <= 1)).all()
+    # a flat ground alone casts nothing
+    ground = quad("g", (-5, 0, 5), (10, 0, 0), (0, 0, -10), Material("g", "diffuse"))
+    assert caster_bounds([ground], (0,), ground.bounds()) is None
+
+
+def test_normal_offset_covers_the_filter_reach():
+    """GL-free: the offset's slope term plus the polygon offset's cover the texel centres the
+    filter reads (√2 (1 + r) texels), for one tap (softness ≤ 1) and four taps alike."""
+    from relightviewer.render.shadows import shadow_bias, single_tap
+
+    assert single_tap(0.0) and single_tap(1.0) and not single_tap(1.5)
+    previous = 0.0
+    for softness in (0.0, 1.0, 2.0, 4.0, 8.0, 16.0):
+        b = shadow_bias(softness)
+        r = 0.0 if single_tap(softness) else softness / 2
+        factor, units = b.polygon_offset
+        a, const = b.normal_offset
+        assert a + factor / np.sqrt(2.0) >= np.sqrt(2.0) * (1.0 + r) and const > 0 and units > 0
+        assert a >= previous
+        previous = a
