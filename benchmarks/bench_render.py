@@ -21,7 +21,8 @@ Rows
   command submission), i.e. what the UI thread pays.
 - *full frame, sun shadows on*: the same moving camera with ``sun_shadows=True`` (the noon
   probe's sun as a directional light, 2048² shadow map kept while the sun stands still): the
-  per-frame price of shadows is the 4 PCF taps per model pixel.
+  per-frame price of shadows is the shadow-map lookup per model pixel (one hardware 2×2 tap at
+  the default softness since issue 12; four before).
 - *full frame, sun shadows on, softness 4 (four taps)*: the same with
   ``shadow_softness=4``: four hardware-compared 2×2 taps 2 texels out, the filter every shadowed
   frame used before issue 12 (then at ±0.5 texels, softness 1); since issue 12 softness ≤ 1 (the
