@@ -42,7 +42,7 @@ from functools import lru_cache
 import numpy as np
 
 from relightviewer.diffuse.exact import Patches, _finish_patches
-from relightviewer.diffuse.sh import _check_order, sh_basis
+from relightviewer.diffuse.sh import SH9_BASIS_CONSTANTS, _check_order, sh_basis
 from relightviewer.errors import InputError
 from relightviewer.probe.layouts import cube_face_basis, direction_to_latlong
 from relightviewer.validate import check_int, check_probe
@@ -137,49 +137,68 @@ def _rim_points(size: int) -> int:
     return 8 if size >= 64 else 16 if size >= 8 else 48
 
 
-def _disk_quadrant(layout: str, size: int, y0: int, y1: int):
+def _disk_columns(size: int, y0: int, y1: int) -> int:
+    """How many quadrant columns (from the centre out) of rows ``y0:y1`` (top half) touch the disk."""
+    h = 2.0 / size
+    c = -1.0 + h * (np.arange(size) + 0.5)
+    b_near = max(float(-c[y1 - 1]) - 0.5 * h, 0.0)  # the block's row nearest the centre
+    a_near = np.maximum(c[size // 2 :] - 0.5 * h, 0.0)
+    return int(np.count_nonzero(a_near * a_near + b_near * b_near < 1.0))
+
+
+def _disk_quadrant(layout: str, size: int, y0: int, y1: int, ncols: int | None = None):
     """Pixel samples of the top-right quadrant (``a, b ≥ 0``) of rows ``y0:y1 ≤ ⌈N/2⌉``.
 
     Returns ``(omega (r, M), dirs (r, M, 3), mu (r, M))`` for the ``M = ⌈N/2⌉`` columns
-    ``N//2 … N − 1``; ``omega`` is 0 outside the disk.  The other quadrants are mirror images
-    (:func:`_disk_rows`).
+    ``N//2 … N − 1`` (the first ``ncols`` of them when given); ``omega`` is 0 outside the disk.
+    The other quadrants are mirror images (:func:`_disk_rows`).
     """
     h = 2.0 / size
     c = -1.0 + h * (np.arange(size) + 0.5)
-    a = np.broadcast_to(c[None, size // 2 :], (y1 - y0, size - size // 2))
+    qc = c[size // 2 :] if ncols is None else c[size // 2 : size // 2 + ncols]
+    a = np.broadcast_to(qc[None, :], (y1 - y0, qc.size))
     b = np.broadcast_to(-c[y0:y1, None], a.shape)
-    r = np.hypot(a, b)
+    r = np.sqrt(a * a + b * b)
     zone = _rim_zone(layout, h)
-    # Farthest / nearest pixel corner from the centre.
-    far = np.hypot(np.abs(a) + 0.5 * h, np.abs(b) + 0.5 * h)
     # Every pixel first as fully covered: its solid angle to fourth order, h² (j + h²/24 Δj)
     # (the mirror ball's Jacobian is the constant 4), the centre direction, and the
-    # second-order moment ratio of its angular rectangle e_r × e_t.
+    # second-order moment ratio of its angular rectangle e_r × e_t.  (a, b ≥ 0 here.)
     rc = np.minimum(r, 1.0)
     dirs = np.empty(a.shape + (3,))
     if layout == "angular":
-        sn, cs = np.sin(np.pi * rc), np.cos(np.pi * rc)
-        small = rc < 1e-3
-        rs = np.where(small, 1.0, rc)
-        f = np.where(small, np.pi - np.pi**3 * rc * rc / 6.0, sn / rs)  # sin(π r) / r
-        # f'/r = (π r cos − sin) / r³, → −π³/3 at the centre.
-        fr = np.where(small, -(np.pi**3) / 3.0 + np.pi**5 * rc * rc / 30.0, (np.pi * rs * cs - sn) / rs**3)
-        omega = (h * h * np.pi) * (f + (h * h / 24.0) * (-(np.pi**2) * f - fr))
-        omega[r > 1.0] = 0.0
+        arg = np.pi * rc
+        sn, cs = np.sin(arg), np.cos(arg)
+        rs = np.maximum(rc, 1e-3)
+        f = sn / rs  # sin(π r) / r
+        fr = (np.pi * cs - f) / (rs * rs)  # f'/r = (π r cos − sin) / r³
+        if math.hypot(float(a[0, 0]), float(b[-1, 0])) < 1e-3:  # the centre's few pixels: series
+            small = rc < 1e-3
+            f[small] = np.pi - np.pi**3 * rc[small] ** 2 / 6.0
+            fr[small] = -(np.pi**3) / 3.0 + np.pi**5 * rc[small] ** 2 / 30.0
+        hh = h * h
+        omega = f * (hh * np.pi * (1.0 - np.pi**2 * hh / 24.0)) - fr * (hh * np.pi * hh / 24.0)
         dirs[..., 0], dirs[..., 1], dirs[..., 2] = a * f, b * f, -cs
-        mu = 1.0 - ((np.pi * h) ** 2 + (f * h) ** 2) / 24.0
+        mu = (1.0 - (np.pi * h) ** 2 / 24.0) - (hh / 24.0) * f * f
     else:
-        omega = np.where(r <= 1.0, 4.0 * h * h, 0.0)
-        nz = np.sqrt(np.maximum(1.0 - rc * rc, 0.0))
+        omega = np.full(a.shape, 4.0 * h * h)
+        nz = np.sqrt(1.0 - rc * rc)
         scale = 1.0 / np.maximum(r, 1.0)
         dirs[..., 0], dirs[..., 1], dirs[..., 2] = 2.0 * nz * a * scale, 2.0 * nz * b * scale, 2.0 * nz * nz - 1.0
-        nzc = np.sqrt(np.maximum(1.0 - np.minimum(r, zone) ** 2, 1e-300))
-        mu = 1.0 - (4.0 * h * h / (nzc * nzc) + (2.0 * nzc * h) ** 2) / 24.0
-    # Pixels near or on the rim: quadrature over the covered part, first moment from it.
-    rim = far > zone
-    near = np.hypot(np.maximum(np.abs(a) - 0.5 * h, 0.0), np.maximum(np.abs(b) - 0.5 * h, 0.0))
-    omega[rim & (near >= 1.0)] = 0.0
-    rim &= near < 1.0
+        nzc2 = np.maximum(1.0 - np.minimum(r, zone) ** 2, 1e-300)
+        mu = 1.0 - (4.0 * h * h / nzc2 + 4.0 * nzc2 * h * h) / 24.0
+    # Pixels near, on or past the rim (their farthest corner beyond the zone; a superset is
+    # picked from the centre radius, then the corners decide): quadrature over the covered part,
+    # first moment from it; wholly outside: nothing.
+    cand = np.nonzero(r > zone - 0.7072 * h)
+    rim = np.zeros(a.shape, dtype=bool)
+    if cand[0].size:
+        ac, bc = a[cand], b[cand]
+        far = np.hypot(ac + 0.5 * h, bc + 0.5 * h)
+        near = np.hypot(np.maximum(ac - 0.5 * h, 0.0), np.maximum(bc - 0.5 * h, 0.0))
+        outside = near >= 1.0
+        omega[cand[0][outside], cand[1][outside]] = 0.0
+        sel = (far > zone) & ~outside
+        rim[cand[0][sel], cand[1][sel]] = True
     if np.any(rim):
         ar, br = a[rim], b[rim]
         n_gl = _rim_points(size)
@@ -295,7 +314,8 @@ class PixelSource:
     def quad_blocks(self, rows: int = 64) -> Iterator[tuple]:
         """The pixels four at a time, by the layout's mirror symmetry.
 
-        Yields ``(directions (n, 3), omega (n,), mu (n,), radiance (4, n, 3) float64, axes)``:
+        Yields ``(directions (n, 3), omega (n,), mu (n,), radiance (4, n, 3) float64, axes)``
+        (``omega`` may be 0 for a few pixels past a disk's rim: they weigh nothing):
         ``directions`` are those of one quadrant (a disk's ``a, b ≥ 0``; a cube face's
         ``s, t ≥ 0``) and ``radiance[m]`` the pixels at the mirror image ``m`` (bit 0: world
         axis ``axes[0]`` negated, bit 1: ``axes[1]`` negated).  Pixels on the mirror line of an
@@ -330,17 +350,20 @@ class PixelSource:
         for q0 in range(0, half, rows):
             q1 = min(half, q0 + rows)
             qrows = np.arange(q0, q1)
-            om, d, mu = _disk_quadrant(self.layout, n, q0, q1)
-            om = om * col_w[None, :] * np.where(qrows == n - 1 - qrows, 0.5, 1.0)[:, None]
-            keep = om.ravel() > 0
-            rad = _mirrored(self.image, qrows, n - 1 - qrows, cols, mcols)[:, keep]
-            yield d.reshape(-1, 3)[keep], om.ravel()[keep], mu.ravel()[keep], rad, (0, 1)
+            m = _disk_columns(n, q0, q1)  # the columns past the rim are skipped, not masked
+            if m == 0:
+                continue
+            om, d, mu = _disk_quadrant(self.layout, n, q0, q1, m)
+            om *= col_w[None, :m] * np.where(qrows == n - 1 - qrows, 0.5, 1.0)[:, None]
+            rad = _mirrored(self.image, qrows, n - 1 - qrows, cols[:m], mcols[:m])
+            yield d.reshape(-1, 3), om.ravel(), mu.ravel(), rad, (0, 1)
 
     def blocks(self, rows: int = 64) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
         """``(radiance (n, 3) float64, directions (n, 3), omega (n,), mu (n,))`` per block.
 
         Every pixel with ``Ω > 0`` once (pixels on an odd image's mirror lines as two or four
-        samples of that pixel sharing its solid angle); the plain form of :meth:`quad_blocks`.
+        samples of that pixel sharing its solid angle; some with ``Ω = 0`` past a disk's rim);
+        the plain form of :meth:`quad_blocks`.
         """
         for d, om, mu, rad, axes in self.quad_blocks(rows):
             for m in range(4):
@@ -384,6 +407,28 @@ def pixel_source(image, layout: str, *, finite: str = "raise", checked: bool = F
     if layout in _DISKS:
         return PixelSource(arr, layout, int(arr.shape[0]))
     return PixelSource(arr, "cube", int(arr.shape[1]))
+
+
+def _basis(d: np.ndarray, order: int) -> np.ndarray:
+    """:func:`~relightviewer.diffuse.sh.sh_basis` at unit ``d (n, 3)``; bands ≤ 2 as the nine
+    polynomials directly (the same values, a few times faster)."""
+    if order > 2:
+        return sh_basis(d, order)
+    x, y, z = d[:, 0], d[:, 1], d[:, 2]
+    out = np.empty((d.shape[0], (order + 1) ** 2))
+    k = SH9_BASIS_CONSTANTS
+    out[:, 0] = k[0]
+    if order >= 1:
+        out[:, 1] = k[1] * y
+        out[:, 2] = k[2] * z
+        out[:, 3] = k[3] * x
+    if order >= 2:
+        out[:, 4] = k[4] * x * y
+        out[:, 5] = k[5] * y * z
+        out[:, 6] = k[6] * (3.0 * z * z - 1.0)
+        out[:, 7] = k[7] * x * z
+        out[:, 8] = k[8] * (x * x - y * y)
+    return out
 
 
 def source_sh_project(source: PixelSource, order: int = 2, *, rows: int | None = None) -> np.ndarray:
@@ -436,17 +481,19 @@ def scan_source(source: PixelSource, order: int | None, height: int | None, *,
             flipped[0, ax] *= -1.0
             parity[ax] = np.sign(sh_basis(flipped, order)[0] * y0)
     for d, om, mu, rad, axes in source.quad_blocks(rows):
-        p = rad * om[None, :, None]  # (4, n, 3)
         if order is not None:
-            basis = sh_basis(d, order)  # (n, K)
+            basis = _basis(d, order)
+            basis *= om[:, None]  # (n, K): Y_k(d) Ω
             pa, pb = parity[axes[0]], parity[axes[1]]
-            for sa in (1.0, -1.0):
-                for sb in (1.0, -1.0):
-                    ks = np.flatnonzero((pa == sa) & (pb == sb))
-                    if ks.size:
-                        comb = p[0] + sa * p[1] + sb * p[2] + sa * sb * p[3]
-                        coeffs[ks] += basis[:, ks].T @ comb
+            # r0 + sa r1 + sb r2 + sa sb r3 for the four parity classes, as a butterfly
+            u, v = rad[0] + rad[1], rad[0] - rad[1]
+            w, z = rad[2] + rad[3], rad[2] - rad[3]
+            for sa, sb, comb in ((1.0, 1.0, u + w), (1.0, -1.0, u - w), (-1.0, 1.0, v + z), (-1.0, -1.0, v - z)):
+                ks = np.flatnonzero((pa == sa) & (pb == sb))
+                if ks.size:
+                    coeffs[ks] += basis[:, ks].T @ comb
         if height is not None:
+            p = rad * om[None, :, None]  # (4, n, 3)
             x, y = direction_to_latlong(d, height, width)
             for m in range(4):
                 dm, xm, ym = d, x, y
