@@ -27,6 +27,8 @@ Rows
   ``shadow_softness=4``: four hardware-compared 2×2 taps 2 texels out, the filter every shadowed
   frame used before issue 12 (then at ±0.5 texels, softness 1); since issue 12 softness ≤ 1 (the
   default) is one such tap.
+- *full frame, sun shadows on, 1024² map*: the default filter on a map of a quarter the texels
+  (``shadow_map_size=1024``): what the lookups' memory traffic costs.
 - ``--shadows-only``: just the full-frame rows with shadows off/on (and their baselines) — the
   figures of benchmarks/render.md's shadow section — with the process's CPU time per frame
   beside the wall time (every thread, llvmpipe's included: on a shared, loaded machine the
@@ -272,10 +274,19 @@ def bench_size(ctx, view: SceneView, cam, width, height, repeat, day=None, basel
         view.render(cam, soft_s, width, height)
         ctx.finish()
 
+    small_s = shadow_s.copy(shadow_map_size=1024)
+
+    def full_small_map():
+        state["i"] += 1
+        cam.orbit(2.0 if state["i"] % 2 else -2.0, 0.0)
+        view.render(cam, small_s, width, height)
+        ctx.finish()
+
     ops = {
         "full frame (scene redrawn)": full,
         "full frame, sun shadows on": full_shadows,
         "full frame, sun shadows on, softness 4 (four taps)": full_soft_shadows,
+        "full frame, sun shadows on, 1024² map": full_small_map,
     }
     for k, baseline in enumerate(baselines):
         ops[f"baseline {baseline.rev}: full frame"] = (k, "full")
@@ -309,8 +320,9 @@ def bench_size(ctx, view: SceneView, cam, width, height, repeat, day=None, basel
             if name in needs_same_frame:
                 same_frame()
             if name.startswith("full frame, sun shadows on"):
-                view.render(cam, soft_s if "softness" in name else shadow_s, width, height)  # untimed: the
-                ctx.finish()                                                                # noon shadow map
+                st = soft_s if "softness" in name else small_s if "1024" in name else shadow_s
+                view.render(cam, st, width, height)  # untimed: the noon shadow map
+                ctx.finish()
             if isinstance(fn, tuple):  # a baseline's child process times its own frame
                 times[name].append(baselines[fn[0]].frame(fn[1], width, height))
                 process_cpu[name].append(baselines[fn[0]].process_cpu[fn[1]][-1])
