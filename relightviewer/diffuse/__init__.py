@@ -50,6 +50,7 @@ from relightviewer.diffuse.sh import (
     GLSL_SH9_IRRADIANCE,
     _sh_project,
     read_sh_json,
+    sh_basis,
     sh_evaluate,
     sh_irradiance_coeffs,
     sh_irradiance_map,
@@ -251,12 +252,22 @@ def _compute_from_source(src: PixelSource, method: str, *, layout: str, size: in
     t0 = time.perf_counter()
     if method == "auto":
         report(progress, 0.0, "measuring candidates")
-        lc, ref = scan_source(src, 4, 64)
+        # Bands 0-2 from the pixels (the fast nine-polynomial basis) and the 64-row reference in
+        # one pass; band 4 (the order-4 candidate: Â_4 = π/24 weighs it little) from the
+        # reference's 8192 patches, each its power at its centroid — recomputed from the
+        # pixels only if order 4 wins.
+        lc2, ref = scan_source(src, 2, 64)
+        lc = np.zeros((25, 3))
+        lc[:9] = lc2
+        lc[9:] = (sh_basis(ref.directions, 4)[:, 9:].T @ ref.power)
         h_eq = src.equivalent_height
         dirs = output_directions(layout, size)
         choice = _choose(ref, lc, (h_eq, 2 * h_eq), tolerance, n_out=int(np.prod(dirs.shape[:-1])))
         if choice.method == "sh":
             coeffs = choice.sh_coeffs[: (choice.order + 1) ** 2]
+            if choice.order > 2:
+                coeffs = scan_source(src, choice.order, None)[0]
+                choice.sh_coeffs = coeffs
             out = sh_irradiance_map(sh_irradiance_coeffs(coeffs), layout, size)
             result = IrradianceResult(out, "sh", order=choice.order, window="none", radiance_coeffs=coeffs,
                                       choice=choice)

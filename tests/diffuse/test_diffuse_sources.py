@@ -198,3 +198,13 @@ def test_run_diffuse_does_not_convert_the_probe(tmp_path, monkeypatch):
         assert res.layout == "angular"
         np.testing.assert_allclose(res.map, np.pi, rtol=3e-3)
         assert res.sh["source"]["layout"] == "angular"
+
+
+def test_auto_picks_sh_on_a_smooth_source_with_the_pixels_coefficients():
+    img = _disk_image("angular", 128, _smooth)
+    res = compute_irradiance(img, "auto", source_layout="angular", size=8)
+    assert res.method == "sh" and res.order in (1, 2)
+    k = (res.order + 1) ** 2
+    np.testing.assert_allclose(res.radiance_coeffs, probe_sh_project(img, "angular", res.order)[:k], rtol=1e-12)
+    exact = compute_irradiance(img, "exact", source_layout="angular", size=8).map
+    assert (np.abs(res.map - exact) / exact.mean()).max() < 0.01
