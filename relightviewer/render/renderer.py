@@ -22,8 +22,9 @@ Sun light (``FrameLighting.sun``): the diffuse part is lit by the SH of the sun-
 plus ``max(0, n·s) · E_sun · visibility``; mirror and glass reflect the remainder plus the
 (shadowed) disc, glossy materials get a GGX highlight; the background shows the remainder with
 the disc drawn back at its radiance ``E_sun / Ω_sun``.  With ``FrameLighting.shadows`` the
-visibility is a 2048² shadow map (:mod:`relightviewer.render.shadows`: orthographic fit, 4-tap
-hardware PCF, slope-scaled polygon offset + normal offset), re-rendered only when the sun's
+visibility is a 2048² shadow map (:mod:`relightviewer.render.shadows`: orthographic fit to the
+casters, one hardware-compared 2×2 tap — four for ``shadow_softness`` > 1 —, slope-scaled polygon
+offset + a normal offset scaled by the texel and the filter's reach), re-rendered only when the sun's
 world direction, the scene, the casters or the map size changed.
 
 Frame time on llvmpipe (issue 7: ≤ 33 ms at 1080p): flat-shaded parts evaluate SH and shadow
@@ -61,22 +62,20 @@ from relightviewer.render.environments import EnvironmentCache
 from relightviewer.render.meshes import GpuPart, upload_part, with_occlusion, world_radiance_sh
 from relightviewer.render.programs import ProgramCache, ShaderCompileError
 from relightviewer.render.settings import RenderSettings
-from relightviewer.render.shadows import SunProjection, fit_sun_projection, shadow_casters
+from relightviewer.render.shadows import POLYGON_OFFSET as SHADOW_POLYGON_OFFSET
+from relightviewer.render.shadows import SunProjection, caster_bounds, fit_sun_projection, shadow_bias, shadow_casters
+from relightviewer.render.shadows import single_tap as one_tap
 from relightviewer.render.targets import FrameTargets
 from relightviewer.render.textures import TextureCache
 from relightviewer.scene.model import MATERIAL_TYPES, Material, Scene, default_material
 
-__all__ = ["SceneRenderer", "ShaderCompileError", "SHADOW_POLYGON_OFFSET", "SHADOW_NORMAL_OFFSET_TEXELS"]
+__all__ = ["SceneRenderer", "ShaderCompileError", "SHADOW_POLYGON_OFFSET"]
 
 _UNIT_ENV, _UNIT_TEX0, _UNIT_TEX1, _UNIT_TEX2, _UNIT_HDR = 0, 1, 2, 3, 4
 _UNIT_GLOSSY = 5  # and 6
 _UNIT_ENV_B, _UNIT_SHADOW = 7, 8
 _UNIT_IRRADIANCE, _UNIT_IRRADIANCE_B = 9, 10
 
-#: Slope-scaled depth offset of the shadow depth pass (``glPolygonOffset(factor, units)``).
-SHADOW_POLYGON_OFFSET = (2.0, 4.0)
-#: Normal offset of the shadow lookup, in shadow-map texels (world size of a texel × this).
-SHADOW_NORMAL_OFFSET_TEXELS = 1.5
 
 
 class SceneRenderer:
@@ -373,7 +372,8 @@ class SceneRenderer:
             self._shadow_tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
             self._shadow_tex.repeat_x = self._shadow_tex.repeat_y = False
             self._shadow_fbo = ctx.framebuffer(depth_attachment=self._shadow_tex)
-        self._shadow_proj = fit_sun_projection(sun_world, self.scene.bounds(), self.scene.bounds(focus_only=True), size)
+        focus = caster_bounds([gp.part for gp in self._parts], casters, self.scene.bounds())
+        self._shadow_proj = fit_sun_projection(sun_world, self.scene.bounds(), focus, size)
         prog = self.programs.program("shadow_depth.glsl")
         self.programs.uniforms(prog).write("u_light_view_proj", OrbitCamera.gl_bytes(self._shadow_proj.light_view_proj))
         self._shadow_fbo.use()
@@ -414,7 +414,7 @@ class SceneRenderer:
                 material = default_material(settings.material_override)
             compare = settings.wall_mode == "compare" and part.texture_set is not None
             prog = self.model_program(material.type, settings.tonemap, compare, env_blend=blend, sun=sun,
-                                      shadows=shadows, single_tap=settings.shadow_softness == 0, flat=gp.flat,
+                                      shadows=shadows, single_tap=one_tap(settings.shadow_softness), flat=gp.flat,
                                       diffuse_cube=diffuse_cube, occlusion=occluded and gp.occlusion)  # fmt: skip
             u = self.programs.uniforms(prog)
             if occluded and gp.occlusion:
@@ -446,7 +446,8 @@ class SceneRenderer:
                 u.write("u_shadow_matrix", shadow_matrix)
                 u.set("u_shadow_texel", 1.0 / size)
                 u.set("u_shadow_radius", 0.5 * float(settings.shadow_softness))
-                u.set("u_shadow_normal_offset", SHADOW_NORMAL_OFFSET_TEXELS * self._shadow_proj.texel_world)
+                u.set("u_shadow_normal_offset", tuple(c * self._shadow_proj.texel_world
+                                                      for c in shadow_bias(settings.shadow_softness).normal_offset))
             if material.type == "glossy":
                 lo, hi, mix, lod = env_a.glossy_levels(material.roughness)
                 if blend:  # both probes' box-filtered mip chains
