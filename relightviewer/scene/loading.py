@@ -327,7 +327,9 @@ def _read_trimesh(path: Path):
         raise InputError(f"{path}: cannot read ({exc.strerror})") from exc
     try:
         resolver = _obj_resolver(path) if path.suffix.lower() == ".obj" else None
-        return trimesh.load(path, process=False, maintain_order=True, resolver=resolver)
+        # not maintain_order: it keeps one vertex per OBJ position, so a corner whose v/vt/vn differ
+        # from another corner at that position would get the other's normal and UV
+        return trimesh.load(path, process=False, resolver=resolver)
     except ImportError as exc:  # trimesh imports optional packages lazily (encoding detection, XML, ...)
         raise FormatError(
             f"{path}: cannot read the model: trimesh needs the optional package {exc.name or exc} for this file"
