@@ -62,6 +62,8 @@ MAX_EDGE_FRACTION = 1.0 / 30.0
 #: SH band factors Â_l of the clamped cosine (irradiance = Â_l · radiance coefficient).
 BAND_FACTORS = np.array([math.pi] + [2.0 * math.pi / 3.0] * 3 + [math.pi / 4.0] * 5)
 _RAY_CHUNK = 1 << 18
+#: Rays cast first per vertex and side: when all of them hit, the side is taken as enclosed.
+PROBE_RAYS = 8
 
 
 @dataclass(frozen=True, eq=False)
@@ -160,6 +162,18 @@ def _frames(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return t, np.cross(normals, t)
 
 
+def _directions(pattern: np.ndarray, t: np.ndarray, b: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """(c, K, 3) world directions of a hemisphere pattern about each frame (t, b, n)."""
+    return pattern[None, :, 0:1] * t[:, None] + pattern[None, :, 1:2] * b[:, None] + pattern[None, :, 2:3] * n[:, None]
+
+
+def _cast(caster, origins: np.ndarray, t, b, n, pattern: np.ndarray) -> np.ndarray:
+    """(c, K) bool: whether the pattern's ray from each origin hits anything."""
+    dirs = _directions(pattern, t, b, n)
+    o = np.broadcast_to(origins[:, None], dirs.shape)
+    return caster.intersects_any(o.reshape(-1, 3), dirs.reshape(-1, 3)).reshape(dirs.shape[:2])
+
+
 def _intersector(positions: np.ndarray, indices: np.ndarray):
     import trimesh
 
@@ -174,7 +188,7 @@ def _intersector(positions: np.ndarray, indices: np.ndarray):
 
 
 def blocked_transfer(points, normals, occluder_positions, occluder_indices, *, samples: int = OCCLUSION_SAMPLES,
-                     offset: float, progress: ProgressFn | None = None) -> tuple[np.ndarray, bool]:  # fmt: skip
+                     offset: float, progress: ProgressFn | None = None) -> tuple[np.ndarray, bool, int]:  # fmt: skip
     """``D_k`` (module docstring) at ``points`` for both sides of ``normals``.
 
     Parameters
@@ -188,7 +202,7 @@ def blocked_transfer(points, normals, occluder_positions, occluder_indices, *, s
 
     Returns
     -------
-    (N, 2, 9) float32, and whether Embree cast the rays.
+    (N, 2, 9) float32, whether Embree cast the rays, and how many rays were cast.
     """
     from relightviewer.diffuse.sh import sh_basis
 
@@ -196,28 +210,36 @@ def blocked_transfer(points, normals, occluder_positions, occluder_indices, *, s
     normals = np.asarray(normals, np.float64)
     n = len(points)
     pattern = _hemisphere_pattern(int(samples))
-    ray_y = None
+    probe_pattern = _hemisphere_pattern(PROBE_RAYS)
     out = np.zeros((n, 2, 9), np.float64)
     if n == 0:
-        return out.astype(np.float32), False
+        return out.astype(np.float32), False, 0
     caster, embree = _intersector(np.asarray(occluder_positions, np.float64), np.asarray(occluder_indices, np.int64))
     per_chunk = max(1, _RAY_CHUNK // len(pattern))
     total = 2 * n
-    done = 0
+    done = rays = 0
     for side_index, side in enumerate((1.0, -1.0)):
         for start in range(0, n, per_chunk):
             sl = slice(start, min(n, start + per_chunk))
             nrm = side * normals[sl]
             t, b = _frames(nrm)
-            dirs = (pattern[None, :, 0:1] * t[:, None] + pattern[None, :, 1:2] * b[:, None]
-                    + pattern[None, :, 2:3] * nrm[:, None])  # (c, K, 3)  # fmt: skip
-            origins = np.broadcast_to((points[sl] + offset * nrm)[:, None], dirs.shape)
-            hit = caster.intersects_any(origins.reshape(-1, 3), dirs.reshape(-1, 3)).reshape(dirs.shape[:2])
-            ray_y = sh_basis(dirs)  # (c, K, 9)
-            out[sl, side_index] = (math.pi / len(pattern)) * np.einsum("ck,ckj->cj", hit.astype(np.float64), ray_y)
+            origin = points[sl] + offset * nrm
+            # a few well-spread rays first: a side that sees only the model (a closed building's
+            # inside) is wholly blocked — its D is the clamped cosine's own SH, no more rays
+            probe = _cast(caster, origin, t, b, nrm, probe_pattern)
+            closed = probe.all(axis=1)
+            rays += probe.size
+            out[sl, side_index][closed] = BAND_FACTORS * sh_basis(nrm[closed])
+            open_ = ~closed
+            if open_.any():
+                dirs = _directions(pattern, t[open_], b[open_], nrm[open_])
+                hit = _cast(caster, origin[open_], t[open_], b[open_], nrm[open_], pattern)
+                rays += hit.size
+                d = (math.pi / len(pattern)) * np.einsum("ck,ckj->cj", hit.astype(np.float64), sh_basis(dirs))
+                out[np.arange(sl.start, sl.stop)[open_], side_index] = d
             done += sl.stop - sl.start
             report(progress, done / total, "casting occlusion rays")
-    return out.astype(np.float32), embree
+    return out.astype(np.float32), embree, rays
 
 
 def compute_occlusion(parts, *, samples: int = OCCLUSION_SAMPLES, max_edge: float | None = None,
@@ -249,14 +271,13 @@ def compute_occlusion(parts, *, samples: int = OCCLUSION_SAMPLES, max_edge: floa
     normals = np.where(length > 0, normals / np.maximum(length, 1e-30), [[0.0, 1.0, 0.0]])
     from relightviewer.progress import sub_range
 
-    blocked, embree = blocked_transfer(points, normals, occ_pos, occ_idx, samples=samples, offset=1e-4 * diag,
+    blocked, embree, rays = blocked_transfer(points, normals, occ_pos, occ_idx, samples=samples, offset=1e-4 * diag,
                                        progress=sub_range(progress, 0.05, 1.0))  # fmt: skip
     out = {}
     at = 0
     for p, (pos, nrm, uv, idx) in zip(parts, meshes):
         out[p.name] = PartTransfer(pos, nrm, uv, idx, blocked[at:at + len(pos)])
         at += len(pos)
-    rays = 2 * len(points) * int(samples)
     return SceneOcclusion(mesh_digest(parts), out, rays, time.perf_counter() - start, embree)
 
 

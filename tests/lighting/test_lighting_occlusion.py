@@ -49,11 +49,11 @@ def test_nothing_in_the_way_blocks_nothing_and_a_roof_blocks_the_whole_lobe():
     roof = np.array([[-50, 1, -50], [50, 1, -50], [50, 1, 50], [-50, 1, 50]], float)
     tri = np.array([[0, 2, 1], [0, 3, 2]])
     pts, up = np.zeros((1, 3)), np.array([[0.0, 1.0, 0.0]])
-    d, _ = blocked_transfer(pts, up, roof, tri, offset=1e-3)
+    d, _, _ = blocked_transfer(pts, up, roof, tri, offset=1e-3)
     full = BAND_FACTORS * sh_basis(up[0])  # the clamped cosine's own SH: ∫ max(0, n·ω) Y_k dω
     np.testing.assert_allclose(d[0, 0], full, atol=0.03)  # front: everything above is roof
     assert np.all(d[0, 1] == 0.0)  # back: nothing below the point
-    d, _ = blocked_transfer(pts, up, roof - [0, 2, 0], tri, offset=1e-3)  # the plane below
+    d, _, _ = blocked_transfer(pts, up, roof - [0, 2, 0], tri, offset=1e-3)  # the plane below
     assert np.all(d[0, 0] == 0.0)
     np.testing.assert_allclose(d[0, 1], BAND_FACTORS * sh_basis(-up[0]), atol=0.03)
 
@@ -90,7 +90,7 @@ def test_blocked_transfer_matches_an_independent_monte_carlo():
     tris = np.concatenate([p.indices.astype(np.int64) + o for p, o in zip(parts, offs)])
     point = np.array([[1.0, 0.0, 1.0]])
     up = np.array([[0.0, 1.0, 0.0]])
-    d, _ = blocked_transfer(point, up, verts, tris, samples=256, offset=1e-4)
+    d, _, _ = blocked_transfer(point, up, verts, tris, samples=256, offset=1e-4)
     # Monte Carlo: uniform directions on the hemisphere, trimesh's own intersector, other rays
     import trimesh
 
@@ -102,7 +102,9 @@ def test_blocked_transfer_matches_an_independent_monte_carlo():
     hit = mesh.ray.intersects_any(np.repeat(point + [0, 1e-4, 0], len(w), 0), w)
     mc = (2 * math.pi / len(w)) * ((hit * w[:, 1])[:, None] * sh_basis(w)).sum(axis=0)
     np.testing.assert_allclose(d[0, 0], mc, atol=0.03)
-    assert occ.rays == 2 * 256 * sum(len(p.positions) for p in occ.parts.values())
+    vertices = sum(len(p.positions) for p in occ.parts.values())
+    # 8 probe rays per vertex and side, 256 more where not all of them hit
+    assert 2 * 8 * vertices < occ.rays <= 2 * (8 + 256) * vertices
 
 
 def test_sh_rotation_rotates_the_function():
