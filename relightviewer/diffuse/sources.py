@@ -456,6 +456,21 @@ def source_latlong_patches(source: PixelSource, height: int, *, rows: int | None
     return scan_source(source, None, height, rows=rows)[1]
 
 
+#: Samples binned per bincount pass (memory ~ 100 bytes each; one pass costs O(bins) besides).
+_FLUSH = 1 << 19
+
+
+def _flush(acc: np.ndarray, pending: list, n_bins: int) -> int:
+    """Add the pending ``(bin index, (12, n) weights)`` blocks to ``acc (12, n_bins)``; empties the list."""
+    if pending:
+        idx = np.concatenate([i for i, _ in pending])
+        w = np.concatenate([w for _, w in pending], axis=1)
+        for k in range(12):
+            acc[k] += np.bincount(idx, weights=w[k], minlength=n_bins)
+        pending.clear()
+    return 0
+
+
 def scan_source(source: PixelSource, order: int | None, height: int | None, *,
                 rows: int | None = None) -> tuple[np.ndarray | None, Patches | None]:
     """One pass over the pixels: the SH projection up to ``order`` and/or the binned patches of
@@ -467,7 +482,8 @@ def scan_source(source: PixelSource, order: int | None, height: int | None, *,
         height = check_int(height, "patch grid height", low=1)
         width = 2 * height
         n_bins = height * width
-        acc = np.zeros(12 * n_bins)
+        acc = np.zeros((12, n_bins))
+        pending, n_pending = [], 0
     if rows is None:
         rows = max(8, (1 << 16) // max(1, source.size))  # ~64k geometry samples (256k pixels) a block
     if order is not None:
@@ -511,15 +527,20 @@ def scan_source(source: PixelSource, order: int | None, height: int | None, *,
                             xm = np.mod(1.5 * width - xm, width)
                 ix = np.clip(np.floor(xm).astype(np.int64), 0, width - 1)
                 iy = np.clip(np.floor(ym).astype(np.int64), 0, height - 1)
-                # One bincount for the 12 sums (power per channel, moment per channel and axis).
-                w = np.empty((dm.shape[0], 12))
-                w[:, :3] = p[m]
-                w[:, 3:].reshape(-1, 3, 3)[:] = (p[m] * mu[:, None])[:, :, None] * dm[:, None, :]
-                idx = (iy * width + ix)[:, None] * 12 + np.arange(12)[None, :]
-                acc += np.bincount(idx.ravel(), weights=w.ravel(), minlength=12 * n_bins)
+                # The 12 sums: power per channel, then moment per channel and axis.
+                w = np.empty((12, dm.shape[0]))
+                w[:3] = p[m].T
+                pm = p[m] * mu[:, None]
+                for ch in range(3):
+                    w[3 + 3 * ch : 6 + 3 * ch] = pm[:, ch][None, :] * dm.T
+                pending.append((iy * width + ix, w))
+                n_pending += dm.shape[0]
+            if n_pending >= _FLUSH:
+                n_pending = _flush(acc, pending, n_bins)
     patches = None
     if height is not None:
-        acc = acc.reshape(height, width, 12)
+        _flush(acc, pending, n_bins)
+        acc = acc.T.reshape(height, width, 12)
         patches = _finish_patches(acc[..., 3:].reshape(height, width, 3, 3), acc[..., :3],
                                   _row_band_solid_angles(height))
     return (coeffs if order is not None else None), patches
