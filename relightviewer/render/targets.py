@@ -58,8 +58,9 @@ class FrameTargets:
                              f"({min(limit, vw)}x{min(limit, vh)})")  # fmt: skip
         need = width * height * (16 + 4 + 4 + 12 + 3)
         if need > memory_budget():
-            raise InputError(f"render size {width}x{height} needs {format_bytes(need)}, more than the memory budget "
-                             f"of {format_bytes(memory_budget())} (set RELIGHTVIEWER_MEMORY_LIMIT to raise it)")  # fmt: skip
+            raise InputError(f"render size {width}x{height} needs {format_bytes(need)}, more than the memory "
+                             f"budget of {format_bytes(memory_budget())} (set RELIGHTVIEWER_MEMORY_LIMIT to raise "
+                             "it)")  # fmt: skip
 
     def _check(self) -> tuple[int, int]:
         if self.hdr_fbo is None:

@@ -90,7 +90,7 @@ def test_user_errors_are_one_line_with_status_2(tmp_path, pair, capsys):
     assert "nope.exr" in capsys.readouterr().err
     assert main(["probe", "blend", str(pa), str(pb), "-w", "0.5", "-o", str(tmp_path / "x.exr"),
                  "--diffuse-out", str(tmp_path / "x.exr")]) == 2
-    assert "different files" in capsys.readouterr().err
+    assert "give each output its own file" in capsys.readouterr().err
     with pytest.raises(SystemExit) as exc:
         main(["probe", "blend", str(pa), str(pb), "-w", "1.5", "-o", str(tmp_path / "x.exr")])
     assert exc.value.code == 2 and "outside [0, 1]" in capsys.readouterr().err
