@@ -84,8 +84,10 @@ MAX_GLOSSY_LEVELS = 16
 
 #: Face size of the exactly computed irradiance cube maps (E is smooth once the sun is split off;
 #: the GPU interpolates it per pixel) and the lat-long source height they are summed from
-#: (:func:`relightviewer.diffuse.exact_irradiance_map`: ~45 ms for a 1k probe, 3e-5 median error).
-IRRADIANCE_CUBE_SIZE = 16
+#: (:func:`relightviewer.diffuse.exact_irradiance_map`, ~0.2 s for a 1k probe).  A sphere under
+#: studio_small_03's softboxes against the exact sum, p90: 7.0 % at 16², 3.0 % at 24², 1.6 % at 32²
+#: (tests/render/test_render_reference_numpy.py; the dim band past a softbox's terminator).
+IRRADIANCE_CUBE_SIZE = 32
 IRRADIANCE_SOURCE_HEIGHT = 64
 #: The SH model lights a probe when its p90 relative error against the exact irradiance cube is at
 #: most this; otherwise the cube does (``FrameLighting.diffuse_model``).
@@ -199,7 +201,7 @@ class FrameLighting:
     def describe(self) -> str:
         """One line for ``render -v`` and the lighting panel: the sun light, the diffuse model and
         what it costs against the exact irradiance (e.g. ``"sun split off (elevation 42.0°, 31 % of
-        the power); diffuse: exact irradiance cube 16² (SH9 would be 66 % off, p90)"``)."""
+        the power); diffuse: exact irradiance cube 32² (SH9 would be 66 % off, p90)"``)."""
         parts = []
         if self.sun is not None:
             d = np.asarray(self.sun.direction, dtype=np.float64)

@@ -37,7 +37,7 @@ def test_the_line_follows_the_probe_it_describes(tmp_path):
     frame = _frame(state)
     short, full = state.lighting.model_lines()
     assert frame.diffuse_model == "cube" and short.startswith("exact irradiance cube (SH9 ")
-    assert f"{100 * frame.sh_error:.1f} % off" in short and "exact irradiance cube 16²" in full
+    assert f"{100 * frame.sh_error:.1f} % off" in short and "exact irradiance cube 32²" in full
 
 
 def test_occlusion_is_computed_in_a_worker_once_per_scene(tmp_path):

@@ -136,7 +136,7 @@ def test_render_verbose_names_the_diffuse_model_and_its_error(tmp_path, capsys, 
         lines[probe.stem] = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("lighting:")]
     assert len(lines["grey"]) == 1 and "diffuse: SH9 (0.0 % off the exact irradiance" in lines["grey"][0]
     assert "no sun" in lines["grey"][0]
-    assert len(lines["softbox"]) == 1 and "diffuse: exact irradiance cube 16²" in lines["softbox"][0]
+    assert len(lines["softbox"]) == 1 and "diffuse: exact irradiance cube 32²" in lines["softbox"][0]
     rc = main(["render", "-q", "-o", str(tmp_path / "x.png"), "--probe", str(grey), "--size", "16x16"])
     assert rc == 0 and "lighting:" not in capsys.readouterr().out  # only with -v
 

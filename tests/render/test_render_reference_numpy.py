@@ -109,15 +109,16 @@ def _sphere_normals(cam, size: int):
     return o + t[..., None] * d, disc > 0
 
 
-# Measured 2026-12-21 with the renderer's default settings (main at 8692ab1), sphere 64², probes
-# at 256×128, mask eroded 2 px, median / p90: forest_slope 0.4 % / 1.0 %, rooitou_park 0.3 % / 0.6 %,
-# studio_small_03 0.2 % / 7.0 % (the full 1k probe against Mitsuba: see benchmarks/reference.md).
+# Measured 2026-12-21 with the renderer's default settings, sphere 64², probes at 256×128, mask
+# eroded 2 px, median / p90 — 16² irradiance cube (8692ab1): forest_slope 0.4 % / 1.0 %,
+# rooitou_park 0.3 % / 0.6 %, studio_small_03 0.2 % / 7.0 %; 32² cube: 0.05 % / 0.14 %, 0.03 % / 0.29 %,
+# 0.15 % / 1.6 % (the full 1k probe against Mitsuba: see benchmarks/reference.md).
 CASES = [
     pytest.param("forest_slope", id="forest_slope"),  # overcast, max 59: the smooth case
     pytest.param("rooitou_park", id="rooitou_park"),  # a 65k sun: split off, lit as a directional light
-    pytest.param("studio_small_03", id="studio_small_03", marks=pytest.mark.xfail(
-        strict=True, reason="issue 12: p90 7.0 % > 5 % (median 0.2 %), measured 2026-12-21: the dim band past the main "
-        "softbox's terminator, lit by the 16² irradiance cube (softboxes not split off as area lights)")),
+    # p90 7.0 % with the 16² irradiance cube of 8692ab1 (the dim band past the main softbox's
+    # terminator); 1.6 % (median 0.15 %) with the 32² cube
+    pytest.param("studio_small_03", id="studio_small_03"),
 ]
 
 
