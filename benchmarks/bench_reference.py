@@ -382,6 +382,8 @@ class Ours:
                 settings = RenderSettings(show_model=False)
             else:  # the model exactly as by default; the background replaced by a sentinel for the mask
                 settings = RenderSettings(show_background=False, background_color=(-1.0, -1.0, -1.0))
+            if settings.occlusion and not background:  # as `render` does: the model occludes its sky
+                view.set_occlusion(view.prepare_occlusion())
             view.render(camera, settings, width * s, height * s)
             hdr = view.read_hdr().astype(np.float64)
             seconds = time.perf_counter() - t0
