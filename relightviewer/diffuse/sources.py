@@ -314,7 +314,7 @@ class PixelSource:
     def quad_blocks(self, rows: int = 64) -> Iterator[tuple]:
         """The pixels four at a time, by the layout's mirror symmetry.
 
-        Yields ``(directions (n, 3), omega (n,), mu (n,), radiance (4, n, 3) float64, axes)``
+        Yields ``(directions (r, m, 3), omega (r, m), mu (r, m), radiance (4, r, m, 3) float64, axes)``
         (``omega`` may be 0 for a few pixels past a disk's rim: they weigh nothing):
         ``directions`` are those of one quadrant (a disk's ``a, b ≥ 0``; a cube face's
         ``s, t ≥ 0``) and ``radiance[m]`` the pixels at the mirror image ``m`` (bit 0: world
@@ -345,7 +345,7 @@ class PixelSource:
                     mu = 1.0 - om / 12.0
                     img = self.image[face]
                     rad = _mirrored(img, qrows, n - 1 - qrows, cols, mcols)
-                    yield d.reshape(-1, 3), om.ravel(), mu.ravel(), rad, axes
+                    yield d, om, mu, rad, axes
             return
         for q0 in range(0, half, rows):
             q1 = min(half, q0 + rows)
@@ -356,7 +356,7 @@ class PixelSource:
             om, d, mu = _disk_quadrant(self.layout, n, q0, q1, m)
             om *= col_w[None, :m] * np.where(qrows == n - 1 - qrows, 0.5, 1.0)[:, None]
             rad = _mirrored(self.image, qrows, n - 1 - qrows, cols[:m], mcols[:m])
-            yield d.reshape(-1, 3), om.ravel(), mu.ravel(), rad, (0, 1)
+            yield d, om, mu, rad, (0, 1)
 
     def blocks(self, rows: int = 64) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
         """``(radiance (n, 3) float64, directions (n, 3), omega (n,), mu (n,))`` per block.
@@ -366,6 +366,7 @@ class PixelSource:
         the plain form of :meth:`quad_blocks`.
         """
         for d, om, mu, rad, axes in self.quad_blocks(rows):
+            d, om, mu, rad = d.reshape(-1, 3), om.ravel(), mu.ravel(), rad.reshape(4, -1, 3)
             for m in range(4):
                 dm = d.copy()
                 if m & 1:
@@ -376,7 +377,7 @@ class PixelSource:
 
 
 def _mirrored(img: np.ndarray, rows, mrows, cols, mcols) -> np.ndarray:
-    """``(4, n, 3) float64``: ``img`` at (rows, cols), (rows, mcols), (mrows, cols), (mrows, mcols).
+    """``(4, r, m, 3) float64``: ``img`` at (rows, cols), (rows, mcols), (mrows, cols), (mrows, mcols).
 
     Bit 0 of the index mirrors the column (the first axis of :meth:`PixelSource.quad_blocks`),
     bit 1 the row.  ``rows``, ``cols`` are ascending runs, ``mrows``, ``mcols`` their mirror
@@ -388,7 +389,7 @@ def _mirrored(img: np.ndarray, rows, mrows, cols, mcols) -> np.ndarray:
     mc = slice(int(mcols[0]), int(mcols[-1]) - 1 if mcols[-1] > 0 else None, -1)
     out = np.empty((4, len(rows), len(cols), 3))
     out[0], out[1], out[2], out[3] = img[r, c], img[r, mc], img[mr, c], img[mr, mc]
-    return out.reshape(4, -1, 3)
+    return out
 
 
 def pixel_source(image, layout: str, *, finite: str = "raise", checked: bool = False) -> PixelSource:
@@ -456,6 +457,34 @@ def source_latlong_patches(source: PixelSource, height: int, *, rows: int | None
     return scan_source(source, None, height, rows=rows)[1]
 
 
+def _aggregate(d, om, mu, rad, k: int):
+    """``k × k`` blocks of a 2-D sample block as single samples: the unit solid-angle centroid
+    (where the block is binned), and the exact summed power and first moments of each mirror
+    image (zero padding at the edges weighs nothing).
+
+    Returns ``(d (n, 3), power (4, n, 3), moment (4, n, 3, 3))`` with ``moment[m, j, c]`` channel
+    ``c``'s first-moment vector of block ``j`` in the quadrant's frame (mirror ``m``'s axis flips
+    are applied by the caller, as for its direction).
+    """
+    r, m = om.shape
+    rr, mm = -(-r // k) * k, -(-m // k) * k
+    if (rr, mm) != (r, m):
+        om = np.pad(om, ((0, rr - r), (0, mm - m)))
+        mu = np.pad(mu, ((0, rr - r), (0, mm - m)), constant_values=1.0)
+        d = np.pad(d, ((0, rr - r), (0, mm - m), (0, 0)), mode="edge")
+        rad = np.pad(rad, ((0, 0), (0, rr - r), (0, mm - m), (0, 0)))
+    a, b = rr // k, mm // k
+    g = ((om * mu)[..., None] * d).reshape(a, k, b, k, 3).sum(axis=(1, 3))
+    p = rad * om[None, ..., None]  # (4, rr, mm, 3)
+    power = p.reshape(4, a, k, b, k, 3).sum(axis=(2, 4))
+    wd = (mu[..., None] * d)[None, :, :, None, :]  # (1, rr, mm, 1, 3)
+    moment = (p[..., :, None] * wd).reshape(4, a, k, b, k, 3, 3).sum(axis=(2, 4))
+    norm = np.linalg.norm(g, axis=-1)
+    ok = norm > 0
+    d_a = np.where(ok[..., None], g / np.where(ok, norm, 1.0)[..., None], d[::k, ::k])
+    return d_a.reshape(-1, 3), power.reshape(4, -1, 3), moment.reshape(4, -1, 3, 3)
+
+
 #: Samples binned per bincount pass (memory ~ 100 bytes each; one pass costs O(bins) besides).
 _FLUSH = 1 << 19
 
@@ -472,9 +501,10 @@ def _flush(acc: np.ndarray, pending: list, n_bins: int) -> int:
 
 
 def scan_source(source: PixelSource, order: int | None, height: int | None, *,
-                rows: int | None = None) -> tuple[np.ndarray | None, Patches | None]:
+                rows: int | None = None, aggregate: bool = True) -> tuple[np.ndarray | None, Patches | None]:
     """One pass over the pixels: the SH projection up to ``order`` and/or the binned patches of
-    ``height`` rows (either may be None)."""
+    ``height`` rows (either may be None).  ``aggregate``: patches much larger than the pixels
+    bin ``k × k`` pixel blocks (each under 1/8 of a patch) instead of single pixels."""
     if order is not None:
         order = _check_order(order)
         coeffs = np.zeros(((order + 1) ** 2, 3))
@@ -496,7 +526,16 @@ def scan_source(source: PixelSource, order: int | None, height: int | None, *,
             flipped = probe.copy()
             flipped[0, ax] *= -1.0
             parity[ax] = np.sign(sh_basis(flipped, order)[0] * y0)
-    for d, om, mu, rad, axes in source.quad_blocks(rows):
+    # Coarse patch grids (auto's 64-row reference) bin k × k blocks of pixels, each as one sample
+    # at its solid-angle centroid with its summed power, while a block stays under 1/8 of a patch.
+    k_agg = 1
+    if height is not None and aggregate:
+        pixel_angle = math.sqrt(4.0 * math.pi / source.pixel_count)
+        k_agg = max(1, int((math.pi / height) / (8.0 * pixel_angle)))
+        if k_agg > 1:
+            rows = max(k_agg, rows // k_agg * k_agg)
+    for d2, om2, mu2, rad2, axes in source.quad_blocks(rows):
+        d, om, mu, rad = d2.reshape(-1, 3), om2.ravel(), mu2.ravel(), rad2.reshape(4, -1, 3)
         if order is not None:
             basis = _basis(d, order)
             basis *= om[:, None]  # (n, K): Y_k(d) Ω
@@ -509,7 +548,11 @@ def scan_source(source: PixelSource, order: int | None, height: int | None, *,
                 if ks.size:
                     coeffs[ks] += basis[:, ks].T @ comb
         if height is not None:
-            p = rad * om[None, :, None]  # (4, n, 3)
+            if k_agg > 1:
+                d, p, mo = _aggregate(d2, om2, mu2, rad2, k_agg)
+            else:
+                p = rad * om[None, :, None]  # (4, n, 3): power per mirror image
+                mo = None  # moments L Ω μ d, formed per mirror image below
             x, y = direction_to_latlong(d, height, width)
             for m in range(4):
                 dm, xm, ym = d, x, y
@@ -530,9 +573,15 @@ def scan_source(source: PixelSource, order: int | None, height: int | None, *,
                 # The 12 sums: power per channel, then moment per channel and axis.
                 w = np.empty((12, dm.shape[0]))
                 w[:3] = p[m].T
-                pm = p[m] * mu[:, None]
-                for ch in range(3):
-                    w[3 + 3 * ch : 6 + 3 * ch] = pm[:, ch][None, :] * dm.T
+                if mo is None:
+                    pm = p[m] * mu[:, None]
+                    for ch in range(3):
+                        w[3 + 3 * ch : 6 + 3 * ch] = pm[:, ch][None, :] * dm.T
+                else:
+                    sign = np.ones(3)
+                    for ax in flips:
+                        sign[ax] = -1.0
+                    w[3:] = (mo[m] * sign).reshape(-1, 9).T
                 pending.append((iy * width + ix, w))
                 n_pending += dm.shape[0]
             if n_pending >= _FLUSH:

@@ -208,3 +208,23 @@ def test_auto_picks_sh_on_a_smooth_source_with_the_pixels_coefficients():
     np.testing.assert_allclose(res.radiance_coeffs, probe_sh_project(img, "angular", res.order)[:k], rtol=1e-12)
     exact = compute_irradiance(img, "exact", source_layout="angular", size=8).map
     assert (np.abs(res.map - exact) / exact.mean()).max() < 0.01
+
+
+@pytest.mark.parametrize("layout", ["angular", "mirrorball", "cube"])
+def test_coarse_grids_bin_pixel_blocks_as_well_as_pixels(layout):
+    """Binning k × k pixel blocks for a coarse grid (auto's reference) keeps the power exactly
+    and the exact irradiance of the grid to a small fraction of the tolerance."""
+    from relightviewer.diffuse.exact import exact_irradiance
+    from relightviewer.probe.layouts import latlong_directions
+
+    ll = np.full((64, 128, 3), 0.4, np.float32)
+    ll[18:20, 40:42] = 3e3  # a small sun
+    img = convert_probe(ll, "latlong", layout, size=96 if layout == "cube" else 384)
+    src = pixel_source(img, layout)
+    blocks = scan_source(src, None, 16)[1]
+    pixels = scan_source(src, None, 16, aggregate=False)[1]
+    np.testing.assert_allclose(blocks.power.sum(axis=0), pixels.power.sum(axis=0), rtol=1e-12)
+    dirs = latlong_directions(16)
+    e_b = exact_irradiance(None, dirs, patches=blocks)
+    e_p = exact_irradiance(None, dirs, patches=pixels)
+    assert (np.abs(e_b - e_p) / e_p.mean()).max() < 2e-3
