@@ -475,14 +475,15 @@ def _aggregate(d, om, mu, rad, k: int):
         rad = np.pad(rad, ((0, 0), (0, rr - r), (0, mm - m), (0, 0)))
     a, b = rr // k, mm // k
     g = ((om * mu)[..., None] * d).reshape(a, k, b, k, 3).sum(axis=(1, 3))
-    p = rad * om[None, ..., None]  # (4, rr, mm, 3)
-    power = p.reshape(4, a, k, b, k, 3).sum(axis=(2, 4))
-    wd = (mu[..., None] * d)[None, :, :, None, :]  # (1, rr, mm, 1, 3)
-    moment = (p[..., :, None] * wd).reshape(4, a, k, b, k, 3, 3).sum(axis=(2, 4))
+    # Per block: (k², 12) power rows (4 mirror images × 3 channels) against (k², 3) μ·d.
+    pw = (rad * om[None, ..., None]).reshape(4, a, k, b, k, 3).transpose(1, 3, 2, 4, 0, 5).reshape(a * b, k * k, 12)
+    wd = (mu[..., None] * d).reshape(a, k, b, k, 3).transpose(0, 2, 1, 3, 4).reshape(a * b, k * k, 3)
+    power = pw.sum(axis=1).reshape(a * b, 4, 3).transpose(1, 0, 2)
+    moment = np.matmul(pw.transpose(0, 2, 1), wd).reshape(a * b, 4, 3, 3).transpose(1, 0, 2, 3)
     norm = np.linalg.norm(g, axis=-1)
     ok = norm > 0
     d_a = np.where(ok[..., None], g / np.where(ok, norm, 1.0)[..., None], d[::k, ::k])
-    return d_a.reshape(-1, 3), power.reshape(4, -1, 3), moment.reshape(4, -1, 3, 3)
+    return d_a.reshape(-1, 3), power, moment
 
 
 #: Samples binned per bincount pass (memory ~ 100 bytes each; one pass costs O(bins) besides).
