@@ -39,6 +39,7 @@ import numpy as np
 from relightviewer.errors import InputError
 
 __all__ = ["KEY_VALUE", "IGNORE_BRIGHTEST", "REC709_LUMINANCE", "KeyValueExposure", "key_value_exposure",
+           "meter_exposure", "MODEL_METER_MIN",
            "log_average_luminance"]  # fmt: skip
 
 #: Reinhard's key for a normal-key scene (a mid-grey card).
@@ -152,3 +153,33 @@ def key_value_exposure(hdr: np.ndarray, key: float = KEY_VALUE, ignore_brightest
         return None
     mean, n = found
     return KeyValueExposure(math.log2(key / mean), mean, n)
+
+
+#: The least fraction of the view a model must cover for :func:`meter_exposure` to meter on it.
+MODEL_METER_MIN = 0.01
+
+
+def meter_exposure(hdr: np.ndarray, mask: np.ndarray | None = None,
+                   min_cover: float = MODEL_METER_MIN) -> tuple[KeyValueExposure | None, str]:  # fmt: skip
+    """:func:`key_value_exposure` metered on the model's pixels when ``mask`` ``(H, W)`` bool
+    covers at least ``min_cover`` of the view (a dark studio background must not burn out the
+    building), else on the whole frame (also when the model is black).  Returns the exposure
+    (``None``: a black frame) and where it metered, for the panel (``"model (43 % of view)"``,
+    ``"whole frame (no model)"`` ...)."""
+    from relightviewer.errors import InputError
+
+    if mask is not None:
+        mask = np.asarray(mask, dtype=bool)
+        if mask.shape != np.shape(hdr)[:2]:
+            raise InputError(f"auto exposure: the model mask is {mask.shape}, the frame {np.shape(hdr)[:2]}")
+        cover = float(mask.mean())
+        if cover >= min_cover:
+            where = f"model ({100 * cover:.0f} % of view)"
+        else:
+            where, mask = "whole frame (model < 1 %)", None
+    else:
+        where = "whole frame (no model)"
+    found = key_value_exposure(hdr, KEY_VALUE, IGNORE_BRIGHTEST, mask=mask)
+    if found is None and mask is not None:  # a black model (no light on it): meter on the frame
+        found, where = key_value_exposure(hdr, KEY_VALUE, IGNORE_BRIGHTEST), "whole frame (model black)"
+    return found, where

@@ -622,14 +622,14 @@ def _path_field(state: AppState, dialog, label: str, field: str, mode: str, rece
     _text_field(dialog, label, field)
     _record(state, f"dialog_{field}")
     imgui.same_line()
-    imgui.begin_disabled(not state.native_dialogs)
+    imgui.begin_disabled(not state.dialogs.native)
     if imgui.small_button(f"Browse...##{field}"):
         _guard(state, state.browse, field, "folder" if mode == "folder" else "save" if mode == "save" else "open")
     imgui.end_disabled()
-    if not state.native_dialogs:
+    if not state.dialogs.native:
         imgui.set_item_tooltip("no file dialog on this desktop (install zenity or kdialog): type the path")
     if recent:
-        items = state.recent.get(dialog.kind)
+        items = state.dialogs.recent.get(dialog.kind)
         if items:
             names = ["(recent files)", *items]
             changed, k = imgui.combo(f"recent##{field}", 0, names)

@@ -24,7 +24,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
 
 from relightviewer.errors import InputError, RelightError
-from relightviewer.gui.file_dialogs import FILTERS, NativeBrowser, RecentFiles, native_available
+from relightviewer.gui.dialogs import Dialog, DialogControls
+from relightviewer.gui.file_dialogs import NativeBrowser
 from relightviewer.gui.jobs import Job, JobRunner
 from relightviewer.gui.lighting_controls import BLEND_PROBE, TIME_PROBE, LightingControls
 from relightviewer.gui.materials import MATERIAL_PARAM_RANGES, MATERIAL_PARAMS, MATERIAL_PRESETS, PartMaterials
@@ -154,30 +155,6 @@ class Message:
     time: float = field(default_factory=time.time)
 
 
-@dataclass
-class Dialog:
-    """An open modal dialog: a file to open, a tool's inputs, or the screenshot options.
-
-    ``kind`` is ``"open_probe"``, ``"open_model"``, ``"open_texture"``, ``"screenshot"``,
-    ``"save_scene"``, ``"rectify"`` (the photo for the corner picker), ``"quit"`` (the
-    unsaved-changes confirmation) or ``"tool:<key>"``; ``fields`` maps field names to the (text)
-    values being edited.
-    """
-
-    kind: str
-    title: str
-    fields: dict[str, Any]
-    error: str | None = None
-    #: the panel gives the first text field the keyboard focus on the first frame it draws, so
-    #: text typed right after the dialog opens lands in it (then clears this)
-    focus_pending: bool = True
-    #: characters typed before that field took the keyboard (ImGui drops input that no widget
-    #: takes in its frame); the panel hands them to the field once it is active
-    typeahead: str = ""
-    field_active: bool = False
-    focus_field: str | None = None
-
-
 def _clamp(value: float, lo: float, hi: float) -> float:
     value = float(value)
     if not math.isfinite(value):
@@ -215,13 +192,8 @@ class AppState:
         self.runner = runner or JobRunner()
         self.inputs: list[Path] = [Path(p) for p in inputs]
         self.messages: deque[Message] = deque(maxlen=self.MAX_MESSAGES)
-        self.dialog: Dialog | None = None
-        #: the dialogs' file choosing: recent files per kind, the native dialog in flight (if any),
-        #: whether the desktop has one (else the path is typed), and the pfd factory (tests)
-        self.recent = RecentFiles(recent_path)
-        self.browser: NativeBrowser | None = None
-        self.native_dialogs = native_available()
-        self.browser_factory = None
+        #: the modal dialogs, their file choosing and recent files (gui/dialogs.py)
+        self.dialogs = DialogControls(self, recent_path)
         self.quit_requested = False
         #: the H overlay listing every shortcut; the frame-time readout (median ms, set by the window)
         self.show_shortcuts = False
@@ -235,7 +207,6 @@ class AppState:
         self._drag_button: str | None = None
         #: screen rectangles of the main controls, written by the panels (script hook, tests)
         self.ui_rects: dict[str, tuple[float, float, float, float]] = {}
-        self._tool_values: dict[str, dict] = {}  # each tool's last inputs
         #: auto exposure (Reinhard's key value) from the next complete frame; the panel's line
         self.auto_exposure_pending = False
         self._auto_exposure_after: Job | None = None
@@ -311,40 +282,17 @@ class AppState:
         after = self._auto_exposure_after
         return after is None or not self.runner.holds(after)
 
-    #: the least fraction of the view the model must cover for automatic exposure to meter on it
-    MODEL_METER_MIN = 0.01
-
     def apply_auto_exposure(self, hdr, mask=None) -> float | None:
-        """Set the exposure from a linear HDR frame ``(H, W, 3)`` with Reinhard's key-value rule
-        (:func:`relightviewer.exposure.key_value_exposure`: key 0.18, the brightest
-        1 % left out), clamped to :data:`EXPOSURE_RANGE`.
-
-        ``mask`` (``(H, W)`` bool, the backend's :meth:`~SceneBackend.model_mask`): meter on the
-        model's pixels only when it covers at least :attr:`MODEL_METER_MIN` of the view — a dark
-        studio background must not burn out the building — else on the whole frame; the panel's
-        line says which.  Returns the exposure set, or None (a black frame: the exposure stays).
-        Clears the pending request either way."""
-        import numpy as np
-
-        from relightviewer.exposure import IGNORE_BRIGHTEST, KEY_VALUE, key_value_exposure
+        """Set the exposure from a linear HDR frame ``(H, W, 3)`` with Reinhard's key-value rule,
+        metered on the model's pixels (``mask``, the backend's :meth:`~SceneBackend.model_mask`)
+        when it covers enough of the view (:func:`relightviewer.exposure.meter_exposure`), clamped
+        to :data:`EXPOSURE_RANGE`; the panel's line says where.  Returns the exposure set, or None
+        (a black frame: the exposure stays).  Clears the pending request either way."""
+        from relightviewer.exposure import KEY_VALUE, meter_exposure
 
         self.auto_exposure_pending = False
         self._auto_exposure_after = None
-        where = "whole frame"
-        if mask is not None:
-            mask = np.asarray(mask, dtype=bool)
-            if mask.shape != np.shape(hdr)[:2]:
-                raise InputError(f"auto exposure: the model mask is {mask.shape}, the frame {np.shape(hdr)[:2]}")
-            cover = float(mask.mean())
-            if cover >= self.MODEL_METER_MIN:
-                where = f"model ({100 * cover:.0f} % of view)"
-            else:
-                where, mask = "whole frame (model < 1 %)", None
-        else:
-            where = "whole frame (no model)"
-        found = key_value_exposure(hdr, KEY_VALUE, IGNORE_BRIGHTEST, mask=mask)
-        if found is None and mask is not None:  # a black model (no light on it): meter on the frame
-            found, where = key_value_exposure(hdr, KEY_VALUE, IGNORE_BRIGHTEST), "whole frame (model black)"
+        found, where = meter_exposure(hdr, mask)
         if found is None:
             self.info("auto exposure: the frame is black, exposure left as it was")
             return None
@@ -583,108 +531,33 @@ class AppState:
         """Run an offline tool in the background and load its result (:meth:`ToolControls.run`)."""
         return self.tools.run(key, values)
 
-    # -- dialogs ---------------------------------------------------------------------------------
-    def open_dialog(self, kind: str) -> Dialog:
-        """Open the dialog for a File or Tools menu entry (its fields start from defaults)."""
-        if kind == "open_probe":
-            self.dialog = Dialog(kind, "Open probe", {"path": ""})
-        elif kind == "open_model":
-            self.dialog = Dialog(kind, "Open model", {"path": ""})
-        elif kind == "open_texture":
-            self.dialog = Dialog(kind, "Open wall texture", {"path": "", "slot": "texture"})
-        elif kind == "screenshot":
-            self.dialog = Dialog(kind, "Screenshot", {"path": self.screenshots.path, "exr": self.screenshots.exr})
-        elif kind == "save_scene":
-            self.dialog = Dialog(kind, "Save scene as", {"path": str(self.default_save_folder()), "overwrite": False})
-        elif kind.startswith("tool:"):
-            from relightviewer.gui import tools
+    # -- dialogs (gui/dialogs.py) ----------------------------------------------------------------
+    @property
+    def dialog(self) -> Dialog | None:  # the open one: state.dialogs.current
+        return self.dialogs.current
 
-            tool = tools.get_tool(kind.split(":", 1)[1])
-            self.dialog = Dialog(kind, tool.label, {**tool.defaults(), **self._tool_values.get(tool.key, {})})
-        elif kind == "rectify":
-            self.dialog = Dialog(kind, "Rectify wall photo", {"path": "", "source": "file"})
-        elif kind == "quit":
-            self.dialog = Dialog(kind, "Quit relightviewer?", {"changes": self.unsaved_changes()})
-        else:
-            raise InputError(f"unknown dialog {kind!r}")
-        return self.dialog
+    @dialog.setter
+    def dialog(self, value: Dialog | None) -> None:
+        self.dialogs.current = value
+
+    def open_dialog(self, kind: str) -> Dialog:
+        return self.dialogs.open(kind)
 
     def submit_dialog(self) -> bool:
-        """Act on the open dialog; on a user error the message stays in the dialog (and it stays
-        open).  Returns True when the dialog closed."""
-        dialog = self.dialog
-        if dialog is None:
-            return False
-        f = dialog.fields
-        try:
-            if dialog.kind == "open_probe":
-                self.open_probe(f["path"])
-            elif dialog.kind == "open_model":
-                self.open_model(f["path"])
-            elif dialog.kind == "open_texture":
-                self.open_texture(f["path"], f.get("slot", "texture"))
-            elif dialog.kind == "screenshot":
-                self.screenshots.request(f["path"], bool(f["exr"]))
-                self.screenshots.path, self.screenshots.exr = str(f["path"]), bool(f["exr"])
-            elif dialog.kind == "save_scene":
-                self.save_scene_as(f["path"], bool(f.get("overwrite", False)))
-            elif dialog.kind.startswith("tool:"):
-                key = dialog.kind.split(":", 1)[1]
-                self.run_tool(key, f)
-                self._tool_values[key] = dict(f)  # the next time it opens with these inputs
-            elif dialog.kind == "quit":
-                self.request_quit()
-            elif dialog.kind == "rectify":
-                if f.get("source") == "reflectance map":
-                    self.rectify_window.open_reflectance()
-                else:
-                    self.rectify_window.open_file(f["path"])
-        except RelightError as exc:
-            dialog.error = str(exc)
-            return False
-        if dialog.kind in FILTERS and dialog.kind != "screenshot" and str(f.get("path", "")).strip() \
-                and f.get("source", "file") == "file":  # fmt: skip
-            self.recent.add(dialog.kind, str(f["path"]).strip())
-        self.close_dialog()
-        return True
+        return self.dialogs.submit()
 
     def close_dialog(self) -> None:
-        self.dialog = None
-        if self.browser is not None:
-            self.browser.kill()
-            self.browser = None
+        self.dialogs.close()
 
     def browse(self, field: str = "path", mode: str = "open") -> NativeBrowser:
-        """Open the desktop's file dialog for ``field`` of the open dialog (polled by :meth:`poll`;
-        the chosen path replaces the field).  Raises :class:`InputError` without a dialog program."""
-        dialog = self.dialog
-        if dialog is None:
-            raise InputError("no dialog is open")
-        if not self.native_dialogs:
-            raise InputError("no file dialog on this desktop (install zenity or kdialog); type the path")
-        if self.browser is not None:
-            self.browser.kill()
-        self.browser = NativeBrowser(field, dialog.title, str(dialog.fields.get(field, "")), mode,
-                                     FILTERS.get(dialog.kind), factory=self.browser_factory)  # fmt: skip
-        return self.browser
-
-    def _poll_browser(self) -> None:
-        if self.browser is None:
-            return
-        chosen = self.browser.poll()
-        if chosen is None:
-            return
-        field, self.browser = self.browser.field, None
-        if chosen and self.dialog is not None:
-            self.dialog.fields[field] = chosen
-            self.dialog.error = None
+        return self.dialogs.browse(field, mode)
 
     # -- per frame -----------------------------------------------------------------------------
     def poll(self) -> list[Job]:
         """Apply finished jobs (main thread, once a frame); start looking for a new probe's sun."""
         handed = self.runner.poll()
         self.lighting.poll()
-        self._poll_browser()
+        self.dialogs.poll()
         return handed
 
     @property
@@ -703,17 +576,8 @@ class AppState:
         self.quit_requested = True
 
     def ask_quit(self) -> bool:
-        """Ctrl+Q and File > Quit: quit at once when nothing would be lost, else open the
-        ``quit`` dialog that lists the unsaved changes (Ctrl+Q again, or its Quit button, quits;
-        Esc or Cancel keeps the app).  Returns whether the app is quitting."""
-        if self.dialog is not None and self.dialog.kind == "quit":
-            self.request_quit()
-            return True
-        if self.unsaved_changes():
-            self.open_dialog("quit")
-            return False
-        self.request_quit()
-        return True
+        """Ctrl+Q and File > Quit (:meth:`DialogControls.ask_quit`)."""
+        return self.dialogs.ask_quit()
 
     def unsaved_changes(self) -> list[str]:
         """What quitting would lose, one phrase each: part materials edited since the scene was
@@ -730,37 +594,7 @@ class AppState:
         return out
 
     def snapshot(self) -> dict:
-        """The state as plain data (the test-script hook writes it to a JSON report)."""
-        return {
-            "settings": self.settings.to_dict(),
-            "camera": {
-                "azimuth": self.camera.azimuth,
-                "elevation": self.camera.elevation,
-                "distance": self.camera.distance,
-                "target": [float(t) for t in self.camera.target],
-            },
-            "probes": list(self.probes),
-            "messages": [(m.level, m.text) for m in self.messages],
-            "readout": self.readout,
-            "cursor": self.cursor,
-            "view_size": list(self.view_size),
-            "jobs": [j.name for j in self.jobs],
-            "dialog": None if self.dialog is None else {"kind": self.dialog.kind, "error": self.dialog.error,
-                                                        "fields": {k: v for k, v in self.dialog.fields.items()
-                                                                   if isinstance(v, (str, bool, int, float))}},
-            "unsaved": self.unsaved_changes(),
-            "show_shortcuts": self.show_shortcuts,
-            "frame_ms": self.frame_ms,
-            "quit_requested": self.quit_requested,
-            "revision": self.revision,
-            "parts": [{"name": n, "type": m.type, "albedo": list(m.albedo), "f0": list(m.f0), "ior": m.ior,
-                       "tint": list(m.tint), "roughness": m.roughness} for n, m in self.materials.parts()],
-            "selected_part": self.materials.selected_part,
-            **self.lighting.snapshot(),
-            "auto_exposure_pending": self.auto_exposure_pending,
-            "auto_exposure_info": self.auto_exposure_info,
-            "picker": None if self.picker is None else {
-                "name": self.picker.name, "corners": [list(c) for c in self.picker.corners],
-                "zoom": self.picker.zoom, "pan": list(self.picker.pan), "problem": self.picker.problem(),
-            },
-        }
+        """The state as plain data (:func:`relightviewer.gui.report.state_report`)."""
+        from relightviewer.gui.report import state_report
+
+        return state_report(self)

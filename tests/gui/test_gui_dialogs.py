@@ -32,7 +32,7 @@ SCRIPT = textwrap.dedent(
     renderer, io = imgui_headless(ctx, W, H)
     apply_style()
     state = AppState(FakeBackend())
-    state.native_dialogs = False  # as on this machine without zenity/kdialog, whatever is installed
+    state.dialogs.native = False  # as on this machine without zenity/kdialog, whatever is installed
     frame, click = panel_frames(fbo, renderer, io, state)
     out = {}
 
@@ -95,7 +95,7 @@ SCRIPT = textwrap.dedent(
     frame(); frame()
     state.open_dialog("open_probe")
     frame(); frame(); frame()
-    out["recent"] = state.recent.get("open_probe")
+    out["recent"] = state.dialogs.recent.get("open_probe")
     out["recent_drawn"] = "dialog_recent" in state.ui_rects
     state.close_dialog(); frame(); frame()
     state.runner.wait_all(5); state.poll()

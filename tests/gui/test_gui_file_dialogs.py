@@ -38,27 +38,27 @@ class FakePfd:
 
 def _state(tmp_path=None):
     state = AppState(FakeBackend(), runner=JobRunner(), recent_path=None if tmp_path is None else tmp_path / "r.json")
-    state.browser_factory = FakePfd
+    state.dialogs.browser_factory = FakePfd
     return state
 
 
 def test_native_dialog_fills_the_field_when_it_answers(tmp_path):
     state = _state()
-    state.native_dialogs = True
+    state.dialogs.native = True
     state.open_dialog("open_probe")
     browser = state.browse("path")
     pfd = FakePfd.made[-1]
     assert "*.hdr" in pfd.args[2][1] and pfd.args[0] == "Open probe"
     state.poll()
-    assert state.dialog.fields["path"] == "" and state.browser is browser  # still open
+    assert state.dialog.fields["path"] == "" and state.dialogs.browser is browser  # still open
     pfd.answer = [str(tmp_path / "sky.hdr")]
     state.poll()
-    assert state.dialog.fields["path"] == str(tmp_path / "sky.hdr") and state.browser is None
+    assert state.dialog.fields["path"] == str(tmp_path / "sky.hdr") and state.dialogs.browser is None
 
 
 def test_cancelled_native_dialog_keeps_the_typed_path_and_closing_kills_it():
     state = _state()
-    state.native_dialogs = True
+    state.dialogs.native = True
     state.open_dialog("open_model")
     state.dialog.fields["path"] = "typed.obj"
     state.browse("path")
@@ -68,12 +68,12 @@ def test_cancelled_native_dialog_keeps_the_typed_path_and_closing_kills_it():
     state.browse("path")
     pfd = FakePfd.made[-1]
     state.close_dialog()  # Esc while the native dialog is up
-    assert pfd.killed and state.browser is None
+    assert pfd.killed and state.dialogs.browser is None
 
 
 def test_without_a_dialog_program_browse_says_type_the_path():
     state = _state()
-    state.native_dialogs = False
+    state.dialogs.native = False
     state.open_dialog("open_probe")
     with pytest.raises(InputError, match="type the path"):
         state.browse("path")
@@ -99,8 +99,8 @@ def test_recent_files_per_kind_between_sessions(tmp_path):
     state.dialog.fields["path"] = str(probe)
     assert state.submit_dialog()
     state.runner.wait_all(5)
-    assert state.recent.get("open_probe") == [str(probe.resolve())]
-    assert state.recent.get("open_model") == []
+    assert state.dialogs.recent.get("open_probe") == [str(probe.resolve())]
+    assert state.dialogs.recent.get("open_model") == []
     again = RecentFiles(tmp_path / "r.json")  # the next session
     assert again.get("open_probe") == [str(probe.resolve())]
     for k in range(12):
@@ -116,6 +116,6 @@ def test_failed_open_is_not_recent_and_a_broken_file_is_ignored(tmp_path):
     state.open_dialog("open_probe")
     state.dialog.fields["path"] = str(tmp_path / "missing.hdr")
     assert not state.submit_dialog()
-    assert state.recent.get("open_probe") == []
-    state.recent.add("open_texture", write_probe(tmp_path / "t.hdr"))
+    assert state.dialogs.recent.get("open_probe") == []
+    state.dialogs.recent.add("open_texture", write_probe(tmp_path / "t.hdr"))
     assert json.loads((tmp_path / "r.json").read_text())["open_texture"][0].endswith("t.hdr")
