@@ -282,8 +282,17 @@ def bench_size(ctx, view: SceneView, cam, width, height, repeat, day=None, basel
         view.render(cam, small_s, width, height)
         ctx.finish()
 
+    plain_s = s.copy(occlusion=False)
+
+    def full_no_occlusion():
+        state["i"] += 1
+        cam.orbit(2.0 if state["i"] % 2 else -2.0, 0.0)
+        view.render(cam, plain_s, width, height)
+        ctx.finish()
+
     ops = {
         "full frame (scene redrawn)": full,
+        "full frame, occlusion off": full_no_occlusion,
         "full frame, sun shadows on": full_shadows,
         "full frame, sun shadows on, softness 4 (four taps)": full_soft_shadows,
         "full frame, sun shadows on, 1024² map": full_small_map,
@@ -407,6 +416,10 @@ def main() -> None:
     view.renderer.environments.upload(view.lighting.environments())  # ... and uploaded, once
     t_upload_day = time.perf_counter() - t0
     view.lighting.select("noon")
+    t0 = time.perf_counter()
+    occlusion = view.prepare_occlusion()  # as `render` and the viewer do (the viewer in a worker)
+    t_occlusion = time.perf_counter() - t0
+    view.set_occlusion(occlusion)
 
     print(f"# Renderer benchmark ({datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC)\n")
     print(f"- GL: {ctx.info['GL_RENDERER']} ({ctx.info['GL_VERSION']}); CPU cores: {os.cpu_count()}; "
@@ -416,6 +429,8 @@ def main() -> None:
           f"set_scene (upload + compile + default probe) {upload * 1e3:.0f} ms")
     print(f"- time of day: TimeOfDay.from_scene {t_day * 1e3:.0f} ms ({len(day)} probes split once); "
           f"set_time_of_day (remainders to cubes + upload, once) {t_upload_day * 1e3:.0f} ms")
+    print(f"- occlusion (the model's own, default on): precomputed in {t_occlusion:.2f} s ({occlusion.rays} rays, "
+          f"Embree {occlusion.embree}); the frame rows draw with it, 'occlusion off' without")
     print(f"- each row: min and median over {args.repeat} frames, ms; goal: full frame <= 33 ms at 1920x1080\n")
     for size in args.sizes.split(","):
         w, h = (int(v) for v in size.split("x"))
