@@ -9,6 +9,13 @@ import os
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
+# The occlusion precompute's disk cache: one fresh folder per test run, shared by the xdist workers
+# and the viewer/CLI subprocesses (they inherit the variable), never the user's ~/.cache.
+if "RELIGHTVIEWER_CACHE_DIR" not in os.environ:
+    import tempfile
+
+    os.environ["RELIGHTVIEWER_CACHE_DIR"] = tempfile.mkdtemp(prefix="relightviewer-test-cache-")
+
 from pathlib import Path  # noqa: E402
 
 import pytest  # noqa: E402

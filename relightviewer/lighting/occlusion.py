@@ -22,8 +22,9 @@ interpolated) until no edge is longer than ``max_edge`` — the occlusion under 
 a wall, and it is stored per vertex.
 
 The result depends only on the meshes: it is cached by a digest of the parts' positions,
-normals, uvs and indices (:func:`scene_occlusion`), so changing the probe, its rotation, a blend
-or the time of day recomputes nothing — the renderer rotates the SH instead.
+normals, uvs and indices (:func:`scene_occlusion`: in memory and in :func:`cache_dir` on disk),
+so changing the probe, its rotation, a blend or the time of day recomputes nothing — the
+renderer rotates the SH instead — and a model opened again is occluded at once.
 """
 
 from __future__ import annotations
@@ -45,6 +46,7 @@ __all__ = [
     "PartTransfer",
     "SceneOcclusion",
     "blocked_transfer",
+    "cache_dir",
     "compute_occlusion",
     "mesh_digest",
     "occlusion_factor",
@@ -306,8 +308,74 @@ _CACHE_LOCK = threading.Lock()
 _CACHE_SIZE = 4
 
 
+#: Environment variable naming the on-disk occlusion cache folder ("off": no disk cache).
+CACHE_ENV = "RELIGHTVIEWER_CACHE_DIR"
+#: Version of the on-disk format and of the computation (bump when either changes).
+_DISK_VERSION = 1
+
+
+def cache_dir():
+    """Where computed occlusions are kept between runs: ``$RELIGHTVIEWER_CACHE_DIR``, else
+    ``$XDG_CACHE_HOME/relightviewer`` (``~/.cache/relightviewer``), sub-folder ``occlusion``;
+    ``None`` when the variable says ``off``."""
+    import os
+    from pathlib import Path
+
+    root = os.environ.get(CACHE_ENV, "").strip()
+    if root.lower() == "off":
+        return None
+    if not root:
+        root = str(Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "relightviewer")
+    return Path(root) / "occlusion"
+
+
+def _disk_path(key: tuple):
+    folder = cache_dir()
+    return None if folder is None else folder / f"v{_DISK_VERSION}-{key[0]}-{key[1]}.npz"
+
+
+def _load_disk(key: tuple, parts) -> SceneOcclusion | None:
+    path = _disk_path(key)
+    if path is None or not path.is_file():
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            names = [str(n) for n in z["names"]]
+            if names != [p.name for p in parts]:
+                return None
+            out = {n: PartTransfer(z[f"{i}_p"], z[f"{i}_n"], z[f"{i}_uv"], z[f"{i}_i"], z[f"{i}_b"])
+                   for i, n in enumerate(names)}  # fmt: skip
+            return SceneOcclusion(key[0], out, int(z["rays"]), float(z["seconds"]), bool(z["embree"]))
+    except (OSError, ValueError, KeyError):  # a damaged or foreign file: computed again
+        return None
+
+
+def _save_disk(key: tuple, occ: SceneOcclusion) -> None:
+    import os
+    import tempfile
+
+    path = _disk_path(key)
+    if path is None:
+        return
+    arrays = {"names": np.array(list(occ.parts)), "rays": occ.rays, "seconds": occ.seconds, "embree": occ.embree}
+    for i, t in enumerate(occ.parts.values()):
+        arrays.update({f"{i}_p": t.positions, f"{i}_n": t.normals, f"{i}_uv": t.uvs, f"{i}_i": t.indices,
+                       f"{i}_b": t.blocked})  # fmt: skip
+    tmp = None
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=".occlusion-", suffix=".npz", dir=path.parent)
+        with os.fdopen(fd, "wb") as f:
+            np.savez(f, **arrays)
+        os.replace(tmp, path)
+    except OSError:  # a read-only or full cache folder only costs the next run the computation
+        if tmp is not None and os.path.exists(tmp):
+            os.unlink(tmp)
+
+
 def scene_occlusion(parts, progress: ProgressFn | None = None, *, samples: int = OCCLUSION_SAMPLES) -> SceneOcclusion:
-    """:func:`compute_occlusion`, cached in memory by :func:`mesh_digest` (worker-safe)."""
+    """:func:`compute_occlusion`, cached by :func:`mesh_digest` in memory and on disk
+    (:func:`cache_dir`), so a model opened again is occluded at once (worker-safe)."""
     parts = list(parts)
     key = (mesh_digest(parts), int(samples))
     with _CACHE_LOCK:
@@ -316,7 +384,12 @@ def scene_occlusion(parts, progress: ProgressFn | None = None, *, samples: int =
             _CACHE.move_to_end(key)
             report(progress, 1.0, "occlusion (cached)")
             return hit
-    occ = compute_occlusion(parts, samples=samples, progress=progress)
+    occ = _load_disk(key, parts)
+    if occ is None:
+        occ = compute_occlusion(parts, samples=samples, progress=progress)
+        _save_disk(key, occ)
+    else:
+        report(progress, 1.0, "occlusion (from the cache folder)")
     with _CACHE_LOCK:
         _CACHE[key] = occ
         while len(_CACHE) > _CACHE_SIZE:

@@ -137,3 +137,31 @@ def test_cached_by_the_mesh_and_nothing_else():
     assert scene_occlusion(parts, samples=16) is a  # same meshes: not computed again
     moved = wall_scene(length=6.0, depth=3.0, height=3.0)
     assert mesh_digest(moved) != a.key and scene_occlusion(moved, samples=16) is not a
+
+
+def test_a_model_opened_again_is_occluded_from_the_disk_cache(tmp_path, monkeypatch):
+    import relightviewer.lighting.occlusion as occlusion
+
+    monkeypatch.setenv(occlusion.CACHE_ENV, str(tmp_path / "cache"))
+    parts = wall_scene(length=5.0, depth=2.0, height=2.5)
+    first = scene_occlusion(parts, samples=8)
+    files = list((tmp_path / "cache" / "occlusion").iterdir())
+    assert len(files) == 1 and files[0].name.endswith(f"{first.key}-8.npz")
+    occlusion._CACHE.clear()  # a new process: only the disk holds it
+
+    def no_compute(*args, **kwargs):
+        raise AssertionError("computed again")
+
+    monkeypatch.setattr(occlusion, "compute_occlusion", no_compute)
+    again = scene_occlusion(parts, samples=8)
+    assert again is not first and again.key == first.key and again.rays == first.rays
+    for name, t in first.parts.items():
+        np.testing.assert_array_equal(again.parts[name].blocked, t.blocked)
+        np.testing.assert_array_equal(again.parts[name].indices, t.indices)
+    files[0].write_bytes(b"not an npz")  # a damaged file is computed again, not an error
+    occlusion._CACHE.clear()
+    monkeypatch.undo()
+    monkeypatch.setenv(occlusion.CACHE_ENV, str(tmp_path / "cache"))
+    assert scene_occlusion(parts, samples=8).key == first.key
+    monkeypatch.setenv(occlusion.CACHE_ENV, "off")
+    assert occlusion.cache_dir() is None
