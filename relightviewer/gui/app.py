@@ -109,6 +109,9 @@ class ViewerApp(mglw.WindowConfig):
         # Files from the command line load like File > Open: in the background, errors in the
         # panel; applied in this order (the texture goes onto the new model, not the old scene).
         previous = None
+        #: the command line's loads: one that fails makes the exit status 2 (the window shows why)
+        self.startup_jobs: list = []
+        self.startup_failed = False
         for action, path in (("open_model", opts.model), ("open_texture", opts.texture),
                              ("open_probe", opts.probe)):  # fmt: skip
             if path is not None:
@@ -116,8 +119,10 @@ class ViewerApp(mglw.WindowConfig):
                     self.state.startup_probes.add(Path(path).stem)
                 try:
                     previous = getattr(self.state, action)(path, after=previous)
+                    self.startup_jobs.append(previous)
                 except RelightError as exc:
                     self.state.error(str(exc))
+                    self.startup_failed = True
         if opts.exposure is None:  # expose the first frame that shows what was asked for
             self.state.request_auto_exposure(after=previous)
         self._closed = False
@@ -200,6 +205,10 @@ class ViewerApp(mglw.WindowConfig):
         if state.quit_requested:
             self.wnd.close()
 
+    def startup_load_failed(self) -> bool:
+        """Whether a probe, model or texture given on the command line failed to load."""
+        return self.startup_failed or any(job.state in ("failed", "cancelled") for job in self.startup_jobs)
+
     def _snapshot_step(self) -> None:
         """Offscreen picture mode: once the UI has been drawn (its font atlas is uploaded on the
         first frame) and no background load is running (the probe is prepared and shown), grab
@@ -214,10 +223,15 @@ class ViewerApp(mglw.WindowConfig):
                   "saving what is shown", file=sys.stderr)  # fmt: skip
             waiting = False
         if self.frames >= 2 and not waiting:
-            self.grab_window_to = Path(self.options.snapshot)
+            failed = self.startup_load_failed()
+            if not failed:
+                self.grab_window_to = Path(self.options.snapshot)
             for m in self.state.messages:  # a file that failed to load: say so on the console too
                 if m.level == "error":
-                    print(f"relightviewer view: {m.text}", file=sys.stderr)
+                    print(f"relightviewer view: error: {m.text}" if failed else f"relightviewer view: {m.text}",
+                          file=sys.stderr)  # fmt: skip
+            if failed:  # exit 2 with the reason, and no picture of a scene the user did not ask for
+                self.exit_status = 2
             self.state.request_quit()
 
     def _grab_window(self, path: Path) -> None:
@@ -670,5 +684,7 @@ def run_viewer(options: ViewerOptions) -> int:
         timer.stop()
         app.on_close()
         window.destroy()
+    if app.exit_status == 0 and app.startup_load_failed():
+        return 2  # a file given on the command line could not be opened (the panel said why)
     return app.exit_status
 
