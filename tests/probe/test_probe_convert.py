@@ -143,6 +143,7 @@ def test_kerner_strip_to_latlong_matches_openexr_latlong(shared_data):
     assert _blurred_error(back, cube) < 0.04
 
 
+@pytest.mark.slow  # 3-5 s on the 2-core VM (2026-12-21)
 def test_orientation_cube_matches_orientation_latlong(shared_data):
     cube = read_image(shared_data / "cubemaps" / "OrientationCube.exr")
     ll = read_image(shared_data / "cubemaps" / "OrientationLatLong.exr")
@@ -202,6 +203,7 @@ def test_latlong_sampling_wraps_seam_and_poles():
     assert np.abs(sample_probe(ll, "latlong", d) / smooth_field(d) - 1).max() < 0.01
 
 
+@pytest.mark.slow  # 3-5 s on the 2-core VM (2026-12-21)
 def test_power_preserved_on_sun_probe(shared_data):
     ll = read_image(shared_data / "probes" / "rooitou_park_1k.hdr")
     assert ll.max() > 60000  # the sun

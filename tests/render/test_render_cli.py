@@ -12,6 +12,7 @@ from relightviewer.render.tonemap import tonemap_reference
 pytestmark = pytest.mark.gl
 
 
+@pytest.mark.slow  # 3-5 s on the 2-core VM (2026-12-21)
 def test_render_default_scene_png_and_exr(tmp_path, gl_ctx):
     png, exr = tmp_path / "shot.png", tmp_path / "shot.exr"
     rc = main(["render", "-q", "-o", str(png), "--hdr-out", str(exr), "--size", "96x54",
@@ -26,6 +27,7 @@ def test_render_default_scene_png_and_exr(tmp_path, gl_ctx):
     assert np.abs(codes - tonemap_reference(hdr, -1.0, 2.2).astype(int)).max() <= 1
 
 
+@pytest.mark.slow  # 3-5 s on the 2-core VM (2026-12-21)
 def test_render_with_probe_and_model(tmp_path, shared_data, gl_ctx):
     house = shared_data / "models" / "family-houses"
     out = tmp_path / "house.png"
@@ -94,6 +96,7 @@ def test_render_auto_exposure_of_a_black_frame_stays_zero(tmp_path, capsys, gl_c
     assert read_image(png).max() == 0
 
 
+@pytest.mark.slow  # 3-5 s on the 2-core VM (2026-12-21)
 def test_render_sun_shadows_darken_the_shaded_side(tmp_path, capsys, gl_ctx):
     """The early-morning sky's low sun: with --sun-shadows the building's shadow on the ground
     is darker than without, and the sunlit frame is otherwise the same scene."""
@@ -122,6 +125,7 @@ def test_render_sun_shadows_without_a_sun_says_so(tmp_path, capsys, gl_ctx):
     assert "no sun detected in the probe" in capsys.readouterr().err
 
 
+@pytest.mark.slow  # 3-5 s on the 2-core VM (2026-12-21)
 def test_render_verbose_names_the_diffuse_model_and_its_error(tmp_path, capsys, gl_ctx):
     grey = tmp_path / "grey.exr"
     write_image(grey, np.full((32, 64, 3), 0.5, np.float32))
@@ -141,6 +145,7 @@ def test_render_verbose_names_the_diffuse_model_and_its_error(tmp_path, capsys, 
     assert rc == 0 and "lighting:" not in capsys.readouterr().out  # only with -v
 
 
+@pytest.mark.slow  # 3-5 s on the 2-core VM (2026-12-21)
 def test_render_model_without_a_probe_is_lit_by_the_default_sky(tmp_path, capsys, gl_ctx):
     model = tmp_path / "box.obj"
     model.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3\nf 1 3 4\n")
@@ -156,6 +161,7 @@ def test_render_model_without_a_probe_is_lit_by_the_default_sky(tmp_path, capsys
     assert a.max() > 0.01 and np.array_equal(a, b)  # the default sky is the default scene's noon probe
 
 
+@pytest.mark.slow  # 3-5 s on the 2-core VM (2026-12-21)
 def test_render_ground_disc_under_a_model(tmp_path, capsys, gl_ctx):
     model = tmp_path / "box.obj"
     model.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3\nf 1 3 4\n")

@@ -259,6 +259,7 @@ def test_imgui_shader_is_a_shader_file():
 _FUNCTION = re.compile(r"^\s*(?:void|bool|int|float|[biu]?vec[234]|mat[234])\s+(\w+)\s*\([^;]*$", re.M)
 
 
+@pytest.mark.slow  # 3-5 s on the 2-core VM (2026-12-21)
 def test_every_glsl_function_is_called_in_some_variant():
     """No dead GLSL: each function defined in shaders/ is called by some reachable variant
     (a function used only under one #ifdef counts: it is checked in that variant's source)."""
