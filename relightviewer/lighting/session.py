@@ -84,11 +84,15 @@ MAX_GLOSSY_LEVELS = 16
 
 #: Face size of the exactly computed irradiance cube maps (E is smooth once the sun is split off;
 #: the GPU interpolates it per pixel) and the lat-long source height they are summed from
-#: (:func:`relightviewer.diffuse.exact_irradiance_map`, ~0.2 s for a 1k probe).  A sphere under
+#: (:func:`relightviewer.diffuse.exact_irradiance_map`, ~0.2 s for a 1k probe, only for probes
+#: whose SH is off tolerance: :func:`diffuse_of`).  A sphere under
 #: studio_small_03's softboxes against the exact sum, p90: 7.0 % at 16², 3.0 % at 24², 1.6 % at 32²
 #: (tests/render/test_render_reference_numpy.py; the dim band past a softbox's terminator).
 IRRADIANCE_CUBE_SIZE = 32
 IRRADIANCE_SOURCE_HEIGHT = 64
+#: Face size of the exact cube the SH error is measured on (~0.07 s for a 1k probe); the
+#: :data:`IRRADIANCE_CUBE_SIZE` cube is computed only when that error says the SH will not do.
+SH_ERROR_CUBE_SIZE = 16
 #: The SH model lights a probe when its p90 relative error against the exact irradiance cube is at
 #: most this; otherwise the cube does (``FrameLighting.diffuse_model``).
 SH_TOLERANCE = 0.02
@@ -312,25 +316,35 @@ class _Probe:
         return self.split if isinstance(self.split, _Light) else self.whole
 
 
-def diffuse_of(latlong: np.ndarray, window=SH_WINDOW) -> tuple[np.ndarray, np.ndarray, float]:
+def diffuse_of(latlong: np.ndarray, window=SH_WINDOW, error_sh=None) -> tuple[np.ndarray, np.ndarray, float]:
     """The two diffuse representations of a checked lat-long probe and what SH costs:
     ``(sh (9, 3) float32, irradiance cube (6, n, n, 3) float32, sh p90 relative error)``.
 
-    The cube is the exact irradiance (direct summation over an area-downsampled source,
-    :data:`IRRADIANCE_CUBE_SIZE`), the error is measured at its texels, relative to
-    ``max(E, 1 % of the mean E)`` so that dark directions do not dominate.
+    The error of ``error_sh`` (default: the ``sh`` computed here) is measured against the exact
+    irradiance (direct summation over an area-downsampled source) at the texels of a
+    :data:`SH_ERROR_CUBE_SIZE` cube, relative to ``max(E, 1 % of the mean E)`` so that dark
+    directions do not dominate.  Within :data:`SH_TOLERANCE` that cube is returned (it lights only
+    in a blend with a probe that needs a cube); beyond it the :data:`IRRADIANCE_CUBE_SIZE` cube the
+    renderer then samples per pixel.
     """
     from relightviewer.diffuse.exact import exact_irradiance_map
-    from relightviewer.diffuse.sh import sh_evaluate, sh_irradiance_coeffs, sh_project
-    from relightviewer.probe.layouts import cube_directions
 
-    sh = sh_irradiance_coeffs(sh_project(latlong, order=2, finite="allow"), window).astype(np.float32)
-    exact = exact_irradiance_map(latlong, "cube", IRRADIANCE_CUBE_SIZE, source_height=IRRADIANCE_SOURCE_HEIGHT,
+    sh = sh_irradiance_coeffs_of(latlong, window)
+    exact = exact_irradiance_map(latlong, "cube", SH_ERROR_CUBE_SIZE, source_height=IRRADIANCE_SOURCE_HEIGHT,
                                  finite="allow")  # fmt: skip
-    approx = np.maximum(sh_evaluate(sh.astype(np.float64), cube_directions(IRRADIANCE_CUBE_SIZE)), 0.0)
-    floor = 0.01 * max(float(exact.mean()), 1e-30)
-    rel = np.abs(approx - exact) / np.maximum(exact, floor)
-    return sh, np.ascontiguousarray(exact, np.float32), float(np.percentile(rel, 90))
+    error = _sh_error(sh if error_sh is None else error_sh, exact)
+    if error > SH_TOLERANCE:
+        exact = exact_irradiance_map(latlong, "cube", IRRADIANCE_CUBE_SIZE, source_height=IRRADIANCE_SOURCE_HEIGHT,
+                                     finite="allow")  # fmt: skip
+    return sh, np.ascontiguousarray(exact, np.float32), error
+
+
+def sh_irradiance_coeffs_of(latlong: np.ndarray, window=SH_WINDOW) -> np.ndarray:
+    """Order-2 SH irradiance ``(9, 3) float32`` of a checked lat-long probe (``window``: see
+    :func:`relightviewer.diffuse.sh.sh_irradiance_coeffs`)."""
+    from relightviewer.diffuse.sh import sh_irradiance_coeffs, sh_project
+
+    return sh_irradiance_coeffs(sh_project(latlong, order=2, finite="allow"), window).astype(np.float32)
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -452,9 +466,10 @@ class LightingSession:
                                        finite="allow")  # fmt: skip
             sh_error = 0.0
         else:
+            given_sh = None if irradiance_sh is None else _check_sh(irradiance_sh, f"probe {name!r}")
             computed, irradiance, sh_error = diffuse_of(probe_to_latlong(image, layout, finite="allow"),
-                                                        self.sh_window)  # fmt: skip
-            sh = computed if irradiance_sh is None else _check_sh(irradiance_sh, f"probe {name!r}")
+                                                        self.sh_window, given_sh)  # fmt: skip
+            sh = computed if given_sh is None else given_sh
         glossy = ()
         if glossy_levels:
             if len(glossy_levels) > MAX_GLOSSY_LEVELS:
@@ -480,8 +495,8 @@ class LightingSession:
         irradiance = prepared.irradiance
         sh_error = float(prepared.sh_error)
         if irradiance is None:  # added without its exact irradiance: compute it now
-            _, irradiance, sh_error = diffuse_of(probe_to_latlong(prepared.cube, "cube", finite="allow"), None)
-            sh_error = _sh_error(prepared.irradiance_sh, irradiance)
+            _, irradiance, sh_error = diffuse_of(probe_to_latlong(prepared.cube, "cube", finite="allow"), None,
+                                                 prepared.irradiance_sh)  # fmt: skip
         irr = Environment((name, version, kind + " E"), f"{name} (irradiance)", _readonly(irradiance))
         whole = _Light(env, _check_sh(prepared.irradiance_sh, f"probe {name!r}"), irr, sh_error, prepared.sun,
                        prepared.diffuse_given)  # fmt: skip
@@ -683,8 +698,8 @@ class LightingSession:
         for k, remainder in enumerate(day.remainders):
             report(progress, k / len(day), f"cube map and irradiance of {day.names[k]}")
             cubes.append(probe_to_cube(remainder, "latlong", self.cube_size, finite="allow"))
-            _, exact, _ = diffuse_of(remainder, self.sh_window)
-            irradiance.append((exact, _sh_error(day.at(day.times[k]).irradiance_sh, exact)))
+            _, exact, err = diffuse_of(remainder, self.sh_window, day.at(day.times[k]).irradiance_sh)
+            irradiance.append((exact, err))
         return PreparedDay(day, cubes, irradiance)
 
     def set_time_of_day(self, prepared: PreparedDay | object) -> list[str]:
@@ -788,8 +803,7 @@ class LightingSession:
         irradiance, sh_error = None, 0.0
         if sun is not None:
             report(progress, 0.8, "irradiance of the sun-free sky")
-            _, irradiance, _ = diffuse_of(probe_to_latlong(cube, "cube", finite="allow"), self.sh_window)
-            sh_error = _sh_error(sh, irradiance)
+            _, irradiance, sh_error = diffuse_of(probe_to_latlong(cube, "cube", finite="allow"), self.sh_window, sh)
         report(progress, 1.0, "sun split off" if sun is not None else "no sun")
         return PreparedSunSplit(name, cube, sh, sun, p.version, irradiance, sh_error)
 
@@ -807,8 +821,7 @@ class LightingSession:
             sh = _check_sh(prepared.irradiance_sh, f"probe {p.name!r}")
             irradiance, err = prepared.irradiance, prepared.sh_error
             if irradiance is None:
-                _, irradiance, _ = diffuse_of(probe_to_latlong(env.cube, "cube", finite="allow"), None)
-                err = _sh_error(sh, irradiance)
+                _, irradiance, err = diffuse_of(probe_to_latlong(env.cube, "cube", finite="allow"), None, sh)
             irr = Environment((p.name, p.version, "sun-free E"), f"{p.name} (sun-free irradiance)",
                               _readonly(irradiance))  # fmt: skip
             p.split = _Light(env, sh, irr, float(err), prepared.sun)
