@@ -13,6 +13,7 @@ Every user mistake raises :class:`~relightviewer.errors.InputError` or
 from __future__ import annotations
 
 import json
+import os
 import warnings
 from pathlib import Path
 
@@ -313,6 +314,62 @@ def _obj_resolver(path: Path):
         return _ObjResolver(str(path))
 
 
+def _read_simple_obj(path: Path) -> list[Part] | None:
+    """The OBJ dialect this project writes (``v``/``vt``/``vn`` per vertex, ``f a/a/a`` triangles,
+    no materials: :func:`relightviewer.scene.saving.write_obj`, the generated default scene) read
+    with numpy, without importing trimesh (~1.7 s of every viewer start); ``None`` for any other
+    file, which trimesh then reads.  The part is the one trimesh gives for such a file."""
+    v, vt, vn, f = [], [], [], []
+    try:
+        text = path.read_text("ascii")
+    except (UnicodeDecodeError, OSError):
+        return None
+    for raw in text.splitlines():
+        head, _, rest = raw.strip().partition(" ")
+        if head == "v":
+            v.append(rest)
+        elif head == "vt":
+            vt.append(rest)
+        elif head == "vn":
+            vn.append(rest)
+        elif head == "f":
+            f.append(rest)
+        elif head not in ("", "o", "g", "s") and not head.startswith("#"):
+            return None  # mtllib, usemtl, l, p, ...: trimesh's job
+    if not v or not f or len(vt) != len(v) or len(vn) != len(v):
+        return None
+    try:
+        pos = np.array(" ".join(v).split(), np.float64).reshape(-1, 3)
+        uv = np.array(" ".join(vt).split(), np.float64).reshape(-1, 2)
+        nrm = np.array(" ".join(vn).split(), np.float64).reshape(-1, 3)
+        corners = np.array([c.split("/") for c in " ".join(f).split()], np.int64)
+    except ValueError:
+        return None
+    if len(pos) != len(v) or corners.ndim != 2 or corners.shape[1] != 3 or len(corners) % 3:
+        return None
+    if not ((corners[:, 0] == corners[:, 1]) & (corners[:, 0] == corners[:, 2])).all():
+        return None
+    faces = corners[:, 0].reshape(-1, 3) - 1
+    if faces.min() < 0 or faces.max() >= len(pos):
+        return None
+    length = np.linalg.norm(nrm, axis=1, keepdims=True)
+    nrm = np.where(length > 1e-12, nrm / np.maximum(length, 1e-12), [0.0, 1.0, 0.0])
+    return [Part(name=path.stem, positions=pos.astype(np.float32), normals=nrm.astype(np.float32),
+                 uvs=uv.astype(np.float32), indices=faces.astype(np.uint32),
+                 material=Material(path.stem, "diffuse", albedo=(1.0, 1.0, 1.0)))]  # fmt: skip
+
+
+def _read_parts(path: Path) -> list[Part]:
+    """A model file's parts: this project's own OBJ dialect directly, anything else through trimesh."""
+    # a missing or unreadable file goes straight to _read_trimesh, whose message names the problem
+    if path.suffix.lower() == ".obj" and path.is_file() and os.access(path, os.R_OK):
+        _check_text_model(path)
+        parts = _read_simple_obj(path)
+        if parts is not None:
+            return parts
+    return _trimesh_parts(path, _read_trimesh(path))
+
+
 def _read_trimesh(path: Path):
     import trimesh
 
@@ -391,7 +448,7 @@ def load_model(
     path = Path(path)
     if path.suffix.lower() not in MODEL_SUFFIXES:
         raise InputError(f"{path}: not a model file this viewer reads (suffixes: {', '.join(MODEL_SUFFIXES)})")
-    parts = _trimesh_parts(path, _read_trimesh(path))
+    parts = _read_parts(path)
     if texture is not None:
         tex = load_texture(texture) if not isinstance(texture, np.ndarray) else check_image(texture, "texture")
         for p in parts:
@@ -508,7 +565,7 @@ def load_scene(folder_or_json) -> Scene:
         focus = spec.get("focus", str(pname).lower() not in _GROUND_NAMES)
         if not isinstance(focus, bool):
             raise FormatError(f"{json_path}: part {pname!r} 'focus' must be true or false, got {focus!r}")
-        for k, sub in enumerate(_trimesh_parts(mesh_path, _read_trimesh(mesh_path))):
+        for k, sub in enumerate(_read_parts(mesh_path)):
             sub.name = pname if k == 0 else f"{pname}.{k}"
             sub.material = material if material is not None else sub.material
             sub.texture = texture if texture is not None else sub.texture

@@ -39,3 +39,30 @@ def test_shared_positions_keep_each_corners_normal_and_uv(tmp_path):
     # the shared corner at (1, 0, 0) has UV (1, 0) in the front face and (0, 0) in the side face
     at = np.all(np.isclose(part.positions, part.positions[tri[0, 1]]), axis=1)
     assert sorted(map(tuple, np.round(part.uvs[at], 6))) == [(0.0, 0.0), (1.0, 0.0)]
+
+
+def test_the_projects_own_obj_reads_like_trimesh_and_without_it(tmp_path):
+    import subprocess
+    import sys
+
+    from relightviewer.scene import loading
+    from relightviewer.scene.procedural import procedural_scene
+    from relightviewer.scene.saving import write_obj
+
+    part = procedural_scene().parts[0]
+    path = tmp_path / "walls.obj"
+    write_obj(path, part)
+    fast = loading._read_simple_obj(path)[0]
+    slow = loading._trimesh_parts(path, loading._read_trimesh(path))[0]
+
+    def corners(p):
+        c = np.concatenate([p.positions, p.normals, p.uvs], axis=1)[p.indices.astype(np.int64)]
+        c = c.reshape(len(p.indices), -1)
+        return sorted(map(tuple, c.tolist()))
+
+    assert corners(fast) == corners(slow) and fast.material == slow.material and fast.name == slow.name
+    (tmp_path / "mtl.obj").write_text("mtllib x.mtl\n" + path.read_text())
+    assert loading._read_simple_obj(tmp_path / "mtl.obj") is None  # not the dialect: trimesh reads it
+    code = "import sys; from relightviewer.scene import default_scene; default_scene(); print('trimesh' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.stdout.strip() == "False", out.stderr  # the default scene starts without trimesh (~1.7 s)
