@@ -13,6 +13,7 @@ its control here and its widget in the panel.
 from __future__ import annotations
 
 import math
+import queue
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -56,6 +57,8 @@ class LightingControls:
         #: the scene whose occlusion was asked for, and its job
         self._occlusion_scene = None
         self._occlusion_job: Job | None = None
+        #: quick stand-ins of probes being opened, handed over by their workers
+        self._previews: queue.SimpleQueue = queue.SimpleQueue()
 
     @property
     def session(self):
@@ -95,8 +98,28 @@ class LightingControls:
         return None
 
     def open_probe(self, path: Path, after: Job | None = None) -> Job:
-        """Load a probe file (any layout) in the background; added to the switch and selected."""
-        return self.app.open_job("probe", path, self.session.prepare_file, self._apply_probe, after)
+        """Load a probe file (any layout) in the background; added to the switch and selected.
+
+        A large lat-long is first shown as a quick stand-in (the worker hands it over before the
+        full preparation; :meth:`poll` shows it) unless the full probe is applied first or the
+        load waits for ``after``."""
+        applied = {"full": False}
+
+        def prepare(p: Path, progress):
+            hand_over = None if after is not None else (lambda prepared: self._previews.put((applied, prepared)))
+            return self.session.prepare_file(p, progress, preview=hand_over)
+
+        def done(job: Job) -> None:
+            applied["full"] = True
+            self._apply_probe(job)
+
+        return self.app.open_job("probe", path, prepare, done, after)
+
+    def _poll_previews(self) -> None:
+        while not self._previews.empty():
+            applied, prepared = self._previews.get()
+            if not applied["full"]:  # the full probe not shown yet: light with the stand-in meanwhile
+                self.add_prepared(prepared)
 
     def prepare_array(self, name: str, image, progress, diffuse=None):
         """CPU part of adding a tool's probe (worker): ``diffuse``, its irradiance map, lights."""
@@ -261,6 +284,7 @@ class LightingControls:
         compute the model's occlusion of its environment once per scene shown, also in a worker
         (the frames until then are lit unoccluded)."""
         self._poll_occlusion()
+        self._poll_previews()
         name = self.app.settings.probe
         if name is None or name not in self.probes or not self.session.is_ready(name):
             return

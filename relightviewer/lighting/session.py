@@ -90,6 +90,8 @@ MAX_GLOSSY_LEVELS = 16
 #: (tests/render/test_render_reference_numpy.py; the dim band past a softbox's terminator).
 IRRADIANCE_CUBE_SIZE = 32
 IRRADIANCE_SOURCE_HEIGHT = 64
+#: Rows of the quick stand-in a large lat-long probe is lit with while it is prepared in full.
+PREVIEW_HEIGHT = 128
 #: Face size of the exact cube the SH error is measured on (~0.07 s for a 1k probe); the
 #: :data:`IRRADIANCE_CUBE_SIZE` cube is computed only when that error says the SH will not do.
 SH_ERROR_CUBE_SIZE = 16
@@ -518,14 +520,45 @@ class LightingSession:
         image, layout = self._load(image, layout)
         return self.add_probe(self.prepare_probe(name, image, layout, **options), select=select)
 
-    def prepare_file(self, path, progress: ProgressFn | None = None, *, name: str | None = None) -> PreparedProbe:
-        """CPU part of opening a probe file of any layout (worker-safe); named after the file's stem."""
+    def prepare_file(self, path, progress: ProgressFn | None = None, *, name: str | None = None,
+                     preview=None) -> PreparedProbe:  # fmt: skip
+        """CPU part of opening a probe file of any layout (worker-safe); named after the file's stem.
+
+        ``preview``: called first with a :meth:`prepare_preview` of a lat-long larger than
+        :data:`PREVIEW_HEIGHT` (the viewer lights with it until the full probe is ready)."""
         from relightviewer.probe.io import read_probe
 
         path = Path(path)
         report(progress, 0.0, f"reading {path.name}")
         image, layout = read_probe(path)
-        return self.prepare_probe(name or path.stem, image, layout, progress=sub_range(progress, 0.2, 1.0))
+        name = name or path.stem
+        if preview is not None and layout == "latlong" and image.shape[0] > PREVIEW_HEIGHT:
+            preview(self.prepare_preview(name, image))
+        return self.prepare_probe(name, image, layout, progress=sub_range(progress, 0.2, 1.0))
+
+    def prepare_preview(self, name: str, latlong: np.ndarray) -> PreparedProbe:
+        """A quick stand-in for a large lat-long probe (worker-safe, ~0.1 s for 1k): box-averaged
+        to :data:`PREVIEW_HEIGHT` rows (power kept), a 64² cube, its SH and a 16² exact irradiance; the
+        full :meth:`prepare_probe` replaces it (a new version: its sun look-up starts again)."""
+        from relightviewer.validate import check_probe
+
+        image = check_probe(latlong, "latlong", f"probe {name!r}")
+        k = image.shape[0] // PREVIEW_HEIGHT
+        h, w = image.shape[0] // k, image.shape[1] // k
+        # rows are not equal solid angles: each block's mean weighted by its rows' sin(theta)
+        theta = (np.arange(h * k) + 0.5) * np.pi / (h * k)
+        wts = np.sin(theta).reshape(h, k)
+        small = (image[: h * k, : w * k].reshape(h, k, w, k, 3) * wts[:, :, None, None, None]).sum(axis=(1, 3))
+        small = (small / (k * wts.sum(axis=1))[:, None, None]).astype(np.float32)
+        cube = probe_to_cube(small, "latlong", 64, finite="allow")
+        from relightviewer.diffuse.exact import exact_irradiance_map
+
+        sh = sh_irradiance_coeffs_of(small, self.sh_window)  # and the 16² exact cube only
+        irradiance = exact_irradiance_map(small, "cube", SH_ERROR_CUBE_SIZE, source_height=IRRADIANCE_SOURCE_HEIGHT,
+                                          finite="allow")  # fmt: skip
+        sh_error = _sh_error(sh, irradiance)
+        return PreparedProbe(name, _readonly(cube), _check_sh(sh, f"probe {name!r}"), (), None, None,
+                             _readonly(irradiance), sh_error, False)  # fmt: skip
 
     @staticmethod
     def _load(image, layout):

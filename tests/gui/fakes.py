@@ -66,9 +66,9 @@ class GatedSession(LightingSession):
                 if progress is not None:
                     progress(0.5, "waiting")
 
-    def prepare_file(self, path, progress=None, *, name=None):
+    def prepare_file(self, path, progress=None, *, name=None, preview=None):
         self._wait(progress)
-        prepared = super().prepare_file(path, progress, name=name)
+        prepared = super().prepare_file(path, progress, name=name, preview=preview)
         self.prepared.append(prepared.name)
         return prepared
 

@@ -59,3 +59,49 @@ def test_occlusion_is_computed_in_a_worker_once_per_scene(tmp_path):
     state.poll()
     settle(state)
     assert backend.occlusions_prepared == 1
+
+
+def test_a_large_probe_is_lit_by_a_stand_in_until_it_is_ready(tmp_path):
+    import threading
+    import time
+
+    backend = FakeBackend()
+    state = AppState(backend, camera=OrbitCamera(azimuth=10.0, elevation=5.0, distance=20.0))
+    big = tmp_path / "big.exr"
+    img = np.full((256, 512, 3), 0.5, np.float32)
+    img[:40] = 2.0  # a bright band: the stand-in must carry the same power
+    write_image(big, img)
+    release = threading.Event()
+    full_prepare = backend.lighting.prepare_probe
+
+    def held(*args, **kwargs):  # the full preparation waits until the stand-in was checked
+        assert release.wait(20)
+        return full_prepare(*args, **kwargs)
+
+    backend.lighting.prepare_probe = held
+    state.open_probe(big)
+    deadline = time.monotonic() + 20
+    while state.lighting._previews.empty() and time.monotonic() < deadline:
+        time.sleep(0.01)
+    state.poll()
+    assert state.settings.probe == "big"
+    stand_in = backend.lighting.resolve()
+    assert stand_in.environment.size == 64
+    release.set()
+    finish(state)
+    full = backend.lighting.resolve()
+    assert full.environment.size == 128 and full.environment.key != stand_in.environment.key
+    # the stand-in's diffuse light is the full probe's (power kept by the area-weighted reduction)
+    np.testing.assert_allclose(stand_in.irradiance_sh[0], full.irradiance_sh[0], rtol=2e-3)
+
+
+def test_no_stand_in_when_the_full_probe_is_applied_first(tmp_path):
+    backend = FakeBackend()
+    state = AppState(backend, camera=OrbitCamera(azimuth=10.0, elevation=5.0, distance=20.0))
+    big = tmp_path / "big.exr"
+    write_image(big, np.full((256, 512, 3), 0.5, np.float32))
+    state.open_probe(big)
+    finish(state)  # the job's result applied before the lighting poll drains the stand-in
+    assert backend.lighting.resolve().environment.size == 128
+    state.poll()
+    assert backend.lighting.resolve().environment.size == 128
