@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import queue
+import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -103,7 +104,7 @@ class LightingControls:
         A large lat-long is first shown as a quick stand-in (the worker hands it over before the
         full preparation; :meth:`poll` shows it) unless the full probe is applied first or the
         load waits for ``after``."""
-        applied = {"full": False}
+        applied = {"full": False, "t0": time.monotonic()}
 
         def prepare(p: Path, progress):
             hand_over = None if after is not None else (lambda prepared: self._previews.put((applied, prepared)))
@@ -119,7 +120,9 @@ class LightingControls:
         while not self._previews.empty():
             applied, prepared = self._previews.get()
             if not applied["full"]:  # the full probe not shown yet: light with the stand-in meanwhile
-                self.add_prepared(prepared)
+                name = self.add_prepared(prepared)
+                self.app.info(f"probe {name!r} lit by a quick stand-in ({time.monotonic() - applied['t0']:.1f} s); "
+                              "the full probe follows")  # fmt: skip
 
     def prepare_array(self, name: str, image, progress, diffuse=None):
         """CPU part of adding a tool's probe (worker): ``diffuse``, its irradiance map, lights."""
