@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 HELP = "render the relit model offscreen to a PNG (and the linear HDR frame to EXR)"
@@ -37,6 +38,8 @@ examples:
   relightviewer render -o house.png --model house.obj --ground --sun-shadows --probe park.hdr -v
   relightviewer render -o walls.png --wall compare --shading thesis --tonemap aces --size 1920x1080
   relightviewer render -o dusk.png --probe-name "late afternoon" --camera=-40,10 --exposure -1.5
+  relightviewer render -o h14.png --hour 14.5 --sun-shadows
+  relightviewer render -o hazy.png --blend noon overcast --weight 0.3
 
 A negative azimuth needs the `=` form (--camera=-40,10) so it is not read as an option.
 """
@@ -83,6 +86,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--probe-layout", help="layout of --probe when it cannot be detected (e.g. angular)")
     parser.add_argument("--probe-name", help="which of the scene's probes to use (e.g. noon)")
     parser.add_argument("--diffuse", type=Path, help="precomputed diffuse (irradiance) probe for --probe")
+    parser.add_argument("--hour", type=float, metavar="H",
+                        help="light with the scene's day of probes at hour H (the viewer's time-of-day slider; "
+                        "the default scene has 8-18 h)")
+    parser.add_argument("--blend", nargs=2, metavar=("A", "B"),
+                        help="light with (1 - W)*A + W*B of two of the scene's probes (the viewer's blend)")
+    parser.add_argument("--weight", type=float, default=0.5, metavar="W",
+                        help="weight of B in --blend, 0 ... 1 (default 0.5)")
     parser.add_argument("--scene", type=Path, help="scene folder or scene.json (default: the default scene)")
     parser.add_argument("--model", type=Path, help="a model file instead of the scene (OBJ, glTF/GLB, PLY ...)")
     parser.add_argument("--texture", type=Path, help="base texture for every part of --model")
@@ -140,6 +150,14 @@ def run(args) -> int:
         raise InputError("--ground applies to --model (the default scene has its own ground)")
     if args.diffuse is not None and args.probe is None:
         raise InputError(f"{args.diffuse}: --diffuse needs --probe")
+    chosen = [flag for flag, on in (("--probe", args.probe is not None), ("--probe-name", args.probe_name is not None),
+                                    ("--hour", args.hour is not None), ("--blend", args.blend is not None)) if on]
+    if len(chosen) > 1:
+        raise InputError(f"give one of --probe, --probe-name, --hour and --blend, not {' and '.join(chosen)}")
+    if args.hour is not None and not math.isfinite(args.hour):
+        raise InputError(f"--hour must be a finite number of hours, got {args.hour}")
+    if args.blend is not None and not (0.0 <= args.weight <= 1.0):
+        raise InputError(f"--weight must be between 0 and 1, got {args.weight}")
     inputs = [args.probe, args.diffuse, args.scene, args.model, args.texture]
     outputs = [args.output, args.hdr_out]
     check_outputs(outputs, inputs)
@@ -197,11 +215,19 @@ def run(args) -> int:
     camera = frame_camera(scene, az, el, dist)
     width, height = args.size
 
+    def light(session) -> None:  # --hour / --blend: the viewer's time of day and blend
+        if args.hour is not None:
+            session.set_time_of_day(session.prepare_time_of_day(scene))
+            session.set_hour(args.hour)
+        elif args.blend is not None:
+            session.set_blend(args.blend[0], args.blend[1], args.weight)
+
     details: dict = {}
     ldr, hdr = render_offscreen(
         scene, settings, width, height, camera=camera, probe=args.probe,
         probe_name=args.probe.stem if args.probe else "probe", progress=sub_range(progress, 0.1, 0.95),
-        auto_exposure=_auto_exposure if args.exposure is None else None, details=details, **probe_options,
+        auto_exposure=_auto_exposure if args.exposure is None else None, details=details,
+        lighting=light if args.hour is not None or args.blend is not None else None, **probe_options,
     )
     write_image(args.output, ldr)
     if args.hdr_out is not None:

@@ -62,6 +62,7 @@ def render_offscreen(
     progress: ProgressFn | None = None,
     auto_exposure: Callable[[np.ndarray], float | None] | None = None,
     details: dict | None = None,
+    lighting: Callable | None = None,
     **probe_options,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Render one frame offscreen: ``(ldr (H, W, 3) uint8, hdr (H, W, 3) float32)``.
@@ -73,6 +74,8 @@ def render_offscreen(
     exposure in stops (or ``None`` to keep ``settings.exposure``), e.g. Reinhard's key value;
     the scene is drawn once and only the tone mapping is run again with the chosen exposure
     (one full-screen pass, see :meth:`~relightviewer.render.renderer.SceneRenderer.render`).
+    ``lighting``: called with the view's :class:`~relightviewer.lighting.session.LightingSession`
+    once the scene and probe are set (``render --hour``, ``--blend``).
     ``details``: a dict filled with ``"exposure"`` (the exposure used) and ``"lighting"``
     (:attr:`~relightviewer.render.renderer.SceneRenderer.last_lighting`: probes, whether a
     sun and shadows were used).
@@ -92,6 +95,8 @@ def render_offscreen(
                 view.lighting.set_probe(probe_name, probe, **probe_options)
                 if settings.probe is not None and settings.probe != probe_name:
                     settings = settings.copy(probe=probe_name)
+            if lighting is not None:
+                lighting(view.lighting)
             if settings.occlusion and scene.parts:
                 view.set_occlusion(view.prepare_occlusion(sub_range(progress, 0.4, 0.7)))
             camera = camera or frame_camera(scene)

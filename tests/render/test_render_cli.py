@@ -187,3 +187,26 @@ def test_render_size_beyond_the_memory_budget_or_the_driver_is_one_line(tmp_path
     rc = main(["render", "-q", "-o", str(out), "--size", "64x64", "--no-occlusion"])  # 64·64·39 B = 156 KiB
     assert rc == 2 and "RELIGHTVIEWER_MEMORY_LIMIT" in capsys.readouterr().err
     assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.slow  # four default-scene renders: 6-12 s on the VM
+def test_render_hour_and_blend_light_like_the_viewer(tmp_path, capsys, gl_ctx):
+    common = ["--size", "48x32", "--exposure", "0", "--no-occlusion", "-q"]
+
+    def frame(name, *extra):
+        out = tmp_path / f"{name}.exr"
+        assert main(["render", "-o", str(tmp_path / f"{name}.png"), "--hdr-out", str(out), *common, *extra]) == 0
+        return read_image(out)
+
+    noon = frame("noon", "--probe-name", "noon")
+    blend0 = frame("blend0", "--blend", "noon", "overcast", "--weight", "0")
+    np.testing.assert_allclose(blend0, noon, rtol=1e-5, atol=1e-6)  # weight 0 is the first probe
+    morning, afternoon = frame("h9", "--hour", "9"), frame("h16", "--hour", "16")
+    assert np.abs(morning - afternoon).mean() > 1e-3 * noon.mean()  # the sun moved
+    for bad, message in ((["--hour", "12", "--probe-name", "noon"], "not --probe-name and --hour"),
+                         (["--blend", "noon", "overcast", "--weight", "1.5"], "--weight must be between 0 and 1"),
+                         (["--blend", "noon", "nope"], "no probe named 'nope'"),
+                         (["--hour", "nan"], "--hour must be a finite number")):  # fmt: skip
+        assert main(["render", "-o", str(tmp_path / "bad.png"), *common, *bad]) == 2
+        assert message in capsys.readouterr().err
+    assert not (tmp_path / "bad.png").exists()
