@@ -194,17 +194,19 @@ def bench_size(ctx, view: SceneView, cam, width, height, repeat, day=None, basel
     ctx.finish()
     state = {"i": 0}
 
-    def full():
-        state["i"] += 1
-        cam.orbit(2.0 if state["i"] % 2 else -2.0, 0.0)
-        view.render(cam, s, width, height)
-        ctx.finish()
+    def orbiting(settings):
+        """A timed full frame with ``settings``: the camera moves 2° each time (the scene redrawn)."""
 
-    def background_only():
-        state["i"] += 1
-        cam.orbit(2.0 if state["i"] % 2 else -2.0, 0.0)
-        view.render(cam, s.copy(show_model=False), width, height)
-        ctx.finish()
+        def frame():
+            state["i"] += 1
+            cam.orbit(2.0 if state["i"] % 2 else -2.0, 0.0)
+            view.render(cam, settings, width, height)
+            ctx.finish()
+
+        return frame
+
+    full = orbiting(s)
+    background_only = orbiting(s.copy(show_model=False))
 
     cpu = []
 
@@ -230,12 +232,9 @@ def bench_size(ctx, view: SceneView, cam, width, height, repeat, day=None, basel
         ctx.finish()
 
     shadow_s = s.copy(sun_shadows=True)
-
-    def full_shadows():
-        state["i"] += 1
-        cam.orbit(2.0 if state["i"] % 2 else -2.0, 0.0)
-        view.render(cam, shadow_s, width, height)
-        ctx.finish()
+    soft_s = shadow_s.copy(shadow_softness=4.0)
+    small_s = shadow_s.copy(shadow_map_size=1024)
+    full_shadows = orbiting(shadow_s)
 
     def use_noon():  # untimed setup: back to the scene's noon probe after a time-of-day row
         if lighting.current != "noon":
@@ -266,36 +265,12 @@ def bench_size(ctx, view: SceneView, cam, width, height, repeat, day=None, basel
         view.render(cam, s, width, height)
         ctx.finish()
 
-    soft_s = shadow_s.copy(shadow_softness=4.0)
-
-    def full_soft_shadows():
-        state["i"] += 1
-        cam.orbit(2.0 if state["i"] % 2 else -2.0, 0.0)
-        view.render(cam, soft_s, width, height)
-        ctx.finish()
-
-    small_s = shadow_s.copy(shadow_map_size=1024)
-
-    def full_small_map():
-        state["i"] += 1
-        cam.orbit(2.0 if state["i"] % 2 else -2.0, 0.0)
-        view.render(cam, small_s, width, height)
-        ctx.finish()
-
-    plain_s = s.copy(occlusion=False)
-
-    def full_no_occlusion():
-        state["i"] += 1
-        cam.orbit(2.0 if state["i"] % 2 else -2.0, 0.0)
-        view.render(cam, plain_s, width, height)
-        ctx.finish()
-
     ops = {
         "full frame (scene redrawn)": full,
-        "full frame, occlusion off": full_no_occlusion,
+        "full frame, occlusion off": orbiting(s.copy(occlusion=False)),
         "full frame, sun shadows on": full_shadows,
-        "full frame, sun shadows on, softness 4 (four taps)": full_soft_shadows,
-        "full frame, sun shadows on, 1024² map": full_small_map,
+        "full frame, sun shadows on, softness 4 (four taps)": orbiting(soft_s),
+        "full frame, sun shadows on, 1024² map": orbiting(small_s),
     }
     for k, baseline in enumerate(baselines):
         ops[f"baseline {baseline.rev}: full frame"] = (k, "full")

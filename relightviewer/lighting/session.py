@@ -540,19 +540,15 @@ class LightingSession:
         """A quick stand-in for a large lat-long probe (worker-safe, ~0.1 s for 1k): box-averaged
         to :data:`PREVIEW_HEIGHT` rows (power kept), a 64² cube, its SH and a 16² exact irradiance; the
         full :meth:`prepare_probe` replaces it (a new version: its sun look-up starts again)."""
+        from relightviewer.diffuse.exact import box_downsample_latlong, exact_irradiance_map
         from relightviewer.validate import check_probe
 
         image = check_probe(latlong, "latlong", f"probe {name!r}")
-        k = image.shape[0] // PREVIEW_HEIGHT
-        h, w = image.shape[0] // k, image.shape[1] // k
-        # rows are not equal solid angles: each block's mean weighted by its rows' sin(theta)
-        theta = (np.arange(h * k) + 0.5) * np.pi / (h * k)
-        wts = np.sin(theta).reshape(h, k)
-        small = (image[: h * k, : w * k].reshape(h, k, w, k, 3) * wts[:, :, None, None, None]).sum(axis=(1, 3))
-        small = (small / (k * wts.sum(axis=1))[:, None, None]).astype(np.float32)
+        k = max(1, image.shape[0] // PREVIEW_HEIGHT)
+        while image.shape[0] % k or image.shape[1] % k:  # the largest factor that divides both sides
+            k -= 1
+        small = box_downsample_latlong(image, k)  # solid-angle weighted: the power kept exactly
         cube = probe_to_cube(small, "latlong", 64, finite="allow")
-        from relightviewer.diffuse.exact import exact_irradiance_map
-
         sh = sh_irradiance_coeffs_of(small, self.sh_window)  # and the 16² exact cube only
         irradiance = exact_irradiance_map(small, "cube", SH_ERROR_CUBE_SIZE, source_height=IRRADIANCE_SOURCE_HEIGHT,
                                           finite="allow")  # fmt: skip

@@ -221,6 +221,20 @@ def _limit(nbytes: int):
     return pre
 
 
+def _wait_with_peak(p: subprocess.Popen, start: float, timeout: float, what: str):
+    """Wait for child ``p`` (started at ``perf_counter() == start``) with ``os.wait4`` — its own
+    peak resident set — killing it after ``timeout`` s; returns ``(status, rusage)``."""
+    while True:
+        pid, status, usage = os.wait4(p.pid, os.WNOHANG)
+        if pid:
+            return status, usage
+        if time.perf_counter() - start > timeout:
+            p.kill()
+            os.wait4(p.pid, 0)
+            raise AssertionError(f"{what}: still running after {timeout} s")
+        time.sleep(0.02)
+
+
 def attack_subprocess(argv: list[str], *, memory: int = MEMORY_LIMIT, timeout: float = TIME_LIMIT,
                       env: dict | None = None, cwd: Path | None = None) -> Outcome:
     """Run ``python -m relightviewer ARGV`` in a child limited to ``memory`` bytes of address
@@ -233,15 +247,7 @@ def attack_subprocess(argv: list[str], *, memory: int = MEMORY_LIMIT, timeout: f
         t = time.perf_counter()
         p = subprocess.Popen([sys.executable, "-m", "relightviewer", *map(str, argv)], stdout=fout, stderr=ferr,
                              stdin=subprocess.DEVNULL, env=child_env, cwd=cwd, preexec_fn=_limit(memory))
-        while True:  # os.wait4: this child's own peak resident set
-            pid, status, usage = os.wait4(p.pid, os.WNOHANG)
-            if pid:
-                break
-            if time.perf_counter() - t > timeout:
-                p.kill()
-                os.wait4(p.pid, 0)
-                raise AssertionError(f"relightviewer {' '.join(map(str, argv))}: still running after {timeout} s")
-            time.sleep(0.02)
+        status, usage = _wait_with_peak(p, t, timeout, f"relightviewer {' '.join(map(str, argv))}")
         wall = time.perf_counter() - t
         p.returncode = os.waitstatus_to_exitcode(status)
         fout.seek(0)
@@ -288,15 +294,7 @@ def attack_batch(argvs: list[list[str]], *, memory: int = MEMORY_LIMIT, timeout:
         t = time.perf_counter()
         p = subprocess.Popen([sys.executable, "-c", _BATCH_CHILD], stdin=fin, stdout=fout, stderr=ferr,
                              env=child_env, preexec_fn=_limit(memory))
-        while True:
-            pid, status, usage = os.wait4(p.pid, os.WNOHANG)
-            if pid:
-                break
-            if time.perf_counter() - t > timeout:
-                p.kill()
-                os.wait4(p.pid, 0)
-                raise AssertionError(f"attack batch still running after {timeout} s")
-            time.sleep(0.02)
+        status, usage = _wait_with_peak(p, t, timeout, "attack batch")
         fout.seek(0)
         ferr.seek(0)
         text, errors = fout.read().decode(errors="replace"), ferr.read().decode(errors="replace")
