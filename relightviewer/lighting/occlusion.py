@@ -169,9 +169,8 @@ def _directions(pattern: np.ndarray, t: np.ndarray, b: np.ndarray, n: np.ndarray
     return pattern[None, :, 0:1] * t[:, None] + pattern[None, :, 1:2] * b[:, None] + pattern[None, :, 2:3] * n[:, None]
 
 
-def _cast(caster, origins: np.ndarray, t, b, n, pattern: np.ndarray) -> np.ndarray:
-    """(c, K) bool: whether the pattern's ray from each origin hits anything."""
-    dirs = _directions(pattern, t, b, n)
+def _cast(caster, origins: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+    """(c, K) bool: whether each ray ``dirs[i, k]`` (c, K, 3) from ``origins[i]`` hits anything."""
     o = np.broadcast_to(origins[:, None], dirs.shape)
     return caster.intersects_any(o.reshape(-1, 3), dirs.reshape(-1, 3)).reshape(dirs.shape[:2])
 
@@ -228,14 +227,14 @@ def blocked_transfer(points, normals, occluder_positions, occluder_indices, *, s
             origin = points[sl] + offset * nrm
             # a few well-spread rays first: a side that sees only the model (a closed building's
             # inside) is wholly blocked — its D is the clamped cosine's own SH, no more rays
-            probe = _cast(caster, origin, t, b, nrm, probe_pattern)
+            probe = _cast(caster, origin, _directions(probe_pattern, t, b, nrm))
             closed = probe.all(axis=1)
             rays += probe.size
             out[sl, side_index][closed] = BAND_FACTORS * sh_basis(nrm[closed])
             open_ = ~closed
             if open_.any():
                 dirs = _directions(pattern, t[open_], b[open_], nrm[open_])
-                hit = _cast(caster, origin[open_], t[open_], b[open_], nrm[open_], pattern)
+                hit = _cast(caster, origin[open_], dirs)
                 rays += hit.size
                 d = (math.pi / len(pattern)) * np.einsum("ck,ckj->cj", hit.astype(np.float64), sh_basis(dirs))
                 out[np.arange(sl.start, sl.stop)[open_], side_index] = d
