@@ -19,9 +19,14 @@ import numpy as np
 
 from relightviewer.errors import FormatError, InputError
 
-__all__ = ["LdrImage", "read_ldr", "write_ldr", "LDR_SUFFIXES"]
+__all__ = ["LdrImage", "read_ldr", "write_ldr", "LDR_SUFFIXES", "RAW_SUFFIXES"]
 
 LDR_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".webp", ".ppm", ".pgm")
+#: Camera RAW files: many are TIFF containers whose first page is a small 8-bit preview, which
+#: Pillow would read silently; they are refused here and read by :mod:`relightviewer.hdr.raw`.
+RAW_SUFFIXES = (".dng", ".nef", ".nrw", ".cr2", ".cr3", ".crw", ".arw", ".srf", ".sr2", ".orf", ".rw2", ".raf",
+                ".pef", ".srw", ".rwl", ".raw", ".3fr", ".fff", ".iiq", ".erf", ".kdc", ".dcr", ".mrw", ".mef",
+                ".mos", ".x3f")
 
 _EXIF_IFD = 0x8769
 _TAG_EXPOSURE_TIME = 33434
@@ -106,6 +111,8 @@ def read_ldr(path) -> LdrImage:
     from relightviewer.imageio.budget import check_image_size
 
     path = check_input_file(path, "an image file")
+    if path.suffix.lower() in RAW_SUFFIXES:
+        raise FormatError(f"{path}: a camera RAW file; only `hdr merge`/`hdr response` read RAW (through rawpy)")
     try:
         with open(path, "rb") as f:
             f.read(1)
@@ -133,6 +140,8 @@ def read_ldr(path) -> LdrImage:
         raise FormatError(f"{path}: not an image file Pillow can read (PNG, JPEG, TIFF, BMP, WebP, PNM)") from exc
     except (OSError, SyntaxError, ValueError, EOFError, struct_error, IndexError, TypeError) as exc:
         raise FormatError(f"{path}: corrupt or truncated image ({exc})") from exc
+    if im.format == "TIFF" and 50706 in im.tag_v2:  # DNGVersion: a DNG named .tif; page 1 may be a preview
+        raise FormatError(f"{path}: a DNG camera RAW file; rename it .dng for `hdr merge` (read through rawpy)")
     meta = _exif(im)
     sixteen = _bit_depth_16(path, im)
     if sixteen and im.mode in ("RGB", "RGBA", "RGBX"):
