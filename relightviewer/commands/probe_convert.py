@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from relightviewer.tasks.ldr_output import add_tone_arguments
+
 HELP = "convert a light probe between layouts (lat-long, angular, mirror ball, crosses, strip, faces)"
 DESCRIPTION = """\
 Convert a light probe to another layout, size or orientation.
@@ -18,7 +20,9 @@ image is taken as a mirror ball when its name contains ball/mirror/chrome/sphere
 angular map when it contains angular/angmap/probe, otherwise give --from.  Downsampling is
 area-correct and conserves the probe's power (Σ radiance × solid angle); cube faces wrap at
 their edges.  The format follows the output suffix (.hdr, .exr, .png, ...); .exr lat-longs and
-strips are tagged with the envmap attribute.
+strips are tagged with the envmap attribute.  An 8-bit output (.png, .jpg, .tif) is tone-mapped
+(default: Reinhard with auto exposure, one exposure for all six faces; --exposure, --tonemap,
+--gamma), never clipped; the exposure used is printed.
 
 --rotate YAW,PITCH,ROLL (degrees) turns the probe: yaw about +Y (up), pitch about +X, roll
 about +Z; yaw 90 moves what was straight ahead (the lat-long centre, -Z) to -X.
@@ -30,6 +34,7 @@ examples:
   relightviewer probe convert ball.hdr --from mirrorball --to latlong -o ll.hdr
   relightviewer probe convert park.hdr --to latlong --rotate 90,0,0 -o park_turned.hdr
   relightviewer probe convert 'sky_{face}.hdr' --to latlong -o sky_ll.hdr
+  relightviewer probe convert park.hdr --to cross-h -o park_cross.png --exposure -1 --tonemap aces
 """
 
 TO_CHOICES = ("latlong", "angular", "mirrorball", "cross-h", "cross-v", "strip", "faces")
@@ -56,6 +61,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--rotate", metavar="YAW,PITCH,ROLL", help="rotate the probe by these angles in degrees")
     parser.add_argument("--half", action="store_true", help="write .exr as float16 (clamps above 65504)")
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress output")
+    add_tone_arguments(parser)
 
 
 #: Options whose flag is not ``--<option>`` (for :class:`~relightviewer.errors.OptionError` messages).
@@ -65,13 +71,16 @@ FLAGS = {"layout": "--from", "rotation": "--rotate"}
 def run(args) -> int:
     from relightviewer.progress import ConsoleProgress
     from relightviewer.tasks.convert import ConvertOptions, run_convert
+    from relightviewer.tasks.ldr_output import tone_from_args
     from relightviewer.tasks.parsing import parse_rotation
 
     options = ConvertOptions(args.input, to=args.to, layout=args.src, size=args.size,
                              rotation=parse_rotation(args.rotate) if args.rotate else None, output=args.output,
-                             half=args.half)  # fmt: skip
+                             half=args.half, tone=tone_from_args(args))  # fmt: skip
     result = run_convert(options, ConsoleProgress("probe convert", enabled=not args.quiet))
     if not args.quiet:
         shape = "×".join(str(s) for s in result.image.shape[:-1][::-1])
         print(f"{args.input} ({result.layout}) -> {', '.join(str(p) for p in result.written)} ({args.to}, {shape})")
+        if result.tone is not None:
+            print(f"probe convert: {result.tone.describe()}")
     return 0

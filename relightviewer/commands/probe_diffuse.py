@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from relightviewer.tasks.ldr_output import add_tone_arguments
+
 HELP = "diffuse (irradiance) probe of a light probe: spherical harmonics, exact summation or auto"
 DESCRIPTION = """\
 Compute the irradiance E(n) = ∫ L(ω) max(0, n·ω) dω of a light probe for every normal n: the
@@ -24,7 +26,9 @@ albedo a reflects a·E/π).  Three methods trade speed for accuracy:
 Output layouts: latlong (SIZE x 2·SIZE), cube faces (--to faces, six files NAME_px ...),
 cross-h, cross-v, strip (faces of SIZE), angular, mirrorball (2·SIZE square).  Irradiance is
 smooth: SIZE 32–64 is plenty.  Maps are float32; write .hdr or .exr (not --half) so a sun's
-irradiance survives.
+irradiance survives.  An 8-bit map (.png, .jpg, .tif) is a picture: tone-mapped (default
+Reinhard, exposure metered on the map; --exposure, --tonemap, --gamma), never clipped, and the
+exposure used is printed.
 
 --sh-out FILE.json writes the order-N SH coefficients of the probe (whatever --method says) in
 the JSON format of relightviewer.diffuse.sh: "glsl" holds 9 RGB values for the shader function
@@ -48,7 +52,8 @@ FROM_CHOICES = ("latlong", "angular", "mirrorball", "cross-h", "cross-v", "strip
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("input", metavar="IN", help="light probe (any layout `probe convert` reads)")
-    parser.add_argument("-o", "--output", metavar="OUT", help="irradiance map (.hdr or .exr)")
+    parser.add_argument("-o", "--output", metavar="OUT",
+                        help="irradiance map (.hdr, .exr; .png/.jpg/.tif are tone-mapped pictures)")
     parser.add_argument("--from", dest="src", choices=FROM_CHOICES, help="input layout (default: detected)")
     parser.add_argument("--method", choices=("auto", "sh", "exact"), default="auto", help="default: auto")
     parser.add_argument("--order", type=int, default=2, help="SH order (bands 0..ORDER; default 2 = 9 coefficients)")
@@ -70,6 +75,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "it: pre-scaled, E/pi), threejs (LightProbe.toJSON)")
     parser.add_argument("--half", action="store_true", help="write .exr as float16 (clamps above 65504)")
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress output")
+    add_tone_arguments(parser)
 
 
 #: Options whose flag is not ``--<option>`` (for :class:`~relightviewer.errors.OptionError` messages).
@@ -80,13 +86,14 @@ def run(args) -> int:
     from relightviewer.errors import InputError
     from relightviewer.progress import ConsoleProgress
     from relightviewer.tasks.diffuse import DiffuseOptions, run_diffuse
+    from relightviewer.tasks.ldr_output import tone_from_args
 
     if not args.output and not args.sh_out:
         raise InputError("nothing to write: give -o OUT (the irradiance map) and/or --sh-out FILE.json")
     options = DiffuseOptions(args.input, layout=args.src, method=args.method, order=args.order, window=args.window,
                              source_height=args.source_height, tolerance=args.tolerance, to=args.to, size=args.size,
                              output=args.output, sh_out=args.sh_out, half=args.half,
-                             sh_format=args.sh_format)  # fmt: skip
+                             sh_format=args.sh_format, tone=tone_from_args(args))  # fmt: skip
     result = run_diffuse(options, ConsoleProgress("probe diffuse", enabled=not args.quiet))
     say = (lambda text: None) if args.quiet else print
     if result.map is not None:
@@ -95,6 +102,8 @@ def run(args) -> int:
         maps = [p for p in result.written if p != options.sh_out]
         say(f"probe diffuse: mean irradiance {mean[0]:.4g} {mean[1]:.4g} {mean[2]:.4g}; wrote "
             + ", ".join(str(p) for p in maps))
+        if result.tone is not None:
+            say(f"probe diffuse: {result.tone.describe()}")
     if result.sh is not None:
         doc = result.sh
         low = min(doc["min_irradiance"])

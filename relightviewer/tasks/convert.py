@@ -10,6 +10,7 @@ import numpy as np
 
 from relightviewer.progress import ProgressFn
 from relightviewer.tasks._common import as_path, check_choice, check_int, check_size_budget, check_tuple, set_field
+from relightviewer.tasks.ldr_output import AppliedTone, ToneMapping, tonemap_output
 
 __all__ = ["LAYOUTS", "INPUT_LAYOUTS", "ConvertOptions", "ConvertTaskResult", "read_latlong", "run_convert"]
 
@@ -40,6 +41,9 @@ class ConvertOptions:
         The file to write (``faces``: NAME.ext → NAME_px.ext ...); None: only return the probe.
     half : bool
         Write .exr as float16.
+    tone : ToneMapping, optional
+        How an 8-bit output (.png, .jpg, .tif) is tone-mapped (default :class:`ToneMapping`:
+        Reinhard, auto exposure); HDR outputs are written as they are.
     """
 
     input: Path
@@ -49,6 +53,7 @@ class ConvertOptions:
     rotation: tuple[float, float, float] | None = None
     output: Path | None = None
     half: bool = False
+    tone: ToneMapping | None = None
 
     def __post_init__(self):
         set_field(self, "input", as_path(self.input))
@@ -65,12 +70,14 @@ class ConvertOptions:
 @dataclass
 class ConvertTaskResult:
     """What :func:`run_convert` produced: ``image`` in layout ``to`` (float32; ``(6, N, N, 3)``
-    for faces), the input's ``layout`` (as given or detected) and the files ``written``."""
+    for faces), the input's ``layout`` (as given or detected), the files ``written`` and, for an
+    8-bit output, the ``tone`` mapping it was written with (its exposure)."""
 
     image: np.ndarray
     layout: str
     to: str
     written: list[Path] = field(default_factory=list)
+    tone: AppliedTone | None = None
 
 
 def read_latlong(path, layout: str | None = None, progress: ProgressFn | None = None) -> tuple[np.ndarray, str]:
@@ -90,7 +97,7 @@ def run_convert(options: ConvertOptions, progress: ProgressFn | None = None) -> 
     from relightviewer.probe.convert import convert_probe
     from relightviewer.probe.io import face_paths, probe_input_paths, read_probe, write_probe
 
-    written = []
+    written, tone = [], None
     if options.output is not None:  # every output checked before the input is read
         outputs = face_paths(options.output) if options.to == "faces" else [options.output]
         check_outputs(outputs, probe_input_paths(options.input))
@@ -99,5 +106,6 @@ def run_convert(options: ConvertOptions, progress: ProgressFn | None = None) -> 
     out = convert_probe(image, src, options.to, size=options.size, rotation=options.rotation, progress=progress)
     if options.output is not None:
         half = options.half and options.output.suffix.lower() == ".exr"
-        written = write_probe(options.output, out, options.to, **({"half": True} if half else {}))
-    return ConvertTaskResult(out, src, options.to, list(written))
+        data, tone = tonemap_output(options.output, out, options.tone)  # all faces share one exposure
+        written = write_probe(options.output, data, options.to, **({"half": True} if half else {}))
+    return ConvertTaskResult(out, src, options.to, list(written), tone)

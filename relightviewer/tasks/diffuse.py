@@ -20,6 +20,7 @@ from relightviewer.tasks._common import (
     set_field,
 )
 from relightviewer.tasks.convert import INPUT_LAYOUTS
+from relightviewer.tasks.ldr_output import AppliedTone, ToneMapping, tonemap_output
 
 __all__ = ["METHODS", "WINDOWS", "OUTPUT_LAYOUTS", "DiffuseOptions", "DiffuseTaskResult", "run_diffuse"]
 
@@ -64,6 +65,9 @@ class DiffuseOptions:
         three.js ``LightProbe`` JSON (:mod:`relightviewer.diffuse.sh_formats`).
     half : bool
         Write .exr as float16.
+    tone : ToneMapping, optional
+        How an 8-bit map (.png, .jpg, .tif) is tone-mapped (default: Reinhard, exposure metered
+        on the irradiance map); HDR maps are written as they are.
     """
 
     input: Path
@@ -79,6 +83,7 @@ class DiffuseOptions:
     sh_out: Path | None = None
     half: bool = False
     sh_format: str = "json"
+    tone: ToneMapping | None = None
 
     def __post_init__(self):
         for name in ("input", "output", "sh_out"):
@@ -123,6 +128,7 @@ class DiffuseTaskResult:
     map : the irradiance map in layout ``to``, clamped at 0, or None
     sh : the SH document written to ``sh_out``, or None
     written : the files written
+    tone : the tone mapping of an 8-bit map (its exposure), or None
     """
 
     probe: np.ndarray
@@ -131,6 +137,7 @@ class DiffuseTaskResult:
     map: np.ndarray | None = None
     sh: dict | None = None
     written: list[Path] = field(default_factory=list)
+    tone: AppliedTone | None = None
     _latlong: np.ndarray | None = field(default=None, repr=False)
 
     @property
@@ -150,7 +157,7 @@ def run_diffuse(options: DiffuseOptions, progress: ProgressFn | None = None) -> 
     """Compute the irradiance map (and/or the SH coefficients) of the probe; write them when asked."""
     from relightviewer.diffuse import compute_irradiance, probe_sh_project
     from relightviewer.diffuse.sh_formats import write_sh
-    from relightviewer.imageio import check_outputs
+    from relightviewer.imageio import check_image_outputs, check_outputs
     from relightviewer.probe.convert import convert_probe
     from relightviewer.probe.io import face_paths, probe_input_paths, read_probe, write_probe
 
@@ -160,6 +167,7 @@ def run_diffuse(options: DiffuseOptions, progress: ProgressFn | None = None) -> 
     if options.sh_out is not None:
         outputs.append(options.sh_out)
     check_outputs(outputs, probe_input_paths(options.input))
+    check_image_outputs([options.output])  # an unknown suffix costs no work
     check_output_folder(options.output)
     check_output_folder(options.sh_out)
     # The probe stays in its own layout: SH and exact sums read its pixels with their solid
@@ -184,7 +192,8 @@ def run_diffuse(options: DiffuseOptions, progress: ProgressFn | None = None) -> 
         result.irradiance, result.map = irradiance, np.maximum(out, 0.0)
         if options.output is not None:
             half = options.half and options.output.suffix.lower() == ".exr"
-            result.written += write_probe(options.output, result.map, "faces" if options.to == "faces" else options.to,
+            data, result.tone = tonemap_output(options.output, result.map, options.tone)
+            result.written += write_probe(options.output, data, "faces" if options.to == "faces" else options.to,
                                           **({"half": True} if half else {}))  # fmt: skip
         own = irradiance.radiance_coeffs
         if own is not None and own.shape[0] == (options.order + 1) ** 2:

@@ -25,6 +25,8 @@ __all__ = [
     "parse_size",
     "parse_linearize",
     "parse_rotation",
+    "parse_number",
+    "parse_exposure",
 ]
 
 
@@ -115,3 +117,18 @@ def parse_rotation(text: str) -> tuple[float, float, float]:
     from relightviewer.probe.rotation import parse_rotation as parse
 
     return parse(text)
+
+
+def parse_number(text: str, option: str, label: str, problem: str = "not a number") -> float:
+    """One number (``"2.2"``); its range is the option's own check."""
+    try:
+        return float(str(text).strip())
+    except ValueError:
+        raise OptionError(f"{{{option}}} {text!r}: {problem}", **{option: label}) from None
+
+
+def parse_exposure(text: str, option: str = "exposure", label: str = "exposure") -> float | str:
+    """``"auto"`` or stops (``"-3.5"``) → ``"auto"`` or a float (range-checked by the options)."""
+    if str(text).strip().lower() == "auto":
+        return "auto"
+    return parse_number(text, option, label, "give stops (e.g. -3.5) or auto")
