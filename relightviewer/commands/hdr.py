@@ -13,14 +13,22 @@ DESCRIPTION = """\
 Recover a camera's response curve and merge bracketed LDR exposures into an HDR radiance map
 (Debevec & Malik 1997 by default; Robertson et al. 2003 with --method robertson2003).
 
-Exposure times come from a list file (--times; one 'name seconds' line per image, '1/250'
-accepted, '#' comments and extra columns ignored) or from the images' EXIF data.
+Exposures come from a list file (--times; one 'name seconds' line per image, '1/250'
+accepted, '#' comments and extra columns ignored), from the images' EXIF data (exposure time x
+aperture x ISO, so a bracket that varies the aperture or ISO merges correctly), or, without
+EXIF, from --ev-step STOPS (evenly spaced; the images are ordered by brightness).
+
+Camera RAW and DNG files (.dng .nef .cr2 .cr3 .arw .orf .rw2 .raf ...) are read through rawpy
+(LibRaw) as linear 16-bit data: no response recovery is needed.  --raw-wb picks the white
+balance (as-shot by default, daylight or none); the radiance is written in linear sRGB.
 
 examples:
   relightviewer hdr response DSC_00*.png --times image_list.txt -o curve.csv --plot curve.png
   relightviewer hdr merge DSC_00*.png --times image_list.txt -o radiance.hdr
   relightviewer hdr merge *.jpg --response curve.csv --align -o radiance.exr
   relightviewer hdr merge memorial*.png --times list.txt --exclude-color 0,0,255 -o memorial.hdr
+  relightviewer hdr merge scan_*.png --ev-step 2 -o radiance.hdr
+  relightviewer hdr merge IMG_*.CR2 --raw-wb none -o radiance.exr
   relightviewer hdr tonemap radiance.hdr -o radiance.png --op aces --exposure auto
 
 Run `relightviewer hdr VERB --help` for each verb.
@@ -71,7 +79,12 @@ examples:
 
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("images", nargs="+", metavar="IMAGE", help="the bracketed exposures (8- or 16-bit)")
-    p.add_argument("--times", metavar="FILE", help="exposure list file ('name seconds' lines); default: EXIF")
+    p.add_argument("--times", metavar="FILE",
+                   help="exposure list file ('name seconds' lines); default: EXIF time x aperture x ISO")
+    p.add_argument("--ev-step", type=float, default=None, metavar="STOPS",
+                   help="without EXIF: the bracket is evenly spaced by STOPS (images ordered by brightness)")
+    p.add_argument("--raw-wb", default="as-shot", choices=("as-shot", "daylight", "none"),
+                   help="white balance of RAW/DNG files (default as-shot)")
     p.add_argument(
         "--method", default="debevec1997", choices=("debevec1997", "robertson2003"),
         help="response recovery and merge method (default debevec1997)",
@@ -157,6 +170,8 @@ def _bracket(args) -> dict:
         "smoothness": args.smoothness,
         "bins": args.bins,
         "align": args.align,
+        "ev_step": args.ev_step,
+        "raw_wb": args.raw_wb,
     }  # fmt: skip
 
 
@@ -166,7 +181,10 @@ def _run_response(args) -> int:
 
     options = ResponseOptions(**_bracket(args), output=args.output, plot=args.plot)
     progress = ConsoleProgress("hdr response", enabled=not args.quiet)
-    curve = run_response(options, progress).curve
+    result = run_response(options, progress)
+    curve = result.curve
+    for note in result.notes:
+        print(note)
     print(f"{args.output}: {curve.n_codes} codes, {curve.info.get('n_samples')} samples, {args.method}; "
           f"curve {curve.monotonicity()}")
     return 0
@@ -179,9 +197,13 @@ def _run_merge(args) -> int:
     options = MergeOptions(**_bracket(args), response=args.response, weights=args.weights, output=args.output,
                            save_response=args.save_response)  # fmt: skip
     progress = ConsoleProgress("hdr merge", enabled=not args.quiet)
-    result = run_merge(options, progress).merge
+    task = run_merge(options, progress)
+    result = task.merge
     extra = f"; aligned, shifts {result.shifts.tolist()}" if result.shifts is not None else ""
-    print(f"{args.output}: {result.summary()}; curve {result.response.monotonicity()}{extra}")
+    for note in task.notes:
+        print(note)
+    curve = "" if "raw" in result.info else f"; curve {result.response.monotonicity()}"
+    print(f"{args.output}: {result.summary()}{curve}{extra}")
     return 0
 
 

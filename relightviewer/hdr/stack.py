@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from relightviewer.errors import InputError, ShapeMismatchError
-from relightviewer.hdr.times import check_brightness_order, check_times
+from relightviewer.hdr.times import check_brightness_order, check_times, exif_exposures
 
 __all__ = ["ExposureStack", "as_stack"]
 
@@ -23,15 +23,21 @@ class ExposureStack:
     """A checked bracket.
 
     codes : list of P arrays (H, W, 3), all uint8 or all uint16 (C-contiguous)
-    times : (P,) float64 seconds
+    times : (P,) float64 seconds (equivalent seconds when aperture or ISO vary: see
+        :func:`~relightviewer.hdr.times.exif_exposures`)
     bit_depth : 8 or 16
     names : list of P str (file names or ``"exposure i"``) for messages
+    note : how the exposures were found, for messages ("" for plain times)
+    raw : None, or ``(wb_gains (3,), rgb_cam (3, 3))`` for a bracket of linear camera-RGB RAW
+        codes (:mod:`relightviewer.hdr.raw`): no response to recover
     """
 
     codes: list
     times: np.ndarray
     bit_depth: int
     names: list
+    note: str = ""
+    raw: tuple | None = None
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -42,19 +48,22 @@ class ExposureStack:
         return len(self.codes)
 
     def crop(self, y0: int, y1: int, x0: int, x1: int) -> ExposureStack:
-        return ExposureStack([c[y0:y1, x0:x1] for c in self.codes], self.times, self.bit_depth, self.names)
+        return ExposureStack([c[y0:y1, x0:x1] for c in self.codes], self.times, self.bit_depth, self.names,
+                             self.note, self.raw)
 
 
 def _one(image, index: int):
-    """(codes, bit_depth, exposure_time or None, name) of one input."""
+    """(codes, bit_depth, (exposure_time, f_number, iso) from EXIF or Nones, name) of one input."""
+    from relightviewer.hdr.raw import RawImage, is_raw, read_raw
     from relightviewer.imageio import LdrImage, read_ldr
 
     name = f"exposure {index}"
     if isinstance(image, (str, Path)):
         name = str(image)
-        image = read_ldr(image)
-    if isinstance(image, LdrImage):
-        return np.ascontiguousarray(image.codes), image.bit_depth, image.exposure_time, name
+        image = read_raw(image) if is_raw(image) else read_ldr(image)
+    if isinstance(image, LdrImage | RawImage):
+        exif = (image.exposure_time, image.f_number, image.iso)
+        return np.ascontiguousarray(image.codes), image.bit_depth, exif, name
     arr = np.asarray(image)
     if arr.dtype == np.uint8:
         depth = 8
@@ -72,7 +81,7 @@ def _one(image, index: int):
         raise ShapeMismatchError(f"{name}: expected an (H, W) or (H, W, 3) image, got shape {arr.shape}")
     if arr.shape[0] < 1 or arr.shape[1] < 1:
         raise InputError(f"{name}: empty image of shape {arr.shape}")
-    return arr, depth, None, name
+    return arr, depth, (None, None, None), name
 
 
 def as_stack(images, times=None, names=None, check_order: bool = True) -> ExposureStack:
@@ -80,8 +89,10 @@ def as_stack(images, times=None, names=None, check_order: bool = True) -> Exposu
 
     Parameters
     ----------
-    images : sequence of (H, W, 3) or (H, W) uint8/uint16 arrays, LdrImage or file paths
-    times : (P,) seconds, or None to use each LdrImage's EXIF ``exposure_time``
+    images : sequence of (H, W, 3) or (H, W) uint8/uint16 arrays, LdrImage, RawImage or file paths
+        (RAW suffixes are read by :func:`relightviewer.hdr.raw.read_raw`)
+    times : (P,) seconds, or None to use each image's EXIF time × aperture × ISO
+        (:func:`~relightviewer.hdr.times.exif_exposures`)
     names : names for messages (default: file names or ``"exposure i"``)
     check_order : warn (:class:`HdrWarning`) when brightness does not follow the times
 
@@ -115,16 +126,13 @@ def as_stack(images, times=None, names=None, check_order: bool = True) -> Exposu
     if ref.shape[2] == 1:
         codes = [np.repeat(c, 3, axis=2) for c in codes]
     codes = [np.ascontiguousarray(c) for c in codes]
+    note = ""
     if times is None:
-        exif = [p[2] for p in parsed]
-        if any(t is None for t in exif):
-            missing = names[[t is None for t in exif].index(True)]
-            raise InputError(f"{missing}: no exposure time given and none in EXIF; pass times or a list file")
-        times = exif
+        times, note = exif_exposures(names, *zip(*(p[2] for p in parsed)))
     t = np.asarray(times, dtype=np.float64).reshape(-1)
     if t.size != len(codes):
         raise InputError(f"got {t.size} exposure times for {len(codes)} images")
     t = check_times(t, names)
     if check_order:
         check_brightness_order(codes, t, names)
-    return ExposureStack(codes=codes, times=t, bit_depth=parsed[0][1], names=names)
+    return ExposureStack(codes=codes, times=t, bit_depth=parsed[0][1], names=names, note=note)

@@ -32,6 +32,9 @@ __all__ = [
     "times_for_files",
     "check_times",
     "check_brightness_order",
+    "MAX_EV_STEP",
+    "exif_exposures",
+    "ev_step_exposures",
 ]
 
 
@@ -138,15 +141,128 @@ def times_for_files(paths, list_file=None, exif_times=None) -> np.ndarray:
                 raise InputError(f"{p}: not listed in the exposure list {list_file}")
         return np.array(out, dtype=np.float64)
     exif_times = list(exif_times) if exif_times is not None else [None] * len(paths)
+    _no_exif_time(paths, exif_times)
+    return np.array(exif_times, dtype=np.float64)
+
+
+def _no_exif_time(paths, exif_times) -> None:
+    """The one-line error for images without an EXIF exposure time, naming both other ways."""
     missing = [str(p) for p, t in zip(paths, exif_times) if t is None]
     if missing:
         raise OptionError(
             f"{missing[0]}: no exposure time in EXIF"
             + (f" (nor in {len(missing) - 1} more)" if len(missing) > 1 else "")
-            + "; give {times} (a list file, lines 'name seconds')",
-            times="the exposure times",
+            + "; give {times} (a list file, lines 'name seconds') or {ev_step} (the bracket's spacing in stops)",
+            times="the exposure times", ev_step="the EV step",
         )
-    return np.array(exif_times, dtype=np.float64)
+
+
+def _reference(values) -> float:
+    """The most common value (ties: the first image's)."""
+    uniq, counts = np.unique(values, return_counts=True)
+    best = uniq[counts == counts.max()]
+    return next(v for v in values if v in best)
+
+
+def exif_exposures(paths, times, f_numbers=None, isos=None) -> tuple[np.ndarray, str]:
+    """Relative exposure of each image from EXIF time × aperture × ISO.
+
+    The sensor's code is proportional to ``radiance · t · ISO / N²`` (the EV100 relation
+    ``EV100 = log2(N² / t) − log2(ISO / 100)``), so a bracket that varies aperture or ISO as well
+    as the shutter merges correctly only with all three.  The exposures are *equivalent seconds at
+    the bracket's reference aperture and ISO* (the most common ones, ties: the first image's):
+    ``t · (ISO / ISO_ref) · (N_ref / N)²``.  A bracket with one aperture and one ISO therefore gets
+    its plain times, as before.
+
+    Parameters
+    ----------
+    paths : sequence of path-like (for messages)
+    times : sequence of float or None, EXIF ExposureTime in seconds
+    f_numbers, isos : sequences of float or None (EXIF FNumber, ISOSpeedRatings), or None
+
+    Returns
+    -------
+    exposures : (P,) float64 equivalent seconds
+    note : str
+        What the exposures are made of, for the command's output ("" for plain times).
+
+    Raises
+    ------
+    OptionError
+        An image has no exposure time, or aperture/ISO vary while some image lacks them.
+    """
+    paths = [str(p) for p in paths]
+    _no_exif_time(paths, times)
+    t = np.asarray(times, dtype=np.float64)
+    scale = np.ones_like(t)
+    parts = []
+    for values, what, power, fmt in ((f_numbers, "aperture", -2.0, "f/{:g}"), (isos, "ISO", 1.0, "ISO {:g}")):
+        values = [None] * len(paths) if values is None else list(values)
+        values = [v if v is not None and np.isfinite(v) and v > 0 else None for v in values]
+        known = [v for v in values if v is not None]
+        if not known or len(set(known)) == 1:
+            continue  # absent everywhere or constant: the times alone order the bracket
+        if len(known) < len(values):
+            missing = paths[values.index(None)]
+            seen = ", ".join(map(fmt.format, sorted(set(known))))
+            raise OptionError(
+                f"{missing}: no {what} in EXIF while the other images vary it ({seen}); "
+                "give {times} (a list file of equivalent seconds) or {ev_step}",
+                times="the exposure times", ev_step="the EV step",
+            )
+        ref = _reference(values)
+        scale *= (np.asarray(values, dtype=np.float64) / ref) ** power
+        parts.append(fmt.format(ref))
+    if not parts:
+        return t, ""
+    return t * scale, ("exposures from EXIF time x aperture x ISO, in seconds at " + ", ".join(parts))
+
+
+#: Largest ``--ev-step``: a bracket spaced wider than 6 stops leaves gaps no camera response bridges.
+MAX_EV_STEP = 6.0
+
+
+def ev_step_exposures(codes, step: float, names=None) -> tuple[np.ndarray, str]:
+    """Exposures of an evenly spaced bracket without EXIF: ``2**(step * rank)``.
+
+    Images are ranked by their mean code (a longer exposure is never darker, pixel by pixel), so
+    the file order does not matter; the middle image gets 1 (relative seconds).
+
+    Parameters
+    ----------
+    codes : list of P (H, W, 3) uint8/uint16 arrays
+    step : float, stops between neighbouring exposures (0 < step <= :data:`MAX_EV_STEP`)
+    names : names for messages
+
+    Returns
+    -------
+    exposures : (P,) float64; note : str for the command's output
+    """
+    if not np.isfinite(step) or not 0 < step <= MAX_EV_STEP:
+        raise OptionError(f"{{ev_step}} {step:g}: give the stops between exposures, 0 < STOPS <= {MAX_EV_STEP:g}",
+                          ev_step="the EV step")
+    names = list(names) if names is not None else [f"exposure {i}" for i in range(len(codes))]
+    means = np.array(_mean_codes(codes))
+    order = np.argsort(means, kind="stable")
+    for a, b in zip(order[:-1], order[1:]):
+        if means[a] == means[b]:
+            raise OptionError(f"{names[a]} and {names[b]} are equally bright; {{ev_step}} cannot order them "
+                              "(give {times})", ev_step="the EV step", times="the exposure times")
+    rank = np.empty(len(codes))
+    rank[order] = np.arange(len(codes))
+    exposures = 2.0 ** (step * (rank - (len(codes) - 1) / 2.0))
+    return exposures, f"exposures {step:g} stops apart, ordered by brightness (no EXIF times)"
+
+
+def _mean_codes(codes) -> list[float]:
+    """Mean code of each image on a subsample, in 8-bit units."""
+    means = []
+    for c in codes:
+        step = max(1, int(np.sqrt(c.shape[0] * c.shape[1] / 40000)))
+        sub = c[::step, ::step]
+        scale = 255.0 / (65535.0 if sub.dtype == np.uint16 else 255.0)
+        means.append(float(sub.mean()) * scale)
+    return means
 
 
 def check_times(times, names=None) -> np.ndarray:
@@ -180,12 +296,7 @@ def check_brightness_order(codes, times, names=None, tolerance: float = 1.0) -> 
     """
     t = np.asarray(times, dtype=np.float64)
     names = list(names) if names is not None else [f"exposure {i}" for i in range(t.size)]
-    means = []
-    for c in codes:
-        step = max(1, int(np.sqrt(c.shape[0] * c.shape[1] / 40000)))
-        sub = c[::step, ::step]
-        scale = 255.0 / (65535.0 if sub.dtype == np.uint16 else 255.0)
-        means.append(float(sub.mean()) * scale)
+    means = _mean_codes(codes)
     order = np.argsort(t, kind="stable")
     messages = []
     for a, b in zip(order[:-1], order[1:]):

@@ -40,7 +40,13 @@ class BracketOptions:
         The bracketed LDR exposures (8- or 16-bit), at least two.
     times : Path, tuple of float or None
         An exposure list file (``name seconds`` lines), the exposure time of each image in
-        seconds, or None to read them from EXIF.
+        seconds, or None to read them from EXIF (time × aperture × ISO, see
+        :func:`~relightviewer.hdr.times.exif_exposures`).
+    ev_step : float, optional
+        Stops between neighbouring exposures, for a bracket without EXIF: the images are ordered
+        by brightness (:func:`~relightviewer.hdr.times.ev_step_exposures`); not with ``times``.
+    raw_wb : {"as-shot", "daylight", "none"}
+        White balance of a RAW/DNG bracket (read through rawpy, linear: no response recovery).
     method : {"debevec1997", "robertson2003"}
     mask : Path, optional
         An image of the same size: white (channel mean > 0.5) = use, black = never sampled — the
@@ -72,6 +78,8 @@ class BracketOptions:
     smoothness: float | None = None
     bins: int = 256
     align: bool = False
+    ev_step: float | None = None
+    raw_wb: str = "as-shot"
 
     def __post_init__(self):
         set_field(self, "images", as_paths(self.images))
@@ -94,6 +102,7 @@ class BracketOptions:
                 raise OptionError(f"{{times}} {bad[0]:g}: {time_problem(bad[0])}", times="exposure times")
             set_field(self, "times", times)
         check_choice(self.method, METHODS, "method", "method")
+        self._check_exposure_sources()
         set_field(self, "mask", as_path(self.mask))
         set_field(self, "exclude_color", check_tuple(self.exclude_color, 3, "exclude_color", "excluded colour",
                                                      kind=int, what="integer codes R,G,B"))
@@ -111,6 +120,29 @@ class BracketOptions:
         check_number(self.smoothness, "smoothness", "smoothness", minimum=0.0, optional=True,
                      problem="must be zero or positive")
         check_int(self.bins, "bins", "code bins", minimum=2, problem="must be a power of two")
+
+    def _check_exposure_sources(self) -> None:
+        from relightviewer.hdr.raw import WHITE_BALANCES, is_raw
+        from relightviewer.hdr.times import MAX_EV_STEP
+
+        if self.ev_step is not None:
+            if self.times is not None:
+                raise OptionError("{ev_step} and {times} both give the exposures; give one of them",
+                                  ev_step="the EV step", times="exposure times")
+            check_number(self.ev_step, "ev_step", "the EV step", minimum=0.0, strict=True, maximum=MAX_EV_STEP,
+                         problem=f"must be the stops between exposures, 0 < STOPS <= {MAX_EV_STEP:g}")
+        check_choice(self.raw_wb, WHITE_BALANCES, "raw_wb", "RAW white balance")
+        raw = [is_raw(p) for p in self.images]
+        if any(raw) and not all(raw):
+            first, other = self.images[raw.index(True)], self.images[raw.index(False)]
+            raise InputError(f"{first} is a camera RAW file but {other} is not; merge RAW files with RAW files")
+
+    @property
+    def is_raw(self) -> bool:
+        """A bracket of camera RAW files (linear: no response to recover)."""
+        from relightviewer.hdr.raw import is_raw
+
+        return is_raw(self.images[0])
 
     def fit_options(self) -> dict:
         """Keyword options of the response fit (``n_samples``, ``smoothness``, ``n_bins``)."""
@@ -136,6 +168,9 @@ class ResponseOptions(BracketOptions):
         set_field(self, "output", as_path(self.output))
         set_field(self, "plot", as_path(self.plot))
         _check_not_inputs(self, [self.output, self.plot])
+        if self.is_raw:
+            raise InputError(f"{self.images[0]}: RAW data are linear, there is no response curve to recover; "
+                             "merge the bracket with `hdr merge` directly")
         if self.output is not None and self.output.suffix.lower() != ".csv":
             raise InputError(f"{self.output}: the response curve is written as .csv")
         if self.plot is not None and self.plot.suffix.lower() != ".png":
@@ -175,6 +210,10 @@ class MergeOptions(BracketOptions):
                              f"not {self.output.suffix.lower() or 'no suffix'}")  # fmt: skip
         if self.save_response is not None and self.save_response.suffix.lower() != ".csv":
             raise InputError(f"{self.save_response}: the response curve is written as .csv")
+        if self.is_raw and (self.response is not None or self.save_response is not None):
+            raise OptionError(f"{{{'response' if self.response is not None else 'save_response'}}}: "
+                              f"{self.images[0]} is RAW, linear data merged without a response curve",
+                              response="a given response curve", save_response="saving the response")
         if self.response is not None and self.save_response is not None:
             raise OptionError("{save_response} saves a recovered curve; it cannot be combined with {response}",
                               save_response="saving the response", response="a given response curve")
@@ -214,6 +253,7 @@ class ResponseTaskResult:
 
     curve: object  # relightviewer.hdr.ResponseCurve
     written: list[Path] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
 
 
 @dataclass
@@ -226,6 +266,7 @@ class MergeTaskResult:
 
     merge: object  # relightviewer.hdr.MergeResult
     written: list[Path] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
 
     @property
     def radiance(self) -> np.ndarray:
@@ -256,6 +297,8 @@ def read_bracket(options: BracketOptions, progress: ProgressFn | None = None):
     """
     from relightviewer.errors import ShapeMismatchError
     from relightviewer.hdr import as_stack, times_for_files
+    from relightviewer.hdr.raw import is_raw, read_raw
+    from relightviewer.hdr.times import ev_step_exposures, exif_exposures
     from relightviewer.imageio import read_image, read_ldr
 
     times = None
@@ -270,10 +313,18 @@ def read_bracket(options: BracketOptions, progress: ProgressFn | None = None):
     images = []
     for k, p in enumerate(options.images):
         report(progress, k / len(options.images), f"reading {p.name}")
-        images.append(read_ldr(p))
-    if times is None:
-        times = times_for_files(options.images, None, [im.exposure_time for im in images])
+        images.append(read_raw(p, options.raw_wb) if is_raw(p) else read_ldr(p))
+    note = ""
+    if times is None and options.ev_step is not None:
+        times, note = ev_step_exposures([im.codes for im in images], options.ev_step, options.images)
+    elif times is None:
+        times, note = exif_exposures(options.images, *zip(*((im.exposure_time, im.f_number, im.iso)
+                                                          for im in images)))
     stack = as_stack(images, times, names=[str(p) for p in options.images])
+    stack.note = note
+    if options.is_raw:
+        ref = images[len(images) // 2]  # the middle exposure's white balance and matrix
+        stack.raw = (ref.wb_gains, ref.rgb_cam)
     _check_against_stack(options, stack)
     mask = None
     if options.mask is not None:
@@ -297,6 +348,7 @@ def run_response(options: ResponseOptions, progress: ProgressFn | None = None) -
 
     _check_output_paths([options.output, options.plot])
     stack, mask = read_bracket(options, sub_range(progress, 0.0, 0.2))
+    notes = [stack.note] if stack.note else []
     curve = recover_response(stack, method=options.method, mask=mask, exclude_color=options.exclude_color,
                              grey_patch=options.grey_patch, align=options.align,
                              progress=sub_range(progress, 0.2, 1.0), **options.fit_options())  # fmt: skip
@@ -307,7 +359,7 @@ def run_response(options: ResponseOptions, progress: ProgressFn | None = None) -
     if options.plot is not None:
         plot_response(options.plot, curve)
         written.append(options.plot)
-    return ResponseTaskResult(curve, written)
+    return ResponseTaskResult(curve, written, notes)
 
 
 def run_merge(options: MergeOptions, progress: ProgressFn | None = None) -> MergeTaskResult:
@@ -319,10 +371,18 @@ def run_merge(options: MergeOptions, progress: ProgressFn | None = None) -> Merg
     _check_output_paths([options.output, options.save_response])
     response = load_response_csv(options.response) if options.response is not None else None
     stack, mask = read_bracket(options, sub_range(progress, 0.0, 0.2))
+    weights, method, notes = options.weights, options.method, [stack.note] if stack.note else []
+    if stack.raw is not None:
+        from relightviewer.hdr.raw import linear_response, linear_weights
+
+        response, method = linear_response(), "debevec1997"
+        weights = linear_weights() if weights is None else weights
     fit = options.fit_options() if response is None else {}
-    result = merge_exposures(stack, method=options.method, response=response, weights=options.weights,
+    result = merge_exposures(stack, method=method, response=response, weights=weights,
                              align=options.align, mask=mask, exclude_color=options.exclude_color,
                              grey_patch=options.grey_patch, progress=sub_range(progress, 0.2, 0.95), **fit)
+    if stack.raw is not None:
+        notes.append(_raw_colour(result, stack.raw, options))
     written = []
     if options.output is not None:
         write_image(options.output, result.radiance)
@@ -331,4 +391,21 @@ def run_merge(options: MergeOptions, progress: ProgressFn | None = None) -> Merg
         save_response_csv(options.save_response, result.response)
         written.append(options.save_response)
     report(progress, 1.0, "written" if written else "merged")
-    return MergeTaskResult(result, written)
+    return MergeTaskResult(result, written, notes)
+
+
+def _raw_colour(result, raw, options: MergeOptions) -> str:
+    """Turn the merged camera-RGB radiance of a RAW bracket into white-balanced linear sRGB (in
+    place); the line the command prints about it."""
+    from relightviewer.hdr.raw import camera_to_srgb
+
+    gains, rgb_cam = raw
+    wb = options.raw_wb
+    if options.grey_patch is not None:
+        gains, wb = np.ones(3), "from the grey patch"  # the merge already balanced the channels
+    result.radiance, clipped = camera_to_srgb(result.radiance, gains, rgb_cam)
+    result.info["raw"] = {"white_balance": wb, "wb_gains": np.asarray(gains).tolist(),
+                          "out_of_gamut": clipped}
+    extra = f", {clipped} out-of-gamut pixel(s) set to 0 in a channel" if clipped else ""
+    return (f"RAW: linear 16-bit data through LibRaw, no response recovery needed; white balance {wb}, "
+            f"linear sRGB{extra}")
