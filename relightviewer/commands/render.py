@@ -3,8 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
+import re
 from pathlib import Path
+
+from relightviewer.errors import InputError
 
 HELP = "render the relit model offscreen to a PNG (and the linear HDR frame to EXR)"
 DESCRIPTION = """\
@@ -40,6 +44,18 @@ examples:
   relightviewer render -o dusk.png --probe-name "late afternoon" --camera=-40,10 --exposure -1.5
   relightviewer render -o h14.png --hour 14.5 --sun-shadows
   relightviewer render -o hazy.png --blend noon overcast --weight 0.3
+  relightviewer render -o spin/ --turntable 72 --camera 0,20 --size 640x360
+  relightviewer render -o day/house_%04d.png --hour 8:18:0.25 --exposure -1
+  relightviewer render -o haze/ --blend noon overcast --weight 0:1:0.1 --hdr-out haze/
+
+Sequences: --turntable N orbits the camera 360 degrees about the up axis in N frames (from the
+--camera azimuth, at its elevation and distance); --hour START:STOP:STEP and --weight
+START:STOP:STEP (STOP included) step the time of day or the blend.  -o (and --hdr-out) is then a
+pattern with one %d field (frames/house_%04d.png) or a folder (frames/ -> frame_0000.png,
+created if missing).  The whole sequence is drawn in one GL context; every file name is checked
+before the first frame, and a sequence never replaces existing frames unless --force.  Automatic
+exposure meters the first frame and holds that exposure for the whole sequence.  (A single
+frame replaces its -o file, as before.)
 
 A negative azimuth needs the `=` form (--camera=-40,10) so it is not read as an option.
 """
@@ -80,19 +96,26 @@ def _camera(text: str) -> tuple[float, float, float | None]:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from relightviewer.render.settings import SHADINGS, TONEMAPS, WALL_MODES
 
-    parser.add_argument("-o", "--output", required=True, type=Path, help="tone-mapped image (.png, .jpg, .tif)")
-    parser.add_argument("--hdr-out", type=Path, help="linear HDR frame before tone mapping (.exr or .hdr)")
+    parser.add_argument("-o", "--output", required=True,
+                        help="tone-mapped image (.png, .jpg, .tif); for a sequence a pattern (frames/house_%%04d.png) "
+                        "or a folder (frames/)")
+    parser.add_argument("--hdr-out", help="linear HDR frame before tone mapping (.exr or .hdr; a pattern or folder "
+                        "for a sequence)")
     parser.add_argument("--probe", type=Path, help="light probe file (any layout); default: the scene's")
     parser.add_argument("--probe-layout", help="layout of --probe when it cannot be detected (e.g. angular)")
     parser.add_argument("--probe-name", help="which of the scene's probes to use (e.g. noon)")
     parser.add_argument("--diffuse", type=Path, help="precomputed diffuse (irradiance) probe for --probe")
-    parser.add_argument("--hour", type=float, metavar="H",
+    parser.add_argument("--hour", metavar="H",
                         help="light with the scene's day of probes at hour H (the viewer's time-of-day slider; "
-                        "the default scene has 8-18 h)")
+                        "the default scene has 8-18 h); START:STOP:STEP renders a day-lapse sequence")
     parser.add_argument("--blend", nargs=2, metavar=("A", "B"),
                         help="light with (1 - W)*A + W*B of two of the scene's probes (the viewer's blend)")
-    parser.add_argument("--weight", type=float, default=0.5, metavar="W",
-                        help="weight of B in --blend, 0 ... 1 (default 0.5)")
+    parser.add_argument("--weight", default="0.5", metavar="W",
+                        help="weight of B in --blend, 0 ... 1 (default 0.5); START:STOP:STEP renders a sequence")
+    parser.add_argument("--turntable", type=int, metavar="N",
+                        help="render N frames orbiting the camera 360 degrees about the up axis (a sequence)")
+    parser.add_argument("--force", action="store_true",
+                        help="let a sequence replace frames that exist already")
     parser.add_argument("--scene", type=Path, help="scene folder or scene.json (default: the default scene)")
     parser.add_argument("--model", type=Path, help="a model file instead of the scene (OBJ, glTF/GLB, PLY ...)")
     parser.add_argument("--texture", type=Path, help="base texture for every part of --model")
@@ -130,18 +153,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-    from relightviewer.errors import InputError
     from relightviewer.imageio import check_outputs, write_image
     from relightviewer.imageio.ldr import LDR_SUFFIXES
     from relightviewer.progress import ConsoleProgress, sub_range
-    from relightviewer.render.headless import frame_camera, render_offscreen
+    from relightviewer.render.headless import frame_camera, render_frames
     from relightviewer.render.settings import RenderSettings
     from relightviewer.scene import default_scene, load_model, load_scene
 
-    if args.output.suffix.lower() not in LDR_SUFFIXES:
-        raise InputError(f"{args.output}: the tone-mapped output must be .png, .jpg or .tif (use --hdr-out for EXR)")
-    if args.hdr_out is not None and args.hdr_out.suffix.lower() not in (".exr", ".hdr", ".pic"):
-        raise InputError(f"{args.hdr_out}: --hdr-out must be .exr or .hdr")
     if args.model is not None and args.scene is not None:
         raise InputError("give either --model or --scene, not both")
     if args.texture is not None and args.model is None:
@@ -154,15 +172,27 @@ def run(args) -> int:
                                     ("--hour", args.hour is not None), ("--blend", args.blend is not None)) if on]
     if len(chosen) > 1:
         raise InputError(f"give one of --probe, --probe-name, --hour and --blend, not {' and '.join(chosen)}")
-    if args.hour is not None and not math.isfinite(args.hour):
-        raise InputError(f"--hour must be a finite number of hours, got {args.hour}")
-    if args.blend is not None and not (0.0 <= args.weight <= 1.0):
+    hours = _series(args.hour, "--hour", "a finite number of hours") if args.hour is not None else None
+    weights = _series(args.weight, "--weight", "a number") if args.blend is not None else None
+    if weights is not None and not all(0.0 <= w <= 1.0 for w in weights):
         raise InputError(f"--weight must be between 0 and 1, got {args.weight}")
+    if args.turntable is not None and not 1 <= args.turntable <= MAX_FRAMES:
+        raise InputError(f"--turntable must be 1 ... {MAX_FRAMES} frames, got {args.turntable}")
+    steps = [(flag, len(v)) for flag, v in (("--hour", hours), ("--weight", weights)) if v is not None and len(v) > 1]
+    if args.turntable is not None and steps:
+        raise InputError(f"--turntable and a {steps[0][0]} range are two sequences; render one at a time")
+    count = args.turntable if args.turntable is not None else (steps[0][1] if steps else None)
+    # every output, every frame's file name, checked before anything is loaded or drawn
+    outputs, frame_names = _output_names(args, count, LDR_SUFFIXES)
     inputs = [args.probe, args.diffuse, args.scene, args.model, args.texture]
-    outputs = [args.output, args.hdr_out]
-    check_outputs(outputs, inputs)
-    if args.hdr_out is not None and args.hdr_out.resolve() == args.output.resolve():
-        raise InputError(f"{args.output}: -o and --hdr-out name the same file")
+    check_outputs([p for pair in frame_names for p in pair], inputs, made_folder=outputs.folder)
+    if outputs.pattern is not None:
+        existing = [p for pair in frame_names for p in pair if p is not None and (p.exists() or p.is_symlink())]
+        if existing and not args.force:
+            more = f" and {len(existing) - 1} more" if len(existing) > 1 else ""
+            verb = "exist" if more else "exists"
+            raise InputError(f"{existing[0]}{more}: {verb} already; give --force to replace the frames, or another "
+                             "-o pattern or folder")
     try:
         settings = RenderSettings(
             exposure=0.0 if args.exposure is None else args.exposure, gamma=args.gamma, tonemap=args.tonemap,
@@ -198,8 +228,6 @@ def run(args) -> int:
         sky_note = f"lit by the default scene's sky ({settings.probe or args.probe_name}; give another with --probe)"
 
     if args.probe_name is not None:
-        if args.probe is not None:
-            raise InputError("give either --probe or --probe-name, not both")
         if args.probe_name not in scene.probe_names():
             known = ", ".join(scene.probe_names()) or "none"
             raise InputError(f"the scene has no probe named {args.probe_name!r} (it has: {known})")
@@ -214,34 +242,151 @@ def run(args) -> int:
     az, el, dist = args.camera if args.camera else (30.0, 15.0, None)
     camera = frame_camera(scene, az, el, dist)
     width, height = args.size
-
-    def light(session) -> None:  # --hour / --blend: the viewer's time of day and blend
-        if args.hour is not None:
-            session.set_time_of_day(session.prepare_time_of_day(scene))
-            session.set_hour(args.hour)
-        elif args.blend is not None:
-            session.set_blend(args.blend[0], args.blend[1], args.weight)
-
-    details: dict = {}
-    ldr, hdr = render_offscreen(
-        scene, settings, width, height, camera=camera, probe=args.probe,
-        probe_name=args.probe.stem if args.probe else "probe", progress=sub_range(progress, 0.1, 0.95),
-        auto_exposure=_auto_exposure if args.exposure is None else None, details=details,
-        lighting=light if args.hour is not None or args.blend is not None else None, **probe_options,
-    )
-    write_image(args.output, ldr)
-    if args.hdr_out is not None:
-        write_image(args.hdr_out, hdr)
     notes = [sky_note] if sky_note else []
+
+    def light(session) -> None:  # --hour / --blend: the viewer's time of day and blend, set up once
+        if hours is not None:
+            day = session.prepare_time_of_day(scene)
+            session.set_time_of_day(day)
+            session.set_hour(hours[0])
+            start, end = day.day.start, day.day.end
+            if min(hours) < start or max(hours) > end:
+                notes.append(f"hours outside the day's {start:g}-{end:g} h hold its first or last probe")
+        elif args.blend is not None:
+            session.set_blend(args.blend[0], args.blend[1], weights[0])
+
+    frames = _frames(camera, count or 1, args.turntable, hours, args.blend, weights)
+    details: dict = {}
+    sequence = render_frames(
+        scene, settings, width, height, frames, probe=args.probe,
+        probe_name=args.probe.stem if args.probe else "probe", progress=sub_range(progress, 0.05, 0.98),
+        auto_exposure=_auto_exposure if args.exposure is None else None, details=details,
+        lighting=light if hours is not None or args.blend is not None else None, count=count or 1, **probe_options,
+    )
+    with contextlib.closing(sequence):
+        for index, ldr, hdr in sequence:
+            if index == 0 and outputs.folder is not None:
+                outputs.folder.mkdir(parents=True, exist_ok=True)  # checked writable above
+            ldr_path, hdr_path = frame_names[index]
+            write_image(ldr_path, ldr)
+            if hdr_path is not None:
+                write_image(hdr_path, hdr)
     if args.exposure is None:
-        notes.append(f"auto exposure {details['exposure']:+.2f} stops (key value {KEY_VALUE})")
+        held = ", metered on the first frame and held" if count else ""
+        notes.append(f"auto exposure {details['exposure']:+.2f} stops (key value {KEY_VALUE}{held})")
     if args.sun_shadows and not details["lighting"].get("shadows", False):
         notes.append("no sun detected in the probe: rendered without sun shadows")
-    progress(1.0, f"wrote {args.output}" + (f" and {args.hdr_out}" if args.hdr_out else "")
-             + "".join(f"; {n}" for n in notes))
+    if count:
+        wrote = f"wrote {count} frames {outputs.describe()}"
+    else:
+        wrote = f"wrote {args.output}" + (f" and {args.hdr_out}" if args.hdr_out else "")
+    progress(1.0, wrote + "".join(f"; {n}" for n in notes))
     if args.verbose:
         print(f"lighting: {details['lighting']['description']}")
     return 0
+
+
+#: The most frames one sequence may have.
+MAX_FRAMES = 100_000
+
+_FIELD = re.compile(r"%(0?\d*)d")
+
+
+def _series(text: str, flag: str, what: str) -> list[float]:
+    """One value (``"14.5"``) or ``START:STOP:STEP`` with STOP included (``"6:18:0.5"``) as a
+    list of floats; InputError naming ``flag`` otherwise."""
+    parts = str(text).split(":")
+    try:
+        values = [float(v) for v in parts]
+    except ValueError:
+        values = None
+    if values is None or len(values) not in (1, 3):
+        raise InputError(f"{flag} must be {what} or START:STOP:STEP (e.g. 6:18:0.5), got {text!r}")
+    if not all(math.isfinite(v) for v in values):
+        raise InputError(f"{flag} must be {what}, got {text!r}")
+    if len(values) == 1:
+        return values
+    start, stop, step = values
+    if step == 0 or (stop - start) * step < 0:
+        raise InputError(f"{flag} {text}: the step must be non-zero and go from START towards STOP")
+    n = int(math.floor((stop - start) / step + 1e-9)) + 1
+    if n > MAX_FRAMES:
+        raise InputError(f"{flag} {text} makes {n} frames; at most {MAX_FRAMES}")
+    return [round(start + k * step, 12) for k in range(n)]
+
+
+class _Outputs:
+    """Where a render's frames go: ``pattern`` (``str`` with one ``%d`` field, or ``None`` for a
+    single frame), ``folder`` a folder the command creates, or ``None``."""
+
+    def __init__(self, pattern, hdr_pattern, folder):
+        self.pattern, self.hdr_pattern, self.folder = pattern, hdr_pattern, folder
+
+    def describe(self) -> str:
+        both = [p for p in (self.pattern, self.hdr_pattern) if p is not None]
+        return " and ".join(both)
+
+
+def _sequence_pattern(text: str, flag: str, default_suffix: str, count: int | None) -> tuple[str | None, Path | None]:
+    """``(pattern, folder to create)`` for a sequence output ``text`` (a ``%d`` pattern, or a
+    folder, ending in ``/`` or existing: ``frame_%04d`` + ``default_suffix``); ``(None, None)``
+    for a plain file name of a single frame."""
+    path = Path(text)
+    folder_form = text.endswith(("/", "\\")) or path.is_dir()
+    fields = _FIELD.findall(text.replace("%%", ""))
+    if count is None:
+        if fields:
+            raise InputError(f"{path}: {flag} is a frame-number pattern, but one frame is rendered; give --turntable N "
+                             "or an --hour/--weight range (START:STOP:STEP)")  # fmt: skip
+        return None, None
+    if folder_form:
+        return str(path).replace("%", "%%") + f"/frame_%04d{default_suffix}", (None if path.is_dir() else path)
+    if len(fields) != 1 or "%" in _FIELD.sub("", text.replace("%%", "")):
+        raise InputError(f"{path}: a sequence of {count} frames needs {flag} as a folder (frames/) or a pattern with "
+                         "one frame number, e.g. frames/house_%04d.png")  # fmt: skip
+    parent = path.parent
+    return text, (parent if str(parent) and not parent.exists() else None)
+
+
+def _output_names(args, count, ldr_suffixes):
+    """Check -o/--hdr-out and list each frame's ``(ldr path, hdr path or None)``."""
+    args.output_text, args.hdr_out_text = args.output, args.hdr_out
+    args.output = Path(args.output)
+    args.hdr_out = None if args.hdr_out is None else Path(args.hdr_out)
+    pattern, folder = _sequence_pattern(args.output_text, "-o", ".png", count)
+    hdr_pattern, hdr_folder = (None, None)
+    if args.hdr_out is not None:
+        hdr_pattern, hdr_folder = _sequence_pattern(args.hdr_out_text, "--hdr-out", ".exr", count)
+    if Path(pattern or args.output).suffix.lower() not in ldr_suffixes:
+        raise InputError(f"{args.output}: the tone-mapped output must be .png, .jpg or .tif (use --hdr-out for EXR)")
+    if args.hdr_out is not None and Path(hdr_pattern or args.hdr_out).suffix.lower() not in (".exr", ".hdr", ".pic"):
+        raise InputError(f"{args.hdr_out}: --hdr-out must be .exr or .hdr")
+    if folder is not None and hdr_folder is not None and folder != hdr_folder:
+        raise InputError(f"{args.hdr_out}: -o and --hdr-out would create two folders ({folder}, {hdr_folder}); "
+                         "create one of them first")  # fmt: skip
+    outputs = _Outputs(pattern, hdr_pattern, folder if folder is not None else hdr_folder)
+    if count is None:
+        if args.hdr_out is not None and args.hdr_out.resolve() == args.output.resolve():
+            raise InputError(f"{args.output}: -o and --hdr-out name the same file")
+        return outputs, [(args.output, args.hdr_out)]
+    names = [(Path(pattern % k), Path(hdr_pattern % k) if hdr_pattern else None) for k in range(count)]
+    return outputs, names
+
+
+def _frames(camera, count, turntable, hours, blend, weights):
+    """``(camera, light)`` per frame (:func:`relightviewer.render.headless.render_frames`)."""
+    import dataclasses
+
+    for k in range(count):
+        cam = camera
+        if turntable is not None:
+            cam = dataclasses.replace(camera, azimuth=camera.azimuth + 360.0 * k / turntable)
+        if hours is not None and len(hours) > 1:
+            yield cam, (lambda session, h=hours[k]: session.set_hour(h))
+        elif blend is not None and len(weights) > 1:
+            yield cam, (lambda session, w=weights[k]: session.set_blend(blend[0], blend[1], w))
+        else:
+            yield cam, None
 
 
 def _auto_exposure(hdr):

@@ -7,7 +7,8 @@ same process afterwards (shared/DESIGN.md).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import contextlib
+from collections.abc import Callable, Iterable, Iterator
 
 import numpy as np
 
@@ -16,7 +17,7 @@ from relightviewer.progress import ProgressFn, report, sub_range
 from relightviewer.render.camera import OrbitCamera
 from relightviewer.render.settings import RenderSettings
 
-__all__ = ["HeadlessGLError", "create_headless_context", "render_offscreen", "frame_camera"]
+__all__ = ["HeadlessGLError", "create_headless_context", "render_offscreen", "render_frames", "frame_camera"]
 
 
 class HeadlessGLError(RelightError):
@@ -78,43 +79,92 @@ def render_offscreen(
     once the scene and probe are set (``render --hour``, ``--blend``).
     ``details``: a dict filled with ``"exposure"`` (the exposure used) and ``"lighting"``
     (:attr:`~relightviewer.render.renderer.SceneRenderer.last_lighting`: probes, whether a
-    sun and shadows were used).
+    sun and shadows were used).  One frame of :func:`render_frames`.
+    """
+    frames = render_frames(scene, settings, width, height, [(camera, None)], probe=probe, probe_name=probe_name,
+                           progress=progress, auto_exposure=auto_exposure, details=details, lighting=lighting,
+                           **probe_options)  # fmt: skip
+    with contextlib.closing(frames):
+        _, ldr, hdr = next(frames)
+        for _ in frames:  # runs the generator to its end: the context is released, progress reaches 1
+            pass
+    return ldr, hdr
+
+
+def render_frames(
+    scene,
+    settings: RenderSettings,
+    width: int,
+    height: int,
+    frames: Iterable[tuple[OrbitCamera | None, Callable | None]],
+    probe=None,
+    probe_name: str = "probe",
+    progress: ProgressFn | None = None,
+    auto_exposure: Callable[[np.ndarray], float | None] | None = None,
+    details: dict | None = None,
+    lighting: Callable | None = None,
+    count: int | None = None,
+    **probe_options,
+) -> Iterator[tuple[int, np.ndarray, np.ndarray]]:
+    """Render a sequence of frames in **one** EGL context: yields ``(index, ldr, hdr)`` per frame.
+
+    The scene is uploaded, the probe converted and the occlusion prepared once; each item of
+    ``frames`` is ``(camera, light)``: the frame's orbit camera (``None``: :func:`frame_camera`)
+    and a function called with the view's
+    :class:`~relightviewer.lighting.session.LightingSession` before the frame is drawn (``None``:
+    the lighting stays; e.g. ``lambda s: s.set_hour(h)`` for a day-lapse).  ``lighting`` is
+    called once, before the first frame (``set_time_of_day``).
+
+    ``auto_exposure`` meters the **first** frame only; the exposure it chooses is kept for the
+    whole sequence (a turntable or day-lapse must not flicker, and a day must get brighter
+    towards noon); ``details["exposure"]`` holds it.  ``details["lighting"]`` is the first
+    frame's :attr:`~relightviewer.render.renderer.SceneRenderer.last_lighting`.  ``count``
+    (the number of frames, when ``frames`` has no ``len``) only scales the progress.
+
+    Close the generator (``contextlib.closing``) when not running it to its end: the context is
+    released then.
     """
     from relightviewer.render.view import SceneView
 
+    frames = iter(frames) if count is not None else list(frames)
+    total = count if count is not None else len(frames)
     report(progress, 0.0, "creating the EGL context")
     ctx = create_headless_context()
     try:
         view = SceneView(ctx)
         renderer = view.renderer
         try:
-            report(progress, 0.1, "uploading the scene")
+            report(progress, 0.05, "uploading the scene")
             view.set_scene(scene)
             if probe is not None:
-                report(progress, 0.3, "converting the probe")
+                report(progress, 0.1, "converting the probe")
                 view.lighting.set_probe(probe_name, probe, **probe_options)
                 if settings.probe is not None and settings.probe != probe_name:
                     settings = settings.copy(probe=probe_name)
             if lighting is not None:
                 lighting(view.lighting)
             if settings.occlusion and scene.parts:
-                view.set_occlusion(view.prepare_occlusion(sub_range(progress, 0.4, 0.7)))
-            camera = camera or frame_camera(scene)
-            report(progress, 0.7, f"rendering {width}x{height}")
-            view.render(camera, settings, width, height)
-            hdr = renderer.read_hdr()
-            if auto_exposure is not None:
-                chosen = auto_exposure(hdr)
-                if chosen is not None:
-                    settings = settings.copy(exposure=float(chosen)).validate()
-                    view.render(camera, settings, width, height)  # tone-map pass only
-            ldr = renderer.read_ldr()
-            if details is not None:
-                details["exposure"] = float(settings.exposure)
-                details["lighting"] = dict(renderer.last_lighting)
+                view.set_occlusion(view.prepare_occlusion(sub_range(progress, 0.15, 0.3)))
+            start = 0.3 if total > 1 else 0.7
+            for index, (camera, light) in enumerate(frames):
+                if light is not None:
+                    light(view.lighting)
+                camera = camera or frame_camera(scene)
+                what = f"frame {index + 1}/{total}" if total > 1 else f"rendering {width}x{height}"
+                report(progress, start + (1.0 - start) * index / max(total, 1), what)
+                view.render(camera, settings, width, height)
+                hdr = renderer.read_hdr()
+                if index == 0 and auto_exposure is not None:
+                    chosen = auto_exposure(hdr)
+                    if chosen is not None:
+                        settings = settings.copy(exposure=float(chosen)).validate()
+                        view.render(camera, settings, width, height)  # tone-map pass only
+                if index == 0 and details is not None:
+                    details["exposure"] = float(settings.exposure)
+                    details["lighting"] = dict(renderer.last_lighting)
+                yield index, renderer.read_ldr(), hdr
         finally:
             renderer.release()
     finally:
         ctx.release()
     report(progress, 1.0, "done")
-    return ldr, hdr
