@@ -3,6 +3,14 @@
 // ENV_BLEND: two probes mixed by a weight (include/env.glsl).  SUN_LIGHT: the probe shown is
 // the sun-free remainder and the sun is drawn back as a disc of its radiance E_sun / Omega_sun
 // and angular radius (include/sun.glsl), so the sky still shows the sun.
+// BACKGROUND_BLUR (RenderSettings.background_blur > 0): the probe is read from its glossy
+// prefiltered levels around the blur's roughness (u_glossy_lo/hi mixed by u_glossy_mix, read at
+// u_glossy_lod: level 0 of the levels, or the mip chain at blur * max_lod without levels or in a
+// blend), and the sun is spread into a normalised Phong lobe E_sun (s+1)/(2 pi) cos^s, s =
+// u_sun_lobe, which keeps its energy (the disc is the limit s -> infinity).
+// u_background_strength scales the environment shown (not the light on the model, nor the plain
+// colour of a hidden background); u_background_opacity is the alpha written for these pixels
+// (the model writes 1), kept through the tone-mapping pass into saved PNGs.
 #version 330 core
 #include "include/common.glsl"
 
@@ -41,6 +49,17 @@ void main() {
 #endif
 uniform bool u_show_background;
 uniform vec3 u_background_color;
+uniform float u_background_strength;
+uniform float u_background_opacity;
+#if defined BACKGROUND_BLUR
+uniform samplerCube u_glossy_lo;
+uniform samplerCube u_glossy_hi;
+uniform float u_glossy_mix;
+uniform float u_glossy_lod;
+#if defined SUN_LIGHT
+uniform float u_sun_lobe;
+#endif
+#endif
 
 in vec3 v_probe_dir;
 #if defined SUN_LIGHT
@@ -50,12 +69,27 @@ in vec3 v_world_dir;
 #include "include/output.glsl"
 
 void main() {
+#if defined BACKGROUND_BLUR
+  #if defined ENV_BLEND
+    vec3 env = env_lookup_probe(v_probe_dir, u_glossy_lod);
+  #else
+    vec3 env = mix(textureLod(u_glossy_lo, v_probe_dir, u_glossy_lod).rgb,
+                   textureLod(u_glossy_hi, v_probe_dir, u_glossy_lod).rgb, u_glossy_mix);
+  #endif
+  #if defined SUN_LIGHT
+    float c = max(dot(normalize(v_world_dir), u_sun_dir), 0.0);
+    env += u_sun_e * ((u_sun_lobe + 1.0) / (2.0 * PI) * pow(c, u_sun_lobe));
+  #endif
+#else
     vec3 env = env_lookup_probe(v_probe_dir, 0.0);
-#if defined SUN_LIGHT
+  #if defined SUN_LIGHT
     env += sun_disc(normalize(v_world_dir));
+  #endif
 #endif
     // a select, not a branch (llvmpipe runs both sides of a branch, so one emit() only)
-    emit(u_show_background ? env : u_background_color);
+    emit(u_show_background ? env * u_background_strength : u_background_color);
+    f_color.a = u_background_opacity;
+    f_ldr.a = u_background_opacity;
 }
 
 #endif

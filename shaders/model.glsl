@@ -101,6 +101,7 @@ void main() {
 uniform vec3 u_eye;
 uniform int u_shading;
 uniform float u_thesis_k;
+uniform float u_env_strength;  // scales the environment's light (diffuse, reflections), not the sun
 
 uniform sampler2D u_tex0;      // base texture (or the wall map of the current mode)
 uniform vec3 u_tex_scale[3];   // per-texture multiplier (radiance maps are normalised)
@@ -182,6 +183,7 @@ void main() {
 #else
     vec3 diffuse_light = diffuse_irradiance(env_dir(n)) / PI;   // E / pi
 #endif
+    diffuse_light *= u_env_strength;   // RenderSettings.env_strength: the environment, not the sun
 #if defined OCCLUSION
     diffuse_light *= v_occlusion;
 #endif
@@ -201,9 +203,9 @@ void main() {
 #else
     vec3 r = reflect(-v, n);
   #if defined MATERIAL_GLOSSY
-    vec3 refl = glossy_lookup(r);
+    vec3 refl = glossy_lookup(r) * u_env_strength;
   #else
-    vec3 refl = env_lookup(r, 0.0);
+    vec3 refl = env_lookup(r, 0.0) * u_env_strength;
     #if defined SUN_LIGHT
     refl += sun_vis * sun_disc(r);
     #endif

@@ -22,8 +22,8 @@ out vec4 f_color;
 
 void main() {
     ivec2 p = ivec2(gl_FragCoord.xy) - u_offset;
-    vec3 hdr = texelFetch(u_hdr, p, 0).rgb;
-    f_color = vec4(tonemap_display(hdr), 1.0);
+    vec4 hdr = texelFetch(u_hdr, p, 0);   // alpha: the background's opacity (1 for a 3-channel array)
+    f_color = vec4(tonemap_display(hdr.rgb), hdr.a);
 }
 
 #endif

@@ -143,6 +143,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sun-shadows", action="store_true",
                         help="light with the probe's detected sun as a shadowed directional light")
     parser.add_argument("--no-background", action="store_true", help="black background instead of the probe")
+    for name, text in (("background-strength", "linear factor on the background shown (default 1; not the light)"),
+                       ("background-blur", "blur the background, 0 ... 1 (a roughness: the probe's glossy levels)"),
+                       ("background-opacity", "alpha of the background pixels, 0 ... 1 (PNG/TIFF keep it; 0 cuts "
+                        "the model out)"),
+                       ("env-strength", "linear factor on the environment's light on the model (default 1; a "
+                        "split-off sun is not scaled)")):  # RenderSettings.BACKGROUND_RANGES
+        parser.add_argument(f"--{name}", type=float, default=0.0 if name == "background-blur" else 1.0, help=text)
     parser.add_argument("--no-occlusion", action="store_true",
                         help="do not let the model occlude its own environment light (skips the per-mesh "
                         "ray-cast precomputation, ~0.5-2 s)")
@@ -200,9 +207,14 @@ def run(args) -> int:
             wall_mode=args.wall, env_yaw=args.yaw, show_background=not args.no_background,
             material_override=args.material if args.model is None else None,
             sun_shadows=bool(args.sun_shadows), occlusion=not args.no_occlusion,
+            background_strength=args.background_strength, background_blur=args.background_blur,
+            background_opacity=args.background_opacity, env_strength=args.env_strength,
         ).validate()
     except ValueError as exc:
-        raise InputError(str(exc)) from exc
+        raise InputError(str(exc).replace("background_", "--background-").replace("env_strength", "--env-strength")) \
+            from exc
+    if settings.background_opacity < 1 and args.output.suffix.lower() in (".jpg", ".jpeg"):
+        raise InputError(f"{args.output}: JPEG has no alpha for --background-opacity; write .png or .tif")
 
     progress = ConsoleProgress("render", enabled=not args.quiet)
     progress(0.0, "loading the scene")

@@ -11,7 +11,8 @@ A frame is one pass with two colour attachments (``shaders/include/output.glsl``
 ``RGBA32F`` HDR target (never float16: a sun is brighter than 65504) and an 8-bit target with
 the same pixel tone-mapped.  The model is drawn first (one shader variant per material type,
 ``shaders/model.glsl``), then the environment cube map as background at the far plane
-(``shaders/background.glsl``, depth test ``<=`` so covered pixels are skipped).  The 8-bit frame
+(:mod:`relightviewer.render.background`: depth test ``<=`` so covered pixels are skipped;
+strength, blur and opacity of ``RenderSettings``).  The 8-bit frame
 is blitted into the caller's framebuffer (the GUI draws ImGui over it) or read back.
 
 Exposure, gamma and tone mapper are uniforms; when only they changed since the last frame,
@@ -57,6 +58,7 @@ import numpy as np
 from relightviewer.diffuse.sun import SunInfo
 from relightviewer.errors import InputError
 from relightviewer.lighting.probes import yaw_matrix
+from relightviewer.render.background import draw_background
 from relightviewer.render.camera import OrbitCamera
 from relightviewer.render.environments import EnvironmentCache
 from relightviewer.render.meshes import GpuPart, upload_part, with_occlusion, world_radiance_sh
@@ -253,7 +255,8 @@ class SceneRenderer:
             camera.azimuth, camera.elevation, camera.distance, tuple(camera.target), camera.fov_y,
             s.shading, s.wall_mode, s.env_yaw, s.show_background, tuple(s.background_color),
             s.material_override, s.thesis_reflection, s.show_model, s.shadow_map_size, s.shadow_softness,
-            s.occlusion, self._occlusion_key,
+            s.occlusion, self._occlusion_key, s.background_strength, s.background_blur, s.background_opacity,
+            s.env_strength,
         )  # fmt: skip
 
     def render_hdr(self, camera: OrbitCamera, settings: RenderSettings, width: int, height: int,
@@ -302,47 +305,12 @@ class SceneRenderer:
         aspect = width / height
         if settings.show_model and self._parts:
             self._draw_parts(camera, settings, env_rot, lighting, env_a, env_b, aspect, sun_world, shadows)
-        self._draw_background(camera, settings, env_rot, lighting, env_b is not None, aspect, sun_world)
+        draw_background(self, camera, settings, env_rot, lighting, env_a, env_b, aspect, sun_world,
+                        (_UNIT_ENV, _UNIT_ENV_B, _UNIT_GLOSSY))  # fmt: skip
         ctx.disable(moderngl.DEPTH_TEST)
         self._hdr_key = key
         self._ldr_key = self._tonemap_key(settings)
         return t.hdr_tex
-
-    def _draw_background(self, camera, settings, env_rot, lighting, blend: bool, aspect: float, sun_world) -> None:
-        """The environment at the far plane, only where the model left the depth clear."""
-        ctx = self.ctx
-        ctx.depth_func = "<="
-        right, up, forward = camera.basis()
-        t = math.tan(math.radians(camera.fov_y) / 2.0)
-        extra = {}
-        if blend:
-            extra["ENV_BLEND"] = None
-        if lighting.sun is not None:
-            extra["SUN_LIGHT"] = None
-        bg, bg_vao = self.programs.fullscreen("background.glsl", settings.tonemap, extra)
-        u = self.programs.uniforms(bg)
-        u.set("u_env", _UNIT_ENV)
-        if blend:
-            u.set("u_env_b", _UNIT_ENV_B)
-            u.set("u_env_mix", float(lighting.weight))
-        if lighting.sun is not None:
-            self._set_sun(u, lighting.sun, sun_world)
-        u.write("u_env_rot", np.ascontiguousarray(env_rot.T).tobytes())
-        u.set("u_cam_right", tuple(right * t * aspect))
-        u.set("u_cam_up", tuple(up * t))
-        u.set("u_cam_forward", tuple(forward))
-        u.set("u_show_background", bool(settings.show_background))
-        u.set("u_background_color", tuple(float(c) for c in settings.background_color))
-        self._set_tonemap(u, settings)
-        units = (_UNIT_ENV, _UNIT_ENV_B) if blend else (_UNIT_ENV,)
-        for unit in units:  # level 0 without mip filtering: the same texels, a cheaper path on llvmpipe
-            self._lod0_sampler.use(unit)
-        try:
-            bg_vao.render(moderngl.TRIANGLES, vertices=3)
-        finally:
-            for unit in units:
-                self._lod0_sampler.clear(unit)
-            ctx.depth_func = "<"
 
     @staticmethod
     def _set_sun(u, sun: SunInfo, sun_world: np.ndarray) -> None:
@@ -425,6 +393,7 @@ class SceneRenderer:
             u.set("u_sh_irradiance", sh)
             u.set("u_shading", 0 if settings.shading == "physical" else 1)
             u.set("u_thesis_k", float(settings.thesis_reflection))
+            u.set("u_env_strength", float(settings.env_strength))
             u.set("u_albedo", material.albedo)
             u.set("u_f0", material.f0)
             u.set("u_ior", float(material.ior))
@@ -546,13 +515,14 @@ class SceneRenderer:
 
     def read_ldr(self, settings: RenderSettings | None = None) -> np.ndarray:
         """The last frame tone-mapped, ``(H, W, 3) uint8``, row 0 = top (re-tone-maps with
-        ``settings`` or the last frame's settings when the internal target is stale)."""
+        ``settings`` or the last frame's settings when the internal target is stale); ``(H, W, 4)``
+        with the alpha when ``background_opacity`` < 1."""
         settings = settings or self._last_settings
         t = self.targets
         if t.hdr_fbo is not None and self._ldr_key != self._tonemap_key(settings):
             self._tonemap_pass(t.hdr_tex, settings, t.ldr_fbo, (0, 0, *t.size))
             self._ldr_key = self._tonemap_key(settings)
-        return t.read_ldr()
+        return t.read_ldr(alpha=settings.background_opacity < 1)  # RGBA where the background is see-through
 
     def hdr_at(self, x: float, y: float) -> np.ndarray | None:
         """Linear HDR value ``(3,) float32`` of the last frame at pixel ``(x, y)`` (top-left

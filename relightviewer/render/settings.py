@@ -18,6 +18,7 @@ __all__ = [
     "WALL_MODES",
     "MATERIAL_OVERRIDES",
     "LDR_LEVELS",
+    "BACKGROUND_RANGES",
 ]
 
 #: Tone mappers, in the order a menu lists them.  ``"gamma"`` is the thesis's equation
@@ -38,6 +39,16 @@ MATERIAL_OVERRIDES = (None, "diffuse", "mirror", "glass", "glossy")
 
 #: Number of LDR levels N of the thesis's tone-mapping equation (8-bit output).
 LDR_LEVELS = 255
+
+#: The allowed ranges of the background and environment controls (the panel's sliders, the
+#: ``render`` options of the same names): strength is a linear factor, blur a roughness 0 … 1
+#: (the glossy prefiltered level of that roughness), opacity the background's alpha.
+BACKGROUND_RANGES = {
+    "background_strength": (0.0, 64.0),
+    "background_blur": (0.0, 1.0),
+    "background_opacity": (0.0, 1.0),
+    "env_strength": (0.0, 64.0),
+}
 
 
 @dataclass
@@ -87,6 +98,18 @@ class RenderSettings:
         hardware-compared 2×2 tap (its bilinear footprint; the cheap ``SHADOW_SINGLE_TAP``
         variant); above 1, four such taps ``softness / 2`` texels from the point along both axes
         (the depth bias grows with it: :func:`relightviewer.render.shadows.shadow_bias`).
+    background_strength : float
+        Linear factor on the visible background (the environment and its sun disc), 0 … 64; the
+        light on the model is not changed.
+    background_blur : float
+        Blur of the visible background as a roughness 0 … 1: the probe's glossy prefiltered
+        levels around it (else its mip chain at ``blur · max_lod``), the sun a normalised lobe.
+    background_opacity : float
+        Alpha of the background pixels, 0 … 1 (the model's are 1): saved PNGs keep it, so 0 cuts
+        the model out; the colour stays as drawn (straight alpha).
+    env_strength : float
+        Linear factor on the environment's light on the model (diffuse and reflections), 0 … 64;
+        a split-off sun is not scaled, so 0 leaves the sun alone.
     """
 
     exposure: float = 0.0
@@ -105,6 +128,10 @@ class RenderSettings:
     occlusion: bool = True
     shadow_map_size: int = 2048
     shadow_softness: float = 1.0
+    background_strength: float = 1.0
+    background_blur: float = 0.0
+    background_opacity: float = 1.0
+    env_strength: float = 1.0
 
     def validate(self) -> RenderSettings:
         """Raise ``ValueError`` naming the bad field; returns ``self`` for chaining."""
@@ -137,6 +164,10 @@ class RenderSettings:
             raise ValueError(f"shadow_map_size must be a power of two from 256 to 8192, got {size!r}")
         if not _finite(self.shadow_softness) or not 0 <= self.shadow_softness <= 16:
             raise ValueError(f"shadow_softness must be 0 … 16 shadow-map texels, got {self.shadow_softness!r}")
+        for name, (lo, hi) in BACKGROUND_RANGES.items():
+            value = getattr(self, name)
+            if isinstance(value, bool) or not _finite(value) or not lo <= float(value) <= hi:
+                raise ValueError(f"{name} must be {lo:g} … {hi:g}, got {value!r}")
         return self
 
     def copy(self, **changes) -> RenderSettings:

@@ -87,11 +87,12 @@ class FrameTargets:
         data = self.hdr_fbo.read(components=3, dtype="f4", attachment=0)
         return np.flipud(np.frombuffer(data, np.float32).reshape(h, w, 3)).copy()
 
-    def read_ldr(self) -> np.ndarray:
-        """The 8-bit target ``(H, W, 3) uint8``, row 0 = top."""
+    def read_ldr(self, alpha: bool = False) -> np.ndarray:
+        """The 8-bit target ``(H, W, 3) uint8`` (``alpha``: ``(H, W, 4)`` RGBA), row 0 = top."""
         w, h = self._check()
-        data = self.ldr_fbo.read(components=3, attachment=0)
-        return np.flipud(np.frombuffer(data, np.uint8).reshape(h, w, 3)).copy()
+        n = 4 if alpha else 3
+        data = self.ldr_fbo.read(components=n, attachment=0)
+        return np.flipud(np.frombuffer(data, np.uint8).reshape(h, w, n)).copy()
 
     def hdr_at(self, x: float, y: float) -> np.ndarray | None:
         """Linear HDR value ``(3,) float32`` at pixel ``(x, y)`` (top-left origin), or ``None``
