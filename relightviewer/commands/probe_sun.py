@@ -58,7 +58,8 @@ def run(args) -> int:
     check_image_outputs([args.output])
     image, layout = read_probe(args.input, args.src)
     latlong = image if layout == "latlong" else convert_probe(image, layout, "latlong")
-    rest, sun = split_sun(latlong, min_contrast=args.min_contrast, max_solid_angle=args.max_solid_angle)
+    # in place: the probe was read for this command alone (a 16k probe is 1.5 GiB; no second copy)
+    rest, sun = split_sun(latlong, copy=False, min_contrast=args.min_contrast, max_solid_angle=args.max_solid_angle)
     if args.json:
         doc = {"format": "relightviewer-sun", "version": 1, "input": str(args.input),
                "sun": None if sun is None else sun.to_dict()}

@@ -95,44 +95,123 @@ class SunInfo:
         }
 
 
-def _detect(latlong, min_contrast, region_fraction, max_solid_angle, min_power_fraction):
+#: Rows of float64 luminance per band (about 16 MB): :func:`_detect` never holds a full-size
+#: luminance, mask or label image, so a 16384×8192 probe costs its own pixels and a few bands.
+_BAND_PIXELS = 1 << 21
+
+
+def _band_rows(width: int, rows: int | None) -> int:
+    return max(1, int(rows) if rows is not None else _BAND_PIXELS // max(int(width), 1))
+
+
+def _luminance_bands(arr, rows: int):
+    """``(y0, Y)`` for every band of ``rows`` rows: Rec. 709 luminance, float64."""
+    for y0 in range(0, arr.shape[0], rows):
+        yield y0, arr[y0 : y0 + rows].astype(np.float64) @ LUMINANCE
+
+
+def _order_keys(y: np.ndarray) -> np.ndarray:
+    """uint32 keys of ``y`` rounded to float32 that sort as the values do (sign-magnitude flip)."""
+    bits = y.astype(np.float32).view(np.uint32)
+    return np.where(bits & np.uint32(0x80000000), ~bits, bits | np.uint32(0x80000000))
+
+
+def _key_value(key: int) -> float:
+    bits = key & 0x7FFFFFFF if key & 0x80000000 else ~key & 0xFFFFFFFF
+    return float(np.array([bits], dtype=np.uint32).view(np.float32)[0])
+
+
+def _band_median(arr, rows: int, hist_hi: np.ndarray, count: int) -> float:
+    """Median of the float32-rounded luminance from two 16-bit histogram passes (exact for those
+    values; within 6e-8 of the float64 median, immaterial for a contrast test)."""
+    ranks = (count // 2,) if count % 2 else (count // 2 - 1, count // 2)
+    cum = np.cumsum(hist_hi)
+    his = sorted({int(np.searchsorted(cum, r, side="right")) for r in ranks})
+    lows = {h: np.zeros(1 << 16, dtype=np.int64) for h in his}
+    for _, y in _luminance_bands(arr, rows):
+        k = _order_keys(y).reshape(-1)
+        hi = k >> np.uint32(16)
+        for h in his:
+            sel = k[hi == h]
+            if sel.size:
+                lows[h] += np.bincount((sel & np.uint32(0xFFFF)).astype(np.int64), minlength=1 << 16)
+    values = []
+    for r in ranks:
+        h = int(np.searchsorted(cum, r, side="right"))
+        below = int(cum[h - 1]) if h > 0 else 0
+        lo = int(np.searchsorted(np.cumsum(lows[h]), r - below, side="right"))
+        values.append(_key_value((h << 16) | lo))
+    return float(np.mean(values))
+
+
+def _detect(latlong, min_contrast, region_fraction, max_solid_angle, min_power_fraction, rows=None):
+    """Sun detection in bands of ``rows`` rows (default about 16 MB of float64 luminance).
+
+    Pass 1: peak (first brightest pixel), total luminous power, a histogram for the median;
+    pass 2 (only past the contrast test): the rows holding pixels above the region threshold; the
+    8-connected region is then labelled in the rows around the peak that hold such pixels (the
+    region cannot reach past a row without any), so no full-size mask is made.
+    """
     from scipy import ndimage
 
     arr = latlong  # checked by the callers (detect_sun, split_sun)
     height, width = arr.shape[:2]
-    y = arr.astype(np.float64) @ LUMINANCE
-    py, px = np.unravel_index(int(np.argmax(y)), y.shape)
-    peak = float(y[py, px])
+    rows = _band_rows(width, rows)
+    s2, cs, band, sphi, cphi, dphi = latlong_pixel_moments(height, width)
+    row_sa = band * dphi
+    peak, py, px, total = -np.inf, 0, 0, 0.0
+    hist = np.zeros(1 << 16, dtype=np.int64)
+    for y0, y in _luminance_bands(arr, rows):
+        i = int(np.argmax(y))
+        if y.reshape(-1)[i] > peak:
+            peak = float(y.reshape(-1)[i])
+            py, px = y0 + i // width, i % width
+        total += float((y * row_sa[y0 : y0 + y.shape[0], None]).sum())
+        hist += np.bincount((_order_keys(y).reshape(-1) >> np.uint32(16)).astype(np.int64), minlength=1 << 16)
     if peak <= 0.0:
         return None
-    background = float(np.median(y))
+    background = _band_median(arr, rows, hist, height * width)
     if peak < min_contrast * background:
         return None
+    level = region_fraction * peak
+    hot = np.zeros(height, dtype=bool)  # rows holding a pixel at or above the region threshold
+    for y0, y in _luminance_bands(arr, rows):
+        hot[y0 : y0 + y.shape[0]] = (y >= level).any(axis=1)
+    r0 = py
+    while r0 > 0 and hot[r0 - 1]:
+        r0 -= 1
+    r1 = py + 1
+    while r1 < height and hot[r1]:
+        r1 += 1
+    # the window: the region's rows and the two rows of its ring on each side
+    w0, w1 = max(r0 - 2, 0), min(r1 + 2, height)
     shift = width // 2 - px
-    yr = np.roll(y, shift, axis=1)
-    labels, _ = ndimage.label(yr >= region_fraction * peak, structure=np.ones((3, 3), bool))
-    region = np.roll(labels == labels[py, (px + shift) % width], -shift, axis=1)
-    s2, cs, band, sphi, cphi, dphi = latlong_pixel_moments(height, width)
-    sa = np.broadcast_to((band * dphi)[:, None], (height, width))
+    win = arr[w0:w1]
+    yw = win.astype(np.float64) @ LUMINANCE
+    yr = np.roll(yw, shift, axis=1)
+    labels, _ = ndimage.label(yr >= level, structure=np.ones((3, 3), bool))
+    region = np.roll(labels == labels[py - w0, (px + shift) % width], -shift, axis=1)
+    del labels
+    sa = np.broadcast_to(row_sa[w0:w1, None], region.shape)
     solid_angle = float(sa[region].sum())
-    if solid_angle > max(max_solid_angle, 4.0 * float(sa[py, px])):
+    if solid_angle > max(max_solid_angle, 4.0 * float(row_sa[py])):
         return None
     ring = np.roll(
         ndimage.binary_dilation(np.roll(region, shift, axis=1), structure=np.ones((3, 3), bool), iterations=2),
         -shift,
         axis=1,
     ) & ~region
-    fill = np.median(arr[ring].astype(np.float64), axis=0) if np.any(ring) else np.zeros(3)
+    fill = np.median(win[ring].astype(np.float64), axis=0) if np.any(ring) else np.zeros(3)
     fill = np.maximum(fill, 0.0)
-    excess = arr[region].astype(np.float64) - fill  # (n, 3)
+    excess = win[region].astype(np.float64) - fill  # (n, 3)
     w = sa[region]
     irradiance = np.maximum((excess * w[:, None]).sum(axis=0), 0.0)
-    total = float((y * sa).sum())
     power_fraction = float(irradiance @ LUMINANCE) / total if total > 0 else 0.0
     if power_fraction < min_power_fraction:
         return None
-    rows, cols = np.nonzero(region)
-    m = np.stack([s2[rows] * sphi[cols], cs[rows] * dphi, -s2[rows] * cphi[cols]], axis=-1)  # ∫ω dω per pixel
+    rws, cols = np.nonzero(region)
+    rws = rws + w0
+    m = np.stack([s2[rws] * sphi[cols], cs[rws] * dphi, -s2[rws] * cphi[cols]], axis=-1)  # ∫ω dω per pixel
     vec = ((excess @ LUMINANCE)[:, None] * m).sum(axis=0)
     norm = float(np.linalg.norm(vec))
     if not norm > 0:
@@ -148,7 +227,7 @@ def _detect(latlong, min_contrast, region_fraction, max_solid_angle, min_power_f
         fill=fill,
         power_fraction=power_fraction,
     )
-    return info, region
+    return info, (w0, region)
 
 
 def detect_sun(
@@ -178,12 +257,13 @@ def detect_sun(
     return None if found is None else found[0]
 
 
-def split_sun(latlong: np.ndarray, **options) -> tuple[np.ndarray, SunInfo | None]:
+def split_sun(latlong: np.ndarray, *, copy: bool = True, **options) -> tuple[np.ndarray, SunInfo | None]:
     """Remove the sun from a probe: ``(probe_without_sun (H, W, 3) float32, SunInfo or None)``.
 
     The sun's pixels are replaced by the surrounding sky radiance ``fill``; ``SunInfo`` carries
     exactly the removed power.  Without a sun the probe comes back unchanged (a float32 copy).
-    Options are those of :func:`detect_sun`.
+    Options are those of :func:`detect_sun`.  ``copy=False`` fills the sun into ``latlong``
+    itself when it is a float32 array (a 16384×8192 probe is 1.5 GiB: no second one is made).
     """
     arr = _probe(latlong)
     found = _detect(
@@ -195,11 +275,11 @@ def split_sun(latlong: np.ndarray, **options) -> tuple[np.ndarray, SunInfo | Non
     )
     if options:
         raise InputError(f"unknown sun option(s): {', '.join(sorted(options))}")
-    out = np.array(arr, dtype=np.float32, copy=True)
+    out = np.array(arr, dtype=np.float32, copy=True) if copy or arr.dtype != np.float32 else arr
     if found is None:
         return out, None
-    info, region = found
-    out[region] = info.fill.astype(np.float32)
+    info, (w0, region) = found
+    out[w0 : w0 + region.shape[0]][region] = info.fill.astype(np.float32)
     return out, info
 
 
