@@ -18,7 +18,7 @@ import numpy as np
 
 from relightviewer.errors import FormatError, InputError
 
-__all__ = ["read_exr", "write_exr", "HALF_MAX"]
+__all__ = ["read_exr", "write_exr", "write_exr_bands", "HALF_MAX"]
 
 HALF_MAX = 65504.0
 
@@ -136,8 +136,17 @@ def read_exr(path, with_alpha: bool = False) -> tuple[np.ndarray, dict]:
     if "tiles" not in head and head.get("type") not in (None, OpenEXR.scanlineimage, OpenEXR.tiledimage):
         raise FormatError(f"{path}: deep or multi-part OpenEXR data is not supported")
     # Every channel as stored (up to 4 bytes) plus the float32 RGB result.
-    check_image_size(int(x1 - x0 + 1), int(y1 - y0 + 1), str(path), file_size=path.stat().st_size,
-                     bytes_per_pixel=12 + 4 * nch)
+    w, h = int(x1 - x0 + 1), int(y1 - y0 + 1)
+    banded = (not with_alpha and w * h * 12 > _BANDED_ABOVE and "tiles" not in head
+              and head.get("type") in (None, OpenEXR.scanlineimage))  # fmt: skip
+    # Every channel as stored (up to 4 bytes) plus the float32 RGB result; read band by band,
+    # the float32 result and one band of rows.
+    check_image_size(w, h, str(path), file_size=path.stat().st_size, bytes_per_pixel=12 if banded else 12 + 4 * nch)
+    if banded:
+        got = _read_exr_bands(path, head)
+        if got is not None:
+            return got
+        check_image_size(w, h, str(path), file_size=path.stat().st_size, bytes_per_pixel=12 + 4 * nch)
     try:
         with _LibraryOutput(path) as lib:
             f = OpenEXR.File(str(path), separate_channels=True)
@@ -214,3 +223,131 @@ def write_exr(path, image: np.ndarray, half: bool = False, envmap: str | None = 
         OpenEXR.File(header, channels).write(tmp)
 
     atomic_write_with(path, _write)
+
+
+#: Bytes of float32 RGB rows :func:`read_exr` converts at once for a large scanline file.
+_BAND_BYTES = 32 << 20
+#: Decoded float32 RGB size above which :func:`read_exr` reads a scanline file band by band.
+_BANDED_ABOVE = 256 << 20
+_DTYPES = {"HALF": "float16", "FLOAT": "float32", "UINT": "uint32"}
+
+
+def _read_exr_bands(path, head: dict) -> tuple[np.ndarray, dict] | None:
+    """Read a large single-part scanline file's R, G, B channels into one float32 image, band by
+    band through the library's scanline-range reads (the bindings' ``InputFile``): memory is the
+    result and one band, not the result plus every channel as stored plus their float32 copies.
+    None when the file is not one for this path (tiled, subsampled channels, no RGB/Y)."""
+    import Imath
+    import OpenEXR
+
+    (x0, y0), (x1, y1) = (np.asarray(v, dtype=np.int64) for v in head["dataWindow"])
+    w, h = int(x1 - x0 + 1), int(y1 - y0 + 1)
+    try:
+        with _LibraryOutput(path) as lib:
+            f = OpenEXR.InputFile(str(path))
+        if lib.complaint:
+            raise RuntimeError(lib.complaint)
+    except Exception as exc:  # the bindings raise plain exceptions for corrupt data
+        raise FormatError(f"{path}: not a readable OpenEXR file ({exc})") from exc
+    try:
+        chans = f.header().get("channels") or {}
+        try:
+            rgb_names, alpha_name = _find_channels(list(chans))
+        except FormatError:
+            return None
+        if any(chans[n].xSampling != 1 or chans[n].ySampling != 1 for n in rgb_names):
+            return None
+        image = np.empty((h, w, 3), dtype=np.float32)
+        step = max(1, _BAND_BYTES // (12 * w))
+        as_float = Imath.PixelType(Imath.PixelType.FLOAT)
+        try:
+            with _LibraryOutput(path) as lib:
+                for r in range(0, h, step):
+                    k = min(step, h - r)
+                    for c, name in enumerate(rgb_names):
+                        raw = f.channel(name, as_float, int(y0) + r, int(y0) + r + k - 1)
+                        image[r : r + k, :, c] = np.frombuffer(raw, dtype=np.float32).reshape(k, w)
+                        del raw
+            if lib.complaint:
+                raise RuntimeError(lib.complaint)
+        except Exception as exc:
+            raise FormatError(f"{path}: not a readable OpenEXR file ({exc})") from exc
+        env = head.get("envmap")
+        info = {
+            "envmap": None if env is None else "cube" if env == OpenEXR.Envmap.ENVMAP_CUBE else "latlong",
+            "channels": {n: _DTYPES.get(str(c.type), str(c.type)) for n, c in chans.items()},
+            "has_alpha": alpha_name is not None,
+        }
+        return image, info
+    finally:
+        f.close()
+
+
+def write_exr_bands(path, height: int, width: int, bands, half: bool = False, envmap: str | None = None) -> None:
+    """Write a ZIP-compressed scanline OpenEXR file from ``bands`` (``(k, width, 3)`` float rows
+    from the top adding up to ``height``), atomically; memory is one band.
+
+    The same file :func:`write_exr` writes (float32, or float16 with ``half``: values beyond
+    ±65504 clamped with one warning at the end); ``envmap`` tags a lat-long or cube map.  The
+    bindings' scanline writer (``OutputFile``) knows no ``envmap`` attribute: a one-byte string
+    attribute of the same name is written and its 19 header bytes are then rewritten in place as
+    the ``envmap`` attribute (same length, so no offset moves).
+    """
+    import Imath
+    import OpenEXR
+
+    from relightviewer.imageio.atomic import atomic_write_with, finite_for_writing
+
+    height, width = int(height), int(width)
+    if envmap is not None and envmap not in ("latlong", "cube"):
+        raise InputError(f"envmap must be 'latlong' or 'cube', not {envmap!r}")
+    dtype = np.float16 if half else np.float32
+    kind = Imath.PixelType(Imath.PixelType.HALF if half else Imath.PixelType.FLOAT)
+    header = OpenEXR.Header(width, height)
+    header["compression"] = Imath.Compression(Imath.Compression.ZIP_COMPRESSION)
+    header["channels"] = {n: Imath.Channel(kind) for n in "RGB"}
+    if envmap is not None:
+        header["envmap"] = b"X"
+    peak = [0.0]
+
+    def _write(tmp: str) -> None:
+        out = OpenEXR.OutputFile(tmp, header)
+        done = 0
+        try:
+            for band in bands:
+                band = finite_for_writing(path, np.asarray(band))
+                if band.ndim != 3 or band.shape[1:] != (width, 3) or done + band.shape[0] > height:
+                    raise InputError(f"{path}: a band of shape {band.shape} does not fit a {width}x{height} image "
+                                     f"after {done} rows")
+                if half:
+                    peak[0] = max(peak[0], float(np.max(np.abs(band))) if band.size else 0.0)
+                with np.errstate(over="ignore"):
+                    planes = {n: np.ascontiguousarray(np.clip(band[..., i], -HALF_MAX, HALF_MAX) if half
+                                                      else band[..., i]).astype(dtype).tobytes()
+                              for i, n in enumerate("RGB")}  # fmt: skip
+                out.writePixels(planes, band.shape[0])
+                done += band.shape[0]
+        finally:
+            out.close()
+        if done != height:
+            raise InputError(f"{path}: {done} of {height} rows were given")
+        if envmap is not None:
+            _tag_envmap(tmp, envmap)
+
+    atomic_write_with(path, _write)
+    if peak[0] > HALF_MAX:
+        warnings.warn(f"{path}: values up to {peak[0]:g} exceed the float16 maximum {HALF_MAX:g} and are clamped to "
+                      "it; write float32 (without --half) to keep them", stacklevel=2)
+
+
+def _tag_envmap(path: str, envmap: str) -> None:
+    """Turn the placeholder ``envmap`` string attribute of :func:`write_exr_bands` into OpenEXR's
+    ``envmap`` attribute (``0`` lat-long, ``1`` cube), in place."""
+    placeholder = b"envmap\x00string\x00\x01\x00\x00\x00X"
+    with open(path, "r+b") as f:
+        head = f.read(1 << 16)
+        at = head.find(placeholder)
+        if at < 0:
+            raise OSError(f"the envmap placeholder was not found in the header of {path}")
+        f.seek(at)
+        f.write(b"envmap\x00envmap\x00\x01\x00\x00\x00" + (b"\x00" if envmap == "latlong" else b"\x01"))

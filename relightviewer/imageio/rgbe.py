@@ -27,7 +27,8 @@ import numpy as np
 from relightviewer.errors import FormatError, InputError
 from relightviewer.imageio.budget import check_image_size
 
-__all__ = ["read_rgbe", "write_rgbe", "decode_rgbe_bytes", "encode_rgbe_bytes", "float_to_rgbe", "rgbe_to_float"]
+__all__ = ["read_rgbe", "write_rgbe", "write_rgbe_bands", "decode_rgbe_bytes", "encode_rgbe_bytes", "float_to_rgbe",
+           "rgbe_to_float"]
 
 _RES_RE = re.compile(rb"^([-+])([XY]) +(\d+) +([-+])([XY]) +(\d+)\s*$")
 _MAX_HEADER = 64 * 1024
@@ -208,7 +209,8 @@ def _decode_rle(buf: np.ndarray, raw: bytes, pos: int, nlines: int, width: int, 
     return planes.transpose(0, 2, 1), pos
 
 
-def decode_rgbe_bytes(data: bytes, name: str = "<bytes>", apply_exposure: bool = True) -> tuple[np.ndarray, dict]:
+def decode_rgbe_bytes(data: bytes, name: str = "<bytes>", apply_exposure: bool = True, *,
+                      _release=None) -> tuple[np.ndarray, dict]:
     """Decode the bytes of a Radiance file.
 
     Returns ``(image, info)``: ``image`` is ``(H, W, 3) float32`` in standard orientation (row 0 at
@@ -267,25 +269,68 @@ def decode_rgbe_bytes(data: bytes, name: str = "<bytes>", apply_exposure: bool =
             if np.any((pix[:, :, 0] == 1) & (pix[:, :, 1] == 1) & (pix[:, :, 2] == 1)):
                 raise FormatError(f"{name}: old-style (pre-1991) run-length encoding is not supported")
         view[y : y + k] = rgbe_to_float(pix)
+        del pix
+        if _release is not None:
+            _release(pos)
+    del buf
     if apply_exposure and info["exposure"] != 1.0:
         img /= np.float32(info["exposure"])
     return img, info
 
 
 def read_rgbe(path, apply_exposure: bool = True) -> tuple[np.ndarray, dict]:
-    """Read a Radiance ``.hdr`` file; see :func:`decode_rgbe_bytes` for the result."""
+    """Read a Radiance ``.hdr`` file; see :func:`decode_rgbe_bytes` for the result.
+
+    The file is memory-mapped and the pages already decoded are released as the decoder moves
+    on, so reading costs the float32 image and one band of file bytes, not the whole file too.
+    """
+    import mmap
+
     from relightviewer.imageio.atomic import check_input_file
 
     path = check_input_file(path, "an image file")
     try:
-        data = path.read_bytes()
+        with open(path, "rb") as f:
+            size = os.fstat(f.fileno()).st_size
+            if size < (1 << 24):  # small files: one read
+                data = f.read()
+                return decode_rgbe_bytes(data, str(path), apply_exposure=apply_exposure)
+            mm = mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ)
     except FileNotFoundError as exc:
         raise InputError(f"{path}: no such file") from exc
     except IsADirectoryError as exc:
         raise InputError(f"{path}: is a folder, not an image file") from exc
     except OSError as exc:
         raise InputError(f"{path}: cannot read ({exc.strerror})") from exc
-    return decode_rgbe_bytes(data, str(path), apply_exposure=apply_exposure)
+    try:
+        return decode_rgbe_bytes(mm, str(path), apply_exposure=apply_exposure, _release=_releaser(mm))
+    finally:
+        try:
+            mm.close()
+        except BufferError:  # a view of it is still alive (an exception's frame): the GC closes it
+            pass
+
+
+def _releaser(mm):
+    """``release(pos)``: drop the mapped pages before ``pos`` from this process (MADV_DONTNEED)."""
+    import mmap
+
+    advise = getattr(mm, "madvise", None)
+    flag = getattr(mmap, "MADV_DONTNEED", None)
+    page = mmap.PAGESIZE
+    done = [0]
+
+    def release(pos: int) -> None:
+        end = (pos // page) * page
+        if advise is None or flag is None or end <= done[0]:
+            return
+        try:
+            advise(flag, done[0], end - done[0])
+            done[0] = end
+        except (OSError, ValueError):
+            pass
+
+    return release
 
 
 def _rle_planes(planes: np.ndarray, line_head: bytes) -> bytes:
@@ -370,33 +415,85 @@ def _literals(data: bytes, start: int, stop: int, out: bytearray) -> None:
         start += k
 
 
+def _header_bytes(h: int, w: int, exposure: float | None) -> bytes:
+    header = b"#?RADIANCE\n# written by relightviewer\nFORMAT=32-bit_rle_rgbe\n"
+    if exposure is not None:
+        header += f"EXPOSURE={exposure:g}\n".encode()
+    return header + f"\n-Y {h} +X {w}\n".encode()
+
+
+def _encode_rows(image: np.ndarray, rle: bool = True) -> bytes:
+    """The pixel bytes of ``(k, W, 3)`` rows (RLE scanlines when ``rle`` and 8 ≤ W ≤ 32767)."""
+    w = image.shape[1]
+    pix = float_to_rgbe(image)
+    if not rle or not (8 <= w <= 0x7FFF):
+        return pix.tobytes()
+    line_head = bytes((2, 2, w >> 8, w & 0xFF))
+    planes = np.ascontiguousarray(pix.transpose(0, 2, 1))  # (k, 4, W)
+    del pix
+    return _rle_planes(planes, line_head)
+
+
 def encode_rgbe_bytes(image: np.ndarray, exposure: float | None = None, rle: bool = True) -> bytes:
     """Encode ``(H, W, 3)`` linear float radiance as Radiance file bytes (``-Y H +X W``)."""
     image = np.asarray(image)
     if image.ndim != 3 or image.shape[2] != 3:
         raise InputError(f"RGBE needs an (H, W, 3) image, got shape {image.shape}")
     h, w = image.shape[:2]
-    header = b"#?RADIANCE\n# written by relightviewer\nFORMAT=32-bit_rle_rgbe\n"
-    if exposure is not None:
-        header += f"EXPOSURE={exposure:g}\n".encode()
-    header += f"\n-Y {h} +X {w}\n".encode()
-    pix = float_to_rgbe(image)
-    out = bytearray(header)
-    if not rle or not (8 <= w <= 0x7FFF):
-        out += pix.tobytes()
-        return bytes(out)
-    line_head = bytes((2, 2, w >> 8, w & 0xFF))
-    planes = np.ascontiguousarray(pix.transpose(0, 2, 1))  # (H, 4, W)
-    out += _rle_planes(planes, line_head)
-    return bytes(out)
+    return _header_bytes(h, w, exposure) + _encode_rows(image, rle)
 
 
 def write_rgbe(path, image: np.ndarray, exposure: float | None = None) -> None:
-    """Write ``image`` as an RLE Radiance file at ``path`` (atomically: temp file + rename)."""
-    from relightviewer.imageio.atomic import atomic_write_bytes, finite_for_writing
+    """Write ``image`` as an RLE Radiance file at ``path`` (atomically: temp file + rename).
 
-    image = finite_for_writing(path, image)
-    atomic_write_bytes(Path(path), encode_rgbe_bytes(image, exposure=exposure))
+    Large images are encoded in bands of rows (:func:`write_rgbe_bands`), so the encoder's
+    buffers stay a few tens of MB whatever the image's size; the bytes are the same."""
+    from relightviewer.imageio.atomic import finite_for_writing
+
+    image = np.asarray(image)
+    if image.ndim != 3 or image.shape[2] != 3:
+        raise InputError(f"RGBE needs an (H, W, 3) image, got shape {image.shape}")
+    if image.nbytes <= _BAND_BYTES:
+        from relightviewer.imageio.atomic import atomic_write_bytes
+
+        image = finite_for_writing(path, image)
+        atomic_write_bytes(Path(path), encode_rgbe_bytes(image, exposure=exposure))
+        return
+    h, w = image.shape[:2]
+    step = max(1, _BAND_BYTES // (w * 12))
+    write_rgbe_bands(path, h, w, (image[y : y + step] for y in range(0, h, step)), exposure=exposure)
+
+
+#: Bytes of float32 rows that :func:`write_rgbe` encodes at once.
+_BAND_BYTES = 32 << 20
+
+
+def write_rgbe_bands(path, height: int, width: int, bands, exposure: float | None = None) -> None:
+    """Write an RLE Radiance file from ``bands``, an iterable of ``(k, width, 3)`` row bands
+    from the top that add up to ``height`` rows, atomically (nothing is left on failure).
+
+    Memory is one band and its encoding: a probe of any size is written in the memory of its
+    bands.  A band holding NaN or infinite values stops the write (InputError naming ``path``).
+    """
+    from relightviewer.imageio.atomic import atomic_write_with, finite_for_writing
+
+    height, width = int(height), int(width)
+
+    def _write(tmp: str) -> None:
+        done = 0
+        with open(tmp, "wb") as f:
+            f.write(_header_bytes(height, width, exposure))
+            for band in bands:
+                band = finite_for_writing(path, np.asarray(band))
+                if band.ndim != 3 or band.shape[1:] != (width, 3) or done + band.shape[0] > height:
+                    raise InputError(f"{path}: a band of shape {band.shape} does not fit a {width}x{height} image "
+                                     f"after {done} rows")
+                f.write(_encode_rows(band))
+                done += band.shape[0]
+        if done != height:
+            raise InputError(f"{path}: {done} of {height} rows were given")
+
+    atomic_write_with(Path(path), _write)
 
 
 def _is_rgbe(path: os.PathLike) -> bool:  # used by format sniffing
