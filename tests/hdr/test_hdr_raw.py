@@ -161,6 +161,13 @@ def test_tiff_container_raw_is_not_read_as_its_preview(tmp_path, capsys):
         Image.fromarray(np.full((120, 160, 3), 60 * (k + 1), np.uint8)).save(fakes[-1], format="TIFF")
     with pytest.raises(FormatError, match="camera RAW file"):
         read_ldr(fakes[0])
+    from PIL import TiffImagePlugin
+
+    tags = TiffImagePlugin.ImageFileDirectory_v2()
+    tags[50706], tags.tagtype[50706] = bytes((1, 4, 0, 0)), 1  # DNGVersion: a DNG's RGB preview page, named .tif
+    Image.fromarray(np.zeros((120, 160, 3), np.uint8)).save(tmp_path / "dng.tif", tiffinfo=tags)
+    with pytest.raises(FormatError, match="a DNG camera RAW file; rename it .dng"):
+        read_ldr(tmp_path / "dng.tif")
     assert main(["hdr", "merge", *map(str, fakes), "--times", str(tmp_path / "nope.txt"), "-q", "-o",
                  str(tmp_path / "x.hdr")]) == 2
     capsys.readouterr()
