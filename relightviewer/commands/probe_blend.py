@@ -4,13 +4,17 @@ from __future__ import annotations
 
 import argparse
 
+from relightviewer.tasks.ldr_output import add_tone_arguments
+
 HELP = "mix two light probes with a weight (e.g. sunny + overcast = hazy), with the blend's diffuse probe"
 DESCRIPTION = """\
 Blend two light probes pixel by pixel: OUT = (1 - W)·A + W·B, so --weight 0 gives A and 1 gives
 B.  A sunny and an overcast probe blended give a hazy sky (the sun dimmed, the sky brighter), a
 physically meaningful mix because radiance adds.  Probes of different sizes are resampled to
 the larger one (a sun's power is conserved); any layout `probe convert` reads is accepted and
-the output is a lat-long (.hdr or .exr; values above 65504 survive, as a real sun needs).
+the output is a lat-long (.hdr or .exr; values above 65504 survive, as a real sun needs; a
+.png/.jpg/.tif is a tone-mapped picture, each output metered on its own unless --exposure is
+given: see the 8-bit options below).
 
 Irradiance is linear in radiance, so the diffuse probe of the blend IS the blend of the
 diffuse probes — nothing is recomputed:
@@ -67,6 +71,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--from-b", dest="src_b", choices=FROM_CHOICES, help="layout of B (default: detected)")
     parser.add_argument("--half", action="store_true", help="write .exr as float16 (clamps above 65504)")
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress output")
+    add_tone_arguments(parser)
 
 
 def _latlong(path, layout, progress, label):
@@ -120,6 +125,7 @@ def run(args) -> int:
     from relightviewer.progress import ConsoleProgress, sub_range
     from relightviewer.tasks._common import check_int, check_size_budget
     from relightviewer.tasks.diffuse import MAX_ORDER
+    from relightviewer.tasks.ldr_output import tone_from_args, tonemap_output
 
     if not (args.output or args.diffuse_out or args.sh_out):
         raise InputError("nothing to write: give -o OUT (the blend), --diffuse-out D and/or --sh-out FILE.json")
@@ -140,6 +146,7 @@ def run(args) -> int:
         list(args.sh_from or [])
     check_outputs(outputs, inputs)  # all of them before any work: two on one file, missing folders ...
     check_image_outputs([args.output, args.diffuse_out])
+    tone = tone_from_args(args)
     given = None  # coefficient files are read before any work, so a bad one costs none
     if args.sh_from:
         given = [_read_coeffs(args.sh_from[0], args.order), _read_coeffs(args.sh_from[1], args.order)]
@@ -164,10 +171,10 @@ def run(args) -> int:
                 "resampling the smaller to the larger")
         blended = blend_probes(a, b, w, progress=sub_range(progress, 0.4, 0.6))
         if args.output:
-            write_probe(args.output, blended, "latlong",
-                        **(options if str(args.output).lower().endswith(".exr") else {}))
+            data, applied = tonemap_output(args.output, blended, tone)
+            write_probe(args.output, data, "latlong", **(options if str(args.output).lower().endswith(".exr") else {}))
             say(f"probe blend: wrote {args.output} ({blended.shape[1]}x{blended.shape[0]}, "
-                f"{100 * (1 - w):.1f} % A + {100 * w:.1f} % B)")
+                f"{100 * (1 - w):.1f} % A + {100 * w:.1f} % B)" + (f"; {applied.describe()}" if applied else ""))
 
     coeffs = None
     if args.sh_out or map_from_sh:
@@ -197,8 +204,9 @@ def run(args) -> int:
                                         progress=sub_range(progress, 0.7, 1.0))
             e = result.map
             how = "exact summation over the blended probe"
-        write_probe(args.diffuse_out, np.maximum(e, 0.0), "latlong",
+        data, applied = tonemap_output(args.diffuse_out, np.maximum(e, 0.0), tone)
+        write_probe(args.diffuse_out, data, "latlong",
                     **(options if str(args.diffuse_out).lower().endswith(".exr") else {}))
-        say(f"probe blend: wrote {args.diffuse_out} ({how})")
+        say(f"probe blend: wrote {args.diffuse_out} ({how})" + (f"; {applied.describe()}" if applied else ""))
     progress(1.0, "done")
     return 0

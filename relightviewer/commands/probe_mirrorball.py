@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from relightviewer.tasks.ldr_output import add_tone_arguments
+
 HELP = "mirror (chrome) ball photo(s) → lat-long probe, blind spot masked; two views 90° apart combined"
 DESCRIPTION = """\
 Turn photographs of a mirror ball into a lat-long light probe.
@@ -22,6 +24,9 @@ examples:
   relightviewer probe mirrorball ball.hdr -o probe.hdr --weight-out blind.png
   relightviewer probe mirrorball ball_0.hdr ball_90.hdr --angle 90 -o probe.exr --size 512
   relightviewer probe mirrorball photo.jpg --circle 812,604,210 -o probe.png
+
+An 8-bit OUT (.png, .jpg, .tif) is tone-mapped (default Reinhard, auto exposure; see the 8-bit
+options) and the exposure is printed; --weight-out is data (0..1) and written as it is.
 """
 
 
@@ -47,6 +52,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--weight-out", metavar="FILE", help="also write the sampling weight (0 = masked) as an image")
     parser.add_argument("--no-equalise", action="store_true", help="two views: do not equalise their exposure")
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress output")
+    add_tone_arguments(parser)
 
 
 def run(args) -> int:
@@ -63,6 +69,7 @@ def run(args) -> int:
     )
     from relightviewer.progress import ConsoleProgress
     from relightviewer.tasks._common import check_size_budget
+    from relightviewer.tasks.ldr_output import tone_from_args, tonemap_output
     from relightviewer.tasks.parsing import parse_circle
 
     if len(args.balls) > 2:
@@ -72,6 +79,7 @@ def run(args) -> int:
     check_size_budget(args.size, "latlong")
     check_outputs([args.output, args.weight_out], args.balls)
     check_image_outputs([args.output, args.weight_out])
+    tone = tone_from_args(args)
     if args.circle and len(args.circle) != len(args.balls):
         raise InputError(f"give --circle once per ball image ({len(args.balls)}), got {len(args.circle)}")
     balls = []
@@ -103,11 +111,13 @@ def run(args) -> int:
             equalise=not args.no_equalise,
             progress=progress,
         )
-    write_image(args.output, out)
+    data, applied = tonemap_output(args.output, out, tone)
+    write_image(args.output, data)
     if args.weight_out:
         w = np.clip(weight, 0.0, 1.0).astype(np.float32)
         write_image(args.weight_out, np.repeat(w[..., None], 3, axis=-1))
     if not args.quiet:
         print(rep.summary())
-        print(f"wrote {args.output} ({out.shape[1]}×{out.shape[0]} lat-long)")
+        print(f"wrote {args.output} ({out.shape[1]}×{out.shape[0]} lat-long)"
+              + (f"; {applied.describe()}" if applied else ""))
     return 0

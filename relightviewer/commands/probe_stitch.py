@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from relightviewer.tasks.ldr_output import add_tone_arguments
+
 HELP = "stitch two opposite fisheye photos (or a dual-fisheye frame, or exposure sets) into a 360° probe"
 DESCRIPTION = """\
 Stitch two back-to-back fisheye photos into one lat-long light probe.
@@ -31,6 +33,10 @@ other by ~8° at the seam); --refine-fov searches ±10° around --fov.  --rim-ma
 out of the blend, where the lens edge is vignetted and ringed.
 
 --size is the output lat-long height (width 2 × size); default: the fisheye's own resolution.
+
+An 8-bit OUT (.png, .jpg, .tif) of linear data (merged exposures, HDR frames, --srgb) is
+tone-mapped (default Reinhard, auto exposure; see the 8-bit options) and the exposure printed;
+a single pair of LDR photos is written as its display values unless --exposure/--tonemap say.
 
 examples:
   relightviewer probe stitch front.jpg back.jpg -o probe.hdr --fov 194
@@ -75,6 +81,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--back-rotate", metavar="YAW,PITCH,ROLL", help="start rotation of the back lens (degrees)")
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress output")
+    add_tone_arguments(parser)
 
 
 #: Options whose flag is not ``--<option>`` (for :class:`~relightviewer.errors.OptionError` messages).
@@ -84,6 +91,7 @@ FLAGS = {"rotation": "--back-rotate"}
 def run(args) -> int:
     from relightviewer.errors import InputError
     from relightviewer.progress import ConsoleProgress
+    from relightviewer.tasks.ldr_output import tone_from_args
     from relightviewer.tasks.parsing import parse_circle, parse_rotation, parse_times
     from relightviewer.tasks.stitch import StitchOptions, run_stitch
 
@@ -103,7 +111,7 @@ def run(args) -> int:
         lens=args.lens, size=args.size, times=parse_times(args.times) if args.times else None, method=args.method,
         circles=tuple(circles) or None, blend=args.blend, rim_margin=args.rim_margin, refine=not args.no_refine,
         refine_fov=args.refine_fov, equalise=not args.no_equalise, srgb=args.srgb,
-        back_rotation=parse_rotation(args.back_rotate) if args.back_rotate else None,
+        back_rotation=parse_rotation(args.back_rotate) if args.back_rotate else None, tone=tone_from_args(args),
     )  # fmt: skip
     result = run_stitch(options, ConsoleProgress("probe stitch", enabled=not args.quiet))
     if not args.quiet:
@@ -113,5 +121,6 @@ def run(args) -> int:
             print(f"circle fits: {result.circle_fits}")
         print(result.report.summary())
         out = result.image
-        print(f"wrote {args.output} ({out.shape[1]}×{out.shape[0]} lat-long)")
+        print(f"wrote {args.output} ({out.shape[1]}×{out.shape[0]} lat-long)"
+              + (f"; {result.tone.describe()}" if result.tone else ""))
     return 0

@@ -20,6 +20,7 @@ from relightviewer.tasks._common import (
     check_tuple,
     set_field,
 )
+from relightviewer.tasks.ldr_output import AppliedTone, ToneMapping, tonemap_output
 from relightviewer.tasks.merge import METHODS
 
 __all__ = ["LENSES", "StitchOptions", "StitchTaskResult", "run_stitch"]
@@ -64,6 +65,10 @@ class StitchOptions:
         clipped when the lenses are compared (0.98 for display values; None for an HDR frame).
     back_rotation : (yaw, pitch, roll), optional
         Start rotation of the back lens in degrees.
+    tone : ToneMapping, optional
+        How an 8-bit output is tone-mapped; default Reinhard with auto exposure for linear
+        (merged, HDR or --srgb) data, none (the values as they are) for single LDR photos,
+        which hold display values already.
     """
 
     front: tuple[Path, ...] = ()
@@ -84,6 +89,7 @@ class StitchOptions:
     srgb: bool = False
     clip: float | None = 0.98
     back_rotation: tuple[float, float, float] | None = None
+    tone: ToneMapping | None = None
 
     def __post_init__(self):
         for name in ("front", "back", "dual"):
@@ -151,6 +157,7 @@ class StitchTaskResult:
     merged : summary of the per-lens HDR merge, empty for single exposures
     circle_fits : how each circle of a dual frame was found, empty otherwise
     written : the files written
+    tone : the tone mapping of an 8-bit output (its exposure), or None
     """
 
     image: np.ndarray
@@ -158,6 +165,7 @@ class StitchTaskResult:
     merged: str = ""
     circle_fits: str = ""
     written: list[Path] = field(default_factory=list)
+    tone: AppliedTone | None = None
 
 
 def _times(options: StitchOptions, paths):
@@ -184,7 +192,7 @@ def run_stitch(options: StitchOptions, progress: ProgressFn | None = None) -> St
     unresampled codes; then the circles are detected (unless given), the back lens's rotation
     refined and the halves blended (:func:`relightviewer.probe.fisheye.stitch_fisheyes`).
     """
-    from relightviewer.imageio import check_image_outputs, check_outputs, read_image, write_image
+    from relightviewer.imageio import check_image_outputs, check_outputs, read_image, sniff_format, write_image
     from relightviewer.probe.fisheye import BACK_BASE, FisheyeLens, split_dual, stitch_fisheyes
     from relightviewer.probe.fisheye_hdr import merge_dual_exposures, merge_fisheye_exposures
 
@@ -259,8 +267,13 @@ def run_stitch(options: StitchOptions, progress: ProgressFn | None = None) -> St
     )  # fmt: skip
     if options.dual or not options.circles:
         rep.circle_sources = tuple(sources)
-    written = []
+    written, applied = [], None
     if options.output is not None:
-        write_image(options.output, out)
+        tone = options.tone
+        first = (options.dual or options.front)[0]
+        if tone is None and not merged and not options.srgb and sniff_format(first) == "ldr":
+            tone = ToneMapping(op="none")  # one LDR photo per lens: display values already, written as they are
+        data, applied = tonemap_output(options.output, out, tone)
+        write_image(options.output, data)
         written.append(options.output)
-    return StitchTaskResult(out, rep, merged, fits_note, written)
+    return StitchTaskResult(out, rep, merged, fits_note, written, applied)
