@@ -134,7 +134,7 @@ def source_factor(height: int, width: int, source_height: int | None) -> int:
 
 
 def latlong_patches(latlong: np.ndarray, source_height: int | None = None, *, min_height: int = MIN_SOURCE_HEIGHT,
-                    rows_per_chunk: int = 128) -> Patches:
+                    rows_per_chunk: int | None = None) -> Patches:
     """Area-downsample a lat-long probe into :class:`Patches` (exact box sums of moments).
 
     Parameters
@@ -147,12 +147,21 @@ def latlong_patches(latlong: np.ndarray, source_height: int | None = None, *, mi
     min_height : int
         Probes lower than this are first refined by pixel replication (same function, finer
         patches), so a 2×1 probe is summed as accurately as a 64×32 one.
+    rows_per_chunk : int, optional
+        Rows converted to float64 at a time (default: about 16 MB of them); a patch taller
+        than that is summed over several bands.
     """
     return _latlong_patches(_probe(latlong), source_height, min_height=min_height, rows_per_chunk=rows_per_chunk)
 
 
+#: float64 radiance values per band of rows in :func:`_latlong_patches` (16 MB).
+_BAND_VALUES = 1 << 21
+#: Bytes a patch grid takes (moment, power, directions, spread and their temporaries).
+_PATCH_BYTES = 200
+
+
 def _latlong_patches(arr: np.ndarray, source_height: int | None = None, *, min_height: int = MIN_SOURCE_HEIGHT,
-                     rows_per_chunk: int = 128) -> Patches:
+                     rows_per_chunk: int | None = None) -> Patches:
     """:func:`latlong_patches` of a checked probe (no validation)."""
     if arr.shape[0] < min_height:
         rep = -(-min_height // arr.shape[0])
@@ -160,26 +169,45 @@ def _latlong_patches(arr: np.ndarray, source_height: int | None = None, *, min_h
     height, width = arr.shape[:2]
     f = source_factor(height, width, source_height)
     hc, wc = height // f, width // f
+    _check_patch_budget(hc, wc, source_height)
     s2, cs, band, sphi, cphi, dphi = latlong_pixel_moments(height, width)
     # Column integrals over each f-wide block: Σ_g L · {1, sinφ, cosφ}-integrals, (H, wc, 3, 3).
     col_w = np.stack([np.full(width, dphi), sphi, cphi], axis=-1).reshape(wc, f, 3)
     row_w = np.stack([band, s2, cs], axis=-1).reshape(hc, f, 3)
-    moment = np.empty((hc, wc, 3, 3))
-    power = np.empty((hc, wc, 3))
-    step = max(1, rows_per_chunk // f) * f
+    moment = np.zeros((hc, wc, 3, 3))
+    power = np.zeros((hc, wc, 3))
+    rows = max(1, int(rows_per_chunk) if rows_per_chunk is not None else _BAND_VALUES // (3 * width))
+    # bands of whole patch rows (f divides them), or bands within one patch row when f is taller
+    step = (rows // f) * f if rows >= f else next(k for k in range(rows, 0, -1) if f % k == 0)
     for y0 in range(0, height, step):
         y1 = min(height, y0 + step)
         block = np.asarray(arr[y0:y1], dtype=np.float64).reshape(y1 - y0, wc, f, 3)
         cols = np.matmul(block.transpose(0, 1, 3, 2), col_w)  # (h, wc, 3ch, [Σ, Σsin, Σcos])
-        a0, a1 = y0 // f, y1 // f
-        cols = cols.reshape(a1 - a0, f, wc, 3, 3)
-        rw = row_w[a0:a1]  # (a, f, 3): band, s2, cs
+        del block
+        a0, g = y0 // f, min(f, y1 - y0)
+        a1 = a0 + max(1, (y1 - y0) // f)
+        cols = cols.reshape(a1 - a0, g, wc, 3, 3)
+        rw = row_w.reshape(-1, 3)[y0:y1].reshape(a1 - a0, g, 3)  # (a, g, 3): band, s2, cs
         # power = Σ band·Δφ·L ; m_x = Σ s2·∫sinφ L ; m_y = Σ cs·Δφ·L ; m_z = −Σ s2·∫cosφ L
-        power[a0:a1] = np.einsum("afbc,af->abc", cols[..., 0], rw[..., 0])
-        moment[a0:a1, :, :, 0] = np.einsum("afbc,af->abc", cols[..., 1], rw[..., 1])
-        moment[a0:a1, :, :, 1] = np.einsum("afbc,af->abc", cols[..., 0], rw[..., 2])
-        moment[a0:a1, :, :, 2] = -np.einsum("afbc,af->abc", cols[..., 2], rw[..., 1])
+        power[a0:a1] += np.einsum("afbc,af->abc", cols[..., 0], rw[..., 0])
+        moment[a0:a1, :, :, 0] += np.einsum("afbc,af->abc", cols[..., 1], rw[..., 1])
+        moment[a0:a1, :, :, 1] += np.einsum("afbc,af->abc", cols[..., 0], rw[..., 2])
+        moment[a0:a1, :, :, 2] -= np.einsum("afbc,af->abc", cols[..., 2], rw[..., 1])
     return _finish_patches(moment, power, band.reshape(hc, f).sum(axis=1) * 2.0 * np.pi)
+
+
+def _check_patch_budget(hc: int, wc: int, source_height: int | None) -> None:
+    """Refuse, with one line, a patch grid that does not fit the memory budget (a full-resolution
+    exact sum of a 16384×8192 probe would need ~25 GiB of float64 moments)."""
+    from relightviewer.imageio.budget import ENV_VAR, format_bytes, memory_budget
+
+    need = hc * wc * _PATCH_BYTES
+    budget = memory_budget()
+    if need > budget:
+        what = "at full resolution" if source_height is None else f"over {hc} rows"
+        raise InputError(f"exact irradiance {what} sums {wc}x{hc} patches, which needs {format_bytes(need)}, over "
+                         f"the memory budget of {format_bytes(budget)}; give a source height (--source-height N "
+                         f"rows) or set {ENV_VAR}")
 
 
 def _finish_patches(moment: np.ndarray, power: np.ndarray, row_solid_angle: np.ndarray) -> Patches:

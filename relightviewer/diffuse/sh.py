@@ -263,6 +263,12 @@ def _row_factors(theta: np.ndarray, order: int) -> np.ndarray:
     return np.einsum("hsk,js->hkj", y_s, np.linalg.inv(t_s))
 
 
+#: float64 values per band of per-node row factors in :func:`_projection_factors` (8 MB).
+_FACTOR_VALUES = 1 << 20
+#: float64 values of radiance per band of rows in :func:`_sh_project` (16 MB).
+_BAND_VALUES = 1 << 21
+
+
 @lru_cache(maxsize=16)
 def _projection_factors(height: int, width: int, order: int) -> tuple[np.ndarray, np.ndarray]:
     """Separable lat-long factors that integrate each pixel *exactly* as a constant patch.
@@ -276,10 +282,17 @@ def _projection_factors(height: int, width: int, order: int) -> tuple[np.ndarray
     edges = np.pi * np.arange(height + 1) / height
     half = 0.5 * (edges[1:] - edges[:-1])
     mid = 0.5 * (edges[1:] + edges[:-1])
-    theta = (mid[:, None] + half[:, None] * nodes[None, :]).ravel()  # (H·n,)
-    r = _row_factors(theta, order).reshape(height, nodes.size, (order + 1) ** 2, 2 * order + 1)
-    wq = (weights[None, :] * half[:, None]) * np.sin(theta).reshape(height, nodes.size)
-    r_int = np.einsum("hn,hnkj->hkj", wq, r)
+    k, n_t = (order + 1) ** 2, 2 * order + 1
+    r_int = np.empty((height, k, n_t))
+    # rows in bands: the per-node factors are (H, nodes, K, n_t) float64, 200 MB each for an
+    # 8192-row probe at order 4; a band of them is a few MB and the result the same
+    step = max(1, _FACTOR_VALUES // (nodes.size * k * n_t))
+    for y0 in range(0, height, step):
+        y1 = min(height, y0 + step)
+        theta = (mid[y0:y1, None] + half[y0:y1, None] * nodes[None, :]).ravel()  # (h·n,)
+        r = _row_factors(theta, order).reshape(y1 - y0, nodes.size, k, n_t)
+        wq = (weights[None, :] * half[y0:y1, None]) * np.sin(theta).reshape(y1 - y0, nodes.size)
+        r_int[y0:y1] = np.einsum("hn,hnkj->hkj", wq, r)
     phi_c = 2.0 * np.pi * ((np.arange(width) + 0.5) / width - 0.5)
     dphi = 2.0 * np.pi / width
     m = np.concatenate([[0], np.repeat(np.arange(1, order + 1), 2)])
@@ -295,7 +308,8 @@ def _evaluation_factors(height: int, width: int, order: int) -> tuple[np.ndarray
     return _row_factors(theta, order), _trig_columns(phi, order)
 
 
-def sh_project(latlong: np.ndarray, order: int = 2, *, rows_per_chunk: int = 256, finite: str = "raise") -> np.ndarray:
+def sh_project(latlong: np.ndarray, order: int = 2, *, rows_per_chunk: int | None = None,
+               finite: str = "raise") -> np.ndarray:
     """Project a lat-long radiance map onto real SH: ``L_k = Σ_i L(ω_i) Y_k(ω_i) Δω_i``.
 
     Each pixel is integrated exactly as a patch of constant radiance (not sampled at its centre),
@@ -324,10 +338,13 @@ def sh_project(latlong: np.ndarray, order: int = 2, *, rows_per_chunk: int = 256
     return _sh_project(_probe(latlong, finite), order, rows_per_chunk=rows_per_chunk)
 
 
-def _sh_project(arr: np.ndarray, order: int = 2, *, rows_per_chunk: int = 256) -> np.ndarray:
-    """:func:`sh_project` of a checked probe ``arr`` (no validation of the array)."""
+def _sh_project(arr: np.ndarray, order: int = 2, *, rows_per_chunk: int | None = None) -> np.ndarray:
+    """:func:`sh_project` of a checked probe ``arr`` (no validation of the array); bands of
+    ``rows_per_chunk`` rows (default: about 16 MB of float64 radiance a band)."""
     order = _check_order(order)
     height, width = arr.shape[:2]
+    if rows_per_chunk is None:
+        rows_per_chunk = max(1, _BAND_VALUES // (3 * width))
     r_int, t_int = _projection_factors(height, width, order)
     coeffs = np.zeros(((order + 1) ** 2, 3))
     for y0 in range(0, height, rows_per_chunk):
