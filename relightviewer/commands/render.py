@@ -131,7 +131,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "0 = the frame unscaled)")
     parser.add_argument("--gamma", type=float, default=2.2, help="display gamma > 0 (default 2.2)")
     parser.add_argument("--tonemap", choices=TONEMAPS, default="gamma",
-                        help="tone mapper; gamma = the thesis's clamp(255*(H*2^E)^(1/g)) (default)")
+                        help="tone mapper; gamma = the thesis's clamp(255*(H*2^E)^(1/g)) (default); ev = false "
+                        "colour, one colour per stop from mid-grey (black < -6, white > +6)")
     parser.add_argument("--camera", type=_camera, metavar="AZ,EL[,DIST]",
                         help="orbit camera: azimuth and elevation in degrees, distance in metres "
                         "(default 30,15 and a distance that frames the model)")

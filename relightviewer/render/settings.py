@@ -23,8 +23,9 @@ __all__ = [
 
 #: Tone mappers, in the order a menu lists them.  ``"gamma"`` is the thesis's equation
 #: ``LDR = clamp(N·(H·2^exposure)^(1/gamma), 0, N)``; the others map ``x = H·2^exposure`` through
-#: a curve into [0, 1] first and then apply the same ``^(1/gamma)`` and ``N`` scaling.
-TONEMAPS = ("gamma", "reinhard", "aces", "agx")
+#: a curve into [0, 1] first and then apply the same ``^(1/gamma)`` and ``N`` scaling.  ``"ev"`` is
+#: the false-colour exposure view (a colour per stop from mid-grey, :func:`~relightviewer.render.tonemap.false_colour`).
+TONEMAPS = ("gamma", "reinhard", "aces", "agx", "ev")
 
 #: ``"physical"``: energy-conserving (albedo·E/π, Fresnel-weighted reflection taken out of the
 #: diffuse part).  ``"thesis"``: the thesis's plain additive mix, kept for comparison.

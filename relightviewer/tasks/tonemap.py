@@ -24,7 +24,7 @@ __all__ = ["OPERATORS", "ALIASES", "EXPOSURE_RANGE", "GAMMA_RANGE", "TonemapOpti
            "run_tonemap", "tonemap_array"]
 
 #: The viewer's tone mappers (:data:`relightviewer.render.settings.TONEMAPS`, the GPU variants).
-OPERATORS = ("gamma", "reinhard", "aces", "agx")
+OPERATORS = ("gamma", "reinhard", "aces", "agx", "ev")  # ev: the false-colour exposure view
 #: Other names of an operator: ``thesis`` is the exposure-and-gamma equation of the thesis (``gamma``).
 ALIASES = {"thesis": "gamma"}
 #: Exposure in stops (an explicit value; ``auto`` is clamped to it too).

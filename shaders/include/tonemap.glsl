@@ -7,6 +7,7 @@
 // (relightviewer.render.shaders.program_sources) from the one table
 // relightviewer.render.tonemap.TONEMAP_IDS; the renderer picks one with TONEMAP_OP.  A new
 // operator is a table entry there plus its branch in tm_operator below.
+// TONEMAP_EV is no tone mapper but the false-colour exposure view (tm_false_colour).
 #if !defined TONEMAP_GAMMA
 #error "the TONEMAP_<NAME> ids are defined by relightviewer.render.shaders.program_sources"
 #endif
@@ -51,6 +52,21 @@ vec3 tm_agx(vec3 x) {
 #error "TONEMAP_OP is not defined (relightviewer.render.shaders.tonemap_defines)"
 #endif
 
+// False-colour exposure view (TONEMAP_EV): the luminance of x = H * 2^exposure in stops from
+// mid-grey, ev = log2(Y / 0.18) (Rec. 709 Y), one colour per whole stop (ev rounded): black
+// below -6 stops (crushed), a hue ramp violet (-6) ... green (0, mid-grey) ... red (+6), white
+// above +6 (blown).  Display values, no gamma.  Numpy twin: relightviewer.render.tonemap.false_colour.
+const float EV_STOPS = 6.0;
+vec3 tm_false_colour(vec3 x) {
+    float y = dot(x, vec3(0.2126, 0.7152, 0.0722));
+    float stop = floor(log2(max(y, 1e-30) / 0.18) + 0.5);
+    if (stop < -EV_STOPS) return vec3(0.0);
+    if (stop > EV_STOPS) return vec3(1.0);
+    float h = (EV_STOPS - stop) * (4.5 / (2.0 * EV_STOPS));   // hue / 60 degrees: 0 red ... 4.5 violet
+    return clamp(abs(mod(h + vec3(0.0, 4.0, 2.0), 6.0) - 3.0) - 1.0, 0.0, 1.0);
+}
+
+#if TONEMAP_OP != TONEMAP_EV
 // The operator applied to x = H * 2^exposure (the identity for the thesis's gamma curve).
 vec3 tm_operator(vec3 x) {
 #if TONEMAP_OP == TONEMAP_GAMMA
@@ -65,12 +81,17 @@ vec3 tm_operator(vec3 x) {
 #error "TONEMAP_OP names no operator of tm_operator (relightviewer.render.tonemap.TONEMAP_IDS)"
 #endif
 }
+#endif
 
 // The value an 8-bit (unorm) target stores, LDR / N in [0, 1]:
 // clamp((tm_operator(H * 2^exposure))^(1/gamma), 0, 1), with u_exposure_scale = 2^exposure
 // and u_inv_gamma = 1 / gamma computed once per frame on the CPU (the per-pixel exp2, division
 // and the multiply/divide by N cost ~1 ms per 1080p screen on llvmpipe).
 vec3 tonemap_display(vec3 hdr) {
-    vec3 x = tm_operator(max(hdr, vec3(0.0)) * u_exposure_scale);
-    return clamp(pow(x, vec3(u_inv_gamma)), 0.0, 1.0);
+    vec3 x = max(hdr, vec3(0.0)) * u_exposure_scale;
+#if TONEMAP_OP == TONEMAP_EV
+    return tm_false_colour(x);
+#else
+    return clamp(pow(tm_operator(x), vec3(u_inv_gamma)), 0.0, 1.0);
+#endif
 }
