@@ -118,6 +118,35 @@ def expand_includes(path: Path, root: Path, seen: list[Path] | None = None) -> s
     return "\n".join(out)
 
 
+_EXPANDED: dict[tuple[Path, Path], tuple[tuple[int, ...], str, tuple[Path, ...]]] = {}
+
+
+def _expanded(path: Path, root: Path) -> tuple[str, tuple[Path, ...]]:
+    """:func:`expand_includes` of ``path`` and its files, remembered while none of them changes.
+
+    Every program a renderer builds expands its file again (a new context, a new variant); the
+    expansion costs 2-4 ms a file, a ``stat`` per included file tells whether it is still valid.
+    """
+    key = (path, root)
+    hit = _EXPANDED.get(key)
+    if hit is not None and _mtimes(hit[2]) == hit[0]:
+        return hit[1], hit[2]
+    files: list[Path] = []
+    text = expand_includes(path, root, files)  # a file that went away is named here
+    stamp = _mtimes(files)
+    if stamp is not None:
+        _EXPANDED[key] = (stamp, text, tuple(files))
+    return text, tuple(files)
+
+
+def _mtimes(files) -> tuple[int, ...] | None:
+    """Modification times of ``files`` (ns), ``None`` when one cannot be read."""
+    try:
+        return tuple(Path(f).stat().st_mtime_ns for f in files)
+    except OSError:
+        return None
+
+
 def _define_line(key: str, value: object) -> str:
     if not _IDENT.fullmatch(key):
         raise ShaderSourceError(f"bad macro name {key!r}")
@@ -136,8 +165,8 @@ def program_sources(
         from relightviewer.resources import shader_dir
 
         root = shader_dir()
-    files: list[Path] = []
-    text = expand_includes(Path(root) / name, Path(root), files)
+    text, files = _expanded(Path(root) / name, Path(root))
+    files = list(files)
     lines = text.splitlines()
     i = next((k for k, line in enumerate(lines) if _VERSION.match(line)), None)
     if i is None:
@@ -476,7 +505,7 @@ def file_uniforms(name: str, root: Path | None = None) -> frozenset[str]:
         from relightviewer.resources import shader_dir
 
         root = shader_dir()
-    text = _strip_comments(expand_includes(Path(root) / name, Path(root)))
+    text = _strip_comments(_expanded(Path(root) / name, Path(root))[0])
     kept = "\n".join(line for line in text.splitlines() if _DIRECTIVE.match(line) is None)
     return declared_uniforms(kept)
 

@@ -157,3 +157,22 @@ def test_shader_sh_basis_is_the_projects():
     assert "sh9_basis(n, y)" in glsl  # sh.glsl evaluates through the one basis
     found = [float(v) for v in re.findall(r"y\[\d\]\s*=\s*([0-9.]+)", glsl)]
     np.testing.assert_allclose(found, SH9_BASIS_CONSTANTS, rtol=1e-12)
+
+
+def test_an_edited_include_is_expanded_again(tmp_path):
+    """The expanded source is remembered per file, but an edit to any included file is seen."""
+    import os
+
+    (tmp_path / "inc.glsl").write_text("float k() { return 1.0; }\n")
+    (tmp_path / "p.glsl").write_text('#version 330\n#include "inc.glsl"\nvoid main() {}\n')
+    vs, _, _ = program_sources("p.glsl", root=tmp_path)
+    assert "return 1.0" in vs and program_sources("p.glsl", root=tmp_path)[0] == vs
+    (tmp_path / "inc.glsl").write_text("float k() { return 2.0; }\n")
+    stat = (tmp_path / "inc.glsl").stat()
+    os.utime(tmp_path / "inc.glsl", ns=(stat.st_atime_ns, stat.st_mtime_ns + 10**9))  # a coarse clock
+    vs2, _, files = program_sources("p.glsl", root=tmp_path)
+    assert "return 2.0" in vs2 and "return 1.0" not in vs2
+    assert [f.name for f in files] == ["p.glsl", "inc.glsl"]
+    (tmp_path / "inc.glsl").unlink()
+    with pytest.raises(ShaderSourceError, match="inc.glsl"):
+        program_sources("p.glsl", root=tmp_path)
