@@ -38,6 +38,7 @@ __all__ = [
     "check_input_file",
     "finite_for_writing",
     "is_temp_name",
+    "make_output_folder",
     "output_transaction",
     "OutputTransaction",
 ]
@@ -114,6 +115,7 @@ class OutputTransaction:
 
     def __init__(self) -> None:
         self.pending: list[tuple[str, Path, bool]] = []
+        self.folders: list[Path] = []  # made for the outputs (make_output_folder), removed again on rollback
         self._targets: dict[str, Path] = {}
 
     def claim(self, path: Path) -> None:
@@ -140,6 +142,9 @@ class OutputTransaction:
             with contextlib.suppress(FileNotFoundError):
                 os.unlink(tmp)
         self.pending.clear()
+        while self.folders:  # deepest first; a folder that holds anything now stays
+            with contextlib.suppress(OSError):
+                os.rmdir(self.folders.pop())
 
 
 _CURRENT: contextvars.ContextVar[OutputTransaction | None] = contextvars.ContextVar("output_transaction",
@@ -162,6 +167,7 @@ def output_transaction() -> Iterator[OutputTransaction]:
         raise
     finally:
         _CURRENT.reset(token)
+    tx.folders.clear()  # the command succeeded: the folders it made are its outputs' home
     tx.commit()
 
 
@@ -212,6 +218,38 @@ def atomic_write_with(path, write_fn: Callable[[str], None]) -> None:
         raise
 
 
+def make_output_folder(folder) -> list[Path]:
+    """Create ``folder`` and its missing parents for a command's outputs; returns those created.
+
+    Inside :func:`output_transaction` they are removed again (when empty) if the command fails,
+    so a failed command leaves no empty folder behind.  OutputError when one cannot be made.
+    """
+    folder = Path(folder)
+    missing = []
+    f = folder
+    while not f.is_dir():
+        missing.append(f)
+        if f.parent == f:
+            break
+        f = f.parent if str(f.parent) else Path(".")
+    tx = _CURRENT.get()
+    created: list[Path] = []
+    try:
+        for f in reversed(missing):
+            f.mkdir()
+            created.append(f)
+            if tx is not None:
+                tx.folders.append(f)
+    except OSError as exc:
+        for f in reversed(created):
+            with contextlib.suppress(OSError):
+                os.rmdir(f)
+        if tx is not None:
+            tx.folders = [f for f in tx.folders if f not in created]
+        raise OutputError(f"{folder}: cannot create the folder ({exc.strerror or exc})") from exc
+    return created
+
+
 def atomic_write_bytes(path, data: bytes) -> None:
     """Write ``data`` to ``path`` atomically."""
 
@@ -243,11 +281,13 @@ def check_output_path(path, *, made_folder=None) -> Path:
     if made_folder is not None and not folder.is_dir():
         made = Path(made_folder)
         if folder == made or made in folder.parents:
-            folder = made
+            folder, new = made, []
             while not folder.is_dir():
                 if folder.exists() or folder.parent == folder:
                     raise OutputError(f"{made}: cannot create the folder ({folder} is not a folder)")
+                new.append(folder.name)
                 folder = folder.parent if str(folder.parent) else Path(".")
+            _check_names(made, folder, new)
     if not folder.is_dir():
         what = "is not a folder" if folder.exists() else "does not exist"
         raise OutputError(f"{path}: the folder {folder} {what}")
@@ -261,6 +301,18 @@ def check_output_path(path, *, made_folder=None) -> Path:
         raise OutputError(f"{path.name[:40]}...: the file name is too long ({len(path.name)} characters; "
                           f"at most {longest - 16} here)")
     return path
+
+
+def _check_names(made: Path, existing: Path, names: list[str]) -> None:
+    """The folders to create below ``existing`` must have names the file system takes."""
+    try:
+        longest = os.pathconf(existing, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        longest = 255
+    for name in names:
+        if len(os.fsencode(name)) > longest:
+            raise OutputError(f"{str(made)[:60]}...: cannot create the folder (a name of {len(name)} characters; at "
+                              f"most {longest} here)")
 
 
 def check_outputs(outputs: Iterable, inputs: Iterable, *, made_folder=None) -> None:

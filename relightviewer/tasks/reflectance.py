@@ -191,9 +191,8 @@ def run_reflectance(options: ReflectanceOptions, progress: ProgressFn | None = N
 
     Progress: reading 0–0.3, estimate 0.3–0.8, rectification 0.8–0.85, writing 0.85–1.
     """
-    from relightviewer.errors import OutputError
     from relightviewer.imageio import check_image_outputs, check_outputs, write_image
-    from relightviewer.imageio.atomic import check_input_file
+    from relightviewer.imageio.atomic import check_input_file, make_output_folder
     from relightviewer.intrinsic import estimate_reflectance
     from relightviewer.intrinsic.rectify import default_size, rectify
     from relightviewer.intrinsic.sequence import collect_inputs, load_sequence
@@ -231,12 +230,8 @@ def run_reflectance(options: ReflectanceOptions, progress: ProgressFn | None = N
         half = options.half and options.output.suffix.lower() == ".exr"
         write_image(options.output, result.reflectance, **({"half": True} if half else {}))
         result.written.append(options.output)
-    if illum_paths:
-        try:
-            options.illumination_dir.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise OutputError(f"{options.illumination_dir}: cannot create the illumination folder "
-                              f"({exc.strerror or exc})") from exc  # fmt: skip
+    if illum_paths:  # made for this command: removed again if it fails (the output transaction)
+        make_output_folder(options.illumination_dir)
         half = {"half": True} if options.half and illum_paths[0].suffix == ".exr" else {}
         for t, path in enumerate(illum_paths):
             report(progress, 0.85 + 0.15 * t / len(illum_paths), f"writing {path.name}")

@@ -6,8 +6,8 @@ breaks.  :func:`attack_inprocess` runs the command line through :func:`relightvi
 (fast: no interpreter start); :func:`attack_subprocess` runs ``python -m relightviewer`` in a
 child under a memory limit (``RLIMIT_AS``) and a timeout and reports the child's peak resident
 memory.  :meth:`Arena.assert_clean` is the one verdict: exit 2, one line on stderr naming the
-command and no traceback, no file added, removed or changed in the arena (so no partial output
-and no leftover temporary file), special files intact.
+command and no traceback, no file or folder added, removed or changed in the arena (so no partial
+output, no leftover temporary file and no empty output folder), special files intact.
 """
 
 from __future__ import annotations
@@ -133,6 +133,7 @@ class Arena:
         out = {}
         for p in sorted(self.root.rglob("*")):
             if p.is_dir() and not p.is_symlink():
+                out[str(p.relative_to(self.root)) + "/"] = "folder"  # a folder left behind is a leftover too
                 continue
             out[str(p.relative_to(self.root))] = _digest(p)
         return out
