@@ -22,6 +22,11 @@ if "RELIGHTVIEWER_CACHE_DIR" not in os.environ:
     import tempfile
 
     os.environ["RELIGHTVIEWER_CACHE_DIR"] = tempfile.mkdtemp(prefix="relightviewer-test-cache-")
+# The viewer's remembered settings (gui/settings.py) likewise: never the user's config folder.
+if "RELIGHTVIEWER_CONFIG_DIR" not in os.environ:
+    import tempfile
+
+    os.environ["RELIGHTVIEWER_CONFIG_DIR"] = tempfile.mkdtemp(prefix="relightviewer-test-config-")
 
 from pathlib import Path  # noqa: E402
 

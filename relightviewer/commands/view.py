@@ -83,12 +83,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="exposure in stops (default: automatic, from the first frame: its log-average "
                              "luminance mapped to mid-grey 0.18, the brightest 1%% left out; the panel's "
                              "'auto' button does it again)")
-    parser.add_argument("--gamma", type=float, default=2.2, metavar="G", help="display gamma > 0 (default 2.2)")
+    parser.add_argument("--gamma", type=float, default=None, metavar="G",
+                        help="display gamma > 0 (default: the last session's, else 2.2)")
     parser.add_argument("--window", choices=WINDOWS, default=None,
                         help="window library (default: pyglet, or without a display one offscreen picture "
                              "of the viewer); headless renders on EGL without showing anything")
-    parser.add_argument("--size", type=parse_size, default=(1280, 720), metavar="WxH",
-                        help="window size (default 1280x720)")
+    parser.add_argument("--size", type=parse_size, default=None, metavar="WxH",
+                        help="window size (default: the last session's, else 1280x720)")
+    parser.add_argument("--no-settings", action="store_true",
+                        help="start from the default settings and remember nothing of this session (exposure, "
+                        "gamma, tone mapper, background, window size, recent files, screenshot folder are "
+                        "otherwise kept in settings.json in the user config folder, or $RELIGHTVIEWER_CONFIG_DIR)")
     # Test hook: play a JSON script of input events and exit (see relightviewer.gui.app.ScriptDriver).
     parser.add_argument("--script", type=Path, help=argparse.SUPPRESS)
     parser.add_argument("--no-vsync", dest="vsync", action="store_false", help=argparse.SUPPRESS)
@@ -97,7 +102,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args) -> int:
     from relightviewer.errors import InputError
 
-    if not args.gamma > 0:
+    if args.gamma is not None and not args.gamma > 0:
         raise InputError(f"--gamma must be > 0, got {args.gamma}")
     if args.exposure is not None and (args.exposure != args.exposure or abs(args.exposure) == float("inf")):
         raise InputError(f"--exposure must be a finite number of stops, got {args.exposure}")
@@ -120,6 +125,7 @@ def run(args) -> int:
         return ViewerOptions(
             probe=args.probe, model=args.model, texture=args.texture, exposure=args.exposure, gamma=args.gamma,
             window=window, size=args.size, script=args.script, vsync=args.vsync, snapshot=snapshot,
+            settings=not args.no_settings,
         )  # fmt: skip
 
     if reason is None:

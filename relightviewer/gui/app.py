@@ -38,12 +38,11 @@ from relightviewer.errors import InputError, RelightError
 from relightviewer.gui import panels
 from relightviewer.gui.backend import RendererBackend
 from relightviewer.gui.display import NoWindowError, check_display
-from relightviewer.gui.file_dialogs import default_recent_path
 from relightviewer.gui.imgui_renderer import ImGuiRenderer
 from relightviewer.gui.picker_texture import PickerTexture
+from relightviewer.gui.settings import ViewerSettings
 from relightviewer.gui.state import AppState
 from relightviewer.gui.widgets import apply_style
-from relightviewer.render.settings import RenderSettings
 from relightviewer.scene import MODEL_SUFFIXES
 
 __all__ = ["ViewerOptions", "ViewerApp", "ScriptDriver", "run_viewer", "check_display", "WINDOW_CLASSES"]
@@ -61,9 +60,10 @@ class ViewerOptions:
     texture: Path | None = None
     #: stops; None: set from the first complete frame (Reinhard's key value, the *auto* button)
     exposure: float | None = None
-    gamma: float = 2.2
+    #: None (and size None): the remembered value, else the default
+    gamma: float | None = 2.2
     window: str = "pyglet"
-    size: tuple[int, int] = (1280, 720)
+    size: tuple[int, int] | None = (1280, 720)
     script: Path | None = None
     vsync: bool = True
     extra_inputs: list[Path] = field(default_factory=list)
@@ -72,6 +72,18 @@ class ViewerOptions:
     snapshot: Path | None = None
     #: the longest the snapshot mode waits for background loads before saving what it shows
     snapshot_timeout: float = 120.0
+    #: remember settings between sessions (gui/settings.py; ``view --no-settings``: False); never
+    #: in the test-script and picture modes
+    settings: bool = True
+    #: the settings file once read (run_viewer reads it before the window opens)
+    stored: ViewerSettings | None = None
+
+    def remembered(self) -> ViewerSettings:
+        """The settings to start from and remember (in memory only when not remembering)."""
+        if self.stored is None:
+            keep = self.settings and self.script is None and self.snapshot is None
+            self.stored = ViewerSettings.default() if keep else ViewerSettings(None)
+        return self.stored
 
 
 class ViewerApp(mglw.WindowConfig):
@@ -99,12 +111,12 @@ class ViewerApp(mglw.WindowConfig):
         self.backend = RendererBackend(self.ctx)
         self.picker_texture = PickerTexture(self.ctx, self.imgui)  # the Rectify window's image
         inputs = [p for p in (opts.probe, opts.model, opts.texture) if p is not None]
-        exposure = 0.0 if opts.exposure is None else opts.exposure
-        settings = RenderSettings(exposure=exposure, gamma=opts.gamma).validate()
-        # recent files are remembered between sessions, except in the test and picture modes
-        recent = None if opts.script is not None or opts.snapshot is not None else default_recent_path()
+        stored = opts.remembered()  # the look, recent files, screenshot folder of the last session
+        settings = stored.render_settings(opts.exposure, opts.gamma)
         self.state = AppState(self.backend, settings=settings, camera=self.backend.framed_camera(),
-                              inputs=inputs + list(opts.extra_inputs), recent_path=recent)  # fmt: skip
+                              inputs=inputs + list(opts.extra_inputs),
+                              recent_path=stored if stored.path is not None else None)  # fmt: skip
+        stored.apply(self.state)
         self.state.set_view_size(*self.wnd.buffer_size)
         # Files from the command line load like File > Open: in the background, errors in the
         # panel; applied in this order (the texture goes onto the new model, not the old scene).
@@ -123,7 +135,7 @@ class ViewerApp(mglw.WindowConfig):
                 except RelightError as exc:
                     self.state.error(str(exc))
                     self.startup_failed = True
-        if opts.exposure is None:  # expose the first frame that shows what was asked for
+        if opts.exposure is None and stored.get("exposure") is None:  # expose the first frame asked for
             self.state.request_auto_exposure(after=previous)
         self._closed = False
         #: the process exit status run_viewer returns (1 when a test script timed out)
@@ -265,6 +277,10 @@ class ViewerApp(mglw.WindowConfig):
         if self._closed:
             return
         self._closed = True
+        stored = self.options.remembered()
+        if stored.path is not None:
+            stored.remember(self.state, tuple(self.wnd.size))
+            stored.save()
         self.state.runner.cancel_all()
         self.state.runner.wait_all(2.0)
         self.picker_texture.release()
@@ -633,8 +649,9 @@ def run_viewer(options: ViewerOptions) -> int:
     if options.window not in WINDOW_CLASSES:
         raise InputError(f"--window must be one of {', '.join(WINDOW_CLASSES)}; got {options.window!r}")
     check_display(options.window)
+    size = options.size or options.remembered().window_size() or ViewerApp.window_size
     kwargs = dict(
-        title=ViewerApp.title, size=tuple(options.size), fullscreen=False, resizable=ViewerApp.resizable,
+        title=ViewerApp.title, size=tuple(size), fullscreen=False, resizable=ViewerApp.resizable,
         visible=True, gl_version=ViewerApp.gl_version, aspect_ratio=None, vsync=options.vsync,
         samples=ViewerApp.samples, cursor=True,
     )  # fmt: skip

@@ -151,7 +151,8 @@ class DialogControls:
             raise InputError("no file dialog on this desktop (install zenity or kdialog); type the path")
         if self.browser is not None:
             self.browser.kill()
-        self.browser = NativeBrowser(field, dialog.title, str(dialog.fields.get(field, "")), mode,
+        start = str(dialog.fields.get(field, "")) or self.recent.folder(dialog.kind) or ""  # the last folder
+        self.browser = NativeBrowser(field, dialog.title, start, mode,
                                      FILTERS.get(dialog.kind), factory=self.browser_factory)  # fmt: skip
         return self.browser
 

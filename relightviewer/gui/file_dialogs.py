@@ -87,17 +87,23 @@ def default_recent_path() -> Path:
 
 
 class RecentFiles:
-    """The last files opened per dialog kind (most recent first, at most ``limit`` each), kept in
-    ``path`` (JSON) between sessions when a path is given; a file that is unreadable or not ours
-    is ignored (and replaced on the next save), never an error."""
+    """The last files opened per dialog kind (most recent first, at most ``limit`` each), kept
+    between sessions in the viewer's settings (``path`` a
+    :class:`~relightviewer.gui.settings.ViewerSettings`: its key ``recent_files``) or in a JSON
+    file of their own (``path`` a path); a file that is unreadable or not ours is ignored (and
+    replaced on the next save), never an error."""
 
-    def __init__(self, path: Path | None = None, limit: int = 8):
-        self.path = None if path is None else Path(path)
+    def __init__(self, path=None, limit: int = 8):
+        from relightviewer.gui.settings import ViewerSettings
+
+        self.store = path if isinstance(path, ViewerSettings) else None
+        self.path = None if path is None or self.store is not None else Path(path)
         self.limit = int(limit)
         self._items: dict[str, list[str]] = {}
-        if self.path is not None:
+        if self.path is not None or self.store is not None:
             try:
-                data = json.loads(self.path.read_text(encoding="utf-8"))
+                data = self.store.get("recent_files", {}) if self.store is not None else \
+                    json.loads(self.path.read_text(encoding="utf-8"))  # fmt: skip
             except (OSError, ValueError):
                 data = {}
             if isinstance(data, dict):
@@ -108,6 +114,18 @@ class RecentFiles:
         """The recent files of ``kind`` that still exist."""
         return [p for p in self._items.get(kind, []) if Path(p).exists()]
 
+    def kinds(self) -> list[str]:
+        """The dialog kinds with recent files."""
+        return list(self._items)
+
+    def folder(self, kind: str) -> str | None:
+        """The folder of the last file of ``kind`` opened, if it still exists (the native file
+        dialog starts there)."""
+        for p in self._items.get(kind, []):
+            if Path(p).parent.is_dir():
+                return str(Path(p).parent)
+        return None
+
     def add(self, kind: str, path) -> None:
         text = str(Path(path).expanduser().resolve())
         items = [p for p in self._items.get(kind, []) if p != text]
@@ -115,6 +133,10 @@ class RecentFiles:
         self._save()
 
     def _save(self) -> None:
+        if self.store is not None:
+            self.store.set("recent_files", dict(self._items))
+            self.store.save()
+            return
         if self.path is None:
             return
         try:

@@ -12,16 +12,31 @@ from typing import TYPE_CHECKING
 from imgui_bundle import imgui
 
 from relightviewer.gui.lighting_controls import BLEND_PROBE
+from relightviewer.gui.settings import set_render_value
 from relightviewer.gui.widgets import DIM as _DIM
 from relightviewer.gui.widgets import PANEL_WIDTH
 from relightviewer.gui.widgets import combo as _combo
 from relightviewer.gui.widgets import guard as _guard
 from relightviewer.gui.widgets import record as _record
+from relightviewer.render.settings import BACKGROUND_RANGES
 
 if TYPE_CHECKING:
     from relightviewer.gui.state import AppState
 
-__all__ = ["draw_probe_switch", "draw_sun_shadows", "draw_diffuse_model", "draw_lighting_mix"]
+__all__ = ["draw_probe_switch", "draw_sun_shadows", "draw_diffuse_model", "draw_lighting_mix",
+           "draw_background_controls"]
+
+#: The background/environment sliders: (RenderSettings field, label, format, logarithmic, tooltip).
+_BACKGROUND_SLIDERS = (
+    ("background_strength", "background strength", "%.2f", True, "linear factor on the background shown "
+     "(not on the light the model receives)"),
+    ("background_blur", "background blur", "%.2f", False, "blur the background: the probe's glossy prefiltered "
+     "level of this roughness (its mip chain without levels); the sun spreads into a glow of the same energy"),
+    ("background_opacity", "background opacity", "%.2f", False, "alpha of the background in saved screenshots "
+     "(PNG): 0 cuts the model out; the view shows the colour as drawn"),
+    ("env_strength", "environment strength", "%.2f", True, "linear factor on the environment's light on the "
+     "model (diffuse and reflections); the probe's split-off sun keeps its strength"),
+)
 
 
 def draw_probe_switch(state: AppState) -> None:
@@ -103,3 +118,18 @@ def draw_lighting_mix(state: AppState) -> None:
         imgui.push_text_wrap_pos(imgui.get_cursor_pos_x() + PANEL_WIDTH - 30)
         imgui.text_colored(_DIM, lighting.day_info)
         imgui.pop_text_wrap_pos()
+
+
+def draw_background_controls(state: AppState) -> None:
+    """Background strength, blur and opacity, and the environment's strength on the model
+    (:data:`relightviewer.render.settings.BACKGROUND_RANGES`); strengths on a logarithmic
+    scale, Ctrl+click to type a value."""
+    for name, label, fmt, log, tip in _BACKGROUND_SLIDERS:
+        lo, hi = BACKGROUND_RANGES[name]
+        flags = imgui.SliderFlags_.always_clamp | (imgui.SliderFlags_.logarithmic if log else 0)
+        changed, value = imgui.slider_float(label, float(getattr(state.settings, name)), lo, min(hi, 8.0) if log
+                                            else hi, fmt, flags)  # fmt: skip
+        _record(state, name)
+        imgui.set_item_tooltip(tip)
+        if changed:
+            _guard(state, set_render_value, state, name, value)

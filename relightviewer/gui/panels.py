@@ -11,7 +11,12 @@ from __future__ import annotations
 from imgui_bundle import imgui
 
 from relightviewer.gui import tools
-from relightviewer.gui.lighting_panel import draw_lighting_mix, draw_probe_switch, draw_sun_shadows
+from relightviewer.gui.lighting_panel import (
+    draw_background_controls,
+    draw_lighting_mix,
+    draw_probe_switch,
+    draw_sun_shadows,
+)
 from relightviewer.gui.state import (
     CAMERA_PRESETS,
     EXPOSURE_DRAG_SPEED,
@@ -168,6 +173,7 @@ def draw_panel(state: AppState) -> None:
     changed, value = imgui.checkbox("show environment", s.show_background)
     if changed:
         _guard(state, state.set_show_background, value)
+    draw_background_controls(state)
     draw_sun_shadows(state)
     draw_lighting_mix(state)
 
@@ -216,6 +222,12 @@ def draw_panel(state: AppState) -> None:
         imgui.text_colored(_DIM, "luminance -")
 
     imgui.separator_text("Screenshot")
+    changed, text = imgui.input_text("folder", state.screenshots.folder)
+    _record(state, "screenshot_folder")
+    imgui.set_item_tooltip("where a file name without a folder is saved (empty: the current folder); "
+                           "remembered between sessions")
+    if changed:
+        state.screenshots.folder = text
     changed, text = imgui.input_text("file", state.screenshots.path)
     if changed:
         state.screenshots.path = text

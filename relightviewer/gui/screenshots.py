@@ -1,5 +1,10 @@
 """Screenshots of the viewer: the request the window serves after the next frame, numbered file
-names that never replace an earlier shot, the write in a background job (GL-free)."""
+names that never replace an existing file, the write in a background job (GL-free).
+
+A relative file name goes into the screenshot folder (the panel's *folder* field, remembered
+between sessions by :mod:`relightviewer.gui.settings`; empty: the current folder, as before).
+The PNG has an alpha channel when the background is see-through
+(``RenderSettings.background_opacity`` < 1)."""
 
 from __future__ import annotations
 
@@ -46,26 +51,36 @@ class Screenshots:
     def __init__(self, app: AppState) -> None:
         self.app = app
         self.path = "screenshot.png"
+        #: where a relative :attr:`path` goes ("": the current folder)
+        self.folder = ""
         self.exr = False
         self.pending: ScreenshotRequest | None = None
+
+    def target(self, path: str | Path | None = None) -> Path:
+        """The file a screenshot named ``path`` (default: the panel's file name) goes to before
+        numbering: inside :attr:`folder` when relative."""
+        png = Path(self.path if path is None else path).expanduser()
+        if not png.is_absolute() and str(self.folder).strip():
+            png = Path(str(self.folder).strip()).expanduser() / png
+        return png
 
     def request(self, path: str | Path | None = None, exr: bool | None = None) -> ScreenshotRequest:
         """Ask the window for a PNG of the shown (tone-mapped) view, and the linear HDR frame
         as an EXR beside it (same name, ``.exr``) when ``exr`` is set.
 
-        Without ``path`` (the panel's button, F12) the panel's file name is used and numbered
-        (``screenshot-2.png``, ...) rather than replacing an earlier screenshot.  Raises
-        :class:`InputError` for a path that is not a ``.png`` and :class:`OutputError` for one
-        that would overwrite an input or whose folder does not exist.
+        Without ``path`` (the panel's button, F12) the panel's file name is used; a relative
+        name goes into :attr:`folder`.  A file that exists is never replaced: the next free
+        number is taken (``screenshot-2.png``, ...).  Raises :class:`InputError` for a path that
+        is not a ``.png`` and :class:`OutputError` for one that would overwrite an input or
+        whose folder does not exist.
         """
-        png = Path(self.path if path is None else path).expanduser()
+        png = self.target(path)
         want_exr = self.exr if exr is None else bool(exr)
         if png.suffix.lower() != ".png":
             raise InputError(f"{png}: a screenshot is written as PNG; give a file name ending in .png")
-        if not png.parent.exists():
+        if not png.parent.is_dir():
             raise OutputError(f"{png}: the folder {png.parent} does not exist")
-        if path is None:  # the button / F12: never replace an earlier shot, number the next one
-            png = next_free_path(png, want_exr)
+        png = next_free_path(png, want_exr)  # never replace an existing file: number the next one
         request = ScreenshotRequest(png, png.with_suffix(".exr") if want_exr else None)
         outputs = [request.png] + ([request.exr] if request.exr else [])
         from relightviewer.imageio import check_outputs
@@ -91,6 +106,10 @@ class Screenshots:
             raise InputError("an EXR screenshot needs the HDR frame")
 
         def work(progress):
+            if request.png.exists() or (request.exr is not None and request.exr.exists()):
+                # written meanwhile (another shot of the same name, another program): the next number
+                request.png = next_free_path(request.png, request.exr is not None)
+                request.exr = request.png.with_suffix(".exr") if request.exr is not None else None
             progress(0.0, f"writing {request.png.name}")
             write_image(request.png, ldr)
             if request.exr is not None:

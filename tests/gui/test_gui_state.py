@@ -128,8 +128,7 @@ def test_screenshot_never_overwrites_an_input(tmp_path):
     probe = tmp_path / "sky.png"
     probe.write_bytes(b"x")
     st = AppState(FakeBackend(), inputs=[probe])
-    with pytest.raises(OutputError):
-        st.screenshots.request(probe)
+    assert st.screenshots.request(probe).png == tmp_path / "sky-2.png"  # numbered, the input untouched
 
 
 def test_screenshot_written(state, tmp_path):
@@ -259,8 +258,8 @@ def test_screenshot_button_numbers_instead_of_replacing(state, tmp_path):
     assert state.screenshots.request().png == tmp_path / "shot-2.png"
     (tmp_path / "shot-2.exr").write_bytes(b"x")
     assert state.screenshots.request(exr=True).png == tmp_path / "shot-3.png"
-    # an explicit path (the dialog, a script) is taken as given
-    assert state.screenshots.request(tmp_path / "shot.png").png == tmp_path / "shot.png"
+    # an explicit path (the dialog, a script) is numbered too: an existing file is never replaced
+    assert state.screenshots.request(tmp_path / "shot.png").png == tmp_path / "shot-2.png"
 
 
 def test_state_jobs_tools_import_without_gl_or_imgui():
