@@ -25,9 +25,13 @@ from __future__ import annotations
 import argparse
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from relightviewer.errors import OptionError
 from relightviewer.tasks._common import check_number, set_field
+
+if TYPE_CHECKING:  # numpy is imported when an image is mapped: the command line is built without it
+    import numpy as np
 
 __all__ = ["DEFAULT_OP", "tone_operators", "ToneMapping", "AppliedTone", "is_ldr_output", "tonemap_output",
            "add_tone_arguments", "tone_from_args"]

@@ -22,7 +22,8 @@ CASES = [
     # reflectance: an illumination folder that cannot be made is refused before any work (it was made
     # half-way, after the whole estimate, and left behind)
     ("reflectance-illum-dir-name-too-long", ["reflectance", "{photo.png}", "{exp_1.png}", "-o", "{d}/r.exr",
-                                             "--illumination-dir", "{d}/new/" + LONG + "/x"], "cannot create the folder"),
+                                             "--illumination-dir", "{d}/new/" + LONG + "/x"],
+     "cannot create the folder"),
     # tone-mapping options of 8-bit outputs
     ("convert-tonemap-unknown", ["probe", "convert", P, "--to", "latlong", "-o", "{d}/c.png", "--tonemap", "filmic"],
      "--tonemap"),

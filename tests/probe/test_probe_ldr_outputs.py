@@ -1,9 +1,10 @@
 """8-bit outputs of the probe commands are tone-mapped with an exposure, never clipped (#16 §4, #17 item 3).
 
 Every PNG written by ``probe convert``, ``diffuse``, ``glossy``, ``blend``, ``mirrorball`` and
-``stitch`` must equal the GPU's tone mapping (:func:`relightviewer.render.tonemap.tonemap_reference`)
-of the linear data the same command writes as PFM (float32, stored as it is), to ±1 code, with the exposure the command says
-it used; a sky with a bright sun keeps < 1 % of its pixels at 255 by default, where clipping
+``stitch`` must equal the GPU's tone mapping
+(:func:`relightviewer.render.tonemap.tonemap_reference`) of the linear data the same command
+writes as PFM (float32, stored as it is), to ±1 code, with the exposure the command says it
+used; a sky with a bright sun keeps < 1 % of its pixels at 255 by default, where clipping
 linear values burns out most of them.
 """
 
