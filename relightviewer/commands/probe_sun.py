@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from relightviewer.tasks.ldr_output import add_tone_arguments
+
 HELP = "detect the sun in a light probe (direction, size, power) and split it off as a directional light"
 DESCRIPTION = """\
 Find a very bright, compact source (a sun) in a light probe: its direction (unit vector towards
@@ -33,6 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--min-contrast", type=float, default=1000.0, help="peak / median luminance (default 1000)")
     parser.add_argument("--max-solid-angle", type=float, default=5e-3, help="largest sun in sr (default 0.005)")
     parser.add_argument("-q", "--quiet", action="store_true", help="print nothing")
+    add_tone_arguments(parser)  # -o OUT.png is tone-mapped, not clipped
 
 
 #: Options whose flag is not ``--<option>`` (for :class:`~relightviewer.errors.OptionError` messages).
@@ -50,12 +53,14 @@ def run(args) -> int:
     from relightviewer.imageio import atomic_write_bytes, check_image_outputs, check_outputs
     from relightviewer.probe.convert import convert_probe
     from relightviewer.probe.io import probe_input_paths, read_probe, write_probe
+    from relightviewer.tasks.ldr_output import tone_from_args, tonemap_output
 
     for flag, value in (("--min-contrast", args.min_contrast), ("--max-solid-angle", args.max_solid_angle)):
         if not (value > 0 and math.isfinite(value)):
             raise InputError(f"{flag} {value:g}: must be a positive number")
     check_outputs([args.output, args.json], probe_input_paths(args.input))
     check_image_outputs([args.output])
+    tone = tone_from_args(args)
     image, layout = read_probe(args.input, args.src)
     latlong = image if layout == "latlong" else convert_probe(image, layout, "latlong")
     # in place: the probe was read for this command alone (a 16k probe is 1.5 GiB; no second copy)
@@ -64,8 +69,10 @@ def run(args) -> int:
         doc = {"format": "relightviewer-sun", "version": 1, "input": str(args.input),
                "sun": None if sun is None else sun.to_dict()}
         atomic_write_bytes(args.json, (json.dumps(doc, indent=1) + "\n").encode("utf-8"))
+    applied = None
     if args.output:
-        write_probe(args.output, rest, "latlong")
+        data, applied = tonemap_output(args.output, rest, tone)
+        write_probe(args.output, data, "latlong")
     if not args.quiet:
         if sun is None:
             print(f"probe sun: no sun in {args.input} (peak {float(np.max(latlong)):.4g})")
@@ -80,5 +87,6 @@ def run(args) -> int:
                   f"({100 * sun.power_fraction:.1f} % of the probe's power); peak {sun.peak:.4g}")
         for path in (args.output, args.json):
             if path:
-                print(f"probe sun: wrote {path}")
+                print(f"probe sun: wrote {path}" + (f"; {applied.describe()}" if applied and path == args.output
+                                                     else ""))
     return 0

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from relightviewer.tasks.ldr_output import add_tone_arguments
+
 HELP = "clear-sky light probe for a place and time: the sun by NREL's SPA, the sky by Preetham 1999"
 DESCRIPTION = """\
 Where was the sun?  From latitude, longitude and an ISO 8601 time with its UTC offset (or from
@@ -42,9 +44,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="for refraction (default 1013.25)")
     parser.add_argument("--temperature", type=float, default=12.0, metavar="C", help="for refraction (default 12)")
     parser.add_argument("--size", type=int, default=512, metavar="H", help="probe height (lat-long Hx2H; default 512)")
-    parser.add_argument("-o", "--output", metavar="OUT", help="the sky probe (.exr or .hdr)")
+    parser.add_argument("-o", "--output", metavar="OUT",
+                        help="the sky probe (.exr or .hdr; .png/.jpg/.tif: tone-mapped, see below)")
     parser.add_argument("--json", metavar="FILE", help="the sun's position and direction as JSON")
     parser.add_argument("-q", "--quiet", action="store_true", help="print nothing")
+    add_tone_arguments(parser)
 
 
 def run(args) -> int:
@@ -93,6 +97,9 @@ def run(args) -> int:
     inputs = [args.from_photo] if args.from_photo else []
     check_outputs([args.output, args.json], inputs)
     check_image_outputs([args.output])
+    from relightviewer.tasks.ldr_output import tone_from_args, tonemap_output
+
+    tone = tone_from_args(args)
 
     pos = solar_position(when, lat, lon, elevation, pressure=args.pressure, temperature=args.temperature)
     zen, az, el = float(pos.zenith), float(pos.azimuth), float(pos.elevation)
@@ -136,6 +143,8 @@ def run(args) -> int:
     if sky is not None:
         from relightviewer.probe.io import write_probe
 
-        write_probe(args.output, render_latlong(sky, args.size), "latlong")
-        say(f"sky: wrote {args.output} ({2 * args.size}x{args.size} lat-long, turbidity {args.turbidity:g})")
+        data, applied = tonemap_output(args.output, render_latlong(sky, args.size), tone)
+        write_probe(args.output, data, "latlong")
+        say(f"sky: wrote {args.output} ({2 * args.size}x{args.size} lat-long, turbidity {args.turbidity:g})"
+            + (f"; {applied.describe()}" if applied else ""))
     return 0
