@@ -244,10 +244,11 @@ def _remap(pad: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray | None:
     return _cv2_remap(pad, x, y)
 
 
-def _cv2_remap(image: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray | None:
+def _cv2_remap(image: np.ndarray, x: np.ndarray, y: np.ndarray, border: str = "replicate") -> np.ndarray | None:
     """Bilinear look-up in an ``(rows, cols[, C])`` float32 image at the ``M`` points ``(x, y)``
-    (pixel-index coordinates, any shape) with OpenCV's ``remap``, border replicated: ``(M, C)``
-    float32, or None when OpenCV is missing or a side exceeds its 32767-pixel limit.  The points
+    (pixel-index coordinates, any shape) with OpenCV's ``remap``, border replicated (or wrapped,
+    ``border="wrap"``): ``(M, C)`` float32, or None when OpenCV is missing or a side exceeds its
+    32767-pixel limit.  The points
     are laid out as a ``(ceil(M / 1024), 1024)`` map, so any count of points is one call."""
     if max(image.shape[:2]) > 32767:
         return None
@@ -262,28 +263,40 @@ def _cv2_remap(image: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray | 
     my = np.zeros(rows * cols, np.float32)
     mx[:m] = x.reshape(-1)
     my[:m] = y.reshape(-1)
-    out = cv2.remap(image, mx.reshape(rows, cols), my.reshape(rows, cols), cv2.INTER_LINEAR,
-                    borderMode=cv2.BORDER_REPLICATE)  # fmt: skip
+    mode = cv2.BORDER_WRAP if border == "wrap" else cv2.BORDER_REPLICATE
+    out = cv2.remap(image, mx.reshape(rows, cols), my.reshape(rows, cols), cv2.INTER_LINEAR, borderMode=mode)
     c = image.shape[2] if image.ndim == 3 else 1
     return out.reshape(-1, c)[:m]
 
 
+#: float64 values per band of rows in the banded passes over a source (16 MB).
+_BAND_VALUES = 1 << 21
+
+
+def _row_bands(rows: int, width: int):
+    """``(r0, r1)`` bands of about :data:`_BAND_VALUES` float64 RGB values of ``width`` pixels."""
+    step = max(1, _BAND_VALUES // max(3 * int(width), 1))
+    for r0 in range(0, rows, step):
+        yield r0, min(rows, r0 + step)
+
+
+def _latlong_row_omega(h: int, w: int) -> np.ndarray:
+    """The solid angle of each lat-long row's pixels, ``(H,)`` (the values of
+    :func:`relightviewer.probe.layouts.latlong_solid_angles`, one per row)."""
+    edges = np.cos(np.pi * np.arange(h + 1) / h)
+    return (edges[:-1] - edges[1:]) * (2.0 * np.pi / w)
+
+
 class _LatLongSource:
+    """A lat-long source read in place: bilinear taps wrap across the ±180° seam and, past a pole,
+    continue on the same row turned half-way round (no padded copy of the image is made)."""
+
     layout = "latlong"
 
     def __init__(self, image: np.ndarray):
-        self.image = image
+        self.image = np.ascontiguousarray(image)
         self.h, self.w = image.shape[:2]
-        h, w = self.h, self.w
-        pad = np.empty((h + 2, w + 2, 3), dtype=np.float32)
-        pad[1:-1, 1:-1] = image
-        # across a pole the neighbour of (x, row 0) is (x + W/2, row 0)
-        pad[0, 1:-1] = np.roll(image[0], -(w // 2), axis=0)
-        pad[-1, 1:-1] = np.roll(image[-1], -(w // 2), axis=0)
-        pad[:, 0] = pad[:, -2]
-        pad[:, -1] = pad[:, 1]
-        self.pad = pad
-        self.flat = pad.reshape(-1, 3)
+        self.flat = self.image.reshape(-1, 3)
 
     @property
     def pixel_angle(self) -> float:
@@ -292,20 +305,81 @@ class _LatLongSource:
     def can_halve(self) -> bool:
         return self.h % 2 == 0 and self.w % 2 == 0 and self.h >= 2
 
-    def halve(self) -> _LatLongSource:
-        om = L.latlong_solid_angles(self.h, self.w)[:, :1].astype(np.float64)  # (H, 1)
-        p = (self.image.astype(np.float64) * om[..., None]).reshape(self.h // 2, 2, self.w // 2, 2, 3).sum((1, 3))
-        o = om.reshape(self.h // 2, 2).sum(1)[:, None, None] * 2
-        return _LatLongSource((p / o).astype(np.float32))
+    def halve(self, inplace: bool = False) -> _LatLongSource:
+        """The exact 2 × 2 solid-angle-weighted reduction, in bands of rows; ``inplace`` writes it
+        over the front of this source's own buffer (each band lands on rows already read)."""
+        h, w = self.h, self.w
+        om = _latlong_row_omega(h, w)[:, None].astype(np.float64)  # (H, 1)
+        o = om.reshape(h // 2, 2).sum(1)[:, None, None] * 2
+        n_out = (h // 2) * (w // 2) * 3
+        out = (self.image.reshape(-1)[:n_out] if inplace else np.empty(n_out, np.float32)).reshape(h // 2, w // 2, 3)
+        for r0, r1 in _row_bands(h // 2, 2 * w):
+            band = self.image[2 * r0 : 2 * r1].astype(np.float64)
+            p = (band * om[2 * r0 : 2 * r1, :, None]).reshape(r1 - r0, 2, w // 2, 2, 3).sum((1, 3))
+            del band
+            out[r0:r1] = (p / o[r0:r1]).astype(np.float32)
+        return _LatLongSource(out)
 
     def sample(self, d: np.ndarray) -> np.ndarray:
         x, y = L.direction_to_latlong(d, self.h, self.w)
-        x = np.mod(x, self.w) + 0.5  # padded: +1 - 0.5
+        # the former padded coordinates (one pixel of border), then back to the image's own
+        x = np.mod(x, self.w) + 0.5
         y = np.clip(y, 0.0, self.h) + 0.5
-        x = np.minimum(x, self.w + 0.5 - _EPS)
-        y = np.minimum(y, self.h + 0.5 - _EPS)
-        fast = _remap(self.pad, x, y)
-        return fast if fast is not None else _gather_bilinear(self.flat, self.w + 2, x, y)
+        x = np.minimum(x, self.w + 0.5 - _EPS) - 1.0
+        y = np.minimum(y, self.h + 0.5 - _EPS) - 1.0
+        return _latlong_bilinear(self.image, x, y)
+
+
+def _latlong_bilinear(image: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Bilinear look-up in a lat-long ``image`` at pixel-index coordinates ``x ∈ [−1, W)``,
+    ``y ∈ [−0.5, H − 0.5)``: ``(M, 3) float32``.  Columns wrap; a tap above row 0 (below row H − 1)
+    is that row's pixel half-way round.  OpenCV's ``remap`` (border wrap) serves the points between
+    the first and last row centres and two-row pole strips the rest; numpy otherwise."""
+    h, w = image.shape[:2]
+    x = np.asarray(x).reshape(-1)
+    y = np.asarray(y).reshape(-1)
+    out = None
+    if x.size >= 4096 and max(h, w) <= 32767:
+        out = np.empty((x.size, 3), np.float32)
+        mid = (y >= 0.0) & (y <= h - 1)
+        idx = np.flatnonzero(mid)
+        got = _cv2_remap(image, x[idx], y[idx], border="wrap") if idx.size else np.zeros((0, 3), np.float32)
+        if got is None:
+            out = None
+        else:
+            out[idx] = got
+            half = w // 2
+            for sel, strip, dy in (
+                (y < 0.0, (np.roll(image[0], -half, axis=0), image[0]), 1.0),
+                (y > h - 1, (image[h - 1], np.roll(image[h - 1], -half, axis=0)), -(h - 1.0)),
+            ):
+                k = np.flatnonzero(sel)
+                if k.size:
+                    out[k] = _cv2_remap(np.ascontiguousarray(np.stack(strip)), x[k], y[k] + dy, border="wrap")
+    if out is None:
+        out = _wrap_gather(image, x, y)
+    return out
+
+
+def _wrap_gather(image: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """:func:`_latlong_bilinear` in numpy (the arithmetic of :func:`_gather_bilinear`)."""
+    h, w = image.shape[:2]
+    flat = image.reshape(-1, 3)
+    x0 = np.floor(x)
+    y0 = np.floor(y)
+    fx = (x - x0).astype(np.float32)[..., None]
+    fy = (y - y0).astype(np.float32)[..., None]
+    c0 = x0.astype(np.int64)
+    r0 = y0.astype(np.int64)
+
+    def tap(r, c):
+        over = (r < 0) | (r >= h)
+        return flat[np.clip(r, 0, h - 1) * w + np.where(over, c + w // 2, c) % w]
+
+    v00, v01, v10, v11 = tap(r0, c0), tap(r0, c0 + 1), tap(r0 + 1, c0), tap(r0 + 1, c0 + 1)
+    top = v00 + (v01 - v00) * fx
+    bot = v10 + (v11 - v10) * fx
+    return top + (bot - top) * fy
 
 
 class _CubeSource:
@@ -438,26 +512,47 @@ def _points(layout: str, n: int, x, y, face=None) -> tuple[np.ndarray, np.ndarra
     return d, (1.0 + sc * sc + tc * tc) ** -1.5
 
 
-def _split_peaks(image: np.ndarray, omega: np.ndarray, peak_ratio: float):
-    """Split ``image`` into ``base + peaks`` at ``peak_ratio`` × the mean radiance.
+def _split_peaks(image: np.ndarray, layout: str, n: int, peak_ratio: float, *, inplace: bool = False):
+    """Split ``image`` (layout ``layout`` of size ``n``; ``cube`` for the family) into ``base +
+    peaks`` at ``peak_ratio`` × the mean radiance, in bands of rows.
 
-    Returns ``(base, index, excess)``: the clipped image, flat indices of the peak pixels and
-    their excess radiance ``(K, 3)``.  At most ``1/peak_ratio`` of the sphere can exceed the
-    threshold (Markov), so the peaks are few.
+    Returns ``(base, index, excess)``: the clipped image (``image`` itself when ``inplace`` or
+    when nothing is clipped, else a copy), flat indices of the peak pixels and their excess
+    radiance ``(K, 3)``.  At most ``1/peak_ratio`` of the sphere can exceed the threshold
+    (Markov), so the peaks are few.
     """
-    lum = image.mean(axis=-1, dtype=np.float64)
-    total = float((lum * omega).sum())
+    image = np.ascontiguousarray(image)  # (a view without alpha: copied, as every caller's is)
+    width = image.shape[-2]
+    rows = image.reshape(-1, width, 3)
+    if layout == "latlong":
+        row_omega = _latlong_row_omega(*image.shape[:2])[:, None]
+
+        def omega(r0, r1):
+            return row_omega[r0:r1]
+    else:
+        full = _solid_angles_cached(layout, n).reshape(-1, width)
+
+        def omega(r0, r1):
+            return full[r0:r1]
+
+    total = 0.0
+    for r0, r1 in _row_bands(rows.shape[0], width):
+        total += float((rows[r0:r1].mean(axis=-1, dtype=np.float64) * omega(r0, r1)).sum())
     if not np.isfinite(peak_ratio) or total <= 0.0:
         return image, np.zeros(0, dtype=np.int64), np.zeros((0, 3), np.float32)
     level = peak_ratio * total / (4.0 * np.pi)
-    flat = image.reshape(-1, 3)
-    idx = np.flatnonzero((flat.max(axis=-1) > level) & (omega.reshape(-1) > 0))
+    found = []
+    for r0, r1 in _row_bands(rows.shape[0], width):
+        hot = (rows[r0:r1].max(axis=-1) > level) & (np.broadcast_to(omega(r0, r1), (r1 - r0, width)) > 0)
+        found.append(np.flatnonzero(hot) + r0 * width)
+    idx = np.concatenate(found)
     if idx.size == 0:
         return image, idx, np.zeros((0, 3), np.float32)
+    flat = image.reshape(-1, 3)
     excess = np.maximum(flat[idx] - np.float32(level), 0.0)
-    base = flat.copy()
-    base[idx] -= excess
-    return base.reshape(image.shape), idx, excess
+    base = image if inplace else image.copy()
+    base.reshape(-1, 3)[idx] -= excess
+    return base, idx, excess
 
 
 def _dst_flat_index(d: np.ndarray, layout: str, n: int) -> np.ndarray:
@@ -506,11 +601,12 @@ def _near_peaks(idx, src_layout, n_src, dst_layout, n_dst, rot) -> np.ndarray:
 def _splat_peaks(idx, excess, src_layout, n_src, dst_layout, n_dst, rot, k: int) -> np.ndarray:
     """Conservative splatting of peak pixels into the output: every peak pixel is cut into
     ``k × k`` sub-pixels, each carrying its exact share of ``excess × Ω`` to the output pixel that
-    contains its direction, divided by that pixel's solid angle.  Σ L Ω is conserved exactly."""
-    shape = layout_shape(dst_layout, n_dst)[:-1]
-    out = np.zeros((int(np.prod(shape)), 3), dtype=np.float64)
+    contains its direction, divided by that pixel's solid angle.  Σ L Ω is conserved exactly.
+
+    Returns ``(hit, radiance)``: the sorted flat output indices that receive power and the
+    radiance ``(len(hit), 3) float64`` added to each (the rest of the output gets nothing)."""
     if idx.size == 0:
-        return out.reshape(shape + (3,))
+        return np.zeros(0, np.int64), np.zeros((0, 3))
     src_omega = _solid_angles_cached(src_layout, n_src).reshape(-1)[idx]
     off = (np.arange(k) + 0.5) / k
     ox = np.tile(off, k)
@@ -530,8 +626,7 @@ def _splat_peaks(idx, excess, src_layout, n_src, dst_layout, n_dst, rot, k: int)
     hit, inverse = np.unique(flat, return_inverse=True)
     acc = np.stack([np.bincount(inverse, weights=p[:, c], minlength=hit.size) for c in range(3)], axis=-1)
     # a sub-pixel can only land in a pixel that overlaps the disk, so its solid angle is > 0
-    out[hit] = acc / np.maximum(dst_omega[hit], 1e-300)[:, None]
-    return out.reshape(shape + (3,))
+    return hit, acc / np.maximum(dst_omega[hit], 1e-300)[:, None]
 
 
 def _default_size(layout: str, src_layout: str, src_size: int) -> int:
@@ -574,6 +669,7 @@ def convert_probe(
     refine_bright: bool = True,
     chunk: int = 1 << 20,
     finite: str = "raise",
+    overwrite_input: bool = False,
 ) -> np.ndarray:
     """Convert a light probe from layout ``src`` to layout ``dst``.
 
@@ -607,6 +703,10 @@ def convert_probe(
     finite : {"raise", "repair", "allow"}
         NaN / inf policy for ``image`` (:mod:`relightviewer.validate`): an error by default;
         ``"allow"`` when the caller has already checked it (no second scan).
+    overwrite_input : bool
+        ``image`` (a float32 array the caller no longer needs) may be overwritten: the peaks are
+        clipped and a lat-long source reduced in its own buffer, so a 16384×8192 probe (1.5 GiB)
+        is converted without a second copy of it.
 
     Returns
     -------
@@ -642,67 +742,165 @@ def convert_probe(
         report(progress, 1.0, "nothing to do")
         return a.copy()
 
-    inner = "cube" if dst in CUBE_FAMILY else dst
-    report(progress, 0.0, f"preparing {src} source")
-    inner_src = "cube" if src in CUBE_FAMILY else src
-    a_in = _cube_from_layout(a, src) if src in CUBE_FAMILY else a
-    base, peak_idx, peak_excess = _split_peaks(a_in, _solid_angles_cached(inner_src, n_src), peak_ratio)
-    source = _make_source(base, inner_src)
-    src_angle = source.pixel_angle
-    if inner == "latlong":
-        dst_angle = math.sqrt(4 * math.pi / (2 * n * n))
-    elif inner in L.DISK_LAYOUTS:
-        dst_angle = 4.0 / n
-    else:
-        dst_angle = math.sqrt(4 * math.pi / (6 * n * n))
-    # exact 2× area reductions while the source stays at least twice as fine as the output
-    while source.pixel_angle * 4.0 <= dst_angle and source.can_halve():
-        source = source.halve()
-    ratio = dst_angle / source.pixel_angle
-    if supersample is None:
-        # plain bilinear only when clearly upsampling; at about equal resolution (a rotation)
-        # 2 × 2 sub-samples keep the power of sharp features
-        s = 1 if ratio < 0.7 else min(max(2, int(math.ceil(2.0 * ratio))), 8)
-    else:
-        s = int(supersample)
-        if s < 1:
-            raise InputError(f"supersample must be ≥ 1, not {supersample}")
+    conv = _Conversion(a, src, dst, n_src, n, rot, progress, supersample=supersample, peak_ratio=peak_ratio,
+                       refine_bright=refine_bright, chunk=chunk, inplace=overwrite_input)  # fmt: skip
+    return conv.full()
 
-    shape = layout_shape(inner, n)[:-1]
-    total_px = int(np.prod(shape))
-    out = np.empty((total_px, 3), dtype=np.float32)
-    chunk = max(1024, int(chunk) // (s * s))
-    n_chunks = -(-total_px // chunk)
-    for ci, k0 in enumerate(range(0, total_px, chunk)):
-        flat = np.arange(k0, min(k0 + chunk, total_px))
-        out[flat] = _gather(source, inner, n, shape, flat, s, rot)
-        report(progress, 0.9 * (ci + 1) / n_chunks, f"resampling {src} → {dst}")
-    if refine_bright and peak_idx.size:
-        # output pixels within a source pixel of a clipped peak (a sun's plateau in the base)
-        # get denser sub-samples: the gather's quadrature error concentrates there
-        near = _near_peaks(peak_idx, inner_src, n_src, inner, n, rot)
-        if near.size:
-            s_hi = min(max(4 * s, 8), 16)
-            step = max(256, int(chunk) * s * s // (s_hi * s_hi))
-            for k0 in range(0, near.size, step):
-                idx = near[k0 : k0 + step]
-                out[idx] = _gather(source, inner, n, shape, idx, s_hi, rot)
-    report(progress, 1.0, f"resampling {src} → {dst}")
-    out = out.reshape(shape + (3,))
-    if peak_idx.size:
-        k = min(max(2, int(math.ceil(2.0 * src_angle / dst_angle))), 16)
-        # at most ~2 M sub-pixels however many peak pixels there are
-        k = max(1, min(k, int(math.sqrt(2e6 / peak_idx.size))))
-        out += _splat_peaks(peak_idx, peak_excess, inner_src, n_src, inner, n, rot, k).astype(np.float32)
-    if inner in L.DISK_LAYOUTS:
-        # Pixels wholly outside the disk are 0 (a geometric test: the closed-form solid angles
-        # leave ~1e-16 sr of rounding there, so "Ω > 0" let 33 % of them through).
-        a, b = L.disk_coordinates(n)
-        h = 1.0 / n  # half a pixel in normalised units
-        out[np.hypot(np.maximum(np.abs(a) - h, 0.0), np.maximum(np.abs(b) - h, 0.0)) >= 1.0] = 0.0
-    if dst in L.CUBE_FILE_LAYOUTS:
-        out = _cube_to_layout(out, dst)
-    return out
+
+class _Conversion:
+    """One resampling from layout ``src`` to ``dst`` (the work of :func:`convert_probe`), able to
+    produce any set of output pixels: all of them (:meth:`full`) or a file's rows band by band
+    (:meth:`bands`, so that a large output is written without being held).
+
+    Prepared once: the peaks split off (:func:`_split_peaks`), the source reduced by exact
+    2 × 2 area filters, the output pixels near the peaks and the peaks' splatted radiance.
+    """
+
+    def __init__(self, a, src, dst, n_src, n, rot, progress, *, supersample, peak_ratio, refine_bright, chunk,
+                 inplace=False):  # fmt: skip
+        self.src, self.dst, self.n, self.rot, self.progress = src, dst, n, rot, progress
+        inner = self.inner = "cube" if dst in CUBE_FAMILY else dst
+        report(progress, 0.0, f"preparing {src} source")
+        inner_src = "cube" if src in CUBE_FAMILY else src
+        a_in = _cube_from_layout(a, src) if src in CUBE_FAMILY else a
+        base, peak_idx, peak_excess = _split_peaks(a_in, inner_src, n_src, peak_ratio, inplace=inplace)
+        del a, a_in
+        source = _make_source(base, inner_src)
+        del base
+        src_angle = source.pixel_angle
+        if inner == "latlong":
+            dst_angle = math.sqrt(4 * math.pi / (2 * n * n))
+        elif inner in L.DISK_LAYOUTS:
+            dst_angle = 4.0 / n
+        else:
+            dst_angle = math.sqrt(4 * math.pi / (6 * n * n))
+        # exact 2× area reductions while the source stays at least twice as fine as the output
+        # (a lat-long written over its own buffer when the input may be overwritten)
+        while source.pixel_angle * 4.0 <= dst_angle and source.can_halve():
+            source = source.halve(inplace=True) if inplace and inner_src == "latlong" else source.halve()
+        self.source = source
+        ratio = dst_angle / source.pixel_angle
+        if supersample is None:
+            # plain bilinear only when clearly upsampling; at about equal resolution (a rotation)
+            # 2 × 2 sub-samples keep the power of sharp features
+            s = 1 if ratio < 0.7 else min(max(2, int(math.ceil(2.0 * ratio))), 8)
+        else:
+            s = int(supersample)
+            if s < 1:
+                raise InputError(f"supersample must be ≥ 1, not {supersample}")
+        self.s, self.chunk_arg = s, int(chunk)
+        self.shape = layout_shape(inner, n)[:-1]
+        self.total = int(np.prod(self.shape))
+        self.chunk = max(1024, int(chunk) // (s * s))
+        self.near = np.zeros(0, np.int64)
+        self.s_hi = min(max(4 * s, 8), 16)
+        if refine_bright and peak_idx.size:
+            # output pixels within a source pixel of a clipped peak (a sun's plateau in the base)
+            # get denser sub-samples: the gather's quadrature error concentrates there
+            self.near = _near_peaks(peak_idx, inner_src, n_src, inner, n, rot)
+        self.hit, self.splat = np.zeros(0, np.int64), np.zeros((0, 3))
+        if peak_idx.size:
+            k = min(max(2, int(math.ceil(2.0 * src_angle / dst_angle))), 16)
+            # at most ~2 M sub-pixels however many peak pixels there are
+            k = max(1, min(k, int(math.sqrt(2e6 / peak_idx.size))))
+            self.hit, self.splat = _splat_peaks(peak_idx, peak_excess, inner_src, n_src, inner, n, rot, k)
+
+    def _gathered(self, flat: np.ndarray, s: int) -> np.ndarray:
+        return _gather(self.source, self.inner, self.n, self.shape, flat, s, self.rot)
+
+    def _finish(self, flat: np.ndarray, values: np.ndarray) -> np.ndarray:
+        """Add the splatted peaks and zero what lies outside a disk, for output pixels ``flat``."""
+        if self.hit.size:
+            pos = np.minimum(np.searchsorted(self.hit, flat), self.hit.size - 1)
+            got = self.hit[pos] == flat
+            values[got] += self.splat[pos[got]].astype(np.float32)
+        if self.inner in L.DISK_LAYOUTS:
+            # Pixels wholly outside the disk are 0 (a geometric test: the closed-form solid angles
+            # leave ~1e-16 sr of rounding there, so "Ω > 0" let 33 % of them through).
+            row, col = np.divmod(flat, self.n)
+            c = 2.0 * (np.arange(self.n) + 0.5) / self.n - 1.0
+            h = 1.0 / self.n  # half a pixel in normalised units
+            a, b = c[col], -c[row]
+            values[np.hypot(np.maximum(np.abs(a) - h, 0.0), np.maximum(np.abs(b) - h, 0.0)) >= 1.0] = 0.0
+        return values
+
+    def pixels(self, flat: np.ndarray) -> np.ndarray:
+        """Output pixels ``flat`` (flat indices of the inner layout, ``(6, N, N)`` for the cube
+        family): ``(len(flat), 3) float32``, as :meth:`full` has them."""
+        flat = np.asarray(flat, dtype=np.int64).reshape(-1)
+        out = np.empty((flat.size, 3), np.float32)
+        for k0 in range(0, flat.size, self.chunk):
+            out[k0 : k0 + self.chunk] = self._gathered(flat[k0 : k0 + self.chunk], self.s)
+        if self.near.size:
+            sel = np.flatnonzero(np.isin(flat, self.near))
+            if sel.size:
+                out[sel] = self._gathered(flat[sel], self.s_hi)
+        return self._finish(flat, out)
+
+    def full(self) -> np.ndarray:
+        """The whole output in layout ``dst``."""
+        out = np.empty((self.total, 3), dtype=np.float32)
+        n_chunks = -(-self.total // self.chunk)
+        for ci, k0 in enumerate(range(0, self.total, self.chunk)):
+            flat = np.arange(k0, min(k0 + self.chunk, self.total))
+            out[flat] = self._gathered(flat, self.s)
+            report(self.progress, 0.9 * (ci + 1) / n_chunks, f"resampling {self.src} → {self.dst}")
+        if self.near.size:
+            step = max(256, self.chunk_arg * self.s * self.s // (self.s_hi * self.s_hi))
+            for k0 in range(0, self.near.size, step):
+                idx = self.near[k0 : k0 + step]
+                out[idx] = self._gathered(idx, self.s_hi)
+        report(self.progress, 1.0, f"resampling {self.src} → {self.dst}")
+        out = self._finish(np.arange(self.total), out) if self.inner in L.DISK_LAYOUTS else self._splat_into(out)
+        out = out.reshape(self.shape + (3,))
+        if self.dst in L.CUBE_FILE_LAYOUTS:
+            out = _cube_to_layout(out, self.dst)
+        return out
+
+    def _splat_into(self, out: np.ndarray) -> np.ndarray:
+        if self.hit.size:
+            out[self.hit] += self.splat.astype(np.float32)
+        return out
+
+    def file_shape(self) -> tuple[int, ...]:
+        """Shape of the output as :func:`convert_probe` returns it (``(6, N, N, 3)`` for faces)."""
+        return layout_shape(self.dst, self.n)
+
+    def bands(self, rows: int | None = None, face: int | None = None):
+        """The output's rows from the top in bands of ``rows`` (default: about 16 MB of them):
+        ``(k, W, 3) float32`` arrays of the file image (a cross or strip as laid out, a disk or a
+        lat-long), or of GL face ``face`` for ``cube`` / ``faces``."""
+        n = self.n
+        if self.dst in ("cube", "faces"):
+            if face is None:
+                raise InputError("a cube's bands are those of one face: give face=0..5")
+            height, width = n, n
+        else:
+            height, width = self.file_shape()[:2]
+        rows = max(1, int(rows) if rows is not None else (4 << 20) // (3 * width))
+        tiles = None
+        if self.dst in L.CUBE_FILE_LAYOUTS:
+            _, tiles = L.CUBE_FILE_LAYOUTS[self.dst]
+        r0 = 0
+        while r0 < height:
+            r1 = min(height, r0 + rows)
+            if tiles is not None:
+                tr = r0 // n
+                r1 = min(r1, (tr + 1) * n)  # a band stays within one row of tiles
+                band = np.zeros((r1 - r0, width, 3), np.float32)
+                for t_row, tc, f, r, u in tiles:
+                    if t_row != tr:
+                        continue
+                    fi, rr, cc = L.tile_index_maps(f, r, u, n)
+                    lr = slice(r0 - tr * n, r1 - tr * n)
+                    flat = fi * n * n + rr[lr] * n + cc[lr]
+                    band[:, tc * n : (tc + 1) * n] = self.pixels(flat).reshape(r1 - r0, n, 3)
+            else:
+                off = 0 if face is None else face * n * n
+                band = self.pixels(np.arange(off + r0 * width, off + r1 * width)).reshape(r1 - r0, width, 3)
+            report(self.progress, r1 / height, f"resampling {self.src} → {self.dst}")
+            yield band
+            r0 = r1
 
 
 def _gather(source, inner: str, n: int, shape, flat: np.ndarray, s: int, rot) -> np.ndarray:
