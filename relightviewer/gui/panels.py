@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from imgui_bundle import imgui
 
-from relightviewer.gui import tools
+from relightviewer.gui import diagnostics, tools
 from relightviewer.gui.lighting_panel import (
     draw_background_controls,
     draw_lighting_mix,
@@ -45,7 +45,7 @@ __all__ = ["draw_ui", "input_character", "draw_menu_bar", "draw_panel", "draw_pa
 _WALL_LABELS = {"radiance": "radiance map", "reflectance": "reflectance map", "texture": "hand-made texture",
                 "compare": "compare (thirds)"}  # fmt: skip
 _TONEMAP_LABELS = {"gamma": "thesis equation", "reinhard": "Reinhard", "aces": "ACES (fitted)",
-                   "agx": "AgX-like"}  # fmt: skip
+                   "agx": "AgX-like", "ev": "false colour (EV stops)"}  # fmt: skip
 
 
 def draw_ui(state: AppState) -> None:
@@ -57,6 +57,7 @@ def draw_ui(state: AppState) -> None:
     draw_rectify_window(state)
     draw_dialog(state)
     draw_shortcuts(state)
+    diagnostics.draw(state)  # Tools > Exposure diagnostics
 
 
 def draw_shortcuts(state: AppState) -> None:
@@ -119,6 +120,8 @@ def draw_menu_bar(state: AppState) -> None:
             state.open_dialog("rectify")
         imgui.set_item_tooltip("pick a wall's four corners in a photo or the reflectance map and map it to a "
                                "fronto-parallel wall texture (four-point homography)")  # fmt: skip
+        imgui.separator()
+        diagnostics.draw_menu_item(state)
         imgui.end_menu()
     state.ui_rects["menu_bar_height"] = (0.0, 0.0, 0.0, imgui.get_frame_height())
     imgui.end_main_menu_bar()
@@ -575,6 +578,8 @@ def draw_dialog(state: AppState) -> None:
                 _text_field(dialog, fld.label, fld.name)
             if fld.help:
                 imgui.set_item_tooltip(fld.help)
+        if tool.key == "merge":
+            diagnostics.draw_response_curve(state)  # the curve the last merge recovered
     imgui.pop_item_width()
     dialog.focus_pending = False  # a dialog without a text field (quit) has nothing to focus
     if dialog.error:

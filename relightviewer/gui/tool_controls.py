@@ -26,6 +26,9 @@ class ToolControls:
     def __init__(self, app: AppState) -> None:
         self.app = app
         self._availability: tuple[float, dict] | None = None
+        #: ``(job name, ResponseCurve)`` of the last merge that recovered one (or ``None``):
+        #: :func:`relightviewer.gui.diagnostics.draw_response_curve` plots it
+        self.last_response: tuple[str, object] | None = None
 
     def run(self, key: str, values: dict) -> Job:
         """Run an offline tool (:mod:`relightviewer.gui.tools`) in the background and load its
@@ -62,6 +65,8 @@ class ToolControls:
             return
         if result.source is not None:
             self.app.rectify_window.last_reflectance = result.source
+        if result.curve is not None:
+            self.last_response = (job.name, result.curve)
         self.app.changed()
         saved = f", saved to {result.saved}" if result.saved else ""
         self.app.info(f"{job.name}: done in {job.elapsed:.1f} s{saved}")

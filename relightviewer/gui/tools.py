@@ -65,6 +65,9 @@ class ToolResult:
     #: the result before rectification, in the photos' frame (the reflectance tool), so the
     #: corner picker can rectify it again with other corners
     source: np.ndarray | None = None
+    #: the camera response the merge recovered or used (:class:`relightviewer.hdr.ResponseCurve`),
+    #: plotted in the Merge exposures dialog and the exposure diagnostics
+    curve: Any = None
 
 
 @dataclass
@@ -232,7 +235,8 @@ def _call_merge(p, progress) -> ToolResult:
     from relightviewer.tasks.merge import run_merge
 
     result = run_merge(_merge_options(p), progress)
-    return ToolResult(p["load_as"], p["images"][0].stem + " (merged)", result.radiance, saved=p["output"])
+    return ToolResult(p["load_as"], p["images"][0].stem + " (merged)", result.radiance, saved=p["output"],
+                      curve=result.merge.response)
 
 
 def _stitch_options(p: dict):
