@@ -33,8 +33,8 @@ from relightviewer.tasks._common import check_number, set_field
 if TYPE_CHECKING:  # numpy is imported when an image is mapped: the command line is built without it
     import numpy as np
 
-__all__ = ["DEFAULT_OP", "tone_operators", "ToneMapping", "AppliedTone", "is_ldr_output", "tonemap_output",
-           "add_tone_arguments", "tone_from_args"]
+__all__ = ["DEFAULT_OP", "tone_operators", "check_tone", "ToneMapping", "AppliedTone", "is_ldr_output",
+           "tonemap_output", "add_tone_arguments", "tone_from_args"]
 
 #: The operator 8-bit probe outputs use unless told otherwise (see the module doc for why).
 DEFAULT_OP = "reinhard"
@@ -49,6 +49,26 @@ def tone_operators() -> tuple[str, ...]:
     from relightviewer.tasks.tonemap import ALIASES
 
     return (*TONEMAPS, *ALIASES, "none")
+
+
+def check_tone(op: str, exposure, gamma, *, op_option: str = "tonemap",
+               with_none: bool = True) -> tuple[str, float | str, float]:  # fmt: skip
+    """The checked ``(operator, exposure, gamma)`` of every tone-mapped output (``hdr tonemap``'s
+    too): an operator of :func:`tone_operators` (an alias becomes the operator's own name;
+    ``none`` only ``with_none``), ``"auto"`` or stops in the exposure range, a gamma in range.
+    OptionErrors name ``op_option`` (the tone mapper's option), ``exposure`` and ``gamma``."""
+    from relightviewer.tasks.tonemap import ALIASES, EXPOSURE_RANGE, GAMMA_RANGE
+
+    choices = tone_operators() if with_none else tone_operators()[:-1]
+    if op not in choices:
+        raise OptionError(f"{{{op_option}}} {op!r}: must be one of {', '.join(choices)}", **{op_option: "tone mapper"})
+    if exposure != "auto":
+        lo, hi = EXPOSURE_RANGE
+        exposure = check_number(exposure, "exposure", "exposure", minimum=lo, maximum=hi,
+                                problem=f"must be 'auto' or stops in {lo:g} .. {hi:g}")
+    lo, hi = GAMMA_RANGE
+    gamma = check_number(gamma, "gamma", "gamma", minimum=lo, maximum=hi, problem=f"must lie in {lo:g} .. {hi:g}")
+    return ALIASES.get(op, op), exposure, gamma
 
 
 @dataclass(frozen=True)
@@ -71,20 +91,8 @@ class ToneMapping:
     gamma: float = 2.2
 
     def __post_init__(self):
-        from relightviewer.tasks.tonemap import ALIASES, EXPOSURE_RANGE, GAMMA_RANGE
-
-        choices = tone_operators()
-        if self.op not in choices:
-            raise OptionError(f"{{tonemap}} {self.op!r}: must be one of {', '.join(choices)}",
-                              tonemap="tone mapper")
-        set_field(self, "op", ALIASES.get(self.op, self.op))
-        if self.exposure != "auto":
-            lo, hi = EXPOSURE_RANGE
-            set_field(self, "exposure", check_number(self.exposure, "exposure", "exposure", minimum=lo, maximum=hi,
-                                                     problem=f"must be 'auto' or stops in {lo:g} .. {hi:g}"))
-        lo, hi = GAMMA_RANGE
-        set_field(self, "gamma", check_number(self.gamma, "gamma", "gamma", minimum=lo, maximum=hi,
-                                              problem=f"must lie in {lo:g} .. {hi:g}"))
+        for name, value in zip(("op", "exposure", "gamma"), check_tone(self.op, self.exposure, self.gamma)):
+            set_field(self, name, value)
 
     def resolve(self, image: np.ndarray) -> AppliedTone:
         """The exposure this mapping uses on ``image`` (``(..., 3)``, metered when ``auto``)."""

@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from relightviewer.errors import InputError, OptionError
+from relightviewer.errors import InputError
 from relightviewer.progress import ProgressFn, report
-from relightviewer.tasks._common import as_path, check_number, check_output_folder, set_field
+from relightviewer.tasks._common import as_path, check_output_folder, set_field
 
 __all__ = ["OPERATORS", "ALIASES", "EXPOSURE_RANGE", "GAMMA_RANGE", "TonemapOptions", "TonemapTaskResult",
            "run_tonemap", "tonemap_array"]
@@ -64,18 +64,11 @@ class TonemapOptions:
 
         set_field(self, "input", as_path(self.input))
         set_field(self, "output", as_path(self.output))
-        op = ALIASES.get(self.op, self.op)
-        if op not in OPERATORS:
-            raise OptionError(f"{{op}} {self.op!r}: must be one of {', '.join((*OPERATORS, *ALIASES))}",
-                              op="tone mapper")  # fmt: skip
-        set_field(self, "op", op)
-        if self.exposure != "auto":
-            lo, hi = EXPOSURE_RANGE
-            set_field(self, "exposure", check_number(self.exposure, "exposure", "exposure", minimum=lo, maximum=hi,
-                                                     problem=f"must be 'auto' or stops in {lo:g} .. {hi:g}"))
-        lo, hi = GAMMA_RANGE
-        set_field(self, "gamma", check_number(self.gamma, "gamma", "gamma", minimum=lo, maximum=hi,
-                                              problem=f"must lie in {lo:g} .. {hi:g}"))
+        from relightviewer.tasks.ldr_output import check_tone  # the checks every tone-mapped output makes
+
+        for name, value in zip(("op", "exposure", "gamma"),
+                               check_tone(self.op, self.exposure, self.gamma, op_option="op", with_none=False)):
+            set_field(self, name, value)
         if self.input.suffix.lower() not in HDR_SUFFIXES:
             raise InputError(f"{self.input}: tone mapping needs a linear HDR image (.hdr or .exr); "
                              f"{self.input.suffix or 'a name without a suffix'} is not one")  # fmt: skip
