@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["Arena", "Outcome", "attack_inprocess", "attack_subprocess", "attack_batch", "unprivileged",
+__all__ = ["Arena", "Outcome", "expand_argv", "attack_inprocess", "attack_subprocess", "attack_batch", "unprivileged",
            "MEMORY_LIMIT", "TIME_LIMIT"]
 
 #: Address-space limit of an attacked child (the goal: peak memory under 1 GB).
@@ -168,6 +168,21 @@ class Arena:
         assert not self.changes(), self.changes()
         assert outcome.wall < TIME_LIMIT, outcome.wall
         return errors[0]
+
+
+def expand_argv(arena: Arena, argv: list[str]) -> list[str]:
+    """A case's ``argv`` with its arena names filled in: ``{d}`` is the arena folder, ``{name}`` an
+    arena file, ``{name}/rest`` a path below one."""
+    out = []
+    for a in argv:
+        a = a.replace("{d}", str(arena.root))
+        if a.startswith("{") and a.endswith("}"):
+            a = str(arena / a[1:-1])
+        elif "{" in a and "}/" in a:  # {name}/rest
+            name, rest = a[1:].split("}", 1)
+            a = str(arena / name) + rest
+        out.append(a)
+    return out
 
 
 @contextlib.contextmanager

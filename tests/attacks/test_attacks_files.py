@@ -16,6 +16,7 @@ import zlib
 import numpy as np
 import pytest
 from attack_harness import MEMORY_LIMIT, Arena, attack_batch, attack_inprocess, unprivileged
+from attack_harness import expand_argv as _argv
 
 P = "{probe.hdr}"
 BRACKET = ["{exp_0.png}", "{exp_1.png}", "{exp_2.png}", "--times", "{times.txt}"]
@@ -153,19 +154,6 @@ LATE = {"diffuse-overflows", "merge-mask-size", "reflectance-two-sizes", "merge-
         "merge-png-bomb"}
 
 
-def _argv(arena: Arena, argv: list[str]) -> list[str]:
-    out = []
-    for a in argv:
-        a = a.replace("{d}", str(arena.root))
-        if a.startswith("{") and a.endswith("}"):
-            a = str(arena / a[1:-1])
-        elif "{" in a and "}/" in a:  # {name}/rest
-            name, rest = a[1:].split("}", 1)
-            a = str(arena / name) + rest
-        out.append(a)
-    return out
-
-
 @pytest.mark.parametrize("name, argv, match", CASES, ids=[c[0] for c in CASES])
 def test_bad_file_is_refused_cleanly(arena, capsys, name, argv, match):
     outcome = attack_inprocess(_argv(arena, argv), capsys)
@@ -219,6 +207,6 @@ def test_declared_sizes_stay_under_one_gigabyte(tmp_path):
         "--size": ["probe", "convert", d / "probe.hdr", "--to", "faces", "--size", "100000", "-o", d / "f.hdr"],
     }
     outcomes = attack_batch(list(runs.values()))
-    for (what, _argv), outcome in zip(runs.items(), outcomes):
+    for (what, _run), outcome in zip(runs.items(), outcomes):
         arena.assert_clean(outcome, what.replace(".", "\\."))
         assert outcome.peak < MEMORY_LIMIT, (what, outcome.peak)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import pytest
 from attack_harness import Arena, attack_inprocess, unprivileged
+from attack_harness import expand_argv as _argv
 
 P, E = "{probe.hdr}", "{probe.exr}"
 BRACKET = ["{exp_0.png}", "{exp_1.png}", "{exp_2.png}", "--times", "{times.txt}"]
@@ -128,16 +129,6 @@ def arena_factory(tmp_path_factory):
         return a
 
     return make
-
-
-def _argv(arena: Arena, argv: list[str]) -> list[str]:
-    out = []
-    for a in argv:
-        a = a.replace("{d}", str(arena.root))
-        if a.startswith("{") and a.endswith("}"):
-            a = str(arena / a[1:-1])
-        out.append(a)
-    return out
 
 
 @pytest.mark.parametrize("name, argv, match", CASES, ids=[c[0] for c in CASES])

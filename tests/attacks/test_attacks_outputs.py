@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from attack_harness import Arena, attack_inprocess
+from attack_harness import expand_argv as _argv
 
 P = "{probe.hdr}"
 LONG = "n" * 300
@@ -51,16 +52,6 @@ def arena(tmp_path_factory):
     a = Arena(tmp_path_factory.mktemp("arena"))
     a.add("cube.ktx2", b"\xabKTX 20\xbb\r\n\x1a\n" + bytes(68))
     return a
-
-
-def _argv(arena: Arena, argv: list[str]) -> list[str]:
-    out = []
-    for a in argv:
-        a = a.replace("{d}", str(arena.root))
-        if a.startswith("{") and a.endswith("}"):
-            a = str(arena / a[1:-1])
-        out.append(a)
-    return out
 
 
 @pytest.mark.parametrize("name, argv, match", CASES, ids=[c[0] for c in CASES])
