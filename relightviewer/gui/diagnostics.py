@@ -33,7 +33,7 @@ __all__ = ["Histogram", "luminance_histogram", "Diagnostics", "diagnostics_of", 
 #: Seconds between two samples of the frame while the window is open.
 SAMPLE_INTERVAL = 0.5
 #: At most this many pixels go into the histogram (every k-th pixel of the frame in both axes).
-MAX_PIXELS = 1 << 18
+MAX_PIXELS = 1 << 16
 #: The histogram's widest range, log2 luminance (values beyond land in the end bins).
 SPAN = (-40.0, 40.0)
 
@@ -78,7 +78,7 @@ def luminance_histogram(hdr: np.ndarray, bins_per_stop: int = 4, black: float | 
     hdr = np.asarray(hdr)
     if hdr.shape[-1] != 3:
         raise ValueError(f"hdr must be (..., 3), got {hdr.shape}")
-    y = hdr.reshape(-1, 3).astype(np.float64) @ LUMINANCE
+    y = (hdr.reshape(-1, 3).astype(np.float32, copy=False) @ LUMINANCE.astype(np.float32)).astype(np.float64)
     y = y[np.isfinite(y)]
     lit = y[y > 0]
     zero = int(y.size - lit.size)

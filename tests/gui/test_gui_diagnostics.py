@@ -22,10 +22,10 @@ def _grey(values) -> np.ndarray:
 
 
 def test_histogram_counts_of_a_known_frame():
-    # 3 pixels at 2^-3, 5 at 2^0.5, 2 at 2^4 (+ 0.1 stop), 4 without light, one NaN, in a 5x3 frame
-    lum = [2.0**-3] * 3 + [2.0**0.5] * 5 + [2.0**4.1] * 2 + [0.0] * 4 + [np.nan]
+    # 3 pixels at 2^-2.9, 5 at 2^0.6, 2 at 2^4.1 (inside bins, not on edges), 4 without light, one NaN
+    lum = [2.0**-2.9] * 3 + [2.0**0.6] * 5 + [2.0**4.1] * 2 + [0.0] * 4 + [np.nan]
     frame = _grey(lum).reshape(5, 3, 3)
-    frame[0, 0] = (2.0**-3 / 0.2126, 0.0, 0.0)  # a red pixel of the same luminance
+    frame[0, 0] = (2.0**-2.9 / 0.2126, 0.0, 0.0)  # a red pixel of the same luminance
     h = luminance_histogram(frame, bins_per_stop=2, black=2.0**-2, white=2.0**4)
     assert h.edges[0] == -3 and h.edges[-1] == 5 and np.allclose(np.diff(h.edges), 0.5)
     assert h.counts.sum() == 10 and h.zero == 4 and h.total == 14  # the NaN is left out
