@@ -137,6 +137,15 @@ def test_stitch_keeps_display_values_of_ldr_photos_and_tone_maps_linear_ones(tmp
     assert "tone-mapped reinhard" in capsys.readouterr().out
 
 
+def test_probe_sun_rest_png_is_tone_mapped(sunny, capsys):
+    d, path, _ = sunny
+    assert main(["probe", "sun", str(path), "-o", str(d / "rest.pfm"), "-q"]) == 0
+    assert main(["probe", "sun", str(path), "-o", str(d / "rest.png"), "--tonemap", "agx"]) == 0
+    rest = read_image(d / "rest.pfm")  # (this coarse probe's 2x2 sun is too large to be taken out)
+    assert abs(_said_exposure(capsys.readouterr().out) - _auto(rest)) < 0.006
+    _close(d / "rest.png", tonemap_reference(rest, _auto(rest), 2.2, "agx"))
+
+
 @pytest.mark.parametrize("flag, value", [("--tonemap", "filmic"), ("--exposure", "99"), ("--exposure", "bright"),
                                          ("--gamma", "0")])
 def test_bad_tone_options_are_one_line_before_any_work(sunny, capsys, flag, value):
