@@ -123,7 +123,11 @@ def draw_lighting_mix(state: AppState) -> None:
 def draw_background_controls(state: AppState) -> None:
     """Background strength, blur and opacity, and the environment's strength on the model
     (:data:`relightviewer.render.settings.BACKGROUND_RANGES`); strengths on a logarithmic
-    scale, Ctrl+click to type a value."""
+    scale, Ctrl+click to type a value.  In a section closed at first (the panel stays short)."""
+    opened = imgui.collapsing_header("Background / environment strength")
+    _record(state, "background_header", framed=False)
+    if not opened:
+        return
     for name, label, fmt, log, tip in _BACKGROUND_SLIDERS:
         lo, hi = BACKGROUND_RANGES[name]
         flags = imgui.SliderFlags_.always_clamp | (imgui.SliderFlags_.logarithmic if log else 0)

@@ -245,8 +245,12 @@ PANEL_SCRIPT = textwrap.dedent(
     state = AppState(FakeBackend())
     frame, click = panel_frames(fbo, renderer, io, state)
     frame(); frame()
+    out = {"closed": "background_blur" in state.ui_rects}
+    x0, y0, x1, y1 = state.ui_rects["background_header"]
+    click(x0 + 20, (y0 + y1) / 2)  # open the section
+    frame()
     names = ("background_strength", "background_blur", "background_opacity", "env_strength", "screenshot_folder")
-    out = {"rects": {k: state.ui_rects.get(k) for k in names}}
+    out["rects"] = {k: state.ui_rects.get(k) for k in names}
     for name in ("background_blur", "background_opacity"):
         x0, y0, x1, y1 = state.ui_rects[name]
         click(x0 + 0.75 * (x1 - x0), (y0 + y1) / 2)
@@ -264,6 +268,7 @@ def test_panel_has_the_background_sliders_and_the_screenshot_folder():
     from gl_script import run_gl_script
 
     out = run_gl_script(PANEL_SCRIPT)
+    assert not out["closed"]  # the section starts closed: the panel stays as short as before
     assert all(out["rects"].values()), out["rects"]
     assert 0.6 < out["background_blur"] < 0.9, out  # a click at 3/4 of the slider
     assert 0.6 < out["background_opacity"] < 0.9, out
