@@ -57,6 +57,7 @@ __all__ = [
     "LAYOUTS",
     "CUBE_FAMILY",
     "convert_probe",
+    "convert_probe_bands",
     "to_latlong",
     "to_cube",
     "cube_from_layout",
@@ -722,8 +723,24 @@ def convert_probe(
     >>> convert_probe(ll, "latlong", "cube", size=16).shape
     (6, 16, 16, 3)
     """
+    conv = convert_probe_bands(image, src, dst, size, rotation, progress, supersample=supersample,
+                               peak_ratio=peak_ratio, refine_bright=refine_bright, chunk=chunk, finite=finite,
+                               overwrite_input=overwrite_input)  # fmt: skip
+    return conv.full()
+
+
+def convert_probe_bands(image, src: str, dst: str, size: int | None = None, rotation=None,
+                        progress: ProgressFn | None = None, **options):
+    """:func:`convert_probe` prepared but not run: an object whose ``bands(rows=None, face=None)``
+    yields the output's rows from the top, ``(k, W, 3) float32`` (a face's rows for ``cube`` /
+    ``faces``), ``full()`` the whole output and ``file_shape()`` its shape — so a large output is
+    written band by band (:func:`relightviewer.probe.io.write_probe_bands`) in the memory of the
+    input and one band.  ``options`` are those of :func:`convert_probe`."""
+    finite = options.pop("finite", "raise")
+    overwrite = options.pop("overwrite_input", False)
     check_layout(dst)
     a = check_probe(image, src, finite=finite)
+    del image
     n_src = probe_size(a.shape, src)
     n = _default_size(dst, src, n_src) if size is None else int(size)
     if n < 1:
@@ -737,17 +754,52 @@ def convert_probe(
     # lossless cube-family rearrangement
     if src in CUBE_FAMILY and dst in CUBE_FAMILY and n == n_src and rot is None:
         report(progress, 1.0, "rearranged cube faces")
-        return _cube_to_layout(_cube_from_layout(a, src), dst)
+        return _Ready(_cube_to_layout(_cube_from_layout(a, src), dst), dst, n)
     if src == dst and n == n_src and rot is None:
         report(progress, 1.0, "nothing to do")
-        return a.copy()
+        return _Ready(a if overwrite else a.copy(), dst, n)
+    return _Conversion(a, src, dst, n_src, n, rot, progress, supersample=options.pop("supersample", None),
+                       peak_ratio=options.pop("peak_ratio", 16.0), refine_bright=options.pop("refine_bright", True),
+                       chunk=options.pop("chunk", 1 << 20), inplace=overwrite)  # fmt: skip
 
-    conv = _Conversion(a, src, dst, n_src, n, rot, progress, supersample=supersample, peak_ratio=peak_ratio,
-                       refine_bright=refine_bright, chunk=chunk, inplace=overwrite_input)  # fmt: skip
-    return conv.full()
+
+class _Bands:
+    """What :func:`convert_probe_bands` returns: ``full()``, ``file_shape()``, ``bands()``."""
+
+    dst: str
+    n: int
+
+    def file_shape(self) -> tuple[int, ...]:
+        """Shape of the output as :func:`convert_probe` returns it (``(6, N, N, 3)`` for faces)."""
+        return layout_shape(self.dst, self.n)
+
+    def _band_rows(self, rows: int | None, face: int | None) -> tuple[int, int, int]:
+        if self.dst in ("cube", "faces"):
+            if face is None:
+                raise InputError("a cube's bands are those of one face: give face=0..5")
+            height, width = self.n, self.n
+        else:
+            height, width = self.file_shape()[:2]
+        return height, width, max(1, int(rows) if rows is not None else (4 << 20) // (3 * width))
 
 
-class _Conversion:
+class _Ready(_Bands):
+    """An output computed whole (a lossless rearrangement, or nothing to do), served in bands."""
+
+    def __init__(self, out: np.ndarray, dst: str, n: int):
+        self.out, self.dst, self.n = out, dst, n
+
+    def full(self) -> np.ndarray:
+        return self.out
+
+    def bands(self, rows: int | None = None, face: int | None = None):
+        height, _, rows = self._band_rows(rows, face)
+        image = self.out if face is None else self.out[face]
+        for r0 in range(0, height, rows):
+            yield image[r0 : r0 + rows]
+
+
+class _Conversion(_Bands):
     """One resampling from layout ``src`` to ``dst`` (the work of :func:`convert_probe`), able to
     produce any set of output pixels: all of them (:meth:`full`) or a file's rows band by band
     (:meth:`bands`, so that a large output is written without being held).
@@ -862,22 +914,12 @@ class _Conversion:
             out[self.hit] += self.splat.astype(np.float32)
         return out
 
-    def file_shape(self) -> tuple[int, ...]:
-        """Shape of the output as :func:`convert_probe` returns it (``(6, N, N, 3)`` for faces)."""
-        return layout_shape(self.dst, self.n)
-
     def bands(self, rows: int | None = None, face: int | None = None):
         """The output's rows from the top in bands of ``rows`` (default: about 16 MB of them):
         ``(k, W, 3) float32`` arrays of the file image (a cross or strip as laid out, a disk or a
         lat-long), or of GL face ``face`` for ``cube`` / ``faces``."""
         n = self.n
-        if self.dst in ("cube", "faces"):
-            if face is None:
-                raise InputError("a cube's bands are those of one face: give face=0..5")
-            height, width = n, n
-        else:
-            height, width = self.file_shape()[:2]
-        rows = max(1, int(rows) if rows is not None else (4 << 20) // (3 * width))
+        height, width, rows = self._band_rows(rows, face)
         tiles = None
         if self.dst in L.CUBE_FILE_LAYOUTS:
             _, tiles = L.CUBE_FILE_LAYOUTS[self.dst]
@@ -898,7 +940,8 @@ class _Conversion:
             else:
                 off = 0 if face is None else face * n * n
                 band = self.pixels(np.arange(off + r0 * width, off + r1 * width)).reshape(r1 - r0, width, 3)
-            report(self.progress, r1 / height, f"resampling {self.src} → {self.dst}")
+            done = r1 / height if face is None else (face + r1 / height) / 6.0
+            report(self.progress, done, f"resampling {self.src} → {self.dst}")
             yield band
             r0 = r1
 
