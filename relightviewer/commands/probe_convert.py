@@ -77,9 +77,9 @@ def run(args) -> int:
     options = ConvertOptions(args.input, to=args.to, layout=args.src, size=args.size,
                              rotation=parse_rotation(args.rotate) if args.rotate else None, output=args.output,
                              half=args.half, tone=tone_from_args(args))  # fmt: skip
-    result = run_convert(options, ConsoleProgress("probe convert", enabled=not args.quiet))
+    result = run_convert(options, ConsoleProgress("probe convert", enabled=not args.quiet), stream=True)
     if not args.quiet:
-        shape = "×".join(str(s) for s in result.image.shape[:-1][::-1])
+        shape = "×".join(str(s) for s in result.shape[:-1][::-1])
         print(f"{args.input} ({result.layout}) -> {', '.join(str(p) for p in result.written)} ({args.to}, {shape})")
         if result.tone is not None:
             print(f"probe convert: {result.tone.describe()}")

@@ -212,3 +212,44 @@ def probe_input_paths(path) -> list[Path]:
     """Every file :func:`read_probe` would read for ``path`` (for ``check_outputs``)."""
     faces = _faces_source(path)
     return list(faces) if faces is not None else [Path(path)]
+
+
+#: Suffixes whose writers take row bands (RGBE row by row, OpenEXR by scanline chunks).
+BAND_SUFFIXES = (".hdr", ".pic", ".rgbe", ".exr")
+
+
+def writes_in_bands(path, layout: str, **options) -> bool:
+    """Whether :func:`write_probe_bands` streams ``layout`` to ``path`` (every face file of a cube
+    too): Radiance files and OpenEXR files without the envmap tag (an ``.exr`` lat-long or strip
+    is resampled whole onto ImfEnvmap's grid by :func:`write_probe`)."""
+    suffix = Path(str(path)).suffix.lower()
+    if suffix not in BAND_SUFFIXES or set(options) - {"half"}:
+        return False
+    return suffix != ".exr" or layout not in ("latlong", "strip")
+
+
+def write_probe_bands(path, conv, layout: str, *, half: bool = False) -> list[Path]:
+    """Write the output of :func:`relightviewer.probe.convert.convert_probe_bands` band by band
+    (all of a cube's six face files, or one image); returns the paths written.  Memory: one band
+    of rows.  For layouts and formats :func:`writes_in_bands` refuses, the output is made whole
+    and written by :func:`write_probe`."""
+    from relightviewer.imageio.exr import write_exr_bands
+    from relightviewer.imageio.rgbe import write_rgbe_bands
+
+    if not writes_in_bands(path, layout, **({"half": True} if half else {})):
+        return write_probe(path, conv.full(), layout, **({"half": True} if half else {}))
+
+    def write(q: Path, h: int, w: int, bands) -> None:
+        if q.suffix.lower() == ".exr":
+            write_exr_bands(q, h, w, bands, half=half)
+        else:
+            write_rgbe_bands(q, h, w, bands)
+
+    shape = conv.file_shape()
+    if layout in ("faces", "cube"):
+        paths = face_paths(path)
+        for f, q in enumerate(paths):
+            write(q, shape[1], shape[2], conv.bands(face=f))
+        return paths
+    write(Path(path), shape[0], shape[1], conv.bands())
+    return [Path(path)]

@@ -71,13 +71,20 @@ class ConvertOptions:
 class ConvertTaskResult:
     """What :func:`run_convert` produced: ``image`` in layout ``to`` (float32; ``(6, N, N, 3)``
     for faces), the input's ``layout`` (as given or detected), the files ``written`` and, for an
-    8-bit output, the ``tone`` mapping it was written with (its exposure)."""
+    8-bit output, the ``tone`` mapping it was written with (its exposure).  ``image`` is None
+    when the output was streamed to its file (``run_convert(stream=True)``); ``shape`` is the
+    output's shape either way."""
 
-    image: np.ndarray
+    image: np.ndarray | None
     layout: str
     to: str
     written: list[Path] = field(default_factory=list)
     tone: AppliedTone | None = None
+    shape: tuple[int, ...] = ()
+
+    def __post_init__(self):
+        if not self.shape and self.image is not None:
+            self.shape = tuple(self.image.shape)
 
 
 def read_latlong(path, layout: str | None = None, progress: ProgressFn | None = None) -> tuple[np.ndarray, str]:
@@ -91,11 +98,17 @@ def read_latlong(path, layout: str | None = None, progress: ProgressFn | None = 
     return convert_probe(image, found, "latlong", progress=progress), found
 
 
-def run_convert(options: ConvertOptions, progress: ProgressFn | None = None) -> ConvertTaskResult:
-    """Read the probe, convert it (area-correct resampling, rotation) and write it when asked."""
+def run_convert(options: ConvertOptions, progress: ProgressFn | None = None, *, stream: bool = False
+                ) -> ConvertTaskResult:
+    """Read the probe, convert it (area-correct resampling, rotation) and write it when asked.
+
+    ``stream``: an output whose writer takes row bands (:func:`relightviewer.probe.io.writes_in_bands`)
+    is computed and written band by band and not kept (the result's ``image`` is None, ``shape``
+    says what was written)."""
     from relightviewer.imageio import check_image_outputs, check_outputs
-    from relightviewer.probe.convert import convert_probe
+    from relightviewer.probe.convert import convert_probe, convert_probe_bands
     from relightviewer.probe.io import face_paths, probe_input_paths, read_probe, write_probe
+    from relightviewer.probe.io import write_probe_bands, writes_in_bands
 
     written, tone = [], None
     if options.output is not None:  # every output checked before the input is read
@@ -103,6 +116,14 @@ def run_convert(options: ConvertOptions, progress: ProgressFn | None = None) -> 
         check_outputs(outputs, probe_input_paths(options.input))
         check_image_outputs([options.output])
     image, src = read_probe(options.input, options.layout)
+    if stream and options.output is not None and options.tone is None and writes_in_bands(options.output, options.to):
+        # written band by band, the input overwritten as it is used: a 16k probe in 2 GB (#17)
+        conv = convert_probe_bands(image, src, options.to, size=options.size, rotation=options.rotation,
+                                   progress=progress, overwrite_input=True)  # fmt: skip
+        del image
+        half = options.half and options.output.suffix.lower() == ".exr"
+        written = write_probe_bands(options.output, conv, options.to, half=half)
+        return ConvertTaskResult(None, src, options.to, list(written), None, shape=conv.file_shape())
     out = convert_probe(image, src, options.to, size=options.size, rotation=options.rotation, progress=progress)
     if options.output is not None:
         half = options.half and options.output.suffix.lower() == ".exr"
