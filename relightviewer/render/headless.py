@@ -52,20 +52,8 @@ def frame_camera(scene, azimuth: float = 30.0, elevation: float = 15.0, distance
     return cam
 
 
-def render_offscreen(
-    scene,
-    settings: RenderSettings,
-    width: int,
-    height: int,
-    camera: OrbitCamera | None = None,
-    probe=None,
-    probe_name: str = "probe",
-    progress: ProgressFn | None = None,
-    auto_exposure: Callable[[np.ndarray], float | None] | None = None,
-    details: dict | None = None,
-    lighting: Callable | None = None,
-    **probe_options,
-) -> tuple[np.ndarray, np.ndarray]:
+def render_offscreen(scene, settings: RenderSettings, width: int, height: int, camera: OrbitCamera | None = None,
+                     **options) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
     """Render one frame offscreen: ``(ldr (H, W, 3) uint8, hdr (H, W, 3) float32)``.
 
     ``probe`` (array, path or ProbeSource) lights instead of the scene's probes; ``probe_options``
@@ -79,11 +67,11 @@ def render_offscreen(
     once the scene and probe are set (``render --hour``, ``--blend``).
     ``details``: a dict filled with ``"exposure"`` (the exposure used) and ``"lighting"``
     (:attr:`~relightviewer.render.renderer.SceneRenderer.last_lighting`: probes, whether a
-    sun and shadows were used).  One frame of :func:`render_frames`.
+    sun and shadows were used).  ``options``: those of :func:`render_frames` (``probe``,
+    ``probe_name``, ``progress``, ``auto_exposure``, ``details``, ``lighting`` and the probe's
+    options); this is its one-frame case.
     """
-    frames = render_frames(scene, settings, width, height, [(camera, None)], probe=probe, probe_name=probe_name,
-                           progress=progress, auto_exposure=auto_exposure, details=details, lighting=lighting,
-                           **probe_options)  # fmt: skip
+    frames = render_frames(scene, settings, width, height, [(camera, None)], **options)
     with contextlib.closing(frames):
         _, ldr, hdr = next(frames)
         for _ in frames:  # runs the generator to its end: the context is released, progress reaches 1

@@ -9,49 +9,29 @@ import pytest
 from relightviewer.cli import main
 from relightviewer.imageio import read_image, write_image
 from relightviewer.probe.layouts import latlong_directions
+from relightviewer.scene import Material, Part
+from relightviewer.scene.procedural import quad
+from relightviewer.scene.saving import write_obj
 
 pytestmark = pytest.mark.gl
 
 SIZE = ["--size", "64x48", "--no-occlusion", "-q"]
 
-# an L of two walls: seen from the opposite side the picture is another one
-_OBJ = """o walls
-v -1 0 0
-v 1 0 0
-v 1 1.5 0
-v -1 1.5 0
-v 1 0 0
-v 1 0 -1.5
-v 1 1 -1.5
-v 1 1 0
-vt 0 0
-vt 1 0
-vt 1 1
-vt 0 1
-vt 0 0
-vt 1 0
-vt 1 1
-vt 0 1
-vn 0 0 1
-vn 0 0 1
-vn 0 0 1
-vn 0 0 1
-vn 1 0 0
-vn 1 0 0
-vn 1 0 0
-vn 1 0 0
-f 1/1/1 2/2/2 3/3/3
-f 1/1/1 3/3/3 4/4/4
-f 5/5/5 6/6/6 7/7/7
-f 5/5/5 7/7/7 8/8/8
-"""
+
+def _walls() -> Part:
+    """An L of two walls (a model that looks different from the opposite side), as one part."""
+    white = Material("white", "diffuse")
+    a = quad("front", (-1, 0, 0), (2, 0, 0), (0, 1.5, 0), white)
+    b = quad("side", (1, 0, 0), (0, 0, -1.5), (0, 1, 0), white)
+    return Part("walls", np.concatenate([a.positions, b.positions]), np.concatenate([a.normals, b.normals]),
+                np.concatenate([a.uvs, b.uvs]), np.concatenate([a.indices, b.indices + 4]), white)  # fmt: skip
 
 
 @pytest.fixture
 def model(tmp_path):
     """``[--model, --probe]`` arguments: the L of walls under a small sky brighter towards +X and up."""
     obj = tmp_path / "walls.obj"
-    obj.write_text(_OBJ)
+    write_obj(obj, _walls())
     d = latlong_directions(16)
     sky = (1.0 + 0.8 * d[..., 0:1] + 0.5 * d[..., 1:2]) * np.array([1.0, 0.9, 0.7])
     probe = tmp_path / "sky.hdr"
