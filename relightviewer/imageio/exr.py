@@ -199,6 +199,13 @@ def write_exr(path, image: np.ndarray, half: bool = False, envmap: str | None = 
         image = image[..., None].repeat(3, axis=-1)
     if image.ndim != 3 or image.shape[2] not in (3, 4):
         raise InputError(f"EXR needs an (H, W, 3) or (H, W, 4) image, got shape {image.shape}")
+    if image.shape[2] == 3 and image.nbytes > _BANDED_ABOVE:
+        # a large image goes out in bands (the same pixels): no full-size float16/float32 channel
+        # copies or finite mask next to it
+        h, w = image.shape[:2]
+        step = max(1, _BAND_BYTES // (12 * w))
+        write_exr_bands(path, h, w, (image[y : y + step] for y in range(0, h, step)), half=half, envmap=envmap)
+        return
     dtype = np.float16 if half else np.float32
     image = finite_for_writing(path, image)
     if half:

@@ -159,3 +159,88 @@ def test_exr_banded_write_and_read(tmp_path, monkeypatch, half):
     b, ib = X.read_exr(tmp_path / "bands.exr")
     assert np.array_equal(a, b)
     assert ia == ib and ib["envmap"] == "latlong"
+
+
+def test_large_exr_write_goes_in_bands(tmp_path, monkeypatch):
+    img = sky(16, sun=None)
+    X.write_exr(tmp_path / "one.exr", img, envmap="latlong")
+    monkeypatch.setattr(X, "_BANDED_ABOVE", 0)
+    monkeypatch.setattr(X, "_BAND_BYTES", 1000)
+    X.write_exr(tmp_path / "bands.exr", img, envmap="latlong")
+    monkeypatch.setattr(X, "_BANDED_ABOVE", 1 << 40)
+    a, ia = X.read_exr(tmp_path / "one.exr")
+    b, ib = X.read_exr(tmp_path / "bands.exr")
+    assert np.array_equal(a, b) and ia == ib
+
+
+# ---- conversions: band by band into the writer ------------------------------------------------
+
+from relightviewer.probe import convert as C  # noqa: E402
+from relightviewer.probe.io import face_paths, write_probe, write_probe_bands, writes_in_bands  # noqa: E402
+
+
+@pytest.mark.parametrize(("dst", "n", "rotation"), [
+    ("faces", 8, None), ("cross-v", 8, None), ("cross-h", 6, (10, 20, 30)), ("strip", 4, None),
+    ("latlong", 8, None), ("angular", 20, None), ("mirrorball", 17, (40, 0, 0)),
+])  # fmt: skip
+def test_conversion_bands_equal_the_whole_output(dst, n, rotation):
+    img = sky(32)
+    whole = C.convert_probe(img, "latlong", dst, size=n, rotation=rotation)
+    conv = C.convert_probe_bands(img, "latlong", dst, size=n, rotation=rotation)
+    if dst == "faces":
+        got = np.stack([np.concatenate(list(conv.bands(rows=3, face=f))) for f in range(6)])
+    else:
+        got = np.concatenate(list(conv.bands(rows=5)))
+    assert got.shape == whole.shape == conv.file_shape()
+    np.testing.assert_allclose(got, whole, rtol=1e-4, atol=1e-6)  # cv2's and numpy's bilinear taps
+    assert np.max(whole) > 100.0  # the splatted sun is in both
+
+
+def test_overwrite_input_gives_the_same_probe():
+    img = sky(32)
+    kept = img.copy()
+    ref = C.convert_probe(img, "latlong", "latlong", size=8)
+    got = C.convert_probe(img, "latlong", "latlong", size=8, overwrite_input=True)  # halved in place
+    np.testing.assert_array_equal(got, ref)
+    assert not np.array_equal(img, kept)  # it did use the input's buffer
+    np.testing.assert_array_equal(C.convert_probe(kept, "latlong", "cube", size=8), C.convert_probe(
+        kept.copy(), "latlong", "cube", size=8, overwrite_input=True))
+
+
+def test_seam_and_pole_taps_match_a_padded_image():
+    rng = np.random.default_rng(5)
+    img = rng.random((6, 12, 3)).astype(np.float32)
+    h, w = img.shape[:2]
+    pad = np.empty((h + 2, w + 2, 3), np.float32)  # the padded copy the source used to make
+    pad[1:-1, 1:-1] = img
+    pad[0, 1:-1] = np.roll(img[0], -(w // 2), axis=0)
+    pad[-1, 1:-1] = np.roll(img[-1], -(w // 2), axis=0)
+    pad[:, 0], pad[:, -1] = pad[:, -2], pad[:, 1]
+    x = rng.uniform(0.5, w + 0.5 - 1e-9, 5000)
+    y = rng.uniform(0.5, h + 0.5 - 1e-9, 5000)
+    ref = C._gather_bilinear(pad.reshape(-1, 3), w + 2, x, y)
+    np.testing.assert_array_equal(C._wrap_gather(img, x - 1.0, y - 1.0), ref)
+    np.testing.assert_allclose(C._latlong_bilinear(img, x - 1.0, y - 1.0), ref, atol=2e-2)  # cv2: 1/32-px weights
+
+
+@pytest.mark.parametrize(("suffix", "dst"), [(".hdr", "cross-v"), (".hdr", "faces"), (".exr", "faces"),
+                                             (".exr", "angular")])  # fmt: skip
+def test_streamed_file_equals_the_whole_write(tmp_path, suffix, dst):
+    img = sky(32)
+    assert writes_in_bands(tmp_path / f"a{suffix}", dst)
+    whole = C.convert_probe(img, "latlong", dst, size=8)
+    write_probe(tmp_path / f"whole{suffix}", whole, dst)
+    written = write_probe_bands(tmp_path / f"bands{suffix}", C.convert_probe_bands(img, "latlong", dst, size=8), dst)
+    from relightviewer.imageio import read_image
+
+    pairs = zip(face_paths(tmp_path / f"whole{suffix}"), written) if dst == "faces" else [
+        (tmp_path / f"whole{suffix}", written[0])]  # fmt: skip
+    for a, b in pairs:
+        np.testing.assert_allclose(read_image(a), read_image(b), rtol=1e-4, atol=1e-6)
+        if suffix == ".hdr":
+            assert a.read_bytes() == b.read_bytes()
+
+
+def test_envmap_exr_latlong_is_not_streamed(tmp_path):
+    assert not writes_in_bands(tmp_path / "a.exr", "latlong")  # ImfEnvmap's grid: resampled whole
+    assert not writes_in_bands(tmp_path / "a.png", "cross-v")  # 8-bit: tone-mapped whole
