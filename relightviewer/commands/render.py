@@ -45,7 +45,7 @@ examples:
   relightviewer render -o h14.png --hour 14.5 --sun-shadows
   relightviewer render -o hazy.png --blend noon overcast --weight 0.3
   relightviewer render -o spin/ --turntable 72 --camera 0,20 --size 640x360
-  relightviewer render -o day/house_%04d.png --hour 8:18:0.25 --exposure -1
+  relightviewer render -o day/house_%04d.png --hour 8:16:0.25 --exposure -1
   relightviewer render -o haze/ --blend noon overcast --weight 0:1:0.1 --hdr-out haze/
 
 Sequences: --turntable N orbits the camera 360 degrees about the up axis in N frames (from the
@@ -107,7 +107,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--diffuse", type=Path, help="precomputed diffuse (irradiance) probe for --probe")
     parser.add_argument("--hour", metavar="H",
                         help="light with the scene's day of probes at hour H (the viewer's time-of-day slider; "
-                        "the default scene has 8-18 h); START:STOP:STEP renders a day-lapse sequence")
+                        "the default scene has 8-16 h); START:STOP:STEP renders a day-lapse sequence")
     parser.add_argument("--blend", nargs=2, metavar=("A", "B"),
                         help="light with (1 - W)*A + W*B of two of the scene's probes (the viewer's blend)")
     parser.add_argument("--weight", default="0.5", metavar="W",
