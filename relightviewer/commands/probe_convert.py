@@ -11,8 +11,8 @@ DESCRIPTION = """\
 Convert a light probe to another layout, size or orientation.
 
 Layouts: latlong (equirectangular 2:1), angular (Debevec light probe, square), mirrorball
-(orthographic chrome ball, square), cross-h (4:3), cross-v (HDR Shop, 3:4), strip (OpenEXR cube
-envmap, 1:6), faces (six files NAME_px NAME_nx NAME_py NAME_ny NAME_pz NAME_nz, each a GL face
+(orthographic chrome ball, square), cross-h (4:3), cross-v (HDR Shop, 3:4), strip or cube (OpenEXR
+cube envmap, 1:6), faces (six files NAME_px NAME_nx NAME_py NAME_ny NAME_pz NAME_nz, each a GL face
 that uploads to a cube texture unchanged).
 
 The input layout is detected from the OpenEXR envmap attribute and the aspect ratio; a square
@@ -20,7 +20,9 @@ image is taken as a mirror ball when its name contains ball/mirror/chrome/sphere
 angular map when it contains angular/angmap/probe, otherwise give --from.  Downsampling is
 area-correct and conserves the probe's power (Σ radiance × solid angle); cube faces wrap at
 their edges.  The format follows the output suffix (.hdr, .exr, .png, ...); .exr lat-longs and
-strips are tagged with the envmap attribute.  An 8-bit output (.png, .jpg, .tif) is tone-mapped
+strips are OpenEXR environment maps: tagged with the envmap attribute, pixels where OpenEXR's
+ImfEnvmap puts them (tagged inputs are read that way; envmap to envmap is converted on those
+grids).  An 8-bit output (.png, .jpg, .tif) is tone-mapped
 (default: Reinhard with auto exposure, one exposure for all six faces; --exposure, --tonemap,
 --gamma), never clipped; the exposure used is printed.
 
@@ -37,7 +39,7 @@ examples:
   relightviewer probe convert park.hdr --to cross-h -o park_cross.png --exposure -1 --tonemap aces
 """
 
-TO_CHOICES = ("latlong", "angular", "mirrorball", "cross-h", "cross-v", "strip", "faces")
+TO_CHOICES = ("latlong", "angular", "mirrorball", "cross-h", "cross-v", "strip", "cube", "faces")
 FROM_CHOICES = ("latlong", "angular", "mirrorball", "cross-h", "cross-v", "strip", "faces")
 
 
@@ -74,7 +76,7 @@ def run(args) -> int:
     from relightviewer.tasks.ldr_output import tone_from_args
     from relightviewer.tasks.parsing import parse_rotation
 
-    options = ConvertOptions(args.input, to=args.to, layout=args.src, size=args.size,
+    options = ConvertOptions(args.input, to="strip" if args.to == "cube" else args.to, layout=args.src, size=args.size,
                              rotation=parse_rotation(args.rotate) if args.rotate else None, output=args.output,
                              half=args.half, tone=tone_from_args(args))  # fmt: skip
     result = run_convert(options, ConsoleProgress("probe convert", enabled=not args.quiet), stream=True)

@@ -6,7 +6,9 @@ Detection (:func:`detect_layout`), in order:
    with a ``{face}`` placeholder, a sequence of six paths, or a path whose stem ends in
    ``_px`` / ``-px`` / ``px`` ... with its five siblings present;
 2. the OpenEXR ``envmap`` attribute: ``latlong`` → ``latlong``, ``cube`` → ``strip`` (OpenEXR
-   stores cube maps as a vertical strip of six faces);
+   stores cube maps as a vertical strip of six faces); such a file's pixels sit where OpenEXR's
+   ``ImfEnvmap`` puts them, so it is resampled onto this project's pixel grid as it is read
+   (and written on OpenEXR's grid, :mod:`relightviewer.probe.imf_envmap`);
 3. the aspect ratio: 2:1 → ``latlong``, 1:6 → ``strip``, 4:3 → ``cross-h``, 3:4 → ``cross-v``;
    a square image is an ``angular`` map or a ``mirrorball``, which the pixels cannot tell apart:
    the file name decides (``ball``, ``mirror``, ``chrome``, ``sphere`` → mirror ball; ``angular``,
@@ -30,7 +32,8 @@ from relightviewer.imageio import read_image_info, write_image
 from relightviewer.probe.convert import LAYOUTS, layout_size
 from relightviewer.probe.layouts import FACE_FILE_SUFFIXES
 
-__all__ = ["read_probe", "write_probe", "detect_layout", "face_paths", "probe_input_paths", "FILE_LAYOUTS"]
+__all__ = ["read_probe", "from_envmap_grid", "write_probe", "detect_layout", "face_paths", "probe_input_paths",
+           "FILE_LAYOUTS"]
 
 #: Layouts that :func:`write_probe` can store (``cube`` is written as six face files).
 FILE_LAYOUTS = LAYOUTS
@@ -134,7 +137,7 @@ def detect_layout(shape: tuple[int, ...], info: dict | None = None, path=None) -
     )
 
 
-def read_probe(path, layout: str | None = None) -> tuple[np.ndarray, str]:
+def read_probe(path, layout: str | None = None, *, envmap_grid: bool = False):
     """Read a light probe; returns ``(image, layout)``.
 
     Parameters
@@ -151,7 +154,18 @@ def read_probe(path, layout: str | None = None) -> tuple[np.ndarray, str]:
         The probe in its own layout (faces: the GL cube).
     layout : str
         The given or detected layout name.
+
+    With ``envmap_grid=True`` the result is ``(image, layout, envmap)``: a file tagged with the
+    OpenEXR ``envmap`` attribute of its layout comes as stored, on ImfEnvmap's grid, with
+    ``envmap`` ``"latlong"`` or ``"cube"`` (None for every other probe, on this project's grid).
     """
+    if envmap_grid:
+        return _read_probe(path, layout)
+    image, layout, envmap = _read_probe(path, layout)
+    return from_envmap_grid(image, layout, envmap), layout
+
+
+def _read_probe(path, layout: str | None) -> tuple[np.ndarray, str, str | None]:
     if layout is not None and layout not in LAYOUTS:
         raise InputError(f"unknown probe layout {layout!r}; use one of {', '.join(LAYOUTS)}")
     faces = None
@@ -171,7 +185,7 @@ def read_probe(path, layout: str | None = None) -> tuple[np.ndarray, str]:
                     f"{q}: cube faces must all be square and of one size; this one is {img.shape[1]}×{img.shape[0]}, "
                     f"{faces[0].name} is {imgs[0].shape[1]}×{n}"
                 )
-        return np.stack(imgs).astype(np.float32), "faces"
+        return np.stack(imgs).astype(np.float32), "faces", None
     image, info = read_image_info(path)
     if layout is None:
         layout = detect_layout(image.shape, info, path)
@@ -179,15 +193,31 @@ def read_probe(path, layout: str | None = None) -> tuple[np.ndarray, str]:
         layout_size(image, layout)
     except ShapeMismatchError as exc:
         raise ShapeMismatchError(f"{path}: {exc}") from None
-    return image, layout
+    envmap = info.get("envmap")
+    return image, layout, envmap if (envmap, layout) in (("latlong", "latlong"), ("cube", "strip")) else None
 
 
-def write_probe(path, image, layout: str, **options) -> list[Path]:
+def from_envmap_grid(image, layout: str, envmap: str | None):
+    """A probe as :func:`read_probe` with ``envmap_grid=True`` returns it, on this project's grid:
+    a tagged OpenEXR envmap is resampled from ImfEnvmap's grid (in place), anything else returned."""
+    from relightviewer.probe import imf_envmap
+
+    if envmap == "latlong":
+        return imf_envmap.latlong_from_imf(image)
+    if envmap == "cube":
+        return imf_envmap.strip_from_imf(image)
+    return image
+
+
+def write_probe(path, image, layout: str, *, openexr_envmap: bool = False, **options) -> list[Path]:
     """Write a probe in ``layout``; returns the paths written.
 
     ``faces`` and ``cube`` arrays ``(6, N, N, 3)`` are written as six face files (see
-    :func:`face_paths`); an ``.exr`` lat-long or strip is tagged with the OpenEXR ``envmap``
-    attribute.  ``options`` go to :func:`relightviewer.imageio.write_image`.
+    :func:`face_paths`).  With ``openexr_envmap=True`` an ``.exr`` lat-long or strip is written
+    as an OpenEXR environment map: resampled onto ImfEnvmap's pixel grid and tagged with the
+    ``envmap`` attribute (what ``probe convert`` writes); otherwise the array is written as it is,
+    untagged (an explicit ``envmap=`` option tags an image that is already on ImfEnvmap's grid).
+    ``options`` go to :func:`relightviewer.imageio.write_image`.
     """
     if layout not in LAYOUTS:
         raise InputError(f"unknown probe layout {layout!r}; use one of {', '.join(LAYOUTS)}")
@@ -202,8 +232,11 @@ def write_probe(path, image, layout: str, **options) -> list[Path]:
             write_image(q, face, **options)
         return paths
     path = Path(path)
-    if path.suffix.lower() == ".exr" and layout in ("latlong", "strip") and "envmap" not in options:
+    if openexr_envmap and path.suffix.lower() == ".exr" and layout in ("latlong", "strip"):
+        from relightviewer.probe import imf_envmap
+
         options = dict(options, envmap="latlong" if layout == "latlong" else "cube")
+        image = imf_envmap.latlong_to_imf(image) if layout == "latlong" else imf_envmap.strip_to_imf(image)
     write_image(path, image, **options)
     return [path]
 

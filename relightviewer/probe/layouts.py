@@ -319,7 +319,8 @@ _AX = {
 #:   order +X, −X, +Y, −Y, +Z, −Z of *its* frame, whose lat-long centre is +Z; its frame is ours
 #:   turned 180° about +Y (``(x, y, z)_exr = (−x, y, −z)``), so its first tile looks along our −X.
 #:   OpenEXR places pixel centres on the face edges (a ``(N − 1)`` scale); here they are at
-#:   texel centres like every other cube layout (a half-texel difference, 0.1° at N = 256).
+#:   texel centres like every other cube layout, and files tagged ``envmap`` are resampled
+#:   between the two as they are read and written (:mod:`relightviewer.probe.imf_envmap`).
 CUBE_FILE_LAYOUTS = {
     "cross-h": (
         (3, 4),

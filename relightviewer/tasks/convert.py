@@ -107,15 +107,30 @@ def run_convert(options: ConvertOptions, progress: ProgressFn | None = None, *, 
     says what was written)."""
     from relightviewer.imageio import check_image_outputs, check_outputs
     from relightviewer.probe.convert import convert_probe, convert_probe_bands
-    from relightviewer.probe.io import face_paths, probe_input_paths, read_probe, write_probe
-    from relightviewer.probe.io import write_probe_bands, writes_in_bands
+    from relightviewer.probe.imf_envmap import ENVMAP_OF, envmap_to_envmap
+    from relightviewer.probe.io import (
+        face_paths,
+        from_envmap_grid,
+        probe_input_paths,
+        read_probe,
+        write_probe,
+        write_probe_bands,
+        writes_in_bands,
+    )
 
     written, tone = [], None
     if options.output is not None:  # every output checked before the input is read
         outputs = face_paths(options.output) if options.to == "faces" else [options.output]
         check_outputs(outputs, probe_input_paths(options.input))
         check_image_outputs([options.output])
-    image, src = read_probe(options.input, options.layout)
+    image, src, envmap = read_probe(options.input, options.layout, envmap_grid=True)
+    direct = envmap_to_envmap(image, envmap, options.to, options.size, options.rotation, options.output)
+    if direct is not None:  # an OpenEXR envmap written as one: converted on OpenEXR's grids
+        written = write_probe(options.output, direct, options.to, envmap=ENVMAP_OF[options.to],
+                              **({"half": True} if options.half else {}))  # fmt: skip
+        return ConvertTaskResult(from_envmap_grid(direct.copy(), options.to, ENVMAP_OF[options.to]), src,
+                                 options.to, list(written))  # fmt: skip
+    image = from_envmap_grid(image, src, envmap)
     if stream and options.output is not None and options.tone is None and writes_in_bands(options.output, options.to):
         # written band by band, the input overwritten as it is used: a 16k probe in 2 GB (#17)
         conv = convert_probe_bands(image, src, options.to, size=options.size, rotation=options.rotation,
@@ -128,5 +143,6 @@ def run_convert(options: ConvertOptions, progress: ProgressFn | None = None, *, 
     if options.output is not None:
         half = options.half and options.output.suffix.lower() == ".exr"
         data, tone = tonemap_output(options.output, out, options.tone)  # all faces share one exposure
-        written = write_probe(options.output, data, options.to, **({"half": True} if half else {}))
+        written = write_probe(options.output, data, options.to, openexr_envmap=True,
+                              **({"half": True} if half else {}))  # fmt: skip
     return ConvertTaskResult(out, src, options.to, list(written), tone)

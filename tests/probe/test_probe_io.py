@@ -9,6 +9,7 @@ from relightviewer.cli import main
 from relightviewer.errors import FormatError, InputError, ShapeMismatchError
 from relightviewer.imageio import read_image_info, write_image
 from relightviewer.probe.convert import convert_probe, layout_shape
+from relightviewer.probe.imf_envmap import strip_from_imf, strip_to_imf
 from relightviewer.probe.io import detect_layout, face_paths, read_probe, write_probe
 
 
@@ -44,12 +45,17 @@ def test_read_kerner_strip(shared_data):
 def test_exr_round_trip_tags_envmap(tmp_path):
     ll = np.random.default_rng(0).random((16, 32, 3), dtype=np.float32) * 100
     strip = convert_probe(ll, "latlong", "strip", size=8)
-    write_probe(tmp_path / "s.exr", strip, "strip")
+    write_probe(tmp_path / "s.exr", strip, "strip", openexr_envmap=True)
     assert read_image_info(tmp_path / "s.exr")[1]["envmap"] == "cube"
     back, layout = read_probe(tmp_path / "s.exr")
-    assert layout == "strip" and np.array_equal(back, strip)
-    write_probe(tmp_path / "l.exr", ll, "latlong")
+    raw = read_image_info(tmp_path / "s.exr")[0]
+    np.testing.assert_array_equal(raw, strip_to_imf(strip))  # written on OpenEXR's envmap grid
+    assert layout == "strip" and np.array_equal(back, strip_from_imf(raw))  # and read back from it
+    write_probe(tmp_path / "l.exr", ll, "latlong", openexr_envmap=True)
     assert read_image_info(tmp_path / "l.exr")[1]["envmap"] == "latlong"
+    write_probe(tmp_path / "u.exr", ll, "latlong")  # not asked: this project's grid, untagged
+    assert read_image_info(tmp_path / "u.exr")[1]["envmap"] is None
+    assert np.array_equal(read_probe(tmp_path / "u.exr")[0], ll)
 
 
 def test_six_face_files(tmp_path):

@@ -11,6 +11,7 @@ from relightviewer.cli import main
 from relightviewer.errors import InputError
 from relightviewer.gui import tools
 from relightviewer.imageio import read_image, write_image
+from relightviewer.probe.imf_envmap import latlong_to_imf
 
 
 def _tool(key, values, progress=None):
@@ -32,8 +33,9 @@ def test_convert_cli_and_gui_agree(tmp_path):
                  "-o", str(tmp_path / "cli.exr"), "-q"]) == 0  # fmt: skip
     gui = _tool("convert", {"probe": str(tmp_path / "p.exr"), "layout": "angular", "output": str(tmp_path / "g.exr")})
     direct = run_convert(ConvertOptions(tmp_path / "p.exr", layout="angular")).image
-    np.testing.assert_array_equal(read_image(tmp_path / "cli.exr"), gui.image)
-    np.testing.assert_array_equal(read_image(tmp_path / "g.exr"), gui.image)
+    on_file = latlong_to_imf(gui.image)  # a tagged .exr lat-long is written on OpenEXR's envmap grid
+    np.testing.assert_array_equal(read_image(tmp_path / "cli.exr"), on_file)
+    np.testing.assert_array_equal(read_image(tmp_path / "g.exr"), on_file)
     np.testing.assert_array_equal(direct, gui.image)
     assert gui.saved == tmp_path / "g.exr"
 
