@@ -186,7 +186,8 @@ def draw(state) -> None:
     expanded, d.open = imgui.begin("Exposure diagnostics", True)
     if expanded:
         _draw_contents(state, d)
-    record(state, "diagnostics_window", framed=False)
+    pos, size = imgui.get_window_pos(), imgui.get_window_size()
+    state.ui_rects["diagnostics_window"] = (pos.x, pos.y, pos.x + size.x, pos.y + size.y)
     imgui.end()
 
 

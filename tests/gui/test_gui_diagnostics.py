@@ -148,6 +148,8 @@ SCRIPT = textwrap.dedent(
     d.open = True
     img = frame(); img = frame()
     x0, y0, x1, y1 = (int(v) for v in state.ui_rects["diagnostics_histogram"])
+    wx0, wy0, wx1, wy1 = state.ui_rects["diagnostics_window"]
+    out["plot_in_window"] = bool(wx0 <= x0 and x1 <= wx1 and wy0 <= y0 and y1 <= wy1)
     plot = img[y0:y1, x0:x1].astype(int)
     out["plot_size"] = [x1 - x0, y1 - y0]
     # ImPlot's bars: a saturated colour (not the grey of the frame and text) over much of the plot
@@ -193,6 +195,7 @@ def test_false_colour_on_the_gpu_and_the_window_drawn():
     assert out["closed_rects"] == []  # nothing drawn while the window is closed
     assert out["plot_size"][0] > 300 and out["plot_size"][1] >= 160
     assert out["plot_coloured"] > 0.1
+    assert out["plot_in_window"]
     assert out["histogram_total"] == 64 * 32
     assert out["after_click"] == "ev" and out["after_second_click"] == "gamma"
     assert out["response_in_dialog"][0] > 300 and out["response_inside_dialog"]
