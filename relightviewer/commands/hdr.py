@@ -52,7 +52,8 @@ Merge a bracket into a linear HDR radiance map (.hdr Radiance RGBE or .exr OpenE
 the response first unless --response gives a CSV curve.  Pixels clipped white in every exposure
 take the shortest exposure's value, pixels black in every exposure the longest's; both are
 counted in the summary.  --align registers hand-held brackets (Ward's median threshold bitmaps,
-translation) and crops to the common area.  The default weighting (noise) gives each exposure's
+translation; --align homography: a homography per exposure by ECC, for rotation and tilt) and
+crops to the common area.  The default weighting (noise) gives each exposure's
 estimate the inverse of its error variance, measured per code on the stack itself; --weights hat
 is Debevec's original hat function.
 
@@ -100,7 +101,10 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--samples", type=int, default=4096, help="pixels sampled for the response fit (default 4096)")
     p.add_argument("--smoothness", type=float, default=None, help="Debevec smoothness lambda (default 10)")
     p.add_argument("--bins", type=int, default=256, help="code bins for 16-bit input (power of two, default 256)")
-    p.add_argument("--align", action="store_true", help="align hand-held exposures first (Ward 2003 MTB)")
+    p.add_argument("--align", nargs="?", const="translation", default="none",
+                   choices=("none", "translation", "homography"),
+                   help="align hand-held exposures first: translation (Ward 2003 MTB; the default of a bare "
+                        "--align) or homography (ECC through OpenCV: rotation, scale, perspective)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress output")
 
 

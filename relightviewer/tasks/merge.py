@@ -21,13 +21,16 @@ from relightviewer.tasks._common import (
     set_field,
 )
 
-__all__ = ["METHODS", "WEIGHTS", "BracketOptions", "ResponseOptions", "MergeOptions", "ResponseTaskResult",
+__all__ = ["METHODS", "WEIGHTS", "ALIGNMENTS", "BracketOptions", "ResponseOptions", "MergeOptions",
+           "ResponseTaskResult",
            "MergeTaskResult", "read_bracket", "run_response", "run_merge"]
 
 #: Response recovery and merge methods.
 METHODS = ("debevec1997", "robertson2003")
 #: Merge weightings (``None``: the method's default).
 WEIGHTS = ("noise", "hat", "gaussian", "uniform")
+#: Alignment of hand-held brackets: none, Ward's MTB translation, or an ECC homography per exposure.
+ALIGNMENTS = ("none", "translation", "homography")
 
 
 @dataclass(frozen=True)
@@ -63,8 +66,10 @@ class BracketOptions:
         Debevec's smoothness lambda (>= 0; default :data:`~relightviewer.hdr.debevec1997.DEFAULT_SMOOTHNESS`).
     bins : int
         Code bins for 16-bit input (a power of two, checked by the fit).
-    align : bool
-        Align hand-held exposures first (Ward 2003, translation).
+    align : {"none", "translation", "homography"} or bool
+        Align hand-held exposures first: ``"translation"`` (or True) by Ward's median threshold
+        bitmaps, ``"homography"`` by ECC through OpenCV (rotation, scale, perspective:
+        :mod:`relightviewer.hdr.align_ecc`), each cropped to the common area.
     """
 
     images: tuple[Path, ...]
@@ -77,7 +82,7 @@ class BracketOptions:
     samples: int = 4096
     smoothness: float | None = None
     bins: int = 256
-    align: bool = False
+    align: bool | str = "none"
     ev_step: float | None = None
     raw_wb: str = "as-shot"
 
@@ -102,6 +107,9 @@ class BracketOptions:
                 raise OptionError(f"{{times}} {bad[0]:g}: {time_problem(bad[0])}", times="exposure times")
             set_field(self, "times", times)
         check_choice(self.method, METHODS, "method", "method")
+        if isinstance(self.align, bool):
+            set_field(self, "align", "translation" if self.align else "none")
+        check_choice(self.align, ALIGNMENTS, "align", "alignment")
         self._check_exposure_sources()
         set_field(self, "mask", as_path(self.mask))
         set_field(self, "exclude_color", check_tuple(self.exclude_color, 3, "exclude_color", "excluded colour",
@@ -349,8 +357,10 @@ def run_response(options: ResponseOptions, progress: ProgressFn | None = None) -
     _check_output_paths([options.output, options.plot])
     stack, mask = read_bracket(options, sub_range(progress, 0.0, 0.2))
     notes = [stack.note] if stack.note else []
+    stack, mask, aligned, box = _align_homography(options, stack, mask, sub_range(progress, 0.2, 0.4))
+    notes += [aligned] if aligned else []
     curve = recover_response(stack, method=options.method, mask=mask, exclude_color=options.exclude_color,
-                             grey_patch=options.grey_patch, align=options.align,
+                             grey_patch=_in_crop(options.grey_patch, box), align=options.align == "translation",
                              progress=sub_range(progress, 0.2, 1.0), **options.fit_options())  # fmt: skip
     written = []
     if options.output is not None:
@@ -377,10 +387,15 @@ def run_merge(options: MergeOptions, progress: ProgressFn | None = None) -> Merg
 
         response, method = linear_response(), "debevec1997"
         weights = linear_weights() if weights is None else weights
+    stack, mask, aligned, box = _align_homography(options, stack, mask, sub_range(progress, 0.2, 0.35))
     fit = options.fit_options() if response is None else {}
     result = merge_exposures(stack, method=method, response=response, weights=weights,
-                             align=options.align, mask=mask, exclude_color=options.exclude_color,
-                             grey_patch=options.grey_patch, progress=sub_range(progress, 0.2, 0.95), **fit)
+                             align=options.align == "translation", mask=mask, exclude_color=options.exclude_color,
+                             grey_patch=_in_crop(options.grey_patch, box),
+                             progress=sub_range(progress, 0.35 if aligned else 0.2, 0.95), **fit)
+    if aligned:
+        notes.append(aligned)
+        result.crop = box
     if stack.raw is not None:
         notes.append(_raw_colour(result, stack.raw, options))
     written = []
@@ -392,6 +407,34 @@ def run_merge(options: MergeOptions, progress: ProgressFn | None = None) -> Merg
         written.append(options.save_response)
     report(progress, 1.0, "written" if written else "merged")
     return MergeTaskResult(result, written, notes)
+
+
+def _in_crop(patch, box):
+    """A grey patch given in the input frame, in the frame cropped to ``box`` (None: unchanged)."""
+    if patch is None or box is None:
+        return patch
+    y0, _, x0, _ = box
+    return (patch[0] - x0, patch[1] - y0, patch[2] - x0, patch[3] - y0)
+
+
+def _align_homography(options: BracketOptions, stack, mask, progress):
+    """``(stack, mask, note, box)``: the stack warped into its median exposure's frame and cropped to
+    ``box = (y0, y1, x0, x1)`` when ``options.align`` is ``"homography"`` (the mask cropped alike),
+    else all unchanged, no note and no box."""
+    if options.align != "homography":
+        return stack, mask, "", None
+    from relightviewer.hdr.align_ecc import align_homography, corner_motion
+
+    h, w = stack.shape
+    aligned, homographies, box = align_homography(stack, progress)
+    y0, y1, x0, x1 = box
+    if mask is not None:
+        mask = mask[y0:y1, x0:x1]
+    motion = corner_motion(homographies, (h, w))
+    return aligned, mask, (f"aligned by homographies (blocks, RANSAC, ECC): frame corners moved up to "
+                           f"{motion.max():.1f} px "
+                           f"({', '.join(f'{m:.1f}' for m in motion)}); cropped to {x1 - x0}x{y1 - y0} at "
+                           f"{x0},{y0}"), box
 
 
 def _raw_colour(result, raw, options: MergeOptions) -> str:
