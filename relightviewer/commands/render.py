@@ -162,6 +162,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args) -> int:
     from relightviewer.imageio import check_outputs, write_image
+    from relightviewer.imageio.atomic import make_output_folder
     from relightviewer.imageio.ldr import LDR_SUFFIXES
     from relightviewer.progress import ConsoleProgress, sub_range
     from relightviewer.render.headless import frame_camera, render_frames
@@ -279,7 +280,7 @@ def run(args) -> int:
     with contextlib.closing(sequence):
         for index, ldr, hdr in sequence:
             if index == 0 and outputs.folder is not None:
-                outputs.folder.mkdir(parents=True, exist_ok=True)  # checked writable above
+                make_output_folder(outputs.folder)  # checked above; removed again if the command fails
             ldr_path, hdr_path = frame_names[index]
             write_image(ldr_path, ldr)
             if hdr_path is not None:

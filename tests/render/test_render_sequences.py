@@ -137,6 +137,26 @@ def test_sequence_outputs_are_checked_before_the_first_frame(tmp_path, model, ca
     assert sorted(p.name for p in tmp_path.iterdir()) == ["in_2.png", "old", "sky.hdr", "walls.obj"]
 
 
+def test_a_failed_sequence_leaves_no_frames_and_no_folder(tmp_path, model, monkeypatch, gl_ctx):
+    """All frames or none (the command's output transaction), and the folder it made goes again."""
+    import relightviewer.commands.render as render_command
+
+    calls = []
+
+    def fail_on_the_third_frame(light):
+        calls.append(light)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return light
+
+    frames = render_command._frames
+    monkeypatch.setattr(render_command, "_frames",
+                        lambda *a: (fail_on_the_third_frame(f) for f in frames(*a)))  # fmt: skip
+    rc = main(["render", "-o", f"{tmp_path}/new/deeper/", "--turntable", "4", "--exposure", "0", *SIZE, *model])
+    assert rc == 130  # Ctrl-C after two frames were written
+    assert len(calls) == 3 and sorted(p.name for p in tmp_path.iterdir()) == ["sky.hdr", "walls.obj"]
+
+
 def test_force_replaces_the_frames_of_an_earlier_run(tmp_path, model, gl_ctx):
     frames = tmp_path / "f_%02d.png"
     (tmp_path / "f_01.png").write_bytes(b"an earlier run")
