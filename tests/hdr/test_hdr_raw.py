@@ -1,16 +1,14 @@
 """RAW and DNG brackets through rawpy (LibRaw): linear data, no response recovery (#16 item 3).
 
-There is no camera RAW file in shared/data, so the tests write tiny DNGs themselves: a TIFF with
-the DNG tags, an RGGB colour-filter array of 16-bit samples and an EXIF IFD, which LibRaw reads
-like a camera's.  Its ColorMatrix1 is XYZ -> linear sRGB, so camera RGB *is* linear sRGB and the
-merged radiance can be compared with the radiance the mosaic was made from.
+There is no camera RAW file in shared/data, so the tests write tiny DNGs themselves
+(:mod:`relightviewer.hdr.dng`: a TIFF with the DNG tags, an RGGB colour-filter array of 16-bit
+samples and an EXIF IFD, which LibRaw reads like a camera's).  Its colour matrix makes camera RGB
+linear sRGB, so the merged radiance can be compared with the radiance the mosaic was made from.
 """
 
 from __future__ import annotations
 
-import struct
 import sys
-from fractions import Fraction
 
 import numpy as np
 import pytest
@@ -18,13 +16,11 @@ from hdr_helpers import median_rel_error, scene
 
 from relightviewer.cli import main
 from relightviewer.errors import FormatError, InputError
+from relightviewer.hdr import dng
 from relightviewer.imageio import read_image
 
 rawpy = pytest.importorskip("rawpy")
 
-XYZ_TO_SRGB = np.array([[3.2404542, -1.5371385, -0.4985314], [-0.9692660, 1.8760108, 0.0415560],
-                        [0.0556434, -0.2040259, 1.0572252]])
-_FMT = {1: "B", 2: "B", 3: "H", 4: "I", 5: "II", 10: "ii"}  # TIFF types: byte ascii short long (s)rational
 BLACK, WHITE = 512, 15000  # a 14-bit sensor with a black offset
 AS_SHOT = (0.5, 1.0, 0.8)  # AsShotNeutral: camera multipliers 2, 1, 1.25
 # (seconds, f-number, ISO): equivalent exposures 1/2000, 1/125 (1/500 s at ISO 400), 1/8 (1/2 s at f/8)
@@ -32,58 +28,12 @@ SETTINGS = [(1 / 2000, 4.0, 100), (1 / 500, 4.0, 400), (1 / 2, 8.0, 100)]
 EQUIVALENT = np.array([1 / 2000, 1 / 125, 1 / 8])
 
 
-def _rat(v):
-    f = Fraction(float(v)).limit_denominator(1 << 20)
-    return (f.numerator, f.denominator)
-
-
-def _ifd(entries, offset):
-    """One little-endian IFD placed at ``offset``, its long values right after it."""
-    entries = sorted(entries)
-    extra_at = offset + 2 + 12 * len(entries) + 4
-    head, extra = struct.pack("<H", len(entries)), b""
-    for tag, typ, vals in entries:
-        raw = b"".join(struct.pack("<" + _FMT[typ], *(v if isinstance(v, tuple) else (v,))) for v in vals)
-        if len(raw) <= 4:
-            head += struct.pack("<HHI", tag, typ, len(vals)) + raw.ljust(4, b"\0")
-        else:
-            head += struct.pack("<HHII", tag, typ, len(vals), extra_at + len(extra))
-            extra += raw + b"\0" * (len(raw) & 1)
-    return head + struct.pack("<I", 0) + extra
-
-
 def write_dng(path, cfa, exposure_time, f_number, iso, neutral=AS_SHOT):
-    """A minimal uncompressed DNG 1.4 of an RGGB mosaic ``cfa`` (H, W) uint16."""
-    h, w = cfa.shape
-    data = np.ascontiguousarray(cfa, dtype="<u2").tobytes()
-    exif_at = 8 + len(data)
-    exif = _ifd([(33434, 5, [_rat(exposure_time)]), (33437, 5, [_rat(f_number)]), (34855, 3, [int(iso)])],
-                exif_at)
-    ifd0_at = exif_at + len(exif)
-
-    def text(s):
-        return list(s.encode() + b"\0")
-
-    ifd0 = _ifd([
-        (254, 4, [0]), (256, 4, [w]), (257, 4, [h]), (258, 3, [16]), (259, 3, [1]), (262, 3, [32803]),
-        (271, 2, text("Relightviewer")), (272, 2, text("Test")), (273, 4, [8]), (274, 3, [1]), (277, 3, [1]),
-        (278, 4, [h]), (279, 4, [len(data)]), (284, 3, [1]), (33421, 3, [2, 2]), (33422, 1, [0, 1, 1, 2]),
-        (34665, 4, [exif_at]), (50706, 1, [1, 4, 0, 0]), (50707, 1, [1, 1, 0, 0]),
-        (50708, 2, text("Relightviewer Test")), (50714, 4, [BLACK]), (50717, 4, [WHITE]),
-        (50721, 10, [_rat(v) for v in XYZ_TO_SRGB.ravel()]), (50728, 5, [_rat(v) for v in neutral]),
-        (50778, 3, [21]),
-    ], ifd0_at)
-    path.write_bytes(b"II*\0" + struct.pack("<I", ifd0_at) + data + exif + ifd0)
-    return path
+    return dng.write_dng(path, cfa, exposure_time, f_number, iso, neutral=neutral, black=BLACK, white=WHITE)
 
 
 def _mosaic(exposed):
-    """Sensor samples of an (H, W, 3) exposure (1 = white): RGGB, clipped at the white level."""
-    v = BLACK + np.clip(exposed, 0.0, 1.0) * (WHITE - BLACK)
-    cfa = v[..., 1].copy()
-    cfa[0::2, 0::2] = v[0::2, 0::2, 0]
-    cfa[1::2, 1::2] = v[1::2, 1::2, 2]
-    return np.round(cfa).astype(np.uint16)
+    return dng.mosaic(exposed, BLACK, WHITE)
 
 
 @pytest.fixture(scope="module")
