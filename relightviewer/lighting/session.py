@@ -329,6 +329,12 @@ def diffuse_of(latlong: np.ndarray, window=SH_WINDOW, error_sh=None) -> tuple[np
     in a blend with a probe that needs a cube); beyond it the :data:`IRRADIANCE_CUBE_SIZE` cube the
     renderer then samples per pixel.
     """
+    arrays = [latlong] if error_sh is None else [latlong, error_sh]
+    params = (window, SH_ERROR_CUBE_SIZE, IRRADIANCE_CUBE_SIZE, IRRADIANCE_SOURCE_HEIGHT, SH_TOLERANCE)
+    return _memo("diffuse_of", arrays, params, lambda: _diffuse_of(latlong, window, error_sh))
+
+
+def _diffuse_of(latlong: np.ndarray, window, error_sh) -> tuple[np.ndarray, np.ndarray, float]:
     from relightviewer.diffuse.exact import exact_irradiance_map
 
     sh = sh_irradiance_coeffs_of(latlong, window)
@@ -339,6 +345,13 @@ def diffuse_of(latlong: np.ndarray, window=SH_WINDOW, error_sh=None) -> tuple[np
         exact = exact_irradiance_map(latlong, "cube", IRRADIANCE_CUBE_SIZE, source_height=IRRADIANCE_SOURCE_HEIGHT,
                                      finite="allow")  # fmt: skip
     return sh, np.ascontiguousarray(exact, np.float32), error
+
+
+def _memo(name: str, arrays, params, compute):
+    """``compute()`` remembered by the content of ``arrays`` (:data:`relightviewer.lighting.memo.LIGHTING_MEMO`)."""
+    from relightviewer.lighting.memo import LIGHTING_MEMO
+
+    return LIGHTING_MEMO.get_or_compute(name, arrays, params, compute)
 
 
 def sh_irradiance_coeffs_of(latlong: np.ndarray, window=SH_WINDOW) -> np.ndarray:
@@ -455,7 +468,9 @@ class LightingSession:
         layout = guess_layout(image, layout)
         image = check_probe(image, layout, f"probe {name!r}")  # the one NaN/inf scan of this probe
         report(progress, 0.1, f"{layout} -> cube map")
-        cube = probe_to_cube(image, layout, None if layout == "cube" else self.cube_size, finite="allow")
+        size = None if layout == "cube" else self.cube_size
+        cube = _memo("probe_to_cube", [image], (layout, size),
+                     lambda: probe_to_cube(image, layout, size, finite="allow"))  # fmt: skip
         report(progress, 0.6, "diffuse irradiance (SH and exact)")
         given = diffuse is not None
         if given:
@@ -726,7 +741,8 @@ class LightingSession:
         cubes, irradiance = [], []
         for k, remainder in enumerate(day.remainders):
             report(progress, k / len(day), f"cube map and irradiance of {day.names[k]}")
-            cubes.append(probe_to_cube(remainder, "latlong", self.cube_size, finite="allow"))
+            cubes.append(_memo("probe_to_cube", [remainder], ("latlong", self.cube_size),
+                               lambda r=remainder: probe_to_cube(r, "latlong", self.cube_size, finite="allow")))
             _, exact, err = diffuse_of(remainder, self.sh_window, day.at(day.times[k]).irradiance_sh)
             irradiance.append((exact, err))
         return PreparedDay(day, cubes, irradiance)
@@ -826,8 +842,9 @@ class LightingSession:
             image, layout, size = p.env.cube, "cube", None
             options["max_solid_angle"] = _CUBE_SUN_SOLID_ANGLE
         report(progress, 0.3, "looking for the sun")
-        cube, sh, sun = split_probe_sun(image, layout, size or default_cube_size(image, layout), self.sh_window,
-                                        **options)  # fmt: skip
+        size = size or default_cube_size(image, layout)
+        cube, sh, sun = _memo("split_probe_sun", [image], (layout, size, self.sh_window, sorted(options.items())),
+                              lambda: split_probe_sun(image, layout, size, self.sh_window, **options))  # fmt: skip
         self.stats["sun_splits"] += 1
         irradiance, sh_error = None, 0.0
         if sun is not None:
