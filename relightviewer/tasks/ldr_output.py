@@ -156,7 +156,8 @@ class AppliedTone:
             return levels, replace(self, clipped=clipped)
         flat = image.reshape(-1, image.shape[-2], image.shape[-1])
         codes = tonemap_array(flat, self.exposure, self.gamma, self.op).reshape(*image.shape[:-1], 3)
-        clipped = float(np.mean((codes == 255).any(axis=-1))) if codes.size else 0.0
+        # the false-colour view ('ev') paints stops, its 255s are colours, not clipping
+        clipped = None if self.op == "ev" else float(np.mean((codes == 255).any(axis=-1))) if codes.size else 0.0
         return codes.astype(np.float32) * np.float32(1.0 / 255.0), replace(self, clipped=clipped)
 
 

@@ -154,3 +154,12 @@ def test_bad_tone_options_are_one_line_before_any_work(sunny, capsys, flag, valu
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("relightviewer probe convert: error: " + flag), err
     assert not (d / "bad.png").exists()
+
+
+def test_false_colour_output_reports_no_clipping(sunny, capsys):
+    d, path, probe = sunny
+    out = d / "ev.png"
+    assert main(["probe", "convert", str(path), "--to", "latlong", "-o", str(out), "--tonemap", "ev"]) == 0
+    said = capsys.readouterr().out
+    assert "tone-mapped ev" in said and "at 255" not in said  # its 255s are the stops' colours
+    assert len(np.unique(_codes(out).reshape(-1, 3), axis=0)) > 3
