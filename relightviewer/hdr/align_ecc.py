@@ -41,10 +41,10 @@ MAX_FIT_SIZE = 512
 def _ranks(codes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(rank image (H, W) float32 in 0..1, usable mask (H, W) uint8: not clipped, not black)."""
     top = 65535 if codes.dtype == np.uint16 else 255
-    grey = codes.astype(np.uint32).sum(axis=2)
-    values, inverse, counts = np.unique(grey.ravel(), return_inverse=True, return_counts=True)
-    mid = (np.cumsum(counts) - 0.5 * counts) / grey.size  # mid-ranks: ties share one value
-    ranks = mid[inverse].reshape(grey.shape).astype(np.float32)
+    grey = codes.astype(np.int32).sum(axis=2)
+    counts = np.bincount(grey.ravel(), minlength=3 * top + 1)
+    mid = ((np.cumsum(counts) - 0.5 * counts) / grey.size).astype(np.float32)  # mid-ranks: ties share one
+    ranks = mid[grey]
     lo, hi = codes.min(axis=2), codes.max(axis=2)
     # black: below 2 % of white for 8-bit codes, 0.1 % for 16-bit ones (linear RAW data keeps ten
     # stops above that)
