@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -14,23 +12,24 @@ pytestmark = pytest.mark.gl
 ASSETS = Path(__file__).resolve().parents[2] / "assets" / "default_scene"
 
 
-def _render(tmp_path: Path, wall: str) -> np.ndarray:
+def _render(tmp_path: Path, wall: str, capsys) -> np.ndarray:
+    from relightviewer.cli import main
     from relightviewer.imageio import read_image
 
     out = tmp_path / f"{wall}.png"
-    # A subprocess keeps the EGL context out of the test process (no EGL/GLX mix with GUI tests).
-    cmd = [sys.executable, "-m", "relightviewer", "render", "-o", str(out), "--scene", str(ASSETS),
-           "--size", "160x100", "--camera", "0,8", "--exposure", "-2", "--wall", wall, "-q"]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-    if proc.returncode != 0 and "EGL" in proc.stderr:
-        pytest.skip(f"no headless GL here: {proc.stderr.strip()[-200:]}")
-    assert proc.returncode == 0, proc.stderr
+    # in this process, as the render tests do (EGL, never a window): three renders share the
+    # imports and the lighting session's memo of the default sky
+    rc = main(["render", "-o", str(out), "--scene", str(ASSETS), "--size", "160x100", "--camera", "0,8",
+               "--exposure", "-2", "--wall", wall, "-q"])  # fmt: skip
+    err = capsys.readouterr().err
+    if rc != 0 and "EGL" in err:
+        pytest.skip(f"no headless GL here: {err.strip()[-200:]}")
+    assert rc == 0, err
     return read_image(out)
 
 
-@pytest.mark.slow  # four offscreen renders: 4-9 s
-def test_default_scene_renders_with_each_wall_map(tmp_path):
-    images = {w: _render(tmp_path, w) for w in ("texture", "reflectance", "radiance")}
+def test_default_scene_renders_with_each_wall_map(tmp_path, capsys):
+    images = {w: _render(tmp_path, w, capsys) for w in ("texture", "reflectance", "radiance")}
     for w, img in images.items():
         assert img.shape == (100, 160, 3)
         centre = img[40:63, 45:115]  # the south facade fills the middle of the frame
