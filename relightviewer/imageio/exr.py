@@ -233,7 +233,7 @@ def write_exr(path, image: np.ndarray, half: bool = False, envmap: str | None = 
 
 
 #: Bytes of float32 RGB rows :func:`read_exr` converts at once for a large scanline file.
-_BAND_BYTES = 32 << 20
+_BAND_BYTES = 16 << 20
 #: Decoded float32 RGB size above which :func:`read_exr` reads a scanline file band by band.
 _BANDED_ABOVE = 256 << 20
 _DTYPES = {"HALF": "float16", "FLOAT": "float32", "UINT": "uint32"}

@@ -258,7 +258,7 @@ def decode_rgbe_bytes(data: bytes, name: str = "<bytes>", apply_exposure: bool =
         view = view[::-1]
     if a1 == "X":
         view = view.transpose(1, 0, 2)
-    step = max(1, (1 << 21) // width)
+    step = max(1, (1 << 19) // width)  # ~30 MB of decoder temporaries a band
     for y in range(0, n1, step):
         k = min(step, n1 - y)
         if is_rle:

@@ -513,6 +513,25 @@ def _points(layout: str, n: int, x, y, face=None) -> tuple[np.ndarray, np.ndarra
     return d, (1.0 + sc * sc + tc * tc) ** -1.5
 
 
+def _omega_at(layout: str, n: int, idx: np.ndarray) -> np.ndarray:
+    """:func:`solid_angles` of the flat pixel indices ``idx`` only (the same values): a lat-long
+    or cube's full array is 1 GiB for a 16384×8192 probe; disks come from the cached array."""
+    idx = np.asarray(idx, dtype=np.int64)
+    if layout == "latlong":
+        return _latlong_row_omega(n, 2 * n)[idx // (2 * n)]
+    if layout == "cube":
+        rem = idx % (n * n)
+        row, col = rem // n, rem % n
+        e = 2.0 * np.arange(n + 1) / n - 1.0
+
+        def f(i, j):  # the closed form of layouts.cube_solid_angles at corner (x_i, y_j)
+            x, y = e[i], e[j]
+            return np.arctan2(x * y, np.sqrt(x * x + y * y + 1.0))
+
+        return f(col + 1, row + 1) - f(col, row + 1) - f(col + 1, row) + f(col, row)
+    return _solid_angles_cached(layout, n).reshape(-1)[idx]
+
+
 def _split_peaks(image: np.ndarray, layout: str, n: int, peak_ratio: float, *, inplace: bool = False):
     """Split ``image`` (layout ``layout`` of size ``n``; ``cube`` for the family) into ``base +
     peaks`` at ``peak_ratio`` × the mean radiance, in bands of rows.
@@ -608,7 +627,7 @@ def _splat_peaks(idx, excess, src_layout, n_src, dst_layout, n_dst, rot, k: int)
     radiance ``(len(hit), 3) float64`` added to each (the rest of the output gets nothing)."""
     if idx.size == 0:
         return np.zeros(0, np.int64), np.zeros((0, 3))
-    src_omega = _solid_angles_cached(src_layout, n_src).reshape(-1)[idx]
+    src_omega = _omega_at(src_layout, n_src, idx)
     off = (np.arange(k) + 0.5) / k
     ox = np.tile(off, k)
     oy = np.repeat(off, k)
@@ -622,12 +641,11 @@ def _splat_peaks(idx, excess, src_layout, n_src, dst_layout, n_dst, rot, k: int)
     if rot is not None:
         d = rotate_directions(d, rot)  # the feature at d moves to R d
     flat = _dst_flat_index(d, dst_layout, n_dst)
-    dst_omega = _solid_angles_cached(dst_layout, n_dst).reshape(-1)
     p = power.reshape(-1, 3)
     hit, inverse = np.unique(flat, return_inverse=True)
     acc = np.stack([np.bincount(inverse, weights=p[:, c], minlength=hit.size) for c in range(3)], axis=-1)
     # a sub-pixel can only land in a pixel that overlaps the disk, so its solid angle is > 0
-    return hit, acc / np.maximum(dst_omega[hit], 1e-300)[:, None]
+    return hit, acc / np.maximum(_omega_at(dst_layout, n_dst, hit), 1e-300)[:, None]
 
 
 def _default_size(layout: str, src_layout: str, src_size: int) -> int:
