@@ -52,8 +52,8 @@ Merge a bracket into a linear HDR radiance map (.hdr Radiance RGBE or .exr OpenE
 the response first unless --response gives a CSV curve.  Pixels clipped white in every exposure
 take the shortest exposure's value, pixels black in every exposure the longest's; both are
 counted in the summary.  --align registers hand-held brackets (Ward's median threshold bitmaps,
-translation; --align homography: a homography per exposure by ECC, for rotation and tilt) and
-crops to the common area.  The default weighting (noise) gives each exposure's
+translation; --align homography: a homography per exposure, for rotation and tilt, robust to
+moving clouds) and crops to the common area.  The default weighting (noise) gives each exposure's
 estimate the inverse of its error variance, measured per code on the stack itself; --weights hat
 is Debevec's original hat function.
 
@@ -101,10 +101,9 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--samples", type=int, default=4096, help="pixels sampled for the response fit (default 4096)")
     p.add_argument("--smoothness", type=float, default=None, help="Debevec smoothness lambda (default 10)")
     p.add_argument("--bins", type=int, default=256, help="code bins for 16-bit input (power of two, default 256)")
-    p.add_argument("--align", nargs="?", const="translation", default="none",
-                   choices=("none", "translation", "homography"),
+    p.add_argument("--align", nargs="?", const="translation", default="none", metavar="{translation,homography}",
                    help="align hand-held exposures first: translation (Ward 2003 MTB; the default of a bare "
-                        "--align) or homography (ECC through OpenCV: rotation, scale, perspective)")
+                        "--align) or homography (rotation, zoom, tilt: RANSAC on matched blocks, ECC; OpenCV)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress output")
 
 
@@ -161,8 +160,17 @@ def _bracket(args) -> dict:
     """The common options as keyword arguments of :class:`~relightviewer.tasks.merge.BracketOptions`."""
     from relightviewer.tasks.parsing import parse_ints
 
+    images, align = list(args.images), args.align
+    if align not in ("none", "translation", "homography"):
+        from pathlib import Path
+
+        if not Path(align).suffix:  # not a file that `--align IMAGE ...` took for its value
+            from relightviewer.errors import OptionError
+
+            raise OptionError(f"{{align}} {align!r}: choose translation or homography", align="alignment")
+        images, align = [align, *images], "translation"
     return {
-        "images": args.images,
+        "images": images,
         "times": args.times,
         "method": args.method,
         "mask": args.mask,
@@ -173,7 +181,7 @@ def _bracket(args) -> dict:
         "samples": args.samples,
         "smoothness": args.smoothness,
         "bins": args.bins,
-        "align": args.align,
+        "align": align,
         "ev_step": args.ev_step,
         "raw_wb": args.raw_wb,
     }  # fmt: skip

@@ -97,7 +97,8 @@ def test_merge_align_homography(handheld, capsys):
     assert merged.shape == (h, w, 3) and w > 0.8 * W and h > 0.8 * H
     err_h = median_rel_error(merged, radiance[y0 : y0 + h, x0 : x0 + w])
     args += ["--response", curve]  # the others merge with the same curve (and faster)
-    assert main([*args, "--align", "-o", str(folder / "t.hdr")]) == 0  # a bare --align: translation
+    # a bare --align is translation, also before the images (it does not take the first one)
+    assert main(["hdr", "merge", "--align", *args[2:], "-o", str(folder / "t.hdr")]) == 0
     out = capsys.readouterr().out
     assert "aligned, shifts" in out
     assert main([*args, "-o", str(folder / "n.hdr")]) == 0
