@@ -96,8 +96,8 @@ def test_threads_get_the_same_values():
 
 
 def test_the_session_prepares_a_probe_it_has_met_from_memory():
-    from relightviewer.lighting.session import LightingSession
     from relightviewer.lighting.memo import LIGHTING_MEMO
+    from relightviewer.lighting.session import LightingSession
 
     probe = np.full((64, 128, 3), 0.25, np.float32)
     probe[20, 40] = 5.0e4  # a sun, so the split and both diffuse cubes are computed
