@@ -227,6 +227,9 @@ class ViewerApp(mglw.WindowConfig):
         this frame — 3D view and panel — and quit."""
         if self.grab_window_to is not None or self.state.quit_requested:
             return
+        if self.startup_load_failed() and not any(self.state.runner.holds(job) for job in self.startup_jobs):
+            self._end_snapshot(failed=True)  # no picture to wait for: the default scene's jobs need not end
+            return
         # every started job, the sun look-ups included: a picture with "30 % looking for the sun"
         # and a greyed sun-shadows checkbox is not what the viewer shows a moment later
         waiting = bool(self.state.jobs) or self.state.auto_exposure_pending
@@ -235,16 +238,20 @@ class ViewerApp(mglw.WindowConfig):
                   "saving what is shown", file=sys.stderr)  # fmt: skip
             waiting = False
         if self.frames >= 2 and not waiting:
-            failed = self.startup_load_failed()
-            if not failed:
-                self.grab_window_to = Path(self.options.snapshot)
-            for m in self.state.messages:  # a file that failed to load: say so on the console too
-                if m.level == "error":
-                    print(f"relightviewer view: error: {m.text}" if failed else f"relightviewer view: {m.text}",
-                          file=sys.stderr)  # fmt: skip
-            if failed:  # exit 2 with the reason, and no picture of a scene the user did not ask for
-                self.exit_status = 2
-            self.state.request_quit()
+            self._end_snapshot(failed=self.startup_load_failed())
+
+    def _end_snapshot(self, failed: bool) -> None:
+        """Grab this frame (unless a command-line file ``failed``: exit 2 with the reason and no
+        picture of a scene the user did not ask for), print the panel's errors, quit."""
+        if not failed:
+            self.grab_window_to = Path(self.options.snapshot)
+        for m in self.state.messages:  # a file that failed to load: say so on the console too
+            if m.level == "error":
+                print(f"relightviewer view: error: {m.text}" if failed else f"relightviewer view: {m.text}",
+                      file=sys.stderr)  # fmt: skip
+        if failed:
+            self.exit_status = 2
+        self.state.request_quit()
 
     def _grab_window(self, path: Path) -> None:
         from relightviewer.imageio import write_image
