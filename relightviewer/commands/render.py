@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import functools
 import math
 import re
 from pathlib import Path
@@ -43,6 +44,7 @@ examples:
   relightviewer render -o walls.png --wall compare --shading thesis --tonemap aces --size 1920x1080
   relightviewer render -o dusk.png --probe-name "late afternoon" --camera=-40,10 --exposure -1.5
   relightviewer render -o h14.png --hour 14.5 --sun-shadows
+  relightviewer render -o berlin.png --hour 15.25 --lat 52.52 --lon 13.40 --date 2026-06-21 --utc-offset +02:00
   relightviewer render -o hazy.png --blend noon overcast --weight 0.3
   relightviewer render -o spin/ --turntable 72 --camera 0,20 --size 640x360
   relightviewer render -o day/house_%04d.png --hour 8:16:0.25 --exposure -1
@@ -108,6 +110,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--hour", metavar="H",
                         help="light with the scene's day of probes at hour H (the viewer's time-of-day slider; "
                         "the default scene has 8-16 h); START:STOP:STEP renders a day-lapse sequence")
+    place = parser.add_argument_group("clock time at a place (with --hour: H is the clock time there, decimal hours; "
+                                      "the probes are lit at its solar time and the sun put where NREL SPA says)")
+    place.add_argument("--lat", type=float, metavar="DEG", help="latitude, degrees north (default 36.99)")
+    place.add_argument("--lon", type=float, metavar="DEG", help="longitude, degrees east (default -122.06)")
+    place.add_argument("--utc-offset", metavar="+HH:MM", help="the clock's UTC offset (default: the standard time "
+                       "of the longitude's meridian)")
+    place.add_argument("--date", metavar="YYYY-MM-DD", help="the day (default 2026-03-21, the default scene's)")
+    place.add_argument("--north", type=float, metavar="DEG",
+                       help="compass bearing of the probes' -Z axis (default 0: -Z is north)")
     parser.add_argument("--blend", nargs=2, metavar=("A", "B"),
                         help="light with (1 - W)*A + W*B of two of the scene's probes (the viewer's blend)")
     parser.add_argument("--weight", default="0.5", metavar="W",
@@ -182,6 +193,11 @@ def run(args) -> int:
     if len(chosen) > 1:
         raise InputError(f"give one of --probe, --probe-name, --hour and --blend, not {' and '.join(chosen)}")
     hours = _series(args.hour, "--hour", "a finite number of hours") if args.hour is not None else None
+    place = _place(args)
+    if place is not None and hours is None:
+        raise InputError("--lat, --lon, --utc-offset, --date and --north give the place of an --hour clock time; "
+                         "add --hour")  # fmt: skip
+    show = session_hour if place is None else functools.partial(show_clock, place=place)
     weights = _series(args.weight, "--weight", "a number") if args.blend is not None else None
     if weights is not None and not all(0.0 <= w <= 1.0 for w in weights):
         raise InputError(f"--weight must be between 0 and 1, got {args.weight}")
@@ -262,14 +278,16 @@ def run(args) -> int:
         if hours is not None:
             day = session.prepare_time_of_day(scene)
             session.set_time_of_day(day)
-            session.set_hour(hours[0])
+            show(session, hours[0])
             start, end = day.day.start, day.day.end
+            if place is not None:  # the day's range in clock time there
+                start, end = round(place.clock_hour(start), 2), round(place.clock_hour(end), 2)
             if min(hours) < start or max(hours) > end:
                 notes.append(f"hours outside the day's {start:g}-{end:g} h hold its first or last probe")
         elif args.blend is not None:
             session.set_blend(args.blend[0], args.blend[1], weights[0])
 
-    frames = _frames(camera, count or 1, args.turntable, hours, args.blend, weights)
+    frames = _frames(camera, count or 1, args.turntable, hours, args.blend, weights, show)
     details: dict = {}
     sequence = render_frames(
         scene, settings, width, height, frames, probe=args.probe,
@@ -387,7 +405,36 @@ def _output_names(args, count, ldr_suffixes):
     return outputs, names
 
 
-def _frames(camera, count, turntable, hours, blend, weights):
+def session_hour(session, hour):
+    """The viewer's time-of-day slider at ``hour`` (local solar time)."""
+    return session.set_hour(hour)
+
+
+def show_clock(session, hour, *, place):
+    """The viewer's slider by clock time ``hour`` at ``place`` (:mod:`relightviewer.lighting.clock`)."""
+    from relightviewer.lighting.clock import state_at_clock
+
+    return session.set_state(state_at_clock(session.day, place, hour)[0])
+
+
+def _place(args):
+    """The :class:`~relightviewer.lighting.clock.Place` of the place options, or None without any."""
+    given = {k: v for k, v in (("latitude", args.lat), ("longitude", args.lon), ("date", args.date),
+                               ("north", args.north)) if v is not None}  # fmt: skip
+    if args.utc_offset is not None:
+        from relightviewer.synth.solar import parse_offset
+
+        given["utc_offset"] = parse_offset(args.utc_offset).utcoffset(None).total_seconds() / 3600.0
+    if not given:
+        return None
+    from relightviewer.lighting.clock import DEFAULT_PLACE
+
+    if "longitude" in given and "utc_offset" not in given:
+        given["utc_offset"] = None  # the new meridian's standard time
+    return DEFAULT_PLACE.replace(**given)
+
+
+def _frames(camera, count, turntable, hours, blend, weights, show=session_hour):
     """``(camera, light)`` per frame (:func:`relightviewer.render.headless.render_frames`)."""
     import dataclasses
 
@@ -396,7 +443,7 @@ def _frames(camera, count, turntable, hours, blend, weights):
         if turntable is not None:
             cam = dataclasses.replace(camera, azimuth=camera.azimuth + 360.0 * k / turntable)
         if hours is not None and len(hours) > 1:
-            yield cam, (lambda session, h=hours[k]: session.set_hour(h))
+            yield cam, (lambda session, h=hours[k]: show(session, h))
         elif blend is not None and len(weights) > 1:
             yield cam, (lambda session, w=weights[k]: session.set_blend(blend[0], blend[1], w))
         else:

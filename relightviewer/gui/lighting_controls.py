@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any
 
 from relightviewer.errors import InputError, RelightError
 from relightviewer.gui.jobs import Job
+from relightviewer.gui.place_controls import PlaceControls
 from relightviewer.lighting.session import BLEND, TIME_OF_DAY
 from relightviewer.progress import sub_range
 
@@ -49,6 +50,8 @@ class LightingControls:
         self.hour: float | None = None
         self.hour_shown: float | None = None
         self.day_info: str = ""
+        #: the slider by clock time at a place (off: local solar time)
+        self.place = PlaceControls(self)
         self._day_job: Job | None = None
         self._blend_job: Job | None = None
         self._wanted_blend: tuple[str, str, float] | None = None
@@ -238,12 +241,12 @@ class LightingControls:
     def _show_hour(self) -> None:
         hour = self.hour
         try:
-            state = self.session.set_hour(hour)
+            state = self.place.show(hour) if self.place.active else self.session.set_hour(hour)
         except RelightError as exc:
             self.app.error(str(exc))
             return
         self.hour_shown = hour
-        self.day_info = self._describe(state)
+        self.day_info = self.place.line(self._describe(state))
         self.sync()
         self.app.changed()
 
@@ -333,4 +336,5 @@ class LightingControls:
 
     def snapshot(self) -> dict[str, Any]:
         return {"blend": list(self.blend) if self.blend else None, "hour": self.hour, "hour_shown": self.hour_shown,
-                "day_info": self.day_info, "sun_available": self.sun_available()}  # fmt: skip
+                "day_info": self.day_info, "sun_available": self.sun_available(),
+                "place": self.place.snapshot()}  # fmt: skip

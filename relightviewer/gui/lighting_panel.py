@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING
 from imgui_bundle import imgui
 
 from relightviewer.gui.lighting_controls import BLEND_PROBE
+from relightviewer.gui.place_panel import draw_clock_controls
 from relightviewer.gui.settings import set_render_value
 from relightviewer.gui.widgets import DIM as _DIM
 from relightviewer.gui.widgets import PANEL_WIDTH
@@ -109,11 +110,13 @@ def draw_lighting_mix(state: AppState) -> None:
     if span is None:
         imgui.text_colored(_DIM, "no probes with capture times here")
         return
-    hour = lighting.hour if lighting.hour is not None else (span[0] + span[1]) / 2
-    changed, hour = imgui.slider_float("time of day", float(hour), span[0], span[1], "%.2f h")
-    _record(state, "time_of_day")
-    if changed:
-        _guard(state, lighting.set_hour, hour)
+    if not draw_clock_controls(state):  # the slider in clock time at a place, when one is chosen
+        hour = lighting.hour if lighting.hour is not None else (span[0] + span[1]) / 2
+        changed, hour = imgui.slider_float("time of day", float(hour), span[0], span[1], "%.2f h")
+        _record(state, "time_of_day")
+        imgui.set_item_tooltip("local solar time of the scene's probes")
+        if changed:
+            _guard(state, lighting.set_hour, hour)
     if lighting.day_info:
         imgui.push_text_wrap_pos(imgui.get_cursor_pos_x() + PANEL_WIDTH - 30)
         imgui.text_colored(_DIM, lighting.day_info)

@@ -61,6 +61,17 @@ SCRIPT = textwrap.dedent(
     x0, y0, x1, y1 = state.ui_rects["blend_weight"]
     click(x0 + 0.25 * (x1 - x0), (y0 + y1) / 2)
     out["blend_after_click"] = list(state.lighting.blend) if state.lighting.blend else None
+    # clock time at a place: tick it, click the middle of its slider (the day loads once), untick
+    x0, y0, x1, y1 = state.ui_rects["clock_at_place"]
+    click(x0 + 8, (y0 + y1) / 2)
+    out["clock_rects"] = sorted(k for k in state.ui_rects if k.startswith("clock"))
+    x0, y0, x1, y1 = state.ui_rects["clock_time"]
+    click(x0 + 0.3 * (x1 - x0), (y0 + y1) / 2)
+    state.runner.wait_all(10); state.poll(); frame()
+    out["clock_after_click"] = state.lighting.place.snapshot()
+    x0, y0, x1, y1 = state.ui_rects["clock_at_place"]
+    click(x0 + 8, (y0 + y1) / 2)
+    out["clock_off"] = state.lighting.place.active
     x0, y0, x1, y1 = state.ui_rects["mix_header"]
     click(x0 + 20, (y0 + y1) / 2)  # close it again: the sections below move back up
 
@@ -162,6 +173,18 @@ def test_blend_and_time_controls(result):
     assert {"blend_a", "blend_b", "blend_weight", "time_of_day"} <= set(result["mix_rects"])
     a, b, w = result["blend_after_click"]
     assert (a, b) == ("noon", "overcast") and 0.15 < w < 0.35
+
+
+def test_clock_time_at_a_place_controls(result):
+    """The panel drives the clock-time slider: the checkbox shows the place's fields and the
+    slider, a click lights the day at that clock time (probes at SPA's solar time)."""
+    assert {"clock_at_place", "clock_latitude", "clock_longitude", "clock_utc_offset", "clock_north", "clock_date",
+            "clock_time"} <= set(result["clock_rects"])  # fmt: skip
+    snap = result["clock_after_click"]
+    assert snap["active"] and snap["place"]["latitude"] == 36.99
+    # 30 % along the slider of the probes' 12-15 h solar time as clock time (12:15-15:15 at UTC-8, 122 W)
+    assert 12.9 < snap["clock"] < 13.4 and abs(snap["info"]["solar"] - (snap["clock"] - 0.25)) < 0.05
+    assert result["clock_off"] is False
 
 
 def test_sun_shadows_checkbox_and_auto_button(result):
