@@ -8,7 +8,8 @@ from __future__ import annotations
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-AREAS = ["imageio", "hdr", "probe", "diffuse", "reflectance", "render", "gui", "lighting", "assets", "reference"]
+AREAS = ["imageio", "hdr", "probe", "envmap", "diffuse", "reflectance", "render", "gui", "lighting", "assets",
+         "reference"]
 
 
 def main() -> None:

@@ -53,6 +53,7 @@ __all__ = [
     "direction_to_strip",
     "latlong_from_imf",
     "latlong_to_imf",
+    "latlong_bands_to_imf",
     "strip_from_imf",
     "strip_to_imf",
     "sample_envmap",
@@ -241,25 +242,51 @@ def latlong_to_imf(latlong: np.ndarray) -> np.ndarray:
     a = np.asarray(latlong, dtype=np.float32)
     h, w = a.shape[:2]
     out = np.empty_like(a)
-    cx = _fraction(np.arange(w), w) * w - 0.5  # in [-0.5, W - 0.5]
-    fx = np.floor(cx)
-    ix0 = np.mod(fx, w).astype(np.int64)
-    ix1 = np.mod(fx + 1, w).astype(np.int64)
-    wx = cx - fx
-    cy = _fraction(np.arange(h), h) * h - 0.5
-    iy, wy = _taps(cy, h - 1)
     band = _band_rows(w, a.shape[2])
-    for y0 in range(0, h, band):
-        y1 = min(h, y0 + band)
-        r0 = int(iy[y0])
-        r1 = min(h, int(iy[y1 - 1]) + 2)
-        rows = _lerp(a[r0:r1], iy[y0:y1] - r0, wy[y0:y1], axis=0,
-                     i1=np.minimum(iy[y0:y1] + 1, h - 1) - r0)  # fmt: skip
-        out[y0:y1] = _lerp(rows, ix0, wx, axis=1, i1=ix1)
-    if h > 1:
-        out[0] = a[0].mean(axis=0, dtype=np.float64)
-        out[-1] = a[-1].mean(axis=0, dtype=np.float64)
+    y = 0
+    for rows in latlong_bands_to_imf((a[r : r + band] for r in range(0, h, band)), h, w):
+        out[y : y + len(rows)] = rows
+        y += len(rows)
     return out
+
+
+def latlong_bands_to_imf(bands, height: int, width: int | None = None):
+    """:func:`latlong_to_imf` of a lat-long given as row bands from the top (``(k, W, C)`` arrays
+    adding up to ``height`` rows), yielded as OpenEXR's rows in bands: a large output streams to
+    its file in the memory of a few bands (each OpenEXR row needs two of ours)."""
+    h = int(height)
+    w = 2 * h if width is None else int(width)
+    cx = _fraction(np.arange(w), w) * w - 0.5  # in [-0.5, W - 0.5]: wraps across the seam
+    fx = np.floor(cx)
+    ix0, ix1, wx = np.mod(fx, w).astype(np.int64), np.mod(fx + 1, w).astype(np.int64), cx - fx
+    iy, wy = _taps(_fraction(np.arange(h), h) * h - 0.5, h - 1)
+    i1 = np.minimum(iy + 1, h - 1)
+    need = i1.copy()  # the last of our rows each OpenEXR row needs (non-decreasing)
+    need[0], need[-1] = 0, h - 1
+    buf, base, have, y, top = None, 0, 0, 0, None
+    for band in bands:
+        band = np.asarray(band, dtype=np.float32)
+        buf = band if buf is None else np.concatenate([buf, band])
+        have += len(band)
+        if top is None and len(buf):
+            top = buf[0].mean(axis=0, dtype=np.float64)  # OpenEXR's first row: the zenith itself
+        y1 = int(np.searchsorted(need, have - 1, side="right"))
+        if y1 <= y:
+            continue
+        # (only row 0, the zenith set below, may name a row not read yet: clipped)
+        rows = _lerp(buf, iy[y:y1] - base, wy[y:y1], axis=0, i1=np.minimum(i1[y:y1] - base, len(buf) - 1))
+        out = _lerp(rows, ix0, wx, axis=1, i1=ix1)
+        if h > 1 and y == 0:
+            out[0] = top
+        if h > 1 and y1 == h:
+            out[-1] = buf[h - 1 - base].mean(axis=0, dtype=np.float64)  # the nadir
+        yield out
+        y = y1
+        if y < h:
+            drop = int(iy[y]) - base
+            buf, base = buf[drop:], base + drop
+    if y != h:
+        raise ValueError(f"the bands hold {have} rows, not {h}")
 
 
 def _strip_tiles():

@@ -110,6 +110,11 @@ def test_bands_give_the_same_result(monkeypatch):
     np.testing.assert_array_equal(imf.latlong_to_imf(ll), whole_to)
     a = ll.copy()
     assert imf.latlong_from_imf(a) is a  # in place
+    for rows in (1, 2, 7, 20):  # streamed in bands of any height: the same rows
+        bands = (ll[r : r + rows] for r in range(0, 20, rows))
+        np.testing.assert_array_equal(np.concatenate(list(imf.latlong_bands_to_imf(bands, 20))), whole_to)
+    with pytest.raises(ValueError, match="19 rows, not 20"):
+        list(imf.latlong_bands_to_imf([ll[:19]], 20))
 
 
 def test_tagged_files_are_written_on_openexr_grid_and_read_back(tmp_path):
