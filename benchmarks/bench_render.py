@@ -281,6 +281,9 @@ def bench_size(ctx, view: SceneView, cam, width, height, repeat, day=None, basel
         day = None
     ops.update({} if shadows_only else {
         "  background only (no model)": background_only,
+        "  background only, blur 0.3 (mip chain: the scene's probes carry no glossy levels)":
+            orbiting(s.copy(show_model=False, background_blur=0.3)),
+        "full frame, background blur 0.3": orbiting(s.copy(background_blur=0.3)),
         "exposure change (tone-map pass only)": exposure_gpu,
         "gamma change": gamma,
         "read_hdr() (float32 readback)": lambda: view.read_hdr(),
