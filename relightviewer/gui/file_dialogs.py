@@ -16,7 +16,7 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
-__all__ = ["NATIVE_PROGRAMS", "FILTERS", "native_available", "NativeBrowser", "RecentFiles", "default_recent_path"]
+__all__ = ["NATIVE_PROGRAMS", "FILTERS", "native_available", "NativeBrowser", "RecentFiles"]
 
 #: What pfd runs on Linux/BSD, in its own order of preference.
 NATIVE_PROGRAMS = ("zenity", "matedialog", "qarma", "kdialog")
@@ -78,12 +78,6 @@ class NativeBrowser:
 
     def kill(self) -> None:
         self._dialog.kill()
-
-
-def default_recent_path() -> Path:
-    """``$XDG_CONFIG_HOME/relightviewer/recent.json`` (``~/.config/...`` without it)."""
-    base = os.environ.get("XDG_CONFIG_HOME") or str(Path.home() / ".config")
-    return Path(base) / "relightviewer" / "recent.json"
 
 
 class RecentFiles:
