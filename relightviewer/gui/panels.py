@@ -176,8 +176,8 @@ def draw_panel(state: AppState) -> None:
     changed, value = imgui.checkbox("show environment", s.show_background)
     if changed:
         _guard(state, state.set_show_background, value)
-    draw_background_controls(state)
     draw_sun_shadows(state)
+    draw_background_controls(state)
     draw_lighting_mix(state)
 
     imgui.separator_text("Surfaces")
@@ -225,7 +225,7 @@ def draw_panel(state: AppState) -> None:
         imgui.text_colored(_DIM, "luminance -")
 
     imgui.separator_text("Screenshot")
-    changed, text = imgui.input_text("folder", state.screenshots.folder)
+    changed, text = imgui.input_text_with_hint("folder", "(the current folder)", state.screenshots.folder)
     _record(state, "screenshot_folder")
     imgui.set_item_tooltip("where a file name without a folder is saved (empty: the current folder); "
                            "remembered between sessions")
