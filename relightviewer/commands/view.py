@@ -45,6 +45,15 @@ shows a photo (or the computed reflectance map): click the wall's corners top-le
 bottom-right, bottom-left, drag one to adjust (wheel: zoom, right-drag: pan), choose the size,
 and Rectify maps the wall to a fronto-parallel texture loaded as the wall's reflectance map
 (or saved); it also shows the corners as `relightviewer reflectance --rectify X1,Y1,...`.
+Light > Background / environment strength: the background's strength, blur (the probe's
+glossy levels) and opacity (the alpha of saved PNGs), and the environment's strength on the
+model (the sun keeps its own); `render` has the same options.
+
+Settings are remembered between sessions in settings.json in the user config folder
+(~/.config/relightviewer on Linux; $RELIGHTVIEWER_CONFIG_DIR overrides it): exposure (one you
+set; an automatic one is metered again), gamma, tone mapper, the background controls, the window
+size, recent files and their folders, the screenshot folder.  --exposure, --gamma and --size
+win over them; --no-settings starts from the defaults and remembers nothing.
 
 Without a display (an SSH session, a container, CI) the same viewer, panel and all, runs
 offscreen on EGL for its first frames and its picture is saved to relightviewer-view.png in
