@@ -195,6 +195,8 @@ class ViewerSettings:
     def remember(self, state: AppState, window_size: tuple[int, int] | None = None) -> None:
         """Take this session's look, screenshot folder, last probe/model folders and window size."""
         for key in LOOK_KEYS:
+            if key == "tonemap" and state.settings.tonemap == "ev":
+                continue  # the false-colour diagnostic view is not a look to start in: keep the last one
             self.data[key] = getattr(state.settings, key)
         if state.auto_exposure_info:  # metered, not chosen: the next session meters its own first frame
             self.data.pop("exposure", None)

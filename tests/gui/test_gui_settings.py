@@ -63,6 +63,11 @@ def test_a_session_is_remembered_and_the_command_line_wins(config, tmp_path):
     assert _state(again).screenshots.folder == str(tmp_path / "shots")
     s = again.render_settings(exposure=1.0, gamma=2.4)  # --exposure / --gamma
     assert (s.exposure, s.gamma, s.tonemap) == (1.0, 2.4, "aces")
+    # the false-colour EV view (exposure diagnostics) is not a tone mapper to start in
+    state.set_tonemap("ev")
+    stored.remember(state)
+    assert stored.get("tonemap") == "aces"
+    state.set_tonemap("aces")
     # an exposure that auto exposure chose is metered again next time, not remembered
     state.apply_auto_exposure(np.full((8, 8, 3), 0.5, np.float32))
     assert state.auto_exposure_info
