@@ -22,7 +22,14 @@ limited to one thread (:func:`single_threaded_blas`, threadpoolctl) for systems 
 :data:`SINGLE_THREAD_MAX_CODES` codes.
 
 ``λ' = λ · sqrt(mean data weight per code)``, so the smoothness ``λ`` has the same effect for 50
-or 50,000 samples.
+or 50,000 samples.  It does not have the same effect for every bracket: the data tie codes of one
+pixel that lie ``Δ`` stops apart, and the wider the spacing, the freer the curve's shape between
+them (on 5 × 2 EV film-like S-curves λ = 10 left the merge at 2–3× the true-curve floor).  The
+default ``smoothness="auto"`` is :func:`auto_smoothness`, ``λ = 30 · Δ^1.6`` with ``Δ`` the
+bracket's mean spacing in stops (λ 30 at 1 EV, 91 at 2 EV, 174 at 3 EV; fitted on sweeps of
+logistic and gamma curves, checked on held-out families in benchmarks/hdr.md).  Cross-validation
+on held-out samples was tried and does not work here: the held-out data residual always prefers
+the smallest λ, while the radiance error is lowest at 3–10× larger λ.
 
 References
 ----------
@@ -39,13 +46,29 @@ import numpy as np
 from relightviewer.errors import InputError
 from relightviewer.hdr.weights import get_weights
 
-__all__ = ["solve_response_debevec", "debevec_merge_luts", "single_threaded_blas", "SOLVERS", "DEFAULT_SMOOTHNESS",
-           "SINGLE_THREAD_MAX_CODES"]
+__all__ = ["solve_response_debevec", "debevec_merge_luts", "single_threaded_blas", "auto_smoothness", "SOLVERS",
+           "DEFAULT_SMOOTHNESS", "SINGLE_THREAD_MAX_CODES"]
 
 SOLVERS = ("schur", "spsolve", "lsqr")
 
-#: Default smoothness λ (scale-free, see module docstring); chosen on the synthetic benchmarks.
-DEFAULT_SMOOTHNESS = 10.0
+#: Default smoothness: ``"auto"``, λ from the bracket's spacing (:func:`auto_smoothness`).
+DEFAULT_SMOOTHNESS = "auto"
+
+#: ``λ = AUTO_LAMBDA_1EV · Δ^AUTO_LAMBDA_POWER`` for a bracket spaced ``Δ`` stops (see the module docstring).
+AUTO_LAMBDA_1EV, AUTO_LAMBDA_POWER = 30.0, 1.6
+
+
+def auto_smoothness(log_times) -> float:
+    """The default λ for a bracket: ``30 · Δ^1.6``, ``Δ`` the mean spacing of its distinct exposure
+    times in stops (clamped to 0.25–4 stops; one distinct time gives the 1-stop value).
+
+    >>> round(auto_smoothness(np.log([1.0, 4.0, 16.0])), 1)
+    90.9
+    """
+    lt = np.unique(np.round(np.asarray(log_times, dtype=np.float64).reshape(-1), 9))
+    d = float(np.mean(np.diff(lt))) / np.log(2.0) if lt.size > 1 else 1.0
+    d = min(max(d, 0.25), 4.0)
+    return AUTO_LAMBDA_1EV * d**AUTO_LAMBDA_POWER
 
 
 #: Dense solves of up to this many codes run with BLAS on one thread (larger ones may use the pool).
@@ -108,8 +131,8 @@ def solve_response_debevec(
         ``ln Δt_j``.
     n_codes : int
         Size of the code range (256, or the bin count for 16-bit input).
-    smoothness : float
-        λ ≥ 0, scale-free (see the module docstring).
+    smoothness : float or "auto"
+        λ ≥ 0, scale-free (see the module docstring); ``"auto"``: :func:`auto_smoothness`.
     weights : str or (n_codes,) array
         Hat by default.
     solver : {"schur", "spsolve", "lsqr"}
@@ -130,6 +153,10 @@ def solve_response_debevec(
         raise InputError(f"samples must be (N, P, 3), got {samples.shape}")
     if solver not in SOLVERS:
         raise InputError(f"unknown solver {solver!r}; choose one of {', '.join(SOLVERS)}")
+    if isinstance(smoothness, str):
+        if smoothness != "auto":
+            raise InputError(f"smoothness must be a non-negative number or 'auto', got {smoothness!r}")
+        smoothness = auto_smoothness(log_times)
     if not np.isfinite(smoothness) or smoothness < 0:
         raise InputError(f"smoothness must be a non-negative number, got {smoothness}")
     n = int(n_codes)

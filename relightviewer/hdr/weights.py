@@ -102,18 +102,23 @@ def noise_weights(
     samples: np.ndarray,
     g: np.ndarray,
     log_times: np.ndarray,
-    iterations: int = 2,
+    iterations: int = 3,
     window: int = 9,
     min_count: int = 5,
 ) -> np.ndarray:
     """Inverse-variance weights for the log-domain merge, estimated from the stack itself.
 
-    Each exposure's estimate ``g(Z_ij) − ln Δt_j`` of a sampled pixel's ``ln E_i`` has an error
-    whose variance depends on the code: quantisation (``g'(z)² / 12``), sensor noise, and the bias
-    of clipping near the ends.  Starting from the hat weights, the merged ``ln E_i`` of the samples
-    is formed, the squared residuals of every exposure are averaged per code (over a ``window``
-    of neighbouring codes), and the weights become ``1 / variance``; repeated ``iterations``
-    times.  The end codes keep weight 0.
+    Each exposure's estimate ``e_ij = g(Z_ij) − ln Δt_j`` of a sampled pixel's ``ln E_i`` has an
+    error whose variance ``σ²(z)`` depends on the code: quantisation (``g'(z)² / 12``), sensor
+    noise, and the bias of clipping near the ends.  It is measured *leave one out*: ``e_ij`` is
+    compared with the pixel's merge of its other exposures, ``x_i,−j`` (weights ``1/σ²``), whose
+    own variance ``1 / Σ_k≠j σ⁻²(Z_ik)`` is subtracted from the squared difference; the result is
+    averaged per code (over a ``window`` of neighbouring codes) and the weights become ``1/σ²``,
+    repeated ``iterations`` times from equal variances.  (Residuals from the merge *including*
+    ``e_ij`` charge a code with its partners' noise: with few, widely spaced exposures — 5 × 2 EV —
+    that weighted the noisy mid codes of a film-like S-curve highest and its clean shoulder lowest,
+    and the merge with the true curve was 1.3× worse than with the model's inverse variances.)
+    The end codes keep weight 0.
 
     Parameters
     ----------
@@ -121,7 +126,7 @@ def noise_weights(
     g : (n, 3) log response
     log_times : (P,) ``ln Δt``
     iterations, window, min_count : estimation controls; codes whose window holds fewer than
-        ``min_count`` residuals take the variance interpolated from their neighbours.
+        ``min_count`` estimates take the variance interpolated from their neighbours.
 
     Returns
     -------
@@ -132,32 +137,45 @@ def noise_weights(
     n = g.shape[0]
     lt = np.asarray(log_times, dtype=np.float64).reshape(-1)
     base = hat_weights(n)
-    kernel = np.ones(int(window))
     out = np.empty((n, 3))
-    z = np.arange(n)
     for c in range(3):
         Z = samples[:, :, c].astype(np.intp)
-        wc = base
-        for _ in range(int(iterations)):
-            W = wc[Z]
-            keep = np.count_nonzero(W > 0, axis=1) >= 2  # a residual needs another estimate
-            Zk, Wk = Z[keep], W[keep]
-            if Zk.shape[0] == 0:
-                wc = base
-                break
-            est = g[Zk, c] - lt[None, :]
-            x = (Wk * est).sum(axis=1) / Wk.sum(axis=1)
-            r2 = (est - x[:, None]) ** 2
-            cnt = np.convolve(np.bincount(Zk.ravel(), minlength=n).astype(np.float64), kernel, "same")
-            ssq = np.convolve(np.bincount(Zk.ravel(), r2.ravel(), minlength=n), kernel, "same")
-            seen = cnt >= min_count
-            seen[0] = seen[-1] = False
-            if np.count_nonzero(seen) < 2:
-                wc = base
-                break
-            var = np.interp(z, z[seen], ssq[seen] / cnt[seen])
-            new = 1.0 / np.maximum(var, 1e-12)
-            new[0] = new[-1] = 0.0
-            wc = new / new.max()
-        out[:, c] = wc
+        valid = base[Z] > 0
+        keep = np.count_nonzero(valid, axis=1) >= 2  # a comparison needs another estimate
+        var = _loo_variance(Z[keep], valid[keep], g[:, c], lt, base, int(iterations), int(window), min_count)
+        if var is None:
+            out[:, c] = base
+            continue
+        new = np.where(base > 0, 1.0 / var, 0.0)
+        out[:, c] = new / new.max()
     return out
+
+
+def _loo_variance(Z, valid, g, lt, base, iterations, window, min_count):
+    """Per-code variance ``σ²(z)`` of one channel's estimates (see :func:`noise_weights`), or None."""
+    n = g.size
+    if Z.shape[0] == 0:
+        return None
+    kernel = np.ones(window)
+    z = np.arange(n)
+    est = g[Z] - lt[None, :]
+    inner = base > 0
+    zv = Z[valid]
+    cnt = np.convolve(np.bincount(zv, minlength=n).astype(np.float64), kernel, "same")
+    seen = (cnt >= min_count) & inner
+    if np.count_nonzero(seen) < 2:
+        return None
+    var = np.ones(n)
+    for _ in range(iterations):
+        w = np.where(valid, 1.0 / var[Z], 0.0)
+        S = w.sum(axis=1, keepdims=True)
+        rest = S - w  # Σ_k≠j w_ik = 1 / var(x_i,−j)
+        x_other = ((w * est).sum(axis=1, keepdims=True) - w * est) / np.where(valid, rest, 1.0)
+        r2 = ((est - x_other) ** 2)[valid]
+        d = r2 - 1.0 / rest[valid]
+        ssq_r = np.convolve(np.bincount(zv, r2, minlength=n), kernel, "same")
+        ssq_d = np.convolve(np.bincount(zv, d, minlength=n), kernel, "same")
+        # the subtraction can leave a noisy bin at or below 0: keep at least 5 % of the raw mean
+        v = np.interp(z, z[seen], np.maximum(ssq_d[seen], 0.05 * ssq_r[seen]) / cnt[seen])
+        var = np.maximum(v, 1e-12)
+    return var

@@ -1,0 +1,82 @@
+"""Film-like S-curves through wide brackets (issue 16 part 1): the bracket-spaced default smoothness
+and the leave-one-out noise weights, on a small synthetic stack."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hdr_helpers import median_rel_error
+
+from relightviewer.errors import InputError
+from relightviewer.hdr import as_stack, merge_exposures
+from relightviewer.hdr.debevec1997 import auto_smoothness, solve_response_debevec
+from relightviewer.hdr.response import ResponseCurve
+from relightviewer.hdr.weights import noise_weights
+
+
+def _logistic_stack(n=5, stops=2.0, seed=4):
+    """A 96×96 scene over 14 stops seen through a logistic in ln exposure (ends at ±3.3: toe and
+    shoulder slopes 0.15× the mid-tone slope), 8 bit, 1 % shot + 0.2 % read noise."""
+    rng = np.random.default_rng(seed)
+    rad = np.exp(rng.uniform(-7.0, 7.0, (96, 96, 1))) * np.array([1.0, 0.9, 1.1])
+    k = 7.0 / (8.0 * np.log(2.0))
+    s_lo, s_hi = 1 / (1 + np.exp(3.3)), 1 / (1 + np.exp(-3.3))
+    times = 2.0 ** (stops * (np.arange(n)[::-1] - (n - 1) / 2))
+    codes = []
+    for t in times:
+        x = rad * t
+        x = np.maximum(x + np.sqrt(1e-4 * x + 4e-6) * rng.standard_normal(x.shape), 1e-300)
+        y = (1 / (1 + np.exp(np.clip(-k * np.log(x), -50, 50))) - s_lo) / (s_hi - s_lo)
+        codes.append(np.clip(np.rint(y * 255), 0, 255).astype(np.uint8))
+    z = np.clip(np.arange(256.0), 0.25, 254.75) / 255
+    v = s_lo + z * (s_hi - s_lo)
+    g = np.log(v / (1 - v)) / k
+    return as_stack(codes, times), rad, ResponseCurve(np.arange(256.0), g, 8, "synthetic:logistic")
+
+
+@pytest.fixture(scope="module")
+def wide():
+    return _logistic_stack()
+
+
+def test_auto_smoothness_follows_the_bracket_spacing():
+    assert auto_smoothness(np.log([8.0, 4.0, 2.0, 1.0])) == pytest.approx(30.0)
+    assert auto_smoothness(np.log([1.0, 4.0, 16.0])) == pytest.approx(30.0 * 2**1.6)
+    assert auto_smoothness(np.log([1.0, 1.0])) == pytest.approx(30.0)  # one distinct time
+    assert auto_smoothness(np.log([1.0, 2.0**40])) == pytest.approx(30.0 * 4**1.6)  # clamped
+    with pytest.raises(InputError, match="auto"):
+        solve_response_debevec(np.zeros((4, 2, 3), np.uint8), np.log([1.0, 2.0]), smoothness="lots")
+
+
+def test_wide_bracket_merge_near_the_true_curve_floor(wide):
+    """5 × 2 EV: the default (λ 91 from the spacing) is within 1.3× of the true curve's merge;
+    the old fixed λ = 10 was far from it (≥ 1.6× here)."""
+    stack, rad, true = wide
+    res = merge_exposures(stack)
+    assert res.response.info["smoothness"][1] == pytest.approx(30.0 * 2**1.6)
+    err = median_rel_error(res.radiance, rad)
+    floor = median_rel_error(merge_exposures(stack, response=true).radiance, rad)
+    old = median_rel_error(merge_exposures(stack, smoothness=10.0).radiance, rad)
+    assert err <= 1.3 * floor
+    assert old > 1.25 * err
+
+
+def test_leave_one_out_weights_match_the_noise_model(wide):
+    """With the true curve, the estimated weights merge as well as the camera model's inverse
+    variances (shot + read noise over x², quantisation g'²/12), and like them they trust the
+    clean shoulder more than the mid tones; a residual that includes the estimate itself
+    (its partners' noise charged to it) does not."""
+    stack, rad, true = wide
+    g = true.g
+    x = np.exp(g)
+    var = (1e-4 * x + 4e-6) / x**2 + np.gradient(g, axis=0) ** 2 / 12
+    model = np.where(np.arange(256)[:, None] % 255 == 0, 0.0, 1.0 / var)
+    e_model = median_rel_error(merge_exposures(stack, response=true, weights=model).radiance, rad)
+    e_noise = median_rel_error(merge_exposures(stack, response=true).radiance, rad)
+    e_hat = median_rel_error(merge_exposures(stack, response=true, weights="hat").radiance, rad)
+    assert e_noise <= 1.08 * e_model
+    assert e_noise < 0.95 * e_hat  # the include-itself estimate was at 1.03x the hat on 5 x 2 EV S-curves
+    ys, xs = np.mgrid[0:96:2, 0:96:2]
+    samples = np.stack([c[ys.ravel(), xs.ravel()] for c in stack.codes], axis=1)
+    w = noise_weights(samples, g, np.log(stack.times))
+    assert np.all(w[215:235].mean(axis=0) > w[120:136].mean(axis=0))
