@@ -348,10 +348,11 @@ def _diffuse_of(latlong: np.ndarray, window, error_sh) -> tuple[np.ndarray, np.n
 
 
 def _memo(name: str, arrays, params, compute):
-    """``compute()`` remembered by the content of ``arrays`` (:data:`relightviewer.lighting.memo.LIGHTING_MEMO`)."""
+    """``compute()`` remembered by the content of ``arrays``, in memory and in the cache folder
+    (:data:`relightviewer.lighting.memo.LIGHTING_MEMO`)."""
     from relightviewer.lighting.memo import LIGHTING_MEMO
 
-    return LIGHTING_MEMO.get_or_compute(name, arrays, params, compute)
+    return LIGHTING_MEMO.get_or_compute(name, arrays, params, compute, disk=True)
 
 
 def sh_irradiance_coeffs_of(latlong: np.ndarray, window=SH_WINDOW) -> np.ndarray:

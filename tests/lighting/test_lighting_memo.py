@@ -112,3 +112,42 @@ def test_the_session_prepares_a_probe_it_has_met_from_memory():
     np.testing.assert_array_equal(light_a.environment.cube, light_b.environment.cube)
     np.testing.assert_array_equal(light_a.irradiance_sh, light_b.irradiance_sh)
     assert light_a.sun is not None and np.allclose(light_a.sun.direction, light_b.sun.direction)
+
+
+def test_disk_keeps_results_between_runs_and_reads_no_foreign_file(tmp_path, monkeypatch):
+    from relightviewer.diffuse.sun import SunInfo
+
+    monkeypatch.setenv("RELIGHTVIEWER_CACHE_DIR", str(tmp_path))
+    a = np.linspace(0, 1, 48, dtype=np.float32).reshape(4, 4, 3)
+    sun = SunInfo(np.array([0.0, 1.0, 0.0]), 1e-4, np.ones(3), np.full(3, 2.0), 0.01, 9.0, 3, np.zeros(3), 0.4)
+    calls, compute = _counting(lambda: (a * 2, None, 0.25, sun))
+    first = ContentMemo().get_or_compute("f", [a], (1,), compute, disk=True)
+    again = ContentMemo().get_or_compute("f", [a], (1,), compute, disk=True)  # a new process, in effect
+    assert calls["n"] == 1
+    np.testing.assert_array_equal(again[0], first[0])
+    assert again[1] is None and again[2] == 0.25 and isinstance(again[3], SunInfo)
+    np.testing.assert_array_equal(again[3].irradiance, sun.irradiance)
+    assert again[3].pixels == 3 and again[3].power_fraction == 0.4
+    files = list((tmp_path / "lighting").glob("v*.npz"))
+    assert len(files) == 1
+    files[0].write_bytes(b"not an npz")  # damaged: computed again, and replaced
+    ContentMemo().get_or_compute("f", [a], (1,), compute, disk=True)
+    assert calls["n"] == 2
+    monkeypatch.setattr(memo_module, "_FINGERPRINT", ["other code"])  # an edited package
+    ContentMemo().get_or_compute("f", [a], (1,), compute, disk=True)
+    assert calls["n"] == 3 and len(list((tmp_path / "lighting").glob("v*.npz"))) == 2
+
+
+def test_disk_cache_is_trimmed_to_its_budget_and_can_be_off(tmp_path, monkeypatch):
+    monkeypatch.setenv("RELIGHTVIEWER_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(memo_module, "DISK_BUDGET", 3 * 4000 + 2000)  # three 4000-byte results and their headers
+    for k in range(5):
+        ContentMemo().get_or_compute("f", [np.full(2, k, np.float32)], (), lambda: np.zeros(1000, np.float32),
+                                     disk=True)  # fmt: skip
+    sizes = [p.stat().st_size for p in (tmp_path / "lighting").glob("v*.npz")]
+    assert 1 <= len(sizes) <= 3 and sum(sizes) <= memo_module.DISK_BUDGET
+    monkeypatch.setenv("RELIGHTVIEWER_CACHE_DIR", "off")
+    calls, compute = _counting(lambda: np.ones(3))
+    ContentMemo().get_or_compute("g", [np.ones(2)], (), compute, disk=True)
+    ContentMemo().get_or_compute("g", [np.ones(2)], (), compute, disk=True)
+    assert calls["n"] == 2
