@@ -43,12 +43,8 @@ uniform mat4 u_view_proj;
 uniform vec3 u_eye;
 #endif
 #if defined OCCLUSION
-in vec3 in_occ_front0;   // D_0..2, D_3..5, D_6..8 of the normal's side
-in vec3 in_occ_front1;
-in vec3 in_occ_front2;
-in vec3 in_occ_back0;    // ... and of the other side
-in vec3 in_occ_back1;
-in vec3 in_occ_back2;
+in uvec4 in_occ_vis0;    // visibility bits 0..127 (include/occlusion.glsl)
+in uvec4 in_occ_vis1;    // ... and 128..255
 out vec3 v_occlusion;    // the open share of the environment's diffuse light
 #endif
 #if defined SH_PER_VERTEX
@@ -72,16 +68,8 @@ void main() {
     v_uv = in_uv;
 #if defined OCCLUSION
     vec3 side_n = normalize(in_normal);
-    float d[9];
-    if (dot(side_n, u_eye - in_position) >= 0.0) {   // the side the eye sees at this vertex
-        d = float[9](in_occ_front0.x, in_occ_front0.y, in_occ_front0.z, in_occ_front1.x, in_occ_front1.y,
-                     in_occ_front1.z, in_occ_front2.x, in_occ_front2.y, in_occ_front2.z);
-    } else {
-        side_n = -side_n;
-        d = float[9](in_occ_back0.x, in_occ_back0.y, in_occ_back0.z, in_occ_back1.x, in_occ_back1.y,
-                     in_occ_back1.z, in_occ_back2.x, in_occ_back2.y, in_occ_back2.z);
-    }
-    v_occlusion = occlusion_factor(side_n, d);
+    if (dot(side_n, u_eye - in_position) < 0.0) side_n = -side_n;   // the side the eye sees here
+    v_occlusion = occlusion_factor(side_n, in_occ_vis0, in_occ_vis1);
 #endif
 #if defined SH_PER_VERTEX
     vec3 n = normalize(in_normal);

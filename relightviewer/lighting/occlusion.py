@@ -1,30 +1,36 @@
 """The model's occlusion of its own environment, precomputed once per mesh (GL-free).
 
-Precomputed radiance transfer for diffuse surfaces (Sloan, Kautz & Snyder 2002), in the form
-the renderer needs to *scale* whatever diffuse model the lighting session chose (SH9, the exact
-irradiance cube, a given diffuse probe): for every vertex ``x`` with normal ``n`` and for each
-side ``s = ±1`` of the surface the **blocked transfer**
+Precomputed visibility for diffuse surfaces, in the form the renderer needs to *scale* whatever
+diffuse model the lighting session chose (SH9, the exact irradiance cube, a given diffuse probe).
+The environment is cut into ``R`` cells around fixed **world** directions ``ω_r`` (a Fibonacci
+sphere, :func:`ray_directions`); every vertex ``x`` with normal ``n`` stores one bit per direction,
 
-    D_k(x, s) = ∫ (1 − V(x, ω)) · max(0, s·n·ω) · Y_k(ω) dω ,       k = 0 … 8 (SH order 2)
+    V_r(x) = 1  where the ray from ``x`` towards ``ω_r`` escapes the scene (every part, the ground
+                included), cast from the side of the surface that ``ω_r`` faces,
 
-where ``V`` is 1 where the ray from ``x`` towards ``ω`` escapes the scene (every part, the ground
-included).  With the environment's radiance SH ``L_k`` (world axes) the irradiance the model
-blocks is ``Σ_k L_k D_k`` and the unoccluded one ``Σ_k L_k Â_l Y_k(s·n)``; the shader scales
-the diffuse light by ``1 − blocked / unoccluded`` (clamped to [0, 1], direct light only: the
-light the model reflects onto itself is not added).  Writing the transfer as what is *blocked*
-makes a vertex that sees the whole hemisphere exactly 1, whatever the quadrature.
+``R / 32`` words (``R`` ≤ 256: two ``uvec4`` vertex attributes).  With ``L_r`` the environment's
+mean radiance over cell ``r`` (:func:`ray_radiance`, world axes: the probe's rotation is applied
+there, so it recomputes nothing here) the shader scales the diffuse light of the side ``s·n`` it
+draws by the open share
 
-The integral is estimated with ``samples`` cosine-distributed directions per vertex and side (a
-Fibonacci spiral on the disk mapped to the hemisphere, the same pattern at every vertex, so the
-estimate is smooth rather than noisy); rays are cast with trimesh, through Intel Embree
-(``embreex``) where installed.  Long triangles are first split (midpoints, attributes
-interpolated) until no edge is longer than ``max_edge`` — the occlusion under eaves varies over
-a wall, and it is stored per vertex.
+    f = Σ_r V_r · max(0, s·n·ω_r) · L_r  /  Σ_r max(0, s·n·ω_r) · L_r ,
+
+the same ray pattern for the blocked and the unblocked integral: a vertex that sees its whole
+hemisphere is exactly 1, and ``f`` is in [0, 1] by construction (direct light only: the light the
+model reflects onto itself is not added).  Unlike an order-2 SH transfer (Sloan, Kautz & Snyder
+2002) — whose smooth environment puts a softbox or a bright sky patch ~90° from where it is, so
+the walls under an eave got the light the eave blocks — the cells are ~13° (256) apart, so a
+compact bright source is blocked where the path tracer blocks it.
+
+Rays are cast with trimesh, through Intel Embree (``embreex``) where installed.  Long triangles
+are first split (midpoints, attributes interpolated) until no edge is longer than ``max_edge`` —
+the occlusion under eaves varies over a wall, and it is stored per vertex.
 
 The result depends only on the meshes: it is cached by a digest of the parts' positions,
 normals, uvs and indices (:func:`scene_occlusion`: in memory and in :func:`cache_dir` on disk),
 so changing the probe, its rotation, a blend or the time of day recomputes nothing — the
-renderer rotates the SH instead — and a model opened again is occluded at once.
+renderer re-averages the environment over the world cells instead (:func:`ray_radiance`) — and
+a model opened again is occluded at once.
 """
 
 from __future__ import annotations
@@ -42,30 +48,36 @@ from relightviewer.errors import InputError
 from relightviewer.progress import ProgressFn, report
 
 __all__ = [
+    "MAX_RAYS",
     "OCCLUSION_SAMPLES",
     "PartTransfer",
     "SceneOcclusion",
-    "blocked_transfer",
     "cache_dir",
     "compute_occlusion",
     "mesh_digest",
     "occlusion_factor",
+    "pack_bits",
+    "ray_count",
+    "ray_directions",
+    "ray_radiance",
     "scene_occlusion",
-    "sh_rotation",
     "subdivide",
+    "unpack_bits",
+    "visibility_bits",
 ]
 
-#: Cosine-distributed rays per vertex and side (the Fibonacci pattern's error on a vertex that
-#: sees half its hemisphere is ~1 % of the irradiance at 64).
-OCCLUSION_SAMPLES = 64
+#: World directions (rays per vertex, both sides together; a multiple of 32, at most
+#: :data:`MAX_RAYS`): 256 cells of ~0.05 sr, ~13° apart.
+OCCLUSION_SAMPLES = 256
+#: The shader's capacity: two uvec4 vertex attributes of 32 bits each.
+MAX_RAYS = 256
 #: Longest triangle edge kept, as a fraction of the diagonal of the model's bounds (the ground
 #: part gets three times as long edges: far from the walls its occlusion hardly varies).
 MAX_EDGE_FRACTION = 1.0 / 30.0
-#: SH band factors Â_l of the clamped cosine (irradiance = Â_l · radiance coefficient).
-BAND_FACTORS = np.array([math.pi] + [2.0 * math.pi / 3.0] * 3 + [math.pi / 4.0] * 5)
 _RAY_CHUNK = 1 << 18
-#: Rays cast first per vertex and side: when all of them hit, the side is taken as enclosed.
-PROBE_RAYS = 8
+#: Rays cast first per vertex (spread over the sphere): a side all of whose probe rays hit (a
+#: closed building's inside) is taken as enclosed, its other rays not cast.
+PROBE_RAYS = 32
 
 
 @dataclass(frozen=True, eq=False)
@@ -77,15 +89,21 @@ class PartTransfer:
     positions, normals : (V, 3) float32
     uvs : (V, 2) float32
     indices : (T, 3) uint32
-    blocked : (V, 2, 9) float32
-        ``D_k`` of the front side (the normal's, index 0) and the back side (index 1).
+    visibility : (V, R / 32) uint32
+        Bit ``r % 32`` of word ``r // 32``: the ray towards :func:`ray_directions` ``(R)[r]``
+        escapes (module docstring).
     """
 
     positions: np.ndarray
     normals: np.ndarray
     uvs: np.ndarray
     indices: np.ndarray
-    blocked: np.ndarray
+    visibility: np.ndarray
+
+    @property
+    def rays(self) -> int:
+        """``R``, the number of world directions."""
+        return 32 * int(self.visibility.shape[1])
 
 
 @dataclass(frozen=True, eq=False)
@@ -147,32 +165,22 @@ def subdivide(positions, normals, uvs, indices, max_edge: float, max_iter: int =
             np.ascontiguousarray(verts[:, 6:8]), inverse.reshape(-1, 3).astype(np.uint32))  # fmt: skip
 
 
-def _hemisphere_pattern(samples: int) -> np.ndarray:
-    """(samples, 3) cosine-distributed unit vectors about +Z (Fibonacci spiral on the disk)."""
-    i = np.arange(samples) + 0.5
-    r = np.sqrt(i / samples)
+def ray_count(samples: int) -> int:
+    """The number of world directions for ``samples``: rounded up to a multiple of 32, 32 … 256."""
+    samples = int(samples)
+    if samples < 1:
+        raise InputError(f"occlusion samples must be >= 1, got {samples}")
+    return min(MAX_RAYS, 32 * math.ceil(samples / 32))
+
+
+def ray_directions(count: int = OCCLUSION_SAMPLES) -> np.ndarray:
+    """(count, 3) float64 unit world directions: a Fibonacci sphere (equal-area cells), the pattern
+    every vertex's visibility bits refer to and the shader's ``u_occ_dir``."""
+    i = np.arange(int(count)) + 0.5
+    z = 1.0 - 2.0 * i / count
     phi = i * math.pi * (3.0 - math.sqrt(5.0))
-    x, y = r * np.cos(phi), r * np.sin(phi)
-    return np.stack([x, y, np.sqrt(np.maximum(0.0, 1.0 - x * x - y * y))], axis=1)
-
-
-def _frames(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Orthonormal tangents (t, b) for unit normals (N, 3)."""
-    helper = np.where(np.abs(normals[:, 1:2]) < 0.9, [[0.0, 1.0, 0.0]], [[1.0, 0.0, 0.0]])
-    t = np.cross(helper, normals)
-    t /= np.linalg.norm(t, axis=1, keepdims=True)
-    return t, np.cross(normals, t)
-
-
-def _directions(pattern: np.ndarray, t: np.ndarray, b: np.ndarray, n: np.ndarray) -> np.ndarray:
-    """(c, K, 3) world directions of a hemisphere pattern about each frame (t, b, n)."""
-    return pattern[None, :, 0:1] * t[:, None] + pattern[None, :, 1:2] * b[:, None] + pattern[None, :, 2:3] * n[:, None]
-
-
-def _cast(caster, origins: np.ndarray, dirs: np.ndarray) -> np.ndarray:
-    """(c, K) bool: whether each ray ``dirs[i, k]`` (c, K, 3) from ``origins[i]`` hits anything."""
-    o = np.broadcast_to(origins[:, None], dirs.shape)
-    return caster.intersects_any(o.reshape(-1, 3), dirs.reshape(-1, 3)).reshape(dirs.shape[:2])
+    r = np.sqrt(np.maximum(0.0, 1.0 - z * z))
+    return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
 
 
 def _intersector(positions: np.ndarray, indices: np.ndarray):
@@ -188,9 +196,34 @@ def _intersector(positions: np.ndarray, indices: np.ndarray):
     return RayMeshIntersector(mesh), False
 
 
-def blocked_transfer(points, normals, occluder_positions, occluder_indices, *, samples: int = OCCLUSION_SAMPLES,
-                     offset: float, progress: ProgressFn | None = None) -> tuple[np.ndarray, bool, int]:  # fmt: skip
-    """``D_k`` (module docstring) at ``points`` for both sides of ``normals``.
+def _cast_pairs(caster, points, normals, dirs, vi, di, offset) -> np.ndarray:
+    """(len(vi),) bool: whether the ray towards ``dirs[di]`` from the side of ``points[vi]`` that
+    it faces (``offset`` along ±normal) hits anything."""
+    d = dirs[di]
+    nrm = normals[vi]
+    side = np.where(np.einsum("ij,ij->i", nrm, d) >= 0.0, offset, -offset)
+    origins = points[vi] + side[:, None] * nrm
+    scene = getattr(caster, "_scene", None)
+    if scene is not None and hasattr(scene, "scene"):  # Embree: an occlusion query (any hit), 4x
+        return scene.run(origins, d.astype(np.float32), query="OCCLUDED") != -1  # trimesh's any-hit
+    return caster.intersects_any(origins, d)
+
+
+def pack_bits(open_: np.ndarray) -> np.ndarray:
+    """(N, R) bool → (N, R / 32) uint32, ray ``r`` in bit ``r % 32`` of word ``r // 32``."""
+    packed = np.packbits(np.asarray(open_, bool), axis=1, bitorder="little")  # (N, R / 8)
+    return np.ascontiguousarray(packed).view("<u4").astype(np.uint32)
+
+
+def unpack_bits(words: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`pack_bits`: (N, W) uint32 → (N, 32·W) bool."""
+    w = np.asarray(words, np.uint32)
+    return ((w[..., None] >> np.arange(32, dtype=np.uint32)) & 1).astype(bool).reshape(len(w), -1)
+
+
+def visibility_bits(points, normals, occluder_positions, occluder_indices, *, samples: int = OCCLUSION_SAMPLES,
+                    offset: float, progress: ProgressFn | None = None) -> tuple[np.ndarray, bool, int]:  # fmt: skip
+    """The visibility bits (module docstring) at ``points`` with unit ``normals``.
 
     Parameters
     ----------
@@ -198,54 +231,53 @@ def blocked_transfer(points, normals, occluder_positions, occluder_indices, *, s
         World positions and unit normals.
     occluder_positions, occluder_indices : (M, 3) float, (T, 3) int
         Every triangle that can block a ray (all parts together).
+    samples : int
+        World directions, rounded by :func:`ray_count`.
     offset : float
         Ray origins start this far off the surface (world units), past its own triangle.
 
     Returns
     -------
-    (N, 2, 9) float32, whether Embree cast the rays, and how many rays were cast.
+    (N, R / 32) uint32, whether Embree cast the rays, and how many rays were cast.
     """
-    from relightviewer.diffuse.sh import sh_basis
-
     points = np.asarray(points, np.float64)
     normals = np.asarray(normals, np.float64)
+    count = ray_count(samples)
+    dirs = ray_directions(count)
     n = len(points)
-    pattern = _hemisphere_pattern(int(samples))
-    probe_pattern = _hemisphere_pattern(PROBE_RAYS)
-    out = np.zeros((n, 2, 9), np.float64)
+    open_ = np.zeros((n, count), bool)
     if n == 0:
-        return out.astype(np.float32), False, 0
+        return pack_bits(open_), False, 0
     caster, embree = _intersector(np.asarray(occluder_positions, np.float64), np.asarray(occluder_indices, np.int64))
-    per_chunk = max(1, _RAY_CHUNK // len(pattern))
-    total = 2 * n
-    done = rays = 0
-    for side_index, side in enumerate((1.0, -1.0)):
-        for start in range(0, n, per_chunk):
-            sl = slice(start, min(n, start + per_chunk))
-            nrm = side * normals[sl]
-            t, b = _frames(nrm)
-            origin = points[sl] + offset * nrm
-            # a few well-spread rays first: a side that sees only the model (a closed building's
-            # inside) is wholly blocked — its D is the clamped cosine's own SH, no more rays
-            probe = _cast(caster, origin, _directions(probe_pattern, t, b, nrm))
-            closed = probe.all(axis=1)
-            rays += probe.size
-            out[sl, side_index][closed] = BAND_FACTORS * sh_basis(nrm[closed])
-            open_ = ~closed
-            if open_.any():
-                dirs = _directions(pattern, t[open_], b[open_], nrm[open_])
-                hit = _cast(caster, origin[open_], dirs)
-                rays += hit.size
-                d = (math.pi / len(pattern)) * np.einsum("ck,ckj->cj", hit.astype(np.float64), sh_basis(dirs))
-                out[np.arange(sl.start, sl.stop)[open_], side_index] = d
-            done += sl.stop - sl.start
-            report(progress, done / total, "casting occlusion rays")
-    return out.astype(np.float32), embree, rays
+    probe = np.zeros(count, bool)
+    probe[:: max(1, count // PROBE_RAYS)] = True
+    per_chunk = max(1, _RAY_CHUNK // count)
+    rays = 0
+    for start in range(0, n, per_chunk):
+        stop = min(n, start + per_chunk)
+        p, nrm = points[start:stop], normals[start:stop]
+        up = nrm @ dirs.T >= 0.0  # (c, R): the side each ray leaves from
+        # a few well-spread rays first: a side whose probe rays all hit sees only the model (a
+        # closed building's inside): its other rays stay blocked without being cast
+        vi, di = np.nonzero(np.broadcast_to(probe, up.shape))
+        hit = np.zeros(up.shape, bool)
+        hit[vi, di] = _cast_pairs(caster, p, nrm, dirs, vi, di, offset)
+        rays += len(vi)
+        hp, upp = hit[:, probe], up[:, probe]
+        closed_front = np.all(hp | ~upp, axis=1) & upp.any(axis=1)
+        closed_back = np.all(hp | upp, axis=1) & (~upp).any(axis=1)
+        closed = np.where(up, closed_front[:, None], closed_back[:, None])
+        vi, di = np.nonzero(~probe[None] & ~closed)
+        hit[vi, di] = _cast_pairs(caster, p, nrm, dirs, vi, di, offset)
+        rays += len(vi)
+        open_[start:stop] = ~(hit | closed)
+        report(progress, stop / n, "casting occlusion rays")
+    return pack_bits(open_), embree, rays
 
 
 def compute_occlusion(parts, *, samples: int = OCCLUSION_SAMPLES, max_edge: float | None = None,
                       progress: ProgressFn | None = None) -> SceneOcclusion:  # fmt: skip
-    """Re-mesh every part (:func:`subdivide`) and compute its blocked transfer against all parts.
+    """Re-mesh every part (:func:`subdivide`) and compute its visibility bits against all parts.
 
     ``max_edge`` defaults to :data:`MAX_EDGE_FRACTION` of the diagonal of the non-ground parts'
     bounds (three times that on a part named ``ground``).
@@ -272,12 +304,12 @@ def compute_occlusion(parts, *, samples: int = OCCLUSION_SAMPLES, max_edge: floa
     normals = np.where(length > 0, normals / np.maximum(length, 1e-30), [[0.0, 1.0, 0.0]])
     from relightviewer.progress import sub_range
 
-    blocked, embree, rays = blocked_transfer(points, normals, occ_pos, occ_idx, samples=samples, offset=1e-4 * diag,
-                                       progress=sub_range(progress, 0.05, 1.0))  # fmt: skip
+    bits, embree, rays = visibility_bits(points, normals, occ_pos, occ_idx, samples=samples, offset=1e-4 * diag,
+                                         progress=sub_range(progress, 0.05, 1.0))  # fmt: skip
     out = {}
     at = 0
     for p, (pos, nrm, uv, idx) in zip(parts, meshes):
-        out[p.name] = PartTransfer(pos, nrm, uv, idx, blocked[at:at + len(pos)])
+        out[p.name] = PartTransfer(pos, nrm, uv, idx, bits[at:at + len(pos)])
         at += len(pos)
     return SceneOcclusion(mesh_digest(parts), out, rays, time.perf_counter() - start, embree)
 
@@ -310,7 +342,7 @@ _CACHE_SIZE = 4
 #: Environment variable naming the on-disk occlusion cache folder ("off": no disk cache).
 CACHE_ENV = "RELIGHTVIEWER_CACHE_DIR"
 #: Version of the on-disk format and of the computation (bump when either changes).
-_DISK_VERSION = 1
+_DISK_VERSION = 2
 
 
 def cache_dir():
@@ -359,7 +391,7 @@ def _save_disk(key: tuple, occ: SceneOcclusion) -> None:
     arrays = {"names": np.array(list(occ.parts)), "rays": occ.rays, "seconds": occ.seconds, "embree": occ.embree}
     for i, t in enumerate(occ.parts.values()):
         arrays.update({f"{i}_p": t.positions, f"{i}_n": t.normals, f"{i}_uv": t.uvs, f"{i}_i": t.indices,
-                       f"{i}_b": t.blocked})  # fmt: skip
+                       f"{i}_b": t.visibility})  # fmt: skip
     tmp = None
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -376,7 +408,7 @@ def scene_occlusion(parts, progress: ProgressFn | None = None, *, samples: int =
     """:func:`compute_occlusion`, cached by :func:`mesh_digest` in memory and on disk
     (:func:`cache_dir`), so a model opened again is occluded at once (worker-safe)."""
     parts = list(parts)
-    key = (mesh_digest(parts), int(samples))
+    key = (mesh_digest(parts), ray_count(samples))
     with _CACHE_LOCK:
         hit = _CACHE.get(key)
         if hit is not None:
@@ -396,35 +428,75 @@ def scene_occlusion(parts, progress: ProgressFn | None = None, *, samples: int =
     return occ
 
 
-def sh_rotation(rotation: np.ndarray) -> np.ndarray:
-    """(9, 9) matrix ``M`` with ``Σ_j (M c)_j Y_j(ω) = Σ_j c_j Y_j(R ω)`` for a 3×3 rotation ``R``.
+_RADIANCE_CACHE: OrderedDict[tuple, np.ndarray] = OrderedDict()
+#: Cube maps are box-averaged to at most this size before the cells are averaged (a cell is
+#: ~0.05 sr: some 25 texels of a 32² cube).
+_RADIANCE_CUBE = 32
 
-    The renderer's ``u_env_rot`` takes world directions to probe directions; the lighting's SH
-    is in probe axes, the transfer in world axes: ``M @ sh`` is the SH in world axes.  Fitted on
-    directions that determine order-2 SH exactly (rotations keep each band).
+
+def _small_cube(cube: np.ndarray) -> np.ndarray:
+    c = np.asarray(cube, np.float64)
+    size = c.shape[1]
+    k = 1
+    while size % (2 * k) == 0 and size // (2 * k) >= _RADIANCE_CUBE:
+        k *= 2
+    return c.reshape(6, size // k, k, size // k, k, 3).mean(axis=(2, 4)) if k > 1 else c
+
+
+def ray_radiance(cube: np.ndarray, env_rot=None, count: int = OCCLUSION_SAMPLES) -> np.ndarray:
+    """``L_r`` (module docstring): the mean radiance of a cube map over each world direction's cell.
+
+    Parameters
+    ----------
+    cube : (6, N, N, 3) float
+        Radiance in probe axes (OpenGL face order).
+    env_rot : (3, 3) array, optional
+        The renderer's ``u_env_rot``: world direction → probe direction (identity when omitted).
+    count : int
+        Directions of :func:`ray_directions`.
+
+    Returns
+    -------
+    (count, 3) float64.  A cell holds every texel nearer to its direction than to any other
+    (a Voronoi cell on the sphere, texels weighted by their solid angle).
     """
-    from relightviewer.diffuse.sh import sh_basis
+    from relightviewer.probe.layouts import cube_directions, cube_solid_angles
 
-    i = np.arange(64) + 0.5  # Fibonacci points on the sphere
-    z = 1.0 - 2.0 * i / 64
-    phi = i * math.pi * (3.0 - math.sqrt(5.0))
-    r = np.sqrt(1.0 - z * z)
-    dirs = np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
-    a = sh_basis(dirs)
-    b = sh_basis(dirs @ np.asarray(rotation, np.float64).T)
-    return np.linalg.lstsq(a, b, rcond=None)[0]
+    small = _small_cube(cube)
+    size = small.shape[1]
+    rot = np.eye(3) if env_rot is None else np.asarray(env_rot, np.float64)
+    key = (size, int(count))
+    with _CACHE_LOCK:
+        geometry = _RADIANCE_CACHE.get(key)
+    if geometry is None:
+        geometry = (cube_directions(size).reshape(-1, 3), cube_solid_angles(size).reshape(-1))
+        with _CACHE_LOCK:
+            _RADIANCE_CACHE[key] = geometry
+            while len(_RADIANCE_CACHE) > 4:
+                _RADIANCE_CACHE.popitem(last=False)
+    probe_dirs, omega = geometry
+    world = probe_dirs @ rot  # rows: R^T · d (u_env_rot takes world to probe)
+    dirs = ray_directions(count)
+    cell = np.argmax(world @ dirs.T, axis=1)
+    weight = np.bincount(cell, omega, minlength=count)
+    radiance = small.reshape(-1, 3)
+    out = np.stack([np.bincount(cell, omega * radiance[:, c], minlength=count) for c in range(3)], axis=1)
+    empty = weight <= 0
+    out[~empty] /= weight[~empty, None]
+    if empty.any():  # a cell smaller than a texel: the texel it lies in
+        out[empty] = radiance[np.argmax(dirs[empty] @ world.T, axis=1)]
+    return out
 
 
-def occlusion_factor(sh_irradiance, blocked, normals) -> np.ndarray:
-    """The shader's diffuse scale, in numpy (tests): ``clamp(1 − Σ L_k D_k / E_sh(n), 0, 1)``.
+def occlusion_factor(radiance, visibility, normals) -> np.ndarray:
+    """The shader's diffuse scale, in numpy (tests): ``Σ V_r c_r L_r / Σ c_r L_r``, ``c_r = max(0, n·ω_r)``.
 
-    ``sh_irradiance`` (9, 3): irradiance SH in the transfer's axes; ``blocked`` (N, 9): one
-    side's ``D_k``; ``normals`` (N, 3): that side's normals.  Returns (N, 3).
+    ``radiance`` (R, 3): :func:`ray_radiance`; ``visibility`` (N, R / 32) uint32: the bits;
+    ``normals`` (N, 3): the side drawn.  Returns (N, 3); 1 where the hemisphere is black.
     """
-    from relightviewer.diffuse.sh import sh_basis
-
-    e = np.asarray(sh_irradiance, np.float64)
-    radiance = e / BAND_FACTORS[:, None]
-    blocked_e = np.asarray(blocked, np.float64) @ radiance
-    open_e = np.maximum(sh_basis(np.asarray(normals, np.float64)) @ e, 1e-30)
-    return np.clip(1.0 - blocked_e / open_e, 0.0, 1.0)
+    bits = unpack_bits(visibility).astype(np.float64)
+    dirs = ray_directions(bits.shape[1])
+    c = np.maximum(np.asarray(normals, np.float64) @ dirs.T, 0.0)
+    lit = c @ np.asarray(radiance, np.float64)
+    seen = (c * bits) @ np.asarray(radiance, np.float64)
+    return np.where(lit > 0, seen / np.where(lit > 0, lit, 1.0), 1.0)

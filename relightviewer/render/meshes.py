@@ -1,8 +1,8 @@
 """A scene's meshes on the GPU (moderngl): one interleaved vertex buffer and index buffer per part.
 
 Vertices are ``3f position, 3f normal, 2f uv`` — and, for a part drawn with its precomputed
-occlusion (:mod:`relightviewer.lighting.occlusion`), the re-meshed part's vertices with
-``18f`` blocked transfer (front side D_0..8, back side D_0..8); one VAO per program.
+occlusion (:mod:`relightviewer.lighting.occlusion`), the re-meshed part's vertices with their
+visibility bits (``4u 4u``: 256 bits, one per world direction, unused words 0); one VAO per program.
 A part is *flat-shaded* when each triangle's three vertex normals are equal (every part of the
 default scene): its SH irradiance and shadow-map coordinates can then be evaluated per vertex
 (``SH_PER_VERTEX`` in ``shaders/model.glsl``) with the per-pixel result.
@@ -17,11 +17,11 @@ import numpy as np
 
 from relightviewer.scene.model import Part
 
-__all__ = ["GpuPart", "flat_shaded", "upload_part", "with_occlusion", "world_radiance_sh"]
+__all__ = ["GpuPart", "flat_shaded", "occlusion_uniforms", "upload_part", "with_occlusion"]
 
 _LAYOUT = ("3f 3f 2f", "in_position", "in_normal", "in_uv")
-_OCCLUSION_LAYOUT = ("3f 3f 2f 3f 3f 3f 3f 3f 3f", "in_position", "in_normal", "in_uv", "in_occ_front0",
-                     "in_occ_front1", "in_occ_front2", "in_occ_back0", "in_occ_back1", "in_occ_back2")
+_OCCLUSION_LAYOUT = ("3f 3f 2f 4u 4u", "in_position", "in_normal", "in_uv", "in_occ_vis0", "in_occ_vis1")
+_OCCLUSION_WORDS = 8  # two uvec4: MAX_RAYS / 32
 
 
 @dataclass
@@ -32,7 +32,8 @@ class GpuPart:
     vaos: dict = field(default_factory=dict)
     bounds: tuple = ()  # (lo (3,), hi (3,)) of the uploaded positions
     flat: bool = False  # every triangle's three vertex normals are equal (SH_PER_VERTEX applies)
-    occlusion: bool = False  # the vertices carry the blocked transfer (the OCCLUSION variant)
+    occlusion: bool = False  # the vertices carry the visibility bits (the OCCLUSION variant)
+    rays: int = 0  # world directions of those bits
 
     def vao(self, ctx: moderngl.Context, prog: moderngl.Program) -> moderngl.VertexArray:
         vao = self.vaos.get(id(prog))
@@ -63,14 +64,17 @@ def flat_shaded(part: Part, tol: float = 1e-6) -> bool:
 def upload_part(ctx: moderngl.Context, part: Part, transfer=None) -> GpuPart:
     """A part's vertex and index buffers, its bounds and whether it is flat-shaded; with a
     :class:`~relightviewer.lighting.occlusion.PartTransfer` the re-meshed part and its
-    blocked transfer instead (``GpuPart.occlusion``)."""
+    visibility bits instead (``GpuPart.occlusion``)."""
     if transfer is None:
         data = np.concatenate([part.positions, part.normals, part.uvs], axis=1).astype(np.float32)
         indices = part.indices
         flat, bounds = flat_shaded(part), part.bounds()
     else:
-        blocked = np.asarray(transfer.blocked, np.float32).reshape(len(transfer.positions), 18)
-        data = np.concatenate([transfer.positions, transfer.normals, transfer.uvs, blocked], axis=1).astype(np.float32)
+        attrs = np.concatenate([transfer.positions, transfer.normals, transfer.uvs], axis=1).astype(np.float32)
+        words = np.zeros((len(attrs), _OCCLUSION_WORDS), np.uint32)
+        vis = np.asarray(transfer.visibility, np.uint32)
+        words[:, :vis.shape[1]] = vis
+        data = np.concatenate([attrs.view(np.uint32), words], axis=1)
         indices = transfer.indices
         tri = np.asarray(indices, np.int64).reshape(-1, 3)
         corners = np.asarray(transfer.normals, np.float32)[tri]
@@ -79,11 +83,12 @@ def upload_part(ctx: moderngl.Context, part: Part, transfer=None) -> GpuPart:
         bounds = (pos.min(axis=0).astype(np.float64), pos.max(axis=0).astype(np.float64)) if len(pos) else part.bounds()
     vbo = ctx.buffer(np.ascontiguousarray(data).tobytes())
     ibo = ctx.buffer(np.ascontiguousarray(indices, dtype=np.uint32).tobytes())
-    return GpuPart(part, vbo, ibo, bounds=bounds, flat=flat, occlusion=transfer is not None)
+    return GpuPart(part, vbo, ibo, bounds=bounds, flat=flat, occlusion=transfer is not None,
+                   rays=0 if transfer is None else transfer.rays)  # fmt: skip
 
 
 def with_occlusion(ctx: moderngl.Context, parts: list[GpuPart], occlusion, current: str | None):
-    """``(parts, key)``: the parts uploaded again with their blocked transfer from
+    """``(parts, key)``: the parts uploaded again with their visibility bits from
     ``occlusion`` (a :class:`~relightviewer.lighting.occlusion.SceneOcclusion`; ``None`` or one
     of other meshes: without), the old buffers released; unchanged when ``key == current``."""
     if occlusion is not None:
@@ -101,10 +106,29 @@ def with_occlusion(ctx: moderngl.Context, parts: list[GpuPart], occlusion, curre
     return new, key
 
 
-def world_radiance_sh(irradiance_sh, env_rot: np.ndarray) -> list[tuple[float, float, float]]:
-    """``u_sh_radiance`` of ``include/occlusion.glsl``: the irradiance SH (probe axes) rotated
-    to world axes by ``u_env_rot`` (world → probe) and divided by the cosine-lobe band factors."""
-    from relightviewer.lighting.occlusion import BAND_FACTORS, sh_rotation
+_RADIANCE: dict = {}
 
-    world = sh_rotation(env_rot) @ np.asarray(irradiance_sh, np.float64)
-    return [tuple(float(v) for v in row) for row in world / BAND_FACTORS[:, None]]
+
+def occlusion_uniforms(lighting, env_rot: np.ndarray, rays: int) -> tuple[int, bytes, bytes]:
+    """``(u_occ_rays, u_occ_dir, u_occ_radiance)`` of ``include/occlusion.glsl``: the world
+    directions and the environment's mean radiance over each one's cell (a blend mixed as the
+    GPU mixes it), rotated by ``u_env_rot``, as float32 bytes padded to ``MAX_RAYS``; kept for
+    the last few lightings and rotations."""
+    from relightviewer.lighting.occlusion import MAX_RAYS, ray_directions, ray_radiance
+
+    envs = (lighting.environment, lighting.environment_b)
+    key = (tuple(None if e is None else e.key for e in envs), float(lighting.weight), int(rays),
+           np.asarray(env_rot, np.float64).tobytes())  # fmt: skip
+    hit = _RADIANCE.get(key)
+    if hit is None:
+        radiance = ray_radiance(envs[0].cube, env_rot, rays)
+        if envs[1] is not None:
+            w = float(lighting.weight)
+            radiance = (1.0 - w) * radiance + w * ray_radiance(envs[1].cube, env_rot, rays)
+        dirs = np.zeros((2, MAX_RAYS, 3), np.float32)
+        dirs[0, :rays], dirs[1, :rays] = ray_directions(rays), radiance
+        hit = (int(rays), dirs[0].tobytes(), dirs[1].tobytes())
+        if len(_RADIANCE) >= 8:
+            _RADIANCE.pop(next(iter(_RADIANCE)))
+        _RADIANCE[key] = hit
+    return hit

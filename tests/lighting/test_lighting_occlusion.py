@@ -8,19 +8,22 @@ import math
 import numpy as np
 import pytest
 
-from relightviewer.diffuse.sh import sh_basis
 from relightviewer.errors import InputError
 from relightviewer.lighting.occlusion import (
-    BAND_FACTORS,
-    blocked_transfer,
     compute_occlusion,
     mesh_digest,
     occlusion_factor,
+    pack_bits,
+    ray_count,
+    ray_directions,
+    ray_radiance,
     scene_occlusion,
-    sh_rotation,
     subdivide,
+    unpack_bits,
+    visibility_bits,
 )  # fmt: skip
 from relightviewer.lighting.probes import yaw_matrix
+from relightviewer.probe.layouts import cube_directions
 from relightviewer.scene.model import Part
 
 
@@ -45,76 +48,113 @@ def wall_view_factor(d, height):
     return 0.5 * (1.0 - d / math.hypot(d, height))
 
 
+def _white(count):
+    return np.ones((count, 3))
+
+
 def test_nothing_in_the_way_blocks_nothing_and_a_roof_blocks_the_whole_lobe():
     roof = np.array([[-50, 1, -50], [50, 1, -50], [50, 1, 50], [-50, 1, 50]], float)
     tri = np.array([[0, 2, 1], [0, 3, 2]])
     pts, up = np.zeros((1, 3)), np.array([[0.0, 1.0, 0.0]])
-    d, _, _ = blocked_transfer(pts, up, roof, tri, offset=1e-3)
-    full = BAND_FACTORS * sh_basis(up[0])  # the clamped cosine's own SH: ∫ max(0, n·ω) Y_k dω
-    np.testing.assert_allclose(d[0, 0], full, atol=0.03)  # front: everything above is roof
-    assert np.all(d[0, 1] == 0.0)  # back: nothing below the point
-    d, _, _ = blocked_transfer(pts, up, roof - [0, 2, 0], tri, offset=1e-3)  # the plane below
-    assert np.all(d[0, 0] == 0.0)
-    np.testing.assert_allclose(d[0, 1], BAND_FACTORS * sh_basis(-up[0]), atol=0.03)
+    bits, _, _ = visibility_bits(pts, up, roof, tri, offset=1e-3)
+    open_ = unpack_bits(bits)[0]
+    above = ray_directions(256)[:, 1] > 0
+    assert not open_[above].any() and open_[~above].all()  # the roof: everything above is blocked
+    assert occlusion_factor(_white(256), bits, up)[0, 0] == 0.0
+    assert occlusion_factor(_white(256), bits, -up)[0, 0] == 1.0  # the side below sees it all
+    bits, _, _ = visibility_bits(pts, up, roof - [0, 2, 0], tri, offset=1e-3)  # the plane below
+    assert occlusion_factor(_white(256), bits, up)[0, 0] == 1.0
+    assert occlusion_factor(_white(256), bits, -up)[0, 0] == 0.0
+
+
+def test_bits_pack_and_ray_counts():
+    rng = np.random.default_rng(0)
+    a = rng.random((7, 96)) > 0.5
+    w = pack_bits(a)
+    assert w.shape == (7, 3) and w.dtype == np.uint32
+    assert np.array_equal(unpack_bits(w), a)
+    assert int(w[0, 0]) & 1 == int(a[0, 0]) and (int(w[0, 1]) >> 5) & 1 == int(a[0, 37])
+    assert [ray_count(n) for n in (1, 32, 33, 200, 256, 4096)] == [32, 32, 64, 224, 256, 256]
+    with pytest.raises(InputError):
+        ray_count(0)
+    d = ray_directions(256)
+    np.testing.assert_allclose(np.linalg.norm(d, axis=1), 1.0)
+    assert abs(d.mean(axis=0)).max() < 0.01  # spread over the whole sphere
 
 
 def test_ground_next_to_a_wall_loses_the_analytic_view_factor():
     parts = wall_scene()
     occ = compute_occlusion(parts, max_edge=0.5)
     g = occ.parts["ground"]
-    constant = np.zeros((9, 3))
-    constant[0] = math.pi / sh_basis(np.array([0.0, 1.0, 0.0]))[0]  # E = π everywhere: radiance 1
-    factor = occlusion_factor(constant, g.blocked[:, 0], g.normals)[:, 0]
+    factor = occlusion_factor(_white(g.rays), g.visibility, g.normals)[:, 0]  # L = 1 everywhere
     middle = np.abs(g.positions[:, 0]) < 1.0  # far from the wall's ends: the infinite wall
     for dist in (0.5, 1.0, 2.0, 4.0):
         sel = middle & (np.abs(g.positions[:, 2] - dist) < 1e-3)
         assert sel.any()
         expected = 1.0 - wall_view_factor(dist, 4.0)
-        np.testing.assert_allclose(factor[sel], expected, atol=0.015)
+        np.testing.assert_allclose(factor[sel], expected, atol=0.02)
     # the wall's own base sees the ground as the lower half of its lobe
     w = occ.parts["wall"]
     base = (np.abs(w.positions[:, 0]) < 1.0) & (w.positions[:, 1] < 1e-3)
     assert base.any()
-    wf = occlusion_factor(constant, w.blocked[:, 0], w.normals)[:, 0]
-    np.testing.assert_allclose(wf[base], 0.5, atol=0.02)
+    wf = occlusion_factor(_white(w.rays), w.visibility, w.normals)[:, 0]
+    np.testing.assert_allclose(wf[base], 0.5, atol=0.03)
 
 
-def test_blocked_transfer_matches_an_independent_monte_carlo():
-    # a point in the corner of a box-shaped niche, under a coloured smooth sky
+def _sky(d):
+    """A coloured sky, brighter towards +Y and +X (any positive function of direction)."""
+    return np.stack([1.0 + 0.8 * d[..., 1] + 0.3 * d[..., 0], 1.0 + 0.5 * d[..., 1], 1.2 - 0.2 * d[..., 2]], -1)
+
+
+def test_open_share_matches_an_independent_monte_carlo_under_a_coloured_sky():
+    # a point in the corner of a box-shaped niche
     parts = wall_scene(height=3.0)
     side = quad("side", [[2, 0, 0], [2, 0, 5], [2, 3, 5], [2, 3, 0]], [-1, 0, 0])
     parts.append(side)
-    occ = compute_occlusion(parts, samples=256, max_edge=1.0)
     verts = np.concatenate([p.positions for p in parts]).astype(np.float64)
     offs = np.cumsum([0] + [len(p.positions) for p in parts[:-1]])
     tris = np.concatenate([p.indices.astype(np.int64) + o for p, o in zip(parts, offs)])
     point = np.array([[1.0, 0.0, 1.0]])
     up = np.array([[0.0, 1.0, 0.0]])
-    d, _, _ = blocked_transfer(point, up, verts, tris, samples=256, offset=1e-4)
+    bits, _, _ = visibility_bits(point, up, verts, tris, offset=1e-4)
+    cube = _sky(cube_directions(32)).astype(np.float32)
+    ours = occlusion_factor(ray_radiance(cube), bits, up)[0]
     # Monte Carlo: uniform directions on the hemisphere, trimesh's own intersector, other rays
     import trimesh
 
     rng = np.random.default_rng(7)
-    w = rng.normal(size=(20000, 3))
+    w = rng.normal(size=(40000, 3))
     w /= np.linalg.norm(w, axis=1, keepdims=True)
     w[:, 1] = np.abs(w[:, 1])
     mesh = trimesh.Trimesh(verts, tris, process=False)
     hit = mesh.ray.intersects_any(np.repeat(point + [0, 1e-4, 0], len(w), 0), w)
-    mc = (2 * math.pi / len(w)) * ((hit * w[:, 1])[:, None] * sh_basis(w)).sum(axis=0)
-    np.testing.assert_allclose(d[0, 0], mc, atol=0.03)
-    vertices = sum(len(p.positions) for p in occ.parts.values())
-    # 8 probe rays per vertex and side, 256 more where not all of them hit
-    assert 2 * 8 * vertices < occ.rays <= 2 * (8 + 256) * vertices
+    lw = _sky(w) * w[:, 1:2]
+    mc = (lw * ~hit[:, None]).sum(axis=0) / lw.sum(axis=0)
+    np.testing.assert_allclose(ours, mc, atol=0.02)
 
 
-def test_sh_rotation_rotates_the_function():
-    rng = np.random.default_rng(3)
-    c = rng.normal(size=(9, 3))
-    w = rng.normal(size=(50, 3))
-    w /= np.linalg.norm(w, axis=1, keepdims=True)
-    for yaw in (0.0, 37.0, -120.0, 180.0):
-        r = yaw_matrix(yaw)
-        np.testing.assert_allclose(sh_basis(w) @ (sh_rotation(r) @ c), sh_basis(w @ r.T) @ c, atol=1e-10)
+def test_ray_radiance_averages_cells_and_follows_the_rotation():
+    cube = _sky(cube_directions(64)).astype(np.float32)
+    d = ray_directions(256)
+    np.testing.assert_allclose(ray_radiance(cube), _sky(d), atol=0.06)  # a smooth sky: ~its value
+    assert abs(ray_radiance(cube).mean(axis=0) - _sky(d).mean(axis=0)).max() < 0.01
+    r = yaw_matrix(90.0)  # world -> probe, as u_env_rot
+    np.testing.assert_allclose(ray_radiance(cube, r), _sky(d @ r.T), atol=0.06)
+    const = np.full((6, 8, 8, 3), 2.0, np.float32)  # cells smaller than a texel still get a value
+    np.testing.assert_allclose(ray_radiance(const, None, 256), 2.0)
+
+
+def test_a_closed_box_inside_is_wholly_blocked_with_few_rays():
+    import trimesh
+
+    box = trimesh.creation.box(extents=(2, 2, 2))
+    pts = np.array([[0.0, 0.0, 1.0]])
+    n = np.array([[0.0, 0.0, 1.0]])  # on the top face... of z: front outside, back inside
+    bits, _, rays = visibility_bits(pts, n, box.vertices, box.faces, offset=1e-3)
+    open_ = unpack_bits(bits)[0]
+    outward = ray_directions(256) @ n[0] > 0
+    assert open_[outward].all() and not open_[~outward].any()
+    assert rays < 256  # the inside's rays past the probe rays were not cast
 
 
 def test_subdivide_bounds_edges_and_keeps_the_surface():
@@ -146,7 +186,7 @@ def test_a_model_opened_again_is_occluded_from_the_disk_cache(tmp_path, monkeypa
     parts = wall_scene(length=5.0, depth=2.0, height=2.5)
     first = scene_occlusion(parts, samples=8)
     files = list((tmp_path / "cache" / "occlusion").iterdir())
-    assert len(files) == 1 and files[0].name.endswith(f"{first.key}-8.npz")
+    assert len(files) == 1 and files[0].name.endswith(f"{first.key}-32.npz")
     occlusion._CACHE.clear()  # a new process: only the disk holds it
 
     def no_compute(*args, **kwargs):
@@ -156,7 +196,7 @@ def test_a_model_opened_again_is_occluded_from_the_disk_cache(tmp_path, monkeypa
     again = scene_occlusion(parts, samples=8)
     assert again is not first and again.key == first.key and again.rays == first.rays
     for name, t in first.parts.items():
-        np.testing.assert_array_equal(again.parts[name].blocked, t.blocked)
+        np.testing.assert_array_equal(again.parts[name].visibility, t.visibility)
         np.testing.assert_array_equal(again.parts[name].indices, t.indices)
     files[0].write_bytes(b"not an npz")  # a damaged file is computed again, not an error
     occlusion._CACHE.clear()
