@@ -265,14 +265,53 @@ def _s_family_curve(ends, k: float, mid: float):
     return f, f_inv
 
 
+def _table_inverse(f):
+    """f⁻¹ of a monotone f on [0, 1] by a dense table (exposure in, code fraction out)."""
+    xs = np.linspace(0.0, 1.0, 200001)
+    ys = f(xs)
+
+    def f_inv(y):
+        return np.interp(y, ys, xs)
+
+    return f_inv
+
+
+def _power_curve(gamma: float, wiggle: float = 0.0, log_a: float = 0.0):
+    """A concave digital curve on exposure x in [0, 1] (clipped above): ``x^(1/γ)`` (``log_a`` > 0:
+    ``ln(1 + a x) / ln(1 + a)``), then ``y + wiggle · sin(2πy) / 2π`` (monotone for wiggle < 1), the
+    few slow bends of a measured camera curve (DoRF/EMoR-like; no measured curves are available here)."""
+    def f(x):
+        x = np.clip(x, 0.0, 1.0)
+        y = np.log1p(log_a * x) / np.log1p(log_a) if log_a > 0 else x ** (1.0 / gamma)
+        return y + wiggle * np.sin(2 * np.pi * y) / (2 * np.pi)
+
+    return f, _table_inverse(f)
+
+
+#: Digital (concave) families: per-channel curves and the exposure key (mid exposure's median).
+DIGITAL_FAMILIES = {
+    "gamma 2.2": ([_power_curve(2.2)] * 3, 0.18),
+    "concave log (ln(1+30x))": ([_power_curve(0, log_a=30.0)] * 3, 0.18),
+    "measured-like (γ 2.0/2.2/2.5, bends)": (
+        [_power_curve(2.0, 0.25), _power_curve(2.2, -0.2), _power_curve(2.5, 0.3)], 0.18),
+}
+
+
+def _family_curves(family: str):
+    """(per-channel (f, f⁻¹) list, key) of a family in S_FAMILIES or DIGITAL_FAMILIES."""
+    if family in DIGITAL_FAMILIES:
+        return DIGITAL_FAMILIES[family]
+    ends, slopes, shifts = S_FAMILIES[family]
+    k0 = 7.0 / (8.0 * np.log(2.0))  # the curve's useful range (ends at ±3.5/k) spans about 8 stops
+    return [_s_family_curve(ends, k0 * sl, sh * np.log(2.0)) for sl, sh in zip(slopes, shifts)], 1.0
+
+
 def _s_family_stack(rad, family: str, n: int = 10, stops: float = 1.0, shot=0.01, read=0.002, seed=1):
     """(codes, times, true ResponseCurve) of ``rad`` seen through the family's per-channel curves."""
     from relightviewer.hdr.response import ResponseCurve
 
-    ends, slopes, shifts = S_FAMILIES[family]
-    k0 = 7.0 / (8.0 * np.log(2.0))  # the curve's useful range (ends at ±3.5/k) spans about 8 stops
-    curves = [_s_family_curve(ends, k0 * sl, sh * np.log(2.0)) for sl, sh in zip(slopes, shifts)]
-    times = bracket_times(rad, n, stops, key=1.0)  # mid exposure puts the median at the curve's mid point
+    curves, key = _family_curves(family)
+    times = bracket_times(rad, n, stops, key=key)  # S-curves: the mid exposure puts the median at the mid point
     rng = np.random.default_rng(seed)
     codes = []
     for t in times:
@@ -281,19 +320,26 @@ def _s_family_stack(rad, family: str, n: int = 10, stops: float = 1.0, shot=0.01
         y = np.stack([curves[c][0](x[..., c]) for c in range(3)], axis=-1)
         codes.append(np.clip(np.rint(y * 255), 0, 255).astype(np.uint8))
     z = np.clip(np.arange(256, dtype=np.float64), 0.25, 254.75) / 255
-    g = np.stack([np.log(curves[c][1](z)) for c in range(3)], axis=1)
+    g = np.stack([np.log(np.maximum(curves[c][1](z), 1e-300)) for c in range(3)], axis=1)
     return codes, times, ResponseCurve(np.arange(256.0), g, 8, f"synthetic:{family}")
 
 
-def s_curve_families(probes, brackets=((10, 1.0), (5, 2.0))) -> list[str]:
-    """Each family through every probe, for a dense bracket and a typical ±4 EV AEB one."""
+#: Brackets of the family table: dense, a typical AEB, and the common 3-shot ±2 EV.
+FAMILY_BRACKETS = ((10, 1.0), (5, 2.0), (3, 2.0))
+#: Probes the default λ rule and the weights were tuned on (the others are held out).
+TUNED_PROBES = ("kiara_1_dawn", "forest_slope")
+
+
+def s_curve_families(probes, brackets=FAMILY_BRACKETS, families=None) -> list[str]:
+    """Each family through every probe and bracket, against OpenCV and the true-curve floor."""
+    families = list(S_FAMILIES) + list(DIGITAL_FAMILIES) if families is None else families
     rows = [
         "| family | bracket | probe | ours | OpenCV | floor (true curve, our w) | ours / floor | ours / OpenCV |",
         "|---|---|---|---|---|---|---|---|",
     ]
     worst = {}
     for n, stops in brackets:
-        for family in S_FAMILIES:
+        for family in families:
             for name in probes:
                 path = DATA / "probes" / f"{name}_1k.hdr"
                 if not path.is_file():
@@ -311,11 +357,12 @@ def s_curve_families(probes, brackets=((10, 1.0), (5, 2.0))) -> list[str]:
                 rf, rc = e[0] / e[2], e[0] / e[1]
                 w = worst.setdefault((family, n, stops), [0.0, 0.0])
                 w[0], w[1] = max(w[0], rf), max(w[1], rc)
-                rows.append(f"| {family} | {n} x {stops:g} EV | {name} | {e[0]:.4f} | {e[1]:.4f} | {e[2]:.4f} | "
+                tag = "" if name in TUNED_PROBES else " (held out)"
+                rows.append(f"| {family} | {n} x {stops:g} EV | {name}{tag} | {e[0]:.4f} | {e[1]:.4f} | {e[2]:.4f} | "
                             f"{rf:.2f} | {rc:.2f} |")
-    rows.append("")
-    rows.append("Worst per family and bracket (goal ≤ 1.3× floor and ≤ 0.6× OpenCV): " + "; ".join(
-        f"{f} ({n} x {st:g} EV): {w[0]:.2f}× floor, {w[1]:.2f}× OpenCV" for (f, n, st), w in worst.items()) + ".")
+    rows += ["", "Worst per family and bracket (goal ≤ 1.3× floor and ≤ 0.6× OpenCV):", "",
+             "| family | bracket | worst ours / floor | worst ours / OpenCV |", "|---|---|---|---|"]
+    rows += [f"| {f} | {n} x {st:g} EV | {w[0]:.2f} | {w[1]:.2f} |" for (f, n, st), w in worst.items()]
     return rows
 
 
@@ -418,7 +465,8 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="one probe, fewer repeats")
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--process-only", action="store_true", help="only the whole-process comparison")
-    ap.add_argument("--s-families-only", action="store_true", help="only the S-curve families (issue 16 part 1)")
+    ap.add_argument("--s-families-only", action="store_true",
+                    help="only the curve-family table (S-curves and digital curves; issue 16 part 1)")
     ap.add_argument("--pairs", type=int, default=9, help="whole-process pairs (at least 5)")
     ap.add_argument("--baseline", type=Path, help="a checkout of another revision to time as well")
     args = ap.parse_args(argv)
@@ -435,7 +483,7 @@ def main(argv=None) -> int:
     print(f"# HDR benchmark ({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, OpenCV {cv2.__version__}, "
           f"numpy {np.__version__})\n")
     if args.s_families_only:
-        print("## Film-like S-curve families (issue 16 part 1; 10 exposures 1 stop apart, same noise)\n")
+        print("## Curve families (issue 16 part 1; 8 bit, 1 % shot + 0.2 % read noise)\n")
         print("\n".join(s_curve_families(PROBES[:1] if args.quick else PROBES)))
         return 0
     print("## Whole process: `hdr merge` of 8 x 1024x384 vs an OpenCV script\n")

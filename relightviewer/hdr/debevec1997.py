@@ -44,10 +44,10 @@ import contextlib
 import numpy as np
 
 from relightviewer.errors import InputError
-from relightviewer.hdr.weights import get_weights
+from relightviewer.hdr.weights import get_weights, noise_weights
 
 __all__ = ["solve_response_debevec", "debevec_merge_luts", "single_threaded_blas", "auto_smoothness", "SOLVERS",
-           "DEFAULT_SMOOTHNESS", "SINGLE_THREAD_MAX_CODES"]
+           "DEFAULT_SMOOTHNESS", "SINGLE_THREAD_MAX_CODES", "REWEIGHT_POWER"]
 
 SOLVERS = ("schur", "spsolve", "lsqr")
 
@@ -120,6 +120,7 @@ def solve_response_debevec(
     solver: str = "schur",
     anchor: int | None = None,
     monotone: bool = False,
+    reweight: bool = True,
 ) -> tuple[np.ndarray, dict]:
     """Solve for the log response of each channel.
 
@@ -141,6 +142,12 @@ def solve_response_debevec(
     monotone : bool
         If a channel's ``g`` is not strictly increasing, double its λ (up to 5 times) and solve
         again (only the Cholesky factorisation is repeated).
+    reweight : bool
+        Solve twice: the second time each channel's data rows are weighted by
+        ``(σ⁻²(z))^(1/4)`` (the merge's noise weights, :func:`~relightviewer.hdr.weights.noise_weights`,
+        estimated with the first curve), so rows ``W² ∝ 1/σ``; the smoothness keeps ``weights``.
+        The hat trusts mid codes that a film-like S-curve makes noisy in ln exposure and all but
+        ignores its clean shoulder (measured: benchmarks/hdr.md, curve families).
 
     Returns
     -------
@@ -173,19 +180,38 @@ def solve_response_debevec(
     else:
         L = _second_difference(n)
         limit = contextlib.nullcontext()
+    op = K if solver == "schur" else L
     with limit:
-        g, info = _solve_channels(samples, lt, n, w, anchor, solver, smoothness, monotone,
-                                  K if solver == "schur" else L)
+        if reweight:  # a first curve for the noise estimate only (not made monotone)
+            stride = REWEIGHT_FIRST_STRIDE if samples.shape[0] >= 1024 * REWEIGHT_FIRST_STRIDE else 1
+            first = samples[::stride]
+            g, _ = _solve_channels(first, lt, n, w, anchor, solver, smoothness, False, op)
+            data_w = noise_weights(first, g, lt) ** REWEIGHT_POWER
+            data_w /= np.maximum(data_w.max(axis=0), 1e-300)
+        else:
+            data_w = None
+        g, info = _solve_channels(samples, lt, n, w, anchor, solver, smoothness, monotone, op, data_w)
+    info["reweighted"] = bool(reweight)
     return g, info
 
 
-def _solve_channels(samples, lt, n, w, anchor, solver, smoothness, monotone, op):
-    """The per-channel solves of :func:`solve_response_debevec` (``op``: ``K`` for schur, else ``L``)."""
+#: Power of the noise weights ``1/σ²`` that weights the data rows of the second solve (``W² ∝ 1/σ``):
+#: 1/4 measured best of 0.2, 0.25, 0.33 and 0.5 on 5 × 2 and 3 × 2 EV S-curves (0.5, the textbook
+#: ``W² = 1/σ²``, was worse than the hat) and costs ≤ 7 % at 10 × 1 EV.
+REWEIGHT_POWER = 0.25
+#: The first solve of ``reweight`` uses every n-th sample (its curve only feeds the noise estimate)
+#: when that leaves at least 1024.
+REWEIGHT_FIRST_STRIDE = 2
+
+
+def _solve_channels(samples, lt, n, w, anchor, solver, smoothness, monotone, op, data_w=None):
+    """The per-channel solves of :func:`solve_response_debevec` (``op``: ``K`` for schur, else ``L``;
+    ``data_w``: (n, 3) weights of the data rows, else ``w``)."""
     g = np.empty((n, 3))
     used, resid, lams, raised = [], [], [], []
     for c in range(3):
         Z = samples[:, :, c].astype(np.intp)
-        W = w[Z]
+        W = (w if data_w is None else data_w[:, c])[Z]
         keep = W.sum(axis=1) > 0
         Z, W = Z[keep], W[keep]
         N, P = Z.shape

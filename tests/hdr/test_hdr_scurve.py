@@ -14,7 +14,7 @@ from relightviewer.hdr.response import ResponseCurve
 from relightviewer.hdr.weights import noise_weights
 
 
-def _logistic_stack(n=5, stops=2.0, seed=4):
+def _logistic_stack(n=3, stops=2.0, seed=4):
     """A 96×96 scene over 14 stops seen through a logistic in ln exposure (ends at ±3.3: toe and
     shoulder slopes 0.15× the mid-tone slope), 8 bit, 1 % shot + 0.2 % read noise."""
     rng = np.random.default_rng(seed)
@@ -39,6 +39,11 @@ def wide():
     return _logistic_stack()
 
 
+@pytest.fixture(scope="module")
+def wide5():
+    return _logistic_stack(n=5)
+
+
 def test_auto_smoothness_follows_the_bracket_spacing():
     assert auto_smoothness(np.log([8.0, 4.0, 2.0, 1.0])) == pytest.approx(30.0)
     assert auto_smoothness(np.log([1.0, 4.0, 16.0])) == pytest.approx(30.0 * 2**1.6)
@@ -49,7 +54,7 @@ def test_auto_smoothness_follows_the_bracket_spacing():
 
 
 def test_wide_bracket_merge_near_the_true_curve_floor(wide):
-    """5 × 2 EV: the default (λ 91 from the spacing) is within 1.3× of the true curve's merge;
+    """3 × 2 EV: the default (λ 91 from the spacing, reweighted) is within 1.3× of the true curve's merge;
     the old fixed λ = 10 was far from it (≥ 1.6× here)."""
     stack, rad, true = wide
     res = merge_exposures(stack)
@@ -61,12 +66,12 @@ def test_wide_bracket_merge_near_the_true_curve_floor(wide):
     assert old > 1.25 * err
 
 
-def test_leave_one_out_weights_match_the_noise_model(wide):
+def test_leave_one_out_weights_match_the_noise_model(wide5):
     """With the true curve, the estimated weights merge as well as the camera model's inverse
     variances (shot + read noise over x², quantisation g'²/12), and like them they trust the
-    clean shoulder more than the mid tones; a residual that includes the estimate itself
-    (its partners' noise charged to it) does not."""
-    stack, rad, true = wide
+    clean shoulder more than the mid tones (5 × 2 EV; a residual that includes the estimate
+    itself, its partners' noise charged to it, does neither)."""
+    stack, rad, true = wide5
     g = true.g
     x = np.exp(g)
     var = (1e-4 * x + 4e-6) / x**2 + np.gradient(g, axis=0) ** 2 / 12
@@ -80,3 +85,20 @@ def test_leave_one_out_weights_match_the_noise_model(wide):
     samples = np.stack([c[ys.ravel(), xs.ravel()] for c in stack.codes], axis=1)
     w = noise_weights(samples, g, np.log(stack.times))
     assert np.all(w[215:235].mean(axis=0) > w[120:136].mean(axis=0))
+
+
+def test_reweighted_fit_is_closer_to_the_floor(wide):
+    """The second solve (data rows weighted by the noise estimate^(1/4)) beats the hat-weighted
+    one on the wide-bracket S-curve, and both give a monotone curve."""
+    stack, rad, true = wide
+    ys, xs = np.mgrid[1:95:2, 1:95:2]
+    samples = np.stack([c[ys.ravel(), xs.ravel()] for c in stack.codes], axis=1)
+    lt = np.log(stack.times)
+    errs = []
+    for reweight in (True, False):
+        g, info = solve_response_debevec(samples, lt, smoothness="auto", monotone=True, reweight=reweight)
+        assert info["reweighted"] is reweight
+        curve = ResponseCurve(np.arange(256.0), g)
+        assert curve.monotonicity().is_monotone
+        errs.append(median_rel_error(merge_exposures(stack, response=curve).radiance, rad))
+    assert errs[0] < 0.8 * errs[1]  # 3 x 2 EV here: 1.2x the floor against 2.3x
