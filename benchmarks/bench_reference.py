@@ -361,11 +361,12 @@ class Reference:
 class Ours:
     """relightviewer's renderer, headless, default settings."""
 
-    def __init__(self, ss: int) -> None:
+    def __init__(self, ss: int, overrides: dict | None = None) -> None:
         from relightviewer.render.headless import create_headless_context
 
         self.ctx = create_headless_context()
         self.ss = ss
+        self.overrides = dict(overrides or {})  # RenderSettings fields off their defaults (--sun-shadows)
 
     def render(self, probe, probe_name: str, scene, camera, width: int, height: int, *, background: bool = False):
         """``(rgb (H, W, 3) float32, covered (H, W) bool, seconds, describe)``."""
@@ -381,7 +382,8 @@ class Ours:
             if background:
                 settings = RenderSettings(show_model=False)
             else:  # the model exactly as by default; the background replaced by a sentinel for the mask
-                settings = RenderSettings(show_background=False, background_color=(-1.0, -1.0, -1.0))
+                settings = RenderSettings(show_background=False, background_color=(-1.0, -1.0, -1.0),
+                                          **self.overrides)  # fmt: skip
             if settings.occlusion and not background:  # as `render` does: the model occludes its sky
                 view.set_occlusion(view.prepare_occlusion())
             view.render(camera, settings, width * s, height * s)
@@ -496,6 +498,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--env-upsample", type=int, default=2, help="Mitsuba envmap grid / probe grid (default 2)")
     ap.add_argument("--pass-spp", type=int, default=1024, help="spp per Mitsuba pass (bounds its memory; default 1024)")
     ap.add_argument("--cache", type=Path, default=None, help="cache folder for Mitsuba renders")
+    ap.add_argument("--sun-shadows", action="store_true",
+                    help="ours with sun_shadows=True (not the default: a measurement of what they add)")
     ap.add_argument("--save-images", type=Path, help="write ours/reference/error EXRs into this folder")
     ap.add_argument("--write", type=Path, help="also write the markdown to this file (e.g. benchmarks/reference.md)")
     args = ap.parse_args(argv)
@@ -544,7 +548,7 @@ def run(args) -> int:
         raise UserError(f"Mitsuba's envmap mapping differs from the model this script uses "
                         f"(worst {conv['worst_texels']:.3f} texels): fix mitsuba_envmap first")
     ref = Reference(mi, variant, cache, args.env_upsample, args.pass_spp, log)
-    ours = Ours(ss)
+    ours = Ours(ss, {"sun_shadows": True} if args.sun_shadows else None)
     models_built = {m: build_model(m) for m in models}
     cmd = "python benchmarks/bench_reference.py " + " ".join(sys.argv[1:])
     out.append("## Reference: relightviewer against Mitsuba 3 (direct lighting, albedo 0.5, no ground)\n")
@@ -634,7 +638,7 @@ def run(args) -> int:
                 err[mask] = (np.abs(o - r).sum(axis=-1) / np.maximum(r.sum(axis=-1), 1e-12))[mask][:, None]
                 write_image(args.save_images / f"{stem}_relerr.exr", err)
     ours.release()
-    out.append("### Per probe and model (our default settings)\n")
+    out.append("### Per probe and model (our default settings" + (", sun shadows on" if args.sun_shadows else "") + ")\n")
     out.extend(table)
     met = sum(r["met"] for r in results)
     worst = {k: max((r for r in results if MODEL_KIND[r["model"]] == k), key=lambda r: r["p90"], default=None)
