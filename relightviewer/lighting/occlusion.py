@@ -196,17 +196,26 @@ def _intersector(positions: np.ndarray, indices: np.ndarray):
     return RayMeshIntersector(mesh), False
 
 
-def _cast_pairs(caster, points, normals, dirs, vi, di, offset) -> np.ndarray:
-    """(len(vi),) bool: whether the ray towards ``dirs[di]`` from the side of ``points[vi]`` that
-    it faces (``offset`` along ±normal) hits anything."""
-    d = dirs[di]
-    nrm = normals[vi]
-    side = np.where(np.einsum("ij,ij->i", nrm, d) >= 0.0, offset, -offset)
-    origins = points[vi] + side[:, None] * nrm
-    scene = getattr(caster, "_scene", None)
-    if scene is not None and hasattr(scene, "scene"):  # Embree: an occlusion query (any hit), 4x
-        return scene.run(origins, d.astype(np.float32), query="OCCLUDED") != -1  # trimesh's any-hit
-    return caster.intersects_any(origins, d)
+class _Caster:
+    """Rays from either side of a set of points (float32 throughout): Embree's occlusion query
+    (any hit, ~4x trimesh's ``intersects_any``) where installed, else trimesh's intersector."""
+
+    def __init__(self, positions, indices, points, normals, offset: float) -> None:
+        self.caster, self.embree = _intersector(positions, indices)
+        wrap = getattr(self.caster, "_scene", None)
+        self.scene = getattr(wrap, "scene", None) if self.embree else None
+        origin, scale = (wrap.origin, wrap.scale) if self.scene is not None else (0.0, 1.0)
+        # (2, N, 3): the origins off the front (+normal) and the back side, in Embree's frame
+        sides = np.stack([points + offset * normals, points - offset * normals])
+        self.origins = ((sides - origin) * scale).astype(np.float32)
+
+    def hits(self, vi: np.ndarray, side: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+        """(len(vi),) bool: the rays ``dirs`` (float32) from vertex ``vi``'s ``side`` (0 front,
+        1 back) hit anything."""
+        o = self.origins[side, vi]
+        if self.scene is not None:
+            return self.scene.run(o, dirs, query="OCCLUDED") != -1
+        return self.caster.intersects_any(o.astype(np.float64), dirs.astype(np.float64))
 
 
 def pack_bits(open_: np.ndarray) -> np.ndarray:
@@ -248,31 +257,32 @@ def visibility_bits(points, normals, occluder_positions, occluder_indices, *, sa
     open_ = np.zeros((n, count), bool)
     if n == 0:
         return pack_bits(open_), False, 0
-    caster, embree = _intersector(np.asarray(occluder_positions, np.float64), np.asarray(occluder_indices, np.int64))
+    caster = _Caster(np.asarray(occluder_positions, np.float64), np.asarray(occluder_indices, np.int64), points,
+                     normals, offset)  # fmt: skip
+    dirs32 = dirs.astype(np.float32)
     probe = np.zeros(count, bool)
     probe[:: max(1, count // PROBE_RAYS)] = True
     per_chunk = max(1, _RAY_CHUNK // count)
     rays = 0
     for start in range(0, n, per_chunk):
         stop = min(n, start + per_chunk)
-        p, nrm = points[start:stop], normals[start:stop]
-        up = nrm @ dirs.T >= 0.0  # (c, R): the side each ray leaves from
+        back = normals[start:stop] @ dirs.T < 0.0  # (c, R): the side each ray leaves from
         # a few well-spread rays first: a side whose probe rays all hit sees only the model (a
         # closed building's inside): its other rays stay blocked without being cast
-        vi, di = np.nonzero(np.broadcast_to(probe, up.shape))
-        hit = np.zeros(up.shape, bool)
-        hit[vi, di] = _cast_pairs(caster, p, nrm, dirs, vi, di, offset)
+        hit = np.zeros(back.shape, bool)
+        vi, di = np.nonzero(np.broadcast_to(probe, back.shape))
+        hit[vi, di] = caster.hits(vi + start, back[vi, di].view(np.uint8), dirs32[di])
         rays += len(vi)
-        hp, upp = hit[:, probe], up[:, probe]
-        closed_front = np.all(hp | ~upp, axis=1) & upp.any(axis=1)
-        closed_back = np.all(hp | upp, axis=1) & (~upp).any(axis=1)
-        closed = np.where(up, closed_front[:, None], closed_back[:, None])
+        hp, bp = hit[:, probe], back[:, probe]
+        closed_front = np.all(hp | bp, axis=1) & (~bp).any(axis=1)
+        closed_back = np.all(hp | ~bp, axis=1) & bp.any(axis=1)
+        closed = np.where(back, closed_back[:, None], closed_front[:, None])
         vi, di = np.nonzero(~probe[None] & ~closed)
-        hit[vi, di] = _cast_pairs(caster, p, nrm, dirs, vi, di, offset)
+        hit[vi, di] = caster.hits(vi + start, back[vi, di].view(np.uint8), dirs32[di])
         rays += len(vi)
         open_[start:stop] = ~(hit | closed)
         report(progress, stop / n, "casting occlusion rays")
-    return pack_bits(open_), embree, rays
+    return pack_bits(open_), caster.embree, rays
 
 
 def compute_occlusion(parts, *, samples: int = OCCLUSION_SAMPLES, max_edge: float | None = None,
