@@ -104,7 +104,8 @@ def read_image_info(path) -> tuple[np.ndarray, dict]:
         ldr = read_ldr(path)
         image, info = ldr.image, {"ldr": ldr, "bit_depth": ldr.bit_depth}
     info["format"] = fmt
-    if not np.all(np.isfinite(image)):
+    flat = image.reshape(-1)  # in chunks: a full-size mask of a 16k probe would be 400 MB
+    if not all(np.isfinite(flat[i : i + (1 << 22)]).all() for i in range(0, flat.size, 1 << 22)):
         raise FormatError(f"{path}: contains NaN or infinite pixels")
     return image, info
 
