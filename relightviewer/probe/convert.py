@@ -437,7 +437,7 @@ class _DiskSource:
         self.layout = layout
         self.image = image
         n = self.n = image.shape[0]
-        self.omega = L.disk_solid_angles(layout, n) if omega is None else omega
+        self.omega = _solid_angles_cached(layout, n) if omega is None else omega  # shared, read-only
         pad = np.zeros((n + 2, n + 2, 3), dtype=np.float32)
         pad[1:-1, 1:-1] = image
         m = np.zeros((n + 2, n + 2), dtype=np.float32)
