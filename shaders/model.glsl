@@ -43,8 +43,8 @@ uniform mat4 u_view_proj;
 uniform vec3 u_eye;
 #endif
 #if defined OCCLUSION
-in uvec4 in_occ_vis0;    // visibility bits 0..127 (include/occlusion.glsl)
-in uvec4 in_occ_vis1;    // ... and 128..255
+in vec3 in_occ_front;    // open share of the front side's diffuse light (include/occlusion.glsl)
+in vec3 in_occ_back;     // ... and of the back side's
 out vec3 v_occlusion;    // the open share of the environment's diffuse light
 #endif
 #if defined SH_PER_VERTEX
@@ -67,9 +67,7 @@ void main() {
     v_normal = in_normal;
     v_uv = in_uv;
 #if defined OCCLUSION
-    vec3 side_n = normalize(in_normal);
-    if (dot(side_n, u_eye - in_position) < 0.0) side_n = -side_n;   // the side the eye sees here
-    v_occlusion = occlusion_factor(side_n, in_occ_vis0, in_occ_vis1);
+    v_occlusion = open_share(in_normal, u_eye - in_position, in_occ_front, in_occ_back);
 #endif
 #if defined SH_PER_VERTEX
     vec3 n = normalize(in_normal);

@@ -72,8 +72,12 @@ OCCLUSION_SAMPLES = 256
 #: The shader's capacity: two uvec4 vertex attributes of 32 bits each.
 MAX_RAYS = 256
 #: Longest triangle edge kept, as a fraction of the diagonal of the model's bounds (the ground
-#: part gets three times as long edges: far from the walls its occlusion hardly varies).
-MAX_EDGE_FRACTION = 1.0 / 30.0
+#: part gets three times as long edges: far from the walls its occlusion hardly varies) ...
+MAX_EDGE_FRACTION = 1.0 / 15.0
+#: ... and the shortest one split further where the corners' visibility differs.
+MIN_EDGE_FRACTION = 1.0 / 60.0
+#: A triangle is split while two of its corners' bits differ in more than this many directions.
+SPLIT_BITS = 24
 _RAY_CHUNK = 1 << 18
 #: Rays cast first per vertex (spread over the sphere): a side all of whose probe rays hit (a
 #: closed building's inside) is taken as enclosed, its other rays not cast.
@@ -286,12 +290,19 @@ def visibility_bits(points, normals, occluder_positions, occluder_indices, *, sa
 
 
 def compute_occlusion(parts, *, samples: int = OCCLUSION_SAMPLES, max_edge: float | None = None,
-                      progress: ProgressFn | None = None) -> SceneOcclusion:  # fmt: skip
-    """Re-mesh every part (:func:`subdivide`) and compute its visibility bits against all parts.
+                      min_edge: float | None = None, progress: ProgressFn | None = None) -> SceneOcclusion:  # fmt: skip
+    """Re-mesh every part and compute its visibility bits against all parts, finer where they vary.
 
-    ``max_edge`` defaults to :data:`MAX_EDGE_FRACTION` of the diagonal of the non-ground parts'
-    bounds (three times that on a part named ``ground``).
+    Every part is first split (:func:`subdivide`) until no edge is longer than ``max_edge``
+    (default :data:`MAX_EDGE_FRACTION` of the diagonal of the non-ground parts' bounds); then,
+    level by level, a triangle is split 1 → 4 at its edge midpoints (one vertex per edge, shared
+    by the triangles on both sides) while its corners' bits differ in more than
+    :data:`SPLIT_BITS` directions and its longest edge is longer than ``min_edge`` (default
+    :data:`MIN_EDGE_FRACTION` of the diagonal): the eave's shadow line on a wall gets short
+    edges, an open roof keeps long ones.  A part named ``ground`` gets three times both lengths.
     """
+    from relightviewer.progress import sub_range
+
     start = time.perf_counter()
     parts = list(parts)
     if not parts:
@@ -301,27 +312,90 @@ def compute_occlusion(parts, *, samples: int = OCCLUSION_SAMPLES, max_edge: floa
     hi = np.max([np.asarray(p.positions).max(axis=0) for p in solid], axis=0)
     diag = float(np.linalg.norm(hi - lo)) or 1.0
     edge = diag * MAX_EDGE_FRACTION if max_edge is None else float(max_edge)
+    fine = min(edge, diag * MIN_EDGE_FRACTION if min_edge is None else float(min_edge))
     occ_pos = np.concatenate([np.asarray(p.positions, np.float64) for p in parts])
     offsets = np.cumsum([0] + [len(p.positions) for p in parts[:-1]])
     occ_idx = np.concatenate([np.asarray(p.indices, np.int64).reshape(-1, 3) + o for p, o in zip(parts, offsets)])
-    meshes = []
-    for p in parts:
-        meshes.append(subdivide(p.positions, p.normals, p.uvs, p.indices, edge * (3.0 if p.name == "ground" else 1.0)))
+    scale = [3.0 if p.name == "ground" else 1.0 for p in parts]
+    meshes = [subdivide(p.positions, p.normals, p.uvs, p.indices, edge * k) for p, k in zip(parts, scale)]
     report(progress, 0.05, "splitting long triangles")
+    # one vertex table for the scene: attributes (position, normal, uv), ray origin, bits
+    attrs = np.concatenate([np.concatenate([m[0], m[1], m[2]], axis=1) for m in meshes]).astype(np.float32)
     points = np.concatenate([_inside(m[0], m[3]) for m in meshes])
-    normals = np.concatenate([m[1] for m in meshes]).astype(np.float64)
-    length = np.linalg.norm(normals, axis=1, keepdims=True)
-    normals = np.where(length > 0, normals / np.maximum(length, 1e-30), [[0.0, 1.0, 0.0]])
-    from relightviewer.progress import sub_range
-
-    bits, embree, rays = visibility_bits(points, normals, occ_pos, occ_idx, samples=samples, offset=1e-4 * diag,
-                                         progress=sub_range(progress, 0.05, 1.0))  # fmt: skip
+    base = np.cumsum([0] + [len(m[0]) for m in meshes[:-1]])
+    tris = np.concatenate([m[3].astype(np.int64) + o for m, o in zip(meshes, base)])
+    tri_part = np.concatenate([np.full(len(m[3]), i) for i, m in enumerate(meshes)])
+    min_len = np.asarray(scale)[tri_part] * fine
+    words = ray_count(samples) // 32
+    bits = np.zeros((0, words), np.uint32)
+    embree, rays, level = False, 0, 0
+    while True:
+        new = slice(len(bits), len(attrs))
+        normals = attrs[new, 3:6].astype(np.float64)
+        length = np.linalg.norm(normals, axis=1, keepdims=True)
+        normals = np.where(length > 0, normals / np.maximum(length, 1e-30), [[0.0, 1.0, 0.0]])
+        b, embree, r = visibility_bits(points[new], normals, occ_pos, occ_idx, samples=samples, offset=1e-4 * diag,
+                                       progress=sub_range(progress, 0.05 + 0.9 * (1 - 0.5 ** level),
+                                                          0.05 + 0.9 * (1 - 0.5 ** (level + 1))))  # fmt: skip
+        bits, rays, level = np.concatenate([bits, b]), rays + r, level + 1
+        split = _to_split(attrs, bits, tris, min_len)
+        if not split.any():
+            break
+        attrs, points, tris, tri_part, min_len = _split(attrs, points, tris, tri_part, min_len, split)
     out = {}
-    at = 0
-    for p, (pos, nrm, uv, idx) in zip(parts, meshes):
-        out[p.name] = PartTransfer(pos, nrm, uv, idx, bits[at:at + len(pos)])
-        at += len(pos)
+    for i, p in enumerate(parts):
+        t = tris[tri_part == i]
+        used, inverse = np.unique(t.reshape(-1), return_inverse=True)
+        a = attrs[used]
+        out[p.name] = PartTransfer(np.ascontiguousarray(a[:, :3]), np.ascontiguousarray(a[:, 3:6]),
+                                   np.ascontiguousarray(a[:, 6:8]), inverse.reshape(-1, 3).astype(np.uint32),
+                                   bits[used])  # fmt: skip
     return SceneOcclusion(mesh_digest(parts), out, rays, time.perf_counter() - start, embree)
+
+
+def _to_split(attrs, bits, tris, min_len) -> np.ndarray:
+    """(T,) bool: triangles whose corners' bits differ in more than SPLIT_BITS directions along
+    some edge, and whose longest edge is longer than their ``min_len``."""
+    p = attrs[:, :3][tris]  # (T, 3, 3)
+    longest = np.linalg.norm(p - np.roll(p, -1, axis=1), axis=2).max(axis=1)
+    cand = np.nonzero(longest > min_len)[0]
+    if not len(cand):
+        return np.zeros(len(tris), bool)
+    t = tris[cand]
+    diff = np.zeros(len(cand), np.int64)
+    for i, j in ((0, 1), (1, 2), (2, 0)):
+        x = np.bitwise_xor(bits[t[:, i]], bits[t[:, j]])
+        diff = np.maximum(diff, np.unpackbits(x.view(np.uint8), axis=1).sum(axis=1))
+    out = np.zeros(len(tris), bool)
+    out[cand[diff > SPLIT_BITS]] = True
+    return out
+
+
+def _split(attrs, points, tris, tri_part, min_len, split):
+    """Split the ``split`` triangles 1 → 4 at their edge midpoints, one new vertex per edge."""
+    t = tris[split]
+    edges = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])  # (3S, 2): e01, e12, e20
+    key = np.sort(edges, axis=1)
+    uniq, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    mid = (attrs[uniq[:, 0]].astype(np.float64) + attrs[uniq[:, 1]]) / 2.0
+    n = mid[:, 3:6]
+    length = np.linalg.norm(n, axis=1, keepdims=True)
+    mid[:, 3:6] = np.where(length > 0, n / np.maximum(length, 1e-30), n)
+    # the ray origin: a twentieth of the way into the triangle it was first made for
+    owner = t[first % len(t)]
+    centroid = attrs[owner][:, :, :3].astype(np.float64).mean(axis=1)
+    origin = mid[:, :3] + 0.05 * (centroid - mid[:, :3])
+    ids = len(attrs) + inverse
+    s = len(t)
+    m01, m12, m20 = ids[:s], ids[s:2 * s], ids[2 * s:]
+    a, b, c = t[:, 0], t[:, 1], t[:, 2]
+    children = np.concatenate([np.stack([a, m01, m20], 1), np.stack([m01, b, m12], 1),
+                               np.stack([m20, m12, c], 1), np.stack([m01, m12, m20], 1)])  # fmt: skip
+    keep = ~split
+    return (np.concatenate([attrs, mid.astype(np.float32)]), np.concatenate([points, origin]),
+            np.concatenate([tris[keep], children]), np.concatenate([tri_part[keep], np.tile(tri_part[split], 4)]),
+            np.concatenate([min_len[keep], np.tile(min_len[split], 4)]))  # fmt: skip
 
 
 def _inside(positions: np.ndarray, indices: np.ndarray, share: float = 0.05) -> np.ndarray:
@@ -352,7 +426,7 @@ _CACHE_SIZE = 4
 #: Environment variable naming the on-disk occlusion cache folder ("off": no disk cache).
 CACHE_ENV = "RELIGHTVIEWER_CACHE_DIR"
 #: Version of the on-disk format and of the computation (bump when either changes).
-_DISK_VERSION = 2
+_DISK_VERSION = 3
 
 
 def cache_dir():
@@ -498,15 +572,26 @@ def ray_radiance(cube: np.ndarray, env_rot=None, count: int = OCCLUSION_SAMPLES)
     return out
 
 
-def occlusion_factor(radiance, visibility, normals) -> np.ndarray:
-    """The shader's diffuse scale, in numpy (tests): ``Σ V_r c_r L_r / Σ c_r L_r``, ``c_r = max(0, n·ω_r)``.
+def occlusion_factor(radiance, visibility, normals, *, chunk: int = 8192) -> np.ndarray:
+    """The open share of the diffuse light (module docstring): ``Σ V_r c_r L_r / Σ c_r L_r``,
+    ``c_r = max(0, n·ω_r)`` — what the renderer hands the shader per vertex and side.
 
     ``radiance`` (R, 3): :func:`ray_radiance`; ``visibility`` (N, R / 32) uint32: the bits;
-    ``normals`` (N, 3): the side drawn.  Returns (N, 3); 1 where the hemisphere is black.
+    ``normals`` (N, 3): the side drawn.  Returns (N, 3) float32; 1 where the hemisphere is black.
+    Float32 in chunks of ``chunk`` vertices (~10 ms per 10 000 vertices here).
     """
-    bits = unpack_bits(visibility).astype(np.float64)
-    dirs = ray_directions(bits.shape[1])
-    c = np.maximum(np.asarray(normals, np.float64) @ dirs.T, 0.0)
-    lit = c @ np.asarray(radiance, np.float64)
-    seen = (c * bits) @ np.asarray(radiance, np.float64)
-    return np.where(lit > 0, seen / np.where(lit > 0, lit, 1.0), 1.0)
+    visibility = np.asarray(visibility, np.uint32)
+    normals = np.asarray(normals, np.float32)
+    rays = 32 * visibility.shape[1]
+    dirs = ray_directions(rays).astype(np.float32)
+    radiance = np.asarray(radiance, np.float32)
+    out = np.ones((len(normals), 3), np.float32)
+    for start in range(0, len(normals), chunk):
+        sl = slice(start, start + chunk)
+        c = np.maximum(normals[sl] @ dirs.T, 0.0)
+        bits = np.unpackbits(np.ascontiguousarray(visibility[sl]).view(np.uint8), axis=1, bitorder="little")
+        lit = c @ radiance
+        seen = (c * bits) @ radiance
+        ok = lit > 0
+        out[sl] = np.where(ok, seen / np.where(ok, lit, 1.0), 1.0)
+    return out

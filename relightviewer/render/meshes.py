@@ -1,8 +1,10 @@
 """A scene's meshes on the GPU (moderngl): one interleaved vertex buffer and index buffer per part.
 
 Vertices are ``3f position, 3f normal, 2f uv`` — and, for a part drawn with its precomputed
-occlusion (:mod:`relightviewer.lighting.occlusion`), the re-meshed part's vertices with their
-visibility bits (``4u 4u``: 256 bits, one per world direction, unused words 0); one VAO per program.
+occlusion (:mod:`relightviewer.lighting.occlusion`), the re-meshed part's vertices, and a second
+buffer ``3f 3f`` of each vertex's open share of the environment's diffuse light for its front and
+back side, computed from its visibility bits on the CPU when the lighting or its rotation changes
+(:meth:`GpuPart.update_occlusion`: a few ms, never per camera move); one VAO per program.
 A part is *flat-shaded* when each triangle's three vertex normals are equal (every part of the
 default scene): its SH irradiance and shadow-map coordinates can then be evaluated per vertex
 (``SH_PER_VERTEX`` in ``shaders/model.glsl``) with the per-pixel result.
@@ -17,11 +19,10 @@ import numpy as np
 
 from relightviewer.scene.model import Part
 
-__all__ = ["GpuPart", "flat_shaded", "occlusion_uniforms", "upload_part", "with_occlusion"]
+__all__ = ["GpuPart", "flat_shaded", "upload_part", "with_occlusion"]
 
 _LAYOUT = ("3f 3f 2f", "in_position", "in_normal", "in_uv")
-_OCCLUSION_LAYOUT = ("3f 3f 2f 4u 4u", "in_position", "in_normal", "in_uv", "in_occ_vis0", "in_occ_vis1")
-_OCCLUSION_WORDS = 8  # two uvec4: MAX_RAYS / 32
+_SHARE_LAYOUT = ("3f 3f", "in_occ_front", "in_occ_back")
 
 
 @dataclass
@@ -32,22 +33,48 @@ class GpuPart:
     vaos: dict = field(default_factory=dict)
     bounds: tuple = ()  # (lo (3,), hi (3,)) of the uploaded positions
     flat: bool = False  # every triangle's three vertex normals are equal (SH_PER_VERTEX applies)
-    occlusion: bool = False  # the vertices carry the visibility bits (the OCCLUSION variant)
-    rays: int = 0  # world directions of those bits
+    transfer: object = None  # the PartTransfer drawn (OCCLUSION variant), else None
+    share_vbo: moderngl.Buffer | None = None  # (V, 2, 3) float32 open shares, front and back
+    share_key: tuple = ()  # the lighting they were computed for
+    shares: object = None  # the _Shares solver, made on the first update
+
+    @property
+    def occlusion(self) -> bool:
+        """The vertices carry the precomputed occlusion (the OCCLUSION variant applies)."""
+        return self.transfer is not None
 
     def vao(self, ctx: moderngl.Context, prog: moderngl.Program) -> moderngl.VertexArray:
         vao = self.vaos.get(id(prog))
         if vao is None:  # skip_errors: a variant may not read every attribute
-            layout = _OCCLUSION_LAYOUT if self.occlusion else _LAYOUT
-            vao = ctx.vertex_array(prog, [(self.vbo, *layout)], index_buffer=self.ibo, index_element_size=4,
-                                   skip_errors=True)  # fmt: skip
+            content = [(self.vbo, *_LAYOUT)]
+            if self.share_vbo is not None:
+                content.append((self.share_vbo, *_SHARE_LAYOUT))
+            vao = ctx.vertex_array(prog, content, index_buffer=self.ibo, index_element_size=4, skip_errors=True)
             self.vaos[id(prog)] = vao
         return vao
+
+    def update_occlusion(self, lighting, env_rot: np.ndarray) -> bool:
+        """The open shares for ``lighting`` (a FrameLighting) rotated by ``u_env_rot``, written to
+        the share buffer when they changed (``True``): the environment (the sun-free remainder
+        where the sun is split off; a blend mixed as the GPU mixes it) averaged over the world
+        directions' cells, weighted by each vertex's visibility bits and its cosine."""
+        if self.transfer is None:
+            return False
+        radiance, key = _ray_radiance(lighting, env_rot, self.transfer.rays)
+        if key == self.share_key:
+            return False
+        if self.shares is None:
+            self.shares = _Shares(self.transfer)
+        self.share_vbo.write(self.shares(radiance).tobytes())
+        self.share_key = key
+        return True
 
     def release(self) -> None:
         for vao in self.vaos.values():
             vao.release()
         self.vbo.release()
+        if self.share_vbo is not None:
+            self.share_vbo.release()
         self.ibo.release()
 
 
@@ -70,11 +97,7 @@ def upload_part(ctx: moderngl.Context, part: Part, transfer=None) -> GpuPart:
         indices = part.indices
         flat, bounds = flat_shaded(part), part.bounds()
     else:
-        attrs = np.concatenate([transfer.positions, transfer.normals, transfer.uvs], axis=1).astype(np.float32)
-        words = np.zeros((len(attrs), _OCCLUSION_WORDS), np.uint32)
-        vis = np.asarray(transfer.visibility, np.uint32)
-        words[:, :vis.shape[1]] = vis
-        data = np.concatenate([attrs.view(np.uint32), words], axis=1)
+        data = np.concatenate([transfer.positions, transfer.normals, transfer.uvs], axis=1).astype(np.float32)
         indices = transfer.indices
         tri = np.asarray(indices, np.int64).reshape(-1, 3)
         corners = np.asarray(transfer.normals, np.float32)[tri]
@@ -83,8 +106,8 @@ def upload_part(ctx: moderngl.Context, part: Part, transfer=None) -> GpuPart:
         bounds = (pos.min(axis=0).astype(np.float64), pos.max(axis=0).astype(np.float64)) if len(pos) else part.bounds()
     vbo = ctx.buffer(np.ascontiguousarray(data).tobytes())
     ibo = ctx.buffer(np.ascontiguousarray(indices, dtype=np.uint32).tobytes())
-    return GpuPart(part, vbo, ibo, bounds=bounds, flat=flat, occlusion=transfer is not None,
-                   rays=0 if transfer is None else transfer.rays)  # fmt: skip
+    shares = None if transfer is None else ctx.buffer(np.ones((len(data), 6), np.float32).tobytes(), dynamic=True)
+    return GpuPart(part, vbo, ibo, bounds=bounds, flat=flat, transfer=transfer, share_vbo=shares)
 
 
 def with_occlusion(ctx: moderngl.Context, parts: list[GpuPart], occlusion, current: str | None):
@@ -106,29 +129,64 @@ def with_occlusion(ctx: moderngl.Context, parts: list[GpuPart], occlusion, curre
     return new, key
 
 
+class _Shares:
+    """Both sides' open shares of a part's vertices for any ``L_r``: the numbers of
+    :func:`~relightviewer.lighting.occlusion.occlusion_factor`, fast enough to redo on every
+    lighting or rotation step.  A side whose facing rays all escape (an open roof) is 1 and one
+    whose rays all hit (a closed model's inside) is 0 whatever the light; only the vertices in
+    between are summed, their bits unpacked once (float32)."""
+
+    def __init__(self, transfer) -> None:
+        from relightviewer.lighting.occlusion import ray_directions
+
+        normals = np.asarray(transfer.normals, np.float32)
+        self.dirs = ray_directions(transfer.rays).astype(np.float32)
+        bits = np.unpackbits(np.ascontiguousarray(np.asarray(transfer.visibility, np.uint32)).view(np.uint8),
+                             axis=1, bitorder="little").astype(bool)  # fmt: skip
+        self.const = np.ones((len(normals), 2), np.float32)
+        self.rows, self.normals, self.bits = [], [], []
+        for side, sign in enumerate((1.0, -1.0)):
+            facing = sign * (normals @ self.dirs.T) > 0.0
+            seen = bits & facing
+            closed = ~seen.any(axis=1)
+            mixed = np.nonzero(~closed & (seen != facing).any(axis=1))[0]
+            self.const[closed, side] = 0.0
+            self.rows.append(mixed)
+            self.normals.append(sign * normals[mixed])
+            self.bits.append(bits[mixed].astype(np.float32))
+
+    def __call__(self, radiance: np.ndarray) -> np.ndarray:
+        """(V, 2, 3) float32: front and back open shares, in vertex order."""
+        radiance = np.asarray(radiance, np.float32)
+        out = np.repeat(self.const[:, :, None], 3, axis=2)
+        for side in range(2):
+            c = np.maximum(self.normals[side] @ self.dirs.T, 0.0)
+            lit = c @ radiance
+            seen = (c * self.bits[side]) @ radiance
+            ok = lit > 0
+            out[self.rows[side], side] = np.where(ok, seen / np.where(ok, lit, 1.0), 1.0)
+        return out
+
+
 _RADIANCE: dict = {}
 
 
-def occlusion_uniforms(lighting, env_rot: np.ndarray, rays: int) -> tuple[int, bytes, bytes]:
-    """``(u_occ_rays, u_occ_dir, u_occ_radiance)`` of ``include/occlusion.glsl``: the world
-    directions and the environment's mean radiance over each one's cell (a blend mixed as the
-    GPU mixes it), rotated by ``u_env_rot``, as float32 bytes padded to ``MAX_RAYS``; kept for
-    the last few lightings and rotations."""
-    from relightviewer.lighting.occlusion import MAX_RAYS, ray_directions, ray_radiance
+def _ray_radiance(lighting, env_rot: np.ndarray, rays: int) -> tuple[np.ndarray, tuple]:
+    """``(L_r (rays, 3), key)``: the lighting's environment averaged over each world direction's
+    cell (:func:`~relightviewer.lighting.occlusion.ray_radiance`), rotated by ``u_env_rot``, a
+    blend mixed as the GPU mixes it; kept for the last few lightings and rotations."""
+    from relightviewer.lighting.occlusion import ray_radiance
 
     envs = (lighting.environment, lighting.environment_b)
     key = (tuple(None if e is None else e.key for e in envs), float(lighting.weight), int(rays),
            np.asarray(env_rot, np.float64).tobytes())  # fmt: skip
-    hit = _RADIANCE.get(key)
-    if hit is None:
+    radiance = _RADIANCE.get(key)
+    if radiance is None:
         radiance = ray_radiance(envs[0].cube, env_rot, rays)
         if envs[1] is not None:
             w = float(lighting.weight)
             radiance = (1.0 - w) * radiance + w * ray_radiance(envs[1].cube, env_rot, rays)
-        dirs = np.zeros((2, MAX_RAYS, 3), np.float32)
-        dirs[0, :rays], dirs[1, :rays] = ray_directions(rays), radiance
-        hit = (int(rays), dirs[0].tobytes(), dirs[1].tobytes())
         if len(_RADIANCE) >= 8:
             _RADIANCE.pop(next(iter(_RADIANCE)))
-        _RADIANCE[key] = hit
-    return hit
+        _RADIANCE[key] = radiance
+    return radiance, key

@@ -61,7 +61,7 @@ from relightviewer.lighting.probes import yaw_matrix
 from relightviewer.render.background import draw_background
 from relightviewer.render.camera import OrbitCamera
 from relightviewer.render.environments import EnvironmentCache
-from relightviewer.render.meshes import GpuPart, occlusion_uniforms, upload_part, with_occlusion
+from relightviewer.render.meshes import GpuPart, upload_part, with_occlusion
 from relightviewer.render.programs import ProgramCache, ShaderCompileError
 from relightviewer.render.settings import RenderSettings
 from relightviewer.render.shadows import POLYGON_OFFSET as SHADOW_POLYGON_OFFSET
@@ -370,8 +370,6 @@ class SceneRenderer:
         sh = [tuple(float(v) for v in row) for row in lighting.irradiance_sh]
         diffuse_cube = lighting.irradiance is not None
         occluded = settings.occlusion and any(gp.occlusion for gp in self._parts)
-        rays = max((gp.rays for gp in self._parts if gp.occlusion), default=0)
-        occ_rays, occ_dir, occ_radiance = occlusion_uniforms(lighting, env_rot, rays) if occluded else (0, None, None)
         if shadows:
             self._shadow_tex.use(_UNIT_SHADOW)
             shadow_matrix = OrbitCamera.gl_bytes(self._shadow_proj.texture_matrix)
@@ -387,9 +385,7 @@ class SceneRenderer:
                                       diffuse_cube=diffuse_cube, occlusion=occluded and gp.occlusion)  # fmt: skip
             u = self.programs.uniforms(prog)
             if occluded and gp.occlusion:
-                u.set("u_occ_rays", occ_rays if gp.rays == occ_rays else 0)
-                u.write("u_occ_dir", occ_dir)
-                u.write("u_occ_radiance", occ_radiance)
+                gp.update_occlusion(lighting, env_rot)
             u.write("u_view_proj", vp)
             u.write("u_env_rot", rot)
             u.set("u_eye", eye)

@@ -68,3 +68,20 @@ def test_the_occlusion_stays_when_only_the_light_changes(view, smooth_probe):
     other = compute_occlusion([quad("q", (0, 0, 0), (1, 0, 0), (0, 1, 0), Material("m", "diffuse"))], samples=4)
     assert not view.set_occlusion(other)  # another mesh's occlusion does not apply
     assert view.renderer.occlusion_key is None
+
+
+def test_the_renderers_open_shares_are_the_numpy_reference():
+    from relightviewer.lighting.occlusion import occlusion_factor
+    from relightviewer.render.meshes import _Shares
+
+    scene = _scene()
+    occ = compute_occlusion(scene.parts, samples=64, max_edge=2.0)
+    rng = np.random.default_rng(5)
+    for t in occ.parts.values():
+        radiance = rng.random((t.rays, 3)) * [1.0, 0.5, 2.0]
+        got = _Shares(t)(radiance)
+        n = t.normals.astype(np.float64)
+        np.testing.assert_allclose(got[:, 0], occlusion_factor(radiance, t.visibility, n), atol=1e-5)
+        np.testing.assert_allclose(got[:, 1], occlusion_factor(radiance, t.visibility, -n), atol=1e-5)
+        assert 0.0 <= got.min() and got.max() <= 1.0
+        assert (got < 0.999).any()  # the wall and the ground do shade each other
