@@ -25,9 +25,10 @@ limited to one thread (:func:`single_threaded_blas`, threadpoolctl) for systems 
 or 50,000 samples.  It does not have the same effect for every bracket: the data tie codes of one
 pixel that lie ``Δ`` stops apart, and the wider the spacing, the freer the curve's shape between
 them (on 5 × 2 EV film-like S-curves λ = 10 left the merge at 2–3× the true-curve floor).  The
-default ``smoothness="auto"`` is :func:`auto_smoothness`, ``λ = 30 · Δ^1.6`` with ``Δ`` the
-bracket's mean spacing in stops (λ 30 at 1 EV, 91 at 2 EV, 174 at 3 EV; fitted on sweeps of
-logistic and gamma curves, checked on held-out families in benchmarks/hdr.md).  Cross-validation
+default ``smoothness="auto"`` is :func:`auto_smoothness`, ``λ = 45 · Δ^1.6`` with ``Δ`` the
+bracket's mean spacing in stops (λ 45 at 1 EV, 136 at 2 EV, 261 at 3 EV; fitted on sweeps of
+logistic and gamma curves on two probes, with the reweighted solve below; checked on held-out
+probes, seeds and families in benchmarks/hdr.md).  Cross-validation
 on held-out samples was tried and does not work here: the held-out data residual always prefers
 the smallest λ, while the radiance error is lowest at 3–10× larger λ.
 
@@ -55,15 +56,15 @@ SOLVERS = ("schur", "spsolve", "lsqr")
 DEFAULT_SMOOTHNESS = "auto"
 
 #: ``λ = AUTO_LAMBDA_1EV · Δ^AUTO_LAMBDA_POWER`` for a bracket spaced ``Δ`` stops (see the module docstring).
-AUTO_LAMBDA_1EV, AUTO_LAMBDA_POWER = 30.0, 1.6
+AUTO_LAMBDA_1EV, AUTO_LAMBDA_POWER = 45.0, 1.6
 
 
 def auto_smoothness(log_times) -> float:
-    """The default λ for a bracket: ``30 · Δ^1.6``, ``Δ`` the mean spacing of its distinct exposure
+    """The default λ for a bracket: ``45 · Δ^1.6``, ``Δ`` the mean spacing of its distinct exposure
     times in stops (clamped to 0.25–4 stops; one distinct time gives the 1-stop value).
 
-    >>> round(auto_smoothness(np.log([1.0, 4.0, 16.0])), 1)
-    90.9
+    >>> round(float(auto_smoothness(np.log([1.0, 4.0, 16.0]))), 1)
+    136.4
     """
     lt = np.unique(np.round(np.asarray(log_times, dtype=np.float64).reshape(-1), 9))
     d = float(np.mean(np.diff(lt))) / np.log(2.0) if lt.size > 1 else 1.0
