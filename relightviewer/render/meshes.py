@@ -37,6 +37,7 @@ class GpuPart:
     share_vbo: moderngl.Buffer | None = None  # (V, 2, 3) float32 open shares, front and back
     share_key: tuple = ()  # the lighting they were computed for
     shares: object = None  # the _Shares solver, made on the first update
+    share_cache: dict = field(default_factory=dict)  # lighting key -> share bytes, oldest first
 
     @property
     def occlusion(self) -> bool:
@@ -65,7 +66,13 @@ class GpuPart:
             return False
         if self.shares is None:
             self.shares = _Shares(self.transfer)
-        self.share_vbo.write(self.shares(radiance).tobytes())
+        data = self.share_cache.pop(key, None)
+        if data is None:  # kept for the last few lightings: switching back costs an upload only
+            data = self.shares(radiance).tobytes()
+        self.share_cache[key] = data
+        while len(self.share_cache) > 4:
+            self.share_cache.pop(next(iter(self.share_cache)))
+        self.share_vbo.write(data)
         self.share_key = key
         return True
 
