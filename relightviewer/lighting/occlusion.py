@@ -77,7 +77,7 @@ MAX_EDGE_FRACTION = 1.0 / 15.0
 #: ... and the shortest one split further where the corners' visibility differs.
 MIN_EDGE_FRACTION = 1.0 / 60.0
 #: A triangle is split while two of its corners' bits differ in more than this many directions.
-SPLIT_BITS = 24
+SPLIT_BITS = 48
 _RAY_CHUNK = 1 << 18
 #: Rays cast first per vertex (spread over the sphere): a side all of whose probe rays hit (a
 #: closed building's inside) is taken as enclosed, its other rays not cast.
@@ -426,7 +426,7 @@ _CACHE_SIZE = 4
 #: Environment variable naming the on-disk occlusion cache folder ("off": no disk cache).
 CACHE_ENV = "RELIGHTVIEWER_CACHE_DIR"
 #: Version of the on-disk format and of the computation (bump when either changes).
-_DISK_VERSION = 3
+_DISK_VERSION = 4
 
 
 def cache_dir():
