@@ -801,6 +801,25 @@ class _Bands:
         return height, width, max(1, int(rows) if rows is not None else (4 << 20) // (3 * width))
 
 
+def _tile_band_maps(forward: str, right: str, up: str, n: int, r0: int, r1: int):
+    """Rows ``r0:r1`` of :func:`relightviewer.probe.layouts.tile_index_maps` (``face, rows,
+    cols``, each ``(r1 - r0, n)``) without the two full ``(n, n)`` maps (268 MB for n = 4096).
+
+    Each map is one of ``j``, ``n−1−j``, ``i``, ``n−1−i`` of the tile's pixel ``(i, j)`` (a
+    signed permutation of the face axes); which one is read off the 2 × 2 maps."""
+    face, rows2, cols2 = L.tile_index_maps(forward, right, up, 2)
+    i, j = np.mgrid[r0:r1, 0:n]
+    i2, j2 = np.mgrid[0:2, 0:2]
+
+    def same(m2):
+        for small, big in ((j2, j), (1 - j2, n - 1 - j), (i2, i), (1 - i2, n - 1 - i)):
+            if np.array_equal(m2, small):
+                return big
+        raise AssertionError("a tile map that is no signed permutation")
+
+    return face, same(rows2), same(cols2)
+
+
 class _Ready(_Bands):
     """An output computed whole (a lossless rearrangement, or nothing to do), served in bands."""
 
@@ -951,9 +970,8 @@ class _Conversion(_Bands):
                 for t_row, tc, f, r, u in tiles:
                     if t_row != tr:
                         continue
-                    fi, rr, cc = L.tile_index_maps(f, r, u, n)
-                    lr = slice(r0 - tr * n, r1 - tr * n)
-                    flat = fi * n * n + rr[lr] * n + cc[lr]
+                    fi, rr, cc = _tile_band_maps(f, r, u, n, r0 - tr * n, r1 - tr * n)
+                    flat = fi * n * n + rr * n + cc
                     band[:, tc * n : (tc + 1) * n] = self.pixels(flat).reshape(r1 - r0, n, 3)
             else:
                 off = 0 if face is None else face * n * n

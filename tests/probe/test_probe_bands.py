@@ -244,3 +244,18 @@ def test_streamed_file_equals_the_whole_write(tmp_path, suffix, dst):
 def test_envmap_exr_latlong_is_not_streamed(tmp_path):
     assert not writes_in_bands(tmp_path / "a.exr", "latlong")  # ImfEnvmap's grid: resampled whole
     assert not writes_in_bands(tmp_path / "a.png", "cross-v")  # 8-bit: tone-mapped whole
+
+
+def test_tile_band_maps_are_rows_of_the_tile_maps():
+    from relightviewer.probe import layouts as L
+
+    for layout, (_, tiles) in L.CUBE_FILE_LAYOUTS.items():
+        for _, _, f, r, u in tiles:
+            for n in (1, 3, 8):
+                face, rows, cols = L.tile_index_maps(f, r, u, n)
+                for r0, r1 in ((0, n), (1, min(n, 3))):
+                    if r0 < r1:
+                        got = C._tile_band_maps(f, r, u, n, r0, r1)
+                        assert got[0] == face, layout
+                        np.testing.assert_array_equal(got[1], rows[r0:r1])
+                        np.testing.assert_array_equal(got[2], cols[r0:r1])
