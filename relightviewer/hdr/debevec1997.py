@@ -48,7 +48,7 @@ from relightviewer.errors import InputError
 from relightviewer.hdr.weights import get_weights, noise_weights
 
 __all__ = ["solve_response_debevec", "debevec_merge_luts", "single_threaded_blas", "auto_smoothness", "SOLVERS",
-           "DEFAULT_SMOOTHNESS", "SINGLE_THREAD_MAX_CODES", "REWEIGHT_POWER"]
+           "DEFAULT_SMOOTHNESS", "SINGLE_THREAD_MAX_CODES", "REWEIGHT_POWER", "REWEIGHT_MAX_CODES"]
 
 SOLVERS = ("schur", "spsolve", "lsqr")
 
@@ -144,7 +144,8 @@ def solve_response_debevec(
         If a channel's ``g`` is not strictly increasing, double its λ (up to 5 times) and solve
         again (only the Cholesky factorisation is repeated).
     reweight : bool
-        Solve twice: the second time each channel's data rows are weighted by
+        For up to :data:`REWEIGHT_MAX_CODES` codes, solve twice (the first time on every
+        :data:`REWEIGHT_FIRST_STRIDE`-th sample): the second time each channel's data rows are weighted by
         ``(σ⁻²(z))^(1/4)`` (the merge's noise weights, :func:`~relightviewer.hdr.weights.noise_weights`,
         estimated with the first curve), so rows ``W² ∝ 1/σ``; the smoothness keeps ``weights``.
         The hat trusts mid codes that a film-like S-curve makes noisy in ln exposure and all but
@@ -182,6 +183,7 @@ def solve_response_debevec(
         L = _second_difference(n)
         limit = contextlib.nullcontext()
     op = K if solver == "schur" else L
+    reweight = bool(reweight) and n <= REWEIGHT_MAX_CODES
     with limit:
         if reweight:  # a first curve for the noise estimate only (not made monotone)
             stride = REWEIGHT_FIRST_STRIDE if samples.shape[0] >= 1024 * REWEIGHT_FIRST_STRIDE else 1
@@ -192,7 +194,7 @@ def solve_response_debevec(
         else:
             data_w = None
         g, info = _solve_channels(samples, lt, n, w, anchor, solver, smoothness, monotone, op, data_w)
-    info["reweighted"] = bool(reweight)
+    info["reweighted"] = reweight
     return g, info
 
 
@@ -201,8 +203,11 @@ def solve_response_debevec(
 #: ``W² = 1/σ²``, was worse than the hat) and costs ≤ 7 % at 10 × 1 EV.
 REWEIGHT_POWER = 0.25
 #: The first solve of ``reweight`` uses every n-th sample (its curve only feeds the noise estimate)
-#: when that leaves at least 1024.
-REWEIGHT_FIRST_STRIDE = 2
+#: when that leaves at least 1024 (4: the same errors as 2 and 1 on the S-curve families).
+REWEIGHT_FIRST_STRIDE = 4
+#: ``reweight`` applies to fits of up to this many codes (8-bit input; binned 16-bit fits of 1024
+#: codes would pay two 1024² factorisations, and their data are usually linear anyway).
+REWEIGHT_MAX_CODES = 256
 
 
 def _solve_channels(samples, lt, n, w, anchor, solver, smoothness, monotone, op, data_w=None):

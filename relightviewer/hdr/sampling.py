@@ -144,14 +144,15 @@ def select_samples(
     gx_n = max(1, int(round(g * np.sqrt(w / h))))
     cell = (ys * gy_n // h) * gx_n + (xs * gx_n // w)
     # rank of each candidate within its (level, cell) group by flatness
-    order = _sort_by(score, level * (gy_n * gx_n) + cell)
+    score_rank = _ordinal_rank(score)
+    order = _sort_by(score, level * (gy_n * gx_n) + cell, score_rank)
     grp = level[order] * (gy_n * gx_n) + cell[order]
     starts = np.r_[0, np.flatnonzero(np.diff(grp)) + 1]
     rank = np.arange(order.size) - np.repeat(starts, np.diff(np.r_[starts, order.size]))
     rank_of = np.empty(order.size, dtype=np.int64)
     rank_of[order] = rank
     # within a level: best of each cell first (flattest cells first), then second-bests, ...
-    order = _sort_by(score, level * (int(rank_of.max()) + 1) + rank_of)
+    order = _sort_by(score, level * (int(rank_of.max()) + 1) + rank_of, score_rank)
     lev_sorted = level[order]
     lstarts = np.searchsorted(lev_sorted, np.arange(n_levels))
     pos_in_level = np.arange(order.size) - lstarts[lev_sorted]
@@ -162,11 +163,21 @@ def select_samples(
     return ys[take].astype(np.int64), xs[take].astype(np.int64)
 
 
-def _sort_by(score: np.ndarray, group: np.ndarray) -> np.ndarray:
-    """``np.lexsort((score, group))`` (by integer group, then score, ties in index order) as two
-    stable argsorts: lexsort's indirect merge sorts cost ~10x more on 40k candidates."""
-    by_score = np.argsort(score, kind="stable")
-    return by_score[np.argsort(group[by_score], kind="stable")]
+def _ordinal_rank(score: np.ndarray) -> np.ndarray:
+    """Position of each value in a stable sort of ``score`` (ties in index order): distinct ints."""
+    rank = np.empty(score.size, dtype=np.int64)
+    rank[np.argsort(score, kind="stable")] = np.arange(score.size)
+    return rank
+
+
+def _sort_by(score: np.ndarray, group: np.ndarray, score_rank: np.ndarray | None = None) -> np.ndarray:
+    """``np.lexsort((score, group))`` (by integer group, then score, ties in index order): one
+    unstable argsort of the distinct keys ``group · N + rank``, ``rank`` the score's
+    :func:`_ordinal_rank` (pass it when sorting by several groups).  lexsort's indirect merge sorts
+    cost ~10x more on 40k candidates, two stable argsorts per call ~2x more."""
+    if score_rank is None:
+        score_rank = _ordinal_rank(score)
+    return np.argsort(group.astype(np.int64) * score_rank.size + score_rank)
 
 
 def _water_fill(counts: np.ndarray, total: int) -> np.ndarray:

@@ -152,7 +152,12 @@ def noise_weights(
 
 
 def _loo_variance(Z, valid, g, lt, base, iterations, window, min_count):
-    """Per-code variance ``σ²(z)`` of one channel's estimates (see :func:`noise_weights`), or None."""
+    """Per-code variance ``σ²(z)`` of one channel's estimates (see :func:`noise_weights`), or None.
+
+    The invalid entries are exactly the end codes (``base`` is 0 only there), so every sum runs
+    over the whole ``(N, P)`` arrays with weight 0 there, and the end bins are dropped before the
+    window sums.
+    """
     n = g.size
     if Z.shape[0] == 0:
         return None
@@ -160,21 +165,25 @@ def _loo_variance(Z, valid, g, lt, base, iterations, window, min_count):
     z = np.arange(n)
     est = g[Z] - lt[None, :]
     inner = base > 0
-    zv = Z[valid]
-    cnt = np.convolve(np.bincount(zv, minlength=n).astype(np.float64), kernel, "same")
+    zf = Z.ravel()
+
+    def window_sum(values=None):
+        b = np.bincount(zf, values, minlength=n).astype(np.float64)
+        b[~inner] = 0.0
+        return np.convolve(b, kernel, "same")
+
+    cnt = window_sum()
     seen = (cnt >= min_count) & inner
     if np.count_nonzero(seen) < 2:
         return None
     var = np.ones(n)
     for _ in range(iterations):
-        w = np.where(valid, 1.0 / var[Z], 0.0)
-        S = w.sum(axis=1, keepdims=True)
-        rest = S - w  # Σ_k≠j w_ik = 1 / var(x_i,−j)
-        x_other = ((w * est).sum(axis=1, keepdims=True) - w * est) / np.where(valid, rest, 1.0)
-        r2 = ((est - x_other) ** 2)[valid]
-        d = r2 - 1.0 / rest[valid]
-        ssq_r = np.convolve(np.bincount(zv, r2, minlength=n), kernel, "same")
-        ssq_d = np.convolve(np.bincount(zv, d, minlength=n), kernel, "same")
+        w = np.where(inner, 1.0 / var, 0.0)[Z]
+        we = w * est
+        rest = w.sum(axis=1, keepdims=True) - w  # Σ_k≠j w_ik = 1 / var(x_i,−j); > 0 (≥ 2 valid per row)
+        r2 = (est - (we.sum(axis=1, keepdims=True) - we) / rest) ** 2
+        ssq_r = window_sum(r2.ravel())
+        ssq_d = window_sum((r2 - 1.0 / rest).ravel())
         # the subtraction can leave a noisy bin at or below 0: keep at least 5 % of the raw mean
         v = np.interp(z, z[seen], np.maximum(ssq_d[seen], 0.05 * ssq_r[seen]) / cnt[seen])
         var = np.maximum(v, 1e-12)
