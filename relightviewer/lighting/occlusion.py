@@ -8,23 +8,28 @@ sphere, :func:`ray_directions`); every vertex ``x`` with normal ``n`` stores one
     V_r(x) = 1  where the ray from ``x`` towards ``ω_r`` escapes the scene (every part, the ground
                 included), cast from the side of the surface that ``ω_r`` faces,
 
-``R / 32`` words (``R`` ≤ 256: two ``uvec4`` vertex attributes).  With ``L_r`` the environment's
-mean radiance over cell ``r`` (:func:`ray_radiance`, world axes: the probe's rotation is applied
-there, so it recomputes nothing here) the shader scales the diffuse light of the side ``s·n`` it
-draws by the open share
+``R / 32`` words (``R`` ≤ 256).  With ``L_r`` the environment's mean radiance over cell ``r``
+(:func:`ray_radiance`, world axes: the probe's rotation is applied there, so it recomputes nothing
+here) the diffuse light of the side ``s·n`` drawn is scaled by the open share
+(:func:`occlusion_factor`)
 
     f = Σ_r V_r · max(0, s·n·ω_r) · L_r  /  Σ_r max(0, s·n·ω_r) · L_r ,
 
 the same ray pattern for the blocked and the unblocked integral: a vertex that sees its whole
 hemisphere is exactly 1, and ``f`` is in [0, 1] by construction (direct light only: the light the
-model reflects onto itself is not added).  Unlike an order-2 SH transfer (Sloan, Kautz & Snyder
-2002) — whose smooth environment puts a softbox or a bright sky patch ~90° from where it is, so
-the walls under an eave got the light the eave blocks — the cells are ~13° (256) apart, so a
-compact bright source is blocked where the path tracer blocks it.
+model reflects onto itself is not added).  ``f`` depends on the lighting and its rotation, not on
+the camera: the renderer computes both sides' values per vertex when those change
+(:class:`relightviewer.render.meshes.GpuPart`) and the shader picks the side the eye sees.
+Unlike an order-2 SH transfer (Sloan, Kautz & Snyder 2002) — whose smooth environment puts a
+softbox or a bright sky patch ~90° from where it is, so the walls under an eave got the light the
+eave blocks — the cells are ~13° (256) apart, so a compact bright source is blocked where the
+path tracer blocks it (benchmarks/reference.md).
 
-Rays are cast with trimesh, through Intel Embree (``embreex``) where installed.  Long triangles
-are first split (midpoints, attributes interpolated) until no edge is longer than ``max_edge`` —
-the occlusion under eaves varies over a wall, and it is stored per vertex.
+Rays are cast with trimesh, through Intel Embree (``embreex``, its any-hit occlusion query) where
+installed.  Long triangles are first split (midpoints, attributes interpolated) until no edge is
+longer than ``max_edge``, then split further, level by level, where their corners' bits differ
+(:func:`compute_occlusion`): the occlusion under eaves varies over a wall, and it is stored per
+vertex.
 
 The result depends only on the meshes: it is cached by a digest of the parts' positions,
 normals, uvs and indices (:func:`scene_occlusion`: in memory and in :func:`cache_dir` on disk),
