@@ -28,6 +28,7 @@ Debevec's memorial stack is not available on this machine, so no comparison with
 radiance map is made.
 
 Usage:  python benchmarks/bench_hdr.py [--quick] [--repeats N] [--process-only] [--pairs N] [--baseline DIR]
+        python benchmarks/bench_hdr.py --s-families-only [--seed N] [--probes A,B] [--brackets 5x2,3x2]
 """
 
 from __future__ import annotations
@@ -330,7 +331,7 @@ FAMILY_BRACKETS = ((10, 1.0), (5, 2.0), (3, 2.0))
 TUNED_PROBES = ("kiara_1_dawn", "forest_slope")
 
 
-def s_curve_families(probes, brackets=FAMILY_BRACKETS, families=None) -> list[str]:
+def s_curve_families(probes, brackets=FAMILY_BRACKETS, families=None, seed: int = 1) -> list[str]:
     """Each family through every probe and bracket, against OpenCV and the true-curve floor."""
     families = list(S_FAMILIES) + list(DIGITAL_FAMILIES) if families is None else families
     rows = [
@@ -346,7 +347,7 @@ def s_curve_families(probes, brackets=FAMILY_BRACKETS, families=None) -> list[st
                     continue
                 rad = read_image(path).astype(np.float64)
                 rad = np.maximum(rad, 1e-6 * rad.max())
-                codes, times, true = _s_family_stack(rad, family, n, stops)
+                codes, times, true = _s_family_stack(rad, family, n, stops, seed=seed)
                 stack = as_stack(codes, times)
                 ours = merge_exposures(stack)
                 floor = merge_exposures(stack, response=true)
@@ -467,6 +468,9 @@ def main(argv=None) -> int:
     ap.add_argument("--process-only", action="store_true", help="only the whole-process comparison")
     ap.add_argument("--s-families-only", action="store_true",
                     help="only the curve-family table (S-curves and digital curves; issue 16 part 1)")
+    ap.add_argument("--seed", type=int, default=1, help="--s-families-only: noise seed")
+    ap.add_argument("--probes", help="--s-families-only: comma-separated probe names (default: the four usual)")
+    ap.add_argument("--brackets", help="--s-families-only: e.g. 5x2,3x2,4x1.5 (default 10x1,5x2,3x2)")
     ap.add_argument("--pairs", type=int, default=9, help="whole-process pairs (at least 5)")
     ap.add_argument("--baseline", type=Path, help="a checkout of another revision to time as well")
     args = ap.parse_args(argv)
@@ -484,7 +488,14 @@ def main(argv=None) -> int:
           f"numpy {np.__version__})\n")
     if args.s_families_only:
         print("## Curve families (issue 16 part 1; 8 bit, 1 % shot + 0.2 % read noise)\n")
-        print("\n".join(s_curve_families(PROBES[:1] if args.quick else PROBES)))
+        probes = args.probes.split(",") if args.probes else (PROBES[:1] if args.quick else PROBES)
+        try:
+            brackets = (tuple((int(b.split("x")[0]), float(b.split("x")[1])) for b in args.brackets.split(","))
+                        if args.brackets else FAMILY_BRACKETS)
+        except (ValueError, IndexError):
+            ap.error(f"--brackets: expected e.g. 5x2,3x2, got {args.brackets!r}")
+        print(f"seed {args.seed}\n")
+        print("\n".join(s_curve_families(probes, brackets, seed=args.seed)))
         return 0
     print("## Whole process: `hdr merge` of 8 x 1024x384 vs an OpenCV script\n")
     print("\n".join(process_timing(args.pairs, args.baseline)))

@@ -48,7 +48,8 @@ from relightviewer.errors import InputError
 from relightviewer.hdr.weights import get_weights, noise_weights
 
 __all__ = ["solve_response_debevec", "debevec_merge_luts", "single_threaded_blas", "auto_smoothness", "SOLVERS",
-           "DEFAULT_SMOOTHNESS", "SINGLE_THREAD_MAX_CODES", "REWEIGHT_POWER", "REWEIGHT_MAX_CODES"]
+           "DEFAULT_SMOOTHNESS", "SINGLE_THREAD_MAX_CODES", "REWEIGHT_POWER", "REWEIGHT_MAX_CODES",
+           "REWEIGHT_MIN_SPACING", "bracket_spacing"]
 
 SOLVERS = ("schur", "spsolve", "lsqr")
 
@@ -66,10 +67,14 @@ def auto_smoothness(log_times) -> float:
     >>> round(float(auto_smoothness(np.log([1.0, 4.0, 16.0]))), 1)
     136.4
     """
-    lt = np.unique(np.round(np.asarray(log_times, dtype=np.float64).reshape(-1), 9))
-    d = float(np.mean(np.diff(lt))) / np.log(2.0) if lt.size > 1 else 1.0
-    d = min(max(d, 0.25), 4.0)
+    d = min(max(bracket_spacing(log_times), 0.25), 4.0)
     return AUTO_LAMBDA_1EV * d**AUTO_LAMBDA_POWER
+
+
+def bracket_spacing(log_times) -> float:
+    """Mean spacing of the distinct exposure times in stops (1 for a single distinct time)."""
+    lt = np.unique(np.round(np.asarray(log_times, dtype=np.float64).reshape(-1), 9))
+    return float(np.mean(np.diff(lt))) / np.log(2.0) if lt.size > 1 else 1.0
 
 
 #: Dense solves of up to this many codes run with BLAS on one thread (larger ones may use the pool).
@@ -144,7 +149,8 @@ def solve_response_debevec(
         If a channel's ``g`` is not strictly increasing, double its λ (up to 5 times) and solve
         again (only the Cholesky factorisation is repeated).
     reweight : bool
-        For up to :data:`REWEIGHT_MAX_CODES` codes, solve twice (the first time on every
+        For up to :data:`REWEIGHT_MAX_CODES` codes and brackets spaced at least
+        :data:`REWEIGHT_MIN_SPACING` stops, solve twice (the first time on every
         :data:`REWEIGHT_FIRST_STRIDE`-th sample): the second time each channel's data rows are weighted by
         ``(σ⁻²(z))^(1/4)`` (the merge's noise weights, :func:`~relightviewer.hdr.weights.noise_weights`,
         estimated with the first curve), so rows ``W² ∝ 1/σ``; the smoothness keeps ``weights``.
@@ -183,7 +189,7 @@ def solve_response_debevec(
         L = _second_difference(n)
         limit = contextlib.nullcontext()
     op = K if solver == "schur" else L
-    reweight = bool(reweight) and n <= REWEIGHT_MAX_CODES
+    reweight = bool(reweight and n <= REWEIGHT_MAX_CODES and bracket_spacing(lt) >= REWEIGHT_MIN_SPACING)
     with limit:
         if reweight:  # a first curve for the noise estimate only (not made monotone)
             stride = REWEIGHT_FIRST_STRIDE if samples.shape[0] >= 1024 * REWEIGHT_FIRST_STRIDE else 1
@@ -208,6 +214,10 @@ REWEIGHT_FIRST_STRIDE = 4
 #: ``reweight`` applies to fits of up to this many codes (8-bit input; binned 16-bit fits of 1024
 #: codes would pay two 1024² factorisations, and their data are usually linear anyway).
 REWEIGHT_MAX_CODES = 256
+#: ``reweight`` applies to brackets spaced at least this many stops (mean): at 1 EV it gained ≤ 5 %
+#: of the error (10 × 1 EV S-curves: 1.00–1.02× the floor against 1.02–1.07×) for 15–25 % of the
+#: merge's CPU time; at 2 EV it gains 10–30 %.
+REWEIGHT_MIN_SPACING = 1.5
 
 
 def _solve_channels(samples, lt, n, w, anchor, solver, smoothness, monotone, op, data_w=None):

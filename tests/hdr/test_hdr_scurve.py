@@ -106,3 +106,15 @@ def test_reweighted_fit_is_closer_to_the_floor(wide):
         assert curve.monotonicity().is_monotone
         errs.append(median_rel_error(merge_exposures(stack, response=curve).radiance, rad))
     assert errs[0] < 0.95 * errs[1]
+
+
+def test_reweight_only_for_wide_8_bit_brackets():
+    """1-EV brackets and binned 16-bit fits are solved once (the second solve costs 15-25 % of a
+    merge there for <= 5 % of the error)."""
+    rng = np.random.default_rng(1)
+    samples = rng.integers(1, 255, (400, 4, 3))
+    for log_times, n, expected in ((np.log([1.0, 2.0, 4.0, 8.0]), 256, False),
+                                   (np.log([1.0, 4.0, 16.0, 64.0]), 256, True),
+                                   (np.log([1.0, 4.0, 16.0, 64.0]), 1024, False)):
+        _, info = solve_response_debevec(samples * (n // 256), log_times, n_codes=n)
+        assert info["reweighted"] is expected
