@@ -498,8 +498,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--env-upsample", type=int, default=2, help="Mitsuba envmap grid / probe grid (default 2)")
     ap.add_argument("--pass-spp", type=int, default=1024, help="spp per Mitsuba pass (bounds its memory; default 1024)")
     ap.add_argument("--cache", type=Path, default=None, help="cache folder for Mitsuba renders")
-    ap.add_argument("--sun-shadows", action="store_true",
-                    help="ours with sun_shadows=True (not the default: a measurement of what they add)")
+    ap.add_argument("--sun-shadows", action=argparse.BooleanOptionalAction, default=None,
+                    help="ours with sun_shadows on / off (default: the renderer's default, on since 2026-12-21; "
+                    "--no-sun-shadows measures what they add)")
     ap.add_argument("--save-images", type=Path, help="write ours/reference/error EXRs into this folder")
     ap.add_argument("--write", type=Path, help="also write the markdown to this file (e.g. benchmarks/reference.md)")
     args = ap.parse_args(argv)
@@ -548,7 +549,7 @@ def run(args) -> int:
         raise UserError(f"Mitsuba's envmap mapping differs from the model this script uses "
                         f"(worst {conv['worst_texels']:.3f} texels): fix mitsuba_envmap first")
     ref = Reference(mi, variant, cache, args.env_upsample, args.pass_spp, log)
-    ours = Ours(ss, {"sun_shadows": True} if args.sun_shadows else None)
+    ours = Ours(ss, None if args.sun_shadows is None else {"sun_shadows": bool(args.sun_shadows)})
     models_built = {m: build_model(m) for m in models}
     cmd = "python benchmarks/bench_reference.py " + " ".join(sys.argv[1:])
     out.append("## Reference: relightviewer against Mitsuba 3 (direct lighting, albedo 0.5, no ground)\n")
@@ -638,7 +639,8 @@ def run(args) -> int:
                 err[mask] = (np.abs(o - r).sum(axis=-1) / np.maximum(r.sum(axis=-1), 1e-12))[mask][:, None]
                 write_image(args.save_images / f"{stem}_relerr.exr", err)
     ours.release()
-    out.append("### Per probe and model (our default settings" + (", sun shadows on" if args.sun_shadows else "") + ")\n")
+    shadows = {None: "", True: ", sun shadows on", False: ", sun shadows off"}[args.sun_shadows]
+    out.append("### Per probe and model (our default settings" + shadows + ")\n")
     out.extend(table)
     met = sum(r["met"] for r in results)
     worst = {k: max((r for r in results if MODEL_KIND[r["model"]] == k), key=lambda r: r["p90"], default=None)

@@ -15,7 +15,8 @@ once) so that load from other processes hits all rows alike; each frame ends wit
 Rows
 ----
 - *full frame*: the camera moves every frame, so the scene is redrawn (model + background into
-  the float32 HDR and 8-bit targets).
+  the float32 HDR and 8-bit targets), sun shadows off (the viewer's default is on since
+  2026-12-21: that is the *sun shadows on* row).
 - *exposure change*: only the exposure moves: one full-screen tone-mapping pass over the kept
   HDR frame; "CPU" is the time spent in ``render()`` before ``ctx.finish()`` (uniform updates and
   command submission), i.e. what the UI thread pays.
@@ -119,7 +120,7 @@ else:
     r.lighting.select("noon")
 cam = OrbitCamera()
 cam.frame(*scene.bounds(focus_only=True))
-s = RenderSettings(exposure=-1.0)
+s = RenderSettings(exposure=-1.0, sun_shadows=False)
 print("ready", flush=True)
 i = 0
 for line in sys.stdin:
@@ -189,7 +190,7 @@ def bench_size(ctx, view: SceneView, cam, width, height, repeat, day=None, basel
     already holds it (``LightingSession.set_time_of_day``); ``shadows_only``: the full-frame rows
     with shadows off and on only (and the baselines')."""
     lighting = view.lighting
-    s = RenderSettings(exposure=-1.0)
+    s = RenderSettings(exposure=-1.0, sun_shadows=False)
     view.render(cam, s, width, height)
     ctx.finish()
     state = {"i": 0}

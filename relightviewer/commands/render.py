@@ -30,20 +30,21 @@ mapped to 0.18 — a mid-grey card); the chosen value is printed.  --exposure E 
 (--exposure 0 is the frame as it is, the behaviour before automatic exposure).
 
 Lighting: a probe's sun, where one is detected, is split off and lit as a directional light
-(drawn back into the sky); --sun-shadows adds its shadow map.  The diffuse light of the rest is
+(drawn back into the sky) and casts shadows through a shadow map (--no-sun-shadows: unshadowed,
+about 10 % faster on a software GL).  The diffuse light of the rest is
 order-2 spherical harmonics (SH9) where they are within 2 % (p90) of the exact irradiance, else
 the exact irradiance cube map sampled per pixel; a --diffuse probe is used as it is.  -v prints
 which, and the SH error against exact.
 
 examples:
   relightviewer render -o shot.png
-  relightviewer render -o shadows.png --probe-name "early morning" --sun-shadows
+  relightviewer render -o shadows.png --probe-name "early morning"
   relightviewer render -o shot.png --hdr-out shot.exr --probe sky.hdr --exposure -2 --gamma 2.2
   relightviewer render -o house.png --model house.obj --texture house.png --camera 45,20,30
-  relightviewer render -o house.png --model house.obj --ground --sun-shadows --probe park.hdr -v
+  relightviewer render -o house.png --model house.obj --ground --probe park.hdr -v
   relightviewer render -o walls.png --wall compare --shading thesis --tonemap aces --size 1920x1080
   relightviewer render -o dusk.png --probe-name "late afternoon" --camera=-40,10 --exposure -1.5
-  relightviewer render -o h14.png --hour 14.5 --sun-shadows
+  relightviewer render -o h14.png --hour 14.5 --no-sun-shadows
   relightviewer render -o berlin.png --hour 15.25 --lat 52.52 --lon 13.40 --date 2026-06-21 --utc-offset +02:00
   relightviewer render -o hazy.png --blend noon overcast --weight 0.3
   relightviewer render -o spin/ --turntable 72 --camera 0,20 --size 640x360
@@ -152,8 +153,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--shading", choices=SHADINGS, default="physical",
                         help="physical (energy-conserving) or thesis (the thesis's additive mix)")
     parser.add_argument("--yaw", type=float, default=0.0, help="environment rotation about +Y, degrees")
-    parser.add_argument("--sun-shadows", action="store_true",
-                        help="light with the probe's detected sun as a shadowed directional light")
+    parser.add_argument("--sun-shadows", action=argparse.BooleanOptionalAction, default=None,
+                        help="the probe's detected sun (always lit as a directional light) casts shadows "
+                        "(default: on; --no-sun-shadows lights it unshadowed)")
     parser.add_argument("--no-background", action="store_true", help="black background instead of the probe")
     for name, text in (("background-strength", "linear factor on the background shown (default 1; not the light)"),
                        ("background-blur", "blur the background, 0 ... 1 (a roughness: the probe's glossy levels)"),
@@ -224,7 +226,7 @@ def run(args) -> int:
             shading=args.shading,
             wall_mode=args.wall, env_yaw=args.yaw, show_background=not args.no_background,
             material_override=args.material if args.model is None else None,
-            sun_shadows=bool(args.sun_shadows), occlusion=not args.no_occlusion,
+            sun_shadows=args.sun_shadows is not False, occlusion=not args.no_occlusion,
             background_strength=args.background_strength, background_blur=args.background_blur,
             background_opacity=args.background_opacity, env_strength=args.env_strength,
         ).validate()
@@ -306,7 +308,7 @@ def run(args) -> int:
     if args.exposure is None:
         held = ", metered on the first frame and held" if count else ""
         notes.append(f"auto exposure {details['exposure']:+.2f} stops (key value {KEY_VALUE}{held})")
-    if args.sun_shadows and not details["lighting"].get("shadows", False):
+    if args.sun_shadows is True and not details["lighting"].get("shadows", False):  # asked for
         notes.append("no sun detected in the probe: rendered without sun shadows")
     if count:
         wrote = f"wrote {count} frames {outputs.describe()}"

@@ -87,7 +87,9 @@ class RenderSettings:
         Draw the model (False shows the probe alone).
     sun_shadows : bool
         The probe's detected sun (always split off and lit as a directional light) casts
-        shadows through a shadow map.
+        shadows through a shadow map.  On by default: against the path tracer the sun's
+        visibility is what a non-convex model under a sunny probe needs (p90 35 % → 4 % on
+        house1 under rooitou_park, benchmarks/reference.md) for +11 % frame time on llvmpipe.
     occlusion : bool
         Scale the environment's diffuse light by the model's precomputed occlusion of it, where
         the parts carry one (:meth:`SceneRenderer.set_occlusion
@@ -125,7 +127,7 @@ class RenderSettings:
     material_override: str | None = None
     thesis_reflection: float = 0.5
     show_model: bool = True
-    sun_shadows: bool = False
+    sun_shadows: bool = True
     occlusion: bool = True
     shadow_map_size: int = 2048
     shadow_softness: float = 1.0

@@ -65,6 +65,8 @@ SCRIPT = textwrap.dedent(
     out["sun_jobs"] += [j.name for j in state.jobs]
     settle()
     out["sun_noon"] = state.lighting.sun_available()
+    out["shadows_by_default"] = state.settings.sun_shadows
+    state.lighting.set_sun_shadows(False)
     off = frame()
     state.lighting.set_sun_shadows(True)
     on = frame()
@@ -169,6 +171,7 @@ def test_sun_is_looked_for_in_a_worker(result):
 
 
 def test_toggling_sun_shadows_changes_the_image_and_back(result):
+    assert result["shadows_by_default"] is True
     assert result["lit_on"]["shadows"] and result["lit_on"]["sun"]
     assert result["changed"] > 0.005  # the building's shadow on the ground
     assert result["darker"] > 0.003  # ... is darker: the sun's share taken away there

@@ -29,6 +29,7 @@ def run(tmp_path_factory):
     steps = [
         {"wait": 3},
         {"wait_jobs": 30},  # the sun look-up of the default probe
+        {"call": ["lighting.set_sun_shadows", False]},  # on by default: the click below turns them on again
         {"wait": 2},
         {"report": f"{f}/r0.json"},
         {"screenshot": {"png": f"{f}/a.png"}},

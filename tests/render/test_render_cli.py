@@ -98,16 +98,17 @@ def test_render_auto_exposure_of_a_black_frame_stays_zero(tmp_path, capsys, gl_c
 
 @pytest.mark.slow  # 3-5 s on the 2-core VM (2026-12-21)
 def test_render_sun_shadows_darken_the_shaded_side(tmp_path, capsys, gl_ctx):
-    """The early-morning sky's low sun: with --sun-shadows the building's shadow on the ground
-    is darker than without, and the sunlit frame is otherwise the same scene."""
+    """The early-morning sky's low sun: with sun shadows (the default) the building's shadow on
+    the ground is darker than with --no-sun-shadows, and the sunlit frame is otherwise the same scene."""
     outs = {}
-    for flag in ((), ("--sun-shadows",)):
-        exr = tmp_path / f"m{len(flag)}.exr"
-        rc = main(["render", "-o", str(tmp_path / f"m{len(flag)}.png"), "--hdr-out", str(exr), "--size", "96x54",
+    for k, flag in enumerate(((), ("--sun-shadows",), ("--no-sun-shadows",))):
+        exr = tmp_path / f"m{k}.exr"
+        rc = main(["render", "-o", str(tmp_path / f"m{k}.png"), "--hdr-out", str(exr), "--size", "96x54",
                    "--probe-name", "early morning", "--exposure", "0", *flag])
         assert rc == 0
         outs[flag] = (read_image(exr), capsys.readouterr().err)
-    plain, shadowed = outs[()][0], outs[("--sun-shadows",)][0]
+    plain, shadowed = outs[("--no-sun-shadows",)][0], outs[("--sun-shadows",)][0]
+    np.testing.assert_array_equal(outs[()][0], shadowed)  # on by default
     assert "no sun detected" not in outs[("--sun-shadows",)][1]
     lum = lambda im: im @ np.array([0.2126, 0.7152, 0.0722])  # noqa: E731
     ratio = lum(shadowed) / np.maximum(lum(plain), 1e-12)

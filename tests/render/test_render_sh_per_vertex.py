@@ -70,7 +70,7 @@ def test_default_scene_parts_are_flat_and_the_frame_is_unchanged(gl_ctx):
     assert all(flat_shaded(p) for p in scene.parts)
     cam = OrbitCamera()
     cam.frame(*scene.bounds(focus_only=True))
-    s = RenderSettings(exposure=-1.0)
+    s = RenderSettings(exposure=-1.0, sun_shadows=False)  # the shadowed case: test_sun_shadows_per_vertex_...
     per_pixel, d0, _ = _frame(gl_ctx, scene, False, cam, s)
     per_vertex, d1, _ = _frame(gl_ctx, scene, True, cam, s)
     assert "SH_PER_VERTEX" in d1 and "SH_PER_VERTEX" not in d0
