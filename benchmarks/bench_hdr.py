@@ -327,8 +327,9 @@ def _s_family_stack(rad, family: str, n: int = 10, stops: float = 1.0, shot=0.01
 
 #: Brackets of the family table: dense, a typical AEB, and the common 3-shot ±2 EV.
 FAMILY_BRACKETS = ((10, 1.0), (5, 2.0), (3, 2.0))
-#: Probes the default λ rule and the weights were tuned on (the others are held out).
-TUNED_PROBES = ("kiara_1_dawn", "forest_slope")
+#: Probes the default λ rule and the weights were tuned on (at half resolution, seed 1); others are
+#: marked "held out" in the table (e.g. ``--probes rooitou_park,studio_small_03,immenstadter_horn``).
+TUNED_PROBES = PROBES
 
 
 def s_curve_families(probes, brackets=FAMILY_BRACKETS, families=None, seed: int = 1) -> list[str]:
