@@ -26,11 +26,11 @@ or 50,000 samples.  It does not have the same effect for every bracket: the data
 pixel that lie ``Δ`` stops apart, and the wider the spacing, the freer the curve's shape between
 them (on 5 × 2 EV film-like S-curves λ = 10 left the merge at 2–3× the true-curve floor).  The
 default ``smoothness="auto"`` is :func:`auto_smoothness`, ``λ = 45 · Δ^1.6`` with ``Δ`` the
-bracket's mean spacing in stops (λ 45 at 1 EV, 136 at 2 EV, 261 at 3 EV; fitted on sweeps of
-logistic and gamma curves on two probes, with the reweighted solve below; checked on held-out
-probes, seeds and families in benchmarks/hdr.md).  Cross-validation
-on held-out samples was tried and does not work here: the held-out data residual always prefers
-the smallest λ, while the radiance error is lowest at 3–10× larger λ.
+bracket's mean spacing in stops (λ 45 at 1 EV, 136 at 2 EV, 261 at 3 EV; the shape fitted on λ
+sweeps of logistic and gamma curves on one probe, the factor on four, with the reweighted solve
+below; checked on held-out probes, a second noise seed and held-out families in benchmarks/hdr.md).
+Cross-validation on held-out samples was tried and does not work here: the held-out data residual
+always prefers the smallest λ, while the radiance error is lowest at 3–10× larger λ.
 
 References
 ----------
@@ -206,7 +206,7 @@ def solve_response_debevec(
 
 #: Power of the noise weights ``1/σ²`` that weights the data rows of the second solve (``W² ∝ 1/σ``):
 #: 1/4 measured best of 0.2, 0.25, 0.33 and 0.5 on 5 × 2 and 3 × 2 EV S-curves (0.5, the textbook
-#: ``W² = 1/σ²``, was worse than the hat) and costs ≤ 7 % at 10 × 1 EV.
+#: ``W² = 1/σ²``, was worse than the hat).
 REWEIGHT_POWER = 0.25
 #: The first solve of ``reweight`` uses every n-th sample (its curve only feeds the noise estimate)
 #: when that leaves at least 1024 (4: the same errors as 2 and 1 on the S-curve families).
@@ -215,8 +215,8 @@ REWEIGHT_FIRST_STRIDE = 4
 #: codes would pay two 1024² factorisations, and their data are usually linear anyway).
 REWEIGHT_MAX_CODES = 256
 #: ``reweight`` applies to brackets spaced at least this many stops (mean): at 1 EV it gained ≤ 5 %
-#: of the error (10 × 1 EV S-curves: 1.00–1.02× the floor against 1.02–1.07×) for 15–25 % of the
-#: merge's CPU time; at 2 EV it gains 10–30 %.
+#: of the error (10 × 1 EV S-curves: 1.00–1.02× the floor against 1.02–1.10×) for 15–60 % of the
+#: merge's CPU time (taipei, 10 × 1 EV: 131 ms against 81 ms in-process); at 2 EV it gains 10–30 %.
 REWEIGHT_MIN_SPACING = 1.5
 
 
