@@ -99,7 +99,8 @@ def _common(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--grey-patch", metavar="X0,Y0,X1,Y1", help="pixel box of a grey object for colour balance")
     p.add_argument("--samples", type=int, default=4096, help="pixels sampled for the response fit (default 4096)")
-    p.add_argument("--smoothness", type=float, default=None, help="Debevec smoothness lambda (default: from the bracket spacing, 45 at 1 EV, 136 at 2 EV)")
+    p.add_argument("--smoothness", type=float, default=None,
+                   help="Debevec smoothness lambda (default: from the bracket spacing, 45 at 1 EV, 136 at 2 EV)")
     p.add_argument("--bins", type=int, default=256, help="code bins for 16-bit input (power of two, default 256)")
     p.add_argument("--align", nargs="?", const="translation", default="none", metavar="{translation,homography}",
                    help="align hand-held exposures first: translation (Ward 2003 MTB; the default of a bare "
