@@ -8,7 +8,7 @@ from __future__ import annotations
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-AREAS = ["imageio", "hdr", "probe", "envmap", "diffuse", "reflectance", "render", "gui", "lighting", "assets",
+AREAS = ["imageio", "hdr", "probe", "envmap", "memory", "diffuse", "reflectance", "render", "gui", "lighting", "assets",
          "reference"]
 
 
