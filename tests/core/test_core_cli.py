@@ -29,6 +29,7 @@ def test_help_lists_exactly_the_existing_subcommands():
         assert listed == exists, (name, out.stdout)
 
 
+@pytest.mark.slow  # 1.0-2.2 s on the 2-core VM (2026-12-21)
 def test_every_subcommand_has_help():
     for name in cli.available_commands():
         out = _run(name, "--help")

@@ -103,6 +103,7 @@ def test_same_irradiance_with_the_sun_split_out_or_left_in(name):
     check_split(probes(name), name)
 
 
+@pytest.mark.slow  # 1.0-2.2 s on the 2-core VM (2026-12-21)
 def test_same_irradiance_split_or_not_on_rooitou_park(shared_data):
     sun = check_split(probes("rooitou_park_1k", shared_data), "rooitou_park_1k")
     assert sun.power_fraction > 0.5 and sun.peak > 6e4  # a real, dominant sun near the float16 limit

@@ -129,6 +129,7 @@ def _blurred_error(a, b):
     return float(np.abs(gaussian_filter(a, (2, 2, 0)) - gaussian_filter(b, (2, 2, 0))).mean() / np.abs(b).mean())
 
 
+@pytest.mark.slow  # 1.0-2.2 s on the 2-core VM (2026-12-21)
 def test_kerner_strip_to_latlong_matches_openexr_latlong(shared_data):
     cube, ll = _kerner(shared_data)
     out = to_latlong(cube, "strip", ll.shape[0])

@@ -103,6 +103,7 @@ def test_stitch_synthetic_exact_lenses(probe):
     assert _errors(hard, probe, _band_mask(H, front, rep.band_deg))[1] >= inside - 1e-3
 
 
+@pytest.mark.slow  # 1.0-1.3 s on the 2-core VM (2026-12-21)
 def test_stitch_synthetic_detects_refines_and_equalises(probe):
     front, back = _lenses()
     true_back = back.rotated(1.2, -0.8, 0.5)
@@ -241,6 +242,7 @@ def test_gear360_frame(shared_data):
     assert rep.residual_after < off.residual_before
 
 
+@pytest.mark.slow  # 1.0-2.2 s on the 2-core VM (2026-12-21)
 def test_cli_stitch_pair_dual_and_exposures(tmp_path, probe, capsys):
     front, back = _lenses()
     fi = render_fisheye(probe, "latlong", front, N)

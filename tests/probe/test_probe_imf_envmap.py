@@ -195,6 +195,7 @@ def _orientation(shared_data, tmp_path, to: str, bound: float, mirror: float):
     return cube_path, ll_path
 
 
+@pytest.mark.slow  # 1.0-2.2 s on the 2-core VM (2026-12-21)
 def test_orientation_pair_agrees_on_openexr_grids(shared_data, tmp_path):
     _orientation(shared_data, tmp_path, "strip", 0.0066, 10)  # before 0.0122, ImfEnvmap's nearest look-up 0.0066
 

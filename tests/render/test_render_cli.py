@@ -60,6 +60,7 @@ def test_render_errors_name_the_problem(tmp_path, capsys, gl_ctx):
     assert not (tmp_path / "x.png").exists()
 
 
+@pytest.mark.slow  # 1.0-2.2 s on the 2-core VM (2026-12-21)
 def test_render_auto_exposure_maps_the_log_average_to_the_key(tmp_path, capsys, gl_ctx):
     from relightviewer.exposure import log_average_luminance
 
@@ -77,6 +78,7 @@ def test_render_auto_exposure_maps_the_log_average_to_the_key(tmp_path, capsys, 
     assert abs(expected) > 0.5  # the default scene's units are far from exposure 0
 
 
+@pytest.mark.slow  # 1.0-1.3 s on the 2-core VM (2026-12-21)
 def test_render_exposure_zero_keeps_the_unscaled_frame(tmp_path, capsys, gl_ctx):
     png, exr = tmp_path / "zero.png", tmp_path / "zero.exr"
     rc = main(["render", "-o", str(png), "--hdr-out", str(exr), "--size", "64x36", "--exposure", "0"])

@@ -18,6 +18,7 @@ def _front_quad(material: Material, **kw):
     return quad("q", (-1.0, -1.0, 0.0), (2.0, 0.0, 0.0), (0.0, 2.0, 0.0), material, **kw)
 
 
+@pytest.mark.slow  # 1.0-2.2 s on the 2-core VM (2026-12-21)
 def test_only_present_variants_are_compiled(view):
     view.set_scene(Scene("d", [_front_quad(Material("d", "diffuse"))]))
     assert view.renderer.compiled_variants == {"diffuse"}

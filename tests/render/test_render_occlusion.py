@@ -32,6 +32,7 @@ def _project(cam: OrbitCamera, p, w: int, h: int) -> tuple[int, int]:
     return int((1.0 - (ndc[1] * 0.5 + 0.5)) * h), int((ndc[0] * 0.5 + 0.5) * w)
 
 
+@pytest.mark.slow  # 1.0-2.2 s on the 2-core VM (2026-12-21)
 def test_ground_by_a_wall_is_darkened_by_the_view_factor(view):
     scene = _scene()
     view.set_scene(scene)

@@ -103,6 +103,7 @@ def test_smooth_parts_keep_per_pixel_sh(gl_ctx, smooth_probe):
     assert "SH_PER_VERTEX" not in d and "MATERIAL_DIFFUSE" in d
 
 
+@pytest.mark.slow  # 1.0-2 s on the 2-core VM (2026-12-21)
 @pytest.mark.parametrize("probe", ["early morning"])
 def test_sun_shadows_per_vertex_match_per_pixel(gl_ctx, probe):
     """With sun shadows the flat variant also interpolates the shadow-map coordinates (affine

@@ -264,6 +264,7 @@ def test_large_probe_is_split_from_its_cube(view, smooth_fn, monkeypatch):
     np.testing.assert_allclose(back.irradiance, kept.irradiance, rtol=0.01)  # measured 0.02 %
 
 
+@pytest.mark.slow  # 1.0-2.2 s on the 2-core VM (2026-12-21)
 def test_default_scene_building_shades_the_ground(view):
     """The default scene in the early-morning sky: ground the building hides from the sun gets
     the sky's share only (< 70 % of the unshadowed frame there), open ground keeps the frame

@@ -28,6 +28,7 @@ def _render(tmp_path: Path, wall: str, capsys) -> np.ndarray:
     return read_image(out)
 
 
+@pytest.mark.slow  # 1.0-2.2 s on the 2-core VM (2026-12-21)
 def test_default_scene_renders_with_each_wall_map(tmp_path, capsys):
     images = {w: _render(tmp_path, w, capsys) for w in ("texture", "reflectance", "radiance")}
     for w, img in images.items():
