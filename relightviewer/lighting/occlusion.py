@@ -450,8 +450,15 @@ def cache_dir():
 
 
 def _disk_path(key: tuple):
+    """The cache file of a mesh digest and sample count, for this format and this code: the name
+    carries :func:`relightviewer.lighting.memo.code_fingerprint`, so an edited or upgraded
+    package computes the occlusion again rather than reading another version's."""
+    from relightviewer.lighting.memo import code_fingerprint
+
     folder = cache_dir()
-    return None if folder is None else folder / f"v{_DISK_VERSION}-{key[0]}-{key[1]}.npz"
+    if folder is None:
+        return None
+    return folder / f"v{_DISK_VERSION}-{code_fingerprint()[:12]}-{key[0]}-{key[1]}.npz"
 
 
 def _load_disk(key: tuple, parts) -> SceneOcclusion | None:
@@ -488,6 +495,10 @@ def _save_disk(key: tuple, occ: SceneOcclusion) -> None:
         with os.fdopen(fd, "wb") as f:
             np.savez(f, **arrays)
         os.replace(tmp, path)
+        tmp = None
+        for old in path.parent.glob(f"v*-{key[0]}-{key[1]}.npz"):  # this mesh from other code versions
+            if old != path:
+                old.unlink(missing_ok=True)
     except OSError:  # a read-only or full cache folder only costs the next run the computation
         if tmp is not None and os.path.exists(tmp):
             os.unlink(tmp)

@@ -205,3 +205,29 @@ def test_a_model_opened_again_is_occluded_from_the_disk_cache(tmp_path, monkeypa
     assert scene_occlusion(parts, samples=8).key == first.key
     monkeypatch.setenv(occlusion.CACHE_ENV, "off")
     assert occlusion.cache_dir() is None
+
+
+def test_other_code_computes_again_and_replaces_its_cache_file(tmp_path, monkeypatch):
+    import relightviewer.lighting.memo as memo
+    import relightviewer.lighting.occlusion as occlusion
+
+    monkeypatch.setenv(occlusion.CACHE_ENV, str(tmp_path / "cache"))
+    parts = wall_scene(length=4.0, depth=2.0, height=2.0)
+    occlusion._CACHE.clear()
+    scene_occlusion(parts, samples=8)
+    before = sorted(p.name for p in (tmp_path / "cache" / "occlusion").iterdir())
+    calls = {"n": 0}
+    compute = occlusion.compute_occlusion
+
+    def counted(*args, **kwargs):
+        calls["n"] += 1
+        return compute(*args, **kwargs)
+
+    monkeypatch.setattr(occlusion, "compute_occlusion", counted)
+    monkeypatch.setattr(memo, "_FINGERPRINT", ["an edited package"])
+    occlusion._CACHE.clear()
+    scene_occlusion(parts, samples=8)
+    after = sorted(p.name for p in (tmp_path / "cache" / "occlusion").iterdir())
+    assert calls["n"] == 1  # not read from the other version's file
+    assert len(before) == len(after) == 1 and before != after  # ... which it replaced
+    occlusion._CACHE.clear()
