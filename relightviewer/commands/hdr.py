@@ -55,10 +55,14 @@ counted in the summary.  --align registers hand-held brackets (Ward's median thr
 translation; --align homography: a homography per exposure, for rotation and tilt, robust to
 moving clouds) and crops to the common area.  The default weighting (noise) gives each exposure's
 estimate the inverse of its error variance, measured per code on the stack itself; --weights hat
-is Debevec's original hat function.
+is Debevec's original hat function.  --deghost [STOPS] (after Grosch 2006) leaves out, per pixel,
+the exposures whose radiance differs from the middle exposure's by more than STOPS (1) where both
+read mid-tone codes: people, leaves or car lights that moved come out as the middle exposure saw
+them; the summary counts the pixels (a night street's light trails count too).
 
 examples:
   relightviewer hdr merge taipei/*.png --times taipei/image_list.txt -o taipei.hdr
+  relightviewer hdr merge street_*.jpg --align homography --deghost -o street.exr
   relightviewer hdr merge *.png --times list.txt --response curve.csv --grey-patch 100,80,140,120 -o out.exr
 """
 
@@ -123,6 +127,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--weights", default=None, choices=("noise", "hat", "gaussian", "uniform"),
                    help="merge weighting (default: noise for debevec1997, gaussian for robertson2003)")
     p.add_argument("--save-response", metavar="CURVE.csv", help="also save the recovered response curve")
+    p.add_argument("--deghost", nargs="?", const="1", default=None, metavar="STOPS",
+                   help="leave out, per pixel, the exposures whose radiance differs from the middle exposure's by "
+                        "more than STOPS (default of a bare --deghost: 1): people, leaves or cars that moved "
+                        "between the shots come out as the middle exposure saw them; the count is printed")
     p.add_argument("-o", "--output", required=True, metavar="OUT.hdr|OUT.exr", help="radiance map to write")
     p.set_defaults(_hdr_run=_run_merge, _leaf_parser=p)
     p = sub.add_parser("tonemap", help="tone-map an HDR image -> 8-bit .png/.jpg/.tif",
@@ -155,6 +163,25 @@ def run(args) -> int:
             for w in caught:
                 if issubclass(w.category, HdrWarning):
                     print(f"relightviewer hdr: warning: {w.message}", file=sys.stderr)
+
+
+def _deghost_stops(args) -> float | None:
+    """``--deghost``'s stops; a bare ``--deghost`` written before the images took the first image
+    for its value: that one goes back to the images (and the stops are 1)."""
+    if args.deghost is None:
+        return None
+    try:
+        return float(args.deghost)
+    except ValueError:
+        from pathlib import Path
+
+        if not Path(args.deghost).suffix:
+            from relightviewer.errors import OptionError
+
+            raise OptionError(f"{{deghost}} {args.deghost!r}: give the stops an exposure may differ, e.g. 1",
+                              deghost="deghosting") from None
+        args.images = [args.deghost, *args.images]
+        return 1.0
 
 
 def _bracket(args) -> dict:
@@ -207,8 +234,9 @@ def _run_merge(args) -> int:
     from relightviewer.progress import ConsoleProgress
     from relightviewer.tasks.merge import MergeOptions, run_merge
 
+    deghost = _deghost_stops(args)
     options = MergeOptions(**_bracket(args), response=args.response, weights=args.weights, output=args.output,
-                           save_response=args.save_response)  # fmt: skip
+                           save_response=args.save_response, deghost=deghost)  # fmt: skip
     progress = ConsoleProgress("hdr merge", enabled=not args.quiet)
     task = run_merge(options, progress)
     result = task.merge

@@ -260,6 +260,7 @@ class MergeResult:
     saturated, black : pixels (any channel) clipped white / black in every exposure
     shifts : (P, 2) alignment shifts ``(dy, dx)`` or None
     crop : (y0, y1, x0, x1) of the aligned area, or None
+    ghosted : pixels where deghosting left an exposure out, or None without deghosting
     """
 
     radiance: np.ndarray
@@ -269,6 +270,8 @@ class MergeResult:
     shifts: np.ndarray | None = None
     crop: tuple | None = None
     info: dict = field(default_factory=dict)
+    #: pixels where deghosting left an exposure out (None: no deghosting asked)
+    ghosted: int | None = None
 
     def summary(self) -> str:
         n = self.radiance.shape[0] * self.radiance.shape[1]
@@ -279,10 +282,11 @@ class MergeResult:
             f"{self.radiance.shape[1]}x{self.radiance.shape[0]} radiance, range {rng}; "
             f"{self.saturated} pixel(s) ({100 * self.saturated / n:.2f}%) saturated and {self.black} "
             f"({100 * self.black / n:.2f}%) black in every exposure"
+            + ("" if self.ghosted is None else f"; deghosted {self.ghosted} pixel(s) ({100 * self.ghosted / n:.2f}%)")
         )
 
 
-def _merge(stack, curve, method, weights, chunk_pixels, progress):
+def _merge(stack, curve, method, weights, chunk_pixels, progress, deghost=None):
     bits = stack.bit_depth
     if curve.bit_depth != bits:
         from relightviewer.errors import ShapeMismatchError
@@ -299,7 +303,8 @@ def _merge(stack, curve, method, weights, chunk_pixels, progress):
     else:
         num, den = robertson_merge_luts(g, t, w)
         fb_s, fb_l, log_domain = np.exp(g) / t[s], np.exp(g) / t[l_], False
-    return lut_merge(stack.codes, num, den, fb_s, fb_l, t, log_domain, N - 1, chunk_pixels, progress)
+    return lut_merge(stack.codes, num, den, fb_s, fb_l, t, log_domain, N - 1, chunk_pixels, progress,
+                     deghost=deghost)
 
 
 def merge_exposures(
@@ -315,6 +320,7 @@ def merge_exposures(
     grey_patch=None,
     chunk_pixels: int = DEFAULT_CHUNK_PIXELS,
     progress: ProgressFn | None = None,
+    deghost: float | None = None,
     **response_options,
 ) -> MergeResult:
     """Merge a bracket into a radiance map.
@@ -338,6 +344,9 @@ def merge_exposures(
     mask, exclude_color : pixels never sampled for the response fit
     grey_patch : ``(x0, y0, x1, y1)``: scale the channels so this box comes out grey
     chunk_pixels : pixels per row chunk of the merge (memory ~ a few chunk copies)
+    deghost : stops: leave out, per pixel, the exposures whose radiance differs from the middle
+        exposure's by more than this (moving people, leaves; :func:`relightviewer.hdr.merge.lut_merge`);
+        None: no deghosting.  ``MergeResult.ghosted`` counts the pixels it changed.
     progress : ``progress(fraction, message)`` callback; may raise CancelledError
     **response_options : ``n_samples``, ``smoothness``, ``n_bins``, ``solver``, ``monotone`` as in
         :func:`recover_response`
@@ -369,8 +378,11 @@ def merge_exposures(
     if grey_patch is not None:
         response = response.balanced(grey_patch_gains(stack, response, grey_patch, method, w))
     sub = None if progress is None else (lambda f, m: progress(0.3 + 0.7 * f, m))
-    rad, counts = _merge(stack, response, method, w, chunk_pixels, sub)
+    if deghost is not None and not (np.isfinite(deghost) and deghost > 0):
+        raise InputError(f"deghost must be a positive number of stops, got {deghost}")
+    rad, counts = _merge(stack, response, method, w, chunk_pixels, sub, deghost)
     return MergeResult(rad, response, counts.saturated, counts.black, shifts, box,
-                       {"times": stack.times.tolist(), "names": stack.names, "method": method})
+                       {"times": stack.times.tolist(), "names": stack.names, "method": method},
+                       ghosted=counts.ghosted if deghost is not None else None)
 
 

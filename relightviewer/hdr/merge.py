@@ -11,6 +11,14 @@ row chunks so the working memory stays at a few copies of one chunk.
 Pixels whose weight is zero in every exposure (a channel clipped white in the shortest exposure,
 or clipped black in the longest) take the value of the shortest (white) or longest (black)
 exposure: a bound, finite, never NaN, 0 or inf.  They are counted per pixel (any channel).
+
+Deghosting (``deghost=STOPS``, after Grosch 2006's reference-image rejection): something that
+moved between exposures (people, leaves, cars) makes an exposure's own radiance estimate
+``num_j / den_j`` disagree with the others.  One exposure is the reference (by default the
+middle one in time); at each pixel an exposure whose estimate differs from the reference's by
+more than ``STOPS`` (mean log radiance over the channels both expose with weight > 0) is left out
+of the sum, so the moving object appears as the reference saw it, or not at all.  A pixel where
+the reference has no weight (clipped there) is merged as usual.  Those pixels are counted.
 """
 
 from __future__ import annotations
@@ -29,11 +37,13 @@ DEFAULT_CHUNK_PIXELS = 1 << 14
 
 @dataclass
 class MergeCounts:
-    """Pixels (any channel) with zero weight in every exposure."""
+    """Pixels (any channel) with zero weight in every exposure; pixels where deghosting left an
+    exposure out."""
 
     saturated: int = 0
     black: int = 0
     pixels: int = 0
+    ghosted: int = 0
 
 
 def lut_merge(
@@ -47,6 +57,8 @@ def lut_merge(
     top_code: int,
     chunk_pixels: int = DEFAULT_CHUNK_PIXELS,
     progress: ProgressFn | None = None,
+    deghost: float | None = None,
+    reference: int | None = None,
 ) -> tuple[np.ndarray, MergeCounts]:
     """Merge a stack with per-exposure tables.
 
@@ -64,6 +76,11 @@ def lut_merge(
         The white-clip code (255 or 65535).
     chunk_pixels : int
         Pixels per row chunk.
+    deghost : float, optional
+        Stops an exposure's estimate may differ from the reference's before it is left out
+        (see the module docstring); None: no deghosting.
+    reference : int, optional
+        Index of the reference exposure (default: the middle one by exposure time).
 
     Returns
     -------
@@ -83,16 +100,22 @@ def lut_merge(
     out = np.empty((H, W, 3), dtype=np.float32)
     counts = MergeCounts(pixels=H * W)
     acc = np.empty((3, rows, W), dtype=np.complex64)
+    if deghost is not None:
+        ref = int(np.argsort(t, kind="stable")[(P - 1) // 2]) if reference is None else int(reference)
+        threshold = float(deghost) * np.log(2.0)
     for r0 in range(0, H, rows):
         r1 = min(H, r0 + rows)
         a = acc[:, : r1 - r0]
-        for j in range(P):
-            c = codes[j][r0:r1]
-            for ch in range(3):
-                if j == 0:
-                    np.take(tables[0, ch], c[..., ch], out=a[ch])
-                else:
-                    a[ch] += np.take(tables[j, ch], c[..., ch])
+        if deghost is not None:
+            counts.ghosted += _deghosted_sums(codes, tables, r0, r1, ref, threshold, log_domain, top_code, a)
+        else:
+            for j in range(P):
+                c = codes[j][r0:r1]
+                for ch in range(3):
+                    if j == 0:
+                        np.take(tables[0, ch], c[..., ch], out=a[ch])
+                    else:
+                        a[ch] += np.take(tables[j, ch], c[..., ch])
         res = out[r0:r1]
         any_sat = None
         for ch in range(3):
@@ -119,3 +142,53 @@ def lut_merge(
             np.exp(res, out=res)
         report(progress, r1 / H, "merging")
     return out, counts
+
+
+#: An exposure's estimate is compared only at codes within this share of the range from either
+#: end (e.g. 13..242 of 8 bits): near the toe and shoulder the recovered curve and the noise put
+#: estimates stops apart without anything moving.  (Weights cannot tell: the noise weights give
+#: mid-tones 1 % of the highlights' weight.)
+_COMPARABLE_MARGIN = 0.05
+
+
+def _log_estimate(v: np.ndarray, codes: np.ndarray, top_code: int, log_domain: bool) -> tuple[np.ndarray, np.ndarray]:
+    """``(ln E, comparable)`` of one exposure's gathered ``num + i·den`` per channel ``(3, r, W)``
+    and its codes ``(r, W, 3)``."""
+    den = v.imag
+    lo, hi = _COMPARABLE_MARGIN * top_code, (1.0 - _COMPARABLE_MARGIN) * top_code
+    c = np.moveaxis(codes, -1, 0)
+    comparable = (den > 0) & (c >= lo) & (c <= hi)
+    ratio = np.divide(v.real, den, out=np.zeros(den.shape, np.float32), where=den > 0)
+    if not log_domain:
+        comparable &= ratio > 0
+        ratio = np.log(np.maximum(ratio, np.float32(1e-30)))
+    return ratio, comparable
+
+
+def _deghosted_sums(codes, tables, r0: int, r1: int, ref: int, threshold: float, log_domain: bool,
+                    top_code: int, out: np.ndarray) -> int:
+    """The merge sums of rows ``r0:r1`` into ``out (3, r, W)`` without the exposures that disagree
+    with exposure ``ref`` by more than ``threshold`` (natural log units, mean over the channels
+    both expose in their mid-tones); a channel the reference does not see is kept.  Returns the
+    pixels where an exposure was left out."""
+    P = len(codes)
+    gathered = np.empty((P,) + out.shape, dtype=np.complex64)
+    for j in range(P):
+        c = codes[j][r0:r1]
+        for ch in range(3):
+            np.take(tables[j, ch], c[..., ch], out=gathered[j, ch])
+    ref_log, ref_ok = _log_estimate(gathered[ref], codes[ref][r0:r1], top_code, log_domain)
+    ref_sees = gathered[ref].imag > 0
+    out[...] = gathered[ref]
+    ghosted = np.zeros(out.shape[1:], dtype=bool)
+    for j in range(P):
+        if j == ref:
+            continue
+        lj, ok = _log_estimate(gathered[j], codes[j][r0:r1], top_code, log_domain)
+        both = ok & ref_ok
+        n = both.sum(axis=0)
+        diff = np.where(both, lj - ref_log, 0.0).sum(axis=0) / np.maximum(n, 1)
+        ghost = (n > 0) & (np.abs(diff) > threshold)
+        ghosted |= ghost
+        out += np.where(ghost[None] & ref_sees, np.complex64(0), gathered[j])
+    return int(np.count_nonzero(ghosted))

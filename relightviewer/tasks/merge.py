@@ -199,12 +199,16 @@ class MergeOptions(BracketOptions):
         The radiance map to write (.hdr or .exr); None: only return it.
     save_response : Path, optional
         Also save the recovered curve (CSV); not with ``response``.
+    deghost : float, optional
+        Stops an exposure may differ from the middle one before it is left out at a pixel
+        (:func:`relightviewer.hdr.merge.lut_merge`); None: no deghosting.
     """
 
     response: Path | None = None
     weights: str | None = None
     output: Path | None = None
     save_response: Path | None = None
+    deghost: float | None = None
 
     def __post_init__(self):
         super().__post_init__()
@@ -213,6 +217,8 @@ class MergeOptions(BracketOptions):
         _check_not_inputs(self, [self.output, self.save_response])
         if self.weights is not None:
             check_choice(self.weights, WEIGHTS, "weights", "weights")
+        check_number(self.deghost, "deghost", "the deghosting threshold", minimum=0.0, strict=True, maximum=16.0,
+                     optional=True, problem="must be the stops an exposure may differ, 0 < STOPS <= 16")
         if self.output is not None and self.output.suffix.lower() not in (".hdr", ".pic", ".exr"):
             raise InputError(f"{self.output}: write the radiance map as .hdr or .exr, "
                              f"not {self.output.suffix.lower() or 'no suffix'}")  # fmt: skip
@@ -391,7 +397,7 @@ def run_merge(options: MergeOptions, progress: ProgressFn | None = None) -> Merg
     fit = options.fit_options() if response is None else {}
     result = merge_exposures(stack, method=method, response=response, weights=weights,
                              align=options.align == "translation", mask=mask, exclude_color=options.exclude_color,
-                             grey_patch=_in_crop(options.grey_patch, box),
+                             grey_patch=_in_crop(options.grey_patch, box), deghost=options.deghost,
                              progress=sub_range(progress, 0.35 if aligned else 0.2, 0.95), **fit)
     if aligned:
         notes.append(aligned)
