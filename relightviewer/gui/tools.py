@@ -228,7 +228,16 @@ LOAD_AS = ("probe", "wall:radiance", "wall:reflectance", "wall:texture")
 def _merge_options(p: dict):
     from relightviewer.tasks.merge import MergeOptions
 
-    return MergeOptions(p["images"], times=p["times"], method=p["method"], output=p["output"])
+    return MergeOptions(p["images"], times=p["times"], method=p["method"], output=p["output"], align=p["align"],
+                        deghost=p["deghost"], ev_step=p["ev_step"], raw_wb=p["raw_wb"])  # fmt: skip
+
+
+def _parse_stops(text: str) -> float:
+    """A number of stops typed in a dialog (its range is the task's to check)."""
+    try:
+        return float(text)
+    except ValueError:
+        raise InputError(f"{text!r} is not a number of stops") from None
 
 
 def _call_merge(p, progress) -> ToolResult:
@@ -347,6 +356,15 @@ TOOLS: list[Tool] = [
             Field("times", "exposure times", "text", "", required=False, validate=_parse_times,
                   help="a list file (name seconds per line), or seconds like 1/250 1/60 1/15; empty: EXIF"),
             Field("method", "method", "choice", "debevec1997", choices=("debevec1997", "robertson2003")),
+            Field("ev_step", "EV step (optional)", "text", "", required=False, validate=_parse_stops,
+                  help="stops between the exposures, for photos without EXIF and no times (e.g. 2)"),
+            Field("align", "align hand-held photos", "choice", "none", choices=("none", "translation", "homography"),
+                  help="translation: Ward's bitmaps; homography: rotation and tilt too (RANSAC, ECC)"),
+            Field("deghost", "deghost, stops (optional)", "text", "", required=False, validate=_parse_stops,
+                  help="leave out exposures that differ from the middle one by more than this (e.g. 1): "
+                       "people or leaves that moved; empty: off"),
+            Field("raw_wb", "RAW white balance", "choice", "as-shot", choices=("as-shot", "daylight", "none"),
+                  help="camera RAW brackets only (linear data, no response recovery)"),
             Field("load_as", "load result as", "choice", "probe", choices=LOAD_AS),
             _OUT,
         ],

@@ -300,3 +300,29 @@ def test_stitch_dual_fisheye_round_trip(tmp_path):
     rel = np.abs(out[rows] - expected[rows]) / expected[rows]
     assert np.median(rel) < 0.05
     assert log and log[-1][0] >= 0.9  # progress reached the end
+
+
+def test_merge_tool_has_the_command_lines_bracket_options(tmp_path):
+    """EV step, alignment, deghosting and RAW white balance reach the task as on the command line."""
+    tool_available("merge")
+    from relightviewer.hdr.raw import WHITE_BALANCES
+    from relightviewer.hdr.synthetic import make_stack, write_stack
+
+    fields = {f.name: f for f in tools.get_tool("merge").fields}
+    assert fields["raw_wb"].choices == WHITE_BALANCES and fields["align"].choices[0] == "none"
+    rng = np.random.default_rng(2)
+    radiance = np.exp(rng.uniform(-3, 2, size=(24, 32, 3)))
+    stack = make_stack(radiance, [1 / 16, 1 / 4, 1, 4], shot_noise=0, read_noise=0)
+    write_stack(tmp_path, stack)
+    tool = tools.get_tool("merge")
+    values = {"images": str(tmp_path / "*.png"), "ev_step": "2", "deghost": "1.5", "align": "translation",
+              "load_as": "probe", "output": ""}  # fmt: skip
+    params = tool.parse(values)
+    assert params["ev_step"] == 2.0 and params["deghost"] == 1.5 and params["align"] == "translation"
+    result = tool.run(params, _progress_log()[1])
+    ratio = np.log(result.image / radiance[: result.image.shape[0], : result.image.shape[1]])
+    assert ratio.reshape(-1, 3).std(axis=0).max() < 0.2  # exposures from the EV step: relative radiance
+    for field, bad, said in (("deghost", "lots", "deghost, stops"), ("deghost", "0", "deghost, stops"),
+                             ("ev_step", "-1", "EV step")):  # fmt: skip
+        with pytest.raises(InputError, match=said):
+            tool.parse({**values, field: bad})
