@@ -364,6 +364,14 @@ def merge_exposures(
             mask = np.asarray(mask)[box[0] : box[1], box[2] : box[3]]
     n_samples = response_options.pop("n_samples", 4096)
     samples = None
+    if stack.raw is not None:  # linear 16-bit camera RGB: no response to recover
+        from relightviewer.hdr.raw import linear_response, linear_weights
+
+        if response is not None:
+            raise InputError("a camera RAW bracket is linear data: it is merged without a response curve")
+        response, method = linear_response(), "debevec1997"
+        weights = linear_weights() if weights is None else weights
+        response_options = {k: v for k, v in response_options.items() if k not in ("smoothness", "n_bins")}
     if response is None:
         sub = None if progress is None else (lambda f, m: progress(0.3 * f, m))
         # ``weights`` are the merge's; the fit uses the method's own weighting
@@ -381,8 +389,17 @@ def merge_exposures(
     if deghost is not None and not (np.isfinite(deghost) and deghost > 0):
         raise InputError(f"deghost must be a positive number of stops, got {deghost}")
     rad, counts = _merge(stack, response, method, w, chunk_pixels, sub, deghost)
-    return MergeResult(rad, response, counts.saturated, counts.black, shifts, box,
-                       {"times": stack.times.tolist(), "names": stack.names, "method": method},
+    info = {"times": stack.times.tolist(), "names": stack.names, "method": method}
+    if stack.raw is not None:
+        from relightviewer.hdr.raw import camera_to_srgb
+
+        gains, rgb_cam = stack.raw
+        # a grey patch has balanced the channels already; else the camera's white balance
+        gains = np.ones(3) if grey_patch is not None else gains
+        rad, clipped = camera_to_srgb(rad, gains, rgb_cam)
+        info["raw"] = {"wb_gains": np.asarray(gains).tolist(), "out_of_gamut": clipped,
+                       "from_grey_patch": grey_patch is not None}  # fmt: skip
+    return MergeResult(rad, response, counts.saturated, counts.black, shifts, box, info,
                        ghosted=counts.ghosted if deghost is not None else None)
 
 

@@ -53,7 +53,8 @@ class ExposureStack:
 
 
 def _one(image, index: int):
-    """(codes, bit_depth, (exposure_time, f_number, iso) from EXIF or Nones, name) of one input."""
+    """(codes, bit_depth, (exposure_time, f_number, iso) from EXIF or Nones, name, raw) of one
+    input; ``raw``: ``(wb_gains, rgb_cam)`` of a :class:`~relightviewer.hdr.raw.RawImage`, else None."""
     from relightviewer.hdr.raw import RawImage, is_raw, read_raw
     from relightviewer.imageio import LdrImage, read_ldr
 
@@ -63,7 +64,8 @@ def _one(image, index: int):
         image = read_raw(image) if is_raw(image) else read_ldr(image)
     if isinstance(image, LdrImage | RawImage):
         exif = (image.exposure_time, image.f_number, image.iso)
-        return np.ascontiguousarray(image.codes), image.bit_depth, exif, name
+        raw = (image.wb_gains, image.rgb_cam) if isinstance(image, RawImage) else None
+        return np.ascontiguousarray(image.codes), image.bit_depth, exif, name, raw
     arr = np.asarray(image)
     if arr.dtype == np.uint8:
         depth = 8
@@ -81,7 +83,7 @@ def _one(image, index: int):
         raise ShapeMismatchError(f"{name}: expected an (H, W) or (H, W, 3) image, got shape {arr.shape}")
     if arr.shape[0] < 1 or arr.shape[1] < 1:
         raise InputError(f"{name}: empty image of shape {arr.shape}")
-    return arr, depth, (None, None, None), name
+    return arr, depth, (None, None, None), name, None
 
 
 def as_stack(images, times=None, names=None, check_order: bool = True) -> ExposureStack:
@@ -135,4 +137,10 @@ def as_stack(images, times=None, names=None, check_order: bool = True) -> Exposu
     t = check_times(t, names)
     if check_order:
         check_brightness_order(codes, t, names)
-    return ExposureStack(codes=codes, times=t, bit_depth=parsed[0][1], names=names, note=note)
+    raws = [p[4] for p in parsed]
+    if any(r is not None for r in raws) and any(r is None for r in raws):
+        first, other = raws.index(next(r for r in raws if r is not None)), raws.index(None)
+        raise InputError(f"{names[first]} is a camera RAW exposure but {names[other]} is not; "
+                         "merge RAW files with RAW files")
+    raw = raws[len(raws) // 2]  # the middle exposure's white balance and colour matrix
+    return ExposureStack(codes=codes, times=t, bit_depth=parsed[0][1], names=names, note=note, raw=raw)

@@ -334,11 +334,8 @@ def read_bracket(options: BracketOptions, progress: ProgressFn | None = None):
     elif times is None:
         times, note = exif_exposures(options.images, *zip(*((im.exposure_time, im.f_number, im.iso)
                                                           for im in images)))
-    stack = as_stack(images, times, names=[str(p) for p in options.images])
+    stack = as_stack(images, times, names=[str(p) for p in options.images])  # RAW: stack.raw set
     stack.note = note
-    if options.is_raw:
-        ref = images[len(images) // 2]  # the middle exposure's white balance and matrix
-        stack.raw = (ref.wb_gains, ref.rgb_cam)
     _check_against_stack(options, stack)
     mask = None
     if options.mask is not None:
@@ -388,13 +385,8 @@ def run_merge(options: MergeOptions, progress: ProgressFn | None = None) -> Merg
     response = load_response_csv(options.response) if options.response is not None else None
     stack, mask = read_bracket(options, sub_range(progress, 0.0, 0.2))
     weights, method, notes = options.weights, options.method, [stack.note] if stack.note else []
-    if stack.raw is not None:
-        from relightviewer.hdr.raw import linear_response, linear_weights
-
-        response, method = linear_response(), "debevec1997"
-        weights = linear_weights() if weights is None else weights
     stack, mask, aligned, box = _align_homography(options, stack, mask, sub_range(progress, 0.2, 0.35))
-    fit = options.fit_options() if response is None else {}
+    fit = options.fit_options() if response is None and stack.raw is None else {}
     result = merge_exposures(stack, method=method, response=response, weights=weights,
                              align=options.align == "translation", mask=mask, exclude_color=options.exclude_color,
                              grey_patch=_in_crop(options.grey_patch, box), deghost=options.deghost,
@@ -402,8 +394,8 @@ def run_merge(options: MergeOptions, progress: ProgressFn | None = None) -> Merg
     if aligned:
         notes.append(aligned)
         result.crop = box
-    if stack.raw is not None:
-        notes.append(_raw_colour(result, stack.raw, options))
+    if "raw" in result.info:
+        notes.append(_raw_note(result, options))
     written = []
     if options.output is not None:
         write_image(options.output, result.radiance)
@@ -443,18 +435,13 @@ def _align_homography(options: BracketOptions, stack, mask, progress):
                            f"{x0},{y0}"), box
 
 
-def _raw_colour(result, raw, options: MergeOptions) -> str:
-    """Turn the merged camera-RGB radiance of a RAW bracket into white-balanced linear sRGB (in
-    place); the line the command prints about it."""
-    from relightviewer.hdr.raw import camera_to_srgb
-
-    gains, rgb_cam = raw
-    wb = options.raw_wb
-    if options.grey_patch is not None:
-        gains, wb = np.ones(3), "from the grey patch"  # the merge already balanced the channels
-    result.radiance, clipped = camera_to_srgb(result.radiance, gains, rgb_cam)
-    result.info["raw"] = {"white_balance": wb, "wb_gains": np.asarray(gains).tolist(),
-                          "out_of_gamut": clipped}
+def _raw_note(result, options: MergeOptions) -> str:
+    """The line the command prints about a RAW bracket's colour (the merge made it linear sRGB);
+    records the white balance in ``result.info``."""
+    raw = result.info["raw"]
+    wb = "from the grey patch" if raw["from_grey_patch"] else options.raw_wb
+    raw["white_balance"] = wb
+    clipped = raw["out_of_gamut"]
     extra = f", {clipped} out-of-gamut pixel(s) set to 0 in a channel" if clipped else ""
     return (f"RAW: linear 16-bit data through LibRaw, no response recovery needed; white balance {wb}, "
             f"linear sRGB{extra}")

@@ -150,3 +150,18 @@ def test_without_rawpy_one_line_names_the_install(bracket, monkeypatch):
     monkeypatch.setitem(sys.modules, "rawpy", None)
     with pytest.raises(InputError, match="pip install rawpy"):
         read_raw(bracket[1][0])
+
+
+def test_the_library_merges_raw_paths_as_the_command_does(bracket):
+    """hdr.merge_exposures on .dng paths: linear (no response recovered), the camera's white
+    balance and colour matrix applied — the same radiance as `hdr merge` writes."""
+    from relightviewer.hdr import merge_exposures
+
+    folder, paths, radiance = bracket
+    result = merge_exposures(paths)  # exposures from the EXIF, as shot
+    assert result.response.info.get("linear") is True  # no response was recovered
+    assert "raw" in result.info and result.info["raw"]["wb_gains"] == pytest.approx([2.0, 1.0, 1.25], rel=0.01)
+    assert main(["hdr", "merge", *map(str, paths), "-q", "-o", str(folder / "cli.exr")]) == 0
+    np.testing.assert_allclose(result.radiance, read_image(folder / "cli.exr"), rtol=2e-3)
+    with pytest.raises(InputError, match="RAW"):
+        merge_exposures(paths, response=result.response)
