@@ -355,6 +355,8 @@ def merge_exposures(
     -------
     MergeResult (``radiance``: (H, W, 3) float32, finite and > 0)
     """
+    if deghost is not None and not (np.isfinite(deghost) and deghost > 0):  # before any work
+        raise InputError(f"deghost must be a positive number of stops, got {deghost}")
     method = _method(method)
     stack = images if isinstance(images, ExposureStack) else as_stack(images, times)
     shifts = box = None
@@ -386,8 +388,6 @@ def merge_exposures(
     if grey_patch is not None:
         response = response.balanced(grey_patch_gains(stack, response, grey_patch, method, w))
     sub = None if progress is None else (lambda f, m: progress(0.3 + 0.7 * f, m))
-    if deghost is not None and not (np.isfinite(deghost) and deghost > 0):
-        raise InputError(f"deghost must be a positive number of stops, got {deghost}")
     rad, counts = _merge(stack, response, method, w, chunk_pixels, sub, deghost)
     info = {"times": stack.times.tolist(), "names": stack.names, "method": method}
     if stack.raw is not None:

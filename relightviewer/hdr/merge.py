@@ -14,10 +14,10 @@ exposure: a bound, finite, never NaN, 0 or inf.  They are counted per pixel (any
 
 Deghosting (``deghost=STOPS``, after Grosch 2006's reference-image rejection): something that
 moved between exposures (people, leaves, cars) makes an exposure's own radiance estimate
-``num_j / den_j`` disagree with the others.  One exposure is the reference (by default the
-middle one in time); at each pixel an exposure whose estimate differs from the reference's by
-more than ``STOPS`` (mean log radiance over the channels both expose with weight > 0) is left out
-of the sum, so the moving object appears as the reference saw it, or not at all.  A pixel where
+``num_j / den_j`` disagree with the others.  The middle exposure in time is the reference; at
+each pixel an exposure whose estimate differs from the reference's by more than ``STOPS`` (mean
+log radiance over the channels both read at mid-tone codes, :data:`_COMPARABLE_MARGIN`) is left
+out of the sum, so the moving object appears as the reference saw it, or not at all.  A pixel where
 the reference has no weight (clipped there) is merged as usual.  Those pixels are counted.
 """
 
@@ -58,7 +58,6 @@ def lut_merge(
     chunk_pixels: int = DEFAULT_CHUNK_PIXELS,
     progress: ProgressFn | None = None,
     deghost: float | None = None,
-    reference: int | None = None,
 ) -> tuple[np.ndarray, MergeCounts]:
     """Merge a stack with per-exposure tables.
 
@@ -79,8 +78,6 @@ def lut_merge(
     deghost : float, optional
         Stops an exposure's estimate may differ from the reference's before it is left out
         (see the module docstring); None: no deghosting.
-    reference : int, optional
-        Index of the reference exposure (default: the middle one by exposure time).
 
     Returns
     -------
@@ -101,7 +98,7 @@ def lut_merge(
     counts = MergeCounts(pixels=H * W)
     acc = np.empty((3, rows, W), dtype=np.complex64)
     if deghost is not None:
-        ref = int(np.argsort(t, kind="stable")[(P - 1) // 2]) if reference is None else int(reference)
+        ref = int(np.argsort(t, kind="stable")[(P - 1) // 2])
         threshold = float(deghost) * np.log(2.0)
     for r0 in range(0, H, rows):
         r1 = min(H, r0 + rows)
