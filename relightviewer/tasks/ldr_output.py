@@ -94,8 +94,9 @@ class ToneMapping:
         for name, value in zip(("op", "exposure", "gamma"), check_tone(self.op, self.exposure, self.gamma)):
             set_field(self, name, value)
 
-    def resolve(self, image: np.ndarray) -> AppliedTone:
-        """The exposure this mapping uses on ``image`` (``(..., 3)``, metered when ``auto``)."""
+    def resolve(self, image: np.ndarray, max_samples: int = 1 << 18) -> AppliedTone:
+        """The exposure this mapping uses on ``image`` (``(..., 3)``, metered when ``auto`` on a
+        regular grid of at most ``max_samples`` pixels, :func:`relightviewer.exposure.key_value_exposure`)."""
         import numpy as np
 
         from relightviewer.exposure import IGNORE_BRIGHTEST, KEY_VALUE, key_value_exposure
@@ -106,7 +107,8 @@ class ToneMapping:
         if self.exposure != "auto":
             return AppliedTone(self.op, float(self.exposure), self.gamma, False)
         image = np.asarray(image)
-        found = key_value_exposure(image.reshape(-1, image.shape[-2], image.shape[-1]), KEY_VALUE, IGNORE_BRIGHTEST)
+        found = key_value_exposure(image.reshape(-1, image.shape[-2], image.shape[-1]), KEY_VALUE, IGNORE_BRIGHTEST,
+                                   max_samples)  # fmt: skip
         if found is None:  # a black image: nothing to meter
             return AppliedTone(self.op, 0.0, self.gamma, True)
         return AppliedTone(self.op, float(np.clip(found.exposure, *EXPOSURE_RANGE)), self.gamma, True,
