@@ -32,10 +32,25 @@ below; checked on held-out probes, a second noise seed and held-out families in 
 Cross-validation on held-out samples was tried and does not work here: the held-out data residual
 always prefers the smallest λ, while the radiance error is lowest at 3–10× larger λ.
 
+**What the data cannot see.**  When every exposure ratio is a power of one ratio ``r`` (any
+bracket with equal steps), ``g`` and ``g + p∘g`` fit the data equally well for every ``p``
+periodic with period ``ln r`` in ln exposure: each pixel's estimates all shift by the same
+``p(ln E + ln Δt₀)``, absorbed by its ``x_i`` (Grossberg & Nayar 2003 [2]_).  That part of the
+curve is chosen by the prior alone, so neither λ nor more samples change it, and the merged
+radiance inherits the ripple.  Debevec's prior ``g'' = 0`` puts one into a curve with strong
+curvature (a film-like S-curve: ±0.7 % in ln g at 5 × 2 EV, 1.3× the true curve's merge error;
+1.4× at 3 × 3 EV).  The default ``centre="parametric"`` penalises ``w (g − g_θ)''`` instead, ``g_θ``
+the best fit to the same data of a 4-parameter shape (:func:`parametric_centre`: a line and two
+log terms for the toe and the shoulder), too stiff to carry a ripple of the bracket's period; the
+non-parametric ``g`` still follows the data everywhere they see it.  It costs one extra 4 × 4 solve
+per grid point (~2 ms per channel), no extra factorisation.
+
 References
 ----------
 .. [1] P. E. Debevec and J. Malik, "Recovering High Dynamic Range Radiance Maps from
    Photographs", Proc. SIGGRAPH 1997, pp. 369–378 (eqs. 3–6 and the gsolve listing).
+.. [2] M. D. Grossberg and S. K. Nayar, "Determining the Camera Response from Images: What Is
+   Knowable?", IEEE TPAMI 25(11), 2003, pp. 1455–1467 (the ambiguity of constant exposure ratios).
 """
 
 from __future__ import annotations
@@ -49,12 +64,25 @@ from relightviewer.hdr.weights import get_weights, noise_weights
 
 __all__ = ["solve_response_debevec", "debevec_merge_luts", "single_threaded_blas", "auto_smoothness", "SOLVERS",
            "DEFAULT_SMOOTHNESS", "SINGLE_THREAD_MAX_CODES", "REWEIGHT_POWER", "REWEIGHT_MAX_CODES",
-           "REWEIGHT_MIN_SPACING", "bracket_spacing"]
+           "REWEIGHT_MIN_SPACING", "bracket_spacing",
+           "parametric_centre", "CENTRES", "DEFAULT_CENTRE", "CENTRE_MAX_CODES"]
 
 SOLVERS = ("schur", "spsolve", "lsqr")
 
 #: Default smoothness: ``"auto"``, λ from the bracket's spacing (:func:`auto_smoothness`).
 DEFAULT_SMOOTHNESS = "auto"
+
+#: Smoothness centres of :func:`solve_response_debevec`; the default.
+CENTRES = ("parametric", "zero")
+DEFAULT_CENTRE = "parametric"
+#: The parametric centre applies to fits of up to this many codes (8-bit input; binned 16-bit data
+#: are usually linear, and the grid search costs O(n²) per channel).
+CENTRE_MAX_CODES = 256
+#: Offsets ``c`` of the two log terms tried by :func:`parametric_centre` (log-spaced, in units of
+#: the code range): 1e-3 puts a pole just outside the range (a gamma curve's ``ln z``), 4 makes
+#: the term almost linear (no toe or shoulder).
+CENTRE_OFFSETS = np.exp(np.linspace(np.log(1e-3), np.log(4.0), 25))
+
 
 #: ``λ = AUTO_LAMBDA_1EV · Δ^AUTO_LAMBDA_POWER`` for a bracket spaced ``Δ`` stops (see the module docstring).
 AUTO_LAMBDA_1EV, AUTO_LAMBDA_POWER = 45.0, 1.6
@@ -127,6 +155,7 @@ def solve_response_debevec(
     anchor: int | None = None,
     monotone: bool = False,
     reweight: bool = True,
+    centre: str = DEFAULT_CENTRE,
 ) -> tuple[np.ndarray, dict]:
     """Solve for the log response of each channel.
 
@@ -156,12 +185,20 @@ def solve_response_debevec(
         estimated with the first curve), so rows ``W² ∝ 1/σ``; the smoothness keeps ``weights``.
         The hat trusts mid codes that a film-like S-curve makes noisy in ln exposure and all but
         ignores its clean shoulder (measured: benchmarks/hdr.md, curve families).
+    centre : {"parametric", "zero"}
+        What the smoothness term pulls ``g`` towards.  ``"zero"``: Debevec's ``g'' = 0``.
+        ``"parametric"`` (default, for up to :data:`CENTRE_MAX_CODES` codes): the best fit of the
+        4-parameter shape :func:`parametric_centre` to the same data, i.e. the penalty is on
+        ``[w (g − g_θ)'']²``.  The data cannot tell ``g`` from ``g + p(g)`` for any ``p`` periodic
+        with the bracket's spacing (all exposure ratios are powers of one ratio), so the prior alone
+        picks that part of the curve; a stiff shape fitted to the data has almost none of it, where
+        ``g'' = 0`` bends an S-curve into a ripple of that period (see the module docstring).
 
     Returns
     -------
     g : (n_codes, 3) float64
     info : dict with ``samples_used`` (3,), ``residual_rms`` (3,) (weighted data residual, ln units),
-        ``smoothness`` (3,) (λ used) and ``smoothness_raised`` (3,) (doublings)
+        ``smoothness`` (3,) (λ used), ``smoothness_raised`` (3,) (doublings) and ``centre``
     """
     samples = np.asarray(samples)
     if samples.ndim != 3 or samples.shape[2] != 3:
@@ -174,6 +211,8 @@ def solve_response_debevec(
         smoothness = auto_smoothness(log_times)
     if not np.isfinite(smoothness) or smoothness < 0:
         raise InputError(f"smoothness must be a non-negative number, got {smoothness}")
+    if centre not in CENTRES:
+        raise InputError(f"unknown smoothness centre {centre!r}; choose one of {', '.join(CENTRES)}")
     n = int(n_codes)
     lt = np.asarray(log_times, dtype=np.float64).reshape(-1)
     if lt.size != samples.shape[1]:
@@ -190,6 +229,7 @@ def solve_response_debevec(
         limit = contextlib.nullcontext()
     op = K if solver == "schur" else L
     reweight = bool(reweight and n <= REWEIGHT_MAX_CODES and bracket_spacing(lt) >= REWEIGHT_MIN_SPACING)
+    centred = centre == "parametric" and n <= CENTRE_MAX_CODES
     with limit:
         if reweight:  # a first curve for the noise estimate only (not made monotone)
             stride = REWEIGHT_FIRST_STRIDE if samples.shape[0] >= 1024 * REWEIGHT_FIRST_STRIDE else 1
@@ -199,8 +239,9 @@ def solve_response_debevec(
             data_w /= np.maximum(data_w.max(axis=0), 1e-300)
         else:
             data_w = None
-        g, info = _solve_channels(samples, lt, n, w, anchor, solver, smoothness, monotone, op, data_w)
+        g, info = _solve_channels(samples, lt, n, w, anchor, solver, smoothness, monotone, op, data_w, centred)
     info["reweighted"] = reweight
+    info["centre"] = "parametric" if centred else "zero"
     return g, info
 
 
@@ -220,9 +261,41 @@ REWEIGHT_MAX_CODES = 256
 REWEIGHT_MIN_SPACING = 1.5
 
 
-def _solve_channels(samples, lt, n, w, anchor, solver, smoothness, monotone, op, data_w=None):
+def parametric_centre(S: np.ndarray, rhs: np.ndarray, offsets: np.ndarray = CENTRE_OFFSETS) -> np.ndarray:
+    """The best fit to the data of the shape ``g(z) = a + b·t + c·ln(y + c₁) + d·ln(1 + c₂ − y)``
+    (``y = z/(n−1)``, ``t = 2y − 1``; ``c₁, c₂`` from ``offsets``, a, b, c, d by least squares).
+
+    ``S, rhs`` are one channel's reduced normal equations (:func:`_schur_system`: the data term is
+    ``gᵀ S g − 2 rhsᵀ g`` plus a constant once the irradiances are eliminated), so each candidate
+    costs a 4 × 4 solve: the Gram matrix of the 2 + 2·len(offsets) columns is formed once.  The two
+    log terms give a toe and a shoulder of any steepness (a logistic in ln exposure is exactly
+    ``ln(y + c₁) − ln(1 + c₂ − y)``; a power law ``ln y``; a nearly linear term, neither), few
+    enough parameters that no ripple with the bracket's period fits (those are what the data
+    cannot see).  Returns ``(n,) float64``.
+    """
+    n = S.shape[0]
+    y = np.arange(n, dtype=np.float64) / (n - 1)
+    m = offsets.size
+    cols = np.empty((n, 2 + 2 * m))
+    cols[:, 0], cols[:, 1] = 1.0, 2.0 * y - 1.0
+    cols[:, 2 : 2 + m] = np.log(y[:, None] + offsets[None, :])
+    cols[:, 2 + m :] = np.log(1.0 + offsets[None, :] - y[:, None])
+    G = cols.T @ (S @ cols)
+    r = cols.T @ rhs
+    i1, i2 = np.meshgrid(np.arange(m) + 2, np.arange(m) + 2 + m, indexing="ij")
+    idx = np.stack([np.zeros_like(i1), np.ones_like(i1), i1, i2], axis=-1).reshape(-1, 4)  # (m², 4)
+    M = G[idx[:, :, None], idx[:, None, :]]
+    M += (1e-10 * np.trace(M, axis1=1, axis2=2) / 4.0)[:, None, None] * np.eye(4)
+    b = r[idx]
+    theta = np.linalg.solve(M, b[:, :, None])[:, :, 0]
+    best = int(np.argmax(np.einsum("ij,ij->i", theta, b)))  # objective at the optimum: −bᵀθ
+    return cols[:, idx[best]] @ theta[best]
+
+
+def _solve_channels(samples, lt, n, w, anchor, solver, smoothness, monotone, op, data_w=None, centred=False):
     """The per-channel solves of :func:`solve_response_debevec` (``op``: ``K`` for schur, else ``L``;
-    ``data_w``: (n, 3) weights of the data rows, else ``w``)."""
+    ``data_w``: (n, 3) weights of the data rows, else ``w``; ``centred``: the smoothness pulls
+    towards :func:`parametric_centre` of the same data instead of ``g'' = 0``)."""
     g = np.empty((n, 3))
     used, resid, lams, raised = [], [], [], []
     for c in range(3):
@@ -236,14 +309,18 @@ def _solve_channels(samples, lt, n, w, anchor, solver, smoothness, monotone, op,
         W2 = W * W
         lam = float(smoothness)
         scale2 = W2.sum() / n  # λ' = λ · sqrt(mean data weight per code)
-        system = _schur_system(Z, W2, lt, n, anchor) if solver == "schur" else None
+        system = _schur_system(Z, W2, lt, n, anchor) if solver == "schur" or centred else None
+        gc = parametric_centre(*system) if centred else None
+        if centred and solver == "schur":
+            Kgc = op @ gc
         k = 0
         while True:
             if solver == "schur":
                 S, rhs = system
-                g[:, c] = _cholesky_solve(S + (lam * lam * scale2) * op, rhs)
+                l2 = lam * lam * scale2
+                g[:, c] = _cholesky_solve(S + l2 * op, rhs if gc is None else rhs + l2 * Kgc)
             else:
-                g[:, c] = _solve_full(Z, W, lt, n, op, lam * np.sqrt(scale2) * w[1:-1], anchor, solver)
+                g[:, c] = _solve_full(Z, W, lt, n, op, lam * np.sqrt(scale2) * w[1:-1], anchor, solver, gc)
             # noise at the ends of the code range can bend g: double λ (≤ 5 times) until monotone
             if not monotone or lam == 0 or k >= 5 or np.all(np.diff(g[1:-1, c]) > 0):
                 break
@@ -306,8 +383,9 @@ def _lower_solve(L: np.ndarray, b: np.ndarray, block: int = 32) -> np.ndarray:
     return x
 
 
-def _design_matrix(Z, W, lt, n, L, ws, anchor):
-    """The paper's sparse system ``A [g; x] = b`` (data rows, smoothness rows, anchor row)."""
+def _design_matrix(Z, W, lt, n, L, ws, anchor, centre=None):
+    """The paper's sparse system ``A [g; x] = b`` (data rows, smoothness rows ``ws · L (g − centre)``,
+    anchor row)."""
     import scipy.sparse as sp
 
     N, P = Z.shape
@@ -320,14 +398,15 @@ def _design_matrix(Z, W, lt, n, L, ws, anchor):
     smooth = sp.hstack([sp.diags(ws) @ L, sp.csr_matrix((n - 2, N))])
     anchor_row = sp.csr_matrix(([1.0], ([0], [anchor])), shape=(1, n + N))
     A = sp.vstack([data, smooth, anchor_row]).tocsr()
-    b = np.r_[wf * np.tile(lt, N), np.zeros(n - 2), 0.0]
+    smooth_b = np.zeros(n - 2) if centre is None else ws * (L @ centre)
+    b = np.r_[wf * np.tile(lt, N), smooth_b, 0.0]
     return A, b
 
 
-def _solve_full(Z, W, lt, n, L, ws, anchor, solver) -> np.ndarray:
+def _solve_full(Z, W, lt, n, L, ws, anchor, solver, centre=None) -> np.ndarray:
     import scipy.sparse.linalg as spla
 
-    A, b = _design_matrix(Z, W, lt, n, L, ws, anchor)
+    A, b = _design_matrix(Z, W, lt, n, L, ws, anchor, centre)
     if solver == "lsqr":
         sol = spla.lsqr(A, b, atol=1e-12, btol=1e-12, iter_lim=20 * A.shape[1])[0]
     else:

@@ -93,14 +93,16 @@ def test_leave_one_out_weights_match_the_noise_model(wide5):
 
 def test_reweighted_fit_is_closer_to_the_floor(wide):
     """The second solve (data rows weighted by the noise estimate^(1/4)) beats the hat-weighted
-    one on the wide-bracket S-curve, and both give a monotone curve."""
+    one on the wide-bracket S-curve, and both give a monotone curve (with Debevec's g'' = 0 prior:
+    the parametric centre, the default, leaves the reweighting less to gain here)."""
     stack, rad, true = wide
     ys, xs = np.mgrid[1:95:2, 1:95:2]
     samples = np.stack([c[ys.ravel(), xs.ravel()] for c in stack.codes], axis=1)
     lt = np.log(stack.times)
     errs = []
     for reweight in (True, False):
-        g, info = solve_response_debevec(samples, lt, smoothness="auto", monotone=True, reweight=reweight)
+        g, info = solve_response_debevec(samples, lt, smoothness="auto", monotone=True, reweight=reweight,
+                                         centre="zero")
         assert info["reweighted"] is reweight
         curve = ResponseCurve(np.arange(256.0), g)
         assert curve.monotonicity().is_monotone
