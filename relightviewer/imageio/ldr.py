@@ -209,7 +209,7 @@ def write_ldr(path, image: np.ndarray, bit_depth: int = 8) -> None:
     if codes.shape[2] == 1:
         pil = Image.fromarray(codes[..., 0])
     else:
-        pil = Image.fromarray(np.ascontiguousarray(codes.astype(np.uint8)))
+        pil = Image.fromarray(np.ascontiguousarray(codes, dtype=np.uint8))  # no copy of uint8 codes
     if suffix in (".jpg", ".jpeg") and pil.mode == "RGBA":
         pil = pil.convert("RGB")
     atomic_write_with(path, lambda tmp: pil.save(tmp))

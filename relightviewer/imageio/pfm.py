@@ -24,7 +24,7 @@ import numpy as np
 
 from relightviewer.errors import FormatError, InputError
 
-__all__ = ["read_pfm", "write_pfm", "decode_pfm_bytes", "encode_pfm_bytes", "PFM_SUFFIXES"]
+__all__ = ["read_pfm", "write_pfm", "write_pfm_bands", "decode_pfm_bytes", "encode_pfm_bytes", "PFM_SUFFIXES"]
 
 PFM_SUFFIXES = (".pfm",)
 
@@ -93,8 +93,11 @@ def encode_pfm_bytes(image: np.ndarray) -> bytes:
     else:
         raise InputError(f"a PFM image must be (H, W, 3) or (H, W), not {a.shape}")
     h, w = a.shape[:2]
-    header = kind + f"\n{w} {h}\n-1.0\n".encode("ascii")
-    return header + np.ascontiguousarray(a[::-1], dtype="<f4").tobytes()
+    return _header(kind, h, w) + np.ascontiguousarray(a[::-1], dtype="<f4").tobytes()
+
+
+def _header(kind: bytes, height: int, width: int) -> bytes:
+    return kind + f"\n{width} {height}\n-1.0\n".encode("ascii")
 
 
 def write_pfm(path, image: np.ndarray) -> None:
@@ -103,3 +106,33 @@ def write_pfm(path, image: np.ndarray) -> None:
 
     image = finite_for_writing(path, image)
     atomic_write_bytes(Path(path), encode_pfm_bytes(image))
+
+
+def write_pfm_bands(path, height: int, width: int, bands) -> None:
+    """Write an RGB PFM from ``bands`` (``(k, width, 3)`` float rows from the top adding up to
+    ``height``), atomically: the bytes :func:`write_pfm` writes, each band stored at its rows'
+    offset (PFM keeps the bottom row first).  Memory is one band; NaN/Inf stop the write."""
+    from relightviewer.imageio.atomic import atomic_write_with, finite_for_writing
+
+    height, width = int(height), int(width)
+    header = _header(b"PF", height, width)
+    row_bytes = 12 * width
+
+    def _write(tmp: str) -> None:
+        done = 0
+        with open(tmp, "wb") as f:
+            f.write(header)
+            f.truncate(len(header) + height * row_bytes)
+            for band in bands:
+                band = finite_for_writing(path, np.asarray(band))
+                if band.ndim != 3 or band.shape[1:] != (width, 3) or done + band.shape[0] > height:
+                    raise InputError(f"{path}: a band of shape {band.shape} does not fit a {width}x{height} image "
+                                     f"after {done} rows")
+                k = band.shape[0]
+                f.seek(len(header) + (height - done - k) * row_bytes)
+                f.write(np.ascontiguousarray(band[::-1], dtype="<f4").tobytes())
+                done += k
+        if done != height:
+            raise InputError(f"{path}: {done} of {height} rows were given")
+
+    atomic_write_with(Path(path), _write)

@@ -236,11 +236,22 @@ def _gather_bilinear(flat: np.ndarray, width: int, x: np.ndarray, y: np.ndarray,
     return np.where(ws > 0, out / np.maximum(ws, 1e-30), 0.0).astype(np.float32)
 
 
-def _remap(pad: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray | None:
+#: Look-ups per call from which OpenCV's ``remap`` serves them (the numpy gather below).
+_FAST_POINTS = 4096
+
+
+def _use_cv2(count: int, fast: bool | None) -> bool:
+    """Whether a call of ``count`` look-ups goes to OpenCV: ``fast`` when given (a conversion
+    decides per output pixel, so that a pixel's value does not depend on how it is batched),
+    else whether the call is large (OpenCV's bilinear weights are 1/32 pixel, numpy's exact)."""
+    return count >= _FAST_POINTS if fast is None else bool(fast)
+
+
+def _remap(pad: np.ndarray, x: np.ndarray, y: np.ndarray, fast: bool | None = None) -> np.ndarray | None:
     """Bilinear look-up in an ``(rows, cols, C)`` float32 image at pixel-index coordinates with
-    OpenCV's multi-threaded ``remap`` (exact for float32 maps); None when OpenCV is missing or the
-    request is small (the numpy gather is then used)."""
-    if x.size < 4096:
+    OpenCV's multi-threaded ``remap``; None when OpenCV is missing or not to be used
+    (:func:`_use_cv2`; the numpy gather is then used)."""
+    if not _use_cv2(x.size, fast):
         return None
     return _cv2_remap(pad, x, y)
 
@@ -321,26 +332,27 @@ class _LatLongSource:
             out[r0:r1] = (p / o[r0:r1]).astype(np.float32)
         return _LatLongSource(out)
 
-    def sample(self, d: np.ndarray) -> np.ndarray:
+    def sample(self, d: np.ndarray, fast: bool | None = None) -> np.ndarray:
         x, y = L.direction_to_latlong(d, self.h, self.w)
         # the former padded coordinates (one pixel of border), then back to the image's own
         x = np.mod(x, self.w) + 0.5
         y = np.clip(y, 0.0, self.h) + 0.5
         x = np.minimum(x, self.w + 0.5 - _EPS) - 1.0
         y = np.minimum(y, self.h + 0.5 - _EPS) - 1.0
-        return _latlong_bilinear(self.image, x, y)
+        return _latlong_bilinear(self.image, x, y, fast)
 
 
-def _latlong_bilinear(image: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+def _latlong_bilinear(image: np.ndarray, x: np.ndarray, y: np.ndarray, fast: bool | None = None) -> np.ndarray:
     """Bilinear look-up in a lat-long ``image`` at pixel-index coordinates ``x ∈ [−1, W)``,
     ``y ∈ [−0.5, H − 0.5)``: ``(M, 3) float32``.  Columns wrap; a tap above row 0 (below row H − 1)
     is that row's pixel half-way round.  OpenCV's ``remap`` (border wrap) serves the points between
-    the first and last row centres and two-row pole strips the rest; numpy otherwise."""
+    the first and last row centres and two-row pole strips the rest; numpy otherwise
+    (:func:`_use_cv2`)."""
     h, w = image.shape[:2]
     x = np.asarray(x).reshape(-1)
     y = np.asarray(y).reshape(-1)
     out = None
-    if x.size >= 4096 and max(h, w) <= 32767:
+    if _use_cv2(x.size, fast) and max(h, w) <= 32767:
         out = np.empty((x.size, 3), np.float32)
         mid = (y >= 0.0) & (y <= h - 1)
         idx = np.flatnonzero(mid)
@@ -421,12 +433,12 @@ class _CubeSource:
         o = om.reshape(n // 2, 2, n // 2, 2).sum((1, 3))
         return _CubeSource((p / o[None, ..., None]).astype(np.float32))
 
-    def sample(self, d: np.ndarray) -> np.ndarray:
+    def sample(self, d: np.ndarray, fast: bool | None = None) -> np.ndarray:
         n = self.n
         face, col, row = L.direction_to_cube(d, n)
         x = np.clip(col, 0.0, n - _EPS) + 0.5
         y = np.clip(row, 0.0, n - _EPS) + 0.5
-        fast = _remap(self.pad, x, y + face * (n + 2))
+        fast = _remap(self.pad, x, y + face * (n + 2), fast)
         if fast is not None:
             return fast
         return _gather_bilinear(self.flat, n + 2, x, y, base=face.astype(np.int64) * (n + 2) * (n + 2))
@@ -461,12 +473,12 @@ class _DiskSource:
         img = np.where(o[..., None] > 0, p / np.maximum(o, 1e-300)[..., None], 0.0).astype(np.float32)
         return _DiskSource(img, self.layout, o)
 
-    def sample(self, d: np.ndarray) -> np.ndarray:
+    def sample(self, d: np.ndarray, fast: bool | None = None) -> np.ndarray:
         n = self.n
         x, y = L.direction_to_disk(self.layout, d, n)
         x = np.clip(x, 0.0, n - _EPS) + 0.5
         y = np.clip(y, 0.0, n - _EPS) + 0.5
-        fast = _remap(self.premultiplied, x, y)
+        fast = _remap(self.premultiplied, x, y, fast)
         if fast is not None:
             wsum = fast[:, 3:]
             return np.where(wsum > 1e-6, fast[:, :3] / np.maximum(wsum, 1e-6), 0.0).astype(np.float32)
@@ -800,15 +812,23 @@ class _Bands:
             height, width = self.file_shape()[:2]
         return height, width, max(1, int(rows) if rows is not None else (4 << 20) // (3 * width))
 
+    def file_pixels(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """The output's pixels at ``rows, cols`` (equal-shaped integer arrays) of its file image —
+        the layout as laid out, the ``(6N, N)`` stack of the faces for ``cube`` / ``faces`` —
+        ``(rows.shape + (3,)) float32``, bit for bit the values of :meth:`full` (metering an
+        8-bit output's exposure before its bands are made, :mod:`relightviewer.probe.io`)."""
+        raise NotImplementedError
 
-def _tile_band_maps(forward: str, right: str, up: str, n: int, r0: int, r1: int):
-    """Rows ``r0:r1`` of :func:`relightviewer.probe.layouts.tile_index_maps` (``face, rows,
-    cols``, each ``(r1 - r0, n)``) without the two full ``(n, n)`` maps (268 MB for n = 4096).
+    def release(self) -> None:
+        """Drop the source and the prepared data once the last band is made (an 8-bit output is
+        then encoded in the memory the source held)."""
 
-    Each map is one of ``j``, ``n−1−j``, ``i``, ``n−1−i`` of the tile's pixel ``(i, j)`` (a
-    signed permutation of the face axes); which one is read off the 2 × 2 maps."""
+
+def _tile_map_at(forward: str, right: str, up: str, n: int, i: np.ndarray, j: np.ndarray):
+    """:func:`relightviewer.probe.layouts.tile_index_maps` (``face, rows, cols``) at tile pixels
+    ``(i, j)`` only: each map is one of ``j``, ``n−1−j``, ``i``, ``n−1−i`` (a signed permutation
+    of the face axes), read off the 2 × 2 maps."""
     face, rows2, cols2 = L.tile_index_maps(forward, right, up, 2)
-    i, j = np.mgrid[r0:r1, 0:n]
     i2, j2 = np.mgrid[0:2, 0:2]
 
     def same(m2):
@@ -820,6 +840,15 @@ def _tile_band_maps(forward: str, right: str, up: str, n: int, r0: int, r1: int)
     return face, same(rows2), same(cols2)
 
 
+def _tile_band_maps(forward: str, right: str, up: str, n: int, r0: int, r1: int):
+    """Rows ``r0:r1`` of :func:`relightviewer.probe.layouts.tile_index_maps` (``face, rows,
+    cols``, each ``(r1 - r0, n)``) without the two full ``(n, n)`` maps (268 MB for n = 4096).
+
+    (:func:`_tile_map_at` of the band's pixels)."""
+    i, j = np.mgrid[r0:r1, 0:n]
+    return _tile_map_at(forward, right, up, n, i, j)
+
+
 class _Ready(_Bands):
     """An output computed whole (a lossless rearrangement, or nothing to do), served in bands."""
 
@@ -828,6 +857,13 @@ class _Ready(_Bands):
 
     def full(self) -> np.ndarray:
         return self.out
+
+    def file_pixels(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        image = self.out.reshape(-1, self.out.shape[-2], 3)
+        return image[np.asarray(rows), np.asarray(cols)]
+
+    def release(self) -> None:
+        self.out = None
 
     def bands(self, rows: int | None = None, face: int | None = None):
         height, _, rows = self._band_rows(rows, face)
@@ -894,8 +930,29 @@ class _Conversion(_Bands):
             k = max(1, min(k, int(math.sqrt(2e6 / peak_idx.size))))
             self.hit, self.splat = _splat_peaks(peak_idx, peak_excess, inner_src, n_src, inner, n, rot, k)
 
-    def _gathered(self, flat: np.ndarray, s: int) -> np.ndarray:
-        return _gather(self.source, self.inner, self.n, self.shape, flat, s, self.rot)
+    def _gathered(self, flat: np.ndarray, s: int, fast: bool | None = None) -> np.ndarray:
+        return _gather(self.source, self.inner, self.n, self.shape, flat, s, self.rot, fast)
+
+    @property
+    def _near_step(self) -> int:
+        """Output pixels per batch of the denser re-gather near the peaks (in :meth:`full`)."""
+        return max(256, self.chunk_arg * self.s * self.s // (self.s_hi * self.s_hi))
+
+    def _gather_as_full(self, flat: np.ndarray, pos: np.ndarray, step: int, count: int, s: int) -> np.ndarray:
+        """:meth:`_gathered` of output pixels ``flat`` with the look-up path :meth:`full` takes
+        for them: ``pos`` is each one's place in a pass of ``count`` items that :meth:`full` runs
+        in batches of ``step``, and a batch of at least :data:`_FAST_POINTS` goes to OpenCV
+        (whose taps differ from numpy's in the 5th digit) — so any subset of the output, a
+        band or a handful of pixels, has bit for bit the values of the whole output."""
+        start = (pos // step) * step
+        fast = np.minimum(step, count - start) >= _FAST_POINTS
+        out = np.empty((flat.size, 3), np.float32)
+        for flag in (True, False):
+            sel = np.flatnonzero(fast == flag)
+            for k0 in range(0, sel.size, step):
+                idx = sel[k0 : k0 + step]
+                out[idx] = self._gathered(flat[idx], s, flag)
+        return out
 
     def _finish(self, flat: np.ndarray, values: np.ndarray) -> np.ndarray:
         """Add the splatted peaks and zero what lies outside a disk, for output pixels ``flat``."""
@@ -917,13 +974,12 @@ class _Conversion(_Bands):
         """Output pixels ``flat`` (flat indices of the inner layout, ``(6, N, N)`` for the cube
         family): ``(len(flat), 3) float32``, as :meth:`full` has them."""
         flat = np.asarray(flat, dtype=np.int64).reshape(-1)
-        out = np.empty((flat.size, 3), np.float32)
-        for k0 in range(0, flat.size, self.chunk):
-            out[k0 : k0 + self.chunk] = self._gathered(flat[k0 : k0 + self.chunk], self.s)
+        out = self._gather_as_full(flat, flat, self.chunk, self.total, self.s)
         if self.near.size:
             sel = np.flatnonzero(np.isin(flat, self.near))
             if sel.size:
-                out[sel] = self._gathered(flat[sel], self.s_hi)
+                pos = np.searchsorted(self.near, flat[sel])
+                out[sel] = self._gather_as_full(flat[sel], pos, self._near_step, self.near.size, self.s_hi)
         return self._finish(flat, out)
 
     def full(self) -> np.ndarray:
@@ -935,7 +991,7 @@ class _Conversion(_Bands):
             out[flat] = self._gathered(flat, self.s)
             report(self.progress, 0.9 * (ci + 1) / n_chunks, f"resampling {self.src} → {self.dst}")
         if self.near.size:
-            step = max(256, self.chunk_arg * self.s * self.s // (self.s_hi * self.s_hi))
+            step = self._near_step
             for k0 in range(0, self.near.size, step):
                 idx = self.near[k0 : k0 + step]
                 out[idx] = self._gathered(idx, self.s_hi)
@@ -945,6 +1001,24 @@ class _Conversion(_Bands):
         if self.dst in L.CUBE_FILE_LAYOUTS:
             out = _cube_to_layout(out, self.dst)
         return out
+
+    def file_pixels(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        rows, cols = np.broadcast_arrays(np.asarray(rows, np.int64), np.asarray(cols, np.int64))
+        n = self.n
+        out = np.zeros(rows.shape + (3,), np.float32)
+        if self.dst in L.CUBE_FILE_LAYOUTS:  # tile by tile; the empty tiles of a cross stay 0
+            _, tiles = L.CUBE_FILE_LAYOUTS[self.dst]
+            for tr, tc, f, r, u in tiles:
+                m = (rows // n == tr) & (cols // n == tc)
+                if m.any():
+                    fi, rr, cc = _tile_map_at(f, r, u, n, rows[m] - tr * n, cols[m] - tc * n)
+                    out[m] = self.pixels(fi * n * n + rr * n + cc)
+            return out
+        width = self.shape[-1]  # the (6N, N) stack of a cube's faces is its flat order too
+        return self.pixels(rows * width + cols).reshape(out.shape)
+
+    def release(self) -> None:
+        self.source = self.near = self.hit = self.splat = None
 
     def _splat_into(self, out: np.ndarray) -> np.ndarray:
         if self.hit.size:
@@ -982,9 +1056,10 @@ class _Conversion(_Bands):
             r0 = r1
 
 
-def _gather(source, inner: str, n: int, shape, flat: np.ndarray, s: int, rot) -> np.ndarray:
+def _gather(source, inner: str, n: int, shape, flat: np.ndarray, s: int, rot, fast: bool | None = None) -> np.ndarray:
     """Solid-angle-weighted mean of ``s × s`` stratified bilinear sub-samples over each output
-    pixel ``flat`` (flat indices into ``shape``); ``(len(flat), 3) float32``."""
+    pixel ``flat`` (flat indices into ``shape``); ``(len(flat), 3) float32``.  ``fast``: the
+    look-ups' path (:func:`_use_cv2`)."""
     rows, xc = np.divmod(flat, shape[-1])
     xc = xc + 0.5
     fc = None
@@ -995,7 +1070,7 @@ def _gather(source, inner: str, n: int, shape, flat: np.ndarray, s: int, rot) ->
         d, _ = _points(inner, n, xc, yc, fc)
         if rot is not None:
             d = rotate_directions(d, rot.T)
-        return source.sample(d)
+        return source.sample(d, fast)
     offsets = (np.arange(s) + 0.5) / s - 0.5
     acc = np.zeros((xc.size, 3), dtype=np.float64)
     wsum = np.zeros(xc.size, dtype=np.float64)
@@ -1005,7 +1080,7 @@ def _gather(source, inner: str, n: int, shape, flat: np.ndarray, s: int, rot) ->
             if rot is not None:
                 d = rotate_directions(d, rot.T)
             w = np.asarray(w, dtype=np.float64)
-            acc += source.sample(d) * w[:, None]
+            acc += source.sample(d, fast) * w[:, None]
             wsum += w
     np.divide(acc, wsum[:, None], out=acc, where=wsum[:, None] > 0)
     acc[wsum <= 0] = 0.0

@@ -247,42 +247,136 @@ def probe_input_paths(path) -> list[Path]:
     return list(faces) if faces is not None else [Path(path)]
 
 
-#: Suffixes whose writers take row bands (RGBE row by row, OpenEXR by scanline chunks).
-BAND_SUFFIXES = (".hdr", ".pic", ".rgbe", ".exr")
+#: Suffixes whose writers take row bands (RGBE row by row, OpenEXR by scanline chunks, PFM at
+#: each row's offset); 8-bit pictures (:data:`relightviewer.imageio.LDR_SUFFIXES`) stream too.
+BAND_SUFFIXES = (".hdr", ".pic", ".rgbe", ".exr", ".pfm")
+#: An 8-bit output's codes above this size are spooled to an unnamed file beside the output
+#: while its bands are made, and encoded once the source is released (a 16k lat-long: 403 MB).
+_CODES_IN_MEMORY = 64 << 20
 
 
 def writes_in_bands(path, layout: str, **options) -> bool:
-    """Whether :func:`write_probe_bands` streams ``layout`` to ``path`` (every face file of a cube
-    too): Radiance files and OpenEXR files without the envmap tag (an ``.exr`` lat-long or strip
-    is resampled whole onto ImfEnvmap's grid by :func:`write_probe`)."""
+    """Whether :func:`stream_probe` streams ``layout`` to ``path`` (every face file of a cube
+    too): Radiance, PFM, OpenEXR (an ``.exr`` lat-long onto ImfEnvmap's grid as it goes) and
+    8-bit pictures; not an OpenEXR cube strip (its faces are padded from their neighbours on
+    ImfEnvmap's grid, made whole by :func:`write_probe`) nor other ``options`` than ``half``."""
+    from relightviewer.imageio import LDR_SUFFIXES
+
     suffix = Path(str(path)).suffix.lower()
-    if suffix not in BAND_SUFFIXES or set(options) - {"half"}:
+    if set(options) - {"half"} or suffix not in (*BAND_SUFFIXES, *LDR_SUFFIXES):
         return False
-    return suffix != ".exr" or layout not in ("latlong", "strip")
+    return not (suffix == ".exr" and layout == "strip")
 
 
 def write_probe_bands(path, conv, layout: str, *, half: bool = False) -> list[Path]:
-    """Write the output of :func:`relightviewer.probe.convert.convert_probe_bands` band by band
-    (all of a cube's six face files, or one image); returns the paths written.  Memory: one band
-    of rows.  For layouts and formats :func:`writes_in_bands` refuses, the output is made whole
-    and written by :func:`write_probe`."""
+    """:func:`stream_probe` of an HDR output; returns the paths written."""
+    return stream_probe(path, conv, layout, half=half)[0]
+
+
+def stream_probe(path, conv, layout: str, *, half: bool = False, tone=None, rows: int | None = None):
+    """Write the output of :func:`relightviewer.probe.convert.convert_probe_bands` band by band,
+    the file :func:`write_probe` (``openexr_envmap=True``) writes of ``conv.full()`` — for an
+    8-bit output tone-mapped by ``tone`` (:class:`relightviewer.tasks.ldr_output.ToneMapping`,
+    default Reinhard with auto exposure) as :func:`relightviewer.tasks.ldr_output.tonemap_output`
+    maps the whole image, every face with one exposure.  Returns ``(paths, applied tone or
+    None)``.  Memory: one band of rows (an 8-bit picture is encoded whole once ``conv`` is
+    released: 7 bytes a pixel for Pillow).  ``rows``: rows a band (default ``conv``'s, ~16 MB).
+    Layouts and formats :func:`writes_in_bands` refuses are made whole and written by
+    :func:`write_probe`."""
+    from relightviewer.imageio import LDR_SUFFIXES
     from relightviewer.imageio.exr import write_exr_bands
+    from relightviewer.imageio.pfm import write_pfm_bands
     from relightviewer.imageio.rgbe import write_rgbe_bands
 
-    if not writes_in_bands(path, layout, **({"half": True} if half else {})):
-        return write_probe(path, conv.full(), layout, **({"half": True} if half else {}))
+    options = {"half": True} if half else {}
+    if not writes_in_bands(path, layout, **options):
+        return write_probe(path, conv.full(), layout, openexr_envmap=True, **options), None
+    shape = conv.file_shape()
+    path = Path(path)
+    if path.suffix.lower() in LDR_SUFFIXES:
+        return _stream_ldr(path, conv, layout, shape, tone, rows)
 
     def write(q: Path, h: int, w: int, bands) -> None:
-        if q.suffix.lower() == ".exr":
-            write_exr_bands(q, h, w, bands, half=half)
+        suffix = q.suffix.lower()
+        if suffix == ".exr":
+            envmap = "latlong" if layout == "latlong" else None
+            if envmap:  # OpenEXR's lat-long grid, as write_probe(openexr_envmap=True) resamples it
+                from relightviewer.probe.imf_envmap import latlong_bands_to_imf
+
+                bands = latlong_bands_to_imf(bands, h, w)
+            write_exr_bands(q, h, w, bands, half=half, envmap=envmap)
+        elif suffix == ".pfm":
+            write_pfm_bands(q, h, w, bands)
         else:
             write_rgbe_bands(q, h, w, bands)
 
-    shape = conv.file_shape()
     if layout in ("faces", "cube"):
         paths = face_paths(path)
         for f, q in enumerate(paths):
-            write(q, shape[1], shape[2], conv.bands(face=f))
-        return paths
-    write(Path(path), shape[0], shape[1], conv.bands())
-    return [Path(path)]
+            write(q, shape[1], shape[2], conv.bands(rows, face=f))
+        return paths, None
+    write(path, shape[0], shape[1], conv.bands(rows))
+    return [path], None
+
+
+def _stream_ldr(path: Path, conv, layout: str, shape, tone, rows: int | None):
+    """:func:`stream_probe` of an 8-bit picture (or six): metered on the grid of pixels
+    :func:`relightviewer.exposure.key_value_exposure` reads of the whole image (those pixels
+    alone are made first), then tone-mapped band by band into the codes of each file."""
+    import math
+    import tempfile
+    from dataclasses import replace
+
+    from relightviewer.imageio import write_ldr
+    from relightviewer.tasks.ldr_output import ToneMapping
+
+    tone = tone or ToneMapping()
+    h, w = int(np.prod(shape[:-2])), int(shape[-2])  # the image metered: faces as their (6N, N) stack
+    meter = 1 << 18  # ToneMapping.resolve's grid: key_value_exposure's default max_samples
+    step = max(1, math.ceil(math.sqrt(h * w / meter)))
+    at_y, at_x = np.meshgrid(np.arange(0, h, step), np.arange(0, w, step), indexing="ij")
+    needs_meter = tone.op != "none" and tone.exposure == "auto"
+    grid = conv.file_pixels(at_y, at_x) if needs_meter else np.zeros((1, 1, 3), np.float32)
+    applied = tone.resolve(grid, max_samples=grid.shape[0] * grid.shape[1])
+    del grid, at_y, at_x
+    faces = layout in ("faces", "cube")
+    paths = face_paths(path) if faces else [path]
+    at_255 = 0
+    for f, q in enumerate(paths):
+        fh, fw = (shape[1], shape[2]) if faces else (shape[0], shape[1])
+        spool = None
+        if fh * fw * 3 > _CODES_IN_MEMORY:  # unnamed: nothing is left behind, whatever happens
+            special = q.exists() and not q.is_file()  # /dev/null ...: its folder is no place for it
+            spool = tempfile.TemporaryFile(dir=None if special else q.parent, prefix=".rv-codes-")
+        codes = None if spool is not None else np.empty((fh, fw, 3), np.uint8)
+        y = 0
+        for band in conv.bands(rows, face=f if faces else None):
+            levels, done = applied.apply(band)
+            if done.clipped is not None:
+                at_255 += round(done.clipped * band.shape[0] * band.shape[1])
+            # write_ldr's rounding of float levels: the codes tone mapping gave
+            band_codes = np.round(np.clip(levels, 0.0, 1.0) * 255).astype(np.uint8)
+            del levels
+            if spool is None:
+                codes[y : y + len(band_codes)] = band_codes
+            else:
+                spool.write(band_codes.tobytes())
+            y += len(band_codes)
+        if f == len(paths) - 1:
+            conv.release()  # the source is no longer needed: its memory holds the encoder's
+        if spool is not None:
+            spool.seek(0)
+            codes = np.empty((fh, fw, 3), np.uint8)
+            view, got = memoryview(codes).cast("B"), 0
+            while got < codes.nbytes:
+                k = spool.readinto(view[got:])
+                if not k:
+                    raise OSError(f"{q}: the spooled codes came back short ({got} of {codes.nbytes} bytes)")
+                got += k
+            del view
+            spool.close()
+        write_ldr(q, codes)
+        del codes
+    if applied.op != "ev":
+        applied = replace(applied, clipped=at_255 / (h * w) if h * w else 0.0)
+    return paths, applied

@@ -113,8 +113,8 @@ def run_convert(options: ConvertOptions, progress: ProgressFn | None = None, *, 
         from_envmap_grid,
         probe_input_paths,
         read_probe,
+        stream_probe,
         write_probe,
-        write_probe_bands,
         writes_in_bands,
     )
 
@@ -131,14 +131,15 @@ def run_convert(options: ConvertOptions, progress: ProgressFn | None = None, *, 
         return ConvertTaskResult(from_envmap_grid(direct.copy(), options.to, ENVMAP_OF[options.to]), src,
                                  options.to, list(written))  # fmt: skip
     image = from_envmap_grid(image, src, envmap)
-    if stream and options.output is not None and options.tone is None and writes_in_bands(options.output, options.to):
-        # written band by band, the input overwritten as it is used: a 16k probe in 2 GB (#17)
+    if stream and options.output is not None and writes_in_bands(options.output, options.to):
+        # written band by band (8-bit: tone-mapped as the whole image would be), the input
+        # overwritten as it is used: a 16k probe in 2 GB (#17)
         conv = convert_probe_bands(image, src, options.to, size=options.size, rotation=options.rotation,
                                    progress=progress, overwrite_input=True)  # fmt: skip
         del image
         half = options.half and options.output.suffix.lower() == ".exr"
-        written = write_probe_bands(options.output, conv, options.to, half=half)
-        return ConvertTaskResult(None, src, options.to, list(written), None, shape=conv.file_shape())
+        written, tone = stream_probe(options.output, conv, options.to, half=half, tone=options.tone)
+        return ConvertTaskResult(None, src, options.to, list(written), tone, shape=conv.file_shape())
     out = convert_probe(image, src, options.to, size=options.size, rotation=options.rotation, progress=progress)
     if options.output is not None:
         half = options.half and options.output.suffix.lower() == ".exr"

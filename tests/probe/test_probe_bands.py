@@ -241,9 +241,10 @@ def test_streamed_file_equals_the_whole_write(tmp_path, suffix, dst):
             assert a.read_bytes() == b.read_bytes()
 
 
-def test_envmap_exr_latlong_is_not_streamed(tmp_path):
-    assert not writes_in_bands(tmp_path / "a.exr", "latlong")  # ImfEnvmap's grid: resampled whole
-    assert not writes_in_bands(tmp_path / "a.png", "cross-v")  # 8-bit: tone-mapped whole
+def test_what_is_streamed(tmp_path):
+    assert not writes_in_bands(tmp_path / "a.exr", "strip")  # ImfEnvmap's cube: faces padded whole
+    for name, dst in (("a.exr", "latlong"), ("a.png", "cross-v"), ("a.jpg", "faces"), ("a.pfm", "latlong")):
+        assert writes_in_bands(tmp_path / name, dst)  # tests/probe/test_probe_convert_stream.py
 
 
 def test_tile_band_maps_are_rows_of_the_tile_maps():

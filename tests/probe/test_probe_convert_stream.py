@@ -1,0 +1,106 @@
+"""Streamed ``probe convert`` outputs equal the whole-image outputs bit for bit (#17: a 16384×8192
+probe through convert in 2 GB).
+
+8-bit pictures (tone-mapped with one auto exposure metered on the whole image), OpenEXR
+lat-longs on ImfEnvmap's grid and PFM are written band by band by
+:func:`relightviewer.probe.io.stream_probe`; each is compared with what the whole-image path
+(``convert_probe`` → ``tonemap_output`` → ``write_probe(openexr_envmap=True)``) writes, with
+bands of a few rows forced and the 8-bit codes spooled to disk.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from relightviewer.imageio import read_exr
+from relightviewer.probe import convert as C
+from relightviewer.probe import io as P
+from relightviewer.tasks.ldr_output import ToneMapping, tonemap_output
+
+
+def sky(h: int, seed: int = 0) -> np.ndarray:
+    """A lat-long sky with noise and a three-pixel sun of 8e4 (peaks split and splatted)."""
+    rng = np.random.default_rng(seed)
+    img = (0.4 + 0.3 * rng.random((h, 2 * h, 3))).astype(np.float32)
+    img[: h // 2] *= 2.0
+    img[5, 7], img[5, 8], img[6, 7] = 8e4, 2e4, 1e4
+    return img
+
+
+def _whole(tmp_path, img, dst, n, suffix, tone=None):
+    out = C.convert_probe(img, "latlong", dst, size=n)
+    data, applied = tonemap_output(tmp_path / f"w{suffix}", out, tone)
+    return P.write_probe(tmp_path / f"whole{suffix}", data, dst, openexr_envmap=True), applied
+
+
+@pytest.mark.parametrize(("dst", "n", "suffix", "tone"), [
+    ("latlong", 24, ".png", None), ("latlong", 32, ".png", None), ("latlong", 16, ".jpg", None),
+    ("cross-v", 8, ".png", None),
+    ("faces", 8, ".png", ToneMapping("aces", exposure=-1.5)), ("angular", 20, ".png", ToneMapping("none")),
+    ("strip", 6, ".png", ToneMapping("ev")), ("latlong", 16, ".pfm", None), ("cross-h", 8, ".pfm", None),
+    ("faces", 4, ".pfm", None),
+])  # fmt: skip
+def test_streamed_file_is_the_whole_file(tmp_path, monkeypatch, dst, n, suffix, tone):
+    monkeypatch.setattr(P, "_CODES_IN_MEMORY", 0)  # spool the codes, as for a large picture
+    img = sky(32)
+    whole, applied = _whole(tmp_path, img, dst, n, suffix, tone)
+    conv = C.convert_probe_bands(img, "latlong", dst, size=n)
+    got, streamed = P.stream_probe(tmp_path / f"bands{suffix}", conv, dst, tone=tone, rows=3)
+    assert [p.name.replace("bands", "whole") for p in got] == [p.name for p in whole]
+    for a, b in zip(whole, got):
+        assert a.read_bytes() == b.read_bytes(), b.name
+    assert streamed == applied  # the same exposure, log-average and share of pixels at 255
+    if suffix != ".pfm":  # released before the encoder ran (a resampling, or the input itself)
+        assert getattr(conv, "source", None) is None and getattr(conv, "out", None) is None
+
+
+@pytest.mark.parametrize("half", [False, True])
+def test_streamed_envmap_exr_latlong_is_the_whole_one(tmp_path, half):
+    img = sky(32)
+    out = C.convert_probe(img, "latlong", "latlong", size=24)
+    P.write_probe(tmp_path / "whole.exr", out, "latlong", openexr_envmap=True, **({"half": True} if half else {}))
+    P.stream_probe(tmp_path / "bands.exr", C.convert_probe_bands(img, "latlong", "latlong", size=24), "latlong",
+                   half=half, rows=2)  # fmt: skip
+    (a, ia), (b, ib) = read_exr(tmp_path / "whole.exr"), read_exr(tmp_path / "bands.exr")
+    assert np.array_equal(a, b) and ia == ib and ib["envmap"] == "latlong"
+
+
+def test_metering_grid_is_the_whole_images(tmp_path):
+    """Over 2^18 pixels the exposure is metered on every 2nd pixel of every 2nd row: the
+    streamed output fetches just those pixels and gets the whole image's exposure."""
+    img = np.exp(np.random.default_rng(4).normal(0.0, 1.5, (384, 768, 3))).astype(np.float32)
+    whole, applied = _whole(tmp_path, img, "latlong", 384, ".png")
+    got, streamed = P.stream_probe(tmp_path / "bands.png", C.convert_probe_bands(img, "latlong", "latlong"),
+                                   "latlong", rows=50)  # fmt: skip
+    assert streamed == applied and applied.auto
+    assert got[0].read_bytes() == whole[0].read_bytes()
+    odd = ToneMapping().resolve(img[1::2, 1::2], max_samples=1 << 30)  # another grid meters otherwise
+    assert odd.exposure != applied.exposure
+
+
+@pytest.mark.parametrize(("dst", "n"), [("latlong", 48), ("cube", 32), ("cross-h", 32), ("mirrorball", 72)])
+def test_any_subset_of_pixels_has_the_whole_outputs_values(dst, n):
+    """Outputs of 4096 pixels or more take OpenCV's taps in :meth:`full`; bands of a row, and a
+    few scattered pixels, take the same path per pixel and so the same values, bit for bit."""
+    img = sky(64)
+    conv = C.convert_probe_bands(img, "latlong", dst, size=n)
+    whole = conv.full()
+    assert conv.near.size and conv.total >= C._FAST_POINTS  # the refined and OpenCV paths both run
+    if dst == "cube":
+        got = np.stack([np.concatenate(list(conv.bands(rows=1, face=f))) for f in range(6)])
+    else:
+        got = np.concatenate(list(conv.bands(rows=1)))
+    np.testing.assert_array_equal(got, whole)
+    stack = whole.reshape(-1, whole.shape[-2], 3)
+    rng = np.random.default_rng(1)
+    rows, cols = rng.integers(0, stack.shape[0], 40), rng.integers(0, stack.shape[1], 40)
+    np.testing.assert_array_equal(conv.file_pixels(rows, cols), stack[rows, cols])
+
+
+def test_strip_exr_is_written_whole(tmp_path):
+    """OpenEXR's cube strip pads each face from its neighbours: still made whole (and tagged)."""
+    img = sky(16)
+    assert not P.writes_in_bands(tmp_path / "s.exr", "strip")
+    P.stream_probe(tmp_path / "s.exr", C.convert_probe_bands(img, "latlong", "strip", size=4), "strip")
+    assert read_exr(tmp_path / "s.exr")[1]["envmap"] == "cube"
