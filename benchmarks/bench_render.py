@@ -118,6 +118,8 @@ except ImportError:  # before issue 13
 else:
     r = SceneView(ctx, scene)
     r.lighting.select("noon")
+    if hasattr(r, "prepare_occlusion"):  # as the parent's frames: with the model's occlusion
+        r.set_occlusion(r.prepare_occlusion())
 cam = OrbitCamera()
 cam.frame(*scene.bounds(focus_only=True))
 s = RenderSettings(exposure=-1.0, sun_shadows=False)

@@ -362,8 +362,6 @@ class SceneRenderer:
 
     def _draw_parts(self, camera, settings, env_rot, lighting, env_a, env_b, aspect: float, sun_world,
                     shadows: bool) -> None:  # fmt: skip
-        blend = env_b is not None
-        sun = lighting.sun is not None
         vp = camera.gl_bytes(camera.view_projection(aspect))
         eye = tuple(float(v) for v in camera.eye())
         rot = np.ascontiguousarray(env_rot.T).tobytes()
@@ -373,71 +371,89 @@ class SceneRenderer:
         if shadows:
             self._shadow_tex.use(_UNIT_SHADOW)
             shadow_matrix = OrbitCamera.gl_bytes(self._shadow_proj.texture_matrix)
-            size = self._shadow_tex.size[0]
-        for gp in self._parts:
-            part = gp.part
-            material = part.material
-            if settings.material_override is not None and settings.material_override != material.type:
-                material = default_material(settings.material_override)
-            compare = settings.wall_mode == "compare" and part.texture_set is not None
-            prog = self.model_program(material.type, settings.tonemap, compare, env_blend=blend, sun=sun,
-                                      shadows=shadows, single_tap=one_tap(settings.shadow_softness), flat=gp.flat,
-                                      diffuse_cube=diffuse_cube, occlusion=occluded and gp.occlusion)  # fmt: skip
-            u = self.programs.uniforms(prog)
-            if occluded and gp.occlusion:
-                gp.update_occlusion(lighting, env_rot)
-            u.write("u_view_proj", vp)
-            u.write("u_env_rot", rot)
-            u.set("u_eye", eye)
-            u.set("u_sh_irradiance", sh)
-            u.set("u_shading", 0 if settings.shading == "physical" else 1)
-            u.set("u_thesis_k", float(settings.thesis_reflection))
-            u.set("u_env_strength", float(settings.env_strength))
-            u.set("u_albedo", material.albedo)
-            u.set("u_f0", material.f0)
-            u.set("u_ior", float(material.ior))
-            u.set("u_tint", material.tint)
-            u.set("u_roughness", float(material.roughness))
-            u.set("u_env", _UNIT_ENV)
+        frame = (vp, eye, rot, sh, diffuse_cube, occluded, shadow_matrix if shadows else None)
+        if occluded:
+            for gp in self._parts:
+                if gp.occlusion:
+                    gp.update_occlusion(lighting, env_rot)
+        # Every part's front faces (counter-clockwise on screen), then every part's back faces:
+        # with the depth test, a closed shell's far side is then rejected before shading instead
+        # of shaded and overdrawn (llvmpipe: -15 % CPU per default 1080p frame, benchmarks/render.md).
+        # Each triangle is drawn once, so the frame is the same but where a front and a back face
+        # tie in depth (the first drawn wins either way).
+        self.ctx.enable(moderngl.CULL_FACE)
+        for cull in ("back", "front"):
+            self.ctx.cull_face = cull
+            for gp in self._parts:
+                self._draw_part(gp, settings, lighting, (env_a, env_b), sun_world, shadows, frame)
+        self.ctx.cull_face = "back"
+        self.ctx.disable(moderngl.CULL_FACE)
+
+    def _draw_part(self, gp, settings, lighting, envs, sun_world, shadows: bool, frame: tuple) -> None:
+        """One part's draw call with the frame's values (:meth:`_draw_parts`)."""
+        vp, eye, rot, sh, diffuse_cube, occluded, shadow_matrix = frame
+        (env_a, env_b), blend, sun = envs, envs[1] is not None, lighting.sun is not None
+        part = gp.part
+        material = part.material
+        if settings.material_override is not None and settings.material_override != material.type:
+            material = default_material(settings.material_override)
+        compare = settings.wall_mode == "compare" and part.texture_set is not None
+        prog = self.model_program(material.type, settings.tonemap, compare, env_blend=blend, sun=sun,
+                                  shadows=shadows, single_tap=one_tap(settings.shadow_softness), flat=gp.flat,
+                                  diffuse_cube=diffuse_cube, occlusion=occluded and gp.occlusion)  # fmt: skip
+        u = self.programs.uniforms(prog)
+        u.write("u_view_proj", vp)
+        u.write("u_env_rot", rot)
+        u.set("u_eye", eye)
+        u.set("u_sh_irradiance", sh)
+        u.set("u_shading", 0 if settings.shading == "physical" else 1)
+        u.set("u_thesis_k", float(settings.thesis_reflection))
+        u.set("u_env_strength", float(settings.env_strength))
+        u.set("u_albedo", material.albedo)
+        u.set("u_f0", material.f0)
+        u.set("u_ior", float(material.ior))
+        u.set("u_tint", material.tint)
+        u.set("u_roughness", float(material.roughness))
+        u.set("u_env", _UNIT_ENV)
+        if blend:
+            u.set("u_env_b", _UNIT_ENV_B)
+            u.set("u_env_mix", float(lighting.weight))
+        if diffuse_cube:
+            u.set("u_irradiance", _UNIT_IRRADIANCE)
             if blend:
-                u.set("u_env_b", _UNIT_ENV_B)
-                u.set("u_env_mix", float(lighting.weight))
-            if diffuse_cube:
-                u.set("u_irradiance", _UNIT_IRRADIANCE)
-                if blend:
-                    u.set("u_irradiance_b", _UNIT_IRRADIANCE_B)
-                    u.set("u_irradiance_mix", float(lighting.weight))
-            if sun:
-                self._set_sun(u, lighting.sun, sun_world)
-            if shadows:
-                u.set("u_shadow_map", _UNIT_SHADOW)
-                u.write("u_shadow_matrix", shadow_matrix)
-                u.set("u_shadow_texel", 1.0 / size)
-                u.set("u_shadow_radius", 0.5 * float(settings.shadow_softness))
-                u.set("u_shadow_normal_offset", tuple(c * self._shadow_proj.texel_world
-                                                      for c in shadow_bias(settings.shadow_softness).normal_offset))
-            if material.type == "glossy":
-                lo, hi, mix, lod = env_a.glossy_levels(material.roughness)
-                if blend:  # both probes' box-filtered mip chains
-                    lo = hi = env_a.cube
-                    mix, lod = 0.0, float(material.roughness) * min(env_a.max_lod, env_b.max_lod)
-                lo.use(_UNIT_GLOSSY)
-                hi.use(_UNIT_GLOSSY + 1)
-                u.set("u_glossy_lo", _UNIT_GLOSSY)
-                u.set("u_glossy_hi", _UNIT_GLOSSY + 1)
-                u.set("u_glossy_mix", mix)
-                u.set("u_glossy_lod", lod)
-            texs = self.textures.for_part(self.scene, part, settings.wall_mode)
-            for unit, tex, uname in zip((_UNIT_TEX0, _UNIT_TEX1, _UNIT_TEX2), texs, ("u_tex0", "u_tex1", "u_tex2"),
-                                        strict=True):  # fmt: skip
-                tex.texture.use(unit)
-                u.set(uname, unit)
-            scales = u.member("u_tex_scale")
-            if scales is not None:  # the compiler may trim the array to the entries a variant reads
-                values = [(t.scale,) * 3 for t in texs]
-                scales.value = values[0] if scales.array_length == 1 else values[: scales.array_length]
-            self._set_tonemap(u, settings)
-            gp.vao(self.ctx, prog).render(moderngl.TRIANGLES)
+                u.set("u_irradiance_b", _UNIT_IRRADIANCE_B)
+                u.set("u_irradiance_mix", float(lighting.weight))
+        if sun:
+            self._set_sun(u, lighting.sun, sun_world)
+        if shadows:
+            u.set("u_shadow_map", _UNIT_SHADOW)
+            u.write("u_shadow_matrix", shadow_matrix)
+            u.set("u_shadow_texel", 1.0 / self._shadow_tex.size[0])
+            u.set("u_shadow_radius", 0.5 * float(settings.shadow_softness))
+            u.set("u_shadow_normal_offset", tuple(c * self._shadow_proj.texel_world
+                                                  for c in shadow_bias(settings.shadow_softness).normal_offset))
+        if material.type == "glossy":
+            lo, hi, mix, lod = env_a.glossy_levels(material.roughness)
+            if blend:  # both probes' box-filtered mip chains
+                lo = hi = env_a.cube
+                mix, lod = 0.0, float(material.roughness) * min(env_a.max_lod, env_b.max_lod)
+            lo.use(_UNIT_GLOSSY)
+            hi.use(_UNIT_GLOSSY + 1)
+            u.set("u_glossy_lo", _UNIT_GLOSSY)
+            u.set("u_glossy_hi", _UNIT_GLOSSY + 1)
+            u.set("u_glossy_mix", mix)
+            u.set("u_glossy_lod", lod)
+        texs = self.textures.for_part(self.scene, part, settings.wall_mode)
+        for unit, tex, uname in zip((_UNIT_TEX0, _UNIT_TEX1, _UNIT_TEX2), texs, ("u_tex0", "u_tex1", "u_tex2"),
+                                    strict=True):  # fmt: skip
+            tex.texture.use(unit)
+            u.set(uname, unit)
+        scales = u.member("u_tex_scale")
+        if scales is not None:  # the compiler may trim the array to the entries a variant reads
+            values = [(t.scale,) * 3 for t in texs]
+            scales.value = values[0] if scales.array_length == 1 else values[: scales.array_length]
+        self._set_tonemap(u, settings)
+        gp.vao(self.ctx, prog).render(moderngl.TRIANGLES)
 
     # -- tone mapping ------------------------------------------------------------------------
     @staticmethod
