@@ -416,12 +416,14 @@ def sample_envmap(image: np.ndarray, envmap: str, directions) -> np.ndarray:
 ENVMAP_OF = {"latlong": "latlong", "strip": "cube"}
 
 
-def envmap_to_envmap(image, envmap: str | None, to: str, size: int | None, rotation, output) -> np.ndarray | None:
+def envmap_to_envmap(image, envmap: str | None, to: str, size: int | None, rotation, output, *,
+                     copy: bool = True) -> np.ndarray | None:  # fmt: skip
     """``image`` (an OpenEXR envmap as stored, of type ``envmap``) converted straight onto the
     grid of the OpenEXR envmap it is about to be written as (``to`` ``"latlong"`` or ``"strip"``,
     ``output`` an ``.exr``), skipping the two resamplings of a detour through this project's grid;
     None when that is not the case, when it is rotated or when the source is over 4× finer than
-    the output (:func:`~relightviewer.probe.convert.convert_probe` then filters it properly)."""
+    the output (:func:`~relightviewer.probe.convert.convert_probe` then filters it properly).
+    ``copy=False``: an unchanged image (same envmap and size) is ``image`` itself."""
     if envmap not in ("latlong", "cube") or output is None or str(output)[-4:].lower() != ".exr":
         return None
     if to not in ENVMAP_OF or (rotation is not None and any(rotation)):
@@ -431,7 +433,7 @@ def envmap_to_envmap(image, envmap: str | None, to: str, size: int | None, rotat
     n = int(size) if size is not None else default_size(envmap, dst, n_src)
     if resolution_ratio(envmap, n_src, dst, n) > 4.0:
         return None
-    return convert_envmap(image, envmap, dst, n)
+    return convert_envmap(image, envmap, dst, n, copy=copy)
 
 
 def default_size(src: str, dst: str, n_src: int) -> int:
@@ -447,7 +449,7 @@ def resolution_ratio(src: str, n_src: int, dst: str, n_dst: int) -> float:
 
 
 def convert_envmap(image: np.ndarray, src: str, dst: str, size: int | None = None, *,
-                   supersample: int | None = None, chunk: int = 1 << 20) -> np.ndarray:  # fmt: skip
+                   supersample: int | None = None, chunk: int = 1 << 20, copy: bool = True) -> np.ndarray:  # fmt: skip
     """Convert an OpenEXR envmap (``src`` ``"latlong"`` or ``"cube"``, pixels as stored) into
     another one on OpenEXR's grid, sampling the source where ImfEnvmap puts its pixels.
 
@@ -455,13 +457,14 @@ def convert_envmap(image: np.ndarray, src: str, dst: str, size: int | None = Non
     footprint (``s`` from the resolution ratio as in :func:`relightviewer.probe.convert.convert_probe`:
     1 when clearly upsampling, 2–8 otherwise).  Meant for sources at most ~4× finer than the
     output (no area pre-reduction or peak splatting: :func:`~relightviewer.probe.convert.convert_probe`
-    on this project's grid does those).  Returns ``(H, 2H, C)`` or ``(6N, N, C)`` float32.
+    on this project's grid does those).  Returns ``(H, 2H, C)`` or ``(6N, N, C)`` float32 (the
+    same envmap at the same size: a copy, or ``image`` itself with ``copy=False``).
     """
     a = np.asarray(image, dtype=np.float32)
     n_src = _imf_size(a.shape, src)
     n = int(size) if size is not None else default_size(src, dst, n_src)
     if src == dst and n == n_src:
-        return a.copy()
+        return a.copy() if copy else a
     ratio = resolution_ratio(src, n_src, dst, n)
     s = int(supersample) if supersample else (1 if ratio < 0.7 else min(max(2, int(np.ceil(2.0 * ratio))), 8))
     shape = (n, 2 * n) if dst == "latlong" else (6 * n, n)

@@ -124,10 +124,14 @@ def run_convert(options: ConvertOptions, progress: ProgressFn | None = None, *, 
         check_outputs(outputs, probe_input_paths(options.input))
         check_image_outputs([options.output])
     image, src, envmap = read_probe(options.input, options.layout, envmap_grid=True)
-    direct = envmap_to_envmap(image, envmap, options.to, options.size, options.rotation, options.output)
+    direct = envmap_to_envmap(image, envmap, options.to, options.size, options.rotation, options.output,
+                              copy=not stream)  # fmt: skip
     if direct is not None:  # an OpenEXR envmap written as one: converted on OpenEXR's grids
+        del image  # (streamed: an unchanged 16k image is written without a copy, #17)
         written = write_probe(options.output, direct, options.to, envmap=ENVMAP_OF[options.to],
                               **({"half": True} if options.half else {}))  # fmt: skip
+        if stream:
+            return ConvertTaskResult(None, src, options.to, list(written), shape=direct.shape)
         return ConvertTaskResult(from_envmap_grid(direct.copy(), options.to, ENVMAP_OF[options.to]), src,
                                  options.to, list(written))  # fmt: skip
     image = from_envmap_grid(image, src, envmap)

@@ -104,3 +104,15 @@ def test_strip_exr_is_written_whole(tmp_path):
     assert not P.writes_in_bands(tmp_path / "s.exr", "strip")
     P.stream_probe(tmp_path / "s.exr", C.convert_probe_bands(img, "latlong", "strip", size=4), "strip")
     assert read_exr(tmp_path / "s.exr")[1]["envmap"] == "cube"
+
+
+def test_streamed_envmap_to_envmap_writes_the_same_file_without_copies(tmp_path):
+    from relightviewer.imageio import write_exr
+    from relightviewer.tasks.convert import ConvertOptions, run_convert
+
+    write_exr(tmp_path / "in.exr", sky(16), envmap="latlong")
+    for stream in (False, True):
+        result = run_convert(ConvertOptions(tmp_path / "in.exr", output=tmp_path / f"out{stream}.exr"), stream=stream)
+        assert (result.image is None) == stream and result.shape == (16, 32, 3)
+    (a, ia), (b, ib), (c, _) = (read_exr(tmp_path / q) for q in ("outFalse.exr", "outTrue.exr", "in.exr"))
+    assert np.array_equal(a, b) and np.array_equal(b, c) and ia == ib and ib["envmap"] == "latlong"
