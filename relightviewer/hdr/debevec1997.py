@@ -271,7 +271,9 @@ def parametric_centre(S: np.ndarray, rhs: np.ndarray, offsets: np.ndarray = CENT
     log terms give a toe and a shoulder of any steepness (a logistic in ln exposure is exactly
     ``ln(y + c₁) − ln(1 + c₂ − y)``; a power law ``ln y``; a nearly linear term, neither), few
     enough parameters that no ripple with the bracket's period fits (those are what the data
-    cannot see).  Returns ``(n,) float64``.
+    cannot see).  The two end codes (clipped, no data) are extrapolated linearly, so the solve
+    keeps Debevec's values there (a log pole just outside the range would otherwise pull ``g(0)``,
+    the bound given to pixels black in every exposure, stops down).  Returns ``(n,) float64``.
     """
     n = S.shape[0]
     y = np.arange(n, dtype=np.float64) / (n - 1)
@@ -289,7 +291,9 @@ def parametric_centre(S: np.ndarray, rhs: np.ndarray, offsets: np.ndarray = CENT
     b = r[idx]
     theta = np.linalg.solve(M, b[:, :, None])[:, :, 0]
     best = int(np.argmax(np.einsum("ij,ij->i", theta, b)))  # objective at the optimum: −bᵀθ
-    return cols[:, idx[best]] @ theta[best]
+    g = cols[:, idx[best]] @ theta[best]
+    g[0], g[-1] = 2.0 * g[1] - g[2], 2.0 * g[-2] - g[-3]
+    return g
 
 
 def _solve_channels(samples, lt, n, w, anchor, solver, smoothness, monotone, op, data_w=None, centred=False):
