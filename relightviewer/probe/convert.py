@@ -396,10 +396,12 @@ def _wrap_gather(image: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 
 class _CubeSource:
+    """A GL cube with each face padded by its neighbours' nearest texels (the padded copy is all
+    it keeps: the faces are its interior, :attr:`cube`)."""
+
     layout = "cube"
 
     def __init__(self, cube: np.ndarray):
-        self.cube = cube
         n = self.n = cube.shape[1]
         pad = np.zeros((6, n + 2, n + 2, 3), dtype=np.float32)
         pad[:, 1:-1, 1:-1] = cube
@@ -420,6 +422,10 @@ class _CubeSource:
         self.flat = pad.reshape(-1, 3)
 
     @property
+    def cube(self) -> np.ndarray:
+        return self.pad.reshape(6, self.n + 2, self.n + 2, 3)[:, 1:-1, 1:-1]
+
+    @property
     def pixel_angle(self) -> float:
         return math.sqrt(4 * math.pi / (6 * self.n * self.n))
 
@@ -427,11 +433,18 @@ class _CubeSource:
         return self.n % 2 == 0 and self.n >= 2
 
     def halve(self) -> _CubeSource:
+        """The exact 2 × 2 solid-angle-weighted reduction, face by face in bands of rows (the
+        float64 products of one band, not of the whole cube: 2.4 GB for 4096² faces)."""
         n = self.n
         om = L.cube_solid_angles(n)[0].astype(np.float64)
-        p = (self.cube.astype(np.float64) * om[None, ..., None]).reshape(6, n // 2, 2, n // 2, 2, 3).sum((2, 4))
         o = om.reshape(n // 2, 2, n // 2, 2).sum((1, 3))
-        return _CubeSource((p / o[None, ..., None]).astype(np.float32))
+        cube, out = self.cube, np.empty((6, n // 2, n // 2, 3), np.float32)
+        for f in range(6):
+            for r0, r1 in _row_bands(n // 2, 2 * n):
+                band = cube[f, 2 * r0 : 2 * r1].astype(np.float64) * om[2 * r0 : 2 * r1, :, None]
+                p = band.reshape(r1 - r0, 2, n // 2, 2, 3).sum((1, 3))
+                out[f, r0:r1] = (p / o[r0:r1, :, None]).astype(np.float32)
+        return _CubeSource(out)
 
     def sample(self, d: np.ndarray, fast: bool | None = None) -> np.ndarray:
         n = self.n
@@ -450,13 +463,16 @@ class _DiskSource:
         self.image = image
         n = self.n = image.shape[0]
         self.omega = _solid_angles_cached(layout, n) if omega is None else omega  # shared, read-only
-        pad = np.zeros((n + 2, n + 2, 3), dtype=np.float32)
-        pad[1:-1, 1:-1] = image
-        m = np.zeros((n + 2, n + 2), dtype=np.float32)
-        m[1:-1, 1:-1] = self.omega > 0
-        self.flat = pad.reshape(-1, 3)
-        self.mask = m.reshape(-1)
-        self.premultiplied = np.concatenate([pad * m[..., None], m[..., None]], axis=-1)
+        # one padded copy: RGB × inside (0/1) and the inside mask; the numpy gather reads the
+        # same array (a 0/1 mask makes v·m·w and (v·m)·(w·m) the same numbers)
+        pre = np.zeros((n + 2, n + 2, 4), dtype=np.float32)
+        inside = self.omega > 0
+        pre[1:-1, 1:-1, :3] = image
+        pre[1:-1, 1:-1, :3] *= inside[..., None]
+        pre[1:-1, 1:-1, 3] = inside
+        self.premultiplied = pre
+        self.flat = pre.reshape(-1, 4)[:, :3]
+        self.mask = pre.reshape(-1, 4)[:, 3]
 
     @property
     def pixel_angle(self) -> float:
@@ -561,6 +577,11 @@ def _split_peaks(image: np.ndarray, layout: str, n: int, peak_ratio: float, *, i
 
         def omega(r0, r1):
             return row_omega[r0:r1]
+    elif layout == "cube":  # every face has the same texel solid angles: one face's (not 6 N² float64)
+        face = L.cube_solid_angles(n)[0]
+
+        def omega(r0, r1):
+            return face[np.arange(r0, r1) % n]
     else:
         full = _solid_angles_cached(layout, n).reshape(-1, width)
 

@@ -174,18 +174,20 @@ def _read_probe(path, layout: str | None) -> tuple[np.ndarray, str, str | None]:
     if faces is None and layout in ("faces", "cube"):
         raise InputError(f"{path}: six face files *_px ... *_nz not found")
     if faces is not None:
-        imgs = []
-        for q in faces:
+        cube = None  # each face read into its place (no list of faces next to their stack)
+        for f, q in enumerate(faces):
             img, _ = read_image_info(q)
-            imgs.append(img)
-        n = imgs[0].shape[0]
-        for q, img in zip(faces, imgs):
+            if cube is None:
+                n, first = img.shape[0], img.shape[1]
+                cube = np.empty((6, n, n, 3), np.float32)
             if img.shape[:2] != (n, n):
                 raise ShapeMismatchError(
                     f"{q}: cube faces must all be square and of one size; this one is {img.shape[1]}×{img.shape[0]}, "
-                    f"{faces[0].name} is {imgs[0].shape[1]}×{n}"
+                    f"{faces[0].name} is {first}×{n}"
                 )
-        return np.stack(imgs).astype(np.float32), "faces", None
+            cube[f] = img
+            del img
+        return cube, "faces", None
     image, info = read_image_info(path)
     if layout is None:
         layout = detect_layout(image.shape, info, path)
@@ -362,6 +364,7 @@ def _stream_ldr(path: Path, conv, layout: str, shape, tone, rows: int | None):
             else:
                 spool.write(band_codes.tobytes())
             y += len(band_codes)
+        band = band_codes = None  # a band may be a view of the source (an unchanged probe): let it go
         if f == len(paths) - 1:
             conv.release()  # the source is no longer needed: its memory holds the encoder's
         if spool is not None:

@@ -116,3 +116,31 @@ def test_streamed_envmap_to_envmap_writes_the_same_file_without_copies(tmp_path)
         assert (result.image is None) == stream and result.shape == (16, 32, 3)
     (a, ia), (b, ib), (c, _) = (read_exr(tmp_path / q) for q in ("outFalse.exr", "outTrue.exr", "in.exr"))
     assert np.array_equal(a, b) and np.array_equal(b, c) and ia == ib and ib["envmap"] == "latlong"
+
+
+@pytest.mark.parametrize("dst", ["latlong", "cross-h"])
+def test_the_source_is_freed_before_the_picture_is_encoded(tmp_path, monkeypatch, dst):
+    """A 16k lat-long's 1.5 GiB must be gone when Pillow gets the codes (the last band may be a
+    view of an unchanged probe and must not keep it)."""
+    import gc
+    import weakref
+
+    import relightviewer.imageio as imageio
+
+    monkeypatch.setattr(P, "_CODES_IN_MEMORY", 0)
+    img = sky(16)
+    ref = weakref.ref(img)
+    conv = C.convert_probe_bands(img, "latlong", dst, size=16 if dst == "latlong" else None, overwrite_input=True)
+    assert dst != "latlong" or conv.out is img
+    del img
+    alive = []
+    real = imageio.write_ldr
+
+    def spy(path, codes, **kw):
+        gc.collect()
+        alive.append(ref() is not None)
+        real(path, codes, **kw)
+
+    monkeypatch.setattr(imageio, "write_ldr", spy)
+    P.stream_probe(tmp_path / "o.png", conv, dst, rows=5)
+    assert alive == [False]
