@@ -45,10 +45,15 @@ uniform vec3 u_eye;
 #if defined OCCLUSION
 in vec3 in_occ_front;    // open share of the front side's diffuse light (include/occlusion.glsl)
 in vec3 in_occ_back;     // ... and of the back side's
+#if !defined SH_PER_VERTEX
 out vec3 v_occlusion;    // the open share of the environment's diffuse light
 #endif
+#endif
 #if defined SH_PER_VERTEX
-out vec3 v_irradiance;   // E(n) of the eye-facing side, probe units
+out vec3 v_irradiance;   // E(n) of the eye-facing side, probe units (times the open share with OCCLUSION)
+#if defined SUN_LIGHT
+out float v_sun_cos;     // max(0, n.s) of the eye-facing side (constant on a flat triangle)
+#endif
 #if defined SUN_SHADOWS
 out vec3 v_shadow_coord; // shadow-map coordinates (affine in the position on a flat triangle)
 #endif
@@ -66,13 +71,19 @@ void main() {
     v_world = in_position;
     v_normal = in_normal;
     v_uv = in_uv;
-#if defined OCCLUSION
+#if defined OCCLUSION && !defined SH_PER_VERTEX
     v_occlusion = open_share(in_normal, u_eye - in_position, in_occ_front, in_occ_back);
 #endif
 #if defined SH_PER_VERTEX
     vec3 n = normalize(in_normal);
     if (dot(n, u_eye - in_position) < 0.0) n = -n;   // two-sided, as in the fragment shader
     v_irradiance = diffuse_irradiance(env_dir(n));
+  #if defined OCCLUSION   // E(n) is one value on the triangle: E * lerp(share) = lerp(E * share)
+    v_irradiance *= open_share(in_normal, u_eye - in_position, in_occ_front, in_occ_back);
+  #endif
+  #if defined SUN_LIGHT
+    v_sun_cos = max(dot(n, u_sun_dir), 0.0);
+  #endif
   #if defined SUN_SHADOWS
     v_shadow_coord = shadow_coord(in_position, n);
   #endif
@@ -133,11 +144,14 @@ vec3 glossy_lookup(vec3 world_dir) {
 in vec3 v_world;
 in vec3 v_normal;
 in vec2 v_uv;
-#if defined OCCLUSION
+#if defined OCCLUSION && !defined SH_PER_VERTEX
 in vec3 v_occlusion;
 #endif
 #if defined SH_PER_VERTEX
 in vec3 v_irradiance;
+#if defined SUN_LIGHT
+in float v_sun_cos;
+#endif
 #if defined SUN_SHADOWS
 in vec3 v_shadow_coord;
 #endif
@@ -159,27 +173,35 @@ vec3 base_color() {
 }
 
 void main() {
+#if !(defined MATERIAL_DIFFUSE && defined SH_PER_VERTEX)   // a flat diffuse part needs neither n nor v
     vec3 n = normalize(v_normal);
     vec3 v = normalize(u_eye - v_world);       // towards the eye
     if (dot(n, v) < 0.0) n = -n;               // two-sided surfaces
     float cos_v = clamp(dot(n, v), 0.0, 1.0);
+#endif
     vec3 base = base_color();
 #if defined SH_PER_VERTEX
-    vec3 diffuse_light = v_irradiance / PI;                // E / pi, from the vertices
+    vec3 diffuse_light = v_irradiance / PI;                // E / pi (x the open share), from the vertices
 #else
     vec3 diffuse_light = diffuse_irradiance(env_dir(n)) / PI;   // E / pi
 #endif
     diffuse_light *= u_env_strength;   // RenderSettings.env_strength: the environment, not the sun
-#if defined OCCLUSION
+#if defined OCCLUSION && !defined SH_PER_VERTEX
     diffuse_light *= v_occlusion;
 #endif
 #if defined SUN_LIGHT
   #if defined SH_PER_VERTEX && defined SUN_SHADOWS
     float sun_vis = sun_visibility_at(v_shadow_coord);
+  #elif defined SH_PER_VERTEX
+    float sun_vis = 1.0;
   #else
     float sun_vis = sun_visibility(v_world, n);
   #endif
+  #if defined SH_PER_VERTEX
+    diffuse_light += (v_sun_cos * sun_vis / PI) * u_sun_e;
+  #else
     diffuse_light += (max(dot(n, u_sun_dir), 0.0) * sun_vis / PI) * u_sun_e;
+  #endif
 #endif
     vec3 color;
 
