@@ -139,11 +139,35 @@ def _cube_from_layout(a: np.ndarray, layout: str) -> np.ndarray:
     if layout in ("cube", "faces"):
         return a
     _, tiles = L.CUBE_FILE_LAYOUTS[layout]
-    cube = np.zeros((6, n, n, 3), dtype=np.float32)
+    cube = cube_buffer(n, zeros=True)
     for tr, tc, f, r, u in tiles:
         face, rows, cols = L.tile_index_maps(f, r, u, n)
         cube[face][rows, cols] = a[tr * n : (tr + 1) * n, tc * n : (tc + 1) * n]
     return cube
+
+
+def cube_buffer(n: int, zeros: bool = False) -> np.ndarray:
+    """An empty ``(6, N, N, 3) float32`` cube at the front of a buffer with room for its padded
+    copy (``6 (N+2)² × 3``; the room is never touched, so costs no memory until used): a
+    conversion that may overwrite its input pads such a cube in place instead of copying it
+    (:class:`_CubeSource`; 1.2 GB for 4096² faces)."""
+    n = int(n)
+    buf = (np.zeros if zeros else np.empty)(6 * (n + 2) * (n + 2) * 3, np.float32)
+    return buf[: 6 * n * n * 3].reshape(6, n, n, 3)
+
+
+def _padded_room(cube: np.ndarray) -> np.ndarray | None:
+    """The flat buffer of a :func:`cube_buffer` cube, ``6 (N+2)² × 3`` long (None for any other
+    array)."""
+    n = cube.shape[1]
+    need = 6 * (n + 2) * (n + 2) * 3
+    root = cube
+    while isinstance(root.base, np.ndarray):
+        root = root.base
+    if not (cube.flags.c_contiguous and root.flags.c_contiguous and root.flags.writeable and root.dtype == np.float32
+            and root.size >= need and cube.ctypes.data == root.ctypes.data):  # fmt: skip
+        return None
+    return root.reshape(-1)[:need]
 
 
 def _cube_to_layout(c: np.ndarray, layout: str) -> np.ndarray:
@@ -397,14 +421,14 @@ def _wrap_gather(image: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 class _CubeSource:
     """A GL cube with each face padded by its neighbours' nearest texels (the padded copy is all
-    it keeps: the faces are its interior, :attr:`cube`)."""
+    it keeps: the faces are its interior, :attr:`cube`).  ``inplace``: a :func:`cube_buffer`
+    cube is padded in its own buffer (and so is no longer a cube)."""
 
     layout = "cube"
 
-    def __init__(self, cube: np.ndarray):
+    def __init__(self, cube: np.ndarray, inplace: bool = False):
         n = self.n = cube.shape[1]
-        pad = np.zeros((6, n + 2, n + 2, 3), dtype=np.float32)
-        pad[:, 1:-1, 1:-1] = cube
+        room = _padded_room(cube) if inplace else None
         # border texels: the nearest texel of the neighbouring face along the same direction
         k = np.arange(-1, n + 1)
         c = 2.0 * (k + 0.5) / n - 1.0
@@ -412,12 +436,25 @@ class _CubeSource:
         border[0, :] = border[-1, :] = border[:, 0] = border[:, -1] = True
         rr, cc = np.nonzero(border)
         basis = L.cube_face_basis()
+        ring = np.empty((6, rr.size, 3), np.float32)
         for f in range(6):
             d = basis[f, 0] + c[cc][:, None] * basis[f, 1] + c[rr][:, None] * basis[f, 2]
             ff, col, row = L.direction_to_cube(d, n)
             col = np.clip(np.floor(col).astype(int), 0, n - 1)
             row = np.clip(np.floor(row).astype(int), 0, n - 1)
-            pad[f, rr, cc] = cube[ff, row, col]
+            ring[f] = cube[ff, row, col]
+        if room is None:
+            pad = np.empty((6, n + 2, n + 2, 3), dtype=np.float32)
+            pad[:, 1:-1, 1:-1] = cube
+        else:
+            # each row moves to a later place in the same buffer: from the last row back, no row
+            # is overwritten before it has moved
+            pad = room.reshape(6, n + 2, n + 2, 3)
+            for f in range(5, -1, -1):
+                for r in range(n - 1, -1, -1):
+                    pad[f, r + 1, 1:-1] = cube[f, r]
+            del cube
+        pad[:, rr, cc] = ring
         self.pad = pad.reshape(6 * (n + 2), n + 2, 3)
         self.flat = pad.reshape(-1, 3)
 
@@ -501,12 +538,13 @@ class _DiskSource:
         return _gather_bilinear(self.flat, n + 2, x, y, mask=self.mask)
 
 
-def _make_source(image: np.ndarray, layout: str):
+def _make_source(image: np.ndarray, layout: str, inplace: bool = False):
+    """The source for ``image``; ``inplace``: a cube may be padded in its own buffer."""
     if layout == "latlong":
         return _LatLongSource(image)
     if layout in L.DISK_LAYOUTS:
         return _DiskSource(image, layout)
-    return _CubeSource(_cube_from_layout(image, layout))
+    return _CubeSource(_cube_from_layout(image, layout), inplace=inplace)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -910,8 +948,9 @@ class _Conversion(_Bands):
         inner_src = "cube" if src in CUBE_FAMILY else src
         a_in = _cube_from_layout(a, src) if src in CUBE_FAMILY else a
         base, peak_idx, peak_excess = _split_peaks(a_in, inner_src, n_src, peak_ratio, inplace=inplace)
+        private = inplace or a_in is not a  # (a cube laid out from a cross is this conversion's own)
         del a, a_in
-        source = _make_source(base, inner_src)
+        source = _make_source(base, inner_src, inplace=private)
         del base
         src_angle = source.pixel_angle
         if inner == "latlong":

@@ -29,7 +29,7 @@ import numpy as np
 
 from relightviewer.errors import FormatError, InputError, OptionError, ShapeMismatchError
 from relightviewer.imageio import read_image_info, write_image
-from relightviewer.probe.convert import LAYOUTS, layout_size
+from relightviewer.probe.convert import LAYOUTS, cube_buffer, layout_size
 from relightviewer.probe.layouts import FACE_FILE_SUFFIXES
 
 __all__ = ["read_probe", "from_envmap_grid", "write_probe", "detect_layout", "face_paths", "probe_input_paths",
@@ -179,7 +179,7 @@ def _read_probe(path, layout: str | None) -> tuple[np.ndarray, str, str | None]:
             img, _ = read_image_info(q)
             if cube is None:
                 n, first = img.shape[0], img.shape[1]
-                cube = np.empty((6, n, n, 3), np.float32)
+                cube = cube_buffer(n)  # with room to be padded in place by a conversion
             if img.shape[:2] != (n, n):
                 raise ShapeMismatchError(
                     f"{q}: cube faces must all be square and of one size; this one is {img.shape[1]}×{img.shape[0]}, "

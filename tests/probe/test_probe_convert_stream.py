@@ -144,3 +144,19 @@ def test_the_source_is_freed_before_the_picture_is_encoded(tmp_path, monkeypatch
     monkeypatch.setattr(imageio, "write_ldr", spy)
     P.stream_probe(tmp_path / "o.png", conv, dst, rows=5)
     assert alive == [False]
+
+
+@pytest.mark.parametrize("src", ["faces", "cross-h"])
+def test_a_cube_source_is_padded_in_its_own_buffer(tmp_path, src):
+    """Six faces read (or a cube laid out from a cross) sit in a buffer with room for the padded
+    copy: a conversion that may overwrite its input pads them there, with the same results."""
+    cube = np.random.default_rng(6).random((6, 8, 8, 3)).astype(np.float32)
+    cube[1, 2, 3], cube[4, 0, 7] = 5e4, 2e3
+    P.write_probe(tmp_path / "c.hdr", cube if src == "faces" else C.cube_to_layout(cube, src), src)
+    read, layout = P.read_probe(tmp_path / ("c_px.hdr" if src == "faces" else "c.hdr"), src)
+    ref = C.convert_probe(read.copy(), layout, "latlong", size=8, rotation=(5, 10, 0))
+    conv = C.convert_probe_bands(read, layout, "latlong", size=8, rotation=(5, 10, 0), overwrite_input=True)
+    assert np.shares_memory(conv.source.pad, read) == (src == "faces")
+    np.testing.assert_array_equal(conv.full(), ref)
+    if src != "faces":  # the cube laid out from the cross was the conversion's own buffer
+        assert C._padded_room(C._cube_from_layout(read, src)) is not None
