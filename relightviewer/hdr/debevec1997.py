@@ -198,7 +198,8 @@ def solve_response_debevec(
     -------
     g : (n_codes, 3) float64
     info : dict with ``samples_used`` (3,), ``residual_rms`` (3,) (weighted data residual, ln units),
-        ``smoothness`` (3,) (λ used), ``smoothness_raised`` (3,) (doublings) and ``centre``
+        ``smoothness`` (3,) (λ used), ``smoothness_raised`` (3,) (doublings) and ``centre`` (3,)
+        (``"parametric"`` or ``"zero"``, per channel)
     """
     samples = np.asarray(samples)
     if samples.ndim != 3 or samples.shape[2] != 3:
@@ -241,7 +242,6 @@ def solve_response_debevec(
             data_w = None
         g, info = _solve_channels(samples, lt, n, w, anchor, solver, smoothness, monotone, op, data_w, centred)
     info["reweighted"] = reweight
-    info["centre"] = "parametric" if centred else "zero"
     return g, info
 
 
@@ -261,7 +261,7 @@ REWEIGHT_MAX_CODES = 256
 REWEIGHT_MIN_SPACING = 1.5
 
 
-def parametric_centre(S: np.ndarray, rhs: np.ndarray, offsets: np.ndarray = CENTRE_OFFSETS) -> np.ndarray:
+def parametric_centre(S: np.ndarray, rhs: np.ndarray, offsets: np.ndarray = CENTRE_OFFSETS) -> np.ndarray | None:
     """The best fit to the data of the shape ``g(z) = a + b·t + c·ln(y + c₁) + d·ln(1 + c₂ − y)``
     (``y = z/(n−1)``, ``t = 2y − 1``; ``c₁, c₂`` from ``offsets``, a, b, c, d by least squares).
 
@@ -271,9 +271,13 @@ def parametric_centre(S: np.ndarray, rhs: np.ndarray, offsets: np.ndarray = CENT
     log terms give a toe and a shoulder of any steepness (a logistic in ln exposure is exactly
     ``ln(y + c₁) − ln(1 + c₂ − y)``; a power law ``ln y``; a nearly linear term, neither), few
     enough parameters that no ripple with the bracket's period fits (those are what the data
-    cannot see).  The two end codes (clipped, no data) are extrapolated linearly, so the solve
-    keeps Debevec's values there (a log pole just outside the range would otherwise pull ``g(0)``,
-    the bound given to pixels black in every exposure, stops down).  Returns ``(n,) float64``.
+    cannot see).  Only candidates that rise strictly over codes ``1 … n−2`` count (a response is
+    monotone; where data are scarce a falling log term near an end would pull the curve down, and
+    the monotone retry of the solve, doubling λ, would pull harder).  The two end codes (clipped,
+    no data) are extrapolated linearly, so the solve keeps Debevec's values there (a log pole just
+    outside the range would otherwise pull ``g(0)``, the bound given to pixels black in every
+    exposure, stops down).  Returns ``(n,) float64``, or None when no candidate rises (the caller
+    then uses ``g'' = 0``).
     """
     n = S.shape[0]
     y = np.arange(n, dtype=np.float64) / (n - 1)
@@ -290,8 +294,12 @@ def parametric_centre(S: np.ndarray, rhs: np.ndarray, offsets: np.ndarray = CENT
     M += (1e-10 * np.trace(M, axis1=1, axis2=2) / 4.0)[:, None, None] * np.eye(4)
     b = r[idx]
     theta = np.linalg.solve(M, b[:, :, None])[:, :, 0]
-    best = int(np.argmax(np.einsum("ij,ij->i", theta, b)))  # objective at the optimum: −bᵀθ
-    g = cols[:, idx[best]] @ theta[best]
+    gain = np.einsum("ij,ij->i", theta, b)  # the objective at each candidate's optimum is −bᵀθ
+    curves = np.einsum("nkj,kj->kn", cols[:, idx], theta)  # (m², n)
+    rising = np.all(np.diff(curves[:, 1:-1], axis=1) > 0, axis=1)
+    if not np.any(rising):
+        return None
+    g = curves[int(np.argmax(np.where(rising, gain, -np.inf)))]
     g[0], g[-1] = 2.0 * g[1] - g[2], 2.0 * g[-2] - g[-3]
     return g
 
@@ -301,7 +309,7 @@ def _solve_channels(samples, lt, n, w, anchor, solver, smoothness, monotone, op,
     ``data_w``: (n, 3) weights of the data rows, else ``w``; ``centred``: the smoothness pulls
     towards :func:`parametric_centre` of the same data instead of ``g'' = 0``)."""
     g = np.empty((n, 3))
-    used, resid, lams, raised = [], [], [], []
+    used, resid, lams, raised, centres = [], [], [], [], []
     for c in range(3):
         Z = samples[:, :, c].astype(np.intp)
         W = (w if data_w is None else data_w[:, c])[Z]
@@ -315,7 +323,7 @@ def _solve_channels(samples, lt, n, w, anchor, solver, smoothness, monotone, op,
         scale2 = W2.sum() / n  # λ' = λ · sqrt(mean data weight per code)
         system = _schur_system(Z, W2, lt, n, anchor) if solver == "schur" or centred else None
         gc = parametric_centre(*system) if centred else None
-        if centred and solver == "schur":
+        if gc is not None and solver == "schur":
             Kgc = op @ gc
         k = 0
         while True:
@@ -337,8 +345,9 @@ def _solve_channels(samples, lt, n, w, anchor, solver, smoothness, monotone, op,
         resid.append(float(np.sqrt(np.sum(r * r) / max(np.sum(W2), 1e-300))))
         lams.append(lam)
         raised.append(k)
+        centres.append("zero" if gc is None else "parametric")
     return g, {"samples_used": used, "residual_rms": resid, "smoothness": lams, "smoothness_raised": raised,
-               "solver": solver}
+               "solver": solver, "centre": centres}
 
 
 def _schur_system(Z, W2, lt, n, anchor) -> tuple[np.ndarray, np.ndarray]:

@@ -60,7 +60,7 @@ def test_parametric_centre_beats_the_zero_prior_at_wide_spacing(wide3):
     errs, ripple = {}, {}
     for centre in ("parametric", "zero"):
         g, info = solve_response_debevec(samples, lt, monotone=True, centre=centre)
-        assert info["centre"] == centre
+        assert info["centre"] == [centre] * 3
         assert ResponseCurve(np.arange(256.0), g).monotonicity().is_monotone
         errs[centre] = _merge_error(stack, rad, g)
         d = g - true.g
@@ -89,13 +89,31 @@ def test_parametric_centre_fits_its_shapes_exactly():
         assert np.max(np.abs((g_c - g_true)[1:-1])) < 1e-6
 
 
+def test_parametric_centre_is_a_rising_curve():
+    """Only rising candidates count: data of a falling curve leave none (the solve then uses
+    g'' = 0 for that channel)."""
+    n = 256
+    y = np.arange(n) / (n - 1.0)
+    i = np.arange(n - 40)
+    A = np.zeros((i.size, n))
+    A[i, i], A[i, i + 40] = -1.0, 1.0
+    S = A.T @ A
+    S[n // 2, n // 2] += 1.0
+    assert parametric_centre(S, S @ -np.log(y + 0.01)) is None
+    # a rising curve that flattens and dips slightly near white: the best fit would dip too
+    g = np.log(y + 0.01) - 8.0 * np.maximum(y - 0.85, 0.0) ** 2
+    assert np.any(np.diff(g[1:-1]) <= 0)
+    g_c = parametric_centre(S, S @ g)
+    assert g_c is not None and np.all(np.diff(g_c[1:-1]) > 0)
+
+
 def test_reference_solver_agrees_with_a_centre(wide3):
     stack, _, _ = wide3
     samples = _lattice_samples(stack)[::3]
     lt = np.log(stack.times)
     g_s, _ = solve_response_debevec(samples, lt, reweight=False)
     g_r, info = solve_response_debevec(samples, lt, reweight=False, solver="spsolve")
-    assert info["centre"] == "parametric"
+    assert info["centre"] == ["parametric"] * 3
     assert np.max(np.abs(g_s - g_r)[1:-1]) < 1e-6
 
 
@@ -105,4 +123,4 @@ def test_centre_choices():
     with pytest.raises(InputError, match="centre"):
         solve_response_debevec(samples, lt, centre="mean")
     _, info = solve_response_debevec(samples * 4, lt, n_codes=1024)  # binned 16-bit: Debevec's prior
-    assert info["centre"] == "zero"
+    assert info["centre"] == ["zero"] * 3
