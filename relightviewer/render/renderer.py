@@ -8,8 +8,8 @@ immutable value that :meth:`SceneRenderer.render` takes.  The renderer uploads e
 (RGBA32F, mip-mapped) and frees it once no session holds that environment any more.
 
 A frame is one pass with two colour attachments (``shaders/include/output.glsl``): a float32
-``RGBA32F`` HDR target (never float16: a sun is brighter than 65504) and an 8-bit target with
-the same pixel tone-mapped.  The model is drawn first (one shader variant per material type,
+``RGBA32F`` HDR target (``RGB32F`` on software GL; never float16: a sun is brighter than
+65504) and an 8-bit target with the same pixel tone-mapped.  The model is drawn first (one shader variant per material type,
 ``shaders/model.glsl``), then the environment cube map as background at the far plane
 (:mod:`relightviewer.render.background`: depth test ``<=`` so covered pixels are skipped;
 strength, blur and opacity of ``RenderSettings``).  The 8-bit frame
@@ -104,7 +104,7 @@ class SceneRenderer:
         #: Counters of GPU work done outside a plain frame (benchmarks, tests).
         self.stats = {"probe_uploads": 0, "shadow_passes": 0}
         self.programs = ProgramCache(ctx)
-        self.targets = FrameTargets(ctx)
+        self.targets = FrameTargets(ctx, hdr_alpha=not self.software_gl)
         self._parts: list[GpuPart] = []
         self._occlusion_key: str | None = None
         self.textures = TextureCache(ctx, min_filter=self.texture_min_filter, anisotropy=self.anisotropy)
@@ -245,7 +245,7 @@ class SceneRenderer:
 
     @property
     def hdr_texture(self) -> moderngl.Texture | None:
-        """The float32 HDR colour texture of the last frame (RGBA32F, linear)."""
+        """The float32 HDR colour texture of the last frame (linear; RGBA32F, RGB32F on software GL)."""
         return self.targets.hdr_tex
 
     # -- drawing -----------------------------------------------------------------------------
@@ -466,6 +466,8 @@ class SceneRenderer:
 
     def _tonemap_pass(self, source: moderngl.Texture, settings: RenderSettings, fbo, viewport) -> None:
         ctx = self.ctx
+        keep_alpha = fbo is self.targets.ldr_fbo and not self.targets.hdr_alpha  # RGB32F: alpha in the 8-bit target
+        fbo.color_mask = (True, True, True, not keep_alpha)
         fbo.use()
         ctx.viewport = viewport
         ctx.disable(moderngl.DEPTH_TEST | moderngl.BLEND | moderngl.CULL_FACE)
@@ -476,6 +478,7 @@ class SceneRenderer:
         u.set("u_offset", (int(viewport[0]), int(viewport[1])))
         self._set_tonemap(u, settings)
         tm_vao.render(moderngl.TRIANGLES, vertices=3)
+        fbo.color_mask = (True, True, True, True)
 
     @staticmethod
     def _tonemap_key(s: RenderSettings) -> tuple:

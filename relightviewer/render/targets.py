@@ -1,8 +1,13 @@
 """The renderer's frame targets (moderngl): the float32 HDR colour, its 8-bit twin, depth; read-back.
 
-One framebuffer with two colour attachments (``shaders/include/output.glsl``): ``RGBA32F`` linear
+One framebuffer with two colour attachments (``shaders/include/output.glsl``): float32 linear
 HDR (never float16: a sun is brighter than 65504) and ``RGBA8`` tone-mapped, plus a depth
 renderbuffer; a second framebuffer holds the 8-bit texture alone for the tone-mapping pass.
+The HDR target is ``RGBA32F``, or ``RGB32F`` with ``hdr_alpha=False`` (the renderer's choice on
+software GL, where the three-channel target is ~3 % fewer instructions per 1080p frame on
+llvmpipe; the GL spec does not require RGB32F to be renderable, so GPUs keep RGBA32F).  The
+frame's alpha (the background's opacity) then lives in the 8-bit target only, and the
+tone-mapping pass leaves it there (:attr:`hdr_alpha`).
 Read-back flips rows so that row 0 is the top of the image.
 """
 
@@ -19,8 +24,10 @@ __all__ = ["FrameTargets"]
 class FrameTargets:
     """Render targets of one size, re-made when the size changes."""
 
-    def __init__(self, ctx: moderngl.Context) -> None:
+    def __init__(self, ctx: moderngl.Context, hdr_alpha: bool = True) -> None:
         self.ctx = ctx
+        #: whether the HDR target holds the alpha (RGBA32F) or not (RGB32F)
+        self.hdr_alpha = bool(hdr_alpha)
         self.size: tuple[int, int] | None = None
         self.hdr_tex = self.ldr_tex = self.depth = self.hdr_fbo = self.ldr_fbo = None
 
@@ -33,7 +40,7 @@ class FrameTargets:
         self._check_size(width, height)
         self.release()
         ctx = self.ctx
-        self.hdr_tex = ctx.texture((width, height), 4, dtype="f4")
+        self.hdr_tex = ctx.texture((width, height), 4 if self.hdr_alpha else 3, dtype="f4")
         self.hdr_tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
         self.ldr_tex = ctx.texture((width, height), 4)
         self.ldr_tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
@@ -83,7 +90,8 @@ class FrameTargets:
                 self.hdr_tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
                 lw, lh = max(w >> level, 1), max(h >> level, 1)
                 data = self.hdr_tex.read(level=level)
-                return np.flipud(np.frombuffer(data, np.float32).reshape(lh, lw, 4)[..., :3]).copy()
+                n = self.hdr_tex.components
+                return np.flipud(np.frombuffer(data, np.float32).reshape(lh, lw, n)[..., :3]).copy()
         data = self.hdr_fbo.read(components=3, dtype="f4", attachment=0)
         return np.flipud(np.frombuffer(data, np.float32).reshape(h, w, 3)).copy()
 
