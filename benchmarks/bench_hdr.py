@@ -29,6 +29,7 @@ radiance map is made.
 
 Usage:  python benchmarks/bench_hdr.py [--quick] [--repeats N] [--process-only] [--pairs N] [--baseline DIR]
         python benchmarks/bench_hdr.py --s-families-only [--seed N] [--probes A,B] [--brackets 5x2,3x2]
+                                       [--families tuned|held-out|all]
 """
 
 from __future__ import annotations
@@ -298,10 +299,87 @@ DIGITAL_FAMILIES = {
 }
 
 
+def _u_curve(h, lo: float, hi: float, k: float, mid: float = 0.0):
+    """(f, f⁻¹) of a sigmoid ``h`` in u = ln x: code fraction ``(h(k(u − mid)) − h(lo)) / (h(hi) − h(lo))``."""
+    h_lo, h_hi = h(lo), h(hi)
+
+    def f(x):
+        u = np.log(np.maximum(x, 1e-300))
+        return np.clip((h(np.clip(k * (u - mid), lo - 50, hi + 50)) - h_lo) / (h_hi - h_lo), 0.0, 1.0)
+
+    ts = np.linspace(lo, hi, 200001)
+    ys = (h(ts) - h_lo) / (h_hi - h_lo)
+
+    def f_inv(y):
+        return np.exp(mid + np.interp(y, ys, ts) / k)
+
+    return f, f_inv
+
+
+def _x_curve(f):
+    """(f, f⁻¹) of a monotone tone curve over linear exposure (table inverse over 1e-7..1e3)."""
+    xs = np.exp(np.linspace(np.log(1e-7), np.log(1e3), 400001))
+    ys = f(xs)
+
+    def f_inv(y):
+        return np.interp(y, ys, xs)
+
+    return f, f_inv
+
+
+def _aces_narkowicz(x):
+    x = 0.6 * x
+    return np.clip(x * (2.51 * x + 0.03) / (x * (2.43 * x + 0.59) + 0.14), 0.0, 1.0) ** (1 / 2.2)
+
+
+def _hable_raw(x):
+    a, b, c, d, e, f = 0.15, 0.50, 0.10, 0.20, 0.02, 0.30
+    return (x * (a * x + c * b) + d * e) / (x * (a * x + b) + d * f) - e / f
+
+
+def _hable(x):
+    return np.clip(_hable_raw(2.0 * x) / _hable_raw(11.2), 0.0, 1.0) ** (1 / 2.2)
+
+
+def _srgb_oetf(x):
+    x = np.clip(x, 0.0, 1.0)
+    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
+
+
+def _erf(t):
+    from scipy.special import erf
+
+    return erf(t / np.sqrt(2.0))
+
+
+def _stops8(half_width: float) -> float:
+    """Slope k of a sigmoid whose ends at ±half_width/k lie 4 stops either side of its mid point."""
+    return half_width / (4 * np.log(2.0))
+
+
+#: Held-out families (issue 16 part 1, after the parametric centre): shapes outside the logistic the
+#: centre's log terms contain exactly, and tone curves of real renderers; no tuning ran on them.
+#: probit: slope ratio at the ends 0.09; arctan: 0.13; Richards (σ^0.4): a logistic's asymmetric
+#: cousin; ACES (Narkowicz's fit) and Hable's filmic curve, then γ 2.2; the sRGB OETF (linear toe).
+HELD_OUT_FAMILIES = {
+    "probit S (erf), symmetric": ([_u_curve(_erf, -2.2, 2.2, _stops8(2.2))] * 3, 1.0),
+    "arctan S, per-channel slope/shift": (
+        [_u_curve(np.arctan, -2.6, 2.6, _stops8(2.6) * sl, sh) for sl, sh in ((0.9, 0.2), (1.0, 0.0), (1.1, -0.2))],
+        1.0),
+    "Richards S (asymmetric, ν 0.4)": (
+        [_u_curve(lambda t: (1.0 / (1.0 + np.exp(-t))) ** 0.4, -2.5, 4.5, 7.0 / (8 * np.log(2.0)))] * 3, 1.0),
+    "ACES filmic (Narkowicz) + γ 2.2": ([_x_curve(_aces_narkowicz)] * 3, 0.18),
+    "Hable filmic + γ 2.2": ([_x_curve(_hable)] * 3, 0.18),
+    "sRGB OETF": ([_x_curve(_srgb_oetf)] * 3, 0.18),
+}
+
+
 def _family_curves(family: str):
-    """(per-channel (f, f⁻¹) list, key) of a family in S_FAMILIES or DIGITAL_FAMILIES."""
+    """(per-channel (f, f⁻¹) list, key) of a family in S_FAMILIES, DIGITAL_FAMILIES or HELD_OUT_FAMILIES."""
     if family in DIGITAL_FAMILIES:
         return DIGITAL_FAMILIES[family]
+    if family in HELD_OUT_FAMILIES:
+        return HELD_OUT_FAMILIES[family]
     ends, slopes, shifts = S_FAMILIES[family]
     k0 = 7.0 / (8.0 * np.log(2.0))  # the curve's useful range (ends at ±3.5/k) spans about 8 stops
     return [_s_family_curve(ends, k0 * sl, sh * np.log(2.0)) for sl, sh in zip(slopes, shifts)], 1.0
@@ -325,8 +403,8 @@ def _s_family_stack(rad, family: str, n: int = 10, stops: float = 1.0, shot=0.01
     return codes, times, ResponseCurve(np.arange(256.0), g, 8, f"synthetic:{family}")
 
 
-#: Brackets of the family table: dense, a typical AEB, and the common 3-shot ±2 EV.
-FAMILY_BRACKETS = ((10, 1.0), (5, 2.0), (3, 2.0))
+#: Brackets of the family table: dense, a typical AEB, the common 3-shot ±2 EV, and 3-shot ±3 EV.
+FAMILY_BRACKETS = ((10, 1.0), (5, 2.0), (3, 2.0), (3, 3.0))
 #: Probes the default λ rule and the weights were tuned on (at half resolution, seed 1); others are
 #: marked "held out" in the table (e.g. ``--probes rooitou_park,studio_small_03,immenstadter_horn``).
 TUNED_PROBES = PROBES
@@ -471,7 +549,9 @@ def main(argv=None) -> int:
                     help="only the curve-family table (S-curves and digital curves; issue 16 part 1)")
     ap.add_argument("--seed", type=int, default=1, help="--s-families-only: noise seed")
     ap.add_argument("--probes", help="--s-families-only: comma-separated probe names (default: the four usual)")
-    ap.add_argument("--brackets", help="--s-families-only: e.g. 5x2,3x2,4x1.5 (default 10x1,5x2,3x2)")
+    ap.add_argument("--brackets", help="--s-families-only: e.g. 5x2,3x2,4x1.5 (default 10x1,5x2,3x2,3x3)")
+    ap.add_argument("--families", choices=("tuned", "held-out", "all"), default="tuned",
+                    help="--s-families-only: the S/digital families (tuned), the held-out shapes, or both")
     ap.add_argument("--pairs", type=int, default=9, help="whole-process pairs (at least 5)")
     ap.add_argument("--baseline", type=Path, help="a checkout of another revision to time as well")
     args = ap.parse_args(argv)
@@ -496,7 +576,10 @@ def main(argv=None) -> int:
         except (ValueError, IndexError):
             ap.error(f"--brackets: expected e.g. 5x2,3x2, got {args.brackets!r}")
         print(f"seed {args.seed}\n")
-        print("\n".join(s_curve_families(probes, brackets, seed=args.seed)))
+        fams = {"tuned": list(S_FAMILIES) + list(DIGITAL_FAMILIES), "held-out": list(HELD_OUT_FAMILIES),
+                "all": list(S_FAMILIES) + list(DIGITAL_FAMILIES) + list(HELD_OUT_FAMILIES)}[args.families]
+        print(f"families: {args.families}\n")
+        print("\n".join(s_curve_families(probes, brackets, families=fams, seed=args.seed)))
         return 0
     print("## Whole process: `hdr merge` of 8 x 1024x384 vs an OpenCV script\n")
     print("\n".join(process_timing(args.pairs, args.baseline)))
