@@ -24,7 +24,12 @@ Then
   moment ``L Ω μ d`` go, whole, into the patch containing its direction, so every patch keeps the
   exact power and first moment of its pixels (a sun stays where it is) — the same reading the
   lat-long path makes of an area-downsampled source — and the lat-long machinery (the FFT path,
-  the tiled direct sum, ``auto``'s coarse reference) runs unchanged.
+  the tiled direct sum, ``auto``'s coarse reference) runs unchanged;
+- a coarse grid (``auto``'s 64-row reference of a large probe) bins ``k × k`` pixel blocks
+  instead, each with the exact power and first moment of its pixels — away from a disk's rim
+  summed through a fit of the pixel weights over the block (:func:`_smooth_blocks`: the
+  radiance is read once, in two matrix products per band of rows, and the geometry is
+  evaluated at four points per block instead of every pixel), within ~1e-6 of the pixel sums.
 
 References
 ----------
@@ -70,10 +75,13 @@ _INNER_GL = 2
 _RIM_GL = 8
 
 
+@lru_cache(maxsize=8)
 def _leggauss01(n: int) -> tuple[np.ndarray, np.ndarray]:
     """Gauss–Legendre nodes in ``[−½, ½]`` and weights summing to 1."""
     g, w = np.polynomial.legendre.leggauss(n)
-    return 0.5 * g, 0.5 * w
+    g, w = 0.5 * g, 0.5 * w
+    g.flags.writeable = w.flags.writeable = False  # cached
+    return g, w
 
 
 def _disk_alpha(layout: str, r: np.ndarray) -> np.ndarray:
@@ -146,33 +154,23 @@ def _disk_columns(size: int, y0: int, y1: int) -> int:
     return int(np.count_nonzero(a_near * a_near + b_near * b_near < 1.0))
 
 
-def _disk_quadrant(layout: str, size: int, y0: int, y1: int, ncols: int | None = None):
-    """Pixel samples of the top-right quadrant (``a, b ≥ 0``) of rows ``y0:y1 ≤ ⌈N/2⌉``.
-
-    Returns ``(omega (r, M), dirs (r, M, 3), mu (r, M))`` for the ``M = ⌈N/2⌉`` columns
-    ``N//2 … N − 1`` (the first ``ncols`` of them when given); ``omega`` is 0 outside the disk.
-    The other quadrants are mirror images (:func:`_disk_rows`).
-    """
-    h = 2.0 / size
-    c = -1.0 + h * (np.arange(size) + 0.5)
-    qc = c[size // 2 :] if ncols is None else c[size // 2 : size // 2 + ncols]
-    a = np.broadcast_to(qc[None, :], (y1 - y0, qc.size))
-    b = np.broadcast_to(-c[y0:y1, None], a.shape)
+def _disk_pixel(layout: str, h: float, a: np.ndarray, b: np.ndarray, zone: float):
+    """``(omega, dirs (..., 3), mu)`` of fully covered disk pixels of side ``h`` centred at
+    ``(a, b)`` (any shape, ``a, b ≥ 0``): the solid angle to fourth order, h² (j + h²/24 Δj)
+    (the mirror ball's Jacobian is the constant 4), the centre direction, and the second-order
+    moment ratio of the pixel's angular rectangle e_r × e_t.  Pixels past ``zone`` need the rim
+    quadrature of :func:`_disk_quadrant` instead."""
     r = np.sqrt(a * a + b * b)
-    zone = _rim_zone(layout, h)
-    # Every pixel first as fully covered: its solid angle to fourth order, h² (j + h²/24 Δj)
-    # (the mirror ball's Jacobian is the constant 4), the centre direction, and the
-    # second-order moment ratio of its angular rectangle e_r × e_t.  (a, b ≥ 0 here.)
     rc = np.minimum(r, 1.0)
-    dirs = np.empty(a.shape + (3,))
+    dirs = np.empty(np.shape(a) + (3,))
     if layout == "angular":
         arg = np.pi * rc
         sn, cs = np.sin(arg), np.cos(arg)
         rs = np.maximum(rc, 1e-3)
         f = sn / rs  # sin(π r) / r
         fr = (np.pi * cs - f) / (rs * rs)  # f'/r = (π r cos − sin) / r³
-        if math.hypot(float(a[0, 0]), float(b[-1, 0])) < 1e-3:  # the centre's few pixels: series
-            small = rc < 1e-3
+        small = rc < 1e-3
+        if np.any(small):  # the centre's few pixels: series
             f[small] = np.pi - np.pi**3 * rc[small] ** 2 / 6.0
             fr[small] = -(np.pi**3) / 3.0 + np.pi**5 * rc[small] ** 2 / 30.0
         hh = h * h
@@ -180,12 +178,31 @@ def _disk_quadrant(layout: str, size: int, y0: int, y1: int, ncols: int | None =
         dirs[..., 0], dirs[..., 1], dirs[..., 2] = a * f, b * f, -cs
         mu = (1.0 - (np.pi * h) ** 2 / 24.0) - (hh / 24.0) * f * f
     else:
-        omega = np.full(a.shape, 4.0 * h * h)
+        omega = np.full(np.shape(a), 4.0 * h * h)
         nz = np.sqrt(1.0 - rc * rc)
         scale = 1.0 / np.maximum(r, 1.0)
         dirs[..., 0], dirs[..., 1], dirs[..., 2] = 2.0 * nz * a * scale, 2.0 * nz * b * scale, 2.0 * nz * nz - 1.0
         nzc2 = np.maximum(1.0 - np.minimum(r, zone) ** 2, 1e-300)
         mu = 1.0 - (4.0 * h * h / nzc2 + 4.0 * nzc2 * h * h) / 24.0
+    return omega, dirs, mu
+
+
+def _disk_quadrant(layout: str, size: int, y0: int, y1: int, ncols: int | None = None, col0: int = 0):
+    """Pixel samples of the top-right quadrant (``a, b ≥ 0``) of rows ``y0:y1 ≤ ⌈N/2⌉``.
+
+    Returns ``(omega (r, M), dirs (r, M, 3), mu (r, M))`` for the ``M = ⌈N/2⌉`` columns
+    ``N//2 … N − 1`` (columns ``col0 … ncols − 1`` of them when given, counted from the
+    centre); ``omega`` is 0 outside the disk.  The other quadrants are mirror images
+    (:func:`_disk_rows`).
+    """
+    h = 2.0 / size
+    c = -1.0 + h * (np.arange(size) + 0.5)
+    qc = c[size // 2 + col0 :] if ncols is None else c[size // 2 + col0 : size // 2 + ncols]
+    a = np.broadcast_to(qc[None, :], (y1 - y0, qc.size))
+    b = np.broadcast_to(-c[y0:y1, None], a.shape)
+    r = np.sqrt(a * a + b * b)
+    zone = _rim_zone(layout, h)
+    omega, dirs, mu = _disk_pixel(layout, h, a, b, zone)
     # Pixels near, on or past the rim (their farthest corner beyond the zone; a superset is
     # picked from the centre radius, then the corners decide): quadrature over the covered part,
     # first moment from it; wholly outside: nothing.
@@ -501,14 +518,273 @@ def _flush(acc: np.ndarray, pending: list, n_bins: int) -> int:
     return 0
 
 
+def _sh_parity(order: int) -> np.ndarray:
+    """``(3, K)``: the sign of every ``Y_k`` under ``x → −x``, ``y → −y``, ``z → −z`` (a mirror
+    image's contribution is ``Y_k(d)`` times ±1, so the basis is evaluated on one quadrant)."""
+    probe = np.array([[0.3, 0.5, 0.8]]) / np.linalg.norm([0.3, 0.5, 0.8])
+    y0 = sh_basis(probe, order)[0]
+    parity = np.empty((3, y0.size))
+    for ax in range(3):
+        flipped = probe.copy()
+        flipped[0, ax] *= -1.0
+        parity[ax] = np.sign(sh_basis(flipped, order)[0] * y0)
+    return parity
+
+
+def _sh_pixels(coeffs: np.ndarray, d, om, rad, order: int, pa, pb) -> None:
+    """Add ``Σ L Y_k(d) Ω`` of quadrant samples ``d (n, 3)``, ``om (n,)`` and their four mirror
+    images' radiance ``rad (4, n, 3)`` to ``coeffs``; ``pa``, ``pb``: the parities of the two
+    mirror axes."""
+    basis = _basis(d, order)
+    basis *= om[:, None]  # (n, K): Y_k(d) Ω
+    # r0 + sa r1 + sb r2 + sa sb r3 for the four parity classes, as a butterfly
+    u, v = rad[0] + rad[1], rad[0] - rad[1]
+    w, z = rad[2] + rad[3], rad[2] - rad[3]
+    for sa, sb, comb in ((1.0, 1.0, u + w), (1.0, -1.0, u - w), (-1.0, 1.0, v + z), (-1.0, -1.0, v - z)):
+        ks = np.flatnonzero((pa == sa) & (pb == sb))
+        if ks.size:
+            coeffs[ks] += basis[:, ks].T @ comb
+
+
+def _bin_samples(pending: list, d, p, mo, mu, axes, height: int, width: int) -> int:
+    """Queue the 12 bin sums (power per channel, moment per channel and axis) of quadrant
+    samples ``d (n, 3)`` and their four mirror images for :func:`_flush`; returns the count.
+
+    ``p (4, n, 3)`` is the power per mirror image; ``mo (4, n, 3, 3)`` the moments in the
+    quadrant's frame (None: single pixels, whose moments are ``p μ d``, ``mu (n,)``)."""
+    x, y = direction_to_latlong(d, height, width)
+    for m in range(4):
+        dm, xm, ym = d, x, y
+        flips = [axes[0]] if m & 1 else []
+        flips += [axes[1]] if m & 2 else []
+        if flips:
+            dm = d.copy()
+            for ax in flips:
+                dm[:, ax] *= -1.0
+                if ax == 0:
+                    xm = width - xm
+                elif ax == 1:
+                    ym = height - ym
+                else:
+                    xm = np.mod(1.5 * width - xm, width)
+        ix = np.clip(np.floor(xm).astype(np.int64), 0, width - 1)
+        iy = np.clip(np.floor(ym).astype(np.int64), 0, height - 1)
+        w = np.empty((12, dm.shape[0]))
+        w[:3] = p[m].T
+        if mo is None:
+            pm = p[m] * mu[:, None]
+            for ch in range(3):
+                w[3 + 3 * ch : 6 + 3 * ch] = pm[:, ch][None, :] * dm.T
+        else:
+            sign = np.ones(3)
+            for ax in flips:
+                sign[ax] = -1.0
+            w[3:] = (mo[m] * sign).reshape(-1, 9).T
+        pending.append((iy * width + ix, w))
+    return 4 * d.shape[0]
+
+
+def _centre_spread(width):
+    """Standard deviation of ``width`` pixel centres (pixel units): ``√((w² − 1)/12)``.  The two
+    points ``±`` it about the centre have the centres' mean and variance, so the mean of any
+    quadratic over them is its mean over the pixel centres."""
+    return np.sqrt((np.asarray(width, dtype=np.float64) ** 2 - 1.0) / 12.0)
+
+
+def _block_weights(source: PixelSource, face, ua: np.ndarray, ub: np.ndarray, order: int | None) -> np.ndarray:
+    """Per-pixel weights ``(…, K)`` — ``Ω``, ``Ω μ d`` (3) and, with ``order``, ``Ω Y_k(d)`` — of
+    fully covered pixels centred at quadrant coordinates ``(ua, ub)`` (pixel units from the
+    centre: ``a = h (ua + ½)``, ``b = h (ub + ½)``; any real values)."""
+    n = source.size
+    h = 2.0 / n
+    a, b = h * (ua + 0.5), h * (ub + 0.5)
+    if source.layout == "cube":
+        ma, s_ax, t_ax = face
+        x0, x1, y0, y1 = a - 0.5 * h, a + 0.5 * h, b - 0.5 * h, b + 0.5 * h
+
+        def f(x, y):
+            return np.arctan2(x * y, np.sqrt(x * x + y * y + 1.0))
+
+        om = f(x1, y1) - f(x0, y1) - f(x1, y0) + f(x0, y0)
+        d = ma + a[..., None] * s_ax + b[..., None] * t_ax
+        d /= np.linalg.norm(d, axis=-1, keepdims=True)
+        mu = 1.0 - om / 12.0
+    else:
+        om, d, mu = _disk_pixel(source.layout, h, a, b, _rim_zone(source.layout, h))
+    k = 4 + ((order + 1) ** 2 if order is not None else 0)
+    out = np.empty(np.shape(a) + (k,))
+    out[..., 0] = om
+    out[..., 1:4] = (om * mu)[..., None] * d
+    if order is not None:
+        out[..., 4:] = _basis(d.reshape(-1, 3), order).reshape(d.shape[:-1] + (-1,)) * om[..., None]
+    return out
+
+
+def _column_sums(q: np.ndarray, k: int, nblk: int) -> np.ndarray:
+    """Plain and centred-ramp sums over the first ``nblk`` column blocks of ``k`` (the last may be
+    narrower: the quadrant's edge) of ``q (..., M, 3)``: ``(..., nblk, 2, 3)``."""
+    nfull = min(nblk, q.shape[-2] // k)
+    lead = q.shape[:-2]
+    out = np.matmul(_ramp_weights(k), q[..., : nfull * k, :].reshape(lead + (nfull, k, 3)))
+    if nblk > nfull:
+        xp = q[..., nfull * k :, :]
+        out = np.concatenate([out, np.matmul(_ramp_weights(xp.shape[-2]), xp)[..., None, :, :]], axis=-3)
+    return out
+
+
+@lru_cache(maxsize=64)
+def _ramp_weights(k: int) -> np.ndarray:
+    """``(2, k)``: ones and the centred ramp ``i − (k − 1)/2``."""
+    w = np.stack([np.ones(k), np.arange(k) - 0.5 * (k - 1)])
+    w.flags.writeable = False  # cached
+    return w
+
+
+def _smooth_blocks(source: PixelSource, img, face, kr: int, u0: int, nrows: int, e0, e1, order, down: bool):
+    """Power and moments of the four mirror images of the quadrant blocks
+    ``[e0_j, e1_j) × [u0 + t kr, u0 + (t + 1) kr)``, ``t < nrows`` (pixel units from the centre),
+    where the pixel weights are smooth: each weight ``w`` is replaced over a block by its linear
+    fit ``w0 + wa Δa + wb Δb`` from 2 × 2 points with the pixel centres' mean and variance
+    (:func:`_centre_spread`: ``w0`` is the mean of ``w`` over the block's pixels to third
+    order, exactly for a quadratic ``w``), so the block sums need only the radiance sums
+    ``Σ L``, ``Σ L Δa``, ``Σ L Δb`` — one pass over the pixels as matrix products (float32 for a
+    float32 probe, summing ``kr`` rows).
+    ``down``: the quadrant's rows run up the image (a disk's top half).
+
+    Returns ``(d (n, 3), power (4, n, 3), moment (4, n, 3, 3), sh (4, K, 3) or None)`` for the
+    ``n = nrows · nblk`` blocks: ``sh`` the blocks' SH projections summed, per mirror image, in
+    the quadrant's frame.
+    """
+    n = source.size
+    half = n // 2
+    nblk = e0.size
+    u1 = u0 + nrows * kr
+    # Geometry: the weights at the 2 × 2 points of every block.
+    ca, wa = 0.5 * (e0 + e1 - 1), _centre_spread(e1 - e0)
+    cb, wb = u0 + kr * np.arange(nrows) + 0.5 * (kr - 1), float(_centre_spread(kr))
+    pts_a = np.broadcast_to(np.stack([ca - wa, ca + wa])[:, None, None, :], (2, 2, nrows, nblk))
+    pts_b = np.broadcast_to(np.stack([cb - wb, cb + wb])[None, :, :, None], (2, 2, nrows, nblk))
+    w = _block_weights(source, face, pts_a, pts_b, order).reshape(2, 2, nrows * nblk, -1)
+    wa_n = np.tile(wa, nrows)[:, None]
+    g0 = w.mean(axis=(0, 1))
+    # (a one-pixel-wide block has no ramp: its slope multiplies Σ L Δa = 0)
+    ga = np.divide(w[1].sum(axis=0) - w[0].sum(axis=0), 4.0 * wa_n, out=np.zeros_like(g0), where=wa_n > 0)
+    gb = (w[:, 1].sum(axis=0) - w[:, 0].sum(axis=0)) / (4.0 * wb) if wb > 0 else np.zeros_like(g0)
+    # Radiance: the block rows and their mirror images as ascending image slices of the columns
+    # in use, with the row ramp (in the quadrant's row direction) as the second row of weights.
+    wc, kc = int(e1[-1]), int(e1[0] - e0[0])  # columns in use; block width (the first is whole)
+    rw = _ramp_weights(kr).astype(img.dtype)
+    up, dn = (half - u1, half - u0), (half + u0, half + u1)
+    sums = np.empty((4, 3, nrows, nblk, 3))  # mirror, (Σ L, Σ L Δa, Σ L Δb), block row, block, channel
+    for bit, (y0, y1) in enumerate((up, dn) if down else (dn, up)):
+        x = img[y0:y1, half - wc : half + wc].reshape(nrows, kr, -1)
+        if (y0, y1) == up:  # descending in the quadrant's rows: reversed blocks, negated ramp
+            q = np.matmul(rw * np.array([[1], [-1]], img.dtype), x)[::-1]
+        else:
+            q = np.matmul(rw, x)
+        q = q.reshape(nrows, 2, 2 * wc, 3).astype(np.float64)
+        for mbit, qq in ((0, q[:, :, wc:]), (1, q[:, :, wc - 1 :: -1])):
+            out = _column_sums(qq, kc, nblk)  # (rows, 2 row weights, nblk, 2 column weights, 3)
+            m = mbit | (bit << 1)
+            sums[m, 0], sums[m, 1], sums[m, 2] = out[:, 0, :, 0], out[:, 0, :, 1], out[:, 1, :, 0]
+    sums = sums.reshape(4, 3, nrows * nblk, 3)
+    # Block sums of the patch weights (Ω, Ω μ d): w0 Σ L + wa Σ L Δa + wb Σ L Δb.
+    g = np.stack([g0[:, :4], ga[:, :4], gb[:, :4]], axis=1)  # (n, 3 terms, 4 weights)
+    vals = np.matmul(g.transpose(0, 2, 1)[None], sums.transpose(0, 2, 1, 3))  # (4, n, 4, 3)
+    d = g0[:, 1:4] / np.linalg.norm(g0[:, 1:4], axis=-1, keepdims=True)
+    sh = None
+    if order is not None:
+        sh = (np.matmul(g0[:, 4:].T, sums[:, 0]) + np.matmul(ga[:, 4:].T, sums[:, 1])
+              + np.matmul(gb[:, 4:].T, sums[:, 2]))
+    return d, vals[:, :, 0], vals[:, :, 1:4].transpose(0, 1, 3, 2), sh
+
+
+#: Block rows summed together by :func:`_scan_blocks`.
+_CHUNK_ROWS = 16
+
+
+def _scan_blocks(source: PixelSource, k: int, order, coeffs, parity, pending, height: int, width: int,
+                 n_bins: int, acc) -> None:
+    """The binned patches (and SH bands ≤ 2) of an even-sized source from ``k × k`` pixel blocks,
+    a band of :data:`_CHUNK_ROWS` block rows at a time: the blocks inside a disk's rim zone by
+    :func:`_smooth_blocks`, those its rim zone cuts from their pixels (:func:`_disk_quadrant`,
+    :func:`_aggregate`, exact), a cube's faces all smooth."""
+    n = source.size
+    half = n // 2
+    h = 2.0 / n
+    edges = np.minimum(np.arange(-(-half // k) + 1) * k, half)
+    e0, e1 = edges[:-1], edges[1:]
+    img_all = source.image
+    if img_all.dtype not in (np.float32, np.float64):
+        img_all = img_all.astype(np.float32)
+    img_all = np.ascontiguousarray(img_all)
+    disk = source.layout != "cube"
+    if disk:
+        faces = [(img_all, None, (0, 1))]
+        zone = _rim_zone(source.layout, h)
+    else:
+        basis = cube_face_basis()
+        faces = [(img_all[f], basis[f], (int(np.flatnonzero(basis[f][1])[0]), int(np.flatnonzero(basis[f][2])[0])))
+                 for f in range(6)]
+    # Bands of block rows (u0, rows per block, block rows), aligned as quad_blocks aligns them:
+    # a disk's from its top edge (the narrower block row at the centre), a cube face's from the
+    # centre (the narrower one at its edge).
+    nfull, rest = divmod(half, k)
+    start = rest if disk else 0
+    bands = [(u, k, min(_CHUNK_ROWS, nfull - (u - start) // k))
+             for u in range(start, start + nfull * k, _CHUNK_ROWS * k)]
+    if rest:
+        bands.insert(0, (0, rest, 1)) if disk else bands.append((nfull * k, rest, 1))
+    n_pending = 0
+    for img, face, axes in faces:
+        pa, pb = (parity[axes[0]], parity[axes[1]]) if order is not None else (None, None)
+        for u0, kr, nrows in bands:
+            u1 = u0 + kr * nrows
+            if disk:
+                lo = u0 + kr * np.arange(nrows)
+                js = int(np.count_nonzero(h * np.hypot(e1[None, :], lo[:, None] + kr) <= zone, axis=1).min())
+                je = int(np.count_nonzero(h * np.hypot(e0[None, :], lo[:, None]) < 1.0, axis=1).max())
+            else:
+                js = je = e0.size
+            if js:
+                d, p, mo, sh = _smooth_blocks(source, img, face, kr, u0, nrows, e0[:js], e1[:js], order, down=disk)
+                n_pending += _bin_samples(pending, d, p, mo, None, axes, height, width)
+                if order is not None:
+                    coeffs += sh[0] + pa[:, None] * sh[1] + pb[:, None] * sh[2] + (pa * pb)[:, None] * sh[3]
+            if je > js:
+                c0, c1 = int(e0[js]), int(e1[je - 1])
+                rows = np.arange(half - u1, half - u0)
+                om, d2, mu = _disk_quadrant(source.layout, n, half - u1, half - u0, c1, col0=c0)
+                cols = half + np.arange(c0, c1)
+                rad = _mirrored(img, rows, n - 1 - rows, cols, n - 1 - cols)
+                if order is not None:
+                    _sh_pixels(coeffs, d2.reshape(-1, 3), om.ravel(), rad.reshape(4, -1, 3), order, pa, pb)
+                d, p, mo = _aggregate(d2, om, mu, rad, k)
+                n_pending += _bin_samples(pending, d, p, mo, None, axes, height, width)
+            if n_pending >= _FLUSH:
+                n_pending = _flush(acc, pending, n_bins)
+
+
 def scan_source(source: PixelSource, order: int | None, height: int | None, *,
-                rows: int | None = None, aggregate: bool = True) -> tuple[np.ndarray | None, Patches | None]:
+                rows: int | None = None, aggregate: bool = True,
+                fit: bool = True) -> tuple[np.ndarray | None, Patches | None]:
     """One pass over the pixels: the SH projection up to ``order`` and/or the binned patches of
     ``height`` rows (either may be None).  ``aggregate``: patches much larger than the pixels
-    bin ``k × k`` pixel blocks (each under 1/8 of a patch) instead of single pixels."""
+    bin ``k × k`` pixel blocks (each under 1/8 of a patch) instead of single pixels.
+
+    ``fit``: with blocks (an even-sized source, ``order ≤ 2``) every block away from a disk's rim
+    is summed with its pixel weights fitted over the block (:func:`_smooth_blocks`) instead of
+    pixel by pixel: a few times faster, and its power, first moment and SH projection differ
+    from the pixel-by-pixel sums by ~1e-7 relative (float32 radiance sums; the weights'
+    curvature over a block of < 0.4° where the radiance varies inside it).  The SH is then
+    taken from the same sums (pixel-centre directions, as without blocks).
+    """
     if order is not None:
         order = _check_order(order)
         coeffs = np.zeros(((order + 1) ** 2, 3))
+        parity = _sh_parity(order)
+    else:
+        coeffs = parity = None
     if height is not None:
         height = check_int(height, "patch grid height", low=1)
         width = 2 * height
@@ -517,16 +793,6 @@ def scan_source(source: PixelSource, order: int | None, height: int | None, *,
         pending, n_pending = [], 0
     if rows is None:
         rows = max(8, (1 << 16) // max(1, source.size))  # ~64k geometry samples (256k pixels) a block
-    if order is not None:
-        # Parity of every Y_k under x → −x, y → −y, z → −z: a mirror image's contribution is
-        # Y_k(d) times ±1, so the basis is evaluated on one quadrant only.
-        probe = np.array([[0.3, 0.5, 0.8]]) / np.linalg.norm([0.3, 0.5, 0.8])
-        y0 = sh_basis(probe, order)[0]
-        parity = np.empty((3, y0.size))
-        for ax in range(3):
-            flipped = probe.copy()
-            flipped[0, ax] *= -1.0
-            parity[ax] = np.sign(sh_basis(flipped, order)[0] * y0)
     # Coarse patch grids (auto's 64-row reference) bin k × k blocks of pixels, each as one sample
     # at its solid-angle centroid with its summed power, while a block stays under 1/8 of a patch.
     k_agg = 1
@@ -535,58 +801,21 @@ def scan_source(source: PixelSource, order: int | None, height: int | None, *,
         k_agg = max(1, int((math.pi / height) / (8.0 * pixel_angle)))
         if k_agg > 1:
             rows = max(k_agg, rows // k_agg * k_agg)
-    for d2, om2, mu2, rad2, axes in source.quad_blocks(rows):
-        d, om, mu, rad = d2.reshape(-1, 3), om2.ravel(), mu2.ravel(), rad2.reshape(4, -1, 3)
-        if order is not None:
-            basis = _basis(d, order)
-            basis *= om[:, None]  # (n, K): Y_k(d) Ω
-            pa, pb = parity[axes[0]], parity[axes[1]]
-            # r0 + sa r1 + sb r2 + sa sb r3 for the four parity classes, as a butterfly
-            u, v = rad[0] + rad[1], rad[0] - rad[1]
-            w, z = rad[2] + rad[3], rad[2] - rad[3]
-            for sa, sb, comb in ((1.0, 1.0, u + w), (1.0, -1.0, u - w), (-1.0, 1.0, v + z), (-1.0, -1.0, v - z)):
-                ks = np.flatnonzero((pa == sa) & (pb == sb))
-                if ks.size:
-                    coeffs[ks] += basis[:, ks].T @ comb
-        if height is not None:
-            if k_agg > 1:
-                d, p, mo = _aggregate(d2, om2, mu2, rad2, k_agg)
-            else:
-                p = rad * om[None, :, None]  # (4, n, 3): power per mirror image
-                mo = None  # moments L Ω μ d, formed per mirror image below
-            x, y = direction_to_latlong(d, height, width)
-            for m in range(4):
-                dm, xm, ym = d, x, y
-                flips = [axes[0]] if m & 1 else []
-                flips += [axes[1]] if m & 2 else []
-                if flips:
-                    dm = d.copy()
-                    for ax in flips:
-                        dm[:, ax] *= -1.0
-                        if ax == 0:
-                            xm = width - xm
-                        elif ax == 1:
-                            ym = height - ym
-                        else:
-                            xm = np.mod(1.5 * width - xm, width)
-                ix = np.clip(np.floor(xm).astype(np.int64), 0, width - 1)
-                iy = np.clip(np.floor(ym).astype(np.int64), 0, height - 1)
-                # The 12 sums: power per channel, then moment per channel and axis.
-                w = np.empty((12, dm.shape[0]))
-                w[:3] = p[m].T
-                if mo is None:
-                    pm = p[m] * mu[:, None]
-                    for ch in range(3):
-                        w[3 + 3 * ch : 6 + 3 * ch] = pm[:, ch][None, :] * dm.T
+    if fit and k_agg > 1 and source.size % 2 == 0 and (order is None or order <= 2):
+        _scan_blocks(source, k_agg, order, coeffs, parity, pending, height, width, n_bins, acc)
+    else:
+        for d2, om2, mu2, rad2, axes in source.quad_blocks(rows):
+            d, om, mu, rad = d2.reshape(-1, 3), om2.ravel(), mu2.ravel(), rad2.reshape(4, -1, 3)
+            if order is not None:
+                _sh_pixels(coeffs, d, om, rad, order, parity[axes[0]], parity[axes[1]])
+            if height is not None:
+                if k_agg > 1:
+                    d, p, mo = _aggregate(d2, om2, mu2, rad2, k_agg)
                 else:
-                    sign = np.ones(3)
-                    for ax in flips:
-                        sign[ax] = -1.0
-                    w[3:] = (mo[m] * sign).reshape(-1, 9).T
-                pending.append((iy * width + ix, w))
-                n_pending += dm.shape[0]
-            if n_pending >= _FLUSH:
-                n_pending = _flush(acc, pending, n_bins)
+                    p, mo = rad * om[None, :, None], None  # (4, n, 3): power per mirror image
+                n_pending += _bin_samples(pending, d, p, mo, mu, axes, height, width)
+                if n_pending >= _FLUSH:
+                    n_pending = _flush(acc, pending, n_bins)
     patches = None
     if height is not None:
         _flush(acc, pending, n_bins)

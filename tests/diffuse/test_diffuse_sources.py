@@ -212,8 +212,9 @@ def test_auto_picks_sh_on_a_smooth_source_with_the_pixels_coefficients():
 
 @pytest.mark.parametrize("layout", ["angular", "mirrorball", "cube"])
 def test_coarse_grids_bin_pixel_blocks_as_well_as_pixels(layout):
-    """Binning k × k pixel blocks for a coarse grid (auto's reference) keeps the power exactly
-    and the exact irradiance of the grid to a small fraction of the tolerance."""
+    """Binning k × k pixel blocks for a coarse grid (auto's reference) keeps the power (to the
+    block fit's 1e-6, test_diffuse_sources_blocks.py) and the exact irradiance of the grid to a
+    small fraction of the tolerance."""
     from relightviewer.diffuse.exact import exact_irradiance
     from relightviewer.probe.layouts import latlong_directions
 
@@ -223,7 +224,7 @@ def test_coarse_grids_bin_pixel_blocks_as_well_as_pixels(layout):
     src = pixel_source(img, layout)
     blocks = scan_source(src, None, 16)[1]
     pixels = scan_source(src, None, 16, aggregate=False)[1]
-    np.testing.assert_allclose(blocks.power.sum(axis=0), pixels.power.sum(axis=0), rtol=1e-12)
+    np.testing.assert_allclose(blocks.power.sum(axis=0), pixels.power.sum(axis=0), rtol=1e-6)
     dirs = latlong_directions(16)
     e_b = exact_irradiance(None, dirs, patches=blocks)
     e_p = exact_irradiance(None, dirs, patches=pixels)
