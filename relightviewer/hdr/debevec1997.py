@@ -56,6 +56,7 @@ References
 from __future__ import annotations
 
 import contextlib
+import functools
 
 import numpy as np
 
@@ -279,29 +280,37 @@ def parametric_centre(S: np.ndarray, rhs: np.ndarray, offsets: np.ndarray = CENT
     exposure, stops down).  Returns ``(n,) float64``, or None when no candidate rises (the caller
     then uses ``g'' = 0``).
     """
-    n = S.shape[0]
-    y = np.arange(n, dtype=np.float64) / (n - 1)
-    m = offsets.size
-    cols = np.empty((n, 2 + 2 * m))
-    cols[:, 0], cols[:, 1] = 1.0, 2.0 * y - 1.0
-    cols[:, 2 : 2 + m] = np.log(y[:, None] + offsets[None, :])
-    cols[:, 2 + m :] = np.log(1.0 + offsets[None, :] - y[:, None])
+    cols, idx = _centre_basis(S.shape[0], tuple(offsets))
     G = cols.T @ (S @ cols)
     r = cols.T @ rhs
-    i1, i2 = np.meshgrid(np.arange(m) + 2, np.arange(m) + 2 + m, indexing="ij")
-    idx = np.stack([np.zeros_like(i1), np.ones_like(i1), i1, i2], axis=-1).reshape(-1, 4)  # (m², 4)
-    M = G[idx[:, :, None], idx[:, None, :]]
+    M = G[idx[:, :, None], idx[:, None, :]]  # (m², 4, 4)
     M += (1e-10 * np.trace(M, axis1=1, axis2=2) / 4.0)[:, None, None] * np.eye(4)
     b = r[idx]
     theta = np.linalg.solve(M, b[:, :, None])[:, :, 0]
     gain = np.einsum("ij,ij->i", theta, b)  # the objective at each candidate's optimum is −bᵀθ
-    curves = np.einsum("nkj,kj->kn", cols[:, idx], theta)  # (m², n)
-    rising = np.all(np.diff(curves[:, 1:-1], axis=1) > 0, axis=1)
-    if not np.any(rising):
-        return None
-    g = curves[int(np.argmax(np.where(rising, gain, -np.inf)))]
-    g[0], g[-1] = 2.0 * g[1] - g[2], 2.0 * g[-2] - g[-3]
-    return g
+    for k in np.argsort(-gain, kind="stable"):  # the best rising candidate (almost always the first)
+        g = cols[:, idx[k]] @ theta[k]
+        if np.all(np.diff(g[1:-1]) > 0):
+            g[0], g[-1] = 2.0 * g[1] - g[2], 2.0 * g[-2] - g[-3]
+            return g
+    return None
+
+
+@functools.lru_cache(maxsize=8)
+def _centre_basis(n: int, offsets: tuple) -> tuple[np.ndarray, np.ndarray]:
+    """The columns ``1, t, ln(y + c), ln(1 + c − y)`` of :func:`parametric_centre` over ``n`` codes
+    ``(n, 2 + 2m)`` and each candidate's four column indices ``(m², 4)`` (read-only, cached)."""
+    y = np.arange(n, dtype=np.float64) / (n - 1)
+    off = np.asarray(offsets, dtype=np.float64)
+    m = off.size
+    cols = np.empty((n, 2 + 2 * m))
+    cols[:, 0], cols[:, 1] = 1.0, 2.0 * y - 1.0
+    cols[:, 2 : 2 + m] = np.log(y[:, None] + off[None, :])
+    cols[:, 2 + m :] = np.log(1.0 + off[None, :] - y[:, None])
+    i1, i2 = np.meshgrid(np.arange(m) + 2, np.arange(m) + 2 + m, indexing="ij")
+    idx = np.stack([np.zeros_like(i1), np.ones_like(i1), i1, i2], axis=-1).reshape(-1, 4)
+    cols.flags.writeable = idx.flags.writeable = False
+    return cols, idx
 
 
 def _solve_channels(samples, lt, n, w, anchor, solver, smoothness, monotone, op, data_w=None, centred=False):
