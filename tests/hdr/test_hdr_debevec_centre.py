@@ -26,6 +26,17 @@ def wide3():
     return _logistic_stack(n=3, stops=3.0)
 
 
+def _pair_system(n: int, step: int = 40) -> np.ndarray:
+    """``S = AᵀA`` (plus the anchor) of noise-free differences ``g(z + step) − g(z)``: the data term
+    ``gᵀSg − 2(S g₀)ᵀg`` has its minimum at ``g₀``."""
+    i = np.arange(n - step)
+    A = np.zeros((i.size, n))
+    A[i, i], A[i, i + step] = -1.0, 1.0
+    S = A.T @ A
+    S[n // 2, n // 2] += 1.0
+    return S
+
+
 def _merge_error(stack, rad, g):
     return median_rel_error(merge_exposures(stack, response=ResponseCurve(np.arange(256.0), g)).radiance, rad)
 
@@ -79,12 +90,7 @@ def test_parametric_centre_fits_its_shapes_exactly():
     c1, c2 = CENTRE_OFFSETS[6], CENTRE_OFFSETS[4]
     for g_true in (np.log(y + c1) - np.log(1 + c2 - y), 2.2 * np.log(y + 1e-3)):
         g_true = g_true - g_true[n // 2]
-        # a quadratic data term with its minimum at g_true: S = AᵀA over pairs of codes
-        i = np.arange(n - 40)
-        A = np.zeros((i.size, n))
-        A[i, i], A[i, i + 40] = -1.0, 1.0
-        S = A.T @ A
-        S[n // 2, n // 2] += 1.0
+        S = _pair_system(n)  # a quadratic data term with its minimum at g_true
         g_c = parametric_centre(S, S @ g_true)
         assert np.max(np.abs((g_c - g_true)[1:-1])) < 1e-6
 
@@ -94,11 +100,7 @@ def test_parametric_centre_is_a_rising_curve():
     g'' = 0 for that channel)."""
     n = 256
     y = np.arange(n) / (n - 1.0)
-    i = np.arange(n - 40)
-    A = np.zeros((i.size, n))
-    A[i, i], A[i, i + 40] = -1.0, 1.0
-    S = A.T @ A
-    S[n // 2, n // 2] += 1.0
+    S = _pair_system(n)
     assert parametric_centre(S, S @ -np.log(y + 0.01)) is None
     # a rising curve that flattens and dips slightly near white: the best fit would dip too
     g = np.log(y + 0.01) - 8.0 * np.maximum(y - 0.85, 0.0) ** 2
