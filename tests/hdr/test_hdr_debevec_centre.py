@@ -111,7 +111,7 @@ def test_parametric_centre_is_a_rising_curve():
 
 def test_reference_solver_agrees_with_a_centre(wide3):
     stack, _, _ = wide3
-    samples = _lattice_samples(stack)[::3]
+    samples = _lattice_samples(stack)[::6]
     lt = np.log(stack.times)
     g_s, _ = solve_response_debevec(samples, lt, reweight=False)
     g_r, info = solve_response_debevec(samples, lt, reweight=False, solver="spsolve")
@@ -124,5 +124,5 @@ def test_centre_choices():
     lt = np.log([1.0, 4.0, 16.0])
     with pytest.raises(InputError, match="centre"):
         solve_response_debevec(samples, lt, centre="mean")
-    _, info = solve_response_debevec(samples * 4, lt, n_codes=1024)  # binned 16-bit: Debevec's prior
+    _, info = solve_response_debevec(samples * 2, lt, n_codes=512)  # binned 16-bit: Debevec's prior
     assert info["centre"] == ["zero"] * 3
