@@ -109,6 +109,45 @@ def _disk_dirs(layout: str, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return d
 
 
+def _disk_moment(layout: str, a: np.ndarray, b: np.ndarray, weight: np.ndarray) -> np.ndarray:
+    """``Σ_s weight · d(a_s, b_s)`` along the last axis, ``(..., 3)``: the weighted sum of
+    :func:`_disk_dirs` without its ``(..., S, 3)`` array (the rim quadrature's hot spot)."""
+    r = np.hypot(a, b)
+    if layout == "angular":
+        alpha = np.pi * np.minimum(r, 1.0)
+        s = np.sin(alpha)
+        np.divide(s, r, out=s, where=r > 1e-12)
+        s[r <= 1e-12] = np.pi
+        ws = weight * s
+        z = -(weight * np.cos(alpha)).sum(axis=-1)
+    else:
+        scale = 1.0 / np.maximum(r, 1.0)
+        nz = np.sqrt(np.maximum(1.0 - (r * scale) ** 2, 0.0))
+        ws = weight * (2.0 * nz * scale)
+        z = (weight * (2.0 * nz * nz - 1.0)).sum(axis=-1)
+    return np.stack([(ws * a).sum(axis=-1), (ws * b).sum(axis=-1), z], axis=-1)
+
+
+def _ball_pixel_moment(a: np.ndarray, b: np.ndarray, h: float) -> np.ndarray:
+    """``∫ ω dΩ`` over mirror-ball pixels of side ``h`` centred at ``(a, b)`` and wholly inside
+    the disk, ``(n, 3)``, in closed form (dΩ = 4 da db, ω = (2a n_z, 2b n_z, 2n_z² − 1) with
+    n_z = √(1 − a² − b²)); near the rim, where n_z's slope grows without bound, as exact as the
+    rectangle's corners (rounding ~1e-16 / h² relative)."""
+
+    def g(c, t):  # ∫_0^t (c − u²)^{3/2} du
+        root = np.sqrt(np.maximum(c - t * t, 0.0))
+        return t * (5.0 * c - 2.0 * t * t) * root / 8.0 + 3.0 * c * c / 8.0 * np.arcsin(np.clip(t / np.sqrt(c), -1, 1))
+
+    a0, a1, b0, b1 = a - 0.5 * h, a + 0.5 * h, b - 0.5 * h, b + 0.5 * h
+
+    def side(p0, p1, q0, q1):  # 2 ∫∫ p n_z dp dq
+        c0, c1 = 1.0 - p0 * p0, 1.0 - p1 * p1
+        return (2.0 / 3.0) * (g(c0, q1) - g(c0, q0) - g(c1, q1) + g(c1, q0))
+
+    mz = h * h - (2.0 / 3.0) * ((a1**3 - a0**3) * h + (b1**3 - b0**3) * h)
+    return 4.0 * np.stack([side(a0, a1, b0, b1), side(b0, b1, a0, a1), mz], axis=-1)
+
+
 def _disk_jac(layout: str, r: np.ndarray) -> np.ndarray:
     """``dΩ / (da db)`` at radius ``r``, 0 outside the disk (as :func:`layouts.disk_jacobian`)."""
     inside = r <= 1.0
@@ -218,23 +257,36 @@ def _disk_quadrant(layout: str, size: int, y0: int, y1: int, ncols: int | None =
         rim[cand[0][sel], cand[1][sel]] = True
     if np.any(rim):
         ar, br = a[rim], b[rim]
-        n_gl = _rim_points(size)
-        g, w = _leggauss01(n_gl)
-        ww = (w[:, None] * w[None, :]).ravel()
-        sa = ar[:, None] + (h * np.repeat(g, n_gl))[None, :]
-        sb = br[:, None] + (h * np.tile(g, n_gl))[None, :]
-        jac = _disk_jac(layout, np.hypot(sa, sb)) * ww[None, :]
-        m = np.einsum("ps,psk->pk", jac, _disk_dirs(layout, sa, sb)) * h * h
-        om = jac.sum(axis=1) * h * h
+        m = np.empty(ar.shape + (3,))
+        om = np.empty(ar.shape)
+        # A mirror ball's pixels wholly inside the disk: the moment in closed form; the others
+        # (an angular map's rim ring, every pixel the rim cuts): quadrature of the covered part.
+        inner = (np.hypot(ar + 0.5 * h, br + 0.5 * h) <= 1.0) if layout == "mirrorball" else np.zeros(ar.shape, bool)
+        if np.any(inner):
+            m[inner] = _ball_pixel_moment(ar[inner], br[inner], h)
+            om[inner] = 4.0 * h * h
+        quad = ~inner
+        if np.any(quad):
+            aq, bq = ar[quad], br[quad]
+            n_gl = _rim_points(size)
+            g, w = _leggauss01(n_gl)
+            ww = (w[:, None] * w[None, :]).ravel()
+            sa = aq[:, None] + (h * np.repeat(g, n_gl))[None, :]
+            sb = bq[:, None] + (h * np.tile(g, n_gl))[None, :]
+            jac = _disk_jac(layout, np.hypot(sa, sb)) * ww[None, :]
+            m[quad] = _disk_moment(layout, sa, sb, jac) * h * h
+            om[quad] = jac.sum(axis=1) * h * h
         fallback = _disk_dirs(layout, ar, br)  # the rim direction nearest the pixel
-        if layout == "mirrorball":
+        if layout == "mirrorball" and np.any(quad):
             # The covered area is known in closed form: scale the quadrature to it.
-            x0, x1, yb0, yb1 = ar - 0.5 * h, ar + 0.5 * h, br - 0.5 * h, br + 0.5 * h
+            aq, bq = ar[quad], br[quad]
+            x0, x1, yb0, yb1 = aq - 0.5 * h, aq + 0.5 * h, bq - 0.5 * h, bq + 0.5 * h
             exact = 4.0 * np.abs(_quadrant_area(x1, yb1) - _quadrant_area(x0, yb1) - _quadrant_area(x1, yb0)
                                  + _quadrant_area(x0, yb0))
-            m *= np.where(om > 0, exact / np.maximum(om, 1e-300), 0.0)[:, None]
-            m[om <= 0] = exact[om <= 0, None] * fallback[om <= 0]
-            om = exact
+            mq, omq, fq = m[quad], om[quad], fallback[quad]
+            mq *= np.where(omq > 0, exact / np.maximum(omq, 1e-300), 0.0)[:, None]
+            mq[omq <= 0] = exact[omq <= 0, None] * fq[omq <= 0]
+            m[quad], om[quad] = mq, exact
         norm = np.linalg.norm(m, axis=-1)
         ok = (om > 0) & (norm > 0)
         omega[rim] = np.maximum(om, 0.0)
