@@ -501,6 +501,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sun-shadows", action=argparse.BooleanOptionalAction, default=None,
                     help="ours with sun_shadows on / off (default: the renderer's default, on since 2026-12-21; "
                     "--no-sun-shadows measures what they add)")
+    ap.add_argument("--occlusion-levels", type=int, default=None,
+                    help="refine the occlusion's directions this many times (0-3; default the renderer's, "
+                    "relightviewer.lighting.occlusion.OCCLUSION_LEVELS; 2 resolves studio softboxes under eaves)")
     ap.add_argument("--save-images", type=Path, help="write ours/reference/error EXRs into this folder")
     ap.add_argument("--write", type=Path, help="also write the markdown to this file (e.g. benchmarks/reference.md)")
     args = ap.parse_args(argv)
@@ -535,6 +538,12 @@ def run(args) -> int:
     if cache.resolve().is_relative_to(ROOT):
         raise UserError(f"{cache}: keep the cache outside the repository")
 
+    if args.occlusion_levels is not None:
+        if not 0 <= args.occlusion_levels <= 3:
+            raise UserError(f"--occlusion-levels must be 0 ... 3, got {args.occlusion_levels}")
+        import relightviewer.lighting.occlusion as occlusion
+
+        occlusion.OCCLUSION_LEVELS = args.occlusion_levels
     if args.write:
         check_writable(args.write)  # before an hour of rendering
     mi, variant = import_mitsuba(args.variant)
@@ -640,6 +649,8 @@ def run(args) -> int:
                 write_image(args.save_images / f"{stem}_relerr.exr", err)
     ours.release()
     shadows = {None: "", True: ", sun shadows on", False: ", sun shadows off"}[args.sun_shadows]
+    if args.occlusion_levels is not None:
+        shadows += f", occlusion refined {args.occlusion_levels} levels"
     out.append("### Per probe and model (our default settings" + shadows + ")\n")
     out.extend(table)
     met = sum(r["met"] for r in results)

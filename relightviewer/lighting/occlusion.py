@@ -6,7 +6,8 @@ The environment is cut into ``R`` cells around fixed **world** directions ``ω_r
 sphere, :func:`ray_directions`); every vertex ``x`` with normal ``n`` stores one bit per direction,
 
     V_r(x) = 1  where the ray from ``x`` towards ``ω_r`` escapes the scene (every part, the ground
-                included), cast from the side of the surface that ``ω_r`` faces,
+                included), cast from the side of the surface that ``ω_r`` faces (a back side
+                whose first rays all hit — a closed building's inside — is taken as closed),
 
 ``R / 32`` words (``R`` ≤ 256).  With ``L_r`` the environment's mean radiance over cell ``r``
 (:func:`ray_radiance`, world axes: the probe's rotation is applied there, so it recomputes nothing
@@ -25,11 +26,27 @@ softbox or a bright sky patch ~90° from where it is, so the walls under an eave
 eave blocks — the cells are ~13° (256) apart, so a compact bright source is blocked where the
 path tracer blocks it (benchmarks/reference.md).
 
+Refinement (``levels``, off by default: :data:`OCCLUSION_LEVELS`).  A 13° cell is all-or-nothing:
+where a softbox a few degrees wide sits in a cell the eave's silhouette crosses, the wall below
+gets all of it or none (studio_small_03 / house1: p90 37 % against the path tracer).  With
+``levels`` = :data:`REFINE_LEVELS` each level-0 cell has ~16 finer cells ``j`` (a Fibonacci
+sphere of 4096, :func:`direction_levels`); where a vertex's bit differs from a neighbouring
+cell's, the children are cast, level by level (:func:`visibility`), and the finest cells whose
+visibility differs from their level-0 cell's are kept (``PartTransfer.refined``).  The share is
+then summed over the finest cells with their own cosine,
+
+    f = Σ_j V_j max(0, s·n·ω_j) L_j  /  Σ_j max(0, s·n·ω_j) L_j ,
+
+(:func:`occlusion_factor`; :class:`OpenShares` evaluates it from first moments per level-0
+cell, exactly).  The cosine matters as much as the visibility: the level-0 cell's cosine alone
+leaves the dark walls 12 % low.
+
 Rays are cast with trimesh, through Intel Embree (``embreex``, its any-hit occlusion query) where
 installed.  Long triangles are first split (midpoints, attributes interpolated) until no edge is
 longer than ``max_edge``, then split further, level by level, where their corners' bits differ
 (:func:`compute_occlusion`): the occlusion under eaves varies over a wall, and it is stored per
-vertex.
+vertex.  A triangle left with a vertex in the middle of an edge (its neighbour was split, it
+was not) is split there too, so the interpolated share has no seam along that edge.
 
 The result depends only on the meshes: it is cached by a digest of the parts' positions,
 normals, uvs and indices (:func:`scene_occlusion`: in memory and in :func:`cache_dir` on disk),
@@ -45,7 +62,7 @@ import math
 import threading
 import time
 from collections import OrderedDict
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -53,9 +70,14 @@ from relightviewer.errors import InputError
 from relightviewer.progress import ProgressFn, report
 
 __all__ = [
+    "DirectionLevels",
     "MAX_RAYS",
+    "OCCLUSION_LEVELS",
     "OCCLUSION_SAMPLES",
+    "OpenShares",
     "PartTransfer",
+    "REFINE_LEVELS",
+    "Visibility",
     "SceneOcclusion",
     "cache_dir",
     "compute_occlusion",
@@ -68,6 +90,8 @@ __all__ = [
     "scene_occlusion",
     "subdivide",
     "unpack_bits",
+    "direction_levels",
+    "visibility",
     "visibility_bits",
 ]
 
@@ -87,6 +111,22 @@ _RAY_CHUNK = 1 << 18
 #: Rays cast first per vertex (spread over the sphere): a side all of whose probe rays hit (a
 #: closed building's inside) is taken as enclosed, its other rays not cast.
 PROBE_RAYS = 32
+#: Levels of finer directions cast where a vertex's visibility changes between neighbouring
+#: cells (an occluder's silhouette, e.g. the eave line): each level has 4x the directions of the
+#: one above (256 -> 1024 -> 4096: cells ~13°, ~6.5°, ~3.2° apart), cast only for the children of
+#: the cells whose bit differs from a same-side neighbour's (:func:`visibility`).  Two levels
+#: are what studio_small_03's softbox under house1's eaves needs (benchmarks/reference.md) ...
+REFINE_LEVELS = 2
+#: ... but cost ~4x the rays and ~100 MB of share tables for a house, so the default
+#: (:func:`compute_occlusion`, :func:`scene_occlusion`) is none: set this module attribute to
+#: :data:`REFINE_LEVELS` (or pass ``levels``) to refine.
+OCCLUSION_LEVELS = 0
+#: Neighbours of a cell compared for that test (a Fibonacci cell has ~6).
+NEIGHBOURS = 6
+#: A vertex is refined only where, on one of its sides, the cosine-weighted cells a silhouette
+#: crosses exceed this share of its open cells: where the open share is small against its
+#: uncertainty (walls under an eave), not where a little is blocked out of a wide open sky.
+REFINE_RATIO = 0.5
 
 
 @dataclass(frozen=True, eq=False)
@@ -101,6 +141,11 @@ class PartTransfer:
     visibility : (V, R / 32) uint32
         Bit ``r % 32`` of word ``r // 32``: the ray towards :func:`ray_directions` ``(R)[r]``
         escapes (module docstring).
+    refined : (E, 2) uint32
+        ``(vertex, cell)`` pairs of the finest level of :func:`direction_levels` ``(R, levels)``
+        whose visibility differs from its level-0 cell's bit (:func:`visibility`).
+    levels : int
+        The refinement levels ``refined`` refers to (0: none).
     """
 
     positions: np.ndarray
@@ -108,6 +153,8 @@ class PartTransfer:
     uvs: np.ndarray
     indices: np.ndarray
     visibility: np.ndarray
+    refined: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.uint32))
+    levels: int = 0
 
     @property
     def rays(self) -> int:
@@ -239,9 +286,82 @@ def unpack_bits(words: np.ndarray) -> np.ndarray:
     return ((w[..., None] >> np.arange(32, dtype=np.uint32)) & 1).astype(bool).reshape(len(w), -1)
 
 
-def visibility_bits(points, normals, occluder_positions, occluder_indices, *, samples: int = OCCLUSION_SAMPLES,
-                    offset: float, progress: ProgressFn | None = None) -> tuple[np.ndarray, bool, int]:  # fmt: skip
-    """The visibility bits (module docstring) at ``points`` with unit ``normals``.
+@dataclass(frozen=True, eq=False)
+class DirectionLevels:
+    """The world directions of every refinement level (:data:`REFINE_LEVELS`).
+
+    Attributes
+    ----------
+    dirs : list of (R·4^k, 3) float64
+        Level ``k``'s Fibonacci sphere (:func:`ray_directions`).
+    parent : list of (R·4^k,) int64
+        Level ``k``'s cells' parent at level ``k − 1`` (the nearest direction; ``parent[0]`` empty).
+    neighbours : list of (R·4^k, NEIGHBOURS) int64
+        Each cell's nearest other cells at its level.
+    root : (R·4^L,) int64
+        The finest cells' ancestor at level 0.
+    """
+
+    dirs: list
+    parent: list
+    neighbours: list
+    root: np.ndarray
+
+    @property
+    def fine(self) -> int:
+        """The finest level's number of cells."""
+        return len(self.root)
+
+
+_LEVELS_CACHE: dict = {}
+
+
+def direction_levels(count: int, levels: int = REFINE_LEVELS) -> DirectionLevels:
+    """The directions of ``count`` cells refined ``levels`` times, 4 children a cell (cached)."""
+    from scipy.spatial import cKDTree
+
+    key = (int(count), int(levels))
+    with _CACHE_LOCK:
+        hit = _LEVELS_CACHE.get(key)
+    if hit is not None:
+        return hit
+    dirs = [ray_directions(count * 4**k) for k in range(levels + 1)]
+    trees = [cKDTree(d) for d in dirs]
+    parent = [np.zeros(0, np.int64)] + [trees[k - 1].query(dirs[k])[1].astype(np.int64) for k in range(1, levels + 1)]
+    k_nb = min(NEIGHBOURS + 1, len(dirs[0]))
+    neighbours = [t.query(d, k_nb)[1][:, 1:].astype(np.int64) for t, d in zip(trees, dirs)]
+    root = np.arange(len(dirs[-1]))
+    for k in range(levels, 0, -1):
+        root = parent[k][root]
+    out = DirectionLevels(dirs, parent, neighbours, root)
+    with _CACHE_LOCK:
+        _LEVELS_CACHE[key] = out
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class Visibility:
+    """:func:`visibility`'s result: the level-0 bits, the finest level's cells that differ from
+    their level-0 ancestor's bit, whether Embree cast the rays and how many were cast."""
+
+    bits: np.ndarray  # (N, R / 32) uint32
+    refined: np.ndarray  # (E, 2) uint32: (point, finest cell), sorted
+    levels: int
+    embree: bool
+    rays: int
+
+
+def visibility(points, normals, occluder_positions, occluder_indices, *, samples: int = OCCLUSION_SAMPLES,
+               offset: float, levels: int = 0, progress: ProgressFn | None = None) -> Visibility:  # fmt: skip
+    """The visibility bits (module docstring) at ``points`` with unit ``normals``, refined near
+    the silhouettes of what blocks them.
+
+    Level 0 casts every cell's ray (a closed side's rays past the probe rays excepted).  Then,
+    level by level (:func:`direction_levels`), a cell whose bit differs from one of its
+    :data:`NEIGHBOURS` nearest cells on the same side of the surface has its ~4 children cast;
+    the other children take their parent's bit.  What is kept of the finest level is where it
+    differs from the level-0 bit (``refined``): the fine visibility of a point is
+    ``V_j = V_root(j)`` flipped at those cells.
 
     Parameters
     ----------
@@ -250,25 +370,26 @@ def visibility_bits(points, normals, occluder_positions, occluder_indices, *, sa
     occluder_positions, occluder_indices : (M, 3) float, (T, 3) int
         Every triangle that can block a ray (all parts together).
     samples : int
-        World directions, rounded by :func:`ray_count`.
+        World directions at level 0, rounded by :func:`ray_count`.
     offset : float
         Ray origins start this far off the surface (world units), past its own triangle.
-
-    Returns
-    -------
-    (N, R / 32) uint32, whether Embree cast the rays, and how many rays were cast.
+    levels : int
+        Refinement levels (0: the level-0 bits only).
     """
     points = np.asarray(points, np.float64)
     normals = np.asarray(normals, np.float64)
     count = ray_count(samples)
-    dirs = ray_directions(count)
+    levels = int(levels)
+    tree = direction_levels(count, levels)
+    dirs = tree.dirs[0]
     n = len(points)
     open_ = np.zeros((n, count), bool)
+    refined = [np.zeros((0, 2), np.int64)]
     if n == 0:
-        return pack_bits(open_), False, 0
+        return Visibility(pack_bits(open_), np.zeros((0, 2), np.uint32), levels, False, 0)
     caster = _Caster(np.asarray(occluder_positions, np.float64), np.asarray(occluder_indices, np.int64), points,
                      normals, offset)  # fmt: skip
-    dirs32 = dirs.astype(np.float32)
+    dirs32 = [d.astype(np.float32) for d in tree.dirs]
     probe = np.zeros(count, bool)
     probe[:: max(1, count // PROBE_RAYS)] = True
     per_chunk = max(1, _RAY_CHUNK // count)
@@ -280,38 +401,80 @@ def visibility_bits(points, normals, occluder_positions, occluder_indices, *, sa
         # closed building's inside): its other rays stay blocked without being cast
         hit = np.zeros(back.shape, bool)
         vi, di = np.nonzero(np.broadcast_to(probe, back.shape))
-        hit[vi, di] = caster.hits(vi + start, back[vi, di].view(np.uint8), dirs32[di])
+        hit[vi, di] = caster.hits(vi + start, back[vi, di].view(np.uint8), dirs32[0][di])
         rays += len(vi)
         hp, bp = hit[:, probe], back[:, probe]
-        closed_front = np.all(hp | bp, axis=1) & (~bp).any(axis=1)
         closed_back = np.all(hp | ~bp, axis=1) & bp.any(axis=1)
-        closed = np.where(back, closed_back[:, None], closed_front[:, None])
+        closed = back & closed_back[:, None]
         vi, di = np.nonzero(~probe[None] & ~closed)
-        hit[vi, di] = caster.hits(vi + start, back[vi, di].view(np.uint8), dirs32[di])
+        hit[vi, di] = caster.hits(vi + start, back[vi, di].view(np.uint8), dirs32[0][di])
         rays += len(vi)
         open_[start:stop] = ~(hit | closed)
+        vis = open_[start:stop]
+        keep = None
+        for k in range(1, levels + 1):
+            nb = tree.neighbours[k - 1]
+            edge = (vis[:, nb] != vis[:, :, None]) & (back[:, nb] == back[:, :, None])
+            boundary = edge.any(axis=2)  # (c, R_{k-1}): a silhouette crosses the cell
+            if keep is None:
+                # refined only where the cells a silhouette crosses weigh much against the open
+                # ones (cosine-weighted, per side): a wall under an eave, not an open roof
+                w = np.abs(normals[start:stop] @ dirs.T)
+                ratios = []
+                for side in (~back, back):
+                    open_w = (w * (vis & side)).sum(axis=1)
+                    ratios.append((w * (boundary & side)).sum(axis=1) / np.maximum(open_w, 1e-9 * w.sum(axis=1)))
+                keep = np.maximum(*ratios) > REFINE_RATIO
+            boundary &= keep[:, None]
+            parent = tree.parent[k]
+            vis, cast = vis[:, parent], boundary[:, parent]
+            back = normals[start:stop] @ tree.dirs[k].T < 0.0
+            vi, di = np.nonzero(cast)
+            vis[vi, di] = ~caster.hits(vi + start, back[vi, di].view(np.uint8), dirs32[k][di])
+            rays += len(vi)
+        if levels:
+            vi, di = np.nonzero(vis != open_[start:stop][:, tree.root])
+            refined.append(np.stack([vi + start, di], axis=1))
         report(progress, stop / n, "casting occlusion rays")
-    return pack_bits(open_), caster.embree, rays
+    return Visibility(pack_bits(open_), np.concatenate(refined).astype(np.uint32), levels, caster.embree, rays)
+
+
+def visibility_bits(points, normals, occluder_positions, occluder_indices, *, samples: int = OCCLUSION_SAMPLES,
+                    offset: float, progress: ProgressFn | None = None) -> tuple[np.ndarray, bool, int]:  # fmt: skip
+    """The level-0 visibility bits alone (:func:`visibility` with ``levels=0``): ``(N, R / 32)
+    uint32``, whether Embree cast the rays, and how many rays were cast."""
+    v = visibility(points, normals, occluder_positions, occluder_indices, samples=samples, offset=offset, levels=0,
+                   progress=progress)  # fmt: skip
+    return v.bits, v.embree, v.rays
 
 
 def compute_occlusion(parts, *, samples: int = OCCLUSION_SAMPLES, max_edge: float | None = None,
-                      min_edge: float | None = None, progress: ProgressFn | None = None) -> SceneOcclusion:  # fmt: skip
-    """Re-mesh every part and compute its visibility bits against all parts, finer where they vary.
+                      min_edge: float | None = None, levels: int | None = None,
+                      progress: ProgressFn | None = None) -> SceneOcclusion:  # fmt: skip
+    """Re-mesh every part and compute its visibility against all parts, finer where it varies.
 
     Every part is first split (:func:`subdivide`) until no edge is longer than ``max_edge``
     (default :data:`MAX_EDGE_FRACTION` of the diagonal of the non-ground parts' bounds); then,
     level by level, a triangle is split 1 → 4 at its edge midpoints (one vertex per edge, shared
-    by the triangles on both sides) while its corners' bits differ in more than
-    :data:`SPLIT_BITS` directions and its longest edge is longer than ``min_edge`` (default
-    :data:`MIN_EDGE_FRACTION` of the diagonal): the eave's shadow line on a wall gets short
+    by the triangles on both sides, and by a neighbour split later) while its corners' bits differ
+    in more than :data:`SPLIT_BITS` directions and its longest edge is longer than ``min_edge``
+    (default :data:`MIN_EDGE_FRACTION` of the diagonal): the eave's shadow line on a wall gets short
     edges, an open roof keeps long ones.  A part named ``ground`` gets three times both lengths.
+    Last, a triangle with a vertex in the middle of one of its edges (a T-junction: its neighbour
+    was split, it was not) is split in two there, until none is left (:func:`_close_t_junctions`):
+    the open share is interpolated across every edge from the same vertices on both sides, so
+    it has no seam.  The directions are refined ``levels`` times near silhouettes
+    (:func:`visibility`; default :data:`OCCLUSION_LEVELS`).
     """
     from relightviewer.progress import sub_range
 
     start = time.perf_counter()
     parts = list(parts)
+    levels = OCCLUSION_LEVELS if levels is None else int(levels)
     if not parts:
         raise InputError("no parts to compute occlusion for")
+    if not 0 <= levels <= 3:
+        raise InputError(f"occlusion refinement levels must be 0 ... 3, got {levels}")
     solid = [p for p in parts if p.name != "ground"] or parts
     lo = np.min([np.asarray(p.positions).min(axis=0) for p in solid], axis=0)
     hi = np.max([np.asarray(p.positions).max(axis=0) for p in solid], axis=0)
@@ -333,28 +496,38 @@ def compute_occlusion(parts, *, samples: int = OCCLUSION_SAMPLES, max_edge: floa
     min_len = np.asarray(scale)[tri_part] * fine
     words = ray_count(samples) // 32
     bits = np.zeros((0, words), np.uint32)
+    refined = [np.zeros((0, 2), np.int64)]
     embree, rays, level = False, 0, 0
+    tol = 1e-6 * diag
     while True:
         new = slice(len(bits), len(attrs))
         normals = attrs[new, 3:6].astype(np.float64)
         length = np.linalg.norm(normals, axis=1, keepdims=True)
         normals = np.where(length > 0, normals / np.maximum(length, 1e-30), [[0.0, 1.0, 0.0]])
-        b, embree, r = visibility_bits(points[new], normals, occ_pos, occ_idx, samples=samples, offset=1e-4 * diag,
-                                       progress=sub_range(progress, 0.05 + 0.9 * (1 - 0.5 ** level),
-                                                          0.05 + 0.9 * (1 - 0.5 ** (level + 1))))  # fmt: skip
-        bits, rays, level = np.concatenate([bits, b]), rays + r, level + 1
+        v = visibility(points[new], normals, occ_pos, occ_idx, samples=samples, offset=1e-4 * diag, levels=levels,
+                       progress=sub_range(progress, 0.05 + 0.9 * (1 - 0.5 ** level),
+                                          0.05 + 0.9 * (1 - 0.5 ** (level + 1))))  # fmt: skip
+        refined.append(v.refined.astype(np.int64) + [len(bits), 0])
+        bits, embree, rays, level = np.concatenate([bits, v.bits]), v.embree, rays + v.rays, level + 1
         split = _to_split(attrs, bits, tris, min_len)
         if not split.any():
             break
-        attrs, points, tris, tri_part, min_len = _split(attrs, points, tris, tri_part, min_len, split)
+        attrs, points, tris, tri_part, min_len = _split(attrs, points, tris, tri_part, min_len, split, tol)
+    tris, tri_part = _close_t_junctions(attrs, tris, tri_part, tol)
+    refined = np.concatenate(refined)
     out = {}
     for i, p in enumerate(parts):
         t = tris[tri_part == i]
         used, inverse = np.unique(t.reshape(-1), return_inverse=True)
         a = attrs[used]
+        renumber = np.full(len(attrs), -1, np.int64)
+        renumber[used] = np.arange(len(used))
+        r = refined[renumber[refined[:, 0]] >= 0]
+        r = np.stack([renumber[r[:, 0]], r[:, 1]], axis=1)
+        r = r[np.lexsort((r[:, 1], r[:, 0]))].astype(np.uint32)
         out[p.name] = PartTransfer(np.ascontiguousarray(a[:, :3]), np.ascontiguousarray(a[:, 3:6]),
                                    np.ascontiguousarray(a[:, 6:8]), inverse.reshape(-1, 3).astype(np.uint32),
-                                   bits[used])  # fmt: skip
+                                   bits[used], np.ascontiguousarray(r), int(levels))  # fmt: skip
     return SceneOcclusion(mesh_digest(parts), out, rays, time.perf_counter() - start, embree)
 
 
@@ -376,24 +549,76 @@ def _to_split(attrs, bits, tris, min_len) -> np.ndarray:
     return out
 
 
-def _split(attrs, points, tris, tri_part, min_len, split):
-    """Split the ``split`` triangles 1 → 4 at their edge midpoints, one new vertex per edge."""
-    t = tris[split]
-    edges = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])  # (3S, 2): e01, e12, e20
-    key = np.sort(edges, axis=1)
-    uniq, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
-    inverse = inverse.reshape(-1)
-    mid = (attrs[uniq[:, 0]].astype(np.float64) + attrs[uniq[:, 1]]) / 2.0
+def _midpoint_attrs(attrs, edges) -> np.ndarray:
+    """(E, 8) float64: the attributes halfway along ``edges`` (E, 2), the normal re-normalised."""
+    mid = (attrs[edges[:, 0]].astype(np.float64) + attrs[edges[:, 1]]) / 2.0
     n = mid[:, 3:6]
     length = np.linalg.norm(n, axis=1, keepdims=True)
     mid[:, 3:6] = np.where(length > 0, n / np.maximum(length, 1e-30), n)
+    return mid
+
+
+class _Midpoints:
+    """Finds the vertex of a part with the attributes of an edge's midpoint (within ``tol`` in
+    position, 1e-4 in normal and uv): one k-d tree over the vertex positions."""
+
+    def __init__(self, attrs, vertex_part, tol: float) -> None:
+        from scipy.spatial import cKDTree
+
+        self.attrs, self.vertex_part, self.tol = attrs, vertex_part, tol
+        self.tree = cKDTree(attrs[:, :3].astype(np.float64)) if len(attrs) else None
+
+    def find(self, edges, edge_part) -> np.ndarray:
+        """(E,) int64: the midpoint vertex of each edge (E, 2), else -1."""
+        out = np.full(len(edges), -1, np.int64)
+        if not len(edges) or self.tree is None:
+            return out
+        mid = _midpoint_attrs(self.attrs, edges)
+        k = min(4, len(self.attrs))  # vertices at one place: a crease's sides, another part's corner
+        dist, cand = self.tree.query(mid[:, :3], k=k, distance_upper_bound=self.tol)
+        dist, cand = dist.reshape(len(edges), k), cand.reshape(len(edges), k)
+        near = np.isfinite(dist)
+        e, slot = np.nonzero(near)
+        v = cand[e, slot]
+        same = self.vertex_part[v] == edge_part[e]
+        same &= np.abs(self.attrs[v, 3:].astype(np.float64) - mid[e, 3:]).max(axis=1) < 1e-4
+        e, v = e[same][::-1], v[same][::-1]
+        out[e] = v  # the nearest such vertex (written last)
+        return out
+
+
+def _unique_edges(edges, n_vertices: int):
+    """``(unique (U, 2) sorted pairs, first index, inverse)`` of undirected ``edges`` (E, 2)."""
+    e = np.sort(edges, axis=1).astype(np.int64)
+    keys, first, inverse = np.unique(e[:, 0] * n_vertices + e[:, 1], return_index=True, return_inverse=True)
+    return np.stack([keys // n_vertices, keys % n_vertices], axis=1), first, inverse.reshape(-1)
+
+
+def _vertex_part(n_vertices: int, tris, tri_part) -> np.ndarray:
+    vp = np.full(n_vertices, -1, np.int64)
+    vp[tris.reshape(-1)] = np.repeat(tri_part, 3)
+    return vp
+
+
+def _split(attrs, points, tris, tri_part, min_len, split, tol: float):
+    """Split the ``split`` triangles 1 → 4 at their edge midpoints, one vertex per edge: a
+    midpoint that already exists (the neighbour across the edge was split before) is reused."""
+    t = tris[split]
+    edges = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])  # (3S, 2): e01, e12, e20
+    uniq, first, inverse = _unique_edges(edges, len(attrs))
+    s = len(t)
+    part_of_edge = np.tile(tri_part[split], 3)[first]
+    have = _Midpoints(attrs, _vertex_part(len(attrs), tris, tri_part), tol).find(uniq, part_of_edge)
+    make = have < 0
+    mid = _midpoint_attrs(attrs, uniq[make])
     # the ray origin: a twentieth of the way into the triangle it was first made for
-    owner = t[first % len(t)]
+    owner = t[first[make] % s]
     centroid = attrs[owner][:, :, :3].astype(np.float64).mean(axis=1)
     origin = mid[:, :3] + 0.05 * (centroid - mid[:, :3])
-    ids = len(attrs) + inverse
-    s = len(t)
-    m01, m12, m20 = ids[:s], ids[s:2 * s], ids[2 * s:]
+    ids_of_edge = have.copy()
+    ids_of_edge[make] = len(attrs) + np.arange(int(make.sum()))
+    ids = ids_of_edge[inverse]
+    m01, m12, m20 = ids[:s], ids[s : 2 * s], ids[2 * s :]
     a, b, c = t[:, 0], t[:, 1], t[:, 2]
     children = np.concatenate([np.stack([a, m01, m20], 1), np.stack([m01, b, m12], 1),
                                np.stack([m20, m12, c], 1), np.stack([m01, m12, m20], 1)])  # fmt: skip
@@ -401,6 +626,46 @@ def _split(attrs, points, tris, tri_part, min_len, split):
     return (np.concatenate([attrs, mid.astype(np.float32)]), np.concatenate([points, origin]),
             np.concatenate([tris[keep], children]), np.concatenate([tri_part[keep], np.tile(tri_part[split], 4)]),
             np.concatenate([min_len[keep], np.tile(min_len[split], 4)]))  # fmt: skip
+
+
+def _close_t_junctions(attrs, tris, tri_part, tol: float, max_iter: int = 32):
+    """``(tris, tri_part)`` without T-junctions: a triangle one of whose edges has a vertex of its
+    part at its midpoint (a neighbour split where it was not: :func:`subdivide` splits triangles
+    by their own edge lengths, the adaptive levels by their own bits) is split in two there,
+    the first such edge first, until no edge has one.  Every vertex's attributes exist already,
+    so no ray is cast; only the halves of split edges are looked at again (the new edge from
+    the opposite corner runs inside the old triangle, where no vertex lies)."""
+    finder = _Midpoints(attrs, _vertex_part(len(attrs), tris, tri_part), tol)
+    n = len(attrs)
+    edges = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
+    uniq, first, inverse = _unique_edges(edges, n)
+    have = finder.find(uniq, np.tile(tri_part, 3)[first])
+    known_keys, known_mid = uniq[:, 0] * n + uniq[:, 1], have  # sorted keys
+    for _ in range(max_iter):
+        e = np.sort(np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]]), axis=1).astype(np.int64)
+        keys = e[:, 0] * n + e[:, 1]
+        pos = np.minimum(np.searchsorted(known_keys, keys), len(known_keys) - 1)
+        mid = np.where(known_keys[pos] == keys, known_mid[pos], -1).reshape(3, -1).T  # (T, 3)
+        hanging = mid >= 0
+        rows = np.nonzero(hanging.any(axis=1))[0]
+        if not len(rows):
+            break
+        k = np.argmax(hanging[rows], axis=1)
+        t = tris[rows]
+        ar = np.arange(len(rows))
+        a, b, o, m = t[ar, k], t[ar, (k + 1) % 3], t[ar, (k + 2) % 3], mid[rows, k]
+        keep = np.ones(len(tris), bool)
+        keep[rows] = False
+        tris = np.concatenate([tris[keep], np.stack([a, m, o], 1), np.stack([m, b, o], 1)])
+        tri_part = np.concatenate([tri_part[keep], tri_part[rows], tri_part[rows]])
+        halves, hfirst, _ = _unique_edges(np.concatenate([np.stack([a, m], 1), np.stack([m, b], 1)]), n)
+        hkeys = halves[:, 0] * n + halves[:, 1]
+        fresh = ~_isin_sorted(hkeys, known_keys)
+        found = finder.find(halves[fresh], np.tile(tri_part[rows], 2)[hfirst][fresh])
+        order = np.argsort(np.concatenate([known_keys, hkeys[fresh]]))
+        known_keys = np.concatenate([known_keys, hkeys[fresh]])[order]
+        known_mid = np.concatenate([known_mid, found])[order]
+    return tris, tri_part
 
 
 def _inside(positions: np.ndarray, indices: np.ndarray, share: float = 0.05) -> np.ndarray:
@@ -431,7 +696,7 @@ _CACHE_SIZE = 4
 #: Environment variable naming the on-disk occlusion cache folder ("off": no disk cache).
 CACHE_ENV = "RELIGHTVIEWER_CACHE_DIR"
 #: Version of the on-disk format and of the computation (bump when either changes).
-_DISK_VERSION = 4
+_DISK_VERSION = 5
 
 
 def cache_dir():
@@ -458,7 +723,8 @@ def _disk_path(key: tuple):
     folder = cache_dir()
     if folder is None:
         return None
-    return folder / f"v{_DISK_VERSION}-{code_fingerprint()[:12]}-{key[0]}-{key[1]}.npz"
+    levels = f"-L{key[2]}" if len(key) > 2 and key[2] else ""
+    return folder / f"v{_DISK_VERSION}-{code_fingerprint()[:12]}-{key[0]}-{key[1]}{levels}.npz"
 
 
 def _load_disk(key: tuple, parts) -> SceneOcclusion | None:
@@ -470,8 +736,11 @@ def _load_disk(key: tuple, parts) -> SceneOcclusion | None:
             names = [str(n) for n in z["names"]]
             if names != [p.name for p in parts]:
                 return None
-            out = {n: PartTransfer(z[f"{i}_p"], z[f"{i}_n"], z[f"{i}_uv"], z[f"{i}_i"], z[f"{i}_b"])
-                   for i, n in enumerate(names)}  # fmt: skip
+            levels = int(z["levels"])
+            if levels != (key[2] if len(key) > 2 else 0):
+                return None
+            out = {n: PartTransfer(z[f"{i}_p"], z[f"{i}_n"], z[f"{i}_uv"], z[f"{i}_i"], z[f"{i}_b"], z[f"{i}_r"],
+                                   levels) for i, n in enumerate(names)}  # fmt: skip
             return SceneOcclusion(key[0], out, int(z["rays"]), float(z["seconds"]), bool(z["embree"]))
     except (OSError, ValueError, KeyError):  # a damaged or foreign file: computed again
         return None
@@ -484,10 +753,14 @@ def _save_disk(key: tuple, occ: SceneOcclusion) -> None:
     path = _disk_path(key)
     if path is None:
         return
-    arrays = {"names": np.array(list(occ.parts)), "rays": occ.rays, "seconds": occ.seconds, "embree": occ.embree}
+    levels = {t.levels for t in occ.parts.values()}
+    arrays = {"names": np.array(list(occ.parts)), "rays": occ.rays, "seconds": occ.seconds, "embree": occ.embree,
+              "levels": max(levels, default=0)}  # fmt: skip
+    if len(levels) > 1:
+        return
     for i, t in enumerate(occ.parts.values()):
         arrays.update({f"{i}_p": t.positions, f"{i}_n": t.normals, f"{i}_uv": t.uvs, f"{i}_i": t.indices,
-                       f"{i}_b": t.visibility})  # fmt: skip
+                       f"{i}_b": t.visibility, f"{i}_r": t.refined})  # fmt: skip
     tmp = None
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -496,7 +769,7 @@ def _save_disk(key: tuple, occ: SceneOcclusion) -> None:
             np.savez(f, **arrays)
         os.replace(tmp, path)
         tmp = None
-        for old in path.parent.glob(f"v*-{key[0]}-{key[1]}.npz"):  # this mesh from other code versions
+        for old in path.parent.glob("v*-" + path.name.split("-", 2)[2]):  # this mesh from other code versions
             if old != path:
                 old.unlink(missing_ok=True)
     except OSError:  # a read-only or full cache folder only costs the next run the computation
@@ -504,11 +777,14 @@ def _save_disk(key: tuple, occ: SceneOcclusion) -> None:
             os.unlink(tmp)
 
 
-def scene_occlusion(parts, progress: ProgressFn | None = None, *, samples: int = OCCLUSION_SAMPLES) -> SceneOcclusion:
-    """:func:`compute_occlusion`, cached by :func:`mesh_digest` in memory and on disk
+def scene_occlusion(parts, progress: ProgressFn | None = None, *, samples: int = OCCLUSION_SAMPLES,
+                    levels: int | None = None) -> SceneOcclusion:  # fmt: skip
+    """:func:`compute_occlusion`, cached by :func:`mesh_digest` (and the ray count and
+    refinement ``levels``, default :data:`OCCLUSION_LEVELS`) in memory and on disk
     (:func:`cache_dir`), so a model opened again is occluded at once (worker-safe)."""
     parts = list(parts)
-    key = (mesh_digest(parts), ray_count(samples))
+    levels = OCCLUSION_LEVELS if levels is None else int(levels)
+    key = (mesh_digest(parts), ray_count(samples), levels)
     with _CACHE_LOCK:
         hit = _CACHE.get(key)
         if hit is not None:
@@ -517,7 +793,7 @@ def scene_occlusion(parts, progress: ProgressFn | None = None, *, samples: int =
             return hit
     occ = _load_disk(key, parts)
     if occ is None:
-        occ = compute_occlusion(parts, samples=samples, progress=progress)
+        occ = compute_occlusion(parts, samples=samples, levels=levels, progress=progress)
         _save_disk(key, occ)
     else:
         report(progress, 1.0, "occlusion (from the cache folder)")
@@ -528,23 +804,24 @@ def scene_occlusion(parts, progress: ProgressFn | None = None, *, samples: int =
     return occ
 
 
-_RADIANCE_CACHE: OrderedDict[tuple, np.ndarray] = OrderedDict()
-#: Cube maps are box-averaged to at most this size before the cells are averaged (a cell is
-#: ~0.05 sr: some 25 texels of a 32² cube).
-_RADIANCE_CUBE = 32
+_RADIANCE_CACHE: OrderedDict[tuple, tuple] = OrderedDict()
+#: Cube maps are box-averaged to about this many texels per cell before the cells are summed
+#: (a 32² cube for 256 cells, a 128² one for 4096).
+_TEXELS_PER_CELL = 24
 
 
-def _small_cube(cube: np.ndarray) -> np.ndarray:
+def _small_cube(cube: np.ndarray, target: int) -> np.ndarray:
     c = np.asarray(cube, np.float64)
     size = c.shape[1]
     k = 1
-    while size % (2 * k) == 0 and size // (2 * k) >= _RADIANCE_CUBE:
+    while size % (2 * k) == 0 and size // (2 * k) >= target:
         k *= 2
     return c.reshape(6, size // k, k, size // k, k, 3).mean(axis=(2, 4)) if k > 1 else c
 
 
-def ray_radiance(cube: np.ndarray, env_rot=None, count: int = OCCLUSION_SAMPLES) -> np.ndarray:
-    """``L_r`` (module docstring): the mean radiance of a cube map over each world direction's cell.
+def ray_radiance(cube: np.ndarray, env_rot=None, count: int = OCCLUSION_SAMPLES, levels: int = 0) -> np.ndarray:
+    """``L_j`` (module docstring): the mean radiance of a cube map over each cell of the finest of
+    ``levels`` refinements of ``count`` world directions (:func:`direction_levels`).
 
     Parameters
     ----------
@@ -553,34 +830,41 @@ def ray_radiance(cube: np.ndarray, env_rot=None, count: int = OCCLUSION_SAMPLES)
     env_rot : (3, 3) array, optional
         The renderer's ``u_env_rot``: world direction → probe direction (identity when omitted).
     count : int
-        Directions of :func:`ray_directions`.
+        Directions of :func:`ray_directions` at level 0.
+    levels : int
+        Refinement levels (:data:`REFINE_LEVELS`; 0: the level-0 cells).
 
     Returns
     -------
-    (count, 3) float64.  A cell holds every texel nearer to its direction than to any other
-    (a Voronoi cell on the sphere, texels weighted by their solid angle).
+    (count · 4^levels, 3) float64.  A cell holds every texel (of the cube box-averaged to
+    ~:data:`_TEXELS_PER_CELL` texels a cell) nearer to its direction than to any other (a
+    Voronoi cell on the sphere, texels weighted by their solid angle); the cells are equal in
+    area, so the sums over them weigh each mean alike.
     """
+    from scipy.spatial import cKDTree
+
     from relightviewer.probe.layouts import cube_directions, cube_solid_angles
 
-    small = _small_cube(cube)
+    dirs = direction_levels(count, levels).dirs[-1]
+    cells = len(dirs)
+    small = _small_cube(cube, max(32, math.ceil(math.sqrt(_TEXELS_PER_CELL * cells / 6))))
     size = small.shape[1]
     rot = np.eye(3) if env_rot is None else np.asarray(env_rot, np.float64)
-    key = (size, int(count))
+    key = (size, cells)
     with _CACHE_LOCK:
         geometry = _RADIANCE_CACHE.get(key)
     if geometry is None:
-        geometry = (cube_directions(size).reshape(-1, 3), cube_solid_angles(size).reshape(-1))
+        geometry = (cube_directions(size).reshape(-1, 3), cube_solid_angles(size).reshape(-1), cKDTree(dirs))
         with _CACHE_LOCK:
             _RADIANCE_CACHE[key] = geometry
             while len(_RADIANCE_CACHE) > 4:
                 _RADIANCE_CACHE.popitem(last=False)
-    probe_dirs, omega = geometry
+    probe_dirs, omega, tree = geometry
     world = probe_dirs @ rot  # rows: R^T · d (u_env_rot takes world to probe)
-    dirs = ray_directions(count)
-    cell = np.argmax(world @ dirs.T, axis=1)
-    weight = np.bincount(cell, omega, minlength=count)
+    cell = tree.query(world)[1]
+    weight = np.bincount(cell, omega, minlength=cells)
     radiance = small.reshape(-1, 3)
-    out = np.stack([np.bincount(cell, omega * radiance[:, c], minlength=count) for c in range(3)], axis=1)
+    out = np.stack([np.bincount(cell, omega * radiance[:, c], minlength=cells) for c in range(3)], axis=1)
     empty = weight <= 0
     out[~empty] /= weight[~empty, None]
     if empty.any():  # a cell smaller than a texel: the texel it lies in
@@ -588,26 +872,157 @@ def ray_radiance(cube: np.ndarray, env_rot=None, count: int = OCCLUSION_SAMPLES)
     return out
 
 
-def occlusion_factor(radiance, visibility, normals, *, chunk: int = 8192) -> np.ndarray:
-    """The open share of the diffuse light (module docstring): ``Σ V_r c_r L_r / Σ c_r L_r``,
-    ``c_r = max(0, n·ω_r)`` — what the renderer hands the shader per vertex and side.
+def occlusion_factor(radiance, visibility, normals, refined=None, levels: int = 0, *, chunk: int = 1024) -> np.ndarray:
+    """The open share of the diffuse light (module docstring), the numpy reference: per point
+    the finest cells' visibility ``V_j`` (the level-0 bit of ``j``'s cell flipped at the
+    ``refined`` pairs) and cosine ``c_j = max(0, n·ω_j)``,
 
-    ``radiance`` (R, 3): :func:`ray_radiance`; ``visibility`` (N, R / 32) uint32: the bits;
-    ``normals`` (N, 3): the side drawn.  Returns (N, 3) float32; 1 where the hemisphere is black.
-    Float32 in chunks of ``chunk`` vertices (~10 ms per 10 000 vertices here).
+        f = Σ_j V_j c_j L_j / Σ_j c_j L_j .
+
+    ``radiance`` (R·4^levels, 3): :func:`ray_radiance` with the same ``levels``; ``visibility``
+    (N, R / 32) uint32: the bits; ``refined`` (E, 2): :attr:`PartTransfer.refined` (none when
+    omitted); ``normals`` (N, 3): the side drawn.  Returns (N, 3) float64; 1 where the hemisphere
+    is black.  Dense: what :class:`OpenShares` computes fast.
     """
     visibility = np.asarray(visibility, np.uint32)
-    normals = np.asarray(normals, np.float32)
-    rays = 32 * visibility.shape[1]
-    dirs = ray_directions(rays).astype(np.float32)
-    radiance = np.asarray(radiance, np.float32)
-    out = np.ones((len(normals), 3), np.float32)
+    normals = np.asarray(normals, np.float64)
+    tree = direction_levels(32 * visibility.shape[1], levels)
+    radiance = np.asarray(radiance, np.float64)
+    refined = np.zeros((0, 2), np.int64) if refined is None else np.asarray(refined, np.int64).reshape(-1, 2)
+    out = np.ones((len(normals), 3))
     for start in range(0, len(normals), chunk):
-        sl = slice(start, start + chunk)
-        c = np.maximum(normals[sl] @ dirs.T, 0.0)
-        bits = np.unpackbits(np.ascontiguousarray(visibility[sl]).view(np.uint8), axis=1, bitorder="little")
+        sl = slice(start, min(len(normals), start + chunk))
+        c = np.maximum(normals[sl] @ tree.dirs[-1].T, 0.0)
+        v = _fine_bits(visibility[sl], refined, sl, tree)
         lit = c @ radiance
-        seen = (c * bits) @ radiance
+        seen = (c * v) @ radiance
         ok = lit > 0
         out[sl] = np.where(ok, seen / np.where(ok, lit, 1.0), 1.0)
     return out
+
+
+def cell_radius(tree: DirectionLevels) -> np.ndarray:
+    """(R,) float64: each level-0 cell's angular radius, the largest angle from its direction to
+    one of its finest cells' (radians, a hair more so the test ``n·ω_r ≥ sin ρ_r`` is safe)."""
+    radius = np.zeros(len(tree.dirs[0]))
+    cos = np.clip((tree.dirs[-1] * tree.dirs[0][tree.root]).sum(axis=1), -1.0, 1.0)
+    np.maximum.at(radius, tree.root, np.arccos(cos))
+    return np.minimum(radius + 1e-6, np.pi / 2)
+
+
+def _fine_bits(words, refined, rows: slice, tree: DirectionLevels) -> np.ndarray:
+    """(n, R·4^L) bool: the finest cells' visibility of the points ``rows`` (``words`` their
+    level-0 bits): the root's bit, flipped at the ``refined`` pairs of these points."""
+    v = unpack_bits(words)[:, tree.root]
+    own = (refined[:, 0] >= rows.start) & (refined[:, 0] < rows.stop)
+    v[refined[own, 0] - rows.start, refined[own, 1]] ^= True
+    return v
+
+
+class OpenShares:
+    """Both sides' open shares of a part's vertices for any lighting: the numbers of
+    :func:`occlusion_factor`, fast enough to redo on every lighting or rotation step.
+
+    Per side, a vertex whose cells that may face it are all open (an open roof) is 1 and one
+    whose are all blocked (a closed model's inside) is 0 whatever the light; for the others the
+    sums are split by level-0 cell ``r``.  A cell wholly in front (``n·ω_r ≥ sin ρ_r``, ``ρ_r``
+    its angular radius: :func:`cell_radius`) contributes ``V_r n·M_r`` (``M_r = Σ_{j∈r} ω_j L_j``,
+    its finest cells' first moment: the cosine is linear there) — two 0/1 float32 matrices
+    (V × R) per side; a cell the tangent plane may cut contributes its front children one by one, and a
+    refined child of a whole cell ``± c_j L_j`` (its bit flipped from its cell's) — sparse
+    matrices over the finest cells.  So a new lighting costs the moments (R × 3 × 3), two small
+    products and two sparse ones per side.
+    """
+
+    def __init__(self, transfer) -> None:
+        from scipy.sparse import csr_matrix
+
+        normals = np.asarray(transfer.normals, np.float64)
+        self.tree = tree = direction_levels(transfer.rays, transfer.levels)
+        count, fine = len(tree.dirs[0]), tree.fine
+        refined = np.asarray(transfer.refined, np.int64).reshape(-1, 2)
+        flip_key = refined[:, 0] * fine + refined[:, 1]  # sorted (PartTransfer.refined)
+        if len(flip_key) > 1 and (np.diff(flip_key) <= 0).any():
+            flip_key = np.unique(flip_key)
+        order = np.argsort(tree.root, kind="stable")
+        children = np.bincount(tree.root, minlength=count)
+        starts = np.concatenate([[0], np.cumsum(children)[:-1]])
+        sin_r = np.sin(cell_radius(tree))
+        bits = unpack_bits(transfer.visibility)  # (V, R)
+        has_flip = np.zeros(len(normals), bool)
+        has_flip[refined[:, 0]] = True
+        fine_dirs = tree.dirs[-1].astype(np.float32)
+        self.normals = normals.astype(np.float32)
+        self.const = np.ones((len(normals), 2), np.float32)
+        self.rows, self.whole, self.whole_open, self.edge_lit, self.edge_seen = [], [], [], [], []
+        for side, sign in enumerate((1.0, -1.0)):
+            cos_r = sign * (normals @ tree.dirs[0].T)  # (V, R)
+            whole = cos_r >= sin_r
+            may = cos_r > -sin_r  # some child of the cell may face this side
+            closed = ~(bits & may).any(axis=1) & ~has_flip
+            wide = ~((~bits) & may).any(axis=1) & ~has_flip
+            self.const[closed, side] = 0.0
+            rows = np.nonzero(~closed & ~wide)[0]
+            self.rows.append(rows)
+            self.whole.append(whole[rows].astype(np.float32))
+            self.whole_open.append((whole[rows] & bits[rows]).astype(np.float32))
+            # the cut cells' children, one entry per (row, finest cell) in front
+            ri, rc = np.nonzero(may[rows] & ~whole[rows])
+            reps = children[rc]
+            first = np.cumsum(reps) - reps
+            pair = np.repeat(np.arange(len(ri), dtype=np.int32), reps)
+            j = order[np.repeat(starts[rc] - first, reps) + np.arange(len(pair))]
+            v = ri[pair]
+            c = sign * np.einsum("ij,ij->i", self.normals[rows][v], fine_dirs[j])
+            front = c > 0.0
+            v, j, c, rc_f = v[front], j[front], c[front], rc[pair[front]]
+            open_j = bits[rows[v], rc_f] ^ _isin_sorted(rows[v].astype(np.int64) * fine + j, flip_key)
+            lit = csr_matrix((c, (v, j)), shape=(len(rows), fine))
+            # refined children of the cells wholly in front: ± c_j (+ where open and the cell is not)
+            lo, hi = np.searchsorted(refined[:, 0], rows), np.searchsorted(refined[:, 0], rows, side="right")
+            cnt = hi - lo
+            fr_i = np.repeat(lo - (np.cumsum(cnt) - cnt), cnt) + np.arange(int(cnt.sum()))
+            fr = refined[fr_i]
+            local = np.repeat(np.arange(len(rows)), cnt)
+            r = tree.root[fr[:, 1]]
+            in_whole = whole[fr[:, 0], r]
+            fr, local, r = fr[in_whole], local[in_whole], r[in_whole]
+            cf = sign * np.einsum("ij,ij->i", self.normals[fr[:, 0]], fine_dirs[fr[:, 1]])
+            cf = np.where(bits[fr[:, 0], r], -cf, cf)
+            seen = csr_matrix((np.concatenate([c[open_j], cf]).astype(np.float32),
+                               (np.concatenate([v[open_j], local]), np.concatenate([j[open_j], fr[:, 1]]))),
+                              shape=(len(rows), fine))  # fmt: skip
+            self.edge_lit.append(lit)
+            self.edge_seen.append(seen)
+
+    def __call__(self, radiance: np.ndarray) -> np.ndarray:
+        """(V, 2, 3) float32: front and back open shares, in vertex order, for the finest cells'
+        ``radiance`` (:func:`ray_radiance` with the transfer's levels)."""
+        tree = self.tree
+        radiance = np.asarray(radiance, np.float64)
+        count = len(tree.dirs[0])
+        # M_r (R, 3 axes × 3 channels): each level-0 cell's first moment of its finest cells
+        moment = np.stack([np.bincount(tree.root, tree.dirs[-1][:, k] * radiance[:, ch], minlength=count)
+                           for k in range(3) for ch in range(3)], axis=1).astype(np.float32)  # fmt: skip
+        out = np.repeat(self.const[:, :, None], 3, axis=2)
+        rad32 = radiance.astype(np.float32)
+        for side, sign in enumerate((1.0, -1.0)):
+            rows = self.rows[side]
+            if not len(rows):
+                continue
+            n = sign * self.normals[rows]  # (m, 3)
+            lin = (self.whole[side] @ moment).reshape(-1, 3, 3)
+            lin_open = (self.whole_open[side] @ moment).reshape(-1, 3, 3)
+            lit = np.einsum("mk,mkc->mc", n, lin) + self.edge_lit[side] @ rad32
+            seen = np.einsum("mk,mkc->mc", n, lin_open) + self.edge_seen[side] @ rad32
+            ok = lit > 0
+            out[rows, side] = np.clip(np.where(ok, seen / np.where(ok, lit, 1.0), 1.0), 0.0, 1.0)
+        return out
+
+
+def _isin_sorted(values: np.ndarray, sorted_keys: np.ndarray) -> np.ndarray:
+    """``np.isin`` for a sorted, unique key array (binary search)."""
+    if not len(sorted_keys):
+        return np.zeros(len(values), bool)
+    i = np.minimum(np.searchsorted(sorted_keys, values), len(sorted_keys) - 1)
+    return sorted_keys[i] == values

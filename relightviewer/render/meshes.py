@@ -36,7 +36,7 @@ class GpuPart:
     transfer: object = None  # the PartTransfer drawn (OCCLUSION variant), else None
     share_vbo: moderngl.Buffer | None = None  # (V, 2, 3) float32 open shares, front and back
     share_key: tuple = ()  # the lighting they were computed for
-    shares: object = None  # the _Shares solver, made on the first update
+    shares: object = None  # the OpenShares solver, made on the first update
     share_cache: dict = field(default_factory=dict)  # lighting key -> share bytes, oldest first
 
     @property
@@ -61,11 +61,13 @@ class GpuPart:
         directions' cells, weighted by each vertex's visibility bits and its cosine."""
         if self.transfer is None:
             return False
-        radiance, key = _ray_radiance(lighting, env_rot, self.transfer.rays)
+        radiance, key = _ray_radiance(lighting, env_rot, self.transfer.rays, self.transfer.levels)
         if key == self.share_key:
             return False
         if self.shares is None:
-            self.shares = _Shares(self.transfer)
+            from relightviewer.lighting.occlusion import OpenShares
+
+            self.shares = OpenShares(self.transfer)
         data = self.share_cache.pop(key, None)
         if data is None:  # kept for the last few lightings: switching back costs an upload only
             data = self.shares(radiance).tobytes()
@@ -136,65 +138,24 @@ def with_occlusion(ctx: moderngl.Context, parts: list[GpuPart], occlusion, curre
     return new, key
 
 
-class _Shares:
-    """Both sides' open shares of a part's vertices for any ``L_r``: the numbers of
-    :func:`~relightviewer.lighting.occlusion.occlusion_factor`, fast enough to redo on every
-    lighting or rotation step.  A side whose facing rays all escape (an open roof) is 1 and one
-    whose rays all hit (a closed model's inside) is 0 whatever the light; only the vertices in
-    between are summed: their cosine weights ``c`` and visible weights ``c·V`` are kept (float32,
-    2 × 4 bytes per mixed vertex and direction), so a new lighting is two matrix products
-    (~2 ms for the default building's 11k mixed vertices, was ~55 ms forming them each time)."""
-
-    def __init__(self, transfer) -> None:
-        from relightviewer.lighting.occlusion import ray_directions
-
-        normals = np.asarray(transfer.normals, np.float32)
-        self.dirs = ray_directions(transfer.rays).astype(np.float32)
-        bits = np.unpackbits(np.ascontiguousarray(np.asarray(transfer.visibility, np.uint32)).view(np.uint8),
-                             axis=1, bitorder="little").astype(bool)  # fmt: skip
-        self.const = np.ones((len(normals), 2), np.float32)
-        self.rows, self.cosines, self.visible = [], [], []
-        for side, sign in enumerate((1.0, -1.0)):
-            facing = sign * (normals @ self.dirs.T) > 0.0
-            seen = bits & facing
-            closed = ~seen.any(axis=1)
-            mixed = np.nonzero(~closed & (seen != facing).any(axis=1))[0]
-            self.const[closed, side] = 0.0
-            self.rows.append(mixed)
-            c = np.maximum((sign * normals[mixed]) @ self.dirs.T, 0.0)
-            self.cosines.append(c)
-            self.visible.append(c * bits[mixed])
-
-    def __call__(self, radiance: np.ndarray) -> np.ndarray:
-        """(V, 2, 3) float32: front and back open shares, in vertex order."""
-        radiance = np.asarray(radiance, np.float32)
-        out = np.repeat(self.const[:, :, None], 3, axis=2)
-        for side in range(2):
-            lit = self.cosines[side] @ radiance
-            seen = self.visible[side] @ radiance
-            ok = lit > 0
-            out[self.rows[side], side] = np.where(ok, seen / np.where(ok, lit, 1.0), 1.0)
-        return out
-
-
 _RADIANCE: dict = {}
 
 
-def _ray_radiance(lighting, env_rot: np.ndarray, rays: int) -> tuple[np.ndarray, tuple]:
-    """``(L_r (rays, 3), key)``: the lighting's environment averaged over each world direction's
-    cell (:func:`~relightviewer.lighting.occlusion.ray_radiance`), rotated by ``u_env_rot``, a
-    blend mixed as the GPU mixes it; kept for the last few lightings and rotations."""
+def _ray_radiance(lighting, env_rot: np.ndarray, rays: int, levels: int) -> tuple[np.ndarray, tuple]:
+    """``(L_j (rays · 4^levels, 3), key)``: the lighting's environment averaged over each finest
+    world direction's cell (:func:`~relightviewer.lighting.occlusion.ray_radiance`), rotated by
+    ``u_env_rot``, a blend mixed as the GPU mixes it; kept for the last few lightings and rotations."""
     from relightviewer.lighting.occlusion import ray_radiance
 
     envs = (lighting.environment, lighting.environment_b)
-    key = (tuple(None if e is None else e.key for e in envs), float(lighting.weight), int(rays),
+    key = (tuple(None if e is None else e.key for e in envs), float(lighting.weight), int(rays), int(levels),
            np.asarray(env_rot, np.float64).tobytes())  # fmt: skip
     radiance = _RADIANCE.get(key)
     if radiance is None:
-        radiance = ray_radiance(envs[0].cube, env_rot, rays)
+        radiance = ray_radiance(envs[0].cube, env_rot, rays, levels)
         if envs[1] is not None:
             w = float(lighting.weight)
-            radiance = (1.0 - w) * radiance + w * ray_radiance(envs[1].cube, env_rot, rays)
+            radiance = (1.0 - w) * radiance + w * ray_radiance(envs[1].cube, env_rot, rays, levels)
         if len(_RADIANCE) >= 8:
             _RADIANCE.pop(next(iter(_RADIANCE)))
         _RADIANCE[key] = radiance

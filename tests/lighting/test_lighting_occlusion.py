@@ -53,7 +53,9 @@ def _white(count):
 
 
 def test_nothing_in_the_way_blocks_nothing_and_a_roof_blocks_the_whole_lobe():
-    roof = np.array([[-50, 1, -50], [50, 1, -50], [50, 1, 50], [-50, 1, 50]], float)
+    # wide enough for the grazing rays (the lowest is 0.19° above the horizon): the front side's
+    # rays are all cast (only a back side whose first rays all hit is taken as closed)
+    roof = np.array([[-2000, 1, -2000], [2000, 1, -2000], [2000, 1, 2000], [-2000, 1, 2000]], float)
     tri = np.array([[0, 2, 1], [0, 3, 2]])
     pts, up = np.zeros((1, 3)), np.array([[0.0, 1.0, 0.0]])
     bits, _, _ = visibility_bits(pts, up, roof, tri, offset=1e-3)
@@ -231,3 +233,74 @@ def test_other_code_computes_again_and_replaces_its_cache_file(tmp_path, monkeyp
     assert calls["n"] == 1  # not read from the other version's file
     assert len(before) == len(after) == 1 and before != after  # ... which it replaced
     occlusion._CACHE.clear()
+
+
+def _t_junctions(positions, indices) -> int:
+    """How many (edge, vertex) pairs have the vertex strictly inside the triangle edge."""
+    from scipy.spatial import cKDTree
+
+    p = np.asarray(positions, np.float64)
+    tri = np.asarray(indices, np.int64).reshape(-1, 3)
+    edges = np.unique(np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), axis=1), axis=0)
+    a, b = p[edges[:, 0]], p[edges[:, 1]]
+    length = np.linalg.norm(b - a, axis=1)
+    tree = cKDTree(p)
+    found = 0
+    for e, near in enumerate(tree.query_ball_point((a + b) / 2, length / 2 * (1 - 1e-6))):
+        for v in near:
+            t = np.dot(p[v] - a[e], b[e] - a[e]) / length[e] ** 2
+            off = np.linalg.norm(p[v] - (a[e] + t * (b[e] - a[e])))
+            found += int(1e-6 < t < 1 - 1e-6 and off < 1e-6 * length[e])
+    return found
+
+
+def test_the_re_meshed_parts_have_no_t_junctions_so_the_share_has_no_seam():
+    # an eave over a wall: the wall is split finely under the eave's shadow line, coarsely
+    # elsewhere; subdivide's triangles of two sizes meet too (the ground strip is 3x coarser).
+    # A vertex in the middle of a neighbour's edge would carry its own share while the
+    # neighbour interpolates its edge's ends there: a seam along every such edge.
+    parts = wall_scene(height=3.0, length=6.0, depth=3.0)
+    parts.append(quad("eave", [[-3, 3, 0], [3, 3, 0], [3, 3, 1.5], [-3, 3, 1.5]], [0, -1, 0]))
+    occ = compute_occlusion(parts, max_edge=2.0, min_edge=0.1)  # (the code before had 2 on the wall)
+    assert len(occ.parts["wall"].positions) > 25  # split under the eave beyond subdivide's 5 x 5 grid
+    for name, t in occ.parts.items():
+        assert _t_junctions(t.positions, t.indices) == 0, name
+        tri = t.positions[t.indices.astype(np.int64)]
+        area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+        assert area.min() > 0 and area.sum() == pytest.approx({"ground": 18.0, "wall": 18.0, "eave": 9.0}[name])
+
+
+def test_refined_directions_find_a_softbox_at_the_eaves_shadow_line():
+    # a point on a wall under an eave; a 4° softbox 500x the sky's radiance just where the eave's
+    # silhouette crosses it.  The level-0 cells (~13°) see it all or not at all; two refinement
+    # levels (~3°) follow the line.  Truth: 30 000 rays over the hemisphere, the analytic source.
+    import trimesh
+
+    from relightviewer.lighting.occlusion import visibility
+
+    parts = wall_scene(height=3.0, length=6.0, depth=3.0)
+    parts.append(quad("eave", [[-3, 3, 0], [3, 3, 0], [3, 3, 1.5], [-3, 3, 1.5]], [0, -1, 0]))
+    verts = np.concatenate([p.positions for p in parts]).astype(np.float64)
+    offs = np.cumsum([0] + [len(p.positions) for p in parts[:-1]])
+    tris = np.concatenate([p.indices.astype(np.int64) + o for p, o in zip(parts, offs)])
+    point, n = np.array([[0.0, 2.0, 1e-3]]), np.array([[0.0, 0.0, 1.0]])
+    w = ray_directions(60000)
+    w = w[w @ n[0] > 0]
+    hit = trimesh.Trimesh(verts, tris, process=False).ray.intersects_any(np.repeat(point + 1e-4 * n, len(w), 0), w)
+    coarse = visibility(point, n, verts, tris, offset=1e-4, levels=0)
+    fine = visibility(point, n, verts, tris, offset=1e-4, levels=2)
+    assert len(fine.refined) and fine.rays > coarse.rays
+    for elevation, azimuth in ((33.0, 7.0), (35.0, 0.0)):
+        e, a = np.radians(elevation), np.radians(azimuth)
+        spot = np.array([np.sin(a) * np.cos(e), np.sin(e), np.cos(a) * np.cos(e)])
+
+        def env(d, spot=spot):
+            return 0.05 + 500.0 * (d @ spot > np.cos(np.radians(4.0)))[..., None] * np.ones(3)
+
+        lw = env(w)[:, 0] * (w @ n[0])
+        truth = (lw * ~hit).sum() / lw.sum()
+        cube = env(cube_directions(128)).astype(np.float32)
+        f0 = occlusion_factor(ray_radiance(cube, None, 256), coarse.bits, n)[0, 0]
+        f2 = occlusion_factor(ray_radiance(cube, None, 256, 2), fine.bits, n, fine.refined, 2)[0, 0]
+        assert abs(f2 - truth) < 0.08 * truth, (elevation, azimuth, f2, truth)  # the disk on a 128² cube
+        assert abs(f0 - truth) > 3 * abs(f2 - truth), (elevation, azimuth, f0, truth)

@@ -72,17 +72,19 @@ def test_the_occlusion_stays_when_only_the_light_changes(view, smooth_probe):
 
 
 def test_the_renderers_open_shares_are_the_numpy_reference():
-    from relightviewer.lighting.occlusion import occlusion_factor
-    from relightviewer.render.meshes import _Shares
+    from relightviewer.lighting.occlusion import OpenShares, direction_levels, occlusion_factor
 
     scene = _scene()
-    occ = compute_occlusion(scene.parts, samples=64, max_edge=2.0)
     rng = np.random.default_rng(5)
-    for t in occ.parts.values():
-        radiance = rng.random((t.rays, 3)) * [1.0, 0.5, 2.0]
-        got = _Shares(t)(radiance)
-        n = t.normals.astype(np.float64)
-        np.testing.assert_allclose(got[:, 0], occlusion_factor(radiance, t.visibility, n), atol=1e-5)
-        np.testing.assert_allclose(got[:, 1], occlusion_factor(radiance, t.visibility, -n), atol=1e-5)
-        assert 0.0 <= got.min() and got.max() <= 1.0
-        assert (got < 0.999).any()  # the wall and the ground do shade each other
+    for levels in (0, 2):
+        occ = compute_occlusion(scene.parts, samples=64, max_edge=2.0, levels=levels)
+        for t in occ.parts.values():
+            radiance = rng.random((direction_levels(t.rays, t.levels).fine, 3)) ** 3 * [1.0, 0.5, 2.0]
+            got = OpenShares(t)(radiance)
+            n = t.normals.astype(np.float64)
+            for side, sign in ((0, 1.0), (1, -1.0)):
+                ref = occlusion_factor(radiance, t.visibility, sign * n, t.refined, t.levels)
+                np.testing.assert_allclose(got[:, side], ref, atol=2e-5)
+            assert 0.0 <= got.min() and got.max() <= 1.0
+            assert (got < 0.999).any()  # the wall and the ground do shade each other
+        assert levels == 0 or any(len(t.refined) for t in occ.parts.values())
