@@ -61,6 +61,7 @@ from relightviewer.lighting.probes import yaw_matrix
 from relightviewer.render.background import draw_background
 from relightviewer.render.camera import OrbitCamera
 from relightviewer.render.environments import EnvironmentCache
+from relightviewer.render.faces import FaceOrder
 from relightviewer.render.meshes import GpuPart, upload_part, with_occlusion
 from relightviewer.render.programs import ProgramCache, ShaderCompileError
 from relightviewer.render.settings import RenderSettings
@@ -118,6 +119,8 @@ class SceneRenderer:
         self._scene_version = 0
         self._shadow_tex = self._shadow_fbo = None
         self._shadow_key = None
+        self._casters: tuple = (None, ())
+        self._face_order = FaceOrder()
         self._shadow_proj: SunProjection | None = None
         #: What the last frame lit with (status line, tests): the environments' names, the blend
         #: weight, whether a directional sun and a shadow map were used.
@@ -206,6 +209,7 @@ class SceneRenderer:
         ``textures=True`` also uploads the base textures again from the scene's arrays."""
         self._hdr_key = None
         self._ldr_key = None
+        self._casters = (None, ())
         if textures:
             self.textures.clear()
 
@@ -325,8 +329,12 @@ class SceneRenderer:
         """Render the scene's depth from the sun into the shadow map (skipped when the sun, the
         scene, the casting parts (:func:`relightviewer.render.shadows.shadow_casters`) and the map
         size are those of the kept map)."""
-        casters = shadow_casters([gp.part for gp in self._parts], [gp.bounds for gp in self._parts],
-                                 self.scene.bounds(), sun_world, override)  # fmt: skip
+        pre = (self._scene_version, self._occlusion_key, tuple(np.round(sun_world, 9)), override,
+               tuple(gp.part.material.type for gp in self._parts))
+        if self._casters[0] != pre:  # the casters of a sun and scene once, not per frame (~2 ms of CPU)
+            self._casters = (pre, shadow_casters([gp.part for gp in self._parts], [gp.bounds for gp in self._parts],
+                                                 self.scene.bounds(), sun_world, override))  # fmt: skip
+        casters = self._casters[1]
         key = (self._scene_version, tuple(np.round(sun_world, 9)), size, casters)
         if key == self._shadow_key:
             return
@@ -376,18 +384,9 @@ class SceneRenderer:
             for gp in self._parts:
                 if gp.occlusion:
                     gp.update_occlusion(lighting, env_rot)
-        # Every part's front faces (counter-clockwise on screen), then every part's back faces:
-        # with the depth test, a closed shell's far side is then rejected before shading instead
-        # of shaded and overdrawn (llvmpipe: -15 % CPU per default 1080p frame, benchmarks/render.md).
-        # Each triangle is drawn once, so the frame is the same but where a front and a back face
-        # tie in depth (the first drawn wins either way).
-        self.ctx.enable(moderngl.CULL_FACE)
-        for cull in ("back", "front"):
-            self.ctx.cull_face = cull
-            for gp in self._parts:
-                self._draw_part(gp, settings, lighting, (env_a, env_b), sun_world, shadows, frame)
-        self.ctx.cull_face = "back"
-        self.ctx.disable(moderngl.CULL_FACE)
+        self._face_order.apply(self._parts, eye)  # front faces first (render.faces)
+        for gp in self._parts:
+            self._draw_part(gp, settings, lighting, (env_a, env_b), sun_world, shadows, frame)
 
     def _draw_part(self, gp, settings, lighting, envs, sun_world, shadows: bool, frame: tuple) -> None:
         """One part's draw call with the frame's values (:meth:`_draw_parts`)."""
