@@ -50,12 +50,13 @@ class FaceOrder:
 
 
 def _faces(gp) -> list | None:
-    """``[triangles (T, 3) uint32, normals (T, 3), offsets (T,), None]`` of a part's buffers (its
-    vertex layout starts with the position, 8 floats a vertex), or ``None`` above MAX_TRIANGLES."""
+    """``[triangles (T, 3) uint32, normals (T, 3), offsets (T,), None]`` of a part's index buffer
+    and the positions it was uploaded from (the re-meshed ones with occlusion), or ``None``
+    above MAX_TRIANGLES."""
     tri = np.frombuffer(gp.ibo.read(), np.uint32).reshape(-1, 3)
     if len(tri) > MAX_TRIANGLES or len(tri) == 0:
         return None
-    pos = np.frombuffer(gp.vbo.read(), np.float32).reshape(-1, 8)[:, :3].astype(np.float64)
+    pos = np.asarray((gp.transfer if gp.transfer is not None else gp.part).positions, np.float64)
     p0 = pos[tri[:, 0]]
     n = np.cross(pos[tri[:, 1]] - p0, pos[tri[:, 2]] - p0)
     return [tri.copy(), n, np.einsum("ij,ij->i", n, p0), None]
