@@ -432,8 +432,9 @@ def visibility(points, normals, occluder_positions, occluder_indices, *, samples
             vi, di = np.nonzero(cast)
             vis[vi, di] = ~caster.hits(vi + start, back[vi, di].view(np.uint8), dirs32[k][di])
             rays += len(vi)
-        if levels:
-            vi, di = np.nonzero(vis != open_[start:stop][:, tree.root])
+        if levels:  # a child cast from the other side than its cell's weighs nothing (occlusion_factor)
+            same_side = back == (normals[start:stop] @ dirs.T < 0.0)[:, tree.root]
+            vi, di = np.nonzero((vis != open_[start:stop][:, tree.root]) & same_side)
             refined.append(np.stack([vi + start, di], axis=1))
         report(progress, stop / n, "casting occlusion rays")
     return Visibility(pack_bits(open_), np.concatenate(refined).astype(np.uint32), levels, caster.embree, rays)
@@ -874,8 +875,9 @@ def ray_radiance(cube: np.ndarray, env_rot=None, count: int = OCCLUSION_SAMPLES,
 
 def occlusion_factor(radiance, visibility, normals, refined=None, levels: int = 0, *, chunk: int = 1024) -> np.ndarray:
     """The open share of the diffuse light (module docstring), the numpy reference: per point
-    the finest cells' visibility ``V_j`` (the level-0 bit of ``j``'s cell flipped at the
-    ``refined`` pairs) and cosine ``c_j = max(0, n·ω_j)``,
+    the finest cells' visibility ``V_j`` (the level-0 bit of ``j``'s cell ``r`` flipped at the
+    ``refined`` pairs) and cosine ``c_j = max(0, n·ω_j)`` where ``n·ω_r > 0`` (0 in a cell whose
+    centre faces away: its ray, and so its children's bits, came from the other side),
 
         f = Σ_j V_j c_j L_j / Σ_j c_j L_j .
 
@@ -892,7 +894,7 @@ def occlusion_factor(radiance, visibility, normals, refined=None, levels: int = 
     out = np.ones((len(normals), 3))
     for start in range(0, len(normals), chunk):
         sl = slice(start, min(len(normals), start + chunk))
-        c = np.maximum(normals[sl] @ tree.dirs[-1].T, 0.0)
+        c = np.maximum(normals[sl] @ tree.dirs[-1].T, 0.0) * ((normals[sl] @ tree.dirs[0].T) > 0.0)[:, tree.root]
         v = _fine_bits(visibility[sl], refined, sl, tree)
         lit = c @ radiance
         seen = (c * v) @ radiance
@@ -923,7 +925,7 @@ class OpenShares:
     """Both sides' open shares of a part's vertices for any lighting: the numbers of
     :func:`occlusion_factor`, fast enough to redo on every lighting or rotation step.
 
-    Per side, a vertex whose cells that may face it are all open (an open roof) is 1 and one
+    Per side, a vertex whose cells facing it are all open (an open roof) is 1 and one
     whose are all blocked (a closed model's inside) is 0 whatever the light; for the others the
     sums are split by level-0 cell ``r``.  A cell wholly in front (``n·ω_r ≥ sin ρ_r``, ``ρ_r``
     its angular radius: :func:`cell_radius`) contributes ``V_r n·M_r`` (``M_r = Σ_{j∈r} ω_j L_j``,
@@ -958,16 +960,16 @@ class OpenShares:
         for side, sign in enumerate((1.0, -1.0)):
             cos_r = sign * (normals @ tree.dirs[0].T)  # (V, R)
             whole = cos_r >= sin_r
-            may = cos_r > -sin_r  # some child of the cell may face this side
-            closed = ~(bits & may).any(axis=1) & ~has_flip
-            wide = ~((~bits) & may).any(axis=1) & ~has_flip
+            faces = cos_r > 0.0  # the cell's centre faces this side: its ray was cast from it
+            closed = ~(bits & faces).any(axis=1) & ~has_flip
+            wide = ~((~bits) & faces).any(axis=1) & ~has_flip
             self.const[closed, side] = 0.0
             rows = np.nonzero(~closed & ~wide)[0]
             self.rows.append(rows)
             self.whole.append(whole[rows].astype(np.float32))
             self.whole_open.append((whole[rows] & bits[rows]).astype(np.float32))
             # the cut cells' children, one entry per (row, finest cell) in front
-            ri, rc = np.nonzero(may[rows] & ~whole[rows])
+            ri, rc = np.nonzero(faces[rows] & ~whole[rows])
             reps = children[rc]
             first = np.cumsum(reps) - reps
             pair = np.repeat(np.arange(len(ri), dtype=np.int32), reps)

@@ -304,3 +304,25 @@ def test_refined_directions_find_a_softbox_at_the_eaves_shadow_line():
         f2 = occlusion_factor(ray_radiance(cube, None, 256, 2), fine.bits, n, fine.refined, 2)[0, 0]
         assert abs(f2 - truth) < 0.08 * truth, (elevation, azimuth, f2, truth)  # the disk on a 128² cube
         assert abs(f0 - truth) > 3 * abs(f2 - truth), (elevation, azimuth, f0, truth)
+
+
+def test_a_convex_model_sees_all_its_sky_at_every_refinement_level():
+    # a box: the finest cells of a level-0 cell the tangent plane cuts inherit a bit cast from
+    # the cell centre's side; counted on the other side they darkened the sphere of
+    # benchmarks/bench_reference.py by 0.2 %
+    from relightviewer.lighting.occlusion import OpenShares, direction_levels
+
+    c = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], np.float32)
+    faces = {"+x": [4, 6, 7, 5], "-x": [0, 1, 3, 2], "+y": [2, 3, 7, 6], "-y": [0, 4, 5, 1], "+z": [1, 5, 7, 3],
+             "-z": [0, 2, 6, 4]}  # fmt: skip
+    axis = {"x": np.array([1, 0, 0]), "y": np.array([0, 1, 0]), "z": np.array([0, 0, 1])}
+    parts = [quad(name, c[idx], axis[name[1]] * (1 if name[0] == "+" else -1)) for name, idx in faces.items()]
+    rng = np.random.default_rng(3)
+    for levels in (0, 2):
+        for t in compute_occlusion(parts, max_edge=0.7, levels=levels).parts.values():
+            radiance = rng.random((direction_levels(t.rays, levels).fine, 3)) ** 4
+            shares = OpenShares(t)(radiance)
+            np.testing.assert_allclose(shares[:, 0], 1.0, atol=1e-6)  # outside: nothing in the way
+            np.testing.assert_allclose(shares[:, 1], 0.0, atol=1e-6)  # inside: all blocked
+            ref = occlusion_factor(radiance, t.visibility, t.normals, t.refined, levels)
+            np.testing.assert_allclose(ref, 1.0, atol=1e-12)
