@@ -16,6 +16,14 @@ original 1024×512 probe (so they include the loss of making the layout).  ``--b
 runs the same commands on ``git archive REV`` in a temporary folder (the old path: convert to a
 lat-long first).
 
+``--large [--keep DIR] [--baseline REV]`` times whole processes on large probes made here (the
+sky and sun of ``bench_memory.py``): a 4096² angular map and mirror ball, a cube of 1672² faces
+(six face files, 16.77 M texels) and its horizontal cross, against lat-longs of the disk's pixel
+count (5120×2560, 13.1 M) and of the square's (5760×2880, 16.6 M; 5792×2896 would be closer but
+its height has no divisor near auto's 64 rows), under ``/usr/bin/time`` with one BLAS thread and
+``RELIGHTVIEWER_MEMORY_LIMIT=4G``, runs of every input and tree alternated (``--repeat`` rounds,
+median and min of the CPU time user + sys).
+
 Output map: lat-long 128×64 (``--out-size 64``).  Errors are relative to the mean irradiance of
 the reference map, per channel, then the mean / max over pixels and channels.  Times are the
 best of ``--repeat`` runs (wall clock, the machine is shared), including every step a caller
@@ -35,6 +43,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
 import platform  # noqa: E402
+import statistics  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from datetime import UTC, datetime  # noqa: E402
@@ -173,10 +182,115 @@ def bench_layouts(args) -> int:
     return 0
 
 
+LARGE_INPUTS = (  # (name, file stem, --from, pixels)
+    ("latlong 5120x2560", "ll2560", "latlong", 5120 * 2560),
+    ("latlong 5760x2880", "ll2880", "latlong", 5760 * 2880),
+    ("angular 4096²", "ang4096", "angular", 4096 * 4096),
+    ("mirrorball 4096²", "mb4096", "mirrorball", 4096 * 4096),
+    ("faces 6 x 1672²", "faces1672_px", "faces", 6 * 1672 * 1672),
+    ("cross-h 6688x5016 (1672² faces)", "crossh1672", "cross-h", 6688 * 5016),
+)
+
+
+def make_large(folder: Path) -> None:
+    """The probes of ``--large`` in ``folder`` (kept when they exist): RGBE files, band by band."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from bench_memory import disk_bands, latlong_bands, sky
+
+    from relightviewer.imageio.rgbe import write_rgbe_bands
+    from relightviewer.probe import layouts as L
+    from relightviewer.probe.convert import cube_to_layout
+    from relightviewer.probe.io import write_probe
+
+    def ball_bands(n, rows=256):
+        c = 2.0 * (np.arange(n) + 0.5) / n - 1.0
+        for y in range(0, n, rows):
+            a, b = np.broadcast_arrays(c[None, :], -c[y : y + min(rows, n - y), None])
+            out = sky(L._disk_ab_to_direction("mirrorball", a, b), y)
+            out[a * a + b * b > 1.0] = 0.0
+            yield out
+
+    folder.mkdir(parents=True, exist_ok=True)
+    for h in (2560, 2880):
+        if not (folder / f"ll{h}.hdr").exists():
+            write_rgbe_bands(folder / f"ll{h}.hdr", h, 2 * h, latlong_bands(h))
+    if not (folder / "ang4096.hdr").exists():
+        write_rgbe_bands(folder / "ang4096.hdr", 4096, 4096, disk_bands(4096))
+    if not (folder / "mb4096.hdr").exists():
+        write_rgbe_bands(folder / "mb4096.hdr", 4096, 4096, ball_bands(4096))
+    if not (folder / "crossh1672.hdr").exists():
+        d = L.cube_directions(1672)
+        cube = np.stack([sky(d[f], f) for f in range(6)])
+        del d
+        write_probe(folder / "faces1672.hdr", cube, "faces")
+        cross = cube_to_layout(cube, "cross-h")
+        write_rgbe_bands(folder / "crossh1672.hdr", cross.shape[0], cross.shape[1], [cross])
+
+
+def bench_large(args) -> int:
+    """Paired whole processes on the large probes (see the module docstring)."""
+    import shutil
+    import subprocess
+    import tempfile
+
+    folder = args.keep or Path(tempfile.mkdtemp(prefix="bench_diffuse_large_"))
+    make_large(folder)
+    trees = [("this tree", ROOT)]
+    if args.baseline:
+        old = folder / f"baseline_{args.baseline}"
+        if not old.exists():
+            old.mkdir()
+            archive = subprocess.run(["git", "-C", str(ROOT), "archive", args.baseline], check=True,
+                                     capture_output=True).stdout
+            subprocess.run(["tar", "-x", "-C", str(old)], input=archive, check=True)
+        trees.append((f"baseline {args.baseline}", old))
+    methods = args.methods.split(",")
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", RELIGHTVIEWER_MEMORY_LIMIT="4G")
+    times: dict = {}
+    for rnd in range(args.repeat):
+        for method in methods:
+            for _, stem, layout, _ in LARGE_INPUTS:
+                for tree_name, tree in (trees if rnd % 2 == 0 else trees[::-1]):
+                    out = folder / f"e_{stem}_{method}.exr"
+                    cmd = ["/usr/bin/time", "-f", "%e %U %S %M", sys.executable, "-m", "relightviewer", "probe",
+                           "diffuse", "-q", str(folder / f"{stem}.hdr"), "--from", layout, "--method", method,
+                           "-o", str(out)]
+                    # cwd: not the checkout, whose package ``-m`` would import before PYTHONPATH's
+                    p = subprocess.run(cmd, env=dict(env, PYTHONPATH=str(tree)), cwd=tempfile.gettempdir(),
+                                       capture_output=True, text=True, check=True)
+                    wall, user, system, rss = p.stderr.split()[-4:]
+                    times.setdefault((method, tree_name, stem), []).append(
+                        (float(wall), float(user) + float(system), int(rss)))
+    print(f"# probe diffuse on large probes, whole processes\n\n{datetime.now(UTC):%Y-%m-%d %H:%M} UTC, "
+          f"{platform.processor() or platform.machine()}, numpy {np.__version__}, load average "
+          f"{os.getloadavg()[0]:.1f} at the end; {args.repeat} rounds alternated; CPU = user + sys; ratios of "
+          f"medians.\n")
+    print("| method | code | input | pixels | wall s (median) | CPU s (median, min) | CPU / 5120x2560 | "
+          "CPU / 5760x2880 | peak RSS MB |")
+    print("|---|---|---|---:|---:|---:|---:|---:|---:|")
+    for method in methods:
+        for tree_name, _ in trees:
+            med = {stem: statistics.median(c for _, c, _ in times[(method, tree_name, stem)])
+                   for _, stem, _, _ in LARGE_INPUTS}
+            for name, stem, _, px in LARGE_INPUTS:
+                t = times[(method, tree_name, stem)]
+                cpu = [c for _, c, _ in t]
+                wall = statistics.median(w for w, _, _ in t)
+                print(f"| {method} | {tree_name} | {name} | {px / 1e6:.1f} M | {wall:.2f} "
+                      f"| {med[stem]:.2f}, {min(cpu):.2f} | {med[stem] / med['ll2560']:.2f}x | "
+                      f"{med[stem] / med['ll2880']:.2f}x | {max(r for _, _, r in t) / 1024:.0f} |")
+    if not args.keep:
+        shutil.rmtree(folder, ignore_errors=True)
+    return 0
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--layouts", action="store_true", help="whole processes per input layout (issue #17)")
-    ap.add_argument("--baseline", metavar="REV", help="--layouts: also run git revision REV")
+    ap.add_argument("--large", action="store_true", help="whole processes on 4096² disks, 1672² cubes (issue #17)")
+    ap.add_argument("--keep", type=Path, help="--large: make/keep the probes in this folder")
+    ap.add_argument("--methods", default="auto,sh", help="--large: methods (comma list)")
+    ap.add_argument("--baseline", metavar="REV", help="--layouts, --large: also run git revision REV")
     ap.add_argument("--sizes", default="256,1024", help="probe widths to test (comma list; 1024 = the files)")
     ap.add_argument("--out-size", type=int, default=64, help="output lat-long height (default 64: 128x64)")
     ap.add_argument("--repeat", type=int, default=3)
@@ -184,6 +298,8 @@ def main(argv=None):
     args = ap.parse_args(argv)
     if args.layouts:
         return bench_layouts(args)
+    if args.large:
+        return bench_large(args)
     files = sorted(p for p in PROBES.glob("*.hdr") if args.probes in p.stem)
     if not files:
         print(f"no probes found in {PROBES}")

@@ -27,9 +27,9 @@ Then
   the tiled direct sum, ``auto``'s coarse reference) runs unchanged;
 - a coarse grid (``auto``'s 64-row reference of a large probe) bins ``k × k`` pixel blocks
   instead, each with the exact power and first moment of its pixels — away from a disk's rim
-  summed through a fit of the pixel weights over the block (:func:`_smooth_blocks`: the
-  radiance is read once, in two matrix products per band of rows, and the geometry is
-  evaluated at four points per block instead of every pixel), within ~1e-6 of the pixel sums.
+  summed through a quadratic fit of the pixel weights over the block (:func:`_smooth_blocks`:
+  the radiance is read once, in two matrix products per band of rows, and the geometry is
+  evaluated at six points per block instead of every pixel), within ~1e-8 of the pixel sums.
 
 References
 ----------
@@ -637,9 +637,8 @@ def _bin_samples(pending: list, d, p, mo, mu, axes, height: int, width: int) -> 
 
 
 def _centre_spread(width):
-    """Standard deviation of ``width`` pixel centres (pixel units): ``√((w² − 1)/12)``.  The two
-    points ``±`` it about the centre have the centres' mean and variance, so the mean of any
-    quadratic over them is its mean over the pixel centres."""
+    """Standard deviation of ``width`` pixel centres (pixel units): ``√((w² − 1)/12)``, the
+    offset of :func:`_smooth_blocks`' fit points."""
     return np.sqrt((np.asarray(width, dtype=np.float64) ** 2 - 1.0) / 12.0)
 
 
@@ -673,21 +672,22 @@ def _block_weights(source: PixelSource, face, ua: np.ndarray, ub: np.ndarray, or
 
 
 def _column_sums(q: np.ndarray, k: int, nblk: int) -> np.ndarray:
-    """Plain and centred-ramp sums over the first ``nblk`` column blocks of ``k`` (the last may be
-    narrower: the quadrant's edge) of ``q (..., M, 3)``: ``(..., nblk, 2, 3)``."""
+    """Sums of ``q (..., M, 3)`` weighted by :func:`_ramp_weights` over its first ``nblk`` column
+    blocks of ``k`` (the last may be narrower: the quadrant's edge): ``(..., nblk, 3, 3)``."""
     nfull = min(nblk, q.shape[-2] // k)
     lead = q.shape[:-2]
-    out = np.matmul(_ramp_weights(k), q[..., : nfull * k, :].reshape(lead + (nfull, k, 3)))
+    out = np.matmul(_ramp_weights(k, q.dtype), q[..., : nfull * k, :].reshape(lead + (nfull, k, 3)))
     if nblk > nfull:
         xp = q[..., nfull * k :, :]
-        out = np.concatenate([out, np.matmul(_ramp_weights(xp.shape[-2]), xp)[..., None, :, :]], axis=-3)
+        out = np.concatenate([out, np.matmul(_ramp_weights(xp.shape[-2], q.dtype), xp)[..., None, :, :]], axis=-3)
     return out
 
 
 @lru_cache(maxsize=64)
-def _ramp_weights(k: int) -> np.ndarray:
-    """``(2, k)``: ones and the centred ramp ``i − (k − 1)/2``."""
-    w = np.stack([np.ones(k), np.arange(k) - 0.5 * (k - 1)])
+def _ramp_weights(k: int, dtype=np.float64) -> np.ndarray:
+    """``(3, k)``: ones, the centred ramp ``i − (k − 1)/2`` and its square."""
+    r = np.arange(k) - 0.5 * (k - 1)
+    w = np.stack([np.ones(k), r, r * r]).astype(dtype)
     w.flags.writeable = False  # cached
     return w
 
@@ -695,12 +695,14 @@ def _ramp_weights(k: int) -> np.ndarray:
 def _smooth_blocks(source: PixelSource, img, face, kr: int, u0: int, nrows: int, e0, e1, order, down: bool):
     """Power and moments of the four mirror images of the quadrant blocks
     ``[e0_j, e1_j) × [u0 + t kr, u0 + (t + 1) kr)``, ``t < nrows`` (pixel units from the centre),
-    where the pixel weights are smooth: each weight ``w`` is replaced over a block by its linear
-    fit ``w0 + wa Δa + wb Δb`` from 2 × 2 points with the pixel centres' mean and variance
-    (:func:`_centre_spread`: ``w0`` is the mean of ``w`` over the block's pixels to third
-    order, exactly for a quadratic ``w``), so the block sums need only the radiance sums
-    ``Σ L``, ``Σ L Δa``, ``Σ L Δb`` — one pass over the pixels as matrix products (float32 for a
-    float32 probe, summing ``kr`` rows).
+    where the pixel weights are smooth: each weight ``w`` is replaced over a block by its
+    quadratic fit in the pixel offsets ``Δa``, ``Δb`` from the block's centre (from ``w`` at the
+    centre, ``±s`` along each axis and ``(+s, +s)``, ``s`` the pixel centres' spread
+    :func:`_centre_spread`), so a block's sum of ``L w`` needs only the radiance sums
+    ``Σ L Δa^p Δb^q`` (``p + q ≤ 2``) — one pass over the pixels as matrix products (float32 for a
+    float32 probe, summing ``kr`` rows), the geometry at 6 points per block.  Exact for a
+    constant radiance and a quadratic weight; the error is the weights' third derivatives times
+    the block's size cubed.
     ``down``: the quadrant's rows run up the image (a disk's top half).
 
     Returns ``(d (n, 3), power (4, n, 3), moment (4, n, 3, 3), sh (4, K, 3) or None)`` for the
@@ -711,43 +713,57 @@ def _smooth_blocks(source: PixelSource, img, face, kr: int, u0: int, nrows: int,
     half = n // 2
     nblk = e0.size
     u1 = u0 + nrows * kr
-    # Geometry: the weights at the 2 × 2 points of every block.
-    ca, wa = 0.5 * (e0 + e1 - 1), _centre_spread(e1 - e0)
-    cb, wb = u0 + kr * np.arange(nrows) + 0.5 * (kr - 1), float(_centre_spread(kr))
-    pts_a = np.broadcast_to(np.stack([ca - wa, ca + wa])[:, None, None, :], (2, 2, nrows, nblk))
-    pts_b = np.broadcast_to(np.stack([cb - wb, cb + wb])[None, :, :, None], (2, 2, nrows, nblk))
-    w = _block_weights(source, face, pts_a, pts_b, order).reshape(2, 2, nrows * nblk, -1)
-    wa_n = np.tile(wa, nrows)[:, None]
-    g0 = w.mean(axis=(0, 1))
-    # (a one-pixel-wide block has no ramp: its slope multiplies Σ L Δa = 0)
-    ga = np.divide(w[1].sum(axis=0) - w[0].sum(axis=0), 4.0 * wa_n, out=np.zeros_like(g0), where=wa_n > 0)
-    gb = (w[:, 1].sum(axis=0) - w[:, 0].sum(axis=0)) / (4.0 * wb) if wb > 0 else np.zeros_like(g0)
+    # Geometry: the weights at 6 points of every block: the centre, ±s along each axis, (+s, +s).
+    ca, sa = 0.5 * (e0 + e1 - 1), _centre_spread(e1 - e0)
+    cb, sb = u0 + kr * np.arange(nrows) + 0.5 * (kr - 1), float(_centre_spread(kr))
+    oa, ob = np.array([0.0, 1.0, -1.0, 0.0, 0.0, 1.0]), np.array([0.0, 0.0, 0.0, 1.0, -1.0, 1.0])
+    pts_a = np.broadcast_to((ca[None, :] + oa[:, None] * sa[None, :])[:, None, :], (6, nrows, nblk))
+    pts_b = np.broadcast_to((cb[None, :] + ob[:, None] * sb)[:, :, None], (6, nrows, nblk))
+    w = _block_weights(source, face, pts_a, pts_b, order).reshape(6, nrows * nblk, -1)
+    sa_n = np.tile(sa, nrows)[:, None]
+    sb_n = np.full_like(sa_n, sb)
+    zero = np.zeros_like(w[0])
+
+    def over(num, den):  # a one-pixel-wide block has no offsets: its terms multiply sums of 0
+        return np.divide(num, den, out=zero.copy(), where=den > 0)
+
+    # Fit terms, in the order of the radiance sums below: 1, Δa, Δb, Δa Δb, Δa²/2, Δb²/2.
+    terms = np.stack([
+        w[0],
+        over(w[1] - w[2], 2.0 * sa_n),
+        over(w[3] - w[4], 2.0 * sb_n),
+        over(w[5] - w[1] - w[3] + w[0], sa_n * sb_n),
+        over(w[1] - 2.0 * w[0] + w[2], sa_n * sa_n),
+        over(w[3] - 2.0 * w[0] + w[4], sb_n * sb_n),
+    ], axis=1)  # (n, 6, K)
+    terms[:, 4:] *= 0.5
     # Radiance: the block rows and their mirror images as ascending image slices of the columns
-    # in use, with the row ramp (in the quadrant's row direction) as the second row of weights.
+    # in use, weighted by 1, Δb, Δb² (Δb in the quadrant's row direction), then by 1, Δa, Δa².
     wc, kc = int(e1[-1]), int(e1[0] - e0[0])  # columns in use; block width (the first is whole)
-    rw = _ramp_weights(kr).astype(img.dtype)
+    rw = _ramp_weights(kr, img.dtype)
     up, dn = (half - u1, half - u0), (half + u0, half + u1)
-    sums = np.empty((4, 3, nrows, nblk, 3))  # mirror, (Σ L, Σ L Δa, Σ L Δb), block row, block, channel
+    sums = np.empty((4, 6, nrows, nblk, 3))  # mirror, term, block row, block, channel
     for bit, (y0, y1) in enumerate((up, dn) if down else (dn, up)):
         x = img[y0:y1, half - wc : half + wc].reshape(nrows, kr, -1)
-        if (y0, y1) == up:  # descending in the quadrant's rows: reversed blocks, negated ramp
-            q = np.matmul(rw * np.array([[1], [-1]], img.dtype), x)[::-1]
+        if (y0, y1) == up:  # descending in the quadrant's rows: reversed blocks, odd terms negated
+            q = np.matmul(rw * np.array([[1], [-1], [1]], img.dtype), x)[::-1]
         else:
             q = np.matmul(rw, x)
-        q = q.reshape(nrows, 2, 2 * wc, 3).astype(np.float64)
+        q = q.reshape(nrows, 3, 2 * wc, 3)
         for mbit, qq in ((0, q[:, :, wc:]), (1, q[:, :, wc - 1 :: -1])):
-            out = _column_sums(qq, kc, nblk)  # (rows, 2 row weights, nblk, 2 column weights, 3)
-            m = mbit | (bit << 1)
-            sums[m, 0], sums[m, 1], sums[m, 2] = out[:, 0, :, 0], out[:, 0, :, 1], out[:, 1, :, 0]
-    sums = sums.reshape(4, 3, nrows * nblk, 3)
-    # Block sums of the patch weights (Ω, Ω μ d): w0 Σ L + wa Σ L Δa + wb Σ L Δb.
-    g = np.stack([g0[:, :4], ga[:, :4], gb[:, :4]], axis=1)  # (n, 3 terms, 4 weights)
-    vals = np.matmul(g.transpose(0, 2, 1)[None], sums.transpose(0, 2, 1, 3))  # (4, n, 4, 3)
-    d = g0[:, 1:4] / np.linalg.norm(g0[:, 1:4], axis=-1, keepdims=True)
+            # (rows, 3 row weights, nblk, 3 column weights, 3), summed in the probe's precision
+            out = _column_sums(qq, kc, nblk).astype(np.float64)
+            sums[mbit | (bit << 1)] = (out[:, 0, :, 0], out[:, 0, :, 1], out[:, 1, :, 0], out[:, 1, :, 1],
+                                       out[:, 0, :, 2], out[:, 2, :, 0])
+    sums = sums.reshape(4, 6, nrows * nblk, 3)
+    # Block sums of the patch weights (Ω, Ω μ d), then of the SH basis (summed over the blocks).
+    vals = np.matmul(terms[:, :, :4].transpose(0, 2, 1)[None], sums.transpose(0, 2, 1, 3))  # (4, n, 4, 3)
+    # The block's centroid (where it is binned): the mean of Ω μ d over its pixels.
+    cen = terms[:, 0, 1:4] + terms[:, 4, 1:4] * (sa_n * sa_n) + terms[:, 5, 1:4] * (sb_n * sb_n)
+    d = cen / np.linalg.norm(cen, axis=-1, keepdims=True)
     sh = None
     if order is not None:
-        sh = (np.matmul(g0[:, 4:].T, sums[:, 0]) + np.matmul(ga[:, 4:].T, sums[:, 1])
-              + np.matmul(gb[:, 4:].T, sums[:, 2]))
+        sh = sum(np.matmul(terms[:, t, 4:].T, sums[:, t]) for t in range(6))
     return d, vals[:, :, 0], vals[:, :, 1:4].transpose(0, 1, 3, 2), sh
 
 
@@ -827,8 +843,8 @@ def scan_source(source: PixelSource, order: int | None, height: int | None, *,
     ``fit``: with blocks (an even-sized source, ``order ≤ 2``) every block away from a disk's rim
     is summed with its pixel weights fitted over the block (:func:`_smooth_blocks`) instead of
     pixel by pixel: a few times faster, and its power, first moment and SH projection differ
-    from the pixel-by-pixel sums by ~1e-7 relative (float32 radiance sums; the weights'
-    curvature over a block of < 0.4° where the radiance varies inside it).  The SH is then
+    from the pixel-by-pixel sums by ~1e-8 relative (float32 radiance sums; the weights' third
+    derivatives over a block of < 0.4° where the radiance varies inside it).  The SH is then
     taken from the same sums (pixel-centre directions, as without blocks).
     """
     if order is not None:

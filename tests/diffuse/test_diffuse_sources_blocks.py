@@ -13,18 +13,18 @@ from relightviewer.probe.layouts import latlong_directions
 
 # Stated tolerances of the fit against the pixel-by-pixel block sums: power, moments and SH
 # coefficients relative to their largest value, the grids' exact irradiance relative to its
-# mean.  The fit is exact for a radiance linear over a block; its error is the weights'
-# curvature times the radiance's, so it grows as the square of a block's angular size.  These
-# tiny probes have blocks of 2–3 pixels of 1–3° with a sun 3000× the sky in some (measured:
-# sums 3e-9 – 1.3e-4, irradiance 4e-5 – 5e-4, the sun's patch spread moving by up to 0.005
-# rad); at the sizes where auto's 64-row reference uses blocks (≥ 900² disks, ≥ 500² faces:
-# blocks ≤ 0.4°) sums ≤ 2e-6, irradiance ≤ 1e-5 (test_block_fit_at_a_real_size: 1024² angular,
-# 512² faces).  Against the full-resolution exact irradiance auto's reference itself errs by
-# 1e-3 – 5e-3 (benchmarks/diffuse.md).
-SUMS_TOL = 3e-4
-IRRADIANCE_TOL = 1e-3
-REAL_SUMS_TOL = 5e-6
-REAL_IRRADIANCE_TOL = 3e-5
+# mean.  The fit is exact for a constant radiance and quadratic weights; its error is the
+# weights' third derivatives times the radiance's variation, so it grows as the cube of a
+# block's angular size.  These tiny probes have blocks of 2–3 pixels of 1–3° with a sun 3000×
+# the sky in some (measured: sums 3e-9 – 4.7e-6, irradiance 1.2e-6 – 1.2e-5); at the sizes
+# where auto's 64-row reference uses blocks (≥ 900² disks, ≥ 500² faces: blocks ≤ 0.4°) sums
+# ≤ 1.1e-8, irradiance ≤ 4.1e-8 (test_block_fit_at_a_real_size: 1024² angular, 512² faces; a
+# 4096² mirror ball with a 0.27° sun: 4.3e-7).  Against the full-resolution exact irradiance
+# auto's reference itself errs by 1e-3 – 5e-3 (benchmarks/diffuse.md).
+SUMS_TOL = 2e-5
+IRRADIANCE_TOL = 5e-5
+REAL_SUMS_TOL = 1e-7
+REAL_IRRADIANCE_TOL = 5e-7
 
 
 def _sunny(layout: str, size: int) -> np.ndarray:
@@ -74,7 +74,8 @@ def test_block_fit_keeps_the_white_furnace():
         img = np.ones((6, size, size, 3) if layout == "cube" else (size, size, 3), np.float32)
         src = pixel_source(img, layout)
         fit, pixels = scan_source(src, None, 4)[1], scan_source(src, None, 4, fit=False)[1]
-        np.testing.assert_allclose(fit.power.sum(axis=0), 4 * np.pi, rtol=1e-7)
+        # (blocks of 3 × 3 pixels of ~2° here: 1.9e-7 measured on the cube)
+        np.testing.assert_allclose(fit.power.sum(axis=0), 4 * np.pi, rtol=1e-6)
         np.testing.assert_allclose(fit.moment.sum(axis=0), pixels.moment.sum(axis=0), rtol=0, atol=1e-6)
 
 
