@@ -42,8 +42,10 @@ curvature (a film-like S-curve: ±0.7 % in ln g at 5 × 2 EV, 1.3× the true cur
 1.4× at 3 × 3 EV).  The default ``centre="parametric"`` penalises ``w (g − g_θ)''`` instead, ``g_θ``
 the best fit to the same data of a 4-parameter shape (:func:`parametric_centre`: a line and two
 log terms for the toe and the shoulder), too stiff to carry a ripple of the bracket's period; the
-non-parametric ``g`` still follows the data everywhere they see it.  It costs one extra 4 × 4 solve
-per grid point (~2 ms per channel), no extra factorisation.
+non-parametric ``g`` still follows the data everywhere they see it.  It costs a batch of 4 × 4
+solves over a 25 × 25 grid of the log terms' offsets (~2–3 ms per channel), no extra
+factorisation.  It applies to brackets spaced at least :data:`CENTRE_MIN_SPACING` stops: at 1 EV
+the ripple's period is short and the data pin it.
 
 References
 ----------
@@ -66,7 +68,7 @@ from relightviewer.hdr.weights import get_weights, noise_weights
 __all__ = ["solve_response_debevec", "debevec_merge_luts", "single_threaded_blas", "auto_smoothness", "SOLVERS",
            "DEFAULT_SMOOTHNESS", "SINGLE_THREAD_MAX_CODES", "REWEIGHT_POWER", "REWEIGHT_MAX_CODES",
            "REWEIGHT_MIN_SPACING", "bracket_spacing",
-           "parametric_centre", "CENTRES", "DEFAULT_CENTRE", "CENTRE_MAX_CODES"]
+           "parametric_centre", "CENTRES", "DEFAULT_CENTRE", "CENTRE_MAX_CODES", "CENTRE_MIN_SPACING"]
 
 SOLVERS = ("schur", "spsolve", "lsqr")
 
@@ -79,6 +81,12 @@ DEFAULT_CENTRE = "parametric"
 #: The parametric centre applies to fits of up to this many codes (8-bit input; binned 16-bit data
 #: are usually linear, and the grid search costs O(n²) per channel).
 CENTRE_MAX_CODES = 256
+#: ... and to brackets spaced at least this many stops (mean).  At 1 EV the data pin the ripple
+#: (period 1 stop) well: there the centre gained 5–10 % on the S-curve families (10 × 1 EV
+#: 1.04–1.10× → 1.00× the floor) but cost 1–1.5 % on the shipped s-curve stacks (venice_sunset
+#: 1.073 → 1.085× the floor, empty_warehouse_01 1.054 → 1.069×) and 0.4–0.7 % on gamma, from the
+#: toe codes 1–10 where read noise and the clip at code 0 bias the data (benchmarks/hdr.md).
+CENTRE_MIN_SPACING = 1.5
 #: Offsets ``c`` of the two log terms tried by :func:`parametric_centre` (log-spaced, in units of
 #: the code range): 1e-3 puts a pole just outside the range (a gamma curve's ``ln z``), 4 makes
 #: the term almost linear (no toe or shoulder).
@@ -188,7 +196,8 @@ def solve_response_debevec(
         ignores its clean shoulder (measured: benchmarks/hdr.md, curve families).
     centre : {"parametric", "zero"}
         What the smoothness term pulls ``g`` towards.  ``"zero"``: Debevec's ``g'' = 0``.
-        ``"parametric"`` (default, for up to :data:`CENTRE_MAX_CODES` codes): the best fit of the
+        ``"parametric"`` (default; for up to :data:`CENTRE_MAX_CODES` codes and brackets spaced at
+        least :data:`CENTRE_MIN_SPACING` stops, else ``"zero"``): the best fit of the
         4-parameter shape :func:`parametric_centre` to the same data, i.e. the penalty is on
         ``[w (g − g_θ)'']²``.  The data cannot tell ``g`` from ``g + p(g)`` for any ``p`` periodic
         with the bracket's spacing (all exposure ratios are powers of one ratio), so the prior alone
@@ -231,7 +240,7 @@ def solve_response_debevec(
         limit = contextlib.nullcontext()
     op = K if solver == "schur" else L
     reweight = bool(reweight and n <= REWEIGHT_MAX_CODES and bracket_spacing(lt) >= REWEIGHT_MIN_SPACING)
-    centred = centre == "parametric" and n <= CENTRE_MAX_CODES
+    centred = centre == "parametric" and n <= CENTRE_MAX_CODES and bracket_spacing(lt) >= CENTRE_MIN_SPACING
     with limit:
         if reweight:  # a first curve for the noise estimate only (not made monotone)
             stride = REWEIGHT_FIRST_STRIDE if samples.shape[0] >= 1024 * REWEIGHT_FIRST_STRIDE else 1

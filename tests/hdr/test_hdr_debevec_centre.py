@@ -126,3 +126,7 @@ def test_centre_choices():
         solve_response_debevec(samples, lt, centre="mean")
     _, info = solve_response_debevec(samples * 2, lt, n_codes=512)  # binned 16-bit: Debevec's prior
     assert info["centre"] == ["zero"] * 3
+    _, info = solve_response_debevec(samples, np.log([1.0, 2.0, 4.0]))  # 1 EV: the data pin the ripple
+    assert info["centre"] == ["zero"] * 3
+    _, info = solve_response_debevec(samples, np.log([1.0, 2.0**1.5, 8.0]))
+    assert info["centre"] == ["parametric"] * 3
