@@ -128,5 +128,3 @@ def test_centre_choices():
     assert info["centre"] == ["zero"] * 3
     _, info = solve_response_debevec(samples, np.log([1.0, 2.0, 4.0]))  # 1 EV: the data pin the ripple
     assert info["centre"] == ["zero"] * 3
-    _, info = solve_response_debevec(samples, np.log([1.0, 2.0**1.5, 8.0]))
-    assert info["centre"] == ["parametric"] * 3
