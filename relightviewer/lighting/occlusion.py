@@ -126,7 +126,9 @@ NEIGHBOURS = 6
 #: A vertex is refined only where, on one of its sides, the cosine-weighted cells a silhouette
 #: crosses exceed this share of its open cells: where the open share is small against its
 #: uncertainty (walls under an eave), not where a little is blocked out of a wide open sky.
-REFINE_RATIO = 0.5
+#: 0: every vertex a silhouette crosses (studio_small_03 / house1 p90 8.2 %); 0.5 casts 11 %
+#: fewer rays for 9.7 % (benchmarks/reference.md).
+REFINE_RATIO = 0.0
 
 
 @dataclass(frozen=True, eq=False)
