@@ -504,6 +504,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--occlusion-levels", type=int, default=None,
                     help="refine the occlusion's directions this many times (0-3; default the renderer's, "
                     "relightviewer.lighting.occlusion.OCCLUSION_LEVELS; 2 resolves studio softboxes under eaves)")
+    ap.add_argument("--precompute", action="store_true",
+                    help="only time the occlusion precompute (compute_occlusion, then the share tables and one "
+                    "lighting's shares) for the default building and the shipped houses, at --occlusion-levels")
     ap.add_argument("--save-images", type=Path, help="write ours/reference/error EXRs into this folder")
     ap.add_argument("--write", type=Path, help="also write the markdown to this file (e.g. benchmarks/reference.md)")
     args = ap.parse_args(argv)
@@ -512,6 +515,33 @@ def main(argv: list[str] | None = None) -> int:
     except UserError as exc:
         print(f"bench_reference: {exc}", file=sys.stderr)
         return 2
+
+
+def time_precompute() -> int:
+    """Print, per model, the occlusion precompute's time and rays and the share tables' set-up
+    and per-lighting time (random radiance), at ``OCCLUSION_LEVELS`` (``--occlusion-levels``)."""
+    import relightviewer.lighting.occlusion as occlusion
+    from relightviewer.scene import default_scene
+
+    levels = occlusion.OCCLUSION_LEVELS
+    rng = np.random.default_rng(0)
+    occlusion.compute_occlusion(build_model("house1")[0].parts[:1], max_edge=1e9)  # imports, Embree
+    print(f"| model (levels {levels}) | precompute s | vertices | rays | share tables s | a lighting ms |")
+    print("|---|---|---|---|---|---|")
+    for name in ("default", "house1", "house3"):
+        parts = default_scene().parts if name == "default" else build_model(name)[0].parts
+        t0 = time.perf_counter()
+        occ = occlusion.compute_occlusion(parts, levels=levels)
+        t1 = time.perf_counter()
+        shares = [occlusion.OpenShares(t) for t in occ.parts.values()]
+        t2 = time.perf_counter()
+        for s, t in zip(shares, occ.parts.values()):
+            s(rng.random((occlusion.direction_levels(t.rays, t.levels).fine, 3)))
+        t3 = time.perf_counter()
+        vertices = sum(len(t.positions) for t in occ.parts.values())
+        rays = f"{occ.rays / 1e6:.2f}M"
+        print(f"| {name} | {t1 - t0:.2f} | {vertices} | {rays} | {t2 - t1:.2f} | {1e3 * (t3 - t2):.0f} |", flush=True)
+    return 0
 
 
 def run(args) -> int:
@@ -544,6 +574,8 @@ def run(args) -> int:
         import relightviewer.lighting.occlusion as occlusion
 
         occlusion.OCCLUSION_LEVELS = args.occlusion_levels
+    if args.precompute:
+        return time_precompute()
     if args.write:
         check_writable(args.write)  # before an hour of rendering
     mi, variant = import_mitsuba(args.variant)
