@@ -47,7 +47,9 @@ Rows
   process drawing the same frames — same camera path, same settings: a full frame, a full frame
   with sun shadows, an exposure change — interleaved with this process's rows (one frame each
   in turn, the other process idle meanwhile), so before/after numbers come from one run;
-  several revisions (comma-separated) each get a child and their own rows.  The child uses the
+  several revisions (comma-separated) each get a child and their own rows; the child draws with
+  the model's occlusion where REV has it (``SceneView.prepare_occlusion``), as the parent's rows
+  do (up to 2026-12-21 it drew without: not like-for-like).  The child uses the
   API of the revision it runs: a ``SceneView`` where REV has ``relightviewer/render/view.py``
   (issue 13 and later), else ``SceneRenderer`` with ``use_probe`` (the renderer kept the
   lighting then).
@@ -64,6 +66,14 @@ Rows
   read-back HDR frame (:func:`relightviewer.render.tonemap.tonemap_reference`), the way a CPU
   viewer (and the thesis, ~10 s) would — and the cost of reading the frames back.
 
+- ``--count REV[,REV...]`` (``.`` = the working tree): no timing; each revision's renderer draws
+  ``--repeat`` frames of the default setting (occlusion and sun shadows on), shadows off and
+  the background alone in a child process under ``perf stat`` (counters on only around those
+  frames, through perf's control fifo), ``--count-runs`` runs alternating between the
+  revisions: user-space instructions per frame (all threads; the work, which other
+  processes' load does not change) and cycles (nearer the time, but inflated by a loaded
+  machine's shared caches).  Needs ``perf`` and ``kernel.perf_event_paranoid`` <= 2.
+
 Usage::
 
     .venv/bin/python benchmarks/bench_render.py            # 1920x1080 and 1280x720
@@ -72,6 +82,7 @@ Usage::
     .venv/bin/python benchmarks/bench_render.py --baseline 0c1636d,0a5ecc1   # several revisions
     .venv/bin/python benchmarks/bench_render.py --sizes 1280x720 --repeat 5   # quick
     .venv/bin/python benchmarks/bench_render.py --sizes 1920x1080 --shadows-only --baseline bbeeb1e
+    .venv/bin/python benchmarks/bench_render.py --sizes 1920x1080 --repeat 10 --count 967224d,.
 """
 
 from __future__ import annotations
@@ -146,6 +157,119 @@ for line in sys.stdin:
 '''
 
 
+#: ``--count``: the child that draws frames of one setting while ``perf stat`` counts them.  The
+#: counters start disabled (``perf stat -D -1``) and are switched on and off through perf's
+#: control fifo around the timed frames, so start-up (imports, occlusion, compiles) is left out.
+_COUNT_CHILD = r'''
+import os, sys
+from relightviewer.render import OrbitCamera, RenderSettings
+from relightviewer.render.headless import create_headless_context
+from relightviewer.render.view import SceneView
+from relightviewer.scene import default_scene
+op, w, h, n = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4])
+ctx = create_headless_context()
+scene = default_scene()
+view = SceneView(ctx, scene)
+view.lighting.select("noon")
+if hasattr(view, "prepare_occlusion"):
+    view.set_occlusion(view.prepare_occlusion())
+cam = OrbitCamera()
+cam.frame(*scene.bounds(focus_only=True))
+base = RenderSettings(exposure=-1.0)  # the defaults: occlusion and sun shadows on
+s = {"default": base, "shadows-off": base.copy(sun_shadows=False), "background": base.copy(show_model=False)}[op]
+def frame(i):
+    cam.orbit(2.0 if i % 2 else -2.0, 0.0)
+    view.render(cam, s, w, h)
+    ctx.finish()
+for i in range(3):
+    frame(i)
+def control(word):
+    with open(os.environ["BENCH_PERF_CTL"], "w") as f:
+        f.write(word + "\n")
+    with open(os.environ["BENCH_PERF_ACK"]) as f:
+        f.read(5)
+control("enable")
+for i in range(n):
+    frame(i)
+control("disable")
+'''
+
+#: The settings ``--count`` draws (the child's ``op``).
+COUNT_OPS = ("default", "shadows-off", "background")
+
+
+def count_frames(revs: list[str], width: int, height: int, frames: int, runs: int) -> None:
+    """``--count``: user-space instructions and cycles per frame (every thread, llvmpipe's
+    included) of each revision's renderer (``.`` = the working tree), counted by ``perf stat``
+    in child processes; runs alternate between the revisions, min and median over ``runs``.
+    Instructions are a measure of the work that other processes' load does not change (the
+    same frame gives the same count to ~0.1 %); cycles are nearer the time but grow with the
+    load (shared caches)."""
+    if shutil.which("perf") is None:
+        sys.exit("bench_render: --count needs perf (linux-perf) on the PATH")
+    trees = []
+    for rev in revs:
+        if rev in (".", "worktree"):
+            trees.append(("worktree", Path(__file__).resolve().parent.parent, False))
+        else:
+            short, folder = extract_revision(rev)
+            trees.append((short, folder, True))
+    counts = {(name, op): [] for name, _, _ in trees for op in COUNT_OPS}
+    work = Path(tempfile.mkdtemp(prefix="bench_render_count_"))
+    try:
+        ctl, ack = work / "ctl", work / "ack"
+        os.mkfifo(ctl)
+        os.mkfifo(ack)
+        for _ in range(runs):
+            for op in COUNT_OPS:
+                for name, folder, _ in trees:
+                    out = work / "perf.csv"
+                    env = dict(os.environ, PYTHONPATH=str(folder), BENCH_PERF_CTL=str(ctl), BENCH_PERF_ACK=str(ack))
+                    subprocess.run(["perf", "stat", "-D", "-1", "--control", f"fifo:{ctl},{ack}", "-x,", "-o", str(out),
+                                    "-e", "instructions:u,cycles:u", sys.executable, "-c", _COUNT_CHILD, op,
+                                    str(width), str(height), str(frames)], cwd=folder, env=env, check=True)  # fmt: skip
+                    values = {}
+                    for line in out.read_text().splitlines():
+                        cols = line.split(",")
+                        if len(cols) > 2 and cols[0].replace(".", "").isdigit():
+                            values[cols[2]] = float(cols[0]) / frames
+                    counts[(name, op)].append((values["instructions:u"], values["cycles:u"]))
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+        for _, folder, temporary in trees:
+            if temporary:
+                shutil.rmtree(folder, ignore_errors=True)
+    print(f"## {width}x{height}: per frame, M instructions / M cycles (user space, all threads; "
+          f"{frames} frames a run, min and median of {runs} runs)\n")
+    print("| renderer | setting | instructions min | median | cycles min | median |")
+    print("|---|---|---:|---:|---:|---:|")
+    for (name, op), v in counts.items():
+        ins, cyc = [a for a, _ in v], [b for _, b in v]
+        print(f"| {name} | {op} | {min(ins) / 1e6:.1f} | {statistics.median(ins) / 1e6:.1f} | "
+              f"{min(cyc) / 1e6:.1f} | {statistics.median(cyc) / 1e6:.1f} |")
+    first = trees[0][0]
+    for name, _, _ in trees[1:]:
+        for op in COUNT_OPS:
+            a = min(x for x, _ in counts[(first, op)])
+            b = min(x for x, _ in counts[(name, op)])
+            print(f"\n{op}: {name} {b / 1e6:.1f} M vs {first} {a / 1e6:.1f} M instructions ({b / a - 1:+.1%})", end="")
+    print("\n")
+
+
+def extract_revision(rev: str) -> tuple[str, Path]:
+    """``(short hash, folder)``: git revision ``rev``'s ``relightviewer/``, ``shaders/`` and
+    ``assets/`` extracted with ``git archive`` into a new temporary folder."""
+    root = Path(__file__).resolve().parent.parent
+    short = subprocess.run(["git", "rev-parse", "--short", rev], cwd=root, check=True,
+                           capture_output=True, text=True).stdout.strip()
+    folder = Path(tempfile.mkdtemp(prefix="bench_render_baseline_"))
+    archive = subprocess.run(["git", "archive", short, "relightviewer", "shaders", "assets"], cwd=root,
+                             check=True, capture_output=True).stdout
+    with tarfile.open(fileobj=__import__("io").BytesIO(archive)) as tar:
+        tar.extractall(folder, filter="data")
+    return short, folder
+
+
 class Baseline:
     """The renderer of another git revision in a child process, one timed frame per request.
 
@@ -154,14 +278,7 @@ class Baseline:
     llvmpipe's rasteriser threads included)."""
 
     def __init__(self, rev: str) -> None:
-        root = Path(__file__).resolve().parent.parent
-        self.rev = subprocess.run(["git", "rev-parse", "--short", rev], cwd=root, check=True,
-                                  capture_output=True, text=True).stdout.strip()
-        self.dir = Path(tempfile.mkdtemp(prefix="bench_render_baseline_"))
-        archive = subprocess.run(["git", "archive", self.rev, "relightviewer", "shaders", "assets"], cwd=root,
-                                 check=True, capture_output=True).stdout
-        with tarfile.open(fileobj=__import__("io").BytesIO(archive)) as tar:
-            tar.extractall(self.dir, filter="data")
+        self.rev, self.dir = extract_revision(rev)
         env = dict(os.environ, PYTHONPATH=str(self.dir))
         self.proc = subprocess.Popen([sys.executable, "-c", _BASELINE_CHILD], stdin=subprocess.PIPE,
                                      stdout=subprocess.PIPE, text=True, env=env, cwd=self.dir)
@@ -377,7 +494,14 @@ def main() -> None:
     parser.add_argument("--baseline", metavar="REV", help="also time the renderer of this git revision "
                         "(several: REV,REV,...) "
                         "(interleaved, in a child process)")
+    parser.add_argument("--count", metavar="REV", help="instead of timing: count instructions and cycles per "
+                        "frame with perf stat for these revisions (REV,REV,...; '.' = the working tree)")
+    parser.add_argument("--count-runs", type=int, default=3, help="--count: runs per revision (default 3)")
     args = parser.parse_args()
+    if args.count:
+        w, h = (int(v) for v in args.sizes.split(",")[0].split("x"))
+        count_frames(args.count.split(","), w, h, args.repeat, args.count_runs)
+        return
     baselines = tuple(Baseline(rev) for rev in args.baseline.split(",")) if args.baseline else ()
 
     ctx = create_headless_context()
@@ -412,7 +536,8 @@ def main() -> None:
           f"set_time_of_day (remainders to cubes + upload, once) {t_upload_day * 1e3:.0f} ms")
     print(f"- occlusion (the model's own, default on): precomputed in {t_occlusion:.2f} s ({occlusion.rays} rays, "
           f"Embree {occlusion.embree}); the frame rows draw with it, 'occlusion off' without")
-    print(f"- each row: min and median over {args.repeat} frames, ms; goal: full frame <= 33 ms at 1920x1080\n")
+    print(f"- each row: min and median over {args.repeat} frames, ms; goal: full frame with everything on "
+          "(occlusion, sun shadows: the defaults) <= 33 ms at 1920x1080\n")
     for size in args.sizes.split(","):
         w, h = (int(v) for v in size.split("x"))
         rows = bench_size(ctx, view, cam, w, h, args.repeat, day, baselines, args.shadows_only)
@@ -444,7 +569,8 @@ def main() -> None:
             print(f"vs baseline {baseline.rev}: full frame {base:.1f} -> {full:.1f} ms ({base / full:.2f}x), "
                   f"sun shadows on {base_sh:.1f} -> {full_sh:.1f} ms ({base_sh / full_sh:.2f}x), "
                   f"exposure change {base_exp:.1f} -> {exp_gpu:.1f} ms ({base_exp / exp_gpu:.2f}x)"
-                  + (f"; goal 33 ms: {'met' if full <= 33.0 else f'{full - 33.0:+.1f} ms to go'}"
+                  + (f"; goal 33 ms with everything on (sun shadows): "
+                     f"{'met' if full_sh <= 33.0 else f'{full_sh - 33.0:+.1f} ms to go'}"
                      if (w, h) == (1920, 1080) else ""))
         print()
     print(f"load average at the end: {os.getloadavg()[0]:.1f}")

@@ -9,8 +9,9 @@ immutable value that :meth:`SceneRenderer.render` takes.  The renderer uploads e
 
 A frame is one pass with two colour attachments (``shaders/include/output.glsl``): a float32
 ``RGBA32F`` HDR target (``RGB32F`` on software GL; never float16: a sun is brighter than
-65504) and an 8-bit target with the same pixel tone-mapped.  The model is drawn first (one shader variant per material type,
-``shaders/model.glsl``), then the environment cube map as background at the far plane
+65504) and an 8-bit target with the same pixel tone-mapped.  The model is drawn first (one
+shader variant per material type, ``shaders/model.glsl``; each part's front faces first,
+:mod:`relightviewer.render.faces`), then the environment cube map as background at the far plane
 (:mod:`relightviewer.render.background`: depth test ``<=`` so covered pixels are skipped;
 strength, blur and opacity of ``RenderSettings``).  The 8-bit frame
 is blitted into the caller's framebuffer (the GUI draws ImGui over it) or read back.

@@ -13,8 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from relightviewer.render import OrbitCamera, RenderSettings
-from relightviewer.render import faces
+from relightviewer.render import OrbitCamera, RenderSettings, faces
 from relightviewer.render.targets import FrameTargets
 from relightviewer.scene import Material, Scene
 from relightviewer.scene.procedural import quad
