@@ -18,7 +18,8 @@ texel permutations of the cube) — is read here as ``N`` pixel samples, each wi
 Then
 
 - the SH projection is ``L_k = Σ_i L_i Y_k(d_i) Ω_i`` (:func:`source_sh_project`), one pass over
-  the pixels in row blocks (memory O(block));
+  the pixels in row blocks (memory O(block)); bands ≤ 2 of an even-sized source of 512² or more
+  through the block fit below (blocks of up to 8 × 8 pixels, within ~1e-7 of the pixel sums);
 - the exact method's source is a lat-long grid of :class:`~relightviewer.diffuse.exact.Patches`
   that *bins* the pixels (:func:`source_latlong_patches`): each pixel's power ``L Ω`` and first
   moment ``L Ω μ d`` go, whole, into the patch containing its direction, so every patch keeps the
@@ -816,7 +817,8 @@ def _scan_blocks(source: PixelSource, k: int, order, coeffs, parity, pending, he
                 js = je = e0.size
             if js:
                 d, p, mo, sh = _smooth_blocks(source, img, face, kr, u0, nrows, e0[:js], e1[:js], order, down=disk)
-                n_pending += _bin_samples(pending, d, p, mo, None, axes, height, width)
+                if height is not None:
+                    n_pending += _bin_samples(pending, d, p, mo, None, axes, height, width)
                 if order is not None:
                     coeffs += sh[0] + pa[:, None] * sh[1] + pb[:, None] * sh[2] + (pa * pb)[:, None] * sh[3]
             if je > js:
@@ -827,8 +829,9 @@ def _scan_blocks(source: PixelSource, k: int, order, coeffs, parity, pending, he
                 rad = _mirrored(img, rows, n - 1 - rows, cols, n - 1 - cols)
                 if order is not None:
                     _sh_pixels(coeffs, d2.reshape(-1, 3), om.ravel(), rad.reshape(4, -1, 3), order, pa, pb)
-                d, p, mo = _aggregate(d2, om, mu, rad, k)
-                n_pending += _bin_samples(pending, d, p, mo, None, axes, height, width)
+                if height is not None:
+                    d, p, mo = _aggregate(d2, om, mu, rad, k)
+                    n_pending += _bin_samples(pending, d, p, mo, None, axes, height, width)
             if n_pending >= _FLUSH:
                 n_pending = _flush(acc, pending, n_bins)
 
@@ -869,8 +872,13 @@ def scan_source(source: PixelSource, order: int | None, height: int | None, *,
         k_agg = max(1, int((math.pi / height) / (8.0 * pixel_angle)))
         if k_agg > 1:
             rows = max(k_agg, rows // k_agg * k_agg)
-    if fit and k_agg > 1 and source.size % 2 == 0 and (order is None or order <= 2):
-        _scan_blocks(source, k_agg, order, coeffs, parity, pending, height, width, n_bins, acc)
+    # An SH projection alone sums blocks of up to 8 × 8 pixels too (under 0.5°: its basis is a
+    # quadratic polynomial, fitted to ~1e-9) once the source is large.
+    k_sh = max(1, min(8, source.size // 256)) if height is None and order is not None else 1
+    if fit and max(k_agg, k_sh) > 1 and source.size % 2 == 0 and (order is None or order <= 2):
+        if height is None:
+            pending = acc = width = n_bins = None
+        _scan_blocks(source, max(k_agg, k_sh), order, coeffs, parity, pending, height, width, n_bins, acc)
     else:
         for d2, om2, mu2, rad2, axes in source.quad_blocks(rows):
             d, om, mu, rad = d2.reshape(-1, 3), om2.ravel(), mu2.ravel(), rad2.reshape(4, -1, 3)

@@ -47,14 +47,17 @@ def test_block_fit_equals_the_pixel_block_sums(layout, size, height):
 @pytest.mark.slow
 @pytest.mark.parametrize("layout,size", [("angular", 1024), ("cube", 512)])
 def test_block_fit_at_a_real_size(layout, size):
-    """A 1024² angular map (3 × 3 blocks of 0.5°) and 512² faces (4 × 4 of 0.45°) into 32 rows."""
+    """A 1024² angular map (3 × 3 blocks of 0.5°) and 512² faces (4 × 4 of 0.45°) into 32 rows;
+    their SH projection alone in blocks of 4 and 2 pixels."""
     _compare(pixel_source(_sunny(layout, size), layout), 32, REAL_SUMS_TOL, REAL_IRRADIANCE_TOL)
 
 
 def _compare(src, height, tol, e_tol):
     sh_fit, fit = scan_source(src, 2, height)
     _, pixels = scan_source(src, None, height, fit=False)
-    sh_pixels = scan_source(src, 2, None)[0]  # SH from every pixel (no blocks)
+    sh_pixels = scan_source(src, 2, None, fit=False)[0]  # SH from every pixel (no blocks)
+    sh_only = scan_source(src, 2, None)[0]  # blocks of size // 256 pixels (max 8) from 512² on
+    assert np.abs(sh_only - sh_pixels).max() <= tol * np.abs(sh_pixels).max()
     assert fit.power.shape == pixels.power.shape
     assert np.abs(fit.power - pixels.power).max() <= tol * np.abs(pixels.power).max()
     assert np.abs(fit.moment - pixels.moment).max() <= tol * np.abs(pixels.moment).max()
