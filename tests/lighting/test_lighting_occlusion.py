@@ -326,3 +326,25 @@ def test_a_convex_model_sees_all_its_sky_at_every_refinement_level():
             np.testing.assert_allclose(shares[:, 1], 0.0, atol=1e-6)  # inside: all blocked
             ref = occlusion_factor(radiance, t.visibility, t.normals, t.refined, levels)
             np.testing.assert_allclose(ref, 1.0, atol=1e-12)
+
+
+def test_refined_occlusion_has_its_own_cache_file_and_reads_back(tmp_path, monkeypatch):
+    import relightviewer.lighting.occlusion as occlusion
+
+    monkeypatch.setenv(occlusion.CACHE_ENV, str(tmp_path / "cache"))
+    parts = wall_scene(length=5.0, depth=2.0, height=2.5)
+    occlusion._CACHE.clear()
+    coarse = scene_occlusion(parts, samples=64)
+    fine = scene_occlusion(parts, samples=64, levels=2)
+    assert fine is not coarse and {t.levels for t in fine.parts.values()} == {2}
+    names = sorted(p.name for p in (tmp_path / "cache" / "occlusion").iterdir())
+    assert len(names) == 2 and names[0].endswith(f"{coarse.key}-64-L2.npz") and names[1].endswith("-64.npz")
+    occlusion._CACHE.clear()
+    again = scene_occlusion(parts, samples=64, levels=2)
+    assert again is not fine and again.rays == fine.rays
+    for name, t in fine.parts.items():
+        assert len(t.refined) == len(again.parts[name].refined) and again.parts[name].levels == 2
+        np.testing.assert_array_equal(again.parts[name].refined, t.refined)
+    occlusion._CACHE.clear()
+    with pytest.raises(InputError):
+        compute_occlusion(parts, levels=5)
