@@ -102,8 +102,10 @@ def _check(n_codes: int) -> None:
 #: Iterations of the variance estimate and the damping of each update (the new ``ln σ²`` is this
 #: share of the old one plus the rest of the new): 3 undamped for brackets spaced under
 #: :data:`WIDE_SPACING` stops (as measured in the first pass of issue 16), 6 damped by ½ for wider
-#: ones.  Undamped, the update overshoots and alternates (5 × 2 EV logistic, true curve: 0.41, 0.38,
-#: 0.38, 0.40× OpenCV's error after 3, 4, 5, 6 iterations ...); damped it settles in 5–6.
+#: ones.  Undamped, the update overshoots and alternates (gamma 2.2, 5 × 2 EV, forest_slope, true
+#: curve: 0.278, 0.315, 0.284, 0.302× OpenCV's error after 3, 4, 5, 6 iterations, 0.294 after 8,
+#: 0.287 after 12); damped it settles in 5–6 (0.285, 0.283, 0.282 after 4, 5, 6), and the S-curves
+#: gain 5–12 % over 3 undamped iterations (benchmarks/hdr.md).
 NOISE_ITERATIONS, NOISE_WIDE_ITERATIONS, NOISE_WIDE_DAMPING = 3, 6, 0.5
 WIDE_SPACING = 1.5
 
