@@ -108,8 +108,8 @@ MIN_EDGE_FRACTION = 1.0 / 60.0
 #: A triangle is split while two of its corners' bits differ in more than this many directions.
 SPLIT_BITS = 48
 _RAY_CHUNK = 1 << 18
-#: Rays cast first per vertex (spread over the sphere): a side all of whose probe rays hit (a
-#: closed building's inside) is taken as enclosed, its other rays not cast.
+#: Rays cast first per vertex (spread over the sphere): a back side all of whose probe rays hit
+#: (a closed building's inside) is taken as enclosed, its other rays not cast.
 PROBE_RAYS = 32
 #: Levels of finer directions cast where a vertex's visibility changes between neighbouring
 #: cells (an occluder's silhouette, e.g. the eave line): each level has 4x the directions of the
@@ -399,8 +399,9 @@ def visibility(points, normals, occluder_positions, occluder_indices, *, samples
     for start in range(0, n, per_chunk):
         stop = min(n, start + per_chunk)
         back = normals[start:stop] @ dirs.T < 0.0  # (c, R): the side each ray leaves from
-        # a few well-spread rays first: a side whose probe rays all hit sees only the model (a
-        # closed building's inside): its other rays stay blocked without being cast
+        # a few well-spread rays first: a back side whose probe rays all hit sees only the model
+        # (a closed building's inside): its other rays stay blocked without being cast.  Not a
+        # front side: a porch wall's probe rays may all hit while it sees the sky past a post.
         hit = np.zeros(back.shape, bool)
         vi, di = np.nonzero(np.broadcast_to(probe, back.shape))
         hit[vi, di] = caster.hits(vi + start, back[vi, di].view(np.uint8), dirs32[0][di])
