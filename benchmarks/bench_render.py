@@ -225,9 +225,12 @@ def count_frames(revs: list[str], width: int, height: int, frames: int, runs: in
                 for name, folder, _ in trees:
                     out = work / "perf.csv"
                     env = dict(os.environ, PYTHONPATH=str(folder), BENCH_PERF_CTL=str(ctl), BENCH_PERF_ACK=str(ack))
-                    subprocess.run(["perf", "stat", "-D", "-1", "--control", f"fifo:{ctl},{ack}", "-x,", "-o", str(out),
-                                    "-e", "instructions:u,cycles:u", sys.executable, "-c", _COUNT_CHILD, op,
-                                    str(width), str(height), str(frames)], cwd=folder, env=env, check=True)  # fmt: skip
+                    cmd = ["perf", "stat", "-D", "-1", "--control", f"fifo:{ctl},{ack}", "-x,", "-o", str(out),
+                           "-e", "instructions:u,cycles:u", sys.executable, "-c", _COUNT_CHILD, op,
+                           str(width), str(height), str(frames)]  # fmt: skip
+                    proc = subprocess.run(cmd, cwd=folder, env=env, stderr=subprocess.PIPE, text=True)
+                    if proc.returncode:
+                        sys.exit(f"bench_render: perf stat of {name} failed:\n{proc.stderr[-2000:]}")
                     values = {}
                     for line in out.read_text().splitlines():
                         cols = line.split(",")
