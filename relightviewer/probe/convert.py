@@ -473,7 +473,7 @@ class _CubeSource:
         """The exact 2 × 2 solid-angle-weighted reduction, face by face in bands of rows (the
         float64 products of one band, not of the whole cube: 2.4 GB for 4096² faces)."""
         n = self.n
-        om = L.cube_solid_angles(n)[0].astype(np.float64)
+        om = L.cube_face_solid_angles(n)
         o = om.reshape(n // 2, 2, n // 2, 2).sum((1, 3))
         cube, out = self.cube, np.empty((6, n // 2, n // 2, 3), np.float32)
         for f in range(6):
@@ -616,7 +616,7 @@ def _split_peaks(image: np.ndarray, layout: str, n: int, peak_ratio: float, *, i
         def omega(r0, r1):
             return row_omega[r0:r1]
     elif layout == "cube":  # every face has the same texel solid angles: one face's (not 6 N² float64)
-        face = L.cube_solid_angles(n)[0]
+        face = L.cube_face_solid_angles(n)
 
         def omega(r0, r1):
             return face[np.arange(r0, r1) % n]

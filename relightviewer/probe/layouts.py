@@ -24,6 +24,7 @@ __all__ = [
     "CUBE_FACES",
     "cube_directions",
     "cube_solid_angles",
+    "cube_face_solid_angles",
     "direction_to_cube",
     "cube_face_basis",
 ]
@@ -113,11 +114,16 @@ def cube_solid_angles(size: int) -> np.ndarray:
     Uses the closed form of the solid angle subtended by the rectangle from the face centre to
     ``(x, y)`` on the unit-distance plane: ``atan2(x y, sqrt(x² + y² + 1))``.
     """
+    return np.broadcast_to(cube_face_solid_angles(size), (6, size, size)).copy()
+
+
+def cube_face_solid_angles(size: int) -> np.ndarray:
+    """The texel solid angles of one face, ``(N, N) float64`` (every face has the same):
+    :func:`cube_solid_angles` without its six copies (805 MB for N = 4096)."""
     e = 2.0 * np.arange(size + 1) / size - 1.0
     x, y = e[None, :], e[:, None]
     f = np.arctan2(x * y, np.sqrt(x * x + y * y + 1.0))
-    a = f[1:, 1:] - f[:-1, 1:] - f[1:, :-1] + f[:-1, :-1]
-    return np.broadcast_to(a, (6, size, size)).copy()
+    return f[1:, 1:] - f[:-1, 1:] - f[1:, :-1] + f[:-1, :-1]
 
 
 def direction_to_cube(d: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
