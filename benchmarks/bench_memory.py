@@ -75,26 +75,51 @@ def disk_bands(n: int, rows: int = 256):
         yield out
 
 
+def face_bands(n: int, face: int, rows: int = 256):
+    basis = L.cube_face_basis()[face]
+    c = 2.0 * (np.arange(n) + 0.5) / n - 1.0
+    for y in range(0, n, rows):
+        k = min(rows, n - y)
+        sc, tc = np.broadcast_arrays(c[None, :, None], c[y : y + k, None, None])
+        d = basis[0] + sc * basis[1] + tc * basis[2]
+        yield sky(d / np.linalg.norm(d, axis=-1, keepdims=True), 7 * face + y)
+
+
 def make_probes(folder: Path, height: int, disk: int) -> dict[str, Path]:
     folder.mkdir(parents=True, exist_ok=True)
     files = {"hdr": folder / f"sky{height}.hdr", "exr": folder / f"sky{height}.exr",
-             "angular": folder / f"angular{disk}.hdr"}  # fmt: skip
+             "angular": folder / f"angular{disk}.hdr", "faces": folder / f"faces{height // 2}_px.hdr"}  # fmt: skip
     if not files["hdr"].exists():
         write_rgbe_bands(files["hdr"], height, 2 * height, latlong_bands(height))
     if not files["exr"].exists():
         write_exr_bands(files["exr"], height, 2 * height, latlong_bands(height), half=True, envmap="latlong")
     if not files["angular"].exists():
         write_rgbe_bands(files["angular"], disk, disk, disk_bands(disk))
+    n = height // 2  # six faces with the lat-long's resolution
+    for f, name in enumerate(L.FACE_FILE_SUFFIXES):
+        q = folder / f"faces{n}_{name}.hdr"
+        if not q.exists():
+            write_rgbe_bands(q, n, n, face_bands(n, f))
     return files
 
 
 def cases(files: dict[str, Path], out: Path) -> list[tuple[str, list[str]]]:
-    hdr, exr, ang = (str(files[k]) for k in ("hdr", "exr", "angular"))
+    hdr, exr, ang, faces = (str(files[k]) for k in ("hdr", "exr", "angular", "faces"))
     return [
         ("convert-faces", ["probe", "convert", hdr, "--to", "faces", "-o", f"{out}/f.hdr"]),
         ("convert-cross-exr", ["probe", "convert", exr, "--to", "cross-v", "--half", "-o", f"{out}/c.exr"]),
         ("convert-ll2k", ["probe", "convert", hdr, "--to", "latlong", "--size", "2048", "-o", f"{out}/ll.hdr"]),
         ("convert-angular", ["probe", "convert", ang, "--to", "latlong", "-o", f"{out}/ang_ll.hdr"]),
+        # outputs made whole before 2026-12-21's streaming of 8-bit, tagged-EXR and PFM files
+        ("convert-png", ["probe", "convert", hdr, "--to", "latlong", "-o", f"{out}/ll.png"]),
+        ("convert-png-rot", ["probe", "convert", hdr, "--to", "latlong", "--rotate", "90,0,0", "-o", f"{out}/llr.png"]),
+        ("convert-jpg", ["probe", "convert", hdr, "--to", "latlong", "-o", f"{out}/ll.jpg"]),
+        ("convert-cross-png", ["probe", "convert", hdr, "--to", "cross-v", "-o", f"{out}/c.png"]),
+        ("convert-faces-jpg", ["probe", "convert", exr, "--to", "faces", "--exposure", "-1", "-o", f"{out}/f.jpg"]),
+        ("convert-exr-ll", ["probe", "convert", hdr, "--to", "latlong", "-o", f"{out}/ll.exr"]),
+        ("convert-exr-exr", ["probe", "convert", exr, "--to", "latlong", "--half", "-o", f"{out}/ll2.exr"]),
+        ("convert-pfm", ["probe", "convert", hdr, "--to", "latlong", "-o", f"{out}/ll.pfm"]),
+        ("convert-cube-src", ["probe", "convert", faces, "--to", "latlong", "-o", f"{out}/fl.hdr"]),
         ("diffuse-auto", ["probe", "diffuse", hdr, "-o", f"{out}/e.hdr"]),
         ("diffuse-sh-exr", ["probe", "diffuse", exr, "--method", "sh", "-o", f"{out}/e.exr",
                             "--sh-out", f"{out}/sh.json"]),

@@ -36,7 +36,7 @@ def _whole(tmp_path, img, dst, n, suffix, tone=None):
 
 @pytest.mark.parametrize(("dst", "n", "suffix", "tone"), [
     ("latlong", 24, ".png", None), ("latlong", 32, ".png", None), ("latlong", 16, ".jpg", None),
-    ("cross-v", 8, ".png", None),
+    ("cross-v", 8, ".png", None), ("faces", 8, ".jpg", None),
     ("faces", 8, ".png", ToneMapping("aces", exposure=-1.5)), ("angular", 20, ".png", ToneMapping("none")),
     ("strip", 6, ".png", ToneMapping("ev")), ("latlong", 16, ".pfm", None), ("cross-h", 8, ".pfm", None),
     ("faces", 4, ".pfm", None),
