@@ -930,25 +930,29 @@ class OpenShares:
 
     Per side, a vertex whose cells facing it are all open (an open roof) is 1 and one
     whose are all blocked (a closed model's inside) is 0 whatever the light; for the others the
-    sums are split by level-0 cell ``r``.  A cell wholly in front (``n·ω_r ≥ sin ρ_r``, ``ρ_r``
-    its angular radius: :func:`cell_radius`) contributes ``V_r n·M_r`` (``M_r = Σ_{j∈r} ω_j L_j``,
-    its finest cells' first moment: the cosine is linear there) — two 0/1 float32 matrices
-    (V × R) per side; a cell the tangent plane may cut contributes its front children one by one, and a
-    refined child of a whole cell ``± c_j L_j`` (its bit flipped from its cell's) — sparse
-    matrices over the finest cells.  So a new lighting costs the moments (R × 3 × 3), two small
-    products and two sparse ones per side.
+    sums are split by level-0 cell ``r``, and what an open cell gives depends only on the normal
+    ``n``: ``n·M_r`` for a cell wholly in front (``n·ω_r ≥ sin ρ_r``, ``ρ_r`` its angular
+    radius: :func:`cell_radius`; ``M_r = Σ_{j∈r} ω_j L_j``, its finest cells' first moment: the
+    cosine is linear there) — a 0/1 float32 matrix (V × R) per side — and ``n·M_r(S)`` for a cell
+    the tangent plane may cut, ``S`` its children in front of ``n``.  Normals cut a cell in few
+    distinct ways, so the moments are kept once per distinct ``(r, S)`` (a sparse matrix over the
+    finest cells) and a vertex picks its open ones (~17 entries a side, not its ~270 children);
+    a refined child adds ``± c_j L_j`` (its bit flipped from its cell's; sparse).  So a new
+    lighting costs the moments, two dense products and three sparse ones per side.
     """
 
     def __init__(self, transfer) -> None:
         from scipy.sparse import csr_matrix
 
-        normals = np.asarray(transfer.normals, np.float64)
+        normals = np.asarray(transfer.normals, np.float32)
         self.tree = tree = direction_levels(transfer.rays, transfer.levels)
         count, fine = len(tree.dirs[0]), tree.fine
         refined = np.asarray(transfer.refined, np.int64).reshape(-1, 2)
-        flip_key = refined[:, 0] * fine + refined[:, 1]  # sorted (PartTransfer.refined)
-        if len(flip_key) > 1 and (np.diff(flip_key) <= 0).any():
-            flip_key = np.unique(flip_key)
+        if len(refined) > 1:
+            key = refined[:, 0] * fine + refined[:, 1]
+            if (np.diff(key) <= 0).any():  # sorted and unique (PartTransfer.refined), else made so
+                key = np.unique(key)
+                refined = np.stack([key // fine, key % fine], axis=1)
         order = np.argsort(tree.root, kind="stable")
         children = np.bincount(tree.root, minlength=count)
         starts = np.concatenate([[0], np.cumsum(children)[:-1]])
@@ -957,48 +961,73 @@ class OpenShares:
         has_flip = np.zeros(len(normals), bool)
         has_flip[refined[:, 0]] = True
         fine_dirs = tree.dirs[-1].astype(np.float32)
-        self.normals = normals.astype(np.float32)
+        uniq, uid = np.unique(normals, axis=0, return_inverse=True)  # the distinct normals
+        uid = uid.reshape(-1)
+        self.uniq = uniq
         self.const = np.ones((len(normals), 2), np.float32)
-        self.rows, self.whole, self.whole_open, self.edge_lit, self.edge_seen = [], [], [], [], []
+        self.rows, self.uid, self.whole_open, self.whole, self.cut, self.cut_lit, self.pick, self.flips = ([] for _ in range(8))
         for side, sign in enumerate((1.0, -1.0)):
-            cos_r = sign * (normals @ tree.dirs[0].T)  # (V, R)
+            cos_r = sign * (uniq.astype(np.float64) @ tree.dirs[0].T)  # (U, R)
             whole = cos_r >= sin_r
             faces = cos_r > 0.0  # the cell's centre faces this side: its ray was cast from it
-            closed = ~(bits & faces).any(axis=1) & ~has_flip
-            wide = ~((~bits) & faces).any(axis=1) & ~has_flip
+            facing = faces[uid]
+            closed = ~(bits & facing).any(axis=1) & ~has_flip
+            wide = ~((~bits) & facing).any(axis=1) & ~has_flip
             self.const[closed, side] = 0.0
             rows = np.nonzero(~closed & ~wide)[0]
             self.rows.append(rows)
-            self.whole.append(whole[rows].astype(np.float32))
-            self.whole_open.append((whole[rows] & bits[rows]).astype(np.float32))
-            # the cut cells' children, one entry per (row, finest cell) in front
-            ri, rc = np.nonzero(faces[rows] & ~whole[rows])
+            self.uid.append(uid[rows])
+            self.whole.append(whole.astype(np.float32))
+            self.whole_open.append((whole[uid[rows]] & bits[rows]).astype(np.float32))
+            # K_r(n) = n·M_r(S): the moment of the children S of cut cell r in front of n.  Many
+            # normals cut a cell alike: one row of moments per distinct (cell, front children)
+            used = np.zeros(len(uniq), bool)
+            used[uid[rows]] = True
+            cut = faces & ~whole & used[:, None]
+            ui, rc = np.nonzero(cut)
             reps = children[rc]
             first = np.cumsum(reps) - reps
-            pair = np.repeat(np.arange(len(ri), dtype=np.int32), reps)
-            j = order[np.repeat(starts[rc] - first, reps) + np.arange(len(pair))]
-            v = ri[pair]
-            c = sign * np.einsum("ij,ij->i", self.normals[rows][v], fine_dirs[j])
-            front = c > 0.0
-            v, j, c, rc_f = v[front], j[front], c[front], rc[pair[front]]
-            open_j = bits[rows[v], rc_f] ^ _isin_sorted(rows[v].astype(np.int64) * fine + j, flip_key)
-            lit = csr_matrix((c, (v, j)), shape=(len(rows), fine))
-            # refined children of the cells wholly in front: ± c_j (+ where open and the cell is not)
+            pair = np.repeat(np.arange(len(ui)), reps)
+            slot = np.arange(len(pair)) - first[pair]  # the child's place in its cell
+            j = order[starts[rc][pair] + slot]
+            front = sign * np.einsum("ij,ij->i", uniq[ui[pair]], fine_dirs[j]) > 0.0
+            words = np.zeros((len(ui), 1 + int(children.max()) // 64), np.uint64)
+            for w in range(words.shape[1]):
+                bit = np.where(front & (slot // 64 == w), np.left_shift(np.uint64(1), (slot % 64).astype(np.uint64)),
+                               np.uint64(0))  # fmt: skip
+                if len(ui):
+                    words[:, w] = np.add.reduceat(bit, first)
+            subset, rep, which = np.unique(np.column_stack([rc.astype(np.uint64), words]), axis=0, return_index=True,
+                                           return_inverse=True)  # fmt: skip
+            which = which.reshape(-1)
+            pick = front & np.isin(pair, rep)  # the representative pair's front children
+            d_of_pair = np.full(len(ui), -1, np.int64)
+            d_of_pair[rep] = np.arange(len(rep))
+            self.cut.append(csr_matrix((np.ones(int(pick.sum()), np.float32), (d_of_pair[pair[pick]], j[pick])),
+                                       shape=(len(subset), fine)))  # fmt: skip
+            self.cut_lit.append(csr_matrix((np.ones(len(ui), np.float32), (ui, which)), shape=(len(uniq), len(subset))))
+            # which subsets each vertex sums: its open cut cells
+            at = np.full((len(uniq), count), -1, np.int64)
+            at[ui, rc] = which
+            vi, vr = np.nonzero(cut[uid[rows]] & bits[rows])
+            self.pick.append(csr_matrix((np.ones(len(vi), np.float32), (vi, at[uid[rows][vi], vr])),
+                                        shape=(len(rows), len(subset))))  # fmt: skip
+            # the refined children in front: + c_j where open and its cell is not, − c_j else
             lo, hi = np.searchsorted(refined[:, 0], rows), np.searchsorted(refined[:, 0], rows, side="right")
             cnt = hi - lo
-            fr_i = np.repeat(lo - (np.cumsum(cnt) - cnt), cnt) + np.arange(int(cnt.sum()))
-            fr = refined[fr_i]
+            fr = refined[np.repeat(lo - (np.cumsum(cnt) - cnt), cnt) + np.arange(int(cnt.sum()))]
             local = np.repeat(np.arange(len(rows)), cnt)
             r = tree.root[fr[:, 1]]
-            in_whole = whole[fr[:, 0], r]
-            fr, local, r = fr[in_whole], local[in_whole], r[in_whole]
-            cf = sign * np.einsum("ij,ij->i", self.normals[fr[:, 0]], fine_dirs[fr[:, 1]])
-            cf = np.where(bits[fr[:, 0], r], -cf, cf)
-            seen = csr_matrix((np.concatenate([c[open_j], cf]).astype(np.float32),
-                               (np.concatenate([v[open_j], local]), np.concatenate([j[open_j], fr[:, 1]]))),
-                              shape=(len(rows), fine))  # fmt: skip
-            self.edge_lit.append(lit)
-            self.edge_seen.append(seen)
+            cf = sign * np.einsum("ij,ij->i", normals[fr[:, 0]], fine_dirs[fr[:, 1]])
+            keep = faces[uid[fr[:, 0]], r] & (cf > 0.0)
+            cf = np.where(bits[fr[:, 0], r], -cf, cf)[keep]
+            self.flips.append(csr_matrix((cf, (local[keep], fr[keep, 1])), shape=(len(rows), fine),
+                                         dtype=np.float32))  # fmt: skip
+
+    @property
+    def entries(self) -> int:
+        """Stored sparse entries (both sides): the cut cells' children and the refined flips."""
+        return int(sum(m.nnz for m in (*self.cut, *self.cut_lit, *self.pick, *self.flips)))
 
     def __call__(self, radiance: np.ndarray) -> np.ndarray:
         """(V, 2, 3) float32: front and back open shares, in vertex order, for the finest cells'
@@ -1006,20 +1035,22 @@ class OpenShares:
         tree = self.tree
         radiance = np.asarray(radiance, np.float64)
         count = len(tree.dirs[0])
-        # M_r (R, 3 axes × 3 channels): each level-0 cell's first moment of its finest cells
+        # M_r (R, 3 axes, 3 channels): each level-0 cell's first moment of its finest cells
         moment = np.stack([np.bincount(tree.root, tree.dirs[-1][:, k] * radiance[:, ch], minlength=count)
                            for k in range(3) for ch in range(3)], axis=1).astype(np.float32)  # fmt: skip
         out = np.repeat(self.const[:, :, None], 3, axis=2)
         rad32 = radiance.astype(np.float32)
+        weighted = (tree.dirs[-1][:, :, None] * radiance[:, None, :]).reshape(-1, 9).astype(np.float32)  # ω_j L_j
         for side, sign in enumerate((1.0, -1.0)):
             rows = self.rows[side]
             if not len(rows):
                 continue
-            n = sign * self.normals[rows]  # (m, 3)
-            lin = (self.whole[side] @ moment).reshape(-1, 3, 3)
-            lin_open = (self.whole_open[side] @ moment).reshape(-1, 3, 3)
-            lit = np.einsum("mk,mkc->mc", n, lin) + self.edge_lit[side] @ rad32
-            seen = np.einsum("mk,mkc->mc", n, lin_open) + self.edge_seen[side] @ rad32
+            uid, n = self.uid[side], sign * self.uniq
+            m_cut = self.cut[side] @ weighted  # (D, 9): each distinct cut subset's moment
+            lit = (self.whole[side] @ moment + self.cut_lit[side] @ m_cut).reshape(-1, 3, 3)
+            lit = np.einsum("uk,ukc->uc", n, lit)[uid]
+            seen = (self.whole_open[side] @ moment + self.pick[side] @ m_cut).reshape(-1, 3, 3)
+            seen = np.einsum("mk,mkc->mc", n[uid], seen) + self.flips[side] @ rad32
             ok = lit > 0
             out[rows, side] = np.clip(np.where(ok, seen / np.where(ok, lit, 1.0), 1.0), 0.0, 1.0)
         return out
