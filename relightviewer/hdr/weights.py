@@ -25,8 +25,7 @@ import numpy as np
 
 from relightviewer.errors import InputError
 
-__all__ = ["hat_weights", "gaussian_weights", "uniform_weights", "noise_weights", "get_weights", "WEIGHT_NAMES",
-           "NOISE_ITERATIONS", "NOISE_WIDE_ITERATIONS", "NOISE_WIDE_DAMPING", "WIDE_SPACING"]
+__all__ = ["hat_weights", "gaussian_weights", "uniform_weights", "noise_weights", "get_weights", "WEIGHT_NAMES"]
 
 
 def hat_weights(n_codes: int = 256) -> np.ndarray:
@@ -99,25 +98,13 @@ def _check(n_codes: int) -> None:
         raise InputError(f"need at least 3 codes for a weighting function, got {n_codes}")
 
 
-#: Iterations of the variance estimate and the damping of each update (the new ``ln σ²`` is this
-#: share of the old one plus the rest of the new): 3 undamped for brackets spaced under
-#: :data:`WIDE_SPACING` stops (as measured in the first pass of issue 16), 6 damped by ½ for wider
-#: ones.  Undamped, the update overshoots and alternates (gamma 2.2, 5 × 2 EV, forest_slope, true
-#: curve: 0.278, 0.315, 0.284, 0.302× OpenCV's error after 3, 4, 5, 6 iterations, 0.294 after 8,
-#: 0.287 after 12); damped it settles in 5–6 (0.285, 0.283, 0.282 after 4, 5, 6), and the S-curves
-#: gain 5–12 % over 3 undamped iterations (benchmarks/hdr.md).
-NOISE_ITERATIONS, NOISE_WIDE_ITERATIONS, NOISE_WIDE_DAMPING = 3, 6, 0.5
-WIDE_SPACING = 1.5
-
-
 def noise_weights(
     samples: np.ndarray,
     g: np.ndarray,
     log_times: np.ndarray,
-    iterations: int | None = None,
+    iterations: int = 3,
     window: int = 9,
     min_count: int = 5,
-    damping: float | None = None,
 ) -> np.ndarray:
     """Inverse-variance weights for the log-domain merge, estimated from the stack itself.
 
@@ -127,9 +114,8 @@ def noise_weights(
     compared with the pixel's merge of its other exposures, ``x_i,−j`` (weights ``1/σ²``), whose
     own variance ``1 / Σ_k≠j σ⁻²(Z_ik)`` is subtracted from the squared difference; the result is
     averaged per code (over a ``window`` of neighbouring codes) and the weights become ``1/σ²``,
-    repeated ``iterations`` times from equal variances (damped for wide brackets, see below).
-    (Residuals from the merge *including* ``e_ij`` charge a code with its partners' noise: with
-    few, widely spaced exposures — 5 × 2 EV —
+    repeated ``iterations`` times from equal variances.  (Residuals from the merge *including*
+    ``e_ij`` charge a code with its partners' noise: with few, widely spaced exposures — 5 × 2 EV —
     that weighted the noisy mid codes of a film-like S-curve highest and its clean shoulder lowest,
     and the merge with the true curve was 1.3× worse than with the model's inverse variances.)
     The end codes keep weight 0.
@@ -139,11 +125,8 @@ def noise_weights(
     samples : (N, P, 3) integer codes in ``[0, n)``
     g : (n, 3) log response
     log_times : (P,) ``ln Δt``
-    iterations, window, min_count, damping : estimation controls; codes whose window holds fewer
-        than ``min_count`` estimates take the variance interpolated from their neighbours.
-        ``iterations``/``damping`` None: :data:`NOISE_ITERATIONS` undamped, or for brackets spaced
-        at least :data:`WIDE_SPACING` stops :data:`NOISE_WIDE_ITERATIONS` damped by
-        :data:`NOISE_WIDE_DAMPING` (each update of ``ln σ²`` keeps that share of the old value).
+    iterations, window, min_count : estimation controls; codes whose window holds fewer than
+        ``min_count`` estimates take the variance interpolated from their neighbours.
 
     Returns
     -------
@@ -153,22 +136,13 @@ def noise_weights(
     g = np.asarray(g, dtype=np.float64)
     n = g.shape[0]
     lt = np.asarray(log_times, dtype=np.float64).reshape(-1)
-    if iterations is None or damping is None:
-        from relightviewer.hdr.debevec1997 import bracket_spacing
-
-        wide = bracket_spacing(lt) >= WIDE_SPACING
-        iterations = (NOISE_WIDE_ITERATIONS if wide else NOISE_ITERATIONS) if iterations is None else iterations
-        damping = (NOISE_WIDE_DAMPING if wide else 0.0) if damping is None else damping
-    if not 0.0 <= damping < 1.0:
-        raise InputError(f"damping must lie in [0, 1), got {damping}")
     base = hat_weights(n)
     out = np.empty((n, 3))
     for c in range(3):
         Z = samples[:, :, c].astype(np.intp)
         valid = base[Z] > 0
         keep = np.count_nonzero(valid, axis=1) >= 2  # a comparison needs another estimate
-        var = _loo_variance(Z[keep], valid[keep], g[:, c], lt, base, int(iterations), int(window), min_count,
-                            float(damping))
+        var = _loo_variance(Z[keep], valid[keep], g[:, c], lt, base, int(iterations), int(window), min_count)
         if var is None:
             out[:, c] = base
             continue
@@ -177,7 +151,7 @@ def noise_weights(
     return out
 
 
-def _loo_variance(Z, valid, g, lt, base, iterations, window, min_count, damping=0.0):
+def _loo_variance(Z, valid, g, lt, base, iterations, window, min_count):
     """Per-code variance ``σ²(z)`` of one channel's estimates (see :func:`noise_weights`), or None.
 
     The invalid entries are exactly the end codes (``base`` is 0 only there), so every sum runs
@@ -203,7 +177,7 @@ def _loo_variance(Z, valid, g, lt, base, iterations, window, min_count, damping=
     if np.count_nonzero(seen) < 2:
         return None
     var = np.ones(n)
-    for k in range(iterations):
+    for _ in range(iterations):
         w = np.where(inner, 1.0 / var, 0.0)[Z]
         we = w * est
         rest = w.sum(axis=1, keepdims=True) - w  # Σ_k≠j w_ik = 1 / var(x_i,−j); > 0 (≥ 2 valid per row)
@@ -211,6 +185,6 @@ def _loo_variance(Z, valid, g, lt, base, iterations, window, min_count, damping=
         ssq_r = window_sum(r2.ravel())
         ssq_d = window_sum((r2 - 1.0 / rest).ravel())
         # the subtraction can leave a noisy bin at or below 0: keep at least 5 % of the raw mean
-        v = np.maximum(np.interp(z, z[seen], np.maximum(ssq_d[seen], 0.05 * ssq_r[seen]) / cnt[seen]), 1e-12)
-        var = v if k == 0 or damping == 0.0 else np.exp((1.0 - damping) * np.log(v) + damping * np.log(var))
+        v = np.interp(z, z[seen], np.maximum(ssq_d[seen], 0.05 * ssq_r[seen]) / cnt[seen])
+        var = np.maximum(v, 1e-12)
     return var
