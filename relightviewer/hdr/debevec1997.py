@@ -114,6 +114,13 @@ def bracket_spacing(log_times) -> float:
     return float(np.mean(np.diff(lt))) / np.log(2.0) if lt.size > 1 else 1.0
 
 
+#: Stops by which a bracket's mean spacing may fall short of :data:`REWEIGHT_MIN_SPACING` and
+#: :data:`CENTRE_MIN_SPACING` and still count: a 1.5-stop bracket's times give 1.4999999998 or
+#: 1.5000000002 stops depending on rounding (studio_small_03's and kiara_1_dawn's synthetic 4 × 1.5 EV
+#: stacks were solved once, without the centre), and EXIF's nominal times put 1.5 stops at 1.47
+#: (1/250 → 1/90 s).
+SPACING_TOLERANCE = 0.05
+
 #: Dense solves of up to this many codes run with BLAS on one thread (larger ones may use the pool).
 SINGLE_THREAD_MAX_CODES = 2048
 
@@ -239,8 +246,9 @@ def solve_response_debevec(
         L = _second_difference(n)
         limit = contextlib.nullcontext()
     op = K if solver == "schur" else L
-    reweight = bool(reweight and n <= REWEIGHT_MAX_CODES and bracket_spacing(lt) >= REWEIGHT_MIN_SPACING)
-    centred = centre == "parametric" and n <= CENTRE_MAX_CODES and bracket_spacing(lt) >= CENTRE_MIN_SPACING
+    spacing = bracket_spacing(lt) + SPACING_TOLERANCE
+    reweight = bool(reweight and n <= REWEIGHT_MAX_CODES and spacing >= REWEIGHT_MIN_SPACING)
+    centred = centre == "parametric" and n <= CENTRE_MAX_CODES and spacing >= CENTRE_MIN_SPACING
     with limit:
         if reweight:  # a first curve for the noise estimate only (not made monotone)
             stride = REWEIGHT_FIRST_STRIDE if samples.shape[0] >= 1024 * REWEIGHT_FIRST_STRIDE else 1

@@ -119,6 +119,19 @@ def test_reference_solver_agrees_with_a_centre(wide3):
     assert np.max(np.abs(g_s - g_r)[1:-1]) < 1e-6
 
 
+def test_spacing_rounding_does_not_switch_the_wide_bracket_fit_off(wide3):
+    """Times of a 1.5-stop bracket that round to 1.4999999997 stops (or EXIF's 1.47) still get the
+    reweighted, centred solve."""
+    stack, _, _ = wide3
+    samples = _lattice_samples(stack)[::4]
+    lt = np.log(stack.times)
+    for stops in (1.4999999997, 1.47):
+        _, info = solve_response_debevec(samples, lt * (stops / 3.0))
+        assert info["reweighted"] and info["centre"] == ["parametric"] * 3
+    _, info = solve_response_debevec(samples, lt * (1.4 / 3.0))
+    assert not info["reweighted"] and info["centre"] == ["zero"] * 3
+
+
 def test_centre_choices():
     samples = np.random.default_rng(0).integers(1, 255, (300, 3, 3))
     lt = np.log([1.0, 4.0, 16.0])
