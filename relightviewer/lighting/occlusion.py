@@ -413,34 +413,91 @@ def visibility(points, normals, occluder_positions, occluder_indices, *, samples
         hit[vi, di] = caster.hits(vi + start, back[vi, di].view(np.uint8), dirs32[0][di])
         rays += len(vi)
         open_[start:stop] = ~(hit | closed)
-        vis = open_[start:stop]
-        keep = None
-        for k in range(1, levels + 1):
-            nb = tree.neighbours[k - 1]
-            edge = (vis[:, nb] != vis[:, :, None]) & (back[:, nb] == back[:, :, None])
-            boundary = edge.any(axis=2)  # (c, R_{k-1}): a silhouette crosses the cell
-            if keep is None:
-                # refined only where the cells a silhouette crosses weigh much against the open
-                # ones (cosine-weighted, per side): a wall under an eave, not an open roof
-                w = np.abs(normals[start:stop] @ dirs.T)
-                ratios = []
-                for side in (~back, back):
-                    open_w = (w * (vis & side)).sum(axis=1)
-                    ratios.append((w * (boundary & side)).sum(axis=1) / np.maximum(open_w, 1e-9 * w.sum(axis=1)))
-                keep = np.maximum(*ratios) > REFINE_RATIO
-            boundary &= keep[:, None]
-            parent = tree.parent[k]
-            vis, cast = vis[:, parent], boundary[:, parent]
-            back = normals[start:stop] @ tree.dirs[k].T < 0.0
-            vi, di = np.nonzero(cast)
-            vis[vi, di] = ~caster.hits(vi + start, back[vi, di].view(np.uint8), dirs32[k][di])
-            rays += len(vi)
-        if levels:  # a child cast from the other side than its cell's weighs nothing (occlusion_factor)
-            same_side = back == (normals[start:stop] @ dirs.T < 0.0)[:, tree.root]
-            vi, di = np.nonzero((vis != open_[start:stop][:, tree.root]) & same_side)
-            refined.append(np.stack([vi + start, di], axis=1))
+        if levels:
+            pairs, cast = _refine(caster, tree, open_[start:stop], back, normals[start:stop], start, dirs32)
+            refined.append(pairs)
+            rays += cast
         report(progress, stop / n, "casting occlusion rays")
     return Visibility(pack_bits(open_), np.concatenate(refined).astype(np.uint32), levels, caster.embree, rays)
+
+
+def _boundary(vis: np.ndarray, back: np.ndarray, nb: np.ndarray) -> np.ndarray:
+    """(c, R_k) bool: the cells whose bit differs from a neighbour's on the same side (one
+    neighbour slot at a time: no (c, R_k, NEIGHBOURS) temporaries)."""
+    out = np.zeros(vis.shape, bool)
+    for s in range(nb.shape[1]):
+        col = nb[:, s]
+        out |= (vis[:, col] != vis) & (back[:, col] == back)
+    return out
+
+
+def _refine(caster, tree: DirectionLevels, open0, back, normals, start: int, dirs32) -> tuple[np.ndarray, int]:
+    """:func:`visibility`'s refinement of one chunk of points (``open0`` their level-0 bits,
+    ``back`` the side each level-0 ray left from): ``((E, 2) (point, finest cell) pairs that
+    differ from the level-0 bit, rays cast)``.  Only the points a silhouette crosses (and that
+    pass :data:`REFINE_RATIO`) are looked at past level 0."""
+    dirs = tree.dirs[0]
+    vis, rows, rays = open0, None, 0
+    for k in range(1, len(tree.dirs)):
+        boundary = _boundary(vis, back, tree.neighbours[k - 1])  # (c, R_{k-1}): a silhouette crosses the cell
+        if rows is None:
+            # refined only where the cells a silhouette crosses weigh much against the open
+            # ones (cosine-weighted, per side): a wall under an eave, not an open roof
+            w = np.abs(normals @ dirs.T)
+            ratios = []
+            for side in (~back, back):
+                open_w = (w * (vis & side)).sum(axis=1)
+                ratios.append((w * (boundary & side)).sum(axis=1) / np.maximum(open_w, 1e-9 * w.sum(axis=1)))
+            rows = np.nonzero(np.maximum(*ratios) > REFINE_RATIO)[0]
+            vis, back, boundary, normals = vis[rows], back[rows], boundary[rows], normals[rows]
+            back0, open0 = back, open0[rows]
+        if k < len(tree.dirs) - 1:  # dense: the next level's silhouette test needs every cell's bit
+            parent = tree.parent[k]
+            vis, cast = vis[:, parent], boundary[:, parent]
+            back = normals @ tree.dirs[k].T < 0.0
+            vi, di = np.nonzero(cast)
+            vis[vi, di] = ~caster.hits(rows[vi] + start, back[vi, di].view(np.uint8), dirs32[k][di])
+            rays += len(vi)
+            continue
+        # the finest level, sparse: the children of the silhouette cells are cast, those of a
+        # cell whose bit differs from its level-0 cell's inherit it; a child cast from the other
+        # side than its level-0 cell weighs nothing (occlusion_factor), so it is not kept
+        kids = _Children(tree.parent[k], len(tree.dirs[k - 1]))
+        up = np.arange(len(tree.dirs[k - 1]))
+        for m in range(k - 1, 0, -1):
+            up = tree.parent[m][up]
+        out = []
+        for cells, cast in ((boundary, True), ((vis != open0[:, up]) & ~boundary, False)):
+            vi, pi = np.nonzero(cells)
+            pair, j = kids.of(pi)
+            v = vi[pair]
+            side = np.einsum("ij,ij->i", normals[v], tree.dirs[k][j]) < 0.0
+            r = tree.root[j]
+            keep = side == back0[v, r]
+            if cast:
+                open_j = ~caster.hits(rows[v] + start, side.view(np.uint8), dirs32[k][j])
+                rays += len(v)
+                keep &= open_j != open0[v, r]
+            out.append(np.stack([rows[v[keep]] + start, j[keep]], axis=1))
+        pairs = np.concatenate(out)
+        return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))], rays
+    return np.zeros((0, 2), np.int64), rays
+
+
+class _Children:
+    """A level's cells by parent (from its ``parent`` array over ``count`` parents)."""
+
+    def __init__(self, parent: np.ndarray, count: int) -> None:
+        self.order = np.argsort(parent, kind="stable")
+        self.counts = np.bincount(parent, minlength=count)
+        self.starts = np.concatenate([[0], np.cumsum(self.counts)[:-1]])
+
+    def of(self, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(pair, child)``: every child of each of ``cells``, ``pair`` indexing ``cells``."""
+        reps = self.counts[cells]
+        first = np.cumsum(reps) - reps
+        pair = np.repeat(np.arange(len(cells)), reps)
+        return pair, self.order[self.starts[cells][pair] + np.arange(len(pair)) - first[pair]]
 
 
 def visibility_bits(points, normals, occluder_positions, occluder_indices, *, samples: int = OCCLUSION_SAMPLES,
