@@ -72,11 +72,16 @@ class RendererBackend:
         self.revision += 1
 
     # -- occlusion -----------------------------------------------------------------------------
-    def prepare_occlusion(self, scene: Scene, progress):
-        """The model's occlusion of its environment (worker thread; cached by mesh)."""
-        from relightviewer.lighting.occlusion import scene_occlusion
+    def prepare_occlusion(self, scene: Scene, progress, levels: int = 0):
+        """The model's occlusion of its environment refined ``levels`` times (worker thread;
+        cached by mesh); a refined one with its share tables built here, not on a frame."""
+        from relightviewer.lighting.occlusion import scene_occlusion, with_shares
+        from relightviewer.progress import sub_range
 
-        return scene_occlusion(scene.parts, progress)
+        if not levels:
+            return scene_occlusion(scene.parts, progress, levels=0)
+        occ = scene_occlusion(scene.parts, sub_range(progress, 0.0, 0.9), levels=levels)
+        return with_shares(occ, sub_range(progress, 0.9, 1.0))
 
     def set_occlusion(self, prepared) -> bool:
         """Draw the parts with it; ignored (False) when the scene changed meanwhile."""

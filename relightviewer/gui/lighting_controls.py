@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any
 from relightviewer.errors import InputError, RelightError
 from relightviewer.gui.jobs import Job
 from relightviewer.gui.place_controls import PlaceControls
+from relightviewer.lighting.occlusion import REFINE_LEVELS
 from relightviewer.lighting.session import BLEND, TIME_OF_DAY
 from relightviewer.progress import sub_range
 
@@ -58,8 +59,10 @@ class LightingControls:
         #: sun look-ups running, by probe name, and the names whose look-up failed
         self._sun_jobs: dict[str, Job] = {}
         self._sun_failed: set[str] = set()
-        #: the scene whose occlusion was asked for, and its job
+        #: the scene whose occlusion was asked for, and its job (the coarse one, then the refined one)
         self._occlusion_scene = None
+        #: refinement levels of the second occlusion job (0: the coarse occlusion only)
+        self.refine_occlusion: int = REFINE_LEVELS
         self._occlusion_job: Job | None = None
         #: quick stand-ins of probes being opened, handed over by their workers
         self._previews: queue.SimpleQueue = queue.SimpleQueue()
@@ -288,7 +291,8 @@ class LightingControls:
         """Look for the current lighting's sun in a worker once per probe (the checkbox's state and
         the split the shadowed frame lights with), so the main thread never splits a probe; and
         compute the model's occlusion of its environment once per scene shown, also in a worker
-        (the frames until then are lit unoccluded)."""
+        (the frames until then are lit unoccluded): the coarse one first, then the refined one
+        near silhouettes in a second job, its share tables built there, swapped in when ready."""
         self._poll_occlusion()
         self._poll_previews()
         name = self.app.settings.probe
@@ -321,15 +325,23 @@ class LightingControls:
         if self._occlusion_job is not None:
             return  # the scene changed while one ran: the next poll after it asks again
         self._occlusion_scene = scene
+        self._occlusion_job = self._occlusion(scene, 0)
+
+    def _occlusion(self, scene, levels: int) -> Job:
+        """The occlusion job: coarse (``levels`` 0, shown first), then, once that is drawn and
+        while the scene is the same, the refined one (:attr:`refine_occlusion` levels) swapped in."""
 
         def done(job: Job) -> None:
             self._occlusion_job = None
-            if self.app.job_ok(job) and self.app.backend.set_occlusion(job.result):
-                self.app.changed()
+            if not (self.app.job_ok(job) and self.app.backend.set_occlusion(job.result)):
+                return
+            self.app.changed()
+            if not levels and self.refine_occlusion and self.app.settings.occlusion and scene is self.app.backend.scene:
+                self._occlusion_job = self._occlusion(scene, self.refine_occlusion)
 
-        self._occlusion_job = self.app.runner.submit(
-            "Occlusion of the sky by the model", lambda progress: self.app.backend.prepare_occlusion(scene, progress),
-            on_done=done)  # fmt: skip
+        what = "Occlusion of the sky by the model" if not levels else "Refining the occlusion near silhouettes"
+        return self.app.runner.submit(what, lambda progress: self.app.backend.prepare_occlusion(scene, progress, levels),
+                                      on_done=done)  # fmt: skip
 
     def sun_jobs(self) -> list[Job]:
         return list(self._sun_jobs.values())

@@ -93,6 +93,7 @@ __all__ = [
     "direction_levels",
     "visibility",
     "visibility_bits",
+    "with_shares",
 ]
 
 #: World directions (rays per vertex, both sides together; a multiple of 32, at most
@@ -166,13 +167,34 @@ class PartTransfer:
 
 @dataclass(frozen=True, eq=False)
 class SceneOcclusion:
-    """A scene's occlusion: a :class:`PartTransfer` per part name, and what it cost."""
+    """A scene's occlusion: a :class:`PartTransfer` per part name, and what it cost; ``shares``
+    an :class:`OpenShares` per part name where a worker built them (:func:`with_shares`; the
+    renderer builds the missing ones on its first frame)."""
 
     key: str
     parts: dict
     rays: int
     seconds: float
     embree: bool
+    shares: dict = field(default_factory=dict)
+
+    @property
+    def levels(self) -> int:
+        """The refinement levels of its parts (:data:`REFINE_LEVELS`; 0: none)."""
+        return max((t.levels for t in self.parts.values()), default=0)
+
+
+def with_shares(occ: SceneOcclusion, progress: ProgressFn | None = None) -> SceneOcclusion:
+    """``occ`` with every part's :class:`OpenShares` built (seconds for a refined house: done in
+    the worker, so the render thread only evaluates them); ``occ`` itself is left as cached."""
+    import dataclasses
+
+    shares = dict(occ.shares)
+    for i, (name, t) in enumerate(occ.parts.items()):
+        if name not in shares:
+            shares[name] = OpenShares(t)
+        report(progress, (i + 1) / len(occ.parts), "occlusion share tables")
+    return dataclasses.replace(occ, shares=shares)
 
 
 def mesh_digest(parts) -> str:

@@ -97,10 +97,12 @@ def flat_shaded(part: Part, tol: float = 1e-6) -> bool:
     return bool(np.abs(corners - corners[:, :1]).max() <= tol)
 
 
-def upload_part(ctx: moderngl.Context, part: Part, transfer=None) -> GpuPart:
+def upload_part(ctx: moderngl.Context, part: Part, transfer=None, shares=None) -> GpuPart:
     """A part's vertex and index buffers, its bounds and whether it is flat-shaded; with a
     :class:`~relightviewer.lighting.occlusion.PartTransfer` the re-meshed part and its
-    visibility bits instead (``GpuPart.occlusion``)."""
+    visibility bits instead (``GpuPart.occlusion``), and its
+    :class:`~relightviewer.lighting.occlusion.OpenShares` where already built (else made on the
+    first lighting)."""
     if transfer is None:
         data = np.concatenate([part.positions, part.normals, part.uvs], axis=1).astype(np.float32)
         indices = part.indices
@@ -115,24 +117,28 @@ def upload_part(ctx: moderngl.Context, part: Part, transfer=None) -> GpuPart:
         bounds = (pos.min(axis=0).astype(np.float64), pos.max(axis=0).astype(np.float64)) if len(pos) else part.bounds()
     vbo = ctx.buffer(np.ascontiguousarray(data).tobytes())
     ibo = ctx.buffer(np.ascontiguousarray(indices, dtype=np.uint32).tobytes())
-    shares = None if transfer is None else ctx.buffer(np.ones((len(data), 6), np.float32).tobytes(), dynamic=True)
-    return GpuPart(part, vbo, ibo, bounds=bounds, flat=flat, transfer=transfer, share_vbo=shares)
+    share_vbo = None if transfer is None else ctx.buffer(np.ones((len(data), 6), np.float32).tobytes(), dynamic=True)
+    return GpuPart(part, vbo, ibo, bounds=bounds, flat=flat, transfer=transfer, share_vbo=share_vbo,
+                   shares=shares if transfer is not None else None)  # fmt: skip
 
 
 def with_occlusion(ctx: moderngl.Context, parts: list[GpuPart], occlusion, current: str | None):
     """``(parts, key)``: the parts uploaded again with their visibility bits from
     ``occlusion`` (a :class:`~relightviewer.lighting.occlusion.SceneOcclusion`; ``None`` or one
-    of other meshes: without), the old buffers released; unchanged when ``key == current``."""
+    of other meshes: without), the old buffers released; unchanged when ``key == current``.
+    ``key`` is the mesh digest, with ``-L<levels>`` for a refined occlusion (the viewer swaps
+    the refined one in for the coarse one of the same meshes)."""
     if occlusion is not None:
         from relightviewer.lighting.occlusion import mesh_digest
 
         if occlusion.key != mesh_digest([gp.part for gp in parts]):
             occlusion = None
-    key = occlusion.key if occlusion is not None else None
+    key = None if occlusion is None else occlusion.key + (f"-L{occlusion.levels}" if occlusion.levels else "")
     if key == current:
         return parts, current
     transfers = occlusion.parts if occlusion is not None else {}
-    new = [upload_part(ctx, gp.part, transfers.get(gp.part.name)) for gp in parts]
+    shares = occlusion.shares if occlusion is not None else {}
+    new = [upload_part(ctx, gp.part, transfers.get(gp.part.name), shares.get(gp.part.name)) for gp in parts]
     for gp in parts:
         gp.release()
     return new, key

@@ -105,6 +105,7 @@ class FakeBackend:
         self.mask = None
         self.occlusion = None
         self.occlusions_prepared = 0
+        self.occlusion_levels: list[int] = []
 
     @property
     def scene(self) -> Scene:
@@ -132,11 +133,13 @@ class FakeBackend:
             return load_scene(path)
         return ("model", path.name)
 
-    def prepare_occlusion(self, scene, progress):
-        from relightviewer.lighting.occlusion import scene_occlusion
+    def prepare_occlusion(self, scene, progress, levels=0):
+        from relightviewer.lighting.occlusion import scene_occlusion, with_shares
 
         self.occlusions_prepared += 1
-        return scene_occlusion(scene.parts, progress, samples=4)
+        self.occlusion_levels.append(levels)
+        occ = scene_occlusion(scene.parts, progress, samples=4, levels=levels)
+        return with_shares(occ) if levels else occ
 
     def set_occlusion(self, prepared) -> bool:
         self.occlusion = prepared

@@ -43,6 +43,7 @@ def test_the_line_follows_the_probe_it_describes(tmp_path):
 def test_occlusion_is_computed_in_a_worker_once_per_scene(tmp_path):
     backend = FakeBackend()
     state = AppState(backend, camera=OrbitCamera(azimuth=10.0, elevation=5.0, distance=20.0))
+    state.lighting.refine_occlusion = 0  # the coarse job alone (the refined one: test_gui_occlusion.py)
     state.poll()
     settle(state)
     assert backend.occlusions_prepared == 1 and backend.occlusion is not None

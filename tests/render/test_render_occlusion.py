@@ -88,3 +88,27 @@ def test_the_renderers_open_shares_are_the_numpy_reference():
             assert 0.0 <= got.min() and got.max() <= 1.0
             assert (got < 0.999).any()  # the wall and the ground do shade each other
         assert levels == 0 or any(len(t.refined) for t in occ.parts.values())
+
+
+def test_the_refined_occlusion_is_swapped_in_with_the_share_tables_built_before(view):
+    # the viewer's second occlusion job: the same meshes refined, its OpenShares made in the
+    # worker (with_shares); the parts are uploaded again and the frame only evaluates them
+    from relightviewer.lighting.occlusion import OpenShares, with_shares
+
+    scene = _scene()
+    view.set_scene(scene)
+    view.lighting.set_probe("white", np.ones((16, 32, 3), np.float32))
+    coarse = compute_occlusion(scene.parts, samples=64, max_edge=2.0)
+    fine = with_shares(compute_occlusion(scene.parts, samples=64, max_edge=2.0, levels=2))
+    assert not coarse.shares and set(fine.shares) == {"ground", "wall"}
+    assert view.set_occlusion(coarse)
+    key = view.renderer.occlusion_key
+    cam = OrbitCamera(azimuth=20.0, elevation=40.0, distance=30.0, target=(0, 0, 4))
+    view.render(cam, RenderSettings(), 16, 16)
+    assert view.set_occlusion(fine) and view.renderer.occlusion_key == key + "-L2"
+    assert all(gp.shares is fine.shares[gp.part.name] for gp in view.renderer._parts)
+    parts = list(view.renderer._parts)
+    view.render(cam, RenderSettings(), 16, 16)
+    assert view.renderer._parts == parts and all(gp.shares is fine.shares[gp.part.name] for gp in parts)
+    assert all(isinstance(gp.shares, OpenShares) and gp.share_key for gp in parts)  # evaluated, not rebuilt
+    assert view.set_occlusion(fine) and view.renderer._parts == parts  # the same again: nothing uploaded
