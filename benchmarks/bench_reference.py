@@ -502,8 +502,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="ours with sun_shadows on / off (default: the renderer's default, on since 2026-12-21; "
                     "--no-sun-shadows measures what they add)")
     ap.add_argument("--occlusion-levels", type=int, default=None,
-                    help="refine the occlusion's directions this many times (0-3; default the renderer's, "
-                    "relightviewer.lighting.occlusion.OCCLUSION_LEVELS; 2 resolves studio softboxes under eaves)")
+                    help="refine the occlusion's directions this many times (0-3; default `relightviewer render`'s, "
+                    "relightviewer.commands.render.OCCLUSION_LEVELS_DEFAULT; 2 resolves studio softboxes under eaves)")
     ap.add_argument("--precompute", action="store_true",
                     help="only time the occlusion precompute (compute_occlusion, then the share tables and one "
                     "lighting's shares) for the default building and the shipped houses, at --occlusion-levels")
@@ -568,12 +568,13 @@ def run(args) -> int:
     if cache.resolve().is_relative_to(ROOT):
         raise UserError(f"{cache}: keep the cache outside the repository")
 
-    if args.occlusion_levels is not None:
-        if not 0 <= args.occlusion_levels <= 3:
-            raise UserError(f"--occlusion-levels must be 0 ... 3, got {args.occlusion_levels}")
-        import relightviewer.lighting.occlusion as occlusion
+    if args.occlusion_levels is not None and not 0 <= args.occlusion_levels <= 3:
+        raise UserError(f"--occlusion-levels must be 0 ... 3, got {args.occlusion_levels}")
+    import relightviewer.lighting.occlusion as occlusion
+    from relightviewer.commands.render import OCCLUSION_LEVELS_DEFAULT
 
-        occlusion.OCCLUSION_LEVELS = args.occlusion_levels
+    # the CLI's default (the issue's goals are for default settings), as `relightviewer render` sets it
+    occlusion.OCCLUSION_LEVELS = OCCLUSION_LEVELS_DEFAULT if args.occlusion_levels is None else args.occlusion_levels
     if args.precompute:
         return time_precompute()
     if args.write:
@@ -681,8 +682,12 @@ def run(args) -> int:
                 write_image(args.save_images / f"{stem}_relerr.exr", err)
     ours.release()
     shadows = {None: "", True: ", sun shadows on", False: ", sun shadows off"}[args.sun_shadows]
-    if args.occlusion_levels is not None:
-        shadows += f", occlusion refined {args.occlusion_levels} levels"
+    import relightviewer.lighting.occlusion as occlusion
+
+    levels = occlusion.OCCLUSION_LEVELS
+    shadows += f", occlusion refined {levels} levels" if levels else ", occlusion not refined (levels 0)"
+    if args.occlusion_levels is None:
+        shadows += " as `relightviewer render` by default"
     out.append("### Per probe and model (our default settings" + shadows + ")\n")
     out.extend(table)
     met = sum(r["met"] for r in results)

@@ -96,6 +96,12 @@ def _camera(text: str) -> tuple[float, float, float | None]:
     return values[0], values[1], values[2] if len(values) == 3 else None
 
 
+#: ``--occlusion-levels`` by default: the refined occlusion (benchmarks/reference.md, "Refined
+#: occlusion directions": the accuracy goal of issue 12 is met with it, not without; its one-off
+#: precompute is cached per mesh)
+OCCLUSION_LEVELS_DEFAULT = 2
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from relightviewer.render.settings import SHADINGS, TONEMAPS, WALL_MODES
 
@@ -166,7 +172,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         parser.add_argument(f"--{name}", type=float, default=0.0 if name == "background-blur" else 1.0, help=text)
     parser.add_argument("--no-occlusion", action="store_true",
                         help="do not let the model occlude its own environment light (skips the per-mesh "
-                        "ray-cast precomputation, ~0.5-2 s)")
+                        "ray-cast precomputation)")
+    parser.add_argument("--occlusion-levels", type=int, choices=(0, 2), default=None,
+                        help="the occlusion's directions: 0 = 256 world cells (~13 deg; ~1-2 s per mesh); 2 = "
+                        "refined to 4096 (~3 deg) near silhouettes, so a softbox under an eave is shadowed where "
+                        "a path tracer shadows it (studio_small_03 / house1 p90 41 -> 9 %%; every "
+                        "benchmarks/reference.md row within issue 12's goal) for ~4-6x the first precompute "
+                        "(~5-10 s per mesh on a loaded 2-core box); both are cached per mesh on disk, so a second "
+                        f"render pays nothing (default {OCCLUSION_LEVELS_DEFAULT})")
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress output")
     parser.add_argument("-v", "--verbose", action="store_true",
                         help="also print how the frame was lit: the sun light, the diffuse model (SH9, exact "
@@ -174,6 +187,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
+    from relightviewer.lighting import occlusion
+
+    levels = getattr(args, "occlusion_levels", None)
+    if levels is not None and args.no_occlusion:
+        raise InputError("--occlusion-levels sets how the occlusion is computed; --no-occlusion turns it off: give one")
+    saved = occlusion.OCCLUSION_LEVELS
+    occlusion.OCCLUSION_LEVELS = OCCLUSION_LEVELS_DEFAULT if levels is None else levels  # what render_frames computes
+    try:
+        return _run(args)
+    finally:
+        occlusion.OCCLUSION_LEVELS = saved
+
+
+def _run(args) -> int:
     from relightviewer.imageio import check_outputs, write_image
     from relightviewer.imageio.atomic import make_output_folder
     from relightviewer.imageio.ldr import LDR_SUFFIXES

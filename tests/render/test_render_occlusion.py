@@ -112,3 +112,25 @@ def test_the_refined_occlusion_is_swapped_in_with_the_share_tables_built_before(
     assert view.renderer._parts == parts and all(gp.shares is fine.shares[gp.part.name] for gp in parts)
     assert all(isinstance(gp.shares, OpenShares) and gp.share_key for gp in parts)  # evaluated, not rebuilt
     assert view.set_occlusion(fine) and view.renderer._parts == parts  # the same again: nothing uploaded
+
+
+def test_render_occlusion_levels_option_sets_what_is_computed_and_refuses_bad_input(monkeypatch, capsys, tmp_path):
+    import relightviewer.commands.render as render_cmd
+    import relightviewer.lighting.occlusion as occlusion
+    from relightviewer.cli import main
+
+    seen = []
+    monkeypatch.setattr(render_cmd, "_run", lambda args: seen.append(occlusion.OCCLUSION_LEVELS) or 0)
+    before = occlusion.OCCLUSION_LEVELS
+    out = str(tmp_path / "x.png")
+    assert main(["render", "-q", "-o", out]) == 0 and main(["render", "-q", "-o", out, "--occlusion-levels", "0"]) == 0
+    assert seen == [render_cmd.OCCLUSION_LEVELS_DEFAULT, 0] and occlusion.OCCLUSION_LEVELS == before  # restored
+    capsys.readouterr()
+    for bad in (["--occlusion-levels", "1"], ["--occlusion-levels", "2", "--no-occlusion"]):
+        with pytest.raises(SystemExit) as exc:
+            rc = main(["render", "-q", "-o", out, *bad])
+            raise SystemExit(rc)
+        assert exc.value.code == 2
+        err = capsys.readouterr().err.strip()
+        assert "--occlusion-levels" in err and "Traceback" not in err and len(err.splitlines()) == 1
+    assert len(seen) == 2 and occlusion.OCCLUSION_LEVELS == before
