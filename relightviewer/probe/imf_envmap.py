@@ -56,6 +56,8 @@ __all__ = [
     "latlong_bands_to_imf",
     "strip_from_imf",
     "strip_to_imf",
+    "strip_ring_positions",
+    "strip_bands_to_imf",
     "sample_envmap",
     "convert_envmap",
     "envmap_to_envmap",
@@ -318,24 +320,102 @@ def strip_to_imf(strip: np.ndarray) -> np.ndarray:
     a = np.asarray(strip, dtype=np.float32)
     n = a.shape[1]
     out = np.empty_like(a)
-    k = np.arange(-1, n + 1)
-    s = 2.0 * (k + 0.5) / n - 1.0  # texel-centre coordinates of the padded tile
+    y, x = strip_ring_positions(n)
+    band = _band_rows(n, a.shape[2])
+    r = 0
+    for rows in strip_bands_to_imf((a[k : k + band] for k in range(0, 6 * n, band)), n, a[y, x]):
+        out[r : r + len(rows)] = rows
+        r += len(rows)
+    return out
+
+
+def _ring(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Rows and columns of the one-texel ring around an ``N × N`` tile padded to ``(N + 2)²``,
+    in row-major order."""
     ring = np.zeros((n + 2, n + 2), dtype=bool)
     ring[0, :] = ring[-1, :] = ring[:, 0] = ring[:, -1] = True
-    rr, cc = np.nonzero(ring)
-    c = _fraction(np.arange(n), n) * n - 0.5 + 1.0  # OpenEXR positions in padded texel units
-    i, wgt = _taps(c, n + 1)
+    return np.nonzero(ring)
+
+
+def strip_ring_positions(size: int) -> tuple[np.ndarray, np.ndarray]:
+    """Where :func:`strip_to_imf` pads each face from: the strip pixels ``(y, x)`` (each
+    ``(6, 4(N + 1))`` int64, rows of the ``(6N, N)`` strip and columns) nearest to the ring of
+    texel centres around face ``f``'s tile, in the row-major order of the padded tile's ring —
+    so a streamed output fetches just these pixels (``conv.file_pixels(y, x)``)."""
+    n = int(size)
+    k = np.arange(-1, n + 1)
+    s = 2.0 * (k + 0.5) / n - 1.0  # texel-centre coordinates of the padded tile
+    rr, cc = _ring(n)
+    ys, xs = [], []
     for f, (_, _, fwd, right, up) in enumerate(_strip_tiles()):
         ax = {q: np.array(L._AX[q], dtype=np.float64) for q in (fwd, right, up)}
         d = ax[fwd] + s[cc][:, None] * ax[right] - s[rr][:, None] * ax[up]
         face, col, row = _strip_position(d, n, "texel")
-        x = np.clip(np.rint(col), 0, n - 1).astype(np.int64)
-        y = face * n + np.clip(np.rint(row), 0, n - 1).astype(np.int64)
-        pad = np.empty((n + 2, n + 2) + a.shape[2:], dtype=np.float32)
-        pad[1:-1, 1:-1] = a[f * n : (f + 1) * n]
-        pad[rr, cc] = a[y, x]
-        out[f * n : (f + 1) * n] = _lerp(_lerp(pad, i, wgt, axis=0), i, wgt, axis=1)
-    return out
+        xs.append(np.clip(np.rint(col), 0, n - 1).astype(np.int64))
+        ys.append(face * n + np.clip(np.rint(row), 0, n - 1).astype(np.int64))
+    return np.stack(ys), np.stack(xs)
+
+
+def strip_bands_to_imf(bands, size: int, ring):
+    """:func:`strip_to_imf` of a strip given as row bands from the top (``(k, N, C)`` arrays
+    adding up to ``6N`` rows) and its faces' rings (``ring``: ``(6, 4(N + 1), C)``, the strip's
+    pixels at :func:`strip_ring_positions`), yielded as OpenEXR's strip rows in bands: each
+    face's padded tile is resampled along its rows as its rows arrive (an output row needs two
+    padded rows), so a large cube streams to its file in the memory of a few bands."""
+    n = int(size)
+    ring = np.asarray(ring, dtype=np.float32)
+    rr, cc = _ring(n)
+    inner = (rr > 0) & (rr < n + 1)
+    c = _fraction(np.arange(n), n) * n - 0.5 + 1.0  # OpenEXR positions in padded texel units
+    i, wgt = _taps(c, n + 1)
+    need = i + 1  # the last padded row each output row needs (non-decreasing, <= n + 1)
+
+    def face_rows(f, buf, base, have, y):
+        """Output rows of face ``f`` whose padded rows are in ``buf`` (padded rows ``base`` …)."""
+        y1 = int(np.searchsorted(need, have - 1, side="right"))
+        if y1 <= y:
+            return None, buf, base, y
+        rows = _lerp(buf, i[y:y1] - base, wgt[y:y1], axis=0, i1=i[y:y1] + 1 - base)
+        out = _lerp(rows, i, wgt, axis=1)
+        if y1 < n:
+            drop = int(i[y1]) - base
+            buf, base = buf[drop:], base + drop
+        return out, buf, base, y1
+
+    bands = iter(bands)
+    pending = None  # rows of the current input band not used yet
+    for f in range(6):
+        edge = ring[f]
+        left, right = edge[inner & (cc == 0)], edge[inner & (cc == n + 1)]
+        buf, base, have, y = edge[rr == 0][None], 0, 1, 0  # padded row 0: the ring's top
+        got = 0  # interior rows of face f read
+        while got < n:
+            if pending is None or not len(pending):
+                try:
+                    pending = np.asarray(next(bands), dtype=np.float32)
+                except StopIteration:
+                    raise ValueError(f"the bands hold {f * n + got} rows, not {6 * n}") from None
+                continue
+            take = pending[: n - got]
+            pending = pending[len(take) :]
+            pad = np.empty((len(take), n + 2) + ring.shape[2:], dtype=np.float32)
+            pad[:, 1:-1] = take
+            pad[:, 0], pad[:, -1] = left[got : got + len(take)], right[got : got + len(take)]
+            buf = np.concatenate([buf, pad])
+            got += len(take)
+            have += len(take)
+            out, buf, base, y = face_rows(f, buf, base, have, y)
+            if out is not None:
+                yield out
+        buf = np.concatenate([buf, edge[rr == n + 1][None]])  # padded row N + 1: the ring's bottom
+        out, buf, base, y = face_rows(f, buf, base, have + 1, y)
+        if out is not None:
+            yield out
+    rest = 0 if pending is None else len(pending)
+    for extra in bands:
+        rest += len(extra)
+    if rest:
+        raise ValueError(f"the bands hold {6 * n + rest} rows, not {6 * n}")
 
 
 # ---------------------------------------------------------------------------------------------

@@ -259,15 +259,13 @@ _CODES_IN_MEMORY = 64 << 20
 
 def writes_in_bands(path, layout: str, **options) -> bool:
     """Whether :func:`stream_probe` streams ``layout`` to ``path`` (every face file of a cube
-    too): Radiance, PFM, OpenEXR (an ``.exr`` lat-long onto ImfEnvmap's grid as it goes) and
-    8-bit pictures; not an OpenEXR cube strip (its faces are padded from their neighbours on
-    ImfEnvmap's grid, made whole by :func:`write_probe`) nor other ``options`` than ``half``."""
+    too): Radiance, PFM, OpenEXR (an ``.exr`` lat-long or cube strip onto ImfEnvmap's grid as it
+    goes, a strip's faces padded from the few neighbour texels fetched first) and 8-bit
+    pictures; not with other ``options`` than ``half``."""
     from relightviewer.imageio import LDR_SUFFIXES
 
     suffix = Path(str(path)).suffix.lower()
-    if set(options) - {"half"} or suffix not in (*BAND_SUFFIXES, *LDR_SUFFIXES):
-        return False
-    return not (suffix == ".exr" and layout == "strip")
+    return not set(options) - {"half"} and suffix in (*BAND_SUFFIXES, *LDR_SUFFIXES)
 
 
 def write_probe_bands(path, conv, layout: str, *, half: bool = False) -> list[Path]:
@@ -283,7 +281,7 @@ def stream_probe(path, conv, layout: str, *, half: bool = False, tone=None, rows
     maps the whole image, every face with one exposure.  Returns ``(paths, applied tone or
     None)``.  Memory: one band of rows (an 8-bit picture is encoded whole once ``conv`` is
     released: 7 bytes a pixel for Pillow).  ``rows``: rows a band (default ``conv``'s, ~16 MB).
-    Layouts and formats :func:`writes_in_bands` refuses are made whole and written by
+    Formats and options :func:`writes_in_bands` refuses are made whole and written by
     :func:`write_probe`."""
     from relightviewer.imageio import LDR_SUFFIXES
     from relightviewer.imageio.exr import write_exr_bands
@@ -301,11 +299,15 @@ def stream_probe(path, conv, layout: str, *, half: bool = False, tone=None, rows
     def write(q: Path, h: int, w: int, bands) -> None:
         suffix = q.suffix.lower()
         if suffix == ".exr":
-            envmap = "latlong" if layout == "latlong" else None
-            if envmap:  # OpenEXR's lat-long grid, as write_probe(openexr_envmap=True) resamples it
-                from relightviewer.probe.imf_envmap import latlong_bands_to_imf
+            from relightviewer.probe import imf_envmap
 
-                bands = latlong_bands_to_imf(bands, h, w)
+            # OpenEXR's envmap grids, as write_probe(openexr_envmap=True) resamples them
+            envmap = imf_envmap.ENVMAP_OF.get(layout)
+            if envmap == "latlong":
+                bands = imf_envmap.latlong_bands_to_imf(bands, h, w)
+            elif envmap == "cube":  # each face padded with its neighbours' nearest texels, fetched first
+                ring = conv.file_pixels(*imf_envmap.strip_ring_positions(w))
+                bands = imf_envmap.strip_bands_to_imf(bands, w, ring)
             write_exr_bands(q, h, w, bands, half=half, envmap=envmap)
         elif suffix == ".pfm":
             write_pfm_bands(q, h, w, bands)

@@ -242,8 +242,9 @@ def test_streamed_file_equals_the_whole_write(tmp_path, suffix, dst):
 
 
 def test_what_is_streamed(tmp_path):
-    assert not writes_in_bands(tmp_path / "a.exr", "strip")  # ImfEnvmap's cube: faces padded whole
-    for name, dst in (("a.exr", "latlong"), ("a.png", "cross-v"), ("a.jpg", "faces"), ("a.pfm", "latlong")):
+    assert not writes_in_bands(tmp_path / "a.exr", "strip", envmap="cube")  # only half= streams
+    for name, dst in (("a.exr", "latlong"), ("a.exr", "strip"), ("a.png", "cross-v"), ("a.jpg", "faces"),
+                      ("a.pfm", "latlong")):
         assert writes_in_bands(tmp_path / name, dst)  # tests/probe/test_probe_convert_stream.py
 
 

@@ -98,12 +98,34 @@ def test_any_subset_of_pixels_has_the_whole_outputs_values(dst, n):
     np.testing.assert_array_equal(conv.file_pixels(rows, cols), stack[rows, cols])
 
 
-def test_strip_exr_is_written_whole(tmp_path):
-    """OpenEXR's cube strip pads each face from its neighbours: still made whole (and tagged)."""
+@pytest.mark.parametrize(("n", "rows", "half"), [(6, 2, False), (7, 3, True), (5, 50, False)])
+def test_streamed_envmap_exr_strip_is_the_whole_one(tmp_path, n, rows, half):
+    """OpenEXR's cube strip pads each face with its neighbours' nearest texels (fetched first,
+    ``file_pixels``) and is resampled band by band: the pixels ``write_probe`` writes of the
+    whole strip, the sun's splatted and refined pixels too."""
     img = sky(16)
-    assert not P.writes_in_bands(tmp_path / "s.exr", "strip")
-    P.stream_probe(tmp_path / "s.exr", C.convert_probe_bands(img, "latlong", "strip", size=4), "strip")
-    assert read_exr(tmp_path / "s.exr")[1]["envmap"] == "cube"
+    opts = {"half": True} if half else {}
+    assert P.writes_in_bands(tmp_path / "s.exr", "strip", **opts)
+    P.write_probe(tmp_path / "whole.exr", C.convert_probe(img, "latlong", "strip", size=n), "strip",
+                  openexr_envmap=True, **opts)  # fmt: skip
+    conv = C.convert_probe_bands(img, "latlong", "strip", size=n)
+    assert conv.hit.size  # the sun is splatted into the strip
+    P.stream_probe(tmp_path / "bands.exr", conv, "strip", half=half, rows=rows)
+    (a, ia), (b, ib) = read_exr(tmp_path / "whole.exr"), read_exr(tmp_path / "bands.exr")
+    assert a.shape == (6 * n, n, 3) and np.array_equal(a, b) and ia == ib and ib["envmap"] == "cube"
+
+
+def test_strip_bands_to_imf_takes_bands_across_faces():
+    from relightviewer.probe import imf_envmap as imf
+
+    n = 5
+    strip = np.random.default_rng(3).random((6 * n, n, 3)).astype(np.float32)
+    whole = imf.strip_to_imf(strip)
+    y, x = imf.strip_ring_positions(n)
+    pieces = np.split(strip, [1, 4, 9, 10, 23])  # bands that straddle the faces' tiles
+    np.testing.assert_array_equal(np.concatenate(list(imf.strip_bands_to_imf(pieces, n, strip[y, x]))), whole)
+    with pytest.raises(ValueError, match="29 rows"):
+        list(imf.strip_bands_to_imf(iter([strip[:29]]), n, strip[y, x]))
 
 
 def test_streamed_envmap_to_envmap_writes_the_same_file_without_copies(tmp_path):
