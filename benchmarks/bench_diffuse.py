@@ -19,10 +19,10 @@ lat-long first).
 ``--large [--keep DIR] [--baseline REV]`` times whole processes on large probes made here (the
 sky and sun of ``bench_memory.py``): a 4096² angular map and mirror ball, a cube of 1672² faces
 (six face files, 16.77 M texels) and its horizontal cross, against lat-longs of the disk's pixel
-count (5120×2560, 13.1 M) and of the square's (5760×2880, 16.6 M; 5792×2896 would be closer but
-its height has no divisor near auto's 64 rows), under ``/usr/bin/time`` with one BLAS thread and
-``RELIGHTVIEWER_MEMORY_LIMIT=4G``, runs of every input and tree alternated (``--repeat`` rounds,
-median and min of the CPU time user + sys).
+count (5120×2560, 13.1 M), of the square's (5760×2880, 16.6 M; 5792×2896 would be closer but
+its height has no divisor near auto's 64 rows) and of the cross file's (8192×4096, 33.5 M),
+under ``/usr/bin/time`` with one BLAS thread and ``RELIGHTVIEWER_MEMORY_LIMIT=4G``, runs of every
+input and tree alternated (``--repeat`` rounds, median and min of the CPU time user + sys).
 
 Output map: lat-long 128×64 (``--out-size 64``).  Errors are relative to the mean irradiance of
 the reference map, per channel, then the mean / max over pixels and channels.  Times are the
@@ -185,6 +185,7 @@ def bench_layouts(args) -> int:
 LARGE_INPUTS = (  # (name, file stem, --from, pixels)
     ("latlong 5120x2560", "ll2560", "latlong", 5120 * 2560),
     ("latlong 5760x2880", "ll2880", "latlong", 5760 * 2880),
+    ("latlong 8192x4096", "ll4096", "latlong", 8192 * 4096),
     ("angular 4096²", "ang4096", "angular", 4096 * 4096),
     ("mirrorball 4096²", "mb4096", "mirrorball", 4096 * 4096),
     ("faces 6 x 1672²", "faces1672_px", "faces", 6 * 1672 * 1672),
@@ -211,7 +212,7 @@ def make_large(folder: Path) -> None:
             yield out
 
     folder.mkdir(parents=True, exist_ok=True)
-    for h in (2560, 2880):
+    for h in (2560, 2880, 4096):
         if not (folder / f"ll{h}.hdr").exists():
             write_rgbe_bands(folder / f"ll{h}.hdr", h, 2 * h, latlong_bands(h))
     if not (folder / "ang4096.hdr").exists():
@@ -266,8 +267,8 @@ def bench_large(args) -> int:
           f"{os.getloadavg()[0]:.1f} at the end; {args.repeat} rounds alternated; CPU = user + sys; ratios of "
           f"medians.\n")
     print("| method | code | input | pixels | wall s (median) | CPU s (median, min) | CPU / 5120x2560 | "
-          "CPU / 5760x2880 | peak RSS MB |")
-    print("|---|---|---|---:|---:|---:|---:|---:|---:|")
+          "CPU / 5760x2880 | CPU / 8192x4096 | peak RSS MB |")
+    print("|---|---|---|---:|---:|---:|---:|---:|---:|---:|")
     for method in methods:
         for tree_name, _ in trees:
             med = {stem: statistics.median(c for _, c, _ in times[(method, tree_name, stem)])
@@ -278,7 +279,8 @@ def bench_large(args) -> int:
                 wall = statistics.median(w for w, _, _ in t)
                 print(f"| {method} | {tree_name} | {name} | {px / 1e6:.1f} M | {wall:.2f} "
                       f"| {med[stem]:.2f}, {min(cpu):.2f} | {med[stem] / med['ll2560']:.2f}x | "
-                      f"{med[stem] / med['ll2880']:.2f}x | {max(r for _, _, r in t) / 1024:.0f} |")
+                      f"{med[stem] / med['ll2880']:.2f}x | {med[stem] / med['ll4096']:.2f}x | "
+                      f"{max(r for _, _, r in t) / 1024:.0f} |")
     if not args.keep:
         shutil.rmtree(folder, ignore_errors=True)
     return 0
