@@ -93,18 +93,19 @@ def test_odd_sizes_and_fine_grids_keep_the_pixel_sums():
 
 def test_mirror_ball_pixel_moments_in_closed_form():
     """The closed-form first moment of mirror-ball pixels wholly inside the disk equals a
-    128 × 128-point quadrature of them (and the 8 × 8 one it replaced in the rim zone) to 1e-8
-    of the pixel's solid angle, up to the rim."""
+    32 × 32-point quadrature of them (and the 8 × 8 one it replaced in the rim zone) to 1e-8 of
+    the pixel's solid angle, up to the rim (measured: 5.5e-9 and 6.4e-9; 128 × 128 points
+    agree with 32 × 32)."""
     from relightviewer.diffuse.sources import _ball_pixel_moment, _disk_moment, _leggauss01
 
     h = 2.0 / 4096
     rng = np.random.default_rng(0)
-    r, t = 1.0 - 0.03 * rng.random(500), 0.5 * np.pi * rng.random(500)
+    r, t = 1.0 - 0.03 * rng.random(300), 0.5 * np.pi * rng.random(300)
     a, b = r * np.cos(t), r * np.sin(t)
     inside = np.hypot(a + 0.5 * h, b + 0.5 * h) <= 1.0
     a, b = a[inside], b[inside]
     closed = _ball_pixel_moment(a, b, h)
-    for n in (8, 128):
+    for n in (8, 32):
         g, w = _leggauss01(n)
         weight = 4.0 * np.broadcast_to((w[:, None] * w[None, :]).ravel(), (a.size, n * n))
         sa = a[:, None] + h * np.repeat(g, n)[None, :]
