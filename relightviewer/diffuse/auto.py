@@ -35,6 +35,7 @@ from relightviewer.diffuse.exact import (
     coarsen_patches,
     exact_irradiance,
     source_factor,
+    uneven_latlong_patches,
 )
 from relightviewer.diffuse.sh import _sh_project, sh_evaluate, sh_irradiance_coeffs
 from relightviewer.errors import InputError
@@ -176,6 +177,13 @@ def _choose_method(arr: np.ndarray, tolerance: float = DEFAULT_TOLERANCE, *, n_o
     if not (np.isfinite(tolerance) and tolerance > 0):
         raise InputError(f"auto tolerance must be a positive number, not {tolerance!r}")
     ref = _latlong_patches(arr, reference_height)
+    height, width = arr.shape[:2]
+    if height >= reference_height and all(source_factor(ref.height, ref.width, h) <= 1 for h in _EXACT_HEIGHTS):
+        # no integer box factor reaches the candidates' heights (e.g. 2896 = 16·181 rows): the
+        # reference on a grid of nearly equal whole-pixel groups instead, exact all the same
+        step = max(1, reference_height // min(_EXACT_HEIGHTS))  # the coarsest candidate divides both sides
+        wc = min(width, max(step, int(round(width * reference_height / height / step)) * step))
+        ref = uneven_latlong_patches(arr, reference_height, wc)
     return _choose(ref, _sh_project(arr, max(_SH_ORDERS)), arr.shape[:2], tolerance, n_out=n_out,
                    test_size=test_size)
 

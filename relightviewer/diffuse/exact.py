@@ -196,6 +196,47 @@ def _latlong_patches(arr: np.ndarray, source_height: int | None = None, *, min_h
     return _finish_patches(moment, power, band.reshape(hc, f).sum(axis=1) * 2.0 * np.pi)
 
 
+def uneven_latlong_patches(arr: np.ndarray, hc: int, wc: int, *, rows_per_chunk: int | None = None) -> Patches:
+    """Exact :class:`Patches` of a checked lat-long probe ``arr (H, W, 3)`` on a ``hc × wc`` grid
+    of whole-pixel groups of nearly equal size (row ``a`` holds pixel rows
+    ``round(a·H/hc) … round((a+1)·H/hc) − 1``, columns alike), for sizes no integer box factor
+    reaches: 5792×2896 (2896 = 16·181) has no divisor grid between 181 rows and 1, so ``auto``
+    could measure no exact candidate and fell back to a full-resolution sum (517 s, 12.8 GB).
+
+    Moments and powers are the exact sums of the pixels' closed-form moments, as in
+    :func:`latlong_patches`; only the groups' shapes differ by at most one pixel.
+    """
+    height, width = arr.shape[:2]
+    if not (1 <= hc <= height and 1 <= wc <= width):
+        raise InputError(f"an uneven patch grid {wc}x{hc} must be within the probe's {width}x{height} pixels")
+    _check_patch_budget(hc, wc, hc)
+    s2, cs, band, sphi, cphi, dphi = latlong_pixel_moments(height, width)
+    col_w = np.stack([np.full(width, dphi), sphi, cphi], axis=-1)  # (W, 3)
+    col_starts = np.rint(np.arange(wc) * width / wc).astype(np.int64)
+    row_group = np.searchsorted(np.rint(np.arange(1, hc) * height / hc).astype(np.int64), np.arange(height),
+                                side="right")  # (H,) the patch row of each pixel row
+    row_w = np.stack([band, s2, cs], axis=-1)  # (H, 3)
+    moment = np.zeros((hc, wc, 3, 3))
+    power = np.zeros((hc, wc, 3))
+    rows = max(1, int(rows_per_chunk) if rows_per_chunk is not None else _BAND_VALUES // (3 * width))
+    for y0 in range(0, height, rows):
+        y1 = min(height, y0 + rows)
+        block = np.asarray(arr[y0:y1], dtype=np.float64)  # (h, W, 3)
+        # per pixel row and patch column: Σ L·{Δφ, ∫sinφ, ∫cosφ}, (h, wc, 3ch, 3)
+        cols = np.stack([np.add.reduceat(block * col_w[None, :, k, None], col_starts, axis=1) for k in range(3)],
+                        axis=-1)
+        del block
+        g = row_group[y0:y1]
+        starts = np.concatenate([[0], np.flatnonzero(np.diff(g)) + 1])
+        rw = row_w[y0:y1]
+        power[g[starts]] += np.add.reduceat(cols[..., 0] * rw[:, 0, None, None], starts, axis=0)
+        moment[g[starts], :, :, 0] += np.add.reduceat(cols[..., 1] * rw[:, 1, None, None], starts, axis=0)
+        moment[g[starts], :, :, 1] += np.add.reduceat(cols[..., 0] * rw[:, 2, None, None], starts, axis=0)
+        moment[g[starts], :, :, 2] -= np.add.reduceat(cols[..., 2] * rw[:, 1, None, None], starts, axis=0)
+    row_solid = np.add.reduceat(band, np.concatenate([[0], np.flatnonzero(np.diff(row_group)) + 1])) * 2.0 * np.pi
+    return _finish_patches(moment, power, row_solid)
+
+
 def _check_patch_budget(hc: int, wc: int, source_height: int | None) -> None:
     """Refuse, with one line, a patch grid that does not fit the memory budget (a full-resolution
     exact sum of a 16384×8192 probe would need ~25 GiB of float64 moments)."""

@@ -262,3 +262,30 @@ def test_integer_and_float16_probes_are_radiance_values():
 
 def test_cube_directions_match_output_directions():
     np.testing.assert_array_equal(output_directions("cube", 3), cube_directions(3))
+
+
+def test_uneven_patches_equal_the_box_sums_where_a_factor_exists():
+    from relightviewer.diffuse.exact import uneven_latlong_patches
+
+    probe = _sky(128)
+    even, uneven = latlong_patches(probe, 32), uneven_latlong_patches(probe, 32, 64, rows_per_chunk=7)
+    assert np.allclose(uneven.moment, even.moment, rtol=1e-12, atol=1e-15)
+    assert np.allclose(uneven.power, even.power, rtol=1e-12, atol=1e-15)
+    with pytest.raises(InputError, match="uneven patch grid"):
+        uneven_latlong_patches(probe, 200, 64)
+
+
+def test_auto_measures_exact_candidates_when_no_box_factor_reaches_them():
+    """67 rows (a prime): no integer box factor gives 8–32 rows, as for 2896 = 16·181.  Before,
+    auto measured no exact candidate and summed every pixel exactly (a 5792×2896 probe: 517 s,
+    12.8 GB)."""
+    h = 67
+    probe = np.ones((h, 2 * h, 3), np.float32)
+    probe[20:22, 50:52] = 5e4  # a sun: SH cannot hold it
+    choice = choose_method(probe)
+    measured = [c for c in choice.candidates if c.method == "exact" and c.measured]
+    assert measured, "no exact candidate was measured"
+    assert choice.method == "exact" and choice.source_height is not None and choice.source_height <= 64
+    res = compute_irradiance(probe, "auto", size=16)
+    ref = exact_irradiance_map(probe, "latlong", 16)
+    assert np.abs(res.map - ref).max() <= 0.01 * ref.mean()
