@@ -26,7 +26,8 @@ softbox or a bright sky patch ~90° from where it is, so the walls under an eave
 eave blocks — the cells are ~13° (256) apart, so a compact bright source is blocked where the
 path tracer blocks it (benchmarks/reference.md).
 
-Refinement (``levels``, off by default: :data:`OCCLUSION_LEVELS`).  A 13° cell is all-or-nothing:
+Refinement (``levels``, :data:`OCCLUSION_LEVELS`: off in the library, the viewer's second job,
+``relightviewer render``'s default).  A 13° cell is all-or-nothing:
 where a softbox a few degrees wide sits in a cell the eave's silhouette crosses, the wall below
 gets all of it or none (studio_small_03 / house1: p90 37 % against the path tracer).  With
 ``levels`` = :data:`REFINE_LEVELS` each level-0 cell has ~16 finer cells ``j`` (a Fibonacci
@@ -118,9 +119,10 @@ PROBE_RAYS = 32
 #: the cells whose bit differs from a same-side neighbour's (:func:`visibility`).  Two levels
 #: are what studio_small_03's softbox under house1's eaves needs (benchmarks/reference.md) ...
 REFINE_LEVELS = 2
-#: ... but cost ~4x the rays and ~100 MB of share tables for a house, so the default
-#: (:func:`compute_occlusion`, :func:`scene_occlusion`) is none: set this module attribute to
-#: :data:`REFINE_LEVELS` (or pass ``levels``) to refine.
+#: ... but cost ~4x the rays (3-5x the time), so the library's default (:func:`compute_occlusion`,
+#: :func:`scene_occlusion`) is none: the viewer computes levels 0 first and refines in a second
+#: job, ``relightviewer render`` sets this module attribute to its ``--occlusion-levels`` (default
+#: :data:`REFINE_LEVELS`: the refined result is cached per mesh).
 OCCLUSION_LEVELS = 0
 #: Neighbours of a cell compared for that test (a Fibonacci cell has ~6).
 NEIGHBOURS = 6
