@@ -39,7 +39,6 @@ from relightviewer.diffuse.exact import (
     MIN_SOURCE_HEIGHT,
     _exact_irradiance_latlong,
     _exact_irradiance_map,
-    _latlong_patches,
     _probe,
     exact_irradiance_map,
     output_directions,
@@ -203,8 +202,10 @@ def compute_irradiance(
             result = IrradianceResult(out, "sh", order=choice.order, window="none", radiance_coeffs=coeffs,
                                       choice=choice)
         else:
-            patches = choice.patches or _latlong_patches(arr, choice.source_height)
-            out = _exact_irradiance_map(None, layout, size, patches=patches, progress=progress)
+            if choice.patches is not None:  # the measured candidate's own patches
+                out = _exact_irradiance_map(None, layout, size, patches=choice.patches, progress=progress)
+            else:  # an extrapolated source height: the exact method's own (lean) path, as --method exact
+                out = _exact_irradiance_map(arr, layout, size, choice.source_height, progress=progress)
             result = IrradianceResult(out, "exact", source_height=choice.source_height, choice=choice)
     elif method == "sh":
         coeffs = _sh_project(arr, order)
