@@ -22,6 +22,10 @@ if "RELIGHTVIEWER_CACHE_DIR" not in os.environ:
     import tempfile
 
     os.environ["RELIGHTVIEWER_CACHE_DIR"] = tempfile.mkdtemp(prefix="relightviewer-test-cache-")
+# The refined occlusion (issue 12) costs each fresh cache folder seconds per mesh, in every viewer
+# and render subprocess: the suite runs the coarse one unless a test asks for the refinement
+# (tests/gui/test_gui_occlusion.py, tests/render/test_render_occlusion.py, tests/lighting/).
+os.environ.setdefault("RELIGHTVIEWER_OCCLUSION_LEVELS", "0")
 # The viewer's remembered settings (gui/settings.py) likewise: never the user's config folder.
 if "RELIGHTVIEWER_CONFIG_DIR" not in os.environ:
     import tempfile

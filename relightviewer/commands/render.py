@@ -179,7 +179,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "a path tracer shadows it (studio_small_03 / house1 p90 41 -> 9 %%; every "
                         "benchmarks/reference.md row within issue 12's goal) for ~4-6x the first precompute "
                         "(~5-10 s per mesh on a loaded 2-core box); both are cached per mesh on disk, so a second "
-                        f"render pays nothing (default {OCCLUSION_LEVELS_DEFAULT})")
+                        f"render pays nothing (default {OCCLUSION_LEVELS_DEFAULT}; the environment variable "
+                        "RELIGHTVIEWER_OCCLUSION_LEVELS=0 changes it, for the viewer too)")
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress output")
     parser.add_argument("-v", "--verbose", action="store_true",
                         help="also print how the frame was lit: the sun light, the diffuse model (SH9, exact "
@@ -193,7 +194,8 @@ def run(args) -> int:
     if levels is not None and args.no_occlusion:
         raise InputError("--occlusion-levels sets how the occlusion is computed; --no-occlusion turns it off: give one")
     saved = occlusion.OCCLUSION_LEVELS
-    occlusion.OCCLUSION_LEVELS = OCCLUSION_LEVELS_DEFAULT if levels is None else levels  # what render_frames computes
+    # what render_frames computes
+    occlusion.OCCLUSION_LEVELS = occlusion.default_refine_levels() if levels is None else levels
     try:
         return _run(args)
     finally:

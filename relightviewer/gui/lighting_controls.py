@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Any
 from relightviewer.errors import InputError, RelightError
 from relightviewer.gui.jobs import Job
 from relightviewer.gui.place_controls import PlaceControls
-from relightviewer.lighting.occlusion import REFINE_LEVELS
+from relightviewer.lighting.occlusion import default_refine_levels
 from relightviewer.lighting.session import BLEND, TIME_OF_DAY
 from relightviewer.progress import sub_range
 
@@ -62,7 +62,7 @@ class LightingControls:
         #: the scene whose occlusion was asked for, and its job (the coarse one, then the refined one)
         self._occlusion_scene = None
         #: refinement levels of the second occlusion job (0: the coarse occlusion only)
-        self.refine_occlusion: int = REFINE_LEVELS
+        self.refine_occlusion: int = default_refine_levels()
         self._occlusion_job: Job | None = None
         #: quick stand-ins of probes being opened, handed over by their workers
         self._previews: queue.SimpleQueue = queue.SimpleQueue()
@@ -340,8 +340,10 @@ class LightingControls:
                 self._occlusion_job = self._occlusion(scene, self.refine_occlusion)
 
         what = "Occlusion of the sky by the model" if not levels else "Refining the occlusion near silhouettes"
-        return self.app.runner.submit(what, lambda progress: self.app.backend.prepare_occlusion(scene, progress, levels),
-                                      on_done=done)  # fmt: skip
+        def work(progress):
+            return self.app.backend.prepare_occlusion(scene, progress, levels)
+
+        return self.app.runner.submit(what, work, on_done=done)
 
     def sun_jobs(self) -> list[Job]:
         return list(self._sun_jobs.values())

@@ -60,6 +60,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import os
 import threading
 import time
 from collections import OrderedDict
@@ -73,6 +74,7 @@ from relightviewer.progress import ProgressFn, report
 __all__ = [
     "DirectionLevels",
     "MAX_RAYS",
+    "LEVELS_ENV_VAR",
     "OCCLUSION_LEVELS",
     "OCCLUSION_SAMPLES",
     "OpenShares",
@@ -124,6 +126,21 @@ REFINE_LEVELS = 2
 #: job, ``relightviewer render`` sets this module attribute to its ``--occlusion-levels`` (default
 #: :data:`REFINE_LEVELS`: the refined result is cached per mesh).
 OCCLUSION_LEVELS = 0
+#: Environment variable that sets the refinement the viewer and ``relightviewer render`` use by
+#: default (``0`` or ``2``; unset: :data:`REFINE_LEVELS`): ``0`` on a slow machine, or where
+#: many short sessions each pay the first precompute (the test suite sets it).
+LEVELS_ENV_VAR = "RELIGHTVIEWER_OCCLUSION_LEVELS"
+
+
+def default_refine_levels() -> int:
+    """The viewer's and ``render``'s default refinement: :data:`LEVELS_ENV_VAR` if set, else
+    :data:`REFINE_LEVELS`.  A value other than 0 or :data:`REFINE_LEVELS` is refused in one line."""
+    value = os.environ.get(LEVELS_ENV_VAR, "").strip()
+    if not value:
+        return REFINE_LEVELS
+    if value not in ("0", str(REFINE_LEVELS)):
+        raise InputError(f"{LEVELS_ENV_VAR}={value!r}: use 0 (256 directions) or {REFINE_LEVELS} (refined)")
+    return int(value)
 #: Neighbours of a cell compared for that test (a Fibonacci cell has ~6).
 NEIGHBOURS = 6
 #: A vertex is refined only where, on one of its sides, the cosine-weighted cells a silhouette
@@ -1046,7 +1063,8 @@ class OpenShares:
         uid = uid.reshape(-1)
         self.uniq = uniq
         self.const = np.ones((len(normals), 2), np.float32)
-        self.rows, self.uid, self.whole_open, self.whole, self.cut, self.cut_lit, self.pick, self.flips = ([] for _ in range(8))
+        self.rows, self.uid, self.whole_open, self.whole = [], [], [], []
+        self.cut, self.cut_lit, self.pick, self.flips = [], [], [], []
         for side, sign in enumerate((1.0, -1.0)):
             cos_r = sign * (uniq.astype(np.float64) @ tree.dirs[0].T)  # (U, R)
             whole = cos_r >= sin_r

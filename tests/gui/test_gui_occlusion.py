@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import threading
 
+import pytest
 from fakes import FakeBackend, finish, settle
 
 from relightviewer.gui.state import AppState
@@ -28,6 +29,13 @@ class _GatedRefinement(FakeBackend):
 
 
 def _state(backend) -> AppState:
+    assert REFINE_LEVELS  # the suite's conftest turns the refinement off by default: these tests ask for it
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("RELIGHTVIEWER_OCCLUSION_LEVELS", str(REFINE_LEVELS))
+        return _new_state(backend)
+
+
+def _new_state(backend) -> AppState:
     return AppState(backend, camera=OrbitCamera(azimuth=10.0, elevation=5.0, distance=20.0))
 
 
@@ -71,10 +79,12 @@ def test_a_scene_opened_while_refining_gets_its_own_occlusion_and_the_old_one_is
     assert set(backend.occlusion.parts) == {p.name for p in backend.scene.parts}
 
 
-def test_refinement_off_runs_the_coarse_job_alone():
+def test_refinement_off_runs_the_coarse_job_alone(monkeypatch):
     backend = FakeBackend()
     state = _state(backend)
     state.lighting.refine_occlusion = 0
+    monkeypatch.setenv("RELIGHTVIEWER_OCCLUSION_LEVELS", "0")  # the environment variable does the same
+    assert _new_state(FakeBackend()).lighting.refine_occlusion == 0
     state.poll()
     settle(state)
     assert backend.occlusion_levels == [0] and backend.occlusion.levels == 0 and not backend.occlusion.shares

@@ -121,10 +121,19 @@ def test_render_occlusion_levels_option_sets_what_is_computed_and_refuses_bad_in
 
     seen = []
     monkeypatch.setattr(render_cmd, "_run", lambda args: seen.append(occlusion.OCCLUSION_LEVELS) or 0)
+    monkeypatch.delenv(occlusion.LEVELS_ENV_VAR, raising=False)  # the suite's conftest sets it to 0
     before = occlusion.OCCLUSION_LEVELS
     out = str(tmp_path / "x.png")
     assert main(["render", "-q", "-o", out]) == 0 and main(["render", "-q", "-o", out, "--occlusion-levels", "0"]) == 0
     assert seen == [render_cmd.OCCLUSION_LEVELS_DEFAULT, 0] and occlusion.OCCLUSION_LEVELS == before  # restored
+    monkeypatch.setenv(occlusion.LEVELS_ENV_VAR, "0")  # the environment's default; the option still wins
+    assert main(["render", "-q", "-o", out]) == 0 and main(["render", "-q", "-o", out, "--occlusion-levels", "2"]) == 0
+    assert seen[2:] == [0, 2]
+    monkeypatch.setenv(occlusion.LEVELS_ENV_VAR, "3")
+    with pytest.raises(SystemExit) as exc:
+        raise SystemExit(main(["render", "-q", "-o", out]))
+    assert exc.value.code == 2 and occlusion.LEVELS_ENV_VAR in capsys.readouterr().err
+    monkeypatch.delenv(occlusion.LEVELS_ENV_VAR)
     capsys.readouterr()
     for bad in (["--occlusion-levels", "1"], ["--occlusion-levels", "2", "--no-occlusion"]):
         with pytest.raises(SystemExit) as exc:
@@ -133,4 +142,4 @@ def test_render_occlusion_levels_option_sets_what_is_computed_and_refuses_bad_in
         assert exc.value.code == 2
         err = capsys.readouterr().err.strip()
         assert "--occlusion-levels" in err and "Traceback" not in err and len(err.splitlines()) == 1
-    assert len(seen) == 2 and occlusion.OCCLUSION_LEVELS == before
+    assert len(seen) == 4 and occlusion.OCCLUSION_LEVELS == before
