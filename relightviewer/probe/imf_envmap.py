@@ -361,7 +361,8 @@ def strip_bands_to_imf(bands, size: int, ring):
     adding up to ``6N`` rows) and its faces' rings (``ring``: ``(6, 4(N + 1), C)``, the strip's
     pixels at :func:`strip_ring_positions`), yielded as OpenEXR's strip rows in bands: each
     face's padded tile is resampled along its rows as its rows arrive (an output row needs two
-    padded rows), so a large cube streams to its file in the memory of a few bands."""
+    padded rows), so a large cube streams to its file in the memory of a few bands (of at most
+    ~8 MB: larger ones are taken in parts)."""
     n = int(size)
     ring = np.asarray(ring, dtype=np.float32)
     rr, cc = _ring(n)
@@ -369,6 +370,7 @@ def strip_bands_to_imf(bands, size: int, ring):
     c = _fraction(np.arange(n), n) * n - 0.5 + 1.0  # OpenEXR positions in padded texel units
     i, wgt = _taps(c, n + 1)
     need = i + 1  # the last padded row each output row needs (non-decreasing, <= n + 1)
+    step = _band_rows(n + 2, ring.shape[-1] if ring.ndim == 3 else 1)
 
     def face_rows(f, buf, base, have, y):
         """Output rows of face ``f`` whose padded rows are in ``buf`` (padded rows ``base`` …)."""
@@ -396,7 +398,7 @@ def strip_bands_to_imf(bands, size: int, ring):
                 except StopIteration:
                     raise ValueError(f"the bands hold {f * n + got} rows, not {6 * n}") from None
                 continue
-            take = pending[: n - got]
+            take = pending[: min(n - got, step)]  # (a large band in parts: fewer temporaries)
             pending = pending[len(take) :]
             pad = np.empty((len(take), n + 2) + ring.shape[2:], dtype=np.float32)
             pad[:, 1:-1] = take
