@@ -120,6 +120,8 @@ def cases(files: dict[str, Path], out: Path) -> list[tuple[str, list[str]]]:
         ("convert-exr-exr", ["probe", "convert", exr, "--to", "latlong", "--half", "-o", f"{out}/ll2.exr"]),
         ("convert-pfm", ["probe", "convert", hdr, "--to", "latlong", "-o", f"{out}/ll.pfm"]),
         ("convert-cube-src", ["probe", "convert", faces, "--to", "latlong", "-o", f"{out}/fl.hdr"]),
+        # an OpenEXR cube strip (ImfEnvmap's grid, each face padded from its neighbours), streamed 2026-12-21
+        ("convert-strip-exr", ["probe", "convert", hdr, "--to", "strip", "-o", f"{out}/s.exr"]),
         ("diffuse-auto", ["probe", "diffuse", hdr, "-o", f"{out}/e.hdr"]),
         ("diffuse-sh-exr", ["probe", "diffuse", exr, "--method", "sh", "-o", f"{out}/e.exr",
                             "--sh-out", f"{out}/sh.json"]),
