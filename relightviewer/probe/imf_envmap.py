@@ -347,7 +347,7 @@ def strip_ring_positions(size: int) -> tuple[np.ndarray, np.ndarray]:
     s = 2.0 * (k + 0.5) / n - 1.0  # texel-centre coordinates of the padded tile
     rr, cc = _ring(n)
     ys, xs = [], []
-    for f, (_, _, fwd, right, up) in enumerate(_strip_tiles()):
+    for _, _, fwd, right, up in _strip_tiles():  # (tile rows 0-5 in order)
         ax = {q: np.array(L._AX[q], dtype=np.float64) for q in (fwd, right, up)}
         d = ax[fwd] + s[cc][:, None] * ax[right] - s[rr][:, None] * ax[up]
         face, col, row = _strip_position(d, n, "texel")
