@@ -55,6 +55,8 @@ __all__ = [
     "latlong_to_imf",
     "latlong_bands_to_imf",
     "strip_from_imf",
+    "convert_envmap_bands",
+    "direct_envmap_size",
     "strip_to_imf",
     "strip_ring_positions",
     "strip_bands_to_imf",
@@ -506,16 +508,21 @@ def envmap_to_envmap(image, envmap: str | None, to: str, size: int | None, rotat
     None when that is not the case, when it is rotated or when the source is over 4× finer than
     the output (:func:`~relightviewer.probe.convert.convert_probe` then filters it properly).
     ``copy=False``: an unchanged image (same envmap and size) is ``image`` itself."""
+    n = direct_envmap_size(np.shape(image), envmap, to, size, rotation, output)
+    return None if n is None else convert_envmap(image, envmap, ENVMAP_OF[to], n, copy=copy)
+
+
+def direct_envmap_size(shape, envmap: str | None, to: str, size: int | None, rotation, output) -> int | None:
+    """The output size :func:`envmap_to_envmap` converts an image of ``shape`` to, or None when it
+    would not convert it directly (the cases listed there)."""
     if envmap not in ("latlong", "cube") or output is None or str(output)[-4:].lower() != ".exr":
         return None
     if to not in ENVMAP_OF or (rotation is not None and any(rotation)):
         return None
     dst = ENVMAP_OF[to]
-    n_src = _imf_size(np.shape(image), envmap)
+    n_src = _imf_size(shape, envmap)
     n = int(size) if size is not None else default_size(envmap, dst, n_src)
-    if resolution_ratio(envmap, n_src, dst, n) > 4.0:
-        return None
-    return convert_envmap(image, envmap, dst, n, copy=copy)
+    return None if resolution_ratio(envmap, n_src, dst, n) > 4.0 else n
 
 
 def default_size(src: str, dst: str, n_src: int) -> int:
@@ -547,22 +554,41 @@ def convert_envmap(image: np.ndarray, src: str, dst: str, size: int | None = Non
     n = int(size) if size is not None else default_size(src, dst, n_src)
     if src == dst and n == n_src:
         return a.copy() if copy else a
-    ratio = resolution_ratio(src, n_src, dst, n)
-    s = int(supersample) if supersample else (1 if ratio < 0.7 else min(max(2, int(np.ceil(2.0 * ratio))), 8))
     shape = (n, 2 * n) if dst == "latlong" else (6 * n, n)
     out = np.empty(shape + a.shape[2:], dtype=np.float32)
-    total = shape[0] * shape[1]
+    r0 = 0
+    for band in convert_envmap_bands(a, src, dst, n, supersample=supersample, chunk=chunk):
+        out[r0 : r0 + len(band)] = band
+        r0 += len(band)
+    return out
+
+
+def convert_envmap_bands(image: np.ndarray, src: str, dst: str, size: int, *, rows: int | None = None,
+                         supersample: int | None = None, chunk: int = 1 << 20):
+    """:func:`convert_envmap`'s output from the top, ``rows`` rows a band (default ~16 MB of
+    float32 RGB), each ``(k, W, C)`` float32: the same pixels bit for bit (every pixel is summed
+    on its own), so that a large envmap → envmap conversion is written without being held (#17)."""
+    a = np.asarray(image, dtype=np.float32)
+    n = int(size)
+    ratio = resolution_ratio(src, _imf_size(a.shape, src), dst, n)
+    s = int(supersample) if supersample else (1 if ratio < 0.7 else min(max(2, int(np.ceil(2.0 * ratio))), 8))
+    height, width = (n, 2 * n) if dst == "latlong" else (6 * n, n)
+    rows = max(1, int(rows) if rows is not None else (4 << 20) // (3 * width))
     step = max(1024, chunk // (s * s))
     offsets = (np.arange(s) + 0.5) / s - 0.5
-    for k0 in range(0, total, step):
-        rows, cols = np.divmod(np.arange(k0, min(total, k0 + step)), shape[1])
-        acc = np.zeros((rows.size,) + a.shape[2:], dtype=np.float64)
-        wsum = np.zeros(rows.size)
-        for oy in offsets:
-            for ox in offsets:
-                d, wgt = _positions_to_directions(dst, n, cols + ox, rows + oy)
-                wgt = np.maximum(wgt, 1e-6)
-                acc += sample_envmap(a, src, d) * wgt[:, None]
-                wsum += wgt
-        out.reshape(total, *a.shape[2:])[k0 : k0 + rows.size] = acc / wsum[:, None]
-    return out
+    for y0 in range(0, height, rows):
+        y1 = min(height, y0 + rows)
+        band = np.empty(((y1 - y0) * width,) + a.shape[2:], dtype=np.float32)
+        first, total = y0 * width, (y1 - y0) * width
+        for k0 in range(0, total, step):
+            rr, cc = np.divmod(np.arange(first + k0, first + min(total, k0 + step)), width)
+            acc = np.zeros((rr.size,) + a.shape[2:], dtype=np.float64)
+            wsum = np.zeros(rr.size)
+            for oy in offsets:
+                for ox in offsets:
+                    d, wgt = _positions_to_directions(dst, n, cc + ox, rr + oy)
+                    wgt = np.maximum(wgt, 1e-6)
+                    acc += sample_envmap(a, src, d) * wgt[:, None]
+                    wsum += wgt
+            band[k0 : k0 + rr.size] = acc / wsum[:, None]
+        yield band.reshape((y1 - y0, width) + a.shape[2:])

@@ -182,3 +182,26 @@ def test_a_cube_source_is_padded_in_its_own_buffer(tmp_path, src):
     np.testing.assert_array_equal(conv.full(), ref)
     if src != "faces":  # the cube laid out from the cross was the conversion's own buffer
         assert C._padded_room(C._cube_from_layout(read, src)) is not None
+
+
+@pytest.mark.parametrize("to,size,half", [("strip", None, False), ("latlong", 12, True), ("strip", 5, False)])
+def test_streamed_envmap_to_another_envmap_is_the_whole_one(tmp_path, monkeypatch, to, size, half):
+    """A tagged lat-long resampled onto another OpenEXR envmap is written band by band (a 16k
+    lat-long to a strip held its input and its output whole) and equals the whole conversion."""
+    from relightviewer.imageio import write_exr
+    from relightviewer.probe import imf_envmap as imf
+    from relightviewer.tasks.convert import ConvertOptions, run_convert
+
+    write_exr(tmp_path / "in.exr", sky(16), envmap="latlong")
+    for stream in (False, True):
+        if stream:  # the whole-image conversion is not made
+            monkeypatch.setattr(imf, "convert_envmap", lambda *a, **k: pytest.fail("made whole"))
+        result = run_convert(ConvertOptions(tmp_path / "in.exr", to=to, size=size, half=half,
+                                            output=tmp_path / f"out{stream}.exr"), stream=stream)  # fmt: skip
+        assert (result.image is None) == stream
+    monkeypatch.undo()
+    (a, ia), (b, ib) = (read_exr(tmp_path / q) for q in ("outFalse.exr", "outTrue.exr"))
+    assert np.array_equal(a, b) and ia == ib and ib["envmap"] == imf.ENVMAP_OF[to]
+    whole = imf.convert_envmap(read_exr(tmp_path / "in.exr")[0], "latlong", "cube", 5)
+    bands = list(imf.convert_envmap_bands(read_exr(tmp_path / "in.exr")[0], "latlong", "cube", 5, rows=4, chunk=8))
+    assert [len(x) for x in bands] == [4] * 7 + [2] and np.array_equal(np.concatenate(bands), whole)
