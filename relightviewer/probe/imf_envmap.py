@@ -62,7 +62,6 @@ __all__ = [
     "strip_bands_to_imf",
     "sample_envmap",
     "convert_envmap",
-    "envmap_to_envmap",
     "default_size",
     "resolution_ratio",
     "ENVMAP_OF",
@@ -500,21 +499,12 @@ def sample_envmap(image: np.ndarray, envmap: str, directions) -> np.ndarray:
 ENVMAP_OF = {"latlong": "latlong", "strip": "cube"}
 
 
-def envmap_to_envmap(image, envmap: str | None, to: str, size: int | None, rotation, output, *,
-                     copy: bool = True) -> np.ndarray | None:  # fmt: skip
-    """``image`` (an OpenEXR envmap as stored, of type ``envmap``) converted straight onto the
-    grid of the OpenEXR envmap it is about to be written as (``to`` ``"latlong"`` or ``"strip"``,
+def direct_envmap_size(shape, envmap: str | None, to: str, size: int | None, rotation, output) -> int | None:
+    """The size of the OpenEXR envmap an envmap image of ``shape`` (type ``envmap``) is converted
+    to straight on OpenEXR's grids (:func:`convert_envmap`, ``to`` ``"latlong"`` or ``"strip"``,
     ``output`` an ``.exr``), skipping the two resamplings of a detour through this project's grid;
     None when that is not the case, when it is rotated or when the source is over 4× finer than
-    the output (:func:`~relightviewer.probe.convert.convert_probe` then filters it properly).
-    ``copy=False``: an unchanged image (same envmap and size) is ``image`` itself."""
-    n = direct_envmap_size(np.shape(image), envmap, to, size, rotation, output)
-    return None if n is None else convert_envmap(image, envmap, ENVMAP_OF[to], n, copy=copy)
-
-
-def direct_envmap_size(shape, envmap: str | None, to: str, size: int | None, rotation, output) -> int | None:
-    """The output size :func:`envmap_to_envmap` converts an image of ``shape`` to, or None when it
-    would not convert it directly (the cases listed there)."""
+    the output (:func:`~relightviewer.probe.convert.convert_probe` then filters it properly)."""
     if envmap not in ("latlong", "cube") or output is None or str(output)[-4:].lower() != ".exr":
         return None
     if to not in ENVMAP_OF or (rotation is not None and any(rotation)):
@@ -538,7 +528,7 @@ def resolution_ratio(src: str, n_src: int, dst: str, n_dst: int) -> float:
 
 
 def convert_envmap(image: np.ndarray, src: str, dst: str, size: int | None = None, *,
-                   supersample: int | None = None, chunk: int = 1 << 20, copy: bool = True) -> np.ndarray:  # fmt: skip
+                   supersample: int | None = None, chunk: int = 1 << 20) -> np.ndarray:
     """Convert an OpenEXR envmap (``src`` ``"latlong"`` or ``"cube"``, pixels as stored) into
     another one on OpenEXR's grid, sampling the source where ImfEnvmap puts its pixels.
 
@@ -547,13 +537,13 @@ def convert_envmap(image: np.ndarray, src: str, dst: str, size: int | None = Non
     1 when clearly upsampling, 2–8 otherwise).  Meant for sources at most ~4× finer than the
     output (no area pre-reduction or peak splatting: :func:`~relightviewer.probe.convert.convert_probe`
     on this project's grid does those).  Returns ``(H, 2H, C)`` or ``(6N, N, C)`` float32 (the
-    same envmap at the same size: a copy, or ``image`` itself with ``copy=False``).
+    same envmap at the same size: a copy).
     """
     a = np.asarray(image, dtype=np.float32)
     n_src = _imf_size(a.shape, src)
     n = int(size) if size is not None else default_size(src, dst, n_src)
     if src == dst and n == n_src:
-        return a.copy() if copy else a
+        return a.copy()
     shape = (n, 2 * n) if dst == "latlong" else (6 * n, n)
     out = np.empty(shape + a.shape[2:], dtype=np.float32)
     r0 = 0
@@ -567,13 +557,18 @@ def convert_envmap_bands(image: np.ndarray, src: str, dst: str, size: int, *, ro
                          supersample: int | None = None, chunk: int = 1 << 20):
     """:func:`convert_envmap`'s output from the top, ``rows`` rows a band (default ~16 MB of
     float32 RGB), each ``(k, W, C)`` float32: the same pixels bit for bit (every pixel is summed
-    on its own), so that a large envmap → envmap conversion is written without being held (#17)."""
+    on its own), so that a large envmap → envmap conversion is written without being held (#17).
+    The same envmap at the same size yields the image's own rows (no copy)."""
     a = np.asarray(image, dtype=np.float32)
     n = int(size)
-    ratio = resolution_ratio(src, _imf_size(a.shape, src), dst, n)
-    s = int(supersample) if supersample else (1 if ratio < 0.7 else min(max(2, int(np.ceil(2.0 * ratio))), 8))
+    n_src = _imf_size(a.shape, src)
     height, width = (n, 2 * n) if dst == "latlong" else (6 * n, n)
     rows = max(1, int(rows) if rows is not None else (4 << 20) // (3 * width))
+    if src == dst and n == n_src:
+        yield from (a[y0 : y0 + rows] for y0 in range(0, height, rows))
+        return
+    ratio = resolution_ratio(src, n_src, dst, n)
+    s = int(supersample) if supersample else (1 if ratio < 0.7 else min(max(2, int(np.ceil(2.0 * ratio))), 8))
     step = max(1024, chunk // (s * s))
     offsets = (np.arange(s) + 0.5) / s - 0.5
     for y0 in range(0, height, rows):

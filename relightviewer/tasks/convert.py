@@ -107,13 +107,7 @@ def run_convert(options: ConvertOptions, progress: ProgressFn | None = None, *, 
     says what was written)."""
     from relightviewer.imageio import check_image_outputs, check_outputs
     from relightviewer.probe.convert import convert_probe, convert_probe_bands
-    from relightviewer.probe.imf_envmap import (
-        ENVMAP_OF,
-        _imf_size,
-        convert_envmap_bands,
-        direct_envmap_size,
-        envmap_to_envmap,
-    )
+    from relightviewer.probe.imf_envmap import ENVMAP_OF, convert_envmap, convert_envmap_bands, direct_envmap_size
     from relightviewer.probe.io import (
         face_paths,
         from_envmap_grid,
@@ -131,26 +125,19 @@ def run_convert(options: ConvertOptions, progress: ProgressFn | None = None, *, 
         check_image_outputs([options.output])
     image, src, envmap = read_probe(options.input, options.layout, envmap_grid=True)
     n = direct_envmap_size(np.shape(image), envmap, options.to, options.size, options.rotation, options.output)
-    if stream and n is not None and (ENVMAP_OF[options.to], n) != (envmap, _imf_size(np.shape(image), envmap)):
-        # an OpenEXR envmap resampled onto another one, written band by band (a 16k lat-long to a
-        # strip held 2.8 GB of input and output, #17)
-        from relightviewer.imageio.exr import write_exr_bands
-
+    if n is not None:  # an OpenEXR envmap written as one: converted on OpenEXR's grids
         dst = ENVMAP_OF[options.to]
-        shape = (n, 2 * n, 3) if dst == "latlong" else (6 * n, n, 3)
-        write_exr_bands(options.output, shape[0], shape[1], convert_envmap_bands(image, envmap, dst, n),
-                        half=bool(options.half), envmap=dst)  # fmt: skip
-        return ConvertTaskResult(None, src, options.to, [Path(options.output)], shape=shape)
-    direct = envmap_to_envmap(image, envmap, options.to, options.size, options.rotation, options.output,
-                              copy=not stream)  # fmt: skip
-    if direct is not None:  # an OpenEXR envmap written as one: converted on OpenEXR's grids
-        del image  # (streamed: an unchanged 16k image is written without a copy, #17)
-        written = write_probe(options.output, direct, options.to, envmap=ENVMAP_OF[options.to],
+        if stream:  # band by band (an unchanged image: its own rows), a 16k probe in 2 GB (#17)
+            from relightviewer.imageio.exr import write_exr_bands
+
+            shape = (n, 2 * n, 3) if dst == "latlong" else (6 * n, n, 3)
+            write_exr_bands(options.output, shape[0], shape[1], convert_envmap_bands(image, envmap, dst, n),
+                            half=bool(options.half), envmap=dst)  # fmt: skip
+            return ConvertTaskResult(None, src, options.to, [Path(options.output)], shape=shape)
+        direct = convert_envmap(image, envmap, dst, n)
+        written = write_probe(options.output, direct, options.to, envmap=dst,
                               **({"half": True} if options.half else {}))  # fmt: skip
-        if stream:
-            return ConvertTaskResult(None, src, options.to, list(written), shape=direct.shape)
-        return ConvertTaskResult(from_envmap_grid(direct.copy(), options.to, ENVMAP_OF[options.to]), src,
-                                 options.to, list(written))  # fmt: skip
+        return ConvertTaskResult(from_envmap_grid(direct.copy(), options.to, dst), src, options.to, list(written))
     image = from_envmap_grid(image, src, envmap)
     if stream and options.output is not None and writes_in_bands(options.output, options.to):
         # written band by band (8-bit: tone-mapped as the whole image would be), the input
