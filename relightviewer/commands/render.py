@@ -188,21 +188,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-    from relightviewer.lighting import occlusion
+    from relightviewer.lighting.occlusion import default_refine_levels
 
     levels = getattr(args, "occlusion_levels", None)
     if levels is not None and args.no_occlusion:
         raise InputError("--occlusion-levels sets how the occlusion is computed; --no-occlusion turns it off: give one")
-    saved = occlusion.OCCLUSION_LEVELS
-    # what render_frames computes
-    occlusion.OCCLUSION_LEVELS = occlusion.default_refine_levels() if levels is None else levels
-    try:
-        return _run(args)
-    finally:
-        occlusion.OCCLUSION_LEVELS = saved
+    return _run(args, default_refine_levels() if levels is None else levels)
 
 
-def _run(args) -> int:
+def _run(args, occlusion_levels: int) -> int:
     from relightviewer.imageio import check_outputs, write_image
     from relightviewer.imageio.atomic import make_output_folder
     from relightviewer.imageio.ldr import LDR_SUFFIXES
@@ -324,7 +318,8 @@ def _run(args) -> int:
         scene, settings, width, height, frames, probe=args.probe,
         probe_name=args.probe.stem if args.probe else "probe", progress=sub_range(progress, 0.05, 0.98),
         auto_exposure=_auto_exposure if args.exposure is None else None, details=details,
-        lighting=light if hours is not None or args.blend is not None else None, count=count or 1, **probe_options,
+        lighting=light if hours is not None or args.blend is not None else None, count=count or 1,
+        occlusion_levels=occlusion_levels, **probe_options,
     )
     with contextlib.closing(sequence):
         for index, ldr, hdr in sequence:

@@ -92,6 +92,7 @@ def render_frames(
     details: dict | None = None,
     lighting: Callable | None = None,
     count: int | None = None,
+    occlusion_levels: int | None = None,
     **probe_options,
 ) -> Iterator[tuple[int, np.ndarray, np.ndarray]]:
     """Render a sequence of frames in **one** EGL context: yields ``(index, ldr, hdr)`` per frame.
@@ -108,6 +109,8 @@ def render_frames(
     towards noon); ``details["exposure"]`` holds it.  ``details["lighting"]`` is the first
     frame's :attr:`~relightviewer.render.renderer.SceneRenderer.last_lighting`.  ``count``
     (the number of frames, when ``frames`` has no ``len``) only scales the progress.
+    ``occlusion_levels``: the occlusion's refinement near silhouettes (:meth:`SceneView.
+    prepare_occlusion`; ``None``: the library's default, none).
 
     Close the generator (``contextlib.closing``) when not running it to its end: the context is
     released then.
@@ -132,7 +135,7 @@ def render_frames(
             if lighting is not None:
                 lighting(view.lighting)
             if settings.occlusion and scene.parts:
-                view.set_occlusion(view.prepare_occlusion(sub_range(progress, 0.15, 0.3)))
+                view.set_occlusion(view.prepare_occlusion(sub_range(progress, 0.15, 0.3), occlusion_levels))
             start = 0.3 if total > 1 else 0.7
             for index, (camera, light) in enumerate(frames):
                 if light is not None:

@@ -47,14 +47,15 @@ class SceneView:
         self.renderer.set_scene(scene)
         self.lighting.set_scene(scene, keep=keep_probes)
 
-    def prepare_occlusion(self, progress=None):
+    def prepare_occlusion(self, progress=None, levels: int | None = None):
         """The current scene's occlusion of its environment (CPU, worker-safe; cached by mesh:
-        :func:`relightviewer.lighting.occlusion.scene_occlusion`)."""
+        :func:`relightviewer.lighting.occlusion.scene_occlusion`), refined ``levels`` times near
+        silhouettes (``None``: the library's default, none)."""
         from relightviewer.lighting.occlusion import scene_occlusion
 
         if self.renderer.scene is None:
             raise RuntimeError("no scene")
-        return scene_occlusion(self.renderer.scene.parts, progress)
+        return scene_occlusion(self.renderer.scene.parts, progress, levels=levels)
 
     def set_occlusion(self, occlusion) -> bool:
         """Draw the parts with ``occlusion`` (:meth:`prepare_occlusion`; ``None``: without)."""

@@ -120,12 +120,12 @@ def test_render_occlusion_levels_option_sets_what_is_computed_and_refuses_bad_in
     from relightviewer.cli import main
 
     seen = []
-    monkeypatch.setattr(render_cmd, "_run", lambda args: seen.append(occlusion.OCCLUSION_LEVELS) or 0)
+    monkeypatch.setattr(render_cmd, "_run", lambda args, levels: seen.append(levels) or 0)
     monkeypatch.delenv(occlusion.LEVELS_ENV_VAR, raising=False)  # the suite's conftest sets it to 0
     before = occlusion.OCCLUSION_LEVELS
     out = str(tmp_path / "x.png")
     assert main(["render", "-q", "-o", out]) == 0 and main(["render", "-q", "-o", out, "--occlusion-levels", "0"]) == 0
-    assert seen == [render_cmd.OCCLUSION_LEVELS_DEFAULT, 0] and occlusion.OCCLUSION_LEVELS == before  # restored
+    assert seen == [render_cmd.OCCLUSION_LEVELS_DEFAULT, 0] and occlusion.OCCLUSION_LEVELS == before  # not touched
     monkeypatch.setenv(occlusion.LEVELS_ENV_VAR, "0")  # the environment's default; the option still wins
     assert main(["render", "-q", "-o", out]) == 0 and main(["render", "-q", "-o", out, "--occlusion-levels", "2"]) == 0
     assert seen[2:] == [0, 2]
@@ -143,3 +143,25 @@ def test_render_occlusion_levels_option_sets_what_is_computed_and_refuses_bad_in
         err = capsys.readouterr().err.strip()
         assert "--occlusion-levels" in err and "Traceback" not in err and len(err.splitlines()) == 1
     assert len(seen) == 4 and occlusion.OCCLUSION_LEVELS == before
+
+
+def test_render_frames_computes_the_occlusion_at_the_levels_it_is_given(monkeypatch):
+    """``render_frames(occlusion_levels=N)`` reaches ``scene_occlusion`` (no module attribute set)."""
+    import relightviewer.lighting.occlusion as occlusion
+    from relightviewer.render.headless import render_frames
+
+    seen = []
+    real = occlusion.scene_occlusion
+
+    def recording(parts, progress=None, **kw):
+        seen.append(kw.get("levels"))
+        return real(parts, progress, levels=0)  # the cheap one: what is asked is what is recorded
+
+    monkeypatch.setattr(occlusion, "scene_occlusion", recording)
+    scene, probe = _scene(), np.ones((16, 32, 3), np.float32)
+    before = occlusion.OCCLUSION_LEVELS
+    for levels in (2, None, 0):
+        frames = list(render_frames(scene, RenderSettings(exposure=0.0), 8, 8, [(None, None)], probe=probe,
+                                    occlusion_levels=levels))
+        assert len(frames) == 1
+    assert seen == [2, None, 0] and occlusion.OCCLUSION_LEVELS == before
