@@ -111,7 +111,6 @@ MAX_EDGE_FRACTION = 1.0 / 15.0
 MIN_EDGE_FRACTION = 1.0 / 60.0
 #: A triangle is split while two of its corners' bits differ in more than this many directions.
 SPLIT_BITS = 48
-_RAY_CHUNK = 1 << 18
 #: Rays cast first per vertex (spread over the sphere): a back side all of whose probe rays hit
 #: (a closed building's inside) is taken as enclosed, its other rays not cast.
 PROBE_RAYS = 32
@@ -297,9 +296,10 @@ def _intersector(positions: np.ndarray, indices: np.ndarray):
 
 class _Caster:
     """Rays from either side of a set of points (float32 throughout): Embree's occlusion query
-    (any hit, ~4x trimesh's ``intersects_any``) where installed, else trimesh's intersector."""
+    (any hit, ~4x trimesh's ``intersects_any``) where installed, else trimesh's intersector.
+    Embree releases the GIL, so a long batch is cast in :data:`_CAST_THREADS` threads."""
 
-    def __init__(self, positions, indices, points, normals, offset: float) -> None:
+    def __init__(self, positions, indices, points, normals, offset: float, dirs) -> None:
         self.caster, self.embree = _intersector(positions, indices)
         wrap = getattr(self.caster, "_scene", None)
         self.scene = getattr(wrap, "scene", None) if self.embree else None
@@ -307,14 +307,37 @@ class _Caster:
         # (2, N, 3): the origins off the front (+normal) and the back side, in Embree's frame
         sides = np.stack([points + offset * normals, points - offset * normals])
         self.origins = ((sides - origin) * scale).astype(np.float32)
+        self.dirs = [np.asarray(d, np.float32) for d in dirs]
 
-    def hits(self, vi: np.ndarray, side: np.ndarray, dirs: np.ndarray) -> np.ndarray:
-        """(len(vi),) bool: the rays ``dirs`` (float32) from vertex ``vi``'s ``side`` (0 front,
-        1 back) hit anything."""
-        o = self.origins[side, vi]
-        if self.scene is not None:
-            return self.scene.run(o, dirs, query="OCCLUDED") != -1
-        return self.caster.intersects_any(o.astype(np.float64), dirs.astype(np.float64))
+    def hits(self, vi: np.ndarray, side: np.ndarray, level: int, di: np.ndarray) -> np.ndarray:
+        """(len(vi),) bool: the rays towards level ``level``'s directions ``di`` from vertex
+        ``vi``'s ``side`` (True: the back) hit anything."""
+        o = self.origins[side.view(np.uint8), vi]
+        d = self.dirs[level][di]
+        if self.scene is None:
+            return self.caster.intersects_any(o.astype(np.float64), d.astype(np.float64))
+        threads = _CAST_THREADS if len(o) >= 2 * _MIN_THREAD_RAYS else 1
+        if threads == 1:
+            return self.scene.run(o, d, query="OCCLUDED") != -1
+        out = np.empty(len(o), bool)
+        bounds = np.linspace(0, len(o), threads + 1).astype(np.int64)
+
+        def cast(a: int, b: int) -> None:
+            out[a:b] = self.scene.run(o[a:b], d[a:b], query="OCCLUDED") != -1
+
+        workers = [threading.Thread(target=cast, args=(bounds[i], bounds[i + 1])) for i in range(1, threads)]
+        for t in workers:
+            t.start()
+        cast(bounds[0], bounds[1])
+        for t in workers:
+            t.join()
+        return out
+
+
+#: Threads that cast one batch of rays (Embree's query releases the GIL) ...
+_CAST_THREADS = max(1, min(4, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1))
+#: ... each with at least this many rays.
+_MIN_THREAD_RAYS = 1 << 15
 
 
 def pack_bits(open_: np.ndarray) -> np.ndarray:
@@ -424,105 +447,119 @@ def visibility(points, normals, occluder_positions, occluder_indices, *, samples
     count = ray_count(samples)
     levels = int(levels)
     tree = direction_levels(count, levels)
-    dirs = tree.dirs[0]
     n = len(points)
-    open_ = np.zeros((n, count), bool)
-    refined = [np.zeros((0, 2), np.int64)]
     if n == 0:
-        return Visibility(pack_bits(open_), np.zeros((0, 2), np.uint32), levels, False, 0)
+        return Visibility(pack_bits(np.zeros((0, count), bool)), np.zeros((0, 2), np.uint32), levels, False, 0)
     caster = _Caster(np.asarray(occluder_positions, np.float64), np.asarray(occluder_indices, np.int64), points,
-                     normals, offset)  # fmt: skip
-    dirs32 = [d.astype(np.float32) for d in tree.dirs]
+                     normals, offset, tree.dirs)  # fmt: skip
     probe = np.zeros(count, bool)
     probe[:: max(1, count // PROBE_RAYS)] = True
-    per_chunk = max(1, _RAY_CHUNK // count)
-    rays = 0
-    for start in range(0, n, per_chunk):
-        stop = min(n, start + per_chunk)
-        back = normals[start:stop] @ dirs.T < 0.0  # (c, R): the side each ray leaves from
-        # a few well-spread rays first: a back side whose probe rays all hit sees only the model
-        # (a closed building's inside): its other rays stay blocked without being cast.  Not a
-        # front side: a porch wall's probe rays may all hit while it sees the sky past a post.
-        hit = np.zeros(back.shape, bool)
-        vi, di = np.nonzero(np.broadcast_to(probe, back.shape))
-        hit[vi, di] = caster.hits(vi + start, back[vi, di].view(np.uint8), dirs32[0][di])
-        rays += len(vi)
-        hp, bp = hit[:, probe], back[:, probe]
-        closed_back = np.all(hp | ~bp, axis=1) & bp.any(axis=1)
-        closed = back & closed_back[:, None]
-        vi, di = np.nonzero(~probe[None] & ~closed)
-        hit[vi, di] = caster.hits(vi + start, back[vi, di].view(np.uint8), dirs32[0][di])
-        rays += len(vi)
-        open_[start:stop] = ~(hit | closed)
+    words, refined, rays = [], [np.zeros((0, 2), np.int64)], 0
+    for start in range(0, n, _CHUNK_POINTS):
+        stop = min(n, start + _CHUNK_POINTS)
+        vi = np.arange(start, stop)
+        cos0 = normals[start:stop] @ tree.dirs[0].T  # (c, R)
+        open0, back0, cast = _level0(caster, probe, vi, cos0)
+        words.append(pack_bits(open0.T))
+        rays += cast
         if levels:
-            pairs, cast = _refine(caster, tree, open_[start:stop], back, normals[start:stop], start, dirs32)
+            pairs, cast = _refine(caster, tree, open0, back0, cos0, normals[start:stop], vi)
             refined.append(pairs)
             rays += cast
         report(progress, stop / n, "casting occlusion rays")
-    return Visibility(pack_bits(open_), np.concatenate(refined).astype(np.uint32), levels, caster.embree, rays)
+    return Visibility(np.concatenate(words), np.concatenate(refined).astype(np.uint32), levels, caster.embree, rays)
+
+
+#: Points whose rays are worked out together (cell-major (cells, points) bool arrays: at the
+#: finest of two levels ~16 MB each).
+_CHUNK_POINTS = 4096
+
+
+def _level0(caster, probe: np.ndarray, vi: np.ndarray, cos0: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """The level-0 bits of the points ``vi`` (``cos0`` (c, R): their normals' cosines with the
+    level-0 directions): ``(open, back, rays cast)``, both (R, c) bool, cell-major."""
+    back = np.ascontiguousarray((cos0 < 0.0).T)  # (R, c): the side each ray leaves from
+    # a few well-spread rays first: a back side whose probe rays all hit sees only the model
+    # (a closed building's inside): its other rays stay blocked without being cast.  Not a
+    # front side: a porch wall's probe rays may all hit while it sees the sky past a post.
+    hit = np.zeros(back.shape, bool)
+    cells = np.nonzero(probe)[0]
+    di, pi = np.nonzero(np.broadcast_to(probe[:, None], back.shape))
+    hit[di, pi] = caster.hits(vi[pi], back[di, pi], 0, di)
+    rays = len(di)
+    hp, bp = hit[cells], back[cells]
+    closed_back = np.all(hp | ~bp, axis=0) & bp.any(axis=0)
+    closed = back & closed_back[None, :]
+    di, pi = np.nonzero(~probe[:, None] & ~closed)
+    hit[di, pi] = caster.hits(vi[pi], back[di, pi], 0, di)
+    rays += len(di)
+    return ~(hit | closed), back, rays
 
 
 def _boundary(vis: np.ndarray, back: np.ndarray, nb: np.ndarray) -> np.ndarray:
-    """(c, R_k) bool: the cells whose bit differs from a neighbour's on the same side (one
-    neighbour slot at a time: no (c, R_k, NEIGHBOURS) temporaries)."""
+    """(R_k, c) bool: the cells whose bit differs from a neighbour's on the same side (``vis``,
+    ``back`` (R_k, c), cell-major, so a neighbour's row is one gather)."""
     out = np.zeros(vis.shape, bool)
     for s in range(nb.shape[1]):
         col = nb[:, s]
-        out |= (vis[:, col] != vis) & (back[:, col] == back)
+        out |= (vis[col] != vis) & (back[col] == back)
     return out
 
 
-def _refine(caster, tree: DirectionLevels, open0, back, normals, start: int, dirs32) -> tuple[np.ndarray, int]:
-    """:func:`visibility`'s refinement of one chunk of points (``open0`` their level-0 bits,
-    ``back`` the side each level-0 ray left from): ``((E, 2) (point, finest cell) pairs that
-    differ from the level-0 bit, rays cast)``.  Only the points a silhouette crosses (and that
-    pass :data:`REFINE_RATIO`) are looked at past level 0."""
-    dirs = tree.dirs[0]
-    vis, rows, rays = open0, None, 0
-    for k in range(1, len(tree.dirs)):
-        boundary = _boundary(vis, back, tree.neighbours[k - 1])  # (c, R_{k-1}): a silhouette crosses the cell
-        if rows is None:
-            # refined only where the cells a silhouette crosses weigh much against the open
-            # ones (cosine-weighted, per side): a wall under an eave, not an open roof
-            w = np.abs(normals @ dirs.T)
-            ratios = []
-            for side in (~back, back):
-                open_w = (w * (vis & side)).sum(axis=1)
-                ratios.append((w * (boundary & side)).sum(axis=1) / np.maximum(open_w, 1e-9 * w.sum(axis=1)))
-            rows = np.nonzero(np.maximum(*ratios) > REFINE_RATIO)[0]
-            vis, back, boundary, normals = vis[rows], back[rows], boundary[rows], normals[rows]
-            back0, open0 = back, open0[rows]
-        if k < len(tree.dirs) - 1:  # dense: the next level's silhouette test needs every cell's bit
-            parent = tree.parent[k]
-            vis, cast = vis[:, parent], boundary[:, parent]
-            back = normals @ tree.dirs[k].T < 0.0
-            vi, di = np.nonzero(cast)
-            vis[vi, di] = ~caster.hits(rows[vi] + start, back[vi, di].view(np.uint8), dirs32[k][di])
-            rays += len(vi)
-            continue
-        # the finest level, sparse: the children of the silhouette cells are cast, those of a
-        # cell whose bit differs from its level-0 cell's inherit it; a child cast from the other
-        # side than its level-0 cell weighs nothing (occlusion_factor), so it is not kept
-        kids = _Children(tree.parent[k], len(tree.dirs[k - 1]))
-        up = np.arange(len(tree.dirs[k - 1]))
-        for m in range(k - 1, 0, -1):
-            up = tree.parent[m][up]
-        out = []
-        for cells, cast in ((boundary, True), ((vis != open0[:, up]) & ~boundary, False)):
-            vi, pi = np.nonzero(cells)
-            pair, j = kids.of(pi)
-            v = vi[pair]
-            side = np.einsum("ij,ij->i", normals[v], tree.dirs[k][j]) < 0.0
-            r = tree.root[j]
-            keep = side == back0[v, r]
-            if cast:
-                open_j = ~caster.hits(rows[v] + start, side.view(np.uint8), dirs32[k][j])
-                rays += len(v)
-                keep &= open_j != open0[v, r]
-            out.append(np.stack([rows[v[keep]] + start, j[keep]], axis=1))
-        pairs = np.concatenate(out)
-        return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))], rays
-    return np.zeros((0, 2), np.int64), rays
+def _refine(caster, tree: DirectionLevels, open0, back0, cos0, normals, vi) -> tuple[np.ndarray, int]:
+    """:func:`visibility`'s refinement of one chunk of points ``vi`` (``open0``, ``back0`` (R, c)
+    their level-0 bits and the side each level-0 ray left from, ``cos0`` (c, R) their normals'
+    cosines with the level-0 directions): ``((E, 2) (point, finest cell) pairs that differ from
+    the level-0 bit, sorted; rays cast)``.  Only the points a silhouette crosses (and that pass
+    :data:`REFINE_RATIO`) are looked at past level 0."""
+    boundary = _boundary(open0, back0, tree.neighbours[0])  # (R, c): a silhouette crosses the cell
+    # refined only where the cells a silhouette crosses weigh much against the open ones
+    # (cosine-weighted, per side): a wall under an eave, not an open roof
+    w = np.abs(cos0).T
+    ratios = []
+    for side in (~back0, back0):
+        open_w = (w * (open0 & side)).sum(axis=0)
+        ratios.append((w * (boundary & side)).sum(axis=0) / np.maximum(open_w, 1e-9 * w.sum(axis=0)))
+    rows = np.nonzero(np.maximum(*ratios) > REFINE_RATIO)[0]
+    if not len(rows):
+        return np.zeros((0, 2), np.int64), 0
+    open0, back0, boundary = open0[:, rows], back0[:, rows], boundary[:, rows]
+    cos0, normals, vi = cos0[rows], normals[rows], vi[rows]
+    vis, rays, last = open0, 0, len(tree.dirs) - 1
+    for k in range(1, last):  # dense: the next level's silhouette test needs every cell's bit
+        parent = tree.parent[k]
+        vis, cast = vis[parent], boundary[parent]
+        back = np.ascontiguousarray((normals @ tree.dirs[k].T < 0.0).T)
+        di, pi = np.nonzero(cast)
+        vis[di, pi] = ~caster.hits(vi[pi], back[di, pi], k, di)
+        rays += len(di)
+        boundary = _boundary(vis, back, tree.neighbours[k])
+    # the finest level, sparse: the children of the silhouette cells are cast, those of a cell
+    # whose bit differs from its level-0 cell's inherit it; a child cast from the other side
+    # than its level-0 cell weighs nothing (occlusion_factor), so it is neither kept nor cast.
+    # A child's side is its level-0 cell's unless the tangent plane cuts that cell.
+    kids = _Children(tree.parent[last], len(tree.dirs[last - 1]))
+    up = np.arange(len(tree.dirs[last - 1]))
+    for m in range(last - 1, 0, -1):
+        up = tree.parent[m][up]
+    cut0 = np.ascontiguousarray((np.abs(cos0) < np.sin(cell_radius(tree))).T)  # (R, c)
+    mark = np.zeros((len(vi), tree.fine), bool)
+    for cells, cast in ((boundary, True), ((vis != open0[up]) & ~boundary, False)):
+        ci, pi = np.nonzero(cells)
+        pair, j = kids.of(ci)
+        p = pi[pair]
+        r = tree.root[j]
+        back = back0[r, p]
+        keep = np.ones(len(j), bool)
+        cut = np.nonzero(cut0[r, p])[0]
+        keep[cut] = (np.einsum("ij,ij->i", normals[p[cut]], tree.dirs[last][j[cut]]) < 0.0) == back[cut]
+        if cast:
+            p, j, r, back = p[keep], j[keep], r[keep], back[keep]
+            keep = ~caster.hits(vi[p], back, last, j) != open0[r, p]
+            rays += len(p)
+        mark[p[keep], j[keep]] = True
+    pi, j = np.nonzero(mark)
+    return np.stack([vi[pi], j], axis=1), rays
 
 
 class _Children:
