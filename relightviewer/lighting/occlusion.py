@@ -304,27 +304,26 @@ class _Caster:
         wrap = getattr(self.caster, "_scene", None)
         self.scene = getattr(wrap, "scene", None) if self.embree else None
         origin, scale = (wrap.origin, wrap.scale) if self.scene is not None else (0.0, 1.0)
-        # (2, N, 3): the origins off the front (+normal) and the back side, in Embree's frame
-        sides = np.stack([points + offset * normals, points - offset * normals])
-        self.origins = ((sides - origin) * scale).astype(np.float32)
-        self.dirs = [np.asarray(d, np.float32) for d in dirs]
+        # (2N, 3): the origins off the front (+normal) side, then the back side, in Embree's frame
+        sides = np.concatenate([points + offset * normals, points - offset * normals])
+        self.origins = np.ascontiguousarray(((sides - origin) * scale).astype(np.float32))
+        self.dirs = [np.ascontiguousarray(d, np.float32) for d in dirs]
 
     def hits(self, vi: np.ndarray, side: np.ndarray, level: int, di: np.ndarray) -> np.ndarray:
         """(len(vi),) bool: the rays towards level ``level``'s directions ``di`` from vertex
         ``vi``'s ``side`` (True: the back) hit anything."""
-        o = self.origins[side.view(np.uint8), vi]
-        d = self.dirs[level][di]
+        at = np.where(side, vi + len(self.origins) // 2, vi)
+        dirs = self.dirs[level]
         if self.scene is None:
-            return self.caster.intersects_any(o.astype(np.float64), d.astype(np.float64))
-        threads = _CAST_THREADS if len(o) >= 2 * _MIN_THREAD_RAYS else 1
-        if threads == 1:
-            return self.scene.run(o, d, query="OCCLUDED") != -1
-        out = np.empty(len(o), bool)
-        bounds = np.linspace(0, len(o), threads + 1).astype(np.int64)
+            return self.caster.intersects_any(self.origins[at].astype(np.float64), dirs[di].astype(np.float64))
+        out = np.empty(len(at), bool)
 
-        def cast(a: int, b: int) -> None:
-            out[a:b] = self.scene.run(o[a:b], d[a:b], query="OCCLUDED") != -1
+        def cast(a: int, b: int) -> None:  # np.take and Embree both release the GIL
+            o = np.take(self.origins, at[a:b], axis=0)
+            out[a:b] = self.scene.run(o, np.take(dirs, di[a:b], axis=0), query="OCCLUDED") != -1
 
+        threads = max(1, min(_CAST_THREADS, len(at) // _MIN_THREAD_RAYS))
+        bounds = np.linspace(0, len(at), threads + 1).astype(np.int64)
         workers = [threading.Thread(target=cast, args=(bounds[i], bounds[i + 1])) for i in range(1, threads)]
         for t in workers:
             t.start()
@@ -1126,17 +1125,17 @@ class OpenShares:
             pair = np.repeat(np.arange(len(ui)), reps)
             slot = np.arange(len(pair)) - first[pair]  # the child's place in its cell
             j = order[starts[rc][pair] + slot]
-            front = sign * np.einsum("ij,ij->i", uniq[ui[pair]], fine_dirs[j]) > 0.0
+            front = sign * _dot_rows(np.repeat(uniq[ui], reps, axis=0), fine_dirs, j) > 0.0
             words = np.zeros((len(ui), 1 + int(children.max()) // 64), np.uint64)
             for w in range(words.shape[1]):
                 bit = np.where(front & (slot // 64 == w), np.left_shift(np.uint64(1), (slot % 64).astype(np.uint64)),
                                np.uint64(0))  # fmt: skip
                 if len(ui):
                     words[:, w] = np.add.reduceat(bit, first)
-            subset, rep, which = np.unique(np.column_stack([rc.astype(np.uint64), words]), axis=0, return_index=True,
-                                           return_inverse=True)  # fmt: skip
-            which = which.reshape(-1)
-            pick = front & np.isin(pair, rep)  # the representative pair's front children
+            subset, rep, which = _unique_rows(np.column_stack([rc.astype(np.uint64), words]), int(children.max()))
+            is_rep = np.zeros(len(ui), bool)
+            is_rep[rep] = True
+            pick = front & is_rep[pair]  # the representative pair's front children
             d_of_pair = np.full(len(ui), -1, np.int64)
             d_of_pair[rep] = np.arange(len(rep))
             self.cut.append(csr_matrix((np.ones(int(pick.sum()), np.float32), (d_of_pair[pair[pick]], j[pick])),
@@ -1151,10 +1150,10 @@ class OpenShares:
             # the refined children in front: + c_j where open and its cell is not, − c_j else
             lo, hi = np.searchsorted(refined[:, 0], rows), np.searchsorted(refined[:, 0], rows, side="right")
             cnt = hi - lo
-            fr = refined[np.repeat(lo - (np.cumsum(cnt) - cnt), cnt) + np.arange(int(cnt.sum()))]
+            fr = np.take(refined, np.repeat(lo - (np.cumsum(cnt) - cnt), cnt) + np.arange(int(cnt.sum())), axis=0)
             local = np.repeat(np.arange(len(rows)), cnt)
             r = tree.root[fr[:, 1]]
-            cf = sign * np.einsum("ij,ij->i", normals[fr[:, 0]], fine_dirs[fr[:, 1]])
+            cf = sign * _dot_rows(np.take(normals, fr[:, 0], axis=0), fine_dirs, fr[:, 1])
             keep = faces[uid[fr[:, 0]], r] & (cf > 0.0)
             cf = np.where(bits[fr[:, 0], r], -cf, cf)[keep]
             self.flips.append(csr_matrix((cf, (local[keep], fr[keep, 1])), shape=(len(rows), fine),
@@ -1190,6 +1189,27 @@ class OpenShares:
             ok = lit > 0
             out[rows, side] = np.clip(np.where(ok, seen / np.where(ok, lit, 1.0), 1.0), 0.0, 1.0)
         return out
+
+
+def _dot_rows(a: np.ndarray, dirs: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """``a[i] · dirs[j[i]]`` summed x, y, z in turn (float32: the same numbers as ``np.einsum
+    ("ij,ij->i", a, dirs[j])``), one column at a time."""
+    out = a[:, 0] * np.take(dirs[:, 0], j)
+    out += a[:, 1] * np.take(dirs[:, 1], j)
+    out += a[:, 2] * np.take(dirs[:, 2], j)
+    return out
+
+
+def _unique_rows(rows: np.ndarray, bits_last: int):
+    """``np.unique(rows, axis=0, return_index=True, return_inverse=True)`` of (n, 2) uint64 rows
+    whose first column is < 256 and last below ``2 ** bits_last``: one 64-bit key per row where
+    that fits (the same order: lexicographic), else numpy's row-wise unique."""
+    if rows.shape[1] == 2 and bits_last <= 56 and (not len(rows) or rows[:, 0].max() < 256):
+        key = (rows[:, 0] << np.uint64(56)) | rows[:, 1]
+        _, rep, which = np.unique(key, return_index=True, return_inverse=True)
+        return rows[rep], rep, which.reshape(-1)
+    subset, rep, which = np.unique(rows, axis=0, return_index=True, return_inverse=True)
+    return subset, rep, which.reshape(-1)
 
 
 def _isin_sorted(values: np.ndarray, sorted_keys: np.ndarray) -> np.ndarray:
