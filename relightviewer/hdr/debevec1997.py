@@ -254,7 +254,7 @@ def solve_response_debevec(
             stride = REWEIGHT_FIRST_STRIDE if samples.shape[0] >= 1024 * REWEIGHT_FIRST_STRIDE else 1
             first = samples[::stride]
             g, _ = _solve_channels(first, lt, n, w, anchor, solver, smoothness, False, op)
-            data_w = noise_weights(first, g, lt) ** REWEIGHT_POWER
+            data_w = noise_weights(first, g, lt, camera_model=False) ** REWEIGHT_POWER
             data_w /= np.maximum(data_w.max(axis=0), 1e-300)
         else:
             data_w = None

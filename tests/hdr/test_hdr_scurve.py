@@ -11,7 +11,7 @@ from relightviewer.errors import InputError
 from relightviewer.hdr import as_stack, merge_exposures
 from relightviewer.hdr.debevec1997 import auto_smoothness, solve_response_debevec
 from relightviewer.hdr.response import ResponseCurve
-from relightviewer.hdr.weights import noise_weights
+from relightviewer.hdr.weights import camera_model_variance, noise_weights
 
 
 def _logistic_stack(n=3, stops=2.0, seed=4):
@@ -120,3 +120,48 @@ def test_reweight_only_for_wide_8_bit_brackets():
                                    (np.log([1.0, 4.0, 16.0, 64.0]), 1024, False)):
         _, info = solve_response_debevec(samples * (n // 256), log_times, n_codes=n)
         assert info["reweighted"] is expected
+
+
+def _samples_of(stack, step=2):
+    ys, xs = np.mgrid[0:96:step, 0:128:step]
+    return np.stack([c[ys.ravel(), xs.ravel()] for c in stack.codes], axis=1)
+
+
+def _model_variance(g):
+    """The tests' camera: 1 % shot + 0.2 % read noise over x², and rounding g'²/12."""
+    x = np.exp(g)
+    return (1e-4 * x + 4e-6) / x**2 + np.gradient(g, axis=0) ** 2 / 12
+
+
+def test_camera_model_fit_recovers_the_noise(wide5):
+    """Fitted to the pairwise differences of the samples' estimates, the camera model's variance is
+    within 12 % of the true one over the mid codes (5 × 2 EV, true curve), also when the curve is
+    0.3 wrong near white (codes outside the fit's margin)."""
+    stack, _, true = wide5
+    samples = _samples_of(stack)
+    lt = np.log(stack.times)
+    truth = _model_variance(true.g)
+    bent = true.g.copy()
+    bent[243:] -= 0.3 * np.linspace(0.0, 1.0, 13)[:, None]
+    for g in (true.g, bent):
+        for c in range(3):
+            var = camera_model_variance(samples[:, :, c], g[:, c], lt)
+            ratio = var[20:236] / truth[20:236, c]
+            assert 0.88 < ratio.min() and ratio.max() < 1.12, (c, ratio.min(), ratio.max())
+    assert camera_model_variance(np.full((4, 5), 255), true.g[:, 0], lt) is None  # nothing inside the margin
+
+
+def test_camera_model_bound_lowers_the_merge_error(wide5):
+    """5 × 2 EV with the true curve: the leave-one-out estimate alone mixes several codes'
+    variances per pixel and mis-weights the mid tones; bounded by the fitted camera model the
+    merge error drops (0.90x here) to that of the model's exact inverse variances (1.00x)."""
+    stack, rad, true = wide5
+    samples = _samples_of(stack)
+    lt = np.log(stack.times)
+    errs = {}
+    for name, w in (("loo", noise_weights(samples, true.g, lt, camera_model=False)),
+                    ("bounded", noise_weights(samples, true.g, lt)),
+                    ("model", np.where(np.arange(256)[:, None] % 255 == 0, 0.0, 1.0 / _model_variance(true.g)))):
+        errs[name] = median_rel_error(merge_exposures(stack, response=true, weights=w).radiance, rad)
+    assert errs["bounded"] < 0.95 * errs["loo"], errs
+    assert errs["bounded"] < 1.02 * errs["model"], errs
