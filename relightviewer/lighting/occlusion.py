@@ -474,6 +474,14 @@ def visibility(points, normals, occluder_positions, occluder_indices, *, samples
 _CHUNK_POINTS = 4096
 
 
+def _nonzero(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(rows, columns, flat indices)`` of a 2-D bool array's True entries, in C order (the
+    flat indices and a division: ~2x faster than ``np.nonzero`` on a 2-D array)."""
+    flat = np.flatnonzero(mask)
+    rows, cols = np.divmod(flat, mask.shape[1])
+    return rows, cols, flat
+
+
 def _level0(caster, probe: np.ndarray, vi: np.ndarray, cos0: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
     """The level-0 bits of the points ``vi`` (``cos0`` (c, R): their normals' cosines with the
     level-0 directions): ``(open, back, rays cast)``, both (R, c) bool, cell-major."""
@@ -483,14 +491,14 @@ def _level0(caster, probe: np.ndarray, vi: np.ndarray, cos0: np.ndarray) -> tupl
     # front side: a porch wall's probe rays may all hit while it sees the sky past a post.
     hit = np.zeros(back.shape, bool)
     cells = np.nonzero(probe)[0]
-    di, pi = np.nonzero(np.broadcast_to(probe[:, None], back.shape))
-    hit[di, pi] = caster.hits(vi[pi], back[di, pi], 0, di)
+    di, pi, at = _nonzero(np.broadcast_to(probe[:, None], back.shape))
+    hit.reshape(-1)[at] = caster.hits(vi[pi], back.reshape(-1)[at], 0, di)
     rays = len(di)
     hp, bp = hit[cells], back[cells]
     closed_back = np.all(hp | ~bp, axis=0) & bp.any(axis=0)
     closed = back & closed_back[None, :]
-    di, pi = np.nonzero(~probe[:, None] & ~closed)
-    hit[di, pi] = caster.hits(vi[pi], back[di, pi], 0, di)
+    di, pi, at = _nonzero(~probe[:, None] & ~closed)
+    hit.reshape(-1)[at] = caster.hits(vi[pi], back.reshape(-1)[at], 0, di)
     rays += len(di)
     return ~(hit | closed), back, rays
 
@@ -502,6 +510,20 @@ def _boundary(vis: np.ndarray, back: np.ndarray, nb: np.ndarray) -> np.ndarray:
     for s in range(nb.shape[1]):
         col = nb[:, s]
         out |= (vis[col] != vis) & (back[col] == back)
+    return out
+
+
+def _below(normals: np.ndarray, dirs: np.ndarray, pi: np.ndarray, dj: np.ndarray) -> np.ndarray:
+    """``np.einsum("ij,ij->i", normals[pi], dirs[dj]) < 0`` (float64), the same bools: the dot
+    products summed a column at a time, the einsum redone only where they are within 1e-12 of
+    0 (where the two sums' rounding could differ in sign)."""
+    dot = np.take(normals[:, 0], pi) * np.take(dirs[:, 0], dj)
+    dot += np.take(normals[:, 1], pi) * np.take(dirs[:, 1], dj)
+    dot += np.take(normals[:, 2], pi) * np.take(dirs[:, 2], dj)
+    out = dot < 0.0
+    close = np.flatnonzero(np.abs(dot) < 1e-12)
+    if len(close):
+        out[close] = np.einsum("ij,ij->i", normals[pi[close]], dirs[dj[close]]) < 0.0
     return out
 
 
@@ -529,52 +551,28 @@ def _refine(caster, tree: DirectionLevels, open0, back0, cos0, normals, vi) -> t
         parent = tree.parent[k]
         vis, cast = vis[parent], boundary[parent]
         back = np.ascontiguousarray((normals @ tree.dirs[k].T < 0.0).T)
-        di, pi = np.nonzero(cast)
-        vis[di, pi] = ~caster.hits(vi[pi], back[di, pi], k, di)
+        di, pi, at = _nonzero(cast)
+        vis.reshape(-1)[at] = ~caster.hits(vi[pi], back.reshape(-1)[at], k, di)
         rays += len(di)
         boundary = _boundary(vis, back, tree.neighbours[k])
-    # the finest level, sparse: the children of the silhouette cells are cast, those of a cell
-    # whose bit differs from its level-0 cell's inherit it; a child cast from the other side
-    # than its level-0 cell weighs nothing (occlusion_factor), so it is neither kept nor cast.
-    # A child's side is its level-0 cell's unless the tangent plane cuts that cell.
-    kids = _Children(tree.parent[last], len(tree.dirs[last - 1]))
-    up = np.arange(len(tree.dirs[last - 1]))
-    for m in range(last - 1, 0, -1):
-        up = tree.parent[m][up]
-    cut0 = np.ascontiguousarray((np.abs(cos0) < np.sin(cell_radius(tree))).T)  # (R, c)
-    mark = np.zeros((len(vi), tree.fine), bool)
-    for cells, cast in ((boundary, True), ((vis != open0[up]) & ~boundary, False)):
-        ci, pi = np.nonzero(cells)
-        pair, j = kids.of(ci)
-        p = pi[pair]
-        r = tree.root[j]
-        back = back0[r, p]
-        keep = np.ones(len(j), bool)
-        cut = np.nonzero(cut0[r, p])[0]
-        keep[cut] = (np.einsum("ij,ij->i", normals[p[cut]], tree.dirs[last][j[cut]]) < 0.0) == back[cut]
-        if cast:
-            p, j, r, back = p[keep], j[keep], r[keep], back[keep]
-            keep = ~caster.hits(vi[p], back, last, j) != open0[r, p]
-            rays += len(p)
-        mark[p[keep], j[keep]] = True
-    pi, j = np.nonzero(mark)
-    return np.stack([vi[pi], j], axis=1), rays
-
-
-class _Children:
-    """A level's cells by parent (from its ``parent`` array over ``count`` parents)."""
-
-    def __init__(self, parent: np.ndarray, count: int) -> None:
-        self.order = np.argsort(parent, kind="stable")
-        self.counts = np.bincount(parent, minlength=count)
-        self.starts = np.concatenate([[0], np.cumsum(self.counts)[:-1]])
-
-    def of(self, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(pair, child)``: every child of each of ``cells``, ``pair`` indexing ``cells``."""
-        reps = self.counts[cells]
-        first = np.cumsum(reps) - reps
-        pair = np.repeat(np.arange(len(cells)), reps)
-        return pair, self.order[self.starts[cells][pair] + np.arange(len(pair)) - first[pair]]
+    # the finest level (dense, cell-major): the children of the silhouette cells are cast, the
+    # others inherit their parent's bit; a child cast from the other side than its level-0 cell
+    # weighs nothing (occlusion_factor), so it is neither kept nor cast.  A child's side is its
+    # level-0 cell's unless the tangent plane cuts that cell (``cut``): worked out only there.
+    root, parent = tree.root, tree.parent[last]
+    cut = np.ascontiguousarray((np.abs(cos0) < np.sin(cell_radius(tree))).T)[root]  # (R_L, c)
+    vis, cast, open_, back = vis[parent], boundary[parent], open0[root], back0[root]
+    differs = vis != open_
+    dj, dp, at = _nonzero(cut & (cast | differs))
+    side_ok = ~cut
+    side_ok.reshape(-1)[at] = _below(normals, tree.dirs[last], dp, dj) == back.reshape(-1)[at]
+    dj, dp, at = _nonzero(cast & side_ok)
+    hit = caster.hits(vi[dp], back.reshape(-1)[at], last, dj)
+    differs.reshape(-1)[at] = hit == open_.reshape(-1)[at]  # open (not hit) != open0
+    rays += len(dj)
+    j, pi, _ = _nonzero(differs & side_ok)
+    order = np.argsort(pi.astype(np.int16 if len(vi) < 2**15 else np.int64), kind="stable")  # by point, then cell
+    return np.stack([vi[pi[order]], j[order]], axis=1), rays
 
 
 def visibility_bits(points, normals, occluder_positions, occluder_indices, *, samples: int = OCCLUSION_SAMPLES,
@@ -660,9 +658,12 @@ def compute_occlusion(parts, *, samples: int = OCCLUSION_SAMPLES, max_edge: floa
         a = attrs[used]
         renumber = np.full(len(attrs), -1, np.int64)
         renumber[used] = np.arange(len(used))
-        r = refined[renumber[refined[:, 0]] >= 0]
-        r = np.stack([renumber[r[:, 0]], r[:, 1]], axis=1)
-        r = r[np.lexsort((r[:, 1], r[:, 0]))].astype(np.uint32)
+        new = renumber[refined[:, 0]]
+        r = np.stack([new[new >= 0], refined[new >= 0, 1]], axis=1)
+        key = r[:, 0] * (1 << 32) + r[:, 1]
+        if len(key) > 1 and (key[1:] <= key[:-1]).any():  # sorted already: renumber keeps the order
+            r = r[np.argsort(key, kind="stable")]
+        r = r.astype(np.uint32)
         out[p.name] = PartTransfer(np.ascontiguousarray(a[:, :3]), np.ascontiguousarray(a[:, 3:6]),
                                    np.ascontiguousarray(a[:, 6:8]), inverse.reshape(-1, 3).astype(np.uint32),
                                    bits[used], np.ascontiguousarray(r), int(levels))  # fmt: skip
