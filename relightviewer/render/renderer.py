@@ -69,7 +69,7 @@ from relightviewer.render.settings import RenderSettings
 from relightviewer.render.shadows import POLYGON_OFFSET as SHADOW_POLYGON_OFFSET
 from relightviewer.render.shadows import SunProjection, caster_bounds, fit_sun_projection, shadow_bias, shadow_casters
 from relightviewer.render.shadows import single_tap as one_tap
-from relightviewer.render.targets import FrameTargets
+from relightviewer.render.targets import FrameTargets, HdrOnDemand, tonemap_array
 from relightviewer.render.textures import TextureCache
 from relightviewer.scene.model import MATERIAL_TYPES, Material, Scene, default_material
 
@@ -114,6 +114,8 @@ class SceneRenderer:
         self._hdr_key = None
         self._ldr_key = None
         self._last_settings = RenderSettings()
+        #: HDR target left unwritten while only the camera moves (render()), drawn when read
+        self.hdr_on_demand = HdrOnDemand()
         self.programs.fullscreen("background.glsl", "gamma")
         self.programs.fullscreen("tonemap.glsl", "gamma")
         self._copy, self._copy_vao = self.programs.fullscreen("copy.glsl", None)
@@ -265,18 +267,22 @@ class SceneRenderer:
         )  # fmt: skip
 
     def render_hdr(self, camera: OrbitCamera, settings: RenderSettings, width: int, height: int,
-                   lighting) -> moderngl.Texture:  # fmt: skip
+                   lighting, hdr: bool = True, pixel: tuple[int, int] | None = None) -> moderngl.Texture:  # fmt: skip
         """Draw the scene lit by ``lighting`` (a :class:`~relightviewer.lighting.session.FrameLighting`)
         into the float32 HDR target and its tone-mapped 8-bit twin; returns the HDR texture.
         Skipped (the previous frame kept) when nothing but tone-mapping settings changed;
-        :attr:`last_lighting` records what the frame used."""
+        :attr:`last_lighting` records what the frame used.  ``hdr=False`` (:meth:`render`): the
+        HDR target may be left unwritten (:attr:`hdr_on_demand`); ``pixel``: only that pixel (GL
+        window coordinates) is drawn, HDR included."""
         settings.validate()
         t = self.targets
         if t.ensure(width, height):
             self._hdr_key = self._ldr_key = None
         key = self._frame_key(camera, settings, width, height, lighting)
-        if key == self._hdr_key:
+        demand = self.hdr_on_demand
+        if key == self._hdr_key and (demand.valid or not hdr):
             return t.hdr_tex
+        write_hdr = hdr or pixel is not None or not demand.skip(key, self._hdr_key)
         ctx = self.ctx
         env_a = self.environments.get(lighting.environment)
         env_b = self.environments.get(lighting.environment_b) if lighting.environment_b is not None else None
@@ -296,8 +302,10 @@ class SceneRenderer:
         # depth only: the background pass writes every pixel the model leaves (clearing two
         # 1080p colour targets costs more on llvmpipe than drawing the background)
         t.hdr_fbo.color_mask = ((False,) * 4, (False,) * 4)
-        t.hdr_fbo.clear(depth=1.0)
-        t.hdr_fbo.color_mask = ((True,) * 4, (True,) * 4)
+        t.hdr_fbo.clear(depth=1.0, viewport=pixel and (*pixel, 1, 1))
+        t.hdr_fbo.color_mask = ((write_hdr,) * 4, (True,) * 4)
+        t.hdr_fbo.scissor = pixel and (*pixel, 1, 1)
+        t.hdr_fbo.use()
         env_a.cube.use(_UNIT_ENV)
         if env_b is not None:
             env_b.cube.use(_UNIT_ENV_B)
@@ -313,8 +321,11 @@ class SceneRenderer:
         draw_background(self, camera, settings, env_rot, lighting, env_a, env_b, aspect, sun_world,
                         (_UNIT_ENV, _UNIT_ENV_B, _UNIT_GLOSSY))  # fmt: skip
         ctx.disable(moderngl.DEPTH_TEST)
-        self._hdr_key = key
-        self._ldr_key = self._tonemap_key(settings)
+        t.hdr_fbo.scissor = None
+        if pixel is None:
+            self._hdr_key = key
+            self._ldr_key = self._tonemap_key(settings)
+            demand.drawn(write_hdr, camera, settings, width, height, lighting)
         return t.hdr_tex
 
     @staticmethod
@@ -498,10 +509,12 @@ class SceneRenderer:
         the frame (``fbo``, or the internal 8-bit one).  Leaves depth test, blending and culling
         disabled.
         """
-        self.render_hdr(camera, settings, width, height, lighting)
+        self.render_hdr(camera, settings, width, height, lighting, hdr=False)
         self._last_settings = settings.copy()
         key = self._tonemap_key(settings)
         t = self.targets
+        if self._ldr_key != key and not self.hdr_on_demand.valid:  # the HDR frame first (tone-mapped with it)
+            self.render_hdr(camera, settings, width, height, lighting)
         if self._ldr_key != key:
             self._tonemap_pass(t.hdr_tex, settings, t.ldr_fbo, (0, 0, width, height))
             self._ldr_key = key
@@ -529,7 +542,14 @@ class SceneRenderer:
     def read_hdr(self, max_size: int | None = None) -> np.ndarray:
         """The last frame's linear HDR values ``(H, W, 3) float32``, row 0 = top (``max_size``: a
         GPU-averaged mip level, :meth:`relightviewer.render.targets.FrameTargets.read_hdr`)."""
+        self._ensure_hdr()
         return self.targets.read_hdr(max_size)
+
+    def _ensure_hdr(self, pixel: tuple[int, int] | None = None) -> None:
+        """Draw the last frame's HDR target (or one ``pixel`` of it) if it was left unwritten."""
+        frame = self.hdr_on_demand.missing()
+        if frame is not None:
+            self.render_hdr(*frame, pixel=pixel)
 
     def read_ldr(self, settings: RenderSettings | None = None) -> np.ndarray:
         """The last frame tone-mapped, ``(H, W, 3) uint8``, row 0 = top (re-tone-maps with
@@ -538,6 +558,7 @@ class SceneRenderer:
         settings = settings or self._last_settings
         t = self.targets
         if t.hdr_fbo is not None and self._ldr_key != self._tonemap_key(settings):
+            self._ensure_hdr()
             self._tonemap_pass(t.hdr_tex, settings, t.ldr_fbo, (0, 0, *t.size))
             self._ldr_key = self._tonemap_key(settings)
         return t.read_ldr(alpha=settings.background_opacity < 1)  # RGBA where the background is see-through
@@ -545,26 +566,16 @@ class SceneRenderer:
     def hdr_at(self, x: float, y: float) -> np.ndarray | None:
         """Linear HDR value ``(3,) float32`` of the last frame at pixel ``(x, y)`` (top-left
         origin), or ``None`` outside the frame — the cursor readout."""
+        pixel = self.targets.gl_pixel(x, y)
+        if pixel is not None:  # an unwritten HDR target: that pixel drawn (the readout while orbiting)
+            self._ensure_hdr(pixel)
         return self.targets.hdr_at(x, y)
 
     def tonemap_image(self, hdr: np.ndarray, settings: RenderSettings) -> np.ndarray:
         """Tone-map an ``(H, W, 3)`` HDR array on the GPU with the shader the frames use →
         ``(H, W, 3) uint8`` (row 0 = top)."""
-        hdr = np.ascontiguousarray(np.flipud(np.asarray(hdr, dtype=np.float32)))
-        h, w = hdr.shape[:2]
         settings.validate()
-        src = self.ctx.texture((w, h), 3, hdr.tobytes(), dtype="f4")
-        src.filter = (moderngl.NEAREST, moderngl.NEAREST)
-        dst = self.ctx.texture((w, h), 4)
-        fbo = self.ctx.framebuffer([dst])
-        try:
-            self._tonemap_pass(src, settings, fbo, (0, 0, w, h))
-            data = fbo.read(components=3, attachment=0)
-        finally:
-            fbo.release()
-            dst.release()
-            src.release()
-        return np.flipud(np.frombuffer(data, np.uint8).reshape(h, w, 3)).copy()
+        return tonemap_array(self.ctx, hdr, lambda src, fbo, vp: self._tonemap_pass(src, settings, fbo, vp))
 
     # -- lifetime ----------------------------------------------------------------------------
     def release(self) -> None:

@@ -9,16 +9,58 @@ llvmpipe; the GL spec does not require RGB32F to be renderable, so GPUs keep RGB
 frame's alpha (the background's opacity) then lives in the 8-bit target only, and the
 tone-mapping pass leaves it there (:attr:`hdr_alpha`).
 Read-back flips rows so that row 0 is the top of the image.
+
+:class:`HdrOnDemand`: the interactive viewer shows the 8-bit target only, so a frame that only
+moves the camera leaves the HDR attachment masked (its write was ~7 % of a default 1080p frame's
+instructions on llvmpipe, benchmarks/render.md 2026-12-21 20:30); whatever reads the HDR frame
+(an exposure change's tone-mapping pass, read-back, the cursor readout) has the renderer draw it
+first, the same frame with the HDR attachment on (the readout: that one pixel, scissored).
 """
 
 from __future__ import annotations
 
+import copy
 import math
 
 import moderngl
 import numpy as np
 
-__all__ = ["FrameTargets"]
+__all__ = ["FrameTargets", "HdrOnDemand", "tonemap_array"]
+
+#: Where :meth:`relightviewer.render.renderer.SceneRenderer._frame_key` keeps the camera.
+CAMERA_KEYS = slice(4, 9)
+
+
+class HdrOnDemand:
+    """Whether the HDR target holds the last frame, and what to draw when it does not.
+
+    ``enabled`` (default): a frame whose key differs from the previous frame's in the camera
+    alone skips the HDR write (an orbit, a zoom); the first frame, and any other change (the
+    lighting, settings, the size), writes it, so a one-off render or an auto exposure never
+    draws twice."""
+
+    def __init__(self, enabled: bool = True) -> None:
+        self.enabled = bool(enabled)
+        #: the HDR target holds the frame the 8-bit target shows
+        self.valid = False
+        self._frame: tuple | None = None
+
+    def skip(self, key: tuple, previous: tuple | None) -> bool:
+        """Whether a frame of ``key`` after one of ``previous`` may leave the HDR target unwritten."""
+        return (self.enabled and previous is not None and key[: CAMERA_KEYS.start] == previous[: CAMERA_KEYS.start]
+                and key[CAMERA_KEYS.stop:] == previous[CAMERA_KEYS.stop:])  # fmt: skip
+
+    def drawn(self, hdr: bool, camera, settings, width: int, height: int, lighting) -> None:
+        """A whole frame was drawn, with (``hdr``) or without the HDR target; a copy of its
+        arguments is kept for :meth:`missing`."""
+        self.valid = bool(hdr)
+        self._frame = None if hdr else (copy.deepcopy(camera), settings.copy(), width, height, lighting)
+
+    def missing(self) -> tuple | None:
+        """``(camera, settings, width, height, lighting)`` of the last frame when its HDR target
+        was not written, else ``None``."""
+        return None if self.valid else self._frame
+
 
 
 class FrameTargets:
@@ -105,14 +147,20 @@ class FrameTargets:
     def hdr_at(self, x: float, y: float) -> np.ndarray | None:
         """Linear HDR value ``(3,) float32`` at pixel ``(x, y)`` (top-left origin), or ``None``
         outside the frame or before the first frame."""
-        if self.hdr_fbo is None:
+        pixel = self.gl_pixel(x, y)
+        if pixel is None:
+            return None
+        data = self.hdr_fbo.read(viewport=(*pixel, 1, 1), components=3, dtype="f4", attachment=0)
+        return np.frombuffer(data, np.float32).copy()
+
+    def gl_pixel(self, x: float, y: float) -> tuple[int, int] | None:
+        """GL window coordinates ``(x, y)`` (bottom-left origin) of pixel ``(x, y)`` (top-left
+        origin), or ``None`` outside the frame or before the first frame."""
+        if self.hdr_fbo is None or not (math.isfinite(x) and math.isfinite(y)):
             return None
         w, h = self.size
         ix, iy = int(math.floor(x)), int(math.floor(y))
-        if not (0 <= ix < w and 0 <= iy < h):
-            return None
-        data = self.hdr_fbo.read(viewport=(ix, h - 1 - iy, 1, 1), components=3, dtype="f4", attachment=0)
-        return np.frombuffer(data, np.float32).copy()
+        return (ix, h - 1 - iy) if 0 <= ix < w and 0 <= iy < h else None
 
     def release(self) -> None:
         for obj in (self.hdr_fbo, self.hdr_tex, self.depth, self.ldr_fbo, self.ldr_tex):
@@ -120,3 +168,22 @@ class FrameTargets:
                 obj.release()
         self.hdr_fbo = self.hdr_tex = self.depth = self.ldr_fbo = self.ldr_tex = None
         self.size = None
+
+
+def tonemap_array(ctx: moderngl.Context, hdr: np.ndarray, tonemap_pass) -> np.ndarray:
+    """``(H, W, 3) uint8`` (row 0 = top): an ``(H, W, 3)`` HDR array uploaded as a float32
+    texture and drawn by ``tonemap_pass(source, fbo, viewport)`` into a scratch 8-bit target."""
+    hdr = np.ascontiguousarray(np.flipud(np.asarray(hdr, dtype=np.float32)))
+    h, w = hdr.shape[:2]
+    src = ctx.texture((w, h), 3, hdr.tobytes(), dtype="f4")
+    src.filter = (moderngl.NEAREST, moderngl.NEAREST)
+    dst = ctx.texture((w, h), 4)
+    fbo = ctx.framebuffer([dst])
+    try:
+        tonemap_pass(src, fbo, (0, 0, w, h))
+        data = fbo.read(components=3, attachment=0)
+    finally:
+        fbo.release()
+        dst.release()
+        src.release()
+    return np.flipud(np.frombuffer(data, np.uint8).reshape(h, w, 3)).copy()

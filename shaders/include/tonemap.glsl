@@ -83,6 +83,27 @@ vec3 tm_operator(vec3 x) {
 }
 #endif
 
+// x^g for x >= 0, g > 0, clamped to [0, 1]: exp2(g log2 x) with the exponent field split off
+// and short polynomials (log2 of the mantissa in [sqrt(1/2), sqrt(2)): degree 6, 3.8e-6 abs;
+// exp2 of the fraction: degree 5, 8.4e-8 relative; powers of two stay exact) -- on llvmpipe ~40 % fewer instructions than
+// the built-in pow (whose log2 divides and handles denormals, infinities and NaN); the result is
+// within 3e-5 relative of x^g (0.008 of a code at g = 10), so the 8-bit codes are those of the
+// numpy twin (tests/render/test_render_tonemap_gpu.py).  x = 0 gives 2^(-126 g), 0 in 8 bits
+// for g >= 0.1 (the shortest gamma, 10, the tone mapper accepts); +inf gives 1.
+vec3 tm_pow01(vec3 x, float g) {
+    ivec3 b = floatBitsToInt(max(x, vec3(1e-38))) - 0x3F3504F3;    // offset: sqrt(1/2)'s bits
+    vec3 e = vec3(b >> 23);                                         // exponent, from sqrt(1/2)
+    vec3 t = intBitsToFloat((b & 0x007FFFFF) + 0x3F3504F3) - 1.0;    // mantissa - 1 in [-0.29, 0.41]
+    vec3 l = e + t * (1.4427017997675267 + t * (-0.721208467555428 + t * (0.4797938841553034
+             + t * (-0.3664132593847025 + t * (0.3184071183768001 + t * -0.20685812421656757)))));
+    vec3 p = clamp(l * g, -126.0, 0.0);                              // x^g <= 1 needs p <= 0
+    vec3 i = floor(p);
+    vec3 f = p - i;
+    vec3 m = 1.0 + f * (0.6931513628656089 + f * (0.24016415351263204 + f * (0.055800447061527515
+             + f * (0.009016687624469747 + f * 0.0018671828641355077))));   // exactly 1 at f = 0
+    return intBitsToFloat(floatBitsToInt(m) + (ivec3(i) << 23));
+}
+
 // The value an 8-bit (unorm) target stores, LDR / N in [0, 1]:
 // clamp((tm_operator(H * 2^exposure))^(1/gamma), 0, 1), with u_exposure_scale = 2^exposure
 // and u_inv_gamma = 1 / gamma computed once per frame on the CPU (the per-pixel exp2, division
@@ -92,6 +113,6 @@ vec3 tonemap_display(vec3 hdr) {
 #if TONEMAP_OP == TONEMAP_EV
     return tm_false_colour(x);
 #else
-    return clamp(pow(tm_operator(x), vec3(u_inv_gamma)), 0.0, 1.0);
+    return tm_pow01(tm_operator(x), u_inv_gamma);
 #endif
 }

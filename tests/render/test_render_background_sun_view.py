@@ -65,14 +65,14 @@ def test_frames_equal_with_the_disc_forced_on(view, smooth_fn, monkeypatch):
             for d in (0.0, 21.0, 21.8, 22.3, 40.0)]
     cams += [OrbitCamera(azimuth=180.0 + a, elevation=-45.0, distance=5.0, target=(0, 0, 0), fov_y=40.0)
              for a in (37.0, 38.5, 41.0, 120.0)]
-    decided = []
+    calls, decided = [], []
     real = bg.sun_disc_in_view
 
     def spy(*args):
-        decided.append(real(*args))
-        return decided[-1]
+        calls.append(real(*args))
+        return calls[-1]
 
-    for cam in cams:
+    for cam in cams:  # a camera move draws the HDR target on demand: read_hdr may draw again
         monkeypatch.setattr(bg, "sun_disc_in_view", spy)
         view.render(cam, settings, w, h)
         frame = view.read_hdr()
@@ -81,7 +81,7 @@ def test_frames_equal_with_the_disc_forced_on(view, smooth_fn, monkeypatch):
         view.render(cam, settings, w, h)
         forced = view.read_hdr()
         np.testing.assert_array_equal(frame, forced)
-        decided[-1] = (decided[-1], float(forced.max()) > 1000.0)  # (drawn, disc visible)
+        decided.append((calls[-1], float(forced.max()) > 1000.0))  # (drawn, disc visible)
     assert all(drawn for drawn, visible in decided if visible)
     assert sum(visible for _, visible in decided) >= 4           # the disc on screen, also cut by an edge
     assert sum(not drawn for drawn, _ in decided) >= 3           # and skipped when it is not
