@@ -64,6 +64,8 @@ import os
 import threading
 import time
 from collections import OrderedDict
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -140,6 +142,8 @@ def default_refine_levels() -> int:
     if value not in ("0", str(REFINE_LEVELS)):
         raise InputError(f"{LEVELS_ENV_VAR}={value!r}: use 0 (256 directions) or {REFINE_LEVELS} (refined)")
     return int(value)
+
+
 #: Neighbours of a cell compared for that test (a Fibonacci cell has ~6).
 NEIGHBOURS = 6
 #: A vertex is refined only where, on one of its sides, the cosine-weighted cells a silhouette
@@ -296,8 +300,7 @@ def _intersector(positions: np.ndarray, indices: np.ndarray):
 
 class _Caster:
     """Rays from either side of a set of points (float32 throughout): Embree's occlusion query
-    (any hit, ~4x trimesh's ``intersects_any``) where installed, else trimesh's intersector.
-    Embree releases the GIL, so a long batch is cast in :data:`_CAST_THREADS` threads."""
+    (any hit, ~4x trimesh's ``intersects_any``) where installed, else trimesh's intersector."""
 
     def __init__(self, positions, indices, points, normals, offset: float, dirs) -> None:
         self.caster, self.embree = _intersector(positions, indices)
@@ -316,27 +319,13 @@ class _Caster:
         dirs = self.dirs[level]
         if self.scene is None:
             return self.caster.intersects_any(self.origins[at].astype(np.float64), dirs[di].astype(np.float64))
-        out = np.empty(len(at), bool)
-
-        def cast(a: int, b: int) -> None:  # np.take and Embree both release the GIL
-            o = np.take(self.origins, at[a:b], axis=0)
-            out[a:b] = self.scene.run(o, np.take(dirs, di[a:b], axis=0), query="OCCLUDED") != -1
-
-        threads = max(1, min(_CAST_THREADS, len(at) // _MIN_THREAD_RAYS))
-        bounds = np.linspace(0, len(at), threads + 1).astype(np.int64)
-        workers = [threading.Thread(target=cast, args=(bounds[i], bounds[i + 1])) for i in range(1, threads)]
-        for t in workers:
-            t.start()
-        cast(bounds[0], bounds[1])
-        for t in workers:
-            t.join()
-        return out
+        o = np.take(self.origins, at, axis=0)
+        return self.scene.run(o, np.take(dirs, di, axis=0), query="OCCLUDED") != -1
 
 
-#: Threads that cast one batch of rays (Embree's query releases the GIL) ...
-_CAST_THREADS = max(1, min(4, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1))
-#: ... each with at least this many rays.
-_MIN_THREAD_RAYS = 1 << 15
+#: Threads that work out the visibility (chunks of points: numpy's array work and Embree's
+#: queries release the GIL).
+_THREADS = max(1, min(4, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1))
 
 
 def pack_bits(open_: np.ndarray) -> np.ndarray:
@@ -453,25 +442,38 @@ def visibility(points, normals, occluder_positions, occluder_indices, *, samples
                      normals, offset, tree.dirs)  # fmt: skip
     probe = np.zeros(count, bool)
     probe[:: max(1, count // PROBE_RAYS)] = True
-    words, refined, rays = [], [np.zeros((0, 2), np.int64)], 0
-    for start in range(0, n, _CHUNK_POINTS):
-        stop = min(n, start + _CHUNK_POINTS)
+
+    def chunk(start: int) -> tuple[np.ndarray, np.ndarray, int]:
+        stop = min(n, start + size)
         vi = np.arange(start, stop)
         cos0 = normals[start:stop] @ tree.dirs[0].T  # (c, R)
-        open0, back0, cast = _level0(caster, probe, vi, cos0)
-        words.append(pack_bits(open0.T))
-        rays += cast
+        open0, back0, rays = _level0(caster, probe, vi, cos0)
+        pairs = np.zeros((0, 2), np.int64)
         if levels:
             pairs, cast = _refine(caster, tree, open0, back0, cos0, normals[start:stop], vi)
+            rays += cast
+        return pack_bits(open0.T), pairs, rays
+
+    # chunks of points in _THREADS threads: numpy's array work and Embree's queries release
+    # the GIL, so both cores work (the results are the same in any order)
+    threads = max(1, min(_THREADS, math.ceil(n / _MIN_CHUNK_POINTS)))
+    size = min(_CHUNK_POINTS, math.ceil(n / threads))
+    starts = range(0, n, size)
+    words, refined, rays = [], [np.zeros((0, 2), np.int64)], 0
+    with ThreadPoolExecutor(threads) if threads > 1 else nullcontext() as pool:
+        for i, (w, pairs, cast) in enumerate(pool.map(chunk, starts) if pool else map(chunk, starts)):
+            words.append(w)
             refined.append(pairs)
             rays += cast
-        report(progress, stop / n, "casting occlusion rays")
+            report(progress, min(n, (i + 1) * size) / n, "casting occlusion rays")
     return Visibility(np.concatenate(words), np.concatenate(refined).astype(np.uint32), levels, caster.embree, rays)
 
 
 #: Points whose rays are worked out together (cell-major (cells, points) bool arrays: at the
-#: finest of two levels ~16 MB each).
-_CHUNK_POINTS = 4096
+#: finest of two levels ~8 MB each) ...
+_CHUNK_POINTS = 2048
+#: ... and the fewest given a thread of their own.
+_MIN_CHUNK_POINTS = 256
 
 
 def _nonzero(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
