@@ -4,7 +4,12 @@ Each subcommand lives in ``relightviewer/commands/<name>.py`` and provides ``HEL
 line), ``DESCRIPTION`` (the ``--help`` text), ``add_arguments(parser)`` and ``run(args) -> int``.
 A subcommand is listed only when its module exists, so ``--help`` never advertises work that
 has not landed.  Command modules import their heavy packages (GL, ImGui, scipy) inside
-``run`` so that ``--help`` and the offline commands start fast.
+``run`` so that ``--help`` and the offline commands start fast, and :func:`main` adds the
+arguments of the one subcommand it runs only (:func:`build_parser` ``command``): starting
+``relightviewer hdr merge`` imports no other command's argument tree (``render``'s needs numpy).
+A command may also set ``_prepare`` (``parser.set_defaults(_prepare=fn)``): ``fn(args)`` runs
+right after parsing, before the command's own imports, and returns a context manager that stays
+open while the command runs (``hdr merge`` decodes its exposures in the background).
 
 Commands are thin: they parse their arguments into a task's options
 (:mod:`relightviewer.tasks`), run the task and report.  A task or core error about an option
@@ -57,7 +62,14 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The command line's parser.
+
+    ``command``: None builds every subcommand's arguments; a subcommand's name builds only its
+    own (the others are choices by name only, their modules not imported); ``""`` builds none but
+    lists every subcommand with its help line (the top-level ``--help``, ``--version`` and a
+    mistyped subcommand).
+    """
     parser = _Parser(
         prog="relightviewer",
         description=(
@@ -71,6 +83,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"relightviewer {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="SUBCOMMAND")
     for name in available_commands():
+        if command and command != name:  # only its name is needed: the parse goes to `command`
+            sub.add_parser(name)
+            continue
         module = importlib.import_module(f"relightviewer.commands.{name}")
         p = sub.add_parser(
             name,
@@ -78,7 +93,8 @@ def build_parser() -> argparse.ArgumentParser:
             description=getattr(module, "DESCRIPTION", module.HELP),
             formatter_class=argparse.RawDescriptionHelpFormatter,
         )
-        module.add_arguments(p)
+        if command is None or command == name:
+            module.add_arguments(p)
         p.set_defaults(_run=module.run, _leaf_parser=p, _flags=getattr(module, "FLAGS", {}))
     return parser
 
@@ -94,7 +110,6 @@ def flag_names(parser: argparse.ArgumentParser, extra: dict | None = None) -> di
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the process exit status (2 for user errors)."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    parser = build_parser()
     commands = available_commands()
     if not argv or (argv[0].startswith("-") and argv[0] not in ("-h", "--help", "--version")):
         if "view" in commands:
@@ -106,15 +121,18 @@ def main(argv: list[str] | None = None) -> int:
                 + ".  See `relightviewer --help`."
             )
             return 0
+    parser = build_parser(argv[0] if argv[0] in commands else "")
     args = parser.parse_args(argv)
     if not getattr(args, "command", None):
         parser.print_help()
         return 0
+    prepare = getattr(args, "_prepare", None)
+    background = prepare(args) if prepare is not None else contextlib.nullcontext()
     from relightviewer.imageio.atomic import output_transaction
 
     verb = getattr(args, "probe_verb", None)
     name = f"{args.command} {verb}" if verb else args.command
-    with _one_line_warnings(name), _terminate_as_interrupt():
+    with background, _one_line_warnings(name), _terminate_as_interrupt():
         try:
             with output_transaction():  # all outputs of the command, or none
                 return int(args._run(args) or 0)

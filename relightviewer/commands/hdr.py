@@ -119,7 +119,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     _common(p)
     p.add_argument("-o", "--output", required=True, metavar="CURVE.csv", help="response curve CSV to write")
     p.add_argument("--plot", metavar="PLOT.png", help="also draw the curve into a PNG")
-    p.set_defaults(_hdr_run=_run_response, _leaf_parser=p)
+    p.set_defaults(_hdr_run=_run_response, _leaf_parser=p, _prepare=_prefetch_exposures)
     p = sub.add_parser("merge", help="merge exposures -> .hdr / .exr", description=MERGE_DESCRIPTION,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     _common(p)
@@ -132,7 +132,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "more than STOPS (default of a bare --deghost: 1): people, leaves or cars that moved "
                         "between the shots come out as the middle exposure saw them; the count is printed")
     p.add_argument("-o", "--output", required=True, metavar="OUT.hdr|OUT.exr", help="radiance map to write")
-    p.set_defaults(_hdr_run=_run_merge, _leaf_parser=p)
+    p.set_defaults(_hdr_run=_run_merge, _leaf_parser=p, _prepare=_prefetch_exposures)
     p = sub.add_parser("tonemap", help="tone-map an HDR image -> 8-bit .png/.jpg/.tif",
                        description=TONEMAP_DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("input", metavar="IN", help="linear HDR image (.hdr or .exr)")
@@ -145,6 +145,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     p.add_argument("-q", "--quiet", action="store_true", help="no progress output")
     p.set_defaults(_hdr_run=_run_tonemap, _leaf_parser=p)
     parser.set_defaults(_hdr_parser=parser)
+
+
+def _prefetch_exposures(args):
+    """Decode the exposures in the background while the merge imports numpy and the HDR code
+    (:func:`relightviewer.imageio.ldr.prefetch_ldr`; the cli enters it around the command)."""
+    from relightviewer.imageio.ldr import prefetch_ldr
+
+    return prefetch_ldr(args.images)
 
 
 def run(args) -> int:

@@ -9,20 +9,22 @@ Public API:
 - :func:`read_ldr` → :class:`LdrImage` with the integer codes and EXIF exposure data.
 
 Formats are detected by their magic bytes, not only the suffix.
+
+The format modules (and numpy) are imported on first use of one of their names, so that
+``relightviewer.imageio.atomic`` and :mod:`relightviewer.imageio.prefetch` load without them.
 """
 
 from __future__ import annotations
 
+import importlib
 from pathlib import Path
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from relightviewer.errors import FormatError, InputError
+
+if TYPE_CHECKING:
+    import numpy as np
 from relightviewer.imageio.atomic import atomic_write_bytes, atomic_write_with, check_output_path, check_outputs
-from relightviewer.imageio.exr import HALF_MAX, read_exr, write_exr
-from relightviewer.imageio.ldr import LDR_SUFFIXES, LdrImage, read_ldr, write_ldr
-from relightviewer.imageio.pfm import read_pfm, write_pfm
-from relightviewer.imageio.rgbe import read_rgbe, write_rgbe
 
 __all__ = [
     "read_image",
@@ -49,6 +51,31 @@ __all__ = [
 ]
 
 HDR_SUFFIXES = (".hdr", ".pic", ".rgbe", ".exr", ".pfm")
+
+#: Names this package re-exports from its format modules, each loaded on first use.
+_LAZY = {"HALF_MAX": "exr", "read_exr": "exr", "write_exr": "exr", "LDR_SUFFIXES": "ldr", "LdrImage": "ldr",
+         "read_ldr": "ldr", "write_ldr": "ldr", "read_pfm": "pfm", "write_pfm": "pfm", "read_rgbe": "rgbe",
+         "write_rgbe": "rgbe"}  # fmt: skip
+_SUBMODULES = ("atomic", "budget", "exr", "ktx2", "ldr", "pfm", "prefetch", "rgbe")
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        value = getattr(importlib.import_module(f"{__name__}.{_LAZY[name]}"), name)
+        globals()[name] = value
+        return value
+    if name in _SUBMODULES:
+        return importlib.import_module(f"{__name__}.{name}")
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def _lazy(name: str):
+    """A re-exported name as the package holds it now (a test may have replaced it)."""
+    return globals()[name] if name in globals() else __getattr__(name)
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_LAZY, *_SUBMODULES})
 
 # First bytes of the LDR formats Pillow reads (PNG, JPEG, TIFF both byte orders, BMP, WebP, PNM).
 _LDR_MAGIC = (b"\x89PNG", b"\xff\xd8\xff", b"II*\x00", b"MM\x00*", b"BM", b"RIFF", b"P1", b"P2", b"P3", b"P4",
@@ -93,15 +120,17 @@ def read_image_info(path) -> tuple[np.ndarray, dict]:
     (``envmap`` for EXR, ``exposure``/``orientation`` for RGBE, ``ldr`` (:class:`LdrImage`) for
     LDR files).
     """
+    import numpy as np
+
     fmt = sniff_format(path)
     if fmt == "rgbe":
-        image, info = read_rgbe(path)
+        image, info = _lazy("read_rgbe")(path)
     elif fmt == "exr":
-        image, info = read_exr(path)
+        image, info = _lazy("read_exr")(path)
     elif fmt == "pfm":
-        image, info = read_pfm(path)
+        image, info = _lazy("read_pfm")(path)
     else:
-        ldr = read_ldr(path)
+        ldr = _lazy("read_ldr")(path)
         image, info = ldr.image, {"ldr": ldr, "bit_depth": ldr.bit_depth}
     info["format"] = fmt
     flat = image.reshape(-1)  # in chunks: a full-size mask of a 16k probe would be 400 MB
@@ -124,7 +153,7 @@ def _unknown_format(path: Path) -> InputError:
 def check_image_outputs(paths) -> None:
     """Refuse, before any work, an image output whose suffix :func:`write_image` cannot write."""
     for path in paths:
-        if path is not None and Path(path).suffix.lower() not in (*HDR_SUFFIXES, ".rgbe", *LDR_SUFFIXES):
+        if path is not None and Path(path).suffix.lower() not in (*HDR_SUFFIXES, ".rgbe", *_lazy("LDR_SUFFIXES")):
             raise _unknown_format(Path(path))
 
 
@@ -135,17 +164,19 @@ def write_image(path, image: np.ndarray, **options) -> None:
     ``.pfm`` → little-endian Portable Float Map;
     ``.png``/``.jpg``/``.tif``... → LDR (``bit_depth=`` option; float data clipped to [0, 1]).
     """
+    import numpy as np
+
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix in (".hdr", ".pic", ".rgbe"):
-        write_rgbe(path, np.asarray(image, dtype=np.float32)[..., :3], **options)
+        _lazy("write_rgbe")(path, np.asarray(image, dtype=np.float32)[..., :3], **options)
     elif suffix == ".exr":
-        write_exr(path, image, **options)
+        _lazy("write_exr")(path, image, **options)
     elif suffix == ".pfm":
         if options:
             raise InputError(f"{path}: PFM files take no write options ({', '.join(sorted(options))})")
-        write_pfm(path, image)
-    elif suffix in LDR_SUFFIXES:
-        write_ldr(path, image, **options)
+        _lazy("write_pfm")(path, image)
+    elif suffix in _lazy("LDR_SUFFIXES"):
+        _lazy("write_ldr")(path, image, **options)
     else:
         raise _unknown_format(path)

@@ -4,22 +4,34 @@ Pixel codes are scaled to [0, 1] float32 *without* linearisation: the camera res
 unknown until :mod:`relightviewer.hdr` recovers it, which is why :func:`read_ldr` also returns
 the raw integer codes.  Pillow truncates 16-bit colour PNG/TIFF to 8 bit, so those (and only
 those) are decoded with OpenCV, imported lazily.
+
+:func:`prefetch_ldr` decodes files in background threads (Pillow releases the GIL while it
+decodes) that :func:`read_ldr` then takes instead of decoding them itself: ``hdr merge`` starts
+it before it imports numpy and the HDR code.  This module imports numpy only when it makes
+arrays, so that the prefetch can start first.
 """
 
 from __future__ import annotations
 
+import math
+import os
+import stat
+import threading
 import warnings
+from collections import deque
 from dataclasses import dataclass, field
 from fractions import Fraction
 from functools import cached_property
 from pathlib import Path
 from struct import error as struct_error
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from relightviewer.errors import FormatError, InputError
 
-__all__ = ["LdrImage", "read_ldr", "write_ldr", "LDR_SUFFIXES", "RAW_SUFFIXES"]
+if TYPE_CHECKING:
+    import numpy as np
+
+__all__ = ["LdrImage", "read_ldr", "write_ldr", "prefetch_ldr", "LdrPrefetch", "LDR_SUFFIXES", "RAW_SUFFIXES"]
 
 LDR_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".webp", ".ppm", ".pgm")
 #: Camera RAW files: many are TIFF containers whose first page is a small 8-bit preview, which
@@ -56,6 +68,8 @@ class LdrImage:
 
     @cached_property
     def image(self) -> np.ndarray:
+        import numpy as np
+
         return self.codes.astype(np.float32) * np.float32(1.0 / (2**self.bit_depth - 1))
 
 
@@ -66,7 +80,7 @@ def _rational(value) -> float | None:
         v = float(value)
     except (TypeError, ValueError, ZeroDivisionError):
         return None
-    return v if np.isfinite(v) else None
+    return v if math.isfinite(v) else None
 
 
 def _exif(im) -> dict:
@@ -103,12 +117,30 @@ def _bit_depth_16(path: Path, im) -> bool:
     return False
 
 
+def _open_checked(path: Path):
+    """``Image.open(path)`` once its declared size passed the memory budget (the caller ignores
+    DecompressionBombWarning: the budget decides)."""
+    from PIL import Image
+
+    from relightviewer.imageio.budget import check_image_size
+
+    im = Image.open(path)
+    w, h = im.size
+    lossy = im.format in ("JPEG", "WEBP", "MPO")
+    try:  # the float32 RGB result (the budget counts decoded images as float32 RGB)
+        check_image_size(w, h, str(path), file_size=path.stat().st_size, bytes_per_pixel=12, lossy=lossy)
+    except BaseException:
+        im.close()
+        raise
+    return im
+
+
 def read_ldr(path) -> LdrImage:
     """Read an 8- or 16-bit image file; see :class:`LdrImage`."""
+    import numpy as np
     from PIL import Image, UnidentifiedImageError
 
     from relightviewer.imageio.atomic import check_input_file
-    from relightviewer.imageio.budget import check_image_size
 
     path = check_input_file(path, "an image file")
     if path.suffix.lower() in RAW_SUFFIXES:
@@ -118,16 +150,18 @@ def read_ldr(path) -> LdrImage:
             f.read(1)
     except OSError as exc:
         raise InputError(f"{path}: cannot read ({exc.strerror or exc})") from exc
+    im = _take_prefetched(path)  # opened and checked as below, often decoded already
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", Image.DecompressionBombWarning)  # our own budget decides
-            im = Image.open(path)
-            w, h = im.size
-            lossy = im.format in ("JPEG", "WEBP", "MPO")
-            # the float32 RGB result (the budget counts decoded images as float32 RGB)
-            check_image_size(w, h, str(path), file_size=path.stat().st_size, bytes_per_pixel=12,
-                             lossy=lossy)
-            im.load()
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", Image.DecompressionBombWarning)  # our own budget decides
+                if im is None:
+                    im = _open_checked(path)
+                im.load()
+        except BaseException:
+            if im is not None:
+                im.close()
+            raise
     except Image.DecompressionBombError as exc:
         raise InputError(f"{path}: declares too many pixels to decode ({exc})") from exc
     except MemoryError:
@@ -173,12 +207,168 @@ def read_ldr(path) -> LdrImage:
     )
 
 
+#: Decoded pixels (bytes; Pillow holds RGB in 4 bytes a pixel) a prefetch keeps ahead of the
+#: reader at most: a bracket of 24-megapixel photos is decoded three images ahead.
+PREFETCH_BYTES = 256 << 20
+#: Files a prefetch opens ahead at most (each stays open until it is decoded).
+PREFETCH_FILES = 64
+
+
+def _prefetch_key(path) -> str:
+    return os.path.abspath(os.fspath(path))
+
+
+class _Item:
+    __slots__ = ("im", "nbytes", "state", "caught")
+
+    def __init__(self, im, caught):
+        self.im, self.nbytes, self.state, self.caught = im, 4 * im.size[0] * im.size[1], "pending", caught
+
+
+class LdrPrefetch:
+    """Files opened by :func:`prefetch_ldr`, decoded by background threads while it is entered
+    (a context manager); :func:`read_ldr` takes them.
+
+    An image a thread has not started on is decoded by the :func:`read_ldr` that asks for it, and
+    one that failed to decode is read again from its file, so that every error is the one
+    :func:`read_ldr` gives.  Closing stops the threads after their current image.
+    """
+
+    def __init__(self, items: dict, workers: int):
+        self._items = items
+        self._queue = deque(items)
+        self._held = 0  # bytes decoded and not yet taken
+        self._closed = False
+        self._cond = threading.Condition()
+        self._threads = [threading.Thread(target=self._work, name="ldr-prefetch", daemon=True)
+                         for _ in range(workers if items else 0)]
+
+    def __enter__(self) -> LdrPrefetch:
+        _PREFETCHES.append(self)
+        for t in self._threads:
+            t.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def _work(self) -> None:
+        while True:
+            with self._cond:
+                while not self._closed and self._queue and self._held >= PREFETCH_BYTES:
+                    self._cond.wait()
+                if self._closed or not self._queue:
+                    return
+                item = self._items[self._queue.popleft()]
+                item.state = "running"
+            try:
+                item.im.load()  # Pillow's decoders release the GIL
+                state = "done"
+            except Exception:  # noqa: BLE001 - read_ldr reads the file again and says what is wrong
+                state = "failed"
+            with self._cond:
+                item.state = state
+                self._held += item.nbytes if state == "done" else 0
+                self._cond.notify_all()
+
+    def take(self, path):
+        """The opened (maybe decoded) image of ``path``, or None: read it yourself."""
+        key = _prefetch_key(path)
+        with self._cond:
+            item = self._items.pop(key, None)
+            if item is None:
+                return None
+            if item.state == "pending":
+                self._queue.remove(key)
+            while item.state == "running":
+                self._cond.wait()
+            if item.state == "done":
+                self._held -= item.nbytes
+                self._cond.notify_all()
+        if item.state == "failed":
+            item.im.close()
+            return None
+        for w in item.caught:  # what Image.open warned, now in the reader's thread
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+        return item.im
+
+    def close(self) -> None:
+        with self._cond:
+            self._closed = True
+            self._cond.notify_all()
+        for t in self._threads:
+            if t.is_alive():
+                t.join()
+        for item in self._items.values():
+            item.im.close()
+        self._items.clear()
+        if self in _PREFETCHES:
+            _PREFETCHES.remove(self)
+
+
+_PREFETCHES: list[LdrPrefetch] = []
+
+
+def _take_prefetched(path):
+    for prefetch in list(_PREFETCHES):
+        im = prefetch.take(path)
+        if im is not None:
+            return im
+    return None
+
+
+def _workers(n: int) -> int:
+    """One thread per spare core (the reader's own thread decodes too), at least one, at most 4."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cores = os.cpu_count() or 1
+    return max(1, min(n, cores - 1, 4))
+
+
+def prefetch_ldr(paths, workers: int | None = None) -> LdrPrefetch:
+    """Open the LDR image files among ``paths`` and decode them in background threads while the
+    returned :class:`LdrPrefetch` is entered; :func:`read_ldr` of one of them takes its pixels.
+
+    Only regular files that are not camera RAW are opened, each once its declared size passes the
+    memory budget as :func:`read_ldr` checks it; 16-bit colour images (decoded through OpenCV),
+    DNGs named .tif and anything Pillow cannot open are left to :func:`read_ldr`.  Nothing is
+    raised here: a file that cannot be prefetched is simply read later.  Needs no numpy.
+    """
+    from PIL import Image
+
+    items: dict = {}
+    for p in list(paths)[:PREFETCH_FILES]:
+        path, key = Path(p), _prefetch_key(p)
+        if key in items or path.suffix.lower() in RAW_SUFFIXES:
+            continue
+        im = None
+        try:
+            if not stat.S_ISREG(os.stat(path).st_mode) or not os.access(path, os.R_OK):
+                continue
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+                im = _open_checked(path)
+            if (_bit_depth_16(path, im) and im.mode in ("RGB", "RGBA", "RGBX")) or (
+                    im.format == "TIFF" and 50706 in im.tag_v2):
+                im.close()
+                continue
+        except Exception:  # noqa: BLE001 - read_ldr opens it again and gives its own error
+            if im is not None:
+                im.close()
+            continue
+        items[key] = _Item(im, caught)
+    return LdrPrefetch(items, _workers(len(items)) if workers is None else max(1, int(workers)))
+
+
 def write_ldr(path, image: np.ndarray, bit_depth: int = 8) -> None:
     """Write an LDR file atomically.
 
     ``image`` is either integer codes (uint8 / uint16) or float data in [0, 1] (clipped and
     rounded to ``bit_depth`` bits; no tone mapping — tone-map HDR data first).
     """
+    import numpy as np
     from PIL import Image
 
     from relightviewer.imageio.atomic import atomic_write_with, finite_for_writing

@@ -45,7 +45,7 @@ def test_user_error_is_one_line_and_status_2(monkeypatch, capsys):
     sub = next(a for a in parser._actions if a.dest == "command")
     name = cli.available_commands()[0]
     sub.choices[name].set_defaults(_run=boom)
-    monkeypatch.setattr(cli, "build_parser", lambda: parser)
+    monkeypatch.setattr(cli, "build_parser", lambda command=None: parser)
     status = cli.main([name])
     err = capsys.readouterr().err
     assert status == 2
