@@ -1090,13 +1090,17 @@ class OpenShares:
             if (np.diff(key) <= 0).any():  # sorted and unique (PartTransfer.refined), else made so
                 key = np.unique(key)
                 refined = np.stack([key // fine, key % fine], axis=1)
+        # each level-0 cell's finest cells in index order (R, K), -1 past its last
         order = np.argsort(tree.root, kind="stable")
         children = np.bincount(tree.root, minlength=count)
         starts = np.concatenate([[0], np.cumsum(children)[:-1]])
+        slots = np.arange(int(children.max()))
+        kids = np.where(slots < children[:, None], order[np.minimum(starts[:, None] + slots, len(order) - 1)], -1)
         sin_r = np.sin(cell_radius(tree))
         bits = unpack_bits(transfer.visibility)  # (V, R)
         has_flip = np.zeros(len(normals), bool)
         has_flip[refined[:, 0]] = True
+        flip_v, flip_j = np.ascontiguousarray(refined[:, 0]), np.ascontiguousarray(refined[:, 1])
         fine_dirs = tree.dirs[-1].astype(np.float32)
         uniq, uid = np.unique(normals, axis=0, return_inverse=True)  # the distinct normals
         uid = uid.reshape(-1)
@@ -1123,25 +1127,11 @@ class OpenShares:
             used[uid[rows]] = True
             cut = faces & ~whole & used[:, None]
             ui, rc = np.nonzero(cut)
-            reps = children[rc]
-            first = np.cumsum(reps) - reps
-            pair = np.repeat(np.arange(len(ui)), reps)
-            slot = np.arange(len(pair)) - first[pair]  # the child's place in its cell
-            j = order[starts[rc][pair] + slot]
-            front = sign * _dot_rows(np.repeat(uniq[ui], reps, axis=0), fine_dirs, j) > 0.0
-            words = np.zeros((len(ui), 1 + int(children.max()) // 64), np.uint64)
-            for w in range(words.shape[1]):
-                bit = np.where(front & (slot // 64 == w), np.left_shift(np.uint64(1), (slot % 64).astype(np.uint64)),
-                               np.uint64(0))  # fmt: skip
-                if len(ui):
-                    words[:, w] = np.add.reduceat(bit, first)
-            subset, rep, which = _unique_rows(np.column_stack([rc.astype(np.uint64), words]), int(children.max()))
-            is_rep = np.zeros(len(ui), bool)
-            is_rep[rep] = True
-            pick = front & is_rep[pair]  # the representative pair's front children
-            d_of_pair = np.full(len(ui), -1, np.int64)
-            d_of_pair[rep] = np.arange(len(rep))
-            self.cut.append(csr_matrix((np.ones(int(pick.sum()), np.float32), (d_of_pair[pair[pick]], j[pick])),
+            words = _front_children(uniq, sign, ui, rc, kids, children, fine_dirs)  # (P, W) uint64
+            subset, rep, which = _unique_rows(np.column_stack([rc.astype(np.uint64), words]), kids.shape[1])
+            front = np.unpackbits(words[rep].view(np.uint8), axis=1, count=kids.shape[1], bitorder="little")
+            d, slot = np.nonzero(front)  # each distinct subset's children (its representative pair's)
+            self.cut.append(csr_matrix((np.ones(len(d), np.float32), (d, kids[rc[rep[d]], slot])),
                                        shape=(len(subset), fine)))  # fmt: skip
             self.cut_lit.append(csr_matrix((np.ones(len(ui), np.float32), (ui, which)), shape=(len(uniq), len(subset))))
             # which subsets each vertex sums: its open cut cells
@@ -1151,15 +1141,16 @@ class OpenShares:
             self.pick.append(csr_matrix((np.ones(len(vi), np.float32), (vi, at[uid[rows][vi], vr])),
                                         shape=(len(rows), len(subset))))  # fmt: skip
             # the refined children in front: + c_j where open and its cell is not, − c_j else
-            lo, hi = np.searchsorted(refined[:, 0], rows), np.searchsorted(refined[:, 0], rows, side="right")
-            cnt = hi - lo
-            fr = np.take(refined, np.repeat(lo - (np.cumsum(cnt) - cnt), cnt) + np.arange(int(cnt.sum())), axis=0)
-            local = np.repeat(np.arange(len(rows)), cnt)
-            r = tree.root[fr[:, 1]]
-            cf = sign * _dot_rows(np.take(normals, fr[:, 0], axis=0), fine_dirs, fr[:, 1])
-            keep = faces[uid[fr[:, 0]], r] & (cf > 0.0)
-            cf = np.where(bits[fr[:, 0], r], -cf, cf)[keep]
-            self.flips.append(csr_matrix((cf, (local[keep], fr[keep, 1])), shape=(len(rows), fine),
+            local = np.full(len(normals), -1, np.int64)
+            local[rows] = np.arange(len(rows))
+            sel = np.flatnonzero(local[flip_v] >= 0)  # in vertex order, as `refined`
+            v, j = flip_v[sel], flip_j[sel]
+            r = tree.root[j]
+            cf = sign * _dot_rows(normals, fine_dirs, j, v)
+            keep = faces.reshape(-1)[uid[v] * count + r] & (cf > 0.0)
+            cf = np.where(bits.reshape(-1)[v * count + r], -cf, cf)[keep]
+            local = local[v]
+            self.flips.append(csr_matrix((cf, (local[keep], j[keep])), shape=(len(rows), fine),
                                          dtype=np.float32))  # fmt: skip
 
     @property
@@ -1194,12 +1185,44 @@ class OpenShares:
         return out
 
 
-def _dot_rows(a: np.ndarray, dirs: np.ndarray, j: np.ndarray) -> np.ndarray:
-    """``a[i] · dirs[j[i]]`` summed x, y, z in turn (float32: the same numbers as ``np.einsum
-    ("ij,ij->i", a, dirs[j])``), one column at a time."""
-    out = a[:, 0] * np.take(dirs[:, 0], j)
-    out += a[:, 1] * np.take(dirs[:, 1], j)
-    out += a[:, 2] * np.take(dirs[:, 2], j)
+def _front_children(uniq, sign: float, ui, rc, kids, children, fine_dirs) -> np.ndarray:
+    """(P, W) uint64: for each (normal ``uniq[ui]``, level-0 cell ``rc``) pair, bit ``s`` set
+    where the cell's child at slot ``s`` (``kids``) is in front of ``sign``·normal: ``sign ·
+    n·ω_j > 0`` in float32 summed x, y, z in turn (the einsum's numbers).  One matrix product
+    per cell; the few products within 1e-5 of 0, where its rounding could flip the sign, are
+    summed in that order again."""
+    words = np.zeros((len(ui), 8 * ((kids.shape[1] + 63) // 64)), np.uint8)
+    by_cell = np.argsort(rc, kind="stable")
+    bounds = np.searchsorted(rc[by_cell], np.arange(len(children) + 1))
+    for r in np.nonzero(bounds[1:] > bounds[:-1])[0]:
+        sel = by_cell[bounds[r] : bounds[r + 1]]
+        n = uniq[ui[sel]]
+        d = fine_dirs[kids[r, : children[r]]]
+        dot = sign * (n @ d.T)  # (n_r, K_r)
+        i, k = np.nonzero(np.abs(dot) < 1e-5)
+        if len(i):
+            dot[i, k] = sign * _sum_xyz(n[i, c] * d[k, c] for c in range(3))
+        words[sel, : (children[r] + 7) // 8] = np.packbits(dot > 0.0, axis=1, bitorder="little")
+    return words.view("<u8").astype(np.uint64)
+
+
+def _dot_rows(a: np.ndarray, dirs: np.ndarray, j: np.ndarray, i: np.ndarray | None = None) -> np.ndarray:
+    """``a[i] · dirs[j]`` row by row, summed x, y, z in turn (float32: the same numbers as
+    ``np.einsum("ij,ij->i", a[i], dirs[j])``), one column at a time.  ``i`` omitted: every row
+    of ``a`` in turn; ``j`` (n,), or (n, K): each row of ``a`` against K directions (-1 takes the
+    last)."""
+    if j.ndim == 2:
+        return _sum_xyz(a[:, k, None] * np.take(dirs[:, k], j) for k in range(3))
+    if i is None:
+        return _sum_xyz(a[:, k] * np.take(dirs[:, k], j) for k in range(3))
+    return _sum_xyz(np.take(a[:, k], i) * np.take(dirs[:, k], j) for k in range(3))
+
+
+def _sum_xyz(terms) -> np.ndarray:
+    """``(t_x + t_y) + t_z`` of three arrays, in that order, into the first."""
+    out = None
+    for t in terms:
+        out = t if out is None else np.add(out, t, out=out)
     return out
 
 
