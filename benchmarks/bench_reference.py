@@ -507,6 +507,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--precompute", action="store_true",
                     help="only time the occlusion precompute (compute_occlusion, then the share tables and one "
                     "lighting's shares) for the default building and the shipped houses, at --occlusion-levels")
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="with --precompute: the best of this many runs (the box is shared: wall times swing)")
     ap.add_argument("--save-images", type=Path, help="write ours/reference/error EXRs into this folder")
     ap.add_argument("--write", type=Path, help="also write the markdown to this file (e.g. benchmarks/reference.md)")
     args = ap.parse_args(argv)
@@ -517,30 +519,39 @@ def main(argv: list[str] | None = None) -> int:
         return 2
 
 
-def time_precompute() -> int:
-    """Print, per model, the occlusion precompute's time and rays and the share tables' set-up
-    and per-lighting time (random radiance), at ``OCCLUSION_LEVELS`` (``--occlusion-levels``)."""
+def time_precompute(repeat: int = 1) -> int:
+    """Print, per model, the occlusion precompute's time (wall and this process's CPU, both
+    cores counted) and rays, and the share tables' set-up and per-lighting time (random
+    radiance), at ``OCCLUSION_LEVELS`` (``--occlusion-levels``); the best of ``repeat`` runs."""
     import relightviewer.lighting.occlusion as occlusion
     from relightviewer.scene import default_scene
 
     levels = occlusion.OCCLUSION_LEVELS
     rng = np.random.default_rng(0)
     occlusion.compute_occlusion(build_model("house1")[0].parts[:1], max_edge=1e9)  # imports, Embree
-    print(f"| model (levels {levels}) | precompute s | vertices | rays | share tables s | a lighting ms |")
+    load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
+    print(f"load average {load}; best of {repeat}; wall / process CPU seconds")
+    print()
+    print(f"| model (levels {levels}) | precompute wall / CPU s | vertices | rays | share tables wall / CPU s "
+          "| a lighting ms |")
     print("|---|---|---|---|---|---|")
     for name in ("default", "house1", "house3"):
         parts = default_scene().parts if name == "default" else build_model(name)[0].parts
-        t0 = time.perf_counter()
-        occ = occlusion.compute_occlusion(parts, levels=levels)
-        t1 = time.perf_counter()
-        shares = [occlusion.OpenShares(t) for t in occ.parts.values()]
-        t2 = time.perf_counter()
-        for s, t in zip(shares, occ.parts.values()):
-            s(rng.random((occlusion.direction_levels(t.rays, t.levels).fine, 3)))
-        t3 = time.perf_counter()
+        best = np.full(5, np.inf)
+        for _ in range(max(1, repeat)):
+            t0, c0 = time.perf_counter(), time.process_time()
+            occ = occlusion.compute_occlusion(parts, levels=levels)
+            t1, c1 = time.perf_counter(), time.process_time()
+            shares = [occlusion.OpenShares(t) for t in occ.parts.values()]
+            t2, c2 = time.perf_counter(), time.process_time()
+            for s, t in zip(shares, occ.parts.values()):
+                s(rng.random((occlusion.direction_levels(t.rays, t.levels).fine, 3)))
+            t3 = time.perf_counter()
+            best = np.minimum(best, [t1 - t0, c1 - c0, t2 - t1, c2 - c1, t3 - t2])
         vertices = sum(len(t.positions) for t in occ.parts.values())
         rays = f"{occ.rays / 1e6:.2f}M"
-        print(f"| {name} | {t1 - t0:.2f} | {vertices} | {rays} | {t2 - t1:.2f} | {1e3 * (t3 - t2):.0f} |", flush=True)
+        print(f"| {name} | {best[0]:.2f} / {best[1]:.2f} | {vertices} | {rays} | {best[2]:.2f} / {best[3]:.2f} "
+              f"| {1e3 * best[4]:.0f} |", flush=True)
     return 0
 
 
@@ -570,13 +581,15 @@ def run(args) -> int:
 
     if args.occlusion_levels is not None and not 0 <= args.occlusion_levels <= 3:
         raise UserError(f"--occlusion-levels must be 0 ... 3, got {args.occlusion_levels}")
+    if args.repeat < 1:
+        raise UserError(f"--repeat must be >= 1, got {args.repeat}")
     import relightviewer.lighting.occlusion as occlusion
     from relightviewer.commands.render import OCCLUSION_LEVELS_DEFAULT
 
     # the CLI's default (the issue's goals are for default settings), as `relightviewer render` sets it
     occlusion.OCCLUSION_LEVELS = OCCLUSION_LEVELS_DEFAULT if args.occlusion_levels is None else args.occlusion_levels
     if args.precompute:
-        return time_precompute()
+        return time_precompute(args.repeat)
     if args.write:
         check_writable(args.write)  # before an hour of rendering
     mi, variant = import_mitsuba(args.variant)
