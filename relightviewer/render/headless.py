@@ -124,6 +124,7 @@ def render_frames(
     try:
         view = SceneView(ctx)
         renderer = view.renderer
+        renderer.hdr_on_demand.enabled = False  # every frame's HDR is read: write it as it is drawn
         try:
             report(progress, 0.05, "uploading the scene")
             view.set_scene(scene)
