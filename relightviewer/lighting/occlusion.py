@@ -529,6 +529,23 @@ def _below(normals: np.ndarray, dirs: np.ndarray, pi: np.ndarray, dj: np.ndarray
     return out
 
 
+def _cut(tree: DirectionLevels, level: int, cos0: np.ndarray) -> np.ndarray:
+    """(R_level, c) bool: the level's cells whose level-0 cell the tangent plane may cut
+    (``cos0`` (c, R): the normals' cosines with the level-0 directions), so that their side
+    may not be their level-0 cell's."""
+    sin_r = np.sin(cell_radius(tree, level))
+    return np.ascontiguousarray((np.abs(cos0) < sin_r).T)[_level_root(tree, level)]
+
+
+def _side(tree: DirectionLevels, level: int, back0: np.ndarray, cos0: np.ndarray, normals) -> np.ndarray:
+    """(R_level, c) bool: ``normals @ tree.dirs[level].T < 0`` cell-major: the level-0 cell's
+    side (``back0``) where the tangent plane does not cut it, worked out only where it does."""
+    back = back0[_level_root(tree, level)]
+    dj, dp, at = _nonzero(_cut(tree, level, cos0))
+    back.reshape(-1)[at] = _below(normals, tree.dirs[level], dp, dj)
+    return back
+
+
 def _refine(caster, tree: DirectionLevels, open0, back0, cos0, normals, vi) -> tuple[np.ndarray, int]:
     """:func:`visibility`'s refinement of one chunk of points ``vi`` (``open0``, ``back0`` (R, c)
     their level-0 bits and the side each level-0 ray left from, ``cos0`` (c, R) their normals'
@@ -552,7 +569,7 @@ def _refine(caster, tree: DirectionLevels, open0, back0, cos0, normals, vi) -> t
     for k in range(1, last):  # dense: the next level's silhouette test needs every cell's bit
         parent = tree.parent[k]
         vis, cast = vis[parent], boundary[parent]
-        back = np.ascontiguousarray((normals @ tree.dirs[k].T < 0.0).T)
+        back = _side(tree, k, back0, cos0, normals)
         di, pi, at = _nonzero(cast)
         vis.reshape(-1)[at] = ~caster.hits(vi[pi], back.reshape(-1)[at], k, di)
         rays += len(di)
@@ -562,7 +579,7 @@ def _refine(caster, tree: DirectionLevels, open0, back0, cos0, normals, vi) -> t
     # weighs nothing (occlusion_factor), so it is neither kept nor cast.  A child's side is its
     # level-0 cell's unless the tangent plane cuts that cell (``cut``): worked out only there.
     root, parent = tree.root, tree.parent[last]
-    cut = np.ascontiguousarray((np.abs(cos0) < np.sin(cell_radius(tree))).T)[root]  # (R_L, c)
+    cut = _cut(tree, last, cos0)
     vis, cast, open_, back = vis[parent], boundary[parent], open0[root], back0[root]
     differs = vis != open_
     dj, dp, at = _nonzero(cut & (cast | differs))
@@ -1043,13 +1060,24 @@ def occlusion_factor(radiance, visibility, normals, refined=None, levels: int = 
     return out
 
 
-def cell_radius(tree: DirectionLevels) -> np.ndarray:
+def cell_radius(tree: DirectionLevels, level: int | None = None) -> np.ndarray:
     """(R,) float64: each level-0 cell's angular radius, the largest angle from its direction to
-    one of its finest cells' (radians, a hair more so the test ``n·ω_r ≥ sin ρ_r`` is safe)."""
+    one of its finest cells' (or its cells' at ``level``) (radians, a hair more so the test
+    ``n·ω_r ≥ sin ρ_r`` is safe)."""
+    level = len(tree.dirs) - 1 if level is None else int(level)
+    root = _level_root(tree, level)
     radius = np.zeros(len(tree.dirs[0]))
-    cos = np.clip((tree.dirs[-1] * tree.dirs[0][tree.root]).sum(axis=1), -1.0, 1.0)
-    np.maximum.at(radius, tree.root, np.arccos(cos))
+    cos = np.clip((tree.dirs[level] * tree.dirs[0][root]).sum(axis=1), -1.0, 1.0)
+    np.maximum.at(radius, root, np.arccos(cos))
     return np.minimum(radius + 1e-6, np.pi / 2)
+
+
+def _level_root(tree: DirectionLevels, level: int) -> np.ndarray:
+    """(R·4^level,) int64: each cell's ancestor at level 0."""
+    root = np.arange(len(tree.dirs[level]))
+    for m in range(level, 0, -1):
+        root = tree.parent[m][root]
+    return root
 
 
 def _fine_bits(words, refined, rows: slice, tree: DirectionLevels) -> np.ndarray:
