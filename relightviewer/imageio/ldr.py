@@ -317,13 +317,28 @@ def _take_prefetched(path):
     return None
 
 
-def _workers(n: int) -> int:
-    """One thread per spare core (the reader's own thread decodes too), at least one, at most 4."""
+def _idle_cores() -> int:
+    """Cores with nothing to run right now: this process's cores minus the runnable threads that
+    ``/proc/loadavg`` counts (this one included); all but this thread's core where it cannot be read.
+
+    A decoding thread pays only on an idle core: on a busy machine it takes time from the main
+    thread (``hdr merge`` of 8 PNGs was ~5 % slower with it at load 5 on 2 cores, ~6 % faster at
+    load 1-3; benchmarks/hdr.md)."""
     try:
         cores = len(os.sched_getaffinity(0))
     except (AttributeError, OSError):
         cores = os.cpu_count() or 1
-    return max(1, min(n, cores - 1, 4))
+    try:
+        with open("/proc/loadavg") as f:
+            running = int(f.read().split()[3].split("/")[0])
+    except (OSError, ValueError, IndexError):
+        running = 1
+    return max(0, cores - max(running, 1))
+
+
+def _workers(n: int) -> int:
+    """One thread per idle core (the reader's own thread decodes too), at most 4; 0: none is idle."""
+    return max(0, min(n, _idle_cores(), 4))
 
 
 def prefetch_ldr(paths, workers: int | None = None) -> LdrPrefetch:
@@ -334,11 +349,18 @@ def prefetch_ldr(paths, workers: int | None = None) -> LdrPrefetch:
     memory budget as :func:`read_ldr` checks it; 16-bit colour images (decoded through OpenCV),
     DNGs named .tif and anything Pillow cannot open are left to :func:`read_ldr`.  Nothing is
     raised here: a file that cannot be prefetched is simply read later.  Needs no numpy.
+
+    ``workers``: decoding threads; default one per idle core (:func:`_idle_cores`, at most 4), and
+    none, with nothing opened, when no core is idle.
     """
+    paths = list(paths)
+    workers = _workers(len(paths)) if workers is None else max(1, int(workers))
+    if workers == 0:
+        return LdrPrefetch({}, 0)
     from PIL import Image
 
     items: dict = {}
-    for p in list(paths)[:PREFETCH_FILES]:
+    for p in paths[:PREFETCH_FILES]:
         path, key = Path(p), _prefetch_key(p)
         if key in items or path.suffix.lower() in RAW_SUFFIXES:
             continue
@@ -359,7 +381,7 @@ def prefetch_ldr(paths, workers: int | None = None) -> LdrPrefetch:
                 im.close()
             continue
         items[key] = _Item(im, caught)
-    return LdrPrefetch(items, _workers(len(items)) if workers is None else max(1, int(workers)))
+    return LdrPrefetch(items, min(workers, len(items)))
 
 
 def write_ldr(path, image: np.ndarray, bit_depth: int = 8) -> None:

@@ -172,3 +172,30 @@ def test_help_texts_unchanged_and_only_the_command_run_is_built():
     """
     assert _in_child(code.replace("ARGV", '["--help"]')).split() == ["True", "False", "6"]
     assert _in_child(code.replace("ARGV", '["hdr", "merge", "--help"]')).split() == ["True", "False", "0"]
+
+
+def test_no_idle_core_no_prefetch(bracket, monkeypatch):
+    """On a busy machine nothing is opened or decoded ahead (a thread would only slow the reader)."""
+    folder, paths = bracket
+    monkeypatch.setattr(ldr, "_idle_cores", lambda: 0)
+    with prefetch_ldr(paths) as pf:
+        assert not pf._items and not _prefetch_threads()
+        assert read_ldr(paths[0]).codes.shape == (32, 64, 3)
+    monkeypatch.setattr(ldr, "_idle_cores", lambda: 1)
+    with prefetch_ldr(paths) as pf:
+        assert len(pf._items) == len(paths) and len(pf._threads) == 1
+
+
+def test_idle_cores_from_the_run_queue(monkeypatch, tmp_path):
+    cores = len(os.sched_getaffinity(0))
+    real_open = open
+
+    def fake(text):
+        monkeypatch.setattr("builtins.open", lambda p, *a, **k: real_open(tmp_path / "la") if p == "/proc/loadavg"
+                            else real_open(p, *a, **k))
+        (tmp_path / "la").write_text(text)
+
+    fake("0.5 0.4 0.3 1/120 999\n")
+    assert ldr._idle_cores() == cores - 1
+    fake(f"9.0 8.0 7.0 {cores + 3}/120 999\n")
+    assert ldr._idle_cores() == 0
