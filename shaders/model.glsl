@@ -42,6 +42,9 @@ uniform mat4 u_view_proj;
 #if defined SH_PER_VERTEX || defined OCCLUSION
 uniform vec3 u_eye;
 #endif
+#if defined SH_PER_VERTEX
+uniform float u_env_strength;   // (the fragment stage's uniform) folded into v_irradiance
+#endif
 #if defined OCCLUSION
 in vec3 in_occ_front;    // open share of the front side's diffuse light (include/occlusion.glsl)
 in vec3 in_occ_back;     // ... and of the back side's
@@ -50,9 +53,9 @@ out vec3 v_occlusion;    // the open share of the environment's diffuse light
 #endif
 #endif
 #if defined SH_PER_VERTEX
-out vec3 v_irradiance;   // E(n) of the eye-facing side, probe units (times the open share with OCCLUSION)
+out vec3 v_irradiance;   // E(n) / pi x env strength of the eye-facing side (x the open share with OCCLUSION)
 #if defined SUN_LIGHT
-out float v_sun_cos;     // max(0, n.s) of the eye-facing side (constant on a flat triangle)
+out float v_sun_cos;     // max(0, n.s) / pi of the eye-facing side (constant on a flat triangle)
 #endif
 #if defined SUN_SHADOWS
 out vec3 v_shadow_coord; // shadow-map coordinates (affine in the position on a flat triangle)
@@ -77,12 +80,12 @@ void main() {
 #if defined SH_PER_VERTEX
     vec3 n = normalize(in_normal);
     if (dot(n, u_eye - in_position) < 0.0) n = -n;   // two-sided, as in the fragment shader
-    v_irradiance = diffuse_irradiance(env_dir(n));
+    v_irradiance = diffuse_irradiance(env_dir(n)) * (u_env_strength / PI);   // per vertex, not per pixel
   #if defined OCCLUSION   // E(n) is one value on the triangle: E * lerp(share) = lerp(E * share)
     v_irradiance *= open_share(in_normal, u_eye - in_position, in_occ_front, in_occ_back);
   #endif
   #if defined SUN_LIGHT
-    v_sun_cos = max(dot(n, u_sun_dir), 0.0);
+    v_sun_cos = max(dot(n, u_sun_dir), 0.0) / PI;
   #endif
   #if defined SUN_SHADOWS
     v_shadow_coord = shadow_coord(in_position, n);
@@ -166,10 +169,10 @@ vec3 base_color() {
     if (third < 0.5) t = texture(u_tex0, v_uv).rgb * u_tex_scale[0];
     else if (third < 1.5) t = texture(u_tex1, v_uv).rgb * u_tex_scale[1];
     else t = texture(u_tex2, v_uv).rgb * u_tex_scale[2];
-#else
-    vec3 t = texture(u_tex0, v_uv).rgb * u_tex_scale[0];
-#endif
     return u_albedo * max(t, vec3(0.0));
+#else   // u_tex_scale > 0: the scale applied to the albedo, once per draw
+    return (u_albedo * u_tex_scale[0]) * max(texture(u_tex0, v_uv).rgb, vec3(0.0));
+#endif
 }
 
 void main() {
@@ -181,11 +184,11 @@ void main() {
 #endif
     vec3 base = base_color();
 #if defined SH_PER_VERTEX
-    vec3 diffuse_light = v_irradiance / PI;                // E / pi (x the open share), from the vertices
+    vec3 diffuse_light = v_irradiance;   // E / pi x env strength (x the open share), from the vertices
 #else
     vec3 diffuse_light = diffuse_irradiance(env_dir(n)) / PI;   // E / pi
-#endif
     diffuse_light *= u_env_strength;   // RenderSettings.env_strength: the environment, not the sun
+#endif
 #if defined OCCLUSION && !defined SH_PER_VERTEX
     diffuse_light *= v_occlusion;
 #endif
@@ -198,7 +201,7 @@ void main() {
     float sun_vis = sun_visibility(v_world, n);
   #endif
   #if defined SH_PER_VERTEX
-    diffuse_light += (v_sun_cos * sun_vis / PI) * u_sun_e;
+    diffuse_light += (v_sun_cos * sun_vis) * u_sun_e;
   #else
     diffuse_light += (max(dot(n, u_sun_dir), 0.0) * sun_vis / PI) * u_sun_e;
   #endif
