@@ -108,8 +108,25 @@ def flag_names(parser: argparse.ArgumentParser, extra: dict | None = None) -> di
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the command line; returns the process exit status (2 for user errors)."""
-    argv = list(sys.argv[1:] if argv is None else argv)
+    """Run the command line; returns the process exit status (2 for user errors).
+
+    Called as the program (``argv`` None: the ``relightviewer`` script, ``python -m relightviewer``),
+    it freezes the garbage collector's objects on the way out (:func:`gc.freeze`): the interpreter's
+    exit then skips a full collection over every object alive, numpy's and Pillow's modules
+    included (~7 % of an ``hdr merge`` process on the 2-core VM).  A caller that passes ``argv``
+    keeps its collector as it was.
+    """
+    try:
+        return _main(sys.argv[1:] if argv is None else argv)
+    finally:
+        if argv is None:
+            import gc
+
+            gc.freeze()
+
+
+def _main(argv) -> int:
+    argv = list(argv)
     commands = available_commands()
     if not argv or (argv[0].startswith("-") and argv[0] not in ("-h", "--help", "--version")):
         if "view" in commands:

@@ -199,3 +199,29 @@ def test_idle_cores_from_the_run_queue(monkeypatch, tmp_path):
     assert ldr._idle_cores() == cores - 1
     fake(f"9.0 8.0 7.0 {cores + 3}/120 999\n")
     assert ldr._idle_cores() == 0
+
+
+def test_collector_paused_for_the_merge_and_restored(bracket, tmp_path, monkeypatch):
+    import gc
+
+    import relightviewer.tasks.merge as task
+
+    folder, paths = bracket
+    seen, real = [], task.run_merge
+    monkeypatch.setattr(task, "run_merge", lambda *a, **k: seen.append(gc.isenabled()) or real(*a, **k))
+    frozen = gc.get_freeze_count()
+    assert gc.isenabled()
+    assert cli.main(_merge_cmd(folder, paths, tmp_path / "gc.hdr")) == 0
+    assert seen == [False] and gc.isenabled()
+    assert gc.get_freeze_count() == frozen  # only the program itself (argv None) freezes on its way out
+
+
+def test_program_freezes_the_collector_on_exit():
+    out = _in_child("""
+        import atexit, gc, sys
+        atexit.register(lambda: print("frozen", gc.get_freeze_count() > 0))
+        sys.argv = ["relightviewer", "--version"]
+        from relightviewer.cli import main
+        sys.exit(main())
+    """)
+    assert out.split("\n")[-2] == "frozen True", out
