@@ -24,6 +24,7 @@ relightviewer never reads results of other code.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -33,7 +34,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-__all__ = ["ContentMemo", "LIGHTING_MEMO", "MAX_INPUT_BYTES", "DISK_BUDGET"]
+__all__ = ["ContentMemo", "LIGHTING_MEMO", "MAX_INPUT_BYTES", "DISK_BUDGET", "write_npz_atomically"]
 
 #: Array inputs above this size are computed without looking up or keeping anything.
 MAX_INPUT_BYTES = 64 << 20
@@ -218,28 +219,38 @@ def _load(path):
         return None
 
 
+def write_npz_atomically(path, arrays: dict, prefix: str) -> bool:
+    """Write ``arrays`` to ``path`` as an ``.npz`` (no pickles) through a temporary file in the
+    same folder (``prefix``…) and ``os.replace``, so a reader never sees half a file; the
+    folder is made first.  ``False`` when it cannot be written (full, read-only: the temporary
+    file is removed), so a cache only costs the next run the computation."""
+    import tempfile
+
+    tmp = None
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=prefix, suffix=".npz", dir=path.parent)
+        with os.fdopen(fd, "wb") as f:
+            np.savez(f, **arrays)
+        os.replace(tmp, path)
+        return True
+    except OSError:
+        if tmp is not None and os.path.exists(tmp):
+            os.unlink(tmp)
+        return False
+
+
 def _save(path, result) -> None:
     """Keep ``result`` in ``path`` (atomically), then trim the folder to :data:`DISK_BUDGET`;
     a folder that cannot be written only costs the next run the computation."""
-    import tempfile
-
     arrays: dict = {}
     try:
         tree = _encode(result, arrays)
     except TypeError:
         return  # a result of a type the disk format does not hold stays in memory only
-    tmp = None
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=".lighting-", suffix=".npz", dir=path.parent)
-        with os.fdopen(fd, "wb") as f:
-            np.savez(f, __tree__=np.array(json.dumps(tree)), **arrays)
-        os.replace(tmp, path)
-        tmp = None
-        _trim(path.parent)
-    except OSError:
-        if tmp is not None and os.path.exists(tmp):
-            os.unlink(tmp)
+    if write_npz_atomically(path, {"__tree__": np.array(json.dumps(tree)), **arrays}, ".lighting-"):
+        with contextlib.suppress(OSError):  # the folder listed while another process changes it
+            _trim(path.parent)
 
 
 def _trim(folder) -> None:

@@ -905,8 +905,9 @@ def _load_disk(key: tuple, parts) -> SceneOcclusion | None:
 
 
 def _save_disk(key: tuple, occ: SceneOcclusion) -> None:
-    import os
-    import tempfile
+    import contextlib
+
+    from relightviewer.lighting.memo import write_npz_atomically
 
     path = _disk_path(key)
     if path is None:
@@ -919,20 +920,12 @@ def _save_disk(key: tuple, occ: SceneOcclusion) -> None:
     for i, t in enumerate(occ.parts.values()):
         arrays.update({f"{i}_p": t.positions, f"{i}_n": t.normals, f"{i}_uv": t.uvs, f"{i}_i": t.indices,
                        f"{i}_b": t.visibility, f"{i}_r": t.refined})  # fmt: skip
-    tmp = None
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=".occlusion-", suffix=".npz", dir=path.parent)
-        with os.fdopen(fd, "wb") as f:
-            np.savez(f, **arrays)
-        os.replace(tmp, path)
-        tmp = None
-        for old in path.parent.glob("v*-" + path.name.split("-", 2)[2]):  # this mesh from other code versions
-            if old != path:
-                old.unlink(missing_ok=True)
-    except OSError:  # a read-only or full cache folder only costs the next run the computation
-        if tmp is not None and os.path.exists(tmp):
-            os.unlink(tmp)
+    # a read-only or full cache folder only costs the next run the computation
+    if write_npz_atomically(path, arrays, ".occlusion-"):
+        with contextlib.suppress(OSError):  # this mesh's files from other code versions
+            for old in path.parent.glob("v*-" + path.name.split("-", 2)[2]):
+                if old != path:
+                    old.unlink(missing_ok=True)
 
 
 def scene_occlusion(parts, progress: ProgressFn | None = None, *, samples: int = OCCLUSION_SAMPLES,
