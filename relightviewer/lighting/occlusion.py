@@ -555,12 +555,15 @@ def _refine(caster, tree: DirectionLevels, open0, back0, cos0, normals, vi) -> t
     boundary = _boundary(open0, back0, tree.neighbours[0])  # (R, c): a silhouette crosses the cell
     # refined only where the cells a silhouette crosses weigh much against the open ones
     # (cosine-weighted, per side): a wall under an eave, not an open roof
-    w = np.abs(cos0).T
-    ratios = []
-    for side in (~back0, back0):
-        open_w = (w * (open0 & side)).sum(axis=0)
-        ratios.append((w * (boundary & side)).sum(axis=0) / np.maximum(open_w, 1e-9 * w.sum(axis=0)))
-    rows = np.nonzero(np.maximum(*ratios) > REFINE_RATIO)[0]
+    if REFINE_RATIO == 0.0:  # the ratio below is > 0 where a silhouette cell weighs anything
+        rows = np.flatnonzero((boundary & (cos0 != 0.0).T).any(axis=0))
+    else:
+        w = np.abs(cos0).T
+        ratios = []
+        for side in (~back0, back0):
+            open_w = (w * (open0 & side)).sum(axis=0)
+            ratios.append((w * (boundary & side)).sum(axis=0) / np.maximum(open_w, 1e-9 * w.sum(axis=0)))
+        rows = np.nonzero(np.maximum(*ratios) > REFINE_RATIO)[0]
     if not len(rows):
         return np.zeros((0, 2), np.int64), 0
     open0, back0, boundary = open0[:, rows], back0[:, rows], boundary[:, rows]

@@ -103,8 +103,9 @@ def _reference(caster, points, normals, levels):
     return pack_bits(np.asarray(bits)), np.asarray(refined, np.int64).reshape(-1, 2), rays[0]
 
 
-@pytest.mark.parametrize("levels", [1, 2])
-def test_the_fast_refinement_gives_the_reference_bits_and_pairs(monkeypatch, levels):
+@pytest.mark.parametrize("levels, ratio", [(1, 0.0), (2, 0.0), (2, 0.5)])
+def test_the_fast_refinement_gives_the_reference_bits_and_pairs(monkeypatch, levels, ratio):
+    monkeypatch.setattr(occlusion, "REFINE_RATIO", ratio)
     verts, tris = _scene()
     points, normals = _points(np.random.default_rng(7))
     monkeypatch.setattr(occlusion, "_CHUNK_POINTS", 7)  # several chunks, in threads, a short last one
