@@ -197,8 +197,8 @@ def solve_response_debevec(
         For up to :data:`REWEIGHT_MAX_CODES` codes and brackets spaced at least
         :data:`REWEIGHT_MIN_SPACING` stops, solve twice (the first time on every
         :data:`REWEIGHT_FIRST_STRIDE`-th sample): the second time each channel's data rows are weighted by
-        ``(σ⁻²(z))^(1/4)`` (the merge's noise weights, :func:`~relightviewer.hdr.weights.noise_weights`,
-        estimated with the first curve), so rows ``W² ∝ 1/σ``; the smoothness keeps ``weights``.
+        ``(σ⁻²(z))^(1/2)`` (the merge's noise weights, :func:`~relightviewer.hdr.weights.noise_weights`,
+        estimated with the first curve), so rows ``W² ∝ 1/σ²``; the smoothness keeps ``weights``.
         The hat trusts mid codes that a film-like S-curve makes noisy in ln exposure and all but
         ignores its clean shoulder (measured: benchmarks/hdr.md, curve families).
     centre : {"parametric", "zero"}
@@ -254,7 +254,7 @@ def solve_response_debevec(
             stride = REWEIGHT_FIRST_STRIDE if samples.shape[0] >= 1024 * REWEIGHT_FIRST_STRIDE else 1
             first = samples[::stride]
             g, _ = _solve_channels(first, lt, n, w, anchor, solver, smoothness, False, op)
-            data_w = noise_weights(first, g, lt, camera_model=False) ** REWEIGHT_POWER
+            data_w = noise_weights(first, g, lt) ** REWEIGHT_POWER
             data_w /= np.maximum(data_w.max(axis=0), 1e-300)
         else:
             data_w = None
@@ -263,10 +263,13 @@ def solve_response_debevec(
     return g, info
 
 
-#: Power of the noise weights ``1/σ²`` that weights the data rows of the second solve (``W² ∝ 1/σ``):
-#: 1/4 measured best of 0.2, 0.25, 0.33 and 0.5 on 5 × 2 and 3 × 2 EV S-curves (0.5, the textbook
-#: ``W² = 1/σ²``, was worse than the hat).
-REWEIGHT_POWER = 0.25
+#: Power of the noise weights ``1/σ²`` that weights the data rows of the second solve: ½, the textbook
+#: ``W² = 1/σ²``, since the noise estimate is bounded by the camera model
+#: (:func:`~relightviewer.hdr.weights.camera_model_variance`).  With the leave-one-out estimate alone
+#: ¼ (``W² ∝ 1/σ``) had measured best of 0.2, 0.25, 0.33 and 0.5 on 5 × 2 and 3 × 2 EV S-curves (½
+#: was worse than the hat); with the bounded estimate ½ kept five 3 × 3 EV stacks within 1.3× of the
+#: (lower) true-curve floor where ¼ and ⅛ left one or two at 1.3–2.0× (benchmarks/hdr.md).
+REWEIGHT_POWER = 0.5
 #: The first solve of ``reweight`` uses every n-th sample (its curve only feeds the noise estimate)
 #: when that leaves at least 1024 (4: the same errors as 2 and 1 on the S-curve families).
 REWEIGHT_FIRST_STRIDE = 4

@@ -77,13 +77,11 @@ def test_leave_one_out_weights_match_the_noise_model(wide5):
     itself, its partners' noise charged to it, does neither)."""
     stack, rad, true = wide5
     g = true.g
-    x = np.exp(g)
-    var = (1e-4 * x + 4e-6) / x**2 + np.gradient(g, axis=0) ** 2 / 12
-    model = np.where(np.arange(256)[:, None] % 255 == 0, 0.0, 1.0 / var)
+    model = np.where(np.arange(256)[:, None] % 255 == 0, 0.0, 1.0 / _model_variance(g))
     e_model = median_rel_error(merge_exposures(stack, response=true, weights=model).radiance, rad)
     e_noise = median_rel_error(merge_exposures(stack, response=true).radiance, rad)
     e_hat = median_rel_error(merge_exposures(stack, response=true, weights="hat").radiance, rad)
-    assert e_noise <= 1.12 * e_model  # 1.08x here
+    assert e_noise <= 1.12 * e_model  # 1.00x here (1.08x with the leave-one-out estimate alone)
     assert e_noise < 0.95 * e_hat  # 0.89x here
     ys, xs = np.mgrid[0:96:2, 0:96:2]
     samples = np.stack([c[ys.ravel(), xs.ravel()] for c in stack.codes], axis=1)
@@ -92,7 +90,7 @@ def test_leave_one_out_weights_match_the_noise_model(wide5):
 
 
 def test_reweighted_fit_is_closer_to_the_floor(wide):
-    """The second solve (data rows weighted by the noise estimate^(1/4)) beats the hat-weighted
+    """The second solve (data rows weighted by the noise estimate^(1/2)) beats the hat-weighted
     one on the wide-bracket S-curve, and both give a monotone curve (with Debevec's g'' = 0 prior:
     the parametric centre, the default, leaves the reweighting less to gain here)."""
     stack, rad, true = wide
