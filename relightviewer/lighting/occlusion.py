@@ -415,7 +415,16 @@ def visibility(points, normals, occluder_positions, occluder_indices, *, samples
     :data:`NEIGHBOURS` nearest cells on the same side of the surface has its ~4 children cast;
     the other children take their parent's bit.  What is kept of the finest level is where it
     differs from the level-0 bit (``refined``): the fine visibility of a point is
-    ``V_j = V_root(j)`` flipped at those cells.
+    ``V_j = V_root(j)`` flipped at those cells.  A finest cell on the other side of the surface
+    than its level-0 cell weighs nothing (:func:`occlusion_factor`), so its ray is not cast.
+
+    How it is fast (the same bits and pairs as the rule above done point by point:
+    tests/lighting/test_lighting_occlusion_reference.py): the points are taken in Morton order
+    (nearby points' rays share Embree's paths), in chunks of :data:`_CHUNK_POINTS` worked out in
+    :data:`_THREADS` threads (numpy and Embree release the GIL); a chunk's bits are cell-major
+    ``(cells, points)`` bool arrays, so a neighbour test is a row gather and the rays come out
+    grouped by direction; a cell's side is its level-0 cell's unless the tangent plane cuts that
+    cell (:func:`cell_radius`), and is worked out only there.
 
     Parameters
     ----------
