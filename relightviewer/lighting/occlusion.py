@@ -468,8 +468,9 @@ def visibility(points, normals, occluder_positions, occluder_indices, *, samples
         return pack_bits(open0.T), pairs, rays
 
     # chunks of points in _THREADS threads: numpy's array work and Embree's queries release
-    # the GIL, so both cores work (the results are the same in any order)
-    threads = max(1, min(_THREADS, math.ceil(n / _MIN_CHUNK_POINTS)))
+    # the GIL, so both cores work (the results are the same in any order); trimesh's own
+    # intersector (no Embree) builds caches on first use: one thread
+    threads = max(1, min(_THREADS, math.ceil(n / _MIN_CHUNK_POINTS))) if caster.embree else 1
     size = min(_CHUNK_POINTS, math.ceil(n / threads))
     starts = range(0, n, size)
     words, refined, rays = [], [np.zeros((0, 2), np.int64)], 0
