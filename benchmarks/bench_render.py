@@ -15,7 +15,8 @@ once) so that load from other processes hits all rows alike; each frame ends wit
 Rows
 ----
 - *full frame*: the camera moves every frame, so the scene is redrawn (model + background into
-  the float32 HDR and 8-bit targets), sun shadows off (the viewer's default is on since
+  the 8-bit target; since 2026-12-21 a camera-only move leaves the float32 HDR target unwritten,
+  :class:`~relightviewer.render.targets.HdrOnDemand`, as the viewer's orbit does), sun shadows off (the viewer's default is on since
   2026-12-21: that is the *sun shadows on* row).
 - *exposure change*: only the exposure moves: one full-screen tone-mapping pass over the kept
   HDR frame; "CPU" is the time spent in ``render()`` before ``ctx.finish()`` (uniform updates and
@@ -67,8 +68,10 @@ Rows
   viewer (and the thesis, ~10 s) would — and the cost of reading the frames back.
 
 - ``--count REV[,REV...]`` (``.`` = the working tree): no timing; each revision's renderer draws
-  ``--repeat`` frames of the default setting (occlusion and sun shadows on), shadows off and
-  the background alone in a child process under ``perf stat`` (counters on only around those
+  ``--repeat`` frames of the default setting (occlusion and sun shadows on), the same with the
+  HDR target written on every frame (``default-hdr``: before ``HdrOnDemand``, 2026-12-21, every
+  frame was; since, an orbit frame — every frame these settings draw — leaves it unwritten),
+  shadows off and the background alone in a child process under ``perf stat`` (counters on only around those
   frames, through perf's control fifo), ``--count-runs`` runs alternating between the
   revisions: user-space instructions per frame (all threads; the work, which other
   processes' load does not change) and cycles (nearer the time, but inflated by a loaded
@@ -176,7 +179,10 @@ if hasattr(view, "prepare_occlusion"):
 cam = OrbitCamera()
 cam.frame(*scene.bounds(focus_only=True))
 base = RenderSettings(exposure=-1.0)  # the defaults: occlusion and sun shadows on
-s = {"default": base, "shadows-off": base.copy(sun_shadows=False), "background": base.copy(show_model=False)}[op]
+s = {"default": base, "default-hdr": base, "shadows-off": base.copy(sun_shadows=False),
+     "background": base.copy(show_model=False)}[op]
+if op == "default-hdr" and hasattr(view.renderer, "hdr_on_demand"):  # the HDR target written every frame
+    view.renderer.hdr_on_demand.enabled = False
 def frame(i):
     cam.orbit(2.0 if i % 2 else -2.0, 0.0)
     view.render(cam, s, w, h)
@@ -195,7 +201,7 @@ control("disable")
 '''
 
 #: The settings ``--count`` draws (the child's ``op``).
-COUNT_OPS = ("default", "shadows-off", "background")
+COUNT_OPS = ("default", "default-hdr", "shadows-off", "background")
 
 
 def count_frames(revs: list[str], width: int, height: int, frames: int, runs: int) -> None:
