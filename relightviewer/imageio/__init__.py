@@ -11,7 +11,7 @@ Public API:
 Formats are detected by their magic bytes, not only the suffix.
 
 The format modules (and numpy) are imported on first use of one of their names, so that
-``relightviewer.imageio.atomic`` and :mod:`relightviewer.imageio.prefetch` load without them.
+``relightviewer.imageio.atomic`` and :func:`relightviewer.imageio.ldr.prefetch_ldr` load without them.
 """
 
 from __future__ import annotations
@@ -56,7 +56,7 @@ HDR_SUFFIXES = (".hdr", ".pic", ".rgbe", ".exr", ".pfm")
 _LAZY = {"HALF_MAX": "exr", "read_exr": "exr", "write_exr": "exr", "LDR_SUFFIXES": "ldr", "LdrImage": "ldr",
          "read_ldr": "ldr", "write_ldr": "ldr", "read_pfm": "pfm", "write_pfm": "pfm", "read_rgbe": "rgbe",
          "write_rgbe": "rgbe"}  # fmt: skip
-_SUBMODULES = ("atomic", "budget", "exr", "ktx2", "ldr", "pfm", "prefetch", "rgbe")
+_SUBMODULES = ("atomic", "budget", "exr", "ktx2", "ldr", "pfm", "rgbe")
 
 
 def __getattr__(name: str):

@@ -225,3 +225,20 @@ def test_program_freezes_the_collector_on_exit():
         sys.exit(main())
     """)
     assert out.split("\n")[-2] == "frozen True", out
+
+
+def test_imageio_loads_numpy_only_when_used(bracket):
+    """The prefetch starts before numpy loads; every name the package exports still resolves."""
+    folder, paths = bracket
+    out = _in_child(f"""
+        import sys
+        from relightviewer.imageio.ldr import prefetch_ldr
+        with prefetch_ldr({[str(p) for p in paths]!r}, workers=1):
+            before = "numpy" in sys.modules
+            import relightviewer.imageio as io
+            names = [n for n in io.__all__ if getattr(io, n, None) is None]
+            from relightviewer.imageio import read_ldr
+            codes = read_ldr({str(paths[0])!r}).codes.shape
+        print(before, names, codes)
+    """)
+    assert out.strip() == "False [] (32, 64, 3)", out
