@@ -16,8 +16,8 @@ Rows
 ----
 - *full frame*: the camera moves every frame, so the scene is redrawn (model + background into
   the 8-bit target; since 2026-12-21 a camera-only move leaves the float32 HDR target unwritten,
-  :class:`~relightviewer.render.targets.HdrOnDemand`, as the viewer's orbit does), sun shadows off (the viewer's default is on since
-  2026-12-21: that is the *sun shadows on* row).
+  :class:`~relightviewer.render.targets.HdrOnDemand`, as the viewer's orbit does), sun shadows
+  off (the viewer's default is on since 2026-12-21: that is the *sun shadows on* row).
 - *exposure change*: only the exposure moves: one full-screen tone-mapping pass over the kept
   HDR frame; "CPU" is the time spent in ``render()`` before ``ctx.finish()`` (uniform updates and
   command submission), i.e. what the UI thread pays.

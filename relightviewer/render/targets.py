@@ -62,7 +62,6 @@ class HdrOnDemand:
         return None if self.valid else self._frame
 
 
-
 class FrameTargets:
     """Render targets of one size, re-made when the size changes."""
 
