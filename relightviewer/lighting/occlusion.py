@@ -124,8 +124,8 @@ PROBE_RAYS = 32
 REFINE_LEVELS = 2
 #: ... but cost ~4x the rays (3-5x the time), so the library's default (:func:`compute_occlusion`,
 #: :func:`scene_occlusion`) is none: the viewer computes levels 0 first and refines in a second
-#: job, ``relightviewer render`` sets this module attribute to its ``--occlusion-levels`` (default
-#: :data:`REFINE_LEVELS`: the refined result is cached per mesh).
+#: job; ``relightviewer render`` passes its ``--occlusion-levels`` (default :data:`REFINE_LEVELS`:
+#: the refined result is cached per mesh) through ``render_frames(occlusion_levels=)``.
 OCCLUSION_LEVELS = 0
 #: Environment variable that sets the refinement the viewer and ``relightviewer render`` use by
 #: default (``0`` or ``2``; unset: :data:`REFINE_LEVELS`): ``0`` on a slow machine, or where
