@@ -361,11 +361,12 @@ class Reference:
 class Ours:
     """relightviewer's renderer, headless, default settings."""
 
-    def __init__(self, ss: int, overrides: dict | None = None) -> None:
+    def __init__(self, ss: int, overrides: dict | None = None, occlusion_levels: int = 0) -> None:
         from relightviewer.render.headless import create_headless_context
 
         self.ctx = create_headless_context()
         self.ss = ss
+        self.occlusion_levels = occlusion_levels  # as `render --occlusion-levels` hands them on
         self.overrides = dict(overrides or {})  # RenderSettings fields off their defaults (--sun-shadows)
 
     def render(self, probe, probe_name: str, scene, camera, width: int, height: int, *, background: bool = False):
@@ -385,7 +386,7 @@ class Ours:
                 settings = RenderSettings(show_background=False, background_color=(-1.0, -1.0, -1.0),
                                           **self.overrides)  # fmt: skip
             if settings.occlusion and not background:  # as `render` does: the model occludes its sky
-                view.set_occlusion(view.prepare_occlusion())
+                view.set_occlusion(view.prepare_occlusion(levels=self.occlusion_levels))
             view.render(camera, settings, width * s, height * s)
             hdr = view.read_hdr().astype(np.float64)
             seconds = time.perf_counter() - t0
@@ -519,14 +520,13 @@ def main(argv: list[str] | None = None) -> int:
         return 2
 
 
-def time_precompute(repeat: int = 1) -> int:
+def time_precompute(levels: int, repeat: int = 1) -> int:
     """Print, per model, the occlusion precompute's time (wall and this process's CPU, both
     cores counted) and rays, and the share tables' set-up and per-lighting time (random
-    radiance), at ``OCCLUSION_LEVELS`` (``--occlusion-levels``); the best of ``repeat`` runs."""
+    radiance), at refinement ``levels`` (``--occlusion-levels``); the best of ``repeat`` runs."""
     import relightviewer.lighting.occlusion as occlusion
     from relightviewer.scene import default_scene
 
-    levels = occlusion.OCCLUSION_LEVELS
     rng = np.random.default_rng(0)
     occlusion.compute_occlusion(build_model("house1")[0].parts[:1], max_edge=1e9)  # imports, Embree
     load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
@@ -583,13 +583,12 @@ def run(args) -> int:
         raise UserError(f"--occlusion-levels must be 0 ... 3, got {args.occlusion_levels}")
     if args.repeat < 1:
         raise UserError(f"--repeat must be >= 1, got {args.repeat}")
-    import relightviewer.lighting.occlusion as occlusion
     from relightviewer.commands.render import OCCLUSION_LEVELS_DEFAULT
 
-    # the CLI's default (the issue's goals are for default settings), as `relightviewer render` sets it
-    occlusion.OCCLUSION_LEVELS = OCCLUSION_LEVELS_DEFAULT if args.occlusion_levels is None else args.occlusion_levels
+    # the CLI's default (the issue's goals are for default settings), as `relightviewer render` uses it
+    levels = OCCLUSION_LEVELS_DEFAULT if args.occlusion_levels is None else args.occlusion_levels
     if args.precompute:
-        return time_precompute(args.repeat)
+        return time_precompute(levels, args.repeat)
     if args.write:
         check_writable(args.write)  # before an hour of rendering
     mi, variant = import_mitsuba(args.variant)
@@ -604,7 +603,7 @@ def run(args) -> int:
         raise UserError(f"Mitsuba's envmap mapping differs from the model this script uses "
                         f"(worst {conv['worst_texels']:.3f} texels): fix mitsuba_envmap first")
     ref = Reference(mi, variant, cache, args.env_upsample, args.pass_spp, log)
-    ours = Ours(ss, None if args.sun_shadows is None else {"sun_shadows": bool(args.sun_shadows)})
+    ours = Ours(ss, None if args.sun_shadows is None else {"sun_shadows": bool(args.sun_shadows)}, levels)
     models_built = {m: build_model(m) for m in models}
     cmd = "python benchmarks/bench_reference.py " + " ".join(sys.argv[1:])
     out.append("## Reference: relightviewer against Mitsuba 3 (direct lighting, albedo 0.5, no ground)\n")
@@ -695,9 +694,6 @@ def run(args) -> int:
                 write_image(args.save_images / f"{stem}_relerr.exr", err)
     ours.release()
     shadows = {None: "", True: ", sun shadows on", False: ", sun shadows off"}[args.sun_shadows]
-    import relightviewer.lighting.occlusion as occlusion
-
-    levels = occlusion.OCCLUSION_LEVELS
     shadows += f", occlusion refined {levels} levels" if levels else ", occlusion not refined (levels 0)"
     if args.occlusion_levels is None:
         shadows += " as `relightviewer render` by default"
