@@ -110,7 +110,9 @@ def auto_smoothness(log_times) -> float:
 
 def bracket_spacing(log_times) -> float:
     """Mean spacing of the distinct exposure times in stops (1 for a single distinct time)."""
-    lt = np.unique(np.round(np.asarray(log_times, dtype=np.float64).reshape(-1), 9))
+    lt = np.sort(np.round(np.asarray(log_times, dtype=np.float64).reshape(-1), 9))
+    # the distinct values (np.unique's result; np.unique itself imports numpy.ma, 9-27 ms)
+    lt = lt[np.r_[True, lt[1:] != lt[:-1]]]
     return float(np.mean(np.diff(lt))) / np.log(2.0) if lt.size > 1 else 1.0
 
 
@@ -132,12 +134,28 @@ def single_threaded_blas():
 
     Small dense factorisations are much faster on one core than through a thread pool, whose
     threads must start (the first call) and, on a machine busy with other work, wait for a core.
-    The loaded libraries are looked up on every call (a few ms): one loaded later (scipy's own
-    OpenBLAS, say) is limited too.
+    The loaded libraries are looked up once (threadpoolctl's scan: ~7 ms, plus ~3 ms for its
+    import) and kept; they are looked up again when modules have been imported since (one
+    loaded later, scipy's own OpenBLAS say, is limited too).
     """
-    from threadpoolctl import threadpool_limits
+    return _blas_controller().limit(limits=1, user_api="blas")
 
-    return threadpool_limits(limits=1, user_api="blas")
+
+_BLAS_CONTROLLER: list = [None, -1]  # [threadpoolctl.ThreadpoolController, len(sys.modules) when made]
+
+
+def _blas_controller():
+    """The process's ``ThreadpoolController``, made again after any import (a new extension module
+    may have loaded a BLAS library): ``len(sys.modules)`` only grows while a program imports."""
+    import sys
+
+    n = len(sys.modules)
+    if _BLAS_CONTROLLER[0] is None or _BLAS_CONTROLLER[1] != n:
+        from threadpoolctl import ThreadpoolController
+
+        _BLAS_CONTROLLER[0] = ThreadpoolController()
+        _BLAS_CONTROLLER[1] = len(sys.modules)  # threadpoolctl's own import counts
+    return _BLAS_CONTROLLER[0]
 
 
 def _second_difference(n: int):

@@ -144,15 +144,15 @@ def select_samples(
     gx_n = max(1, int(round(g * np.sqrt(w / h))))
     cell = (ys * gy_n // h) * gx_n + (xs * gx_n // w)
     # rank of each candidate within its (level, cell) group by flatness
-    score_rank = _ordinal_rank(score)
-    order = _sort_by(score, level * (gy_n * gx_n) + cell, score_rank)
+    by_score = _stable_argsort(score)
+    order = _sort_by(score, level * (gy_n * gx_n) + cell, by_score)
     grp = level[order] * (gy_n * gx_n) + cell[order]
     starts = np.r_[0, np.flatnonzero(np.diff(grp)) + 1]
     rank = np.arange(order.size) - np.repeat(starts, np.diff(np.r_[starts, order.size]))
     rank_of = np.empty(order.size, dtype=np.int64)
     rank_of[order] = rank
     # within a level: best of each cell first (flattest cells first), then second-bests, ...
-    order = _sort_by(score, level * (int(rank_of.max()) + 1) + rank_of, score_rank)
+    order = _sort_by(score, level * (int(rank_of.max()) + 1) + rank_of, by_score)
     lev_sorted = level[order]
     lstarts = np.searchsorted(lev_sorted, np.arange(n_levels))
     pos_in_level = np.arange(order.size) - lstarts[lev_sorted]
@@ -163,21 +163,42 @@ def select_samples(
     return ys[take].astype(np.int64), xs[take].astype(np.int64)
 
 
-def _ordinal_rank(score: np.ndarray) -> np.ndarray:
-    """Position of each value in a stable sort of ``score`` (ties in index order): distinct ints."""
-    rank = np.empty(score.size, dtype=np.int64)
-    rank[np.argsort(score, kind="stable")] = np.arange(score.size)
-    return rank
+def _stable_argsort(values: np.ndarray) -> np.ndarray:
+    """``np.argsort(values, kind="stable")`` of non-negative integers or floats (ties in index
+    order), as a least-significant-digit radix sort: one stable argsort of 16-bit digits per 16
+    bits of the largest key (numpy radix-sorts 16-bit integers: ~0.15 ms per pass on 32k keys,
+    where a stable argsort of 32k float32 scores takes ~2.5 ms and an int64 one ~1.7 ms).  Other
+    values (negative, NaN) take numpy's own stable sort."""
+    v = np.asarray(values).reshape(-1)
+    if v.dtype.kind == "f":
+        if v.size == 0 or not (v.min() >= 0):  # negative or NaN: the bit patterns do not sort
+            return np.argsort(v, kind="stable")
+        v = v + v.dtype.type(0)  # -0.0 -> +0.0 (they tie; their bits do not)
+        v = v.view(np.dtype(f"u{v.dtype.itemsize}"))
+    elif v.dtype.kind == "i":
+        if v.size and v.min() < 0:
+            return np.argsort(v, kind="stable")
+    elif v.dtype.kind != "u":
+        return np.argsort(v, kind="stable")
+    perm = np.arange(v.size)
+    top = int(v.max()) if v.size else 0
+    shift = 0
+    while shift == 0 or top >> shift:
+        digit = v if shift == 0 else v[perm]
+        digit = ((digit >> shift) & 0xFFFF).astype(np.uint16)
+        perm = perm[np.argsort(digit, kind="stable")]
+        shift += 16
+    return perm
 
 
-def _sort_by(score: np.ndarray, group: np.ndarray, score_rank: np.ndarray | None = None) -> np.ndarray:
-    """``np.lexsort((score, group))`` (by integer group, then score, ties in index order): one
-    unstable argsort of the distinct keys ``group · N + rank``, ``rank`` the score's
-    :func:`_ordinal_rank` (pass it when sorting by several groups).  lexsort's indirect merge sorts
-    cost ~10x more on 40k candidates, two stable argsorts per call ~2x more."""
-    if score_rank is None:
-        score_rank = _ordinal_rank(score)
-    return np.argsort(group.astype(np.int64) * score_rank.size + score_rank)
+def _sort_by(score: np.ndarray, group: np.ndarray, by_score: np.ndarray | None = None) -> np.ndarray:
+    """``np.lexsort((score, group))`` (by integer group, then score, ties in index order): a stable
+    sort by group of the candidates in score order (``by_score``, :func:`_stable_argsort` of
+    ``score``; pass it when sorting by several groups), both radix sorts of 16-bit digits.
+    lexsort's indirect merge sorts cost ~10x more on 40k candidates."""
+    if by_score is None:
+        by_score = _stable_argsort(score)
+    return by_score[_stable_argsort(np.asarray(group).reshape(-1)[by_score])]
 
 
 def _water_fill(counts: np.ndarray, total: int) -> np.ndarray:
