@@ -6,7 +6,11 @@ sums of per-exposure functions of the code.  Each function is tabulated once per
 ``(codes, 3)`` table), the table pair is packed as one complex64 table (numerator real,
 denominator imaginary, one table per channel) so one ``np.take`` per exposure and channel gathers
 both straight from the uint8/uint16 codes, and the image is processed in
-row chunks so the working memory stays at a few copies of one chunk.
+row chunks so the working memory stays at a few copies of one chunk.  When a core is idle
+(:func:`relightviewer.imageio.ldr._idle_cores`, the rule of the decode prefetch) and there are two
+chunks or more, a second thread merges the second half of the chunks (numpy releases the GIL in
+the gathers and ufuncs); every chunk is computed the same way in either thread, so the result is
+bit-identical to the one-thread merge.
 
 Pixels whose weight is zero in every exposure (a channel clipped white in the shortest exposure,
 or clipped black in the longest) take the value of the shortest (white) or longest (black)
@@ -23,16 +27,21 @@ the reference has no weight (clipped there) is merged as usual.  Those pixels ar
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 
 import numpy as np
 
+from relightviewer.imageio.ldr import _idle_cores
 from relightviewer.progress import ProgressFn, report
 
-__all__ = ["lut_merge", "MergeCounts", "DEFAULT_CHUNK_PIXELS"]
+__all__ = ["lut_merge", "MergeCounts", "DEFAULT_CHUNK_PIXELS", "THREAD_CHUNK_FACTOR"]
 
 #: Pixels per row chunk (working set of a chunk stays in the CPU caches).
 DEFAULT_CHUNK_PIXELS = 1 << 14
+#: Chunks are this many times larger when two threads merge (8 x 1024x384: 16k-pixel chunks made
+#: two threads 1.2x faster than one, 64k-pixel chunks 1.5x; one thread is as fast with either).
+THREAD_CHUNK_FACTOR = 4
 
 
 @dataclass
@@ -74,7 +83,7 @@ def lut_merge(
     top_code : int
         The white-clip code (255 or 65535).
     chunk_pixels : int
-        Pixels per row chunk.
+        Pixels per row chunk (:data:`THREAD_CHUNK_FACTOR` times more when two threads merge).
     deghost : float, optional
         Stops an exposure's estimate may differ from the reference's before it is left out
         (see the module docstring); None: no deghosting.
@@ -96,49 +105,104 @@ def lut_merge(
     rows = max(1, int(chunk_pixels) // max(W, 1))
     out = np.empty((H, W, 3), dtype=np.float32)
     counts = MergeCounts(pixels=H * W)
-    acc = np.empty((3, rows, W), dtype=np.complex64)
+    ref = threshold = None
     if deghost is not None:
         ref = int(np.argsort(t, kind="stable")[(P - 1) // 2])
         threshold = float(deghost) * np.log(2.0)
-    for r0 in range(0, H, rows):
-        r1 = min(H, r0 + rows)
-        a = acc[:, : r1 - r0]
-        if deghost is not None:
-            counts.ghosted += _deghosted_sums(codes, tables, r0, r1, ref, threshold, log_domain, top_code, a)
-        else:
-            for j in range(P):
-                c = codes[j][r0:r1]
-                for ch in range(3):
-                    if j == 0:
-                        np.take(tables[0, ch], c[..., ch], out=a[ch])
-                    else:
-                        a[ch] += np.take(tables[j, ch], c[..., ch])
-        res = out[r0:r1]
-        any_sat = None
-        for ch in range(3):
-            num, den = a[ch].real, a[ch].imag
-            ok = den > 0
-            np.divide(num, den, out=res[..., ch], where=ok)
-            if not ok.all():
-                bad = ~ok
-                cs = codes[short][r0:r1, :, ch]
-                sat = bad & (cs >= top_code)
-                blk = bad & ~sat
-                rc = res[..., ch]
-                rc[sat] = fb_s[ch][cs[sat]]
-                rc[blk] = fb_l[ch][codes[long_][r0:r1, :, ch][blk]]
-                if any_sat is None:
-                    any_sat = np.zeros(sat.shape, dtype=bool)
-                    any_blk = np.zeros(sat.shape, dtype=bool)
-                any_sat |= sat
-                any_blk |= blk
-        if any_sat is not None:
-            counts.saturated += int(np.count_nonzero(any_sat))
-            counts.black += int(np.count_nonzero(any_blk & ~any_sat))
-        if log_domain:
-            np.exp(res, out=res)
-        report(progress, r1 / H, "merging")
+    threaded = H >= 2 * rows and _idle_cores() >= 1  # two chunks or more, and a core to spare
+    if threaded:  # larger chunks: fewer numpy calls, so fewer hand-offs of the GIL between the threads
+        rows = min(rows * THREAD_CHUNK_FACTOR, (H + 1) // 2)
+    chunks = [(r0, min(H, r0 + rows)) for r0 in range(0, H, rows)]
+
+    def merge_chunks(todo, done):
+        """Merge the row chunks ``todo`` into ``out``; returns (saturated, black, ghosted) and
+        appends each chunk's rows to ``done`` as it finishes."""
+        acc = np.empty((3, rows, W), dtype=np.complex64)
+        sums = [0, 0, 0]
+        for r0, r1 in todo:
+            if stop:  # the other thread failed or was cancelled
+                break
+            for k, v in enumerate(_merge_chunk(codes, tables, fb_s, fb_l, r0, r1, acc[:, : r1 - r0], out[r0:r1],
+                                               short, long_, log_domain, top_code, ref, threshold)):
+                sums[k] += v
+            done.append(r1 - r0)
+            if progress is not None and threading.current_thread() is main:
+                report(progress, sum(done) / H, "merging")
+        return sums
+
+    main = threading.current_thread()
+    done: list[int] = []
+    stop: list[bool] = []
+    split = len(chunks) // 2 if threaded else 0
+    if split:  # the second half of the rows in a second thread (numpy releases the GIL)
+        result: list = []
+
+        def work():
+            try:
+                result.append(merge_chunks(chunks[split:], done))
+            except BaseException as exc:  # re-raised in the caller's thread
+                stop.append(True)
+                result.append(exc)
+
+        worker = threading.Thread(target=work, name="hdr-merge", daemon=True)
+        worker.start()
+        try:
+            sums = merge_chunks(chunks[:split], done)
+        except BaseException:
+            stop.append(True)
+            raise
+        finally:
+            worker.join()
+        if isinstance(result[0], BaseException):
+            raise result[0]
+        sums = [a + b for a, b in zip(sums, result[0])]
+    else:
+        sums = merge_chunks(chunks, done)
+    counts.saturated, counts.black, counts.ghosted = sums
+    if split:
+        report(progress, 1.0, "merging")
     return out, counts
+
+
+def _merge_chunk(codes, tables, fb_s, fb_l, r0: int, r1: int, a: np.ndarray, res: np.ndarray, short: int,
+                 long_: int, log_domain: bool, top_code: int, ref, threshold) -> tuple[int, int, int]:
+    """Rows ``r0:r1`` of :func:`lut_merge` into ``res`` (``a``: a ``(3, r1 − r0, W)`` complex64
+    scratch); returns the chunk's (saturated, black, ghosted) pixel counts."""
+    ghosted = saturated = black = 0
+    if ref is not None:
+        ghosted = _deghosted_sums(codes, tables, r0, r1, ref, threshold, log_domain, top_code, a)
+    else:
+        for j in range(len(codes)):
+            c = codes[j][r0:r1]
+            for ch in range(3):
+                if j == 0:
+                    np.take(tables[0, ch], c[..., ch], out=a[ch])
+                else:
+                    a[ch] += np.take(tables[j, ch], c[..., ch])
+    any_sat = None
+    for ch in range(3):
+        num, den = a[ch].real, a[ch].imag
+        ok = den > 0
+        np.divide(num, den, out=res[..., ch], where=ok)
+        if not ok.all():
+            bad = ~ok
+            cs = codes[short][r0:r1, :, ch]
+            sat = bad & (cs >= top_code)
+            blk = bad & ~sat
+            rc = res[..., ch]
+            rc[sat] = fb_s[ch][cs[sat]]
+            rc[blk] = fb_l[ch][codes[long_][r0:r1, :, ch][blk]]
+            if any_sat is None:
+                any_sat = np.zeros(sat.shape, dtype=bool)
+                any_blk = np.zeros(sat.shape, dtype=bool)
+            any_sat |= sat
+            any_blk |= blk
+    if any_sat is not None:
+        saturated = int(np.count_nonzero(any_sat))
+        black = int(np.count_nonzero(any_blk & ~any_sat))
+    if log_domain:
+        np.exp(res, out=res)
+    return saturated, black, ghosted
 
 
 #: An exposure's estimate is compared only at codes within this share of the range from either
