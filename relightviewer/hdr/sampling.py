@@ -82,7 +82,8 @@ def select_samples(
     ys, xs : (N,) int64 pixel rows and columns, ``N <= n_samples``.
     """
     h, w = codes[0].shape[:2]
-    top = float(2**bit_depth - 1)
+    top_code = 2**bit_depth - 1
+    top = float(top_code)
     interior = h >= 3 and w >= 3
     if interior:
         step = max(1, int(np.floor(np.sqrt((h - 2) * (w - 2) / max(int(max_candidates), 1)))))
@@ -112,9 +113,9 @@ def select_samples(
         lum = lum_of(c)
         key += lum
         # a candidate is informative when some channel is unclipped in this exposure
-        for ch in range(3):
+        for ch in range(3):  # integer bounds: the same test as ``v < top`` without a float cast
             v = centre[..., ch]
-            informative |= (v > 0) & (v < top)
+            informative |= (v > 0) & (v < top_code)
         if interior:
             gx = np.abs(lum_of(c, 0, 1) - lum_of(c, 0, -1))
             gy = np.abs(lum_of(c, 1, 0) - lum_of(c, -1, 0))
