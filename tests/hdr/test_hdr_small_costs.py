@@ -110,8 +110,12 @@ def test_threaded_merge_cancels_and_raises(monkeypatch):
 
     with pytest.raises(CancelledError):
         merge.lut_merge(codes, num, den, fs, fl, np.array([1.0, 2.0, 4.0]), True, 255, 16, progress=cancel)
-    bad = codes[:2] + [codes[2][:, :8]]  # an exposure narrower than the others: the worker's rows fail
-    with pytest.raises((ValueError, IndexError)):
+    # an exposure shorter than the others: only the worker's rows (32..63) fail, and its error is raised
+    bad = codes[:2] + [codes[2][:40]]
+    with pytest.raises(ValueError):
+        merge.lut_merge(bad, num, den, fs, fl, np.array([1.0, 2.0, 4.0]), True, 255, 16)
+    monkeypatch.setattr(merge, "_idle_cores", lambda: 0)
+    with pytest.raises(ValueError):  # as on one thread
         merge.lut_merge(bad, num, den, fs, fl, np.array([1.0, 2.0, 4.0]), True, 255, 16)
 
 
