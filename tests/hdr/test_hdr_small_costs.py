@@ -88,7 +88,7 @@ def test_threaded_merge_is_the_serial_merge(monkeypatch, deghost, log_domain):
         for chunk in (1, 29 * 5, 29 * 18, 1 << 14):
             seen = []
             out, counts = merge.lut_merge(codes, num, den, fs, fl, times, log_domain, 255, chunk,
-                                          progress=lambda f, m: seen.append(f), deghost=deghost)
+                                          progress=lambda f, m, seen=seen: seen.append(f), deghost=deghost)
             assert seen == sorted(seen) and seen[-1] == 1.0
             results[idle, chunk] = (out.tobytes(), vars(counts))
     reference = results[0, 1 << 14]
