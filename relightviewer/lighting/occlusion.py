@@ -113,6 +113,13 @@ MAX_EDGE_FRACTION = 1.0 / 15.0
 MIN_EDGE_FRACTION = 1.0 / 60.0
 #: A triangle is split while two of its corners' bits differ in more than this many directions.
 SPLIT_BITS = 48
+#: The ground's longest edge far from the other parts, as a multiple of theirs (8x: the
+#: default building's ground 2642 -> 1432 triangles); within :data:`GROUND_NEAR_REACH` of
+#: their bounds (a fraction of the diagonal) its triangles are split further, down to its 3x
+#: (0.25 instead of 0.6 saved 500 more triangles but made the error 2.5x today's against
+#: a finer re-mesh: benchmarks/reference.md).
+GROUND_FAR_SCALE = 8.0
+GROUND_NEAR_REACH = 0.6
 #: Rays cast first per vertex (spread over the sphere): a back side all of whose probe rays hit
 #: (a closed building's inside) is taken as enclosed, its other rays not cast.
 PROBE_RAYS = 32
@@ -658,7 +665,9 @@ def compute_occlusion(parts, *, samples: int = OCCLUSION_SAMPLES, max_edge: floa
     by the triangles on both sides, and by a neighbour split later) while its corners' bits differ
     in more than :data:`SPLIT_BITS` directions and its longest edge is longer than ``min_edge``
     (default :data:`MIN_EDGE_FRACTION` of the diagonal): the eave's shadow line on a wall gets short
-    edges, an open roof keeps long ones.  A part named ``ground`` gets three times both lengths.
+    edges, an open roof keeps long ones.  A part named ``ground`` gets three times both lengths
+    within :data:`GROUND_NEAR_REACH` of the other parts' bounds, :data:`GROUND_FAR_SCALE` times
+    the longest one beyond.
     Last, a triangle with a vertex in the middle of one of its edges (a T-junction: its neighbour
     was split, it was not) is split in two there, until none is left (:func:`_close_t_junctions`):
     the open share is interpolated across every edge from the same vertices on both sides, so
@@ -684,7 +693,8 @@ def compute_occlusion(parts, *, samples: int = OCCLUSION_SAMPLES, max_edge: floa
     offsets = np.cumsum([0] + [len(p.positions) for p in parts[:-1]])
     occ_idx = np.concatenate([np.asarray(p.indices, np.int64).reshape(-1, 3) + o for p, o in zip(parts, offsets)])
     scale = [3.0 if p.name == "ground" else 1.0 for p in parts]
-    meshes = [subdivide(p.positions, p.normals, p.uvs, p.indices, edge * k) for p, k in zip(parts, scale)]
+    far = [max(GROUND_FAR_SCALE, k) if p.name == "ground" else k for p, k in zip(parts, scale)]
+    meshes = [subdivide(p.positions, p.normals, p.uvs, p.indices, edge * k) for p, k in zip(parts, far)]
     report(progress, 0.05, "splitting long triangles")
     # one vertex table for the scene: attributes (position, normal, uv), ray origin, bits
     attrs = np.concatenate([np.concatenate([m[0], m[1], m[2]], axis=1) for m in meshes]).astype(np.float32)
@@ -693,6 +703,18 @@ def compute_occlusion(parts, *, samples: int = OCCLUSION_SAMPLES, max_edge: floa
     tris = np.concatenate([m[3].astype(np.int64) + o for m, o in zip(meshes, base)])
     tri_part = np.concatenate([np.full(len(m[3]), i) for i, m in enumerate(meshes)])
     min_len = np.asarray(scale)[tri_part] * fine
+    near_len = np.asarray(scale)[tri_part] * edge
+    reach = GROUND_NEAR_REACH * diag
+    for _ in range(10):  # the ground near the other parts: down to its near length
+        corner = attrs[:, :3][tris].astype(np.float64)
+        c = corner.mean(axis=1)
+        near = np.all((c > lo - reach) & (c < hi + reach), axis=1)
+        longest = np.linalg.norm(corner - np.roll(corner, -1, axis=1), axis=2).max(axis=1)
+        pre = near & (longest > near_len * (1 + 1e-6))
+        if not pre.any():
+            break
+        attrs, points, tris, tri_part, min_len = _split(attrs, points, tris, tri_part, min_len, pre, 1e-6 * diag)
+        near_len = np.asarray(scale)[tri_part] * edge
     words = ray_count(samples) // 32
     bits = np.zeros((0, words), np.uint32)
     refined = [np.zeros((0, 2), np.int64)]

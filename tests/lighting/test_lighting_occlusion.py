@@ -270,6 +270,30 @@ def test_the_re_meshed_parts_have_no_t_junctions_so_the_share_has_no_seam():
         assert area.min() > 0 and area.sum() == pytest.approx({"ground": 18.0, "wall": 18.0, "eave": 9.0}[name])
 
 
+def test_the_ground_is_coarse_only_far_from_the_model():
+    # a 2 x 2 wall on a 40 x 40 ground: near the wall (GROUND_NEAR_REACH of the wall's diagonal
+    # around its bounds) the ground keeps 3x the wall's edges, beyond it GROUND_FAR_SCALE times,
+    # and the two sizes meet without T-junctions.
+    from relightviewer.lighting import occlusion
+
+    ground = quad("ground", [[-20, 0, 20], [20, 0, 20], [20, 0, -20], [-20, 0, -20]], [0, 1, 0], False)
+    wall = quad("wall", [[-1, 0, 0], [1, 0, 0], [1, 2, 0], [-1, 2, 0]], [0, 0, 1])
+    edge = 0.5
+    t = compute_occlusion([ground, wall], max_edge=edge, min_edge=edge).parts["ground"]
+    tri = t.positions[t.indices.astype(np.int64)].astype(np.float64)
+    longest = np.linalg.norm(tri - np.roll(tri, -1, axis=1), axis=2).max(axis=1)
+    centre = tri.mean(axis=1)
+    reach = occlusion.GROUND_NEAR_REACH * math.hypot(2.0, 2.0)
+    near = (np.abs(centre[:, 0]) < 1 + reach) & (np.abs(centre[:, 2]) < reach)
+    assert near.any() and (~near).any()
+    assert longest[near].max() <= 3 * edge * (1 + 1e-5)
+    assert longest[~near].max() <= occlusion.GROUND_FAR_SCALE * edge * (1 + 1e-5)
+    assert longest[~near].max() > 3 * edge * 1.5  # coarser than near the wall
+    assert _t_junctions(t.positions, t.indices) == 0
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    assert area.min() > 0 and area.sum() == pytest.approx(1600.0)
+
+
 def test_refined_directions_find_a_softbox_at_the_eaves_shadow_line():
     # a point on a wall under an eave; a 4° softbox 500x the sky's radiance just where the eave's
     # silhouette crosses it.  The level-0 cells (~13°) see it all or not at all; two refinement
