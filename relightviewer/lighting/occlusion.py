@@ -116,7 +116,7 @@ SPLIT_BITS = 48
 #: The ground's longest edge far from the other parts, as a multiple of theirs (8x: the
 #: default building's ground 2642 -> 1432 triangles); within :data:`GROUND_NEAR_REACH` of
 #: their bounds (a fraction of the diagonal) its triangles are split further, down to its 3x
-#: (0.25 instead of 0.6 saved 500 more triangles but made the error 2.5x today's against
+#: (0.25 instead of 0.6 saved 500 more triangles but made the error 2.8x today's against
 #: a finer re-mesh: benchmarks/reference.md).
 GROUND_FAR_SCALE = 8.0
 GROUND_NEAR_REACH = 0.6
