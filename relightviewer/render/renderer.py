@@ -257,9 +257,10 @@ class SceneRenderer:
 
     # -- drawing -----------------------------------------------------------------------------
     def _frame_key(self, camera: OrbitCamera, s: RenderSettings, width: int, height: int, lighting) -> tuple:
-        return (
+        """``(camera, everything else)``: what a frame depends on, the camera apart
+        (:meth:`HdrOnDemand.skip` compares the rest)."""
+        return (camera.azimuth, camera.elevation, camera.distance, tuple(camera.target), camera.fov_y), (
             width, height, self._scene_version, lighting.key,
-            camera.azimuth, camera.elevation, camera.distance, tuple(camera.target), camera.fov_y,
             s.shading, s.wall_mode, s.env_yaw, s.show_background, tuple(s.background_color),
             s.material_override, s.thesis_reflection, s.show_model, s.shadow_map_size, s.shadow_softness,
             s.occlusion, self._occlusion_key, s.background_strength, s.background_blur, s.background_opacity,

@@ -27,10 +27,6 @@ import numpy as np
 
 __all__ = ["FrameTargets", "HdrOnDemand", "tonemap_array"]
 
-#: Where :meth:`relightviewer.render.renderer.SceneRenderer._frame_key` keeps the camera.
-CAMERA_KEYS = slice(4, 9)
-
-
 class HdrOnDemand:
     """Whether the HDR target holds the last frame, and what to draw when it does not.
 
@@ -46,9 +42,9 @@ class HdrOnDemand:
         self._frame: tuple | None = None
 
     def skip(self, key: tuple, previous: tuple | None) -> bool:
-        """Whether a frame of ``key`` after one of ``previous`` may leave the HDR target unwritten."""
-        return (self.enabled and previous is not None and key[: CAMERA_KEYS.start] == previous[: CAMERA_KEYS.start]
-                and key[CAMERA_KEYS.stop:] == previous[CAMERA_KEYS.stop:])  # fmt: skip
+        """Whether a frame of ``key`` after one of ``previous`` may leave the HDR target unwritten
+        (keys ``(camera, rest)``: :meth:`relightviewer.render.renderer.SceneRenderer._frame_key`)."""
+        return self.enabled and previous is not None and key[1] == previous[1]
 
     def drawn(self, hdr: bool, camera, settings, width: int, height: int, lighting) -> None:
         """A whole frame was drawn, with (``hdr``) or without the HDR target; a copy of its
