@@ -7,7 +7,7 @@ sums of per-exposure functions of the code.  Each function is tabulated once per
 denominator imaginary, one table per channel) so one ``np.take`` per exposure and channel gathers
 both straight from the uint8/uint16 codes, and the image is processed in
 row chunks so the working memory stays at a few copies of one chunk.  When a core is idle
-(:func:`relightviewer.imageio.ldr._idle_cores`, the rule of the decode prefetch) and there are two
+(:func:`relightviewer.cores.idle_cores`, the rule of the decode prefetch) and there are two
 chunks or more, a second thread merges the second half of the chunks (numpy releases the GIL in
 the gathers and ufuncs); every chunk is computed the same way in either thread, so the result is
 bit-identical to the one-thread merge.
@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from relightviewer.imageio.ldr import _idle_cores
+from relightviewer.cores import idle_cores as _idle_cores
 from relightviewer.progress import ProgressFn, report
 
 __all__ = ["lut_merge", "MergeCounts", "DEFAULT_CHUNK_PIXELS", "THREAD_CHUNK_FACTOR"]

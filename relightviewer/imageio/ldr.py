@@ -26,6 +26,7 @@ from pathlib import Path
 from struct import error as struct_error
 from typing import TYPE_CHECKING
 
+from relightviewer.cores import idle_cores as _idle_cores
 from relightviewer.errors import FormatError, InputError
 
 if TYPE_CHECKING:
@@ -317,25 +318,6 @@ def _take_prefetched(path):
     return None
 
 
-def _idle_cores() -> int:
-    """Cores with nothing to run right now: this process's cores minus the runnable threads that
-    ``/proc/loadavg`` counts (this one included); all but this thread's core where it cannot be read.
-
-    A decoding thread pays only on an idle core: on a busy machine it takes time from the main
-    thread (``hdr merge`` of 8 PNGs was ~5 % slower with it at load 5 on 2 cores, ~6 % faster at
-    load 1-3; benchmarks/hdr.md)."""
-    try:
-        cores = len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):
-        cores = os.cpu_count() or 1
-    try:
-        with open("/proc/loadavg") as f:
-            running = int(f.read().split()[3].split("/")[0])
-    except (OSError, ValueError, IndexError):
-        running = 1
-    return max(0, cores - max(running, 1))
-
-
 def _workers(n: int) -> int:
     """One thread per idle core (the reader's own thread decodes too), at most 4; 0: none is idle."""
     return max(0, min(n, _idle_cores(), 4))
@@ -350,7 +332,7 @@ def prefetch_ldr(paths, workers: int | None = None) -> LdrPrefetch:
     DNGs named .tif and anything Pillow cannot open are left to :func:`read_ldr`.  Nothing is
     raised here: a file that cannot be prefetched is simply read later.  Needs no numpy.
 
-    ``workers``: decoding threads; default one per idle core (:func:`_idle_cores`, at most 4), and
+    ``workers``: decoding threads; default one per idle core (:func:`relightviewer.cores.idle_cores`, at most 4), and
     none, with nothing opened, when no core is idle.
     """
     paths = list(paths)

@@ -70,6 +70,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from relightviewer.cores import usable_cores
 from relightviewer.errors import InputError
 from relightviewer.progress import ProgressFn, report
 
@@ -332,7 +333,7 @@ class _Caster:
 
 #: Threads that work out the visibility (chunks of points: numpy's array work and Embree's
 #: queries release the GIL).
-_THREADS = max(1, min(4, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1))
+_THREADS = min(4, usable_cores())
 
 
 def pack_bits(open_: np.ndarray) -> np.ndarray:
@@ -978,11 +979,10 @@ def _save_disk(key: tuple, occ: SceneOcclusion) -> None:
     path = _disk_path(key)
     if path is None:
         return
-    levels = {t.levels for t in occ.parts.values()}
-    arrays = {"names": np.array(list(occ.parts)), "rays": occ.rays, "seconds": occ.seconds, "embree": occ.embree,
-              "levels": max(levels, default=0)}  # fmt: skip
-    if len(levels) > 1:
+    if len({t.levels for t in occ.parts.values()}) > 1:  # the file holds one level for every part
         return
+    arrays = {"names": np.array(list(occ.parts)), "rays": occ.rays, "seconds": occ.seconds, "embree": occ.embree,
+              "levels": occ.levels}  # fmt: skip
     for i, t in enumerate(occ.parts.values()):
         arrays.update({f"{i}_p": t.positions, f"{i}_n": t.normals, f"{i}_uv": t.uvs, f"{i}_i": t.indices,
                        f"{i}_b": t.visibility, f"{i}_r": t.refined})  # fmt: skip
