@@ -11,6 +11,9 @@
 // u_background_strength scales the environment shown (not the light on the model, nor the plain
 // colour of a hidden background); u_background_opacity is the alpha written for these pixels
 // (the model writes 1), kept through the tone-mapping pass into saved PNGs.
+// DISPLAY_CUBE (render.background.DisplayBackground, camera-only viewer frames whose HDR target
+// is not written): the 8-bit output only, one filtered lookup of u_display, a probe-space RGBA8
+// cube holding this pass's own tone-mapped output (alpha = opacity) drawn into its faces.
 #version 330 core
 #include "include/common.glsl"
 
@@ -39,6 +42,16 @@ void main() {
     v_world_dir = d;
 #endif
     gl_Position = vec4(p, 1.0, 1.0);
+}
+
+#elif defined FRAGMENT_SHADER && defined DISPLAY_CUBE
+
+uniform samplerCube u_display;
+in vec3 v_probe_dir;
+layout(location = 1) out vec4 f_ldr;   // attachment 0 (HDR) is masked
+
+void main() {
+    f_ldr = textureLod(u_display, v_probe_dir, 0.0);
 }
 
 #elif defined FRAGMENT_SHADER

@@ -8,6 +8,17 @@ level 0 is read through the renderer's ``LINEAR`` sampler (the same texels as th
 cheaper path on llvmpipe); blurred (``BACKGROUND_BLUR``), the two glossy levels around the
 blur's roughness (:meth:`~relightviewer.render.environments.GpuEnvironment.glossy_levels`) or,
 without levels and in a blend, the cube's own mip chain.
+
+Camera-only viewer frames (the HDR target left unwritten, :class:`~relightviewer.render.targets.HdrOnDemand`)
+draw the background from :class:`DisplayBackground`: an RGBA8 cube in probe space holding the
+background already tone-mapped (``tonemap_display(env · strength)``, alpha = opacity), drawn by
+this same pass into each face and rebuilt only when the lighting, the background settings or
+the tone mapping change — one filtered 8-bit lookup per pixel instead of a float32 lookup and
+the tone curve.  Every frame whose HDR target is written (read-back, the cursor readout, an
+exposure change after a move, ``render_frames``) keeps the exact background, so the linear
+frame never changes; the 8-bit frame differs where tone-mapping and bilinear filtering do not
+commute (benchmarks/render.md, 2026-12-21 22:xx).  The unblurred sun disc on screen and the
+false-colour view (``ev``) keep the exact pass.
 """
 
 from __future__ import annotations
@@ -17,7 +28,12 @@ import math
 import moderngl
 import numpy as np
 
-__all__ = ["draw_background", "sun_lobe_exponent", "sun_disc_in_view"]
+from relightviewer.probe.layouts import cube_face_basis
+
+__all__ = ["draw_background", "sun_lobe_exponent", "sun_disc_in_view", "DisplayBackground", "DISPLAY_SCALE"]
+
+#: Face size of the display cube over the environment cube's (:class:`DisplayBackground`).
+DISPLAY_SCALE = 1
 
 
 def sun_lobe_exponent(blur: float, angular_radius: float) -> float:
@@ -45,33 +61,34 @@ def sun_disc_in_view(sun_world, basis, tan_half_fov_y: float, aspect: float, ang
     return True
 
 
-def draw_background(renderer, camera, settings, env_rot, lighting, env_a, env_b, aspect: float, sun_world,
-                    units: tuple[int, int, int]) -> None:  # fmt: skip
-    """Draw the background of one frame into the bound HDR framebuffer.
-
-    ``env_a``/``env_b``: the frame's :class:`~relightviewer.render.environments.GpuEnvironment`
-    (``env_b`` of a blend or ``None``), already bound to the units ``units[0]``/``units[1]``;
-    ``units[2]`` and the next unit take the glossy levels when blurring.
-    """
-    ctx = renderer.ctx
-    unit_env, unit_env_b, unit_glossy = units
-    blend = env_b is not None
-    blur = float(settings.background_blur)
-    ctx.depth_func = "<="
-    right, up, forward = camera.basis()
-    t = math.tan(math.radians(camera.fov_y) / 2.0)
+def _program(renderer, settings, blend: bool, sun: bool, blur: float):
+    """``(program, vao, uniforms)`` of the exact ``background.glsl`` variant."""
     extra = {}
     if blend:
         extra["ENV_BLEND"] = None
-    # the sun's disc only where it can be on screen (a blurred sun is a wide lobe: always)
-    sun = lighting.sun is not None and (blur > 0 or sun_disc_in_view(sun_world, (right, up, forward), t, aspect,
-                                                                     lighting.sun.angular_radius))  # fmt: skip
     if sun:
         extra["SUN_LIGHT"] = None
     if blur > 0:
         extra["BACKGROUND_BLUR"] = None
-    bg, bg_vao = renderer.programs.fullscreen("background.glsl", settings.tonemap, extra)
-    u = renderer.programs.uniforms(bg)
+    prog, vao = renderer.programs.fullscreen("background.glsl", settings.tonemap, extra)
+    return prog, vao, renderer.programs.uniforms(prog)
+
+
+def _set_view(u, right, up, forward) -> None:
+    """The view basis, scaled by the half field of view's tangent (and the aspect)."""
+    u.set("u_cam_right", tuple(float(v) for v in right))
+    u.set("u_cam_up", tuple(float(v) for v in up))
+    u.set("u_cam_forward", tuple(float(v) for v in forward))
+
+
+def _draw_exact(renderer, settings, env_rot, lighting, env_a, env_b, sun_world, sun: bool,
+                units: tuple[int, int, int], views, after=None) -> None:  # fmt: skip
+    """The exact background pass (HDR and tone-mapped outputs) once per view ``(right, up,
+    forward)`` into the bound framebuffer; ``after(i)`` is called after the ``i``-th."""
+    unit_env, unit_env_b, unit_glossy = units
+    blend = env_b is not None
+    blur = float(settings.background_blur)
+    bg, bg_vao, u = _program(renderer, settings, blend, sun, blur)
     u.set("u_env", unit_env)
     if blend:
         u.set("u_env_b", unit_env_b)
@@ -92,9 +109,6 @@ def draw_background(renderer, camera, settings, env_rot, lighting, env_a, env_b,
         if sun:
             u.set("u_sun_lobe", sun_lobe_exponent(blur, lighting.sun.angular_radius))
     u.write("u_env_rot", np.ascontiguousarray(env_rot.T).tobytes())
-    u.set("u_cam_right", tuple(right * t * aspect))
-    u.set("u_cam_up", tuple(up * t))
-    u.set("u_cam_forward", tuple(forward))
     u.set("u_show_background", bool(settings.show_background))
     u.set("u_background_color", tuple(float(c) for c in settings.background_color))
     u.set("u_background_strength", float(settings.background_strength))
@@ -106,8 +120,143 @@ def draw_background(renderer, camera, settings, env_rot, lighting, env_a, env_b,
     for unit in lod0:
         renderer._lod0_sampler.use(unit)
     try:
-        bg_vao.render(moderngl.TRIANGLES, vertices=3)
+        for i, view in enumerate(views):
+            _set_view(u, *view)
+            bg_vao.render(moderngl.TRIANGLES, vertices=3)
+            if after is not None:
+                after(i)
     finally:
         for unit in lod0:
             renderer._lod0_sampler.clear(unit)
+
+
+def draw_background(renderer, camera, settings, env_rot, lighting, env_a, env_b, aspect: float, sun_world,
+                    units: tuple[int, int, int], display: bool = False) -> bool:  # fmt: skip
+    """Draw the background of one frame into the bound HDR framebuffer.
+
+    ``env_a``/``env_b``: the frame's :class:`~relightviewer.render.environments.GpuEnvironment`
+    (``env_b`` of a blend or ``None``), already bound to the units ``units[0]``/``units[1]``;
+    ``units[2]`` and the next unit take the glossy levels when blurring (and the display cube).
+    ``display``: the frame's HDR target is not written, so the background may come from the
+    renderer's :class:`DisplayBackground` (its 8-bit output only).  Returns whether it did.
+    """
+    ctx = renderer.ctx
+    blur = float(settings.background_blur)
+    right, up, forward = camera.basis()
+    t = math.tan(math.radians(camera.fov_y) / 2.0)
+    # the sun's disc only where it can be on screen (a blurred sun is a wide lobe: always)
+    sun = lighting.sun is not None and (blur > 0 or sun_disc_in_view(sun_world, (right, up, forward), t, aspect,
+                                                                     lighting.sun.angular_radius))  # fmt: skip
+    view = (right * t * aspect, up * t, forward)
+    cache = renderer.display_background
+    if display and cache.usable(settings, disc_on_screen=sun and blur <= 0):
+        cache.draw(renderer, settings, env_rot, lighting, env_a, env_b, units, view)
+        return True
+    ctx.depth_func = "<="
+    try:
+        _draw_exact(renderer, settings, env_rot, lighting, env_a, env_b, sun_world, sun, units, [view])
+    finally:
         ctx.depth_func = "<"
+    return False
+
+
+class DisplayBackground:
+    """The background tone-mapped into an RGBA8 cube, for frames that write no HDR target.
+
+    The background is a function of the view direction alone, so a camera-only frame can read
+    it, already tone-mapped, from a cube: ``tonemap_display(env · strength)`` (the blurred
+    sun's lobe included; alpha = opacity) in probe space, at :data:`DISPLAY_SCALE` × the
+    environment cube's face size, texels drawn by the exact pass (at the environment's texel
+    centres: the same values), filtered ``LINEAR``.  Rebuilt (:attr:`builds`) when what it
+    depends on changes: the lighting (probe, blend, sun), the background settings, exposure,
+    gamma, tone mapper; not for the camera or the environment's rotation (probe space).
+    ``enabled = False``: every frame draws the exact pass.
+    """
+
+    def __init__(self, ctx: moderngl.Context) -> None:
+        self.ctx = ctx
+        self.enabled = True
+        #: how many times the cube was (re)built
+        self.builds = 0
+        self.cube = None
+        self._key = None
+        self._fbo = self._scratch = self._face = self._pixels = None
+
+    def usable(self, settings, disc_on_screen: bool) -> bool:
+        """Whether a frame of ``settings`` may take its background from the cube: not with the
+        unblurred sun disc on screen (a sharp disc a cube texel or two wide), not for the
+        false-colour view (its hard stop bands)."""
+        return self.enabled and not disc_on_screen and settings.tonemap != "ev"
+
+    @staticmethod
+    def _key_of(settings, lighting, size: int) -> tuple:
+        return (lighting.key, size, settings.exposure, settings.gamma, settings.tonemap, settings.show_background,
+                tuple(settings.background_color), settings.background_strength, settings.background_blur,
+                settings.background_opacity)  # fmt: skip
+
+    def ensure(self, renderer, settings, lighting, env_a, env_b, units: tuple[int, int, int]) -> moderngl.TextureCube:
+        """The cube for this frame's lighting and settings, rebuilt if it is stale (the
+        environments bound to ``units[0]``/``units[1]`` as for :func:`draw_background`);
+        leaves the framebuffer, viewport and depth test as they were."""
+        n = max(env_a.size, env_b.size if env_b is not None else 0) * DISPLAY_SCALE
+        key = self._key_of(settings, lighting, n)
+        if key == self._key and self.cube is not None:
+            return self.cube
+        ctx = self.ctx
+        if self.cube is None or self.cube.size != (n, n):
+            self.release()
+            self.cube = ctx.texture_cube((n, n), 4)
+            self.cube.filter = (moderngl.LINEAR, moderngl.LINEAR)
+            self._scratch, self._face = ctx.texture((n, n), 4), ctx.texture((n, n), 4)
+            self._fbo = ctx.framebuffer([self._scratch, self._face])
+            self._fbo.color_mask = ((False,) * 4, (True,) * 4)
+            self._pixels = ctx.buffer(reserve=n * n * 4)
+        previous, viewport = ctx.fbo, ctx.viewport
+        sun = lighting.sun is not None and float(settings.background_blur) > 0  # the lobe (the disc: exact pass)
+        sun_probe = None
+        if sun:
+            d = np.asarray(lighting.sun.direction, dtype=np.float64)
+            sun_probe = d / np.linalg.norm(d)
+        faces = [(b[1], b[2], b[0]) for b in cube_face_basis()]  # (right = +s, up = +t, forward = major axis)
+
+        def copy_face(i: int) -> None:
+            self._fbo.read_into(self._pixels, components=4, attachment=1)
+            self.cube.write(i, self._pixels)
+
+        self._fbo.use()
+        ctx.viewport = (0, 0, n, n)
+        ctx.disable(moderngl.DEPTH_TEST)
+        try:
+            identity = np.eye(3, dtype=np.float32)
+            _draw_exact(renderer, settings, identity, lighting, env_a, env_b, sun_probe, sun, units, faces, copy_face)
+        finally:
+            previous.use()
+            ctx.viewport = viewport
+            ctx.enable(moderngl.DEPTH_TEST)
+        self._key = key
+        self.builds += 1
+        return self.cube
+
+    def draw(self, renderer, settings, env_rot, lighting, env_a, env_b, units: tuple[int, int, int], view) -> None:
+        """The background of a camera-only frame from the cube (8-bit output only; the HDR
+        attachment is masked by the caller) into the bound framebuffer, depth test ``<=``."""
+        cube = self.ensure(renderer, settings, lighting, env_a, env_b, units)
+        prog, vao = renderer.programs.fullscreen("background.glsl", None, {"DISPLAY_CUBE": None})
+        u = renderer.programs.uniforms(prog)
+        cube.use(units[2])
+        u.set("u_display", units[2])
+        u.write("u_env_rot", np.ascontiguousarray(env_rot.T).tobytes())
+        _set_view(u, *view)
+        ctx = self.ctx
+        ctx.depth_func = "<="
+        try:
+            vao.render(moderngl.TRIANGLES, vertices=3)
+        finally:
+            ctx.depth_func = "<"
+
+    def release(self) -> None:
+        for obj in (self._fbo, self._scratch, self._face, self._pixels, self.cube):
+            if obj is not None:
+                obj.release()
+        self._fbo = self._scratch = self._face = self._pixels = self.cube = None
+        self._key = None

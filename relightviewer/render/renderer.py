@@ -59,7 +59,7 @@ import numpy as np
 from relightviewer.diffuse.sun import SunInfo
 from relightviewer.errors import InputError
 from relightviewer.lighting.probes import yaw_matrix
-from relightviewer.render.background import draw_background
+from relightviewer.render.background import DisplayBackground, draw_background
 from relightviewer.render.camera import OrbitCamera
 from relightviewer.render.environments import EnvironmentCache
 from relightviewer.render.faces import FaceOrder
@@ -116,6 +116,7 @@ class SceneRenderer:
         self._last_settings = RenderSettings()
         #: HDR target left unwritten while only the camera moves (render()), drawn when read
         self.hdr_on_demand = HdrOnDemand()
+        self.display_background = DisplayBackground(ctx)  # camera-only frames' tone-mapped background
         self.programs.fullscreen("background.glsl", "gamma")
         self.programs.fullscreen("tonemap.glsl", "gamma")
         self._copy, self._copy_vao = self.programs.fullscreen("copy.glsl", None)
@@ -281,7 +282,7 @@ class SceneRenderer:
             self._hdr_key = self._ldr_key = None
         key = self._frame_key(camera, settings, width, height, lighting)
         demand = self.hdr_on_demand
-        if key == self._hdr_key and (demand.valid or not hdr):
+        if demand.kept(key, self._hdr_key, hdr):
             return t.hdr_tex
         write_hdr = hdr or pixel is not None or not demand.skip(key, self._hdr_key)
         ctx = self.ctx
@@ -319,14 +320,14 @@ class SceneRenderer:
         aspect = width / height
         if settings.show_model and self._parts:
             self._draw_parts(camera, settings, env_rot, lighting, env_a, env_b, aspect, sun_world, shadows)
-        draw_background(self, camera, settings, env_rot, lighting, env_a, env_b, aspect, sun_world,
-                        (_UNIT_ENV, _UNIT_ENV_B, _UNIT_GLOSSY))  # fmt: skip
+        shown = draw_background(self, camera, settings, env_rot, lighting, env_a, env_b, aspect, sun_world,
+                                (_UNIT_ENV, _UNIT_ENV_B, _UNIT_GLOSSY), display=not write_hdr)  # fmt: skip
         ctx.disable(moderngl.DEPTH_TEST)
         t.hdr_fbo.scissor = None
         if pixel is None:
             self._hdr_key = key
             self._ldr_key = self._tonemap_key(settings)
-            demand.drawn(write_hdr, camera, settings, width, height, lighting)
+            demand.drawn(write_hdr, camera, settings, width, height, lighting, approximate=shown)
         return t.hdr_tex
 
     @staticmethod
@@ -558,6 +559,8 @@ class SceneRenderer:
         with the alpha when ``background_opacity`` < 1."""
         settings = settings or self._last_settings
         t = self.targets
+        if self.hdr_on_demand.approximate:  # the background from the display cube: the exact frame
+            self._ensure_hdr()
         if t.hdr_fbo is not None and self._ldr_key != self._tonemap_key(settings):
             self._ensure_hdr()
             self._tonemap_pass(t.hdr_tex, settings, t.ldr_fbo, (0, 0, *t.size))
@@ -584,6 +587,7 @@ class SceneRenderer:
         self._release_scene()
         self.environments.release()
         self.targets.release()
+        self.display_background.release()
         if self._shadow_fbo is not None:
             self._shadow_fbo.release()
             self._shadow_tex.release()

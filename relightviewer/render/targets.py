@@ -15,6 +15,9 @@ moves the camera leaves the HDR attachment masked (its write was ~7 % of a defau
 instructions on llvmpipe, benchmarks/render.md 2026-12-21 20:30); whatever reads the HDR frame
 (an exposure change's tone-mapping pass, read-back, the cursor readout) has the renderer draw it
 first, the same frame with the HDR attachment on (the readout: that one pixel, scissored).
+Such camera-only frames draw their background from an 8-bit tone-mapped cube (approximate at
+high-contrast texel edges, benchmarks/render.md 2026-12-21 23:00); the same frame asked for a
+second time, and any read-back, is drawn exactly.
 """
 
 from __future__ import annotations
@@ -27,29 +30,45 @@ import numpy as np
 
 __all__ = ["FrameTargets", "HdrOnDemand", "tonemap_array"]
 
+
 class HdrOnDemand:
     """Whether the HDR target holds the last frame, and what to draw when it does not.
 
     ``enabled`` (default): a frame whose key differs from the previous frame's in the camera
     alone skips the HDR write (an orbit, a zoom); the first frame, and any other change (the
     lighting, settings, the size), writes it, so a one-off render or an auto exposure never
-    draws twice."""
+    draws twice.  Such a frame may also take its background from the tone-mapped display cube
+    (:class:`~relightviewer.render.background.DisplayBackground`): it is then
+    :attr:`approximate`, and the same frame asked for again (the camera stopped: the viewer
+    draws every display frame) is drawn once more with the HDR target and the exact background,
+    as is any read-back of it."""
 
     def __init__(self, enabled: bool = True) -> None:
         self.enabled = bool(enabled)
         #: the HDR target holds the frame the 8-bit target shows
         self.valid = False
+        #: the 8-bit target's background came from the display cube (not the exact pass)
+        self.approximate = False
         self._frame: tuple | None = None
+
+    def kept(self, key: tuple, previous: tuple | None, hdr: bool) -> bool:
+        """Whether the frame drawn last (of key ``previous``) serves a frame of ``key``
+        (``hdr``: one that needs the HDR target): the same key, and the HDR target written or
+        not needed and the 8-bit frame exact."""
+        return key == previous and (self.valid or not (hdr or self.approximate))
 
     def skip(self, key: tuple, previous: tuple | None) -> bool:
         """Whether a frame of ``key`` after one of ``previous`` may leave the HDR target unwritten
-        (keys ``(camera, rest)``: :meth:`relightviewer.render.renderer.SceneRenderer._frame_key`)."""
-        return self.enabled and previous is not None and key[1] == previous[1]
+        (keys ``(camera, rest)``: :meth:`relightviewer.render.renderer.SceneRenderer._frame_key`):
+        the camera moved and nothing else changed."""
+        return self.enabled and previous is not None and key[1] == previous[1] and key[0] != previous[0]
 
-    def drawn(self, hdr: bool, camera, settings, width: int, height: int, lighting) -> None:
-        """A whole frame was drawn, with (``hdr``) or without the HDR target; a copy of its
-        arguments is kept for :meth:`missing`."""
+    def drawn(self, hdr: bool, camera, settings, width: int, height: int, lighting, approximate: bool = False) -> None:
+        """A whole frame was drawn, with (``hdr``) or without the HDR target (``approximate``:
+        its background from the display cube); a copy of its arguments is kept for
+        :meth:`missing`."""
         self.valid = bool(hdr)
+        self.approximate = bool(approximate) and not hdr
         self._frame = None if hdr else (copy.deepcopy(camera), settings.copy(), width, height, lighting)
 
     def missing(self) -> tuple | None:

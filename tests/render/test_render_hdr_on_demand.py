@@ -42,6 +42,7 @@ def pair(gl_ctx, smooth_probe):
         v = SceneView(gl_ctx, _scene(), sh_window=None)
         v.lighting.set_probe("smooth", smooth_probe)
         v.renderer.hdr_on_demand.enabled = enabled
+        v.renderer.display_background.enabled = False  # the exact background (its own tests: test_render_display_cube)
         views.append(v)
     yield views
     for v in views:
