@@ -230,8 +230,9 @@ class DisplayBackground:
             identity = np.eye(3, dtype=np.float32)
             _draw_exact(renderer, settings, identity, lighting, env_a, env_b, sun_probe, sun, units, faces, copy_face)
         finally:
-            previous.use()
-            ctx.viewport = viewport
+            if previous is not None:
+                previous.use()
+                ctx.viewport = viewport
             ctx.enable(moderngl.DEPTH_TEST)
         self._key = key
         self.builds += 1
