@@ -74,7 +74,8 @@ sys.path.insert(0, str(ROOT))
 DATA = ROOT.parent / "shared" / "data"
 PROBES_DIR = DATA / "probes"
 HOUSES_DIR = DATA / "models" / "family-houses"
-MODELS = ("sphere", "torus", "house1")
+#: house3 was held out while the occlusion was tuned on house1 (2026-12-21) and is in the table since.
+MODELS = ("sphere", "torus", "house1", "house3")
 QUICK_PROBES = ("forest_slope", "rooitou_park", "studio_small_03")
 ALBEDO = 0.5
 #: Goals of issue 12 (median, p90) against the path tracer, default settings.
@@ -234,7 +235,7 @@ def build_model(name: str):
         place_parts(parts)
         azimuth, elevation = 30.0, 15.0
     else:
-        raise UserError(f"unknown model {name!r}; choose from {', '.join(MODELS + ('house3',))}")
+        raise UserError(f"unknown model {name!r}; choose from {', '.join(MODELS)}")
     scene = Scene(name, parts)
     # frame_camera aims at the bounding-box centre and fits the box's diagonal; come closer so the
     # model's own bounding sphere (about that centre) fills the height: ~4x the model pixels per frame
@@ -487,7 +488,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--probes", nargs="+", help="probe stems (or prefixes) in ../shared/data/probes; default all")
-    ap.add_argument("--models", nargs="+", help=f"models: {', '.join(MODELS)} (house3 too); default all three")
+    ap.add_argument("--models", nargs="+", help=f"models: {', '.join(MODELS)}; default all of them")
     ap.add_argument("--spp", type=int, help="Mitsuba samples per pixel per seed (default 2048; --quick 1024)")
     ap.add_argument("--size", default=None, help="WxH of the rendered frames (default 128x96; --quick 96x72)")
     ap.add_argument("--block", type=int, default=2,
