@@ -14,6 +14,7 @@
 // DISPLAY_CUBE (render.background.DisplayBackground, camera-only viewer frames whose HDR target
 // is not written): the 8-bit output only, one filtered lookup of u_display, a probe-space RGBA8
 // cube holding this pass's own tone-mapped output (alpha = opacity) drawn into its faces.
+// LDR_ONLY (include/output.glsl): no HDR output, the 8-bit one at location 0.
 #version 330 core
 #include "include/common.glsl"
 
@@ -48,7 +49,11 @@ void main() {
 
 uniform samplerCube u_display;
 in vec3 v_probe_dir;
+#if defined LDR_ONLY
+layout(location = 0) out vec4 f_ldr;
+#else
 layout(location = 1) out vec4 f_ldr;   // attachment 0 (HDR) is masked
+#endif
 
 void main() {
     f_ldr = textureLod(u_display, v_probe_dir, 0.0);
@@ -101,7 +106,9 @@ void main() {
 #endif
     // a select, not a branch (llvmpipe runs both sides of a branch, so one emit() only)
     emit(u_show_background ? env * u_background_strength : u_background_color);
+#if !defined LDR_ONLY
     f_color.a = u_background_opacity;
+#endif
     f_ldr.a = u_background_opacity;
 }
 

@@ -226,10 +226,12 @@ class DisplayBackground:
         self._fbo.use()
         ctx.viewport = (0, 0, n, n)
         ctx.disable(moderngl.DEPTH_TEST)
+        ldr_only, renderer.programs.ldr_only = renderer.programs.ldr_only, False
         try:
             identity = np.eye(3, dtype=np.float32)
             _draw_exact(renderer, settings, identity, lighting, env_a, env_b, sun_probe, sun, units, faces, copy_face)
         finally:
+            renderer.programs.ldr_only = ldr_only
             if previous is not None:
                 previous.use()
                 ctx.viewport = viewport

@@ -33,9 +33,15 @@ class ProgramCache:
         self._programs: dict[tuple, moderngl.Program] = {}
         self._writers: dict[int, UniformWriter] = {}
         self._fullscreen_vaos: dict[int, moderngl.VertexArray] = {}
+        #: compile and hand out the ``LDR_ONLY`` variants of the programs that include
+        #: ``include/output.glsl`` (the renderer sets it while it draws a frame without HDR)
+        self.ldr_only = False
 
     def program(self, name: str, defines: dict | None = None) -> moderngl.Program:
-        """``shaders/<name>`` compiled with ``defines`` (cached); :class:`ShaderCompileError` on failure."""
+        """``shaders/<name>`` compiled with ``defines`` (cached; ``LDR_ONLY`` added to the
+        model and background programs while :attr:`ldr_only`); :class:`ShaderCompileError` on failure."""
+        if self.ldr_only and name in ("model.glsl", "background.glsl"):
+            defines = dict(defines or {}, LDR_ONLY=None)
         key = (name, tuple(sorted((defines or {}).items())))
         prog = self._programs.get(key)
         if prog is None:

@@ -303,11 +303,8 @@ class SceneRenderer:
         ctx.enable(moderngl.DEPTH_TEST)
         # depth only: the background pass writes every pixel the model leaves (clearing two
         # 1080p colour targets costs more on llvmpipe than drawing the background)
-        t.hdr_fbo.color_mask = ((False,) * 4, (False,) * 4)
-        t.hdr_fbo.clear(depth=1.0, viewport=pixel and (*pixel, 1, 1))
-        t.hdr_fbo.color_mask = ((write_hdr,) * 4, (True,) * 4)
-        t.hdr_fbo.scissor = pixel and (*pixel, 1, 1)
-        t.hdr_fbo.use()
+        self.programs.ldr_only = not write_hdr  # no HDR: the 8-bit target alone, LDR_ONLY program variants
+        t.begin(write_hdr, pixel)
         env_a.cube.use(_UNIT_ENV)
         if env_b is not None:
             env_b.cube.use(_UNIT_ENV_B)
@@ -323,6 +320,7 @@ class SceneRenderer:
         shown = draw_background(self, camera, settings, env_rot, lighting, env_a, env_b, aspect, sun_world,
                                 (_UNIT_ENV, _UNIT_ENV_B, _UNIT_GLOSSY), display=not write_hdr)  # fmt: skip
         ctx.disable(moderngl.DEPTH_TEST)
+        self.programs.ldr_only = False
         t.hdr_fbo.scissor = None
         if pixel is None:
             self._hdr_key = key

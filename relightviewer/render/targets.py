@@ -2,7 +2,8 @@
 
 One framebuffer with two colour attachments (``shaders/include/output.glsl``): float32 linear
 HDR (never float16: a sun is brighter than 65504) and ``RGBA8`` tone-mapped, plus a depth
-renderbuffer; a second framebuffer holds the 8-bit texture alone for the tone-mapping pass.
+renderbuffer; a second framebuffer holds the 8-bit texture alone for the tone-mapping pass, a
+third the 8-bit texture and the depth for frames that write no HDR (:meth:`FrameTargets.begin`).
 The HDR target is ``RGBA32F``, or ``RGB32F`` with ``hdr_alpha=False`` (the renderer's choice on
 software GL, where the three-channel target is ~3 % fewer instructions per 1080p frame on
 llvmpipe; the GL spec does not require RGB32F to be renderable, so GPUs keep RGBA32F).  The
@@ -85,7 +86,7 @@ class FrameTargets:
         #: whether the HDR target holds the alpha (RGBA32F) or not (RGB32F)
         self.hdr_alpha = bool(hdr_alpha)
         self.size: tuple[int, int] | None = None
-        self.hdr_tex = self.ldr_tex = self.depth = self.hdr_fbo = self.ldr_fbo = None
+        self.hdr_tex = self.ldr_tex = self.depth = self.hdr_fbo = self.ldr_fbo = self.ldr_depth_fbo = None
 
     def ensure(self, width: int, height: int) -> bool:
         """Targets of ``width`` × ``height``; returns whether they were (re)made."""
@@ -103,8 +104,24 @@ class FrameTargets:
         self.depth = ctx.depth_renderbuffer((width, height))
         self.hdr_fbo = ctx.framebuffer([self.hdr_tex, self.ldr_tex], self.depth)
         self.ldr_fbo = ctx.framebuffer([self.ldr_tex])
+        self.ldr_depth_fbo = ctx.framebuffer([self.ldr_tex], self.depth)
         self.size = (width, height)
         return True
+
+    def begin(self, hdr: bool, pixel: tuple[int, int] | None = None) -> moderngl.Framebuffer:
+        """Bind the framebuffer a frame draws into, its depth cleared and colour left as it is:
+        both attachments (``hdr``), or the 8-bit one alone with the depth (:attr:`ldr_depth_fbo`,
+        a camera-only frame: the programs' ``LDR_ONLY`` variants, no float output at all;
+        2.5 % fewer instructions per default 1080p frame on llvmpipe than the float attachment
+        masked); ``pixel``: that pixel only (the framebuffer's scissor, which the caller resets)."""
+        fbo = self.hdr_fbo if hdr else self.ldr_depth_fbo
+        off, on = ((False,) * 4, (False,) * 4), ((True,) * 4, (True,) * 4)
+        fbo.color_mask = off if hdr else off[0]
+        fbo.clear(depth=1.0, viewport=pixel and (*pixel, 1, 1))
+        fbo.color_mask = on if hdr else on[0]
+        fbo.scissor = pixel and (*pixel, 1, 1)
+        fbo.use()
+        return fbo
 
     def _check_size(self, width: int, height: int) -> None:
         """Refuse a size the driver cannot make (``GL_MAX_TEXTURE_SIZE``, ``GL_MAX_VIEWPORT_DIMS``)
@@ -177,10 +194,10 @@ class FrameTargets:
         return (ix, h - 1 - iy) if 0 <= ix < w and 0 <= iy < h else None
 
     def release(self) -> None:
-        for obj in (self.hdr_fbo, self.hdr_tex, self.depth, self.ldr_fbo, self.ldr_tex):
+        for obj in (self.hdr_fbo, self.ldr_depth_fbo, self.hdr_tex, self.depth, self.ldr_fbo, self.ldr_tex):
             if obj is not None:
                 obj.release()
-        self.hdr_fbo = self.hdr_tex = self.depth = self.ldr_fbo = self.ldr_tex = None
+        self.hdr_fbo = self.hdr_tex = self.depth = self.ldr_fbo = self.ldr_tex = self.ldr_depth_fbo = None
         self.size = None
 
 

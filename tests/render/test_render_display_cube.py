@@ -194,3 +194,13 @@ def test_sun_disc_on_screen_and_false_colour_keep_the_exact_pass(view, smooth_fn
     view.render(facing, settings.copy(tonemap="ev"), 48, 24)
     view.render(away, settings.copy(tonemap="ev"), 48, 24)
     assert demand.missing() is not None and not demand.approximate
+
+
+def test_camera_only_frames_draw_without_the_float_output(pair):
+    lazy, eager = pair
+    _move(pair, 65.0)
+    variants = lazy.renderer.compiled_defines
+    assert any(name == "model.glsl" and ("LDR_ONLY", None) in defines for name, defines in variants)
+    assert ("background.glsl", (("DISPLAY_CUBE", None), ("LDR_ONLY", None))) in variants
+    assert not any(("DISPLAY_CUBE", None) in defines for _, defines in eager.renderer.compiled_defines)
+    np.testing.assert_array_equal(lazy.read_hdr(), eager.read_hdr())  # drawn with both outputs when read
