@@ -62,7 +62,7 @@ from relightviewer.lighting.probes import yaw_matrix
 from relightviewer.render.background import DisplayBackground, draw_background
 from relightviewer.render.camera import OrbitCamera
 from relightviewer.render.environments import EnvironmentCache
-from relightviewer.render.faces import FaceOrder
+from relightviewer.render.faces import FaceOrder, sun_taps
 from relightviewer.render.meshes import GpuPart, upload_part, with_occlusion
 from relightviewer.render.programs import ProgramCache, ShaderCompileError
 from relightviewer.render.settings import RenderSettings
@@ -396,12 +396,14 @@ class SceneRenderer:
             for gp in self._parts:
                 if gp.occlusion:
                     gp.update_occlusion(lighting, env_rot)
-        self._face_order.apply(self._parts, eye)  # front faces first (render.faces)
+        taps = shadows and sun_taps(self._parts, settings, sun_world, eye, self._shadow_proj, self._shadow_tex.size[0])
+        self._face_order.apply(self._parts, eye, taps or None)  # front faces first, taps where needed (render.faces)
         for gp in self._parts:
-            self._draw_part(gp, settings, lighting, (env_a, env_b), sun_world, shadows, frame)
+            for first, count, tap in self._face_order.draws(gp, shadows):
+                self._draw_part(gp, settings, lighting, (env_a, env_b), sun_world, tap, frame, first, count)
 
-    def _draw_part(self, gp, settings, lighting, envs, sun_world, shadows: bool, frame: tuple) -> None:
-        """One part's draw call with the frame's values (:meth:`_draw_parts`)."""
+    def _draw_part(self, gp, settings, lighting, envs, sun_world, shadows: bool, frame: tuple, first=0, count=-1):
+        """One part's draw call (``count`` indices from ``first``) with the frame's values (:meth:`_draw_parts`)."""
         vp, eye, rot, sh, diffuse_cube, occluded, shadow_matrix = frame
         (env_a, env_b), blend, sun = envs, envs[1] is not None, lighting.sun is not None
         part = gp.part
@@ -464,7 +466,7 @@ class SceneRenderer:
             values = [(t.scale,) * 3 for t in texs]
             scales.value = values[0] if scales.array_length == 1 else values[: scales.array_length]
         self._set_tonemap(u, settings)
-        gp.vao(self.ctx, prog).render(moderngl.TRIANGLES)
+        gp.vao(self.ctx, prog).render(moderngl.TRIANGLES, vertices=count, first=first)
 
     # -- tone mapping ------------------------------------------------------------------------
     @staticmethod
