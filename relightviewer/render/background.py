@@ -190,7 +190,14 @@ class DisplayBackground:
 
     @staticmethod
     def _key_of(settings, lighting, size: int) -> tuple:
-        return (lighting.key, size, settings.exposure, settings.gamma, settings.tonemap, settings.show_background,
+        """What the cube shows: the environments and their blend, the sun when blurred (its lobe),
+        the tone mapping and background settings (not the shadows, the model, the diffuse light)."""
+        env_b, sun = lighting.environment_b, lighting.sun
+        lobe = None if sun is None or settings.background_blur <= 0 else (
+            tuple(np.asarray(sun.direction, np.float64)), tuple(np.asarray(sun.irradiance, np.float64)),
+            float(sun.solid_angle), float(sun.angular_radius))  # fmt: skip
+        return (lighting.environment.key, None if env_b is None else (env_b.key, float(lighting.weight)), lobe, size,
+                settings.exposure, settings.gamma, settings.tonemap, settings.show_background,
                 tuple(settings.background_color), settings.background_strength, settings.background_blur,
                 settings.background_opacity)  # fmt: skip
 

@@ -112,10 +112,17 @@ def test_blend_and_blur_within_the_bound(pair, gl_ctx, smooth_fn):
     for v in pair:
         v.lighting.set_probe("other", other, select=False)
         v.lighting.set_blend("smooth", "other", 0.35)
+    cache = pair[0].renderer.display_background
     for settings in (S, S.copy(background_blur=0.4)):
         _move(pair, 110.0, settings)
         assert pair[0].renderer.hdr_on_demand.approximate
         assert np.abs(_ldr(pair[0]) - _ldr(pair[1])).max() <= BOUND
+    builds = cache.builds
+    for v in pair:
+        v.lighting.set_blend("smooth", "other", 0.8)
+    _move(pair, 110.0)
+    assert cache.builds == builds + 1
+    assert np.abs(_ldr(pair[0]) - _ldr(pair[1])).max() <= BOUND
 
 
 def test_rebuilt_only_when_what_it_shows_changes(pair, smooth_fn):
@@ -125,6 +132,7 @@ def test_rebuilt_only_when_what_it_shows_changes(pair, smooth_fn):
     assert cache.builds == 1
     _move(pair, 90.0)
     _move(pair, 90.0, S.copy(env_yaw=30.0))  # probe space: the rotation is the lookup's
+    _move(pair, 90.0, S.copy(sun_shadows=True, shading="thesis"))  # nor what lights the model
     assert cache.builds == 1
     for i, change in enumerate([S.copy(exposure=0.5), S.copy(exposure=0.5, gamma=1.6),
                                 S.copy(exposure=0.5, gamma=1.6, background_strength=0.5)]):  # fmt: skip
