@@ -308,27 +308,61 @@ def _intersector(positions: np.ndarray, indices: np.ndarray):
 
 class _Caster:
     """Rays from either side of a set of points (float32 throughout): Embree's occlusion query
-    (any hit, ~4x trimesh's ``intersects_any``) where installed, else trimesh's intersector."""
+    (any hit, ~4x trimesh's ``intersects_any``) where installed, else trimesh's intersector.
+    ``occluder``: :func:`_intersector` of the same triangles, built before (:func:`compute_occlusion`
+    casts every re-mesh level's new points against one scene)."""
 
-    def __init__(self, positions, indices, points, normals, offset: float, dirs) -> None:
-        self.caster, self.embree = _intersector(positions, indices)
+    def __init__(self, positions, indices, points, normals, offset: float, dirs, occluder=None) -> None:
+        self.caster, self.embree = _intersector(positions, indices) if occluder is None else occluder
         wrap = getattr(self.caster, "_scene", None)
         self.scene = getattr(wrap, "scene", None) if self.embree else None
         origin, scale = (wrap.origin, wrap.scale) if self.scene is not None else (0.0, 1.0)
-        # (2N, 3): the origins off the front (+normal) side, then the back side, in Embree's frame
+        # (2N,): the origins off the front (+normal) side, then the back side, in Embree's frame
         sides = np.concatenate([points + offset * normals, points - offset * normals])
-        self.origins = np.ascontiguousarray(((sides - origin) * scale).astype(np.float32))
-        self.dirs = [np.ascontiguousarray(d, np.float32) for d in dirs]
+        self.half = len(points)
+        self.origins = _rows16(((sides - origin) * scale).astype(np.float32))
+        self.dirs = [_rows16(np.asarray(d, np.float32)) for d in dirs]
 
     def hits(self, vi: np.ndarray, side: np.ndarray, level: int, di: np.ndarray) -> np.ndarray:
         """(len(vi),) bool: the rays towards level ``level``'s directions ``di`` from vertex
         ``vi``'s ``side`` (True: the back) hit anything."""
-        at = np.where(side, vi + len(self.origins) // 2, vi)
+        return self.cast(np.where(side, vi + self.half, vi), level, di)
+
+    def cast(self, at: np.ndarray, level: int, di: np.ndarray) -> np.ndarray:
+        """:meth:`hits` from the origins ``at`` (vertex + N on the back side).  The rays go to
+        Embree :data:`_RAY_BATCH` at a time, gathered into two buffers that stay in the cache."""
         dirs = self.dirs[level]
         if self.scene is None:
-            return self.caster.intersects_any(self.origins[at].astype(np.float64), dirs[di].astype(np.float64))
-        o = np.take(self.origins, at, axis=0)
-        return self.scene.run(o, np.take(dirs, di, axis=0), query="OCCLUDED") != -1
+            o, d = np.take(self.origins, at), np.take(dirs, di)
+            return self.caster.intersects_any(_xyz(o).astype(np.float64), _xyz(d).astype(np.float64))
+        n = len(at)
+        out = np.empty(n, bool)
+        o, d = np.empty(min(n, _RAY_BATCH), np.complex128), np.empty(min(n, _RAY_BATCH), np.complex128)
+        for s in range(0, n, _RAY_BATCH):
+            m = min(n - s, _RAY_BATCH)
+            np.take(self.origins, at[s : s + m], out=o[:m])
+            np.take(dirs, di[s : s + m], out=d[:m])
+            np.not_equal(self.scene.run(_xyz(o[:m]), _xyz(d[:m]), query="OCCLUDED"), -1, out=out[s : s + m])
+        return out
+
+
+#: Rays handed to Embree at a time (:meth:`_Caster.cast`): their origins and directions, 16
+#: bytes each, stay in the cache.
+_RAY_BATCH = 16384
+
+
+def _rows16(a: np.ndarray) -> np.ndarray:
+    """(n, 3) float32 → (n,) complex128: each row padded to 16 bytes, so that gathering rows moves
+    one item a row (~2.5x faster than ``np.take`` of (n, 3) rows)."""
+    out = np.zeros((len(a), 4), np.float32)
+    out[:, :3] = a
+    return out.view(np.complex128).reshape(-1)
+
+
+def _xyz(rows: np.ndarray) -> np.ndarray:
+    """(n, 3) float32: a :func:`_rows16` array's rows as x, y, z (a strided view, which Embree
+    reads as it is)."""
+    return rows.view(np.float32).reshape(-1, 4)[:, :3]
 
 
 #: Threads that work out the visibility (chunks of points: numpy's array work and Embree's
@@ -414,7 +448,8 @@ class Visibility:
 
 
 def visibility(points, normals, occluder_positions, occluder_indices, *, samples: int = OCCLUSION_SAMPLES,
-               offset: float, levels: int = 0, progress: ProgressFn | None = None) -> Visibility:  # fmt: skip
+               offset: float, levels: int = 0, progress: ProgressFn | None = None,
+               occluder=None) -> Visibility:  # fmt: skip
     """The visibility bits (module docstring) at ``points`` with unit ``normals``, refined near
     the silhouettes of what blocks them.
 
@@ -430,9 +465,12 @@ def visibility(points, normals, occluder_positions, occluder_indices, *, samples
     tests/lighting/test_lighting_occlusion_reference.py): the points are taken in Morton order
     (nearby points' rays share Embree's paths), in chunks of :data:`_CHUNK_POINTS` worked out in
     :data:`_THREADS` threads (numpy and Embree release the GIL); a chunk's bits are cell-major
-    ``(cells, points)`` bool arrays, so a neighbour test is a row gather and the rays come out
-    grouped by direction; a cell's side is its level-0 cell's unless the tangent plane cuts that
-    cell (:func:`cell_radius`), and is worked out only there.
+    ``(cells, points)`` bool arrays, so a neighbour test is a row gather (done on the bits packed
+    eight points a byte) and the rays come out grouped by direction; the rays of a level are the
+    children of the level above's silhouette cells (:func:`_children`), and the finest level is
+    worked out only for the children of the cells that are cast or differ from their level-0
+    cell (the others inherit its bit); a cell's side is its level-0 cell's unless the tangent
+    plane cuts that cell (:func:`cell_radius`), and is worked out only there.
 
     Parameters
     ----------
@@ -446,6 +484,9 @@ def visibility(points, normals, occluder_positions, occluder_indices, *, samples
         Ray origins start this far off the surface (world units), past its own triangle.
     levels : int
         Refinement levels (0: the level-0 bits only).
+    occluder : optional
+        :func:`_intersector` ``(occluder_positions, occluder_indices)`` built before, reused
+        (:func:`compute_occlusion` casts every re-mesh level against one scene).
     """
     points = np.asarray(points, np.float64)
     normals = np.asarray(normals, np.float64)
@@ -460,9 +501,10 @@ def visibility(points, normals, occluder_positions, occluder_indices, *, samples
     perm = _morton_order(points)
     points, normals = points[perm], normals[perm]
     caster = _Caster(np.asarray(occluder_positions, np.float64), np.asarray(occluder_indices, np.int64), points,
-                     normals, offset, tree.dirs)  # fmt: skip
+                     normals, offset, tree.dirs, occluder)  # fmt: skip
     probe = np.zeros(count, bool)
     probe[:: max(1, count // PROBE_RAYS)] = True
+    tables = _tables(tree) if levels else None
 
     def chunk(start: int) -> tuple[np.ndarray, np.ndarray, int]:
         stop = min(n, start + size)
@@ -471,7 +513,7 @@ def visibility(points, normals, occluder_positions, occluder_indices, *, samples
         open0, back0, rays = _level0(caster, probe, vi, cos0)
         pairs = np.zeros((0, 2), np.int64)
         if levels:
-            pairs, cast = _refine(caster, tree, open0, back0, cos0, normals[start:stop], vi)
+            pairs, cast = _refine(caster, tree, tables, open0, back0, cos0, normals[start:stop], vi)
             rays += cast
         return pack_bits(open0.T), pairs, rays
 
@@ -482,7 +524,11 @@ def visibility(points, normals, occluder_positions, occluder_indices, *, samples
     size = min(_CHUNK_POINTS, math.ceil(n / threads))
     starts = range(0, n, size)
     words, refined, rays = [], [np.zeros((0, 2), np.int64)], 0
-    with ThreadPoolExecutor(threads) if threads > 1 else nullcontext() as pool:
+    # BLAS on one thread (the chunks' cosines are small products, the same numbers on any
+    # thread count): its pool's threads would spin beside ours (~15 % of the CPU time)
+    from relightviewer.hdr.debevec1997 import single_threaded_blas
+
+    with single_threaded_blas(), ThreadPoolExecutor(threads) if threads > 1 else nullcontext() as pool:
         for i, (w, pairs, cast) in enumerate(pool.map(chunk, starts) if pool else map(chunk, starts)):
             words.append(w)
             refined.append(pairs)
@@ -519,7 +565,7 @@ def _morton_order(points: np.ndarray) -> np.ndarray:
 
 
 #: Points whose rays are worked out together (cell-major (cells, points) bool arrays: at the
-#: finest of two levels ~8 MB each) ...
+#: second finest of two levels ~2 MB each) ...
 _CHUNK_POINTS = 2048
 #: ... and the fewest given a thread of their own.
 _MIN_CHUNK_POINTS = 256
@@ -537,31 +583,102 @@ def _level0(caster, probe: np.ndarray, vi: np.ndarray, cos0: np.ndarray) -> tupl
     """The level-0 bits of the points ``vi`` (``cos0`` (c, R): their normals' cosines with the
     level-0 directions): ``(open, back, rays cast)``, both (R, c) bool, cell-major."""
     back = np.ascontiguousarray((cos0 < 0.0).T)  # (R, c): the side each ray leaves from
+    origin = (vi + caster.half * back).reshape(-1)  # each ray's origin row (_Caster.cast)
     # a few well-spread rays first: a back side whose probe rays all hit sees only the model
     # (a closed building's inside): its other rays stay blocked without being cast.  Not a
     # front side: a porch wall's probe rays may all hit while it sees the sky past a post.
     hit = np.zeros(back.shape, bool)
     cells = np.nonzero(probe)[0]
-    di, pi, at = _nonzero(np.broadcast_to(probe[:, None], back.shape))
-    hit.reshape(-1)[at] = caster.hits(vi[pi], back.reshape(-1)[at], 0, di)
+    di, _, at = _nonzero(np.broadcast_to(probe[:, None], back.shape))
+    hit.reshape(-1)[at] = caster.cast(origin[at], 0, di)
     rays = len(di)
     hp, bp = hit[cells], back[cells]
     closed_back = np.all(hp | ~bp, axis=0) & bp.any(axis=0)
     closed = back & closed_back[None, :]
-    di, pi, at = _nonzero(~probe[:, None] & ~closed)
-    hit.reshape(-1)[at] = caster.hits(vi[pi], back.reshape(-1)[at], 0, di)
+    di, _, at = _nonzero(~probe[:, None] & ~closed)
+    hit.reshape(-1)[at] = caster.cast(origin[at], 0, di)
     rays += len(di)
     return ~(hit | closed), back, rays
 
 
+@dataclass(frozen=True, eq=False)
+class _Tables:
+    """Index tables of a :class:`DirectionLevels` for :func:`_refine` (:func:`_tables`).
+
+    ``root[k]``: (R_k,) each level-``k`` cell's level-0 ancestor; ``kids[k]`` / ``under[k]``
+    (k ≥ 1): the level-``k`` cells of each level-``k − 1`` / level-0 cell, as
+    :func:`_child_slots`; ``sin_r[k]``: (R,) ``sin`` of :func:`cell_radius` at level ``k``."""
+
+    root: list
+    kids: list
+    under: list
+    sin_r: list
+
+
+_TABLES_CACHE: dict = {}
+
+
+def _tables(tree: DirectionLevels) -> _Tables:
+    """:class:`_Tables` of ``tree`` (cached with it)."""
+    key = (len(tree.dirs[0]), len(tree.dirs) - 1)
+    with _CACHE_LOCK:
+        hit = _TABLES_CACHE.get(key)
+    if hit is not None and hit[0] is tree:
+        return hit[1]
+    count = len(tree.dirs[0])
+    root = [_level_root(tree, k) for k in range(len(tree.dirs))]
+    kids = [None] + [_child_slots(tree.parent[k], len(tree.dirs[k - 1])) for k in range(1, len(tree.dirs))]
+    under = [None] + [_child_slots(root[k], count) for k in range(1, len(tree.dirs))]
+    sin_r = [np.sin(cell_radius(tree, k)) for k in range(len(tree.dirs))]
+    out = _Tables(root, kids, under, sin_r)
+    with _CACHE_LOCK:
+        _TABLES_CACHE[key] = (tree, out)
+    return out
+
+
+def _child_slots(parent: np.ndarray, cells: int) -> tuple[list, np.ndarray]:
+    """``(slots, count)`` of a child → parent map (``parent`` (n,) < ``cells``): ``count`` (cells,)
+    each parent's children, ``slots[s]`` (cells,) its ``s``-th child in index order (-1 past
+    the last)."""
+    order = np.argsort(parent, kind="stable")
+    count = np.bincount(parent, minlength=cells)
+    starts = np.concatenate([[0], np.cumsum(count)[:-1]])
+    slots = [np.where(count > s, order[np.minimum(starts + s, len(order) - 1)], -1).astype(np.int32)
+             for s in range(int(count.max()))]  # fmt: skip
+    return slots, count
+
+
+def _children(table: tuple[list, np.ndarray], cells: np.ndarray, *values: np.ndarray) -> list[np.ndarray]:
+    """``[child, *values]``: every child (a :func:`_child_slots` table) of the cells ``cells``,
+    with the ``values`` (arrays like ``cells``) of its parent's entry, slot by slot (within a
+    slot in the order of ``cells``)."""
+    slots, count = table
+    every = int(count.min())
+    n = np.take(count, cells) if len(slots) > every else None
+    out = [[] for _ in range(1 + len(values))]
+    for s, kid in enumerate(slots):
+        if s < every:  # every cell has this child
+            own = (cells, *values)
+        else:
+            keep = n > s
+            own = tuple(np.compress(keep, a) for a in (cells, *values))
+        out[0].append(np.take(kid, own[0]))
+        for a, b in zip(out[1:], own[1:]):
+            a.append(b)
+    return [np.concatenate(a) for a in out]
+
+
 def _boundary(vis: np.ndarray, back: np.ndarray, nb: np.ndarray) -> np.ndarray:
     """(R_k, c) bool: the cells whose bit differs from a neighbour's on the same side (``vis``,
-    ``back`` (R_k, c), cell-major, so a neighbour's row is one gather)."""
-    out = np.zeros(vis.shape, bool)
+    ``back`` (R_k, c), cell-major, so a neighbour's row is one gather).  The neighbour test is
+    done on the bits packed eight points a byte (bitwise: the same bools, ~8x less to move)."""
+    c = vis.shape[1]
+    v, b = np.packbits(vis, axis=1, bitorder="little"), np.packbits(back, axis=1, bitorder="little")
+    out = np.zeros(v.shape, np.uint8)
     for s in range(nb.shape[1]):
         col = nb[:, s]
-        out |= (vis[col] != vis) & (back[col] == back)
-    return out
+        out |= (v[col] ^ v) & ~(b[col] ^ b)
+    return np.unpackbits(out, axis=1, count=c, bitorder="little").view(bool)
 
 
 def _below(normals: np.ndarray, dirs: np.ndarray, pi: np.ndarray, dj: np.ndarray) -> np.ndarray:
@@ -578,24 +695,27 @@ def _below(normals: np.ndarray, dirs: np.ndarray, pi: np.ndarray, dj: np.ndarray
     return out
 
 
-def _cut(tree: DirectionLevels, level: int, cos0: np.ndarray) -> np.ndarray:
-    """(R_level, c) bool: the level's cells whose level-0 cell the tangent plane may cut
-    (``cos0`` (c, R): the normals' cosines with the level-0 directions), so that their side
-    may not be their level-0 cell's."""
-    sin_r = np.sin(cell_radius(tree, level))
-    return np.ascontiguousarray((np.abs(cos0) < sin_r).T)[_level_root(tree, level)]
+def _cut(tables: _Tables, level: int, cos0: np.ndarray) -> np.ndarray:
+    """(R, c) bool: the level-0 cells the tangent plane may cut (``cos0`` (c, R): the normals'
+    cosines with the level-0 directions), so that their cells at ``level`` may lie on the other
+    side than they do."""
+    return np.ascontiguousarray((np.abs(cos0) < tables.sin_r[level]).T)
 
 
-def _side(tree: DirectionLevels, level: int, back0: np.ndarray, cos0: np.ndarray, normals) -> np.ndarray:
+def _side(tree: DirectionLevels, tables: _Tables, level: int, back0: np.ndarray, cos0: np.ndarray,
+          normals) -> np.ndarray:  # fmt: skip
     """(R_level, c) bool: ``normals @ tree.dirs[level].T < 0`` cell-major: the level-0 cell's
     side (``back0``) where the tangent plane does not cut it, worked out only where it does."""
-    back = back0[_level_root(tree, level)]
-    dj, dp, at = _nonzero(_cut(tree, level, cos0))
-    back.reshape(-1)[at] = _below(normals, tree.dirs[level], dp, dj)
+    c = back0.shape[1]
+    back = back0[tables.root[level]]
+    cell, point, _ = _nonzero(_cut(tables, level, cos0))
+    j, point = _children(tables.under[level], cell, point)
+    back.reshape(-1)[j * c + point] = _below(normals, tree.dirs[level], point, j)
     return back
 
 
-def _refine(caster, tree: DirectionLevels, open0, back0, cos0, normals, vi) -> tuple[np.ndarray, int]:
+def _refine(caster, tree: DirectionLevels, tables: _Tables, open0, back0, cos0, normals,
+            vi) -> tuple[np.ndarray, int]:  # fmt: skip
     """:func:`visibility`'s refinement of one chunk of points ``vi`` (``open0``, ``back0`` (R, c)
     their level-0 bits and the side each level-0 ray left from, ``cos0`` (c, R) their normals'
     cosines with the level-0 directions): ``((E, 2) (point, finest cell) pairs that differ from
@@ -615,35 +735,56 @@ def _refine(caster, tree: DirectionLevels, open0, back0, cos0, normals, vi) -> t
         rows = np.nonzero(np.maximum(*ratios) > REFINE_RATIO)[0]
     if not len(rows):
         return np.zeros((0, 2), np.int64), 0
-    open0, back0, boundary = open0[:, rows], back0[:, rows], boundary[:, rows]
-    cos0, normals, vi = cos0[rows], normals[rows], vi[rows]
+    if len(rows) < len(vi):
+        open0, back0, boundary = open0[:, rows], back0[:, rows], boundary[:, rows]
+        cos0, normals, vi = cos0[rows], normals[rows], vi[rows]
+    c = len(rows)
     vis, rays, last = open0, 0, len(tree.dirs) - 1
     for k in range(1, last):  # dense: the next level's silhouette test needs every cell's bit
-        parent = tree.parent[k]
-        vis, cast = vis[parent], boundary[parent]
-        back = _side(tree, k, back0, cos0, normals)
-        di, pi, at = _nonzero(cast)
-        vis.reshape(-1)[at] = ~caster.hits(vi[pi], back.reshape(-1)[at], k, di)
-        rays += len(di)
+        back = _side(tree, tables, k, back0, cos0, normals)
+        vis = vis[tree.parent[k]]
+        cell, point, _ = _nonzero(boundary)  # the children of the silhouette cells are cast
+        j, point = _children(tables.kids[k], cell, point)
+        at = j * c + point
+        vis.reshape(-1)[at] = ~caster.hits(vi[point], back.reshape(-1)[at], k, j)
+        rays += len(j)
         boundary = _boundary(vis, back, tree.neighbours[k])
-    # the finest level (dense, cell-major): the children of the silhouette cells are cast, the
-    # others inherit their parent's bit; a child cast from the other side than its level-0 cell
-    # weighs nothing (occlusion_factor), so it is neither kept nor cast.  A child's side is its
-    # level-0 cell's unless the tangent plane cuts that cell (``cut``): worked out only there.
-    root, parent = tree.root, tree.parent[last]
-    cut = _cut(tree, last, cos0)
-    vis, cast, open_, back = vis[parent], boundary[parent], open0[root], back0[root]
-    differs = vis != open_
-    dj, dp, at = _nonzero(cut & (cast | differs))
-    side_ok = ~cut
-    side_ok.reshape(-1)[at] = _below(normals, tree.dirs[last], dp, dj) == back.reshape(-1)[at]
-    dj, dp, at = _nonzero(cast & side_ok)
-    hit = caster.hits(vi[dp], back.reshape(-1)[at], last, dj)
-    differs.reshape(-1)[at] = hit == open_.reshape(-1)[at]  # open (not hit) != open0
-    rays += len(dj)
-    j, pi, _ = _nonzero(differs & side_ok)
-    order = np.argsort(pi.astype(_index_dtype(len(vi))), kind="stable")  # by point, then cell
-    return np.stack([vi[pi[order]], j[order]], axis=1), rays
+    # the finest level, sparse: the children of a silhouette cell are cast, the others inherit
+    # their parent's bit, so only those of the silhouette cells and of the cells whose bit
+    # differs from their level-0 cell's can differ from it; a child cast from the other side
+    # than its level-0 cell weighs nothing (occlusion_factor), so it is neither kept nor cast.
+    # A child's side is its level-0 cell's unless the tangent plane cuts that cell (``cut``):
+    # worked out only there.
+    up, fine, kids = tables.root[last - 1], len(tree.dirs[last]), tables.kids[last]
+    cell, point, at = _nonzero(boundary | (vis != open0[up]))
+    cast = boundary.reshape(-1)[at]
+    at = up[cell] * c + point  # their level-0 cell's (R, c) entries
+    open_, back, cut = open0.reshape(-1)[at], back0.reshape(-1)[at], _cut(tables, last, cos0).reshape(-1)[at]
+    origin = vi[point] + caster.half * back  # the rays' origin rows (_Caster.cast)
+    kt = np.int32 if c * fine < 2**31 else np.int64
+    key = point.astype(kt) * kt(fine)  # point-major keys of the pairs kept
+    keys = []
+    # not cut, cast: every child is cast; kept where it differs from the level-0 bit
+    w = cast & ~cut
+    j, o, k, op = _children(kids, cell[w], origin[w], key[w], open_[w])
+    hit = caster.cast(o, last, j)
+    keys.append((k + j)[hit == op])  # open (not hit) != open0
+    rays += len(j)
+    # not cut, not cast: every child inherits a bit that differs from the level-0 one
+    w = ~cast & ~cut
+    j, k = _children(kids, cell[w], key[w])
+    keys.append(k + j)
+    # cut: a child on the other side than its level-0 cell is neither cast nor kept
+    j, p, o, k, op, b, ca = _children(kids, *(a[cut] for a in (cell, point, origin, key, open_, back, cast)))
+    side_ok = _below(normals, tree.dirs[last], p, j) == b
+    differs = ~ca
+    w = np.flatnonzero(ca & side_ok)
+    differs[w] = caster.cast(o[w], last, j[w]) == op[w]
+    rays += len(w)
+    keys.append((k + j)[differs & side_ok])
+    key = np.sort(np.concatenate(keys))  # by point, then cell
+    point = key // kt(fine)
+    return np.stack([vi[point], key - point * kt(fine)], axis=1).astype(np.int64), rays
 
 
 def visibility_bits(points, normals, occluder_positions, occluder_indices, *, samples: int = OCCLUSION_SAMPLES,
@@ -721,6 +862,7 @@ def compute_occlusion(parts, *, samples: int = OCCLUSION_SAMPLES, max_edge: floa
     refined = [np.zeros((0, 2), np.int64)]
     embree, rays, level = False, 0, 0
     tol = 1e-6 * diag
+    occluder = _intersector(occ_pos, occ_idx)  # one scene for every level's new points
     while True:
         new = slice(len(bits), len(attrs))
         normals = attrs[new, 3:6].astype(np.float64)
@@ -728,7 +870,7 @@ def compute_occlusion(parts, *, samples: int = OCCLUSION_SAMPLES, max_edge: floa
         normals = np.where(length > 0, normals / np.maximum(length, 1e-30), [[0.0, 1.0, 0.0]])
         v = visibility(points[new], normals, occ_pos, occ_idx, samples=samples, offset=1e-4 * diag, levels=levels,
                        progress=sub_range(progress, 0.05 + 0.9 * (1 - 0.5 ** level),
-                                          0.05 + 0.9 * (1 - 0.5 ** (level + 1))))  # fmt: skip
+                                          0.05 + 0.9 * (1 - 0.5 ** (level + 1))), occluder=occluder)  # fmt: skip
         refined.append(v.refined.astype(np.int64) + [len(bits), 0])
         bits, embree, rays, level = np.concatenate([bits, v.bits]), v.embree, rays + v.rays, level + 1
         split = _to_split(attrs, bits, tris, min_len)
@@ -1166,6 +1308,12 @@ class OpenShares:
     """
 
     def __init__(self, transfer) -> None:
+        from relightviewer.hdr.debevec1997 import single_threaded_blas
+
+        with single_threaded_blas():  # small products: a BLAS pool's threads would only spin
+            self._build(transfer)
+
+    def _build(self, transfer) -> None:
         from scipy.sparse import csr_matrix
 
         normals = np.asarray(transfer.normals, np.float32)
