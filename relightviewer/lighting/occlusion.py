@@ -1343,10 +1343,16 @@ class OpenShares:
         self.const = np.ones((len(normals), 2), np.float32)
         self.rows, self.uid, self.whole_open, self.whole = [], [], [], []
         self.cut, self.cut_lit, self.pick, self.flips = [], [], [], []
+        # the refined children, both sides alike: cosine c_j (float32), the level-0 cell's bit
+        flip_r = tree.root[flip_j]
+        flip_dot = _dot_rows(normals, fine_dirs, flip_j, flip_v)
+        flip_open = bits.reshape(-1)[flip_v * count + flip_r]
+        flip_ur = uid[flip_v] * count + flip_r
+        cos0 = uniq.astype(np.float64) @ tree.dirs[0].T  # (U, R)
         for side, sign in enumerate((1.0, -1.0)):
-            cos_r = sign * (uniq.astype(np.float64) @ tree.dirs[0].T)  # (U, R)
-            whole = cos_r >= sin_r
-            faces = cos_r > 0.0  # the cell's centre faces this side: its ray was cast from it
+            # sign·cos0 ≥ sin ρ and sign·cos0 > 0, the negation exact: no (U, R) product to make
+            whole = cos0 >= sin_r if sign > 0 else cos0 <= -sin_r
+            faces = cos0 > 0.0 if sign > 0 else cos0 < 0.0  # the cell's centre faces this side: its ray was cast from it
             facing = faces[uid]
             closed = ~(bits & facing).any(axis=1) & ~has_flip
             wide = ~((~bits) & facing).any(axis=1) & ~has_flip
@@ -1369,24 +1375,23 @@ class OpenShares:
             self.cut.append(csr_matrix((np.ones(len(d), np.float32), (d, kids[rc[rep[d]], slot])),
                                        shape=(len(subset), fine)))  # fmt: skip
             self.cut_lit.append(csr_matrix((np.ones(len(ui), np.float32), (ui, which)), shape=(len(uniq), len(subset))))
-            # which subsets each vertex sums: its open cut cells
-            at = np.full((len(uniq), count), -1, np.int64)
-            at[ui, rc] = which
-            vi, vr = np.nonzero(cut[uid[rows]] & bits[rows])
-            self.pick.append(csr_matrix((np.ones(len(vi), np.float32), (vi, at[uid[rows][vi], vr])),
+            # which subsets each vertex sums: its open cut cells (its normal's cut pairs, which
+            # are contiguous in (ui, rc), in cell order)
+            vi, pair = _runs(np.bincount(ui, minlength=len(uniq)), uid[rows])
+            open_ = bits.reshape(-1)[rows[vi] * count + rc[pair]]
+            vi, pair = vi[open_], pair[open_]
+            self.pick.append(csr_matrix((np.ones(len(vi), np.float32), (vi, which[pair])),
                                         shape=(len(rows), len(subset))))  # fmt: skip
             # the refined children in front: + c_j where open and its cell is not, − c_j else
-            local = np.full(len(normals), -1, np.int64)
+            local = np.full(len(normals), -1, np.int32)
             local[rows] = np.arange(len(rows))
-            sel = np.flatnonzero(local[flip_v] >= 0)  # in vertex order, as `refined`
-            v, j = flip_v[sel], flip_j[sel]
-            r = tree.root[j]
-            cf = sign * _dot_rows(normals, fine_dirs, j, v)
-            keep = faces.reshape(-1)[uid[v] * count + r] & (cf > 0.0)
-            cf = np.where(bits.reshape(-1)[v * count + r], -cf, cf)[keep]
-            local = local[v]
-            self.flips.append(csr_matrix((cf, (local[keep], j[keep])), shape=(len(rows), fine),
-                                         dtype=np.float32))  # fmt: skip
+            local = local[flip_v]
+            keep = (local >= 0) & faces.reshape(-1)[flip_ur] & (flip_dot > 0.0 if sign > 0 else flip_dot < 0.0)
+            cf = flip_dot[keep] if sign > 0 else -flip_dot[keep]  # sign · c_j, exact
+            cf = np.where(flip_open[keep], -cf, cf)
+            # in vertex order, then cell (as `refined`): the CSR arrays directly
+            indptr = np.concatenate([[0], np.cumsum(np.bincount(local[keep], minlength=len(rows)))])
+            self.flips.append(csr_matrix((cf, flip_j[keep], indptr), shape=(len(rows), fine)))
 
     @property
     def entries(self) -> int:
@@ -1418,6 +1423,15 @@ class OpenShares:
             ok = lit > 0
             out[rows, side] = np.clip(np.where(ok, seen / np.where(ok, lit, 1.0), 1.0), 0.0, 1.0)
         return out
+
+
+def _runs(count: np.ndarray, which: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(i, k)``: for each ``i`` the entries ``k`` of run ``which[i]`` of a list made of runs of
+    ``count`` entries (in order), ``i`` ascending, ``k`` ascending within it."""
+    start = np.cumsum(count) - count
+    n = count[which]
+    i = np.repeat(np.arange(len(which)), n)
+    return i, np.arange(len(i)) - np.repeat(np.cumsum(n) - n - start[which], n)
 
 
 def _front_children(uniq, sign: float, ui, rc, kids, children, fine_dirs) -> np.ndarray:
