@@ -16,8 +16,13 @@ Rows
 ----
 - *full frame*: the camera moves every frame, so the scene is redrawn (model + background into
   the 8-bit target; since 2026-12-21 a camera-only move leaves the float32 HDR target unwritten,
-  :class:`~relightviewer.render.targets.HdrOnDemand`, as the viewer's orbit does), sun shadows
-  off (the viewer's default is on since 2026-12-21: that is the *sun shadows on* row).
+  :class:`~relightviewer.render.targets.HdrOnDemand`, as the viewer's orbit does, and since 23:00
+  its background comes from the tone-mapped display cube), sun shadows off (the viewer's default
+  is on since 2026-12-21: that is the *sun shadows on* row).  Every orbiting row (and the
+  baseline's) first draws an untimed frame with its settings and an untimed orbit step, so the
+  timed one is a camera-only move with the display cube of its settings built (up to 2026-12-21
+  22:40 only the shadow rows drew one untimed frame: the others followed a row of other settings
+  and so wrote the HDR target — their "full frame" rows were HDR frames).
 - *exposure change*: only the exposure moves: one full-screen tone-mapping pass over the kept
   HDR frame; "CPU" is the time spent in ``render()`` before ``ctx.finish()`` (uniform updates and
   command submission), i.e. what the UI thread pays.
@@ -31,6 +36,9 @@ Rows
   default) is one such tap.
 - *full frame, sun shadows on, 1024² map*: the default filter on a map of a quarter the texels
   (``shadow_map_size=1024``): what the lookups' memory traffic costs.
+- *orbit frame after an exposure change (display cube rebuilt), sun shadows on*: the first orbit
+  frame after the exposure moved (untimed: the frame at the new exposure), so the tone-mapped
+  display cube of the background is rebuilt in it (six faces of the environment's size).
 - ``--shadows-only``: just the full-frame rows with shadows off/on (and their baselines) — the
   figures of benchmarks/render.md's shadow section — with the process's CPU time per frame
   beside the wall time (every thread, llvmpipe's included: on a shared, loaded machine the
@@ -71,6 +79,9 @@ Rows
   ``--repeat`` frames of the default setting (occlusion and sun shadows on), the same with the
   HDR target written on every frame (``default-hdr``: before ``HdrOnDemand``, 2026-12-21, every
   frame was; since, an orbit frame — every frame these settings draw — leaves it unwritten),
+  the default with the exact background (``exact-background``: the display cube off; since
+  2026-12-21 23:00 an orbit frame reads its background from the tone-mapped display cube,
+  :class:`~relightviewer.render.background.DisplayBackground`; before, the same as ``default``),
   shadows off and the background alone in a child process under ``perf stat`` (counters on only around those
   frames, through perf's control fifo), ``--count-runs`` runs alternating between the
   revisions: user-space instructions per frame (all threads; the work, which other
@@ -143,8 +154,11 @@ for line in sys.stdin:
     op, w, h = line.split()
     w, h = int(w), int(h)
     st = s.copy(sun_shadows=True) if op == "shadows" else s
-    if op in ("shadows", "exposure"):
-        r.render(cam, st, w, h)  # untimed, as in the parent: the noon shadow map / the kept frame
+    if op in ("full", "shadows", "exposure"):
+        r.render(cam, st, w, h)  # untimed, as in the parent: the row's settings, the shadow map / the kept frame
+        if op != "exposure":  # and an orbit step
+            cam.orbit(2.0 if i % 2 else -2.0, 0.0)
+            r.render(cam, st, w, h)
         ctx.finish()
     i += 1
     if op == "exposure":  # only the exposure moves: the tone-mapping pass over the kept HDR frame
@@ -179,10 +193,12 @@ if hasattr(view, "prepare_occlusion"):
 cam = OrbitCamera()
 cam.frame(*scene.bounds(focus_only=True))
 base = RenderSettings(exposure=-1.0)  # the defaults: occlusion and sun shadows on
-s = {"default": base, "default-hdr": base, "shadows-off": base.copy(sun_shadows=False),
+s = {"default": base, "default-hdr": base, "exact-background": base, "shadows-off": base.copy(sun_shadows=False),
      "background": base.copy(show_model=False)}[op]
 if op == "default-hdr" and hasattr(view.renderer, "hdr_on_demand"):  # the HDR target written every frame
     view.renderer.hdr_on_demand.enabled = False
+if op == "exact-background" and hasattr(view.renderer, "display_background"):  # no display cube
+    view.renderer.display_background.enabled = False
 def frame(i):
     cam.orbit(2.0 if i % 2 else -2.0, 0.0)
     view.render(cam, s, w, h)
@@ -201,7 +217,7 @@ control("disable")
 '''
 
 #: The settings ``--count`` draws (the child's ``op``).
-COUNT_OPS = ("default", "default-hdr", "shadows-off", "background")
+COUNT_OPS = ("default", "default-hdr", "exact-background", "shadows-off", "background")
 
 
 def count_frames(revs: list[str], width: int, height: int, frames: int, runs: int) -> None:
@@ -332,6 +348,7 @@ def bench_size(ctx, view: SceneView, cam, width, height, repeat, day=None, basel
             view.render(cam, settings, width, height)
             ctx.finish()
 
+        frame.settings = settings  # the loop's untimed frames first: the timed one moves the camera only
         return frame
 
     full = orbiting(s)
@@ -394,6 +411,19 @@ def bench_size(ctx, view: SceneView, cam, width, height, repeat, day=None, basel
         view.render(cam, s, width, height)
         ctx.finish()
 
+    def new_exposure():  # untimed setup of the next row: a frame at a new exposure
+        state["i"] += 1
+        state["st"] = shadow_s.copy(exposure=-1.0 + 0.001 * state["i"])
+        view.render(cam, state["st"], width, height)
+        ctx.finish()
+
+    def rebuild():  # the orbit frame after it: the display cube rebuilt
+        cam.orbit(2.0 if state["i"] % 2 else -2.0, 0.0)
+        view.render(cam, state["st"], width, height)
+        ctx.finish()
+
+    rebuild_row = "orbit frame after an exposure change (display cube rebuilt), sun shadows on"
+
     ops = {
         "full frame (scene redrawn)": full,
         "full frame, occlusion off": orbiting(s.copy(occlusion=False)),
@@ -413,6 +443,7 @@ def bench_size(ctx, view: SceneView, cam, width, height, repeat, day=None, basel
         "  background only, blur 0.3 (mip chain: the scene's probes carry no glossy levels)":
             orbiting(s.copy(show_model=False, background_blur=0.3)),
         "full frame, background blur 0.3": orbiting(s.copy(background_blur=0.3)),
+        rebuild_row: rebuild,
         "exposure change (tone-map pass only)": exposure_gpu,
         "gamma change": gamma,
         "read_hdr() (float32 readback)": lambda: view.read_hdr(),
@@ -435,10 +466,11 @@ def bench_size(ctx, view: SceneView, cam, width, height, repeat, day=None, basel
                 use_noon()
             if name in needs_same_frame:
                 same_frame()
-            if name.startswith("full frame, sun shadows on"):
-                st = soft_s if "softness" in name else small_s if "1024" in name else shadow_s
-                view.render(cam, st, width, height)  # untimed: the noon shadow map
-                ctx.finish()
+            if name == rebuild_row:
+                new_exposure()
+            if hasattr(fn, "settings"):  # untimed: a frame with the row's settings (the noon shadow map) and an
+                view.render(cam, fn.settings, width, height)  # orbit step (its display cube built), so the timed
+                fn()  # frame is a camera-only move, as in the viewer's orbit (the rebuild has its own row)
             if isinstance(fn, tuple):  # a baseline's child process times its own frame
                 times[name].append(baselines[fn[0]].frame(fn[1], width, height))
                 process_cpu[name].append(baselines[fn[0]].process_cpu[fn[1]][-1])
