@@ -50,3 +50,25 @@ def smooth_fn():
 def smooth_probe() -> np.ndarray:
     """``(128, 256, 3) float32`` lat-long of :func:`smooth_radiance`."""
     return smooth_radiance(latlong_directions(128)).astype(np.float32)
+
+
+@pytest.fixture
+def view_pair(gl_ctx, smooth_probe):
+    """``make(scene_fn, configure)``: two :class:`~relightviewer.render.view.SceneView` of
+    ``scene_fn()`` lit by :func:`smooth_radiance`, ``configure(renderer, first)`` applied to each
+    (A/B tests of one renderer option); released after the test."""
+    from relightviewer.render.view import SceneView
+
+    views = []
+
+    def make(scene_fn, configure):
+        for first in (True, False):
+            v = SceneView(gl_ctx, scene_fn(), sh_window=None)
+            v.lighting.set_probe("smooth", smooth_probe)
+            configure(v.renderer, first)
+            views.append(v)
+        return views
+
+    yield make
+    for v in views:
+        v.release()

@@ -19,7 +19,6 @@ import pytest
 from relightviewer.probe.layouts import latlong_directions
 from relightviewer.render import OrbitCamera, RenderSettings
 from relightviewer.render.tonemap import tonemap_reference
-from relightviewer.render.view import SceneView
 from relightviewer.scene import Material, Scene
 from relightviewer.scene.procedural import quad
 
@@ -42,17 +41,13 @@ def _scene() -> Scene:
 
 
 @pytest.fixture
-def pair(gl_ctx, smooth_probe):
+def pair(view_pair):
     """The same scene twice: with the display cube (the default) and always the exact background."""
-    views = []
-    for enabled in (True, False):
-        v = SceneView(gl_ctx, _scene(), sh_window=None)
-        v.lighting.set_probe("smooth", smooth_probe)
-        v.renderer.display_background.enabled = enabled
-        views.append(v)
-    yield views
-    for v in views:
-        v.release()
+
+    def configure(renderer, display):
+        renderer.display_background.enabled = display
+
+    return view_pair(_scene, configure)
 
 
 def _move(pair, azimuth, settings=S, elevation=10.0):

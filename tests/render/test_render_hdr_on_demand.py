@@ -13,7 +13,6 @@ import pytest
 
 from relightviewer.render import OrbitCamera, RenderSettings
 from relightviewer.render.tonemap import tonemap_reference
-from relightviewer.render.view import SceneView
 from relightviewer.scene import Material, Scene
 from relightviewer.scene.procedural import quad
 
@@ -35,18 +34,14 @@ def _scene() -> Scene:
 
 
 @pytest.fixture
-def pair(gl_ctx, smooth_probe):
+def pair(view_pair):
     """Two views of the same scene: on demand (the default) and always writing the HDR target."""
-    views = []
-    for enabled in (True, False):
-        v = SceneView(gl_ctx, _scene(), sh_window=None)
-        v.lighting.set_probe("smooth", smooth_probe)
-        v.renderer.hdr_on_demand.enabled = enabled
-        v.renderer.display_background.enabled = False  # the exact background (its own tests: test_render_display_cube)
-        views.append(v)
-    yield views
-    for v in views:
-        v.release()
+
+    def configure(renderer, lazy):
+        renderer.hdr_on_demand.enabled = lazy
+        renderer.display_background.enabled = False  # the exact background (its own tests: test_render_display_cube)
+
+    return view_pair(_scene, configure)
 
 
 def _both(pair, azimuth, settings=S):
