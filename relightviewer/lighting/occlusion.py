@@ -340,8 +340,8 @@ class _Caster:
         o, d = np.empty(min(n, _RAY_BATCH), np.complex128), np.empty(min(n, _RAY_BATCH), np.complex128)
         for s in range(0, n, _RAY_BATCH):
             m = min(n - s, _RAY_BATCH)
-            np.take(self.origins, at[s : s + m], out=o[:m])
-            np.take(dirs, di[s : s + m], out=d[:m])
+            np.take(self.origins, at[s : s + m], out=o[:m], mode="clip")  # (in range: no buffer)
+            np.take(dirs, di[s : s + m], out=d[:m], mode="clip")
             np.not_equal(self.scene.run(_xyz(o[:m]), _xyz(d[:m]), query="OCCLUDED"), -1, out=out[s : s + m])
         return out
 
@@ -538,8 +538,10 @@ def visibility(points, normals, occluder_positions, occluder_indices, *, samples
     bits[perm] = np.concatenate(words)
     refined = np.concatenate(refined)
     point = perm[refined[:, 0]]  # each point's cells stay in order: a stable sort by point
-    refined = np.stack([point, refined[:, 1]], axis=1)[np.argsort(point.astype(_index_dtype(n)), kind="stable")]
-    return Visibility(bits, refined.astype(np.uint32), levels, caster.embree, rays)
+    order = np.argsort(point.astype(_index_dtype(n)), kind="stable")
+    out = np.empty(refined.shape, np.uint32)
+    out[:, 0], out[:, 1] = point[order], refined[order, 1]
+    return Visibility(bits, out, levels, caster.embree, rays)
 
 
 def _index_dtype(n: int):
@@ -648,24 +650,19 @@ def _child_slots(parent: np.ndarray, cells: int) -> tuple[list, np.ndarray]:
     return slots, count
 
 
-def _children(table: tuple[list, np.ndarray], cells: np.ndarray, *values: np.ndarray) -> list[np.ndarray]:
-    """``[child, *values]``: every child (a :func:`_child_slots` table) of the cells ``cells``,
-    with the ``values`` (arrays like ``cells``) of its parent's entry, slot by slot (within a
-    slot in the order of ``cells``)."""
+def _children(table: tuple[list, np.ndarray], cells: np.ndarray, *values: np.ndarray):
+    """Yield, slot by slot, ``(child, *values)``: the ``s``-th child (a :func:`_child_slots`
+    table) of each of the cells ``cells`` that has one, with the ``values`` (arrays like
+    ``cells``) of its entry, in the order of ``cells`` (a slot's rays share their parent's
+    direction's neighbourhood, and its arrays stay small)."""
     slots, count = table
-    every = int(count.min())
-    n = np.take(count, cells) if len(slots) > every else None
-    out = [[] for _ in range(1 + len(values))]
+    own, n = (cells, *values), None
     for s, kid in enumerate(slots):
-        if s < every:  # every cell has this child
-            own = (cells, *values)
-        else:
+        if s >= count.min():  # not every cell has this child: the entries of those that do
+            n = np.take(count, own[0]) if n is None else n
             keep = n > s
-            own = tuple(np.compress(keep, a) for a in (cells, *values))
-        out[0].append(np.take(kid, own[0]))
-        for a, b in zip(out[1:], own[1:]):
-            a.append(b)
-    return [np.concatenate(a) for a in out]
+            own, n = tuple(np.compress(keep, a) for a in own), np.compress(keep, n)
+        yield (np.take(kid, own[0]), *own[1:])
 
 
 def _boundary(vis: np.ndarray, back: np.ndarray, nb: np.ndarray) -> np.ndarray:
@@ -709,8 +706,8 @@ def _side(tree: DirectionLevels, tables: _Tables, level: int, back0: np.ndarray,
     c = back0.shape[1]
     back = back0[tables.root[level]]
     cell, point, _ = _nonzero(_cut(tables, level, cos0))
-    j, point = _children(tables.under[level], cell, point)
-    back.reshape(-1)[j * c + point] = _below(normals, tree.dirs[level], point, j)
+    for j, p in _children(tables.under[level], cell, point):
+        back.reshape(-1)[j * c + p] = _below(normals, tree.dirs[level], p, j)
     return back
 
 
@@ -744,10 +741,10 @@ def _refine(caster, tree: DirectionLevels, tables: _Tables, open0, back0, cos0, 
         back = _side(tree, tables, k, back0, cos0, normals)
         vis = vis[tree.parent[k]]
         cell, point, _ = _nonzero(boundary)  # the children of the silhouette cells are cast
-        j, point = _children(tables.kids[k], cell, point)
-        at = j * c + point
-        vis.reshape(-1)[at] = ~caster.hits(vi[point], back.reshape(-1)[at], k, j)
-        rays += len(j)
+        for j, p in _children(tables.kids[k], cell, point):
+            at = j * c + p
+            vis.reshape(-1)[at] = ~caster.hits(vi[p], back.reshape(-1)[at], k, j)
+            rays += len(j)
         boundary = _boundary(vis, back, tree.neighbours[k])
     # the finest level, sparse: the children of a silhouette cell are cast, the others inherit
     # their parent's bit, so only those of the silhouette cells and of the cells whose bit
@@ -760,28 +757,33 @@ def _refine(caster, tree: DirectionLevels, tables: _Tables, open0, back0, cos0, 
     cast = boundary.reshape(-1)[at]
     at = up[cell] * c + point  # their level-0 cell's (R, c) entries
     open_, back, cut = open0.reshape(-1)[at], back0.reshape(-1)[at], _cut(tables, last, cos0).reshape(-1)[at]
-    origin = vi[point] + caster.half * back  # the rays' origin rows (_Caster.cast)
+    # a pair's point and bits in one integer, its children's rays and keys worked out from it
+    code = point * 8 + cast * 4 + back * 2 + open_
     kt = np.int32 if c * fine < 2**31 else np.int64
-    key = point.astype(kt) * kt(fine)  # point-major keys of the pairs kept
-    keys = []
+    keys = []  # point-major keys (point · fine + cell) of the cells kept
     # not cut, cast: every child is cast; kept where it differs from the level-0 bit
     w = cast & ~cut
-    j, o, k, op = _children(kids, cell[w], origin[w], key[w], open_[w])
-    hit = caster.cast(o, last, j)
-    keys.append((k + j)[hit == op])  # open (not hit) != open0
-    rays += len(j)
+    for j, code_ in _children(kids, cell[w], code[w]):
+        p = code_ >> 3
+        hit = caster.cast(vi[p] + caster.half * ((code_ >> 1) & 1), last, j)
+        kept = hit == (code_ & 1).astype(bool)  # open (not hit) != open0
+        keys.append(p[kept].astype(kt) * kt(fine) + j[kept])
+        rays += len(j)
     # not cut, not cast: every child inherits a bit that differs from the level-0 one
     w = ~cast & ~cut
-    j, k = _children(kids, cell[w], key[w])
-    keys.append(k + j)
+    for j, k in _children(kids, cell[w], point[w].astype(kt) * kt(fine)):
+        keys.append(k + j)
     # cut: a child on the other side than its level-0 cell is neither cast nor kept
-    j, p, o, k, op, b, ca = _children(kids, *(a[cut] for a in (cell, point, origin, key, open_, back, cast)))
-    side_ok = _below(normals, tree.dirs[last], p, j) == b
-    differs = ~ca
-    w = np.flatnonzero(ca & side_ok)
-    differs[w] = caster.cast(o[w], last, j[w]) == op[w]
-    rays += len(w)
-    keys.append((k + j)[differs & side_ok])
+    for j, code_ in _children(kids, cell[cut], code[cut]):
+        p = code_ >> 3
+        side_ok = _below(normals, tree.dirs[last], p, j) == ((code_ >> 1) & 1).astype(bool)
+        differs = (code_ & 4) == 0  # not cast: inherited from a parent that differs
+        w = np.flatnonzero((code_ & 4).astype(bool) & side_ok)
+        hit = caster.cast(vi[p[w]] + caster.half * ((code_[w] >> 1) & 1), last, j[w])
+        differs[w] = hit == (code_[w] & 1).astype(bool)
+        rays += len(w)
+        kept = differs & side_ok
+        keys.append(p[kept].astype(kt) * kt(fine) + j[kept])
     key = np.sort(np.concatenate(keys))  # by point, then cell
     point = key // kt(fine)
     return np.stack([vi[point], key - point * kt(fine)], axis=1).astype(np.int64), rays
