@@ -372,3 +372,20 @@ def test_refined_occlusion_has_its_own_cache_file_and_reads_back(tmp_path, monke
     occlusion._CACHE.clear()
     with pytest.raises(InputError):
         compute_occlusion(parts, levels=5)
+
+
+def test_one_ray_scene_serves_every_re_mesh_level(monkeypatch):
+    # compute_occlusion casts each split level's new vertices against the same triangles: the
+    # Embree scene (or trimesh's intersector) is built once, not once a level
+    import relightviewer.lighting.occlusion as occlusion
+
+    built, levels = [], []
+    intersector, visibility = occlusion._intersector, occlusion.visibility
+    monkeypatch.setattr(occlusion, "_intersector", lambda *a: built.append(a) or intersector(*a))
+    monkeypatch.setattr(occlusion, "visibility", lambda *a, **k: levels.append(len(a[0])) or visibility(*a, **k))
+    parts = wall_scene(height=3.0, length=6.0, depth=3.0)
+    parts.append(quad("eave", [[-3, 3, 0], [3, 3, 0], [3, 3, 1.5], [-3, 3, 1.5]], [0, -1, 0]))
+    occ = compute_occlusion(parts, levels=2, max_edge=2.0, min_edge=0.3)
+    assert len(levels) >= 2 and all(levels)  # split levels with new vertices to cast from
+    assert len(built) == 1
+    assert sum(len(t.refined) for t in occ.parts.values()) > 0

@@ -1,6 +1,7 @@
 """The fast visibility refinement (relightviewer.lighting.occlusion.visibility: cell-major arrays,
-chunks of points in threads, rays skipped where they cannot count) against a plain per-point
-reference of the same rule, with the same ray engine: the bits and refined pairs are equal."""
+chunks of points in threads, the finest level worked out only where it can differ, rays skipped
+where they cannot count, cast in batches) against a plain per-point reference of the same rule,
+with the same ray engine: the bits and refined pairs are equal, at 1, 2 and 3 levels."""
 
 from __future__ import annotations
 
@@ -103,13 +104,14 @@ def _reference(caster, points, normals, levels):
     return pack_bits(np.asarray(bits)), np.asarray(refined, np.int64).reshape(-1, 2), rays[0]
 
 
-@pytest.mark.parametrize("levels, ratio", [(1, 0.0), (2, 0.0), (2, 0.5)])
+@pytest.mark.parametrize("levels, ratio", [(1, 0.0), (2, 0.0), (2, 0.5), (3, 0.0)])
 def test_the_fast_refinement_gives_the_reference_bits_and_pairs(monkeypatch, levels, ratio):
     monkeypatch.setattr(occlusion, "REFINE_RATIO", ratio)
     verts, tris = _scene()
     points, normals = _points(np.random.default_rng(7))
     monkeypatch.setattr(occlusion, "_CHUNK_POINTS", 7)  # several chunks, in threads, a short last one
     monkeypatch.setattr(occlusion, "_MIN_CHUNK_POINTS", 4)
+    monkeypatch.setattr(occlusion, "_RAY_BATCH", 97)  # Embree's batches: several a call, a short last one
     fast = visibility(points, normals, verts, tris, offset=1e-4, levels=levels)
     tree = direction_levels(256, levels)
     caster = occlusion._Caster(verts, tris, points, normals, 1e-4, tree.dirs)
