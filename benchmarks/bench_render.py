@@ -16,7 +16,7 @@ Rows
 ----
 - *full frame*: the camera moves every frame, so the scene is redrawn (model + background into
   the 8-bit target; since 2026-12-21 a camera-only move leaves the float32 HDR target unwritten,
-  :class:`~relightviewer.render.targets.HdrOnDemand`, as the viewer's orbit does, and since 23:00
+  :class:`~relightviewer.render.targets.HdrOnDemand`, as the viewer's orbit does, and since 22:45
   its background comes from the tone-mapped display cube), sun shadows off (the viewer's default
   is on since 2026-12-21: that is the *sun shadows on* row).  Every orbiting row (and the
   baseline's) first draws an untimed frame with its settings and an untimed orbit step, so the
@@ -80,7 +80,7 @@ Rows
   HDR target written on every frame (``default-hdr``: before ``HdrOnDemand``, 2026-12-21, every
   frame was; since, an orbit frame — every frame these settings draw — leaves it unwritten),
   the default with the exact background (``exact-background``: the display cube off; since
-  2026-12-21 23:00 an orbit frame reads its background from the tone-mapped display cube,
+  2026-12-21 22:45 an orbit frame reads its background from the tone-mapped display cube,
   :class:`~relightviewer.render.background.DisplayBackground`; before, the same as ``default``),
   shadows off and the background alone in a child process under ``perf stat`` (counters on only around those
   frames, through perf's control fifo), ``--count-runs`` runs alternating between the

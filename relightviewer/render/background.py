@@ -15,10 +15,11 @@ background already tone-mapped (``tonemap_display(env · strength)``, alpha = op
 this same pass into each face and rebuilt only when the lighting, the background settings or
 the tone mapping change — one filtered 8-bit lookup per pixel instead of a float32 lookup and
 the tone curve.  Every frame whose HDR target is written (read-back, the cursor readout, an
-exposure change after a move, ``render_frames``) keeps the exact background, so the linear
-frame never changes; the 8-bit frame differs where tone-mapping and bilinear filtering do not
-commute (benchmarks/render.md, 2026-12-21 22:xx).  The unblurred sun disc on screen and the
-false-colour view (``ev``) keep the exact pass.
+exposure change after a move, ``render_frames``, the same frame asked for again when the camera
+stops) keeps the exact background, so the linear frame and every still picture are unchanged;
+the 8-bit frame of a moving camera differs where tone mapping and bilinear filtering do not
+commute: at high-contrast texel edges (benchmarks/render.md, 2026-12-21 22:45).  The unblurred
+sun disc on screen and the false-colour view (``ev``) keep the exact pass.
 """
 
 from __future__ import annotations
@@ -168,9 +169,9 @@ class DisplayBackground:
     sun's lobe included; alpha = opacity) in probe space, at :data:`DISPLAY_SCALE` × the
     environment cube's face size, texels drawn by the exact pass (at the environment's texel
     centres: the same values), filtered ``LINEAR``.  Rebuilt (:attr:`builds`) when what it
-    depends on changes: the lighting (probe, blend, sun), the background settings, exposure,
-    gamma, tone mapper; not for the camera or the environment's rotation (probe space).
-    ``enabled = False``: every frame draws the exact pass.
+    shows changes: the environments and their blend, the blurred sun, the background settings,
+    exposure, gamma, tone mapper; not for the camera, the environment's rotation (probe space),
+    the shadows or the diffuse light.  ``enabled = False``: every frame draws the exact pass.
     """
 
     def __init__(self, ctx: moderngl.Context) -> None:
@@ -180,7 +181,7 @@ class DisplayBackground:
         self.builds = 0
         self.cube = None
         self._key = None
-        self._fbo = self._scratch = self._face = self._pixels = None
+        self._fbo = self._face = self._pixels = None
 
     def usable(self, settings, disc_on_screen: bool) -> bool:
         """Whether a frame of ``settings`` may take its background from the cube: not with the
@@ -214,9 +215,8 @@ class DisplayBackground:
             self.release()
             self.cube = ctx.texture_cube((n, n), 4)
             self.cube.filter = (moderngl.LINEAR, moderngl.LINEAR)
-            self._scratch, self._face = ctx.texture((n, n), 4), ctx.texture((n, n), 4)
-            self._fbo = ctx.framebuffer([self._scratch, self._face])
-            self._fbo.color_mask = ((False,) * 4, (True,) * 4)
+            self._face = ctx.texture((n, n), 4)
+            self._fbo = ctx.framebuffer([self._face])
             self._pixels = ctx.buffer(reserve=n * n * 4)
         previous, viewport = ctx.fbo, ctx.viewport
         sun = lighting.sun is not None and float(settings.background_blur) > 0  # the lobe (the disc: exact pass)
@@ -227,13 +227,13 @@ class DisplayBackground:
         faces = [(b[1], b[2], b[0]) for b in cube_face_basis()]  # (right = +s, up = +t, forward = major axis)
 
         def copy_face(i: int) -> None:
-            self._fbo.read_into(self._pixels, components=4, attachment=1)
+            self._fbo.read_into(self._pixels, components=4)
             self.cube.write(i, self._pixels)
 
         self._fbo.use()
         ctx.viewport = (0, 0, n, n)
         ctx.disable(moderngl.DEPTH_TEST)
-        ldr_only, renderer.programs.ldr_only = renderer.programs.ldr_only, False
+        ldr_only, renderer.programs.ldr_only = renderer.programs.ldr_only, True  # the 8-bit output alone
         try:
             identity = np.eye(3, dtype=np.float32)
             _draw_exact(renderer, settings, identity, lighting, env_a, env_b, sun_probe, sun, units, faces, copy_face)
@@ -248,8 +248,9 @@ class DisplayBackground:
         return self.cube
 
     def draw(self, renderer, settings, env_rot, lighting, env_a, env_b, units: tuple[int, int, int], view) -> None:
-        """The background of a camera-only frame from the cube (8-bit output only; the HDR
-        attachment is masked by the caller) into the bound framebuffer, depth test ``<=``."""
+        """The background of a camera-only frame from the cube into the bound framebuffer (the
+        8-bit target and the depth, :meth:`~relightviewer.render.targets.FrameTargets.begin`),
+        depth test ``<=``."""
         cube = self.ensure(renderer, settings, lighting, env_a, env_b, units)
         prog, vao = renderer.programs.fullscreen("background.glsl", None, {"DISPLAY_CUBE": None})
         u = renderer.programs.uniforms(prog)
@@ -265,8 +266,8 @@ class DisplayBackground:
             ctx.depth_func = "<"
 
     def release(self) -> None:
-        for obj in (self._fbo, self._scratch, self._face, self._pixels, self.cube):
+        for obj in (self._fbo, self._face, self._pixels, self.cube):
             if obj is not None:
                 obj.release()
-        self._fbo = self._scratch = self._face = self._pixels = self.cube = None
+        self._fbo = self._face = self._pixels = self.cube = None
         self._key = None

@@ -17,7 +17,7 @@ instructions on llvmpipe, benchmarks/render.md 2026-12-21 20:30); whatever reads
 (an exposure change's tone-mapping pass, read-back, the cursor readout) has the renderer draw it
 first, the same frame with the HDR attachment on (the readout: that one pixel, scissored).
 Such camera-only frames draw their background from an 8-bit tone-mapped cube (approximate at
-high-contrast texel edges, benchmarks/render.md 2026-12-21 23:00); the same frame asked for a
+high-contrast texel edges, benchmarks/render.md 2026-12-21 22:45); the same frame asked for a
 second time, and any read-back, is drawn exactly.
 """
 
