@@ -567,8 +567,9 @@ def _morton_order(points: np.ndarray) -> np.ndarray:
 
 
 #: Points whose rays are worked out together (cell-major (cells, points) bool arrays: at the
-#: second finest of two levels ~2 MB each) ...
-_CHUNK_POINTS = 2048
+#: second finest of two levels ~1 MB each; 2048 left one thread idle longer at the end of a
+#: call: house1's two-thread span 1.33 s against 1.19 s) ...
+_CHUNK_POINTS = 1024
 #: ... and the fewest given a thread of their own.
 _MIN_CHUNK_POINTS = 256
 
