@@ -107,10 +107,13 @@ def test_reachable_variants_are_every_combination_once():
     assert len(keys) == len(set(keys))
     counts = Counter(name for name, _ in variants)
     # model: material x tone mapper x compare x blend x {no sun, sun, shadows, single-tap shadows} x flat
-    # x diffuse cube x occlusion
+    # x diffuse cube x occlusion x LDR_ONLY; background: tone mapper x blend x sun x blur x LDR_ONLY, and
+    # the display cube with and without LDR_ONLY; the share atlas (OCCLUSION_ATLAS) where flat and occlusion
     n_ops, n_mat = len(TONEMAPS), len(MATERIAL_TYPES)
-    assert counts == {"model.glsl": n_mat * n_ops * 2 * 2 * 4 * 2 * 2 * 2, "background.glsl": n_ops * 4,
-                      "tonemap.glsl": n_ops, "copy.glsl": 1, "shadow_depth.glsl": 1, "imgui.glsl": 1}
+    atlas = n_mat * n_ops * 2 * 2 * 4 * 2 * 2
+    assert counts == {"model.glsl": n_mat * n_ops * 2 * 2 * 4 * 2 * 2 * 2 * 2 + atlas,
+                      "background.glsl": n_ops * 16 + 2, "tonemap.glsl": n_ops, "copy.glsl": 1,
+                      "shadow_depth.glsl": 1, "imgui.glsl": 1, "share_atlas.glsl": 1}  # fmt: skip
     assert ("model.glsl", model_defines("glossy", "aces", compare=True, shadows=True, single_tap=True)) in variants
     assert {name for name, _ in variants} == {p.name for p in SHADERS.glob("*.glsl")}  # every program file
 
@@ -287,27 +290,33 @@ def _compiled_variants():
     first = TONEMAPS[0]
     out = []
     for name, defines in reachable_variants():
-        if name != "model.glsl" or defines.get("TONEMAP_OP") == TONEMAP_IDS[first]:
+        if name != "model.glsl" or (defines.get("TONEMAP_OP") == TONEMAP_IDS[first] and "LDR_ONLY" not in defines):
             out.append((name, defines))
     flags = ("compare", "env_blend", "shadows", "flat", "diffuse_cube", "occlusion")
     for material in MATERIAL_TYPES:
         for op in TONEMAPS[1:]:
             for on in (False, True):
                 out.append(("model.glsl", model_defines(material, op, **dict.fromkeys(flags, on))))
+        # LDR_ONLY changes only emit() (include/output.glsl), like the tone mapper: all flags off and on
+        for on in (False, True):
+            out.append(("model.glsl", model_defines(material, first, **dict.fromkeys(flags, on)) | {"LDR_ONLY": None}))
     return out
 
 
 def test_compiled_variants_cover_every_flag_combination():
-    strip = {"TONEMAP_OP"}
+    strip = {"TONEMAP_OP", "LDR_ONLY"}
     every = {(n, tuple(sorted((k, v) for k, v in d.items() if k not in strip))) for n, d in reachable_variants()}
     compiled = {(n, tuple(sorted((k, v) for k, v in d.items() if k not in strip))) for n, d in _compiled_variants()}
     assert compiled == every
     ops = {d.get("TONEMAP_OP") for n, d in _compiled_variants() if n == "model.glsl"}
     assert ops == {TONEMAP_IDS[op] for op in TONEMAPS}
+    ldr_only = {m for n, d in _compiled_variants() if n == "model.glsl" and "LDR_ONLY" in d
+                for m in MATERIAL_TYPES if f"MATERIAL_{m.upper()}" in d}
+    assert ldr_only == set(MATERIAL_TYPES)
 
 
 @pytest.mark.gl
-@pytest.mark.slow  # 561 programs: 2 s quiet, 10 s loaded
+@pytest.mark.slow  # 642 programs: 3 s at load 3, 10+ s loaded
 def test_every_reachable_variant_compiles_and_links(gl_ctx):
     """All flag combinations of every program (:func:`_compiled_variants`) compile and link on
     this driver; the uniforms the driver reports active are a subset of those declared_uniforms
