@@ -578,8 +578,8 @@ def _nonzero(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(rows, columns, flat indices)`` of a 2-D bool array's True entries, in C order (the
     flat indices and a division: ~2x faster than ``np.nonzero`` on a 2-D array)."""
     flat = np.flatnonzero(mask)
-    rows, cols = np.divmod(flat, mask.shape[1])
-    return rows, cols, flat
+    rows = flat // mask.shape[1]  # (numpy's divmod of integers is ~1.5x slower)
+    return rows, flat - rows * mask.shape[1], flat
 
 
 def _level0(caster, probe: np.ndarray, vi: np.ndarray, cos0: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
@@ -1355,7 +1355,8 @@ class OpenShares:
         for side, sign in enumerate((1.0, -1.0)):
             # sign·cos0 ≥ sin ρ and sign·cos0 > 0, the negation exact: no (U, R) product to make
             whole = cos0 >= sin_r if sign > 0 else cos0 <= -sin_r
-            faces = cos0 > 0.0 if sign > 0 else cos0 < 0.0  # the cell's centre faces this side: its ray was cast from it
+            # the cell's centre faces this side: its ray was cast from it
+            faces = cos0 > 0.0 if sign > 0 else cos0 < 0.0
             facing = faces[uid]
             closed = ~(bits & facing).any(axis=1) & ~has_flip
             wide = ~((~bits) & facing).any(axis=1) & ~has_flip
