@@ -772,8 +772,8 @@ def _refine(caster, tree: DirectionLevels, tables: _Tables, open0, back0, cos0, 
         rays += len(j)
     # not cut, not cast: every child inherits a bit that differs from the level-0 one
     w = ~cast & ~cut
-    for j, k in _children(kids, cell[w], point[w].astype(kt) * kt(fine)):
-        keys.append(k + j)
+    for j, key0 in _children(kids, cell[w], point[w].astype(kt) * kt(fine)):
+        keys.append(key0 + j)
     # cut: a child on the other side than its level-0 cell is neither cast nor kept
     for j, code_ in _children(kids, cell[cut], code[cut]):
         p = code_ >> 3
