@@ -4,14 +4,15 @@ command-line paths import it before numpy).
 Used to decide whether a second thread pays: the decode prefetch of ``hdr merge``
 (:func:`relightviewer.imageio.ldr.prefetch_ldr`), its second merge thread
 (:func:`relightviewer.hdr.merge.lut_merge`) and the occlusion's ray-casting threads
-(:mod:`relightviewer.lighting.occlusion`).
+(:mod:`relightviewer.lighting.occlusion`); and :func:`single_threaded_blas`, which keeps small
+dense solves (the HDR response) and the occlusion's matrix products off BLAS's thread pool.
 """
 
 from __future__ import annotations
 
 import os
 
-__all__ = ["usable_cores", "idle_cores"]
+__all__ = ["usable_cores", "idle_cores", "single_threaded_blas"]
 
 
 def usable_cores() -> int:
@@ -36,3 +37,33 @@ def idle_cores() -> int:
     except (OSError, ValueError, IndexError):
         running = 1
     return max(0, usable_cores() - max(running, 1))
+
+
+def single_threaded_blas():
+    """Limit the BLAS libraries loaded in this process (OpenBLAS, MKL, BLIS) to one thread inside
+    the block (a context manager), restoring their thread counts after it.
+
+    Small dense factorisations are much faster on one core than through a thread pool, whose
+    threads must start (the first call) and, on a machine busy with other work, wait for a core.
+    The loaded libraries are looked up once (threadpoolctl's scan: ~7 ms, plus ~3 ms for its
+    import) and kept; they are looked up again when modules have been imported since (one
+    loaded later, scipy's own OpenBLAS say, is limited too).
+    """
+    return _blas_controller().limit(limits=1, user_api="blas")
+
+
+_BLAS_CONTROLLER: list = [None, -1]  # [threadpoolctl.ThreadpoolController, len(sys.modules) when made]
+
+
+def _blas_controller():
+    """The process's ``ThreadpoolController``, made again after any import (a new extension module
+    may have loaded a BLAS library): ``len(sys.modules)`` only grows while a program imports."""
+    import sys
+
+    n = len(sys.modules)
+    if _BLAS_CONTROLLER[0] is None or _BLAS_CONTROLLER[1] != n:
+        from threadpoolctl import ThreadpoolController
+
+        _BLAS_CONTROLLER[0] = ThreadpoolController()
+        _BLAS_CONTROLLER[1] = len(sys.modules)  # threadpoolctl's own import counts
+    return _BLAS_CONTROLLER[0]

@@ -62,6 +62,7 @@ import functools
 
 import numpy as np
 
+from relightviewer.cores import single_threaded_blas
 from relightviewer.errors import InputError
 from relightviewer.hdr.weights import get_weights, noise_weights
 
@@ -127,36 +128,6 @@ SPACING_TOLERANCE = 0.05
 SINGLE_THREAD_MAX_CODES = 2048
 
 _SECOND_DIFFERENCE = (1.0, -2.0, 1.0)
-
-def single_threaded_blas():
-    """Limit the BLAS libraries loaded in this process (OpenBLAS, MKL, BLIS) to one thread inside
-    the block (a context manager), restoring their thread counts after it.
-
-    Small dense factorisations are much faster on one core than through a thread pool, whose
-    threads must start (the first call) and, on a machine busy with other work, wait for a core.
-    The loaded libraries are looked up once (threadpoolctl's scan: ~7 ms, plus ~3 ms for its
-    import) and kept; they are looked up again when modules have been imported since (one
-    loaded later, scipy's own OpenBLAS say, is limited too).
-    """
-    return _blas_controller().limit(limits=1, user_api="blas")
-
-
-_BLAS_CONTROLLER: list = [None, -1]  # [threadpoolctl.ThreadpoolController, len(sys.modules) when made]
-
-
-def _blas_controller():
-    """The process's ``ThreadpoolController``, made again after any import (a new extension module
-    may have loaded a BLAS library): ``len(sys.modules)`` only grows while a program imports."""
-    import sys
-
-    n = len(sys.modules)
-    if _BLAS_CONTROLLER[0] is None or _BLAS_CONTROLLER[1] != n:
-        from threadpoolctl import ThreadpoolController
-
-        _BLAS_CONTROLLER[0] = ThreadpoolController()
-        _BLAS_CONTROLLER[1] = len(sys.modules)  # threadpoolctl's own import counts
-    return _BLAS_CONTROLLER[0]
-
 
 def _second_difference(n: int):
     """The ``(n − 2) × n`` second-difference operator (sparse; the reference solvers only)."""

@@ -526,7 +526,7 @@ def visibility(points, normals, occluder_positions, occluder_indices, *, samples
     words, refined, rays = [], [np.zeros((0, 2), np.int64)], 0
     # BLAS on one thread (the chunks' cosines are small products, the same numbers on any
     # thread count): its pool's threads would spin beside ours (~15 % of the CPU time)
-    from relightviewer.hdr.debevec1997 import single_threaded_blas
+    from relightviewer.cores import single_threaded_blas
 
     with single_threaded_blas(), ThreadPoolExecutor(threads) if threads > 1 else nullcontext() as pool:
         for i, (w, pairs, cast) in enumerate(pool.map(chunk, starts) if pool else map(chunk, starts)):
@@ -1311,7 +1311,7 @@ class OpenShares:
     """
 
     def __init__(self, transfer) -> None:
-        from relightviewer.hdr.debevec1997 import single_threaded_blas
+        from relightviewer.cores import single_threaded_blas
 
         with single_threaded_blas():  # small products: a BLAS pool's threads would only spin
             self._build(transfer)

@@ -52,12 +52,14 @@ def test_bracket_spacing_matches_unique():
 def test_blas_limit_keeps_its_controller_until_an_import(monkeypatch):
     with d97.single_threaded_blas():
         pass
-    first = d97._blas_controller()
-    with d97.single_threaded_blas():
+    from relightviewer import cores
+
+    first = cores._blas_controller()
+    with d97.single_threaded_blas():  # the HDR solve's name for relightviewer.cores.single_threaded_blas
         pass
-    assert d97._blas_controller() is first
+    assert cores._blas_controller() is first
     monkeypatch.setitem(sys.modules, "h5_pretend_new_extension", sys)  # something was imported
-    assert d97._blas_controller() is not first
+    assert cores._blas_controller() is not first
 
 
 def _random_tables(rng, P, n=256):
