@@ -13,6 +13,9 @@
 // OCCLUSION (include/occlusion.glsl): the model's precomputed occlusion of its own environment
 // (per vertex and side, relightviewer.lighting.occlusion) scales the diffuse light of the
 // environment -- not the split-off sun, whose visibility is the shadow map.
+// OCCLUSION_ATLAS (with OCCLUSION and SH_PER_VERTEX: a flat part drawn with its own triangles,
+// relightviewer.render.share_atlas): the open share read per pixel from the part's share atlas
+// (u_share_atlas, one bilinear fetch) at in_atlas_uv, the back side's half where the eye sees it.
 // SH_PER_VERTEX (flat-shaded parts: a triangle's three vertex normals are equal): the SH
 // irradiance E(n) and, with SUN_SHADOWS, the shadow-map coordinates (an affine function of the
 // position for a fixed normal) are evaluated in the vertex shader, with n turned to the side
@@ -45,7 +48,10 @@ uniform vec3 u_eye;
 #if defined SH_PER_VERTEX
 uniform float u_env_strength;   // (the fragment stage's uniform) folded into v_irradiance
 #endif
-#if defined OCCLUSION
+#if defined OCCLUSION_ATLAS
+in vec2 in_atlas_uv;     // the corner's place in the share atlas (front half)
+out vec2 v_atlas_uv;     // ... in the half of the side the eye sees
+#elif defined OCCLUSION
 in vec3 in_occ_front;    // open share of the front side's diffuse light (include/occlusion.glsl)
 in vec3 in_occ_back;     // ... and of the back side's
 #if !defined SH_PER_VERTEX
@@ -74,14 +80,16 @@ void main() {
     v_world = in_position;
     v_normal = in_normal;
     v_uv = in_uv;
-#if defined OCCLUSION && !defined SH_PER_VERTEX
+#if defined OCCLUSION_ATLAS
+    v_atlas_uv = atlas_uv(in_normal, u_eye - in_position, in_atlas_uv);
+#elif defined OCCLUSION && !defined SH_PER_VERTEX
     v_occlusion = open_share(in_normal, u_eye - in_position, in_occ_front, in_occ_back);
 #endif
 #if defined SH_PER_VERTEX
     vec3 n = normalize(in_normal);
     if (dot(n, u_eye - in_position) < 0.0) n = -n;   // two-sided, as in the fragment shader
     v_irradiance = diffuse_irradiance(env_dir(n)) * (u_env_strength / PI);   // per vertex, not per pixel
-  #if defined OCCLUSION   // E(n) is one value on the triangle: E * lerp(share) = lerp(E * share)
+  #if defined OCCLUSION && !defined OCCLUSION_ATLAS   // E(n) is one value on the triangle: E * lerp(share) = lerp(E * share)
     v_irradiance *= open_share(in_normal, u_eye - in_position, in_occ_front, in_occ_back);
   #endif
   #if defined SUN_LIGHT
@@ -147,7 +155,10 @@ vec3 glossy_lookup(vec3 world_dir) {
 in vec3 v_world;
 in vec3 v_normal;
 in vec2 v_uv;
-#if defined OCCLUSION && !defined SH_PER_VERTEX
+#if defined OCCLUSION_ATLAS
+in vec2 v_atlas_uv;
+uniform sampler2D u_share_atlas;   // RGBA32F: the front sides' shares, the back sides' above them
+#elif defined OCCLUSION && !defined SH_PER_VERTEX
 in vec3 v_occlusion;
 #endif
 #if defined SH_PER_VERTEX
@@ -189,7 +200,9 @@ void main() {
     vec3 diffuse_light = diffuse_irradiance(env_dir(n)) / PI;   // E / pi
     diffuse_light *= u_env_strength;   // RenderSettings.env_strength: the environment, not the sun
 #endif
-#if defined OCCLUSION && !defined SH_PER_VERTEX
+#if defined OCCLUSION_ATLAS
+    diffuse_light *= texture(u_share_atlas, v_atlas_uv).rgb;
+#elif defined OCCLUSION && !defined SH_PER_VERTEX
     diffuse_light *= v_occlusion;
 #endif
 #if defined SUN_LIGHT

@@ -121,7 +121,7 @@ def _needs_tap(gp, faces: list, sun: SunTaps) -> np.ndarray:
     tri = faces[0]
     key = (sun.texture_matrix, sun.reach_world, sun.reach_texels, sun.size)
     if len(faces) < 6 or faces[4] != key:  # the footprint off the map, per sun (not per eye)
-        pos = np.asarray((gp.transfer if gp.transfer is not None else gp.part).positions, np.float64)
+        pos = np.asarray(gp.mesh.positions, np.float64)
         m = np.frombuffer(sun.texture_matrix, np.float32).reshape(4, 4).astype(np.float64)
         # the lookup's offset, mapped (|row| per world unit), the filter's reach and a texel of slack
         margin = sun.reach_world * np.linalg.norm(m[:2, :3], axis=1).max() + (sun.reach_texels + 2.0) / sun.size
@@ -136,7 +136,7 @@ def _needs_tap(gp, faces: list, sun: SunTaps) -> np.ndarray:
         # (model.glsl, SH_PER_VERTEX); a triangle needs the tap if it is > 0 at a corner (with a
         # little slack at 0, where the GPU's rounding may differ)
         if len(faces) < 8:
-            src = gp.transfer if gp.transfer is not None else gp.part
+            src = gp.mesh
             vn = np.asarray(src.normals, np.float64)
             vn = vn / np.maximum(np.linalg.norm(vn, axis=1, keepdims=True), 1e-30)
             faces[6:] = [vn, np.einsum("ij,ij->i", vn, np.asarray(src.positions, np.float64))]
@@ -151,12 +151,13 @@ def _needs_tap(gp, faces: list, sun: SunTaps) -> np.ndarray:
 
 def _faces(gp) -> list | None:
     """``[triangles (T, 3) uint32, normals (T, 3), offsets (T,), None]`` of a part's index buffer
-    and the positions it was uploaded from (the re-meshed ones with occlusion), or ``None``
+    and the positions it was uploaded from (``GpuPart.mesh``: the re-meshed ones with occlusion,
+    the de-indexed originals of a share-atlas part), or ``None``
     above MAX_TRIANGLES."""
     tri = np.frombuffer(gp.ibo.read(), np.uint32).reshape(-1, 3)
     if len(tri) > MAX_TRIANGLES or len(tri) == 0:
         return None
-    pos = np.asarray((gp.transfer if gp.transfer is not None else gp.part).positions, np.float64)
+    pos = np.asarray(gp.mesh.positions, np.float64)
     p0 = pos[tri[:, 0]]
     n = np.cross(pos[tri[:, 1]] - p0, pos[tri[:, 2]] - p0)
     return [tri.copy(), n, np.einsum("ij,ij->i", n, p0), None]

@@ -7,7 +7,10 @@ back side, computed from its visibility bits on the CPU when the lighting or its
 (:meth:`GpuPart.update_occlusion`: a few ms, never per camera move); one VAO per program.
 A part is *flat-shaded* when each triangle's three vertex normals are equal (every part of the
 default scene): its SH irradiance and shadow-map coordinates can then be evaluated per vertex
-(``SH_PER_VERTEX`` in ``shaders/model.glsl``) with the per-pixel result.
+(``SH_PER_VERTEX`` in ``shaders/model.glsl``) with the per-pixel result.  A flat part that the
+occlusion re-meshed finer is drawn with its own triangles instead, de-indexed with ``2f`` atlas
+uvs, and reads the re-meshed part's shares from a texture (:mod:`relightviewer.render.share_atlas`,
+``OCCLUSION_ATLAS``; ``GpuPart.atlas``): the shares are the same, the triangles drawn fewer.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ __all__ = ["GpuPart", "flat_shaded", "upload_part", "with_occlusion"]
 
 _LAYOUT = ("3f 3f 2f", "in_position", "in_normal", "in_uv")
 _SHARE_LAYOUT = ("3f 3f", "in_occ_front", "in_occ_back")
+_ATLAS_LAYOUT = ("3f 3f 2f 2f", "in_position", "in_normal", "in_uv", "in_atlas_uv")
 
 
 @dataclass
@@ -38,16 +42,26 @@ class GpuPart:
     share_key: tuple = ()  # the lighting they were computed for
     shares: object = None  # the OpenShares solver, made on the first update
     share_cache: dict = field(default_factory=dict)  # lighting key -> share bytes, oldest first
+    atlas: object = None  # the ShareAtlas the shares are read from (the part drawn coarse), else None
 
     @property
-    def occlusion(self) -> bool:
-        """The vertices carry the precomputed occlusion (the OCCLUSION variant applies)."""
-        return self.transfer is not None
+    def occlusion(self) -> bool | str:
+        """The part is drawn with the precomputed occlusion (the OCCLUSION variant applies):
+        ``"atlas"`` where its shares come from its share atlas (``OCCLUSION_ATLAS``), else ``True``."""
+        return "atlas" if self.atlas is not None else self.transfer is not None
+
+    @property
+    def mesh(self):
+        """What the vertex buffer holds (``positions``, ``normals``): the de-indexed original
+        triangles of an atlas part, the re-meshed part of an occluded one, else the part."""
+        if self.atlas is not None:
+            return self.atlas.coarse
+        return self.transfer if self.transfer is not None else self.part
 
     def vao(self, ctx: moderngl.Context, prog: moderngl.Program) -> moderngl.VertexArray:
         vao = self.vaos.get(id(prog))
         if vao is None:  # skip_errors: a variant may not read every attribute
-            content = [(self.vbo, *_LAYOUT)]
+            content = [(self.vbo, *(_LAYOUT if self.atlas is None else _ATLAS_LAYOUT))]
             if self.share_vbo is not None:
                 content.append((self.share_vbo, *_SHARE_LAYOUT))
             vao = ctx.vertex_array(prog, content, index_buffer=self.ibo, index_element_size=4, skip_errors=True)
@@ -74,7 +88,10 @@ class GpuPart:
         self.share_cache[key] = data
         while len(self.share_cache) > 4:
             self.share_cache.pop(next(iter(self.share_cache)))
-        self.share_vbo.write(data)
+        if self.atlas is not None:
+            self.atlas.update(np.frombuffer(data, np.float32))
+        else:
+            self.share_vbo.write(data)
         self.share_key = key
         return True
 
@@ -84,6 +101,8 @@ class GpuPart:
         self.vbo.release()
         if self.share_vbo is not None:
             self.share_vbo.release()
+        if self.atlas is not None:
+            self.atlas.release()
         self.ibo.release()
 
 
@@ -97,12 +116,25 @@ def flat_shaded(part: Part, tol: float = 1e-6) -> bool:
     return bool(np.abs(corners - corners[:, :1]).max() <= tol)
 
 
-def upload_part(ctx: moderngl.Context, part: Part, transfer=None, shares=None) -> GpuPart:
+def upload_part(ctx: moderngl.Context, part: Part, transfer=None, shares=None, texel: float | None = None) -> GpuPart:
     """A part's vertex and index buffers, its bounds and whether it is flat-shaded; with a
     :class:`~relightviewer.lighting.occlusion.PartTransfer` the re-meshed part and its
     visibility bits instead (``GpuPart.occlusion``), and its
     :class:`~relightviewer.lighting.occlusion.OpenShares` where already built (else made on the
-    first lighting)."""
+    first lighting).  A flat part re-meshed finer gets a share atlas of ``texel`` world units a
+    texel (:func:`~relightviewer.render.share_atlas.texel_size`; default: of its own bounds) and
+    is drawn with its own triangles (:func:`~relightviewer.render.share_atlas.atlas_wanted`)."""
+    from relightviewer.render import share_atlas
+
+    if transfer is not None and share_atlas.atlas_wanted(len(part.indices), len(transfer.indices), flat_shaded(part)):
+        if texel is None:
+            lo, hi = part.bounds()
+            texel = share_atlas.texel_size(float(np.linalg.norm(np.subtract(hi, lo))) or 1.0, part.name)
+        atlas = share_atlas.ShareAtlas(ctx, part, transfer, texel)
+        vbo = ctx.buffer(np.ascontiguousarray(atlas.vertex_data).tobytes())
+        ibo = ctx.buffer(np.arange(len(atlas.vertex_data), dtype=np.uint32).tobytes())
+        return GpuPart(part, vbo, ibo, bounds=part.bounds(), flat=True, transfer=transfer,
+                       shares=shares, atlas=atlas)  # fmt: skip
     if transfer is None:
         data = np.concatenate([part.positions, part.normals, part.uvs], axis=1).astype(np.float32)
         indices = part.indices
@@ -138,7 +170,14 @@ def with_occlusion(ctx: moderngl.Context, parts: list[GpuPart], occlusion, curre
         return parts, current
     transfers = occlusion.parts if occlusion is not None else {}
     shares = occlusion.shares if occlusion is not None else {}
-    new = [upload_part(ctx, gp.part, transfers.get(gp.part.name), shares.get(gp.part.name)) for gp in parts]
+    solid = [gp.part.positions for gp in parts if gp.part.name != "ground" and len(gp.part.positions)] or [
+        gp.part.positions for gp in parts if len(gp.part.positions)] or [np.zeros((1, 3))]
+    diag = float(np.linalg.norm(np.max([np.max(p, axis=0) for p in solid], axis=0)
+                                - np.min([np.min(p, axis=0) for p in solid], axis=0))) or 1.0  # fmt: skip
+    from relightviewer.render.share_atlas import texel_size
+
+    new = [upload_part(ctx, gp.part, transfers.get(gp.part.name), shares.get(gp.part.name),
+                       texel_size(diag, gp.part.name)) for gp in parts]  # fmt: skip
     for gp in parts:
         gp.release()
     return new, key

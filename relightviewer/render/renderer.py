@@ -78,8 +78,7 @@ __all__ = ["SceneRenderer", "ShaderCompileError", "SHADOW_POLYGON_OFFSET"]
 _UNIT_ENV, _UNIT_TEX0, _UNIT_TEX1, _UNIT_TEX2, _UNIT_HDR = 0, 1, 2, 3, 4
 _UNIT_GLOSSY = 5  # and 6
 _UNIT_ENV_B, _UNIT_SHADOW = 7, 8
-_UNIT_IRRADIANCE, _UNIT_IRRADIANCE_B = 9, 10
-
+_UNIT_IRRADIANCE, _UNIT_IRRADIANCE_B, _UNIT_ATLAS = 9, 10, 11
 
 
 class SceneRenderer:
@@ -466,6 +465,8 @@ class SceneRenderer:
             values = [(t.scale,) * 3 for t in texs]
             scales.value = values[0] if scales.array_length == 1 else values[: scales.array_length]
         self._set_tonemap(u, settings)
+        if occluded and gp.atlas is not None:  # its open shares from its share atlas (render.share_atlas)
+            u.set("u_share_atlas", gp.atlas.use(_UNIT_ATLAS))
         gp.vao(self.ctx, prog).render(moderngl.TRIANGLES, vertices=count, first=first)
 
     # -- tone mapping ------------------------------------------------------------------------

@@ -13,3 +13,9 @@
 vec3 open_share(vec3 normal, vec3 to_eye, vec3 front, vec3 back) {
     return dot(normal, to_eye) >= 0.0 ? front : back;
 }
+
+// OCCLUSION_ATLAS: a corner's atlas uv in the half of the side the eye sees (the texture holds
+// the front sides' shares in v < 0.5 and the back sides' in v >= 0.5: relightviewer.render.share_atlas)
+vec2 atlas_uv(vec3 normal, vec3 to_eye, vec2 front_uv) {
+    return dot(normal, to_eye) >= 0.0 ? front_uv : front_uv + vec2(0.0, 0.5);
+}

@@ -1,0 +1,369 @@
+"""Open shares in a texture (a share atlas): a flat occluded part drawn with its own coarse triangles.
+
+The occlusion's re-mesh (:func:`relightviewer.lighting.occlusion.compute_occlusion`) splits a
+part's triangles so that the per-vertex open shares can follow the eave's shadow (the default
+building's walls 3 068 → 8 818 triangles).  On llvmpipe every drawn triangle costs ~9.5 k
+instructions whatever its size (the 4×4 blocks on its edges are shaded once per triangle), so
+the re-mesh is paid on every frame although it only carries a field that changes with the lighting.
+Here the fine mesh's shares are rendered into a texture once per lighting change and the part is
+drawn with its original triangles, which read the share there (``OCCLUSION_ATLAS`` in
+``shaders/model.glsl``: one bilinear fetch per pixel).
+
+Layout (:func:`plan_atlas`, GL-free): one rectangle per **original** triangle, in the triangle's
+own plane basis (its longest edge along x) at a uniform texel size per part (:func:`texel_size`:
+the re-mesh's finest edge / :data:`TEXELS_PER_EDGE`), :data:`PAD` texels of padding around it,
+shelf-packed into one atlas of ``W × H`` texels; the texture is ``W × 2H``: the front sides'
+shares in rows ``[0, H)``, the back sides' in ``[H, 2H)`` (the vertex shader adds ``0.5`` to
+``v`` where the eye sees the back, as :func:`open_share` picks a side today).  The original mesh
+is de-indexed, each corner with its triangle's atlas ``uv`` (the parts' own uvs repeat).  Every
+re-meshed triangle lies inside one original triangle (midpoint splits): :func:`parent_triangles`
+finds it (its centroid coplanar with and inside the original), so its corners get that
+rectangle's coordinates.
+
+Per lighting change (:meth:`ShareAtlas.update`, ``shaders/share_atlas.glsl``) every re-meshed
+triangle is drawn into the atlas twice per side: first grown by :data:`GROW` texels about its
+incentre (the padding around each rectangle, for the bilinear reads at the triangle's edges;
+its share extrapolated linearly, the barycentric coordinates clamped at :data:`EXTRAPOLATE`),
+clipped to its rectangle, then exactly, on top: every texel centre inside a triangle gets the
+linear interpolation of its corners' shares, the per-vertex path's value there.  The frame reads
+the bilinear interpolation of those samples: the piecewise-linear field up to its kinks at the
+re-mesh's edges, within a fraction of a texel's change of the share (benchmarks/render.md).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["ATLAS_ENABLED", "AtlasPlan", "AtlasSoup", "GROW", "PAD", "ShareAtlas", "TEXELS_PER_EDGE", "atlas_wanted",
+           "parent_triangles", "plan_atlas", "shelf_pack", "texel_size"]  # fmt: skip
+
+#: Draw flat occluded parts coarse with their shares from an atlas (``RELIGHTVIEWER_SHARE_ATLAS=0``: the
+#: per-vertex shares of the re-meshed part, for A/B comparisons).
+ATLAS_ENABLED = os.environ.get("RELIGHTVIEWER_SHARE_ATLAS", "1") != "0"
+#: Texels per the re-mesh's finest edge (``MIN_EDGE_FRACTION`` of the diagonal, 3× on the ground).
+TEXELS_PER_EDGE = 8.0
+#: Texels of padding around each rectangle (a bilinear read reaches up to one texel out) ...
+PAD = 2
+#: ... filled by each re-meshed triangle grown by this many texels, its share extrapolated ...
+GROW = 1.5
+#: ... with no barycentric coordinate below this (a sliver's extrapolation stays bounded).
+EXTRAPOLATE = -0.75
+#: A triangle narrower than this many texels is stretched across to it (at most MAX_STRETCH times):
+#: a window frame's sliver gets texels of its own instead of its rectangle's padding.
+MIN_TEXELS = 3.0
+MAX_STRETCH = 64.0
+#: Atlas size limits: texels per side (both halves) and in all (RGBA32F: 16 bytes a texel).
+ATLAS_DTYPE = "f1"
+MAX_SIDE = 8192
+MAX_TEXELS = 1 << 23
+
+
+def texel_size(diag: float, name: str) -> float:
+    """World size of a texel of part ``name`` in a model of non-ground diagonal ``diag``: the
+    re-mesh's finest edge (:data:`~relightviewer.lighting.occlusion.MIN_EDGE_FRACTION` of it,
+    three times on the ground) over :data:`TEXELS_PER_EDGE`."""
+    from relightviewer.lighting.occlusion import MIN_EDGE_FRACTION
+
+    return float(diag) * MIN_EDGE_FRACTION * (3.0 if name == "ground" else 1.0) / TEXELS_PER_EDGE
+
+
+def atlas_wanted(coarse_triangles: int, fine_triangles: int, flat: bool) -> bool:
+    """Whether a part is drawn coarse from an atlas: flat-shaded and re-meshed finer."""
+    return ATLAS_ENABLED and flat and 0 < coarse_triangles < fine_triangles
+
+
+def shelf_pack(sizes: np.ndarray, width: int) -> tuple[np.ndarray, int]:
+    """``(origins (N, 2) int64, height)``: rectangles ``sizes`` (N, 2) (w, h) placed on shelves of
+    ``width`` texels, tallest first; no two overlap, each lies inside ``width × height``."""
+    sizes = np.asarray(sizes, np.int64).reshape(-1, 2)
+    if len(sizes) and sizes[:, 0].max() > width:
+        raise ValueError(f"a rectangle {int(sizes[:, 0].max())} texels wide does not fit a {width}-texel shelf")
+    order = np.lexsort((-sizes[:, 0], -sizes[:, 1]))
+    origins = np.zeros((len(sizes), 2), np.int64)
+    x = y = shelf = 0
+    for i in order.tolist():
+        w, h = int(sizes[i, 0]), int(sizes[i, 1])
+        if x + w > width:
+            x, y, shelf = 0, y + shelf, 0
+        origins[i] = (x, y)
+        x += w
+        shelf = max(shelf, h)
+    return origins, y + shelf
+
+
+def _charts(pos: np.ndarray, tri: np.ndarray, texel: float):
+    """Per triangle its plane map: ``(anchor (T, 3), basis (T, 3, 2) in texels per world unit,
+    lowest xy (T, 2), corner xy (T, 3, 2) from PAD, rectangle sizes (T, 2))``: the longest edge along x."""
+    p = pos[tri]  # (T, 3, 3)
+    edges = np.roll(p, -1, axis=1) - p  # edge k: corner k -> k+1
+    k = np.argmax(np.linalg.norm(edges, axis=2), axis=1)
+    t = np.arange(len(tri))
+    a = p[t, k]
+    e1 = edges[t, k]
+    e1 /= np.maximum(np.linalg.norm(e1, axis=1, keepdims=True), 1e-30)
+    nrm = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    e2 = np.cross(nrm, e1)
+    length = np.linalg.norm(e2, axis=1, keepdims=True)
+    other = np.cross(e1, np.where(np.abs(e1[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]]))
+    e2 = np.where(length > 1e-30, e2 / np.maximum(length, 1e-30), other / np.linalg.norm(other, axis=1, keepdims=True))
+    basis = np.stack([e1, e2], axis=2) / texel  # (T, 3, 2)
+    xy = np.einsum("tcj,tjk->tck", p - a[:, None], basis)
+    extent = xy.max(axis=1) - xy.min(axis=1)  # a sliver is stretched across to MIN_TEXELS
+    stretch = np.where(extent > 1e-9, np.clip(MIN_TEXELS / np.maximum(extent, 1e-9), 1.0, MAX_STRETCH), 1.0)
+    basis = basis * stretch[:, None, :]
+    xy = xy * stretch[:, None, :]
+    lo = xy.min(axis=1)
+    xy = xy - lo[:, None] + PAD
+    sizes = np.ceil(xy.max(axis=1) + PAD).astype(np.int64)
+    return a, basis, lo, xy, sizes
+
+
+@dataclass
+class AtlasPlan:
+    """Where each original triangle's rectangle lies and how world points map into it.
+
+    size : (W, H) texels of one side's half (the texture is W × 2H).
+    rects : (T, 4) int64, x0, y0, x1, y1 of original triangle t's rectangle (padding included).
+    anchor : (T, 3), basis : (T, 3, 2), shift : (T, 2): texel xy of a world point p in triangle
+        t's plane: ``(p − anchor[t]) @ basis[t] + shift[t]``.
+    corner_xy : (T, 3, 2) float64, the original corners' texel coordinates (front half) ...
+    corner_uv : (T, 3, 2) float32, ... and atlas uv (the de-indexed corners' ``in_atlas_uv``).
+    """
+
+    size: tuple
+    rects: np.ndarray
+    anchor: np.ndarray
+    basis: np.ndarray
+    shift: np.ndarray
+    corner_xy: np.ndarray
+    corner_uv: np.ndarray
+
+    def texel_xy(self, points: np.ndarray, parent: np.ndarray) -> np.ndarray:
+        """(N, 2) float64: atlas texel coordinates (front half) of world ``points`` (N, 3) in
+        original triangles ``parent`` (N,)."""
+        p = np.asarray(points, np.float64) - self.anchor[parent]
+        return np.einsum("nj,njk->nk", p, self.basis[parent]) + self.shift[parent]
+
+
+def plan_atlas(positions: np.ndarray, indices: np.ndarray, texel: float) -> AtlasPlan:
+    """The atlas layout of a part's original triangles (module docstring) at ``texel`` world
+    units a texel, coarsened where it would exceed :data:`MAX_SIDE` or :data:`MAX_TEXELS`."""
+    pos = np.asarray(positions, np.float64)
+    tri = np.asarray(indices, np.int64).reshape(-1, 3)
+    if not (texel > 0 and math.isfinite(texel)):
+        raise ValueError(f"texel must be a positive length, got {texel}")
+    for _ in range(32):
+        anchor, basis, lo, xy, sizes = _charts(pos, tri, texel)
+        total = int((sizes[:, 0] * sizes[:, 1]).sum())
+        width = max(int(sizes[:, 0].max()), int(math.ceil(math.sqrt(total * 1.05))))
+        if width <= MAX_SIDE and total <= MAX_TEXELS:
+            origins, height = shelf_pack(sizes, width)
+            if 2 * height <= MAX_SIDE and width * 2 * height <= 2 * MAX_TEXELS:
+                break
+        texel *= 1.5
+    else:
+        raise ValueError("the part's triangles do not fit a share atlas")
+    shift = origins.astype(np.float64) + PAD - lo
+    rects = np.concatenate([origins, origins + sizes], axis=1)
+    texels = xy + origins[:, None].astype(np.float64)
+    corner_uv = (texels / [width, 2 * height]).astype(np.float32)
+    return AtlasPlan((width, height), rects, anchor, basis, shift, texels, corner_uv)
+
+
+def parent_triangles(coarse_pos, coarse_tri, fine_pos, fine_tri, tol: float | None = None) -> np.ndarray:
+    """(F,) int64: for each re-meshed triangle the original triangle that contains it (its
+    centroid within ``tol`` of the original's plane and inside it), ``-1`` where none does (a
+    degenerate triangle).  Candidates are the originals with the nearest centroids (a KD-tree),
+    8 of them, then 64, 512, ... for the triangles left."""
+    from scipy.spatial import cKDTree
+
+    cp = np.asarray(coarse_pos, np.float64)
+    ct = np.asarray(coarse_tri, np.int64).reshape(-1, 3)
+    fp = np.asarray(fine_pos, np.float64)
+    ft = np.asarray(fine_tri, np.int64).reshape(-1, 3)
+    a, b, c = cp[ct[:, 0]], cp[ct[:, 1]], cp[ct[:, 2]]
+    n = np.cross(b - a, c - a)
+    area2 = np.einsum("ij,ij->i", n, n)
+    if tol is None:
+        tol = 1e-5 * float(np.linalg.norm(cp.max(axis=0) - cp.min(axis=0)) or 1.0)
+    q = fp[ft].mean(axis=1)
+    parent = np.full(len(ft), -1, np.int64)
+
+    def test(fi: np.ndarray, cand: np.ndarray) -> np.ndarray:  # (N,), (N,) -> inside (N,)
+        p, aa, nn, ar = q[fi], a[cand], n[cand], area2[cand]
+        ok = ar > 0
+        dist = np.abs(np.einsum("ij,ij->i", p - aa, nn)) / np.sqrt(np.maximum(ar, 1e-300))
+        ok &= dist <= tol
+        w = [np.einsum("ij,ij->i", np.cross(v1 - p, v2 - p), nn) / np.maximum(ar, 1e-300)
+             for v1, v2 in ((b[cand], c[cand]), (c[cand], aa), (aa, b[cand]))]  # fmt: skip
+        return ok & (np.min(w, axis=0) >= -1e-6)
+
+    tree = cKDTree(cp[ct].mean(axis=1))
+    left, done = np.arange(len(ft)), 0
+    while len(left) and done < len(ct):  # the nearest 8 centroids, then 64, 512, ... for those left
+        k = min(len(ct), max(8, 8 * done))
+        near = tree.query(q[left], k=k)[1].reshape(len(left), k)
+        for j in range(done, k):
+            inside = test(left, near[:, j])
+            parent[left[inside]] = near[inside, j]
+            near, left = near[~inside], left[~inside]
+        done = k
+    return parent
+
+
+class AtlasSoup:
+    """The re-meshed triangles of one part in its atlas (GL-free): what :class:`ShareAtlas` draws.
+
+    Instances of ``shaders/share_atlas.glsl``, rows of 20 float32: ``in_p0 in_p1 in_p2`` a
+    triangle's corners (texels), ``in_grow`` how far it is grown (:data:`GROW` for a re-meshed
+    triangle with an edge on its original's boundary: the padding; else 0), ``in_rect`` the
+    rectangle it stays in, ``in_s0 in_s1 in_s2``
+    the corners' shares (:meth:`rows`).  An original triangle whose shares are one constant on a
+    side (a wholly open face: 1, a closed building's inside: 0) is drawn as its rectangle of that
+    share (``in_grow`` −1) instead of its re-meshed triangles, and not at all where the share is
+    the side's background (the atlas half is cleared to it).
+    """
+
+    def __init__(self, plan: AtlasPlan, fine_xy: np.ndarray, fine_tri: np.ndarray, parent: np.ndarray) -> None:
+        order = np.argsort(parent, kind="stable")
+        self.fine_tri, self.parent = fine_tri[order], parent[order]
+        fine_xy = fine_xy[order]
+        self.height = plan.size[1]
+        self.parents, self.starts = np.unique(self.parent, return_index=True)
+        self.slot = np.searchsorted(self.parents, self.parent)  # each re-meshed triangle's parent, 0 ... P-1
+        # the re-meshed triangles with an edge on their original's boundary (both ends on one of its edge lines)
+        pc = plan.corner_xy[self.parent]  # (F, 3, 2)
+        on = np.zeros((len(fine_xy), 3, 3), bool)  # [triangle, fine corner, parent edge]
+        for j in range(3):
+            a, b = pc[:, (j + 1) % 3], pc[:, (j + 2) % 3]
+            e = b - a
+            length = np.maximum(np.hypot(e[:, 0], e[:, 1]), 1e-30)
+            rel = fine_xy - a[:, None]
+            on[:, :, j] = np.abs(e[:, None, 0] * rel[..., 1] - e[:, None, 1] * rel[..., 0]) / length[:, None] < 1e-3
+        edge = (on & np.roll(on, -1, axis=1)).any(axis=(1, 2))
+        self.fine = np.concatenate([fine_xy.reshape(-1, 6), np.where(edge, GROW, 0.0)[:, None],
+                                    plan.rects[self.parent]], axis=1).astype(np.float32)  # fmt: skip
+        rect = plan.rects[self.parents]
+        self.area = ((rect[:, 2] - rect[:, 0]) * (rect[:, 3] - rect[:, 1])).astype(np.float64)
+        coarse = plan.corner_xy[self.parents].reshape(-1, 6)
+        self.coarse = np.concatenate([coarse, np.full((len(coarse), 1), -1.0), plan.rects[self.parents]],
+                                     axis=1).astype(np.float32)  # fmt: skip
+
+    def rows(self, shares: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(instances, background (2, 3))`` for the re-meshed part's shares ``(V, 2, 3)``: both
+        sides (the back side's rows ``height`` texels up), and what each side's half is cleared
+        to: the constant share covering the most area (its triangles are not drawn)."""
+        shares = np.asarray(shares, np.float32).reshape(-1, 2, 3)
+        out, background = [], np.zeros((2, 3), np.float32)
+        for side in (0, 1):
+            sv = np.ascontiguousarray(shares[:, side])[self.fine_tri]  # (F, 3 corners, 3)
+            lo = np.minimum.reduceat(np.minimum(np.minimum(sv[:, 0], sv[:, 1]), sv[:, 2]), self.starts)
+            hi = np.maximum.reduceat(np.maximum(np.maximum(sv[:, 0], sv[:, 1]), sv[:, 2]), self.starts)
+            constant = np.all(hi <= lo, axis=1)  # (P,): one value on the whole original triangle
+            varies = ~constant[self.slot]
+            if constant.any():
+                values, inverse = np.unique(lo[constant], axis=0, return_inverse=True)
+                background[side] = values[np.argmax(np.bincount(inverse.reshape(-1), weights=self.area[constant]))]
+                constant &= np.any(lo != background[side], axis=1)
+            fine = np.concatenate([self.fine[varies], sv[varies].reshape(-1, 9)], axis=1)
+            rows = np.concatenate([fine, np.concatenate([self.coarse[constant], np.tile(lo[constant], 3)], axis=1)])
+            if side:
+                rows[:, [1, 3, 5, 8, 10]] += self.height
+            out.append(rows)
+        return np.concatenate(out), background
+
+
+class ShareAtlas:
+    """A part's share atlas on the GPU: the texture (front half, back half), the re-meshed
+    triangles in it (:class:`AtlasSoup`), and the pass that renders their shares (module docstring).
+
+    coarse : the drawn mesh (``positions``, ``normals`` (3T, 3) de-indexed originals); ``vertex_data``
+    (3T, 10) float32: position, normal, uv, atlas uv.
+    """
+
+    def __init__(self, ctx, part, transfer, texel: float) -> None:
+        import moderngl
+
+        self.ctx = ctx
+        ct = np.asarray(part.indices, np.int64).reshape(-1, 3)
+        ft = np.asarray(transfer.indices, np.int64).reshape(-1, 3)
+        self.plan = plan = plan_atlas(part.positions, ct, texel)
+        parent = parent_triangles(part.positions, ct, transfer.positions, ft)
+        keep = parent >= 0  # a degenerate re-meshed triangle covers no texel
+        fine_xy = plan.texel_xy(np.asarray(transfer.positions, np.float64)[ft[keep]].reshape(-1, 3),
+                                np.repeat(parent[keep], 3)).reshape(-1, 3, 2)  # fmt: skip
+        self.soup = AtlasSoup(plan, fine_xy, ft[keep], parent[keep])
+        flat = ct.reshape(-1)
+        pos = np.asarray(part.positions, np.float32)[flat]
+        nrm = np.asarray(part.normals, np.float32)[flat]
+        self.coarse = _Mesh(pos, nrm)
+        self.vertex_data = np.concatenate([pos, nrm, np.asarray(part.uvs, np.float32)[flat],
+                                           plan.corner_uv.reshape(-1, 2)], axis=1).astype(np.float32)  # fmt: skip
+        w, h = plan.size
+        self.texture = ctx.texture((w, 2 * h), 4, dtype=ATLAS_DTYPE)
+        self.texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        self.texture.repeat_x = self.texture.repeat_y = False
+        self._depth = ctx.depth_renderbuffer((w, 2 * h))
+        self.fbo = ctx.framebuffer(color_attachments=[self.texture], depth_attachment=self._depth)
+        self._buffer = ctx.buffer(reserve=2 * (len(self.soup.fine) + len(self.soup.coarse)) * 20 * 4, dynamic=True)
+        self.program = _program(ctx)
+        layout = ("2f 2f 2f 1f 4f 3f 3f 3f/i", "in_p0", "in_p1", "in_p2", "in_grow", "in_rect",
+                  "in_s0", "in_s1", "in_s2")  # fmt: skip
+        self._corners = ctx.buffer(np.arange(3, dtype=np.float32).tobytes())
+        self._vao = ctx.vertex_array(self.program, [(self._corners, "1f", "in_corner"), (self._buffer, *layout)])
+        self.drawn = 0  # instances of the last update
+
+    def update(self, shares: np.ndarray) -> None:
+        """Render the re-meshed part's open shares ``(V, 2, 3)`` (front, back) into the atlas;
+        the bound framebuffer and viewport are restored afterwards, the depth test left on (as a
+        frame draws)."""
+        import moderngl
+
+        rows, background = self.soup.rows(shares)
+        if len(rows):
+            self._buffer.write(np.ascontiguousarray(rows, np.float32).tobytes())
+        ctx = self.ctx
+        prev, viewport = ctx.fbo, ctx.viewport
+        self.fbo.use()
+        ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
+        ctx.enable(moderngl.DEPTH_TEST)
+        ctx.depth_func = "<="  # depth: how far outside its triangle a texel is (the nearest one wins)
+        w, h = self.plan.size
+        for side in (0, 1):  # each half to its background share
+            self.fbo.clear(*(float(v) for v in background[side]), 1.0, depth=1.0, viewport=(0, side * h, w, h))
+        self.program["u_size"].value = tuple(float(v) for v in self.texture.size)
+        if len(rows):
+            self._vao.render(moderngl.TRIANGLES, vertices=3, instances=len(rows))
+        self.drawn = len(rows)
+        if isinstance(prev, moderngl.Framebuffer) and not isinstance(prev.mglo, moderngl.InvalidObject):
+            prev.use()  # (the frame's; none, or a released one, outside a frame)
+            ctx.viewport = viewport
+        ctx.depth_func = "<"  # as the frame has it (SceneRenderer.render_hdr)
+
+    def use(self, unit: int) -> int:
+        """Bind the texture to ``unit`` (returned, for the sampler uniform)."""
+        self.texture.use(unit)
+        return unit
+
+    def release(self) -> None:
+        for obj in (self._vao, self.program, self._buffer, self._corners, self.fbo, self._depth, self.texture):
+            obj.release()
+
+
+@dataclass
+class _Mesh:
+    positions: np.ndarray
+    normals: np.ndarray
+
+
+def _program(ctx):
+    """``shaders/share_atlas.glsl`` compiled for one atlas (a program cached per context outlives
+    the GL context that was current when it was made, where a process makes several)."""
+    from relightviewer.render.shaders import program_sources
+
+    vs, fs, _ = program_sources("share_atlas.glsl")
+    return ctx.program(vertex_shader=vs, fragment_shader=fs)
