@@ -204,7 +204,7 @@ def model_defines(
     single_tap: bool = False,
     flat: bool = False,
     diffuse_cube: bool = False,
-    occlusion: bool = False,
+    occlusion: bool | str = False,
 ) -> dict[str, object]:
     """Defines of the ``model.glsl`` variant for a material type and tone mapper.
 
@@ -214,7 +214,8 @@ def model_defines(
     shadows, ignored without); ``flat``: ``SH_PER_VERTEX`` (SH irradiance per vertex, for
     flat-shaded parts); ``diffuse_cube``: ``DIFFUSE_CUBE`` (E(n) from an irradiance cube map, not
     the SH); ``occlusion``: ``OCCLUSION`` (the part's precomputed occlusion of the environment,
-    per-vertex attributes).  Bare macros map to ``None``.
+    per-vertex attributes; ``"atlas"``: also ``OCCLUSION_ATLAS``, read from the part's share
+    atlas).  Bare macros map to ``None``.
     """
     if material_type not in MATERIAL_TYPES:
         raise ValueError(f"unknown material type {material_type!r}; types: {', '.join(MATERIAL_TYPES)}")
@@ -235,6 +236,8 @@ def model_defines(
         defines["DIFFUSE_CUBE"] = None
     if occlusion:
         defines["OCCLUSION"] = None
+    if occlusion == "atlas":  # the shares from the part's share atlas (render.share_atlas)
+        defines["OCCLUSION_ATLAS"] = None
     return defines
 
 
@@ -262,7 +265,8 @@ def reachable_variants() -> list[tuple[str, dict[str, object]]]:
     mapper × ``env_blend`` × ``sun`` × ``BACKGROUND_BLUR``, and the ``DISPLAY_CUBE`` variant
     (``render.background.DisplayBackground``); each model and background variant also with
     ``LDR_ONLY`` (camera-only frames: ``ProgramCache.ldr_only``); ``tonemap.glsl``: tone
-    mapper; ``copy.glsl``, ``shadow_depth.glsl`` and ``imgui.glsl`` without defines.
+    mapper; ``copy.glsl``, ``shadow_depth.glsl``, ``imgui.glsl``, ``share_atlas.glsl`` and
+    ``share_atlas_map.glsl`` without defines; ``occlusion="atlas"`` (``OCCLUSION_ATLAS``) with ``flat`` only.
     """
     out: list[tuple[str, dict[str, object]]] = []
     seen: set[tuple[str, tuple]] = set()
@@ -276,7 +280,10 @@ def reachable_variants() -> list[tuple[str, dict[str, object]]]:
     ldr = ({}, {"LDR_ONLY": None})
     for material, op, only in itertools.product(MATERIAL_TYPES, TONEMAPS, ldr):
         for flags in itertools.product((False, True), repeat=len(_MODEL_FLAGS)):
-            add("model.glsl", model_defines(material, op, **dict(zip(_MODEL_FLAGS, flags, strict=True))) | only)
+            options = dict(zip(_MODEL_FLAGS, flags, strict=True))
+            add("model.glsl", model_defines(material, op, **options) | only)
+            if options["occlusion"] and options["flat"]:  # a flat part's shares from its atlas (render.share_atlas)
+                add("model.glsl", model_defines(material, op, **(options | {"occlusion": "atlas"})) | only)
     for op, env_blend, sun, blur, only in itertools.product(TONEMAPS, (False, True), (False, True),
                                                            ({}, {"BACKGROUND_BLUR": None}), ldr):  # fmt: skip
         add("background.glsl", background_defines(op, env_blend=env_blend, sun=sun) | blur | only)
@@ -284,7 +291,7 @@ def reachable_variants() -> list[tuple[str, dict[str, object]]]:
         add("background.glsl", {"DISPLAY_CUBE": None} | only)
     for op in TONEMAPS:
         add("tonemap.glsl", tonemap_defines(op))
-    for name in ("copy.glsl", "shadow_depth.glsl", "imgui.glsl"):
+    for name in ("copy.glsl", "shadow_depth.glsl", "imgui.glsl", "share_atlas.glsl", "share_atlas_map.glsl"):
         add(name, {})
     return out
 

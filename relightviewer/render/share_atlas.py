@@ -10,24 +10,28 @@ drawn with its original triangles, which read the share there (``OCCLUSION_ATLAS
 ``shaders/model.glsl``: one bilinear fetch per pixel).
 
 Layout (:func:`plan_atlas`, GL-free): one rectangle per **original** triangle, in the triangle's
-own plane basis (its longest edge along x) at a uniform texel size per part (:func:`texel_size`:
-the re-mesh's finest edge / :data:`TEXELS_PER_EDGE`), :data:`PAD` texels of padding around it,
-shelf-packed into one atlas of ``W × H`` texels; the texture is ``W × 2H``: the front sides'
-shares in rows ``[0, H)``, the back sides' in ``[H, 2H)`` (the vertex shader adds ``0.5`` to
-``v`` where the eye sees the back, as :func:`open_share` picks a side today).  The original mesh
-is de-indexed, each corner with its triangle's atlas ``uv`` (the parts' own uvs repeat).  Every
-re-meshed triangle lies inside one original triangle (midpoint splits): :func:`parent_triangles`
-finds it (its centroid coplanar with and inside the original), so its corners get that
-rectangle's coordinates.
+own plane basis (its longest edge along x; a sliver stretched across to :data:`MIN_TEXELS`),
+:data:`PAD` texels of padding around it, shelf-packed into one atlas of ``W × H`` texels; the
+texture is ``W × 2H`` RGBA8: the front sides' shares in rows ``[0, H)``, the back sides' in
+``[H, 2H)`` (the vertex shader adds ``0.5`` to ``v`` where the eye sees the back, as
+``open_share`` picks a side today).  Texel sizes (:func:`part_texels`): the re-mesh's finest
+edge over :data:`TEXELS_PER_EDGE` where it split a triangle that far, its own finest edge over
+that where less, a quarter of its longest edge where not at all (the share is linear there).
+The original mesh is de-indexed, each corner with its triangle's atlas ``uv`` (the parts' own
+uvs repeat).  Every re-meshed triangle lies inside one original triangle (midpoint splits):
+:func:`parent_triangles` finds it, so its corners get that rectangle's coordinates.
 
-Per lighting change (:meth:`ShareAtlas.update`, ``shaders/share_atlas.glsl``) every re-meshed
-triangle is drawn into the atlas twice per side: first grown by :data:`GROW` texels about its
-incentre (the padding around each rectangle, for the bilinear reads at the triangle's edges;
-its share extrapolated linearly, the barycentric coordinates clamped at :data:`EXTRAPOLATE`),
-clipped to its rectangle, then exactly, on top: every texel centre inside a triangle gets the
-linear interpolation of its corners' shares, the per-vertex path's value there.  The frame reads
-the bilinear interpolation of those samples: the piecewise-linear field up to its kinks at the
-re-mesh's edges, within a fraction of a texel's change of the share (benchmarks/render.md).
+Once per part a **map** is drawn from the re-meshed triangles (``shaders/share_atlas_map.glsl``,
+RGBA32UI): for each texel the three re-meshed vertices and the weights whose sum is its share —
+the barycentric coordinates of a texel centre inside a triangle, and for the padding (the
+texels up to :data:`GROW` outside the original triangle that the frame's bilinear reads reach)
+the nearest re-meshed triangle's, extrapolated linearly (a sliver's: its nearest point's).  On a
+lighting change (where ``GpuPart.update_occlusion`` wrote the share buffer before) the per-vertex
+shares are uploaded as a texture and one full-screen pass per half sums them into the atlas
+(``shaders/share_atlas.glsl``; a half with one share everywhere, a closed building's inside, is
+cleared to it).  Inside a triangle the texels are the per-vertex path's values (to 8 bits); the
+frame reads their bilinear interpolation: the piecewise-linear field up to its kinks at the
+re-mesh's edges (benchmarks/render.md figures: HDR within 0.4 % at the 99th percentile).
 """
 
 from __future__ import annotations
@@ -38,8 +42,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["ATLAS_ENABLED", "AtlasPlan", "AtlasSoup", "GROW", "PAD", "ShareAtlas", "TEXELS_PER_EDGE", "atlas_wanted",
-           "parent_triangles", "plan_atlas", "shelf_pack", "texel_size"]  # fmt: skip
+__all__ = ["ATLAS_ENABLED", "AtlasPlan", "AtlasSoup", "GROW", "PAD", "SHARE_ROW", "ShareAtlas", "TEXELS_PER_EDGE",
+           "atlas_wanted", "parent_triangles", "part_texels", "plan_atlas", "shelf_pack", "texel_size"]  # fmt: skip
 
 #: Draw flat occluded parts coarse with their shares from an atlas (``RELIGHTVIEWER_SHARE_ATLAS=0``: the
 #: per-vertex shares of the re-meshed part, for A/B comparisons).
@@ -110,7 +114,7 @@ def _charts(pos: np.ndarray, tri: np.ndarray, texel: float):
     length = np.linalg.norm(e2, axis=1, keepdims=True)
     other = np.cross(e1, np.where(np.abs(e1[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]]))
     e2 = np.where(length > 1e-30, e2 / np.maximum(length, 1e-30), other / np.linalg.norm(other, axis=1, keepdims=True))
-    basis = np.stack([e1, e2], axis=2) / texel  # (T, 3, 2)
+    basis = np.stack([e1, e2], axis=2) / np.broadcast_to(np.asarray(texel, np.float64), len(tri))[:, None, None]
     xy = np.einsum("tcj,tjk->tck", p - a[:, None], basis)
     extent = xy.max(axis=1) - xy.min(axis=1)  # a sliver is stretched across to MIN_TEXELS
     stretch = np.where(extent > 1e-9, np.clip(MIN_TEXELS / np.maximum(extent, 1e-9), 1.0, MAX_STRETCH), 1.0)
@@ -149,12 +153,14 @@ class AtlasPlan:
         return np.einsum("nj,njk->nk", p, self.basis[parent]) + self.shift[parent]
 
 
-def plan_atlas(positions: np.ndarray, indices: np.ndarray, texel: float) -> AtlasPlan:
+def plan_atlas(positions: np.ndarray, indices: np.ndarray, texel) -> AtlasPlan:
     """The atlas layout of a part's original triangles (module docstring) at ``texel`` world
-    units a texel, coarsened where it would exceed :data:`MAX_SIDE` or :data:`MAX_TEXELS`."""
+    units a texel (one for all, or (T,) one per triangle), coarsened where it would exceed
+    :data:`MAX_SIDE` or :data:`MAX_TEXELS`."""
     pos = np.asarray(positions, np.float64)
     tri = np.asarray(indices, np.int64).reshape(-1, 3)
-    if not (texel > 0 and math.isfinite(texel)):
+    texel = np.asarray(texel, np.float64)
+    if not (texel.size and np.all(texel > 0) and np.all(np.isfinite(texel))):
         raise ValueError(f"texel must be a positive length, got {texel}")
     for _ in range(32):
         anchor, basis, lo, xy, sizes = _charts(pos, tri, texel)
@@ -172,6 +178,21 @@ def plan_atlas(positions: np.ndarray, indices: np.ndarray, texel: float) -> Atla
     texels = xy + origins[:, None].astype(np.float64)
     corner_uv = (texels / [width, 2 * height]).astype(np.float32)
     return AtlasPlan((width, height), rects, anchor, basis, shift, texels, corner_uv)
+
+
+def part_texels(coarse_pos, coarse_tri, fine_pos, fine_tri, parent, texel: float) -> np.ndarray:
+    """(T,) world size of each original triangle's texels: ``texel`` (the re-mesh's finest edge
+    over :data:`TEXELS_PER_EDGE`) where the re-mesh split it down to that edge; its finest
+    re-meshed edge over TEXELS_PER_EDGE where it was split less; a quarter of its longest edge
+    where it was not split at all (the share is linear on it, the bilinear read exact at any size)."""
+    cp = np.asarray(coarse_pos, np.float64)[np.asarray(coarse_tri, np.int64).reshape(-1, 3)]
+    fp = np.asarray(fine_pos, np.float64)[np.asarray(fine_tri, np.int64).reshape(-1, 3)]
+    count = np.bincount(parent, minlength=len(cp))
+    finest = np.full(len(cp), np.inf)
+    np.minimum.at(finest, parent, np.linalg.norm(fp - np.roll(fp, -1, axis=1), axis=2).min(axis=1))
+    longest = np.linalg.norm(cp - np.roll(cp, -1, axis=1), axis=2).max(axis=1)
+    size = np.where(count <= 1, longest / 4.0, finest / TEXELS_PER_EDGE)
+    return np.maximum(np.where(np.isfinite(size) & (size > 0), size, texel), texel)
 
 
 def parent_triangles(coarse_pos, coarse_tri, fine_pos, fine_tri, tol: float | None = None) -> np.ndarray:
@@ -216,27 +237,15 @@ def parent_triangles(coarse_pos, coarse_tri, fine_pos, fine_tri, tol: float | No
 
 
 class AtlasSoup:
-    """The re-meshed triangles of one part in its atlas (GL-free): what :class:`ShareAtlas` draws.
-
-    Instances of ``shaders/share_atlas.glsl``, rows of 20 float32: ``in_p0 in_p1 in_p2`` a
-    triangle's corners (texels), ``in_grow`` how far it is grown (:data:`GROW` for a re-meshed
-    triangle with an edge on its original's boundary: the padding; else 0), ``in_rect`` the
-    rectangle it stays in, ``in_s0 in_s1 in_s2``
-    the corners' shares (:meth:`rows`).  An original triangle whose shares are one constant on a
-    side (a wholly open face: 1, a closed building's inside: 0) is drawn as its rectangle of that
-    share (``in_grow`` −1) instead of its re-meshed triangles, and not at all where the share is
-    the side's background (the atlas half is cleared to it).
-    """
+    """The re-meshed triangles of one part in its atlas (GL-free): the instances of
+    ``shaders/share_atlas_map.glsl``, rows of 14 float32: ``in_p0 in_p1 in_p2`` a triangle's
+    corners (texels, front half), ``in_grow`` how far it maps the padding (:data:`GROW` for a
+    re-meshed triangle with an edge on its original's boundary, else 0), ``in_rect`` the
+    rectangle it stays in, ``in_v`` its corners' vertex numbers in the re-meshed part."""
 
     def __init__(self, plan: AtlasPlan, fine_xy: np.ndarray, fine_tri: np.ndarray, parent: np.ndarray) -> None:
-        order = np.argsort(parent, kind="stable")
-        self.fine_tri, self.parent = fine_tri[order], parent[order]
-        fine_xy = fine_xy[order]
-        self.height = plan.size[1]
-        self.parents, self.starts = np.unique(self.parent, return_index=True)
-        self.slot = np.searchsorted(self.parents, self.parent)  # each re-meshed triangle's parent, 0 ... P-1
         # the re-meshed triangles with an edge on their original's boundary (both ends on one of its edge lines)
-        pc = plan.corner_xy[self.parent]  # (F, 3, 2)
+        pc = plan.corner_xy[parent]  # (F, 3, 2)
         on = np.zeros((len(fine_xy), 3, 3), bool)  # [triangle, fine corner, parent edge]
         for j in range(3):
             a, b = pc[:, (j + 1) % 3], pc[:, (j + 2) % 3]
@@ -244,42 +253,19 @@ class AtlasSoup:
             length = np.maximum(np.hypot(e[:, 0], e[:, 1]), 1e-30)
             rel = fine_xy - a[:, None]
             on[:, :, j] = np.abs(e[:, None, 0] * rel[..., 1] - e[:, None, 1] * rel[..., 0]) / length[:, None] < 1e-3
-        edge = (on & np.roll(on, -1, axis=1)).any(axis=(1, 2))
-        self.fine = np.concatenate([fine_xy.reshape(-1, 6), np.where(edge, GROW, 0.0)[:, None],
-                                    plan.rects[self.parent]], axis=1).astype(np.float32)  # fmt: skip
-        rect = plan.rects[self.parents]
-        self.area = ((rect[:, 2] - rect[:, 0]) * (rect[:, 3] - rect[:, 1])).astype(np.float64)
-        coarse = plan.corner_xy[self.parents].reshape(-1, 6)
-        self.coarse = np.concatenate([coarse, np.full((len(coarse), 1), -1.0), plan.rects[self.parents]],
-                                     axis=1).astype(np.float32)  # fmt: skip
+        self.edge = (on & np.roll(on, -1, axis=1)).any(axis=(1, 2))
+        self.rows = np.concatenate([fine_xy.reshape(-1, 6), np.where(self.edge, GROW, 0.0)[:, None], plan.rects[parent],
+                                    fine_tri], axis=1).astype(np.float32)  # fmt: skip
 
-    def rows(self, shares: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(instances, background (2, 3))`` for the re-meshed part's shares ``(V, 2, 3)``: both
-        sides (the back side's rows ``height`` texels up), and what each side's half is cleared
-        to: the constant share covering the most area (its triangles are not drawn)."""
-        shares = np.asarray(shares, np.float32).reshape(-1, 2, 3)
-        out, background = [], np.zeros((2, 3), np.float32)
-        for side in (0, 1):
-            sv = np.ascontiguousarray(shares[:, side])[self.fine_tri]  # (F, 3 corners, 3)
-            lo = np.minimum.reduceat(np.minimum(np.minimum(sv[:, 0], sv[:, 1]), sv[:, 2]), self.starts)
-            hi = np.maximum.reduceat(np.maximum(np.maximum(sv[:, 0], sv[:, 1]), sv[:, 2]), self.starts)
-            constant = np.all(hi <= lo, axis=1)  # (P,): one value on the whole original triangle
-            varies = ~constant[self.slot]
-            if constant.any():
-                values, inverse = np.unique(lo[constant], axis=0, return_inverse=True)
-                background[side] = values[np.argmax(np.bincount(inverse.reshape(-1), weights=self.area[constant]))]
-                constant &= np.any(lo != background[side], axis=1)
-            fine = np.concatenate([self.fine[varies], sv[varies].reshape(-1, 9)], axis=1)
-            rows = np.concatenate([fine, np.concatenate([self.coarse[constant], np.tile(lo[constant], 3)], axis=1)])
-            if side:
-                rows[:, [1, 3, 5, 8, 10]] += self.height
-            out.append(rows)
-        return np.concatenate(out), background
+
+#: Width of the per-vertex share texture (texel ``2 v + side``; ``shaders/share_atlas.glsl``).
+SHARE_ROW = 1024
 
 
 class ShareAtlas:
-    """A part's share atlas on the GPU: the texture (front half, back half), the re-meshed
-    triangles in it (:class:`AtlasSoup`), and the pass that renders their shares (module docstring).
+    """A part's share atlas on the GPU (module docstring): the RGBA8 texture (front half, back
+    half), its map (RGBA32UI, drawn once: :class:`AtlasSoup`) and the per-vertex share texture
+    the full-screen pass of :meth:`update` reads on each lighting change.
 
     coarse : the drawn mesh (``positions``, ``normals`` (3T, 3) de-indexed originals); ``vertex_data``
     (3T, 10) float32: position, normal, uv, atlas uv.
@@ -288,12 +274,17 @@ class ShareAtlas:
     def __init__(self, ctx, part, transfer, texel: float) -> None:
         import moderngl
 
+        from relightviewer.render.shaders import program_sources
+
         self.ctx = ctx
         ct = np.asarray(part.indices, np.int64).reshape(-1, 3)
         ft = np.asarray(transfer.indices, np.int64).reshape(-1, 3)
-        self.plan = plan = plan_atlas(part.positions, ct, texel)
+        if len(transfer.positions) * 2 > SHARE_ROW * MAX_SIDE or len(transfer.positions) >= 1 << 24:
+            raise ValueError("the re-meshed part has too many vertices for a share atlas")
         parent = parent_triangles(part.positions, ct, transfer.positions, ft)
         keep = parent >= 0  # a degenerate re-meshed triangle covers no texel
+        self.plan = plan = plan_atlas(part.positions, ct, part_texels(part.positions, ct, transfer.positions,
+                                                                      ft[keep], parent[keep], texel))  # fmt: skip
         fine_xy = plan.texel_xy(np.asarray(transfer.positions, np.float64)[ft[keep]].reshape(-1, 3),
                                 np.repeat(parent[keep], 3)).reshape(-1, 3, 2)  # fmt: skip
         self.soup = AtlasSoup(plan, fine_xy, ft[keep], parent[keep])
@@ -307,42 +298,74 @@ class ShareAtlas:
         self.texture = ctx.texture((w, 2 * h), 4, dtype=ATLAS_DTYPE)
         self.texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
         self.texture.repeat_x = self.texture.repeat_y = False
-        self._depth = ctx.depth_renderbuffer((w, 2 * h))
-        self.fbo = ctx.framebuffer(color_attachments=[self.texture], depth_attachment=self._depth)
-        self._buffer = ctx.buffer(reserve=2 * (len(self.soup.fine) + len(self.soup.coarse)) * 20 * 4, dynamic=True)
-        self.program = _program(ctx)
-        layout = ("2f 2f 2f 1f 4f 3f 3f 3f/i", "in_p0", "in_p1", "in_p2", "in_grow", "in_rect",
-                  "in_s0", "in_s1", "in_s2")  # fmt: skip
-        self._corners = ctx.buffer(np.arange(3, dtype=np.float32).tobytes())
-        self._vao = ctx.vertex_array(self.program, [(self._corners, "1f", "in_corner"), (self._buffer, *layout)])
-        self.drawn = 0  # instances of the last update
+        self.fbo = ctx.framebuffer(color_attachments=[self.texture])
+        self.shares = ctx.texture((SHARE_ROW, -(-2 * len(transfer.positions) // SHARE_ROW)), 4, dtype="f4")
+        self.shares.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        self.map = ctx.texture((w, h), 4, dtype="u4")
+        self.map.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        vs, fs, _ = program_sources("share_atlas.glsl")
+        self.program = ctx.program(vertex_shader=vs, fragment_shader=fs)
+        self.program["u_height"].value = h
+        self._vao = ctx.vertex_array(self.program, [])
+        self._draw_map(ctx, moderngl)
+
+    def _draw_map(self, ctx, moderngl) -> None:
+        """The map: each texel's three vertices and weights (``shaders/share_atlas_map.glsl``), once."""
+        from relightviewer.render.shaders import program_sources
+
+        vs, fs, _ = program_sources("share_atlas_map.glsl")
+        prog = ctx.program(vertex_shader=vs, fragment_shader=fs)
+        depth = ctx.depth_renderbuffer(self.map.size)
+        fbo = ctx.framebuffer(color_attachments=[self.map], depth_attachment=depth)
+        rows = ctx.buffer(np.ascontiguousarray(self.soup.rows).tobytes())
+        corners = ctx.buffer(np.arange(3, dtype=np.float32).tobytes())
+        layout = ("2f 2f 2f 1f 4f 3f/i", "in_p0", "in_p1", "in_p2", "in_grow", "in_rect", "in_v")
+        vao = ctx.vertex_array(prog, [(corners, "1f", "in_corner"), (rows, *layout)])
+        prev, viewport = ctx.fbo, ctx.viewport
+        try:
+            fbo.use()
+            ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
+            ctx.enable(moderngl.DEPTH_TEST)
+            ctx.depth_func = "<="  # depth: how far outside its triangle a texel is (the nearest one wins)
+            fbo.clear(depth=1.0)
+            prog["u_size"].value = tuple(float(v) for v in self.map.size)
+            if len(self.soup.rows):
+                vao.render(moderngl.TRIANGLES, vertices=3, instances=len(self.soup.rows))
+        finally:
+            ctx.depth_func = "<"
+            for obj in (vao, corners, rows, fbo, depth, prog):
+                obj.release()
+            _restore(ctx, prev, viewport)
 
     def update(self, shares: np.ndarray) -> None:
-        """Render the re-meshed part's open shares ``(V, 2, 3)`` (front, back) into the atlas;
-        the bound framebuffer and viewport are restored afterwards, the depth test left on (as a
-        frame draws)."""
+        """The atlas for the re-meshed part's open shares ``(V, 2, 3)`` (front, back): one
+        full-screen pass; the bound framebuffer and viewport are restored afterwards."""
         import moderngl
 
-        rows, background = self.soup.rows(shares)
-        if len(rows):
-            self._buffer.write(np.ascontiguousarray(rows, np.float32).tobytes())
+        v = np.asarray(shares, np.float32).reshape(-1, 2, 3)
+        constant = [bool(len(v)) and bool(np.all(v[:, side] == v[0, side])) for side in (0, 1)]
+        if not all(constant):  # vertex v's side k: texel 2 v + k
+            data = np.zeros((self.shares.size[0] * self.shares.size[1], 4), np.float32)
+            data[: 2 * len(v), :3] = v.reshape(-1, 3)
+            self.shares.write(data.tobytes())
         ctx = self.ctx
         prev, viewport = ctx.fbo, ctx.viewport
         self.fbo.use()
-        ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
-        ctx.enable(moderngl.DEPTH_TEST)
-        ctx.depth_func = "<="  # depth: how far outside its triangle a texel is (the nearest one wins)
+        ctx.disable(moderngl.DEPTH_TEST | moderngl.BLEND | moderngl.CULL_FACE)
+        self.map.use(_UNIT_MAP)
+        self.shares.use(_UNIT_SHARES)
+        self.program["u_map"].value = _UNIT_MAP
+        self.program["u_shares"].value = _UNIT_SHARES
         w, h = self.plan.size
-        for side in (0, 1):  # each half to its background share
-            self.fbo.clear(*(float(v) for v in background[side]), 1.0, depth=1.0, viewport=(0, side * h, w, h))
-        self.program["u_size"].value = tuple(float(v) for v in self.texture.size)
-        if len(rows):
-            self._vao.render(moderngl.TRIANGLES, vertices=3, instances=len(rows))
-        self.drawn = len(rows)
-        if isinstance(prev, moderngl.Framebuffer) and not isinstance(prev.mglo, moderngl.InvalidObject):
-            prev.use()  # (the frame's; none, or a released one, outside a frame)
-            ctx.viewport = viewport
-        ctx.depth_func = "<"  # as the frame has it (SceneRenderer.render_hdr)
+        for side in (0, 1):  # a half with one share everywhere (a closed building's inside: 0) is cleared to it
+            half = (0, side * h, w, h)
+            if constant[side]:
+                self.fbo.clear(*(float(c) for c in v[0, side]), 1.0, viewport=half)
+            else:
+                ctx.viewport = half
+                self._vao.render(moderngl.TRIANGLES, vertices=3)
+        ctx.enable(moderngl.DEPTH_TEST)  # as a frame draws (SceneRenderer.render_hdr)
+        _restore(ctx, prev, viewport)
 
     def use(self, unit: int) -> int:
         """Bind the texture to ``unit`` (returned, for the sampler uniform)."""
@@ -350,20 +373,25 @@ class ShareAtlas:
         return unit
 
     def release(self) -> None:
-        for obj in (self._vao, self.program, self._buffer, self._corners, self.fbo, self._depth, self.texture):
+        for obj in (self._vao, self.program, self.fbo, self.texture, self.map, self.shares):
             obj.release()
+
+
+#: Texture units the update pass binds (the frame binds its own before it draws).
+_UNIT_MAP, _UNIT_SHARES = 14, 15
+
+
+def _restore(ctx, prev, viewport) -> None:
+    """Bind ``prev`` (the frame's framebuffer) again with its viewport; none, or a released
+    one's placeholder, outside a frame."""
+    import moderngl
+
+    if isinstance(prev, moderngl.Framebuffer) and not isinstance(prev.mglo, moderngl.InvalidObject):
+        prev.use()
+        ctx.viewport = viewport
 
 
 @dataclass
 class _Mesh:
     positions: np.ndarray
     normals: np.ndarray
-
-
-def _program(ctx):
-    """``shaders/share_atlas.glsl`` compiled for one atlas (a program cached per context outlives
-    the GL context that was current when it was made, where a process makes several)."""
-    from relightviewer.render.shaders import program_sources
-
-    vs, fs, _ = program_sources("share_atlas.glsl")
-    return ctx.program(vertex_shader=vs, fragment_shader=fs)

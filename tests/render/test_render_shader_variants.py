@@ -108,10 +108,13 @@ def test_reachable_variants_are_every_combination_once():
     counts = Counter(name for name, _ in variants)
     # model: material x tone mapper x compare x blend x {no sun, sun, shadows, single-tap shadows} x flat
     # x diffuse cube x occlusion x LDR_ONLY; background: tone mapper x blend x sun x blur x LDR_ONLY, and
-    # the display cube with and without LDR_ONLY
+    # the display cube with and without LDR_ONLY; the share atlas (OCCLUSION_ATLAS) where flat and occlusion
     n_ops, n_mat = len(TONEMAPS), len(MATERIAL_TYPES)
-    assert counts == {"model.glsl": n_mat * n_ops * 2 * 2 * 4 * 2 * 2 * 2 * 2, "background.glsl": n_ops * 16 + 2,
-                      "tonemap.glsl": n_ops, "copy.glsl": 1, "shadow_depth.glsl": 1, "imgui.glsl": 1}
+    atlas = n_mat * n_ops * 2 * 2 * 4 * 2 * 2
+    assert counts == {"model.glsl": n_mat * n_ops * 2 * 2 * 4 * 2 * 2 * 2 * 2 + atlas,
+                      "background.glsl": n_ops * 16 + 2, "tonemap.glsl": n_ops, "copy.glsl": 1,
+                      "shadow_depth.glsl": 1, "imgui.glsl": 1, "share_atlas.glsl": 1,
+                      "share_atlas_map.glsl": 1}  # fmt: skip
     assert ("model.glsl", model_defines("glossy", "aces", compare=True, shadows=True, single_tap=True)) in variants
     assert {name for name, _ in variants} == {p.name for p in SHADERS.glob("*.glsl")}  # every program file
 

@@ -133,9 +133,10 @@ def test_sampled_atlas_shares_are_the_interpolated_vertex_shares(gl_ctx):
             err = np.abs(got - want).max(axis=1)
             # linear on the front: exact but for the 8 bits, except near a sliver's tip (no extrapolation there)
             assert np.percentile(err, 99) < most and err.max() < tol, (side, np.percentile(err, 99), err.max())
-        # a part left unread is 0 (the atlas is cleared to 0 and a constant 0 drawn as nothing)
+        # another lighting: the same map, the new shares
         atlas.update(np.zeros_like(shares))
-        assert not atlas.drawn and not np.frombuffer(atlas.texture.read(), np.uint8).reshape(-1, 4)[:, :3].any()
+        img = np.frombuffer(atlas.texture.read(), np.uint8).reshape(2 * height, atlas.plan.size[0], 4)[..., :3]
+        assert not _bilinear(img.astype(np.float64), xy).any()
     finally:
         atlas.release()
 
