@@ -126,10 +126,10 @@ def upload_part(ctx: moderngl.Context, part: Part, transfer=None, shares=None, t
     is drawn with its own triangles (:func:`~relightviewer.render.share_atlas.atlas_wanted`)."""
     from relightviewer.render import share_atlas
 
-    if transfer is not None and share_atlas.atlas_wanted(len(part.indices), len(transfer.indices), flat_shaded(part)):
-        if texel is None:
-            lo, hi = part.bounds()
-            texel = share_atlas.texel_size(float(np.linalg.norm(np.subtract(hi, lo))) or 1.0, part.name)
+    if texel is None:
+        lo, hi = part.bounds()
+        texel = share_atlas.texel_size(float(np.linalg.norm(np.subtract(hi, lo))) or 1.0, part.name)
+    if transfer is not None and share_atlas.atlas_wanted(part, transfer, flat_shaded(part), texel):
         atlas = share_atlas.ShareAtlas(ctx, part, transfer, texel)
         vbo = ctx.buffer(np.ascontiguousarray(atlas.vertex_data).tobytes())
         ibo = ctx.buffer(np.arange(len(atlas.vertex_data), dtype=np.uint32).tobytes())

@@ -42,12 +42,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["ATLAS_ENABLED", "AtlasPlan", "AtlasSoup", "GROW", "PAD", "SHARE_ROW", "ShareAtlas", "TEXELS_PER_EDGE",
+__all__ = ["ATLAS_ENABLED", "AtlasPlan", "AtlasSoup", "GROW", "MIN_DENSITY", "PAD", "SHARE_ROW", "ShareAtlas",
+           "TEXELS_PER_EDGE",
            "atlas_wanted", "parent_triangles", "part_texels", "plan_atlas", "shelf_pack", "texel_size"]  # fmt: skip
 
 #: Draw flat occluded parts coarse with their shares from an atlas (``RELIGHTVIEWER_SHARE_ATLAS=0``: the
 #: per-vertex shares of the re-meshed part, for A/B comparisons).
 ATLAS_ENABLED = os.environ.get("RELIGHTVIEWER_SHARE_ATLAS", "1") != "0"
+#: Extra triangles per square of the re-mesh's finest edge below which a part keeps its re-mesh:
+#: the atlas's fetch per pixel then costs about what the triangles it saves do (default building
+#: at 1080p: the ground, 0.37, -0.2 M instructions a frame for a sixth of the atlas update; the
+#: end windows, 0.43, -0.4 M; the windows, 0.72, -3.1 M; the walls, 2.9, -35 M).
+MIN_DENSITY = 0.4
 #: Texels per the re-mesh's finest edge (``MIN_EDGE_FRACTION`` of the diagonal, 3× on the ground).
 TEXELS_PER_EDGE = 8.0
 #: Texels of padding around each rectangle (a bilinear read reaches up to one texel out) ...
@@ -75,9 +81,16 @@ def texel_size(diag: float, name: str) -> float:
     return float(diag) * MIN_EDGE_FRACTION * (3.0 if name == "ground" else 1.0) / TEXELS_PER_EDGE
 
 
-def atlas_wanted(coarse_triangles: int, fine_triangles: int, flat: bool) -> bool:
-    """Whether a part is drawn coarse from an atlas: flat-shaded and re-meshed finer."""
-    return ATLAS_ENABLED and flat and 0 < coarse_triangles < fine_triangles
+def atlas_wanted(part, transfer, flat: bool, texel: float) -> bool:
+    """Whether a part is drawn with its own triangles from an atlas of ``texel`` world units a
+    texel: flat-shaded, and re-meshed into at least :data:`MIN_DENSITY` more triangles per
+    square of the re-mesh's finest edge (``texel × TEXELS_PER_EDGE``) of its area."""
+    coarse, fine = len(part.indices), len(transfer.indices)
+    if not (ATLAS_ENABLED and flat and 0 < coarse < fine):
+        return False
+    p = np.asarray(part.positions, np.float64)[np.asarray(part.indices, np.int64).reshape(-1, 3)]
+    area = 0.5 * float(np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1).sum())
+    return (fine - coarse) * (texel * TEXELS_PER_EDGE) ** 2 >= MIN_DENSITY * area
 
 
 def shelf_pack(sizes: np.ndarray, width: int) -> tuple[np.ndarray, int]:

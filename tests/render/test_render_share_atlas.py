@@ -86,6 +86,23 @@ def test_each_remeshed_triangle_finds_the_original_it_lies_in():
     assert np.all(parent_triangles(wall.positions, wall.indices, moved, occ.parts["wall"].indices) == -1)
 
 
+def test_a_part_gets_an_atlas_where_its_remesh_is_dense(monkeypatch):
+    wall = quad("wall", (0, 0, 0), (4, 0, 0), (0, 3, 0), GREY)  # 12 m2, 2 triangles
+    pos, nrm, uv, idx = subdivide(wall.positions, wall.normals, wall.uvs, wall.indices, 0.3)
+    fine, extra = _Transfer(pos, idx), len(idx) - 2
+
+    def texel(density):  # the texel at which the re-mesh has this many extra triangles per edge square
+        return np.sqrt(density * 12.0 / extra) / share_atlas.TEXELS_PER_EDGE
+
+    dense, sparse = texel(2.0 * share_atlas.MIN_DENSITY), texel(0.5 * share_atlas.MIN_DENSITY)
+    assert share_atlas.atlas_wanted(wall, fine, True, dense)
+    assert not share_atlas.atlas_wanted(wall, fine, True, sparse)  # the fetch would cost what it saves
+    assert not share_atlas.atlas_wanted(wall, fine, False, dense)  # not flat-shaded
+    assert not share_atlas.atlas_wanted(wall, _Transfer(wall.positions, wall.indices), True, dense)  # not finer
+    monkeypatch.setattr(share_atlas, "ATLAS_ENABLED", False)
+    assert not share_atlas.atlas_wanted(wall, fine, True, dense)
+
+
 class _Transfer:
     def __init__(self, positions, indices):
         self.positions, self.indices = positions, indices
@@ -153,10 +170,11 @@ def test_a_frame_with_the_atlas_is_the_per_vertex_frame(gl_ctx, smooth_probe, mo
     from relightviewer.render.view import SceneView
 
     scene = _eave_scene()
-    occ = compute_occlusion(scene.parts, samples=64, max_edge=1.0, min_edge=0.25)
+    occ = compute_occlusion(scene.parts, samples=64, max_edge=1.0)  # split down to 1/60 of the diagonal
     cam = OrbitCamera(azimuth=20.0, elevation=15.0, distance=11.0, target=(0, 1.5, 0))
     frames, views = {}, []
     try:
+        monkeypatch.setattr(share_atlas, "MIN_DENSITY", 0.0)  # every re-meshed flat part (a cost rule, tested apart)
         for on in (False, True):
             monkeypatch.setattr(share_atlas, "ATLAS_ENABLED", on)
             v = SceneView(gl_ctx, scene, sh_window=None)
@@ -164,9 +182,10 @@ def test_a_frame_with_the_atlas_is_the_per_vertex_frame(gl_ctx, smooth_probe, mo
             v.lighting.set_probe("smooth", smooth_probe)
             assert v.set_occlusion(occ)
             kinds = {gp.part.name: gp.occlusion for gp in v.renderer._parts}
-            assert kinds == dict.fromkeys(("wall", "eave", "ground"), "atlas" if on else True)
+            assert kinds["wall"] == kinds["eave"] == ("atlas" if on else True)
             if on:  # drawn with the original triangles, de-indexed
-                assert all(len(gp.mesh.positions) == 3 * len(gp.part.indices) for gp in v.renderer._parts)
+                assert all(len(gp.mesh.positions) == 3 * len(gp.part.indices) for gp in v.renderer._parts
+                           if gp.atlas is not None)  # fmt: skip
             v.render(cam, RenderSettings(), 128, 96)
             frames[on] = v.read_hdr().astype(np.float64)
         ref, got = frames[False], frames[True]
