@@ -266,7 +266,8 @@ def reachable_variants() -> list[tuple[str, dict[str, object]]]:
     (``render.background.DisplayBackground``); each model and background variant also with
     ``LDR_ONLY`` (camera-only frames: ``ProgramCache.ldr_only``); ``tonemap.glsl``: tone
     mapper; ``copy.glsl``, ``shadow_depth.glsl``, ``imgui.glsl``, ``share_atlas.glsl`` and
-    ``share_atlas_map.glsl`` without defines; ``occlusion="atlas"`` (``OCCLUSION_ATLAS``) with ``flat`` only.
+    ``share_atlas_map.glsl`` without defines (``share_atlas.glsl`` also with ``EMPTY_MASK``);
+    ``occlusion="atlas"`` (``OCCLUSION_ATLAS``) with ``flat`` only.
     """
     out: list[tuple[str, dict[str, object]]] = []
     seen: set[tuple[str, tuple]] = set()
@@ -293,6 +294,7 @@ def reachable_variants() -> list[tuple[str, dict[str, object]]]:
         add("tonemap.glsl", tonemap_defines(op))
     for name in ("copy.glsl", "shadow_depth.glsl", "imgui.glsl", "share_atlas.glsl", "share_atlas_map.glsl"):
         add(name, {})
+    add("share_atlas.glsl", {"EMPTY_MASK": None})
     return out
 
 

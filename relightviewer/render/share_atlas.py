@@ -42,13 +42,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["ATLAS_ENABLED", "AtlasPlan", "AtlasSoup", "GROW", "MIN_DENSITY", "PAD", "SHARE_ROW", "ShareAtlas",
+__all__ = ["ATLAS_ENABLED", "AtlasPlan", "AtlasSoup", "GROW", "MASK_EMPTY_TEXELS", "MIN_DENSITY", "PAD", "SHARE_ROW",
+           "ShareAtlas",
            "TEXELS_PER_EDGE",
            "atlas_wanted", "parent_triangles", "part_texels", "plan_atlas", "shelf_pack", "texel_size"]  # fmt: skip
 
 #: Draw flat occluded parts coarse with their shares from an atlas (``RELIGHTVIEWER_SHARE_ATLAS=0``: the
 #: per-vertex shares of the re-meshed part, for A/B comparisons).
 ATLAS_ENABLED = os.environ.get("RELIGHTVIEWER_SHARE_ATLAS", "1") != "0"
+#: The lighting change's pass only over the texels the map fills (a depth mask drawn once: half of
+#: the default building's atlas texels are empty -- the rest of each rectangle, the packing's gaps).
+MASK_EMPTY_TEXELS = True
 #: Extra triangles per square of the re-mesh's finest edge below which a part keeps its re-mesh:
 #: the atlas's fetch per pixel then costs about what the triangles it saves do (default building
 #: at 1080p: the ground, 0.37, -0.2 M instructions a frame for a sixth of the atlas update; the
@@ -311,7 +315,8 @@ class ShareAtlas:
         self.texture = ctx.texture((w, 2 * h), 4, dtype=ATLAS_DTYPE)
         self.texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
         self.texture.repeat_x = self.texture.repeat_y = False
-        self.fbo = ctx.framebuffer(color_attachments=[self.texture])
+        self.depth = ctx.depth_renderbuffer((w, 2 * h))  # 0 where the map fills a texel (_draw_mask)
+        self.fbo = ctx.framebuffer(color_attachments=[self.texture], depth_attachment=self.depth)
         self.shares = ctx.texture((SHARE_ROW, -(-2 * len(transfer.positions) // SHARE_ROW)), 4, dtype="f4")
         self.shares.filter = (moderngl.NEAREST, moderngl.NEAREST)
         self.map = ctx.texture((w, h), 4, dtype="u4")
@@ -321,6 +326,9 @@ class ShareAtlas:
         self.program["u_height"].value = h
         self._vao = ctx.vertex_array(self.program, [])
         self._draw_map(ctx, moderngl)
+        self.masked = MASK_EMPTY_TEXELS
+        if self.masked:
+            self._draw_mask(ctx, moderngl)
 
     def _draw_map(self, ctx, moderngl) -> None:
         """The map: each texel's three vertices and weights (``shaders/share_atlas_map.glsl``), once."""
@@ -350,6 +358,35 @@ class ShareAtlas:
                 obj.release()
             _restore(ctx, prev, viewport)
 
+    def _draw_mask(self, ctx, moderngl) -> None:
+        """The depth of the atlas framebuffer, once: 1 where the map is empty (both halves), 0
+        where it holds weights (``EMPTY_MASK`` in ``shaders/share_atlas.glsl``); kept (depth
+        writes off) for :meth:`update`'s depth test."""
+        from relightviewer.render.shaders import program_sources
+
+        vs, fs, _ = program_sources("share_atlas.glsl", {"EMPTY_MASK": None})
+        prog = ctx.program(vertex_shader=vs, fragment_shader=fs)
+        vao = ctx.vertex_array(prog, [])
+        prev, viewport = ctx.fbo, ctx.viewport
+        try:
+            self.fbo.use()
+            ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
+            ctx.enable(moderngl.DEPTH_TEST)
+            ctx.depth_func = "1"  # always: the shader's depth is written wherever it is
+            self.fbo.color_mask = (False,) * 4
+            self.fbo.depth_mask = True
+            self.map.use(_UNIT_MAP)
+            prog["u_map"].value = _UNIT_MAP
+            prog["u_height"].value = self.plan.size[1]
+            vao.render(moderngl.TRIANGLES, vertices=3)
+        finally:
+            self.fbo.color_mask = (True,) * 4
+            self.fbo.depth_mask = False  # the update pass and the clears of constant halves keep it
+            ctx.depth_func = "<"
+            vao.release()
+            prog.release()
+            _restore(ctx, prev, viewport)
+
     def update(self, shares: np.ndarray) -> None:
         """The atlas for the re-meshed part's open shares ``(V, 2, 3)`` (front, back): one
         full-screen pass; the bound framebuffer and viewport are restored afterwards."""
@@ -364,7 +401,12 @@ class ShareAtlas:
         ctx = self.ctx
         prev, viewport = ctx.fbo, ctx.viewport
         self.fbo.use()
-        ctx.disable(moderngl.DEPTH_TEST | moderngl.BLEND | moderngl.CULL_FACE)
+        ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
+        if self.masked:  # only the texels the map fills (depth 0 there; the pass is at 0.5)
+            ctx.enable(moderngl.DEPTH_TEST)
+            ctx.depth_func = ">"
+        else:
+            ctx.disable(moderngl.DEPTH_TEST)
         self.map.use(_UNIT_MAP)
         self.shares.use(_UNIT_SHARES)
         self.program["u_map"].value = _UNIT_MAP
@@ -378,6 +420,7 @@ class ShareAtlas:
                 ctx.viewport = half
                 self._vao.render(moderngl.TRIANGLES, vertices=3)
         ctx.enable(moderngl.DEPTH_TEST)  # as a frame draws (SceneRenderer.render_hdr)
+        ctx.depth_func = "<"
         _restore(ctx, prev, viewport)
 
     def use(self, unit: int) -> int:
@@ -386,7 +429,7 @@ class ShareAtlas:
         return unit
 
     def release(self) -> None:
-        for obj in (self._vao, self.program, self.fbo, self.texture, self.map, self.shares):
+        for obj in (self._vao, self.program, self.fbo, self.depth, self.texture, self.map, self.shares):
             obj.release()
 
 

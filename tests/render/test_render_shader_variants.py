@@ -113,7 +113,7 @@ def test_reachable_variants_are_every_combination_once():
     atlas = n_mat * n_ops * 2 * 2 * 4 * 2 * 2
     assert counts == {"model.glsl": n_mat * n_ops * 2 * 2 * 4 * 2 * 2 * 2 * 2 + atlas,
                       "background.glsl": n_ops * 16 + 2, "tonemap.glsl": n_ops, "copy.glsl": 1,
-                      "shadow_depth.glsl": 1, "imgui.glsl": 1, "share_atlas.glsl": 1,
+                      "shadow_depth.glsl": 1, "imgui.glsl": 1, "share_atlas.glsl": 2,
                       "share_atlas_map.glsl": 1}  # fmt: skip
     assert ("model.glsl", model_defines("glossy", "aces", compare=True, shadows=True, single_tap=True)) in variants
     assert {name for name, _ in variants} == {p.name for p in SHADERS.glob("*.glsl")}  # every program file

@@ -196,3 +196,38 @@ def test_a_frame_with_the_atlas_is_the_per_vertex_frame(gl_ctx, smooth_probe, mo
     finally:
         for v in views:
             v.release()
+
+
+@pytest.mark.gl
+def test_the_update_pass_writes_the_filled_texels_only_and_the_same_values(gl_ctx, monkeypatch):
+    """MASK_EMPTY_TEXELS: the lighting change's pass is depth-tested against a mask of the map's
+    empty texels (drawn once): the texels the map fills get exactly the unmasked pass's values, the
+    empty ones (which no frame reads) are not drawn — also after a constant half's clear (a clear
+    writes the whole half but must leave the mask's depth as it is)."""
+    part = _part()
+    pos, nrm, uv, idx = subdivide(part.positions, part.normals, part.uvs, part.indices, 0.4)
+    shares = np.random.default_rng(3).random((len(pos), 2, 3)).astype(np.float32)
+    images = {}
+    for masked in (False, True):
+        monkeypatch.setattr(share_atlas, "MASK_EMPTY_TEXELS", masked)
+        atlas = ShareAtlas(gl_ctx, part, _Transfer(pos, idx), 0.05)
+        try:
+            w, h = atlas.plan.size
+            atlas.texture.write(np.full((2 * h, w, 4), 7, np.uint8).tobytes())  # a sentinel
+            constant = shares.copy()
+            constant[:, 1] = 0.25  # the back half one share: cleared, not drawn
+            atlas.update(constant)
+            atlas.update(shares)
+            img = np.frombuffer(atlas.texture.read(), np.uint8).reshape(2 * h, w, 4)
+            filled = ~(np.frombuffer(atlas.map.read(), np.uint32).reshape(h, w, 4) == 0).all(axis=2)
+            images[masked] = (img, np.concatenate([filled, filled]))
+        finally:
+            atlas.release()
+    (plain, filled), (masked, _) = images[False], images[True]
+    h = len(filled) // 2
+    assert 0.2 < filled.mean() < 0.95  # the map leaves texels empty: the rest of each rectangle
+    np.testing.assert_array_equal(masked[filled], plain[filled])
+    front, back = masked[:h][~filled[:h]], masked[h:][~filled[h:]]
+    assert (front == 7).all()  # never drawn
+    assert (back[:, :3] == 64).all()  # the constant half's clear (0.25), then not drawn: the mask survived it
+    assert (plain[:h][~filled[:h]] != 7).any()  # the plain full-screen pass does write them
