@@ -1011,22 +1011,28 @@ def _close_t_junctions(attrs, tris, tri_part, tol: float, max_iter: int = 32):
     uniq, first, inverse = _unique_edges(edges, n)
     have = finder.find(uniq, np.tile(tri_part, 3)[first])
     known_keys, known_mid = uniq[:, 0] * n + uniq[:, 1], have  # sorted keys
+    # the triangles to look at: all first, then only the halves just made (an edge's midpoint, once
+    # found or not, never changes, so a triangle that had none keeps having none)
+    cand = np.arange(len(tris))
     for _ in range(max_iter):
-        e = np.sort(np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]]), axis=1).astype(np.int64)
+        tc = tris[cand]
+        e = np.sort(np.concatenate([tc[:, [0, 1]], tc[:, [1, 2]], tc[:, [2, 0]]]), axis=1).astype(np.int64)
         keys = e[:, 0] * n + e[:, 1]
         pos = np.minimum(np.searchsorted(known_keys, keys), len(known_keys) - 1)
-        mid = np.where(known_keys[pos] == keys, known_mid[pos], -1).reshape(3, -1).T  # (T, 3)
+        mid = np.where(known_keys[pos] == keys, known_mid[pos], -1).reshape(3, -1).T  # (C, 3)
         hanging = mid >= 0
-        rows = np.nonzero(hanging.any(axis=1))[0]
-        if not len(rows):
+        sel = np.nonzero(hanging.any(axis=1))[0]
+        if not len(sel):
             break
-        k = np.argmax(hanging[rows], axis=1)
+        rows = cand[sel]
+        k = np.argmax(hanging[sel], axis=1)
         t = tris[rows]
         ar = np.arange(len(rows))
-        a, b, o, m = t[ar, k], t[ar, (k + 1) % 3], t[ar, (k + 2) % 3], mid[rows, k]
+        a, b, o, m = t[ar, k], t[ar, (k + 1) % 3], t[ar, (k + 2) % 3], mid[sel, k]
         keep = np.ones(len(tris), bool)
         keep[rows] = False
         tris = np.concatenate([tris[keep], np.stack([a, m, o], 1), np.stack([m, b, o], 1)])
+        cand = np.arange(len(tris) - 2 * len(rows), len(tris))
         tri_part = np.concatenate([tri_part[keep], tri_part[rows], tri_part[rows]])
         halves, hfirst, _ = _unique_edges(np.concatenate([np.stack([a, m], 1), np.stack([m, b], 1)]), n)
         hkeys = halves[:, 0] * n + halves[:, 1]
