@@ -129,8 +129,13 @@ def upload_part(ctx: moderngl.Context, part: Part, transfer=None, shares=None, t
     if texel is None:
         lo, hi = part.bounds()
         texel = share_atlas.texel_size(float(np.linalg.norm(np.subtract(hi, lo))) or 1.0, part.name)
+    atlas = None
     if transfer is not None and share_atlas.atlas_wanted(part, transfer, flat_shaded(part), texel):
-        atlas = share_atlas.ShareAtlas(ctx, part, transfer, texel)
+        try:
+            atlas = share_atlas.ShareAtlas(ctx, part, transfer, texel)
+        except ValueError:  # beyond the atlas's limits (share_atlas: vertices, texture sides): per-vertex shares
+            atlas = None
+    if atlas is not None:
         vbo = ctx.buffer(np.ascontiguousarray(atlas.vertex_data).tobytes())
         ibo = ctx.buffer(np.arange(len(atlas.vertex_data), dtype=np.uint32).tobytes())
         return GpuPart(part, vbo, ibo, bounds=part.bounds(), flat=True, transfer=transfer,

@@ -231,3 +231,32 @@ def test_the_update_pass_writes_the_filled_texels_only_and_the_same_values(gl_ct
     assert (front == 7).all()  # never drawn
     assert (back[:, :3] == 64).all()  # the constant half's clear (0.25), then not drawn: the mask survived it
     assert (plain[:h][~filled[:h]] != 7).any()  # the plain full-screen pass does write them
+
+
+@pytest.mark.gl
+def test_a_part_beyond_the_atlas_limits_keeps_its_per_vertex_shares(gl_ctx, monkeypatch):
+    """A re-meshed part the atlas cannot hold (ShareAtlas refuses it with a ValueError, e.g. over
+    its vertex limit) is drawn as before the atlas: its re-meshed triangles, per-vertex shares."""
+    from relightviewer.render.meshes import upload_part
+
+    scene = _eave_scene()
+    occ = compute_occlusion(scene.parts, samples=64, max_edge=1.0)
+    wall = scene.parts[0]
+    monkeypatch.setattr(share_atlas, "MIN_DENSITY", 0.0)
+    monkeypatch.setattr(share_atlas, "ATLAS_ENABLED", True)
+    gp = upload_part(gl_ctx, wall, occ.parts["wall"])
+    try:
+        assert gp.atlas is not None and gp.occlusion == "atlas"
+    finally:
+        gp.release()
+
+    def refuse(*args, **kwargs):
+        raise ValueError("the re-meshed part has too many vertices for a share atlas")
+
+    monkeypatch.setattr(share_atlas, "ShareAtlas", refuse)
+    gp = upload_part(gl_ctx, wall, occ.parts["wall"])
+    try:
+        assert gp.atlas is None and gp.occlusion is True
+        assert len(gp.mesh.positions) == len(occ.parts["wall"].positions)  # the re-meshed vertices
+    finally:
+        gp.release()
