@@ -88,6 +88,7 @@ __all__ = [
     "cache_dir",
     "compute_occlusion",
     "mesh_digest",
+    "model_bounds",
     "occlusion_factor",
     "pack_bits",
     "ray_count",
@@ -799,6 +800,18 @@ def visibility_bits(points, normals, occluder_positions, occluder_indices, *, sa
     return v.bits, v.embree, v.rays
 
 
+def model_bounds(parts) -> tuple[np.ndarray, np.ndarray]:
+    """``(lo, hi)`` (3,) of the model the edge lengths are fractions of: every part but the
+    ground (all of them where there is nothing else), parts without vertices left out."""
+    with_points = [p for p in parts if len(p.positions)]
+    solid = [p for p in with_points if p.name != "ground"] or with_points
+    if not solid:
+        return np.zeros(3), np.zeros(3)
+    lo = np.min([np.asarray(p.positions).min(axis=0) for p in solid], axis=0)
+    hi = np.max([np.asarray(p.positions).max(axis=0) for p in solid], axis=0)
+    return lo, hi
+
+
 def compute_occlusion(parts, *, samples: int = OCCLUSION_SAMPLES, max_edge: float | None = None,
                       min_edge: float | None = None, levels: int | None = None,
                       progress: ProgressFn | None = None) -> SceneOcclusion:  # fmt: skip
@@ -828,9 +841,7 @@ def compute_occlusion(parts, *, samples: int = OCCLUSION_SAMPLES, max_edge: floa
         raise InputError("no parts to compute occlusion for")
     if not 0 <= levels <= 3:
         raise InputError(f"occlusion refinement levels must be 0 ... 3, got {levels}")
-    solid = [p for p in parts if p.name != "ground"] or parts
-    lo = np.min([np.asarray(p.positions).min(axis=0) for p in solid], axis=0)
-    hi = np.max([np.asarray(p.positions).max(axis=0) for p in solid], axis=0)
+    lo, hi = model_bounds(parts)
     diag = float(np.linalg.norm(hi - lo)) or 1.0
     edge = diag * MAX_EDGE_FRACTION if max_edge is None else float(max_edge)
     fine = min(edge, diag * MIN_EDGE_FRACTION if min_edge is None else float(min_edge))

@@ -175,11 +175,11 @@ def with_occlusion(ctx: moderngl.Context, parts: list[GpuPart], occlusion, curre
         return parts, current
     transfers = occlusion.parts if occlusion is not None else {}
     shares = occlusion.shares if occlusion is not None else {}
-    solid = [gp.part.positions for gp in parts if gp.part.name != "ground" and len(gp.part.positions)] or [
-        gp.part.positions for gp in parts if len(gp.part.positions)] or [np.zeros((1, 3))]
-    diag = float(np.linalg.norm(np.max([np.max(p, axis=0) for p in solid], axis=0)
-                                - np.min([np.min(p, axis=0) for p in solid], axis=0))) or 1.0  # fmt: skip
+    from relightviewer.lighting.occlusion import model_bounds
     from relightviewer.render.share_atlas import texel_size
+
+    lo, hi = model_bounds([gp.part for gp in parts])  # the diagonal the re-mesh's edges are fractions of
+    diag = float(np.linalg.norm(hi - lo)) or 1.0
 
     new = [upload_part(ctx, gp.part, transfers.get(gp.part.name), shares.get(gp.part.name),
                        texel_size(diag, gp.part.name)) for gp in parts]  # fmt: skip

@@ -395,8 +395,9 @@ class SceneRenderer:
             for gp in self._parts:
                 if gp.occlusion:
                     gp.update_occlusion(lighting, env_rot)
-        taps = shadows and sun_taps(self._parts, settings, sun_world, eye, self._shadow_proj, self._shadow_tex.size[0])
-        self._face_order.apply(self._parts, eye, taps or None)  # front faces first, taps where needed (render.faces)
+        size = self._shadow_tex.size[0] if shadows else 0
+        taps = sun_taps(self._parts, settings, sun_world, eye, self._shadow_proj, size) if shadows else None
+        self._face_order.apply(self._parts, eye, taps)  # front faces first, taps where needed (render.faces)
         for gp in self._parts:
             for first, count, tap in self._face_order.draws(gp, shadows):
                 self._draw_part(gp, settings, lighting, (env_a, env_b), sun_world, tap, frame, first, count)
